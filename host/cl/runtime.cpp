@@ -1,0 +1,442 @@
+// OpenCL runtime: device discovery, program builds with a binary cache keyed by
+// (sources, device, driver, options), checked calls. See runtime.h.
+#include "cl/runtime.h"
+
+#include "cl/embedded_sources.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <regex>
+#include <sstream>
+
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+
+namespace tof::cl {
+
+const char* error_name(cl_int code) {
+  switch (code) {
+#define E(x) \
+  case x:    \
+    return #x;
+    E(CL_SUCCESS) E(CL_DEVICE_NOT_FOUND) E(CL_DEVICE_NOT_AVAILABLE) E(CL_COMPILER_NOT_AVAILABLE)
+    E(CL_MEM_OBJECT_ALLOCATION_FAILURE) E(CL_OUT_OF_RESOURCES) E(CL_OUT_OF_HOST_MEMORY)
+    E(CL_PROFILING_INFO_NOT_AVAILABLE) E(CL_MEM_COPY_OVERLAP) E(CL_IMAGE_FORMAT_MISMATCH)
+    E(CL_IMAGE_FORMAT_NOT_SUPPORTED) E(CL_BUILD_PROGRAM_FAILURE) E(CL_MAP_FAILURE)
+    E(CL_MISALIGNED_SUB_BUFFER_OFFSET) E(CL_COMPILE_PROGRAM_FAILURE) E(CL_LINKER_NOT_AVAILABLE)
+    E(CL_LINK_PROGRAM_FAILURE) E(CL_DEVICE_PARTITION_FAILED) E(CL_KERNEL_ARG_INFO_NOT_AVAILABLE)
+    E(CL_INVALID_VALUE) E(CL_INVALID_DEVICE_TYPE) E(CL_INVALID_PLATFORM) E(CL_INVALID_DEVICE)
+    E(CL_INVALID_CONTEXT) E(CL_INVALID_QUEUE_PROPERTIES) E(CL_INVALID_COMMAND_QUEUE)
+    E(CL_INVALID_HOST_PTR) E(CL_INVALID_MEM_OBJECT) E(CL_INVALID_IMAGE_FORMAT_DESCRIPTOR)
+    E(CL_INVALID_IMAGE_SIZE) E(CL_INVALID_SAMPLER) E(CL_INVALID_BINARY) E(CL_INVALID_BUILD_OPTIONS)
+    E(CL_INVALID_PROGRAM) E(CL_INVALID_PROGRAM_EXECUTABLE) E(CL_INVALID_KERNEL_NAME)
+    E(CL_INVALID_KERNEL_DEFINITION) E(CL_INVALID_KERNEL) E(CL_INVALID_ARG_INDEX)
+    E(CL_INVALID_ARG_VALUE) E(CL_INVALID_ARG_SIZE) E(CL_INVALID_KERNEL_ARGS)
+    E(CL_INVALID_WORK_DIMENSION) E(CL_INVALID_WORK_GROUP_SIZE) E(CL_INVALID_WORK_ITEM_SIZE)
+    E(CL_INVALID_GLOBAL_OFFSET) E(CL_INVALID_EVENT_WAIT_LIST) E(CL_INVALID_EVENT)
+    E(CL_INVALID_OPERATION) E(CL_INVALID_GL_OBJECT) E(CL_INVALID_BUFFER_SIZE)
+    E(CL_INVALID_MIP_LEVEL) E(CL_INVALID_GLOBAL_WORK_SIZE) E(CL_INVALID_PROPERTY)
+#undef E
+    case -1001:
+      return "CL_PLATFORM_NOT_FOUND_KHR";
+    default:
+      return "unknown OpenCL error";
+  }
+}
+
+void fail(cl_int code, const char* op, const char* file, int line, const std::string& stage) {
+  std::string f = file;
+  auto pos = f.find("host/");
+  if (pos != std::string::npos) f = f.substr(pos);
+  std::string op_name = op;
+  auto paren = op_name.find('(');
+  if (paren != std::string::npos) op_name = op_name.substr(0, paren);
+  throw ClError(fmt::format("{}:{}: {} ({}) in {}{}", f, line, error_name(code), code, op_name,
+                            stage.empty() ? "" : " [" + stage + "]"),
+                code);
+}
+
+namespace {
+
+std::string platform_str(cl_platform_id p, cl_platform_info what) {
+  size_t n = 0;
+  CL_CHECK(clGetPlatformInfo(p, what, 0, nullptr, &n));
+  std::string s(n, '\0');
+  CL_CHECK(clGetPlatformInfo(p, what, n, s.data(), nullptr));
+  while (!s.empty() && s.back() == '\0') s.pop_back();
+  return s;
+}
+
+std::string device_str(cl_device_id d, cl_device_info what) {
+  size_t n = 0;
+  CL_CHECK(clGetDeviceInfo(d, what, 0, nullptr, &n));
+  std::string s(n, '\0');
+  CL_CHECK(clGetDeviceInfo(d, what, n, s.data(), nullptr));
+  while (!s.empty() && s.back() == '\0') s.pop_back();
+  return s;
+}
+
+template <class T>
+T device_val(cl_device_id d, cl_device_info what) {
+  T v{};
+  CL_CHECK(clGetDeviceInfo(d, what, sizeof(T), &v, nullptr));
+  return v;
+}
+
+const char* kNoPlatformHint =
+    "no OpenCL platform found. Install an OpenCL driver: on Debian/Ubuntu "
+    "`apt-get install pocl-opencl-icd ocl-icd-libopencl1` for CPUs (PoCL), or your GPU "
+    "vendor's OpenCL ICD (e.g. nvidia-opencl-icd). `clinfo -l` lists what is found.";
+
+std::string g_kernel_dir;  // "" = embedded
+
+uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+// Expands #include "x" from the source table, with #line markers so build
+// logs point at the original file. Each file is included once (headers use
+// guards anyway; .cl files do not need them).
+void expand(const std::string& name, std::string& out, std::vector<std::string>& seen,
+            int depth) {
+  if (depth > 32) throw std::runtime_error("kernel #include nesting too deep at " + name);
+  if (std::find(seen.begin(), seen.end(), name) != seen.end()) return;
+  seen.push_back(name);
+  std::string text = load_source(name);
+  std::istringstream in(text);
+  std::string line;
+  int lineno = 0;
+  out += fmt::format("#line 1 \"{}\"\n", name);
+  static const std::regex inc_re(R"(^\s*#\s*include\s*[<"]([^">]+)[">])");
+  while (std::getline(in, line)) {
+    ++lineno;
+    std::smatch m;
+    if (std::regex_search(line, m, inc_re)) {
+      std::string target = m[1].str();
+      bool found = false;
+      // Relative to the including file first (Random123's own includes), then
+      // relative to kernels/.
+      auto slash = name.rfind('/');
+      std::vector<std::string> candidates;
+      if (slash != std::string::npos) candidates.push_back(name.substr(0, slash + 1) + target);
+      candidates.push_back(target);
+      for (const auto& cand : candidates) {
+        try {
+          load_source(cand);
+          target = cand;
+          found = true;
+          break;
+        } catch (const std::exception&) {
+        }
+      }
+      if (found) {
+        expand(target, out, seen, depth + 1);
+        out += fmt::format("#line {} \"{}\"\n", lineno + 1, name);
+        continue;
+      }
+    }
+    out += line;
+    out += '\n';
+  }
+}
+
+}  // namespace
+
+void set_kernel_dir(const std::string& dir) { g_kernel_dir = dir; }
+
+std::string load_source(const std::string& name) {
+  if (!g_kernel_dir.empty() && name.rfind("Random123/", 0) != 0) {
+    std::ifstream f(fs::path(g_kernel_dir) / name, std::ios::binary);
+    if (f) {
+      std::ostringstream ss;
+      ss << f.rdbuf();
+      return ss.str();
+    }
+  }
+  for (const auto& e : tof::embedded_sources())
+    if (name == e.path) return e.text;
+  throw std::runtime_error("kernel source not found: " + name);
+}
+
+std::vector<DeviceInfo> list_devices() {
+  cl_uint np = 0;
+  cl_int err = clGetPlatformIDs(0, nullptr, &np);
+  if (err == -1001 /*CL_PLATFORM_NOT_FOUND_KHR*/ || np == 0)
+    throw ClError(kNoPlatformHint, err);
+  if (err != CL_SUCCESS) fail(err, "clGetPlatformIDs", __FILE__, __LINE__);
+  std::vector<cl_platform_id> plats(np);
+  CL_CHECK(clGetPlatformIDs(np, plats.data(), nullptr));
+  std::vector<DeviceInfo> out;
+  for (auto p : plats) {
+    cl_uint nd = 0;
+    if (clGetDeviceIDs(p, CL_DEVICE_TYPE_ALL, 0, nullptr, &nd) != CL_SUCCESS || nd == 0) continue;
+    std::vector<cl_device_id> devs(nd);
+    CL_CHECK(clGetDeviceIDs(p, CL_DEVICE_TYPE_ALL, nd, devs.data(), nullptr));
+    for (auto d : devs) {
+      DeviceInfo di;
+      di.index = static_cast<int>(out.size());
+      di.platform = p;
+      di.device = d;
+      di.platform_name = platform_str(p, CL_PLATFORM_NAME);
+      di.device_name = device_str(d, CL_DEVICE_NAME);
+      di.version = device_str(d, CL_DEVICE_VERSION);
+      di.driver = device_str(d, CL_DRIVER_VERSION);
+      di.is_gpu = (device_val<cl_device_type>(d, CL_DEVICE_TYPE) & CL_DEVICE_TYPE_GPU) != 0;
+      di.global_mem_bytes = device_val<cl_ulong>(d, CL_DEVICE_GLOBAL_MEM_SIZE);
+      di.max_alloc_bytes = device_val<cl_ulong>(d, CL_DEVICE_MAX_MEM_ALLOC_SIZE);
+      di.compute_units = static_cast<int>(device_val<cl_uint>(d, CL_DEVICE_MAX_COMPUTE_UNITS));
+      std::string ext = device_str(d, CL_DEVICE_EXTENSIONS);
+      di.has_fp64 = ext.find("cl_khr_fp64") != std::string::npos;
+      di.has_int64_atomics = ext.find("cl_khr_int64_base_atomics") != std::string::npos;
+      out.push_back(di);
+    }
+  }
+  if (out.empty()) throw ClError(kNoPlatformHint, CL_DEVICE_NOT_FOUND);
+  return out;
+}
+
+DeviceInfo select_device(const std::string& spec) {
+  auto devs = list_devices();
+  if (spec.empty() || spec == "auto" || spec == "gpu") {
+    for (auto& d : devs)
+      if (d.is_gpu) return d;
+    if (spec == "gpu") throw ClError("--device gpu: no GPU OpenCL device found", CL_DEVICE_NOT_FOUND);
+    for (auto& d : devs)
+      if (!d.is_gpu) return d;
+    return devs.front();
+  }
+  if (spec == "cpu") {
+    for (auto& d : devs)
+      if (!d.is_gpu) return d;
+    throw ClError("--device cpu: no CPU OpenCL device found (install pocl-opencl-icd)",
+                  CL_DEVICE_NOT_FOUND);
+  }
+  char* end = nullptr;
+  long idx = std::strtol(spec.c_str(), &end, 10);
+  if (end == spec.c_str() || *end != '\0' || idx < 0 || idx >= static_cast<long>(devs.size()))
+    throw ClError(fmt::format("--device {}: expected cpu, gpu or an index 0..{} (see --list-devices)",
+                              spec, devs.size() - 1),
+                  CL_INVALID_DEVICE);
+  return devs[static_cast<size_t>(idx)];
+}
+
+std::string cache_dir() {
+  if (const char* d = std::getenv("TOF_CACHE_DIR"); d && *d) return d;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/toftracer";
+  if (const char* h = std::getenv("HOME"); h && *h) return std::string(h) + "/.cache/toftracer";
+  return "/tmp/toftracer-cache";
+}
+
+// ---------------------------------------------------------------- Program
+Program::Program(Program&& o) noexcept { *this = std::move(o); }
+Program& Program::operator=(Program&& o) noexcept {
+  std::swap(program_, o.program_);
+  std::swap(kernels_, o.kernels_);
+  from_cache_ = o.from_cache_;
+  build_seconds_ = o.build_seconds_;
+  return *this;
+}
+Program::~Program() {
+  for (auto& k : kernels_) clReleaseKernel(k.second);
+  if (program_) clReleaseProgram(program_);
+}
+cl_kernel Program::kernel(const std::string& name) {
+  for (auto& k : kernels_)
+    if (k.first == name) return k.second;
+  cl_int err = CL_SUCCESS;
+  cl_kernel k = clCreateKernel(program_, name.c_str(), &err);
+  CL_CHECK_STAGE(err, name);
+  kernels_.emplace_back(name, k);
+  return k;
+}
+
+// ---------------------------------------------------------------- Buffer
+Buffer::Buffer(Buffer&& o) noexcept { *this = std::move(o); }
+Buffer& Buffer::operator=(Buffer&& o) noexcept {
+  std::swap(mem_, o.mem_);
+  std::swap(bytes_, o.bytes_);
+  return *this;
+}
+Buffer::~Buffer() {
+  if (mem_) clReleaseMemObject(mem_);
+}
+
+// ---------------------------------------------------------------- Context
+Context::Context(const DeviceInfo& device) : device_(device) {
+  cl_int err = CL_SUCCESS;
+  cl_context_properties props[] = {CL_CONTEXT_PLATFORM,
+                                   reinterpret_cast<cl_context_properties>(device.platform), 0};
+  context_ = clCreateContext(props, 1, &device_.device, nullptr, nullptr, &err);
+  CL_CHECK(err);
+  queue_ = clCreateCommandQueue(context_, device_.device, 0, &err);
+  CL_CHECK(err);
+}
+
+Context::~Context() {
+  if (queue_) clReleaseCommandQueue(queue_);
+  if (context_) clReleaseContext(context_);
+}
+
+namespace {
+// Maps "<file>:<line>:<col>: error" lines of a build log whose file is the
+// synthetic program name back to the kernel file named by #line (compilers
+// already print the #line file name; this only tidies the prefix).
+std::string tidy_log(const std::string& log) {
+  std::string out;
+  std::istringstream in(log);
+  std::string line;
+  while (std::getline(in, line)) {
+    out += "  " + line + "\n";
+  }
+  return out;
+}
+
+bool read_file(const fs::path& p, std::string& out) {
+  std::ifstream f(p, std::ios::binary);
+  if (!f) return false;
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  out = ss.str();
+  return true;
+}
+}  // namespace
+
+Program Context::build(const std::string& main_file, const std::vector<std::string>& options) {
+  auto t0 = std::chrono::steady_clock::now();
+  std::string source;
+  std::vector<std::string> seen;
+  expand(main_file, source, seen, 0);
+  std::string opts = "-cl-std=CL1.2";
+  for (const auto& o : options) opts += " " + o;
+  if (device_.has_fp64) opts += " -DTOF_HAS_FP64";
+
+  std::string key_text = source + "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" +
+                         device_.device_name + "|" + device_.version + "|" + device_.driver;
+  std::string key = fmt::format("{:016x}", fnv1a(key_text));
+  fs::path cache = fs::path(cache_dir()) / (key + ".bin");
+
+  Program prog;
+  cl_int err = CL_SUCCESS;
+  std::string binary;
+  if (read_file(cache, binary) && !binary.empty()) {
+    const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
+    size_t bs = binary.size();
+    cl_int bin_status = CL_SUCCESS;
+    prog.program_ =
+        clCreateProgramWithBinary(context_, 1, &device_.device, &bs, &bp, &bin_status, &err);
+    if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
+        clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) ==
+            CL_SUCCESS) {
+      prog.from_cache_ = true;
+    } else {
+      if (prog.program_) clReleaseProgram(prog.program_);
+      prog.program_ = nullptr;
+      std::error_code ec;
+      fs::remove(cache, ec);  // stale or corrupt entry
+    }
+  }
+  if (!prog.program_) {
+    const char* src = source.c_str();
+    size_t len = source.size();
+    prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
+    CL_CHECK_STAGE(err, main_file);
+    err = clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr);
+    if (err != CL_SUCCESS) {
+      size_t n = 0;
+      clGetProgramBuildInfo(prog.program_, device_.device, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n);
+      std::string log(n, '\0');
+      clGetProgramBuildInfo(prog.program_, device_.device, CL_PROGRAM_BUILD_LOG, n, log.data(),
+                            nullptr);
+      while (!log.empty() && log.back() == '\0') log.pop_back();
+      throw ClError(fmt::format("building kernels/{} for {} failed ({}), options: {}\n{}", main_file,
+                                device_.device_name, error_name(err), opts, tidy_log(log)),
+                    err);
+    }
+    // Store the binary; a cache failure is not an error (read-only home, say).
+    size_t bs = 0;
+    if (clGetProgramInfo(prog.program_, CL_PROGRAM_BINARY_SIZES, sizeof(bs), &bs, nullptr) ==
+            CL_SUCCESS &&
+        bs > 0) {
+      std::string bin(bs, '\0');
+      unsigned char* bp = reinterpret_cast<unsigned char*>(bin.data());
+      if (clGetProgramInfo(prog.program_, CL_PROGRAM_BINARIES, sizeof(bp), &bp, nullptr) ==
+          CL_SUCCESS) {
+        std::error_code ec;
+        fs::create_directories(cache.parent_path(), ec);
+        fs::path tmp = cache;
+        tmp += fmt::format(".tmp{}", static_cast<long>(getpid()));
+        {
+          std::ofstream f(tmp, std::ios::binary);
+          if (f) f.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+        }
+        fs::rename(tmp, cache, ec);
+        if (ec) fs::remove(tmp, ec);
+      }
+    }
+  }
+  prog.build_seconds_ =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return prog;
+}
+
+Buffer Context::alloc(std::size_t bytes, const void* host, cl_mem_flags flags) {
+  if (bytes == 0) bytes = 16;
+  Buffer b;
+  cl_int err = CL_SUCCESS;
+  if (host) flags |= CL_MEM_COPY_HOST_PTR;
+  b.mem_ = clCreateBuffer(context_, flags, bytes, const_cast<void*>(host), &err);
+  if (err != CL_SUCCESS)
+    throw ClError(fmt::format("host/cl/runtime.cpp: {} allocating a {:.1f} MiB device buffer on {}",
+                              error_name(err), bytes / 1048576.0, device_.device_name),
+                  err);
+  b.bytes_ = bytes;
+  if (!host) fill_zero(b);
+  return b;
+}
+
+void Context::write(const Buffer& b, const void* src, std::size_t bytes, std::size_t offset) {
+  CL_CHECK(clEnqueueWriteBuffer(queue_, b.get(), CL_TRUE, offset, bytes, src, 0, nullptr, nullptr));
+}
+
+void Context::read(const Buffer& b, void* dst, std::size_t bytes, std::size_t offset) {
+  CL_CHECK(clEnqueueReadBuffer(queue_, b.get(), CL_TRUE, offset, bytes, dst, 0, nullptr, nullptr));
+}
+
+void Context::fill_zero(const Buffer& b, std::size_t bytes) {
+  if (bytes == 0) bytes = b.size();
+  const cl_uint zero = 0;
+  if (bytes % 4 == 0) {
+    CL_CHECK(clEnqueueFillBuffer(queue_, b.get(), &zero, sizeof(zero), 0, bytes, 0, nullptr,
+                                 nullptr));
+  } else {
+    const unsigned char z = 0;
+    CL_CHECK(clEnqueueFillBuffer(queue_, b.get(), &z, 1, 0, bytes, 0, nullptr, nullptr));
+  }
+}
+
+void Context::launch(cl_kernel k, std::size_t global, std::size_t local, const char* stage) {
+  if (global == 0) return;
+  size_t g = global;
+  if (local > 0) g = (global + local - 1) / local * local;
+  size_t l = local;
+  CL_CHECK_STAGE(clEnqueueNDRangeKernel(queue_, k, 1, nullptr, &g, local > 0 ? &l : nullptr, 0,
+                                        nullptr, nullptr),
+                 stage);
+}
+
+void Context::finish() { CL_CHECK(clFinish(queue_)); }
+
+}  // namespace tof::cl

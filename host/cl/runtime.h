@@ -1,0 +1,174 @@
+// The only place that talks to the OpenCL API: platforms and devices, program
+// builds with an on-disk binary cache, buffers, kernel launches. Every call is
+// checked and a failure names the host file:line, the operation and the stage.
+#pragma once
+
+#define CL_TARGET_OPENCL_VERSION 120
+#include <CL/cl.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tof::cl {
+
+class ClError : public std::runtime_error {
+ public:
+  ClError(const std::string& what, cl_int code) : std::runtime_error(what), code_(code) {}
+  cl_int code() const { return code_; }
+
+ private:
+  cl_int code_;
+};
+
+const char* error_name(cl_int code);
+[[noreturn]] void fail(cl_int code, const char* op, const char* file, int line,
+                       const std::string& stage = "");
+
+#define CL_CHECK(call)                                                     \
+  do {                                                                     \
+    cl_int tof_cl_err_ = (call);                                           \
+    if (tof_cl_err_ != CL_SUCCESS) ::tof::cl::fail(tof_cl_err_, #call, __FILE__, __LINE__); \
+  } while (0)
+#define CL_CHECK_STAGE(call, stage)                                        \
+  do {                                                                     \
+    cl_int tof_cl_err_ = (call);                                           \
+    if (tof_cl_err_ != CL_SUCCESS)                                         \
+      ::tof::cl::fail(tof_cl_err_, #call, __FILE__, __LINE__, stage);      \
+  } while (0)
+
+struct DeviceInfo {
+  int index = 0;  // position in the flat list over all platforms
+  cl_platform_id platform = nullptr;
+  cl_device_id device = nullptr;
+  std::string platform_name, device_name, version, driver;
+  bool is_gpu = false;
+  std::uint64_t global_mem_bytes = 0, max_alloc_bytes = 0;
+  int compute_units = 0;
+  bool has_fp64 = false, has_int64_atomics = false;
+};
+
+// All devices of all platforms. Throws ClError with a hint on what to install
+// when there is no platform at all.
+std::vector<DeviceInfo> list_devices();
+
+// "" or "auto": the first GPU, else the first CPU device. "cpu", "gpu", or an
+// index from list_devices().
+DeviceInfo select_device(const std::string& spec);
+
+class Context;
+
+class Program {
+ public:
+  Program() = default;
+  Program(Program&&) noexcept;
+  Program& operator=(Program&&) noexcept;
+  Program(const Program&) = delete;
+  ~Program();
+  cl_kernel kernel(const std::string& name);  // created once, owned by the program
+  cl_program get() const { return program_; }
+  bool from_cache() const { return from_cache_; }
+  double build_seconds() const { return build_seconds_; }
+
+ private:
+  friend class Context;
+  cl_program program_ = nullptr;
+  std::vector<std::pair<std::string, cl_kernel>> kernels_;
+  bool from_cache_ = false;
+  double build_seconds_ = 0.0;
+};
+
+class Buffer {
+ public:
+  Buffer() = default;
+  Buffer(Buffer&&) noexcept;
+  Buffer& operator=(Buffer&&) noexcept;
+  Buffer(const Buffer&) = delete;
+  ~Buffer();
+  cl_mem get() const { return mem_; }
+  std::size_t size() const { return bytes_; }
+
+ private:
+  friend class Context;
+  cl_mem mem_ = nullptr;
+  std::size_t bytes_ = 0;
+};
+
+class Context {
+ public:
+  explicit Context(const DeviceInfo& device);
+  ~Context();
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+
+  const DeviceInfo& device() const { return device_; }
+  cl_context get() const { return context_; }
+  cl_command_queue queue() const { return queue_; }
+
+  // Builds kernels/<main_file> (e.g. "stages/trace.cl") from the embedded
+  // sources, or from `kernel_dir` when set (see set_kernel_dir). #include
+  // "x" is resolved in the source table and #line markers keep build logs
+  // pointing at the real .cl file. `options` are passed to clBuildProgram
+  // (-D defines). The binary is cached on disk keyed by sources, device and
+  // options. A failed build throws ClError with the build log.
+  Program build(const std::string& main_file, const std::vector<std::string>& options);
+
+  // Buffers. `host` may be null; then the buffer is zero-filled.
+  Buffer alloc(std::size_t bytes, const void* host = nullptr,
+               cl_mem_flags flags = CL_MEM_READ_WRITE);
+  template <class T>
+  Buffer upload(const std::vector<T>& v, cl_mem_flags flags = CL_MEM_READ_ONLY) {
+    return alloc(v.empty() ? sizeof(T) : v.size() * sizeof(T), v.empty() ? nullptr : v.data(),
+                 flags);
+  }
+  void write(const Buffer& b, const void* src, std::size_t bytes, std::size_t offset = 0);
+  void read(const Buffer& b, void* dst, std::size_t bytes, std::size_t offset = 0);
+  template <class T>
+  std::vector<T> download(const Buffer& b, std::size_t count) {
+    std::vector<T> v(count);
+    if (count) read(b, v.data(), count * sizeof(T));
+    return v;
+  }
+  void fill_zero(const Buffer& b, std::size_t bytes = 0);  // whole buffer when 0
+
+  // Launches a 1D kernel over `global` items (rounded up to a multiple of
+  // `local` when local > 0). Kernels must check their index against the real
+  // count. Does not wait.
+  void launch(cl_kernel k, std::size_t global, std::size_t local = 0, const char* stage = "");
+  void finish();
+
+ private:
+  DeviceInfo device_;
+  cl_context context_ = nullptr;
+  cl_command_queue queue_ = nullptr;
+};
+
+// Sets kernel arguments in order: Buffers, and trivially copyable values.
+namespace detail {
+inline void set_arg(cl_kernel k, cl_uint i, const Buffer& b, const char* stage) {
+  cl_mem m = b.get();
+  CL_CHECK_STAGE(clSetKernelArg(k, i, sizeof(cl_mem), &m), stage);
+}
+template <class T>
+void set_arg(cl_kernel k, cl_uint i, const T& v, const char* stage) {
+  CL_CHECK_STAGE(clSetKernelArg(k, i, sizeof(T), &v), stage);
+}
+}  // namespace detail
+template <class... Args>
+void set_args(cl_kernel k, const char* stage, const Args&... args) {
+  cl_uint i = 0;
+  (detail::set_arg(k, i++, args, stage), ...);
+}
+
+// Where program binaries are cached: $TOF_CACHE_DIR, else
+// $XDG_CACHE_HOME/toftracer, else ~/.cache/toftracer. Delete it to clear.
+std::string cache_dir();
+void set_kernel_dir(const std::string& dir);  // "" = embedded sources
+
+// The source table (kernels/**, Random123 headers), generated at build time.
+std::string load_source(const std::string& name);  // throws if absent
+
+}  // namespace tof::cl

@@ -1,0 +1,53 @@
+// Atomic output files: every film (EXR and text) is written to a uniquely
+// named temporary file in the destination folder and renamed over the target
+// only once it is complete, so a crash, a full disk or an exception never
+// leaves a truncated image or half a data file behind, and readers see either
+// the old file or the new one.
+#pragma once
+
+#include <cstdio>
+#include <functional>
+#include <string>
+
+namespace tof {
+
+// Checks, before a render starts, that `path` can be written: its folder
+// exists, is a folder, and a probe file can be created and removed there;
+// `path` itself must not be a folder. On false, *why (if given) says why.
+bool can_write_file(const std::string& path, std::string* why);
+
+// A temporary file next to `path`, opened for writing. commit() flushes,
+// fsyncs, closes and renames it over `path`; the destructor removes the
+// temporary file unless commit() succeeded. Not copyable.
+class AtomicFile {
+ public:
+  // Throws std::runtime_error("cannot write <path>: <reason>") if the
+  // temporary file cannot be created.
+  explicit AtomicFile(std::string path);
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  std::FILE* file() { return file_; }
+  const std::string& path() const { return path_; }
+  const std::string& temp_path() const { return temp_; }
+
+  // Closes the stdio stream but keeps the temporary file, for writers (like
+  // OpenEXR) that reopen it by name; commit() then only renames.
+  void close_stream();
+  // Throws std::runtime_error with the path and reason; the temporary file is
+  // removed on failure.
+  void commit();
+
+ private:
+  std::string path_, temp_;
+  std::FILE* file_ = nullptr;
+  bool committed_ = false;
+};
+
+// Writes `path` atomically with `body` filling the stream. If body throws or
+// any write fails, the temporary file is removed, `path` is left as it was,
+// and std::runtime_error (path and reason) is thrown.
+void write_file_atomic(const std::string& path, const std::function<void(std::FILE*)>& body);
+
+}  // namespace tof

@@ -1,0 +1,148 @@
+// The flattened scene: plain arrays ready for upload, plus the render settings
+// every flatten_<entity>.cpp derived from the parsed scene, and the feature
+// set that becomes -D build options.
+#pragma once
+
+#include "scene/scene.h"
+#include "shared/geometry.h"
+#include "shared/render_types.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tof {
+
+struct Float4 {
+  float x, y, z, w;
+};
+struct Float2 {
+  float x, y;
+};
+
+enum class RendererKind { Sampler, GroundTruth };
+enum class FilmKind { Image, Histogram, Signal, GroundTruth };
+enum class IntegratorKind { Direct, Path };
+
+struct FilterSettings {
+  std::string type = "box";
+  float xwidth = 0.5f, ywidth = 0.5f;
+  float alpha = 2.0f;  // gaussian
+  float b = 1.0f / 3.0f, c = 1.0f / 3.0f;  // mitchell
+  float tau = 3.0f;    // sinc
+};
+
+struct FilmSettings {
+  FilmKind kind = FilmKind::Image;
+  std::string type_name;  // as written ("histogram", "groundtruth", ...)
+  std::string filename;
+  SourceLoc filename_loc;
+  int xres = 640, yres = 480;
+  double cropwindow[4] = {0, 1, 0, 1};
+  // histogram
+  double minimum_l = 0.0, range_m = 1.0, binsize_m = 0.1;
+  // signal
+  std::vector<double> frequencies_hz, phases_rad;
+};
+
+struct SamplerSettings {
+  std::string type_name = "lowdiscrepancy";
+  tof_uint kind = SAMPLER_LOWDISCREPANCY;
+  int spp = 4;
+  int strata_x = 2, strata_y = 2;
+  std::vector<int> pixels;  // raster ids to sample, in raster order
+  bool subrange = false;
+};
+
+struct IntegratorSettings {
+  std::string type_name = "path";
+  IntegratorKind kind = IntegratorKind::Path;
+  bool tof = false;  // one of the time-of-flight integrators
+  int max_depth = 5;  // vertices at which light is sampled
+  double lambda_min_nm = 400.0, lambda_max_nm = 1000.0;
+  int rr_start_depth = 3;
+};
+
+struct CameraSettings {
+  tof_uint type = CAM_PERSPECTIVE;
+  std::string type_name = "perspective";
+  double fov_deg = 90.0;
+  double screen[4] = {0, 0, 0, 0};  // xmin xmax ymin ymax
+  double lens_radius = 0.0, focal_distance = 1e6;
+  glm::dmat4 camera_to_world{1.0};   // in the recentred world
+  glm::dvec3 position{0.0};         // original world position (recentring offset)
+};
+
+struct FeatureSet {
+  bool triangles = false, spheres = false, disks = false, cylinders = false;
+  bool area_lights = false, infinite_light = false;
+  int nbands = 16;
+  std::vector<std::string> defines() const;
+};
+
+struct SceneStats {
+  int shapes = 0, triangles = 0, vertices = 0, quadrics = 0, instances = 0;
+  int lights = 0, area_lights = 0, materials = 0, textures = 0;
+};
+
+struct FlatScene {
+  // geometry
+  std::vector<Float4> positions, normals;
+  std::vector<Float2> uvs;
+  std::vector<TriIndex> tris;
+  std::vector<Quadric> quadrics;
+  std::vector<SurfaceInfo> surfaces;
+  std::vector<BvhNode> nodes;
+  std::vector<tof_uint> prims;
+  // appearance
+  std::vector<Material> materials;
+  std::vector<float> spectra;  // band tables, nbands floats each
+  std::vector<Light> lights;
+  std::vector<float> light_cdf;
+  tof_uint infinite_light = TOF_NO_SPECTRUM;
+  double scene_radius = 1.0;
+  glm::dvec3 scene_center{0.0};
+  // settings
+  RendererKind renderer = RendererKind::Sampler;
+  std::string renderer_name = "sampler";
+  FilmSettings film;
+  SamplerSettings sampler;
+  IntegratorSettings integrator;
+  CameraSettings camera;
+  FilterSettings filter;
+  FeatureSet features;
+  SceneStats stats;
+  std::vector<std::string> warnings;
+  std::vector<std::string> material_summaries;  // for --check
+};
+
+struct FlattenOptions {
+  int spp_override = 0;          // --spp
+  std::string outfile_override;  // --outfile
+  int nbands = 16;
+};
+
+// Turns a parsed scene into flat arrays; throws SceneError at the offending
+// directive or parameter. Builds the BVH.
+FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts);
+
+// Internals shared by the flatten_<entity>.cpp files.
+namespace flatten_detail {
+struct Context {
+  const SceneDescription& scene;
+  const FlattenOptions& opts;
+  FlatScene& out;
+  glm::dvec3 origin_shift{0.0};  // subtracted from every world position (camera at 0)
+  tof_uint add_spectrum(const std::vector<double>& bands);
+  tof_uint add_spectrum(const SpectrumDesc& s, bool illuminant, double scale = 1.0);
+  tof_uint add_constant(double v);
+};
+void flatten_settings(Context& c);   // flatten_settings.cpp: film, sampler, integrator, renderer, filter
+void flatten_camera(Context& c);     // flatten_camera.cpp
+void flatten_materials(Context& c);  // flatten_materials.cpp
+void flatten_shapes(Context& c);     // flatten_shapes.cpp
+void flatten_lights(Context& c);     // flatten_lights.cpp
+std::string mat_summary(const MaterialEntity& m);
+}  // namespace flatten_detail
+
+}  // namespace tof

@@ -1,0 +1,281 @@
+// Film, sampler, integrator, renderer and pixel filter settings, with the
+// manual's parameter tables and defaults. Every bad value is a SceneError at
+// the parameter's place.
+#include "flatten/flat_scene.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+namespace tof::flatten_detail {
+namespace {
+
+[[noreturn]] void bad(const ParamSet& ps, const char* name, const SourceLoc& fallback,
+                      const std::string& msg) {
+  throw SceneError(ps.loc_of(name, fallback), msg);
+}
+
+const Entity& integrator_entity(const SceneDescription& s) {
+  if (!s.integrator.type.empty()) return s.integrator;
+  return s.surface_integrator;
+}
+
+// Film (manual 4.1):
+// | type    | name        | default    | unit | meaning                               |
+// | string  | filename    | output.txt | -    | output file (image: output.exr)       |
+// | integer | xresolution | 640        | px   |                                       |
+// | integer | yresolution | 480        | px   |                                       |
+// | float   | minimumL    | 0          | W/(sr m^2) | histogram: bins below are not written |
+// | float   | range       | 1          | m    | histogram: path lengths kept          |
+// | float   | binsize     | 0.1        | m    | histogram: bin width; 0 = raw records |
+// | float[] | frequencies | -          | Hz   | signal                                |
+// | float[] | phases      | -          | rad  | signal                                |
+void film(Context& c) {
+  const Entity& e = c.scene.film;
+  FilmSettings& f = c.out.film;
+  std::string type = e.type.empty() ? "image" : e.type;
+  f.type_name = type;
+  if (type == "image" || type == "rgb") f.kind = FilmKind::Image;
+  else if (type == "histogram") f.kind = FilmKind::Histogram;
+  else if (type == "signal") f.kind = FilmKind::Signal;
+  else if (type == "groundtruth") f.kind = FilmKind::GroundTruth;
+  else
+    throw SceneError(e.loc, fmt::format("film \"{}\" is not supported; supported: image, histogram, "
+                                        "signal, groundtruth", type));
+  const ParamSet& ps = e.params;
+  f.xres = ps.get_int("xresolution", 640);
+  f.yres = ps.get_int("yresolution", 480);
+  if (f.xres <= 0 || f.xres > 65536) bad(ps, "xresolution", e.loc, fmt::format("\"xresolution\" must be in 1..65536 (got {})", f.xres));
+  if (f.yres <= 0 || f.yres > 65536) bad(ps, "yresolution", e.loc, fmt::format("\"yresolution\" must be in 1..65536 (got {})", f.yres));
+  f.filename = ps.get_string("filename", f.kind == FilmKind::Image ? "output.exr" : "output.txt");
+  f.filename_loc = ps.loc_of("filename", e.loc);
+  auto crop = ps.get_floats("cropwindow");
+  if (!crop.empty()) {
+    if (crop.size() != 4) bad(ps, "cropwindow", e.loc, "\"cropwindow\" takes 4 values: x0 x1 y0 y1");
+    for (int i = 0; i < 4; ++i) f.cropwindow[i] = std::clamp(crop[i], 0.0, 1.0);
+    if (f.cropwindow[0] >= f.cropwindow[1] || f.cropwindow[2] >= f.cropwindow[3])
+      bad(ps, "cropwindow", e.loc, "\"cropwindow\" is empty");
+  }
+  if (f.kind == FilmKind::Image) {
+    // pbrt's image film options that change nothing here.
+    ps.get_bool("writefrequently", false);
+    ps.get_bool("premultiplyalpha", true);
+    ps.get_float("diagonal", 35.0);
+    ps.get_float("maxsampleluminance", INFINITY);
+    ps.get_float("scale", 1.0);
+  }
+  if (f.kind == FilmKind::Histogram) {
+    f.minimum_l = ps.has("minL") ? ps.get_float("minL", 0.0) : ps.get_float("minimumL", 0.0);
+    const char* range_name = ps.has("maxpathlength") ? "maxpathlength" : "range";
+    f.range_m = ps.get_float(range_name, 1.0);
+    f.binsize_m = ps.get_float("binsize", 0.1);
+    if (!(f.range_m > 0.0)) bad(ps, range_name, e.loc, fmt::format("\"{}\" must be > 0 (got {})", range_name, f.range_m));
+    if (f.binsize_m < 0.0) bad(ps, "binsize", e.loc, fmt::format("\"binsize\" must be >= 0 (got {})", f.binsize_m));
+    if (f.binsize_m > 0.0 && f.range_m / f.binsize_m > 1e8)
+      bad(ps, "binsize", e.loc, fmt::format("range / binsize = {:.3g} bins per pixel is more than 1e8", f.range_m / f.binsize_m));
+  }
+  if (f.kind == FilmKind::Signal) {
+    f.frequencies_hz = ps.get_floats("frequencies");
+    f.phases_rad = ps.get_floats("phases");
+    if (f.frequencies_hz.empty()) bad(ps, "frequencies", e.loc, "film \"signal\" needs a non-empty \"float frequencies\" list (Hz)");
+    if (f.phases_rad.empty()) bad(ps, "phases", e.loc, "film \"signal\" needs a non-empty \"float phases\" list (radians)");
+    for (double v : f.frequencies_hz)
+      if (!(v >= 0.0) || !std::isfinite(v)) bad(ps, "frequencies", e.loc, fmt::format("\"frequencies\" must be finite and >= 0 (got {})", v));
+    for (double v : f.phases_rad)
+      if (!std::isfinite(v)) bad(ps, "phases", e.loc, "\"phases\" must be finite");
+    f.range_m = ps.get_float("range", 1e30);
+  }
+  if (f.kind == FilmKind::GroundTruth) f.range_m = 1e30;
+  if (f.kind == FilmKind::Image) f.range_m = 1e30;
+  if (!c.opts.outfile_override.empty()) f.filename = c.opts.outfile_override;
+}
+
+// Sampler: pbrt-v2's samplers and the manual's subrange.
+// | type      | name         | default | meaning                            |
+// | integer   | pixelsamples | 4       | rays per pixel (all but stratified) |
+// | integer   | xsamples     | 2       | stratified                          |
+// | integer   | ysamples     | 2       | stratified                          |
+// | bool      | jitter       | true    | stratified                          |
+// | integer[] | xcoordinates | -       | subrange: pixels to sample          |
+// | integer[] | ycoordinates | -       | subrange                            |
+void sampler(Context& c) {
+  const Entity& e = c.scene.sampler;
+  SamplerSettings& s = c.out.sampler;
+  std::string type = e.type.empty() ? "lowdiscrepancy" : e.type;
+  s.type_name = type;
+  const ParamSet& ps = e.params;
+  if (type == "random") s.kind = SAMPLER_RANDOM;
+  else if (type == "stratified") s.kind = SAMPLER_STRATIFIED;
+  else if (type == "lowdiscrepancy" || type == "02sequence" || type == "zerotwosequence" || type == "sobol")
+    s.kind = SAMPLER_LOWDISCREPANCY;
+  else if (type == "halton") s.kind = SAMPLER_HALTON;
+  else if (type == "subrange") {
+    s.kind = SAMPLER_RANDOM;
+    s.subrange = true;
+  } else if (type == "bestcandidate" || type == "adaptive" || type == "maxmindist") {
+    s.kind = SAMPLER_LOWDISCREPANCY;
+    c.out.warnings.push_back(fmt::format("{}: warning: sampler \"{}\" is rendered with the (0,2)-sequence of \"lowdiscrepancy\"", e.loc.str(), type));
+    ps.get_int("minsamples", 0);
+    ps.get_int("maxsamples", 0);
+    ps.get_string("method", "");
+  } else {
+    throw SceneError(e.loc, fmt::format("sampler \"{}\" is not supported", type));
+  }
+  if (s.kind == SAMPLER_STRATIFIED) {
+    ps.get_bool("jitter", true);
+    s.strata_x = ps.get_int("xsamples", 2);
+    s.strata_y = ps.get_int("ysamples", 2);
+    if (s.strata_x <= 0) bad(ps, "xsamples", e.loc, "\"xsamples\" must be > 0");
+    if (s.strata_y <= 0) bad(ps, "ysamples", e.loc, "\"ysamples\" must be > 0");
+    s.spp = s.strata_x * s.strata_y;
+  } else {
+    s.spp = ps.get_int("pixelsamples", type == "subrange" ? 4 : (type == "random" ? 4 : 4));
+  }
+  if (s.spp <= 0) bad(ps, "pixelsamples", e.loc, fmt::format("\"pixelsamples\" must be > 0 (got {})", s.spp));
+  if (c.opts.spp_override > 0) s.spp = c.opts.spp_override;
+
+  const FilmSettings& f = c.out.film;
+  if (s.subrange) {
+    auto xs = ps.get_ints("xcoordinates"), ys = ps.get_ints("ycoordinates");
+    if (xs.size() != ys.size())
+      bad(ps, "ycoordinates", e.loc, fmt::format("\"xcoordinates\" has {} values but \"ycoordinates\" has {}; they must be equal", xs.size(), ys.size()));
+    if (xs.empty()) bad(ps, "xcoordinates", e.loc, "sampler \"subrange\" needs \"xcoordinates\" and \"ycoordinates\"");
+    std::set<int> ids;
+    for (size_t i = 0; i < xs.size(); ++i) {
+      if (xs[i] < 0 || xs[i] >= f.xres || ys[i] < 0 || ys[i] >= f.yres)
+        bad(ps, xs[i] < 0 || xs[i] >= f.xres ? "xcoordinates" : "ycoordinates", e.loc,
+            fmt::format("pixel ({}, {}) is outside the {}x{} image", xs[i], ys[i], f.xres, f.yres));
+      ids.insert(ys[i] * f.xres + xs[i]);
+    }
+    s.pixels.assign(ids.begin(), ids.end());  // raster order, each once
+  } else {
+    int x0 = static_cast<int>(std::ceil(f.xres * f.cropwindow[0]));
+    int x1 = static_cast<int>(std::ceil(f.xres * f.cropwindow[1]));
+    int y0 = static_cast<int>(std::ceil(f.yres * f.cropwindow[2]));
+    int y1 = static_cast<int>(std::ceil(f.yres * f.cropwindow[3]));
+    s.pixels.reserve(static_cast<size_t>(x1 - x0) * (y1 - y0));
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) s.pixels.push_back(y * f.xres + x);
+  }
+}
+
+// Integrators.
+// | type    | name      | default | meaning                                          |
+// | float   | lambdamin | 400     | nm, lower end of the band (time-of-flight ones)  |
+// | float   | lambdamax | 1000    | nm, upper end                                    |
+// | integer | maxdepth  | 5       | vertices at which light is sampled               |
+void integrator(Context& c) {
+  const Entity& e = integrator_entity(c.scene);
+  IntegratorSettings& it = c.out.integrator;
+  std::string type = e.type.empty() ? (c.scene.syntax >= 3 ? "path" : "directlighting") : e.type;
+  it.type_name = type;
+  const ParamSet& ps = e.params;
+  if (type == "tofpath" || type == "pathtof") {
+    it.kind = IntegratorKind::Path;
+    it.tof = true;
+  } else if (type == "tofdirect" || type == "directtof") {
+    it.kind = IntegratorKind::Direct;
+    it.tof = true;
+  } else if (type == "tofbipath" || type == "bdpttof") {
+    throw SceneError(e.loc, fmt::format("integrator \"{}\": tofbipath is not available yet; use \"tofpath\"", type));
+  } else if (type == "path") {
+    it.kind = IntegratorKind::Path;
+  } else if (type == "directlighting" || type == "whitted") {
+    it.kind = IntegratorKind::Direct;
+    if (type == "directlighting") ps.get_string("strategy", "all");
+    ps.get_int("samples", 1);
+  } else {
+    throw SceneError(e.loc, fmt::format("integrator \"{}\" is not supported; supported: tofpath, tofdirect, path, directlighting, whitted", type));
+  }
+  it.max_depth = ps.get_int("maxdepth", 5);
+  if (it.max_depth < 1 || it.max_depth > 1000)
+    bad(ps, "maxdepth", e.loc, fmt::format("\"maxdepth\" must be in 1..1000 (got {})", it.max_depth));
+  it.lambda_min_nm = ps.get_float("lambdamin", 400.0);
+  it.lambda_max_nm = ps.get_float("lambdamax", 1000.0);
+  if (!(it.lambda_min_nm > 0.0)) bad(ps, "lambdamin", e.loc, fmt::format("\"lambdamin\" must be > 0 nm (got {})", it.lambda_min_nm));
+  if (!(it.lambda_max_nm > it.lambda_min_nm))
+    bad(ps, "lambdamax", e.loc, fmt::format("\"lambdamax\" ({}) must be greater than \"lambdamin\" ({})", it.lambda_max_nm, it.lambda_min_nm));
+  if (c.scene.syntax >= 3) {
+    ps.get_float("rrthreshold", 1.0);
+    ps.get_string("lightsamplestrategy", "spatial");
+    ps.get_ints("pixelbounds");
+  }
+}
+
+// Renderer: "sampler" (histograms with multipath) or "groundtruth".
+void renderer(Context& c) {
+  const Entity& e = c.scene.renderer;
+  std::string type = e.type.empty() ? "sampler" : e.type;
+  c.out.renderer_name = type;
+  if (type == "sampler") c.out.renderer = RendererKind::Sampler;
+  else if (type == "groundtruth") c.out.renderer = RendererKind::GroundTruth;
+  else
+    throw SceneError(e.loc, fmt::format("renderer \"{}\" is not supported; supported: sampler, groundtruth", type));
+  if (c.out.film.kind == FilmKind::GroundTruth) c.out.renderer = RendererKind::GroundTruth;
+  // The ground-truth renderer averages into one (d, L) per pixel.
+  if (c.out.renderer == RendererKind::GroundTruth && c.out.film.kind == FilmKind::Histogram)
+    c.out.film.kind = FilmKind::GroundTruth;
+  if (c.out.renderer == RendererKind::GroundTruth && c.out.integrator.kind != IntegratorKind::Direct)
+    c.out.warnings.push_back(fmt::format("{}: warning: the groundtruth renderer is meant for \"tofdirect\"; with \"{}\" its d averages first hits but L holds all bounces",
+                                         e.loc.str(), c.out.integrator.type_name));
+  bool tof_film = c.out.film.kind != FilmKind::Image;
+  if (tof_film && !c.out.integrator.tof)
+    c.out.warnings.push_back(fmt::format("{}: warning: film \"{}\" with the steady-state integrator \"{}\": records carry path lengths all the same",
+                                         c.scene.film.loc.str(), c.out.film.type_name, c.out.integrator.type_name));
+}
+
+// PixelFilter: pbrt's filters. box (xwidth, ywidth 0.5), gaussian (2, alpha 2),
+// mitchell (2, B = C = 1/3), triangle (2), sinc (4, tau 3).
+void filter(Context& c) {
+  const Entity& e = c.scene.filter;
+  FilterSettings& f = c.out.filter;
+  std::string type = e.type.empty() ? "box" : e.type;
+  f.type = type;
+  const ParamSet& ps = e.params;
+  double def = 0.5;
+  if (type == "gaussian" || type == "mitchell" || type == "triangle") def = 2.0;
+  else if (type == "sinc") def = 4.0;
+  else if (type != "box")
+    throw SceneError(e.loc, fmt::format("pixel filter \"{}\" is not supported; supported: box, gaussian, mitchell, triangle, sinc", type));
+  f.xwidth = static_cast<float>(ps.get_float("xwidth", def));
+  f.ywidth = static_cast<float>(ps.get_float("ywidth", def));
+  if (!(f.xwidth > 0.0f)) bad(ps, "xwidth", e.loc, "\"xwidth\" must be > 0");
+  if (!(f.ywidth > 0.0f)) bad(ps, "ywidth", e.loc, "\"ywidth\" must be > 0");
+  if (f.xwidth > 16.0f || f.ywidth > 16.0f) bad(ps, "xwidth", e.loc, "filter widths above 16 pixels are not supported");
+  if (type == "gaussian") f.alpha = static_cast<float>(ps.get_float("alpha", 2.0));
+  if (type == "mitchell") {
+    f.b = static_cast<float>(ps.get_float("B", 1.0 / 3.0));
+    f.c = static_cast<float>(ps.get_float("C", 1.0 / 3.0));
+  }
+  if (type == "sinc") f.tau = static_cast<float>(ps.get_float("tau", 3.0));
+  if (c.out.film.kind != FilmKind::Image && type != "box")
+    c.out.warnings.push_back(fmt::format("{}: warning: time-of-flight films weight each pixel's own samples equally (a 0.5 box); PixelFilter \"{}\" applies to the image film only",
+                                         e.loc.str(), type));
+}
+
+}  // namespace
+
+void flatten_settings(Context& c) {
+  film(c);
+  sampler(c);
+  integrator(c);
+  renderer(c);
+  filter(c);
+  if (!c.scene.accelerator.type.empty()) {
+    // Any accelerator is rendered with the BVH; its parameters change nothing.
+    for (const auto& p : c.scene.accelerator.params.params()) p.looked_up = true;
+  }
+  if (!c.scene.volumes.empty() || !c.scene.media.empty()) {
+    const SourceLoc& loc = !c.scene.volumes.empty() ? c.scene.volumes.front().loc : c.scene.media.front().loc;
+    throw SceneError(loc, "volumes and participating media are not supported yet (Volume, MakeNamedMedium)");
+  }
+  if (!c.scene.volume_integrator.type.empty()) {
+    for (const auto& p : c.scene.volume_integrator.params.params()) p.looked_up = true;
+    c.out.warnings.push_back(fmt::format("{}: warning: VolumeIntegrator \"{}\" has no effect: the scene has no volumes",
+                                         c.scene.volume_integrator.loc.str(), c.scene.volume_integrator.type));
+  }
+}
+
+}  // namespace tof::flatten_detail

@@ -1,0 +1,404 @@
+// Spectral evaluation on the host: every SpectrumDesc becomes a
+// piecewise-linear function of wavelength (constant beyond its end knots),
+// which is integrated exactly over each band. Also the CIE 1931 band weights
+// and the XYZ <-> linear sRGB matrices. Tables live in spectrum_data.cpp.
+#include "flatten/spectrum.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <utility>
+
+namespace tof {
+
+namespace sd = spectrum_data;
+
+namespace {
+
+// A piecewise-linear function through (x[i], y[i]), x sorted ascending,
+// constant y.front() below x.front() and y.back() above x.back() (pbrt's
+// convention for sampled spectra). With clamp_negative the function is
+// max(0, f): pbrt-v2 clamps its RGB-upsampled spectra to non-negative values,
+// and clamping the continuous function keeps the band means exact.
+struct Pwl {
+  std::vector<double> x, y;
+  bool clamp_negative = false;
+
+  double eval(double l) const {
+    double v;
+    if (l <= x.front()) {
+      v = y.front();
+    } else if (l >= x.back()) {
+      v = y.back();
+    } else {
+      // first knot strictly greater than l; l lies in [x[i-1], x[i])
+      const std::size_t i =
+          static_cast<std::size_t>(std::upper_bound(x.begin(), x.end(), l) - x.begin());
+      const double x0 = x[i - 1], x1 = x[i];
+      const double t = x1 > x0 ? (l - x0) / (x1 - x0) : 0.0;
+      v = y[i - 1] + t * (y[i] - y[i - 1]);
+    }
+    return clamp_negative ? std::max(v, 0.0) : v;
+  }
+
+  // Area under the straight line from (a, ya) to (b, yb), a <= b, clipped at 0
+  // from below when clamping.
+  double segment_area(double a, double ya, double b, double yb) const {
+    const double len = b - a;
+    if (len <= 0.0) return 0.0;
+    if (!clamp_negative || (ya >= 0.0 && yb >= 0.0)) return 0.5 * (ya + yb) * len;
+    if (ya <= 0.0 && yb <= 0.0) return 0.0;
+    // One end positive: the positive part is a triangle up to the zero crossing.
+    const double pos = std::max(ya, yb);
+    const double frac = pos / (std::fabs(ya) + std::fabs(yb));
+    return 0.5 * pos * frac * len;
+  }
+
+  // Exact integral over [a, b] (a <= b).
+  double integral(double a, double b) const {
+    if (!(b > a)) return 0.0;
+    const double lo = x.front(), hi = x.back();
+    double sum = 0.0;
+    // constant part below the first knot
+    if (a < lo) {
+      const double e = std::min(b, lo);
+      sum += segment_area(a, y.front(), e, y.front());
+    }
+    // constant part above the last knot
+    if (b > hi) {
+      const double s = std::max(a, hi);
+      sum += segment_area(s, y.back(), b, y.back());
+    }
+    // linear segments inside [lo, hi]
+    const double ia = std::max(a, lo), ib = std::min(b, hi);
+    if (ib > ia) {
+      std::size_t i =
+          static_cast<std::size_t>(std::upper_bound(x.begin(), x.end(), ia) - x.begin());
+      if (i == 0) i = 1;
+      for (; i < x.size() && x[i - 1] < ib; ++i) {
+        const double x0 = x[i - 1], x1 = x[i];
+        if (!(x1 > x0)) continue;  // duplicate wavelength: a step, no area
+        const double s = std::max(ia, x0), e = std::min(ib, x1);
+        if (!(e > s)) continue;
+        const double slope = (y[i] - y[i - 1]) / (x1 - x0);
+        sum += segment_area(s, y[i - 1] + slope * (s - x0), e, y[i - 1] + slope * (e - x0));
+      }
+    }
+    return sum;
+  }
+};
+
+// A constant spectrum, for the degenerate cases.
+Pwl constant_pwl(double v) {
+  Pwl p;
+  p.x = {0.0};
+  p.y = {v};
+  return p;
+}
+
+// pbrt-v2's SampledSpectrum::FromRGB: the rgb triple is decomposed into white
+// plus at most one secondary and one primary basis spectrum (Smits 1999), then
+// scaled (0.94 for reflectance, 0.86445 for illuminants) and clamped at 0.
+// The basis tables cover 380..720 nm only; like every sampled spectrum in pbrt
+// they are extended as constants beyond that, so values past 720 nm (the whole
+// near infrared) are an extrapolation of the 720 nm value, not a measurement.
+Pwl rgb_pwl(glm::dvec3 rgb, SpectrumUse use) {
+  const bool refl = use == SpectrumUse::Reflectance;
+  const auto& T = refl ? sd::kSmitsRefl : sd::kSmitsIllum;
+  enum { White, Cyan, Magenta, Yellow, Red, Green, Blue };
+  double c[7] = {0, 0, 0, 0, 0, 0, 0};
+  const double r = rgb.x, g = rgb.y, b = rgb.z;
+  if (r <= g && r <= b) {
+    c[White] = r;
+    if (g <= b) {
+      c[Cyan] = g - r;
+      c[Blue] = b - g;
+    } else {
+      c[Cyan] = b - r;
+      c[Green] = g - b;
+    }
+  } else if (g <= r && g <= b) {
+    c[White] = g;
+    if (r <= b) {
+      c[Magenta] = r - g;
+      c[Blue] = b - r;
+    } else {
+      c[Magenta] = b - g;
+      c[Red] = r - b;
+    }
+  } else {
+    c[White] = b;
+    if (r <= g) {
+      c[Yellow] = r - b;
+      c[Green] = g - r;
+    } else {
+      c[Yellow] = g - b;
+      c[Red] = r - g;
+    }
+  }
+  const double scale = refl ? 0.94 : 0.86445;
+  Pwl p;
+  p.clamp_negative = true;
+  p.x.resize(sd::kSmitsCount);
+  p.y.assign(sd::kSmitsCount, 0.0);
+  for (int i = 0; i < sd::kSmitsCount; ++i) {
+    p.x[i] = sd::kSmitsLambdaMin +
+             (sd::kSmitsLambdaMax - sd::kSmitsLambdaMin) * i / (sd::kSmitsCount - 1);
+    double v = 0.0;
+    for (int k = 0; k < 7; ++k)
+      if (c[k] != 0.0) v += c[k] * T[k][i];
+    p.y[i] = v * scale;
+  }
+  return p;
+}
+
+// Blackbody as pbrt does it: evaluated at the CIE table's wavelengths
+// (360..830 nm, 1 nm) and then treated as a sampled spectrum (pbrt-v2
+// paramset.cpp AddBlackbodySpectrum: Blackbody(CIE_lambda, ...) then
+// Spectrum::FromSampled; pbrt-v3 the same with BlackbodyNormalized). It is
+// therefore linear between those samples and constant beyond 830 nm; we keep
+// that so that a scene renders the light pbrt would, and note that the flat
+// tail past 830 nm is pbrt's extrapolation, not Planck's law.
+Pwl blackbody_pwl(double T, double scale, bool v3_normalized) {
+  Pwl p;
+  p.x.resize(sd::kCieCount);
+  p.y.assign(sd::kCieCount, 0.0);
+  for (int i = 0; i < sd::kCieCount; ++i) p.x[i] = sd::kCieFirstNm + i;
+  if (!(T > 0.0)) return p;  // pbrt: non-positive temperature emits nothing
+  if (!v3_normalized) {
+    // pbrt-v2 core/spectrum.cpp Blackbody(): Planck's law relative to its
+    // value at 555 nm, with c2 = hc/k = 1.4388e7 nm K.
+    const double C2 = 1.4388e7;
+    const double norm = std::pow(555.0, 5.0) * (std::exp(C2 / (555.0 * T)) - 1.0);
+    for (int i = 0; i < sd::kCieCount; ++i) {
+      const double l = p.x[i];
+      p.y[i] = scale * norm / (std::pow(l, 5.0) * (std::exp(C2 / (l * T)) - 1.0));
+    }
+  } else {
+    // pbrt-v3 BlackbodyNormalized(): Planck's law divided by its value at the
+    // Wien peak lambda_max = b / T, b = 2.8977721e-3 m K (so the peak is 1).
+    const double c = 299792458.0, h = 6.62606957e-34, kb = 1.3806488e-23;
+    auto planck = [&](double lambda_nm) {
+      const double l = lambda_nm * 1e-9;
+      return (2.0 * h * c * c) / (std::pow(l, 5.0) * (std::exp((h * c) / (l * kb * T)) - 1.0));
+    };
+    const double peak = planck(2.8977721e-3 / T * 1e9);
+    for (int i = 0; i < sd::kCieCount; ++i) p.y[i] = scale * planck(p.x[i]) / peak;
+  }
+  return p;
+}
+
+Pwl interleaved_pwl(const double* lv, int n) {
+  Pwl p;
+  p.x.resize(n);
+  p.y.resize(n);
+  for (int i = 0; i < n; ++i) {
+    p.x[i] = lv[2 * i];
+    p.y[i] = lv[2 * i + 1];
+  }
+  return p;
+}
+
+const sd::NamedTable* find_named(const std::string& name) {
+  for (int i = 0; i < sd::kNamedSpectraCount; ++i)
+    if (name == sd::kNamedSpectra[i].name) return &sd::kNamedSpectra[i];
+  return nullptr;
+}
+
+[[noreturn]] void throw_unknown_named(const std::string& name, const SourceLoc& loc) {
+  std::string known;
+  for (const auto& n : named_spectrum_names()) {
+    if (!known.empty()) known += ", ";
+    known += n;
+  }
+  throw SceneError(loc, "unknown named spectrum \"" + name + "\"; known: " + known);
+}
+
+Pwl sampled_pwl(const SpectrumDesc& s) {
+  if (s.lambda_nm.size() != s.value.size())
+    throw SceneError(s.loc, "sampled spectrum has " + std::to_string(s.lambda_nm.size()) +
+                                " wavelengths but " + std::to_string(s.value.size()) +
+                                " values");
+  if (s.lambda_nm.empty()) throw SceneError(s.loc, "sampled spectrum has no samples");
+  std::vector<std::pair<double, double>> pairs(s.lambda_nm.size());
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    if (!std::isfinite(s.lambda_nm[i]) || !std::isfinite(s.value[i]))
+      throw SceneError(s.loc, "sampled spectrum has a non-finite wavelength or value");
+    pairs[i] = {s.lambda_nm[i], s.value[i]};
+  }
+  // The parser sorts, but a hand-made SpectrumDesc may not be; stable so that
+  // repeated wavelengths (a step) keep their written order.
+  std::stable_sort(pairs.begin(), pairs.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  Pwl p;
+  p.x.reserve(pairs.size());
+  p.y.reserve(pairs.size());
+  for (const auto& [l, v] : pairs) {
+    p.x.push_back(l);
+    p.y.push_back(v);
+  }
+  return p;
+}
+
+Pwl to_pwl(const SpectrumDesc& s, SpectrumUse use) {
+  switch (s.kind) {
+    case SpectrumDesc::Kind::RGB:
+      return rgb_pwl(s.rgb, use);
+    case SpectrumDesc::Kind::XYZ:
+      // pbrt-v2 SampledSpectrum::FromXYZ: XYZ -> linear sRGB -> FromRGB.
+      return rgb_pwl(xyz_to_linear_srgb(s.rgb), use);
+    case SpectrumDesc::Kind::Blackbody:
+      return blackbody_pwl(s.temperature_k, s.blackbody_scale, s.blackbody_normalized);
+    case SpectrumDesc::Kind::Sampled:
+      return sampled_pwl(s);
+    case SpectrumDesc::Kind::Named: {
+      const sd::NamedTable* t = find_named(s.name);
+      if (!t) throw_unknown_named(s.name, s.loc);
+      return interleaved_pwl(t->lambda_value, t->count);
+    }
+  }
+  return constant_pwl(0.0);
+}
+
+void check_range(double lmin, double lmax, int nbands) {
+  if (nbands < 1) throw std::invalid_argument("spectrum: nbands must be >= 1");
+  if (!(lmax > lmin) || !std::isfinite(lmin) || !std::isfinite(lmax))
+    throw std::invalid_argument("spectrum: need finite lambdamin < lambdamax");
+}
+
+// Band edges computed the same way everywhere: lmin + b * w.
+double band_edge(double lmin, double lmax, int nbands, int b) {
+  if (b == nbands) return lmax;  // exact upper edge, no rounding drift
+  return lmin + (lmax - lmin) * b / nbands;
+}
+
+struct CieTables {
+  Pwl x, y, z;
+  double y_integral = 0.0;
+};
+
+const CieTables& cie() {
+  static const CieTables t = [] {
+    CieTables c;
+    for (Pwl* p : {&c.x, &c.y, &c.z}) p->x.resize(sd::kCieCount);
+    for (int i = 0; i < sd::kCieCount; ++i) {
+      const double l = sd::kCieFirstNm + i;
+      c.x.x[i] = c.y.x[i] = c.z.x[i] = l;
+    }
+    c.x.y.assign(sd::kCieX, sd::kCieX + sd::kCieCount);
+    c.y.y.assign(sd::kCieY, sd::kCieY + sd::kCieCount);
+    c.z.y.assign(sd::kCieZ, sd::kCieZ + sd::kCieCount);
+    c.y_integral = c.y.integral(c.y.x.front(), c.y.x.back());
+    return c;
+  }();
+  return t;
+}
+
+// Integral of a colour matching function over [a, b]; the CIE functions are
+// zero outside their table (unlike spectra, they are not extended).
+double cmf_integral(const Pwl& f, double a, double b) {
+  const double s = std::max(a, f.x.front()), e = std::min(b, f.x.back());
+  return e > s ? f.integral(s, e) : 0.0;
+}
+
+}  // namespace
+
+std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double lmax_nm,
+                                   int nbands, SpectrumUse use) {
+  check_range(lmin_nm, lmax_nm, nbands);
+  const Pwl p = to_pwl(s, use);
+  std::vector<double> out(static_cast<std::size_t>(nbands));
+  for (int b = 0; b < nbands; ++b) {
+    const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
+    const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+    out[b] = p.integral(a, e) / (e - a);
+  }
+  return out;
+}
+
+double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use) {
+  check_range(lmin_nm, lmax_nm, 1);
+  return to_pwl(s, use).integral(lmin_nm, lmax_nm) / (lmax_nm - lmin_nm);
+}
+
+double spectrum_value(const SpectrumDesc& s, double lambda_nm, SpectrumUse use) {
+  return to_pwl(s, use).eval(lambda_nm);
+}
+
+const std::vector<std::string>& named_spectrum_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (int i = 0; i < sd::kNamedSpectraCount; ++i) n.emplace_back(sd::kNamedSpectra[i].name);
+    return n;
+  }();
+  return names;
+}
+
+bool is_named_spectrum(const std::string& name) { return find_named(name) != nullptr; }
+
+SpectrumDesc named_spectrum(const std::string& name, const SourceLoc& loc) {
+  const sd::NamedTable* t = find_named(name);
+  if (!t) throw_unknown_named(name, loc);
+  SpectrumDesc d;
+  d.kind = SpectrumDesc::Kind::Sampled;
+  d.name = name;
+  d.loc = loc;
+  for (int i = 0; i < t->count; ++i) {
+    d.lambda_nm.push_back(t->lambda_value[2 * i]);
+    d.value.push_back(t->lambda_value[2 * i + 1]);
+  }
+  return d;
+}
+
+namespace {
+SpectrumDesc copper_v2(const double* values) {
+  SpectrumDesc d;
+  d.kind = SpectrumDesc::Kind::Sampled;
+  d.lambda_nm.assign(sd::kCopperV2Lambda, sd::kCopperV2Lambda + sd::kCopperV2Count);
+  d.value.assign(values, values + sd::kCopperV2Count);
+  return d;
+}
+}  // namespace
+
+SpectrumDesc pbrt_v2_copper_eta() { return copper_v2(sd::kCopperV2Eta); }
+SpectrumDesc pbrt_v2_copper_k() { return copper_v2(sd::kCopperV2K); }
+
+double cie_y_integral() { return cie().y_integral; }
+
+std::vector<glm::dvec3> band_xyz_weights(double lmin_nm, double lmax_nm, int nbands) {
+  check_range(lmin_nm, lmax_nm, nbands);
+  const CieTables& c = cie();
+  std::vector<glm::dvec3> w(static_cast<std::size_t>(nbands));
+  for (int b = 0; b < nbands; ++b) {
+    const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
+    const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+    w[b] = glm::dvec3(cmf_integral(c.x, a, e), cmf_integral(c.y, a, e),
+                      cmf_integral(c.z, a, e)) /
+           c.y_integral;
+  }
+  return w;
+}
+
+glm::dvec3 bands_to_xyz(const std::vector<double>& bands, double lmin_nm, double lmax_nm) {
+  if (bands.empty()) return glm::dvec3(0.0);
+  const auto w = band_xyz_weights(lmin_nm, lmax_nm, static_cast<int>(bands.size()));
+  glm::dvec3 xyz(0.0);
+  for (std::size_t b = 0; b < bands.size(); ++b) xyz += bands[b] * w[b];
+  return xyz;
+}
+
+// pbrt-v2 core/spectrum.h XYZToRGB / RGBToXYZ (sRGB primaries, D65 white).
+glm::dvec3 xyz_to_linear_srgb(glm::dvec3 v) {
+  return {3.240479 * v.x - 1.537150 * v.y - 0.498535 * v.z,
+          -0.969256 * v.x + 1.875991 * v.y + 0.041556 * v.z,
+          0.055648 * v.x - 0.204043 * v.y + 1.057311 * v.z};
+}
+
+glm::dvec3 linear_srgb_to_xyz(glm::dvec3 c) {
+  return {0.412453 * c.x + 0.357580 * c.y + 0.180423 * c.z,
+          0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z,
+          0.019334 * c.x + 0.119193 * c.y + 0.950227 * c.z};
+}
+
+}  // namespace tof

@@ -1,0 +1,178 @@
+// toftracer [options] scene.pbrt — parse, flatten, render, write.
+// Exit codes: 0 success, 1 runtime failure (OpenCL, I/O), 2 bad input
+// (scene errors, bad options).
+#include "cl/runtime.h"
+#include "flatten/flat_scene.h"
+#include "render/render.h"
+#include "scene/scene.h"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <iostream>
+
+namespace {
+
+const char* film_kind_name(tof::FilmKind k) {
+  switch (k) {
+    case tof::FilmKind::Image: return "image";
+    case tof::FilmKind::Histogram: return "histogram";
+    case tof::FilmKind::Signal: return "signal";
+    case tof::FilmKind::GroundTruth: return "groundtruth";
+  }
+  return "?";
+}
+
+std::string param_list(const tof::Entity& e) {
+  std::string s;
+  for (const auto& p : e.params.params()) {
+    s += fmt::format(" \"{} {}\" [", tof::param_type_name(p.type), p.name);
+    bool first = true;
+    for (double v : p.numbers) {
+      s += fmt::format("{}{:g}", first ? "" : " ", v);
+      first = false;
+    }
+    for (const auto& v : p.strings) {
+      s += fmt::format("{}\"{}\"", first ? "" : " ", v);
+      first = false;
+    }
+    for (bool v : p.bools) {
+      s += fmt::format("{}{}", first ? "" : " ", v ? "true" : "false");
+      first = false;
+    }
+    s += "]";
+  }
+  return s;
+}
+
+void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
+  auto show = [](const char* what, const tof::Entity& e, const std::string& type) {
+    std::printf("%-11s %s%s\n", what, type.c_str(), param_list(e).c_str());
+  };
+  std::printf("scene       %s (pbrt-v%d syntax, %d file%s)\n", sd.top_file.c_str(), sd.syntax,
+              sd.file_count, sd.file_count == 1 ? "" : "s");
+  show("camera", sd.camera, fs.camera.type_name);
+  show("film", sd.film, fs.film.type_name);
+  show("sampler", sd.sampler, fs.sampler.type_name);
+  const tof::Entity& integ = sd.integrator.type.empty() ? sd.surface_integrator : sd.integrator;
+  show("integrator", integ, fs.integrator.type_name);
+  show("renderer", sd.renderer, fs.renderer_name);
+  if (!sd.filter.type.empty()) show("filter", sd.filter, sd.filter.type);
+  std::printf("output      %s film -> %s\n", film_kind_name(fs.film.kind), fs.film.filename.c_str());
+  std::printf("pixels      %zu sampled of %dx%d, %d samples each\n", fs.sampler.pixels.size(),
+              fs.film.xres, fs.film.yres, fs.sampler.spp);
+  std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
+              fs.integrator.lambda_max_nm, fs.features.nbands);
+  std::printf("shapes      %d (%d triangles, %d vertices, %d analytic quadrics, %d instances)\n",
+              fs.stats.shapes, fs.stats.triangles, fs.stats.vertices, fs.stats.quadrics,
+              fs.stats.instances);
+  int point = 0, other = 0;
+  for (const auto& l : sd.lights) (l.type == "point" ? point : other) += 1;
+  std::printf("lights      %d (%d point, %d other, %d area light shapes)\n", fs.stats.lights, point,
+              other, fs.stats.area_lights);
+  std::printf("materials   %d", fs.stats.materials);
+  for (const auto& m : fs.material_summaries) std::printf(" [%s]", m.c_str());
+  std::printf("\ntextures    %d\n", fs.stats.textures);
+  if (fs.film.kind == tof::FilmKind::Histogram)
+    std::printf("film memory %.1f MiB (pixels x range/binsize x 8 bytes)\n",
+                tof::histogram_film_bytes(fs) / 1048576.0);
+  std::printf("bvh         %zu nodes over %zu primitives\n", fs.nodes.size(), fs.prims.size());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
+  std::string scene_path, device, outfile, kernel_dir;
+  bool check = false, list = false, quiet = false, strict = false, version = false;
+  int spp = 0, nbands = 16;
+  std::uint32_t seed = 0;
+  std::size_t local_size = 0, capacity = 0;
+  app.add_option("scene", scene_path, "pbrt scene file (.pbrt or .pbrt.gz)");
+  app.add_flag("--check", check, "parse and validate the scene, print a summary, render nothing");
+  app.add_flag("--list-devices", list, "list OpenCL devices");
+  app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU)");
+  app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")->check(CLI::PositiveNumber);
+  app.add_option("--outfile", outfile, "output file (overrides the film's filename)");
+  app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
+  app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
+  app.add_flag("--strict", strict, "unused scene parameters are errors");
+  app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+  app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
+  app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
+  app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
+  app.add_flag("--version", version, "print the version");
+  app.footer(
+      "Kernel binaries are cached in $TOF_CACHE_DIR, else $XDG_CACHE_HOME/toftracer, else "
+      "~/.cache/toftracer; delete that folder to clear the cache.\nExit codes: 0 ok, 1 runtime "
+      "error, 2 bad scene or options.");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  if (version) {
+    std::printf("toftracer %s\n", TOF_VERSION);
+    return 0;
+  }
+  try {
+    if (!kernel_dir.empty()) tof::cl::set_kernel_dir(kernel_dir);
+    if (list) {
+      for (const auto& d : tof::cl::list_devices())
+        std::printf("%d: %s | %s | %s | %s | %.1f GiB%s\n", d.index, d.device_name.c_str(),
+                    d.platform_name.c_str(), d.is_gpu ? "GPU" : "CPU", d.version.c_str(),
+                    d.global_mem_bytes / 1073741824.0, d.has_fp64 ? " | fp64" : "");
+      if (scene_path.empty()) return 0;
+    }
+    if (scene_path.empty()) {
+      std::fprintf(stderr, "toftracer: error: no scene file given (see --help)\n");
+      return 2;
+    }
+    tof::ParseOptions po;
+    po.strict = strict;
+    tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
+    tof::FlattenOptions fo;
+    fo.spp_override = spp;
+    fo.outfile_override = outfile;
+    fo.nbands = nbands;
+    tof::FlatScene fs = tof::flatten_scene(sd, fo);
+    for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
+    for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
+    for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
+    if (check) {
+      print_summary(sd, fs);
+      return 0;
+    }
+    tof::RenderOptions ro;
+    ro.device = device;
+    ro.seed = seed;
+    ro.quiet = quiet;
+    ro.local_size = local_size;
+    ro.path_capacity = capacity;
+    tof::RenderStats st = tof::render_scene(fs, ro);
+    if (st.energy_total > 0.0 && st.energy_outside > 0.0)
+      std::fprintf(stderr,
+                   "toftracer: warning: %.3g%% of the energy came from paths of length >= range (%g m) and was dropped\n",
+                   100.0 * st.energy_outside / st.energy_total, fs.film.range_m);
+    if (!quiet)
+      std::fprintf(stderr,
+                   "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",
+                   st.seconds, st.build_seconds, st.device_name.c_str(),
+                   static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
+                   st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
+                   st.peak_rss_bytes / 1048576.0, fs.film.filename.c_str());
+    return 0;
+  } catch (const tof::SceneError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  } catch (const tof::cl::ClError& e) {
+    std::fprintf(stderr, "toftracer: OpenCL error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::string m = e.what();
+    std::fprintf(stderr, "%s%s\n", m.find(": error: ") == std::string::npos ? "toftracer: error: " : "", m.c_str());
+    return 1;
+  }
+}

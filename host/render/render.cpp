@@ -1,0 +1,453 @@
+// The stage loop. A render is a list of pixel tiles (contiguous in raster
+// order, sized so the film's accumulators fit the memory budget); each tile is
+// traced in batches of samples. A batch runs
+//   generate -> [intersect_closest -> shade -> intersect_shadow -> advance] x maxdepth
+//   -> <film>_accumulate
+// with no host synchronisation between stages: queue counts live on the
+// device and every stage is launched at capacity and returns past the count.
+// A finished tile is streamed to the output file, so peak memory stays bounded.
+#include "render/render.h"
+
+#include "cl/runtime.h"
+#include "film/atomic_file.h"
+#include "film/exr_writer.h"
+#include "flatten/spectrum.h"
+#include "shared/path_state.h"
+
+#include <fmt/format.h>
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <stdexcept>
+
+namespace tof {
+
+std::size_t peak_rss_bytes() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<std::size_t>(ru.ru_maxrss) * 1024u;
+}
+
+std::size_t available_memory_bytes() {
+  std::ifstream f("/proc/meminfo");
+  std::string key;
+  std::size_t kb = 0;
+  std::string unit;
+  while (f >> key >> kb >> unit)
+    if (key == "MemAvailable:") return kb * 1024u;
+  return std::size_t(4) << 30;
+}
+
+std::size_t histogram_film_bytes(const FlatScene& s) {
+  if (s.film.kind != FilmKind::Histogram || s.film.binsize_m <= 0.0) return 0;
+  double bins = std::ceil(s.film.range_m / s.film.binsize_m);
+  return static_cast<std::size_t>(double(s.sampler.pixels.size()) * bins * 8.0);
+}
+
+namespace {
+
+constexpr std::size_t kSize_float = 4, kSize_float2 = 8, kSize_float4 = 16;
+enum Mult { kONE, kBANDS, kRECORDS };
+struct FieldInfo {
+  const char* name;
+  std::size_t elem;
+  Mult mult;
+};
+#define TOF_FIELD_INFO(type, name, mult) FieldInfo{#name, kSize_##type, k##mult},
+const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_FIELD_INFO)};
+#undef TOF_FIELD_INFO
+
+void rowmajor34(const glm::dmat4& m, float* out) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) out[r * 4 + c] = static_cast<float>(m[c][r]);
+}
+
+struct FilterParamsHost {
+  tof_uint type;
+  float xwidth, ywidth;
+  float alpha, exp_x, exp_y;
+  float b, c;
+  float tau;
+  float pad[3];
+};
+
+class Progress {
+ public:
+  Progress(bool quiet, std::uint64_t total) : quiet_(quiet), total_(total) {}
+  void update(std::uint64_t done) {
+    if (quiet_ || total_ == 0) return;
+    int width = 40;
+    int fill = static_cast<int>(double(done) / double(total_) * width);
+    std::fprintf(stderr, "\rRendering: [%s%s] %3d%%", std::string(static_cast<size_t>(fill), '+').c_str(),
+                 std::string(static_cast<size_t>(width - fill), ' ').c_str(),
+                 static_cast<int>(100.0 * double(done) / double(total_)));
+    std::fflush(stderr);
+  }
+  void done() {
+    if (!quiet_ && total_ > 0) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool quiet_;
+  std::uint64_t total_;
+};
+
+std::string fmt_g(double v) { return fmt::format("{:.9g}", v); }
+
+}  // namespace
+
+RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
+  auto t_start = std::chrono::steady_clock::now();
+  RenderStats stats;
+  const FilmSettings& film = scene.film;
+  const int nb = scene.features.nbands;
+
+  // Check what can be checked before any work starts.
+  std::string why;
+  if (!can_write_file(film.filename, &why))
+    throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",
+                                         film.filename_loc.str(), film.filename, why));
+  const std::vector<int>& pixels = scene.sampler.pixels;
+  const std::size_t npix = pixels.size();
+  const std::uint32_t spp = static_cast<std::uint32_t>(scene.sampler.spp);
+  const bool hist_binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
+  const bool hist_raw = film.kind == FilmKind::Histogram && film.binsize_m == 0.0;
+  const std::uint32_t nbins =
+      hist_binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
+  stats.film_bytes = histogram_film_bytes(scene);
+
+  cl::DeviceInfo dev = cl::select_device(opts.device);
+  stats.device_name = dev.device_name;
+  cl::Context ctx(dev);
+  auto defines = scene.features.defines();
+  cl::Program prog = ctx.build("tof_program.cl", defines);
+  stats.build_seconds = prog.build_seconds();
+
+  const std::uint32_t rpp = 2u * static_cast<std::uint32_t>(scene.integrator.max_depth);
+  std::size_t per_path = 3 * 4;  // queues
+  for (const auto& f : kPathFields)
+    per_path += f.elem * (f.mult == kONE ? 1 : f.mult == kBANDS ? std::size_t(nb) : rpp);
+
+  std::size_t avail = available_memory_bytes();
+  std::size_t capacity = opts.path_capacity;
+  if (capacity == 0) {
+    capacity = dev.is_gpu ? (std::size_t(1) << 20) : (std::size_t(1) << 18);
+    std::size_t max_by_mem = std::max<std::size_t>(1024, std::min<std::size_t>(dev.max_alloc_bytes, avail / 4) / per_path);
+    capacity = std::min(capacity, max_by_mem);
+  }
+  // Accumulator bytes per pixel on the device (and once more on the host).
+  std::size_t acc_per_pixel = 8;
+  if (hist_binned) acc_per_pixel = std::size_t(nbins) * 8 + 8;
+  if (film.kind == FilmKind::Signal) acc_per_pixel = film.frequencies_hz.size() * film.phases_rad.size() * 8;
+  if (film.kind == FilmKind::GroundTruth) acc_per_pixel = 24;
+  if (film.kind == FilmKind::Image) acc_per_pixel = 40;
+  std::size_t budget = opts.memory_budget;
+  if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
+  std::size_t tile_pixels = std::max<std::size_t>(1, budget / (2 * acc_per_pixel));
+  if (film.kind == FilmKind::Image) {
+    // The image film gathers from neighbouring pixels: one tile, all pixels.
+    tile_pixels = npix;
+    capacity = std::max(capacity, npix);
+  }
+  tile_pixels = std::min({tile_pixels, npix, capacity});
+  if (tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
+  if (acc_per_pixel * tile_pixels * 2 > avail && film.kind != FilmKind::Image)
+    throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
+                                         acc_per_pixel * tile_pixels * 2 / 1048576.0, avail / 1048576.0));
+  const std::uint32_t spp_batch =
+      static_cast<std::uint32_t>(std::clamp<std::size_t>(capacity / tile_pixels, 1, spp));
+  capacity = tile_pixels * spp_batch;
+
+  // Scene buffers.
+  auto b_nodes = ctx.upload(scene.nodes);
+  auto b_prims = ctx.upload(scene.prims);
+  auto b_pos = ctx.upload(scene.positions);
+  auto b_nrm = ctx.upload(scene.normals);
+  auto b_uv = ctx.upload(scene.uvs);
+  auto b_tris = ctx.upload(scene.tris);
+  auto b_quad = ctx.upload(scene.quadrics);
+  auto b_surf = ctx.upload(scene.surfaces);
+  auto b_mat = ctx.upload(scene.materials);
+  auto b_spec = ctx.upload(scene.spectra);
+  auto b_lights = ctx.upload(scene.lights);
+  auto b_cdf = ctx.upload(scene.light_cdf);
+  auto b_params = ctx.alloc(sizeof(RenderParams), nullptr, CL_MEM_READ_ONLY);
+  auto b_pixels = ctx.alloc(tile_pixels * 4);
+  auto b_counters = ctx.alloc(Q_COUNT * 4);
+  auto b_qa = ctx.alloc(capacity * 4), b_qb = ctx.alloc(capacity * 4), b_qs = ctx.alloc(capacity * 4);
+  std::vector<cl::Buffer> state;
+  int idx_rec_len = -1, idx_rec_val = -1, idx_first = -1, idx_film_pos = -1, idx_radiance = -1;
+  for (const auto& f : kPathFields) {
+    std::size_t n = f.mult == kONE ? 1 : f.mult == kBANDS ? std::size_t(nb) : rpp;
+    std::string name = f.name;
+    int i = static_cast<int>(state.size());
+    if (name == "rec_len") idx_rec_len = i;
+    if (name == "rec_val") idx_rec_val = i;
+    if (name == "first_len") idx_first = i;
+    if (name == "film_pos") idx_film_pos = i;
+    if (name == "radiance") idx_radiance = i;
+    state.push_back(ctx.alloc(capacity * n * f.elem));
+  }
+
+  // Bind the common stage arguments.
+  const char* stage_names[] = {"generate", "intersect_closest", "shade", "intersect_shadow", "advance"};
+  cl_kernel stages[5];
+  for (int s = 0; s < 5; ++s) {
+    cl_kernel k = prog.kernel(stage_names[s]);
+    stages[s] = k;
+    cl::set_args(k, stage_names[s], b_params, b_nodes, b_prims, b_pos, b_nrm, b_uv, b_tris, b_quad,
+                 b_surf, b_mat, b_spec, b_lights, b_cdf, b_pixels, b_counters, b_qa, b_qb, b_qs);
+    cl_uint arg = 18;
+    for (auto& buf : state) {
+      cl_mem m = buf.get();
+      CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), stage_names[s]);
+    }
+  }
+
+  // Film accumulators on the device.
+  cl::Buffer b_acc, b_outside, b_freq, b_phase, b_filter, b_bandxyz;
+  cl_kernel reduce = nullptr;
+  const std::size_t nf = film.frequencies_hz.size(), nphase = film.phases_rad.size();
+  std::size_t acc_len = 0;  // doubles per tile
+  if (hist_binned) {
+    acc_len = tile_pixels * nbins;
+    b_acc = ctx.alloc(acc_len * 8);
+    b_outside = ctx.alloc(tile_pixels * 8);
+    reduce = prog.kernel("histogram_accumulate");
+    cl::set_args(reduce, "histogram_accumulate", b_params, state[idx_rec_len], state[idx_rec_val], b_acc,
+                 b_outside, static_cast<float>(film.binsize_m), nbins);
+  } else if (film.kind == FilmKind::Signal) {
+    acc_len = tile_pixels * nf * nphase;
+    b_acc = ctx.alloc(acc_len * 8);
+    b_freq = ctx.upload(film.frequencies_hz);
+    b_phase = ctx.upload(film.phases_rad);
+    reduce = prog.kernel("signal_accumulate");
+    cl::set_args(reduce, "signal_accumulate", b_params, state[idx_rec_len], state[idx_rec_val], b_freq,
+                 b_phase, static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), b_acc);
+  } else if (film.kind == FilmKind::GroundTruth) {
+    acc_len = tile_pixels * 3;
+    b_acc = ctx.alloc(acc_len * 8);
+    reduce = prog.kernel("groundtruth_accumulate");
+    cl::set_args(reduce, "groundtruth_accumulate", b_params, state[idx_rec_val], state[idx_first], b_acc);
+  } else if (film.kind == FilmKind::Image) {
+    acc_len = tile_pixels * 5;
+    b_acc = ctx.alloc(acc_len * 8);
+    FilterParamsHost fp{};
+    const FilterSettings& fs = scene.filter;
+    fp.type = fs.type == "gaussian" ? 1 : fs.type == "mitchell" ? 2 : fs.type == "triangle" ? 3 : fs.type == "sinc" ? 4 : 0;
+    fp.xwidth = fs.xwidth;
+    fp.ywidth = fs.ywidth;
+    fp.alpha = fs.alpha;
+    fp.exp_x = std::exp(-fs.alpha * fs.xwidth * fs.xwidth);
+    fp.exp_y = std::exp(-fs.alpha * fs.ywidth * fs.ywidth);
+    fp.b = fs.b;
+    fp.c = fs.c;
+    fp.tau = fs.tau;
+    b_filter = ctx.alloc(sizeof(fp), &fp, CL_MEM_READ_ONLY);
+    auto w = band_xyz_weights(scene.integrator.lambda_min_nm, scene.integrator.lambda_max_nm, nb);
+    std::vector<float> wf;
+    for (auto& v : w) {
+      wf.push_back(float(v.x));
+      wf.push_back(float(v.y));
+      wf.push_back(float(v.z));
+    }
+    b_bandxyz = ctx.upload(wf);
+    reduce = prog.kernel("image_accumulate");
+    cl::set_args(reduce, "image_accumulate", b_params, b_filter, state[idx_radiance], state[idx_film_pos],
+                 b_bandxyz, b_acc);
+  }
+
+  // Render parameters common to all batches.
+  RenderParams rp{};
+  rowmajor34(scene.camera.camera_to_world, rp.camera_to_world);
+  rp.screen_min[0] = float(scene.camera.screen[0]);
+  rp.screen_max[0] = float(scene.camera.screen[1]);
+  rp.screen_min[1] = float(scene.camera.screen[2]);
+  rp.screen_max[1] = float(scene.camera.screen[3]);
+  rp.lens_radius = float(scene.camera.lens_radius);
+  rp.focal_distance = float(scene.camera.focal_distance);
+  rp.tan_half_fov = float(std::tan(scene.camera.fov_deg * 0.5 * 3.14159265358979323846 / 180.0));
+  rp.camera_type = scene.camera.type;
+  rp.width = film.xres;
+  rp.height = film.yres;
+  rp.total_spp = spp;
+  rp.seed = opts.seed;
+  rp.sampler_type = scene.sampler.kind;
+  rp.strata_x = static_cast<tof_uint>(scene.sampler.strata_x);
+  rp.strata_y = static_cast<tof_uint>(scene.sampler.strata_y);
+  rp.max_depth = static_cast<tof_uint>(scene.integrator.max_depth);
+  rp.integrator = scene.integrator.kind == IntegratorKind::Direct ? INTEGRATOR_DIRECT : INTEGRATOR_PATH;
+  rp.num_lights = static_cast<tof_uint>(scene.lights.size());
+  rp.records_per_path = rpp;
+  rp.max_length_m = float(std::min(film.range_m, 3.0e38));
+  rp.rr_threshold = 1.0f;
+  rp.rr_start_depth = static_cast<tof_uint>(scene.integrator.rr_start_depth);
+  rp.scene_radius = float(scene.scene_radius);
+  rp.infinite_light = scene.infinite_light;
+
+  // Output.
+  std::unique_ptr<AtomicFile> out;
+  if (film.kind != FilmKind::Image) out = std::make_unique<AtomicFile>(film.filename);
+  std::vector<double> signal_all, image_all;
+  if (film.kind == FilmKind::Signal) signal_all.assign(std::size_t(film.xres) * film.yres * nf * nphase, 0.0);
+  std::vector<double> host_acc(acc_len), host_outside;
+
+  Progress progress(opts.quiet, std::uint64_t(npix) * spp);
+  std::uint64_t done = 0;
+  for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) {
+    std::size_t tp = std::min(tile_pixels, npix - t0);
+    std::vector<cl_uint> ids(pixels.begin() + static_cast<long>(t0), pixels.begin() + static_cast<long>(t0 + tp));
+    ctx.write(b_pixels, ids.data(), ids.size() * 4);
+    if (b_acc.get()) ctx.fill_zero(b_acc);
+    if (b_outside.get()) ctx.fill_zero(b_outside);
+    std::vector<std::vector<std::pair<float, float>>> raw(hist_raw ? tp : 0);
+    for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
+      std::uint32_t sb = std::min(spp_batch, spp - s0);
+      rp.pixel_count = static_cast<tof_uint>(tp);
+      rp.spp_batch = sb;
+      rp.sample_offset = s0;
+      rp.path_capacity = static_cast<tof_uint>(tp * sb);
+      ctx.write(b_params, &rp, sizeof(rp));
+      std::size_t n = tp * sb;
+      ctx.launch(stages[0], n, opts.local_size, "generate");
+      for (int d = 0; d < scene.integrator.max_depth; ++d) {
+        ctx.launch(stages[1], n, opts.local_size, "intersect_closest");
+        ctx.launch(stages[2], n, opts.local_size, "shade");
+        ctx.launch(stages[3], n, opts.local_size, "intersect_shadow");
+        ctx.launch(stages[4], 1, 0, "advance");
+      }
+      if (reduce) ctx.launch(reduce, tp, 0, "reduce");
+      ctx.finish();
+      cl_uint cnt[Q_COUNT];
+      ctx.read(b_counters, cnt, sizeof(cnt));
+      stats.rays += (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];
+      if (hist_raw) {
+        auto len = ctx.download<float>(state[idx_rec_len], n * rpp);
+        auto val = ctx.download<float>(state[idx_rec_val], n * rpp);
+        for (std::size_t p = 0; p < tp; ++p)
+          for (std::size_t s = 0; s < sb; ++s)
+            for (std::uint32_t k = 0; k < rpp; ++k) {
+              std::size_t r = (p * sb + s) * rpp + k;
+              if (val[r] == 0.0f) continue;
+              if (len[r] >= film.range_m) {
+                stats.energy_outside += val[r] / double(spp);
+                stats.energy_total += val[r] / double(spp);
+                continue;
+              }
+              raw[p].push_back({len[r], val[r]});
+            }
+      }
+      done += std::uint64_t(tp) * sb;
+      progress.update(done);
+    }
+    // The tile is complete: fold it into the output.
+    if (acc_len) ctx.read(b_acc, host_acc.data(), host_acc.size() * 8);
+    const double inv_spp = 1.0 / double(spp);
+    if (hist_binned) {
+      host_outside = ctx.download<double>(b_outside, tp);
+      std::FILE* f = out->file();
+      std::string line;
+      for (std::size_t p = 0; p < tp; ++p) {
+        int id = pixels[t0 + p];
+        line = fmt::format("# {} {}", id % film.xres, id / film.xres);
+        for (std::uint32_t b = 0; b < nbins; ++b) {
+          double v = host_acc[p * nbins + b] * inv_spp;
+          stats.energy_total += v;
+          if (v < film.minimum_l) continue;
+          line += ' ';
+          line += fmt_g(double(b) * film.binsize_m);
+          line += ' ';
+          line += fmt_g(v);
+        }
+        line += '\n';
+        stats.energy_outside += host_outside[p] * inv_spp;
+        stats.energy_total += host_outside[p] * inv_spp;
+        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
+      }
+    } else if (hist_raw) {
+      std::FILE* f = out->file();
+      for (std::size_t p = 0; p < tp; ++p) {
+        int id = pixels[t0 + p];
+        std::string line = fmt::format("# {} {}", id % film.xres, id / film.xres);
+        for (auto& [d, v] : raw[p]) {
+          stats.energy_total += v * inv_spp;
+          if (v * inv_spp < film.minimum_l) continue;
+          line += fmt::format(" {} {}", fmt_g(d), fmt_g(v * inv_spp));
+        }
+        line += '\n';
+        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
+      }
+    } else if (film.kind == FilmKind::Signal) {
+      for (std::size_t p = 0; p < tp; ++p) {
+        std::size_t id = static_cast<std::size_t>(pixels[t0 + p]);
+        for (std::size_t k = 0; k < nf * nphase; ++k)
+          signal_all[id * nf * nphase + k] = host_acc[p * nf * nphase + k] * inv_spp;
+      }
+    } else if (film.kind == FilmKind::GroundTruth) {
+      std::FILE* f = out->file();
+      for (std::size_t p = 0; p < tp; ++p) {
+        int id = pixels[t0 + p];
+        double hits = host_acc[p * 3 + 1];
+        double d = hits > 0 ? host_acc[p * 3 + 0] / hits : 0.0;
+        double L = host_acc[p * 3 + 2] * inv_spp;
+        if (hits == 0) L = 0.0;
+        std::string line = fmt::format("# {} {} {} {}\n", id % film.xres, id / film.xres, fmt_g(d), fmt_g(L));
+        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
+      }
+    } else if (film.kind == FilmKind::Image) {
+      image_all = host_acc;
+    }
+    stats.tiles += 1;
+  }
+  progress.done();
+
+  if (film.kind == FilmKind::Signal) {
+    std::FILE* f = out->file();
+    std::size_t per = nf * nphase;
+    std::string line;
+    for (std::size_t id = 0; id < std::size_t(film.xres) * film.yres; ++id) {
+      line.clear();
+      for (std::size_t k = 0; k < per; ++k) {
+        if (k) line += ' ';
+        line += fmt_g(signal_all[id * per + k]);
+      }
+      line += '\n';
+      if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
+    }
+  }
+  if (out) out->commit();
+  if (film.kind == FilmKind::Image) {
+    std::size_t w = std::size_t(film.xres), h = std::size_t(film.yres);
+    std::vector<ExrChannel> ch(4);
+    ch[0].name = "R";
+    ch[1].name = "G";
+    ch[2].name = "B";
+    ch[3].name = "L";
+    for (auto& c : ch) c.data.assign(w * h, 0.0f);
+    for (std::size_t p = 0; p < npix; ++p) {
+      std::size_t id = static_cast<std::size_t>(pixels[p]);
+      const double* a = &image_all[p * 5];
+      double wsum = a[4];
+      glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
+      glm::dvec3 rgb = xyz_to_linear_srgb(xyz);
+      ch[0].data[id] = float(rgb.x);
+      ch[1].data[id] = float(rgb.y);
+      ch[2].data[id] = float(rgb.z);
+      ch[3].data[id] = float(wsum != 0.0 ? a[3] / wsum : 0.0);
+      stats.energy_total += ch[3].data[id];
+    }
+    write_exr(film.filename, film.xres, film.yres, ch);
+  }
+  stats.samples = std::uint64_t(npix) * spp;
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  stats.peak_rss_bytes = peak_rss_bytes();
+  return stats;
+}
+
+}  // namespace tof

@@ -1,0 +1,41 @@
+// Runs a flattened scene through the wavefront stages and the film's
+// reduction, and writes the film's output file.
+#pragma once
+
+#include "flatten/flat_scene.h"
+
+#include <cstdint>
+#include <string>
+
+namespace tof {
+
+struct RenderOptions {
+  std::string device;           // "", "cpu", "gpu" or an index
+  std::uint32_t seed = 0;
+  bool quiet = false;
+  std::size_t path_capacity = 0;    // paths per batch; 0: chosen from the device
+  std::size_t memory_budget = 0;    // bytes for film tiles; 0: from available memory
+  std::size_t local_size = 0;       // work-group size; 0: the driver's choice
+};
+
+struct RenderStats {
+  double seconds = 0.0, build_seconds = 0.0;
+  std::uint64_t samples = 0, rays = 0;
+  std::size_t peak_rss_bytes = 0;
+  std::size_t film_bytes = 0;  // the manual's estimate: pixels * bins * 8
+  int tiles = 0;
+  double energy_total = 0.0, energy_outside = 0.0;  // histogram: outside = length >= range
+  std::string device_name;
+};
+
+// The manual's memory equation for the histogram film: pixels * (range /
+// binsize) * 8 bytes.
+std::size_t histogram_film_bytes(const FlatScene& scene);
+
+// Throws std::runtime_error (not writable, does not fit), tof::cl::ClError.
+RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts);
+
+std::size_t peak_rss_bytes();
+std::size_t available_memory_bytes();
+
+}  // namespace tof

@@ -1,0 +1,30 @@
+// The one argument list every stage kernel takes, so the host binds the same
+// buffers to every stage in the same order (host/render/wavefront.cpp).
+#ifndef TOF_ARGS_CL
+#define TOF_ARGS_CL
+#include "shared/geometry.h"
+#include "shared/render_types.h"
+#include "shared/path_state.h"
+
+#define TOF_PATH_PARAM(type, name, mult) , __global type* restrict name
+#define STAGE_PARAMS                                                                        \
+  __constant RenderParams *P, __global const BvhNode *nodes, __global const uint *prims,   \
+      __global const float4 *positions, __global const float4 *normals,                    \
+      __global const float2 *uvs, __global const TriIndex *tris,                           \
+      __global const Quadric *quadrics, __global const SurfaceInfo *surfaces,              \
+      __global const Material *materials, __global const float *spectra,                   \
+      __global const Light *lights, __global const float *light_cdf,                       \
+      __global const uint *pixel_list, __global volatile uint *counters,                   \
+      __global uint *queue_a, __global uint *queue_b, __global uint *shadow_queue          \
+      TOF_PATH_STATE(TOF_PATH_PARAM)
+
+#define SCENE_GEOM_INIT(g)    \
+  SceneGeom g;                \
+  g.nodes = nodes;            \
+  g.prims = prims;            \
+  g.positions = positions;    \
+  g.tris = tris;              \
+  g.quadrics = quadrics
+
+#define BAND(arr, b, i) arr[(b) * P->path_capacity + (i)]
+#endif

@@ -1,0 +1,184 @@
+// BSDFs: a material is a sum of lobes (Lambert/Oren-Nayar, Torrance-Sparrow
+// with a Blinn distribution, perfect specular reflection and transmission),
+// as pbrt-v2's matte, plastic, uber, mirror, glass, metal and substrate build
+// them. Directions are world space; n is the shading normal.
+#ifndef TOF_MATERIAL_CL
+#define TOF_MATERIAL_CL
+#include "common/sampling.cl"
+
+inline float band_mean_g(__global const float* spectra, uint off) {
+  if (off == TOF_NO_SPECTRUM) return 0.0f;
+  float s = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) s += spectra[off + b];
+  return s * (1.0f / TOF_NBANDS);
+}
+
+inline float fresnel_dielectric(float cos_i, float eta_i, float eta_t) {
+  cos_i = clamp(cos_i, -1.0f, 1.0f);
+  if (cos_i < 0.0f) {  // leaving the medium
+    float tmp = eta_i;
+    eta_i = eta_t;
+    eta_t = tmp;
+    cos_i = -cos_i;
+  }
+  float sin_t = eta_i / eta_t * sqrt(fmax(0.0f, 1.0f - cos_i * cos_i));
+  if (sin_t >= 1.0f) return 1.0f;
+  float cos_t = sqrt(fmax(0.0f, 1.0f - sin_t * sin_t));
+  float rpar = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
+  float rperp = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
+  return 0.5f * (rpar * rpar + rperp * rperp);
+}
+
+inline float fresnel_conductor(float cos_i, float eta, float k) {
+  float c2 = cos_i * cos_i;
+  float t = (eta * eta + k * k);
+  float tmp = t * c2;
+  float rpar2 = (tmp - (2.0f * eta * cos_i) + 1.0f) / (tmp + (2.0f * eta * cos_i) + 1.0f);
+  float tmp_f = t;
+  float rperp2 = (tmp_f - (2.0f * eta * cos_i) + c2) / (tmp_f + (2.0f * eta * cos_i) + c2);
+  return 0.5f * (rpar2 + rperp2);
+}
+
+typedef struct {
+  float w_d, w_g, w_r, w_t;  // lobe selection probabilities
+} LobeWeights;
+
+inline LobeWeights material_lobes(__global const Material* m, __global const float* spectra) {
+  LobeWeights w;
+  w.w_d = band_mean_g(spectra, m->kd);
+  w.w_g = band_mean_g(spectra, m->ks);
+  w.w_r = band_mean_g(spectra, m->kr);
+  w.w_t = band_mean_g(spectra, m->kt);
+  float s = w.w_d + w.w_g + w.w_r + w.w_t;
+  if (s > 0.0f) {
+    w.w_d /= s;
+    w.w_g /= s;
+    w.w_r /= s;
+    w.w_t /= s;
+  }
+  return w;
+}
+
+inline bool material_is_black(LobeWeights w) { return w.w_d + w.w_g + w.w_r + w.w_t <= 0.0f; }
+
+// Non-specular part: f(wo, wi) into f[], returns the mixture pdf of sampling wi.
+inline float bsdf_eval(__global const Material* m, __global const float* spectra, LobeWeights lw,
+                       float3 n, float3 wo, float3 wi, float* f) {
+  for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
+  float cos_o = dot(n, wo), cos_i = dot(n, wi);
+  if (cos_o * cos_i <= 0.0f) return 0.0f;  // reflection lobes only
+  if (cos_o < 0.0f) {
+    n = -n;
+    cos_o = -cos_o;
+    cos_i = -cos_i;
+  }
+  float pdf = 0.0f;
+  if (m->kd != TOF_NO_SPECTRUM && lw.w_d > 0.0f) {
+    float scale = TOF_INV_PI;
+    if (m->sigma_a != 1.0f || m->sigma_b != 0.0f) {
+      // Oren-Nayar, as pbrt-v2 OrenNayar::f.
+      float3 t, bt;
+      make_frame(n, &t, &bt);
+      float sin_i = sqrt(fmax(0.0f, 1.0f - cos_i * cos_i));
+      float sin_o = sqrt(fmax(0.0f, 1.0f - cos_o * cos_o));
+      float maxcos = 0.0f;
+      if (sin_i > 1e-4f && sin_o > 1e-4f) {
+        float2 pi = (float2)(dot(wi, t), dot(wi, bt)) / sin_i;
+        float2 po = (float2)(dot(wo, t), dot(wo, bt)) / sin_o;
+        maxcos = fmax(0.0f, pi.x * po.x + pi.y * po.y);
+      }
+      float sin_alpha, tan_beta;
+      if (cos_i > cos_o) {
+        sin_alpha = sin_o;
+        tan_beta = sin_i / cos_i;
+      } else {
+        sin_alpha = sin_i;
+        tan_beta = sin_o / cos_o;
+      }
+      scale *= m->sigma_a + m->sigma_b * maxcos * sin_alpha * tan_beta;
+    }
+    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += spectra[m->kd + b] * scale;
+    pdf += lw.w_d * cos_i * TOF_INV_PI;
+  }
+  if (m->ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
+    float3 wh = normalize(wo + wi);
+    float cos_h = fmax(dot(n, wh), 0.0f);
+    float oh = dot(wo, wh);
+    float e = m->exponent;
+    float D = (e + 2.0f) * (0.5f * TOF_INV_PI) * pow(cos_h, e);
+    float G = fmin(1.0f, fmin(2.0f * cos_h * cos_o / oh, 2.0f * cos_h * cos_i / oh));
+    float common = D * G / (4.0f * cos_o * cos_i);
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float F = 1.0f;
+      if (m->glossy_fresnel == MAT_FRESNEL_DIELECTRIC)
+        F = fresnel_dielectric(dot(wi, wh), 1.0f, m->eta);
+      else if (m->glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
+        F = fresnel_conductor(fabs(dot(wi, wh)), spectra[m->eta_spec + b], spectra[m->k_spec + b]);
+      f[b] += spectra[m->ks + b] * F * common;
+    }
+    pdf += lw.w_g * ((e + 1.0f) * pow(cos_h, e)) / (2.0f * TOF_PI * 4.0f * oh);
+  }
+  return pdf;
+}
+
+// Samples wi. weight[] receives f * |cos| / pdf. Returns false if the path
+// ends. *specular is set for the discrete lobes.
+inline bool bsdf_sample(__global const Material* m, __global const float* spectra, LobeWeights lw,
+                        float3 n, float3 wo, float4 u, float3* wi, float* weight, bool* specular,
+                        float* pdf_out) {
+  float3 nf = dot(n, wo) < 0.0f ? -n : n;  // normal on the side of wo
+  float cos_o = dot(nf, wo);
+  *specular = false;
+  float sel = u.z;
+  if (sel < lw.w_r) {  // perfect specular reflection
+    *wi = 2.0f * cos_o * nf - wo;
+    *specular = true;
+    float F = 1.0f;
+    if (m->specular_fresnel == MAT_FRESNEL_DIELECTRIC)
+      F = fresnel_dielectric(dot(n, wo), 1.0f, m->eta);
+    for (int b = 0; b < TOF_NBANDS; ++b) weight[b] = spectra[m->kr + b] * F / lw.w_r;
+    *pdf_out = 1.0f;
+    return true;
+  }
+  sel -= lw.w_r;
+  if (sel < lw.w_t) {  // perfect specular transmission
+    bool entering = dot(n, wo) > 0.0f;
+    float ei = entering ? 1.0f : m->eta, et = entering ? m->eta : 1.0f;
+    float F = 0.0f;
+    if (m->specular_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric(dot(n, wo), 1.0f, m->eta);
+    float eta = ei / et;
+    float sin2_t = eta * eta * fmax(0.0f, 1.0f - cos_o * cos_o);
+    if (sin2_t >= 1.0f) return false;  // total internal reflection: the Kr lobe covers it
+    float cos_t = sqrt(1.0f - sin2_t);
+    *wi = -eta * wo + (eta * cos_o - cos_t) * nf;
+    *specular = true;
+    for (int b = 0; b < TOF_NBANDS; ++b)
+      weight[b] = spectra[m->kt + b] * (1.0f - F) * (eta * eta) / lw.w_t;
+    *pdf_out = 1.0f;
+    return true;
+  }
+  sel -= lw.w_t;
+  float3 t, bt;
+  make_frame(nf, &t, &bt);
+  if (sel < lw.w_d) {
+    float3 l = cosine_hemisphere((float2)(u.x, u.y));
+    *wi = l.x * t + l.y * bt + l.z * nf;
+  } else {
+    float e = m->exponent;
+    float cos_h = pow(u.x, 1.0f / (e + 1.0f));
+    float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
+    float phi = 2.0f * TOF_PI * u.y;
+    float3 wh = sin_h * cos(phi) * t + sin_h * sin(phi) * bt + cos_h * nf;
+    if (dot(wo, wh) < 0.0f) wh = -wh;
+    *wi = 2.0f * dot(wo, wh) * wh - wo;
+  }
+  float f[TOF_NBANDS];
+  // Mixture pdf over the non-specular lobes, scaled by their share.
+  float pdf = bsdf_eval(m, spectra, lw, n, wo, *wi, f);
+  if (pdf <= 0.0f) return false;
+  float cos_i = fabs(dot(n, *wi));
+  for (int b = 0; b < TOF_NBANDS; ++b) weight[b] = f[b] * cos_i / pdf;
+  *pdf_out = pdf;
+  return true;
+}
+#endif

@@ -1,0 +1,173 @@
+// Reduction kernels: one work-item per pixel of the batch owns that pixel's
+// accumulators, so sums need no atomics and their order is fixed (the path's
+// sample index, then the record slot): results are reproducible bit for bit.
+// Accumulators are double where the device has fp64.
+#include "shared/render_types.h"
+
+#ifdef TOF_HAS_FP64
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double acc_t;
+#else
+typedef float acc_t;
+#endif
+
+#define TOF_C_M_PER_S 299792458.0
+
+// Histogram: bin floor(length / binsize); records at or past nbins*binsize
+// are counted in out_of_range (energy) instead.
+__kernel void histogram_accumulate(__constant RenderParams* P, __global const float* rec_len,
+                                   __global const float* rec_val, __global acc_t* hist,
+                                   __global acc_t* out_of_range, float binsize, uint nbins) {
+  uint lp = get_global_id(0);
+  if (lp >= P->pixel_count) return;
+  __global acc_t* h = hist + (ulong)lp * nbins;
+  acc_t outside = 0;
+  uint rpp = P->records_per_path;
+  for (uint s = 0; s < P->spp_batch; ++s) {
+    ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
+    for (uint k = 0; k < rpp; ++k) {
+      float v = rec_val[base + k];
+      if (v == 0.0f) continue;
+      float len = rec_len[base + k];
+      // floor in double: a length of exactly i*binsize lands in bin i.
+      long bin = (long)floor((acc_t)len / (acc_t)binsize);
+      if (bin >= 0 && bin < (long)nbins)
+        h[bin] += (acc_t)v;
+      else
+        outside += (acc_t)v;
+    }
+  }
+  out_of_range[lp] += outside;
+}
+
+// Continuous-wave correlation: sum of L * cos(2 pi f d / c + phase) per
+// (frequency, phase), frequency-major.
+__kernel void signal_accumulate(__constant RenderParams* P, __global const float* rec_len,
+                                __global const float* rec_val, __global const acc_t* freqs,
+                                __global const acc_t* phases, uint nfreq, uint nphase,
+                                __global acc_t* signal) {
+  uint lp = get_global_id(0);
+  if (lp >= P->pixel_count) return;
+  __global acc_t* out = signal + (ulong)lp * nfreq * nphase;
+  uint rpp = P->records_per_path;
+  for (uint s = 0; s < P->spp_batch; ++s) {
+    ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
+    for (uint k = 0; k < rpp; ++k) {
+      float v = rec_val[base + k];
+      if (v == 0.0f) continue;
+      acc_t len = rec_len[base + k];
+      for (uint f = 0; f < nfreq; ++f) {
+        acc_t w = 2.0 * M_PI * freqs[f] * len / TOF_C_M_PER_S;
+        for (uint p = 0; p < nphase; ++p) out[f * nphase + p] += (acc_t)v * cos(w + phases[p]);
+      }
+    }
+  }
+}
+
+// Ground truth: per pixel, sum of first-hit lengths over the samples that hit,
+// their count, and the radiance. acc = [sum_len, hits, sum_L] per pixel.
+__kernel void groundtruth_accumulate(__constant RenderParams* P, __global const float* rec_val,
+                                     __global const float* first_len, __global acc_t* acc) {
+  uint lp = get_global_id(0);
+  if (lp >= P->pixel_count) return;
+  uint rpp = P->records_per_path;
+  acc_t sum_len = 0, hits = 0, sum_l = 0;
+  for (uint s = 0; s < P->spp_batch; ++s) {
+    ulong path = (ulong)lp * P->spp_batch + s;
+    float fl = first_len[path];
+    if (fl >= 0.0f) {
+      sum_len += fl;
+      hits += 1;
+    }
+    for (uint k = 0; k < rpp; ++k) sum_l += rec_val[path * rpp + k];
+  }
+  acc[lp * 3 + 0] += sum_len;
+  acc[lp * 3 + 1] += hits;
+  acc[lp * 3 + 2] += sum_l;
+}
+
+// Image film: each pixel gathers the samples of the pixels around it, weighted
+// by the reconstruction filter (pbrt's filters, evaluated in film space).
+// acc = [X, Y, Z, L, weight] per pixel. The batch covers the whole image.
+typedef struct {
+  uint type;  // 0 box, 1 gaussian, 2 mitchell, 3 triangle, 4 sinc
+  float xwidth, ywidth;
+  float alpha, exp_x, exp_y;  // gaussian
+  float b, c;                 // mitchell
+  float tau;                  // sinc
+  float pad[3];
+} FilterParams;
+
+inline float mitchell_1d(float x, float B, float C) {
+  x = fabs(2.0f * x);
+  if (x > 1.0f)
+    return ((-B - 6 * C) * x * x * x + (6 * B + 30 * C) * x * x + (-12 * B - 48 * C) * x +
+            (8 * B + 24 * C)) * (1.0f / 6.0f);
+  return ((12 - 9 * B - 6 * C) * x * x * x + (-18 + 12 * B + 6 * C) * x * x + (6 - 2 * B)) *
+         (1.0f / 6.0f);
+}
+inline float sinc_1d(float x, float tau) {
+  x = fabs(x);
+  if (x < 1e-5f) return 1.0f;
+  if (x > 1.0f) return 0.0f;
+  x *= M_PI_F;
+  float s = sin(x * tau) / (x * tau);
+  float l = sin(x) / x;
+  return s * l;
+}
+inline float filter_eval(__constant FilterParams* F, float dx, float dy) {
+  if (fabs(dx) > F->xwidth || fabs(dy) > F->ywidth) return 0.0f;
+  switch (F->type) {
+    case 1:
+      return fmax(0.0f, exp(-F->alpha * dx * dx) - F->exp_x) *
+             fmax(0.0f, exp(-F->alpha * dy * dy) - F->exp_y);
+    case 2:
+      return mitchell_1d(dx / F->xwidth, F->b, F->c) * mitchell_1d(dy / F->ywidth, F->b, F->c);
+    case 3:
+      return fmax(0.0f, F->xwidth - fabs(dx)) * fmax(0.0f, F->ywidth - fabs(dy));
+    case 4:
+      return sinc_1d(dx / F->xwidth, F->tau) * sinc_1d(dy / F->ywidth, F->tau);
+    default:
+      return 1.0f;
+  }
+}
+
+__kernel void image_accumulate(__constant RenderParams* P, __constant FilterParams* F,
+                               __global const float* radiance, __global const float2* film_pos,
+                               __global const float* band_xyz, __global acc_t* acc) {
+  uint pix = get_global_id(0);
+  if (pix >= P->pixel_count) return;
+  int w = P->width, hgt = P->height;
+  int x = (int)(pix % (uint)w), y = (int)(pix / (uint)w);
+  float cx = (float)x + 0.5f, cy = (float)y + 0.5f;
+  int rx = (int)ceil(F->xwidth - 0.5f), ry = (int)ceil(F->ywidth - 0.5f);
+  acc_t X = 0, Y = 0, Z = 0, L = 0, W = 0;
+  for (int ny = max(0, y - ry); ny <= min(hgt - 1, y + ry); ++ny)
+    for (int nx = max(0, x - rx); nx <= min(w - 1, x + rx); ++nx) {
+      uint q = (uint)(ny * w + nx);
+      for (uint s = 0; s < P->spp_batch; ++s) {
+        uint path = q * P->spp_batch + s;
+        float2 fp = film_pos[path];
+        float wt = filter_eval(F, fp.x - cx, fp.y - cy);
+        if (wt == 0.0f) continue;
+        float px = 0, py = 0, pz = 0, pl = 0;
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          float r = radiance[b * P->path_capacity + path];
+          px += r * band_xyz[3 * b + 0];
+          py += r * band_xyz[3 * b + 1];
+          pz += r * band_xyz[3 * b + 2];
+          pl += r;
+        }
+        X += wt * px;
+        Y += wt * py;
+        Z += wt * pz;
+        L += wt * pl * (1.0f / TOF_NBANDS);
+        W += wt;
+      }
+    }
+  acc[pix * 5 + 0] += X;
+  acc[pix * 5 + 1] += Y;
+  acc[pix * 5 + 2] += Z;
+  acc[pix * 5 + 3] += L;
+  acc[pix * 5 + 4] += W;
+}

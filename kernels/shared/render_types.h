@@ -1,0 +1,109 @@
+// Structs shared by the host and the kernels for one render: the per-render
+// constants, materials, lights. Spectra are TOF_NBANDS band means over
+// [lambda_min, lambda_max] stored in one float table; structs hold offsets.
+#ifndef TOF_RENDER_TYPES_H
+#define TOF_RENDER_TYPES_H
+#include "shared/compat.h"
+
+#define TOF_NO_SPECTRUM 0xFFFFFFFFu
+
+// Camera kinds.
+#define CAM_PERSPECTIVE 0u
+#define CAM_ORTHOGRAPHIC 1u
+
+// Sampler kinds (the first two dimensions of every pixel sample; the rest are
+// Philox random numbers).
+#define SAMPLER_RANDOM 0u
+#define SAMPLER_STRATIFIED 1u
+#define SAMPLER_LOWDISCREPANCY 2u  // scrambled (0,2)-sequence; also "sobol"
+#define SAMPLER_HALTON 3u
+
+// Integrator kinds.
+#define INTEGRATOR_DIRECT 0u  // tofdirect, directlighting: light sampled at the first hit only
+#define INTEGRATOR_PATH 1u    // tofpath, path
+
+// Per-render constants, one __constant block.
+typedef struct TOF_ALIGN(16) {
+  float camera_to_world[12];  // row-major 3x4, world recentred on the camera
+  float screen_min[2];        // screen window
+  float screen_max[2];
+  float lens_radius, focal_distance;
+  float tan_half_fov;  // perspective: tan(fov/2) along the shorter image axis
+  tof_uint camera_type;
+
+  tof_int width, height;     // film resolution (after crop: the full resolution)
+  tof_uint pixel_count;      // pixels in this batch
+  tof_uint spp_batch;        // samples per pixel in this batch
+
+  tof_uint sample_offset;    // index of the batch's first sample within its pixel
+  tof_uint total_spp;        // samples per pixel over the whole render
+  tof_uint seed;
+  tof_uint sampler_type;
+
+  tof_uint strata_x, strata_y;  // stratified sampler
+  tof_uint max_depth;           // vertices at which light is sampled
+  tof_uint integrator;
+
+  tof_uint num_lights;
+  tof_uint records_per_path;
+  float max_length_m;        // paths longer than this cannot contribute (ToF films)
+  float rr_threshold;        // Russian roulette starts below this throughput
+
+  tof_uint rr_start_depth;
+  tof_uint path_capacity;    // paths in this batch = pixel_count * spp_batch
+  float scene_radius;        // for distant and infinite lights
+  tof_uint pad0;
+
+  float scene_center[3];
+  tof_uint infinite_light;   // index of the infinite light, or TOF_NO_SPECTRUM
+} RenderParams;
+
+// Materials are sums of lobes; absent lobes have TOF_NO_SPECTRUM.
+#define MAT_FRESNEL_NONE 0u
+#define MAT_FRESNEL_DIELECTRIC 1u
+#define MAT_FRESNEL_CONDUCTOR 2u
+typedef struct TOF_ALIGN(16) {
+  tof_uint kd;          // Lambertian (Oren-Nayar when sigma > 0)
+  tof_uint ks;          // glossy Torrance-Sparrow with a Blinn distribution
+  tof_uint kr;          // perfect specular reflection
+  tof_uint kt;          // perfect specular transmission
+  tof_uint eta_spec;    // conductor eta (bands), glossy lobe
+  tof_uint k_spec;      // conductor k (bands), glossy lobe
+  tof_uint glossy_fresnel;
+  tof_uint specular_fresnel;  // for kr/kt: dielectric (eta) or none
+  float sigma_a, sigma_b;     // Oren-Nayar A and B
+  float exponent;             // Blinn exponent (1 / roughness)
+  float eta;                  // dielectric index
+  float opacity;              // uber: probability of a surface event
+  tof_uint pad[3];
+} Material;
+
+#define LIGHT_POINT 0u
+#define LIGHT_SPOT 1u
+#define LIGHT_DISTANT 2u
+#define LIGHT_AREA 3u
+#define LIGHT_INFINITE 4u
+#define LIGHT_TWOSIDED 1u
+typedef struct TOF_ALIGN(16) {
+  tof_uint type;
+  tof_uint spectrum;  // intensity (point, spot), radiance (area, distant, infinite)
+  tof_uint prim;      // area: primitive reference
+  tof_uint flags;
+  float pos[3];       // point, spot
+  float cos_total;    // spot
+  float dir[3];       // spot, distant: the direction light travels
+  float cos_falloff;  // spot
+  float area;         // area lights: surface area (world)
+  float power;        // selection weight
+  float pad[2];
+} Light;
+
+// Counters and queue slots on the device.
+#define Q_RAYS_A 0
+#define Q_RAYS_B 1
+#define Q_SHADOW 2
+#define Q_DEPTH 3
+#define Q_TOTAL_LO 4  // rays traced so far (64 bits in two words)
+#define Q_TOTAL_HI 5
+#define Q_COUNT 8
+#endif

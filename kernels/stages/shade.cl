@@ -1,0 +1,154 @@
+// Consumes: the ray queue of this depth with its hits.
+// Produces: an emission record (slot 2*depth) when an emitter is seen directly
+// or through specular bounces; one shadow ray per light sample (shadow queue);
+// the continued path in the other ray queue. Russian roulette keeps the
+// estimate unbiased; paths whose length reaches max_length_m end, since no
+// film bin can take them.
+#include "common/args.cl"
+#include "common/interaction.cl"
+#include "common/light.cl"
+#include "common/material.cl"
+#include "common/ray_offset.cl"
+
+inline void add_emission(__constant RenderParams* P, __global float* throughput,
+                         __global float* radiance, __global float* rec_len,
+                         __global float* rec_val, __global const float* spectra, uint spec_off,
+                         float scale, uint i, uint depth, float length_m) {
+  float sum = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    float c = BAND(throughput, b, i) * spectra[spec_off + b] * scale;
+    BAND(radiance, b, i) += c;
+    sum += c;
+  }
+  uint slot = i * P->records_per_path + 2u * depth;
+  rec_len[slot] = length_m;
+  rec_val[slot] = sum * (1.0f / TOF_NBANDS);
+}
+
+__kernel void shade(STAGE_PARAMS) {
+  uint depth = counters[Q_DEPTH];
+  bool odd = (depth & 1u) != 0;
+  uint n = counters[odd ? Q_RAYS_B : Q_RAYS_A];
+  uint j = get_global_id(0);
+  if (j >= n) return;
+  uint i = (odd ? queue_b : queue_a)[j];
+  __global uint* qout = odd ? queue_a : queue_b;
+  uint qout_counter = odd ? Q_RAYS_A : Q_RAYS_B;
+
+  float4 h = hit[i];
+  float4 o4 = ray_o[i], d4 = ray_d[i];
+  float3 d = d4.xyz;
+  float path_len = o4.w;
+  bool specular = d4.w > 0.5f;
+
+  if (h.x < 0.0f) {  // escaped: only an infinite light is left to see
+    if (P->infinite_light != TOF_NO_SPECTRUM && specular)
+      add_emission(P, throughput, radiance, rec_len, rec_val, spectra,
+                   lights[P->infinite_light].spectrum, 1.0f, i, depth, path_len);
+    return;
+  }
+  Interaction it = interaction_at(positions, normals, tris, quadrics, surfaces, o4.xyz, d, h);
+  path_len += h.x;
+  if (path_len >= P->max_length_m) return;
+  SurfaceInfo sf = surfaces[it.surface];
+  float3 wo = -d;
+
+  if (sf.area_light >= 0 && specular) {
+    __global const Light* L = &lights[sf.area_light];
+    float c = dot(it.ng, wo);
+    if (c > 0.0f || (L->flags & LIGHT_TWOSIDED))
+      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 1.0f, i, depth,
+                   path_len);
+  }
+
+  ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
+                        i % P->spp_batch;
+  Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
+  __global const Material* m = &materials[sf.material];
+
+  // uber's opacity: with probability 1 - opacity the surface is not there.
+  if (m->opacity < 1.0f) {
+    float4 uo = rng_next4(&rng);
+    if (uo.x >= m->opacity) {
+      if (depth + 1u >= P->max_depth) return;
+      float3 org = offset_ray_origin(it.p, it.ng, d);
+      ray_o[i] = (float4)(org, path_len);
+      ray_d[i] = (float4)(d, d4.w);
+      uint slot = atomic_inc(&counters[qout_counter]);
+      qout[slot] = i;
+      return;
+    }
+  }
+
+  LobeWeights lw = material_lobes(m, spectra);
+  if (material_is_black(lw)) return;
+  bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
+
+  float4 ul = rng_next4(&rng);
+  if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
+    LightSample ls;
+    if (light_sample(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces,
+                     P->scene_radius, it.p, ul, &ls)) {
+      if (depth == 0u) first_len[i] = path_len + ls.seg_len;
+      float total_len = path_len + ls.seg_len;
+      float f[TOF_NBANDS];
+      bsdf_eval(m, spectra, lw, it.ns, wo, ls.wi, f);
+      float cos_i = fabs(dot(it.ns, ls.wi));
+      float w = cos_i * ls.factor;
+      float sum = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        float c = BAND(throughput, b, i) * f[b] * spectra[ls.spectrum + b] * w;
+        BAND(shadow_l, b, i) = c;
+        sum += c;
+      }
+      if (sum > 0.0f && total_len < P->max_length_m) {
+        float3 org = offset_ray_origin(it.p, it.ng, ls.wi);
+        float3 to = ls.point - org;
+        shadow_o[i] = (float4)(org, total_len);
+        // Area-light points lie on geometry: stop just short of them.
+        shadow_d[i] = (float4)(to, 1.0f - 1e-4f);
+        uint slot = atomic_inc(&counters[Q_SHADOW]);
+        shadow_queue[slot] = i;
+      }
+    } else if (depth == 0u) {
+      first_len[i] = path_len;
+    }
+  } else if (depth == 0u) {
+    first_len[i] = path_len;
+  }
+
+  // Continue the path.
+  if (depth + 1u >= P->max_depth) return;
+  float4 ub = rng_next4(&rng);
+  float3 wi;
+  float weight[TOF_NBANDS];
+  bool spec = false;
+  float pdf = 0.0f;
+  if (P->integrator == INTEGRATOR_DIRECT) {
+    // Direct lighting follows only the specular lobes (pbrt-v2 directlighting).
+    if (lw.w_r + lw.w_t <= 0.0f) return;
+    float s = lw.w_r + lw.w_t;
+    lw.w_r /= s;
+    lw.w_t /= s;
+    lw.w_d = 0.0f;
+    lw.w_g = 0.0f;
+  }
+  if (!bsdf_sample(m, spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return;
+  float tmax = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    float t = BAND(throughput, b, i) * weight[b];
+    BAND(throughput, b, i) = t;
+    tmax = fmax(tmax, t);
+  }
+  if (!(tmax > 0.0f)) return;
+  if (depth + 1u >= P->rr_start_depth) {
+    float q = fmin(1.0f, tmax);
+    if (ub.w >= q) return;
+    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) /= q;
+  }
+  float3 org = offset_ray_origin(it.p, it.ng, wi);
+  ray_o[i] = (float4)(org, path_len);
+  ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
+  uint slot = atomic_inc(&counters[qout_counter]);
+  qout[slot] = i;
+}

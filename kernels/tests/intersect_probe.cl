@@ -1,0 +1,105 @@
+// Test kernels for the geometry core (tests/intersect_test.cpp and
+// bench/rays_bench.cpp): trace a buffer of rays through bvh_intersect_closest
+// or bvh_occluded, spawn secondary rays with offset_ray_origin, and report the
+// device's sizeof/offsetof of the shared structs.
+#include "shared/geometry.h"
+#include "common/bvh.cl"
+#include "common/ray_offset.cl"
+
+#define PROBE_SCENE_ARGS                                                           \
+  __global const BvhNode *nodes, __global const uint *prims,                       \
+      __global const float4 *positions, __global const TriIndex *tris,             \
+      __global const Quadric *quadrics
+#define PROBE_SCENE_INIT                                                           \
+  SceneGeom g;                                                                     \
+  g.nodes = nodes;                                                                 \
+  g.prims = prims;                                                                 \
+  g.positions = positions;                                                         \
+  g.tris = tris;                                                                   \
+  g.quadrics = quadrics
+
+#define PROBE_NO_HIT 0xFFFFFFFFu
+
+// Consumes: rays as (origin.xyz, tmin) and (direction.xyz, tmax).
+// Produces: mode 0 (closest): the Hit, prim = PROBE_NO_HIT on a miss;
+//           mode 1 (any hit): prim = 1 when occluded, 0 otherwise.
+__kernel void intersect_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+                              __global const float4 *ray_d, uint mode, __global Hit *out,
+                              uint count) {
+  uint i = get_global_id(0);
+  if (i >= count) return;
+  PROBE_SCENE_INIT;
+  float4 o = ray_o[i], d = ray_d[i];
+  Hit h;
+  h.t = INFINITY;
+  h.prim = PROBE_NO_HIT;
+  h.u = h.v = 0.0f;
+  if (mode == 0) {
+    bvh_intersect_closest(&g, o.xyz, d.xyz, o.w, d.w, &h);
+  } else {
+    h.prim = bvh_occluded(&g, o.xyz, d.xyz, o.w, d.w) ? 1u : 0u;
+  }
+  out[i] = h;
+}
+
+// Consumes: primary rays (as above) and a direction w per ray.
+// Produces: the primary hit, the hit of the ray spawned from it along w with
+// origin offset_ray_origin(p, n_g, w) and tmin = 0, and that origin.
+__kernel void spawn_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+                          __global const float4 *ray_d, __global const float4 *spawn_w,
+                          __global Hit *first, __global Hit *second, __global float4 *origin,
+                          uint count) {
+  uint i = get_global_id(0);
+  if (i >= count) return;
+  PROBE_SCENE_INIT;
+  float4 o = ray_o[i], d = ray_d[i];
+  Hit h1, h2;
+  h1.t = h2.t = INFINITY;
+  h1.prim = h2.prim = PROBE_NO_HIT;
+  h1.u = h1.v = h2.u = h2.v = 0.0f;
+  origin[i] = (float4)(0.0f);
+  if (bvh_intersect_closest(&g, o.xyz, d.xyz, o.w, d.w, &h1)) {
+    float3 p, ng;
+    bvh_hit_surface(&g, o.xyz, d.xyz, &h1, &p, &ng);
+    float3 w = spawn_w[i].xyz;
+    float3 o2 = offset_ray_origin(p, ng, w);
+    origin[i] = (float4)(o2, 0.0f);
+    bvh_intersect_closest(&g, o2, w, 0.0f, INFINITY, &h2);
+  }
+  first[i] = h1;
+  second[i] = h2;
+}
+
+// Produces: out[0] = number of entries, then sizeof/offsetof as listed in
+// tests/intersect_test.cpp (kLayoutNames).
+__kernel void layout_probe(__global uint *out) {
+  if (get_global_id(0) != 0) return;
+  uint k = 1;
+  out[k++] = sizeof(BvhNode);
+  out[k++] = __builtin_offsetof(BvhNode, lo);
+  out[k++] = __builtin_offsetof(BvhNode, left_first);
+  out[k++] = __builtin_offsetof(BvhNode, hi);
+  out[k++] = __builtin_offsetof(BvhNode, count);
+  out[k++] = sizeof(TriIndex);
+  out[k++] = __builtin_offsetof(TriIndex, v);
+  out[k++] = __builtin_offsetof(TriIndex, surface);
+  out[k++] = sizeof(Quadric);
+  out[k++] = __builtin_offsetof(Quadric, object_to_world);
+  out[k++] = __builtin_offsetof(Quadric, world_to_object);
+  out[k++] = __builtin_offsetof(Quadric, radius);
+  out[k++] = __builtin_offsetof(Quadric, zmin);
+  out[k++] = __builtin_offsetof(Quadric, zmax);
+  out[k++] = __builtin_offsetof(Quadric, phimax);
+  out[k++] = __builtin_offsetof(Quadric, inner_radius);
+  out[k++] = __builtin_offsetof(Quadric, surface);
+  out[k++] = sizeof(SurfaceInfo);
+  out[k++] = __builtin_offsetof(SurfaceInfo, material);
+  out[k++] = __builtin_offsetof(SurfaceInfo, area_light);
+  out[k++] = __builtin_offsetof(SurfaceInfo, flags);
+  out[k++] = sizeof(Hit);
+  out[k++] = __builtin_offsetof(Hit, t);
+  out[k++] = __builtin_offsetof(Hit, prim);
+  out[k++] = __builtin_offsetof(Hit, u);
+  out[k++] = __builtin_offsetof(Hit, v);
+  out[0] = k - 1;
+}

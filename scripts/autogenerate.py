@@ -1,0 +1,556 @@
+#!/usr/bin/env python3
+"""Batch data generation (the original's autogenerate.py, manual sections 4.2 and 5.2).
+
+    autogenerate.py -n NAME -r ROOT [-p] [--jobs N] [--dry-run]
+
+reads the template <ROOT>/<NAME>.pbrt, whose ``#`` header gives, in order:
+the number of steps n; the start and end value of <var> (varied linearly over
+the n steps, both ends included); the wavelength range; the histogram pixels'
+x- and y-coordinates (``//`` starts a comment). For every step it writes two
+scenes, renders them with toftracer and post-processes the results:
+
+* a histogram job: the template's commented blocks ``#Renderer "sampler"``,
+  ``#Film "histogram"``, ``#SurfaceIntegrator "tofpath"`` (with -p) or
+  ``"tofbipath"`` (without), and ``#Sampler "subrange"`` are uncommented;
+  output histograms/output/<NAME>_<n>.txt, plotted into histograms/images/;
+* an image job: ``#Film "image"``, ``#SurfaceIntegrator "path"`` and
+  ``#Sampler "lowdiscrepancy"``; output images/output/<NAME>_<n>.exr,
+  converted with exrtotiff to images/images/<NAME>_<n>.tiff.
+
+A block is a run of commented directive lines ending with a line starting
+``#---``; blocks are found by directive and plugin name, not by position.
+The variables <lambdamin> <lambdamax> <xsub> <ysub> <file> <var> are
+substituted (<file> is the job's output path without extension).
+
+Geometry: relative ``Include``/``Import`` paths of the template are resolved
+against ROOT (so ``Include "geometry/room.pbrt"`` means <ROOT>/geometry/room.pbrt,
+as in the manual) and written into the generated scenes as absolute paths;
+nothing is copied. Files those includes include in turn are resolved by
+toftracer itself.
+
+Folder hierarchy, under <ROOT>/<NAME>/: <NAME>_template.pbrt (a copy of the
+template), images/{scenes,output,images}/, histograms/{scenes,output}/,
+histograms/<NAME>_template.pbrt, histograms/images/{jpeg,figures}/.
+
+Executables: --toftracer / --exrtotiff, else $TOF_BINARY / $TOF_EXRTOTIFF,
+else PATH, else <ROOT>/bin/ (the manual's layout).
+
+Exit codes: 0 ok; 1 a render, conversion or plot failed (the scene and the
+child's stderr are shown); 2 bad arguments, template or missing executable.
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import tofdata  # noqa: E402
+
+# Directives that take a plugin name; only these start a block.
+_DIRECTIVES = {
+    "Accelerator", "AreaLightSource", "Camera", "Film", "Integrator", "LightSource",
+    "MakeNamedMaterial", "MakeNamedMedium", "Material", "PixelFilter", "Renderer",
+    "Sampler", "Shape", "SurfaceIntegrator", "Texture", "VolumeIntegrator", "Volume",
+}
+_BLOCK_START = re.compile(r'^\s*#\s*([A-Z][A-Za-z]*)\s+"([^"]*)"')
+_BLOCK_END = re.compile(r"^\s*#---")
+_VARIABLE = re.compile(r"<([A-Za-z_][A-Za-z0-9_]*)>")
+_INCLUDE = re.compile(r'\b(Include|Import)(\s+)"([^"]*)"')
+
+VARIABLES = ("lambdamax", "lambdamin", "xsub", "ysub", "file", "var")
+
+
+class BatchError(Exception):
+    """A problem with the arguments or the template (exit code 2)."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """A commented directive block of the template: lines [first, last]; last is '#---'."""
+
+    directive: str
+    plugin: str
+    first: int  # 0-based line index of the directive line
+    last: int   # 0-based line index of the '#---' line
+
+    @property
+    def key(self) -> Tuple[str, str]:
+        return (self.directive, self.plugin)
+
+    def __str__(self) -> str:
+        return f'{self.directive} "{self.plugin}" (line {self.first + 1})'
+
+
+def find_blocks(lines: Sequence[str], name: str = "<template>") -> Dict[Tuple[str, str], Block]:
+    """Finds the commented directive blocks; errors on unterminated or duplicate ones."""
+    blocks: Dict[Tuple[str, str], Block] = {}
+    i = 0
+    while i < len(lines):
+        m = _BLOCK_START.match(lines[i])
+        if not m or m.group(1) not in _DIRECTIVES:
+            i += 1
+            continue
+        j = i + 1
+        while j < len(lines) and not _BLOCK_END.match(lines[j]):
+            s = lines[j].strip()
+            if s and not s.startswith("#"):
+                raise BatchError(f'{name}:{i + 1}: block {m.group(1)} "{m.group(2)}" is not '
+                                 f"terminated by a '#---' line before line {j + 1}")
+            j += 1
+        if j == len(lines):
+            raise BatchError(f'{name}:{i + 1}: block {m.group(1)} "{m.group(2)}" is not '
+                             "terminated by a '#---' line")
+        b = Block(m.group(1), m.group(2), i, j)
+        if b.key in blocks:
+            raise BatchError(f"{name}:{i + 1}: block {b.directive} \"{b.plugin}\" appears twice "
+                             f"(first at line {blocks[b.key].first + 1})")
+        blocks[b.key] = b
+        i = j + 1
+    return blocks
+
+
+def histogram_blocks(path_tracing: bool) -> List[Tuple[str, str]]:
+    """Blocks uncommented for a histogram job (-p: tofpath, else tofbipath)."""
+    return [("Renderer", "sampler"), ("Film", "histogram"),
+            ("SurfaceIntegrator", "tofpath" if path_tracing else "tofbipath"),
+            ("Sampler", "subrange")]
+
+
+IMAGE_BLOCKS: List[Tuple[str, str]] = [("Film", "image"), ("SurfaceIntegrator", "path"),
+                                       ("Sampler", "lowdiscrepancy")]
+
+
+def _uncomment(line: str) -> str:
+    return re.sub(r"^(\s*)#", r"\1", line, count=1)
+
+
+def _is_active(line: str) -> bool:
+    s = line.strip()
+    return bool(s) and not s.startswith("#")
+
+
+def make_scene(lines: Sequence[str], blocks: Dict[Tuple[str, str], Block],
+               wanted: Sequence[Tuple[str, str]], values: Dict[str, str], root: Path,
+               name: str = "<template>", banner: str = "") -> str:
+    """Builds one scene: uncomments ``wanted`` blocks, substitutes, absolutises includes."""
+    missing = [k for k in wanted if k not in blocks]
+    if missing:
+        have = ", ".join(f'{d} "{p}"' for d, p in blocks) or "none"
+        raise BatchError(f"{name}: the template has no commented block "
+                         + ", ".join(f'#{d} "{p}"' for d, p in missing)
+                         + f" (terminated by '#---'); blocks found: {have}")
+    out = list(lines)
+    for key in wanted:
+        b = blocks[key]
+        for i in range(b.first, b.last):  # the '#---' line stays a comment
+            out[i] = _uncomment(out[i])
+    for i, line in enumerate(out):
+        line = _VARIABLE.sub(lambda m: values.get(m.group(1), m.group(0)), line)
+        if _is_active(line):
+            left = [m.group(0) for m in _VARIABLE.finditer(line) if m.group(1) not in values]
+            if left:
+                raise BatchError(f"{name}:{i + 1}: unknown template variable {left[0]} "
+                                 f"(known: {', '.join('<%s>' % v for v in VARIABLES)})")
+            line = _INCLUDE.sub(lambda m: _absolute_include(m, root, name, i + 1), line)
+        out[i] = line
+    text = "\n".join(out) + "\n"
+    return (banner + text) if banner else text
+
+
+def _absolute_include(m: "re.Match[str]", root: Path, name: str, lineno: int) -> str:
+    target = Path(m.group(3))
+    if not target.is_absolute():
+        target = Path(os.path.abspath(root / target))
+    if not target.is_file():
+        raise BatchError(f"{name}:{lineno}: {m.group(1)} \"{m.group(3)}\": {target} does not exist "
+                         "(relative includes are resolved against the root directory, e.g. "
+                         "<root>/geometry/)")
+    return f'{m.group(1)}{m.group(2)}"{target}"'
+
+
+# --------------------------------------------------------------------------
+# Folders and files
+
+
+@dataclass
+class Layout:
+    """The batch folder hierarchy of manual section 4.2."""
+
+    root: Path
+    name: str
+
+    @property
+    def base(self) -> Path:
+        return self.root / self.name
+
+    def dirs(self) -> List[Path]:
+        b = self.base
+        return [b / "images" / "scenes", b / "images" / "output", b / "images" / "images",
+                b / "histograms" / "scenes", b / "histograms" / "output",
+                b / "histograms" / "images" / "jpeg", b / "histograms" / "images" / "figures"]
+
+    def stem(self, n: int) -> str:
+        return f"{self.name}_{n}"
+
+    def hist_scene(self, n: int) -> Path:
+        return self.base / "histograms" / "scenes" / f"{self.stem(n)}.pbrt"
+
+    def hist_output(self, n: int) -> Path:
+        return self.base / "histograms" / "output" / f"{self.stem(n)}.txt"
+
+    def image_scene(self, n: int) -> Path:
+        return self.base / "images" / "scenes" / f"{self.stem(n)}.pbrt"
+
+    def image_output(self, n: int) -> Path:
+        return self.base / "images" / "output" / f"{self.stem(n)}.exr"
+
+    def tiff(self, n: int) -> Path:
+        return self.base / "images" / "images" / f"{self.stem(n)}.tiff"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def find_executable(option: Optional[str], env_var: str, program: str, root: Path) -> Optional[str]:
+    """The option, else $env_var, else PATH, else <root>/bin/; None if none is usable."""
+    for cand in (option, os.environ.get(env_var)):
+        if cand:
+            found = shutil.which(cand) if os.sep not in cand else (cand if os.access(cand, os.X_OK) else None)
+            if not found:
+                raise BatchError(f"{program} '{cand}' (from "
+                                 f"{'the command line' if cand == option else '$' + env_var}) "
+                                 "is not an executable file")
+            return os.path.abspath(found) if os.sep in found else found
+    found = shutil.which(program)
+    if found:
+        return found
+    local = root / "bin" / program
+    if os.access(local, os.X_OK) and local.is_file():
+        return str(local)
+    return None
+
+
+# --------------------------------------------------------------------------
+# Running
+
+
+@dataclass
+class Command:
+    """One child process: its argv, the scene it works on and the file it must write."""
+
+    argv: List[str]
+    scene: Path
+    output: Path
+    what: str  # "histogram render", "image render", "EXR to TIFF"
+
+
+class ChildFailed(Exception):
+    def __init__(self, cmd: Command, message: str, stderr: str) -> None:
+        super().__init__(message)
+        self.cmd = cmd
+        self.stderr = stderr
+
+
+class Runner:
+    """Runs command chains on up to ``jobs`` threads; stops everything on the first failure."""
+
+    def __init__(self, jobs: int, log: Callable[[str], None]) -> None:
+        self.jobs = jobs
+        self.log = log
+        self._abort = threading.Event()
+        self._lock = threading.Lock()
+        self._running: List[subprocess.Popen] = []
+        self._done = 0
+        self._total = 0
+
+    def _run_one(self, cmd: Command) -> None:
+        if self._abort.is_set():
+            return
+        try:
+            cmd.output.unlink()  # never mistake an old file for this run's output
+        except FileNotFoundError:
+            pass
+        t0 = time.monotonic()
+        try:
+            proc = subprocess.Popen(cmd.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    stdin=subprocess.DEVNULL, text=True, errors="replace")
+        except OSError as e:
+            raise ChildFailed(cmd, f"cannot start {cmd.argv[0]}: {e}", "") from None
+        with self._lock:
+            self._running.append(proc)
+        if self._abort.is_set():  # stop raced with the start
+            proc.terminate()
+        try:
+            out, err = proc.communicate()
+        finally:
+            with self._lock:
+                self._running.remove(proc)
+        if self._abort.is_set():
+            return
+        if proc.returncode != 0:
+            how = (f"killed by signal {-proc.returncode}" if proc.returncode < 0
+                   else f"exit code {proc.returncode}")
+            raise ChildFailed(cmd, f"{cmd.what} of {cmd.scene} failed ({how})", err or out)
+        if not cmd.output.is_file():
+            raise ChildFailed(cmd, f"{cmd.what} of {cmd.scene} exited 0 but did not write "
+                                   f"{cmd.output}", err or out)
+        with self._lock:
+            self._done += 1
+            k = self._done
+        self.log(f"[{k}/{self._total}] {cmd.what}: {cmd.output.name} "
+                 f"({time.monotonic() - t0:.1f} s)")
+
+    def _run_chain(self, chain: Sequence[Command]) -> None:
+        for cmd in chain:
+            self._run_one(cmd)
+
+    def _stop_children(self) -> None:
+        self._abort.set()
+        with self._lock:
+            procs = list(self._running)
+        for p in procs:
+            try:
+                p.terminate()
+            except OSError:
+                pass
+
+    def run(self, chains: Sequence[Sequence[Command]]) -> None:
+        """Runs all chains (commands within a chain in order); raises ChildFailed."""
+        self._total = sum(len(c) for c in chains)
+        pool = cf.ThreadPoolExecutor(max_workers=self.jobs)
+        futures = [pool.submit(self._run_chain, c) for c in chains]
+        try:
+            for fut in cf.as_completed(futures):
+                fut.result()
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            self._stop_children()
+            raise
+        finally:
+            pool.shutdown(wait=True)
+
+
+# --------------------------------------------------------------------------
+
+
+@dataclass
+class Plan:
+    """Everything a batch run will do, computed before anything runs."""
+
+    layout: Layout
+    params: tofdata.TemplateParams
+    scenes: Dict[Path, str] = field(default_factory=dict)
+    chains: List[List[Command]] = field(default_factory=list)
+
+
+def make_plan(name: str, root: Path, path_tracing: bool, toftracer: str, exrtotiff: str,
+              render_args: Sequence[str] = ()) -> Plan:
+    """Reads and checks the template and builds all scene texts and commands."""
+    if not name or name in (".", "..") or "/" in name or os.sep in name:
+        raise BatchError(f"invalid batch name {name!r}: it must be a plain file name")
+    if '"' in str(root):
+        raise BatchError(f"the root path must not contain '\"': {root}")
+    template = root / f"{name}.pbrt"
+    try:
+        text = template.read_text(encoding="utf-8")
+    except OSError as e:
+        raise BatchError(f"cannot read the template {template}: {e.strerror or e}") from None
+    try:
+        params = tofdata.parse_template_header(text, str(template))
+    except tofdata.TofDataError as e:
+        raise BatchError(str(e)) from None
+    lines = text.splitlines()
+    blocks = find_blocks(lines, str(template))
+    layout = Layout(root, name)
+    plan = Plan(layout, params)
+    common = {"lambdamin": tofdata.format_number(params.lambdamin),
+              "lambdamax": tofdata.format_number(params.lambdamax),
+              "xsub": tofdata.coords_text(params.xs), "ysub": tofdata.coords_text(params.ys)}
+    integrator = "tofpath" if path_tracing else "tofbipath"
+    for n, value in enumerate(params.values()):
+        var = tofdata.format_number(value)
+        jobs = (
+            ("histogram", histogram_blocks(path_tracing), layout.hist_scene(n), layout.hist_output(n),
+             f"histogram job, {integrator}"),
+            ("image", IMAGE_BLOCKS, layout.image_scene(n), layout.image_output(n), "image job, path"),
+        )
+        for kind, wanted, scene, output, label in jobs:
+            values = dict(common, var=var, file=str(output.with_suffix("")))
+            banner = (f"# Generated by autogenerate.py from {template} -- step {n} of "
+                      f"{params.n}, <var> = {var}, {label}. Edit the template, not this file.\n")
+            plan.scenes[scene] = make_scene(lines, blocks, wanted, values, root,
+                                            str(template), banner)
+            render = Command([toftracer, "--quiet", *render_args, "--outfile", str(output), str(scene)],
+                             scene, output, f"{kind} render")
+            chain = [render]
+            if kind == "image":
+                chain.append(Command([exrtotiff, str(output), str(layout.tiff(n))], scene,
+                                     layout.tiff(n), "EXR to TIFF"))
+            plan.chains.append(chain)
+    return plan
+
+
+def write_hierarchy(plan: Plan) -> None:
+    """Creates the folders, copies the template and writes the scenes."""
+    layout = plan.layout
+    for d in layout.dirs():
+        d.mkdir(parents=True, exist_ok=True)
+    template = layout.root / f"{layout.name}.pbrt"
+    shutil.copyfile(template, layout.base / f"{layout.name}_template.pbrt")
+    shutil.copyfile(template, layout.base / "histograms" / f"{layout.name}_template.pbrt")
+    for path, text in plan.scenes.items():
+        _write_atomic(path, text)
+
+
+def _tail(text: str, lines: int = 40) -> str:
+    rows = text.rstrip().splitlines()
+    if len(rows) > lines:
+        rows = [f"... ({len(rows) - lines} earlier lines omitted)"] + rows[-lines:]
+    return "\n".join("    " + r for r in rows) if rows else "    (no output on stderr)"
+
+
+def _parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="autogenerate.py",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Batch data generation for toftracer: renders histogram and image scenes\n"
+                    "for n values of <var> from the template <root>/<name>.pbrt, converts the\n"
+                    "images to TIFF and plots the histograms (manual sections 4.2 and 5.2).",
+        epilog="""\
+template header (the first '#' lines, '//' starts a comment):
+  # n                      number of steps
+  # start end              <var> goes linearly from start to end (inclusive)
+  # lambdamin lambdamax    wavelength range [nm] -> <lambdamin> <lambdamax>
+  # x1 x2 ...              histogram pixels' x -> <xsub>
+  # y1 y2 ...              histogram pixels' y -> <ysub>
+<file> is the job's output path without extension.
+
+output under <root>/<name>/:
+  histograms/scenes/<name>_<n>.pbrt   histograms/output/<name>_<n>.txt
+  histograms/images/jpeg/<name>_<n>_<x>_<y>.jpg  .../figures/<name>_<n>_<x>_<y>.svg
+  images/scenes/<name>_<n>.pbrt       images/output/<name>_<n>.exr
+  images/images/<name>_<n>.tiff
+
+example: autogenerate.py -n corner_batch -r $WORKING -p --jobs 2
+exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/executable""")
+    p.add_argument("-n", "--name", required=True, help="batch name; the template is <root>/<name>.pbrt")
+    p.add_argument("-r", "--root", required=True, help="working directory holding the template and geometry/")
+    p.add_argument("-p", "--path", action="store_true",
+                   help='path tracing: use the "tofpath" block (default: bidirectional, "tofbipath")')
+    p.add_argument("--toftracer", metavar="PATH", help="toftracer executable (default: $TOF_BINARY, PATH, <root>/bin)")
+    p.add_argument("--exrtotiff", metavar="PATH", help="exrtotiff executable (default: $TOF_EXRTOTIFF, PATH, <root>/bin)")
+    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="renders to run in parallel (default 1)")
+    p.add_argument("--render-arg", action="append", default=[], metavar="ARG",
+                   help="extra argument for every toftracer run (repeatable)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="write the folders and scenes and print the commands, but run nothing")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
+    args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error("--jobs must be at least 1")
+    return args
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parse_args(argv)
+    log: Callable[[str], None] = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    root = Path(os.path.abspath(args.root))
+    try:
+        if not root.is_dir():
+            raise BatchError(f"root directory {root} does not exist")
+        tracer = find_executable(args.toftracer, "TOF_BINARY", "toftracer", root)
+        converter = find_executable(args.exrtotiff, "TOF_EXRTOTIFF", "exrtotiff", root)
+        if not args.dry_run:
+            for prog, found, opt, env in (("toftracer", tracer, "--toftracer", "TOF_BINARY"),
+                                          ("exrtotiff", converter, "--exrtotiff", "TOF_EXRTOTIFF")):
+                if not found:
+                    raise BatchError(f"cannot find {prog}: give {opt}, set ${env}, put it on PATH "
+                                     f"or into {root / 'bin'}")
+        plan = make_plan(args.name, root, args.path, tracer or "toftracer",
+                         converter or "exrtotiff", args.render_arg)
+        write_hierarchy(plan)
+    except BatchError as e:
+        print(f"autogenerate: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"autogenerate: error: {e}", file=sys.stderr)
+        return 2
+
+    layout, params = plan.layout, plan.params
+    log(f"batch '{args.name}': {params.n} step(s), <var> = "
+        f"{', '.join(tofdata.format_number(v) for v in params.values())}; "
+        f"{len(params.pixels)} histogram pixel(s); {len(plan.scenes)} scenes in {layout.base}")
+    if args.dry_run:
+        for chain in plan.chains:
+            for cmd in chain:
+                print(shlex.join(cmd.argv))
+        print(f"dry run: wrote {len(plan.scenes)} scenes and the folder hierarchy under "
+              f"{layout.base}; rendered nothing")
+        return 0
+
+    t0 = time.monotonic()
+    try:
+        Runner(args.jobs, log).run(plan.chains)
+    except ChildFailed as e:
+        print(f"autogenerate: error: {e}\n  command: {shlex.join(e.cmd.argv)}\n"
+              f"  stderr:\n{_tail(e.stderr)}", file=sys.stderr)
+        print("autogenerate: stopped; other renders were cancelled", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("autogenerate: interrupted; renders stopped", file=sys.stderr)
+        return 130
+
+    import tofplot_batch  # matplotlib is loaded only when there is something to plot
+
+    try:
+        res = tofplot_batch.plot_batch(args.name, root, log=None)
+    except (OSError, tofdata.TofDataError) as e:
+        print(f"autogenerate: error: plotting failed: {e}", file=sys.stderr)
+        return 1
+    for err in res.errors:
+        print(f"autogenerate: error: plot: {err}", file=sys.stderr)
+
+    b = layout.base
+    jpgs = sum(1 for p in res.written if p.suffix == ".jpg")
+    svgs = sum(1 for p in res.written if p.suffix == ".svg")
+    print(f"autogenerate: batch '{args.name}' done in {time.monotonic() - t0:.1f} s under {b}:")
+    print(f"  {params.n:4d} histogram scenes  {b / 'histograms' / 'scenes'}")
+    print(f"  {params.n:4d} histograms        {b / 'histograms' / 'output'}")
+    print(f"  {jpgs:4d} JPEG plots        {b / 'histograms' / 'images' / 'jpeg'}")
+    print(f"  {svgs:4d} SVG plots         {b / 'histograms' / 'images' / 'figures'}")
+    print(f"  {params.n:4d} image scenes      {b / 'images' / 'scenes'}")
+    print(f"  {params.n:4d} EXR images        {b / 'images' / 'output'}")
+    print(f"  {params.n:4d} TIFF images       {b / 'images' / 'images'}")
+    return 1 if res.errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+#!/usr/bin/env python3
+"""Plot every histogram of a batch (the original's tofplot_batch.m).
+
+    tofplot_batch.py NAME ROOT
+
+reads the parameters of <ROOT>/<NAME>/histograms/<NAME>_template.pbrt (its
+``#`` header: n; start end; lambdamin lambdamax; x-coordinates;
+y-coordinates) and, for each step n = 0..N-1 and each pixel (x, y), plots
+<ROOT>/<NAME>/histograms/output/<NAME>_<n>.txt into
+
+    <ROOT>/<NAME>/histograms/images/jpeg/<NAME>_<n>_<x>_<y>.jpg
+    <ROOT>/<NAME>/histograms/images/figures/<NAME>_<n>_<x>_<y>.svg
+
+(the SVG replaces MATLAB's .fig). autogenerate.py calls :func:`plot_batch`
+after rendering; the folders are created if missing. A missing or malformed
+output file, or a pixel missing from one, is reported and the remaining plots
+are still made; the exit code is then 1.
+
+Exit codes: 0 all plots written; 1 some plots failed; 2 bad arguments or
+unreadable template.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import tofdata  # noqa: E402
+import tofplot  # noqa: E402
+
+
+@dataclass
+class BatchPlotResult:
+    """What :func:`plot_batch` did: files written and problems found."""
+
+    written: List[Path] = field(default_factory=list)
+    errors: List[str] = field(default_factory=list)
+
+
+def batch_dirs(root: Path, name: str) -> dict:
+    """The histogram folders of batch ``name`` under ``root`` (manual section 4.3)."""
+    h = Path(root) / name / "histograms"
+    return {
+        "template": h / f"{name}_template.pbrt",
+        "output": h / "output",
+        "jpeg": h / "images" / "jpeg",
+        "figures": h / "images" / "figures",
+    }
+
+
+def plot_batch(name: str, root: Path, log=None) -> BatchPlotResult:
+    """Plots all (step, pixel) histograms of a batch; see the module docstring.
+
+    Raises ``OSError`` / :class:`tofdata.TofDataError` when the template
+    cannot be read; problems with single output files are collected in the
+    result instead. ``log`` (a callable taking a line) reports progress.
+    """
+    dirs = batch_dirs(Path(root), name)
+    params = tofdata.read_template_params(dirs["template"])
+    dirs["jpeg"].mkdir(parents=True, exist_ok=True)
+    dirs["figures"].mkdir(parents=True, exist_ok=True)
+    result = BatchPlotResult()
+    for n, value in enumerate(params.values()):
+        src = dirs["output"] / f"{name}_{n}.txt"
+        try:
+            hists = tofdata.read_histograms(src)
+        except OSError as e:
+            result.errors.append(f"cannot read '{src}': {e.strerror or e}")
+            continue
+        except tofdata.TofDataError as e:
+            result.errors.append(str(e))
+            continue
+        for x, y in params.pixels:
+            if (x, y) not in hists:
+                result.errors.append(f"pixel ({x}, {y}) is not in '{src}'")
+                continue
+            stem = f"{name}_{n}_{x}_{y}"
+            outputs = {"jpg": dirs["jpeg"] / f"{stem}.jpg", "svg": dirs["figures"] / f"{stem}.svg"}
+            d, L = hists[(x, y)]
+            title = f"{name} step {n} (var = {tofdata.format_number(value)}) \u2014 pixel ({x}, {y})"
+            try:
+                tofplot.plot_histogram(d, L, title, outputs)
+            except OSError as e:
+                result.errors.append(f"cannot write plot {stem}: {e}")
+                continue
+            result.written.extend(outputs.values())
+            if log:
+                log(f"plotted {src.name} pixel ({x}, {y}) -> {stem}.jpg, {stem}.svg")
+    return result
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="tofplot_batch.py",
+        description="Plot all histograms of a batch made by autogenerate.py: for each step n and "
+                    "each pixel of the template header, <root>/<name>/histograms/output/<name>_<n>.txt "
+                    "becomes histograms/images/jpeg/<name>_<n>_<x>_<y>.jpg and "
+                    "histograms/images/figures/<name>_<n>_<x>_<y>.svg.",
+        epilog="Exit codes: 0 ok, 1 some plots failed, 2 bad arguments or template.")
+    p.add_argument("name", help="batch name (as given to autogenerate.py -n)")
+    p.add_argument("root", help="batch root directory (as given to autogenerate.py -r)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
+    args = p.parse_args(argv)
+    log = None if args.quiet else print
+    try:
+        res = plot_batch(args.name, Path(args.root), log=log)
+    except OSError as e:
+        print(f"tofplot_batch: error: cannot read template: {e}", file=sys.stderr)
+        return 2
+    except tofdata.TofDataError as e:
+        print(f"tofplot_batch: error: {e}", file=sys.stderr)
+        return 2
+    for err in res.errors:
+        print(f"tofplot_batch: error: {err}", file=sys.stderr)
+    print(f"tofplot_batch: wrote {len(res.written)} file(s), {len(res.errors)} problem(s)")
+    return 1 if res.errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+// The OpenCL runtime on the default CPU device (PoCL in CI): builds, runs,
+// caches and reports errors with their place.
+#include <doctest/doctest.h>
+
+#include "cl/runtime.h"
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+using namespace tof;
+
+TEST_CASE("runtime: a kernel built with -D options computes y = a*x + y + offset") {
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  auto prog = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.25f"});
+  std::vector<float> x(1000), y(1000);
+  for (int i = 0; i < 1000; ++i) {
+    x[i] = float(i);
+    y[i] = 1.0f;
+  }
+  auto bx = ctx.upload(x);
+  auto by = ctx.upload(y, CL_MEM_READ_WRITE);
+  cl_kernel k = prog.kernel("saxpy");
+  cl::set_args(k, "saxpy", bx, by, 2.0f, cl_uint(1000));
+  ctx.launch(k, 1000, 64, "saxpy");
+  ctx.finish();
+  auto out = ctx.download<float>(by, 1000);
+  for (int i = 0; i < 1000; i += 97) CHECK(out[i] == doctest::Approx(2.0 * i + 1.25));
+  CHECK(out[999] == doctest::Approx(2.0 * 999 + 1.25));
+}
+
+TEST_CASE("runtime: a second build of the same program comes from the disk cache") {
+  namespace fs = std::filesystem;
+  std::string dir = (fs::temp_directory_path() / "tof_cache_test").string();
+  fs::remove_all(dir);
+  setenv("TOF_CACHE_DIR", dir.c_str(), 1);
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  auto p1 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
+  CHECK_FALSE(p1.from_cache());
+  auto p2 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
+  CHECK(p2.from_cache());
+  auto p3 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.75f"});
+  CHECK_FALSE(p3.from_cache());  // other options, other key
+  int entries = 0;
+  for (auto& e : fs::directory_iterator(dir)) entries += e.path().extension() == ".bin";
+  CHECK(entries == 2);
+  fs::remove_all(dir);
+  unsetenv("TOF_CACHE_DIR");
+}
+
+TEST_CASE("runtime: a failed build shows the log with the kernel file and line") {
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  try {
+    ctx.build("tests/runtime_broken.cl", {});
+    FAIL("build should fail");
+  } catch (const cl::ClError& e) {
+    std::string what = e.what();
+    CHECK(what.find("tests/runtime_broken.cl") != std::string::npos);
+    CHECK(what.find("runtime_broken.cl:5") != std::string::npos);
+    CHECK(what.find("undeclared_symbol") != std::string::npos);
+  }
+}
+
+TEST_CASE("runtime: a bad device spec names the choices") {
+  CHECK_THROWS_WITH_AS(cl::select_device("99"), doctest::Contains("expected cpu, gpu or an index"),
+                       cl::ClError);
+  CHECK_THROWS_WITH_AS(cl::select_device("fast"), doctest::Contains("--list-devices"), cl::ClError);
+}
+
+TEST_CASE("runtime: failed calls name the host file, line and operation") {
+  try {
+    CL_CHECK(clFinish(nullptr));
+    FAIL("should throw");
+  } catch (const cl::ClError& e) {
+    std::string what = e.what();
+    CHECK(what.find("cl_runtime_test.cpp:") != std::string::npos);
+    CHECK(what.find("CL_INVALID_COMMAND_QUEUE") != std::string::npos);
+    CHECK(what.find("clFinish") != std::string::npos);
+  }
+}

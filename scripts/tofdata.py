@@ -99,28 +99,30 @@ def parse_histograms(text: str, name: str = "<string>") -> Dict[Tuple[int, int],
     for seg in pieces[1:]:
         start = offset
         offset += len(seg) + 1
-        hash_line, hash_col = _line_col(text, start - 1)
+
+        def error(message: str) -> TofDataError:
+            # Positions are computed only on error: _line_col is O(offset).
+            line, col = _line_col(text, start - 1)
+            return TofDataError(name, line, col, message)
+
         tokens = seg.split()
         if len(tokens) < 2:
-            raise TofDataError(name, hash_line, hash_col,
-                               "pixel record needs 'x y' coordinates after '#'")
+            raise error("pixel record needs 'x y' coordinates after '#'")
         try:
             x, y = int(tokens[0]), int(tokens[1])
         except ValueError:
-            raise TofDataError(name, hash_line, hash_col,
-                               f"pixel coordinates must be integers, got "
-                               f"{tokens[0][:20]!r} {tokens[1][:20]!r}") from None
+            raise error(f"pixel coordinates must be integers, got "
+                        f"{tokens[0][:20]!r} {tokens[1][:20]!r}") from None
         if x < 0 or y < 0:
-            raise TofDataError(name, hash_line, hash_col, f"negative pixel coordinates ({x}, {y})")
+            raise error(f"negative pixel coordinates ({x}, {y})")
         rest = tokens[2:]
         if len(rest) % 2:
-            raise TofDataError(name, hash_line, hash_col,
-                               f"pixel ({x}, {y}): odd number of values ({len(rest)}); "
-                               "expected distance/radiance pairs")
+            raise error(f"pixel ({x}, {y}): odd number of values ({len(rest)}); "
+                        "expected distance/radiance pairs")
         if (x, y) in where:
-            raise TofDataError(name, hash_line, hash_col,
-                               f"pixel ({x}, {y}) appears twice (first at line {where[(x, y)]})")
-        where[(x, y)] = hash_line
+            first_line = _line_col(text, where[(x, y)])[0]
+            raise error(f"pixel ({x}, {y}) appears twice (first at line {first_line})")
+        where[(x, y)] = start - 1
         try:
             # float() per token is ~20x faster than numpy's string conversion
             values = np.fromiter(map(float, rest), dtype=np.float64, count=len(rest))

@@ -61,6 +61,8 @@ struct IntegratorSettings {
   int max_depth = 5;  // vertices at which light is sampled
   double lambda_min_nm = 400.0, lambda_max_nm = 1000.0;
   int rr_start_depth = 3;
+  std::string unavailable;  // set: the integrator is recognised but cannot render (message)
+  SourceLoc unavailable_loc;
 };
 
 struct CameraSettings {

@@ -179,7 +179,12 @@ void integrator(Context& c) {
     it.kind = IntegratorKind::Direct;
     it.tof = true;
   } else if (type == "tofbipath" || type == "bdpttof") {
-    throw SceneError(e.loc, fmt::format("integrator \"{}\": tofbipath is not available yet; use \"tofpath\"", type));
+    // Accepted by --check; rendering refuses it (never a silent substitute).
+    it.kind = IntegratorKind::Path;
+    it.tof = true;
+    it.unavailable = fmt::format("integrator \"{}\": tofbipath is not available yet; use \"tofpath\"", type);
+    it.unavailable_loc = e.loc;
+    c.out.warnings.push_back(fmt::format("{}: warning: integrator \"{}\": tofbipath is not available yet: the scene checks but cannot be rendered", e.loc.str(), type));
   } else if (type == "path") {
     it.kind = IntegratorKind::Path;
   } else if (type == "directlighting" || type == "whitted") {

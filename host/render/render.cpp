@@ -109,6 +109,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   const int nb = scene.features.nbands;
 
   // Check what can be checked before any work starts.
+  if (!scene.integrator.unavailable.empty()) throw SceneError(scene.integrator.unavailable_loc, scene.integrator.unavailable);
   std::string why;
   if (!can_write_file(film.filename, &why))
     throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",

@@ -44,17 +44,23 @@ inline float3 bvh_safe_inverse(float3 d) {
 
 // Entry distance of the ray into the node's box, or INFINITY when it misses
 // the box within [tmin, tmax].
-inline float bvh_box_enter(__global const BvhNode* n, float3 o, float3 inv, float tmin, float tmax) {
+TOF_HOT float bvh_box_enter(__global const BvhNode* n, float3 o, float3 inv, float tmin, float tmax) {
   float3 lo = vload3(0, n->lo), hi = vload3(0, n->hi);
   float3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+#ifdef BVH_FMINMAX
   float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
   float tnear = fmax(fmax(tn.x, tn.y), fmax(tn.z, tmin));
   float tfar = fmin(fmin(tf.x, tf.y), fmin(tf.z, tmax)) * BVH_BOX_FAR_SCALE;
+#else
+  float3 tn = min(t0, t1), tf = max(t0, t1);
+  float tnear = max(max(tn.x, tn.y), max(tn.z, tmin));
+  float tfar = min(min(tf.x, tf.y), min(tf.z, tmax)) * BVH_BOX_FAR_SCALE;
+#endif
   return tnear <= tfar ? tnear : INFINITY;
 }
 
 // One primitive, closest-hit semantics: tmin < t < tmax.
-inline bool bvh_prim_intersect(const SceneGeom* g, const TriRay* tr, float3 o, float3 d, uint ref,
+TOF_HOT bool bvh_prim_intersect(const SceneGeom* g, const TriRay* tr, float3 o, float3 d, uint ref,
                                float tmin, float tmax, float* t, float* u, float* v) {
   uint kind = PRIM_KIND(ref);
   uint index = PRIM_INDEX(ref);

@@ -43,6 +43,12 @@
 
 #define TOF_TWO_PI 6.283185307179586f
 
+// Hot helpers are forced inline: PoCL's inliner otherwise keeps the triangle
+// test as a call with its outputs spilled through memory.
+#ifndef TOF_HOT
+#define TOF_HOT inline __attribute__((always_inline))
+#endif
+
 // --- triangles -------------------------------------------------------------
 
 // Per-ray set-up of the watertight test. kz is the dominant axis of d; the
@@ -56,7 +62,7 @@ typedef struct {
 } TriRay;
 
 // The cyclic permutation that puts axis kz last.
-inline float3 tri_permute(float3 v, int kz) {
+TOF_HOT float3 tri_permute(float3 v, int kz) {
   return kz == 2 ? v : (kz == 0 ? v.yzx : v.zxy);
 }
 
@@ -74,7 +80,7 @@ inline TriRay tri_ray_setup(float3 o, float3 d) {
 
 // a * d - b * c without contraction, so that swapping the two products
 // negates the result exactly.
-inline float tri_edge(float ax, float by, float ay, float bx) {
+TOF_HOT float tri_edge(float ax, float by, float ay, float bx) {
 #pragma OPENCL FP_CONTRACT OFF
   float p = ax * by;
   float q = ay * bx;
@@ -89,7 +95,7 @@ inline float tri_edge_double(float ax, float by, float ay, float bx) {
 
 // The test itself, on a set-up ray. On a hit writes t and the barycentrics of
 // p1 and p2 and returns true.
-inline bool tri_intersect_setup(const TriRay* r, float3 p0, float3 p1, float3 p2, float tmin,
+TOF_HOT bool tri_intersect_setup(const TriRay* r, float3 p0, float3 p1, float3 p2, float tmin,
                                 float tmax, float* t, float* b1, float* b2) {
   // Vertices relative to the origin, permuted, then sheared onto the ray.
   float3 a = tri_permute(p0 - r->o, r->kz);

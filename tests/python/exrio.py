@@ -1,7 +1,7 @@
 """Minimal, independent OpenEXR writer and TIFF reader for the exrtotiff tests.
 
-write_exr() writes an uncompressed single-part scanline EXR (HALF or FLOAT
-channels) following the OpenEXR file layout document, so the tests do not
+write_exr() writes a single-part scanline EXR (HALF or FLOAT channels,
+uncompressed or ZIPS) following the OpenEXR file layout document, so the tests do not
 need the OpenEXR Python bindings. read_tiff() reads the baseline RGB TIFFs
 exrtotiff writes (8/16 bit, contiguous, no or deflate compression), which
 Pillow cannot do for 16 bits per sample.
@@ -22,10 +22,22 @@ def _attr(name: str, type_name: str, value: bytes) -> bytes:
     return name.encode() + b"\0" + type_name.encode() + b"\0" + struct.pack("<i", len(value)) + value
 
 
-def write_exr(path: Path, channels: Dict[str, np.ndarray], origin: Tuple[int, int] = (0, 0)) -> None:
+def _zip_block(data: bytes) -> bytes:
+    """ZIPS/ZIP compression of one block: byte interleave, delta predictor, zlib."""
+    raw = np.frombuffer(data, dtype=np.uint8)
+    t = np.concatenate((raw[0::2], raw[1::2])).astype(np.int32)
+    pred = t.copy()
+    pred[1:] = (t[1:] - t[:-1] + 128 + 256) & 0xFF
+    packed = zlib.compress(pred.astype(np.uint8).tobytes(), 9)
+    return packed if len(packed) < len(data) else data  # stored raw if it does not shrink
+
+
+def write_exr(path: Path, channels: Dict[str, np.ndarray], origin: Tuple[int, int] = (0, 0),
+              zip_compress: bool = False) -> None:
     """Writes ``channels`` ({"R": array[h, w], ...}, float16 or float32) to ``path``.
 
     ``origin`` is the data window's (xmin, ymin); the display window equals it.
+    ``zip_compress`` uses ZIPS compression (one scanline per block) instead of none.
     """
     names = sorted(channels)  # EXR requires alphabetical channel order
     arrays = [np.ascontiguousarray(channels[n]) for n in names]
@@ -39,7 +51,7 @@ def write_exr(path: Path, channels: Dict[str, np.ndarray], origin: Tuple[int, in
     box = struct.pack("<iiii", x0, y0, x0 + w - 1, y0 + h - 1)
     header = (
         _attr("channels", "chlist", chlist)
-        + _attr("compression", "compression", b"\0")
+        + _attr("compression", "compression", b"\2" if zip_compress else b"\0")
         + _attr("dataWindow", "box2i", box)
         + _attr("displayWindow", "box2i", box)
         + _attr("lineOrder", "lineOrder", b"\0")
@@ -52,6 +64,8 @@ def write_exr(path: Path, channels: Dict[str, np.ndarray], origin: Tuple[int, in
     lines = []
     for y in range(h):
         data = b"".join(a[y].astype(a.dtype.newbyteorder("<")).tobytes() for a in arrays)
+        if zip_compress:
+            data = _zip_block(data)
         lines.append(struct.pack("<ii", y0 + y, len(data)) + data)
     offset = len(prefix) + 8 * h
     table = b""

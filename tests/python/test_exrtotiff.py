@@ -102,6 +102,17 @@ def test_gamma_16bit_and_data_window(tool: str, tmp_path: Path) -> None:
     assert got.max() == 65535
 
 
+def test_zip_compressed_exr(tool: str, tmp_path: Path) -> None:
+    rgb = pattern(16, 20)
+    rgb[8:] = 0.25  # compressible rows
+    write_exr(tmp_path / "z.exr", {"R": rgb[..., 0], "G": rgb[..., 1], "B": rgb[..., 2]},
+              zip_compress=True)
+    r = run(tool, tmp_path / "z.exr", tmp_path / "z.tiff")
+    assert r.returncode == 0, r.stderr
+    got, _ = read_tiff(tmp_path / "z.tiff")
+    np.testing.assert_array_equal(got, expected(rgb))
+
+
 def test_luminance_only_exr(tool: str, tmp_path: Path) -> None:
     y = np.array([[0.0, 0.25], [1.0, 0.04]], dtype=np.float32)
     write_exr(tmp_path / "y.exr", {"Y": y})

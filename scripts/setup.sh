@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs what toftracer needs on Debian 12 (as root, or with sudo), then
+# configures and builds it in ./build. Safe to run again: it skips what is there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+DEB_PACKAGES=(build-essential cmake pkg-config python3 python3-pip
+  ocl-icd-opencl-dev opencl-c-headers pocl-opencl-icd clinfo
+  libopenexr-dev libglm-dev doctest-dev libcli11-dev libfmt-dev libtiff-dev zlib1g-dev
+  librandom123-dev)
+PY_PACKAGES=(numpy matplotlib pytest)
+
+missing=()
+for p in "${DEB_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  echo "setup: installing ${missing[*]}"
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+if ! python3 -c "import numpy, matplotlib, pytest" 2>/dev/null; then
+  echo "setup: installing Python packages ${PY_PACKAGES[*]}"
+  python3 -m pip install -q "${PY_PACKAGES[@]}" 2>/dev/null ||
+    python3 -m pip install -q --break-system-packages "${PY_PACKAGES[@]}"
+fi
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j"$(nproc)"

@@ -1,0 +1,132 @@
+// `toftracer --check` and the command line: summaries of the reference scenes,
+// exit codes, error text. Reads ../shared/reference/corner (allowed for this
+// test by the issue); skips when it is absent.
+#include <doctest/doctest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Result {
+  int code;
+  std::string out;
+};
+Result run(const std::string& args) {
+  std::string cmd = std::string(TOF_BINARY) + " " + args + " 2>&1";
+  Result r{0, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  while (p && fgets(buf.data(), buf.size(), p)) r.out += buf.data();
+  int st = p ? pclose(p) : -1;
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+bool has(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+fs::path ref_dir() { return fs::path(TOF_SHARED_DIR) / "reference" / "corner"; }
+}  // namespace
+
+TEST_CASE("check: corner.pbrt has 6 triangles (12 vertices), 1 point light and 1 uber material") {
+  if (!fs::exists(ref_dir() / "corner.pbrt")) {
+    MESSAGE("reference scenes not found; skipped");
+    return;
+  }
+  auto r = run("--check " + (ref_dir() / "corner.pbrt").string());
+  INFO(r.out);
+  CHECK(r.code == 0);
+  // The mesh in geometry/room_geometry.pbrt: 12 points, 18 indices.
+  CHECK(has(r.out, "shapes      1 (6 triangles, 12 vertices"));
+  CHECK(has(r.out, "lights      1 (1 point"));
+  CHECK(has(r.out, "materials   1 [uber]"));
+  CHECK(has(r.out, "film        histogram"));
+  CHECK(has(r.out, "\"float binsize\" [0.01]"));
+  CHECK(has(r.out, "sampler     subrange"));
+  CHECK(has(r.out, "integrator  tofpath"));
+  CHECK(has(r.out, "renderer    sampler"));
+  CHECK(has(r.out, "pixels      1 sampled of 100x100, 8192 samples each"));
+  CHECK(has(r.out, "pbrt-v2 syntax, 2 files"));
+}
+
+TEST_CASE("check: the three pbrt-v3 variants of the corner are accepted with their films") {
+  if (!fs::exists(ref_dir())) {
+    MESSAGE("reference scenes not found; skipped");
+    return;
+  }
+  struct Case {
+    const char* file;
+    const char* film;
+    const char* integrator;
+  } cases[] = {{"tof_corner_path_v3.pbrt", "film        histogram", "integrator  pathtof"},
+               {"tof_corner_groundtruth_v3.pbrt", "film        groundtruth", "integrator  directtof"},
+               {"tof_corner_signal_v3.pbrt", "film        signal", "integrator  bdpttof"}};
+  for (const auto& c : cases) {
+    auto r = run("--check " + (ref_dir() / c.file).string());
+    INFO(c.file, "\n", r.out);
+    CHECK(r.code == 0);
+    CHECK(has(r.out, "pbrt-v3 syntax"));
+    CHECK(has(r.out, c.film));
+    CHECK(has(r.out, c.integrator));
+    CHECK(has(r.out, "shapes      1 (6 triangles, 12 vertices"));
+    CHECK(has(r.out, "lights      1 (1 point"));
+    CHECK(has(r.out, "materials   1 [uber]"));
+  }
+}
+
+TEST_CASE("check: the shipped corner scene checks and names its output") {
+  auto r = run("--check " + std::string(TOF_SOURCE_DIR) + "/scenes/corner/corner.pbrt");
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(has(r.out, "output      histogram film -> corner.txt"));
+  CHECK(has(r.out, "materials   1 [matte]"));
+}
+
+TEST_CASE("cli: tofbipath checks but refuses to render, never substituting another integrator") {
+  fs::path dir = fs::temp_directory_path() / "tof_cli_bipath";
+  fs::create_directories(dir);
+  std::ofstream(dir / "s.pbrt") << "Film \"histogram\" \"string filename\" [\"" << (dir / "o.txt").string()
+                                << "\"]\nSurfaceIntegrator \"tofbipath\"\nWorldBegin\nWorldEnd\n";
+  auto c = run("--check " + (dir / "s.pbrt").string());
+  CHECK(c.code == 0);
+  CHECK(has(c.out, "tofbipath is not available yet"));
+  auto r = run("--quiet " + (dir / "s.pbrt").string());
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "s.pbrt:2:1: error: integrator \"tofbipath\": tofbipath is not available yet"));
+  CHECK_FALSE(fs::exists(dir / "o.txt"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("cli: bad options exit with 2, --version and --help with 0") {
+  CHECK(run("--version").code == 0);
+  CHECK(has(run("--version").out, "toftracer "));
+  CHECK(run("--help").code == 0);
+  CHECK(run("--spp -3 x.pbrt").code == 2);
+  CHECK(run("").code == 2);
+  auto r = run("/nonexistent/scene.pbrt");
+  CHECK(r.code == 2);
+}
+
+TEST_CASE("cli: --list-devices shows the CPU device") {
+  auto r = run("--list-devices");
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(has(r.out, "0: "));
+  CHECK(has(r.out, "CPU"));
+}
+
+TEST_CASE("cli: an unwritable output path fails before rendering") {
+  fs::path dir = fs::temp_directory_path() / "tof_cli_unwritable";
+  fs::create_directories(dir);
+  std::ofstream(dir / "s.pbrt") << "Film \"histogram\" \"string filename\" [\"/nonexistent-dir/o.txt\"]\n"
+                                   "SurfaceIntegrator \"tofpath\"\nWorldBegin\nWorldEnd\n";
+  auto r = run("--quiet " + (dir / "s.pbrt").string());
+  INFO(r.out);
+  CHECK(r.code != 0);
+  CHECK(has(r.out, "s.pbrt:1:"));
+  CHECK(has(r.out, "cannot write the output \"/nonexistent-dir/o.txt\""));
+  CHECK_FALSE(has(r.out, "Rendering"));
+  fs::remove_all(dir);
+}

@@ -10,7 +10,8 @@
 // for Embree's rtcIntersect1/rtcOccluded1 loop and for rtcIntersect1M /
 // rtcOccluded1M streams (T host threads), the ratio to the better Embree
 // variant, and the number of rays on which the two disagree about hit/miss.
-// Each rate is the median of R runs. Not a test: numbers depend on the machine.
+// Each rate is the best (or with --stat median, the median) of R interleaved
+// runs. Not a test: numbers depend on the machine.
 #include <embree3/rtcore.h>
 
 #include <algorithm>
@@ -266,9 +267,13 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-double median(std::vector<double> v) {
+// Fastest of the runs: on a shared machine, other processes only ever add
+// time, so the minimum is the least disturbed estimate (--stat median for the
+// median instead).
+bool g_use_median = false;
+double pick(std::vector<double> v) {
   std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
+  return g_use_median ? v[v.size() / 2] : v.front();
 }
 
 struct Options {
@@ -310,6 +315,7 @@ int main(int argc, char** argv) {
     else if (a == "--local") opt.local = std::stoi(v);
     else if (a == "--threads") opt.threads = std::stoi(v);
     else if (a == "--define") opt.defines.push_back("-D" + v);
+    else if (a == "--stat") g_use_median = (v == "median");
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -322,8 +328,9 @@ int main(int argc, char** argv) {
   build_opts.insert(build_opts.end(), opt.defines.begin(), opt.defines.end());
   auto prog = ctx.build("tests/intersect_probe.cl", build_opts);
   cl_kernel kernel = prog.kernel("intersect_probe");
-  std::printf("device: %s (%s)\nrays per kind: %zu, median of %d runs, %d host threads for Embree\n\n",
-              dev.device_name.c_str(), dev.platform_name.c_str(), opt.rays, opt.runs, opt.threads);
+  std::printf("device: %s (%s)\nrays per kind: %zu, %s of %d interleaved runs, %d host threads for Embree\n\n",
+              dev.device_name.c_str(), dev.platform_name.c_str(), opt.rays,
+              g_use_median ? "median" : "best", opt.runs, opt.threads);
   std::printf("| scene | rays | OpenCL Mrays/s | Embree 1 | Embree 1M | ratio | disagree |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
 
@@ -439,7 +446,7 @@ int main(int argc, char** argv) {
         else if (!kind.shadow && ours && std::fabs(out[i].t - ref[i]) > 1e-3f * std::max(1.0f, ref[i]))
           disagree++;
       }
-      double cl = n / median(cl_t) * 1e-6, e1 = n / median(e1_t) * 1e-6, em = n / median(em_t) * 1e-6;
+      double cl = n / pick(cl_t) * 1e-6, e1 = n / pick(e1_t) * 1e-6, em = n / pick(em_t) * 1e-6;
       std::printf("| %s | %s | %.1f | %.1f | %.1f | %.2f | %zu |\n", s.name.c_str(), kind.name, cl, e1,
                   em, cl / std::max(e1, em), disagree);
       std::fflush(stdout);

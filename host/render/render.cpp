@@ -114,7 +114,14 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   if (!can_write_file(film.filename, &why))
     throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",
                                          film.filename_loc.str(), film.filename, why));
-  const std::vector<int>& pixels = scene.sampler.pixels;
+  // The image film gathers each pixel from its neighbours' samples, so it
+  // traces every pixel and masks the crop window / subrange when writing.
+  std::vector<int> all_pixels;
+  if (film.kind == FilmKind::Image) {
+    all_pixels.resize(std::size_t(film.xres) * std::size_t(film.yres));
+    for (std::size_t i = 0; i < all_pixels.size(); ++i) all_pixels[i] = static_cast<int>(i);
+  }
+  const std::vector<int>& pixels = film.kind == FilmKind::Image ? all_pixels : scene.sampler.pixels;
   const std::size_t npix = pixels.size();
   const std::uint32_t spp = static_cast<std::uint32_t>(scene.sampler.spp);
   const bool hist_binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
@@ -127,6 +134,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   stats.device_name = dev.device_name;
   cl::Context ctx(dev);
   auto defines = scene.features.defines();
+  if (dev.is_gpu) defines.push_back("-DTOF_BAND_MAJOR");
   cl::Program prog = ctx.build("tof_program.cl", defines);
   stats.build_seconds = prog.build_seconds();
 
@@ -327,7 +335,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       ctx.finish();
       cl_uint cnt[Q_COUNT];
       ctx.read(b_counters, cnt, sizeof(cnt));
-      stats.rays += (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];
+      stats.rays = (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];  // cumulative on the device
       if (hist_raw) {
         auto len = ctx.download<float>(state[idx_rec_len], n * rpp);
         auto val = ctx.download<float>(state[idx_rec_val], n * rpp);
@@ -431,8 +439,8 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     ch[2].name = "B";
     ch[3].name = "L";
     for (auto& c : ch) c.data.assign(w * h, 0.0f);
-    for (std::size_t p = 0; p < npix; ++p) {
-      std::size_t id = static_cast<std::size_t>(pixels[p]);
+    for (int pid : scene.sampler.pixels) {
+      std::size_t id = static_cast<std::size_t>(pid), p = id;
       const double* a = &image_all[p * 5];
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);

@@ -26,5 +26,11 @@
   g.tris = tris;              \
   g.quadrics = quadrics
 
+// Band-major on GPUs (neighbouring work-items touch neighbouring words),
+// path-major on CPUs (one path's bands share a cache line).
+#ifdef TOF_BAND_MAJOR
 #define BAND(arr, b, i) arr[(b) * P->path_capacity + (i)]
+#else
+#define BAND(arr, b, i) arr[(i) * TOF_NBANDS + (b)]
+#endif
 #endif

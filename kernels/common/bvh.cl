@@ -42,20 +42,25 @@ inline float3 bvh_safe_inverse(float3 d) {
   return 1.0f / select(d, tiny, fabs(d) < 1e-30f);
 }
 
+// min/max as plain compare-and-select (one vminps/vmaxps each): OpenCL's
+// fmin/fmax, and PoCL's min/max on floats, add NaN handling that doubled
+// the instruction count of the box test. No NaN can arise here (the inverse
+// direction is finite).
+TOF_HOT float3 bvh_min3(float3 a, float3 b) { return select(b, a, a < b); }
+TOF_HOT float3 bvh_max3(float3 a, float3 b) { return select(b, a, a > b); }
+TOF_HOT float bvh_minf(float a, float b) { return a < b ? a : b; }
+TOF_HOT float bvh_maxf(float a, float b) { return a > b ? a : b; }
+
 // Entry distance of the ray into the node's box, or INFINITY when it misses
-// the box within [tmin, tmax].
+// the box within [tmin, tmax]. The box corners are read as two aligned float4
+// (the w lanes hold left_first and count, unused here).
 TOF_HOT float bvh_box_enter(__global const BvhNode* n, float3 o, float3 inv, float tmin, float tmax) {
-  float3 lo = vload3(0, n->lo), hi = vload3(0, n->hi);
+  __global const float4* p = (__global const float4*)n;
+  float3 lo = p[0].xyz, hi = p[1].xyz;
   float3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
-#ifdef BVH_FMINMAX
-  float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
-  float tnear = fmax(fmax(tn.x, tn.y), fmax(tn.z, tmin));
-  float tfar = fmin(fmin(tf.x, tf.y), fmin(tf.z, tmax)) * BVH_BOX_FAR_SCALE;
-#else
-  float3 tn = min(t0, t1), tf = max(t0, t1);
-  float tnear = max(max(tn.x, tn.y), max(tn.z, tmin));
-  float tfar = min(min(tf.x, tf.y), min(tf.z, tmax)) * BVH_BOX_FAR_SCALE;
-#endif
+  float3 tn = bvh_min3(t0, t1), tf = bvh_max3(t0, t1);
+  float tnear = bvh_maxf(bvh_maxf(tn.x, tn.y), bvh_maxf(tn.z, tmin));
+  float tfar = bvh_minf(bvh_minf(tf.x, tf.y), bvh_minf(tf.z, tmax)) * BVH_BOX_FAR_SCALE;
   return tnear <= tfar ? tnear : INFINITY;
 }
 

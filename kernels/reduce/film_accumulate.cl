@@ -152,7 +152,11 @@ __kernel void image_accumulate(__constant RenderParams* P, __constant FilterPara
         if (wt == 0.0f) continue;
         float px = 0, py = 0, pz = 0, pl = 0;
         for (int b = 0; b < TOF_NBANDS; ++b) {
+#ifdef TOF_BAND_MAJOR
           float r = radiance[b * P->path_capacity + path];
+#else
+          float r = radiance[path * TOF_NBANDS + b];
+#endif
           px += r * band_xyz[3 * b + 0];
           py += r * band_xyz[3 * b + 1];
           pz += r * band_xyz[3 * b + 2];

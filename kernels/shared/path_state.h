@@ -1,8 +1,8 @@
 // Per-path state arrays, one entry per path of the batch (index = path id),
 // declared once as an X-macro: X(type, name, multiplicity). The kernels expand
 // it into parameters, the host into allocations (host/render/path_state.h), so
-// adding a field is one line. Multiplicity: ONE, BANDS (TOF_NBANDS floats,
-// band-major: [band * path_capacity + path]) or RECORDS (records_per_path,
+// adding a field is one line. Multiplicity: ONE, BANDS (TOF_NBANDS floats;
+// the BAND() macro in common/args.cl picks the layout per device) or RECORDS (records_per_path,
 // path-major: [path * records_per_path + slot]).
 #ifndef TOF_PATH_STATE_H
 #define TOF_PATH_STATE_H

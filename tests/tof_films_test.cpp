@@ -1,0 +1,364 @@
+// CLI-level tests of the time-of-flight films against the original tool and
+// against references derived here: the reference corner scene (first bin and
+// the direct / multipath sums of the original tool's corner.txt), convergence
+// of the corner's direct + one-bounce histogram to a numerical quadrature as
+// the sample count grows, and the film invariants that tie the outputs
+// together (histogram bins sum to the image film's L; the signal film is the
+// correlation of the raw records; binsize 0, range and minimumL; error exits).
+//
+// Every case writes its scene into a fresh temporary folder and runs
+// TOF_BINARY. Tolerances are derived from the sample counts in comments: the
+// per-sample standard deviations quoted were measured with this renderer
+// (sample standard deviation over seeds), and bounds are 4-5 sigma.
+#include "film/exr_writer.h"
+
+#include <doctest/doctest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// --- running the binary ------------------------------------------------------
+
+struct Run {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+  double seconds = 0;
+};
+
+Run run_tof(const std::string& args) {
+  std::string cmd = std::string(TOF_BINARY) + " " + args + " 2>&1";
+  Run r;
+  auto t0 = std::chrono::steady_clock::now();
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  while (p && fgets(buf.data(), buf.size(), p)) r.out += buf.data();
+  int st = p ? pclose(p) : -1;
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+bool has(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+// A temporary folder removed at the end of the case.
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string& tag) {
+    static int counter = 0;
+    path = fs::temp_directory_path() /
+           ("tof_films_" + tag + "_" + std::to_string(getpid()) + "_" + std::to_string(counter++));
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  std::string file(const std::string& name) const { return (path / name).string(); }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(path / name) << text;
+    return file(name);
+  }
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// --- reading the outputs -----------------------------------------------------
+
+// One pixel of a histogram file: "# x y d1 L1 d2 L2 ...".
+struct PixelHist {
+  int x = -1, y = -1;
+  std::vector<std::pair<double, double>> pairs;  // (label or raw length, radiance)
+  // Sum of the radiance whose label lies in [lo, hi). The labels are
+  // i * binsize printed with %.9g; half a bin of slack keeps 5.3 in [5.30, ...).
+  double sum(double lo, double hi, double binsize) const {
+    double s = 0;
+    for (auto& [d, v] : pairs)
+      if (d >= lo - 0.5 * binsize && d < hi - 0.5 * binsize) s += v;
+    return s;
+  }
+  double total() const {
+    double s = 0;
+    for (auto& p : pairs) s += p.second;
+    return s;
+  }
+};
+
+std::vector<PixelHist> read_histogram(const std::string& path) {
+  std::ifstream f(path);
+  std::vector<PixelHist> out;
+  std::string tok;
+  while (f >> tok) {
+    if (tok == "#") {
+      out.emplace_back();
+      f >> out.back().x >> out.back().y;
+      continue;
+    }
+    REQUIRE(!out.empty());
+    double d = std::stod(tok), v = 0;
+    f >> v;
+    out.back().pairs.push_back({d, v});
+  }
+  return out;
+}
+
+std::vector<std::vector<double>> read_rows(const std::string& path) {
+  std::ifstream f(path);
+  std::vector<std::vector<double>> rows;
+  std::string line;
+  while (std::getline(f, line)) {
+    std::istringstream ls(line);
+    rows.emplace_back();
+    double v;
+    while (ls >> v) rows.back().push_back(v);
+  }
+  return rows;
+}
+
+// --- the corner scene --------------------------------------------------------
+
+const fs::path kRef = fs::path(TOF_SHARED_DIR) / "reference" / "corner";
+
+bool have_reference() {
+  if (fs::exists(kRef / "corner.pbrt") && fs::exists(kRef / "geometry" / "room_geometry.pbrt"))
+    return true;
+  MESSAGE("skipped: " << kRef.string() << " is missing");
+  return false;
+}
+
+// corner.pbrt with its settings replaced; the room geometry is written inline
+// (the same mesh as geometry/room_geometry.pbrt, without the 2e-6 jitter).
+std::string corner_scene(const std::string& film, const std::string& sampler,
+                         const std::string& integrator = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]",
+                         int res = 100) {
+  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
+         " \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" +
+         std::to_string(res) + "]\n" + integrator + "\n" + sampler +
+         R"(
+WorldBegin
+LightSource "point" "point from" [2 2 2]
+  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]
+Material "matte" "spectrum Kd" [400 1 1000 1]
+Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
+Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
+Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
+WorldEnd
+)";
+}
+
+// The point light's mean spectral intensity over [400, 1000] nm:
+// (area of the I spectrum = 8 nm) x 20 / 600 nm.
+constexpr double kImean = 8.0 * 20.0 / 600.0;
+
+struct V3 {
+  double x, y, z;
+};
+V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+V3 operator*(double s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
+double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double len(V3 a) { return std::sqrt(dot(a, a)); }
+V3 unit(V3 a) { return (1.0 / len(a)) * a; }
+
+// pbrt-v2's perspective camera for LookAt (2 2 2) -> (0 0.5 1), up z, fov
+// 60 on a square 100x100 film: raster (px, py) -> world direction.
+V3 corner_ray_dir(double px, double py) {
+  const V3 eye{2, 2, 2}, look{0, 0.5, 1}, up{0, 0, 1};
+  V3 dir = unit(look - eye);
+  V3 left = unit(cross(unit(up), dir));
+  V3 new_up = cross(dir, left);
+  double t = std::tan(30.0 * kPi / 180.0);
+  double u = -1.0 + 2.0 * px / 100.0, v = 1.0 - 2.0 * py / 100.0;
+  return unit((u * t) * left + (v * t) * new_up + dir);
+}
+
+// Radiance binned by path length for one pixel of the corner with a
+// Lambertian Kd = 1 and the point light at the eye: the direct term
+// (Kd/pi) I cos / d^2 at camera->x1->light length 2 d, and the one-bounce
+// term (Kd/pi)^2 I cos2 / |x2 - L|^2 * cos1 cos2' / |x1 - x2|^2 integrated
+// over the two other walls (midpoint rule, m x m cells per 6 m wall), at
+// length d1 + |x1 - x2| + |x2 - L|. In the positive octant every wall point
+// sees every point of the other walls and the light, so there is no
+// visibility term. Averaged over the pixel with q x q midpoints.
+struct CornerQuadrature {
+  double binsize;
+  std::vector<double> direct, bounce;  // per bin
+  double sum(const std::vector<double>& h, double lo, double hi) const {
+    double s = 0;
+    for (size_t i = 0; i < h.size(); ++i)
+      if (double(i) * binsize >= lo - 0.5 * binsize && double(i) * binsize < hi - 0.5 * binsize) s += h[i];
+    return s;
+  }
+};
+
+CornerQuadrature corner_quadrature(int px, int py, double binsize, double range, int q, int m) {
+  CornerQuadrature r{binsize, std::vector<double>(size_t(range / binsize) + 1, 0.0), {}};
+  r.bounce = r.direct;
+  const V3 eye{2, 2, 2};
+  const V3 normals[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};  // walls x=0, y=0, z=0
+  auto add = [&](std::vector<double>& h, double length, double v) {
+    size_t b = size_t(std::floor(length / binsize));
+    if (b < h.size()) h[b] += v;
+  };
+  const double w_pix = 1.0 / (q * q), cell = 6.0 / m, dA = cell * cell;
+  for (int a = 0; a < q; ++a)
+    for (int b = 0; b < q; ++b) {
+      V3 d = corner_ray_dir(px + (a + 0.5) / q, py + (b + 0.5) / q);
+      // Nearest wall: t such that one coordinate of eye + t d is 0, the other two in [0, 6].
+      double best = 1e30;
+      int wall = -1;
+      for (int k = 0; k < 3; ++k) {
+        double dk = k == 0 ? d.x : k == 1 ? d.y : d.z;
+        if (dk >= 0) continue;
+        double t = -2.0 / dk;
+        V3 p = eye + t * d;
+        bool inside = p.x > -1e-9 && p.y > -1e-9 && p.z > -1e-9 && p.x < 6 && p.y < 6 && p.z < 6;
+        if (inside && t < best) best = t, wall = k;
+      }
+      REQUIRE(wall >= 0);
+      V3 x1 = eye + best * d, n1 = normals[wall];
+      double d1 = best;
+      double cos1 = dot(n1, eye - x1) / d1;
+      add(r.direct, 2 * d1, w_pix * (1 / kPi) * kImean * cos1 / (d1 * d1));
+      for (int k = 0; k < 3; ++k) {
+        if (k == wall) continue;
+        V3 n2 = normals[k];
+        for (int i = 0; i < m; ++i)
+          for (int j = 0; j < m; ++j) {
+            double s = (i + 0.5) * cell, t = (j + 0.5) * cell;
+            V3 x2 = k == 0 ? V3{0, s, t} : k == 1 ? V3{s, 0, t} : V3{s, t, 0};
+            V3 e = x2 - x1;
+            double r12 = len(e);
+            V3 l = eye - x2;
+            double r2l = len(l);
+            double c1 = dot(n1, e) / r12, c2 = -dot(n2, e) / r12, c2l = dot(n2, l) / r2l;
+            if (c1 <= 0 || c2 <= 0 || c2l <= 0) continue;
+            double v = (1 / kPi) * (1 / kPi) * kImean * c2l / (r2l * r2l) * c1 * c2 / (r12 * r12) * dA;
+            add(r.bounce, d1 + r12 + r2l, w_pix * v);
+          }
+      }
+    }
+  return r;
+}
+
+}  // namespace
+
+// --- 1. compatibility with the original tool ---------------------------------
+
+TEST_CASE("corner.pbrt at its 8192 samples matches the original tool's corner.txt") {
+  if (!have_reference()) return;
+  TempDir dir("corner");
+  fs::copy(kRef / "corner.pbrt", dir.path / "corner.pbrt");
+  fs::copy(kRef / "geometry", dir.path / "geometry", fs::copy_options::recursive);
+  auto r = run_tof("--quiet --outfile " + dir.file("corner.txt") + " " + dir.file("corner.pbrt"));
+  INFO(r.out);
+  REQUIRE(r.code == 0);
+  auto h = read_histogram(dir.file("corner.txt"));
+  REQUIRE(h.size() == 1);
+  CHECK(h[0].x == 50);
+  CHECK(h[0].y == 50);
+  CHECK(h[0].pairs.size() == 1500);  // range 15 / binsize 0.01, minimumL 0 keeps every bin
+  double first = -1;
+  for (auto& [d, v] : h[0].pairs)
+    if (v > 0) {
+      first = d;
+      break;
+    }
+  CHECK(first == doctest::Approx(5.38).epsilon(1e-9));
+  // Per-sample standard deviations (measured over 16 seeds): 0.00015 for the
+  // direct sum (the pixel's spread of cos/d^2), 0.030 for the multipath sum.
+  // At 8192 samples that is 1.7e-6 (0.02 %) and 3.3e-4 (2.4 %): the 3 % and
+  // 5 % bounds are > 2 sigma of the multipath noise on top of the original's
+  // own noise, and 150 sigma for the direct sum (which shows a wrong cos or
+  // 1/d^2 factor, but not noise).
+  double direct = h[0].sum(5.30, 5.50, 0.01), multi = h[0].sum(5.50, 15.0, 0.01);
+  MESSAGE("corner 8192 spp: direct " << direct << ", multipath " << multi);
+  CHECK(direct == doctest::Approx(0.008515).epsilon(0.03));
+  CHECK(multi == doctest::Approx(0.01358).epsilon(0.05));
+}
+
+TEST_CASE("corner with maxdepth 2 converges to the quadrature of the direct and one-bounce terms as 1/sqrt(N)") {
+  // Reference: CornerQuadrature at pixel (50, 50). The direct sum over
+  // [5.30, 5.50) in closed form is 0.0085150 (README); the one-bounce term
+  // lies in [5.38, 15).
+  CornerQuadrature quad = corner_quadrature(50, 50, 0.01, 15.0, 4, 600);
+  const double ref_direct = quad.sum(quad.direct, 5.30, 5.50) + quad.sum(quad.bounce, 5.30, 5.50);
+  const double ref_bounce = quad.sum(quad.bounce, 5.50, 15.0);
+  MESSAGE("quadrature: direct " << quad.sum(quad.direct, 0, 15) << " (closed form 0.0085150), [5.30,5.50) "
+                                << ref_direct << ", [5.50,15) " << ref_bounce);
+  CHECK(quad.sum(quad.direct, 0, 15) == doctest::Approx(0.0085150).epsilon(2e-4));
+
+  TempDir dir("conv");
+  std::string scene = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]",
+                             "Sampler \"subrange\" \"integer pixelsamples\" [8192] \"integer xcoordinates\" [50] "
+                             "\"integer ycoordinates\" [50]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [2]"));
+  // K independent seeds at N and at 16 N samples.
+  const int K = 8, N = 4096;
+  auto estimate = [&](int spp, int seed) {
+    auto r = run_tof("--quiet --spp " + std::to_string(spp) + " --seed " + std::to_string(seed) +
+                     " --outfile " + dir.file("o.txt") + " " + scene);
+    INFO(r.out);
+    REQUIRE(r.code == 0);
+    auto h = read_histogram(dir.file("o.txt"));
+    REQUIRE(h.size() == 1);
+    return std::pair<double, double>{h[0].sum(5.30, 5.50, 0.01), h[0].sum(5.50, 15.0, 0.01)};
+  };
+  double e2_lo = 0, e2_hi = 0, mean_hi = 0, var_lo = 0;
+  std::vector<double> lo(K);
+  for (int k = 0; k < K; ++k) {
+    auto a = estimate(N, 100 + k), b = estimate(16 * N, 200 + k);
+    lo[k] = a.second;
+    e2_lo += (a.second - ref_bounce) * (a.second - ref_bounce) / K;
+    e2_hi += (b.second - ref_bounce) * (b.second - ref_bounce) / K;
+    mean_hi += b.second / K;
+    // The direct sum is a smooth function of the pixel position only:
+    // per-sample sd 1.5e-4, so at N = 4096 it is within 5 sigma = 1.2e-5 (0.14 %).
+    CHECK(a.first == doctest::Approx(ref_direct).epsilon(1.4e-3));
+    CHECK(b.first == doctest::Approx(ref_direct).epsilon(0.35e-3));
+  }
+  double mean_lo = 0;
+  for (double v : lo) mean_lo += v / K;
+  for (double v : lo) var_lo += (v - mean_lo) * (v - mean_lo) / (K - 1);
+  const double sigma1 = std::sqrt(var_lo * N);  // per-sample sd of the one-bounce sum
+  const double rms_lo = std::sqrt(e2_lo), rms_hi = std::sqrt(e2_hi);
+  MESSAGE("one-bounce: per-sample sd " << sigma1 << "; rms error at N=" << N << ": " << rms_lo
+                                       << ", at 16N: " << rms_hi << " (ratio " << rms_lo / rms_hi
+                                       << ", 1/sqrt(N) predicts 4); mean at 16N " << mean_hi << " vs "
+                                       << ref_bounce);
+  // Unbiased: the mean of K runs at 16 N is within 4.5 sigma/sqrt(16 N K) of
+  // the quadrature (the quadrature's own error, 1 cm cells, is ~1e-5 relative).
+  CHECK(std::fabs(mean_hi - ref_bounce) < 4.5 * sigma1 / std::sqrt(16.0 * N * K) + 1e-5 * ref_bounce);
+  // Each run's error is sigma/sqrt(N): the rms over K runs at N and at 16 N
+  // is within the chi-square bounds of sigma/sqrt(N) (K = 8: rms/sigma_N in
+  // [0.35, 1.9] at 99.9 %).
+  CHECK(rms_lo < 1.9 * sigma1 / std::sqrt(double(N)));
+  CHECK(rms_hi < 1.9 * sigma1 / std::sqrt(16.0 * N));
+  // ... and falls as 1/sqrt(N): the ratio of two such rms values, F(8, 8)
+  // distributed around 4, is above 4 / sqrt(12) = 1.15 at 99.9 %; a biased
+  // renderer stalls at ratio 1 once the bias dominates.
+  CHECK(rms_lo / rms_hi > 1.15);
+}

@@ -361,8 +361,10 @@ int main(int argc, char** argv) {
                  s.name.c_str(), build_s, bvh.nodes.size(), tof::bvh_stats(bvh).sah_cost,
                  embree_build_s);
     std::vector<Quadric> no_quadrics(1);
+    std::vector<float> pos_flat(&pos[0].x, &pos[0].x + 4 * pos.size());
+    std::vector<float> leaf_tris = tof::leaf_order_triangles(bvh, pos_flat, tris);
     auto b_nodes = ctx.upload(bvh.nodes), b_prims = ctx.upload(bvh.prims), b_pos = ctx.upload(pos),
-         b_tris = ctx.upload(tris), b_quad = ctx.upload(no_quadrics);
+         b_tris = ctx.upload(tris), b_quad = ctx.upload(no_quadrics), b_tv = ctx.upload(leaf_tris);
 
     // Primary rays, then bounce and shadow rays from their hits (Embree's).
     RaySet primary = primary_rays(s.cam, opt.rays);
@@ -418,7 +420,7 @@ int main(int argc, char** argv) {
       auto b_o = ctx.upload(r.o), b_d = ctx.upload(r.d);
       auto b_out = ctx.alloc(n * sizeof(Hit));
       uint32_t mode = kind.shadow ? 1u : 0u;
-      tof::cl::set_args(kernel, "intersect_probe", b_nodes, b_prims, b_pos, b_tris, b_quad, b_o, b_d,
+      tof::cl::set_args(kernel, "intersect_probe", b_nodes, b_prims, b_pos, b_tris, b_quad, b_tv, b_o, b_d,
                         mode, b_out, uint32_t(n));
       ctx.launch(kernel, n, std::size_t(opt.local), "intersect_probe");  // warm-up (variant compile)
       ctx.finish();

@@ -337,3 +337,23 @@ TEST_CASE("bvh: a million primitives build in a few seconds") {
   CHECK(sec < 5.0);
   check_invariants(b, s.bounds, 4);
 }
+
+TEST_CASE("bvh: the leaf-order triangle copy holds each slot's three vertices") {
+  Soup s = random_soup(300, 21);
+  BvhBuild b = build_bvh(s.bounds, 4);
+  std::vector<float> pos;
+  std::vector<TriIndex> tris;
+  for (std::size_t i = 0; i < s.tris.size(); ++i) {
+    for (int v = 0; v < 3; ++v) pos.insert(pos.end(), {s.tris[i][v * 3], s.tris[i][v * 3 + 1], s.tris[i][v * 3 + 2], 1.0f});
+    tris.push_back(TriIndex{{uint32_t(3 * i), uint32_t(3 * i + 1), uint32_t(3 * i + 2)}, 0});
+  }
+  std::vector<float> lt = leaf_order_triangles(b, pos, tris);
+  REQUIRE(lt.size() == b.prims.size() * 12);
+  bool same = true;
+  for (std::size_t slot = 0; slot < b.prims.size(); ++slot) {
+    const auto& t = s.tris[PRIM_INDEX(b.prims[slot])];
+    for (int v = 0; v < 3; ++v)
+      for (int a = 0; a < 3; ++a) same = same && lt[slot * 12 + v * 4 + a] == t[v * 3 + a];
+  }
+  CHECK(same);
+}

@@ -252,3 +252,10 @@ TEST_CASE("parameter type names are the pbrt words") {
   CHECK(std::string(param_type_name(ParamType::Spectrum)) == "spectrum");
   CHECK(std::string(param_type_name(ParamType::Point3)) == "point3");
 }
+
+TEST_CASE("mark_all_used silences every parameter of a set") {
+  auto ps = shape_params("\"float a\" 1 \"string b\" \"x\"");
+  CHECK(ps.unused().size() == 2);
+  ps.mark_all_used();
+  CHECK(ps.unused().empty());
+}

@@ -23,6 +23,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -76,13 +77,6 @@ struct TempDir {
     return file(name);
   }
 };
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 // --- reading the outputs -----------------------------------------------------
 
@@ -287,12 +281,15 @@ TEST_CASE("corner.pbrt at its 8192 samples matches the original tool's corner.tx
       break;
     }
   CHECK(first == doctest::Approx(5.38).epsilon(1e-9));
-  // Per-sample standard deviations (measured over 16 seeds): 0.00015 for the
-  // direct sum (the pixel's spread of cos/d^2), 0.030 for the multipath sum.
-  // At 8192 samples that is 1.7e-6 (0.02 %) and 3.3e-4 (2.4 %): the 3 % and
-  // 5 % bounds are > 2 sigma of the multipath noise on top of the original's
-  // own noise, and 150 sigma for the direct sum (which shows a wrong cos or
-  // 1/d^2 factor, but not noise).
+  // Per-sample standard deviations (measured over 16 seeds): 9.0e-5 for the
+  // direct sum (the pixel's spread of cos/d^2), 0.0171 for the multipath sum.
+  // At 8192 samples that is 1.0e-6 (0.012 %) and 1.9e-4 (1.4 %). The
+  // original's corner.txt is one 8192-sample run with about the same noise,
+  // so the 5 % bound on the multipath sum is 2.5 sigma of the difference of
+  // two runs (the mean of 16 seeds here, 0.013671, is 0.7 % above it); the
+  // 3 % bound on the direct sum is far outside its noise and catches a wrong
+  // cos, 1/d^2, Kd/pi or spectral mean. The default seed makes the run
+  // deterministic, so the case is not flaky.
   double direct = h[0].sum(5.30, 5.50, 0.01), multi = h[0].sum(5.50, 15.0, 0.01);
   MESSAGE("corner 8192 spp: direct " << direct << ", multipath " << multi);
   CHECK(direct == doctest::Approx(0.008515).epsilon(0.03));
@@ -317,7 +314,7 @@ TEST_CASE("corner with maxdepth 2 converges to the quadrature of the direct and 
                              "\"integer ycoordinates\" [50]",
                              "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [2]"));
   // K independent seeds at N and at 16 N samples.
-  const int K = 8, N = 4096;
+  const int K = 8, N = 8192;
   auto estimate = [&](int spp, int seed) {
     auto r = run_tof("--quiet --spp " + std::to_string(spp) + " --seed " + std::to_string(seed) +
                      " --outfile " + dir.file("o.txt") + " " + scene);
@@ -336,9 +333,10 @@ TEST_CASE("corner with maxdepth 2 converges to the quadrature of the direct and 
     e2_hi += (b.second - ref_bounce) * (b.second - ref_bounce) / K;
     mean_hi += b.second / K;
     // The direct sum is a smooth function of the pixel position only:
-    // per-sample sd 1.5e-4, so at N = 4096 it is within 5 sigma = 1.2e-5 (0.14 %).
-    CHECK(a.first == doctest::Approx(ref_direct).epsilon(1.4e-3));
-    CHECK(b.first == doctest::Approx(ref_direct).epsilon(0.35e-3));
+    // per-sample sd 9e-5, so at N = 8192 it is within 5 sigma = 5e-6 (0.06 %),
+    // at 16 N within 1.3e-6 (0.015 %).
+    CHECK(a.first == doctest::Approx(ref_direct).epsilon(6e-4));
+    CHECK(b.first == doctest::Approx(ref_direct).epsilon(1.5e-4));
   }
   double mean_lo = 0;
   for (double v : lo) mean_lo += v / K;
@@ -361,4 +359,270 @@ TEST_CASE("corner with maxdepth 2 converges to the quadrature of the direct and 
   // distributed around 4, is above 4 / sqrt(12) = 1.15 at 99.9 %; a biased
   // renderer stalls at ratio 1 once the bias dominates.
   CHECK(rms_lo / rms_hi > 1.15);
+}
+
+// --- 2c. energy: histogram bins against the image film -----------------------
+
+TEST_CASE("histogram film: the bins of each pixel sum to the image film's L channel at that pixel") {
+  // Same seed, same samples per pixel: the paths of a pixel get the same
+  // random numbers whichever film collects them, so sum over bins of the
+  // histogram (range 100 m: no corner path of 5 bounces is that long) equals
+  // the box-filtered image's L (the sample mean) up to float rounding.
+  TempDir dir("energy");
+  const int res = 16, spp = 16;
+  std::string sub = "Sampler \"subrange\" \"integer pixelsamples\" [" + std::to_string(spp) +
+                    "] \"integer xcoordinates\" [0 3 8 12 15] \"integer ycoordinates\" [0 5 8 14 9]";
+  std::string hs = dir.write("h.pbrt", corner_scene("Film \"histogram\" \"float range\" [100] \"float binsize\" [0.05]",
+                                                    sub, "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", res));
+  std::string is = dir.write("i.pbrt", corner_scene("Film \"image\"", "Sampler \"random\" \"integer pixelsamples\" [" +
+                                                    std::to_string(spp) + "]",
+                                                    "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", res));
+  auto rh = run_tof("--quiet --seed 7 --outfile " + dir.file("h.txt") + " " + hs);
+  auto ri = run_tof("--quiet --seed 7 --outfile " + dir.file("i.exr") + " " + is);
+  INFO(rh.out, ri.out);
+  REQUIRE(rh.code == 0);
+  REQUIRE(ri.code == 0);
+  auto h = read_histogram(dir.file("h.txt"));
+  tof::ExrImage img = tof::read_exr(dir.file("i.exr"));
+  REQUIRE(img.width == res);
+  REQUIRE(img.height == res);
+  const std::vector<float>* L = nullptr;
+  for (auto& c : img.channels)
+    if (c.name == "L") L = &c.data;
+  REQUIRE(L != nullptr);
+  REQUIRE(h.size() == 5);
+  for (size_t k = 0; k < h.size(); ++k) {
+    // Pixels come out in raster order: (0,0) (3,5) (8,8) (15,9) (12,14).
+    double img_l = (*L)[size_t(h[k].y) * res + h[k].x];
+    INFO("pixel ", h[k].x, " ", h[k].y);
+    CHECK(img_l > 0);
+    CHECK(h[k].total() == doctest::Approx(img_l).epsilon(1e-5));
+  }
+  CHECK(h[3].x == 15);
+  CHECK(h[3].y == 9);
+}
+
+// --- 2d. the signal film is the correlation of the raw records ---------------
+
+TEST_CASE("signal film: each value is sum L cos(2 pi f d / c + phi) over the raw records, frequency-major") {
+  TempDir dir("signal");
+  const int res = 8;
+  std::string sub =
+      "Sampler \"subrange\" \"integer pixelsamples\" [64] \"integer xcoordinates\" [2 5] \"integer ycoordinates\" [3 6]";
+  const double freqs[] = {1e7, 3e7}, phases[] = {0, 1.5707963, 3.14159265};
+  std::string ss = dir.write("s.pbrt", corner_scene("Film \"signal\" \"float frequencies\" [1e7 3e7] "
+                                                    "\"float phases\" [0 1.5707963 3.14159265]",
+                                                    sub, "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", res));
+  std::string rs = dir.write("r.pbrt", corner_scene("Film \"histogram\" \"float range\" [1000] \"float binsize\" [0]",
+                                                    sub, "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", res));
+  auto a = run_tof("--quiet --seed 3 --outfile " + dir.file("s.txt") + " " + ss);
+  auto b = run_tof("--quiet --seed 3 --outfile " + dir.file("r.txt") + " " + rs);
+  INFO(a.out, b.out);
+  REQUIRE(a.code == 0);
+  REQUIRE(b.code == 0);
+  auto rows = read_rows(dir.file("s.txt"));
+  auto raw = read_histogram(dir.file("r.txt"));
+  REQUIRE(rows.size() == size_t(res * res));  // every pixel of the film, raster order
+  REQUIRE(raw.size() == 2);
+  for (int id = 0; id < res * res; ++id) {
+    REQUIRE(rows[id].size() == 6);
+    const PixelHist* p = nullptr;
+    for (auto& r : raw)
+      if (r.y * res + r.x == id) p = &r;
+    if (!p) {  // unsampled pixels are written as zeros
+      for (double v : rows[id]) CHECK(v == 0);
+      continue;
+    }
+    REQUIRE(p->pairs.size() > 64);  // 64 paths, up to 3 records each
+    double scale = 0;
+    for (auto& [d, v] : p->pairs) scale += std::fabs(v);
+    for (int f = 0; f < 2; ++f)
+      for (int ph = 0; ph < 3; ++ph) {
+        double s = 0;
+        for (auto& [d, v] : p->pairs) s += v * std::cos(2 * kPi * freqs[f] * d / 299792458.0 + phases[ph]);
+        // The raw lengths print the float exactly (%.9g), the values to 5e-10
+        // relative, so only the film's %.9g rounding and the float phases'
+        // parse are left: 1e-6 of the pixel's total radiance.
+        INFO("pixel ", p->x, " ", p->y, " f ", freqs[f], " phase ", phases[ph]);
+        CHECK(std::fabs(rows[id][size_t(f * 3 + ph)] - s) < 1e-6 * scale);
+      }
+    // phase 0 and pi are exact negatives
+    CHECK(rows[id][0] == doctest::Approx(-rows[id][2]).epsilon(1e-6));
+  }
+}
+
+// --- 2f. range, binsize 0, minimumL ------------------------------------------
+
+TEST_CASE("histogram film: raw records (binsize 0) bin to the binned film, and minimumL only filters") {
+  TempDir dir("raw");
+  std::string sub =
+      "Sampler \"subrange\" \"integer pixelsamples\" [256] \"integer xcoordinates\" [50 20] \"integer ycoordinates\" [50 70]";
+  auto scene = [&](const std::string& name, const std::string& film) {
+    return dir.write(name, corner_scene(film, sub));
+  };
+  std::string binned = scene("b.pbrt", "Film \"histogram\" \"float range\" [12] \"float binsize\" [0.01]");
+  std::string raw = scene("r.pbrt", "Film \"histogram\" \"float range\" [12] \"float binsize\" [0]");
+  std::string minl = scene("m.pbrt", "Film \"histogram\" \"float range\" [12] \"float binsize\" [0.01] \"float minimumL\" [2e-5]");
+  for (auto* s : {&binned, &raw, &minl}) {
+    auto r = run_tof("--quiet --seed 11 --outfile " + *s + ".txt " + *s);
+    INFO(r.out);
+    REQUIRE(r.code == 0);
+  }
+  auto hb = read_histogram(binned + ".txt"), hr = read_histogram(raw + ".txt"), hm = read_histogram(minl + ".txt");
+  REQUIRE(hb.size() == 2);
+  REQUIRE(hr.size() == 2);
+  REQUIRE(hm.size() == 2);
+  const double binsize_f = double(0.01f);  // the kernel bins with the float binsize, in double
+  for (int p = 0; p < 2; ++p) {
+    INFO("pixel ", hb[p].x, " ", hb[p].y);
+    CHECK(hb[p].x == hr[p].x);
+    CHECK(hb[p].y == hr[p].y);
+    REQUIRE(hb[p].pairs.size() == 1200);
+    // Raw records: every length inside (0, range), one record per light
+    // sample or emitter hit, so at least one per path that saw the light.
+    REQUIRE(hr[p].pairs.size() >= 256);
+    std::vector<double> rebinned(1200, 0.0);
+    for (auto& [d, v] : hr[p].pairs) {
+      CHECK(d > 0);
+      CHECK(d < 12);
+      CHECK(v > 0);
+      rebinned[size_t(std::floor(d / binsize_f))] += v;
+    }
+    // Binning the raw records by floor(d / binsize) gives the binned film:
+    // the same paths, summed in double from the same floats.
+    for (int b = 0; b < 1200; ++b) {
+      CHECK(hb[p].pairs[b].first == doctest::Approx(b * 0.01).epsilon(1e-12));
+      if (std::fabs(hb[p].pairs[b].second - rebinned[b]) > 1e-6 * hb[p].total()) {
+        FAIL_CHECK("bin " << b << ": binned " << hb[p].pairs[b].second << " vs raw " << rebinned[b]);
+      }
+    }
+    // minimumL writes exactly the bins with value >= minimumL, unchanged.
+    std::vector<std::pair<double, double>> kept;
+    for (auto& pr : hb[p].pairs)
+      if (pr.second >= 2e-5) kept.push_back(pr);
+    CHECK(kept.size() > 5);
+    CHECK(kept.size() < 1200);
+    CHECK(hm[p].pairs == kept);
+  }
+}
+
+TEST_CASE("histogram film: energy past the range is dropped, with a warning stating its fraction") {
+  // The corner at pixel (50, 50) with range 7 m: the direct return (5.38 m)
+  // and part of the multipath stay, the rest is dropped. The same seed with
+  // range 100 m renders the same paths, so the in-range bins agree and the
+  // dropped fraction is the share of the range-100 histogram at >= 7 m.
+  TempDir dir("range");
+  std::string sub =
+      "Sampler \"subrange\" \"integer pixelsamples\" [1024] \"integer xcoordinates\" [50] \"integer ycoordinates\" [50]";
+  std::string s7 = dir.write("r7.pbrt", corner_scene("Film \"histogram\" \"float range\" [7] \"float binsize\" [0.01]", sub));
+  std::string s100 = dir.write("r100.pbrt", corner_scene("Film \"histogram\" \"float range\" [100] \"float binsize\" [0.01]", sub));
+  auto a = run_tof("--quiet --outfile " + dir.file("a.txt") + " " + s7);
+  auto b = run_tof("--quiet --outfile " + dir.file("b.txt") + " " + s100);
+  INFO(a.out, b.out);
+  REQUIRE(a.code == 0);
+  REQUIRE(b.code == 0);
+  auto ha = read_histogram(dir.file("a.txt")), hb = read_histogram(dir.file("b.txt"));
+  REQUIRE(ha.size() == 1);
+  REQUIRE(hb.size() == 1);
+  REQUIRE(ha[0].pairs.size() == 700);
+  double kept = hb[0].sum(0, 7, 0.01), all = hb[0].total();
+  CHECK(ha[0].total() == doctest::Approx(kept).epsilon(1e-6));
+  for (int i = 0; i < 700; ++i) CHECK(ha[0].pairs[i].second == doctest::Approx(hb[0].pairs[i].second).epsilon(1e-6));
+  const double expected_pct = 100.0 * (all - kept) / all;
+  MESSAGE("dropped past 7 m: " << expected_pct << " % of the energy");
+  CHECK(expected_pct > 10);  // the case means something: a good share is dropped
+  CHECK(!has(b.out, "warning"));  // nothing past 100 m
+  // "toftracer: warning: 39.2% of the energy came from paths of length >= range (7 m) and was dropped"
+  auto at = a.out.find("% of the energy came from paths of length >= range (7 m)");
+  REQUIRE_MESSAGE(at != std::string::npos, "no range warning on stderr");
+  auto start = a.out.rfind(' ', at);
+  double stated = std::stod(a.out.substr(start + 1, at - start - 1));
+  CHECK(stated == doctest::Approx(expected_pct).epsilon(0.01));  // printed with 3 digits
+}
+
+// --- 2g. errors ----------------------------------------------------------------
+
+namespace {
+bool has_located_error(const std::string& out, const std::string& file) {
+  // "<folder>/c.pbrt:<line>:<col>: error: ..."
+  return std::regex_search(out, std::regex(std::regex_replace(file, std::regex("\\."), "\\.") +
+                                           ":[0-9]+:[0-9]+: error: "));
+}
+}  // namespace
+
+TEST_CASE("signal film: empty or negative frequencies are scene errors with file:line:col, exit code 2") {
+  TempDir dir("sigerr");
+  std::string sub = "Sampler \"random\" \"integer pixelsamples\" [1]";
+  struct Case {
+    const char* film;
+    const char* text;
+  } cases[] = {{"Film \"signal\" \"float frequencies\" [] \"float phases\" [0]", "frequencies"},
+               {"Film \"signal\" \"float phases\" [0]", "frequencies"},
+               {"Film \"signal\" \"float frequencies\" [-1e6] \"float phases\" [0]", "frequencies"},
+               {"Film \"signal\" \"float frequencies\" [1e6] \"float phases\" []", "phases"}};
+  int n = 0;
+  for (const auto& c : cases) {
+    std::string name = "s" + std::to_string(n++) + ".pbrt";
+    std::string path = dir.write(name, corner_scene(c.film, sub, "SurfaceIntegrator \"tofpath\"", 4));
+    auto r = run_tof("--quiet --outfile " + dir.file("o.txt") + " " + path);
+    INFO(std::string(c.film), "\n", r.out);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, ": error: "));
+    CHECK(has_located_error(r.out, name));
+    CHECK(has(r.out, c.text));
+    CHECK(!fs::exists(dir.file("o.txt")));
+  }
+}
+
+TEST_CASE("an unwritable output fails before rendering: non-zero exit, nothing written") {
+  TempDir dir("unwritable");
+  // 100x100 pixels at 10^7 samples would take hours: the run must stop first.
+  std::string path = dir.write("c.pbrt", corner_scene("Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]",
+                                                      "Sampler \"random\" \"integer pixelsamples\" [10000000]"));
+  std::string bad = dir.file("no_such_folder/out.txt");
+  auto r = run_tof("--outfile " + bad + " " + path);
+  INFO(r.out);
+  CHECK(r.code != 0);
+  CHECK(r.seconds < 30);
+  CHECK(has(r.out, "cannot write"));
+  CHECK(!has(r.out, "Rendering"));  // no progress bar: it never started
+  CHECK(!fs::exists(bad));
+  CHECK(!fs::exists(dir.path / "no_such_folder"));
+  // A folder in place of the file, likewise.
+  fs::create_directories(dir.path / "taken");
+  auto r2 = run_tof("--outfile " + dir.file("taken") + " " + path);
+  INFO(r2.out);
+  CHECK(r2.code != 0);
+  CHECK(r2.seconds < 30);
+  CHECK(fs::is_directory(dir.path / "taken"));
+  CHECK(fs::is_empty(dir.path / "taken"));
+}
+
+TEST_CASE("tofbipath is refused with its message; subrange pixels must pair up and lie in the image") {
+  TempDir dir("cli");
+  auto film = "Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]";
+  std::string bip = dir.write("b.pbrt", corner_scene(film, "Sampler \"random\" \"integer pixelsamples\" [1]",
+                                                     "SurfaceIntegrator \"tofbipath\"", 4));
+  auto r = run_tof("--quiet --outfile " + dir.file("o.txt") + " " + bip);
+  INFO(r.out);
+  CHECK(r.code != 0);
+  CHECK(has(r.out, "tofbipath is not available yet"));
+  CHECK(!fs::exists(dir.file("o.txt")));
+
+  std::string uneq = dir.write("u.pbrt", corner_scene(film, "Sampler \"subrange\" \"integer xcoordinates\" [1 2] "
+                                                            "\"integer ycoordinates\" [1]", "SurfaceIntegrator \"tofpath\"", 4));
+  auto ru = run_tof("--quiet --outfile " + dir.file("o.txt") + " " + uneq);
+  INFO(ru.out);
+  CHECK(ru.code == 2);
+  CHECK(has_located_error(ru.out, "u.pbrt"));
+  CHECK(has(ru.out, "must be equal"));
+
+  std::string out = dir.write("x.pbrt", corner_scene(film, "Sampler \"subrange\" \"integer xcoordinates\" [1 4] "
+                                                           "\"integer ycoordinates\" [1 0]", "SurfaceIntegrator \"tofpath\"", 4));
+  auto rx = run_tof("--quiet --outfile " + dir.file("o.txt") + " " + out);
+  INFO(rx.out);
+  CHECK(rx.code == 2);
+  CHECK(has_located_error(rx.out, "x.pbrt"));
+  CHECK(has(rx.out, "(4, 0) is outside the 4x4 image"));
+  CHECK(!fs::exists(dir.file("o.txt")));
 }

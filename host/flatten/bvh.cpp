@@ -291,6 +291,19 @@ PrimBounds quadric_bounds(const Quadric& q, std::uint32_t kind, std::uint32_t re
   return b;
 }
 
+std::vector<float> leaf_order_triangles(const BvhBuild& bvh, const std::vector<float>& positions,
+                                        const std::vector<TriIndex>& tris) {
+  std::vector<float> out(bvh.prims.size() * 12, 0.0f);
+  for (std::size_t i = 0; i < bvh.prims.size(); ++i) {
+    uint32_t ref = bvh.prims[i];
+    if (PRIM_KIND(ref) != PRIM_TRIANGLE) continue;
+    const TriIndex& t = tris.at(PRIM_INDEX(ref));
+    for (int k = 0; k < 3; ++k)
+      for (int a = 0; a < 4; ++a) out[i * 12 + k * 4 + a] = positions.at(std::size_t(t.v[k]) * 4 + a);
+  }
+  return out;
+}
+
 BvhStats bvh_stats(const BvhBuild& bvh) {
   BvhStats s;
   if (bvh.nodes.empty()) return s;

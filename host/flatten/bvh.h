@@ -57,6 +57,13 @@ PrimBounds triangle_bounds(const float* p0, const float* p1, const float* p2, st
 // `kind` is PRIM_SPHERE, PRIM_DISK or PRIM_CYLINDER.
 PrimBounds quadric_bounds(const Quadric& q, std::uint32_t kind, std::uint32_t ref);
 
+// The optional leaf-order triangle array of kernels/common/bvh.cl
+// (-DTOF_TRI_VERTS): for each prims slot i, 12 floats = three xyzw vertices
+// of that triangle (zeros for quadric slots). `positions` holds xyzw per
+// vertex, as uploaded for the kernels.
+std::vector<float> leaf_order_triangles(const BvhBuild& bvh, const std::vector<float>& positions,
+                                        const std::vector<TriIndex>& tris);
+
 // Tree statistics for tests and logs. sah_cost uses the default BvhOptions cost
 // model, relative to the root's surface area.
 struct BvhStats {

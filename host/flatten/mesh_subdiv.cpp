@@ -127,10 +127,10 @@ MeshData loop_subdivide(const ShapeEntity& s, std::vector<std::string>& warnings
   if (ps.has("levels") && ps.has("nlevels")) ps.get_int("nlevels", 3);
   SourceLoc lloc = ps.loc_of(ps.has("levels") ? "levels" : "nlevels", s.loc);
   if (levels < 0) throw SceneError(lloc, fmt::format("loopsubdiv levels must be >= 0, not {}", levels));
-  // Faces grow 4x per level; cap the output at ~16M triangles.
+  // Faces grow 4x per level; cap the output at ~4M triangles.
   size_t nf0 = base.indices.size() / 3;
   int max_levels = 0;
-  for (size_t f = nf0; f * 4 <= (size_t(1) << 24) && max_levels < 12; f *= 4) ++max_levels;
+  for (size_t f = nf0; f * 4 <= (size_t(1) << 22) && max_levels < 11; f *= 4) ++max_levels;
   if (levels > max_levels) {
     warnings.push_back(fmt::format("{}: warning: loopsubdiv levels {} would make {} x 4^{} triangles; using {}",
                                    lloc.str(), levels, nf0, levels, max_levels));
@@ -201,7 +201,10 @@ MeshData loop_subdivide(const ShapeEntity& s, std::vector<std::string>& warnings
         m.positions[v] = one_ring_rule(p, n, int(v), gamma);
       }
     } else if (b.size() == 2) {
-      m.positions[v] = 0.6 * p[v] + 0.2 * (p[b[0]] + p[b[1]]);
+      // The boundary is a cubic B-spline of the boundary polygon (even mask
+      // 1/8 3/4 1/8): its limit mask is 1/6 2/3 1/6. (pbrt uses 1/5 3/5 1/5,
+      // which is not the limit of its own boundary rule.)
+      m.positions[v] = (2.0 / 3.0) * p[v] + (1.0 / 6.0) * (p[b[0]] + p[b[1]]);
     } else {
       m.positions[v] = p[v];
     }

@@ -35,6 +35,13 @@ typedef struct {
   __global const float4* positions;  // triangle vertices, world space (w unused)
   __global const TriIndex* tris;
   __global const Quadric* quadrics;  // spheres, disks and cylinders share one array
+#ifdef TOF_TRI_VERTS
+  // Optional (-DTOF_TRI_VERTS): the three vertices of the triangle in prims
+  // slot i at tri_verts[3 i .. 3 i + 2], in leaf order (host:
+  // leaf_order_triangles in host/flatten/bvh.h). Saves the TriIndex
+  // indirection and keeps a leaf's triangles in adjacent cache lines.
+  __global const float4* tri_verts;
+#endif
 } SceneGeom;
 
 inline float3 bvh_safe_inverse(float3 d) {
@@ -64,13 +71,17 @@ TOF_HOT float bvh_box_enter(__global const BvhNode* n, float3 o, float3 inv, flo
   return tnear <= tfar ? tnear : INFINITY;
 }
 
-// One primitive, closest-hit semantics: tmin < t < tmax.
-TOF_HOT bool bvh_prim_intersect(const SceneGeom* g, const TriRay* tr, float3 o, float3 d, uint ref,
-                               float tmin, float tmax, float* t, float* u, float* v) {
+// One primitive (reference `ref`, in prims slot `slot`): tmin < t < tmax.
+TOF_HOT bool bvh_prim_intersect(const SceneGeom* g, const TriRay* tr, float3 o, float3 d, uint slot,
+                               uint ref, float tmin, float tmax, float* t, float* u, float* v) {
   uint kind = PRIM_KIND(ref);
   uint index = PRIM_INDEX(ref);
 #ifdef TOF_HAS_TRIANGLES
   if (kind == PRIM_TRIANGLE) {
+#ifdef TOF_TRI_VERTS
+    __global const float4* tv = g->tri_verts + 3 * slot;
+    return tri_intersect_setup(tr, tv[0].xyz, tv[1].xyz, tv[2].xyz, tmin, tmax, t, u, v);
+#endif
     TriIndex ti = g->tris[index];
     return tri_intersect_setup(tr, g->positions[ti.v[0]].xyz, g->positions[ti.v[1]].xyz,
                                g->positions[ti.v[2]].xyz, tmin, tmax, t, u, v);
@@ -106,7 +117,7 @@ inline bool bvh_intersect_closest(const SceneGeom* g, float3 o, float3 d, float 
       for (uint i = first; i < end; ++i) {
         uint ref = g->prims[i];
         float t, u, v;
-        if (bvh_prim_intersect(g, &tr, o, d, ref, tmin, tmax, &t, &u, &v)) {
+        if (bvh_prim_intersect(g, &tr, o, d, i, ref, tmin, tmax, &t, &u, &v)) {
           tmax = t;
           hit->t = t;
           hit->prim = ref;
@@ -161,7 +172,7 @@ inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, flo
       uint first = (uint)n->left_first, end = first + (uint)n->count;
       for (uint i = first; i < end; ++i) {
         float t, u, v;
-        if (bvh_prim_intersect(g, &tr, o, d, g->prims[i], tmin, tmax, &t, &u, &v)) return true;
+        if (bvh_prim_intersect(g, &tr, o, d, i, g->prims[i], tmin, tmax, &t, &u, &v)) return true;
       }
     } else {
       uint left = (uint)n->left_first;

@@ -4,6 +4,7 @@
 #define TOF_INTERACTION_CL
 #include "common/sampling.cl"
 #include "shared/geometry.h"
+#include "common/intersect.cl"
 
 typedef struct {
   float3 p, ng, ns;
@@ -37,18 +38,9 @@ inline Interaction interaction_at(__global const float4* positions, __global con
     }
   } else {
     __global const Quadric* q = &quadrics[idx];
-    it.p = o + h.x * d;
-    __global const float* w = q->world_to_object;
-    float3 po = (float3)(w[0] * it.p.x + w[1] * it.p.y + w[2] * it.p.z + w[3],
-                         w[4] * it.p.x + w[5] * it.p.y + w[6] * it.p.z + w[7],
-                         w[8] * it.p.x + w[9] * it.p.y + w[10] * it.p.z + w[11]);
-    float3 no;
-    if (kind == PRIM_SPHERE) no = po;
-    else if (kind == PRIM_DISK) no = (float3)(0.0f, 0.0f, 1.0f);
-    else no = (float3)(po.x, po.y, 0.0f);
-    it.ng = normalize((float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z,
-                               w[1] * no.x + w[5] * no.y + w[9] * no.z,
-                               w[2] * no.x + w[6] * no.y + w[10] * no.z));
+    // In object space, re-projected onto the surface: an accurate point for
+    // the ray offset (kernels/common/intersect.cl).
+    quadric_surface(q, kind, o, d, h.x, &it.p, &it.ng);
     it.surface = q->surface;
     if (surfaces[q->surface].flags & SURF_REVERSE_ORIENTATION) it.ng = -it.ng;
     it.ns = it.ng;

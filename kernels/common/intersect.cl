@@ -57,9 +57,6 @@
 // two-sided, so only the sign of the edge functions changes and we skip it.
 typedef struct {
   float3 o;
-#ifdef TOF_BENCH_MOLLER
-  float3 d;
-#endif
   int kz;
   float sx, sy, sz;
 } TriRay;
@@ -75,9 +72,6 @@ inline TriRay tri_ray_setup(float3 o, float3 d) {
   r.kz = (ad.x > ad.y && ad.x > ad.z) ? 0 : (ad.y > ad.z ? 1 : 2);
   float3 pd = tri_permute(d, r.kz);
   r.o = o;
-#ifdef TOF_BENCH_MOLLER
-  r.d = d;
-#endif
   r.sz = 1.0f / pd.z;
   r.sx = pd.x * r.sz;
   r.sy = pd.y * r.sz;
@@ -103,24 +97,6 @@ inline float tri_edge_double(float ax, float by, float ay, float bx) {
 // p1 and p2 and returns true.
 TOF_HOT bool tri_intersect_setup(const TriRay* r, float3 p0, float3 p1, float3 p2, float tmin,
                                 float tmax, float* t, float* b1, float* b2) {
-#ifdef TOF_BENCH_MOLLER  // measurement only: not watertight
-  {
-    float3 dd = r->d, e1 = p1 - p0, e2 = p2 - p0, pv = cross(dd, e2);
-    float det = dot(e1, pv);
-    if (det == 0.0f) return false;
-    float idet = 1.0f / det;
-    float3 tv = r->o - p0;
-    float uu = dot(tv, pv) * idet;
-    if (uu < 0.0f || uu > 1.0f) return false;
-    float3 qv = cross(tv, e1);
-    float vv = dot(dd, qv) * idet;
-    if (vv < 0.0f || uu + vv > 1.0f) return false;
-    float tt = dot(e2, qv) * idet;
-    if (!(tt > tmin && tt < tmax)) return false;
-    *t = tt; *b1 = uu; *b2 = vv;
-    return true;
-  }
-#endif
   // Vertices relative to the origin, permuted, then sheared onto the ray.
   float3 a = tri_permute(p0 - r->o, r->kz);
   float3 b = tri_permute(p1 - r->o, r->kz);

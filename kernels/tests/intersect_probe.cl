@@ -9,14 +9,20 @@
 #define PROBE_SCENE_ARGS                                                           \
   __global const BvhNode *nodes, __global const uint *prims,                       \
       __global const float4 *positions, __global const TriIndex *tris,             \
-      __global const Quadric *quadrics
+      __global const Quadric *quadrics, __global const float4 *tri_verts
+#ifdef TOF_TRI_VERTS
+#define PROBE_TRI_VERTS g.tri_verts = tri_verts
+#else
+#define PROBE_TRI_VERTS (void)tri_verts
+#endif
 #define PROBE_SCENE_INIT                                                           \
   SceneGeom g;                                                                     \
   g.nodes = nodes;                                                                 \
   g.prims = prims;                                                                 \
   g.positions = positions;                                                         \
   g.tris = tris;                                                                   \
-  g.quadrics = quadrics
+  g.quadrics = quadrics;                                                           \
+  PROBE_TRI_VERTS
 
 #define PROBE_NO_HIT 0xFFFFFFFFu
 

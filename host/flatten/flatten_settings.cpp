@@ -221,7 +221,7 @@ void renderer(Context& c) {
   if (c.out.film.kind == FilmKind::GroundTruth) c.out.renderer = RendererKind::GroundTruth;
   // The ground-truth renderer averages into one (d, L) per pixel.
   if (c.out.renderer == RendererKind::GroundTruth && c.out.film.kind == FilmKind::Histogram)
-    c.out.film.kind = FilmKind::GroundTruth;
+    c.out.film.kind = FilmKind::GroundTruth, c.out.film.range_m = 1e30;  // no histogram range: d is a mean
   if (c.out.renderer == RendererKind::GroundTruth && c.out.integrator.kind != IntegratorKind::Direct)
     c.out.warnings.push_back(fmt::format("{}: warning: the groundtruth renderer is meant for \"tofdirect\"; with \"{}\" its d averages first hits but L holds all bounces",
                                          e.loc.str(), c.out.integrator.type_name));

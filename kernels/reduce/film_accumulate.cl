@@ -13,8 +13,8 @@ typedef float acc_t;
 
 #define TOF_C_M_PER_S 299792458.0
 
-// Histogram: bin floor(length / binsize); records at or past nbins*binsize
-// are counted in out_of_range (energy) instead.
+// Histogram: bin floor(length / binsize); records at or past the range are
+// counted in out_of_range (energy) instead.
 __kernel void histogram_accumulate(__constant RenderParams* P, __global const float* rec_len,
                                    __global const float* rec_val, __global acc_t* hist,
                                    __global acc_t* out_of_range, float binsize, uint nbins) {
@@ -31,7 +31,7 @@ __kernel void histogram_accumulate(__constant RenderParams* P, __global const fl
       float len = rec_len[base + k];
       // floor in double: a length of exactly i*binsize lands in bin i.
       long bin = (long)floor((acc_t)len / (acc_t)binsize);
-      if (bin >= 0 && bin < (long)nbins)
+      if (len < P->film_range_m && bin >= 0 && bin < (long)nbins)
         h[bin] += (acc_t)v;
       else
         outside += (acc_t)v;

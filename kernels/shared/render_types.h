@@ -52,7 +52,7 @@ typedef struct TOF_ALIGN(16) {
   tof_uint rr_start_depth;
   tof_uint path_capacity;    // paths in this batch = pixel_count * spp_batch
   float scene_radius;        // for distant and infinite lights
-  tof_uint pad0;
+  float film_range_m;        // histogram: records at or past this length are out of range
 
   float scene_center[3];
   tof_uint infinite_light;   // index of the infinite light, or TOF_NO_SPECTRUM

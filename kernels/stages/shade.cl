@@ -49,7 +49,6 @@ __kernel void shade(STAGE_PARAMS) {
   }
   Interaction it = interaction_at(positions, normals, tris, quadrics, surfaces, o4.xyz, d, h);
   path_len += h.x;
-  if (path_len >= P->max_length_m) return;
   SurfaceInfo sf = surfaces[it.surface];
   float3 wo = -d;
 
@@ -60,6 +59,9 @@ __kernel void shade(STAGE_PARAMS) {
       add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 1.0f, i, depth,
                    path_len);
   }
+  // Past the film's range nothing more can land in a bin: end the path. (Its
+  // last records still reach the film, which counts them as out of range.)
+  if (path_len >= P->max_length_m) return;
 
   ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
                         i % P->spp_batch;
@@ -101,7 +103,7 @@ __kernel void shade(STAGE_PARAMS) {
         BAND(shadow_l, b, i) = c;
         sum += c;
       }
-      if (sum > 0.0f && total_len < P->max_length_m) {
+      if (sum > 0.0f) {  // a connection past the range is traced and counted as outside
         float3 org = offset_ray_origin(it.p, it.ng, ls.wi);
         float3 to = ls.point - org;
         shadow_o[i] = (float4)(org, total_len);

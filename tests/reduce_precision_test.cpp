@@ -47,6 +47,7 @@ Result accumulate(std::size_t per_batch, int batches) {
   RenderParams rp;
   std::memset(&rp, 0, sizeof rp);
   rp.pixel_count = 1;
+  rp.film_range_m = 1e30f;  // every record in range
   rp.spp_batch = static_cast<tof_uint>(per_batch);
   rp.records_per_path = 1;
   rp.path_capacity = static_cast<tof_uint>(per_batch);

@@ -98,7 +98,11 @@ AttributeEnd
 
 WorldEnd
 """
-FALLBACK_GEOMETRY = 'Shape "trianglemesh" "integer indices" [0 1 2] "point P" [0 0 0 6 0 0 0 6 0]\n'
+# Without the reference material the shipped corner room stands in for its
+# geometry: the real-binary test needs the wall that pixel (50, 50) sees.
+def _fallback_geometry() -> str:
+    from conftest import SOURCE_DIR
+    return (SOURCE_DIR / "scenes" / "corner" / "geometry" / "room_geometry.pbrt").read_text()
 
 FAKE_TOFTRACER = r'''#!{python}
 """Fake toftracer: validates the scene, logs the call, writes a plausible output."""
@@ -187,7 +191,7 @@ class Batch:
             shutil.copytree(corner / "geometry", self.root / "geometry", dirs_exist_ok=True)
         else:
             (self.root / f"{NAME}.pbrt").write_text(FALLBACK_TEMPLATE)
-            (self.root / "geometry" / "room_geometry.pbrt").write_text(FALLBACK_GEOMETRY)
+            (self.root / "geometry" / "room_geometry.pbrt").write_text(_fallback_geometry())
         bindir = tmp / "fakebin"
         bindir.mkdir()
         self.toftracer = _write_exe(bindir / "toftracer", FAKE_TOFTRACER)
@@ -515,8 +519,6 @@ def _real_tool(var: str) -> Optional[str]:
     return p if ok else None
 
 
-@pytest.mark.skip(reason="known issue: in a fresh clone the batch's histogram at (50, 50) came out empty "
-                  "while the same generated scene renders correctly by hand; under investigation")
 def test_real_toftracer_batch(batch: Batch) -> None:
     tracer = _real_tool("TOF_BINARY")
     if tracer is None:

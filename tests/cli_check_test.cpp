@@ -3,6 +3,8 @@
 // test by the issue); skips when it is absent.
 #include <doctest/doctest.h>
 
+#include "cli_support.h"
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -12,21 +14,9 @@
 namespace fs = std::filesystem;
 
 namespace {
-struct Result {
-  int code;
-  std::string out;
-};
-Result run(const std::string& args) {
-  std::string cmd = std::string(TOF_BINARY) + " " + args + " 2>&1";
-  Result r{0, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) r.out += buf.data();
-  int st = p ? pclose(p) : -1;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-bool has(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+using tof_test::has;
+using Result = tof_test::Run;
+inline Result run(const std::string& args) { return tof_test::run_tof(args); }
 fs::path ref_dir() { return fs::path(TOF_SHARED_DIR) / "reference" / "corner"; }
 }  // namespace
 

@@ -11,6 +11,8 @@
 // sample count (stated where it is used).
 #include <doctest/doctest.h>
 
+#include "cli_support.h"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -27,77 +29,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
+using namespace tof_test;
+
 constexpr double kPi = 3.14159265358979323846;
 
-struct Run {
-  int code = -1;
-  std::string out;
-};
-
-Run run_tof(const std::string& args) {
-  std::string cmd = std::string(TOF_BINARY) + " " + args + " 2>&1";
-  Run r;
-  FILE* p = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (p && fgets(buf.data(), buf.size(), p)) r.out += buf.data();
-  int st = p ? pclose(p) : -1;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& tag) {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("tof_analytic_" + tag + "_" + std::to_string(getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-  std::string write(const std::string& name, const std::string& text) const {
-    std::ofstream(path / name) << text;
-    return file(name);
-  }
-};
-
-struct PixelHist {
-  int x = -1, y = -1;
-  std::vector<std::pair<double, double>> pairs;
-};
-
-std::vector<PixelHist> read_histogram(const std::string& path) {
-  std::ifstream f(path);
-  std::vector<PixelHist> out;
-  std::string tok;
-  while (f >> tok) {
-    if (tok == "#") {
-      out.emplace_back();
-      f >> out.back().x >> out.back().y;
-      continue;
-    }
-    REQUIRE(!out.empty());
-    double d = std::stod(tok), v = 0;
-    f >> v;
-    out.back().pairs.push_back({d, v});
-  }
-  return out;
-}
-
-struct V3 {
-  double x, y, z;
-};
-V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-V3 operator*(double s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
-double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-double len(V3 a) { return std::sqrt(dot(a, a)); }
-V3 unit(V3 a) { return (1.0 / len(a)) * a; }
 
 std::string pt(V3 p) {
   char b[128];

@@ -27,7 +27,6 @@ struct LightSpectrum {
 
 LightSpectrum emission(Context& c, const ParamSet& ps, const char* name) {
   double lmin = c.out.integrator.lambda_min_nm, lmax = c.out.integrator.lambda_max_nm;
-  double scale = 1.0;
   std::vector<double> scale_bands(static_cast<size_t>(c.opts.nbands), 1.0);
   if (auto sc = ps.get_spectrum("scale"))
     scale_bands = spectrum_bands(*sc, lmin, lmax, c.opts.nbands, SpectrumUse::Reflectance);
@@ -36,7 +35,7 @@ LightSpectrum emission(Context& c, const ParamSet& ps, const char* name) {
   if (auto s = ps.get_spectrum(name)) bands = spectrum_bands(*s, lmin, lmax, c.opts.nbands, SpectrumUse::Reflectance);
   double mean = 0.0;
   for (size_t b = 0; b < bands.size(); ++b) {
-    bands[b] *= scale_bands[b] * scale;
+    bands[b] *= scale_bands[b];
     mean += bands[b];
   }
   mean /= double(bands.size());

@@ -233,13 +233,29 @@ Material build_material(Context& c, const MaterialEntity& m) {
   return mat;
 }
 
+// Lobe selection probabilities: each lobe's mean albedo over the band,
+// normalised (what the kernel samples lobes by).
+static void set_lobe_weights(const FlatScene& out, int nbands, Material& m) {
+  auto mean = [&](tof_uint off) {
+    if (off == TOF_NO_SPECTRUM) return 0.0;
+    double s = 0.0;
+    for (int b = 0; b < nbands; ++b) s += out.spectra[off + static_cast<tof_uint>(b)];
+    return s / nbands;
+  };
+  double w[4] = {mean(m.kd), mean(m.ks), mean(m.kr), mean(m.kt)};
+  double sum = w[0] + w[1] + w[2] + w[3];
+  for (int k = 0; k < 4; ++k) m.lobe_weight[k] = static_cast<float>(sum > 0.0 ? w[k] / sum : 0.0);
+}
+
 void flatten_materials(Context& c) {
   // Material 0 is pbrt's default: matte with Kd 0.5.
   MaterialEntity def;
   def.type = "matte";
   c.out.materials.push_back(build_material(c, def));
+  set_lobe_weights(c.out, c.opts.nbands, c.out.materials.back());
   for (const auto& m : c.scene.materials) {
     c.out.materials.push_back(build_material(c, m));
+    set_lobe_weights(c.out, c.opts.nbands, c.out.materials.back());
     c.out.material_summaries.push_back(mat_summary(m));
   }
   c.out.stats.materials = static_cast<int>(c.scene.materials.size());

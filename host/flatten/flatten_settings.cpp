@@ -131,7 +131,7 @@ void sampler(Context& c) {
     if (s.strata_y <= 0) bad(ps, "ysamples", e.loc, "\"ysamples\" must be > 0");
     s.spp = s.strata_x * s.strata_y;
   } else {
-    s.spp = ps.get_int("pixelsamples", type == "subrange" ? 4 : (type == "random" ? 4 : 4));
+    s.spp = ps.get_int("pixelsamples", 4);
   }
   if (s.spp <= 0) bad(ps, "pixelsamples", e.loc, fmt::format("\"pixelsamples\" must be > 0 (got {})", s.spp));
   if (c.opts.spp_override > 0) s.spp = c.opts.spp_override;

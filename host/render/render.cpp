@@ -297,7 +297,6 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   // Paths are not cut at the histogram's range: tracing them to the end is what
   // makes the "energy past range" warning exact (a measured trade-off: the
   // corner at range 7 m would otherwise under-state 38 % as 29 %).
-  rp.max_length_m = 3.0e38f;
   rp.film_range_m = float(std::min(film.range_m, 3.0e38));
   rp.rr_threshold = 1.0f;
   rp.rr_start_depth = static_cast<tof_uint>(scene.integrator.rr_start_depth);

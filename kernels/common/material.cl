@@ -6,13 +6,6 @@
 #define TOF_MATERIAL_CL
 #include "common/sampling.cl"
 
-inline float band_mean_g(__global const float* spectra, uint off) {
-  if (off == TOF_NO_SPECTRUM) return 0.0f;
-  float s = 0.0f;
-  for (int b = 0; b < TOF_NBANDS; ++b) s += spectra[off + b];
-  return s * (1.0f / TOF_NBANDS);
-}
-
 inline float fresnel_dielectric(float cos_i, float eta_i, float eta_t) {
   cos_i = clamp(cos_i, -1.0f, 1.0f);
   if (cos_i < 0.0f) {  // leaving the medium
@@ -43,19 +36,13 @@ typedef struct {
   float w_d, w_g, w_r, w_t;  // lobe selection probabilities
 } LobeWeights;
 
-inline LobeWeights material_lobes(__global const Material* m, __global const float* spectra) {
+// Lobe selection by mean albedo, precomputed per material on the host.
+inline LobeWeights material_lobes(__global const Material* m) {
   LobeWeights w;
-  w.w_d = band_mean_g(spectra, m->kd);
-  w.w_g = band_mean_g(spectra, m->ks);
-  w.w_r = band_mean_g(spectra, m->kr);
-  w.w_t = band_mean_g(spectra, m->kt);
-  float s = w.w_d + w.w_g + w.w_r + w.w_t;
-  if (s > 0.0f) {
-    w.w_d /= s;
-    w.w_g /= s;
-    w.w_r /= s;
-    w.w_t /= s;
-  }
+  w.w_d = m->lobe_weight[0];
+  w.w_g = m->lobe_weight[1];
+  w.w_r = m->lobe_weight[2];
+  w.w_t = m->lobe_weight[3];
   return w;
 }
 

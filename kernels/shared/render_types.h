@@ -46,7 +46,6 @@ typedef struct TOF_ALIGN(16) {
 
   tof_uint num_lights;
   tof_uint records_per_path;
-  float max_length_m;        // paths longer than this cannot contribute (ToF films)
   float rr_threshold;        // Russian roulette starts below this throughput
 
   tof_uint rr_start_depth;
@@ -75,8 +74,10 @@ typedef struct TOF_ALIGN(16) {
   float exponent;             // Blinn exponent (1 / roughness)
   float eta;                  // dielectric index
   float opacity;              // uber: probability of a surface event
+  float lobe_weight[4];       // selection probabilities of kd, ks, kr, kt (host-computed)
   tof_uint pad[3];
 } Material;
+TOF_STATIC_ASSERT(sizeof(Material) == 80, "Material layout");
 
 #define LIGHT_POINT 0u
 #define LIGHT_SPOT 1u

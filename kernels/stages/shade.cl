@@ -2,8 +2,8 @@
 // Produces: an emission record (slot 2*depth) when an emitter is seen directly
 // or through specular bounces; one shadow ray per light sample (shadow queue);
 // the continued path in the other ray queue. Russian roulette keeps the
-// estimate unbiased; paths whose length reaches max_length_m end, since no
-// film bin can take them.
+// estimate unbiased. Paths are not cut at the histogram's range, so the film
+// can state exactly how much energy fell past it.
 #include "common/args.cl"
 #include "common/interaction.cl"
 #include "common/light.cl"
@@ -47,7 +47,8 @@ __kernel void shade(STAGE_PARAMS) {
                    lights[P->infinite_light].spectrum, 1.0f, i, depth, path_len);
     return;
   }
-  Interaction it = interaction_at(positions, normals, tris, quadrics, surfaces, o4.xyz, d, h);
+  SCENE_GEOM_INIT(g);
+  Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
   path_len += h.x;
   SurfaceInfo sf = surfaces[it.surface];
   float3 wo = -d;
@@ -59,9 +60,6 @@ __kernel void shade(STAGE_PARAMS) {
       add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 1.0f, i, depth,
                    path_len);
   }
-  // Past the film's range nothing more can land in a bin: end the path. (Its
-  // last records still reach the film, which counts them as out of range.)
-  if (path_len >= P->max_length_m) return;
 
   ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
                         i % P->spp_batch;
@@ -82,7 +80,7 @@ __kernel void shade(STAGE_PARAMS) {
     }
   }
 
-  LobeWeights lw = material_lobes(m, spectra);
+  LobeWeights lw = material_lobes(m);
   if (material_is_black(lw)) return;
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
 

@@ -442,9 +442,9 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     ch[2].name = "B";
     ch[3].name = "L";
     for (auto& c : ch) c.data.assign(w * h, 0.0f);
-    for (int pid : scene.sampler.pixels) {
-      std::size_t id = static_cast<std::size_t>(pid), p = id;
-      const double* a = &image_all[p * 5];
+    for (int pid : scene.sampler.pixels) {  // image_all is indexed by raster id
+      std::size_t id = static_cast<std::size_t>(pid);
+      const double* a = &image_all[id * 5];
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
       glm::dvec3 rgb = xyz_to_linear_srgb(xyz);

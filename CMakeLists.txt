@@ -20,6 +20,7 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(TIFF REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
 find_path(GLM_INCLUDE_DIR glm/glm.hpp REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 
@@ -60,7 +61,7 @@ target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE
 target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_CXX17
                            TOF_VERSION="${PROJECT_VERSION}")
 target_compile_options(toflib PRIVATE ${TOF_WARNINGS})
-target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB)
+target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB PNG::PNG)
 set_target_properties(toflib PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(toftracer host/main.cpp)

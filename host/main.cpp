@@ -98,6 +98,13 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
+  bool past_range = false;
+  double budget_mib = 0.0;
+  app.add_option("--memory-budget", budget_mib,
+                 "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
+      ->check(CLI::PositiveNumber);
+  app.add_flag("--trace-past-range", past_range,
+               "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
   app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
@@ -150,12 +157,16 @@ int main(int argc, char** argv) {
     ro.seed = seed;
     ro.quiet = quiet;
     ro.local_size = local_size;
+    ro.trace_past_range = past_range;
+    ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     tof::RenderStats st = tof::render_scene(fs, ro);
     if (st.energy_total > 0.0 && st.energy_outside > 0.0)
       std::fprintf(stderr,
-                   "toftracer: warning: %.3g%% of the energy came from paths of length >= range (%g m) and was dropped\n",
-                   100.0 * st.energy_outside / st.energy_total, fs.film.range_m);
+                   "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
+                   st.outside_is_lower_bound ? "at least " : "", 100.0 * st.energy_outside / st.energy_total,
+                   fs.film.range_m,
+                   st.outside_is_lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
     if (!quiet)
       std::fprintf(stderr,
                    "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",

@@ -417,38 +417,63 @@ TEST_CASE("histogram film: raw records (binsize 0) bin to the binned film, and m
   }
 }
 
+namespace {
+double stated_outside_pct(const std::string& out, const std::string& range) {
+  // "toftracer: warning: [at least ]39.2% of the energy came from paths of length >= range (7 m) and was dropped"
+  auto at = out.find("% of the energy came from paths of length >= range (" + range + " m)");
+  REQUIRE_MESSAGE(at != std::string::npos, "no range warning on stderr");
+  auto start = out.rfind(' ', at);
+  return std::stod(out.substr(start + 1, at - start - 1));
+}
+}  // namespace
+
 TEST_CASE("histogram film: energy past the range is dropped, with a warning stating its fraction") {
   // The corner at pixel (50, 50) with range 7 m: the direct return (5.38 m)
   // and part of the multipath stay, the rest is dropped. The same seed with
-  // range 100 m renders the same paths, so the in-range bins agree and the
-  // dropped fraction is the share of the range-100 histogram at >= 7 m.
+  // range 100 m renders the same paths (each path's random numbers depend on
+  // its sample and depth only), so the in-range bins agree and the dropped
+  // fraction is the share of the range-100 histogram at >= 7 m. By default
+  // paths end at the range: the same bins, and a warning giving a lower bound;
+  // --trace-past-range gives the exact fraction.
   TempDir dir("range");
   std::string sub =
       "Sampler \"subrange\" \"integer pixelsamples\" [1024] \"integer xcoordinates\" [50] \"integer ycoordinates\" [50]";
   std::string s7 = dir.write("r7.pbrt", corner_scene("Film \"histogram\" \"float range\" [7] \"float binsize\" [0.01]", sub));
   std::string s100 = dir.write("r100.pbrt", corner_scene("Film \"histogram\" \"float range\" [100] \"float binsize\" [0.01]", sub));
-  auto a = run_tof("--quiet --outfile " + dir.file("a.txt") + " " + s7);
-  auto b = run_tof("--quiet --outfile " + dir.file("b.txt") + " " + s100);
-  INFO(a.out, b.out);
+  auto a = run_tof("--quiet --trace-past-range --outfile " + dir.file("a.txt") + " " + s7);
+  auto c = run_tof("--quiet --outfile " + dir.file("c.txt") + " " + s7);
+  auto b = run_tof("--quiet --trace-past-range --outfile " + dir.file("b.txt") + " " + s100);
+  INFO(a.out, b.out, c.out);
   REQUIRE(a.code == 0);
   REQUIRE(b.code == 0);
-  auto ha = read_histogram(dir.file("a.txt")), hb = read_histogram(dir.file("b.txt"));
+  REQUIRE(c.code == 0);
+  auto ha = read_histogram(dir.file("a.txt")), hb = read_histogram(dir.file("b.txt")),
+       hc = read_histogram(dir.file("c.txt"));
   REQUIRE(ha.size() == 1);
   REQUIRE(hb.size() == 1);
+  REQUIRE(hc.size() == 1);
   REQUIRE(ha[0].pairs.size() == 700);
+  REQUIRE(hc[0].pairs.size() == 700);
   double kept = hb[0].sum(0, 7, 0.01), all = hb[0].total();
   CHECK(ha[0].total() == doctest::Approx(kept).epsilon(1e-6));
-  for (int i = 0; i < 700; ++i) CHECK(ha[0].pairs[i].second == doctest::Approx(hb[0].pairs[i].second).epsilon(1e-6));
+  for (int i = 0; i < 700; ++i) {
+    CHECK(ha[0].pairs[i].second == doctest::Approx(hb[0].pairs[i].second).epsilon(1e-6));
+    CHECK(hc[0].pairs[i].second == doctest::Approx(hb[0].pairs[i].second).epsilon(1e-6));
+  }
   const double expected_pct = 100.0 * (all - kept) / all;
   MESSAGE("dropped past 7 m: " << expected_pct << " % of the energy");
   CHECK(expected_pct > 10);  // the case means something: a good share is dropped
   CHECK(!has(b.out, "warning"));  // nothing past 100 m
-  // "toftracer: warning: 39.2% of the energy came from paths of length >= range (7 m) and was dropped"
-  auto at = a.out.find("% of the energy came from paths of length >= range (7 m)");
-  REQUIRE_MESSAGE(at != std::string::npos, "no range warning on stderr");
-  auto start = a.out.rfind(' ', at);
-  double stated = std::stod(a.out.substr(start + 1, at - start - 1));
-  CHECK(stated == doctest::Approx(expected_pct).epsilon(0.01));  // printed with 3 digits
+  CHECK(!has(a.out, "at least"));
+  CHECK(stated_outside_pct(a.out, "7") == doctest::Approx(expected_pct).epsilon(0.01));  // printed with 3 digits
+  // Paths ended at 7 m: the connections made at vertices before 7 m that end
+  // past it are still counted, the rest of the tail is not traced.
+  CHECK(has(c.out, "at least "));
+  CHECK(has(c.out, "--trace-past-range"));
+  double lower = stated_outside_pct(c.out, "7");
+  MESSAGE("lower bound with paths ended at the range: " << lower << " %");
+  CHECK(lower > 1.0);
+  CHECK(lower < expected_pct * 0.999);
 }
 
 // --- 2g. errors ----------------------------------------------------------------

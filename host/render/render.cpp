@@ -294,10 +294,12 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   rp.integrator = scene.integrator.kind == IntegratorKind::Direct ? INTEGRATOR_DIRECT : INTEGRATOR_PATH;
   rp.num_lights = static_cast<tof_uint>(scene.lights.size());
   rp.records_per_path = rpp;
-  // Paths are not cut at the histogram's range: tracing them to the end is what
-  // makes the "energy past range" warning exact (a measured trade-off: the
-  // corner at range 7 m would otherwise under-state 38 % as 29 %).
   rp.film_range_m = float(std::min(film.range_m, 3.0e38));
+  // A histogram's paths end at its range, since nothing past it is kept. The
+  // out-of-range warning is then a lower bound; --trace-past-range traces
+  // them to the end to state the exact fraction.
+  rp.path_cut_m = film.kind == FilmKind::Histogram && !opts.trace_past_range ? rp.film_range_m : 3.0e38f;
+  stats.outside_is_lower_bound = rp.path_cut_m < 3.0e38f;
   rp.rr_threshold = 1.0f;
   rp.rr_start_depth = static_cast<tof_uint>(scene.integrator.rr_start_depth);
   rp.scene_radius = float(scene.scene_radius);

@@ -16,6 +16,7 @@ struct RenderOptions {
   std::size_t path_capacity = 0;    // paths per batch; 0: chosen from the device
   std::size_t memory_budget = 0;    // bytes for film tiles; 0: from available memory
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice
+  bool trace_past_range = false;    // histogram: do not end paths at the range
 };
 
 struct RenderStats {
@@ -25,6 +26,7 @@ struct RenderStats {
   std::size_t film_bytes = 0;  // the manual's estimate: pixels * bins * 8
   int tiles = 0;
   double energy_total = 0.0, energy_outside = 0.0;  // histogram: outside = length >= range
+  bool outside_is_lower_bound = false;  // paths were ended at the range
   std::string device_name;
 };
 

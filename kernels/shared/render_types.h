@@ -55,6 +55,9 @@ typedef struct TOF_ALIGN(16) {
 
   float scene_center[3];
   tof_uint infinite_light;   // index of the infinite light, or TOF_NO_SPECTRUM
+
+  float path_cut_m;          // paths are terminated once their length reaches this
+  float pad_params[3];
 } RenderParams;
 
 // Materials are sums of lobes; absent lobes have TOF_NO_SPECTRUM.

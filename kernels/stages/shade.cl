@@ -2,8 +2,8 @@
 // Produces: an emission record (slot 2*depth) when an emitter is seen directly
 // or through specular bounces; one shadow ray per light sample (shadow queue);
 // the continued path in the other ray queue. Russian roulette keeps the
-// estimate unbiased. Paths are not cut at the histogram's range, so the film
-// can state exactly how much energy fell past it.
+// estimate unbiased. A histogram's paths end once their length reaches the
+// range (path_cut_m): every later record would lie past it.
 #include "common/args.cl"
 #include "common/interaction.cl"
 #include "common/light.cl"
@@ -50,6 +50,7 @@ __kernel void shade(STAGE_PARAMS) {
   SCENE_GEOM_INIT(g);
   Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
   path_len += h.x;
+  if (path_len >= P->path_cut_m) return;
   SurfaceInfo sf = surfaces[it.surface];
   float3 wo = -d;
 

@@ -216,6 +216,79 @@ ImageRGB read_pfm(const std::string& path, const SourceLoc& loc) {
   return im;
 }
 
+// Radiance RGBE (.hdr): a text header up to an empty line, the resolution
+// "-Y h +X w" (top row first), then scanlines flat or in the "new" RLE
+// (each scanline starts 2 2 hi lo and stores its four channels one after
+// another, runs of up to 127 marked by a count > 128).
+ImageRGB read_hdr(const std::string& path, const SourceLoc& loc) {
+  std::vector<unsigned char> d = slurp(path, loc);
+  auto bad = [&](const char* why) {
+    return SceneError(loc, fmt::format("cannot read Radiance HDR image \"{}\": {}", path, why));
+  };
+  size_t pos = 0;
+  auto line = [&]() {
+    std::string l;
+    while (pos < d.size() && d[pos] != '\n' && l.size() < 4096) l += static_cast<char>(d[pos++]);
+    if (pos < d.size()) ++pos;
+    return l;
+  };
+  std::string magic = line();
+  if (magic.rfind("#?", 0) != 0) throw bad("not a Radiance file (no \"#?\" signature)");
+  for (;;) {
+    if (pos >= d.size()) throw bad("header has no end");
+    std::string l = line();
+    if (l.empty()) break;
+    if (l.rfind("FORMAT=", 0) == 0 && l != "FORMAT=32-bit_rle_rgbe") throw bad("only the 32-bit_rle_rgbe format is supported");
+  }
+  std::istringstream res(line());
+  std::string ya, xa;
+  long h = 0, w = 0;
+  if (!(res >> ya >> h >> xa >> w) || ya != "-Y" || xa != "+X") throw bad("unsupported resolution line (expected \"-Y h +X w\")");
+  check_dims(w, h, path, loc);
+  ImageRGB im;
+  im.width = static_cast<int>(w);
+  im.height = static_cast<int>(h);
+  im.rgb.resize(static_cast<size_t>(w * h * 3));
+  std::vector<unsigned char> scan(static_cast<size_t>(w) * 4);
+  for (long y = 0; y < h; ++y) {
+    if (pos + 4 > d.size()) throw bad("truncated pixel data");
+    bool rle = w >= 8 && w < 32768 && d[pos] == 2 && d[pos + 1] == 2 && ((d[pos + 2] << 8) | d[pos + 3]) == w;
+    if (rle) {
+      pos += 4;
+      for (int c = 0; c < 4; ++c) {
+        long x = 0;
+        while (x < w) {
+          if (pos >= d.size()) throw bad("truncated RLE data");
+          int count = d[pos++];
+          if (count > 128) {
+            count -= 128;
+            if (x + count > w || pos >= d.size()) throw bad("RLE run past the scanline");
+            for (int k = 0; k < count; ++k) scan[static_cast<size_t>((x + k) * 4 + c)] = d[pos];
+            ++pos;
+          } else {
+            if (count == 0 || x + count > w || pos + static_cast<size_t>(count) > d.size()) throw bad("bad RLE data");
+            for (int k = 0; k < count; ++k) scan[static_cast<size_t>((x + k) * 4 + c)] = d[pos++];
+          }
+          x += count;
+        }
+      }
+    } else {
+      if (pos + scan.size() > d.size()) throw bad("truncated pixel data");
+      std::memcpy(scan.data(), &d[pos], scan.size());
+      pos += scan.size();
+    }
+    for (long x = 0; x < w; ++x) {
+      const unsigned char* p = &scan[static_cast<size_t>(x * 4)];
+      float f = p[3] ? std::ldexp(1.0f, p[3] - (128 + 8)) : 0.0f;
+      float* o = &im.rgb[static_cast<size_t>((y * w + x) * 3)];
+      o[0] = (p[0] + 0.5f) * f * (p[3] != 0);
+      o[1] = (p[1] + 0.5f) * f * (p[3] != 0);
+      o[2] = (p[2] + 0.5f) * f * (p[3] != 0);
+    }
+  }
+  return im;
+}
+
 }  // namespace
 
 float srgb_to_linear(float v) {
@@ -229,8 +302,9 @@ ImageRGB read_image(const std::string& path, const SourceLoc& loc) {
   else if (ext == "png") im = read_png(path, loc);
   else if (ext == "tga") im = read_tga(path, loc);
   else if (ext == "pfm") im = read_pfm(path, loc);
+  else if (ext == "hdr" || ext == "pic") im = read_hdr(path, loc);
   else
-    throw SceneError(loc, fmt::format("image \"{}\": unsupported format \".{}\" (supported: .exr, .png, .tga, .pfm)", path, ext));
+    throw SceneError(loc, fmt::format("image \"{}\": unsupported format \".{}\" (supported: .exr, .png, .tga, .pfm, .hdr)", path, ext));
   for (float v : im.rgb)
     if (!std::isfinite(v))
       throw SceneError(loc, fmt::format("image \"{}\" contains non-finite values", path));

@@ -1,6 +1,7 @@
 // Reading the image files scenes refer to (imagemap textures, lat-long
 // environment maps, goniometric and projection lights): OpenEXR (OpenEXR),
-// PNG (libpng), TGA and PFM (read here: both are a header and raw rows).
+// PNG (libpng), TGA, PFM and Radiance HDR (read here: each is a header and
+// raw or run-length rows).
 #pragma once
 
 #include "scene/scene.h"
@@ -17,7 +18,7 @@ struct ImageRGB {
   float at(int x, int y, int c) const { return rgb[(static_cast<size_t>(y) * width + x) * 3 + c]; }
 };
 
-// Reads by extension (case-insensitive): .exr, .png, .tga, .pfm. The path is
+// Reads by extension (case-insensitive): .exr, .png, .tga, .pfm, .hdr. The path is
 // resolved by the caller (relative to the scene file). Errors (missing file,
 // unknown format, corrupt data, a zero-size image) throw SceneError at loc,
 // naming the file.

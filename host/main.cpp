@@ -64,6 +64,13 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
               fs.film.xres, fs.film.yres, fs.sampler.spp);
   std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
               fs.integrator.lambda_max_nm, fs.features.nbands);
+  const int nv = fs.integrator.max_depth;
+  if (fs.integrator.kind == tof::IntegratorKind::Path)
+    std::printf("light       sampled at up to %d path vertices\n", nv);
+  else if (fs.integrator.light_after_specular)
+    std::printf("light       sampled at the first hit and along specular chains, up to %d vertices\n", nv);
+  else
+    std::printf("light       sampled at the first hit only (specular chains followed to %d vertices)\n", nv);
   std::printf("shapes      %d (%d triangles, %d vertices, %d analytic quadrics, %d instances)\n",
               fs.stats.shapes, fs.stats.triangles, fs.stats.vertices, fs.stats.quadrics,
               fs.stats.instances);

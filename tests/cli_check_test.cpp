@@ -120,3 +120,28 @@ TEST_CASE("cli: an unwritable output path fails before rendering") {
   CHECK_FALSE(has(r.out, "Rendering"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("check: other estimators of the steady image run as path tracing with a warning; other quantities are errors") {
+  tof_test::TempDir dir("estimators");
+  auto scene = [&](const std::string& name, const std::string& head) {
+    return dir.write(name, head + "\nWorldBegin\nLightSource \"point\" \"point from\" [0 0 0]\n"
+                                  "Shape \"sphere\" \"float radius\" [2]\nWorldEnd\n");
+  };
+  for (const char* integ : {"Integrator \"sppm\" \"integer numiterations\" 256 \"float radius\" .25",
+                            "Integrator \"bdpt\" \"integer maxdepth\" [7]", "Integrator \"mlt\" \"integer mutationsperpixel\" 4",
+                            "SurfaceIntegrator \"photonmap\" \"integer causticphotons\" [1000]"}) {
+    auto r = run("--check --strict " + scene("e.pbrt", integ));
+    INFO(integ, r.out);
+    CHECK(r.code == 0);
+    CHECK(has(r.out, "is rendered with \"path\""));
+    CHECK(has(r.out, "light       sampled at up to"));
+  }
+  auto m = run("--check " + scene("m.pbrt", "Renderer \"metropolis\" \"integer samplesperpixel\" [128]"));
+  INFO(m.out);
+  CHECK(m.code == 0);
+  CHECK(has(m.out, "renderer \"metropolis\" is rendered with \"sampler\""));
+  auto ao = run("--check " + scene("ao.pbrt", "Integrator \"ambientocclusion\""));
+  INFO(ao.out);
+  CHECK(ao.code == 2);
+  CHECK(has(ao.out, "ao.pbrt:1:1: error: integrator \"ambientocclusion\" is not supported"));
+}

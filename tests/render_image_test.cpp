@@ -554,3 +554,62 @@ TEST_CASE("Cornell box: RMSE against a reference falls as 1/sqrt(spp)") {
   CHECK(std::abs(ratio - expect) < 4 * sd);
   CHECK(sd < 0.1);  // the check means something: 1/N (0.25) or no convergence (1) fail it
 }
+
+// ------------------------------------------------ maxdepth per syntax -------
+
+// The furnace with maxdepth 1 has no Russian roulette (it starts at vertex 3)
+// and exact light sampling (see the furnace above), so L is deterministic:
+// Le (1 + a + ... + a^V) with V the number of light-sampling vertices.
+// pbrt-v2's PathIntegrator samples the light at bounces 0..maxdepth (V = 2),
+// pbrt-v3's at bounces 0..maxdepth-1 (V = 1), tofpath at maxdepth vertices.
+TEST_CASE("maxdepth means what each syntax's integrator means: v2 path maxdepth+1 vertices, v3 path and tofpath maxdepth") {
+  auto scene_with = [](const std::string& integrator) {
+    std::string s = furnace(1.0, true, 8, 4);
+    auto at = s.find("SurfaceIntegrator \"path\" \"integer maxdepth\" [100]");
+    REQUIRE(at != std::string::npos);
+    return s.replace(at, std::string("SurfaceIntegrator \"path\" \"integer maxdepth\" [100]").size(), integrator);
+  };
+  const double a = kFurnaceA;
+  struct Case {
+    const char* integrator;
+    double expected;
+  } cases[] = {
+      {"SurfaceIntegrator \"path\" \"integer maxdepth\" [1]", 1 + a + a * a},
+      {"Integrator \"path\" \"integer maxdepth\" [1]", 1 + a},
+      {"SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [1]", 1 + a},
+  };
+  for (const auto& c : cases) {
+    auto im = render(std::string("maxdepth_") + std::to_string(&c - cases), scene_with(c.integrator));
+    INFO(c.integrator);
+    for (float v : channel(im, "L")) CHECK(v == doctest::Approx(c.expected).epsilon(2e-5));
+  }
+}
+
+// pbrt's directlighting lights the hits of specular chains too; tofdirect
+// samples the light at the first hit only. A mirror (Kr 1) at z = 1 in front
+// of a camera looking down +z reflects a Lambertian floor at z = -1 (Kd 0.5)
+// lit by a point light at (0, 0, -0.5) of intensity I = 2: through the mirror
+// the pixel sees L = Kd / pi * I cos / d^2 = 0.5 / pi * 2 / 0.25 at the axis;
+// a 0.05 degree field of view keeps cos / d^2 within 2e-5 of the axis value
+// (the floor point is at most 3 m * 0.44 mrad = 1.3 mm off the axis).
+TEST_CASE("directlighting samples lights along specular chains; tofdirect only at the first hit") {
+  auto scene = [](const std::string& integrator) {
+    return std::string("LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [0.05]\n"
+                       "Film \"image\" \"integer xresolution\" [4] \"integer yresolution\" [4]\n"
+                       "Sampler \"random\" \"integer pixelsamples\" [4]\n") +
+           integrator +
+           "\nWorldBegin\nLightSource \"point\" \"point from\" [0 0 -0.5] \"spectrum I\" [300 2 1100 2]\n"
+           "AttributeBegin\nMaterial \"mirror\" \"spectrum Kr\" [300 1 1100 1]\n"
+           "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-5 -5 1  5 -5 1  5 5 1  -5 5 1]\n"
+           "AttributeEnd\nMaterial \"matte\" \"spectrum Kd\" [300 0.5 1100 0.5]\n"
+           "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-5 -5 -1  5 -5 -1  5 5 -1  -5 5 -1]\n"
+           "WorldEnd\n";
+  };
+  const double expected = 0.5 / kPi * 2.0 / 0.25;
+  auto dl = render("dl_mirror", scene("SurfaceIntegrator \"directlighting\" \"integer maxdepth\" [5]"));
+  for (float v : channel(dl, "L")) CHECK(v == doctest::Approx(expected).epsilon(2e-4));
+  auto dl1 = render("dl_mirror1", scene("SurfaceIntegrator \"directlighting\" \"integer maxdepth\" [1]"));
+  for (float v : channel(dl1, "L")) CHECK(v == 0.0f);  // no specular bounce allowed
+  auto td = render("td_mirror", scene("SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [5]"));
+  for (float v : channel(td, "L")) CHECK(v == 0.0f);
+}

@@ -165,7 +165,14 @@ void sampler(Context& c) {
 // | type    | name      | default | meaning                                          |
 // | float   | lambdamin | 400     | nm, lower end of the band (time-of-flight ones)  |
 // | float   | lambdamax | 1000    | nm, upper end                                    |
-// | integer | maxdepth  | 5       | vertices at which light is sampled               |
+// | integer | maxdepth  | 5       | see below                                        |
+//
+// maxdepth, as each syntax's integrator means it (light-sampling vertices):
+//   tofpath, tofdirect: maxdepth vertices (tofdirect samples only the first)
+//   v2 SurfaceIntegrator "path": maxdepth + 1 (pbrt-v2 breaks after bounce == maxDepth)
+//   v3 Integrator "path": maxdepth (pbrt-v3 breaks at bounces >= maxDepth)
+//   directlighting, whitted (both): the first hit and the hits of specular
+//   chains up to maxdepth vertices (pbrt's ray.depth + 1 < maxDepth recursion)
 void integrator(Context& c) {
   const Entity& e = integrator_entity(c.scene);
   IntegratorSettings& it = c.out.integrator;
@@ -189,14 +196,25 @@ void integrator(Context& c) {
     it.kind = IntegratorKind::Path;
   } else if (type == "directlighting" || type == "whitted") {
     it.kind = IntegratorKind::Direct;
+    it.light_after_specular = true;
     if (type == "directlighting") ps.get_string("strategy", "all");
     ps.get_int("samples", 1);
+  } else if (type == "bdpt" || type == "mlt" || type == "sppm" || type == "volpath" || type == "photonmap" ||
+             type == "exphotonmap" || type == "irradiancecache" || type == "igi" || type == "dipolesubsurface") {
+    // Other estimators of the same steady-state image: rendered by path
+    // tracing, said out loud. Their own parameters are accepted.
+    it.kind = IntegratorKind::Path;
+    for (const auto& p : ps.params())
+      if (p.name != "maxdepth") p.looked_up = true;
+    c.out.warnings.push_back(fmt::format("{}: warning: integrator \"{}\" is rendered with \"path\" (the same expected image, different noise)", e.loc.str(), type));
   } else {
-    throw SceneError(e.loc, fmt::format("integrator \"{}\" is not supported; supported: tofpath, tofdirect, path, directlighting, whitted", type));
+    throw SceneError(e.loc, fmt::format("integrator \"{}\" is not supported; supported: tofpath, tofdirect, path, directlighting, whitted (bdpt, mlt, sppm, volpath, photonmap, irradiancecache, igi: rendered with path)", type));
   }
   it.max_depth = ps.get_int("maxdepth", 5);
   if (it.max_depth < 1 || it.max_depth > 1000)
     bad(ps, "maxdepth", e.loc, fmt::format("\"maxdepth\" must be in 1..1000 (got {})", it.max_depth));
+  const bool v2_directive = c.scene.integrator.type.empty();  // SurfaceIntegrator, not Integrator
+  if (type == "path" && v2_directive) it.max_depth += 1;
   it.lambda_min_nm = ps.get_float("lambdamin", 400.0);
   it.lambda_max_nm = ps.get_float("lambdamax", 1000.0);
   if (!(it.lambda_min_nm > 0.0)) bad(ps, "lambdamin", e.loc, fmt::format("\"lambdamin\" must be > 0 nm (got {})", it.lambda_min_nm));
@@ -216,7 +234,11 @@ void renderer(Context& c) {
   c.out.renderer_name = type;
   if (type == "sampler") c.out.renderer = RendererKind::Sampler;
   else if (type == "groundtruth") c.out.renderer = RendererKind::GroundTruth;
-  else
+  else if (type == "metropolis") {
+    c.out.renderer = RendererKind::Sampler;
+    for (const auto& p : e.params.params()) p.looked_up = true;
+    c.out.warnings.push_back(fmt::format("{}: warning: renderer \"metropolis\" is rendered with \"sampler\" and the scene's integrator (the same expected image)", e.loc.str()));
+  } else
     throw SceneError(e.loc, fmt::format("renderer \"{}\" is not supported; supported: sampler, groundtruth", type));
   if (c.out.film.kind == FilmKind::GroundTruth) c.out.renderer = RendererKind::GroundTruth;
   // The ground-truth renderer averages into one (d, L) per pixel.

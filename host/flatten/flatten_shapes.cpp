@@ -32,8 +32,8 @@ struct ShapeFlattener {
   int add_area_lights(const ShapeEntity& s, const std::vector<std::pair<tof_uint, double>>& prims) {
     const AreaLightEntity& al = c.scene.area_lights.at(static_cast<size_t>(s.area_light));
     const ParamSet& ps = al.params;
-    if (al.type != "diffuse")
-      throw SceneError(al.loc, fmt::format("area light \"{}\" is not supported; supported: diffuse", al.type));
+    if (al.type != "diffuse" && al.type != "area")  // "area": pbrt-v2's other name for it
+      throw SceneError(al.loc, fmt::format("area light \"{}\" is not supported; supported: diffuse (area)", al.type));
     auto L = ps.get_spectrum("L");
     double scale = 1.0;
     if (auto sc = ps.get_spectrum("scale")) {

@@ -291,7 +291,9 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   rp.strata_x = static_cast<tof_uint>(scene.sampler.strata_x);
   rp.strata_y = static_cast<tof_uint>(scene.sampler.strata_y);
   rp.max_depth = static_cast<tof_uint>(scene.integrator.max_depth);
-  rp.integrator = scene.integrator.kind == IntegratorKind::Direct ? INTEGRATOR_DIRECT : INTEGRATOR_PATH;
+  rp.integrator = scene.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
+                  : scene.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR
+                                                          : INTEGRATOR_DIRECT;
   rp.num_lights = static_cast<tof_uint>(scene.lights.size());
   rp.records_per_path = rpp;
   rp.film_range_m = float(std::min(film.range_m, 3.0e38));

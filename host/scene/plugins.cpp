@@ -26,7 +26,7 @@ const std::vector<std::string>& known_plugins(std::string_view directive) {
                  "cylinder", "cone", "paraboloid", "hyperboloid", "bilinearmesh", "curve"}},
       {"Camera", {"perspective", "orthographic", "environment", "realistic"}},
       {"LightSource", {"point", "spot", "distant", "goniometric", "projection", "infinite"}},
-      {"AreaLightSource", {"diffuse"}},
+      {"AreaLightSource", {"diffuse", "area"}},
       {"Material", {"matte", "plastic", "uber", "mirror", "glass", "metal", "substrate",
                     "translucent", "mix", "measured", "subsurface", "kdsubsurface", "shinymetal",
                     "fourier", "disney", "hair", "none", ""}},

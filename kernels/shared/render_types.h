@@ -21,6 +21,7 @@
 // Integrator kinds.
 #define INTEGRATOR_DIRECT 0u  // tofdirect, directlighting: light sampled at the first hit only
 #define INTEGRATOR_PATH 1u    // tofpath, path
+#define INTEGRATOR_DIRECT_SPECULAR 2u  // directlighting, whitted: also at the ends of specular chains
 
 // Per-render constants, one __constant block.
 typedef struct TOF_ALIGN(16) {

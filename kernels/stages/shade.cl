@@ -83,7 +83,8 @@ __kernel void shade(STAGE_PARAMS) {
 
   LobeWeights lw = material_lobes(m);
   if (material_is_black(lw)) return;
-  bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
+  bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
+                       (P->integrator == INTEGRATOR_DIRECT_SPECULAR && specular);
 
   float4 ul = rng_next4(&rng);
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
@@ -125,7 +126,7 @@ __kernel void shade(STAGE_PARAMS) {
   float weight[TOF_NBANDS];
   bool spec = false;
   float pdf = 0.0f;
-  if (P->integrator == INTEGRATOR_DIRECT) {
+  if (P->integrator != INTEGRATOR_PATH) {
     // Direct lighting follows only the specular lobes (pbrt-v2 directlighting).
     if (lw.w_r + lw.w_t <= 0.0f) return;
     float s = lw.w_r + lw.w_t;

@@ -6,6 +6,7 @@
 #include "scene/scene.h"
 #include "shared/geometry.h"
 #include "shared/render_types.h"
+#include "shared/texture_types.h"
 
 #include <cstdint>
 #include <string>
@@ -79,6 +80,9 @@ struct CameraSettings {
 struct FeatureSet {
   bool triangles = false, spheres = false, disks = false, cylinders = false;
   bool area_lights = false, infinite_light = false;
+  bool light_maps = false, envmap = false;  // goniometric/projection/mapped infinite; the last
+  bool textures = false;  // some material has a texture, a bump map or is a mix (TOF_HAS_TEXTURES)
+  int tex_stack = 1;      // private slots a texture tree needs (TOF_TEX_STACK)
   int nbands = 16;
   std::vector<std::string> defines() const;
 };
@@ -102,6 +106,10 @@ struct FlatScene {
   std::vector<float> spectra;  // band tables, nbands floats each
   std::vector<Light> lights;
   std::vector<float> light_cdf;
+  std::vector<float> light_data;  // light frames, images, sampling tables (flatten_lights.cpp)
+  std::vector<TexNode> tex_nodes;  // texture trees (flatten_textures.cpp)
+  std::vector<float> tex_data;     // image texels
+  std::vector<MatTex> mat_tex;     // per material: its texture-valued parameters
   tof_uint infinite_light = TOF_NO_SPECTRUM;
   double scene_radius = 1.0;
   glm::dvec3 scene_center{0.0};

@@ -3,17 +3,54 @@
 // files (pbrt-v2 applies Translate(from) after the light's transform), and at
 // CTM(from) in v3 files. Lights are chosen by power.
 //
-// | light    | parameters                                                          |
-// | point    | spectrum I 1, scale 1, point from 0 0 0                             |
-// | spot     | I, scale, from 0 0 0, to 0 0 1, coneangle 30, conedelta 5 (degrees) |
-// | distant  | L 1, scale 1, from 0 0 0, to 0 0 1                                  |
-// | infinite | L 1, scale 1 (constant; environment maps not supported yet)         |
+// | light       | parameters                                                          |
+// | point       | spectrum I 1, scale 1, point from 0 0 0                             |
+// | spot        | I, scale, from 0 0 0, to 0 0 1, coneangle 30, conedelta 5 (degrees) |
+// | distant     | L 1, scale 1, from 0 0 0, to 0 0 1                                  |
+// | infinite    | L 1, scale 1, string mapname "" (lat-long), integer nsamples 1      |
+// | goniometric | I 1, scale 1, string mapname ""; from, to (optional, as spot)       |
+// | projection  | I 1, scale 1, float fov 45, string mapname ""; from, to (optional)  |
+//
+// Image maps (pbrt-v2 GonioPhotometricLight, ProjectionLight,
+// InfiniteAreaLight): the light frame is the CTM (with from/to: CTM *
+// Translate(from) * the spot light's frame of to - from, toftracer's
+// extension). Directions map to the image as pbrt-v2 does:
+//   goniometric: w in the light frame, y and z swapped, s = phi / 2pi,
+//                t = theta / pi;
+//   projection:  (x/z, y/z) / tan(fov/2) in the screen window [-aspect, aspect]
+//                x [-1, 1] (the shorter side spans [-1, 1]), s, t from the
+//                window's low corner; nothing behind z = 1e-3 or outside;
+//   infinite:    s = phi / 2pi, t = theta / pi of the light-frame direction.
+// Row t = 0 is the image's top row. Texels are looked up without filtering
+// (pbrt uses a bilinear MIP-map lookup), so the environment map's sampling
+// pdf is exactly proportional to what is rendered. 8-bit images (PNG, TGA)
+// are decoded with the sRGB curve. Texel RGB becomes a spectrum on the device
+// with pbrt-v2's illuminant Smits basis (FromRGB(..., SPECTRUM_ILLUMINANT), as
+// pbrt-v2 does for these maps), times the light's I or L.
+//
+// light_data (floats), present when any light has a frame or map:
+//   [0, 7 nbands)     the Smits illuminant basis (white, cyan, magenta, yellow,
+//                     red, green, blue) as band means, times 0.86445, unclamped
+//                     (smits_basis_bands; the device clamps the sum per band)
+//   per light, at Light.data (LIGHT_MAP_HEADER floats, then the tables):
+//     [0..8]  world-to-light 3x3 (row-major)   [9..17] light-to-world 3x3
+//     [18] width  [19] height (0: no map)      [20] screen x0  [21] y0
+//     [22] 1 / tan(fov/2)                      [23] unused
+//     then width*height RGB texels (top row first); infinite light only:
+//     the marginal CDF over rows (height floats), then one CDF over columns
+//     per row (height*width), of texel luminance * sin(theta) (pbrt's
+//     Distribution2D). Memory: 16 bytes a texel for an environment map
+//     (2048x1024: 32 MiB), 12 for the other maps; per-texel bands would take
+//     4 * nbands + 4 (68 at 16 bands).
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
+#include "image/image_io.h"
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 namespace tof::flatten_detail {
 namespace {
@@ -50,6 +87,163 @@ void set3(float* dst, glm::dvec3 v) {
   dst[0] = float(v.x);
   dst[1] = float(v.y);
   dst[2] = float(v.z);
+}
+
+// pbrt-v2's Smits decomposition (spectrum.cpp rgb_pwl): white plus one
+// secondary and one primary; the device repeats it (light.cl texel_spec).
+// Returns the band-mean of the resulting spectrum given the basis means.
+double texel_mean(const float* rgb, const double* basis_mean) {
+  double r = rgb[0], g = rgb[1], b = rgb[2];
+  enum { W, C, M, Y, R, G, B };
+  double c[7] = {0, 0, 0, 0, 0, 0, 0};
+  if (r <= g && r <= b) {
+    c[W] = r;
+    if (g <= b) c[C] = g - r, c[B] = b - g;
+    else c[C] = b - r, c[G] = g - b;
+  } else if (g <= r && g <= b) {
+    c[W] = g;
+    if (r <= b) c[M] = r - g, c[B] = b - r;
+    else c[M] = b - g, c[R] = r - b;
+  } else {
+    c[W] = b;
+    if (r <= g) c[Y] = r - b, c[G] = g - r;
+    else c[Y] = g - b, c[R] = r - g;
+  }
+  double m = 0.0;
+  for (int k = 0; k < 7; ++k) m += c[k] * basis_mean[k];
+  return std::max(0.0, m);
+}
+
+struct MapLight {
+  tof_uint header = 0;
+  double mean_lum = 1.0;  // the map's mean luminance (sin(theta)-weighted for lat-long maps)
+  glm::dvec3 pos{0.0};
+};
+
+// The basis table at offset 0 of light_data (once).
+void ensure_basis(Context& c, double* basis_mean) {
+  bool fresh = c.out.light_data.empty();
+  for (int k = 0; k < 7; ++k) {
+    // Unclamped, as textures use it: the device clamps the combination.
+    auto bands = smits_basis_bands(k, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, c.opts.nbands,
+                                   SpectrumUse::Illuminant);
+    double m = 0.0;
+    for (double v : bands) {
+      if (fresh) c.out.light_data.push_back(float(v));
+      m += v;
+    }
+    basis_mean[k] = m / double(bands.size());
+  }
+  c.out.features.light_maps = true;
+}
+
+// The light frame: the CTM, or with from/to the spot light's frame inside it.
+glm::dmat4 light_frame(const LightEntity& e) {
+  const ParamSet& ps = e.params;
+  glm::dmat4 m = e.light_to_world;
+  if (!ps.has("from") && !ps.has("to")) return m;
+  glm::dvec3 from = ps.get_point3("from").value_or(glm::dvec3(0.0));
+  glm::dvec3 to = ps.get_point3("to").value_or(glm::dvec3(0, 0, 1));
+  glm::dvec3 dir = to - from;
+  if (glm::length(dir) == 0.0) throw SceneError(ps.loc_of("to", e.loc), "\"from\" and \"to\" coincide");
+  dir = glm::normalize(dir);
+  // pbrt-v2 CoordinateSystem(dir, &du, &dv); the frame maps x, y, z to du, dv, dir.
+  glm::dvec3 du;
+  if (std::fabs(dir.x) > std::fabs(dir.y)) du = glm::dvec3(-dir.z, 0.0, dir.x) / std::sqrt(dir.x * dir.x + dir.z * dir.z);
+  else du = glm::dvec3(0.0, dir.z, -dir.y) / std::sqrt(dir.y * dir.y + dir.z * dir.z);
+  glm::dvec3 dv = glm::cross(dir, du);
+  glm::dmat4 f(1.0);
+  f[0] = glm::dvec4(du, 0.0);
+  f[1] = glm::dvec4(dv, 0.0);
+  f[2] = glm::dvec4(dir, 0.0);
+  f[3] = glm::dvec4(from, 1.0);
+  return m * f;
+}
+
+// Appends a light's header and texels; lat_long: and the sampling tables;
+// spherical: rows are theta bands (the power's mean is weighted by sin(theta)).
+MapLight add_map_light(Context& c, const LightEntity& e, const glm::dmat4& l2w, bool lat_long, bool spherical,
+                       double fov_deg) {
+  const ParamSet& ps = e.params;
+  double basis_mean[7];
+  ensure_basis(c, basis_mean);
+  ImageRGB im;
+  std::string name = ps.get_string("mapname", "");
+  if (!name.empty()) {
+    std::filesystem::path path(name);
+    if (path.is_relative() && e.loc.file && !e.loc.file->empty())
+      path = std::filesystem::path(*e.loc.file).parent_path() / path;
+    // One message for a missing file whatever the format's reader says.
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+      throw SceneError(ps.loc_of("mapname", e.loc),
+                       fmt::format("cannot open image \"{}\": {}", path.string(),
+                                   std::filesystem::exists(path, ec) ? "not a regular file" : "no such file"));
+    im = read_image(path.string(), ps.loc_of("mapname", e.loc));
+  }
+  std::vector<float>& ld = c.out.light_data;
+  MapLight ml;
+  ml.header = tof_uint(ld.size());
+  glm::dmat3 l2w3(l2w);
+  if (std::fabs(glm::determinant(l2w3)) < 1e-300) throw SceneError(e.loc, fmt::format("light \"{}\": the transform is singular", e.type));
+  glm::dmat3 w2l3 = glm::inverse(l2w3);
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) ld.push_back(float(w2l3[k][r]));
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) ld.push_back(float(l2w3[k][r]));
+  const int w = im.width, h = im.height;
+  double aspect = w > 0 ? double(w) / double(h) : 1.0;
+  double x0 = aspect > 1.0 ? -aspect : -1.0, y0 = aspect > 1.0 ? -1.0 : -1.0 / aspect;
+  double tan_half = std::tan(fov_deg * kPi / 360.0);
+  ld.push_back(float(w));
+  ld.push_back(float(h));
+  ld.push_back(float(x0));
+  ld.push_back(float(y0));
+  ld.push_back(float(tan_half > 0.0 ? 1.0 / tan_half : 0.0));
+  ld.push_back(0.0f);
+  ml.pos = glm::dvec3(l2w * glm::dvec4(0, 0, 0, 1)) - c.origin_shift;
+  if (w == 0) return ml;
+  std::vector<double> lum(size_t(w) * size_t(h));
+  double sum = 0.0, wsum = 0.0;
+  for (int y = 0; y < h; ++y) {
+    double sin_t = std::sin(kPi * (y + 0.5) / h);
+    for (int x = 0; x < w; ++x) {
+      float t[3];
+      for (int k = 0; k < 3; ++k) {
+        float v = im.at(x, y, k);
+        if (im.eight_bit) v = srgb_to_linear(v);
+        t[k] = std::isfinite(v) && v > 0.0f ? v : 0.0f;  // negative or NaN texels emit nothing
+        ld.push_back(t[k]);
+      }
+      double l = texel_mean(t, basis_mean);
+      double wt = spherical ? sin_t : 1.0;
+      lum[size_t(y) * w + x] = l * wt;
+      sum += l * wt;
+      wsum += wt;
+    }
+  }
+  ml.mean_lum = wsum > 0.0 ? sum / wsum : 0.0;
+  if (!lat_long) return ml;
+  // Distribution2D: a marginal CDF over rows, one conditional CDF per row.
+  std::vector<double> row(size_t(h), 0.0);
+  double total = 0.0;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) row[y] += lum[size_t(y) * w + x];
+    total += row[y];
+  }
+  double acc = 0.0;
+  for (int y = 0; y < h; ++y) {
+    acc += total > 0.0 ? row[y] / total : 1.0 / h;
+    ld.push_back(y + 1 == h ? 1.0f : float(acc));
+  }
+  for (int y = 0; y < h; ++y) {
+    double a = 0.0;
+    for (int x = 0; x < w; ++x) {
+      a += row[y] > 0.0 ? lum[size_t(y) * w + x] / row[y] : 1.0 / w;
+      ld.push_back(x + 1 == w ? 1.0f : float(a));
+    }
+  }
+  return ml;
 }
 
 }  // namespace
@@ -90,21 +284,41 @@ void flatten_lights(Context& c) {
       set3(l.dir, glm::normalize(d));
       l.power = float(kPi * c.out.scene_radius * c.out.scene_radius * sp.mean);
     } else if (e.type == "infinite") {
-      if (ps.has("mapname")) {
-        ps.get_string("mapname", "");
-        throw SceneError(ps.loc_of("mapname", e.loc), "infinite light environment maps (\"mapname\") are not supported yet");
-      }
       ps.get_int("nsamples", 1);
       ps.get_int("samples", 1);
       if (c.out.infinite_light != TOF_NO_SPECTRUM) throw SceneError(e.loc, "only one infinite light is supported");
       auto sp = emission(c, ps, "L");
+      double mean_lum = 1.0;
+      if (!ps.get_string("mapname", "").empty()) {
+        MapLight ml = add_map_light(c, e, m, true, true, 0.0);
+        l.data = ml.header;
+        mean_lum = ml.mean_lum;
+        c.out.features.envmap = true;
+      }
       l.type = LIGHT_INFINITE;
       l.spectrum = sp.offset;
-      l.power = float(4.0 * kPi * kPi * c.out.scene_radius * c.out.scene_radius * sp.mean);
+      l.power = float(4.0 * kPi * kPi * c.out.scene_radius * c.out.scene_radius * sp.mean * mean_lum);
       c.out.infinite_light = tof_uint(c.out.lights.size());
       c.out.features.infinite_light = true;
     } else if (e.type == "goniometric" || e.type == "projection") {
-      throw SceneError(e.loc, fmt::format("light \"{}\" is not supported yet", e.type));
+      bool proj = e.type == "projection";
+      auto sp = emission(c, ps, "I");
+      double fov = proj ? ps.get_float("fov", 45.0) : 0.0;
+      if (proj && !(fov > 0.0 && fov < 180.0)) throw SceneError(ps.loc_of("fov", e.loc), "\"fov\" must be in (0, 180) degrees");
+      MapLight ml = add_map_light(c, e, light_frame(e), false, !proj, fov);
+      l.type = proj ? LIGHT_PROJECTION : LIGHT_GONIOMETRIC;
+      l.spectrum = sp.offset;
+      l.data = ml.header;
+      set3(l.pos, ml.pos);
+      if (proj) {
+        // pbrt-v2: the cone around the frustum's corners bounds the power.
+        const float* hd = &c.out.light_data[ml.header];
+        double tan_diag = std::hypot(double(hd[20]), double(hd[21])) / double(hd[22]);
+        l.cos_total = float(std::cos(std::atan(tan_diag)));
+        l.power = float(2.0 * kPi * (1.0 - l.cos_total) * sp.mean * ml.mean_lum);
+      } else {
+        l.power = float(4.0 * kPi * sp.mean * ml.mean_lum);
+      }
     } else {
       throw SceneError(e.loc, fmt::format("light \"{}\" is not supported", e.type));
     }

@@ -1,19 +1,27 @@
-// Materials as sums of lobes (kernels/common/material.cl). Textures: constant
-// and scale-of-constant textures are folded into the material's spectra; the
-// other texture classes fail with a clear message until textures land.
+// Materials as sums of lobes (kernels/common/material.cl). Parameters that
+// are constant (values, or constant / scale / mix textures of constants) are
+// folded into the material's spectra; textures that vary over the surface
+// are compiled into texture trees (flatten_textures.cpp) that the kernels
+// evaluate at each hit (columns "textured" below; other parameters must be
+// constant). Any material takes "texture bumpmap" (a float texture; pbrt-v2
+// Material::Bump).
 //
-// | material    | parameters (pbrt-v2 defaults)                                         |
-// | matte       | Kd 0.5, sigma 0 (degrees; Oren-Nayar when > 0)                        |
-// | plastic     | Kd 0.25, Ks 0.25, roughness 0.1                                       |
-// | uber        | Kd 0.25, Ks 0.25, Kr 0, Kt 0, roughness 0.1, index 1.5, opacity 1     |
-// | mirror      | Kr 0.9                                                                |
-// | glass       | Kr 1, Kt 1, index 1.5                                                 |
-// | metal       | eta, k (pbrt-v2 copper), roughness 0.01                               |
-// | substrate   | Kd 0.5, Ks 0.5, uroughness/vroughness 0.1 (Kd + dielectric glossy)    |
-// | translucent | Kd 0.25, Ks 0.25, reflect 0.5, transmit 0.5 (reflection part only)    |
+// | material    | parameters (pbrt-v2 defaults)                                         | textured                 |
+// | matte       | Kd 0.5, sigma 0 (degrees; Oren-Nayar when > 0)                        | Kd sigma                 |
+// | plastic     | Kd 0.25, Ks 0.25, roughness 0.1                                       | Kd Ks roughness          |
+// | uber        | Kd 0.25, Ks 0.25, Kr 0, Kt 0, roughness 0.1, index 1.5, opacity 1     | all                      |
+// | mirror      | Kr 0.9                                                                | Kr                       |
+// | glass       | Kr 1, Kt 1, index 1.5                                                 | Kr Kt index              |
+// | metal       | eta, k (pbrt-v2 copper), roughness 0.01                               | roughness                |
+// | shinymetal  | Ks 1, Kr 1, roughness 0.1                                             | Ks Kr roughness          |
+// | substrate   | Kd 0.5, Ks 0.5, uroughness/vroughness 0.1 (Kd + dielectric glossy)    | Kd Ks u/vroughness       |
+// | translucent | Kd 0.25, Ks 0.25, reflect 0.5, transmit 0.5 (reflection part only)    | Kd Ks roughness          |
+// | mix         | namedmaterial1, namedmaterial2, amount 0.5 (spectrum): amount weights | amount                   |
+// |             | namedmaterial1 and 1 - amount namedmaterial2 (pbrt-v2/v3 MixMaterial) |                          |
 // | measured, subsurface, kdsubsurface: diffuse with their colour, with a warning |
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
+#include "flatten/textures.h"
 
 #include <fmt/format.h>
 
@@ -24,29 +32,41 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-const TextureEntity* find_texture(const SceneDescription& s, const std::string& name,
-                                  const std::string& value_type) {
-  const TextureEntity* found = nullptr;
-  for (const auto& t : s.textures)  // the last definition wins, as in pbrt
-    if (t.name == name && (value_type.empty() || t.value_type == value_type)) found = &t;
-  return found;
-}
-
 struct MatBuilder {
   Context& c;
   const MaterialEntity& m;
+  TextureCompiler& tc;
+  MatTex& mt;
 
-  // A spectrum-valued parameter: a colour, or a constant texture. Returns
-  // TOF_NO_SPECTRUM when the value is zero everywhere.
-  tof_uint spectrum(const char* name, double def, bool* present = nullptr) {
+  // The texture a parameter names when its value varies over the surface.
+  const TextureEntity* varying(const char* name, const std::string& value_type) {
+    const Param* p = m.params.find(name);
+    if (!p || p->type != ParamType::Texture) return nullptr;
+    const TextureEntity& t = tc.lookup(m.params.get_texture(name), value_type, p->loc);
+    return tc.is_constant(t) ? nullptr : &t;
+  }
+  [[noreturn]] void not_texturable(const char* name) {
+    throw SceneError(m.params.loc_of(name, m.loc),
+                     fmt::format("\"{}\" of material \"{}\" must be constant (a value or a constant texture)", name,
+                                 m.type.empty() ? "matte" : m.type));
+  }
+
+  // A spectrum-valued parameter: a colour, or a texture. Returns
+  // TOF_NO_SPECTRUM when the value is zero everywhere. A varying texture
+  // goes to the device (slot) and the lobe gets a placeholder spectrum.
+  tof_uint spectrum(const char* name, double def, int slot = -1) {
+    if (const TextureEntity* t = varying(name, "spectrum")) {
+      if (slot < 0) not_texturable(name);
+      mt.tex[slot] = tc.compile(*t);
+      return c.add_constant(1.0);
+    }
     const ParamSet& ps = m.params;
-    if (present) *present = ps.has(name);
     const Param* p = ps.find(name);
     std::vector<double> bands;
     const auto& it = c.out.integrator;
     int nb = c.opts.nbands;
     if (p && p->type == ParamType::Texture) {
-      bands = texture_bands(ps.get_texture(name), p->loc, "spectrum");
+      bands = texture_bands(tc.lookup(ps.get_texture(name), "spectrum", p->loc));
     } else if (p) {
       auto s = ps.get_spectrum(name);
       bands = spectrum_bands(*s, it.lambda_min_nm, it.lambda_max_nm, nb, SpectrumUse::Reflectance);
@@ -59,41 +79,57 @@ struct MatBuilder {
     return c.add_spectrum(bands);
   }
 
-  std::vector<double> texture_bands(const std::string& tex, const SourceLoc& loc,
-                                    const std::string& value_type) {
-    const TextureEntity* t = find_texture(c.scene, tex, value_type);
-    if (!t) throw SceneError(loc, fmt::format("{} texture \"{}\" is not defined", value_type, tex));
+  // Band values of a constant texture (TextureCompiler::is_constant).
+  std::vector<double> texture_bands(const TextureEntity& t) {
     const auto& it = c.out.integrator;
     int nb = c.opts.nbands;
-    if (t->type == "constant") {
-      if (value_type == "float") return std::vector<double>(static_cast<size_t>(nb), t->params.get_float("value", 1.0));
-      auto s = t->params.get_spectrum("value");
+    const std::string& vt = t.value_type;
+    if (t.type == "constant") {
+      if (vt == "float") return std::vector<double>(static_cast<size_t>(nb), t.params.get_float("value", 1.0));
+      auto s = t.params.get_spectrum("value");
       if (!s) return std::vector<double>(static_cast<size_t>(nb), 1.0);
       return spectrum_bands(*s, it.lambda_min_nm, it.lambda_max_nm, nb, SpectrumUse::Reflectance);
     }
-    if (t->type == "scale") {
-      auto a = operand(*t, "tex1", value_type), b = operand(*t, "tex2", value_type);
+    if (t.type == "scale") {
+      auto a = operand(t, "tex1", vt, 1.0), b = operand(t, "tex2", vt, 1.0);
       for (size_t i = 0; i < a.size(); ++i) a[i] *= b[i];
       return a;
     }
-    throw SceneError(t->loc, fmt::format("texture class \"{}\" is not supported yet (only \"constant\" and \"scale\" of constants)", t->type));
+    if (t.type == "mix") {
+      auto a = operand(t, "tex1", vt, 0.0), b = operand(t, "tex2", vt, 1.0);
+      double amount = operand(t, "amount", "float", 0.5)[0];
+      for (size_t i = 0; i < a.size(); ++i) a[i] = (1.0 - amount) * a[i] + amount * b[i];
+      return a;
+    }
+    throw SceneError(t.loc, fmt::format("texture \"{}\" is not constant", t.name));
   }
 
-  std::vector<double> operand(const TextureEntity& t, const char* name, const std::string& value_type) {
+  std::vector<double> operand(const TextureEntity& t, const char* name, const std::string& value_type, double def) {
     const Param* p = t.params.find(name);
     int nb = c.opts.nbands;
-    if (!p) return std::vector<double>(static_cast<size_t>(nb), 1.0);
-    if (p->type == ParamType::Texture) return texture_bands(t.params.get_texture(name), p->loc, value_type);
-    if (p->type == ParamType::Float) return std::vector<double>(static_cast<size_t>(nb), t.params.get_float(name, 1.0));
+    if (!p) return std::vector<double>(static_cast<size_t>(nb), def);
+    if (p->type == ParamType::Texture) {
+      int self = static_cast<int>(&t - c.scene.textures.data());
+      return texture_bands(tc.lookup(t.params.get_texture(name), value_type, p->loc, self));
+    }
+    if (p->type == ParamType::Float || value_type == "float")
+      return std::vector<double>(static_cast<size_t>(nb), t.params.get_float(name, def));
     auto s = t.params.get_spectrum(name);
     return spectrum_bands(*s, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, nb, SpectrumUse::Reflectance);
   }
 
-  double scalar(const char* name, double def) {
+  // A float parameter: a value or a texture (varying ones go to `slot`; the
+  // returned default then only stands in).
+  double scalar(const char* name, double def, int slot = -1) {
+    if (const TextureEntity* t = varying(name, "float")) {
+      if (slot < 0) not_texturable(name);
+      mt.tex[slot] = tc.compile(*t);
+      return def;
+    }
     const ParamSet& ps = m.params;
     const Param* p = ps.find(name);
     if (p && p->type == ParamType::Texture) {
-      auto b = texture_bands(ps.get_texture(name), p->loc, "float");
+      auto b = texture_bands(tc.lookup(ps.get_texture(name), "float", p->loc));
       return b.empty() ? def : b[0];
     }
     return ps.get_float(name, def);
@@ -139,37 +175,48 @@ std::string mat_summary(const MaterialEntity& m) {
   return s;
 }
 
-Material build_material(Context& c, const MaterialEntity& m) {
-  MatBuilder b{c, m};
+Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc, MatTex& mt) {
+  MatBuilder b{c, m, tc, mt};
   Material mat = blank();
   const std::string& t = m.type;
   const ParamSet& ps = m.params;
-  if (ps.has("bumpmap")) {
-    ps.get_texture("bumpmap");
-    c.out.warnings.push_back(fmt::format("{}: warning: bump mapping is not supported yet; \"bumpmap\" is ignored", ps.loc_of("bumpmap", m.loc).str()));
+  if (ps.has("bumpmap")) {  // a constant displacement leaves the normal as it is
+    const Param* p = ps.find("bumpmap");
+    const TextureEntity& bt = tc.lookup(ps.get_texture("bumpmap"), "float", p->loc);
+    if (!tc.is_constant(bt)) mt.tex[MT_BUMP] = tc.compile(bt);
   }
   if (t.empty() || t == "matte") {
-    mat.kd = b.spectrum("Kd", 0.5);
-    set_oren_nayar(mat, b.scalar("sigma", 0.0));
+    mat.kd = b.spectrum("Kd", 0.5, MT_KD);
+    set_oren_nayar(mat, b.scalar("sigma", 0.0, MT_SIGMA));
   } else if (t == "plastic") {
-    mat.kd = b.spectrum("Kd", 0.25);
-    mat.ks = b.spectrum("Ks", 0.25);
-    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1));
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
+    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
     mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
     mat.eta = 1.5f;
     ps.get_bool("remaproughness", true);
   } else if (t == "uber") {
-    mat.kd = b.spectrum("Kd", 0.25);
-    mat.ks = b.spectrum("Ks", 0.25);
-    mat.kr = b.spectrum("Kr", 0.0);
-    mat.kt = b.spectrum("Kt", 0.0);
-    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1));
-    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5));
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
+    mat.kr = b.spectrum("Kr", 0.0, MT_KR);
+    mat.kt = b.spectrum("Kt", 0.0, MT_KT);
+    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
+    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5, MT_ETA));
     mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
     mat.specular_fresnel = MAT_FRESNEL_DIELECTRIC;
     const Param* op = ps.find("opacity");
     double opacity = 1.0;
-    if (op) {
+    if (op && op->type == ParamType::Texture) {
+      const TextureEntity& ot = tc.lookup(ps.get_texture("opacity"), "spectrum", op->loc);
+      if (!tc.is_constant(ot)) {
+        mt.tex[MT_OPACITY] = tc.compile(ot);
+        opacity = 0.5;  // below 1: the kernel's opacity test stays on
+      } else {
+        auto bands = b.texture_bands(ot);
+        opacity = 0.0;
+        for (double v : bands) opacity += v / static_cast<double>(bands.size());
+      }
+    } else if (op) {
       if (op->type == ParamType::Float) opacity = ps.get_float("opacity", 1.0);
       else {
         auto s = ps.get_spectrum("opacity");
@@ -180,11 +227,11 @@ Material build_material(Context& c, const MaterialEntity& m) {
     mat.opacity = static_cast<float>(opacity);
     ps.get_bool("remaproughness", true);
   } else if (t == "mirror") {
-    mat.kr = b.spectrum("Kr", 0.9);
+    mat.kr = b.spectrum("Kr", 0.9, MT_KR);
   } else if (t == "glass") {
-    mat.kr = b.spectrum("Kr", 1.0);
-    mat.kt = b.spectrum("Kt", 1.0);
-    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5));
+    mat.kr = b.spectrum("Kr", 1.0, MT_KR);
+    mat.kt = b.spectrum("Kt", 1.0, MT_KT);
+    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5, MT_ETA));
     mat.specular_fresnel = MAT_FRESNEL_DIELECTRIC;
     ps.get_float("uroughness", 0.0);
     ps.get_float("vroughness", 0.0);
@@ -195,27 +242,32 @@ Material build_material(Context& c, const MaterialEntity& m) {
       mat.k_spec = b.spectrum_or_default("k", pbrt_v2_copper_k());
       mat.ks = c.add_constant(1.0);
       mat.glossy_fresnel = MAT_FRESNEL_CONDUCTOR;
-      mat.exponent = blinn_exponent(b.scalar("roughness", 0.01));
+      mat.exponent = blinn_exponent(b.scalar("roughness", 0.01, MT_ROUGH));
       ps.get_bool("remaproughness", true);
     } else {
-      mat.ks = b.spectrum("Ks", 1.0);
-      mat.kr = b.spectrum("Kr", 1.0);
-      mat.exponent = blinn_exponent(b.scalar("roughness", 0.1));
+      mat.ks = b.spectrum("Ks", 1.0, MT_KS);
+      mat.kr = b.spectrum("Kr", 1.0, MT_KR);
+      mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
     }
   } else if (t == "substrate") {
-    mat.kd = b.spectrum("Kd", 0.5);
-    mat.ks = b.spectrum("Ks", 0.5);
-    double ur = b.scalar("uroughness", 0.1), vr = b.scalar("vroughness", 0.1);
+    mat.kd = b.spectrum("Kd", 0.5, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.5, MT_KS);
+    if (b.varying("uroughness", "float") || b.varying("vroughness", "float")) {  // the kernel needs both
+      mt.tex[MT_UROUGH] = tc.compile_param(ps, "uroughness", "float", 0.1);
+      mt.tex[MT_VROUGH] = tc.compile_param(ps, "vroughness", "float", 0.1);
+    }
+    double ur = mt.tex[MT_UROUGH] >= 0 ? 0.1 : b.scalar("uroughness", 0.1);
+    double vr = mt.tex[MT_VROUGH] >= 0 ? 0.1 : b.scalar("vroughness", 0.1);
     mat.exponent = blinn_exponent(0.5 * (ur + vr));
     mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
     ps.get_bool("remaproughness", true);
     c.out.warnings.push_back(fmt::format("{}: warning: substrate is approximated as Lambert + dielectric Blinn lobe (isotropic)", m.loc.str()));
   } else if (t == "translucent") {
-    mat.kd = b.spectrum("Kd", 0.25);
-    mat.ks = b.spectrum("Ks", 0.25);
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
     b.spectrum("reflect", 0.5);
     b.spectrum("transmit", 0.5);
-    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1));
+    mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
     c.out.warnings.push_back(fmt::format("{}: warning: translucent's transmission is not simulated yet: only its reflection", m.loc.str()));
   } else if (t == "measured" || t == "subsurface" || t == "kdsubsurface" || t == "fourier" ||
              t == "disney" || t == "hair") {
@@ -226,7 +278,17 @@ Material build_material(Context& c, const MaterialEntity& m) {
   } else if (t == "none" || t == "interface") {
     mat.opacity = 0.0f;
   } else if (t == "mix") {
-    throw SceneError(m.loc, "material \"mix\" is not supported yet");
+    for (int k = 0; k < 2; ++k) {
+      const char* pn = k == 0 ? "namedmaterial1" : "namedmaterial2";
+      std::string name = ps.get_string(pn, "");
+      if (name.empty()) throw SceneError(ps.loc_of(pn, m.loc), fmt::format("material \"mix\" needs \"string {}\"", pn));
+      auto found = c.scene.named_materials.find(name);
+      if (found == c.scene.named_materials.end())
+        throw SceneError(ps.loc_of(pn, m.loc), fmt::format("named material \"{}\" is not defined", name));
+      mt.mix[k] = static_cast<tof_uint>(found->second + 1);  // flat index: 0 is the default material
+    }
+    mt.flags |= MATF_MIX;
+    mt.tex[MT_AMOUNT] = tc.compile_param(ps, "amount", "spectrum", 0.5);
   } else {
     throw SceneError(m.loc, fmt::format("material \"{}\" is not supported", t));
   }
@@ -247,17 +309,37 @@ static void set_lobe_weights(const FlatScene& out, int nbands, Material& m) {
   for (int k = 0; k < 4; ++k) m.lobe_weight[k] = static_cast<float>(sum > 0.0 ? w[k] / sum : 0.0);
 }
 
+// Mix materials are followed on the device at most TOF_MIX_DEPTH deep.
+static void check_mix_depth(const Context& c, tof_uint mi, int depth, const SourceLoc& loc) {
+  const MatTex& mt = c.out.mat_tex[mi];
+  if (!(mt.flags & MATF_MIX)) return;
+  if (depth >= TOF_MIX_DEPTH)
+    throw SceneError(loc, fmt::format("mix materials nest more than {} deep (or refer to themselves)", TOF_MIX_DEPTH));
+  for (tof_uint k : mt.mix) check_mix_depth(c, k, depth + 1, loc);
+}
+
 void flatten_materials(Context& c) {
+  TextureCompiler tc(c);
+  auto add = [&](const MaterialEntity& m) {
+    MatTex mt{};
+    for (auto& s : mt.tex) s = -1;
+    c.out.materials.push_back(build_material(c, m, tc, mt));
+    for (int k = 0; k < MT_SLOTS; ++k)
+      if (k != MT_AMOUNT && mt.tex[k] >= 0) mt.flags |= MATF_TEXTURED;
+    if (mt.flags) c.out.features.textures = true;
+    c.out.mat_tex.push_back(mt);
+    set_lobe_weights(c.out, c.opts.nbands, c.out.materials.back());
+  };
   // Material 0 is pbrt's default: matte with Kd 0.5.
   MaterialEntity def;
   def.type = "matte";
-  c.out.materials.push_back(build_material(c, def));
-  set_lobe_weights(c.out, c.opts.nbands, c.out.materials.back());
+  add(def);
   for (const auto& m : c.scene.materials) {
-    c.out.materials.push_back(build_material(c, m));
-    set_lobe_weights(c.out, c.opts.nbands, c.out.materials.back());
+    add(m);
     c.out.material_summaries.push_back(mat_summary(m));
   }
+  for (size_t i = 0; i < c.scene.materials.size(); ++i)
+    check_mix_depth(c, static_cast<tof_uint>(i + 1), 0, c.scene.materials[i].loc);
   c.out.stats.materials = static_cast<int>(c.scene.materials.size());
   c.out.stats.textures = static_cast<int>(c.scene.textures.size());
 }

@@ -16,6 +16,12 @@ std::vector<std::string> FeatureSet::defines() const {
   if (cylinders) d.push_back("-DTOF_HAS_CYLINDERS");
   if (area_lights) d.push_back("-DTOF_HAS_AREA_LIGHTS");
   if (infinite_light) d.push_back("-DTOF_HAS_INFINITE_LIGHT");
+  if (light_maps) d.push_back("-DTOF_HAS_LIGHT_MAPS");
+  if (envmap) d.push_back("-DTOF_HAS_ENVMAP");
+  if (textures) {
+    d.push_back("-DTOF_HAS_TEXTURES");
+    d.push_back(fmt::format("-DTOF_TEX_STACK={}", tex_stack));
+  }
   return d;
 }
 

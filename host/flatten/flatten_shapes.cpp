@@ -2,7 +2,8 @@
 // camera, in double before the conversion to float). Spheres, disks and
 // cylinders stay analytic so path lengths are exact; cones, paraboloids and
 // hyperboloids are tessellated finely; meshes come from host/flatten/mesh.h.
-// Area lights become one Light per primitive.
+// Area lights become one Light per primitive; every shape can emit (partial
+// spheres, disks with innerradius/phimax and cylinders included).
 #include "flatten/flat_scene.h"
 #include "flatten/bvh.h"
 #include "flatten/mesh.h"
@@ -140,16 +141,18 @@ struct ShapeFlattener {
     if (kind == PRIM_CYLINDER) c.out.features.cylinders = true;
     quadric_kinds.push_back(kind);
     if (s.area_light >= 0) {
-      // Uniform area sampling assumes a full sphere or disk under a similarity
-      // transform; the area uses the transform's mean scale.
-      if (kind == PRIM_CYLINDER)
-        throw SceneError(s.loc, "area lights on cylinders are not supported yet; use a trianglemesh");
-      if (q.phimax < float(2.0 * kPi) - 1e-6f || (kind == PRIM_SPHERE && (zmin > -radius || zmax < radius)) ||
-          (kind == PRIM_DISK && inner > 0.0))
-        throw SceneError(s.loc, "area lights on partial spheres or disks are not supported yet");
-      double sc = std::cbrt(std::fabs(glm::determinant(glm::dmat3(xf_in))));
-      double area = kind == PRIM_SPHERE ? 4.0 * kPi * radius * radius * sc * sc : kPi * radius * radius * sc * sc;
-      c.out.surfaces[q.surface].area_light = add_area_lights(s, {{PRIM_MAKE(kind, idx), area}});
+      // Points are sampled uniformly by object-space area (light.cl); the
+      // kernel turns the object-space density into a world-space one with
+      // |M^-T n| per sample, so Light.area holds the object area times |det M|
+      // and the estimate is exact under any affine transform.
+      double pm = double(q.phimax);
+      double obj_area = kind == PRIM_DISK ? 0.5 * pm * (radius * radius - inner * inner)
+                                          : pm * radius * (double(q.zmax) - double(q.zmin));
+      if (!(obj_area > 0.0)) throw SceneError(s.loc, "area light on a shape with no area");
+      double det = std::fabs(glm::determinant(glm::dmat3(xf_in)));
+      double world_area = obj_area * std::cbrt(det * det);  // for the power only
+      c.out.surfaces[q.surface].area_light = add_area_lights(s, {{PRIM_MAKE(kind, idx), world_area}});
+      c.out.lights.back().area = static_cast<float>(obj_area * det);
     }
   }
 

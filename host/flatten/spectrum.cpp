@@ -317,6 +317,28 @@ std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double
   return out;
 }
 
+std::vector<double> smits_basis_bands(int k, double lmin_nm, double lmax_nm, int nbands,
+                                      SpectrumUse use) {
+  check_range(lmin_nm, lmax_nm, nbands);
+  if (k < 0 || k > 6) throw std::invalid_argument("smits_basis_bands: k must be in 0..6");
+  const bool refl = use == SpectrumUse::Reflectance;
+  const auto& T = refl ? sd::kSmitsRefl : sd::kSmitsIllum;
+  Pwl p;  // not clamped: the device clamps the combination
+  p.x.resize(sd::kSmitsCount);
+  p.y.resize(sd::kSmitsCount);
+  for (int i = 0; i < sd::kSmitsCount; ++i) {
+    p.x[i] = sd::kSmitsLambdaMin + (sd::kSmitsLambdaMax - sd::kSmitsLambdaMin) * i / (sd::kSmitsCount - 1);
+    p.y[i] = T[k][i] * (refl ? 0.94 : 0.86445);
+  }
+  std::vector<double> out(static_cast<std::size_t>(nbands));
+  for (int b = 0; b < nbands; ++b) {
+    const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
+    const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+    out[b] = p.integral(a, e) / (e - a);
+  }
+  return out;
+}
+
 double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use) {
   check_range(lmin_nm, lmax_nm, 1);
   return to_pwl(s, use).integral(lmin_nm, lmax_nm) / (lmax_nm - lmin_nm);

@@ -38,6 +38,13 @@ enum class SpectrumUse { Reflectance, Illuminant };
 std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double lmax_nm,
                                    int nbands, SpectrumUse use);
 
+// Band means of pbrt-v2's Smits basis spectrum k (0..6: white, cyan,
+// magenta, yellow, red, green, blue) with FromRGB's scale (0.94 reflectance,
+// 0.86445 illuminant), not clamped: the kernels upsample RGB texels as a
+// linear combination of these (texture.cl tex_rgb_bands) and clamp the sum.
+std::vector<double> smits_basis_bands(int k, double lmin_nm, double lmax_nm, int nbands,
+                                      SpectrumUse use);
+
 // Exact mean of `s` over [lmin_nm, lmax_nm] (= mean of spectrum_bands).
 double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use);
 

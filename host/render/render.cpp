@@ -186,6 +186,10 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   auto b_spec = ctx.upload(scene.spectra);
   auto b_lights = ctx.upload(scene.lights);
   auto b_cdf = ctx.upload(scene.light_cdf);
+  auto b_light_data = ctx.upload(scene.light_data);
+  auto b_tex_nodes = ctx.upload(scene.tex_nodes);
+  auto b_tex_data = ctx.upload(scene.tex_data);
+  auto b_mat_tex = ctx.upload(scene.mat_tex);
   auto b_params = ctx.alloc(sizeof(RenderParams), nullptr, CL_MEM_READ_ONLY);
   auto b_pixels = ctx.alloc(tile_pixels * 4);
   auto b_counters = ctx.alloc(Q_COUNT * 4);
@@ -211,8 +215,9 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     cl_kernel k = prog.kernel(stage_names[s]);
     stages[s] = k;
     cl::set_args(k, stage_names[s], b_params, b_nodes, b_prims, b_pos, b_nrm, b_uv, b_tris, b_quad,
-                 b_surf, b_mat, b_spec, b_lights, b_cdf, b_pixels, b_counters, b_qa, b_qb, b_qs);
-    cl_uint arg = 18;
+                 b_surf, b_mat, b_spec, b_lights, b_cdf, b_pixels, b_counters, b_qa, b_qb, b_qs,
+                 b_light_data, b_tex_nodes, b_tex_data, b_mat_tex);
+    cl_uint arg = 22;
     for (auto& buf : state) {
       cl_mem m = buf.get();
       CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), stage_names[s]);

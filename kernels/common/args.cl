@@ -4,18 +4,21 @@
 #define TOF_ARGS_CL
 #include "shared/geometry.h"
 #include "shared/render_types.h"
+#include "shared/texture_types.h"
 #include "shared/path_state.h"
 
 #define TOF_PATH_PARAM(type, name, mult) , __global type* restrict name
 #define STAGE_PARAMS                                                                        \
-  __constant RenderParams *P, __global const BvhNode *nodes, __global const uint *prims,   \
+  __constant RenderParams *P, __global const float4 *nodes, __global const uint *prims,    \
       __global const float4 *positions, __global const float4 *normals,                    \
       __global const float2 *uvs, __global const TriIndex *tris,                           \
       __global const Quadric *quadrics, __global const SurfaceInfo *surfaces,              \
       __global const Material *materials, __global const float *spectra,                   \
       __global const Light *lights, __global const float *light_cdf,                       \
       __global const uint *pixel_list, __global volatile uint *counters,                   \
-      __global uint *queue_a, __global uint *queue_b, __global uint *shadow_queue          \
+      __global uint *queue_a, __global uint *queue_b, __global uint *shadow_queue,         \
+      __global const float *light_data, __global const TexNode *tex_nodes,                 \
+      __global const float *tex_data, __global const MatTex *mat_tex                       \
       TOF_PATH_STATE(TOF_PATH_PARAM)
 
 #define SCENE_GEOM_INIT(g)    \

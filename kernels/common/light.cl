@@ -2,10 +2,20 @@
 // carries a real path length) and the geometric factor of that connection.
 // Distant and infinite lights have no finite point: the connection segment is
 // not counted in the path length (an unmodulated source at infinity, such as
-// sunlight, adds to the bin of the camera-side length).
+// sunlight, adds to the bin of the camera-side length). Goniometric and
+// projection lights are point lights scaled by an image texel; a mapped
+// infinite light is importance-sampled by its texels (flatten_lights.cpp).
 #ifndef TOF_LIGHT_CL
 #define TOF_LIGHT_CL
 #include "common/sampling.cl"
+
+// A texel's spectrum: band b is sum_j c[j] * basis[k[j]][b] (pbrt-v2's
+// Smits decomposition of RGB into white + secondary + primary; the basis
+// band means sit at the start of light_data, see flatten_lights.cpp).
+typedef struct {
+  float c[3];
+  uint k[3];
+} TexelSpec;
 
 typedef struct {
   float3 point;     // where the shadow ray ends
@@ -14,18 +24,136 @@ typedef struct {
   float seg_len;    // length added to the path (0 for lights at infinity)
   float factor;     // G / pdf (cosines at the light, 1/d^2, 1/pdf(area))
   uint spectrum;
+#ifdef TOF_HAS_LIGHT_MAPS
+  bool has_tex;     // the light's spectrum is scaled by an image texel
+  TexelSpec tex;
+#endif
 } LightSample;
 
 inline float3 tri_vertex(__global const float4* positions, uint i) {
   return positions[i].xyz;
 }
 
+#ifdef TOF_HAS_LIGHT_MAPS
+#define SMITS_W 0u
+#define SMITS_C 1u
+#define SMITS_M 2u
+#define SMITS_Y 3u
+#define SMITS_R 4u
+#define SMITS_G 5u
+#define SMITS_B 6u
+inline TexelSpec texel_spec(float3 rgb) {
+  TexelSpec t;
+  float r = rgb.x, g = rgb.y, b = rgb.z;
+  if (r <= g && r <= b) {
+    t.k[0] = SMITS_W; t.c[0] = r; t.k[1] = SMITS_C;
+    if (g <= b) { t.c[1] = g - r; t.k[2] = SMITS_B; t.c[2] = b - g; }
+    else { t.c[1] = b - r; t.k[2] = SMITS_G; t.c[2] = g - b; }
+  } else if (g <= r && g <= b) {
+    t.k[0] = SMITS_W; t.c[0] = g; t.k[1] = SMITS_M;
+    if (r <= b) { t.c[1] = r - g; t.k[2] = SMITS_B; t.c[2] = b - r; }
+    else { t.c[1] = b - g; t.k[2] = SMITS_R; t.c[2] = r - b; }
+  } else {
+    t.k[0] = SMITS_W; t.c[0] = b; t.k[1] = SMITS_Y;
+    if (r <= g) { t.c[1] = r - b; t.k[2] = SMITS_G; t.c[2] = g - r; }
+    else { t.c[1] = g - b; t.k[2] = SMITS_R; t.c[2] = r - g; }
+  }
+  return t;
+}
+
+// Clamped at 0 like pbrt's FromRGB (per band: exact whenever the sum is
+// non-negative over the band; the basis dips 1% below 0 in places).
+inline float texel_band(__global const float* light_data, const TexelSpec* t, int b) {
+  float v = 0.0f;
+  for (int j = 0; j < 3; ++j) v += t->c[j] * light_data[t->k[j] * TOF_NBANDS + b];
+  return fmax(v, 0.0f);
+}
+
+inline float3 map_xform(__global const float* m, float3 v) {
+  return (float3)(m[0] * v.x + m[1] * v.y + m[2] * v.z, m[3] * v.x + m[4] * v.y + m[5] * v.z,
+                  m[6] * v.x + m[7] * v.y + m[8] * v.z);
+}
+
+inline float3 map_texel(__global const float* hd, uint x, uint y) {
+  uint w = (uint)hd[18];
+  __global const float* t = hd + LIGHT_MAP_HEADER + 3u * (y * w + x);
+  return (float3)(t[0], t[1], t[2]);
+}
+
+// Nearest texel at (s, t) in [0,1]^2.
+inline float3 map_lookup(__global const float* hd, float s, float t) {
+  uint w = (uint)hd[18], h = (uint)hd[19];
+  uint x = min((uint)fmax(s * (float)w, 0.0f), w - 1u);
+  uint y = min((uint)fmax(t * (float)h, 0.0f), h - 1u);
+  return map_texel(hd, x, y);
+}
+
+// Spherical (s, t) of a light-frame unit direction: phi / 2pi, theta / pi.
+inline float2 map_spherical_st(float3 w) {
+  float phi = atan2(w.y, w.x);
+  if (phi < 0.0f) phi += 2.0f * TOF_PI;
+  float theta = acos(clamp(w.z, -1.0f, 1.0f));
+  return (float2)(phi * (0.5f * TOF_INV_PI), theta * TOF_INV_PI);
+}
+
+// The environment map's radiance scale (RGB) seen along world direction d.
+inline float3 envmap_rgb(__global const float* hd, float3 d) {
+  float3 w = normalize(map_xform(hd, d));
+  float2 st = map_spherical_st(w);
+  return map_lookup(hd, st.x, st.y);
+}
+
+// Index of the first of n CDF entries > u (the last entry is exactly 1).
+inline uint cdf_find(__global const float* cdf, uint n, float u) {
+  uint lo = 0, hi = n - 1u;
+  while (lo < hi) {
+    uint mid = (lo + hi) / 2u;
+    if (cdf[mid] > u) hi = mid; else lo = mid + 1u;
+  }
+  return lo;
+}
+#endif
+
+// Delta lights with an image: the texel for the direction light -> p (wl),
+// false where the light sends nothing.
+#ifdef TOF_HAS_LIGHT_MAPS
+inline bool delta_map_texel(__global const Light* L, __global const float* light_data, float3 wl_world,
+                            LightSample* ls) {
+  __global const float* hd = light_data + L->data;
+  float3 w = normalize(map_xform(hd, wl_world));
+  float2 st;
+  if (L->type == LIGHT_GONIOMETRIC) {
+    st = map_spherical_st((float3)(w.x, w.z, w.y));  // pbrt-v2 swaps y and z
+  } else {
+    if (w.z < 1e-3f) return false;  // pbrt's hither plane
+    float inv_tan = hd[22], x0 = hd[20], y0 = hd[21];
+    float px = w.x / w.z * inv_tan, py = w.y / w.z * inv_tan;
+    if (px < x0 || px > -x0 || py < y0 || py > -y0) return false;
+    st = (float2)((px - x0) / (-2.0f * x0), (py - y0) / (-2.0f * y0));
+  }
+  ls->has_tex = hd[18] > 0.0f;
+  if (!ls->has_tex) return true;
+  float3 rgb = map_lookup(hd, st.x, st.y);
+  if (rgb.x <= 0.0f && rgb.y <= 0.0f && rgb.z <= 0.0f) return false;
+  ls->tex = texel_spec(rgb);
+  return true;
+}
+#endif
+
+// Band b of what a light sample's spectrum is multiplied by (1 without a map).
+inline float light_sample_band(const LightSample* ls, __global const float* light_data, int b) {
+#ifdef TOF_HAS_LIGHT_MAPS
+  if (ls->has_tex) return texel_band(light_data, &ls->tex, b);
+#endif
+  return 1.0f;
+}
+
 // Picks a light by power with u.z and samples it; false when it cannot reach p.
 inline bool light_sample(__global const Light* lights, __global const float* light_cdf,
                          uint num_lights, __global const float4* positions,
                          __global const TriIndex* tris, __global const Quadric* quadrics,
-                         __global const SurfaceInfo* surfaces, float scene_radius, float3 p,
-                         float4 u, LightSample* ls) {
+                         __global const SurfaceInfo* surfaces, __global const float* light_data,
+                         float scene_radius, float3 p, float4 u, LightSample* ls) {
   if (num_lights == 0) return false;
   uint lo = 0, hi = num_lights - 1;
   while (lo < hi) {  // first cdf entry > u.z
@@ -38,7 +166,11 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   if (p_select <= 0.0f) return false;
   __global const Light* L = &lights[li];
   ls->spectrum = L->spectrum;
-  if (L->type == LIGHT_POINT || L->type == LIGHT_SPOT) {
+#ifdef TOF_HAS_LIGHT_MAPS
+  ls->has_tex = false;
+#endif
+  if (L->type == LIGHT_POINT || L->type == LIGHT_SPOT || L->type == LIGHT_GONIOMETRIC ||
+      L->type == LIGHT_PROJECTION) {
     float3 lp = (float3)(L->pos[0], L->pos[1], L->pos[2]);
     float3 d = lp - p;
     float d2 = dot(d, d);
@@ -58,6 +190,11 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
         falloff = delta * delta * delta * delta;
       }
     }
+#ifdef TOF_HAS_LIGHT_MAPS
+    if ((L->type == LIGHT_GONIOMETRIC || L->type == LIGHT_PROJECTION) &&
+        !delta_map_texel(L, light_data, -ls->wi, ls))
+      return false;
+#endif
     ls->factor = falloff / d2 / p_select;
     return true;
   }
@@ -71,17 +208,50 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     return true;
   }
   if (L->type == LIGHT_INFINITE) {
-    float3 w = uniform_sphere((float2)(u.x, u.y));
+    float3 w;
+    float inv_pdf = 4.0f * TOF_PI;
+#ifdef TOF_HAS_ENVMAP
+    if (L->data != 0u) {
+      // pbrt's Distribution2D: a row by the marginal CDF, a column by the
+      // row's CDF, uniform inside the texel; pdf(w) = pdf(s,t) / (2 pi^2 sin theta).
+      __global const float* hd = light_data + L->data;
+      uint mw = (uint)hd[18], mh = (uint)hd[19];
+      __global const float* marg = hd + LIGHT_MAP_HEADER + 3u * mw * mh;
+      uint y = cdf_find(marg, mh, u.y);
+      float c0 = y > 0u ? marg[y - 1u] : 0.0f, py = marg[y] - c0;
+      __global const float* cond = marg + mh + y * mw;
+      uint x = cdf_find(cond, mw, u.x);
+      float d0 = x > 0u ? cond[x - 1u] : 0.0f, px = cond[x] - d0;
+      if (!(py > 0.0f) || !(px > 0.0f)) return false;
+      float s = ((float)x + clamp((u.x - d0) / px, 0.0f, 1.0f)) / (float)mw;
+      float t = ((float)y + clamp((u.y - c0) / py, 0.0f, 1.0f)) / (float)mh;
+      float theta = t * TOF_PI, phi = s * 2.0f * TOF_PI;
+      float st = sin(theta);
+      if (!(st > 0.0f)) return false;
+      float3 wl = (float3)(st * cos(phi), st * sin(phi), cos(theta));
+      w = normalize(map_xform(hd + 9, wl));
+      float pdf = px * py * (float)(mw * mh) / (2.0f * TOF_PI * TOF_PI * st);
+      inv_pdf = 1.0f / pdf;
+      float3 rgb = map_texel(hd, x, y);
+      if (rgb.x <= 0.0f && rgb.y <= 0.0f && rgb.z <= 0.0f) return false;
+      ls->has_tex = true;
+      ls->tex = texel_spec(rgb);
+    } else
+#endif
+    {
+      w = uniform_sphere((float2)(u.x, u.y));
+    }
     ls->wi = w;
     ls->dist = 2.0f * scene_radius;
     ls->point = p + w * ls->dist;
     ls->seg_len = 0.0f;
-    ls->factor = 4.0f * TOF_PI / p_select;
+    ls->factor = inv_pdf / p_select;
     return true;
   }
   // Area light: a uniform point on the primitive.
   uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
   float3 lp, ln;
+  float area_scale = 1.0f;
   uint surface;
   if (kind == PRIM_TRIANGLE) {
     TriIndex t = tris[idx];
@@ -93,14 +263,29 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     ln = normalize(cross(p1 - p0, p2 - p0));
     surface = t.surface;
   } else {
+    // Uniform in object-space area over the partial shape (phi <= phimax,
+    // zmin <= z <= zmax, inner_radius <= r); a sphere zone's area is linear
+    // in z (Archimedes), so z is uniform on spheres too.
     __global const Quadric* q = &quadrics[idx];
     float3 po, no;
+    float phi = u.y * q->phimax;
     if (kind == PRIM_SPHERE) {
-      no = uniform_sphere((float2)(u.x, u.y));
-      po = q->radius * no;
-    } else {  // disk
+      float z = q->zmax - u.x * (q->zmax - q->zmin);
+      float rr = sqrt(fmax(0.0f, q->radius * q->radius - z * z));
+      po = (float3)(rr * cos(phi), rr * sin(phi), z);
+      no = po / q->radius;
+    } else if (kind == PRIM_CYLINDER) {
+      float z = q->zmin + u.x * (q->zmax - q->zmin);
+      no = (float3)(cos(phi), sin(phi), 0.0f);
+      po = (float3)(q->radius * no.x, q->radius * no.y, z);
+    } else if (q->inner_radius <= 0.0f && q->phimax >= 2.0f * TOF_PI) {  // full disk
       float2 dd = concentric_disk((float2)(u.x, u.y)) * q->radius;
       po = (float3)(dd.x, dd.y, q->zmin);
+      no = (float3)(0.0f, 0.0f, 1.0f);
+    } else {  // partial disk
+      float ri = q->inner_radius;
+      float rr = sqrt(ri * ri + u.x * (q->radius * q->radius - ri * ri));
+      po = (float3)(rr * cos(phi), rr * sin(phi), q->zmin);
       no = (float3)(0.0f, 0.0f, 1.0f);
     }
     __global const float* m = q->object_to_world;
@@ -109,9 +294,11 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
                   m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
     // Normals transform with the inverse transpose.
     __global const float* w = q->world_to_object;
-    ln = normalize((float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z,
-                            w[1] * no.x + w[5] * no.y + w[9] * no.z,
-                            w[2] * no.x + w[6] * no.y + w[10] * no.z));
+    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
+                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
+    // dA_world = |det M| |M^-T n| dA_object: Light.area holds A_object |det M|.
+    area_scale = length(ln);
+    ln /= area_scale;
     surface = q->surface;
   }
   if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
@@ -127,7 +314,7 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   ls->wi = wi;
   ls->dist = dist;
   ls->seg_len = dist;
-  ls->factor = cos_l * L->area / d2 / p_select;
+  ls->factor = cos_l * L->area * area_scale / d2 / p_select;
   return true;
 }
 #endif

@@ -36,20 +36,39 @@ typedef struct {
   float w_d, w_g, w_r, w_t;  // lobe selection probabilities
 } LobeWeights;
 
-// Lobe selection by mean albedo, precomputed per material on the host.
-inline LobeWeights material_lobes(__global const Material* m) {
+// The material at one hit: a private copy of its Material, and with
+// textures the band values of its textured lobes (bit k of `textured`: lobe
+// k = kd, ks, kr, kt reads tex[k] instead of spectra), so untextured
+// materials keep reading their folded spectra.
+typedef struct {
+  Material m;
+#ifdef TOF_HAS_TEXTURES
+  uint textured;
+  float tex[4][TOF_NBANDS];
+#endif
+} ShadeMaterial;
+#ifdef TOF_HAS_TEXTURES
+#define MAT_SPEC(sm, lobe, off, b) \
+  ((((sm)->textured >> (lobe)) & 1u) ? (sm)->tex[lobe][b] : spectra[(sm)->m.off + (b)])
+#else
+#define MAT_SPEC(sm, lobe, off, b) spectra[(sm)->m.off + (b)]
+#endif
+
+// Lobe selection by mean albedo, precomputed per material on the host
+// (recomputed at the hit for textured lobes: texture.cl).
+inline LobeWeights material_lobes(const ShadeMaterial* m) {
   LobeWeights w;
-  w.w_d = m->lobe_weight[0];
-  w.w_g = m->lobe_weight[1];
-  w.w_r = m->lobe_weight[2];
-  w.w_t = m->lobe_weight[3];
+  w.w_d = m->m.lobe_weight[0];
+  w.w_g = m->m.lobe_weight[1];
+  w.w_r = m->m.lobe_weight[2];
+  w.w_t = m->m.lobe_weight[3];
   return w;
 }
 
 inline bool material_is_black(LobeWeights w) { return w.w_d + w.w_g + w.w_r + w.w_t <= 0.0f; }
 
 // Non-specular part: f(wo, wi) into f[], returns the mixture pdf of sampling wi.
-inline float bsdf_eval(__global const Material* m, __global const float* spectra, LobeWeights lw,
+inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw,
                        float3 n, float3 wo, float3 wi, float* f) {
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float cos_o = dot(n, wo), cos_i = dot(n, wi);
@@ -60,9 +79,9 @@ inline float bsdf_eval(__global const Material* m, __global const float* spectra
     cos_i = -cos_i;
   }
   float pdf = 0.0f;
-  if (m->kd != TOF_NO_SPECTRUM && lw.w_d > 0.0f) {
+  if (m->m.kd != TOF_NO_SPECTRUM && lw.w_d > 0.0f) {
     float scale = TOF_INV_PI;
-    if (m->sigma_a != 1.0f || m->sigma_b != 0.0f) {
+    if (m->m.sigma_a != 1.0f || m->m.sigma_b != 0.0f) {
       // Oren-Nayar, as pbrt-v2 OrenNayar::f.
       float3 t, bt;
       make_frame(n, &t, &bt);
@@ -82,26 +101,26 @@ inline float bsdf_eval(__global const Material* m, __global const float* spectra
         sin_alpha = sin_i;
         tan_beta = sin_o / cos_o;
       }
-      scale *= m->sigma_a + m->sigma_b * maxcos * sin_alpha * tan_beta;
+      scale *= m->m.sigma_a + m->m.sigma_b * maxcos * sin_alpha * tan_beta;
     }
-    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += spectra[m->kd + b] * scale;
+    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale;
     pdf += lw.w_d * cos_i * TOF_INV_PI;
   }
-  if (m->ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
+  if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
     float3 wh = normalize(wo + wi);
     float cos_h = fmax(dot(n, wh), 0.0f);
     float oh = dot(wo, wh);
-    float e = m->exponent;
+    float e = m->m.exponent;
     float D = (e + 2.0f) * (0.5f * TOF_INV_PI) * pow(cos_h, e);
     float G = fmin(1.0f, fmin(2.0f * cos_h * cos_o / oh, 2.0f * cos_h * cos_i / oh));
     float common = D * G / (4.0f * cos_o * cos_i);
     for (int b = 0; b < TOF_NBANDS; ++b) {
       float F = 1.0f;
-      if (m->glossy_fresnel == MAT_FRESNEL_DIELECTRIC)
-        F = fresnel_dielectric(dot(wi, wh), 1.0f, m->eta);
-      else if (m->glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
-        F = fresnel_conductor(fabs(dot(wi, wh)), spectra[m->eta_spec + b], spectra[m->k_spec + b]);
-      f[b] += spectra[m->ks + b] * F * common;
+      if (m->m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC)
+        F = fresnel_dielectric(dot(wi, wh), 1.0f, m->m.eta);
+      else if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
+        F = fresnel_conductor(fabs(dot(wi, wh)), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
+      f[b] += MAT_SPEC(m, 1, ks, b) * F * common;
     }
     pdf += lw.w_g * ((e + 1.0f) * pow(cos_h, e)) / (2.0f * TOF_PI * 4.0f * oh);
   }
@@ -110,7 +129,7 @@ inline float bsdf_eval(__global const Material* m, __global const float* spectra
 
 // Samples wi. weight[] receives f * |cos| / pdf. Returns false if the path
 // ends. *specular is set for the discrete lobes.
-inline bool bsdf_sample(__global const Material* m, __global const float* spectra, LobeWeights lw,
+inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw,
                         float3 n, float3 wo, float4 u, float3* wi, float* weight, bool* specular,
                         float* pdf_out) {
   float3 nf = dot(n, wo) < 0.0f ? -n : n;  // normal on the side of wo
@@ -121,18 +140,18 @@ inline bool bsdf_sample(__global const Material* m, __global const float* spectr
     *wi = 2.0f * cos_o * nf - wo;
     *specular = true;
     float F = 1.0f;
-    if (m->specular_fresnel == MAT_FRESNEL_DIELECTRIC)
-      F = fresnel_dielectric(dot(n, wo), 1.0f, m->eta);
-    for (int b = 0; b < TOF_NBANDS; ++b) weight[b] = spectra[m->kr + b] * F / lw.w_r;
+    if (m->m.specular_fresnel == MAT_FRESNEL_DIELECTRIC)
+      F = fresnel_dielectric(dot(n, wo), 1.0f, m->m.eta);
+    for (int b = 0; b < TOF_NBANDS; ++b) weight[b] = MAT_SPEC(m, 2, kr, b) * F / lw.w_r;
     *pdf_out = 1.0f;
     return true;
   }
   sel -= lw.w_r;
   if (sel < lw.w_t) {  // perfect specular transmission
     bool entering = dot(n, wo) > 0.0f;
-    float ei = entering ? 1.0f : m->eta, et = entering ? m->eta : 1.0f;
+    float ei = entering ? 1.0f : m->m.eta, et = entering ? m->m.eta : 1.0f;
     float F = 0.0f;
-    if (m->specular_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric(dot(n, wo), 1.0f, m->eta);
+    if (m->m.specular_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric(dot(n, wo), 1.0f, m->m.eta);
     float eta = ei / et;
     float sin2_t = eta * eta * fmax(0.0f, 1.0f - cos_o * cos_o);
     if (sin2_t >= 1.0f) return false;  // total internal reflection: the Kr lobe covers it
@@ -140,7 +159,7 @@ inline bool bsdf_sample(__global const Material* m, __global const float* spectr
     *wi = -eta * wo + (eta * cos_o - cos_t) * nf;
     *specular = true;
     for (int b = 0; b < TOF_NBANDS; ++b)
-      weight[b] = spectra[m->kt + b] * (1.0f - F) * (eta * eta) / lw.w_t;
+      weight[b] = MAT_SPEC(m, 3, kt, b) * (1.0f - F) * (eta * eta) / lw.w_t;
     *pdf_out = 1.0f;
     return true;
   }
@@ -151,7 +170,7 @@ inline bool bsdf_sample(__global const Material* m, __global const float* spectr
     float3 l = cosine_hemisphere((float2)(u.x, u.y));
     *wi = l.x * t + l.y * bt + l.z * nf;
   } else {
-    float e = m->exponent;
+    float e = m->m.exponent;
     float cos_h = pow(u.x, 1.0f / (e + 1.0f));
     float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
     float phi = 2.0f * TOF_PI * u.y;

@@ -88,7 +88,12 @@ TOF_STATIC_ASSERT(sizeof(Material) == 80, "Material layout");
 #define LIGHT_DISTANT 2u
 #define LIGHT_AREA 3u
 #define LIGHT_INFINITE 4u
+#define LIGHT_GONIOMETRIC 5u
+#define LIGHT_PROJECTION 6u
 #define LIGHT_TWOSIDED 1u
+// Goniometric, projection and mapped infinite lights keep their frame and
+// image in the light_data buffer (layout: host/flatten/flatten_lights.cpp).
+#define LIGHT_MAP_HEADER 24u
 typedef struct TOF_ALIGN(16) {
   tof_uint type;
   tof_uint spectrum;  // intensity (point, spot), radiance (area, distant, infinite)
@@ -98,10 +103,12 @@ typedef struct TOF_ALIGN(16) {
   float cos_total;    // spot
   float dir[3];       // spot, distant: the direction light travels
   float cos_falloff;  // spot
-  float area;         // area lights: surface area (world)
+  float area;         // area lights: triangle: world area; quadric: object area * |det M|
   float power;        // selection weight
-  float pad[2];
+  tof_uint data;      // goniometric, projection, infinite: header offset in light_data (0: none)
+  float pad;
 } Light;
+TOF_STATIC_ASSERT(sizeof(Light) == 64, "Light layout");
 
 // Counters and queue slots on the device.
 #define Q_RAYS_A 0

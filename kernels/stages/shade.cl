@@ -9,6 +9,9 @@
 #include "common/light.cl"
 #include "common/material.cl"
 #include "common/ray_offset.cl"
+#ifdef TOF_HAS_TEXTURES
+#include "common/texture.cl"
+#endif
 
 inline void add_emission(__constant RenderParams* P, __global float* throughput,
                          __global float* radiance, __global float* rec_len,
@@ -24,6 +27,25 @@ inline void add_emission(__constant RenderParams* P, __global float* throughput,
   rec_len[slot] = length_m;
   rec_val[slot] = sum * (1.0f / TOF_NBANDS);
 }
+
+#ifdef TOF_HAS_ENVMAP
+// add_emission for an environment-map texel (spectrum times the texel's).
+inline void add_emission_map(__constant RenderParams* P, __global float* throughput,
+                             __global float* radiance, __global float* rec_len,
+                             __global float* rec_val, __global const float* spectra,
+                             __global const float* light_data, uint spec_off, const TexelSpec* ts,
+                             uint i, uint depth, float length_m) {
+  float sum = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    float c = BAND(throughput, b, i) * spectra[spec_off + b] * texel_band(light_data, ts, b);
+    BAND(radiance, b, i) += c;
+    sum += c;
+  }
+  uint slot = i * P->records_per_path + 2u * depth;
+  rec_len[slot] = length_m;
+  rec_val[slot] = sum * (1.0f / TOF_NBANDS);
+}
+#endif
 
 __kernel void shade(STAGE_PARAMS) {
   uint depth = counters[Q_DEPTH];
@@ -42,9 +64,19 @@ __kernel void shade(STAGE_PARAMS) {
   bool specular = d4.w > 0.5f;
 
   if (h.x < 0.0f) {  // escaped: only an infinite light is left to see
-    if (P->infinite_light != TOF_NO_SPECTRUM && specular)
+    if (P->infinite_light != TOF_NO_SPECTRUM && specular) {
+#ifdef TOF_HAS_ENVMAP
+      __global const Light* IL = &lights[P->infinite_light];
+      if (IL->data != 0u) {
+        TexelSpec ts = texel_spec(envmap_rgb(light_data + IL->data, d));
+        add_emission_map(P, throughput, radiance, rec_len, rec_val, spectra, light_data, IL->spectrum,
+                         &ts, i, depth, path_len);
+        return;
+      }
+#endif
       add_emission(P, throughput, radiance, rec_len, rec_val, spectra,
                    lights[P->infinite_light].spectrum, 1.0f, i, depth, path_len);
+    }
     return;
   }
   SCENE_GEOM_INIT(g);
@@ -65,12 +97,36 @@ __kernel void shade(STAGE_PARAMS) {
   ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
                         i % P->spp_batch;
   Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
-  __global const Material* m = &materials[sf.material];
+  ShadeMaterial sm;
+  uint mat_index = sf.material;
+#ifdef TOF_HAS_TEXTURES
+  // Mix materials pick one of theirs, textured parameters are evaluated at
+  // the hit and bump maps tilt it.ns (common/texture.cl).
+  __global const MatTex* mt = &mat_tex[mat_index];
+  if (mt->flags != 0u) {
+    TexSurface ts = tex_surface(&g, uvs, surfaces, h, &it);
+    if (mt->flags & MATF_MIX) {
+      float mw[TOF_NBANDS];
+      mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, &rng, mw);
+      for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) *= mw[b];
+      mt = &mat_tex[mat_index];
+    }
+    sm.m = materials[mat_index];
+    sm.textured = 0u;
+    if (mt->flags & MATF_TEXTURED) tex_apply(&sm, mt, tex_nodes, tex_data, spectra, &ts, &it);
+  } else {
+    sm.m = materials[mat_index];
+    sm.textured = 0u;
+  }
+#else
+  sm.m = materials[mat_index];
+#endif
+  const ShadeMaterial* m = &sm;
 
   // uber's opacity: with probability 1 - opacity the surface is not there.
-  if (m->opacity < 1.0f) {
+  if (m->m.opacity < 1.0f) {
     float4 uo = rng_next4(&rng);
-    if (uo.x >= m->opacity) {
+    if (uo.x >= m->m.opacity) {
       if (depth + 1u >= P->max_depth) return;
       float3 org = offset_ray_origin(it.p, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
@@ -90,7 +146,7 @@ __kernel void shade(STAGE_PARAMS) {
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
     if (light_sample(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces,
-                     P->scene_radius, it.p, ul, &ls)) {
+                     light_data, P->scene_radius, it.p, ul, &ls)) {
       if (depth == 0u) first_len[i] = path_len + ls.seg_len;
       float total_len = path_len + ls.seg_len;
       float f[TOF_NBANDS];
@@ -99,7 +155,8 @@ __kernel void shade(STAGE_PARAMS) {
       float w = cos_i * ls.factor;
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
-        float c = BAND(throughput, b, i) * f[b] * spectra[ls.spectrum + b] * w;
+        float c = BAND(throughput, b, i) * f[b] * spectra[ls.spectrum + b] *
+                  light_sample_band(&ls, light_data, b) * w;
         BAND(shadow_l, b, i) = c;
         sum += c;
       }

@@ -465,3 +465,66 @@ TEST_CASE("light map errors: a missing file is file:line:col: error: cannot open
   CHECK(r.code == 2);
   CHECK_MESSAGE(has(r.out, "error: \"fov\" must be in (0, 180)"), r.out);
 }
+
+// ------------------------------------------------------------ spot light ---
+
+// A spot light of intensity I at height 1 above a Lambertian plane (Kd 0.5),
+// pointing straight down, coneangle 30, conedeltaangle 10 (pbrt: full
+// intensity inside 20 degrees, delta^4 falloff in cos theta out to 30). An
+// orthographic camera looks down at the plane, so each pixel averages
+// L(r) = Kd / pi * I * falloff(theta) * cos^3(theta) / h^2 over its square,
+// tan(theta) = r / h. The test integrates that over each pixel with 16 x 16
+// midpoints, the render uses 16 x 16 jittered stratified samples. Inside the
+// falloff ring the function changes by up to 30 % across a pixel; a trial
+// run of this setup put the render within 0.9 % of the quadrature everywhere,
+// so 2 % (plus 2e-4 absolute, for the pixels at the cone's edge) bounds it.
+// A falloff from the default conedeltaangle (5) would be off by up to 60 %.
+TEST_CASE("spot light: coneangle and conedeltaangle give pbrt's falloff, per pixel") {
+  TempDir dir("spot");
+  const int res = 24;
+  const double half = 0.8, I = 3.0, Kd = 0.5;
+  const double cos_total = std::cos(30.0 * kPi / 180.0), cos_start = std::cos(20.0 * kPi / 180.0);
+  std::string scene = "LookAt 0 0 5  0 0 0  0 1 0\nCamera \"orthographic\" \"float screenwindow\" [-" + num(half) + " " +
+                      num(half) + " -" + num(half) + " " + num(half) + "]\n" +
+                      "Film \"image\" \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" +
+                      std::to_string(res) + "]\nSampler \"stratified\" \"integer xsamples\" [16] \"integer ysamples\" [16] \"bool jitter\" \"true\"\n"
+                      "SurfaceIntegrator \"directlighting\"\nWorldBegin\n"
+                      "LightSource \"spot\" \"point from\" [0 0 1] \"point to\" [0 0 0] \"float coneangle\" [30] "
+                      "\"float conedeltaangle\" [10] \"spectrum I\" [300 " + num(I) + " 1100 " + num(I) + "]\n"
+                      "Material \"matte\" \"spectrum Kd\" [300 " + num(Kd) + " 1100 " + num(Kd) + "]\n"
+                      "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-5 -5 0  5 -5 0  5 5 0  -5 5 0]\n"
+                      "WorldEnd\n";
+  auto L = render_L(dir, "spot", scene);
+  REQUIRE(L.size() == size_t(res * res));
+  auto radiance = [&](double x, double y) {
+    double r2 = x * x + y * y, c = 1.0 / std::sqrt(1.0 + r2);  // cos theta, h = 1
+    if (c < cos_total) return 0.0;
+    double f = 1.0;
+    if (c < cos_start) f = std::pow((c - cos_total) / (cos_start - cos_total), 4);
+    return Kd / kPi * I * f * c * c * c;
+  };
+  const double px = 2 * half / res;
+  int inside = 0, ring = 0, dark = 0;
+  double worst = 0;
+  for (int j = 0; j < res; ++j)
+    for (int i = 0; i < res; ++i) {
+      // The plane point of raster (i, j) up to the axis flips, which this
+      // radial function does not see.
+      double x0 = -half + i * px, y0 = -half + j * px, e = 0;
+      for (int a = 0; a < 16; ++a)
+        for (int b = 0; b < 16; ++b) e += radiance(x0 + (a + 0.5) * px / 16, y0 + (b + 0.5) * px / 16);
+      e /= 256;
+      double got = L[size_t(j) * res + i];
+      double err = std::abs(got - e);
+      worst = std::max(worst, err / (e + 1e-4));
+      if (err > 0.02 * e + 2e-4) FAIL_CHECK("pixel " << i << "," << j << ": " << got << " vs " << e);
+      double rc = std::hypot(x0 + px / 2, y0 + px / 2), c = 1 / std::sqrt(1 + rc * rc);
+      inside += c > cos_start;
+      ring += c < cos_start && c > cos_total;
+      dark += c < cos_total;
+    }
+  MESSAGE("spot: worst relative error " << worst << " over " << inside << " inner, " << ring << " falloff, " << dark << " dark pixels");
+  CHECK(ring > 40);  // the falloff ring is well covered
+  CHECK(inside > 40);
+  CHECK(dark > 40);
+}

@@ -1,11 +1,11 @@
 // Light sources (area lights come with their shapes). pbrt-v2's "from"
 // semantics for point lights: the light sits at CTM(origin) + from in v2
 // files (pbrt-v2 applies Translate(from) after the light's transform), and at
-// CTM(from) in v3 files. Lights are chosen by power.
+// CTM(from) in v3 files. Lights are chosen half by power, half uniformly.
 //
 // | light       | parameters                                                          |
 // | point       | spectrum I 1, scale 1, point from 0 0 0                             |
-// | spot        | I, scale, from 0 0 0, to 0 0 1, coneangle 30, conedelta 5 (degrees) |
+// | spot        | I, scale, from 0 0 0, to 0 0 1, coneangle 30, conedeltaangle 5 (degrees) |
 // | distant     | L 1, scale 1, from 0 0 0, to 0 0 1                                  |
 // | infinite    | L 1, scale 1, string mapname "" (lat-long), integer nsamples 1      |
 // | goniometric | I 1, scale 1, string mapname ""; from, to (optional, as spot)       |
@@ -265,7 +265,7 @@ void flatten_lights(Context& c) {
       auto sp = emission(c, ps, "I");
       glm::dvec3 from = ps.get_point3("from").value_or(glm::dvec3(0.0));
       glm::dvec3 to = ps.get_point3("to").value_or(glm::dvec3(0, 0, 1));
-      double cone = ps.get_float("coneangle", 30.0), delta = ps.get_float("conedelta", 5.0);
+      double cone = ps.get_float("coneangle", 30.0), delta = ps.get_float("conedeltaangle", 5.0);
       l.type = LIGHT_SPOT;
       l.spectrum = sp.offset;
       set3(l.pos, world_point(c, m, from));
@@ -325,12 +325,19 @@ void flatten_lights(Context& c) {
     c.out.lights.push_back(l);
     c.out.stats.lights += 1;
   }
+  // Selection: half by power, half uniform. Pure power starves the light a
+  // ToF camera cares about when sunlight is in the scene (a distant light's
+  // power is pi R^2 L over the whole scene disc): with the mixture every light
+  // keeps at least 1 / (2 N), and the power-heavy one at least half its share.
+  // The kernel divides by the cdf step it drew from, so any mixture is unbiased.
   double total = 0.0;
   for (const auto& l : c.out.lights) total += std::max(0.0f, l.power);
   c.out.light_cdf.clear();
   double acc = 0.0;
+  const double n = double(c.out.lights.size());
   for (const auto& l : c.out.lights) {
-    acc += total > 0.0 ? std::max(0.0f, l.power) / total : 1.0 / double(c.out.lights.size());
+    double by_power = total > 0.0 ? std::max(0.0f, l.power) / total : 1.0 / n;
+    acc += 0.5 * by_power + 0.5 / n;
     c.out.light_cdf.push_back(float(acc));
   }
   if (!c.out.light_cdf.empty()) c.out.light_cdf.back() = 1.0f;

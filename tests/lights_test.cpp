@@ -418,7 +418,11 @@ TEST_CASE("area lights on cylinders, sphere zones, partial annuli and tessellate
 
 // --------------------------------------------------- the manual's case -----
 
-TEST_CASE("sunlight beside the camera's illuminator: distant + point lights chosen by power sum their irradiances") {
+// The distant light's power (pi R^2 L over the scene disc) dwarfs the point
+// light's; chosen by power alone the point light got about 1 % of the samples
+// and the image sum's sd was 11.7 (5 % of it). Chosen half uniformly it gets
+// over a quarter: the sd measured 1.28 (0.6 %); 2 % catches starvation.
+TEST_CASE("sunlight beside the camera's illuminator: distant + point lights sum their irradiances, neither starved") {
   TempDir dir("sun");
   View v;
   v.res = 16;
@@ -443,6 +447,7 @@ TEST_CASE("sunlight beside the camera's illuminator: distant + point lights chos
     }
   MESSAGE("image sum " << sum << " expected " << expected << " (sd " << std::sqrt(var) << ")");
   CHECK(std::abs(sum - expected) < 5 * std::sqrt(var) + 1e-3 * expected);
+  CHECK(std::sqrt(var) < 0.02 * expected);
 }
 
 // -------------------------------------------------------------- errors -----

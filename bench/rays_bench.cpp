@@ -4,7 +4,8 @@
 // a Cornell box and a procedurally displaced sphere of ~528k triangles.
 //
 //   rays_bench [--rays N] [--runs R] [--scene corner|cornell|sphere|all]
-//              [--max-leaf L] [--local WG] [--threads T]
+//              [--max-leaf L] [--leaf-block B] [--traversal-cost C]
+//              [--local WG] [--threads T]
 //
 // Prints one table row per scene and ray kind: Mrays/s for the OpenCL kernel,
 // for Embree's rtcIntersect1/rtcOccluded1 loop and for rtcIntersect1M /
@@ -278,7 +279,8 @@ double pick(std::vector<double> v) {
 
 struct Options {
   std::size_t rays = 1u << 21;
-  int runs = 5, max_leaf = 4, local = 64, threads = 2;
+  int runs = 5, max_leaf = 4, leaf_block = 1, local = 64, threads = 2;  // the renderer's BVH options
+  float traversal_cost = 1.0f;
   std::string scene = "all";
   std::vector<std::string> defines;  // extra -D for the kernel (variants)
 };
@@ -312,6 +314,8 @@ int main(int argc, char** argv) {
     else if (a == "--runs") opt.runs = std::stoi(v);
     else if (a == "--scene") opt.scene = v;
     else if (a == "--max-leaf") opt.max_leaf = std::stoi(v);
+    else if (a == "--leaf-block") opt.leaf_block = std::stoi(v);
+    else if (a == "--traversal-cost") opt.traversal_cost = std::stof(v);
     else if (a == "--local") opt.local = std::stoi(v);
     else if (a == "--threads") opt.threads = std::stoi(v);
     else if (a == "--define") opt.defines.push_back("-D" + v);
@@ -352,19 +356,22 @@ int main(int argc, char** argv) {
                                             &s.mesh.v[t[2]].x, PRIM_MAKE(PRIM_TRIANGLE, uint32_t(i))));
     }
     auto t0 = std::chrono::steady_clock::now();
-    tof::BvhBuild bvh = tof::build_bvh(bounds, opt.max_leaf);
+    tof::BvhOptions bo;
+    bo.max_leaf = opt.max_leaf;
+    bo.leaf_block = opt.leaf_block;
+    bo.traversal_cost = opt.traversal_cost;
+    tof::BvhBuild bvh = tof::build_bvh(bounds, bo);
+    tof::WideBvh wide = tof::build_wide_bvh(bvh, &pos[0].x, tris);
     double build_s = seconds_since(t0);
     t0 = std::chrono::steady_clock::now();
     EmbreeScene es(s.mesh, opt.threads);
     double embree_build_s = seconds_since(t0);
-    std::fprintf(stderr, "%s: BVH build %.3f s (%zu nodes, SAH %.1f), Embree build %.3f s\n",
+    std::fprintf(stderr, "%s: BVH build %.3f s (%zu BVH2 nodes, SAH %.1f; %zu wide cells, depth %d), Embree build %.3f s\n",
                  s.name.c_str(), build_s, bvh.nodes.size(), tof::bvh_stats(bvh).sah_cost,
-                 embree_build_s);
+                 wide.cells.size(), wide.depth, embree_build_s);
     std::vector<Quadric> no_quadrics(1);
-    std::vector<float> pos_flat(&pos[0].x, &pos[0].x + 4 * pos.size());
-    std::vector<float> leaf_tris = tof::leaf_order_triangles(bvh, pos_flat, tris);
-    auto b_nodes = ctx.upload(bvh.nodes), b_prims = ctx.upload(bvh.prims), b_pos = ctx.upload(pos),
-         b_tris = ctx.upload(tris), b_quad = ctx.upload(no_quadrics), b_tv = ctx.upload(leaf_tris);
+    auto b_nodes = ctx.upload(wide.cells), b_prims = ctx.upload(bvh.prims), b_pos = ctx.upload(pos),
+         b_tris = ctx.upload(tris), b_quad = ctx.upload(no_quadrics);
 
     // Primary rays, then bounce and shadow rays from their hits (Embree's).
     RaySet primary = primary_rays(s.cam, opt.rays);
@@ -420,7 +427,7 @@ int main(int argc, char** argv) {
       auto b_o = ctx.upload(r.o), b_d = ctx.upload(r.d);
       auto b_out = ctx.alloc(n * sizeof(Hit));
       uint32_t mode = kind.shadow ? 1u : 0u;
-      tof::cl::set_args(kernel, "intersect_probe", b_nodes, b_prims, b_pos, b_tris, b_quad, b_tv, b_o, b_d,
+      tof::cl::set_args(kernel, "intersect_probe", b_nodes, b_prims, b_pos, b_tris, b_quad, b_o, b_d,
                         mode, b_out, uint32_t(n));
       ctx.launch(kernel, n, std::size_t(opt.local), "intersect_probe");  // warm-up (variant compile)
       ctx.finish();

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -338,22 +339,147 @@ TEST_CASE("bvh: a million primitives build in a few seconds") {
   check_invariants(b, s.bounds, 4);
 }
 
-TEST_CASE("bvh: the leaf-order triangle copy holds each slot's three vertices") {
-  Soup s = random_soup(300, 21);
-  BvhBuild b = build_bvh(s.bounds, 4);
+namespace {
+
+float cell_f(const WideBvh& w, std::uint32_t cell, int lane) {
+  float f;
+  std::memcpy(&f, &w.cells.at(cell).w[lane], 4);
+  return f;
+}
+
+// Walks the wide tree from the root and checks its contract (geometry.h,
+// BvhCell): every primitive in exactly one block lane with its vertices
+// copied bit for bit, unused lanes and empty slots NaN, child boxes inside
+// the parent slot's box, depth within the stack bound.
+void check_wide(const WideBvh& w, const BvhBuild& b, const std::vector<float>& pos,
+                const std::vector<TriIndex>& tris) {
+  REQUIRE(w.cells.size() >= BVH4_NODE_CELLS);
+  std::vector<int> seen(b.prims.size(), 0);
+  std::map<std::uint32_t, std::size_t> slot_of;
+  for (std::size_t i = 0; i < b.prims.size(); ++i) slot_of[b.prims[i]] = i;
+  bool vertices_exact = true, unused_nan = true, inside = true, refs_known = true;
+  int max_level = 0;
+  struct Item {
+    std::uint32_t node;
+    int level;
+    float lo[3], hi[3];
+  };
+  std::vector<Item> stack{{0, 1, {-INFINITY, -INFINITY, -INFINITY}, {INFINITY, INFINITY, INFINITY}}};
+  while (!stack.empty()) {
+    Item it = stack.back();
+    stack.pop_back();
+    max_level = std::max(max_level, it.level);
+    for (int lane = 0; lane < 4; ++lane) {
+      std::uint32_t ref = w.cells[it.node + 6].w[lane];
+      float lo[3], hi[3];
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = cell_f(w, it.node + 2 * a, lane);
+        hi[a] = cell_f(w, it.node + 2 * a + 1, lane);
+      }
+      if (std::isnan(lo[0])) {  // empty slot: NaN box, ref 0
+        unused_nan = unused_nan && ref == 0 && std::isnan(hi[0]) && std::isnan(lo[1]) && std::isnan(hi[2]);
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) inside = inside && lo[a] >= it.lo[a] && hi[a] <= it.hi[a] && lo[a] <= hi[a];
+      std::uint32_t cell = ref >> BVH4_CELL_SHIFT, blocks = ref & ((1u << BVH4_CELL_SHIFT) - 1u);
+      if (blocks == 0) {
+        REQUIRE(cell + BVH4_NODE_CELLS <= w.cells.size());
+        Item c{cell, it.level + 1, {lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}};
+        stack.push_back(c);
+        continue;
+      }
+      REQUIRE(cell + blocks * BVH4_BLOCK_CELLS <= w.cells.size());
+      for (std::uint32_t k = 0; k < blocks * 4; ++k) {
+        std::uint32_t blk = cell + (k / 4) * BVH4_BLOCK_CELLS;
+        int l = int(k % 4);
+        std::uint32_t p = w.cells[blk + 9].w[l];
+        if (p == BVH4_NO_PRIM) {
+          unused_nan = unused_nan && std::isnan(cell_f(w, blk, l)) && std::isnan(cell_f(w, blk + 8, l));
+          continue;
+        }
+        auto found = slot_of.find(p);
+        if (found == slot_of.end()) {
+          refs_known = false;
+          continue;
+        }
+        seen[found->second]++;
+        if (PRIM_KIND(p) != PRIM_TRIANGLE) {
+          unused_nan = unused_nan && std::isnan(cell_f(w, blk, l));
+          continue;
+        }
+        const TriIndex& t = tris[PRIM_INDEX(p)];
+        for (int v = 0; v < 3; ++v)
+          for (int a = 0; a < 3; ++a) {
+            float x = cell_f(w, blk + 3 * v + a, l);
+            vertices_exact = vertices_exact && x == pos[std::size_t(t.v[v]) * 4 + a];
+            // the box of the slot holding the leaf contains the triangle
+            inside = inside && x >= lo[a] && x <= hi[a];
+          }
+      }
+    }
+  }
+  CHECK(refs_known);
+  CHECK(std::all_of(seen.begin(), seen.end(), [](int c) { return c == 1; }));
+  CHECK(vertices_exact);
+  CHECK(unused_nan);
+  CHECK(inside);
+  CHECK(max_level == w.depth);
+  CHECK(3 * (w.depth - 1) + 4 <= int(BVH_STACK_SIZE));
+}
+
+struct SoupMesh {
   std::vector<float> pos;
   std::vector<TriIndex> tris;
+};
+SoupMesh soup_mesh(const Soup& s) {
+  SoupMesh m;
   for (std::size_t i = 0; i < s.tris.size(); ++i) {
-    for (int v = 0; v < 3; ++v) pos.insert(pos.end(), {s.tris[i][v * 3], s.tris[i][v * 3 + 1], s.tris[i][v * 3 + 2], 1.0f});
-    tris.push_back(TriIndex{{uint32_t(3 * i), uint32_t(3 * i + 1), uint32_t(3 * i + 2)}, 0});
-  }
-  std::vector<float> lt = leaf_order_triangles(b, pos, tris);
-  REQUIRE(lt.size() == b.prims.size() * 12);
-  bool same = true;
-  for (std::size_t slot = 0; slot < b.prims.size(); ++slot) {
-    const auto& t = s.tris[PRIM_INDEX(b.prims[slot])];
     for (int v = 0; v < 3; ++v)
-      for (int a = 0; a < 3; ++a) same = same && lt[slot * 12 + v * 4 + a] == t[v * 3 + a];
+      m.pos.insert(m.pos.end(), {s.tris[i][v * 3], s.tris[i][v * 3 + 1], s.tris[i][v * 3 + 2], 1.0f});
+    m.tris.push_back(TriIndex{{uint32_t(3 * i), uint32_t(3 * i + 1), uint32_t(3 * i + 2)}, 0});
   }
-  CHECK(same);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("wide bvh: every primitive lies in one block lane, vertices copied, boxes nested") {
+  for (int max_leaf : {1, 4, 8, 28}) {
+    CAPTURE(max_leaf);
+    Soup s = random_soup(3000, 21);
+    SoupMesh m = soup_mesh(s);
+    BvhBuild b = build_bvh(s.bounds, max_leaf);
+    WideBvh w = build_wide_bvh(b, m.pos.data(), m.tris);
+    check_wide(w, b, m.pos, m.tris);
+    // Collapsing takes one BVH2 level at least per wide level.
+    CHECK(w.depth <= bvh_stats(b).max_depth);
+  }
+}
+
+TEST_CASE("wide bvh: quadric lanes carry their reference and NaN vertices") {
+  Soup s = random_soup(50, 5);
+  SoupMesh m = soup_mesh(s);
+  std::vector<PrimBounds> bounds = s.bounds;
+  for (uint32_t i = 0; i < 40; ++i) {  // unit boxes standing in for quadric bounds
+    PrimBounds q{{-0.1f + 0.05f * i, 0, 0}, {0.1f + 0.05f * i, 0.2f, 0.2f}, PRIM_MAKE(PRIM_SPHERE + i % 3, i)};
+    bounds.push_back(q);
+  }
+  BvhBuild b = build_bvh(bounds, 4);
+  check_wide(build_wide_bvh(b, m.pos.data(), m.tris), b, m.pos, m.tris);
+}
+
+TEST_CASE("wide bvh: an empty scene is a root of empty slots; one primitive is a root with one leaf") {
+  WideBvh e = build_wide_bvh(build_bvh({}, 4), nullptr, {});
+  REQUIRE(e.cells.size() == BVH4_NODE_CELLS);
+  for (int lane = 0; lane < 4; ++lane) {
+    CHECK(std::isnan(cell_f(e, 0, lane)));
+    CHECK(e.cells[6].w[lane] == 0u);
+  }
+  Soup s = random_soup(1, 3);
+  SoupMesh m = soup_mesh(s);
+  BvhBuild b = build_bvh(s.bounds, 4);
+  WideBvh w = build_wide_bvh(b, m.pos.data(), m.tris);
+  REQUIRE(w.cells.size() == BVH4_NODE_CELLS + BVH4_BLOCK_CELLS);
+  CHECK(w.cells[6].w[0] == ((BVH4_NODE_CELLS << BVH4_CELL_SHIFT) | 1u));
+  check_wide(w, b, m.pos, m.tris);
 }

@@ -124,13 +124,13 @@ struct Rays {
 };
 
 struct SceneBuffers {
-  tof::cl::Buffer nodes, prims, positions, tris, quadrics, tri_verts;
+  tof::cl::Buffer nodes, prims, positions, tris, quadrics;
 };
 SceneBuffers upload(const Scene& s) {
   auto& ctx = *device().ctx;
-  std::vector<F4> unused_tri_verts(1);  // the probe is built without TOF_TRI_VERTS
-  return {ctx.upload(s.bvh.nodes), ctx.upload(s.bvh.prims), ctx.upload(s.positions),
-          ctx.upload(s.tris),      ctx.upload(s.quadrics), ctx.upload(unused_tri_verts)};
+  WideBvh wide = build_wide_bvh(s.bvh, s.positions.empty() ? nullptr : &s.positions[0].x, s.tris);
+  return {ctx.upload(wide.cells), ctx.upload(s.bvh.prims), ctx.upload(s.positions),
+          ctx.upload(s.tris), ctx.upload(s.quadrics)};
 }
 
 // mode 0: closest hit; mode 1: any hit (Hit.prim = 1 when occluded).
@@ -141,7 +141,7 @@ std::vector<Hit> trace(const Scene& s, const Rays& r, uint32_t mode = 0) {
   auto out = dev.ctx->alloc(std::max<std::size_t>(1, r.size()) * sizeof(Hit));
   cl_kernel k = dev.prog.kernel("intersect_probe");
   tof::cl::set_args(k, "intersect_probe", sb.nodes, sb.prims, sb.positions, sb.tris, sb.quadrics,
-                    sb.tri_verts, ro, rd, mode, out, uint32_t(r.size()));
+                    ro, rd, mode, out, uint32_t(r.size()));
   dev.ctx->launch(k, r.size(), 64, "intersect_probe");
   dev.ctx->finish();
   return dev.ctx->download<Hit>(out, r.size());
@@ -160,7 +160,7 @@ Spawned spawn(const Scene& s, const Rays& r, const std::vector<F4>& w) {
        org = dev.ctx->alloc(n * sizeof(F4));
   cl_kernel k = dev.prog.kernel("spawn_probe");
   tof::cl::set_args(k, "spawn_probe", sb.nodes, sb.prims, sb.positions, sb.tris, sb.quadrics,
-                    sb.tri_verts, ro, rd, wb, h1, h2, org, uint32_t(r.size()));
+                    ro, rd, wb, h1, h2, org, uint32_t(r.size()));
   dev.ctx->launch(k, r.size(), 64, "spawn_probe");
   dev.ctx->finish();
   return {dev.ctx->download<Hit>(h1, r.size()), dev.ctx->download<Hit>(h2, r.size()),
@@ -299,6 +299,7 @@ TEST_CASE("layout: host sizeof/offsetof of the shared geometry structs match the
       {"BvhNode.left_first", offsetof(BvhNode, left_first)},
       {"BvhNode.hi", offsetof(BvhNode, hi)},
       {"BvhNode.count", offsetof(BvhNode, count)},
+      {"sizeof(BvhCell)", sizeof(BvhCell)},
       {"sizeof(TriIndex)", sizeof(TriIndex)},
       {"TriIndex.v", offsetof(TriIndex, v)},
       {"TriIndex.surface", offsetof(TriIndex, surface)},

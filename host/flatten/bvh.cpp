@@ -1,4 +1,5 @@
-// Binned-SAH BVH2 builder (see bvh.h for the layout contract).
+// Binned-SAH BVH2 builder and its collapse into the 4-wide traversal layout
+// (see bvh.h for the layout contracts).
 //
 // The builder works on a private copy of the primitive bounds that it
 // partitions in place, so every pass over a node's range reads memory
@@ -10,6 +11,8 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <stdexcept>
 
 namespace tof {
@@ -43,10 +46,11 @@ struct Task {
   int node, begin, end, depth;
 };
 
-// The traversal stack (BVH_STACK_SIZE = 64 in kernels/common/bvh.cl) holds at
-// most depth - 1 entries. Nodes whose SAH subtree could grow past this depth
-// are split at the object median instead, which needs ceil(log2(count)) more
-// levels at most.
+// The wide traversal stack (BVH_STACK_SIZE = 192 in kernels/shared/geometry.h)
+// holds at most 3 (depth - 1) + 4 entries for a tree of `depth` inner levels,
+// and collapsing never deepens the tree. Nodes whose SAH subtree could grow
+// past this depth are split at the object median instead, which needs
+// ceil(log2(count)) more levels at most.
 constexpr int kMaxDepth = 63;
 
 inline int ceil_log2(int n) {
@@ -92,6 +96,8 @@ BvhBuild build_bvh(const std::vector<PrimBounds>& input, const BvhOptions& opt) 
     throw std::length_error("build_bvh: too many primitives for a 29-bit index");
   const int max_leaf = std::max(1, opt.max_leaf);
   const int bins = std::clamp(opt.bins, 2, 64);
+  const int block = std::max(1, opt.leaf_block);
+  auto blocks = [block](int count) { return double((count + block - 1) / block); };
   const int n = int(input.size());
 
   BvhBuild out;
@@ -169,7 +175,7 @@ BvhBuild build_bvh(const std::vector<PrimBounds>& input, const BvhOptions& opt) 
       for (int k = bins - 1; k > 0; --k) {
         racc.grow(ab[k].box);
         rcount += ab[k].count;
-        right_cost[k] = rcount ? racc.area() * rcount : -1.0;
+        right_cost[k] = rcount ? racc.area() * blocks(rcount) : -1.0;
       }
       Box lacc;
       int lcount = 0;
@@ -177,7 +183,7 @@ BvhBuild build_bvh(const std::vector<PrimBounds>& input, const BvhOptions& opt) 
         lacc.grow(ab[k].box);
         lcount += ab[k].count;
         if (lcount == 0 || lcount == count) continue;  // both sides non-empty
-        double cost = lacc.area() * lcount + right_cost[k + 1];
+        double cost = lacc.area() * blocks(lcount) + right_cost[k + 1];
         if (cost < best_cost) {
           best_cost = cost;
           best_axis = a;
@@ -187,7 +193,7 @@ BvhBuild build_bvh(const std::vector<PrimBounds>& input, const BvhOptions& opt) 
     }
 
     const double parent_area = box.area();
-    const double leaf_cost = double(opt.intersect_cost) * count * parent_area;
+    const double leaf_cost = double(opt.intersect_cost) * blocks(count) * parent_area;
     const double split_cost =
         best_axis >= 0 ? double(opt.traversal_cost) * parent_area + opt.intersect_cost * best_cost
                        : INFINITY;
@@ -291,17 +297,121 @@ PrimBounds quadric_bounds(const Quadric& q, std::uint32_t kind, std::uint32_t re
   return b;
 }
 
-std::vector<float> leaf_order_triangles(const BvhBuild& bvh, const std::vector<float>& positions,
-                                        const std::vector<TriIndex>& tris) {
-  std::vector<float> out(bvh.prims.size() * 12, 0.0f);
-  for (std::size_t i = 0; i < bvh.prims.size(); ++i) {
-    uint32_t ref = bvh.prims[i];
-    if (PRIM_KIND(ref) != PRIM_TRIANGLE) continue;
-    const TriIndex& t = tris.at(PRIM_INDEX(ref));
-    for (int k = 0; k < 3; ++k)
-      for (int a = 0; a < 4; ++a) out[i * 12 + k * 4 + a] = positions.at(std::size_t(t.v[k]) * 4 + a);
+namespace {
+
+// Writes the wide tree (see build_wide_bvh in bvh.h and BvhCell in
+// kernels/shared/geometry.h).
+class WideBuilder {
+ public:
+  WideBuilder(const BvhBuild& b, const float* positions, const std::vector<TriIndex>& tris)
+      : b_(b), pos_(positions), tris_(tris) {}
+
+  WideBvh build() {
+    WideBvh out;
+    const std::uint32_t root = alloc(BVH4_NODE_CELLS);
+    clear_slots(root);
+    const bool empty = b_.nodes.empty() || (b_.nodes[0].count == 0 && b_.nodes[0].left_first == 0);
+    if (!empty) {
+      if (b_.nodes[0].count > 0)
+        set_slot(root, 0, 0, emit_leaf(b_.nodes[0]));
+      else
+        emit_inner(root, 0, 1);
+    }
+    out.cells = std::move(cells_);
+    out.depth = depth_;
+    return out;
   }
-  return out;
+
+ private:
+  static bool is_inner(const BvhNode& n) { return n.count == 0; }
+  static double area(const BvhNode& n) {
+    double dx = double(n.hi[0]) - n.lo[0], dy = double(n.hi[1]) - n.lo[1], dz = double(n.hi[2]) - n.lo[2];
+    return 2.0 * (dx * dy + dy * dz + dz * dx);
+  }
+  std::uint32_t alloc(std::uint32_t n) {
+    std::size_t at = cells_.size();
+    if (at + n > (std::size_t(1) << (32 - BVH4_CELL_SHIFT)))
+      throw std::length_error("build_wide_bvh: the tree does not fit 29-bit cell offsets");
+    cells_.resize(at + n);
+    return std::uint32_t(at);
+  }
+  void put(std::uint32_t cell, int lane, float v) { std::memcpy(&cells_[cell].w[lane], &v, 4); }
+  void clear_slots(std::uint32_t node) {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (std::uint32_t c = 0; c < 6; ++c)
+      for (int lane = 0; lane < 4; ++lane) put(node + c, lane, nan);
+    for (int lane = 0; lane < 4; ++lane) cells_[node + 6].w[lane] = cells_[node + 7].w[lane] = 0;
+  }
+  void set_slot(std::uint32_t node, int lane, int child2, std::uint32_t ref) {
+    const BvhNode& c = b_.nodes[child2];
+    for (int a = 0; a < 3; ++a) {
+      put(node + 2 * a, lane, c.lo[a]);
+      put(node + 2 * a + 1, lane, c.hi[a]);
+    }
+    cells_[node + 6].w[lane] = ref;
+  }
+  std::uint32_t emit_leaf(const BvhNode& n) {
+    const std::uint32_t count = std::uint32_t(n.count);
+    const std::uint32_t blocks = (count + 3) / 4;
+    if (blocks > BVH4_MAX_BLOCKS)
+      throw std::length_error("build_wide_bvh: a leaf holds more than 4 * BVH4_MAX_BLOCKS primitives");
+    const std::uint32_t at = alloc(blocks * BVH4_BLOCK_CELLS);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (std::uint32_t i = 0; i < blocks * 4; ++i) {
+      const std::uint32_t blk = at + (i / 4) * BVH4_BLOCK_CELLS, lane = i % 4;
+      const std::uint32_t ref = i < count ? b_.prims.at(std::size_t(n.left_first) + i) : BVH4_NO_PRIM;
+      const bool tri = i < count && PRIM_KIND(ref) == PRIM_TRIANGLE;
+      const TriIndex* t = tri ? &tris_.at(PRIM_INDEX(ref)) : nullptr;
+      for (int k = 0; k < 3; ++k)
+        for (int a = 0; a < 3; ++a) put(blk + 3 * k + a, int(lane), tri ? pos_[std::size_t(t->v[k]) * 4 + a] : nan);
+      cells_[blk + 9].w[lane] = ref;
+    }
+    return (at << BVH4_CELL_SHIFT) | blocks;
+  }
+  void emit_inner(std::uint32_t node, int n2, int level) {
+    depth_ = std::max(depth_, level);
+    if (3 * (level - 1) + 4 > int(BVH_STACK_SIZE))
+      throw std::length_error("build_wide_bvh: tree too deep for the traversal stack");
+    // Open the largest inner child until there are four children.
+    int child[4] = {b_.nodes[n2].left_first, b_.nodes[n2].left_first + 1, -1, -1};
+    int n = 2;
+    while (n < 4) {
+      int best = -1;
+      double best_area = -1.0;
+      for (int i = 0; i < n; ++i)
+        if (is_inner(b_.nodes[child[i]]) && area(b_.nodes[child[i]]) > best_area) {
+          best = i;
+          best_area = area(b_.nodes[child[i]]);
+        }
+      if (best < 0) break;
+      const int opened = child[best];
+      for (int i = n; i > best + 1; --i) child[i] = child[i - 1];  // keep left-to-right order
+      child[best] = b_.nodes[opened].left_first;
+      child[best + 1] = b_.nodes[opened].left_first + 1;
+      ++n;
+    }
+    for (int i = 0; i < n; ++i)
+      if (!is_inner(b_.nodes[child[i]])) set_slot(node, i, child[i], emit_leaf(b_.nodes[child[i]]));
+    for (int i = 0; i < n; ++i) {
+      if (!is_inner(b_.nodes[child[i]])) continue;
+      const std::uint32_t sub = alloc(BVH4_NODE_CELLS);
+      clear_slots(sub);
+      set_slot(node, i, child[i], sub << BVH4_CELL_SHIFT);
+      emit_inner(sub, child[i], level + 1);
+    }
+  }
+
+  const BvhBuild& b_;
+  const float* pos_;
+  const std::vector<TriIndex>& tris_;
+  std::vector<BvhCell> cells_;
+  int depth_ = 1;
+};
+
+}  // namespace
+
+WideBvh build_wide_bvh(const BvhBuild& bvh, const float* positions, const std::vector<TriIndex>& tris) {
+  return WideBuilder(bvh, positions, tris).build();
 }
 
 BvhStats bvh_stats(const BvhBuild& bvh) {

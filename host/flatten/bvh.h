@@ -1,7 +1,8 @@
-// BVH2 construction on the host: binned SAH over primitive bounds, written in
-// the layout the kernels traverse (kernels/shared/geometry.h, BvhNode).
+// BVH construction on the host: a BVH2 by binned SAH over primitive bounds
+// (kernels/shared/geometry.h, BvhNode), then collapsed into the 4-wide cell
+// array the kernels traverse (build_wide_bvh below).
 //
-// Layout contract (kernels/common/bvh.cl relies on it):
+// BVH2 layout contract (build_wide_bvh and the tests rely on it):
 //  * nodes[0] is the root. An inner node has count == 0 and its two children
 //    at left_first and left_first + 1. A leaf has count >= 1 (or 0 for the
 //    root of an empty scene) and references prims[left_first .. +count).
@@ -36,9 +37,13 @@ struct BvhBuild {
 struct BvhOptions {
   int max_leaf = 4;  // a leaf is split whenever it holds more than this
   int bins = 32;     // SAH bins per axis (clamped to 2..64)
-  // SAH cost model: cost(node) = traversal + intersect * N for a leaf.
+  // SAH cost model: cost(node) = traversal + intersect * ceil(N / leaf_block) for a leaf.
   float traversal_cost = 1.0f;
   float intersect_cost = 1.0f;
+  // Primitives intersected together: a leaf of N costs intersect * ceil(N /
+  // leaf_block). 4 for the wide BVH, whose leaves test four triangles in one
+  // float4 operation (build_wide_bvh), 1 for a plain BVH2.
+  int leaf_block = 1;
 };
 
 // Binned SAH over the three axes (bins on each axis with non-zero centroid
@@ -57,12 +62,20 @@ PrimBounds triangle_bounds(const float* p0, const float* p1, const float* p2, st
 // `kind` is PRIM_SPHERE, PRIM_DISK or PRIM_CYLINDER.
 PrimBounds quadric_bounds(const Quadric& q, std::uint32_t kind, std::uint32_t ref);
 
-// The optional leaf-order triangle array of kernels/common/bvh.cl
-// (-DTOF_TRI_VERTS): for each prims slot i, 12 floats = three xyzw vertices
-// of that triangle (zeros for quadric slots). `positions` holds xyzw per
-// vertex, as uploaded for the kernels.
-std::vector<float> leaf_order_triangles(const BvhBuild& bvh, const std::vector<float>& positions,
-                                        const std::vector<TriIndex>& tris);
+// The 4-wide BVH the kernels traverse (kernels/shared/geometry.h, BvhCell),
+// collapsed from a BVH2: a wide node starts from the two children of a BVH2
+// inner node and keeps opening the inner child of largest surface area until
+// it has four children or only leaves. BVH2 leaves become leaves of
+// ceil(count / 4) triangle blocks with the vertices copied in (`positions`:
+// xyzw per vertex, as uploaded; may be null when there are no triangles).
+// Every primitive of bvh.prims appears in exactly one block lane. Child boxes
+// are the BVH2 boxes, so each is inside its parent's. Cells are written depth
+// first, each inner node followed by the blocks of its leaf children.
+struct WideBvh {
+  std::vector<BvhCell> cells;
+  int depth = 1;  // inner-node levels on the longest root-to-leaf path
+};
+WideBvh build_wide_bvh(const BvhBuild& bvh, const float* positions, const std::vector<TriIndex>& tris);
 
 // Tree statistics for tests and logs. sah_cost uses the default BvhOptions cost
 // model, relative to the root's surface area.

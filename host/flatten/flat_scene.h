@@ -99,8 +99,9 @@ struct FlatScene {
   std::vector<TriIndex> tris;
   std::vector<Quadric> quadrics;
   std::vector<SurfaceInfo> surfaces;
-  std::vector<BvhNode> nodes;
-  std::vector<tof_uint> prims;
+  std::vector<BvhNode> nodes;      // BVH2 (host/flatten/bvh.h), kept for host-side readers
+  std::vector<tof_uint> prims;     // its leaf order
+  std::vector<BvhCell> bvh_cells;  // the 4-wide BVH the kernels traverse (build_wide_bvh)
   // appearance
   std::vector<Material> materials;
   std::vector<float> spectra;  // band tables, nbands floats each

@@ -223,6 +223,7 @@ void flatten_shapes(Context& c) {
   c.out.scene_center = 0.5 * (lo + hi);
   c.out.scene_radius = std::max(1e-3, 0.5 * glm::length(hi - lo)) + glm::length(c.out.scene_center);
   BvhBuild bvh = build_bvh(bounds, 4);
+  c.out.bvh_cells = build_wide_bvh(bvh, c.out.positions.empty() ? nullptr : &c.out.positions[0].x, c.out.tris).cells;
   c.out.nodes = std::move(bvh.nodes);
   c.out.prims = std::move(bvh.prims);
 }

@@ -174,7 +174,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   capacity = tile_pixels * spp_batch;
 
   // Scene buffers.
-  auto b_nodes = ctx.upload(scene.nodes);
+  auto b_nodes = ctx.upload(scene.bvh_cells);
   auto b_prims = ctx.upload(scene.prims);
   auto b_pos = ctx.upload(scene.positions);
   auto b_nrm = ctx.upload(scene.normals);

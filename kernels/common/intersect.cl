@@ -144,6 +144,86 @@ inline bool tri_intersect(float3 o, float3 d, float3 p0, float3 p1, float3 p2, f
   return tri_intersect_range(o, d, p0, p1, p2, 0.0f, tmax, t, b1, b2);
 }
 
+// Four triangles at once (the BVH's leaf blocks, kernels/shared/geometry.h):
+// the same operations as tri_intersect_setup, lane by lane, so each lane's
+// result is bit for bit the scalar test's. The block holds vertex k's axis a
+// for the four lanes at blk[3 k + a]; the permutation is per ray, so it only
+// chooses which cells to load.
+typedef struct {
+  int kx, ky, kz;
+  float ox, oy, oz;  // the origin, permuted
+  float sx, sy, sz;
+} Tri4Ray;
+
+inline Tri4Ray tri4_ray_setup(float3 o, float3 d) {
+  TriRay s = tri_ray_setup(o, d);
+  Tri4Ray r;
+  r.kz = s.kz;
+  r.kx = s.kz == 2 ? 0 : s.kz + 1;
+  r.ky = r.kx == 2 ? 0 : r.kx + 1;
+  float3 po = tri_permute(o, s.kz);
+  r.ox = po.x;
+  r.oy = po.y;
+  r.oz = po.z;
+  r.sx = s.sx;
+  r.sy = s.sy;
+  r.sz = s.sz;
+  return r;
+}
+
+TOF_HOT float4 tri_edge4(float4 ax, float4 by, float4 ay, float4 bx) {
+#pragma OPENCL FP_CONTRACT OFF
+  float4 p = ax * by;
+  float4 q = ay * bx;
+  return p - q;
+}
+
+#ifdef TOF_HAS_FP64
+inline float4 tri_edge4_double(float4 ax, float4 by, float4 ay, float4 bx) {
+  return convert_float4(convert_double4(ax) * convert_double4(by) -
+                        convert_double4(ay) * convert_double4(bx));
+}
+#endif
+
+// Returns the lanes that hit (-1) with tmin < t < tmax, and t and the
+// barycentrics of p1 and p2 per lane. Lanes with NaN vertices (unused lanes,
+// quadric lanes) never hit.
+TOF_HOT int4 tri_intersect4(const Tri4Ray* r, __global const float4* blk, float tmin, float tmax,
+                            float4* t, float4* b1, float4* b2) {
+  float4 a_x = blk[r->kx] - r->ox, a_y = blk[r->ky] - r->oy, a_z = blk[r->kz] - r->oz;
+  float4 b_x = blk[3 + r->kx] - r->ox, b_y = blk[3 + r->ky] - r->oy, b_z = blk[3 + r->kz] - r->oz;
+  float4 c_x = blk[6 + r->kx] - r->ox, c_y = blk[6 + r->ky] - r->oy, c_z = blk[6 + r->kz] - r->oz;
+  float4 ax = a_x - r->sx * a_z, ay = a_y - r->sy * a_z;
+  float4 bx = b_x - r->sx * b_z, by = b_y - r->sy * b_z;
+  float4 cx = c_x - r->sx * c_z, cy = c_y - r->sy * c_z;
+
+  float4 u = tri_edge4(cx, by, cy, bx);
+  float4 v = tri_edge4(ax, cy, ay, cx);
+  float4 w = tri_edge4(bx, ay, by, ax);
+#ifdef TOF_HAS_FP64
+  int4 zero = (u == 0.0f) | (v == 0.0f) | (w == 0.0f);
+  if (any(zero)) {
+    u = select(u, tri_edge4_double(cx, by, cy, bx), zero);
+    v = select(v, tri_edge4_double(ax, cy, ay, cx), zero);
+    w = select(w, tri_edge4_double(bx, ay, by, ax), zero);
+  }
+#endif
+  int4 ok = ~(((u < 0.0f) | (v < 0.0f) | (w < 0.0f)) & ((u > 0.0f) | (v > 0.0f) | (w > 0.0f)));
+  float4 det = u + v + w;
+  ok &= det != 0.0f;
+
+  float4 az = r->sz * a_z, bz = r->sz * b_z, cz = r->sz * c_z;
+  float4 tt = u * az + v * bz + w * cz;
+  float4 adet = fabs(det);
+  float4 st = select(tt, -tt, det < 0.0f);
+  ok &= (st > tmin * adet) & (st < tmax * adet);
+  float4 inv = 1.0f / det;
+  *t = tt * inv;
+  *b1 = v * inv;
+  *b2 = w * inv;
+  return ok & (*t > tmin) & (*t < tmax);  // the division may round across an end
+}
+
 // --- quadrics --------------------------------------------------------------
 
 // Row-major 3x4 affine transform of a point / a direction.

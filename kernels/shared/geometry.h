@@ -1,5 +1,6 @@
-// Geometry as the kernels see it: a BVH2 over primitive references, triangles
-// in world space, analytic quadrics with their transforms.
+// Geometry as the kernels see it: a BVH over primitive references (built as a
+// BVH2, traversed as the 4-wide BvhCell array below), triangles in world
+// space, analytic quadrics with their transforms.
 #ifndef TOF_GEOMETRY_H
 #define TOF_GEOMETRY_H
 #include "shared/compat.h"
@@ -13,6 +14,43 @@ typedef struct TOF_ALIGN(16) {
   tof_int count;
 } BvhNode;
 TOF_STATIC_ASSERT(sizeof(BvhNode) == 32, "BvhNode layout");
+
+// The traversed BVH: a 4-wide tree (host/flatten/bvh.h, build_wide_bvh, collapses
+// the BVH2 above) stored as one array of 16-byte cells, inner nodes and leaf
+// triangle blocks side by side so that a node and the leaves it holds share
+// cache lines. Child references are cell offsets tagged with a leaf size:
+//   ref = (cell << BVH4_CELL_SHIFT) | blocks
+// blocks == 0: an inner node of BVH4_NODE_CELLS cells at `cell`;
+// blocks in 1..BVH4_MAX_BLOCKS: a leaf of that many consecutive triangle
+// blocks of BVH4_BLOCK_CELLS cells each. The root is the inner node at cell 0.
+//
+// Inner node, 8 cells = 128 bytes (two cache lines): the four children's box
+// coordinates in SoA float4 lanes, so one slab test covers all four children:
+//   cell 0 lo.x[4], 1 hi.x[4], 2 lo.y[4], 3 hi.y[4], 4 lo.z[4], 5 hi.z[4],
+//   cell 6 child ref[4], cell 7 unused.
+// An empty child slot has NaN box corners (the slab test then never reports
+// a hit, see kernels/common/bvh.cl) and ref 0.
+//
+// Triangle block, 10 cells = 160 bytes: up to four primitives as lanes.
+//   cells 3 k + a (k = vertex 0..2, a = axis x, y, z): that coordinate of the
+//   four triangles' vertex k; cell 9: the four primitive references. A lane
+//   holding a quadric has its reference there and NaN vertices; an unused
+//   lane has NaN vertices and reference BVH4_NO_PRIM.
+typedef struct TOF_ALIGN(16) {
+  tof_uint w[4];
+} BvhCell;
+TOF_STATIC_ASSERT(sizeof(BvhCell) == 16, "BvhCell layout");
+#define BVH4_CELL_SHIFT 3u
+#define BVH4_MAX_BLOCKS 7u
+#define BVH4_NODE_CELLS 8u
+#define BVH4_BLOCK_CELLS 10u
+#define BVH4_NO_PRIM 0xFFFFFFFFu
+// Entries of the private traversal stack: a node visit pushes at most three
+// and writes four, so a tree of D inner levels needs 3 (D - 1) + 4; the BVH2
+// builder keeps D <= 62 and build_wide_bvh checks it.
+#ifndef BVH_STACK_SIZE
+#define BVH_STACK_SIZE 192
+#endif
 
 // A primitive reference: kind in the top 3 bits, index in the rest.
 #define PRIM_TRIANGLE 0u

@@ -6,23 +6,18 @@
 #include "common/bvh.cl"
 #include "common/ray_offset.cl"
 
+// nodes: the BvhCell array of build_wide_bvh; prims: the BVH2 leaf order.
 #define PROBE_SCENE_ARGS                                                           \
-  __global const BvhNode *nodes, __global const uint *prims,                       \
+  __global const float4 *nodes, __global const uint *prims,                        \
       __global const float4 *positions, __global const TriIndex *tris,             \
-      __global const Quadric *quadrics, __global const float4 *tri_verts
-#ifdef TOF_TRI_VERTS
-#define PROBE_TRI_VERTS g.tri_verts = tri_verts
-#else
-#define PROBE_TRI_VERTS (void)tri_verts
-#endif
+      __global const Quadric *quadrics
 #define PROBE_SCENE_INIT                                                           \
   SceneGeom g;                                                                     \
   g.nodes = nodes;                                                                 \
   g.prims = prims;                                                                 \
   g.positions = positions;                                                         \
   g.tris = tris;                                                                   \
-  g.quadrics = quadrics;                                                           \
-  PROBE_TRI_VERTS
+  g.quadrics = quadrics
 
 #define PROBE_NO_HIT 0xFFFFFFFFu
 
@@ -86,6 +81,7 @@ __kernel void layout_probe(__global uint *out) {
   out[k++] = __builtin_offsetof(BvhNode, left_first);
   out[k++] = __builtin_offsetof(BvhNode, hi);
   out[k++] = __builtin_offsetof(BvhNode, count);
+  out[k++] = sizeof(BvhCell);
   out[k++] = sizeof(TriIndex);
   out[k++] = __builtin_offsetof(TriIndex, v);
   out[k++] = __builtin_offsetof(TriIndex, surface);

@@ -15,7 +15,8 @@
 // | metal       | eta, k (pbrt-v2 copper), roughness 0.01                               | roughness                |
 // | shinymetal  | Ks 1, Kr 1, roughness 0.1                                             | Ks Kr roughness          |
 // | substrate   | Kd 0.5, Ks 0.5, uroughness/vroughness 0.1 (Kd + dielectric glossy)    | Kd Ks u/vroughness       |
-// | translucent | Kd 0.25, Ks 0.25, reflect 0.5, transmit 0.5 (reflection part only)    | Kd Ks roughness          |
+// | translucent | Kd 0.25, Ks 0.25, reflect 0.5, transmit 0.5, roughness 0.1: Kd, Ks    | Kd Ks roughness          |
+// |             | lobes reflect x reflect and transmit x transmit (pbrt's BRDFToBTDF)   |                          |
 // | mix         | namedmaterial1, namedmaterial2, amount 0.5 (spectrum): amount weights | amount                   |
 // |             | namedmaterial1 and 1 - amount namedmaterial2 (pbrt-v2/v3 MixMaterial) |                          |
 // | measured, subsurface, kdsubsurface: diffuse with their colour, with a warning |
@@ -153,6 +154,8 @@ Material blank() {
   mat.exponent = 10.0f;
   mat.eta = 1.5f;
   mat.opacity = 1.0f;
+  mat.refl_scale = mat.trans_scale = TOF_NO_SPECTRUM;
+  mat.p_transmit = 0.0f;
   return mat;
 }
 
@@ -265,10 +268,28 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
   } else if (t == "translucent") {
     mat.kd = b.spectrum("Kd", 0.25, MT_KD);
     mat.ks = b.spectrum("Ks", 0.25, MT_KS);
-    b.spectrum("reflect", 0.5);
-    b.spectrum("transmit", 0.5);
+    // pbrt-v2 uses FresnelDielectric(1.5, 1) here (indices swapped): the same
+    // as index 1 / 1.5 seen from outside.
+    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.eta = 1.0f / 1.5f;
+    mat.refl_scale = b.spectrum("reflect", 0.5);
+    mat.trans_scale = b.spectrum("transmit", 0.5);
+    auto mean = [&](tof_uint off) {
+      if (off == TOF_NO_SPECTRUM) return 0.0;
+      double s = 0.0;
+      for (int k = 0; k < c.opts.nbands; ++k) s += c.out.spectra[off + static_cast<tof_uint>(k)];
+      return s / c.opts.nbands;
+    };
+    double r = mean(mat.refl_scale), tr = mean(mat.trans_scale);
+    if (r + tr <= 0.0) {
+      mat.kd = mat.ks = TOF_NO_SPECTRUM;  // reflects and transmits nothing
+    } else {
+      mat.p_transmit = static_cast<float>(tr / (r + tr));
+      // A zero side is written as a zero table, not "none" (which means 1).
+      if (mat.refl_scale == TOF_NO_SPECTRUM) mat.refl_scale = c.add_constant(0.0);
+      c.out.features.translucent = c.out.features.translucent || tr > 0.0;
+    }
     mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
-    c.out.warnings.push_back(fmt::format("{}: warning: translucent's transmission is not simulated yet: only its reflection", m.loc.str()));
   } else if (t == "measured" || t == "subsurface" || t == "kdsubsurface" || t == "fourier" ||
              t == "disney" || t == "hair") {
     for (const auto& p : ps.params()) p.looked_up = true;

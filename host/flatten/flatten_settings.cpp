@@ -211,10 +211,11 @@ void integrator(Context& c) {
     throw SceneError(e.loc, fmt::format("integrator \"{}\" is not supported; supported: tofpath, tofdirect, path, directlighting, whitted (bdpt, mlt, sppm, volpath, photonmap, irradiancecache, igi: rendered with path)", type));
   }
   it.max_depth = ps.get_int("maxdepth", 5);
-  if (it.max_depth < 1 || it.max_depth > 1000)
-    bad(ps, "maxdepth", e.loc, fmt::format("\"maxdepth\" must be in 1..1000 (got {})", it.max_depth));
   const bool v2_directive = c.scene.integrator.type.empty();  // SurfaceIntegrator, not Integrator
-  if (type == "path" && v2_directive) it.max_depth += 1;
+  const bool v2_path = type == "path" && v2_directive;  // maxdepth 0: light at the first hit only
+  if (it.max_depth < (v2_path ? 0 : 1) || it.max_depth > 1000)
+    bad(ps, "maxdepth", e.loc, fmt::format("\"maxdepth\" must be in {}..1000 (got {})", v2_path ? 0 : 1, it.max_depth));
+  if (v2_path) it.max_depth += 1;
   it.lambda_min_nm = ps.get_float("lambdamin", 400.0);
   it.lambda_max_nm = ps.get_float("lambdamax", 1000.0);
   if (!(it.lambda_min_nm > 0.0)) bad(ps, "lambdamin", e.loc, fmt::format("\"lambdamin\" must be > 0 nm (got {})", it.lambda_min_nm));

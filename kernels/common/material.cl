@@ -72,7 +72,25 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
                        float3 n, float3 wo, float3 wi, float* f) {
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float cos_o = dot(n, wo), cos_i = dot(n, wi);
+#ifdef TOF_HAS_TRANSLUCENT
+  // translucent: wi on the other side is the reflection lobes evaluated at
+  // wi mirrored through the tangent plane, scaled by trans_scale.
+  bool other_side = cos_o * cos_i < 0.0f;
+  if (other_side) {
+    if (m->m.trans_scale == TOF_NO_SPECTRUM) return 0.0f;
+    wi -= 2.0f * cos_i * n;
+    cos_i = -cos_i;
+  } else if (cos_o * cos_i == 0.0f) {
+    return 0.0f;
+  }
+  uint side_scale = other_side ? m->m.trans_scale : m->m.refl_scale;
+  float side_pdf = other_side ? m->m.p_transmit : 1.0f - m->m.p_transmit;
+#define SIDE(b) (side_scale == TOF_NO_SPECTRUM ? 1.0f : spectra[side_scale + (b)])
+#else
   if (cos_o * cos_i <= 0.0f) return 0.0f;  // reflection lobes only
+  const float side_pdf = 1.0f;
+#define SIDE(b) 1.0f
+#endif
   if (cos_o < 0.0f) {
     n = -n;
     cos_o = -cos_o;
@@ -103,7 +121,7 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
       }
       scale *= m->m.sigma_a + m->m.sigma_b * maxcos * sin_alpha * tan_beta;
     }
-    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale;
+    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale * SIDE(b);
     pdf += lw.w_d * cos_i * TOF_INV_PI;
   }
   if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
@@ -120,11 +138,12 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
         F = fresnel_dielectric(dot(wi, wh), 1.0f, m->m.eta);
       else if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
         F = fresnel_conductor(fabs(dot(wi, wh)), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
-      f[b] += MAT_SPEC(m, 1, ks, b) * F * common;
+      f[b] += MAT_SPEC(m, 1, ks, b) * F * common * SIDE(b);
     }
     pdf += lw.w_g * ((e + 1.0f) * pow(cos_h, e)) / (2.0f * TOF_PI * 4.0f * oh);
   }
-  return pdf;
+#undef SIDE
+  return pdf * side_pdf;
 }
 
 // Samples wi. weight[] receives f * |cos| / pdf. Returns false if the path
@@ -166,6 +185,11 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
   sel -= lw.w_t;
   float3 t, bt;
   make_frame(nf, &t, &bt);
+#ifdef TOF_HAS_TRANSLUCENT
+  // Which side: the rest of the lobe-selection number, uniform and
+  // independent of the direction numbers.
+  float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
+#endif
   if (sel < lw.w_d) {
     float3 l = cosine_hemisphere((float2)(u.x, u.y));
     *wi = l.x * t + l.y * bt + l.z * nf;
@@ -178,6 +202,9 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
     if (dot(wo, wh) < 0.0f) wh = -wh;
     *wi = 2.0f * dot(wo, wh) * wh - wo;
   }
+#ifdef TOF_HAS_TRANSLUCENT
+  if (side_u < m->m.p_transmit) *wi -= 2.0f * dot(nf, *wi) * nf;  // to the other side
+#endif
   float f[TOF_NBANDS];
   // Mixture pdf over the non-specular lobes, scaled by their share.
   float pdf = bsdf_eval(m, spectra, lw, n, wo, *wi, f);

@@ -79,7 +79,11 @@ typedef struct TOF_ALIGN(16) {
   float eta;                  // dielectric index
   float opacity;              // uber: probability of a surface event
   float lobe_weight[4];       // selection probabilities of kd, ks, kr, kt (host-computed)
-  tof_uint pad[3];
+  // translucent: kd and ks reflect scaled by refl_scale and transmit (the
+  // lobe mirrored through the surface, pbrt's BRDFToBTDF) scaled by
+  // trans_scale; p_transmit: probability of sampling the other side.
+  tof_uint refl_scale, trans_scale;  // band tables, or TOF_NO_SPECTRUM
+  float p_transmit;
 } Material;
 TOF_STATIC_ASSERT(sizeof(Material) == 80, "Material layout");
 

@@ -1,0 +1,93 @@
+// Materials whose closed forms the other suites do not cover: translucent's
+// diffuse transmission and reflection (pbrt-v2 TranslucentMaterial:
+// Lambertian(reflect * Kd) + BRDFToBTDF(Lambertian(transmit * Kd))).
+#include "cli_support.h"
+#include "film/exr_writer.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace tof_test;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::vector<float> render_L(const TempDir& dir, const std::string& name, const std::string& scene) {
+  std::string sp = dir.write(name + ".pbrt", scene), out = dir.file(name + ".exr");
+  Run r = run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, "toftracer failed on ", name, ":\n", r.out);
+  tof::ExrImage im = tof::read_exr(out);
+  for (auto& c : im.channels)
+    if (c.name == "L") return c.data;
+  FAIL("no L channel");
+  return {};
+}
+
+// An orthographic camera at z = 5 looks down at a quad in z = 0 (translucent,
+// Kd 0.5, Ks 0, reflect 0.3, transmit 0.6) over a 0.02 m square, a point light
+// of intensity I = 2 on the axis at height h = +1 (front) or -1 (behind).
+// Every pixel sees L = Kd * s / pi * I cos / d^2 with s = reflect or transmit,
+// cos / d^2 = 1 / (1 + r^2)^(3/2) within 4e-4 of 1 over the square.
+std::string slab(double light_z, const std::string& integrator) {
+  std::ostringstream s;
+  s << "LookAt 0 0 5  0 0 0  0 1 0\nCamera \"orthographic\" \"float screenwindow\" [-0.01 0.01 -0.01 0.01]\n"
+    << "Film \"image\" \"integer xresolution\" [4] \"integer yresolution\" [4]\n"
+    << "Sampler \"random\" \"integer pixelsamples\" [4]\n"
+    << integrator << "\nWorldBegin\n"
+    << "LightSource \"point\" \"point from\" [0 0 " << light_z << "] \"spectrum I\" [300 2 1100 2]\n"
+    << "Material \"translucent\" \"spectrum Kd\" [300 0.5 1100 0.5] \"spectrum Ks\" [300 0 1100 0]\n"
+    << "  \"spectrum reflect\" [300 0.3 1100 0.3] \"spectrum transmit\" [300 0.6 1100 0.6]\n"
+    << "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]\n"
+    << "WorldEnd\n";
+  return s.str();
+}
+
+}  // namespace
+
+TEST_CASE("translucent: Kd reflects reflect x Kd / pi and transmits transmit x Kd / pi") {
+  TempDir dir("translucent");
+  const double front = 0.5 * 0.3 / kPi * 2.0, back = 0.5 * 0.6 / kPi * 2.0;
+  for (const char* integ : {"SurfaceIntegrator \"directlighting\"", "SurfaceIntegrator \"path\" \"integer maxdepth\" [0]"}) {
+    INFO(integ);
+    auto f = render_L(dir, "front", slab(1.0, integ));
+    auto b = render_L(dir, "back", slab(-1.0, integ));
+    for (float v : f) CHECK(v == doctest::Approx(front).epsilon(5e-4));
+    for (float v : b) CHECK(v == doctest::Approx(back).epsilon(5e-4));
+  }
+}
+
+// A furnace of two surfaces: the camera inside an emitting sphere (Le 1,
+// matte Kd 0) looks through a translucent disk at the sphere's wall. Without
+// the disk the camera sees Le; through it, Le * (t + r) for a diffuse slab of
+// Kd 1 under uniform radiance Le from both sides: each side's incident
+// radiance is Le, transmitted t Le + reflected r Le (the ks lobe is off).
+TEST_CASE("translucent: a slab under uniform radiance Le on both sides shows (reflect + transmit) Le") {
+  TempDir dir("translucent_furnace");
+  const double r = 0.3, t = 0.6;
+  std::ostringstream s;
+  s << "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [20]\n"
+    << "Film \"image\" \"integer xresolution\" [16] \"integer yresolution\" [16]\n"
+    << "Sampler \"random\" \"integer pixelsamples\" [256]\nSurfaceIntegrator \"path\" \"integer maxdepth\" [2]\nWorldBegin\n"
+    << "AttributeBegin\nReverseOrientation\nMaterial \"matte\" \"spectrum Kd\" [300 0 1100 0]\n"
+    << "AreaLightSource \"diffuse\" \"spectrum L\" [300 1 1100 1]\nShape \"sphere\" \"float radius\" [10]\nAttributeEnd\n"
+    << "Material \"translucent\" \"spectrum Kd\" [300 1 1100 1] \"spectrum Ks\" [300 0 1100 0]\n"
+    << "  \"spectrum reflect\" [300 " << r << " 1100 " << r << "] \"spectrum transmit\" [300 " << t << " 1100 " << t << "]\n"
+    << "Translate 0 0 2\nShape \"disk\" \"float radius\" [3]\nWorldEnd\n";
+  auto L = render_L(dir, "furnace", s.str());
+  double sum = 0, sum2 = 0;
+  for (float v : L) sum += v, sum2 += double(v) * v;
+  double n = double(L.size()), mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+  MESSAGE("translucent furnace: mean " << mean << " expected " << r + t << ", pixel sd " << sd);
+  // The sphere (Kd 0) adds no bounce and the flat disk cannot see itself, so
+  // the light sample alone is the estimate: unbiased, its noise from the
+  // sampled point's cosines. The pixels are independent means of 256
+  // samples: 5 standard errors of their mean (about 0.015). Without the
+  // transmission the mean would be 0.3, with the reflection scaled twice
+  // (Kd not multiplied by reflect) 1.2.
+  CHECK(std::abs(mean - (r + t)) < 5 * sd / std::sqrt(n));
+}

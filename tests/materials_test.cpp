@@ -91,3 +91,43 @@ TEST_CASE("translucent: a slab under uniform radiance Le on both sides shows (re
   // (Kd not multiplied by reflect) 1.2.
   CHECK(std::abs(mean - (r + t)) < 5 * sd / std::sqrt(n));
 }
+
+// substrate is pbrt-v2's FresnelBlend(Rd = Kd, Rs = Ks, Blinn exponent
+// 1 / roughness): f = 28 / (23 pi) Rd (1 - Rs) (1 - (1 - cos_i / 2)^5)
+// (1 - (1 - cos_o / 2)^5) + D(wh) / (4 |wi.wh| max(cos_i, cos_o)) F(wi.wh),
+// D = (e + 2) / (2 pi) cos_h^e, F = Rs + (1 - wi.wh)^5 (1 - Rs). An
+// orthographic camera looks straight down (wo = +z) at a 2 mm square of the
+// plane z = 0 around the origin; a point light of intensity I at (x, 0, h)
+// gives L = f I cos_i / d^2 there. A pixel centre 0.5 mm off the axis
+// changes cos_i / d^2 by up to 0.07 % and f by less (the specular peak is
+// several degrees wide at e = 10): 3e-3 covers it (measured: 4e-4, 6e-4).
+TEST_CASE("substrate: pbrt-v2's FresnelBlend under a point light, two geometries") {
+  TempDir dir("substrate");
+  const double Rd = 0.5, Rs = 0.2, e = 10.0, I = 2.0;
+  auto fresnel_blend = [&](double ix, double iz) {  // wi = (ix, 0, iz) unit, wo = (0, 0, 1)
+    double cos_i = iz, cos_o = 1.0;
+    double hx = ix, hz = iz + 1.0, hl = std::sqrt(hx * hx + hz * hz);
+    hx /= hl, hz /= hl;
+    double ih = ix * hx + iz * hz;
+    double D = (e + 2) / (2 * kPi) * std::pow(hz, e);
+    double spec = D / (4 * ih * std::max(cos_i, cos_o));
+    double F = Rs + std::pow(1 - ih, 5) * (1 - Rs);
+    double diff = 28.0 / (23.0 * kPi) * Rd * (1 - Rs) * (1 - std::pow(1 - 0.5 * cos_i, 5)) * (1 - std::pow(1 - 0.5 * cos_o, 5));
+    return diff + spec * F;
+  };
+  for (double lx : {0.3, 1.5}) {
+    const double h = 1.0, d2 = lx * lx + h * h, ix = lx / std::sqrt(d2), iz = h / std::sqrt(d2);
+    std::ostringstream s;
+    s << "LookAt 0 0 5  0 0 0  0 1 0\nCamera \"orthographic\" \"float screenwindow\" [-0.001 0.001 -0.001 0.001]\n"
+      << "Film \"image\" \"integer xresolution\" [2] \"integer yresolution\" [2]\n"
+      << "Sampler \"random\" \"integer pixelsamples\" [4]\nSurfaceIntegrator \"directlighting\"\nWorldBegin\n"
+      << "LightSource \"point\" \"point from\" [" << lx << " 0 " << h << "] \"spectrum I\" [300 " << I << " 1100 " << I << "]\n"
+      << "Material \"substrate\" \"spectrum Kd\" [300 " << Rd << " 1100 " << Rd << "] \"spectrum Ks\" [300 " << Rs << " 1100 " << Rs
+      << "] \"float uroughness\" [0.1] \"float vroughness\" [0.1]\n"
+      << "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]\nWorldEnd\n";
+    auto L = render_L(dir, "sub", s.str());
+    const double expected = fresnel_blend(ix, iz) * I * iz / d2;
+    MESSAGE("substrate, light at x = " << lx << ": L " << L[0] << " expected " << expected);
+    for (float v : L) CHECK(v == doctest::Approx(expected).epsilon(3e-3));
+  }
+}

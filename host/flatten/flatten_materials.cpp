@@ -14,7 +14,8 @@
 // | glass       | Kr 1, Kt 1, index 1.5                                                 | Kr Kt index              |
 // | metal       | eta, k (pbrt-v2 copper), roughness 0.01                               | roughness                |
 // | shinymetal  | Ks 1, Kr 1, roughness 0.1                                             | Ks Kr roughness          |
-// | substrate   | Kd 0.5, Ks 0.5, uroughness/vroughness 0.1 (Kd + dielectric glossy)    | Kd Ks u/vroughness       |
+// | substrate   | Kd 0.5, Ks 0.5, uroughness/vroughness 0.1: pbrt-v2's FresnelBlend,    | Kd Ks u/vroughness       |
+// |             | with Blinn exponent 1 / mean(u, v) (isotropic: a warning if u != v)   |                          |
 // | translucent | Kd 0.25, Ks 0.25, reflect 0.5, transmit 0.5, roughness 0.1: Kd, Ks    | Kd Ks roughness          |
 // |             | lobes reflect x reflect and transmit x transmit (pbrt's BRDFToBTDF)   |                          |
 // | mix         | namedmaterial1, namedmaterial2, amount 0.5 (spectrum): amount weights | amount                   |
@@ -262,9 +263,10 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     double ur = mt.tex[MT_UROUGH] >= 0 ? 0.1 : b.scalar("uroughness", 0.1);
     double vr = mt.tex[MT_VROUGH] >= 0 ? 0.1 : b.scalar("vroughness", 0.1);
     mat.exponent = blinn_exponent(0.5 * (ur + vr));
-    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.glossy_fresnel = MAT_FRESNEL_BLEND;
     ps.get_bool("remaproughness", true);
-    c.out.warnings.push_back(fmt::format("{}: warning: substrate is approximated as Lambert + dielectric Blinn lobe (isotropic)", m.loc.str()));
+    if (std::fabs(ur - vr) > 1e-9 || mt.tex[MT_UROUGH] >= 0)
+      c.out.warnings.push_back(fmt::format("{}: warning: substrate's anisotropic roughness is rendered isotropic, with the mean of uroughness and vroughness", m.loc.str()));
   } else if (t == "translucent") {
     mat.kd = b.spectrum("Kd", 0.25, MT_KD);
     mat.ks = b.spectrum("Ks", 0.25, MT_KS);
@@ -326,6 +328,8 @@ static void set_lobe_weights(const FlatScene& out, int nbands, Material& m) {
     return s / nbands;
   };
   double w[4] = {mean(m.kd), mean(m.ks), mean(m.kr), mean(m.kt)};
+  if (m.glossy_fresnel == MAT_FRESNEL_BLEND && w[0] + w[1] > 0.0)
+    w[0] = w[1] = 0.5;  // FresnelBlend samples its two halves equally (pbrt: u < 0.5)
   double sum = w[0] + w[1] + w[2] + w[3];
   for (int k = 0; k < 4; ++k) m.lobe_weight[k] = static_cast<float>(sum > 0.0 ? w[k] / sum : 0.0);
 }

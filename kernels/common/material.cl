@@ -97,6 +97,26 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
     cos_i = -cos_i;
   }
   float pdf = 0.0f;
+  if (m->m.glossy_fresnel == MAT_FRESNEL_BLEND) {
+    // pbrt-v2 FresnelBlend: Rd = kd, Rs = ks, the Blinn distribution (the
+    // isotropic case of pbrt's Anisotropic), Schlick's Fresnel.
+    float3 wh = normalize(wo + wi);
+    float cos_h = fmax(dot(n, wh), 0.0f), ih = fabs(dot(wi, wh));
+    float e = m->m.exponent;
+    float D = (e + 2.0f) * (0.5f * TOF_INV_PI) * pow(cos_h, e);
+    float spec = D / (4.0f * ih * fmax(cos_i, cos_o));
+    float a = 1.0f - 0.5f * cos_i, c = 1.0f - 0.5f * cos_o;
+    float diff = (28.0f / (23.0f * TOF_PI)) * (1.0f - a * a * a * a * a) * (1.0f - c * c * c * c * c);
+    float s5 = pow(1.0f - dot(wi, wh), 5.0f);
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float rd = m->m.kd != TOF_NO_SPECTRUM ? MAT_SPEC(m, 0, kd, b) : 0.0f;
+      float rs = m->m.ks != TOF_NO_SPECTRUM ? MAT_SPEC(m, 1, ks, b) : 0.0f;
+      f[b] = (diff * rd * (1.0f - rs) + spec * (rs + s5 * (1.0f - rs))) * SIDE(b);
+    }
+    pdf = lw.w_d * cos_i * TOF_INV_PI +
+          lw.w_g * ((e + 1.0f) * pow(cos_h, e)) / (2.0f * TOF_PI * 4.0f * dot(wo, wh));
+    return pdf * side_pdf;
+  }
   if (m->m.kd != TOF_NO_SPECTRUM && lw.w_d > 0.0f) {
     float scale = TOF_INV_PI;
     if (m->m.sigma_a != 1.0f || m->m.sigma_b != 0.0f) {

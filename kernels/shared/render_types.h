@@ -65,6 +65,7 @@ typedef struct TOF_ALIGN(16) {
 #define MAT_FRESNEL_NONE 0u
 #define MAT_FRESNEL_DIELECTRIC 1u
 #define MAT_FRESNEL_CONDUCTOR 2u
+#define MAT_FRESNEL_BLEND 3u  // substrate: kd and ks form pbrt's FresnelBlend (Ashikhmin-Shirley)
 typedef struct TOF_ALIGN(16) {
   tof_uint kd;          // Lambertian (Oren-Nayar when sigma > 0)
   tof_uint ks;          // glossy Torrance-Sparrow with a Blinn distribution

@@ -106,6 +106,9 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
   bool past_range = false;
+  std::string layout = "auto";
+  app.add_option("--layout", layout, "per-path band arrays: auto (band-major on GPUs), path or band (testing; results do not change)")
+      ->check(CLI::IsMember({"auto", "path", "band"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
                  "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
@@ -165,6 +168,7 @@ int main(int argc, char** argv) {
     ro.quiet = quiet;
     ro.local_size = local_size;
     ro.trace_past_range = past_range;
+    ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     tof::RenderStats st = tof::render_scene(fs, ro);

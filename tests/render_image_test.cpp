@@ -440,14 +440,17 @@ TEST_CASE("samplers: stratified, (0,2) and Halton beat random on a sub-pixel edg
   }
 }
 
-TEST_CASE("bit-identical images across work-group and batch sizes") {
+TEST_CASE("bit-identical images across work-group and batch sizes, and the GPU's band-major layout") {
   std::string scene = cornell_scene(24, "\"random\" \"integer pixelsamples\" [16]");
   auto a = render("bits_a", scene, "--seed 7 --local-size 16");
   auto b = render("bits_b", scene, "--seed 7 --local-size 64");
   auto c = render("bits_c", scene, "--seed 7 --local-size 64 --batch-paths 1000");
   auto d = render("bits_d", scene, "--seed 7 --batch-paths 4608");
   auto e = render("bits_e", scene, "--seed 8");
-  for (const ExrImage* o : {&b, &c, &d}) {
+  // The band-major path state GPUs use, run here on the CPU: the same
+  // arithmetic in the same order, only the addresses differ.
+  auto g = render("bits_g", scene, "--seed 7 --layout band --batch-paths 1000");
+  for (const ExrImage* o : {&b, &c, &d, &g}) {
     REQUIRE(o->channels.size() == a.channels.size());
     for (size_t k = 0; k < a.channels.size(); ++k) {
       size_t diff = 0;

@@ -134,7 +134,10 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   stats.device_name = dev.device_name;
   cl::Context ctx(dev);
   auto defines = scene.features.defines();
-  if (dev.is_gpu) defines.push_back("-DTOF_BAND_MAJOR");
+  // Band-major state on GPUs (coalesced), path-major on CPUs (one path's
+  // bands in one cache line); --layout forces either, so the GPU layout is
+  // tested on CPUs too.
+  if (opts.layout == 1 || (opts.layout < 0 && dev.is_gpu)) defines.push_back("-DTOF_BAND_MAJOR");
   cl::Program prog = ctx.build("tof_program.cl", defines);
   stats.build_seconds = prog.build_seconds();
 

@@ -17,6 +17,7 @@ struct RenderOptions {
   std::size_t memory_budget = 0;    // bytes for film tiles; 0: from available memory
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice
   bool trace_past_range = false;    // histogram: do not end paths at the range
+  int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
 };
 
 struct RenderStats {

@@ -316,6 +316,7 @@ TEST_CASE("layout: host sizeof/offsetof of the shared geometry structs match the
       {"SurfaceInfo.material", offsetof(SurfaceInfo, material)},
       {"SurfaceInfo.area_light", offsetof(SurfaceInfo, area_light)},
       {"SurfaceInfo.flags", offsetof(SurfaceInfo, flags)},
+      {"SurfaceInfo.alpha", offsetof(SurfaceInfo, alpha)},
       {"sizeof(Hit)", sizeof(Hit)},
       {"Hit.t", offsetof(Hit, t)},
       {"Hit.prim", offsetof(Hit, prim)},

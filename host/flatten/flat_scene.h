@@ -83,6 +83,7 @@ struct FeatureSet {
   bool light_maps = false, envmap = false;  // goniometric/projection/mapped infinite; the last
   bool textures = false;  // some material has a texture, a bump map or is a mix (TOF_HAS_TEXTURES)
   int tex_stack = 1;      // private slots a texture tree needs (TOF_TEX_STACK)
+  bool alpha = false;     // some triangle mesh has an alpha / shadowalpha cut-out (TOF_HAS_ALPHA)
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
   int nbands = 16;
   std::vector<std::string> defines() const;

@@ -19,10 +19,9 @@ std::vector<std::string> FeatureSet::defines() const {
   if (light_maps) d.push_back("-DTOF_HAS_LIGHT_MAPS");
   if (envmap) d.push_back("-DTOF_HAS_ENVMAP");
   if (translucent) d.push_back("-DTOF_HAS_TRANSLUCENT");
-  if (textures) {
-    d.push_back("-DTOF_HAS_TEXTURES");
-    d.push_back(fmt::format("-DTOF_TEX_STACK={}", tex_stack));
-  }
+  if (textures) d.push_back("-DTOF_HAS_TEXTURES");
+  if (textures || alpha) d.push_back(fmt::format("-DTOF_TEX_STACK={}", tex_stack));
+  if (alpha) d.push_back("-DTOF_HAS_ALPHA");
   return d;
 }
 

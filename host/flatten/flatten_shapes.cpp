@@ -8,11 +8,13 @@
 #include "flatten/bvh.h"
 #include "flatten/mesh.h"
 #include "flatten/spectrum.h"
+#include "flatten/textures.h"
 
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 namespace tof::flatten_detail {
 namespace {
@@ -72,18 +74,54 @@ struct ShapeFlattener {
     SurfaceInfo si{};
     si.material = static_cast<tof_uint>(s.material + 1);
     si.area_light = -1;
+    si.alpha = -1;
     si.flags = flags;
     if (s.reverse_orientation != swaps_handedness(xf)) si.flags |= SURF_REVERSE_ORIENTATION;
     c.out.surfaces.push_back(si);
     return static_cast<tof_uint>(c.out.surfaces.size() - 1);
   }
 
-  void add_mesh(const ShapeEntity& s, const glm::dmat4& xf, const MeshData& mesh) {
+  // A mesh's "alpha" or "shadowalpha" as pbrt-v2/v3 CreateTriangleMeshShape
+  // read it: a float texture, or a float of which only 0 matters (then a
+  // constant 0 texture: the mesh is invisible, or casts no shadow). Returns
+  // the texture root, -1 for none.
+  tof_int alpha_root(const ShapeEntity& s, const char* name) {
+    const ParamSet& ps = s.params;
+    const Param* p = ps.find(name);
+    if (!p) return -1;
+    if (!tex) tex = std::make_unique<TextureCompiler>(c);
+    if (p->type == ParamType::Texture) return tex->compile(tex->lookup(ps.get_texture(name), "float", p->loc));
+    if (ps.get_float(name, 1.0) != 0.0) return -1;
+    return tex->compile_param(ps, name, "float", 0.0);
+  }
+
+  // Cut-outs on the surface (kernels/shared/geometry.h, SurfaceInfo.alpha).
+  void set_alpha(SurfaceInfo& si, tof_int alpha, tof_int shadow) {
+    if (alpha < 0 && shadow < 0) return;
+    c.out.features.alpha = true;
+    if (alpha >= 0) si.flags |= SURF_ALPHA;
+    if (shadow >= 0) si.flags |= SURF_SHADOW_ALPHA;
+    si.alpha = alpha >= 0 ? alpha : shadow;
+    if (alpha >= 0 && shadow >= 0) {
+      TexNode pair{};
+      pair.type = TEX_PAIR;
+      pair.first = static_cast<tof_uint>(c.out.tex_nodes.size());
+      for (auto& ch : pair.child) ch = -1;
+      pair.child[0] = alpha;
+      pair.child[1] = shadow;
+      c.out.tex_nodes.push_back(pair);
+      si.alpha = static_cast<tof_int>(c.out.tex_nodes.size() - 1);
+    }
+  }
+
+  void add_mesh(const ShapeEntity& s, const glm::dmat4& xf, const MeshData& mesh, tof_int alpha = -1,
+                tof_int shadow_alpha = -1) {
     if (mesh.indices.empty()) return;
     tof_uint flags = 0;
     if (!mesh.normals.empty()) flags |= SURF_HAS_NORMALS;
     if (!mesh.uvs.empty()) flags |= SURF_HAS_UV;
     tof_uint surface = add_surface(s, xf, flags);
+    set_alpha(c.out.surfaces[surface], alpha, shadow_alpha);
     tof_uint base = static_cast<tof_uint>(c.out.positions.size());
     glm::dmat3 nxf = glm::transpose(glm::inverse(glm::dmat3(xf)));
     std::vector<glm::dvec3> wp(mesh.positions.size());
@@ -180,17 +218,21 @@ struct ShapeFlattener {
       add_quadric(s, xf, PRIM_CYLINDER, r, zmin, zmax, phimax, 0.0);
     } else {
       MeshData mesh = build_mesh(s, c.scene, c.out.warnings);
-      add_mesh(s, xf, mesh);
+      bool cutouts = t == "trianglemesh" || t == "plymesh";  // pbrt's shapes with alpha
+      tof_int alpha = cutouts ? alpha_root(s, "alpha") : -1;
+      tof_int shadow_alpha = cutouts ? alpha_root(s, "shadowalpha") : -1;
+      add_mesh(s, xf, mesh, alpha, shadow_alpha);
     }
   }
 
   std::vector<tof_uint> quadric_kinds;
+  std::unique_ptr<TextureCompiler> tex;  // alpha textures, made on first use
 };
 
 }  // namespace
 
 void flatten_shapes(Context& c) {
-  ShapeFlattener f{c, {}};
+  ShapeFlattener f{c, {}, nullptr};
   for (const auto& s : c.scene.shapes) f.shape(s, s.object_to_world);
   for (const auto& inst : c.scene.instances) {
     auto it = c.scene.objects.find(inst.object);

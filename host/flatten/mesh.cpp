@@ -1,7 +1,7 @@
 // trianglemesh, heightfield and the tessellated quadrics (see mesh.h).
 //
 // | shape        | parameters                                                     |
-// | trianglemesh | point P[], integer indices[] (v2: required), normal N[], float uv[]/st[], alpha (ignored, warned) |
+// | trianglemesh | point P[], integer indices[] (v2: required), normal N[], float uv[]/st[], alpha, shadowalpha (cut-outs: flatten_shapes.cpp) |
 // | heightfield  | integer nu, nv, float Pz[nu*nv] over [0,1]^2                   |
 // | cone         | radius 1, height 1, phimax 360 (tessellated)                    |
 // | paraboloid   | radius 1, zmin 0, zmax 1, phimax 360 (tessellated)              |
@@ -86,11 +86,6 @@ MeshData build_mesh(const ShapeEntity& s, const SceneDescription& scene,
   const ParamSet& ps = s.params;
   const std::string& t = s.type;
   if (t == "trianglemesh") {
-    if (ps.has("alpha") || ps.has("shadowalpha")) {
-      ps.find("alpha");
-      ps.find("shadowalpha");
-      warnings.push_back(fmt::format("{}: warning: alpha textures are not supported yet; the mesh is opaque", s.loc.str()));
-    }
     ps.get_bool("discarddegenerateUVs", false);
     return mesh_from_params(s, true);
   }

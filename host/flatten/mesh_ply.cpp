@@ -3,7 +3,7 @@
 // | parameter           | meaning                                                     |
 // | string filename     | the .ply file, relative to the folder of the scene file     |
 // | texture displacement, float edgelength (v3) | read; warned as ignored              |
-// | texture alpha, shadowalpha | read; warned as ignored (the mesh is opaque)         |
+// | texture alpha, shadowalpha | cut-outs, read by flatten_shapes.cpp (as trianglemesh) |
 //
 // vertex: x y z, nx ny nz, u v | s t | texture_u texture_v | texture_s texture_t
 // (any scalar type; other properties skipped). face: vertex_indices or
@@ -351,11 +351,6 @@ MeshData load_plymesh(const ShapeEntity& s, std::vector<std::string>& warnings) 
       ps.find(p);
       warnings.push_back(fmt::format("{}: warning: plymesh \"{}\" is not supported; ignored", ps.loc_of(p, s.loc).str(), p));
     }
-  if (ps.has("alpha") || ps.has("shadowalpha")) {
-    ps.find("alpha");
-    ps.find("shadowalpha");
-    warnings.push_back(fmt::format("{}: warning: alpha textures are not supported yet; the mesh is opaque", s.loc.str()));
-  }
   std::vector<std::string> notes;
   MeshData m;
   try {

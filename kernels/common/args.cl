@@ -27,7 +27,18 @@
   g.prims = prims;            \
   g.positions = positions;    \
   g.tris = tris;              \
-  g.quadrics = quadrics
+  g.quadrics = quadrics;      \
+  SCENE_GEOM_INIT_ALPHA(g)
+#ifdef TOF_HAS_ALPHA
+#define SCENE_GEOM_INIT_ALPHA(g) \
+  g.surfaces = surfaces;         \
+  g.uvs = uvs;                   \
+  g.tex_nodes = tex_nodes;       \
+  g.tex_data = tex_data;         \
+  g.spectra = spectra
+#else
+#define SCENE_GEOM_INIT_ALPHA(g)
+#endif
 
 // Band-major on GPUs (neighbouring work-items touch neighbouring words),
 // path-major on CPUs (one path's bands share a cache line).

@@ -28,12 +28,14 @@
 // refuses a tree deep enough to overflow it.
 //
 // Primitive kinds are compiled in by TOF_HAS_TRIANGLES, TOF_HAS_SPHERES,
-// TOF_HAS_DISKS, TOF_HAS_CYLINDERS.
+// TOF_HAS_DISKS, TOF_HAS_CYLINDERS; alpha cut-outs on triangles by
+// TOF_HAS_ALPHA (a rejected candidate is skipped and traversal goes on).
 #ifndef TOF_BVH_CL
 #define TOF_BVH_CL
 
 #include "shared/geometry.h"
 #include "common/intersect.cl"
+#include "shared/texture_types.h"  // TexNode, for the alpha test
 
 #define BVH_BOX_FAR_SCALE 1.00000036f  // 1 + 2 gamma(3), gamma(n) = n eps / (1 - n eps)
 #define BVH4_BLOCKS_MASK ((1u << BVH4_CELL_SHIFT) - 1u)
@@ -48,7 +50,22 @@ typedef struct {
   __global const float4* positions;  // triangle vertices, world space (w unused)
   __global const TriIndex* tris;
   __global const Quadric* quadrics;  // spheres, disks and cylinders share one array
+#ifdef TOF_HAS_ALPHA
+  // What the alpha test (kernels/common/alpha.cl) reads.
+  __global const SurfaceInfo* surfaces;
+  __global const float2* uvs;
+  __global const TexNode* tex_nodes;
+  __global const float* tex_data;
+  __global const float* spectra;
+#endif
 } SceneGeom;
+
+#ifdef TOF_HAS_ALPHA
+// Defined in kernels/common/alpha.cl, which every kernel that traverses
+// includes: true when the triangle `ref`'s alpha texture (shadow: or its
+// shadowalpha texture) is exactly 0 at barycentrics (b1, b2).
+bool alpha_rejects(const SceneGeom* g, uint ref, float b1, float b2, bool shadow);
+#endif
 
 inline float3 bvh_safe_inverse(float3 d) {
   float3 tiny = copysign((float3)(1e-30f), d);
@@ -139,6 +156,28 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
 #ifdef TOF_HAS_TRIANGLES
         float4 t4, u4, v4;
         int4 ok = tri_intersect4(&r.tr, blk, tmin, tmax, &t4, &u4, &v4);
+#ifdef TOF_HAS_ALPHA
+        // Cut-outs: candidates nearest first; one the alpha texture rejects
+        // is dropped and the next one tried, as if its triangle were absent.
+        while (any(ok)) {
+          float4 tc = select((float4)(INFINITY), t4, ok);
+          float m = bvh_minf(bvh_minf(tc.x, tc.y), bvh_minf(tc.z, tc.w));
+          int lane = tc.x == m ? 0 : (tc.y == m ? 1 : (tc.z == m ? 2 : 3));
+          uint4 refs = as_uint4(blk[9]);
+          if (alpha_rejects(g, refs[lane], u4[lane], v4[lane], any_hit)) {
+            ok = select(ok, (int4)(0), (int4)(0, 1, 2, 3) == (int4)(lane));
+            continue;
+          }
+          if (any_hit) return true;
+          tmax = m;
+          hit->t = m;
+          hit->prim = refs[lane];
+          hit->u = u4[lane];
+          hit->v = v4[lane];
+          found = true;
+          break;
+        }
+#else
         if (any(ok)) {
           if (any_hit) return true;
           // The nearest lane; on a tie the first, as a sequential loop would.
@@ -153,6 +192,7 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
           hit->v = v4[lane];
           found = true;
         }
+#endif
 #endif
 #ifdef BVH_HAS_QUADRICS
         uint4 refs = as_uint4(blk[9]);

@@ -84,14 +84,22 @@ typedef struct TOF_ALIGN(16) {
 TOF_STATIC_ASSERT(sizeof(Quadric) == 128, "Quadric layout");
 
 // What a hit needs to know about the surface a primitive belongs to.
+// Alpha cut-outs (triangle meshes' "alpha" and pbrt-v3's "shadowalpha", float
+// textures; kernels/common/alpha.cl): a hit where the texture is exactly 0 is
+// no hit. SURF_ALPHA: every ray tests `alpha`; SURF_SHADOW_ALPHA: shadow rays
+// also test "shadowalpha". `alpha` is the root of the one texture tree in
+// tex_nodes, or with both flags a TEX_PAIR node whose child[0] is the alpha
+// tree and child[1] the shadowalpha tree. Compiled in by TOF_HAS_ALPHA.
 #define SURF_REVERSE_ORIENTATION 1u
 #define SURF_HAS_NORMALS 2u
 #define SURF_HAS_UV 4u
+#define SURF_ALPHA 8u
+#define SURF_SHADOW_ALPHA 16u
 typedef struct TOF_ALIGN(16) {
   tof_uint material;
   tof_int area_light;  // index into lights, -1 if none
   tof_uint flags;
-  tof_uint pad;
+  tof_int alpha;       // texture root (see above); -1 without SURF_ALPHA / SURF_SHADOW_ALPHA
 } SurfaceInfo;
 
 // Closest hit: distance along the (unnormalised) direction and the primitive's

@@ -22,6 +22,7 @@
 #define TEX_WRINKLED 10u  // turbulence: p[0] omega, p[1] octaves
 #define TEX_WINDY 11u
 #define TEX_MARBLE 12u    // p: omega, octaves, scale, variation; 9 colours at spectra[data ..]
+#define TEX_PAIR 13u      // two roots held together (SurfaceInfo.alpha): not a value, evaluates to 0
 
 // Mappings: 2D (s, t) for the 2D textures, a point for the 3D ones.
 #define TMAP_UV 0u           // map: su sv du dv

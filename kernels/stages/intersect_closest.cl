@@ -2,6 +2,7 @@
 // Produces: hit[path] = (t, prim, u, v), t < 0 for a miss.
 #include "common/args.cl"
 #include "common/bvh.cl"
+#include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 
 __kernel void intersect_closest(STAGE_PARAMS) {
   uint depth = counters[Q_DEPTH];

@@ -3,6 +3,7 @@
 // 2 * depth + 1, and its bands added to the path's radiance.
 #include "common/args.cl"
 #include "common/bvh.cl"
+#include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 
 __kernel void intersect_shadow(STAGE_PARAMS) {
   uint n = counters[Q_SHADOW];

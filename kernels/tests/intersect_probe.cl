@@ -98,6 +98,7 @@ __kernel void layout_probe(__global uint *out) {
   out[k++] = __builtin_offsetof(SurfaceInfo, material);
   out[k++] = __builtin_offsetof(SurfaceInfo, area_light);
   out[k++] = __builtin_offsetof(SurfaceInfo, flags);
+  out[k++] = __builtin_offsetof(SurfaceInfo, alpha);
   out[k++] = sizeof(Hit);
   out[k++] = __builtin_offsetof(Hit, t);
   out[k++] = __builtin_offsetof(Hit, prim);

@@ -31,6 +31,20 @@ TEST_CASE("runtime: a kernel built with -D options computes y = a*x + y + offset
   CHECK(out[999] == doctest::Approx(2.0 * 999 + 1.25));
 }
 
+TEST_CASE("runtime: a file first included inside a dropped #if branch is still there when included again") {
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  auto prog = ctx.build("tests/runtime_cond_include.cl", {});
+  auto by = ctx.upload(std::vector<float>(64, 0.0f), CL_MEM_READ_WRITE);
+  cl_kernel k = prog.kernel("probe");
+  cl::set_args(k, "probe", by);
+  ctx.launch(k, 64, 0, "probe");
+  ctx.finish();
+  auto out = ctx.download<float>(by, 64);
+  CHECK(out[0] == 3.5f);
+  CHECK(out[63] == 3.5f);
+}
+
 TEST_CASE("runtime: a second build of the same program comes from the disk cache") {
   namespace fs = std::filesystem;
   std::string dir = (fs::temp_directory_path() / "tof_cache_test").string();

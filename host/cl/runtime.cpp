@@ -108,13 +108,17 @@ uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
 }
 
 // Expands #include "x" from the source table, with #line markers so build
-// logs point at the original file. Each file is included once (headers use
-// guards anyway; .cl files do not need them).
-void expand(const std::string& name, std::string& out, std::vector<std::string>& seen,
+// logs point at the original file. Every #include is expanded where it
+// stands, even when the file was expanded before: the expansion cannot see
+// #if, so skipping a repeat would lose a file whose first inclusion sits in a
+// branch the compiler drops. Include guards (every common/ and shared/ file
+// has one) make the repeats empty; `chain` (the files being expanded) only
+// stops a file from including itself.
+void expand(const std::string& name, std::string& out, std::vector<std::string>& chain,
             int depth) {
   if (depth > 32) throw std::runtime_error("kernel #include nesting too deep at " + name);
-  if (std::find(seen.begin(), seen.end(), name) != seen.end()) return;
-  seen.push_back(name);
+  if (std::find(chain.begin(), chain.end(), name) != chain.end()) return;
+  chain.push_back(name);
   std::string text = load_source(name);
   std::istringstream in(text);
   std::string line;
@@ -143,7 +147,7 @@ void expand(const std::string& name, std::string& out, std::vector<std::string>&
         }
       }
       if (found) {
-        expand(target, out, seen, depth + 1);
+        expand(target, out, chain, depth + 1);
         out += fmt::format("#line {} \"{}\"\n", lineno + 1, name);
         continue;
       }
@@ -151,6 +155,7 @@ void expand(const std::string& name, std::string& out, std::vector<std::string>&
     out += line;
     out += '\n';
   }
+  chain.pop_back();
 }
 
 }  // namespace

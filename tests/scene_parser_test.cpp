@@ -183,6 +183,11 @@ TEST_CASE("ActiveTransform EndTime leaves the kept start transform alone") {
   check_near(xform(ctm_after("ActiveTransform StartTime\nTranslate 5 0 0"), {0, 0, 0}), {5, 0, 0});
   auto s = parse("TransformTimes 0 1\nWorldBegin\nWorldEnd\n");
   CHECK(s.syntax == 2);
+  // Motion blur is not simulated, and the scene says so, once, where it starts.
+  auto m = parse("WorldBegin\nActiveTransform EndTime\nRotate 7 0 0 1\nActiveTransform EndTime\nWorldEnd\n");
+  REQUIRE(m.warnings.size() == 1);
+  CHECK(m.warnings[0].rfind("s.pbrt:2:1: warning: motion blur is not simulated", 0) == 0);
+  CHECK(parse("WorldBegin\nActiveTransform StartTime\nWorldEnd\n").warnings.empty());
 }
 
 TEST_CASE("CoordinateSystem stores the CTM and CoordSysTransform restores it") {

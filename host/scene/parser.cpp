@@ -324,7 +324,7 @@ class Parser {
   GraphicsState gs_;
   std::vector<Frame> frames_;
   std::map<std::string, Transform> named_cs_;
-  bool in_world_ = false, world_ended_ = false, camera_seen_ = false;
+  bool in_world_ = false, world_ended_ = false, camera_seen_ = false, motion_warned_ = false;
   std::string current_object_;  // "" outside ObjectBegin/End
 };
 
@@ -696,6 +696,9 @@ void Parser::d_active(const Token& d) {
   } else if (t.kind == K::Word && t.text == "EndTime") {
     gs_.active_start = false;
     gs_.active_end = true;
+    if (!motion_warned_)
+      warn(d.loc, "motion blur is not simulated: transforms under \"ActiveTransform EndTime\" are ignored (the shutter-open transform is used)");
+    motion_warned_ = true;
   } else {
     throw SceneError(t.loc, d.text + " needs All, StartTime or EndTime, got " + describe(t));
   }

@@ -616,3 +616,35 @@ TEST_CASE("directlighting samples lights along specular chains; tofdirect only a
   auto td = render("td_mirror", scene("SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [5]"));
   for (float v : channel(td, "L")) CHECK(v == 0.0f);
 }
+
+// pbrt-v3's image film "scale" multiplies R, G, B on output (L stays the
+// radiance); "maxsampleluminance" scales every sample brighter than it down
+// to it. Inside a closed emitter (Le 1, Kd 0) every sample is the same, so
+// with the limit at half the samples' Y every channel halves, and a limit
+// above Y changes nothing.
+TEST_CASE("image film: pbrt-v3 scale and maxsampleluminance") {
+  auto scene = [](const std::string& film_extra) {
+    return "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [60]\n"
+           "Film \"image\" \"integer xresolution\" [4] \"integer yresolution\" [4] " + film_extra +
+           "\nSampler \"random\" \"integer pixelsamples\" [4]\nIntegrator \"path\" \"integer maxdepth\" [2]\nWorldBegin\n"
+           "AttributeBegin\nReverseOrientation\nMaterial \"matte\" \"spectrum Kd\" [300 0 1100 0]\n"
+           "AreaLightSource \"diffuse\" \"spectrum L\" [300 1 1100 1]\nShape \"sphere\" \"float radius\" [2]\nAttributeEnd\nWorldEnd\n";
+  };
+  auto base = render("film_base", scene(""));
+  const auto &R = channel(base, "R"), &G = channel(base, "G"), &B = channel(base, "B"), &L = channel(base, "L");
+  // pbrt-v2's linear sRGB -> Y row.
+  const double Y0 = 0.212671 * R[0] + 0.715160 * G[0] + 0.072169 * B[0];
+  REQUIRE(Y0 > 0.1);
+  auto scaled = render("film_scale", scene("\"float scale\" [2.5]"));
+  auto half = render("film_clamp", scene("\"float maxsampleluminance\" [" + num(0.5 * Y0) + "]"));
+  auto loose = render("film_loose", scene("\"float maxsampleluminance\" [" + num(2.0 * Y0) + "]"));
+  for (size_t i = 0; i < R.size(); ++i) {
+    CHECK(channel(scaled, "R")[i] == doctest::Approx(2.5 * R[i]).epsilon(1e-6));
+    CHECK(channel(scaled, "B")[i] == doctest::Approx(2.5 * B[i]).epsilon(1e-6));
+    CHECK(channel(scaled, "L")[i] == L[i]);
+    for (const char* c : {"R", "G", "B", "L"}) {
+      CHECK(channel(half, c)[i] == doctest::Approx(0.5 * channel(base, c)[i]).epsilon(1e-5));
+      CHECK(channel(loose, c)[i] == channel(base, c)[i]);
+    }
+  }
+}

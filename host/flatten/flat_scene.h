@@ -8,6 +8,7 @@
 #include "shared/render_types.h"
 #include "shared/texture_types.h"
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -40,6 +41,8 @@ struct FilmSettings {
   SourceLoc filename_loc;
   int xres = 640, yres = 480;
   double cropwindow[4] = {0, 1, 0, 1};
+  // image (pbrt-v3): RGB scale on output, per-sample luminance clamp
+  double image_scale = 1.0, max_sample_luminance = INFINITY;
   // histogram
   double minimum_l = 0.0, range_m = 1.0, binsize_m = 0.1;
   // signal

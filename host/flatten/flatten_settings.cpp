@@ -59,12 +59,18 @@ void film(Context& c) {
       bad(ps, "cropwindow", e.loc, "\"cropwindow\" is empty");
   }
   if (f.kind == FilmKind::Image) {
-    // pbrt's image film options that change nothing here.
+    // pbrt's image film options that change nothing here (diagonal is the
+    // realistic camera's sensor size)...
     ps.get_bool("writefrequently", false);
     ps.get_bool("premultiplyalpha", true);
     ps.get_float("diagonal", 35.0);
-    ps.get_float("maxsampleluminance", INFINITY);
-    ps.get_float("scale", 1.0);
+    // ... and pbrt-v3's two that do: RGB scaled on output (L, the radiance a
+    // histogram's bins sum to, is not), and samples whose luminance exceeds
+    // maxsampleluminance scaled down to it.
+    f.image_scale = ps.get_float("scale", 1.0);
+    f.max_sample_luminance = ps.get_float("maxsampleluminance", INFINITY);
+    if (!(f.max_sample_luminance > 0.0))
+      bad(ps, "maxsampleluminance", e.loc, fmt::format("\"maxsampleluminance\" must be > 0 (got {})", f.max_sample_luminance));
   }
   if (f.kind == FilmKind::Histogram) {
     f.minimum_l = ps.has("minL") ? ps.get_float("minL", 0.0) : ps.get_float("minimumL", 0.0);

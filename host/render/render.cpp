@@ -74,7 +74,8 @@ struct FilterParamsHost {
   float alpha, exp_x, exp_y;
   float b, c;
   float tau;
-  float pad[3];
+  float max_y;
+  float pad[2];
 };
 
 class Progress {
@@ -266,6 +267,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     fp.b = fs.b;
     fp.c = fs.c;
     fp.tau = fs.tau;
+    fp.max_y = static_cast<float>(std::min(film.max_sample_luminance, 3.0e38));
     b_filter = ctx.alloc(sizeof(fp), &fp, CL_MEM_READ_ONLY);
     auto w = band_xyz_weights(scene.integrator.lambda_min_nm, scene.integrator.lambda_max_nm, nb);
     std::vector<float> wf;
@@ -459,7 +461,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       const double* a = &image_all[id * 5];
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
-      glm::dvec3 rgb = xyz_to_linear_srgb(xyz);
+      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film.image_scale;
       ch[0].data[id] = float(rgb.x);
       ch[1].data[id] = float(rgb.y);
       ch[2].data[id] = float(rgb.z);

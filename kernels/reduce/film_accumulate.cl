@@ -95,7 +95,8 @@ typedef struct {
   float alpha, exp_x, exp_y;  // gaussian
   float b, c;                 // mitchell
   float tau;                  // sinc
-  float pad[3];
+  float max_y;                // pbrt-v3 maxsampleluminance: brighter samples are scaled to it
+  float pad[2];
 } FilterParams;
 
 inline float mitchell_1d(float x, float B, float C) {
@@ -161,6 +162,13 @@ __kernel void image_accumulate(__constant RenderParams* P, __constant FilterPara
           py += r * band_xyz[3 * b + 1];
           pz += r * band_xyz[3 * b + 2];
           pl += r;
+        }
+        if (py > F->max_y) {
+          float s = F->max_y / py;
+          px *= s;
+          py *= s;
+          pz *= s;
+          pl *= s;
         }
         X += wt * px;
         Y += wt * py;

@@ -19,7 +19,7 @@
 #include "flatten/flat_scene.h"
 #include "scene/scene.h"
 
-#include "cli_support.h"
+#include "render_support.h"
 
 #include <doctest/doctest.h>
 
@@ -198,13 +198,7 @@ TEST_CASE("shadowalpha (v3): seen by the camera, no shadow where it is 0; alpha 
 }
 
 TEST_CASE("alpha compiles in only where a mesh has a cut-out") {
-  auto defines = [](const std::string& text) {
-    auto scene = tof::parse_scene_string(text, "t.pbrt");
-    auto flat_scene = tof::flatten_scene(scene, tof::FlattenOptions{});
-    std::string all;
-    for (const auto& d : flat_scene.features.defines()) all += d + " ";
-    return all;
-  };
+  auto defines = [](const std::string& text) { return feature_defines(text); };
   CHECK(!has(defines(header(2, 0) + quad(-1, "") + "WorldEnd\n"), "TOF_HAS_ALPHA"));
   CHECK(!has(defines(header(2, 0) + quad(-1, "\"float alpha\" [1]") + "WorldEnd\n"), "TOF_HAS_ALPHA"));
   CHECK(has(defines(header(2, 0) + quad(-1, "\"float alpha\" [0]") + "WorldEnd\n"), "TOF_HAS_ALPHA"));

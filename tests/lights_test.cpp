@@ -18,8 +18,7 @@
 // Images map texels to spectra with pbrt-v2's illuminant Smits basis, so a
 // white texel of value v emits v * k_white where k_white is the mean of that
 // basis over the bands (computed here with the same library function).
-#include "cli_support.h"
-#include "film/exr_writer.h"
+#include "render_support.h"
 #include "flatten/spectrum.h"
 
 #include <glm/glm.hpp>
@@ -68,19 +67,6 @@ std::string num(double v) {
   s.precision(17);
   s << v;
   return s.str();
-}
-
-// Renders `scene` in `dir` and returns channel L of the image.
-std::vector<float> render_L(const TempDir& dir, const std::string& name, const std::string& scene,
-                            const std::string& extra = "") {
-  std::string sp = dir.write(name + ".pbrt", scene), out = dir.file(name + ".exr");
-  Run r = run_tof("--quiet " + extra + " --outfile '" + out + "' '" + sp + "'");
-  REQUIRE_MESSAGE(r.code == 0, "toftracer failed on ", name, ":\n", r.out);
-  tof::ExrImage im = tof::read_exr(out);
-  for (auto& c : im.channels)
-    if (c.name == "L") return c.data;
-  FAIL("no L channel");
-  return {};
 }
 
 // A camera at height h over the plane z = 0 (matte Kd), looking down with

@@ -1,8 +1,7 @@
 // Materials whose closed forms the other suites do not cover: translucent's
 // diffuse transmission and reflection (pbrt-v2 TranslucentMaterial:
 // Lambertian(reflect * Kd) + BRDFToBTDF(Lambertian(transmit * Kd))).
-#include "cli_support.h"
-#include "film/exr_writer.h"
+#include "render_support.h"
 
 #include <doctest/doctest.h>
 
@@ -16,17 +15,6 @@ using namespace tof_test;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-std::vector<float> render_L(const TempDir& dir, const std::string& name, const std::string& scene) {
-  std::string sp = dir.write(name + ".pbrt", scene), out = dir.file(name + ".exr");
-  Run r = run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
-  REQUIRE_MESSAGE(r.code == 0, "toftracer failed on ", name, ":\n", r.out);
-  tof::ExrImage im = tof::read_exr(out);
-  for (auto& c : im.channels)
-    if (c.name == "L") return c.data;
-  FAIL("no L channel");
-  return {};
-}
 
 // An orthographic camera at z = 5 looks down at a quad in z = 0 (translucent,
 // Kd 0.5, Ks 0, reflect 0.3, transmit 0.6) over a 0.02 m square, a point light

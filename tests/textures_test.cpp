@@ -16,7 +16,7 @@
 #include "scene/scene.h"
 #include "shared/texture_types.h"
 
-#include "cli_support.h"
+#include "render_support.h"
 
 #include <doctest/doctest.h>
 
@@ -436,13 +436,7 @@ TEST_CASE("fbm, wrinkled and windy follow pbrt-v2's noise; marble and dots rende
 }
 
 TEST_CASE("scenes without textures compile the texture code out") {
-  auto defines = [](const std::string& text) {
-    auto scene = tof::parse_scene_string(text, "t.pbrt");
-    auto flat_scene = tof::flatten_scene(scene, tof::FlattenOptions{});
-    std::string all;
-    for (const auto& d : flat_scene.features.defines()) all += d + " ";
-    return all;
-  };
+  auto defines = [](const std::string& text) { return feature_defines(text); };
   std::string plain = header(8) + "Material \"matte\" \"spectrum Kd\" " + flat(0.5) + "\n" + quad() + "WorldEnd\n";
   CHECK(!has(defines(plain), "TOF_HAS_TEXTURES"));
   // Constant textures fold on the host: still no texture code.

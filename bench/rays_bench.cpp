@@ -5,12 +5,17 @@
 //
 //   rays_bench [--rays N] [--runs R] [--scene corner|cornell|sphere|all]
 //              [--max-leaf L] [--leaf-block B] [--traversal-cost C]
-//              [--local WG] [--threads T]
+//              [--local WG] [--threads T] [--packet K] [--define NAME]
 //
-// Prints one table row per scene and ray kind: Mrays/s for the OpenCL kernel,
-// for Embree's rtcIntersect1/rtcOccluded1 loop and for rtcIntersect1M /
-// rtcOccluded1M streams (T host threads), the ratio to the better Embree
-// variant, and the number of rays on which the two disagree about hit/miss.
+// Prints one table row per scene and ray kind: Mrays/s for the OpenCL kernel
+// with packet traversal (intersect_probe_packet, K = 8 or 16 rays per
+// work-item, default 16) and with single-ray traversal (intersect_probe), for
+// Embree's rtcIntersect1/rtcOccluded1 loop and for rtcIntersect1M /
+// rtcOccluded1M streams (T host threads), the ratios of both OpenCL columns
+// to the better Embree variant, the number of rays on which packet and
+// single-ray results differ in any bit (hit prim, t, u, v; must be 0), and
+// the number on which the single-ray kernel and Embree disagree about
+// hit/miss or distance.
 // Each rate is the best (or with --stat median, the median) of R interleaved
 // runs. Not a test: numbers depend on the machine.
 #include <embree3/rtcore.h>
@@ -280,6 +285,7 @@ double pick(std::vector<double> v) {
 struct Options {
   std::size_t rays = 1u << 21;
   int runs = 5, max_leaf = 4, leaf_block = 1, local = 64, threads = 2;  // the renderer's BVH options
+  int packet = 16;
   float traversal_cost = 1.0f;
   std::string scene = "all";
   std::vector<std::string> defines;  // extra -D for the kernel (variants)
@@ -320,6 +326,7 @@ int main(int argc, char** argv) {
     else if (a == "--threads") opt.threads = std::stoi(v);
     else if (a == "--define") opt.defines.push_back("-D" + v);
     else if (a == "--stat") g_use_median = (v == "median");
+    else if (a == "--packet") opt.packet = std::stoi(v);
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -328,15 +335,17 @@ int main(int argc, char** argv) {
 
   auto dev = tof::cl::select_device("cpu");
   tof::cl::Context ctx(dev);
-  std::vector<std::string> build_opts = {"-DTOF_HAS_TRIANGLES"};
+  std::vector<std::string> build_opts = {"-DTOF_HAS_TRIANGLES",
+                                         "-DBVH_PACKET=" + std::to_string(opt.packet)};
   build_opts.insert(build_opts.end(), opt.defines.begin(), opt.defines.end());
   auto prog = ctx.build("tests/intersect_probe.cl", build_opts);
   cl_kernel kernel = prog.kernel("intersect_probe");
+  cl_kernel kernel_pk = prog.kernel("intersect_probe_packet");
   std::printf("device: %s (%s)\nrays per kind: %zu, %s of %d interleaved runs, %d host threads for Embree\n\n",
               dev.device_name.c_str(), dev.platform_name.c_str(), opt.rays,
               g_use_median ? "median" : "best", opt.runs, opt.threads);
-  std::printf("| scene | rays | OpenCL Mrays/s | Embree 1 | Embree 1M | ratio | disagree |\n");
-  std::printf("|---|---|---|---|---|---|---|\n");
+  std::printf("| scene | rays | packet %d | single | Embree 1 | Embree 1M | packet ratio | single ratio | packet != single | disagree |\n", opt.packet);
+  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
 
   std::vector<BenchScene> scenes;
   if (opt.scene == "all" || opt.scene == "corner") scenes.push_back(corner_scene());
@@ -425,20 +434,28 @@ int main(int argc, char** argv) {
       const RaySet& r = *kind.rays;
       const std::size_t n = r.o.size();
       auto b_o = ctx.upload(r.o), b_d = ctx.upload(r.d);
-      auto b_out = ctx.alloc(n * sizeof(Hit));
+      auto b_out = ctx.alloc(n * sizeof(Hit)), b_out_pk = ctx.alloc(n * sizeof(Hit));
+      const std::size_t n_pk = (n + opt.packet - 1) / opt.packet;
       uint32_t mode = kind.shadow ? 1u : 0u;
       tof::cl::set_args(kernel, "intersect_probe", b_nodes, b_prims, b_pos, b_tris, b_quad, b_o, b_d,
                         mode, b_out, uint32_t(n));
+      tof::cl::set_args(kernel_pk, "intersect_probe_packet", b_nodes, b_prims, b_pos, b_tris, b_quad,
+                        b_o, b_d, mode, b_out_pk, uint32_t(n));
       ctx.launch(kernel, n, std::size_t(opt.local), "intersect_probe");  // warm-up (variant compile)
+      ctx.launch(kernel_pk, n_pk, std::size_t(opt.local), "intersect_probe_packet");
       ctx.finish();
       // Interleaved runs, so that a change in machine load hits all three alike.
-      std::vector<double> cl_t, e1_t, em_t;
+      std::vector<double> cl_t, pk_t, e1_t, em_t;
       std::vector<float> ref;
       for (int run = 0; run < opt.runs; ++run) {
         t0 = std::chrono::steady_clock::now();
         ctx.launch(kernel, n, std::size_t(opt.local), "intersect_probe");
         ctx.finish();
         cl_t.push_back(seconds_since(t0));
+        t0 = std::chrono::steady_clock::now();
+        ctx.launch(kernel_pk, n_pk, std::size_t(opt.local), "intersect_probe_packet");
+        ctx.finish();
+        pk_t.push_back(seconds_since(t0));
         t0 = std::chrono::steady_clock::now();
         embree_trace(es, r, kind.shadow, false, kind.coherent, opt.threads, ref);
         e1_t.push_back(seconds_since(t0));
@@ -447,7 +464,10 @@ int main(int argc, char** argv) {
         em_t.push_back(seconds_since(t0));
       }
       auto out = ctx.download<Hit>(b_out, n);
-      std::size_t disagree = 0;
+      auto out_pk = ctx.download<Hit>(b_out_pk, n);
+      std::size_t disagree = 0, mismatch = 0;
+      for (std::size_t i = 0; i < n; ++i)
+        if (std::memcmp(&out[i], &out_pk[i], sizeof(Hit)) != 0) mismatch++;
       for (std::size_t i = 0; i < n; ++i) {
         bool ours = kind.shadow ? out[i].prim == 1 : out[i].prim != 0xFFFFFFFFu;
         bool theirs = kind.shadow ? ref[i] > 0.5f : ref[i] >= 0;
@@ -455,9 +475,11 @@ int main(int argc, char** argv) {
         else if (!kind.shadow && ours && std::fabs(out[i].t - ref[i]) > 1e-3f * std::max(1.0f, ref[i]))
           disagree++;
       }
-      double cl = n / pick(cl_t) * 1e-6, e1 = n / pick(e1_t) * 1e-6, em = n / pick(em_t) * 1e-6;
-      std::printf("| %s | %s | %.1f | %.1f | %.1f | %.2f | %zu |\n", s.name.c_str(), kind.name, cl, e1,
-                  em, cl / std::max(e1, em), disagree);
+      double cl = n / pick(cl_t) * 1e-6, pk = n / pick(pk_t) * 1e-6, e1 = n / pick(e1_t) * 1e-6,
+             em = n / pick(em_t) * 1e-6;
+      std::printf("| %s | %s | %.1f | %.1f | %.1f | %.1f | %.2f | %.2f | %zu | %zu |\n", s.name.c_str(),
+                  kind.name, pk, cl, e1, em, pk / std::max(e1, em), cl / std::max(e1, em), mismatch,
+                  disagree);
       std::fflush(stdout);
     }
   }

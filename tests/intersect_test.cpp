@@ -147,6 +147,20 @@ std::vector<Hit> trace(const Scene& s, const Rays& r, uint32_t mode = 0) {
   return dev.ctx->download<Hit>(out, r.size());
 }
 
+// The same through intersect_probe_packet (BVH_PACKET rays per work-item).
+std::vector<Hit> trace_packet(const Scene& s, const Rays& r, uint32_t mode = 0) {
+  auto& dev = device();
+  SceneBuffers sb = upload(s);
+  auto ro = dev.ctx->upload(r.o), rd = dev.ctx->upload(r.d);
+  auto out = dev.ctx->alloc(std::max<std::size_t>(1, r.size()) * sizeof(Hit));
+  cl_kernel k = dev.prog.kernel("intersect_probe_packet");
+  tof::cl::set_args(k, "intersect_probe_packet", sb.nodes, sb.prims, sb.positions, sb.tris,
+                    sb.quadrics, ro, rd, mode, out, uint32_t(r.size()));
+  dev.ctx->launch(k, (r.size() + 15) / 16, 8, "intersect_probe_packet");  // BVH_PACKET = 16
+  dev.ctx->finish();
+  return dev.ctx->download<Hit>(out, r.size());
+}
+
 struct Spawned {
   std::vector<Hit> first, second;
   std::vector<F4> origin;
@@ -689,4 +703,81 @@ TEST_CASE("spawn: rays offset from spheres and disks do not re-hit them") {
     CHECK(hits > 3000);
     CHECK(rehit_same == 0);
   }
+}
+
+TEST_CASE("packets: packet traversal gives every ray bit for bit the single-ray hit and occlusion") {
+  // Triangles with shared edges and vertices (icosphere, tessellated cube:
+  // exact ties in t between neighbours), random triangles and spheres, a
+  // disk and a cylinder; rays through vertices and edges, grazing rays along
+  // faces, random rays, in coherent runs of 16 (as camera rays come) and
+  // scattered ones; tmax finite and infinite.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Scene s;
+  add_icosphere(s, {0.1, 0.0, -0.1}, 0.7, 3);
+  add_grid_cube(s, {0, 0, 0}, 1.5, 6);
+  for (int i = 0; i < 300; ++i) {
+    glm::dvec3 c(u(rng), u(rng), u(rng));
+    uint32_t a = s.vertex(c + 0.1 * glm::dvec3(u(rng), u(rng), u(rng)));
+    uint32_t b = s.vertex(c + 0.1 * glm::dvec3(u(rng), u(rng), u(rng)));
+    uint32_t d = s.vertex(c + 0.1 * glm::dvec3(u(rng), u(rng), u(rng)));
+    s.tri(a, b, d);
+  }
+  for (int i = 0; i < 40; ++i) {
+    glm::dvec3 c(u(rng), u(rng), u(rng));
+    s.quadric(PRIM_SPHERE, glm::translate(glm::dmat4(1), c), 0.05f, -0.05f, 0.05f);
+  }
+  s.quadric(PRIM_DISK, glm::translate(glm::dmat4(1), glm::dvec3(0.2, 0.3, 0.4)), 0.3f, 0.0f, 0.0f,
+            360.0f, 0.1f);
+  s.quadric(PRIM_CYLINDER, glm::translate(glm::dmat4(1), glm::dvec3(-0.3, 0.2, 0.0)), 0.2f, -0.3f,
+            0.3f, 270.0f);
+  s.build();
+  Rays rays;
+  // Through the vertices and edge midpoints of the triangles, from inside
+  // and outside, in runs of 16 along each triangle.
+  for (std::size_t t = 0; t < s.tris.size() && rays.size() < 6000; t += 3) {
+    glm::dvec3 p[3];
+    for (int k = 0; k < 3; ++k) {
+      const F4& q = s.positions[s.tris[t].v[k]];
+      p[k] = glm::dvec3(q.x, q.y, q.z);
+    }
+    glm::dvec3 o = (t / 3) % 2 ? glm::dvec3(0.05, -0.02, 0.01) : glm::dvec3(3.0, 2.5, -2.0);
+    for (int k = 0; k < 16; ++k) {
+      glm::dvec3 target = k < 3 ? p[k] : k < 6 ? 0.5 * (p[k - 3] + p[(k - 2) % 3])
+                                           : p[0] + (p[1] - p[0]) * (k / 16.0) + (p[2] - p[0]) * (0.05 * (k % 4));
+      rays.add(o, target - o, 0.0, k % 5 == 0 ? 0.9 : INFINITY);
+    }
+  }
+  // Grazing: along the cube's faces (z = +-1.5 and x = +-1.5 planes) and the
+  // grid lines on them.
+  for (int i = 0; i < 64; ++i) {
+    double y = -1.5 + 3.0 * i / 63.0;
+    rays.add({-3.0, y, 1.5}, {1.0, 1e-7 * (i % 3), 0.0});
+    rays.add({-3.0, 0.5, y}, {1.0, 0.0, 0.0});
+    rays.add({1.5, -3.0, y}, {0.0, 1.0, 1e-6 * (i % 2)});
+    rays.add({y, -3.0, 0.5}, {0.0, 1.0, 0.0});
+  }
+  // Random rays: coherent bundles and scattered ones.
+  for (int b = 0; b < 200; ++b) {
+    glm::dvec3 o(2.5 * u(rng), 2.5 * u(rng), 2.5 * u(rng)), d(u(rng), u(rng), u(rng));
+    for (int k = 0; k < 16; ++k) {
+      glm::dvec3 dk = b % 2 ? d + 0.02 * glm::dvec3(u(rng), u(rng), u(rng)) : glm::dvec3(u(rng), u(rng), u(rng));
+      rays.add(o, dk, 0.0, k % 3 == 0 ? 1.0 : INFINITY);
+    }
+  }
+  rays.add({0, 0, 0}, {1, 0, 0});  // a partial last packet
+  for (auto& o : rays.o) o = F4{float(o.x), float(o.y), float(o.z), o.w};
+  const std::size_t n = rays.size();
+  std::vector<Hit> single = trace(s, rays), packet = trace_packet(s, rays);
+  std::vector<Hit> occ = trace(s, rays, 1), occ_packet = trace_packet(s, rays, 1);
+  int mismatch = 0, occ_mismatch = 0, hits = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    hits += single[i].prim != kNoHit;
+    if (std::memcmp(&single[i], &packet[i], sizeof(Hit)) != 0) ++mismatch;
+    if (occ[i].prim != occ_packet[i].prim) ++occ_mismatch;
+  }
+  MESSAGE(hits << " of " << n << " rays hit");
+  CHECK(hits > int(n / 2));
+  CHECK(mismatch == 0);
+  CHECK(occ_mismatch == 0);
 }

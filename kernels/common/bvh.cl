@@ -1,5 +1,7 @@
 // BVH traversal over the flattened scene: closest hit and any hit, one ray per
-// work-item, device functions only. The tree is the 4-wide BvhCell array of
+// work-item (bvh_traverse) or packets of BVH_PACKET coherent rays per
+// work-item (bvh_traverse_packet, below; same results bit for bit), device
+// functions only. The tree is the 4-wide BvhCell array of
 // kernels/shared/geometry.h (host/flatten/bvh.h, build_wide_bvh, writes it).
 //
 // PoCL does not vectorise a branchy per-ray loop across work-items, so the
@@ -101,21 +103,56 @@ typedef struct {
   Tri4Ray tr;
 } BvhRay;
 
+// Closest-hit bookkeeping, shared with the packet traversal below. The
+// winner is the lexicographically smallest (t, primitive reference) among all
+// candidates with tmin < t < tmax, whatever the order in which nodes and lanes
+// are visited: on exactly equal t the smaller reference wins. For that, once
+// a hit is known, the primitive tests run against a cull distance a little
+// beyond it (bvh_cull_after: 1 + 2^-19 relative and at least one ulp, well
+// above the few ulps by which the tests' scaled comparisons can round), so a
+// candidate at exactly the current best distance is still reported, and the
+// (t, ref) comparison decides. Without exact ties the result is the unique
+// nearest hit, as before.
+TOF_HOT float bvh_cull_after(float best, float tmax) {
+  return bvh_minf(tmax, nextafter(best * 1.000002f, INFINITY));
+}
+TOF_HOT bool bvh_better(float t, uint ref, float best_t, uint best_ref) {
+  return t < best_t || (t == best_t && ref < best_ref);
+}
+
+// Of the lanes in ok, the one with the smallest (t, ref); returns its index
+// and sets *t and *ref. ok must have a lane set.
+TOF_HOT int bvh_pick_lane(int4 ok, float4 t4, uint4 refs, float* t, uint* ref) {
+  float4 tc = select((float4)(INFINITY), t4, ok);
+  float m = bvh_minf(bvh_minf(tc.x, tc.y), bvh_minf(tc.z, tc.w));
+  uint4 rc = select((uint4)(0xFFFFFFFFu), refs, as_uint4(ok & (tc == m)));
+  uint r = min(min(rc.x, rc.y), min(rc.z, rc.w));
+  *t = m;
+  *ref = r;
+  int4 sel = ok & (tc == m) & (refs == r);
+  return sel.x ? 0 : (sel.y ? 1 : (sel.z ? 2 : 3));
+}
+
 // Traversal shared by both queries; any_hit is a constant at each call site,
-// so the compiler keeps one specialised loop per query. Closest: fills *hit on
-// every closer hit and returns whether there was one. Any hit: returns true
-// at the first hit, *hit untouched.
-TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
-                          const bool any_hit, Hit* hit) {
+// so the compiler keeps one specialised loop per query. Closest: fills *hit
+// with the smallest (t, ref) hit (see above) and returns whether there was
+// one. Any hit: returns true at the first hit, *hit untouched.
+// The stack (BVH_STACK_SIZE entries each) is the caller's, so that a stage
+// kernel with both traversals keeps one (PoCL's CPU work-groups hold every
+// work-item's private arrays on one 8 MiB thread stack: at the default local
+// size of 4096 a work-item has about 2 KiB).
+TOF_HOT bool bvh_traverse_stack(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
+                                const bool any_hit, Hit* hit, uint* stack_node, float* stack_t) {
   BvhRay r;
   r.o = o;
   r.d = d;
   r.inv = bvh_safe_inverse(d);
   r.tr = tri4_ray_setup(o, d);
-  uint stack_node[BVH_STACK_SIZE];
-  float stack_t[BVH_STACK_SIZE];
   int sp = 0;
   bool found = false;
+  const float tlimit = tmax;  // tmax below is the cull distance
+  float best_t = INFINITY, best_u = 0.0f, best_v = 0.0f;
+  uint best_ref = 0xFFFFFFFFu;
   uint node = 0u;  // the root: the inner node at cell 0
   while (true) {
     if ((node & BVH4_BLOCKS_MASK) == 0u) {
@@ -157,40 +194,41 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
         float4 t4, u4, v4;
         int4 ok = tri_intersect4(&r.tr, blk, tmin, tmax, &t4, &u4, &v4);
 #ifdef TOF_HAS_ALPHA
-        // Cut-outs: candidates nearest first; one the alpha texture rejects
-        // is dropped and the next one tried, as if its triangle were absent.
+        // Cut-outs: candidates in (t, ref) order; one the alpha texture
+        // rejects is dropped and the next one tried, as if its triangle were
+        // absent.
         while (any(ok)) {
-          float4 tc = select((float4)(INFINITY), t4, ok);
-          float m = bvh_minf(bvh_minf(tc.x, tc.y), bvh_minf(tc.z, tc.w));
-          int lane = tc.x == m ? 0 : (tc.y == m ? 1 : (tc.z == m ? 2 : 3));
-          uint4 refs = as_uint4(blk[9]);
-          if (alpha_rejects(g, refs[lane], u4[lane], v4[lane], any_hit)) {
+          float m;
+          uint mref;
+          int lane = bvh_pick_lane(ok, t4, as_uint4(blk[9]), &m, &mref);
+          if (!any_hit && !bvh_better(m, mref, best_t, best_ref)) break;
+          if (alpha_rejects(g, mref, u4[lane], v4[lane], any_hit)) {
             ok = select(ok, (int4)(0), (int4)(0, 1, 2, 3) == (int4)(lane));
             continue;
           }
           if (any_hit) return true;
-          tmax = m;
-          hit->t = m;
-          hit->prim = refs[lane];
-          hit->u = u4[lane];
-          hit->v = v4[lane];
+          best_t = m;
+          best_ref = mref;
+          best_u = u4[lane];
+          best_v = v4[lane];
+          tmax = bvh_cull_after(m, tlimit);
           found = true;
           break;
         }
 #else
         if (any(ok)) {
           if (any_hit) return true;
-          // The nearest lane; on a tie the first, as a sequential loop would.
-          float4 tc = select((float4)(INFINITY), t4, ok);
-          float m = bvh_minf(bvh_minf(tc.x, tc.y), bvh_minf(tc.z, tc.w));
-          int lane = tc.x == m ? 0 : (tc.y == m ? 1 : (tc.z == m ? 2 : 3));
-          uint4 refs = as_uint4(blk[9]);
-          tmax = m;
-          hit->t = m;
-          hit->prim = refs[lane];
-          hit->u = u4[lane];
-          hit->v = v4[lane];
-          found = true;
+          float m;
+          uint mref;
+          int lane = bvh_pick_lane(ok, t4, as_uint4(blk[9]), &m, &mref);
+          if (bvh_better(m, mref, best_t, best_ref)) {
+            best_t = m;
+            best_ref = mref;
+            best_u = u4[lane];
+            best_v = v4[lane];
+            tmax = bvh_cull_after(m, tlimit);
+            found = true;
+          }
         }
 #endif
 #endif
@@ -206,12 +244,14 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
             if (quadric_intersect_range(&g->quadrics[PRIM_INDEX(ref)], PRIM_KIND(ref), o, d, tmin,
                                         tmax, &t, &u, &v)) {
               if (any_hit) return true;
-              tmax = t;
-              hit->t = t;
-              hit->prim = ref;
-              hit->u = u;
-              hit->v = v;
-              found = true;
+              if (bvh_better(t, ref, best_t, best_ref)) {
+                best_t = t;
+                best_ref = ref;
+                best_u = u;
+                best_v = v;
+                tmax = bvh_cull_after(t, tlimit);
+                found = true;
+              }
             }
           }
         }
@@ -220,12 +260,27 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
     }
     // Pop the nearest pending node that can still hold a closer hit.
     while (true) {
-      if (sp == 0) return found;
+      if (sp == 0) {
+        if (found) {
+          hit->t = best_t;
+          hit->prim = best_ref;
+          hit->u = best_u;
+          hit->v = best_v;
+        }
+        return found;
+      }
       --sp;
       if (stack_t[sp] < tmax) break;
     }
     node = stack_node[sp];
   }
+}
+
+TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
+                          const bool any_hit, Hit* hit) {
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  return bvh_traverse_stack(g, o, d, tmin, tmax, any_hit, hit, stack_node, stack_t);
 }
 
 // Closest hit with tmin < t < tmax. On a hit fills *hit (t, prim reference,
@@ -239,6 +294,318 @@ inline bool bvh_intersect_closest(const SceneGeom* g, float3 o, float3 d, float 
 inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax) {
   Hit unused;
   return bvh_traverse(g, o, d, tmin, tmax, true, &unused);
+}
+
+// --- packets ---------------------------------------------------------------
+//
+// BVH_PACKET (8 or 16, default 16) coherent rays per work-item, SIMD across
+// the rays (float8/float16 hold one value per ray), one shared stack
+// (Wald et al. 2001, with per-entry ray masks). A node's four children are
+// tested one after another, each child against all the packet's rays that
+// entered the node; a child is visited when any of them enters it, children
+// in the order of the packet's nearest entry. Leaf blocks: each triangle
+// lane is tested against all rays at once, with the operations of
+// tri_intersect4 lane by lane (the per-ray permutation by dominant axis
+// chooses among the three broadcast coordinates with selects), so every
+// ray's candidates are bit for bit the single-ray test's, and the
+// order-independent (t, ref) rule above makes the closest hit of every ray
+// identical to bvh_traverse's (tests/intersect_test.cpp and
+// bench/rays_bench.cpp check it). Quadric lanes are tested ray by ray with
+// quadric_intersect_range. Any hit: a ray leaves the packet when occluded, the
+// packet ends when all have. Alpha cut-outs are not supported here (callers
+// use bvh_traverse under TOF_HAS_ALPHA).
+#ifndef BVH_PACKET
+#define BVH_PACKET 16
+#endif
+#define BVH_PK_CAT_(a, b) a##b
+#define BVH_PK_CAT(a, b) BVH_PK_CAT_(a, b)
+typedef BVH_PK_CAT(float, BVH_PACKET) pkf;
+typedef BVH_PK_CAT(int, BVH_PACKET) pki;
+typedef BVH_PK_CAT(uint, BVH_PACKET) pku;
+#define pk_vload(p) BVH_PK_CAT(vload, BVH_PACKET)(0, p)
+#define pk_vstore(v, p) BVH_PK_CAT(vstore, BVH_PACKET)(v, 0, p)
+#if BVH_PACKET == 16
+#define BVH_PK_LANEBITS \
+  (int16)(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192, 16384, 32768)
+#elif BVH_PACKET == 8
+#define BVH_PK_LANEBITS (int8)(1, 2, 4, 8, 16, 32, 64, 128)
+#else
+#error "BVH_PACKET must be 8 or 16"
+#endif
+
+TOF_HOT pkf pk_min(pkf a, pkf b) { return select(b, a, a < b); }
+TOF_HOT pkf pk_max(pkf a, pkf b) { return select(b, a, a > b); }
+TOF_HOT float pk_hmin(pkf v) {
+#if BVH_PACKET == 16
+  float8 m8 = select(v.hi, v.lo, v.lo < v.hi);
+#else
+  float8 m8 = v;
+#endif
+  float4 m4 = bvh_min4(m8.lo, m8.hi);
+  float2 m2 = select(m4.hi, m4.lo, m4.lo < m4.hi);
+  return bvh_minf(m2.x, m2.y);
+}
+TOF_HOT float pk_hmax(pkf v) {
+#if BVH_PACKET == 16
+  float8 m8 = select(v.hi, v.lo, v.lo > v.hi);
+#else
+  float8 m8 = v;
+#endif
+  float4 m4 = bvh_max4(m8.lo, m8.hi);
+  float2 m2 = select(m4.hi, m4.lo, m4.lo > m4.hi);
+  return m2.x > m2.y ? m2.x : m2.y;
+}
+// Mask (lanes -1/0) <-> bits.
+TOF_HOT uint pk_bits(pki m) {
+  pki b = m & BVH_PK_LANEBITS;
+#if BVH_PACKET == 16
+  int8 b8 = b.lo | b.hi;
+#else
+  int8 b8 = b;
+#endif
+  int4 b4 = b8.lo | b8.hi;
+  int2 b2 = b4.lo | b4.hi;
+  return (uint)(b2.x | b2.y);
+}
+TOF_HOT pki pk_mask(uint bits) { return ((pki)((int)bits) & BVH_PK_LANEBITS) != (pki)(0); }
+TOF_HOT pkf pk_pick(pki k, pkf x, pkf y, pkf z) { return select(select(x, y, k == (pki)(1)), z, k == (pki)(2)); }
+
+TOF_HOT pkf pk_edge(pkf ax, pkf by, pkf ay, pkf bx) {
+#pragma OPENCL FP_CONTRACT OFF
+  pkf p = ax * by;
+  pkf q = ay * bx;
+  return p - q;
+}
+#ifdef TOF_HAS_FP64
+TOF_HOT pkf pk_edge_double(pkf ax, pkf by, pkf ay, pkf bx) {
+  return BVH_PK_CAT(convert_float, BVH_PACKET)(
+      BVH_PK_CAT(convert_double, BVH_PACKET)(ax) * BVH_PK_CAT(convert_double, BVH_PACKET)(by) -
+      BVH_PK_CAT(convert_double, BVH_PACKET)(ay) * BVH_PK_CAT(convert_double, BVH_PACKET)(bx));
+}
+#endif
+
+// The packet's rays: components per ray, the slab set-up and the watertight
+// set-up (permuted origin, shear, axis indices kx, ky, kz per ray).
+typedef struct {
+  pkf ox, oy, oz, dx, dy, dz, ix, iy, iz;
+  pkf pox, poy, poz, sx, sy, sz;
+  pki kx, ky, kz;
+  pkf tmin, tmax;
+} BvhPacket;
+
+// Fills the set-up from ox..dz, tmin, tmax (as tri4_ray_setup per ray).
+TOF_HOT void bvh_packet_setup(BvhPacket* p) {
+  p->ix = 1.0f / select(p->dx, copysign((pkf)(1e-30f), p->dx), fabs(p->dx) < (pkf)(1e-30f));
+  p->iy = 1.0f / select(p->dy, copysign((pkf)(1e-30f), p->dy), fabs(p->dy) < (pkf)(1e-30f));
+  p->iz = 1.0f / select(p->dz, copysign((pkf)(1e-30f), p->dz), fabs(p->dz) < (pkf)(1e-30f));
+  pkf ax = fabs(p->dx), ay = fabs(p->dy), az = fabs(p->dz);
+  p->kz = select(select((pki)(2), (pki)(1), ay > az), (pki)(0), (ax > ay) & (ax > az));
+  p->kx = select(p->kz + 1, (pki)(0), p->kz == (pki)(2));
+  p->ky = select(p->kx + 1, (pki)(0), p->kx == (pki)(2));
+  pkf pdx = pk_pick(p->kx, p->dx, p->dy, p->dz), pdy = pk_pick(p->ky, p->dx, p->dy, p->dz),
+      pdz = pk_pick(p->kz, p->dx, p->dy, p->dz);
+  p->sz = 1.0f / pdz;
+  p->sx = pdx * p->sz;
+  p->sy = pdy * p->sz;
+  p->pox = pk_pick(p->kx, p->ox, p->oy, p->oz);
+  p->poy = pk_pick(p->ky, p->ox, p->oy, p->oz);
+  p->poz = pk_pick(p->kz, p->ox, p->oy, p->oz);
+}
+
+// One triangle (lane j of a block) against all rays: tri_intersect4's
+// operations, lane by lane.
+TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j, pkf tmax,
+                             pkf* t, pkf* b1, pkf* b2) {
+  pkf X0 = (pkf)(bf[0 + j]), Y0 = (pkf)(bf[4 + j]), Z0 = (pkf)(bf[8 + j]);
+  pkf X1 = (pkf)(bf[12 + j]), Y1 = (pkf)(bf[16 + j]), Z1 = (pkf)(bf[20 + j]);
+  pkf X2 = (pkf)(bf[24 + j]), Y2 = (pkf)(bf[28 + j]), Z2 = (pkf)(bf[32 + j]);
+  pkf a_x = pk_pick(r->kx, X0, Y0, Z0) - r->pox, a_y = pk_pick(r->ky, X0, Y0, Z0) - r->poy,
+      a_z = pk_pick(r->kz, X0, Y0, Z0) - r->poz;
+  pkf b_x = pk_pick(r->kx, X1, Y1, Z1) - r->pox, b_y = pk_pick(r->ky, X1, Y1, Z1) - r->poy,
+      b_z = pk_pick(r->kz, X1, Y1, Z1) - r->poz;
+  pkf c_x = pk_pick(r->kx, X2, Y2, Z2) - r->pox, c_y = pk_pick(r->ky, X2, Y2, Z2) - r->poy,
+      c_z = pk_pick(r->kz, X2, Y2, Z2) - r->poz;
+  pkf ax = a_x - r->sx * a_z, ay = a_y - r->sy * a_z;
+  pkf bx = b_x - r->sx * b_z, by = b_y - r->sy * b_z;
+  pkf cx = c_x - r->sx * c_z, cy = c_y - r->sy * c_z;
+
+  pkf u = pk_edge(cx, by, cy, bx);
+  pkf v = pk_edge(ax, cy, ay, cx);
+  pkf w = pk_edge(bx, ay, by, ax);
+#ifdef TOF_HAS_FP64
+  pki zero = (u == 0.0f) | (v == 0.0f) | (w == 0.0f);
+  if (any(zero)) {
+    u = select(u, pk_edge_double(cx, by, cy, bx), zero);
+    v = select(v, pk_edge_double(ax, cy, ay, cx), zero);
+    w = select(w, pk_edge_double(bx, ay, by, ax), zero);
+  }
+#endif
+  pki ok = ~(((u < 0.0f) | (v < 0.0f) | (w < 0.0f)) & ((u > 0.0f) | (v > 0.0f) | (w > 0.0f)));
+  pkf det = u + v + w;
+  ok &= det != 0.0f;
+
+  pkf az = r->sz * a_z, bz = r->sz * b_z, cz = r->sz * c_z;
+  pkf tt = u * az + v * bz + w * cz;
+  pkf adet = fabs(det);
+  pkf st = select(tt, -tt, det < 0.0f);
+  ok &= (st > r->tmin * adet) & (st < tmax * adet);
+  pkf inv = 1.0f / det;
+  *t = tt * inv;
+  *b1 = v * inv;
+  *b2 = w * inv;
+  return ok & (*t > r->tmin) & (*t < tmax);
+}
+
+// Packet traversal. valid: the rays in use (bits). Closest: *hit_t, *hit_ref,
+// *hit_u, *hit_v per ray, ref 0xFFFFFFFF and t INFINITY on a miss. Any hit:
+// returns the occluded rays as bits (the hit outputs untouched). The stack:
+// BVH_STACK_SIZE entries each, the caller's (see bvh_traverse_stack); an
+// entry's ray mask lives in the low 16 mantissa bits of its entry distance
+// (which is compared with those bits cleared, so never above the true
+// distance), and the stack is no bigger than the single-ray one.
+TOF_HOT uint bvh_traverse_packet(const SceneGeom* g, BvhPacket* r, uint valid, const bool any_hit,
+                                 pkf* hit_t, pku* hit_ref, pkf* hit_u, pkf* hit_v,
+                                 uint* stack_node, float* stack_t) {
+  bvh_packet_setup(r);
+  int sp = 0;
+  const pkf tlimit = r->tmax;
+  pkf tc = tlimit;  // per-ray cull distance
+  pkf best_t = (pkf)(INFINITY), best_u = (pkf)(0.0f), best_v = (pkf)(0.0f);
+  pku best_ref = (pku)(0xFFFFFFFFu);
+  uint live = valid;      // any hit: rays not yet occluded
+  uint occluded = 0u;
+  uint node = 0u, mask = valid;
+  while (true) {
+    pki act = pk_mask(mask);
+    if ((node & BVH4_BLOCKS_MASK) == 0u) {
+      __global const float* nf = (__global const float*)(g->nodes + (node >> BVH4_CELL_SHIFT));
+      float key[4];
+      uint cm[4];
+      for (int c = 0; c < 4; ++c) {
+        pkf t0 = ((pkf)(nf[c]) - r->ox) * r->ix, t1 = ((pkf)(nf[4 + c]) - r->ox) * r->ix;
+        pkf tnx = pk_min(t0, t1), tfx = pk_max(t0, t1);
+        t0 = ((pkf)(nf[8 + c]) - r->oy) * r->iy;
+        t1 = ((pkf)(nf[12 + c]) - r->oy) * r->iy;
+        pkf tny = pk_min(t0, t1), tfy = pk_max(t0, t1);
+        t0 = ((pkf)(nf[16 + c]) - r->oz) * r->iz;
+        t1 = ((pkf)(nf[20 + c]) - r->oz) * r->iz;
+        pkf tnz = pk_min(t0, t1), tfz = pk_max(t0, t1);
+        pkf tn = pk_max(r->tmin, pk_max(tnx, pk_max(tny, tnz)));
+        pkf tf = pk_min(tc, pk_min(tfx, pk_min(tfy, tfz))) * BVH_BOX_FAR_SCALE;
+        pki in = (tn <= tf) & act;
+        cm[c] = pk_bits(in);
+        key[c] = cm[c] ? pk_hmin(select((pkf)(INFINITY), tn, in)) : -INFINITY;
+      }
+      uint4 m4 = (uint4)(cm[0], cm[1], cm[2], cm[3]);
+      int4 entered = m4 != (uint4)(0u);
+      int count = -(entered.x + entered.y + entered.z + entered.w);
+      __global const uint* refs = (__global const uint*)(nf + 24);
+      if (count == 1) {
+        int c = entered.x ? 0 : (entered.y ? 1 : (entered.z ? 2 : 3));
+        node = refs[c];
+        mask = cm[c];
+        continue;
+      }
+      if (count > 1) {
+        // Keys with the masks packed in (missed lanes: -inf, mask 0).
+        float4 k4 = as_float4((as_uint4((float4)(key[0], key[1], key[2], key[3])) & 0xFFFF0000u) | m4);
+        uint4 ref = vload4(0, refs);
+        bvh_sort4_desc(&k4, &ref);
+        vstore4(k4, 0, stack_t + sp);
+        vstore4(ref, 0, stack_node + sp);
+        sp += count - 1;
+        node = stack_node[sp];
+        mask = as_uint(stack_t[sp]) & 0xFFFFu;
+        continue;
+      }
+    } else {
+      __global const float4* blk = g->nodes + (node >> BVH4_CELL_SHIFT);
+      uint blocks = node & BVH4_BLOCKS_MASK;
+      for (uint b = 0; b < blocks; ++b, blk += BVH4_BLOCK_CELLS) {
+        __global const float* bf = (__global const float*)blk;
+        __global const uint* refs = (__global const uint*)(blk + 9);
+        for (int j = 0; j < 4; ++j) {
+          uint ref = refs[j];
+          uint kind = ref >> PRIM_KIND_SHIFT;
+#ifdef TOF_HAS_TRIANGLES
+          if (kind == PRIM_TRIANGLE) {
+            pkf t, u, v;
+            pki ok = pk_tri_intersect(r, bf, j, tc, &t, &u, &v) & act;
+            if (!any(ok)) continue;
+            if (any_hit) {
+              uint hb = pk_bits(ok);
+              occluded |= hb;
+              live &= ~hb;
+              mask &= ~hb;
+              if (live == 0u) return occluded;
+              act = pk_mask(mask);
+              continue;
+            }
+            pki better = ok & ((t < best_t) | ((t == best_t) & ((pku)(ref) < best_ref)));
+            best_t = select(best_t, t, better);
+            best_u = select(best_u, u, better);
+            best_v = select(best_v, v, better);
+            best_ref = select(best_ref, (pku)(ref), BVH_PK_CAT(as_uint, BVH_PACKET)(better));
+            continue;
+          }
+#endif
+#ifdef BVH_HAS_QUADRICS
+          if (kind >= PRIM_SPHERE && kind <= PRIM_CYLINDER) {
+            __global const Quadric* q = &g->quadrics[PRIM_INDEX(ref)];
+#pragma unroll
+            for (int l = 0; l < BVH_PACKET; ++l) {
+              if (!((mask >> l) & 1u)) continue;
+              float t, u, v;
+              float3 o = (float3)(r->ox[l], r->oy[l], r->oz[l]);
+              float3 d = (float3)(r->dx[l], r->dy[l], r->dz[l]);
+              if (!quadric_intersect_range(q, kind, o, d, r->tmin[l], tc[l], &t, &u, &v)) continue;
+              if (any_hit) {
+                occluded |= 1u << l;
+                live &= ~(1u << l);
+                mask &= ~(1u << l);
+                continue;
+              }
+              if (bvh_better(t, ref, best_t[l], best_ref[l])) {
+                best_t[l] = t;
+                best_ref[l] = ref;
+                best_u[l] = u;
+                best_v[l] = v;
+              }
+            }
+            if (any_hit) {
+              if (live == 0u) return occluded;
+              act = pk_mask(mask);
+            }
+          }
+#endif
+        }
+        if (!any_hit) {
+          pki found = best_ref != (pku)(0xFFFFFFFFu);
+          pkf cull = pk_min(tlimit, nextafter(best_t * 1.000002f, (pkf)(INFINITY)));
+          tc = select(tc, cull, found);
+        }
+      }
+    }
+    // Pop the nearest pending node that some ray can still use.
+    while (true) {
+      if (sp == 0) {
+        if (!any_hit) {
+          *hit_t = best_t;
+          *hit_ref = best_ref;
+          *hit_u = best_u;
+          *hit_v = best_v;
+        }
+        return occluded;
+      }
+      --sp;
+      uint packed = as_uint(stack_t[sp]);
+      mask = packed & live & 0xFFFFu;
+      if (mask == 0u) continue;
+      if (any_hit) break;
+      if (as_float(packed & 0xFFFF0000u) < pk_hmax(select((pkf)(-INFINITY), tc, pk_mask(mask)))) break;
+    }
+    node = stack_node[sp];
+  }
 }
 
 // World-space surface point and unit geometric normal of a hit found with

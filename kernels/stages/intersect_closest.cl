@@ -1,19 +1,62 @@
 // Consumes: the ray queue of this depth (A on even depths, B on odd).
 // Produces: hit[path] = (t, prim, u, v), t < 0 for a miss.
+//
+// Depth 0 (camera rays, coherent: consecutive queue entries are neighbouring
+// samples) uses packet traversal, work-item j tracing entries
+// [BVH_PACKET j, BVH_PACKET (j + 1)); the hits are bit for bit those of
+// single-ray traversal (kernels/common/bvh.cl). Deeper rays are incoherent
+// and go one per work-item. Without packets (TOF_NO_PACKETS, or alpha
+// cut-outs, which the packet traversal does not test) every depth is single.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 
+#if !defined(TOF_NO_PACKETS) && !defined(TOF_HAS_ALPHA)
+#define TOF_CLOSEST_PACKETS 1
+#endif
+
 __kernel void intersect_closest(STAGE_PARAMS) {
   uint depth = counters[Q_DEPTH];
   uint n = counters[(depth & 1u) ? Q_RAYS_B : Q_RAYS_A];
+  __global const uint* queue = (depth & 1u) ? queue_b : queue_a;
+  SCENE_GEOM_INIT(g);
+  uint stack_node[BVH_STACK_SIZE];  // one stack for either traversal
+  float stack_t[BVH_STACK_SIZE];
+#ifdef TOF_CLOSEST_PACKETS
+  if (depth == 0u) {
+    uint j0 = get_global_id(0) * BVH_PACKET;
+    if (j0 >= n) return;
+    BvhPacket r;
+    r.tmin = (pkf)(0.0f);
+    r.tmax = (pkf)(INFINITY);
+    uint valid = 0u;
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      bool in = j0 + l < n;
+      uint i = queue[in ? j0 + l : j0];
+      valid |= (in ? 1u : 0u) << l;
+      float4 o = ray_o[i], d = ray_d[i];
+      r.ox[l] = o.x; r.oy[l] = o.y; r.oz[l] = o.z;
+      r.dx[l] = d.x; r.dy[l] = d.y; r.dz[l] = d.z;
+    }
+    pkf t, u, v;
+    pku ref;
+    bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      if (!((valid >> l) & 1u)) continue;
+      hit[queue[j0 + l]] = ref[l] != 0xFFFFFFFFu ? (float4)(t[l], as_float(ref[l]), u[l], v[l])
+                                          : (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
+    }
+    return;
+  }
+#endif
   uint j = get_global_id(0);
   if (j >= n) return;
-  uint i = ((depth & 1u) ? queue_b : queue_a)[j];
-  SCENE_GEOM_INIT(g);
+  uint i = queue[j];
   float4 o = ray_o[i], d = ray_d[i];
   Hit h;
-  if (bvh_intersect_closest(&g, o.xyz, d.xyz, 0.0f, INFINITY, &h))
+  if (bvh_traverse_stack(&g, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t))
     hit[i] = (float4)(h.t, as_float(h.prim), h.u, h.v);
   else
     hit[i] = (float4)(-1.0f, 0.0f, 0.0f, 0.0f);

@@ -1,26 +1,76 @@
 // Consumes: the shadow queue (count in counters[Q_SHADOW]).
 // Produces: one record per unoccluded light sample, in the path's slot
 // 2 * depth + 1, and its bands added to the path's radiance.
+//
+// Depth 0 (shadow rays from the camera rays' hits, coherent) uses packet
+// any-hit traversal, BVH_PACKET queue entries per work-item; deeper shadow
+// rays go one per work-item (TOF_SHADOW_PACKETS_ALL_DEPTHS: packets at every
+// depth). Without packets (TOF_NO_PACKETS, or alpha cut-outs) every depth
+// is single. Either way the same rays are found occluded.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 
+#if !defined(TOF_NO_PACKETS) && !defined(TOF_HAS_ALPHA)
+#define TOF_SHADOW_PACKETS 1
+#endif
+
+// The record and radiance of the unoccluded light sample of path i.
+#define SHADOW_RECORD(i, len)                                   \
+  do {                                                          \
+    float sum_ = 0.0f;                                          \
+    for (int b_ = 0; b_ < TOF_NBANDS; ++b_) {                   \
+      float c_ = BAND(shadow_l, b_, (i));                       \
+      BAND(radiance, b_, (i)) += c_;                            \
+      sum_ += c_;                                               \
+    }                                                           \
+    uint slot_ = (i) * P->records_per_path + 2u * depth + 1u;   \
+    rec_len[slot_] = (len);                                     \
+    rec_val[slot_] = sum_ * (1.0f / TOF_NBANDS);                \
+  } while (0)
+
 __kernel void intersect_shadow(STAGE_PARAMS) {
   uint n = counters[Q_SHADOW];
+  uint depth = counters[Q_DEPTH];
+  SCENE_GEOM_INIT(g);
+  uint stack_node[BVH_STACK_SIZE];  // one stack for either traversal
+  float stack_t[BVH_STACK_SIZE];
+#ifdef TOF_SHADOW_PACKETS
+#ifndef TOF_SHADOW_PACKETS_ALL_DEPTHS
+  if (depth == 0u)
+#endif
+  {
+    uint j0 = get_global_id(0) * BVH_PACKET;
+    if (j0 >= n) return;
+    BvhPacket r;
+    r.tmin = (pkf)(0.0f);
+    uint valid = 0u;
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      bool in = j0 + l < n;
+      uint i = shadow_queue[in ? j0 + l : j0];
+      valid |= (in ? 1u : 0u) << l;
+      float4 o = shadow_o[i], d = shadow_d[i];
+      r.ox[l] = o.x; r.oy[l] = o.y; r.oz[l] = o.z;
+      r.dx[l] = d.x; r.dy[l] = d.y; r.dz[l] = d.z; r.tmax[l] = d.w;
+    }
+    pkf t, u, v;
+    pku ref;
+    uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      if (!((valid >> l) & 1u) || ((occ >> l) & 1u)) continue;
+      uint i = shadow_queue[j0 + l];
+      SHADOW_RECORD(i, shadow_o[i].w);
+    }
+    return;
+  }
+#endif
   uint j = get_global_id(0);
   if (j >= n) return;
   uint i = shadow_queue[j];
-  uint depth = counters[Q_DEPTH];
-  SCENE_GEOM_INIT(g);
   float4 so = shadow_o[i], sd = shadow_d[i];
-  if (bvh_occluded(&g, so.xyz, sd.xyz, 0.0f, sd.w)) return;
-  float sum = 0.0f;
-  for (int b = 0; b < TOF_NBANDS; ++b) {
-    float c = BAND(shadow_l, b, i);
-    BAND(radiance, b, i) += c;
-    sum += c;
-  }
-  uint slot = i * P->records_per_path + 2u * depth + 1u;
-  rec_len[slot] = so.w;
-  rec_val[slot] = sum * (1.0f / TOF_NBANDS);
+  Hit unused;
+  if (bvh_traverse_stack(&g, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t)) return;
+  SHADOW_RECORD(i, so.w);
 }

@@ -43,6 +43,55 @@ __kernel void intersect_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
   out[i] = h;
 }
 
+// Packets (bvh_traverse_packet): work-item j traces rays
+// [BVH_PACKET j, BVH_PACKET (j + 1)) of the buffer, with the same inputs and
+// outputs as intersect_probe.
+__kernel void intersect_probe_packet(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+                                     __global const float4 *ray_d, uint mode, __global Hit *out,
+                                     uint count) {
+  uint j0 = get_global_id(0) * BVH_PACKET;
+  if (j0 >= count) return;
+  PROBE_SCENE_INIT;
+  BvhPacket r;
+  uint valid = 0u;
+  #pragma unroll
+  for (int l = 0; l < BVH_PACKET; ++l) {
+    uint i = j0 + l < count ? j0 + l : j0;
+    if (j0 + l < count) valid |= 1u << l;
+    float4 o = ray_o[i], d = ray_d[i];
+    r.ox[l] = o.x; r.oy[l] = o.y; r.oz[l] = o.z; r.tmin[l] = o.w;
+    r.dx[l] = d.x; r.dy[l] = d.y; r.dz[l] = d.z; r.tmax[l] = d.w;
+  }
+  pkf t, u, v;
+  pku ref;
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  if (mode == 0) {
+    bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      if (!((valid >> l) & 1u)) continue;
+      Hit h;
+      h.t = ref[l] == PROBE_NO_HIT ? INFINITY : t[l];
+      h.prim = ref[l];
+      h.u = ref[l] == PROBE_NO_HIT ? 0.0f : u[l];
+      h.v = ref[l] == PROBE_NO_HIT ? 0.0f : v[l];
+      out[j0 + l] = h;
+    }
+  } else {
+    uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
+    #pragma unroll
+    for (int l = 0; l < BVH_PACKET; ++l) {
+      if (!((valid >> l) & 1u)) continue;
+      Hit h;
+      h.t = INFINITY;
+      h.prim = (occ >> l) & 1u;
+      h.u = h.v = 0.0f;
+      out[j0 + l] = h;
+    }
+  }
+}
+
 // Consumes: primary rays (as above) and a direction w per ray.
 // Produces: the primary hit, the hit of the ray spawned from it along w with
 // origin offset_ray_origin(p, n_g, w) and tmin = 0, and that origin.

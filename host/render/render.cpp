@@ -68,6 +68,8 @@ void rowmajor34(const glm::dmat4& m, float* out) {
     for (int c = 0; c < 4; ++c) out[r * 4 + c] = static_cast<float>(m[c][r]);
 }
 
+constexpr std::size_t kPacket = 16;  // BVH_PACKET in kernels/common/bvh.cl
+
 struct FilterParamsHost {
   tof_uint type;
   float xwidth, ywidth;
@@ -343,9 +345,12 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       std::size_t n = tp * sb;
       ctx.launch(stages[0], n, opts.local_size, "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
-        ctx.launch(stages[1], n, opts.local_size, "intersect_closest");
+        // Depth 0 traces packets of kPacket queue entries per work-item
+        // (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
+        const std::size_t per = d == 0 && !scene.features.alpha ? kPacket : 1;
+        ctx.launch(stages[1], (n + per - 1) / per, opts.local_size, "intersect_closest");
         ctx.launch(stages[2], n, opts.local_size, "shade");
-        ctx.launch(stages[3], n, opts.local_size, "intersect_shadow");
+        ctx.launch(stages[3], (n + per - 1) / per, opts.local_size, "intersect_shadow");
         ctx.launch(stages[4], 1, 0, "advance");
       }
       if (reduce) ctx.launch(reduce, tp, 0, "reduce");

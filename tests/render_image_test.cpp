@@ -648,3 +648,32 @@ TEST_CASE("image film: pbrt-v3 scale and maxsampleluminance") {
     }
   }
 }
+
+// --nbands 256 puts several KiB of private arrays in each work-item; PoCL's
+// own choice of work-group size (up to 4096 items on one thread's 8 MiB
+// stack) crashed on the Cornell box with it (as --local-size 4096 still
+// does). The renderer bounds each stage's group by its private memory, so
+// the largest band count renders; its band-mean radiance differs from 16
+// bands' only by the spectral discretization (bench/bands_bench.py: well
+// under 1 % at 16 bands), so the image means agree to 1 %.
+TEST_CASE("the largest --nbands renders: work-groups are sized by private memory") {
+  std::string scene = cornell_scene(24, "\"random\" \"integer pixelsamples\" [16]");
+  auto a = render("bands16", scene, "--seed 5");
+  auto b = render("bands256", scene, "--seed 5 --nbands 256");
+  double sa = 0, sb = 0;
+  for (float v : channel(a, "L")) sa += v;
+  for (float v : channel(b, "L")) sb += v;
+  MESSAGE("Cornell mean L: 16 bands " << sa << ", 256 bands " << sb);
+  CHECK(sb == doctest::Approx(sa).epsilon(0.01));
+}
+
+TEST_CASE("an explicit --local-size too large for a CPU thread's stack is refused, not a crash") {
+  fs::path sp = temp_dir() / "ls_refuse.pbrt", out = temp_dir() / "ls_refuse.exr";
+  write_text(sp, cornell_scene(24, "\"random\" \"integer pixelsamples\" [16]"));
+  std::string log;
+  int rc = run_tof("--quiet --nbands 256 --local-size 4096 --outfile \"" + out.string() + "\" \"" + sp.string() + "\"", &log);
+  INFO(log);
+  CHECK(rc == 1);
+  CHECK(log.find("--local-size 4096: about") != std::string::npos);
+  CHECK(!fs::exists(out));
+}

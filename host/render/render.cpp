@@ -229,6 +229,35 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), stage_names[s]);
     }
   }
+  // Work-group sizes on CPUs. PoCL runs a work-group's items on one thread
+  // whose stack (8 MiB) holds every item's private arrays; left to choose it
+  // takes groups of up to 4096, and with many bands (--nbands 224 on the
+  // Cornell box) that overflowed the stack and crashed. PoCL reports a
+  // placeholder for CL_KERNEL_PRIVATE_MEM_SIZE (1024 bytes for every kernel),
+  // so it is estimated: 1 KiB plus 12 bytes a band (28 with textures),
+  // fitted above the measured limit (4096 items crash from 224 bands and run
+  // at 192, where the estimate already says 13 MiB).
+  // The default is 64 items: measured as fast as 256 and 1024 on the Cornell
+  // box (3.24-3.30 s against 3.21-3.33 s, 16 spp), far from the limit. An
+  // explicit --local-size that cannot fit is refused before anything runs.
+  // GPUs keep the driver's choice.
+  std::size_t local[5];
+  const std::size_t priv_est = 1024 + std::size_t(scene.features.textures ? 28 : 12) * std::size_t(nb);  // bytes
+  for (int s = 0; s < 5; ++s) {
+    local[s] = opts.local_size;
+    if (dev.is_gpu) continue;
+    if (opts.local_size != 0) {
+      if (priv_est * opts.local_size > (std::size_t(8) << 20))
+        throw std::runtime_error(fmt::format(
+            "--local-size {}: about {} bytes of private memory per work-item make {:.1f} MiB per work-group, more than "
+            "a CPU thread's 8 MiB stack holds; use {} or less",
+            opts.local_size, priv_est, priv_est * opts.local_size / 1048576.0, (std::size_t(8) << 20) / priv_est));
+      continue;
+    }
+    std::size_t l = 64;
+    while (l > 1 && priv_est * l > (std::size_t(4) << 20)) l /= 2;
+    local[s] = l;
+  }
 
   // Film accumulators on the device.
   cl::Buffer b_acc, b_outside, b_freq, b_phase, b_filter, b_bandxyz;
@@ -343,14 +372,14 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       rp.path_capacity = static_cast<tof_uint>(tp * sb);
       ctx.write(b_params, &rp, sizeof(rp));
       std::size_t n = tp * sb;
-      ctx.launch(stages[0], n, opts.local_size, "generate");
+      ctx.launch(stages[0], n, local[0], "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
         // Depth 0 traces packets of kPacket queue entries per work-item
         // (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
         const std::size_t per = d == 0 && !scene.features.alpha ? kPacket : 1;
-        ctx.launch(stages[1], (n + per - 1) / per, opts.local_size, "intersect_closest");
-        ctx.launch(stages[2], n, opts.local_size, "shade");
-        ctx.launch(stages[3], (n + per - 1) / per, opts.local_size, "intersect_shadow");
+        ctx.launch(stages[1], (n + per - 1) / per, local[1], "intersect_closest");
+        ctx.launch(stages[2], n, local[2], "shade");
+        ctx.launch(stages[3], (n + per - 1) / per, local[3], "intersect_shadow");
         ctx.launch(stages[4], 1, 0, "advance");
       }
       if (reduce) ctx.launch(reduce, tp, 0, "reduce");

@@ -374,9 +374,9 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       std::size_t n = tp * sb;
       ctx.launch(stages[0], n, local[0], "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
-        // Depth 0 traces packets of kPacket queue entries per work-item
-        // (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
-        const std::size_t per = d == 0 && !scene.features.alpha ? kPacket : 1;
+        // The intersect stages trace packets of kPacket queue entries per
+        // work-item (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
+        const std::size_t per = !scene.features.alpha ? kPacket : 1;
         ctx.launch(stages[1], (n + per - 1) / per, local[1], "intersect_closest");
         ctx.launch(stages[2], n, local[2], "shade");
         ctx.launch(stages[3], (n + per - 1) / per, local[3], "intersect_shadow");

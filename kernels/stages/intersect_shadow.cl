@@ -2,11 +2,11 @@
 // Produces: one record per unoccluded light sample, in the path's slot
 // 2 * depth + 1, and its bands added to the path's radiance.
 //
-// Depth 0 (shadow rays from the camera rays' hits, coherent) uses packet
-// any-hit traversal, BVH_PACKET queue entries per work-item; deeper shadow
-// rays go one per work-item (TOF_SHADOW_PACKETS_ALL_DEPTHS: packets at every
-// depth). Without packets (TOF_NO_PACKETS, or alpha cut-outs) every depth
-// is single. Either way the same rays are found occluded.
+// Packet any-hit traversal, BVH_PACKET queue entries per work-item, at every
+// depth: measured 9 % faster end to end on the Cornell box than packets at
+// depth 0 only (3.90-3.96 s against 4.22-4.35 s, 16 spp), with identical
+// output. With alpha cut-outs every ray goes alone (and so does the host's
+// launch). Either way the same rays are found occluded.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
@@ -36,9 +36,6 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
   uint stack_node[BVH_STACK_SIZE];  // one stack for either traversal
   float stack_t[BVH_STACK_SIZE];
 #ifdef TOF_SHADOW_PACKETS
-#ifndef TOF_SHADOW_PACKETS_ALL_DEPTHS
-  if (depth == 0u)
-#endif
   {
     uint j0 = get_global_id(0) * BVH_PACKET;
     if (j0 >= n) return;

@@ -65,7 +65,9 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
               fs.integrator.lambda_max_nm, fs.features.nbands);
   const int nv = fs.integrator.max_depth;
-  if (fs.integrator.kind == tof::IntegratorKind::Path)
+  if (fs.integrator.bidirectional)
+    std::printf("light       bidirectional: paths of up to %d surface vertices besides the light\n", nv);
+  else if (fs.integrator.kind == tof::IntegratorKind::Path)
     std::printf("light       sampled at up to %d path vertices\n", nv);
   else if (fs.integrator.light_after_specular)
     std::printf("light       sampled at the first hit and along specular chains, up to %d vertices\n", nv);

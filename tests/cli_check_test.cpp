@@ -74,18 +74,19 @@ TEST_CASE("check: the shipped corner scene checks and names its output") {
   CHECK(has(r.out, "materials   1 [matte]"));
 }
 
-TEST_CASE("cli: tofbipath checks but refuses to render, never substituting another integrator") {
+TEST_CASE("cli: tofbipath checks and renders (bidirectional), never substituting another integrator") {
   fs::path dir = fs::temp_directory_path() / "tof_cli_bipath";
   fs::create_directories(dir);
   std::ofstream(dir / "s.pbrt") << "Film \"histogram\" \"string filename\" [\"" << (dir / "o.txt").string()
                                 << "\"]\nSurfaceIntegrator \"tofbipath\"\nWorldBegin\nWorldEnd\n";
   auto c = run("--check " + (dir / "s.pbrt").string());
   CHECK(c.code == 0);
-  CHECK(has(c.out, "tofbipath is not available yet"));
+  CHECK_FALSE(has(c.out, "not available"));
+  CHECK(has(c.out, "light       bidirectional: paths of up to 5 surface vertices"));
   auto r = run("--quiet " + (dir / "s.pbrt").string());
-  CHECK(r.code == 2);
-  CHECK(has(r.out, "s.pbrt:2:1: error: integrator \"tofbipath\": tofbipath is not available yet"));
-  CHECK_FALSE(fs::exists(dir / "o.txt"));
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(fs::exists(dir / "o.txt"));
   fs::remove_all(dir);
 }
 

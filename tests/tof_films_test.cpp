@@ -534,16 +534,15 @@ TEST_CASE("an unwritable output fails before rendering: non-zero exit, nothing w
   CHECK(fs::is_empty(dir.path / "taken"));
 }
 
-TEST_CASE("tofbipath is refused with its message; subrange pixels must pair up and lie in the image") {
+TEST_CASE("tofbipath renders (tests/bdpt_test.cpp checks it); subrange pixels must pair up and lie in the image") {
   TempDir dir("cli");
   auto film = "Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]";
   std::string bip = dir.write("b.pbrt", corner_scene(film, "Sampler \"random\" \"integer pixelsamples\" [1]",
                                                      "SurfaceIntegrator \"tofbipath\"", 4));
-  auto r = run_tof("--quiet --outfile " + dir.file("o.txt") + " " + bip);
+  auto r = run_tof("--quiet --outfile " + dir.file("b.txt") + " " + bip);
   INFO(r.out);
-  CHECK(r.code != 0);
-  CHECK(has(r.out, "tofbipath is not available yet"));
-  CHECK(!fs::exists(dir.file("o.txt")));
+  CHECK(r.code == 0);
+  CHECK(fs::exists(dir.file("b.txt")));
 
   std::string uneq = dir.write("u.pbrt", corner_scene(film, "Sampler \"subrange\" \"integer xcoordinates\" [1 2] "
                                                             "\"integer ycoordinates\" [1]", "SurfaceIntegrator \"tofpath\"", 4));

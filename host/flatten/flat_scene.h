@@ -64,6 +64,7 @@ struct IntegratorSettings {
   bool tof = false;  // one of the time-of-flight integrators
   int max_depth = 5;  // vertices at which light is sampled (from maxdepth, per syntax)
   bool light_after_specular = false;  // directlighting: light sampled along specular chains too
+  bool bidirectional = false;  // tofbipath: bidirectional path tracing (host/render/bdpt.cpp)
   double lambda_min_nm = 400.0, lambda_max_nm = 1000.0;
   int rr_start_depth = 3;
   std::string unavailable;  // set: the integrator is recognised but cannot render (message)

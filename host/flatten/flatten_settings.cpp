@@ -175,6 +175,8 @@ void sampler(Context& c) {
 //
 // maxdepth, as each syntax's integrator means it (light-sampling vertices):
 //   tofpath, tofdirect: maxdepth vertices (tofdirect samples only the first)
+//   tofbipath: paths of up to maxdepth surface vertices besides the light
+//   point, as tofpath's
 //   v2 SurfaceIntegrator "path": maxdepth + 1 (pbrt-v2 breaks after bounce == maxDepth)
 //   v3 Integrator "path": maxdepth (pbrt-v3 breaks at bounces >= maxDepth)
 //   directlighting, whitted (both): the first hit and the hits of specular
@@ -192,12 +194,10 @@ void integrator(Context& c) {
     it.kind = IntegratorKind::Direct;
     it.tof = true;
   } else if (type == "tofbipath" || type == "bdpttof") {
-    // Accepted by --check; rendering refuses it (never a silent substitute).
+    // Bidirectional path tracing with ToF records (host/render/bdpt.cpp).
     it.kind = IntegratorKind::Path;
     it.tof = true;
-    it.unavailable = fmt::format("integrator \"{}\": tofbipath is not available yet; use \"tofpath\"", type);
-    it.unavailable_loc = e.loc;
-    c.out.warnings.push_back(fmt::format("{}: warning: integrator \"{}\": tofbipath is not available yet: the scene checks but cannot be rendered", e.loc.str(), type));
+    it.bidirectional = true;
   } else if (type == "path") {
     it.kind = IntegratorKind::Path;
   } else if (type == "directlighting" || type == "whitted") {

@@ -7,6 +7,7 @@
 // device and every stage is launched at capacity and returns past the count.
 // A finished tile is streamed to the output file, so peak memory stays bounded.
 #include "render/render.h"
+#include "render/bdpt.h"
 
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
@@ -113,6 +114,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
 
   // Check what can be checked before any work starts.
   if (!scene.integrator.unavailable.empty()) throw SceneError(scene.integrator.unavailable_loc, scene.integrator.unavailable);
+  if (scene.integrator.bidirectional) return render_bdpt(scene, opts);  // tofbipath: host/render/bdpt.cpp
   std::string why;
   if (!can_write_file(film.filename, &why))
     throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",

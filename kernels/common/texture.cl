@@ -11,11 +11,15 @@
 // pbrt's fallback du = dv = 0.01.
 #ifndef TOF_TEXTURE_CL
 #define TOF_TEXTURE_CL
+// The body compiles only with TOF_HAS_TEXTURES, so a file may include this
+// one unconditionally (the host's include expansion takes each file once,
+// whatever the #if around the #include).
 #include "shared/texture_types.h"
 #include "common/interaction.cl"
 #include "common/material.cl"
 #include "common/rng.cl"
 #include "common/texture_eval.cl"
+#ifdef TOF_HAS_TEXTURES
 
 // --- surface parameterisation -------------------------------------------------
 
@@ -196,3 +200,4 @@ inline void tex_apply(ShadeMaterial* sm, __global const MatTex* mt, __global con
   }
 }
 #endif
+#endif  // TOF_HAS_TEXTURES

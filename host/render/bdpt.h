@@ -1,0 +1,21 @@
+// tofbipath: bidirectional path tracing with time-of-flight records
+// (kernels/bdpt/). render_scene() hands such scenes to render_bdpt().
+#pragma once
+
+#include "render/render.h"
+
+namespace tof {
+
+// Records per path of tofbipath at maxdepth D: one slot per strategy (s, t),
+// t = 1..D+1 camera vertices, s = 0..D+1-t light vertices.
+inline std::uint32_t bdpt_records_per_path(int max_depth) {
+  std::uint32_t d = static_cast<std::uint32_t>(max_depth);
+  return (d + 1u) * (d + 2u) / 2u;
+}
+
+// Bytes of device state per path (vertices, throughputs, records).
+std::size_t bdpt_bytes_per_path(int max_depth, int nbands);
+
+RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts);
+
+}  // namespace tof

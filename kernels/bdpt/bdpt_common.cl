@@ -1,0 +1,432 @@
+// Bidirectional path tracing with time-of-flight records (tofbipath /
+// bdpttof): what the three kernels of kernels/bdpt/ share. The host loop is
+// host/render/bdpt.cpp; a batch runs
+//   bdpt_camera (camera subpaths, and the s = 0 records: emitters they hit)
+//   bdpt_light  (light subpaths)
+//   bdpt_connect (s = 1: a light sampled from each camera vertex; s >= 2: a
+//                 camera vertex joined to a light-subpath vertex)
+//   -> <film>_accumulate (kernels/reduce/film_accumulate.cl, unchanged)
+// one work-item per path in each, no queues.
+//
+// Notation (pbrt-v3's BDPT with one difference): t counts the camera
+// subpath's surface vertices x_1..x_t (the camera itself is x_0), s the light
+// subpath's vertices y_0..y_{s-1} (y_0 on the light). A path of k surface
+// vertices besides the light point is made by every (s, t) with
+// s + t = k + 1, t >= 1, and k <= maxdepth (tofpath's meaning of maxdepth).
+// The t = 0 strategies (light vertices joined to the lens) would splat into
+// other pixels and are left out; the MIS weights (balance heuristic, pbrt's
+// MISWeight recipe) run over the remaining strategies, so the estimate stays
+// unbiased. Each (s, t) has its own record slot (bdpt_slot), so every
+// connection keeps its own path length.
+//
+// Distant and infinite lights have no light subpaths (a light subpath that
+// picks one is empty): they are reached by s = 1 from non-specular vertices
+// and by escaped rays after the camera or a specular vertex (s = 0), each
+// with weight 1, as tofpath does; these two sets of paths are disjoint.
+#ifndef TOF_BDPT_COMMON_CL
+#define TOF_BDPT_COMMON_CL
+#include "common/args.cl"
+#include "common/camera.cl"
+#include "common/bvh.cl"
+#include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
+#include "common/texture_eval.cl"
+#include "common/interaction.cl"
+#include "common/light.cl"
+#include "common/material.cl"
+#include "common/ray_offset.cl"
+#include "common/texture.cl"  // compiled in by TOF_HAS_TEXTURES
+#include "shared/bdpt_types.h"
+
+#define BDPT_PARAMS                                                                         \
+  __constant RenderParams *P, __global const float4 *nodes, __global const uint *prims,    \
+      __global const float4 *positions, __global const float4 *normals,                    \
+      __global const float2 *uvs, __global const TriIndex *tris,                           \
+      __global const Quadric *quadrics, __global const SurfaceInfo *surfaces,              \
+      __global const Material *materials, __global const float *spectra,                   \
+      __global const Light *lights, __global const float *light_cdf,                       \
+      __global const float *light_data, __global const TexNode *tex_nodes,                 \
+      __global const float *tex_data, __global const MatTex *mat_tex,                      \
+      __global const uint *pixel_list, __global const uint *prim_light, uint quad_light_base, \
+      __global volatile uint *counters, __global BdptVertex *cam_v, __global float *cam_beta, \
+      __global uint *cam_n, __global BdptVertex *light_v, __global float *light_beta,      \
+      __global uint *light_n, __global float *rec_len, __global float *rec_val,            \
+      __global float *radiance, __global float2 *film_pos, __global float *first_len
+
+// Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
+inline uint bdpt_slot(uint D, uint t, uint s) {
+  return (t - 1u) * (D + 2u) - (t * (t - 1u)) / 2u + s;
+}
+
+inline float bdpt_remap0(float f) { return f != 0.0f ? f : 1.0f; }
+
+// A solid-angle density at `from` turned into an area density at `to`.
+inline float bdpt_to_area(float pdf_dir, float3 from, float3 to, float3 n_to, bool on_surface) {
+  float3 w = to - from;
+  float d2 = dot(w, w);
+  if (!(d2 > 0.0f)) return 0.0f;
+  if (on_surface) pdf_dir *= fabs(dot(n_to, w)) / sqrt(d2);
+  return pdf_dir / d2;
+}
+
+inline float bdpt_light_pselect(__global const float* light_cdf, uint li) {
+  return light_cdf[li] - (li > 0u ? light_cdf[li - 1u] : 0.0f);
+}
+
+inline uint bdpt_pick_light(__global const float* light_cdf, uint n, float u) {
+  uint lo = 0, hi = n - 1u;
+  while (lo < hi) {  // first cdf entry > u, as light_sample picks
+    uint mid = (lo + hi) / 2u;
+    if (light_cdf[mid] > u) hi = mid; else lo = mid + 1u;
+  }
+  return lo;
+}
+
+inline bool bdpt_delta_light(uint type) {
+  return type == LIGHT_POINT || type == LIGHT_SPOT || type == LIGHT_GONIOMETRIC || type == LIGHT_PROJECTION;
+}
+
+// Directional density (solid angle) of a light emitting along unit w; for
+// area lights cos_l is the cosine between w and the light's normal.
+inline float bdpt_light_pdf_dir(__global const Light* L, float3 w, float cos_l) {
+  if (L->type == LIGHT_AREA) {
+    if (L->flags & LIGHT_TWOSIDED) return 0.5f * fabs(cos_l) * TOF_INV_PI;
+    return cos_l > 0.0f ? cos_l * TOF_INV_PI : 0.0f;
+  }
+  if (L->type == LIGHT_SPOT) {
+    float3 sd = (float3)(L->dir[0], L->dir[1], L->dir[2]);
+    if (dot(w, sd) < L->cos_total) return 0.0f;
+    return 1.0f / (2.0f * TOF_PI * (1.0f - L->cos_total));
+  }
+  return 0.25f * TOF_INV_PI;
+}
+
+// World-space area density of the uniform point sampling of an area light
+// at a point with unit geometric normal n (quadrics: the object-space
+// density scaled by |M^-T n_object|, which is 1 / |M^T n|).
+inline float bdpt_area_pdf_pos(__global const Light* L, __global const Quadric* quadrics, float3 n) {
+  if (PRIM_KIND(L->prim) == PRIM_TRIANGLE) return 1.0f / L->area;
+  __global const float* m = quadrics[PRIM_INDEX(L->prim)].object_to_world;
+  float3 mt = (float3)(m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
+                       m[2] * n.x + m[6] * n.y + m[10] * n.z);
+  return length(mt) / L->area;
+}
+
+// A uniform point on an area light (as light_sample draws it), its oriented
+// unit normal and the world-space area density.
+inline void bdpt_area_point(__global const Light* L, __global const float4* positions,
+                            __global const TriIndex* tris, __global const Quadric* quadrics,
+                            __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
+                            float3* ln_out, float* pdf_pos) {
+  uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
+  float3 lp, ln;
+  float area_scale = 1.0f;
+  uint surface;
+  if (kind == PRIM_TRIANGLE) {
+    TriIndex t = tris[idx];
+    float3 p0 = positions[t.v[0]].xyz, p1 = positions[t.v[1]].xyz, p2 = positions[t.v[2]].xyz;
+    float su = sqrt(u.x);
+    float b0 = 1.0f - su, b1 = u.y * su;
+    lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
+    ln = normalize(cross(p1 - p0, p2 - p0));
+    surface = t.surface;
+  } else {
+    __global const Quadric* q = &quadrics[idx];
+    float3 po, no;
+    float phi = u.y * q->phimax;
+    if (kind == PRIM_SPHERE) {
+      float z = q->zmax - u.x * (q->zmax - q->zmin);
+      float rr = sqrt(fmax(0.0f, q->radius * q->radius - z * z));
+      po = (float3)(rr * cos(phi), rr * sin(phi), z);
+      no = po / q->radius;
+    } else if (kind == PRIM_CYLINDER) {
+      float z = q->zmin + u.x * (q->zmax - q->zmin);
+      no = (float3)(cos(phi), sin(phi), 0.0f);
+      po = (float3)(q->radius * no.x, q->radius * no.y, z);
+    } else if (q->inner_radius <= 0.0f && q->phimax >= 2.0f * TOF_PI) {
+      float2 dd = concentric_disk(u) * q->radius;
+      po = (float3)(dd.x, dd.y, q->zmin);
+      no = (float3)(0.0f, 0.0f, 1.0f);
+    } else {
+      float ri = q->inner_radius;
+      float rr = sqrt(ri * ri + u.x * (q->radius * q->radius - ri * ri));
+      po = (float3)(rr * cos(phi), rr * sin(phi), q->zmin);
+      no = (float3)(0.0f, 0.0f, 1.0f);
+    }
+    __global const float* m = q->object_to_world;
+    lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
+                  m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
+                  m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
+    __global const float* w = q->world_to_object;
+    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
+                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
+    area_scale = length(ln);
+    ln /= area_scale;
+    surface = q->surface;
+  }
+  if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
+  *lp_out = lp;
+  *ln_out = ln;
+  *pdf_pos = 1.0f / (L->area * area_scale);
+}
+
+// pdf of sampling wi at a vertex given wo (the non-specular lobes' mixture).
+inline float bdpt_bsdf_pdf(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw,
+                           float3 n, float3 wo, float3 wi) {
+  float f[TOF_NBANDS];
+  return bsdf_eval(m, spectra, lw, n, wo, wi, f);
+}
+
+// pbrt's correction of shading normals for light (importance) transport.
+inline float bdpt_shading_correction(float3 ns, float3 ng, float3 wo, float3 wi) {
+  float den = fabs(dot(wo, ng)) * fabs(dot(wi, ns));
+  if (!(den > 0.0f)) return 0.0f;
+  return fabs(dot(wo, ns)) * fabs(dot(wi, ng)) / den;
+}
+
+// The balance-heuristic weight of strategy (s, t) (pbrt-v3 MISWeight): the
+// connection's endpoint densities are passed in (pt = x_t, ptm = x_{t-1},
+// qs = y_{s-1}, qsm = y_{s-2}); s = 1 passes the sampled light vertex's
+// forward density and kind. The camera loop stops at x_2: the strategies
+// that join x_1's light path to the lens are not used.
+inline float bdpt_mis(__global const BdptVertex* cv, __global const BdptVertex* lv, int s, int t,
+                      float pt_rev, float ptm_rev, float qs_rev, float qsm_rev, float sampled_fwd,
+                      bool sampled_delta_light) {
+  float sum = 0.0f, ri = 1.0f;
+  for (int j = t; j >= 2; --j) {
+    float rev = j == t ? pt_rev : (j == t - 1 ? ptm_rev : cv[j - 1].ns.w);
+    ri *= bdpt_remap0(rev) / bdpt_remap0(cv[j - 1].ng.w);
+    bool dj = j != t && (cv[j - 1].flags & BDPT_DELTA) != 0u;
+    bool djm = (cv[j - 2].flags & BDPT_DELTA) != 0u;
+    if (!dj && !djm) sum += ri;
+  }
+  ri = 1.0f;
+  for (int k = s - 1; k >= 0; --k) {
+    float rev = k == s - 1 ? qs_rev : (k == s - 2 ? qsm_rev : lv[k].ns.w);
+    float fwd = s == 1 ? sampled_fwd : lv[k].ng.w;
+    ri *= bdpt_remap0(rev) / bdpt_remap0(fwd);
+    bool dk = k != s - 1 && (lv[k].flags & BDPT_DELTA) != 0u;
+    bool dl = k > 0 ? (lv[k - 1].flags & BDPT_DELTA) != 0u
+                    : (s == 1 ? sampled_delta_light : (lv[0].flags & BDPT_DELTA_LIGHT) != 0u);
+    if (!dk && !dl) sum += ri;
+  }
+  return 1.0f / (1.0f + sum);
+}
+
+// The material at a stored vertex: *it gets the point and normals (the
+// shading normal bumped, with textures), *sm the material with its textures
+// evaluated, exactly as when the vertex was made.
+inline void bdpt_vertex_material(const SceneGeom* g, __global const float2* uvs,
+                                 __global const SurfaceInfo* surfaces,
+                                 __global const Material* materials, __global const float* spectra,
+                                 __global const TexNode* tex_nodes, __global const float* tex_data,
+                                 __global const MatTex* mat_tex, const BdptVertex* v,
+                                 Interaction* it, ShadeMaterial* sm) {
+  it->p = v->p.xyz;
+  it->ng = v->ng.xyz;
+  it->ns = v->ns.xyz;
+  it->surface = v->surface;
+  sm->m = materials[v->mat];
+#ifdef TOF_HAS_TEXTURES
+  sm->textured = 0u;
+  __global const MatTex* mt = &mat_tex[v->mat];
+  if (mt->flags & MATF_TEXTURED) {
+    TexSurface ts = tex_surface(g, uvs, surfaces, v->h, it);
+    tex_apply(sm, mt, tex_nodes, tex_data, spectra, &ts, it);
+  }
+#endif
+}
+
+#define BDPT_VERTEX_MATERIAL(v, it, sm) \
+  bdpt_vertex_material(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, (v), (it), (sm))
+
+// Writes a record and adds its bands to the path's radiance.
+#define BDPT_RECORD(slot_, len_, c_, w_)                           \
+  do {                                                             \
+    float sum_ = 0.0f;                                             \
+    for (int b_ = 0; b_ < TOF_NBANDS; ++b_) {                      \
+      float v_ = (c_)[b_] * (w_);                                  \
+      BAND(radiance, b_, i) += v_;                                 \
+      sum_ += v_;                                                  \
+    }                                                              \
+    uint r_ = i * P->records_per_path + (slot_);                   \
+    rec_len[r_] = (len_);                                          \
+    rec_val[r_] = sum_ * (1.0f / TOF_NBANDS);                      \
+  } while (0)
+
+// One random walk (pbrt-v3 RandomWalk): from o along unit d, whose
+// direction was sampled with solid-angle density pdf_dir at prev_p (0: not
+// used, or a delta), storing vertices vs[n0 ..] up to nmax and their
+// throughputs; returns the vertex count. importance: a light subpath (BSDFs
+// for importance transport: no eta^2 on refraction, shading-normal
+// correction). Camera subpaths (!importance) write the s = 0 records of the
+// emitters they hit. Russian roulette from tofpath's vertex, unbiased.
+#define BDPT_WALK_ARGS                                                                       \
+  const SceneGeom *gp, __constant RenderParams *P, __global const float4 *normals,          \
+      __global const float2 *uvs, __global const SurfaceInfo *surfaces,                     \
+      __global const Material *materials, __global const float *spectra,                    \
+      __global const Light *lights, __global const float *light_cdf,                        \
+      __global const float *light_data, __global const Quadric *quadrics, __global const TexNode *tex_nodes,                  \
+      __global const float *tex_data, __global const MatTex *mat_tex,                       \
+      __global const uint *prim_light, uint quad_light_base, __global float *rec_len,       \
+      __global float *rec_val, __global float *radiance, uint i
+inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, __global float* betas,
+                      uint n0, uint nmax, float3 o, float3 d, float3 prev_p, float pdf_dir,
+                      float* beta, float len, Rng* rng, uint* rays) {
+  uint n = n0;
+  bool prev_spec = true;  // camera rays see emitters as specular bounces do
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  const uint D = P->max_depth;
+  while (n < nmax) {
+    Hit hh;
+    *rays += 1u;
+    if (!bvh_traverse_stack(gp, o, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)) {
+      if (!importance && P->infinite_light != TOF_NO_SPECTRUM && prev_spec) {
+        __global const Light* IL = &lights[P->infinite_light];
+        float c[TOF_NBANDS];
+        for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * spectra[IL->spectrum + b];
+#ifdef TOF_HAS_ENVMAP
+        if (IL->data != 0u) {
+          TexelSpec ts = texel_spec(envmap_rgb(light_data + IL->data, d));
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= texel_band(light_data, &ts, b);
+        }
+#endif
+        BDPT_RECORD(bdpt_slot(D, n + 1u, 0u), len, c, 1.0f);
+      }
+      break;
+    }
+    float4 h4 = (float4)(hh.t, as_float(hh.prim), hh.u, hh.v);
+    Interaction it = interaction_at(gp, normals, surfaces, o, d, h4);
+    it.ng = normalize(it.ng);  // the densities and cosines below want a unit normal
+    len += hh.t;
+    if (len >= P->path_cut_m) break;
+    SurfaceInfo sf = surfaces[it.surface];
+    float3 wo = -d;
+    BdptVertex v;
+    v.p = (float4)(it.p, len);
+    v.ng = (float4)(it.ng, bdpt_to_area(pdf_dir, prev_p, it.p, it.ng, true));
+    v.ns = (float4)(it.ns, 0.0f);
+    v.wo = (float4)(wo, 0.0f);
+    v.h = h4;
+    v.flags = BDPT_SURFACE;
+    v.light = BDPT_NONE;
+    v.surface = it.surface;
+    v.mat = sf.material;
+    vs[n] = v;
+
+    if (!importance && sf.area_light >= 0) {  // s = 0: the camera subpath hits an emitter
+      uint li = PRIM_KIND(as_uint(h4.y)) == PRIM_TRIANGLE ? prim_light[PRIM_INDEX(as_uint(h4.y))]
+                                                          : prim_light[quad_light_base + PRIM_INDEX(as_uint(h4.y))];
+      if (li != BDPT_NONE) {
+        __global const Light* L = &lights[li];
+        float cl = dot(it.ng, wo);
+        if (cl > 0.0f || (L->flags & LIGHT_TWOSIDED)) {
+          uint t = n + 1u;
+          float w = 1.0f;
+          if (t >= 2u) {
+            float3 ng_unit = normalize(it.ng);
+            float pt_rev = bdpt_light_pselect(light_cdf, li) * bdpt_area_pdf_pos(L, quadrics, ng_unit);
+            BdptVertex pv = vs[n - 1u];
+            float3 to_prev = pv.p.xyz - it.p;
+            float dl = length(to_prev);
+            float ptm_rev = bdpt_to_area(bdpt_light_pdf_dir(L, to_prev / dl, fabs(dot(ng_unit, wo))),
+                                         it.p, pv.p.xyz, pv.ng.xyz, true);
+            w = bdpt_mis(vs, vs, 0, (int)t, pt_rev, ptm_rev, 0.0f, 0.0f, 0.0f, false);
+          }
+          float c[TOF_NBANDS];
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * spectra[L->spectrum + b];
+          BDPT_RECORD(bdpt_slot(D, t, 0u), len, c, w);
+        }
+      }
+    }
+
+    // The material (tofpath's shade stage: mix selection, textures, bump).
+    ShadeMaterial sm;
+    uint mat_index = sf.material;
+#ifdef TOF_HAS_TEXTURES
+    __global const MatTex* mt = &mat_tex[mat_index];
+    if (mt->flags != 0u) {
+      TexSurface ts = tex_surface(gp, uvs, surfaces, h4, &it);
+      if (mt->flags & MATF_MIX) {
+        float mw[TOF_NBANDS];
+        mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, rng, mw);
+        for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= mw[b];
+        mt = &mat_tex[mat_index];
+        vs[n].mat = mat_index;
+      }
+      sm.m = materials[mat_index];
+      sm.textured = 0u;
+      if (mt->flags & MATF_TEXTURED) tex_apply(&sm, mt, tex_nodes, tex_data, spectra, &ts, &it);
+    } else {
+      sm.m = materials[mat_index];
+      sm.textured = 0u;
+    }
+#else
+    sm.m = materials[mat_index];
+#endif
+    for (int b = 0; b < TOF_NBANDS; ++b) betas[n * TOF_NBANDS + b] = beta[b];
+    n += 1u;
+
+    // uber's opacity: with probability 1 - opacity the surface is not there
+    // (a delta vertex that passes the ray on, counted as a vertex as tofpath does).
+    if (sm.m.opacity < 1.0f) {
+      float4 uo = rng_next4(rng);
+      if (uo.x >= sm.m.opacity) {
+        vs[n - 1u].flags = BDPT_SURFACE | BDPT_DELTA;
+        if (n >= 2u) vs[n - 2u].ns.w = 0.0f;
+        o = offset_ray_origin(it.p, it.ng, d);
+        prev_p = it.p;
+        pdf_dir = 0.0f;
+        continue;
+      }
+    }
+    if (n >= nmax) break;
+    LobeWeights lw = material_lobes(&sm);
+    if (material_is_black(lw)) break;
+    float4 ub = rng_next4(rng);
+    float3 wi;
+    float weight[TOF_NBANDS];
+    bool spec = false;
+    float pdf = 0.0f;
+    if (!bsdf_sample(&sm, spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) break;
+    float corr = 1.0f;
+    if (importance) {
+      corr = bdpt_shading_correction(it.ns, it.ng, wo, wi);
+      if (spec && dot(it.ns, wo) * dot(it.ns, wi) < 0.0f) {  // refraction: no eta^2 for importance
+        bool entering = dot(it.ns, wo) > 0.0f;
+        float eta = entering ? 1.0f / sm.m.eta : sm.m.eta;
+        corr /= eta * eta;
+      }
+    }
+    float pdf_rev_dir = 0.0f;
+    if (spec) {
+      vs[n - 1u].flags |= BDPT_DELTA;
+      pdf_dir = 0.0f;
+    } else {
+      pdf_dir = pdf;
+      pdf_rev_dir = bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, wi, wo);
+    }
+    if (n >= 2u) {  // the previous vertex's reverse density (the camera's is not needed)
+      BdptVertex pv = vs[n - 2u];
+      vs[n - 2u].ns.w = bdpt_to_area(pdf_rev_dir, it.p, pv.p.xyz, pv.ng.xyz, (pv.flags & BDPT_SURFACE) != 0u);
+    }
+    float tmax = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      beta[b] *= weight[b] * corr;
+      tmax = fmax(tmax, beta[b]);
+    }
+    if (!(tmax > 0.0f)) break;
+    uint depth1 = importance ? n - 1u : n;  // surface vertices so far
+    if (depth1 >= P->rr_start_depth) {
+      float q = fmin(1.0f, tmax);
+      if (ub.w >= q) break;
+      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] /= q;
+    }
+    o = offset_ray_origin(it.p, it.ng, wi);
+    d = wi;
+    prev_p = it.p;
+    prev_spec = spec;
+  }
+  return n;
+}
+#endif

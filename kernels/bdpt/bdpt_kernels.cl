@@ -1,0 +1,311 @@
+// The tofbipath kernels (see kernels/bdpt/bdpt_common.cl): one work-item per
+// path of the batch in each.
+#include "bdpt/bdpt_common.cl"
+
+#define BDPT_WALK_CALL                                                                         \
+  &g, P, normals, uvs, surfaces, materials, spectra, lights, light_cdf, light_data, quadrics, \
+      tex_nodes, tex_data, mat_tex, prim_light, quad_light_base, rec_len, rec_val, radiance, i
+
+inline ulong bdpt_global_sample(__constant RenderParams* P, __global const uint* pixel_list, uint i) {
+  return (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset + i % P->spp_batch;
+}
+
+// Camera subpaths: the camera ray as the generate stage makes it (same pixel
+// sample), up to maxdepth + 1 surface vertices (the last one only for the
+// emission it may see), and the s = 0 records.
+__kernel void bdpt_camera(BDPT_PARAMS) {
+  uint i = get_global_id(0);
+  if (i >= P->path_capacity) return;
+  uint local_pixel = i / P->spp_batch;
+  uint s = P->sample_offset + i % P->spp_batch;
+  uint pixel = pixel_list[local_pixel];
+  uint px = pixel % (uint)P->width, py = pixel / (uint)P->width;
+  Rng rng = rng_make(P->seed, (ulong)pixel * P->total_spp + s, 0);
+  float2 uv = pixel_sample_2d(P, pixel, s, &rng);
+  float4 u2 = rng_next4(&rng);
+  float2 film = (float2)((float)px + uv.x, (float)py + uv.y);
+  float3 o, d;
+  camera_ray(P, film, (float2)(u2.x, u2.y), &o, &d);
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(radiance, b, i) = 0.0f;
+  uint base = i * P->records_per_path;
+  for (uint k = 0; k < P->records_per_path; ++k) {
+    rec_len[base + k] = 0.0f;
+    rec_val[base + k] = 0.0f;
+  }
+  first_len[i] = -1.0f;
+  film_pos[i] = film;
+  SCENE_GEOM_INIT(g);
+  const uint D = P->max_depth;
+  Rng wr = rng_make(P->seed, (ulong)pixel * P->total_spp + s, 0x10000u);
+  float beta[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = 1.0f;
+  uint rays = 0;
+  uint n = bdpt_walk(BDPT_WALK_CALL, false, cam_v + (ulong)i * (D + 1u), cam_beta + (ulong)i * (D + 1u) * TOF_NBANDS,
+                     0u, D + 1u, o, d, o, 0.0f, beta, 0.0f, &wr, &rays);
+  cam_n[i] = n;
+  atomic_add(&counters[0], rays);
+}
+
+// Light subpaths: a light picked as light_sample picks it, a point and a
+// direction on it (area lights: uniform area, cosine-weighted direction;
+// point lights: uniform sphere; spots: uniform cone), up to maxdepth
+// vertices including the one on the light.
+__kernel void bdpt_light(BDPT_PARAMS) {
+  uint i = get_global_id(0);
+  if (i >= P->path_capacity) return;
+  const uint D = P->max_depth;
+  light_n[i] = 0u;
+  if (P->num_lights == 0u) return;
+  Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x20000u);
+  float4 u = rng_next4(&rng), u2 = rng_next4(&rng);
+  uint li = bdpt_pick_light(light_cdf, P->num_lights, u.x);
+  float p_sel = bdpt_light_pselect(light_cdf, li);
+  __global const Light* L = &lights[li];
+  if (!(p_sel > 0.0f) || L->type == LIGHT_DISTANT || L->type == LIGHT_INFINITE) return;
+  __global BdptVertex* vs = light_v + (ulong)i * D;
+  __global float* betas = light_beta + (ulong)i * D * TOF_NBANDS;
+  float beta[TOF_NBANDS];
+  BdptVertex y0;
+  y0.wo = (float4)(0.0f);
+  y0.h = (float4)(0.0f);
+  y0.mat = 0u;
+  y0.surface = 0u;
+  y0.light = li;
+  y0.ns = (float4)(0.0f);
+  float3 lp, ln, w, o;
+  float pdf_dir;
+  if (bdpt_delta_light(L->type)) {
+    lp = (float3)(L->pos[0], L->pos[1], L->pos[2]);
+    float scale = 1.0f;
+    if (L->type == LIGHT_SPOT) {
+      float3 sd = (float3)(L->dir[0], L->dir[1], L->dir[2]);
+      float ct = (1.0f - u2.x) + u2.x * L->cos_total;  // pbrt UniformSampleCone
+      float st = sqrt(fmax(0.0f, 1.0f - ct * ct));
+      float phi = 2.0f * TOF_PI * u2.y;
+      float3 tt, bt;
+      make_frame(sd, &tt, &bt);
+      w = normalize(st * cos(phi) * tt + st * sin(phi) * bt + ct * sd);
+      pdf_dir = 1.0f / (2.0f * TOF_PI * (1.0f - L->cos_total));
+      float c = dot(w, sd);
+      if (c < L->cos_total) return;
+      if (c < L->cos_falloff) {
+        float delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
+        scale = delta * delta * delta * delta;
+      }
+    } else {
+      w = uniform_sphere((float2)(u2.x, u2.y));
+      pdf_dir = 0.25f * TOF_INV_PI;
+    }
+    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = spectra[L->spectrum + b] * scale / (p_sel * pdf_dir);
+#ifdef TOF_HAS_LIGHT_MAPS
+    if (L->type == LIGHT_GONIOMETRIC || L->type == LIGHT_PROJECTION) {
+      LightSample ls;
+      if (!delta_map_texel(L, light_data, w, &ls)) return;
+      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= light_sample_band(&ls, light_data, b);
+    }
+#endif
+    y0.p = (float4)(lp, 0.0f);
+    y0.ng = (float4)(0.0f, 0.0f, 0.0f, p_sel);  // pbrt: pdfPos 1 for delta positions
+    y0.flags = BDPT_LIGHT | BDPT_DELTA_LIGHT;
+    o = lp;
+  } else {  // area light
+    float pdf_pos;
+    bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.y, u.z), &lp, &ln, &pdf_pos);
+    float3 l = cosine_hemisphere((float2)(u2.x, u2.y));
+    float3 tt, bt;
+    float3 nside = ln;
+    if ((L->flags & LIGHT_TWOSIDED) && u2.z < 0.5f) nside = -ln;
+    make_frame(nside, &tt, &bt);
+    w = l.x * tt + l.y * bt + l.z * nside;
+    float cl = l.z;
+    if (!(cl > 0.0f)) return;
+    pdf_dir = bdpt_light_pdf_dir(L, w, dot(ln, w));
+    if (!(pdf_dir > 0.0f)) return;
+    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = spectra[L->spectrum + b] * cl / (p_sel * pdf_pos * pdf_dir);
+    y0.p = (float4)(lp, 0.0f);
+    y0.ng = (float4)(ln, p_sel * pdf_pos);
+    y0.flags = BDPT_LIGHT | BDPT_SURFACE;
+    o = offset_ray_origin(lp, ln, w);
+  }
+  vs[0] = y0;
+  for (int b = 0; b < TOF_NBANDS; ++b) betas[b] = beta[b];
+  if (D < 2u) {
+    light_n[i] = 1u;
+    return;
+  }
+  SCENE_GEOM_INIT(g);
+  uint rays = 0;
+  uint n = bdpt_walk(BDPT_WALK_CALL, true, vs, betas, 1u, D, o, w, lp, pdf_dir, beta, 0.0f, &rng, &rays);
+  light_n[i] = n;
+  atomic_add(&counters[0], rays);
+}
+
+// Next-event sample for s = 1: light_sample's choice of light and point,
+// with the light index, its selection probability, the light's normal and
+// area density (area lights) that the MIS weight needs.
+inline bool bdpt_nee(__global const Light* lights, __global const float* light_cdf, uint num_lights,
+                     __global const float4* positions, __global const TriIndex* tris,
+                     __global const Quadric* quadrics, __global const SurfaceInfo* surfaces,
+                     __global const float* light_data, float scene_radius, float3 p, float4 u,
+                     LightSample* ls, uint* li_out, float* p_sel_out, float3* ln_out, float* pdf_pos_out) {
+  if (num_lights == 0u) return false;
+  uint li = bdpt_pick_light(light_cdf, num_lights, u.z);
+  float p_sel = bdpt_light_pselect(light_cdf, li);
+  if (!(p_sel > 0.0f)) return false;
+  *li_out = li;
+  *p_sel_out = p_sel;
+  __global const Light* L = &lights[li];
+  if (L->type != LIGHT_AREA) {
+    *ln_out = (float3)(0.0f);
+    *pdf_pos_out = 0.0f;
+    return light_sample(lights, light_cdf, num_lights, positions, tris, quadrics, surfaces, light_data,
+                        scene_radius, p, u, ls);
+  }
+  float3 lp, ln;
+  float pdf_pos;
+  bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &pdf_pos);
+  float3 dd = lp - p;
+  float d2 = dot(dd, dd);
+  if (!(d2 > 0.0f)) return false;
+  float dist = sqrt(d2);
+  float3 wi = dd / dist;
+  float cos_l = dot(ln, -wi);
+  if (L->flags & LIGHT_TWOSIDED) cos_l = fabs(cos_l);
+  if (cos_l <= 0.0f) return false;
+  ls->point = lp;
+  ls->wi = wi;
+  ls->dist = dist;
+  ls->seg_len = dist;
+  ls->factor = cos_l / (d2 * pdf_pos * p_sel);
+  ls->spectrum = L->spectrum;
+#ifdef TOF_HAS_LIGHT_MAPS
+  ls->has_tex = false;
+#endif
+  *ln_out = ln;
+  *pdf_pos_out = pdf_pos;
+  return true;
+}
+
+// The connections: for every camera vertex x_t (t <= maxdepth) that is not
+// specular, s = 1 (a light sample) and s = 2 .. maxdepth + 1 - t (the light
+// subpath's vertex y_{s-1}); a shadow ray each.
+__kernel void bdpt_connect(BDPT_PARAMS) {
+  uint i = get_global_id(0);
+  if (i >= P->path_capacity) return;
+  const uint D = P->max_depth;
+  __global const BdptVertex* cv = cam_v + (ulong)i * (D + 1u);
+  __global const BdptVertex* lv = light_v + (ulong)i * D;
+  __global const float* cb = cam_beta + (ulong)i * (D + 1u) * TOF_NBANDS;
+  __global const float* lb = light_beta + (ulong)i * D * TOF_NBANDS;
+  uint nc = min(cam_n[i], D), nl = light_n[i];
+  SCENE_GEOM_INIT(g);
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x30000u);
+  uint rays = 0;
+  for (uint t = 1u; t <= nc; ++t) {
+    float4 ul = rng_next4(&rng);
+    BdptVertex xt = cv[t - 1u];
+    if (t == 1u) first_len[i] = xt.p.w;
+    if (xt.flags & BDPT_DELTA) continue;
+    Interaction it;
+    ShadeMaterial sm;
+    BDPT_VERTEX_MATERIAL(&xt, &it, &sm);
+    LobeWeights lw = material_lobes(&sm);
+    if (lw.w_d + lw.w_g <= 0.0f) continue;
+    float3 wo = xt.wo.xyz;
+    float c[TOF_NBANDS], f[TOF_NBANDS];
+
+    // s = 1: next-event estimation.
+    LightSample ls;
+    uint li;
+    float p_sel, pdf_pos;
+    float3 ln;
+    if (bdpt_nee(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces, light_data,
+                 P->scene_radius, it.p, ul, &ls, &li, &p_sel, &ln, &pdf_pos)) {
+      if (t == 1u) first_len[i] = xt.p.w + ls.seg_len;
+      float pdf_t = bsdf_eval(&sm, spectra, lw, it.ns, wo, ls.wi, f);
+      float w = fabs(dot(it.ns, ls.wi)) * ls.factor;
+      float sum = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * spectra[ls.spectrum + b] *
+               light_sample_band(&ls, light_data, b) * w;
+        sum += c[b];
+      }
+      if (sum > 0.0f) {
+        float3 org = offset_ray_origin(it.p, it.ng, ls.wi);
+        float3 to = ls.point - org;
+        Hit unused;
+        rays += 1u;
+        if (!bvh_traverse_stack(&g, org, to, 0.0f, 1.0f - 1e-4f, true, &unused, stack_node, stack_t)) {
+          __global const Light* L = &lights[li];
+          float mis = 1.0f;
+          if (L->type != LIGHT_DISTANT && L->type != LIGHT_INFINITE) {
+            bool area = L->type == LIGHT_AREA;
+            float d2 = ls.dist * ls.dist;
+            float cos_l = area ? dot(ln, -ls.wi) : 0.0f;
+            float pt_rev = bdpt_light_pdf_dir(L, -ls.wi, cos_l) * fabs(dot(xt.ng.xyz, ls.wi)) / d2;
+            float qs_rev = pdf_t * (area ? fabs(cos_l) : 1.0f) / d2;
+            float ptm_rev = 0.0f;
+            if (t >= 2u) {
+              BdptVertex pv = cv[t - 2u];
+              ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, ls.wi, wo), it.p, pv.p.xyz,
+                                     pv.ng.xyz, true);
+            }
+            mis = bdpt_mis(cv, lv, 1, (int)t, pt_rev, ptm_rev, qs_rev, 0.0f, area ? p_sel * pdf_pos : 0.0f,
+                           !area);
+          }
+          BDPT_RECORD(bdpt_slot(D, t, 1u), xt.p.w + ls.seg_len, c, mis);
+        }
+      }
+    }
+
+    // s >= 2: join x_t and y_{s-1}.
+    uint smax = min(nl, D + 1u - t);
+    for (uint s = 2u; s <= smax; ++s) {
+      BdptVertex ys = lv[s - 1u];
+      if (ys.flags & BDPT_DELTA) continue;
+      Interaction its;
+      ShadeMaterial sms;
+      BDPT_VERTEX_MATERIAL(&ys, &its, &sms);
+      LobeWeights lws = material_lobes(&sms);
+      if (lws.w_d + lws.w_g <= 0.0f) continue;
+      float3 dv = its.p - it.p;
+      float d2 = dot(dv, dv);
+      if (!(d2 > 0.0f)) continue;
+      float dist = sqrt(d2);
+      float3 w = dv / dist;
+      float fs[TOF_NBANDS];
+      float pdf_t = bsdf_eval(&sm, spectra, lw, it.ns, wo, w, f);
+      float pdf_s = bsdf_eval(&sms, spectra, lws, its.ns, ys.wo.xyz, -w, fs);
+      float gsc = fabs(dot(it.ns, w)) * fabs(dot(its.ns, w)) / d2 *
+                  bdpt_shading_correction(its.ns, its.ng, ys.wo.xyz, -w);
+      float sum = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * fs[b] * lb[(s - 1u) * TOF_NBANDS + b] * gsc;
+        sum += c[b];
+      }
+      if (!(sum > 0.0f)) continue;
+      float3 org = offset_ray_origin(it.p, it.ng, w);
+      float3 target = offset_ray_target(its.p, its.ng, it.p);
+      Hit unused;
+      rays += 1u;
+      if (bvh_traverse_stack(&g, org, target - org, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) continue;
+      float pt_rev = pdf_s * fabs(dot(xt.ng.xyz, w)) / d2;
+      float qs_rev = pdf_t * fabs(dot(ys.ng.xyz, w)) / d2;
+      float ptm_rev = 0.0f, qsm_rev;
+      if (t >= 2u) {
+        BdptVertex pv = cv[t - 2u];
+        ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, w, wo), it.p, pv.p.xyz, pv.ng.xyz, true);
+      }
+      {
+        BdptVertex qv = lv[s - 2u];
+        qsm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sms, spectra, lws, its.ns, -w, ys.wo.xyz), its.p, qv.p.xyz,
+                               qv.ng.xyz, (qv.flags & BDPT_SURFACE) != 0u);
+      }
+      float mis = bdpt_mis(cv, lv, (int)s, (int)t, pt_rev, ptm_rev, qs_rev, qsm_rev, 0.0f, false);
+      BDPT_RECORD(bdpt_slot(D, t, s), xt.p.w + dist + ys.p.w, c, mis);
+    }
+  }
+  atomic_add(&counters[0], rays);
+}

@@ -105,6 +105,8 @@ def main():
     ap.add_argument("--results", default=os.path.join(ROOT, "bench", "results"))
     ap.add_argument("--markdown", default=os.path.join(ROOT, "BENCHMARKS.md"))
     ap.add_argument("--no-markdown", action="store_true")
+    ap.add_argument("--integrator", default="tofpath", choices=["tofpath", "tofbipath"],
+                    help="integrator of the timed series (the reference is always tofpath: same expectation)")
     args = ap.parse_args()
     spps = [int(s) for s in args.spp.split(",")]
     os.makedirs(args.results, exist_ok=True)
@@ -113,15 +115,19 @@ def main():
         scene = os.path.join(tmp, "corner_full.pbrt")
         with open(scene, "w") as f:
             f.write(SCENE.format(sampler=args.sampler))
+        series = os.path.join(tmp, "corner_series.pbrt")
+        with open(series, "w") as f:
+            f.write(SCENE.format(sampler=args.sampler).replace('"tofpath"', '"' + args.integrator + '"'))
         out = os.path.join(tmp, "out.txt")
-        render(args.binary, scene, out, 1, 1)  # warm the kernel cache; not timed
+        render(args.binary, scene, out, 1, 1)  # warm the kernel caches; not timed
+        render(args.binary, series, out, 1, 1)
         ref_wall, ref_inner = render(args.binary, scene, out, args.ref_spp, 999)
         ref = read_histogram(out)
         ref_norm = np.linalg.norm(ref)
         print(f"reference: {args.ref_spp} spp, {ref_wall:.1f} s, total radiance {ref.sum():.6g}", flush=True)
         rows = []
         for i, spp in enumerate(spps):
-            wall, inner = render(args.binary, scene, out, spp, 1000 + i)
+            wall, inner = render(args.binary, series, out, spp, 1000 + i)
             h = read_histogram(out)
             err = float(np.linalg.norm(h - ref) / ref_norm)
             corr = err * np.sqrt(args.ref_spp / (spp + args.ref_spp))
@@ -143,7 +149,8 @@ def main():
                "slope_err_vs_wall": slope_t, "slope_corrected_err_vs_wall": slope_tc,
                "slope_corrected_err_vs_wall_spp_ge_128": slope_t_big, "slope_corrected_err_vs_spp": slope_n,
                "fixed_cost_s": float(fixed), "s_per_spp": float(per_spp)}
-    with open(os.path.join(args.results, "tof_bench.json"), "w") as f:
+    suffix = "" if args.integrator == "tofpath" else "_" + args.integrator
+    with open(os.path.join(args.results, f"tof_bench{suffix}.json"), "w") as f:
         json.dump(summary, f, indent=2)
 
     import matplotlib
@@ -157,11 +164,11 @@ def main():
         ax.annotate(str(r["spp"]), (r["wall_s"], r["rel_l2"]), textcoords="offset points", xytext=(4, 4), fontsize=8)
     ax.set_xlabel("wall time of the run [s]")
     ax.set_ylabel("||h - h_ref|| / ||h_ref||")
-    ax.set_title(f"corner 100x100, tofpath maxdepth 5, 0.1 m bins to 20 m\nreference {args.ref_spp} spp ({args.sampler} sampler)")
+    ax.set_title(f"corner 100x100, {args.integrator} maxdepth 5, 0.1 m bins to 20 m\nreference {args.ref_spp} spp ({args.sampler} sampler)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    png = os.path.join(args.results, "tof_error_vs_time.png")
+    png = os.path.join(args.results, f"tof_error_vs_time{suffix}.png")
     fig.savefig(png, dpi=120)
     print(f"slope of log error vs log wall time: {slope_t:.3f} (corrected {slope_tc:.3f}, spp >= 128: {slope_t_big:.3f}); "
           f"vs log spp: {slope_n:.3f}; fixed cost {fixed:.2f} s + {per_spp * 1000:.2f} ms/spp")

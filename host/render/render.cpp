@@ -7,6 +7,7 @@
 // device and every stage is launched at capacity and returns past the count.
 // A finished tile is streamed to the output file, so peak memory stays bounded.
 #include "render/render.h"
+#include "render/film_output.h"
 #include "render/bdpt.h"
 
 #include "cl/runtime.h"
@@ -101,8 +102,6 @@ class Progress {
   bool quiet_;
   std::uint64_t total_;
 };
-
-std::string fmt_g(double v) { return fmt::format("{:.9g}", v); }
 
 }  // namespace
 
@@ -351,10 +350,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   rp.infinite_light = scene.infinite_light;
 
   // Output.
-  std::unique_ptr<AtomicFile> out;
-  if (film.kind != FilmKind::Image) out = std::make_unique<AtomicFile>(film.filename);
-  std::vector<double> signal_all, image_all;
-  if (film.kind == FilmKind::Signal) signal_all.assign(std::size_t(film.xres) * film.yres * nf * nphase, 0.0);
+  FilmOutput fo(scene, spp, nbins, stats);  // opens the output now: an unwritable path fails here
   std::vector<double> host_acc(acc_len), host_outside;
 
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);
@@ -365,7 +361,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     ctx.write(b_pixels, ids.data(), ids.size() * 4);
     if (b_acc.get()) ctx.fill_zero(b_acc);
     if (b_outside.get()) ctx.fill_zero(b_outside);
-    std::vector<std::vector<std::pair<float, float>>> raw(hist_raw ? tp : 0);
+    fo.begin_tile(tp);
     for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
       std::uint32_t sb = std::min(spp_batch, spp - s0);
       rp.pixel_count = static_cast<tof_uint>(tp);
@@ -389,123 +385,20 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       cl_uint cnt[Q_COUNT];
       ctx.read(b_counters, cnt, sizeof(cnt));
       stats.rays = (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];  // cumulative on the device
-      if (hist_raw) {
-        auto len = ctx.download<float>(state[idx_rec_len], n * rpp);
-        auto val = ctx.download<float>(state[idx_rec_val], n * rpp);
-        for (std::size_t p = 0; p < tp; ++p)
-          for (std::size_t s = 0; s < sb; ++s)
-            for (std::uint32_t k = 0; k < rpp; ++k) {
-              std::size_t r = (p * sb + s) * rpp + k;
-              if (val[r] == 0.0f) continue;
-              if (len[r] >= film.range_m) {
-                stats.energy_outside += val[r] / double(spp);
-                stats.energy_total += val[r] / double(spp);
-                continue;
-              }
-              raw[p].push_back({len[r], val[r]});
-            }
-      }
+      if (hist_raw)
+        fo.add_raw(tp, sb, rpp, ctx.download<float>(state[idx_rec_len], n * rpp),
+                   ctx.download<float>(state[idx_rec_val], n * rpp));
       done += std::uint64_t(tp) * sb;
       progress.update(done);
     }
     // The tile is complete: fold it into the output.
     if (acc_len) ctx.read(b_acc, host_acc.data(), host_acc.size() * 8);
-    const double inv_spp = 1.0 / double(spp);
-    if (hist_binned) {
-      host_outside = ctx.download<double>(b_outside, tp);
-      std::FILE* f = out->file();
-      std::string line;
-      for (std::size_t p = 0; p < tp; ++p) {
-        int id = pixels[t0 + p];
-        line = fmt::format("# {} {}", id % film.xres, id / film.xres);
-        for (std::uint32_t b = 0; b < nbins; ++b) {
-          double v = host_acc[p * nbins + b] * inv_spp;
-          stats.energy_total += v;
-          if (v < film.minimum_l) continue;
-          line += ' ';
-          line += fmt_g(double(b) * film.binsize_m);
-          line += ' ';
-          line += fmt_g(v);
-        }
-        line += '\n';
-        stats.energy_outside += host_outside[p] * inv_spp;
-        stats.energy_total += host_outside[p] * inv_spp;
-        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
-      }
-    } else if (hist_raw) {
-      std::FILE* f = out->file();
-      for (std::size_t p = 0; p < tp; ++p) {
-        int id = pixels[t0 + p];
-        std::string line = fmt::format("# {} {}", id % film.xres, id / film.xres);
-        for (auto& [d, v] : raw[p]) {
-          stats.energy_total += v * inv_spp;
-          if (v * inv_spp < film.minimum_l) continue;
-          line += fmt::format(" {} {}", fmt_g(d), fmt_g(v * inv_spp));
-        }
-        line += '\n';
-        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
-      }
-    } else if (film.kind == FilmKind::Signal) {
-      for (std::size_t p = 0; p < tp; ++p) {
-        std::size_t id = static_cast<std::size_t>(pixels[t0 + p]);
-        for (std::size_t k = 0; k < nf * nphase; ++k)
-          signal_all[id * nf * nphase + k] = host_acc[p * nf * nphase + k] * inv_spp;
-      }
-    } else if (film.kind == FilmKind::GroundTruth) {
-      std::FILE* f = out->file();
-      for (std::size_t p = 0; p < tp; ++p) {
-        int id = pixels[t0 + p];
-        double hits = host_acc[p * 3 + 1];
-        double d = hits > 0 ? host_acc[p * 3 + 0] / hits : 0.0;
-        double L = host_acc[p * 3 + 2] * inv_spp;
-        if (hits == 0) L = 0.0;
-        std::string line = fmt::format("# {} {} {} {}\n", id % film.xres, id / film.xres, fmt_g(d), fmt_g(L));
-        if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
-      }
-    } else if (film.kind == FilmKind::Image) {
-      image_all = host_acc;
-    }
-    stats.tiles += 1;
+    if (hist_binned) host_outside = ctx.download<double>(b_outside, tp);
+    fo.end_tile(pixels, t0, tp, host_acc, host_outside);
   }
   progress.done();
 
-  if (film.kind == FilmKind::Signal) {
-    std::FILE* f = out->file();
-    std::size_t per = nf * nphase;
-    std::string line;
-    for (std::size_t id = 0; id < std::size_t(film.xres) * film.yres; ++id) {
-      line.clear();
-      for (std::size_t k = 0; k < per; ++k) {
-        if (k) line += ' ';
-        line += fmt_g(signal_all[id * per + k]);
-      }
-      line += '\n';
-      if (std::fputs(line.c_str(), f) < 0) throw std::runtime_error("write failed: " + film.filename);
-    }
-  }
-  if (out) out->commit();
-  if (film.kind == FilmKind::Image) {
-    std::size_t w = std::size_t(film.xres), h = std::size_t(film.yres);
-    std::vector<ExrChannel> ch(4);
-    ch[0].name = "R";
-    ch[1].name = "G";
-    ch[2].name = "B";
-    ch[3].name = "L";
-    for (auto& c : ch) c.data.assign(w * h, 0.0f);
-    for (int pid : scene.sampler.pixels) {  // image_all is indexed by raster id
-      std::size_t id = static_cast<std::size_t>(pid);
-      const double* a = &image_all[id * 5];
-      double wsum = a[4];
-      glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
-      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film.image_scale;
-      ch[0].data[id] = float(rgb.x);
-      ch[1].data[id] = float(rgb.y);
-      ch[2].data[id] = float(rgb.z);
-      ch[3].data[id] = float(wsum != 0.0 ? a[3] / wsum : 0.0);
-      stats.energy_total += ch[3].data[id];
-    }
-    write_exr(film.filename, film.xres, film.yres, ch);
-  }
+  fo.finish();
   stats.samples = std::uint64_t(npix) * spp;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();

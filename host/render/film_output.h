@@ -1,0 +1,57 @@
+// The host side of a film, shared by the unidirectional (render.cpp) and the
+// bidirectional (bdpt.cpp) render loops: it takes each finished tile's
+// accumulators (as kernels/reduce/film_accumulate.cl lays them out) or, for a
+// raw histogram, each batch's records, and streams them to the output — the
+// histogram and groundtruth text tile by tile, the signal film and the EXR
+// image at the end — into an atomic file, keeping the energy statistics.
+#pragma once
+
+#include "flatten/flat_scene.h"
+#include "film/atomic_file.h"
+#include "render/render.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace tof {
+
+class FilmOutput {
+ public:
+  // Opens the output (text films) at once, so an unwritable path fails
+  // before rendering. nbins: bins of a binned histogram (0 otherwise).
+  FilmOutput(const FlatScene& scene, std::uint32_t spp, std::uint32_t nbins, RenderStats& stats);
+
+  void begin_tile(std::size_t tile_pixels);
+  // Raw histogram (binsize 0): a batch of tile_pixels x spp_batch paths with
+  // rpp record slots each, path-major (pixel, sample, slot).
+  void add_raw(std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp, const std::vector<float>& len,
+               const std::vector<float>& val);
+  // A finished tile of pixels[t0 .. t0 + tp): `acc` its accumulators;
+  // `outside` the out-of-range energy per pixel (binned histogram).
+  void end_tile(const std::vector<int>& pixels, std::size_t t0, std::size_t tp, const std::vector<double>& acc,
+                const std::vector<double>& outside);
+  // Writes what waits for the end (signal, image) and commits the file.
+  void finish();
+
+  bool binned() const { return binned_; }
+  bool raw() const { return raw_; }
+
+ private:
+  void put(const std::string& line);
+
+  const FlatScene& scene_;
+  const FilmSettings& film_;
+  RenderStats& stats_;
+  double inv_spp_;
+  std::uint32_t nbins_;
+  bool binned_, raw_;
+  std::size_t per_pixel_signal_;
+  std::unique_ptr<AtomicFile> out_;
+  std::vector<std::vector<std::pair<float, float>>> raw_records_;
+  std::vector<double> signal_all_, image_all_;
+};
+
+}  // namespace tof

@@ -117,55 +117,8 @@ inline void bdpt_area_point(__global const Light* L, __global const float4* posi
                             __global const TriIndex* tris, __global const Quadric* quadrics,
                             __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
                             float3* ln_out, float* pdf_pos) {
-  uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
-  float3 lp, ln;
-  float area_scale = 1.0f;
-  uint surface;
-  if (kind == PRIM_TRIANGLE) {
-    TriIndex t = tris[idx];
-    float3 p0 = positions[t.v[0]].xyz, p1 = positions[t.v[1]].xyz, p2 = positions[t.v[2]].xyz;
-    float su = sqrt(u.x);
-    float b0 = 1.0f - su, b1 = u.y * su;
-    lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
-    ln = normalize(cross(p1 - p0, p2 - p0));
-    surface = t.surface;
-  } else {
-    __global const Quadric* q = &quadrics[idx];
-    float3 po, no;
-    float phi = u.y * q->phimax;
-    if (kind == PRIM_SPHERE) {
-      float z = q->zmax - u.x * (q->zmax - q->zmin);
-      float rr = sqrt(fmax(0.0f, q->radius * q->radius - z * z));
-      po = (float3)(rr * cos(phi), rr * sin(phi), z);
-      no = po / q->radius;
-    } else if (kind == PRIM_CYLINDER) {
-      float z = q->zmin + u.x * (q->zmax - q->zmin);
-      no = (float3)(cos(phi), sin(phi), 0.0f);
-      po = (float3)(q->radius * no.x, q->radius * no.y, z);
-    } else if (q->inner_radius <= 0.0f && q->phimax >= 2.0f * TOF_PI) {
-      float2 dd = concentric_disk(u) * q->radius;
-      po = (float3)(dd.x, dd.y, q->zmin);
-      no = (float3)(0.0f, 0.0f, 1.0f);
-    } else {
-      float ri = q->inner_radius;
-      float rr = sqrt(ri * ri + u.x * (q->radius * q->radius - ri * ri));
-      po = (float3)(rr * cos(phi), rr * sin(phi), q->zmin);
-      no = (float3)(0.0f, 0.0f, 1.0f);
-    }
-    __global const float* m = q->object_to_world;
-    lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
-                  m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
-                  m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
-    __global const float* w = q->world_to_object;
-    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
-                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
-    area_scale = length(ln);
-    ln /= area_scale;
-    surface = q->surface;
-  }
-  if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
-  *lp_out = lp;
-  *ln_out = ln;
+  float area_scale;
+  area_light_point(L, positions, tris, quadrics, surfaces, u, lp_out, ln_out, &area_scale);
   *pdf_pos = 1.0f / (L->area * area_scale);
 }
 

@@ -148,6 +148,72 @@ inline float light_sample_band(const LightSample* ls, __global const float* ligh
   return 1.0f;
 }
 
+// A uniform point on an area light's primitive (light_sample and tofbipath's
+// light subpaths draw it the same way), its oriented unit normal, and the
+// factor between world and stored area (Light.area holds A_object |det M|
+// for quadrics; dA_world = |det M| |M^-T n| dA_object).
+inline void area_light_point(__global const Light* L, __global const float4* positions,
+                             __global const TriIndex* tris, __global const Quadric* quadrics,
+                             __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
+                             float3* ln_out, float* area_scale_out) {
+  uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
+  float3 lp, ln;
+  float area_scale = 1.0f;
+  uint surface;
+  if (kind == PRIM_TRIANGLE) {
+    TriIndex t = tris[idx];
+    float3 p0 = tri_vertex(positions, t.v[0]), p1 = tri_vertex(positions, t.v[1]),
+           p2 = tri_vertex(positions, t.v[2]);
+    float su = sqrt(u.x);
+    float b0 = 1.0f - su, b1 = u.y * su;
+    lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
+    ln = normalize(cross(p1 - p0, p2 - p0));
+    surface = t.surface;
+  } else {
+    // Uniform in object-space area over the partial shape (phi <= phimax,
+    // zmin <= z <= zmax, inner_radius <= r); a sphere zone's area is linear
+    // in z (Archimedes), so z is uniform on spheres too.
+    __global const Quadric* q = &quadrics[idx];
+    float3 po, no;
+    float phi = u.y * q->phimax;
+    if (kind == PRIM_SPHERE) {
+      float z = q->zmax - u.x * (q->zmax - q->zmin);
+      float rr = sqrt(fmax(0.0f, q->radius * q->radius - z * z));
+      po = (float3)(rr * cos(phi), rr * sin(phi), z);
+      no = po / q->radius;
+    } else if (kind == PRIM_CYLINDER) {
+      float z = q->zmin + u.x * (q->zmax - q->zmin);
+      no = (float3)(cos(phi), sin(phi), 0.0f);
+      po = (float3)(q->radius * no.x, q->radius * no.y, z);
+    } else if (q->inner_radius <= 0.0f && q->phimax >= 2.0f * TOF_PI) {  // full disk
+      float2 dd = concentric_disk((float2)(u.x, u.y)) * q->radius;
+      po = (float3)(dd.x, dd.y, q->zmin);
+      no = (float3)(0.0f, 0.0f, 1.0f);
+    } else {  // partial disk
+      float ri = q->inner_radius;
+      float rr = sqrt(ri * ri + u.x * (q->radius * q->radius - ri * ri));
+      po = (float3)(rr * cos(phi), rr * sin(phi), q->zmin);
+      no = (float3)(0.0f, 0.0f, 1.0f);
+    }
+    __global const float* m = q->object_to_world;
+    lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
+                  m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
+                  m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
+    // Normals transform with the inverse transpose.
+    __global const float* w = q->world_to_object;
+    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
+                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
+    // dA_world = |det M| |M^-T n| dA_object: Light.area holds A_object |det M|.
+    area_scale = length(ln);
+    ln /= area_scale;
+    surface = q->surface;
+  }
+  if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
+  *lp_out = lp;
+  *ln_out = ln;
+  *area_scale_out = area_scale;
+}
+
 // Picks a light by power with u.z and samples it; false when it cannot reach p.
 inline bool light_sample(__global const Light* lights, __global const float* light_cdf,
                          uint num_lights, __global const float4* positions,
@@ -249,59 +315,9 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     return true;
   }
   // Area light: a uniform point on the primitive.
-  uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
   float3 lp, ln;
-  float area_scale = 1.0f;
-  uint surface;
-  if (kind == PRIM_TRIANGLE) {
-    TriIndex t = tris[idx];
-    float3 p0 = tri_vertex(positions, t.v[0]), p1 = tri_vertex(positions, t.v[1]),
-           p2 = tri_vertex(positions, t.v[2]);
-    float su = sqrt(u.x);
-    float b0 = 1.0f - su, b1 = u.y * su;
-    lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
-    ln = normalize(cross(p1 - p0, p2 - p0));
-    surface = t.surface;
-  } else {
-    // Uniform in object-space area over the partial shape (phi <= phimax,
-    // zmin <= z <= zmax, inner_radius <= r); a sphere zone's area is linear
-    // in z (Archimedes), so z is uniform on spheres too.
-    __global const Quadric* q = &quadrics[idx];
-    float3 po, no;
-    float phi = u.y * q->phimax;
-    if (kind == PRIM_SPHERE) {
-      float z = q->zmax - u.x * (q->zmax - q->zmin);
-      float rr = sqrt(fmax(0.0f, q->radius * q->radius - z * z));
-      po = (float3)(rr * cos(phi), rr * sin(phi), z);
-      no = po / q->radius;
-    } else if (kind == PRIM_CYLINDER) {
-      float z = q->zmin + u.x * (q->zmax - q->zmin);
-      no = (float3)(cos(phi), sin(phi), 0.0f);
-      po = (float3)(q->radius * no.x, q->radius * no.y, z);
-    } else if (q->inner_radius <= 0.0f && q->phimax >= 2.0f * TOF_PI) {  // full disk
-      float2 dd = concentric_disk((float2)(u.x, u.y)) * q->radius;
-      po = (float3)(dd.x, dd.y, q->zmin);
-      no = (float3)(0.0f, 0.0f, 1.0f);
-    } else {  // partial disk
-      float ri = q->inner_radius;
-      float rr = sqrt(ri * ri + u.x * (q->radius * q->radius - ri * ri));
-      po = (float3)(rr * cos(phi), rr * sin(phi), q->zmin);
-      no = (float3)(0.0f, 0.0f, 1.0f);
-    }
-    __global const float* m = q->object_to_world;
-    lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
-                  m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
-                  m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
-    // Normals transform with the inverse transpose.
-    __global const float* w = q->world_to_object;
-    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
-                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
-    // dA_world = |det M| |M^-T n| dA_object: Light.area holds A_object |det M|.
-    area_scale = length(ln);
-    ln /= area_scale;
-    surface = q->surface;
-  }
-  if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
+  float area_scale;
+  area_light_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &area_scale);
   float3 d = lp - p;
   float d2 = dot(d, d);
   if (d2 <= 0.0f) return false;

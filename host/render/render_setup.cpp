@@ -1,0 +1,230 @@
+#include "render/render_setup.h"
+
+#include "film/atomic_file.h"
+#include "flatten/spectrum.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace tof::render_setup {
+
+namespace {
+
+void rowmajor34(const glm::dmat4& m, float* out) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) out[r * 4 + c] = static_cast<float>(m[c][r]);
+}
+
+// The image film's constant block (FilterParams in film_accumulate.cl).
+struct FilterParamsHost {
+  tof_uint type;
+  float xwidth, ywidth;
+  float alpha, exp_x, exp_y;
+  float b, c;
+  float tau;
+  float max_y;
+  float pad[2];
+};
+
+}  // namespace
+
+FilmPlan plan_film(const FlatScene& scene) {
+  const FilmSettings& film = scene.film;
+  std::string why;
+  if (!can_write_file(film.filename, &why))
+    throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",
+                                         film.filename_loc.str(), film.filename, why));
+  FilmPlan fp;
+  // The image film gathers each pixel from its neighbours' samples, so it
+  // traces every pixel and masks the crop window / subrange when writing.
+  if (film.kind == FilmKind::Image) {
+    fp.pixels.resize(std::size_t(film.xres) * std::size_t(film.yres));
+    for (std::size_t i = 0; i < fp.pixels.size(); ++i) fp.pixels[i] = static_cast<int>(i);
+  } else {
+    fp.pixels = scene.sampler.pixels;
+  }
+  fp.spp = static_cast<std::uint32_t>(scene.sampler.spp);
+  fp.binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
+  fp.raw = film.kind == FilmKind::Histogram && film.binsize_m == 0.0;
+  fp.nbins = fp.binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
+  if (fp.binned) fp.acc_per_pixel = std::size_t(fp.nbins) * 8 + 8;
+  if (film.kind == FilmKind::Signal) fp.acc_per_pixel = film.frequencies_hz.size() * film.phases_rad.size() * 8;
+  if (film.kind == FilmKind::GroundTruth) fp.acc_per_pixel = 24;
+  if (film.kind == FilmKind::Image) fp.acc_per_pixel = 40;
+  return fp;
+}
+
+BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderOptions& opts,
+                       const cl::DeviceInfo& dev, std::size_t per_path, std::size_t cpu_capacity,
+                       std::size_t min_capacity) {
+  const FilmSettings& film = scene.film;
+  const std::size_t npix = fp.pixels.size();
+  std::size_t avail = available_memory_bytes();
+  BatchPlan bp;
+  bp.capacity = opts.path_capacity;
+  if (bp.capacity == 0) {
+    bp.capacity = dev.is_gpu ? (std::size_t(1) << 20) : cpu_capacity;
+    std::size_t max_by_mem =
+        std::max<std::size_t>(min_capacity, std::min<std::size_t>(dev.max_alloc_bytes, avail / 4) / per_path);
+    bp.capacity = std::min(bp.capacity, max_by_mem);
+  }
+  std::size_t budget = opts.memory_budget;
+  if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
+  bp.tile_pixels = std::max<std::size_t>(1, budget / (2 * fp.acc_per_pixel));
+  if (film.kind == FilmKind::Image) {
+    // The image film gathers from neighbouring pixels: one tile, all pixels.
+    bp.tile_pixels = npix;
+    bp.capacity = std::max(bp.capacity, npix);
+  }
+  bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
+  if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
+  if (fp.acc_per_pixel * bp.tile_pixels * 2 > avail && film.kind != FilmKind::Image)
+    throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
+                                         fp.acc_per_pixel * bp.tile_pixels * 2 / 1048576.0, avail / 1048576.0));
+  bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, fp.spp));
+  bp.capacity = bp.tile_pixels * bp.spp_batch;
+  return bp;
+}
+
+SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
+  SceneBuffers b;
+  b.nodes = ctx.upload(scene.bvh_cells);
+  b.prims = ctx.upload(scene.prims);
+  b.pos = ctx.upload(scene.positions);
+  b.nrm = ctx.upload(scene.normals);
+  b.uv = ctx.upload(scene.uvs);
+  b.tris = ctx.upload(scene.tris);
+  b.quad = ctx.upload(scene.quadrics);
+  b.surf = ctx.upload(scene.surfaces);
+  b.mat = ctx.upload(scene.materials);
+  b.spec = ctx.upload(scene.spectra);
+  b.lights = ctx.upload(scene.lights);
+  b.cdf = ctx.upload(scene.light_cdf);
+  b.light_data = ctx.upload(scene.light_data);
+  b.tex_nodes = ctx.upload(scene.tex_nodes);
+  b.tex_data = ctx.upload(scene.tex_data);
+  b.mat_tex = ctx.upload(scene.mat_tex);
+  return b;
+}
+
+FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
+                        std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
+                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
+                        const cl::Buffer& film_pos) {
+  const FilmSettings& film = scene.film;
+  FilmReduce r;
+  const std::size_t nf = film.frequencies_hz.size(), nphase = film.phases_rad.size();
+  if (fp.binned) {
+    r.acc_len = tile_pixels * fp.nbins;
+    r.acc = ctx.alloc(r.acc_len * 8);
+    r.outside = ctx.alloc(tile_pixels * 8);
+    r.kernel = prog.kernel("histogram_accumulate");
+    cl::set_args(r.kernel, "histogram_accumulate", params, rec_len, rec_val, r.acc, r.outside,
+                 static_cast<float>(film.binsize_m), fp.nbins);
+  } else if (film.kind == FilmKind::Signal) {
+    r.acc_len = tile_pixels * nf * nphase;
+    r.acc = ctx.alloc(r.acc_len * 8);
+    r.freq = ctx.upload(film.frequencies_hz);
+    r.phase = ctx.upload(film.phases_rad);
+    r.kernel = prog.kernel("signal_accumulate");
+    cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
+                 static_cast<cl_uint>(nphase), r.acc);
+  } else if (film.kind == FilmKind::GroundTruth) {
+    r.acc_len = tile_pixels * 3;
+    r.acc = ctx.alloc(r.acc_len * 8);
+    r.kernel = prog.kernel("groundtruth_accumulate");
+    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, r.acc);
+  } else if (film.kind == FilmKind::Image) {
+    r.acc_len = tile_pixels * 5;
+    r.acc = ctx.alloc(r.acc_len * 8);
+    FilterParamsHost f{};
+    const FilterSettings& fs = scene.filter;
+    f.type = fs.type == "gaussian" ? 1 : fs.type == "mitchell" ? 2 : fs.type == "triangle" ? 3 : fs.type == "sinc" ? 4 : 0;
+    f.xwidth = fs.xwidth;
+    f.ywidth = fs.ywidth;
+    f.alpha = fs.alpha;
+    f.exp_x = std::exp(-fs.alpha * fs.xwidth * fs.xwidth);
+    f.exp_y = std::exp(-fs.alpha * fs.ywidth * fs.ywidth);
+    f.b = fs.b;
+    f.c = fs.c;
+    f.tau = fs.tau;
+    f.max_y = static_cast<float>(std::min(film.max_sample_luminance, 3.0e38));
+    r.filter = ctx.alloc(sizeof(f), &f, CL_MEM_READ_ONLY);
+    auto w = band_xyz_weights(scene.integrator.lambda_min_nm, scene.integrator.lambda_max_nm, scene.features.nbands);
+    std::vector<float> wf;
+    for (auto& v : w) {
+      wf.push_back(float(v.x));
+      wf.push_back(float(v.y));
+      wf.push_back(float(v.z));
+    }
+    r.bandxyz = ctx.upload(wf);
+    r.kernel = prog.kernel("image_accumulate");
+    cl::set_args(r.kernel, "image_accumulate", params, r.filter, radiance, film_pos, r.bandxyz, r.acc);
+  }
+  return r;
+}
+
+RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std::uint32_t rpp,
+                         RenderStats& stats) {
+  const FilmSettings& film = scene.film;
+  RenderParams rp{};
+  rowmajor34(scene.camera.camera_to_world, rp.camera_to_world);
+  rp.screen_min[0] = float(scene.camera.screen[0]);
+  rp.screen_max[0] = float(scene.camera.screen[1]);
+  rp.screen_min[1] = float(scene.camera.screen[2]);
+  rp.screen_max[1] = float(scene.camera.screen[3]);
+  rp.lens_radius = float(scene.camera.lens_radius);
+  rp.focal_distance = float(scene.camera.focal_distance);
+  rp.tan_half_fov = float(std::tan(scene.camera.fov_deg * 0.5 * 3.14159265358979323846 / 180.0));
+  rp.camera_type = scene.camera.type;
+  rp.width = film.xres;
+  rp.height = film.yres;
+  rp.total_spp = static_cast<tof_uint>(scene.sampler.spp);
+  rp.seed = opts.seed;
+  rp.sampler_type = scene.sampler.kind;
+  rp.strata_x = static_cast<tof_uint>(scene.sampler.strata_x);
+  rp.strata_y = static_cast<tof_uint>(scene.sampler.strata_y);
+  rp.max_depth = static_cast<tof_uint>(scene.integrator.max_depth);
+  rp.num_lights = static_cast<tof_uint>(scene.lights.size());
+  rp.records_per_path = rpp;
+  rp.film_range_m = float(std::min(film.range_m, 3.0e38));
+  // A histogram's paths end at its range, since nothing past it is kept. The
+  // out-of-range warning is then a lower bound; --trace-past-range traces
+  // them to the end to state the exact fraction.
+  rp.path_cut_m = film.kind == FilmKind::Histogram && !opts.trace_past_range ? rp.film_range_m : 3.0e38f;
+  stats.outside_is_lower_bound = rp.path_cut_m < 3.0e38f;
+  rp.rr_threshold = 1.0f;
+  rp.rr_start_depth = static_cast<tof_uint>(scene.integrator.rr_start_depth);
+  rp.scene_radius = float(scene.scene_radius);
+  rp.infinite_light = scene.infinite_light;
+  return rp;
+}
+
+// PoCL runs a work-group's items on one thread whose stack (8 MiB) holds
+// every item's private arrays; left to choose it takes groups of up to 4096,
+// and with many bands (--nbands 224 on the Cornell box) that overflowed the
+// stack and crashed. PoCL reports a placeholder for
+// CL_KERNEL_PRIVATE_MEM_SIZE (1024 bytes for every kernel), so the callers
+// estimate it. The default is 64 items: measured as fast as 256 and 1024 on
+// the Cornell box (3.24-3.30 s against 3.21-3.33 s, 16 spp), far from the
+// limit. GPUs keep the driver's choice.
+std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes) {
+  if (dev.is_gpu) return opts.local_size;
+  const std::size_t stack = std::size_t(8) << 20;
+  if (opts.local_size != 0) {
+    if (private_bytes * opts.local_size > stack)
+      throw std::runtime_error(fmt::format(
+          "--local-size {}: about {} bytes of private memory per work-item make {:.1f} MiB per work-group, more than "
+          "a CPU thread's 8 MiB stack holds; use {} or less",
+          opts.local_size, private_bytes, private_bytes * opts.local_size / 1048576.0, stack / private_bytes));
+    return opts.local_size;
+  }
+  std::size_t l = 64;
+  while (l > 1 && private_bytes * l > stack / 2) l /= 2;
+  return l;
+}
+
+}  // namespace tof::render_setup

@@ -1,0 +1,89 @@
+// What the path (render.cpp) and bidirectional (bdpt.cpp) render loops set
+// up the same way: the traced pixels and the film's accumulator size, the
+// tile and batch sizes that fit the memory, the scene buffers on the device,
+// the film's reduction kernel with its accumulators, the per-render constants
+// and the CPU work-group size.
+#pragma once
+
+#include "cl/runtime.h"
+#include "flatten/flat_scene.h"
+#include "render/render.h"
+
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace tof::render_setup {
+
+struct FilmPlan {
+  std::vector<int> pixels;   // traced, raster ids in raster order (the image film: all)
+  std::uint32_t spp = 1;
+  bool binned = false, raw = false;  // histogram with bins / raw records
+  std::uint32_t nbins = 0;
+  std::size_t acc_per_pixel = 8;     // accumulator bytes per pixel (device; once more on the host)
+};
+// Fails (runtime_error with file:line:col) if the output cannot be written.
+FilmPlan plan_film(const FlatScene& scene);
+
+struct BatchPlan {
+  std::size_t tile_pixels = 0, capacity = 0;  // pixels per tile, paths per batch
+  std::uint32_t spp_batch = 1;                // samples per pixel per batch
+};
+// per_path: device bytes per path; cpu_capacity: paths per batch on CPUs
+// (GPUs: 2^20) unless --batch-paths; min_capacity: the floor when memory is short.
+BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderOptions& opts,
+                       const cl::DeviceInfo& dev, std::size_t per_path, std::size_t cpu_capacity,
+                       std::size_t min_capacity);
+
+struct SceneBuffers {
+  cl::Buffer nodes, prims, pos, nrm, uv, tris, quad, surf, mat, spec, lights, cdf, light_data, tex_nodes,
+      tex_data, mat_tex;
+};
+SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene);
+
+// The film's reduction kernel (kernels/reduce/film_accumulate.cl) bound to
+// its accumulators and to the path-state buffers it reads.
+struct FilmReduce {
+  cl_kernel kernel = nullptr;
+  cl::Buffer acc, outside, freq, phase, filter, bandxyz;
+  std::size_t acc_len = 0;  // doubles per tile
+};
+FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
+                        std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
+                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
+                        const cl::Buffer& film_pos);
+
+// Per-render constants but the integrator kind and the per-batch fields;
+// sets stats.outside_is_lower_bound.
+RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std::uint32_t rpp,
+                         RenderStats& stats);
+
+// Work-group size on CPUs from an estimate of a work-item's private bytes
+// (see render_setup.cpp); 0 (the driver's choice) on GPUs; an explicit
+// --local-size that cannot fit throws.
+std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes);
+
+// The progress bar on stderr (off with --quiet).
+class Progress {
+ public:
+  Progress(bool quiet, std::uint64_t total) : quiet_(quiet), total_(total) {}
+  void update(std::uint64_t done) {
+    if (quiet_ || total_ == 0) return;
+    int width = 40;
+    int fill = static_cast<int>(double(done) / double(total_) * width);
+    std::fprintf(stderr, "\rRendering: [%s%s] %3d%%", std::string(static_cast<size_t>(fill), '+').c_str(),
+                 std::string(static_cast<size_t>(width - fill), ' ').c_str(),
+                 static_cast<int>(100.0 * double(done) / double(total_)));
+    std::fflush(stderr);
+  }
+  void done() {
+    if (!quiet_ && total_ > 0) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool quiet_;
+  std::uint64_t total_;
+};
+
+}  // namespace tof::render_setup

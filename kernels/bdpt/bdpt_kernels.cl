@@ -16,16 +16,10 @@ inline ulong bdpt_global_sample(__constant RenderParams* P, __global const uint*
 __kernel void bdpt_camera(BDPT_PARAMS) {
   uint i = get_global_id(0);
   if (i >= P->path_capacity) return;
-  uint local_pixel = i / P->spp_batch;
-  uint s = P->sample_offset + i % P->spp_batch;
-  uint pixel = pixel_list[local_pixel];
-  uint px = pixel % (uint)P->width, py = pixel / (uint)P->width;
-  Rng rng = rng_make(P->seed, (ulong)pixel * P->total_spp + s, 0);
-  float2 uv = pixel_sample_2d(P, pixel, s, &rng);
-  float4 u2 = rng_next4(&rng);
-  float2 film = (float2)((float)px + uv.x, (float)py + uv.y);
   float3 o, d;
-  camera_ray(P, film, (float2)(u2.x, u2.y), &o, &d);
+  float2 film;
+  uint pixel, s;
+  camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(radiance, b, i) = 0.0f;
   uint base = i * P->records_per_path;
   for (uint k = 0; k < P->records_per_path; ++k) {

@@ -28,4 +28,21 @@ inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, f
   *o = cam_xform_point(P->camera_to_world, oc);
   *d = normalize(cam_xform_vector(P->camera_to_world, dc));
 }
+// The camera ray of path i of the batch (pixel list order, spp_batch
+// samples per pixel): its pixel sample, lens sample and film position, the
+// same for the path and the bidirectional integrators. *pixel and *sample:
+// the raster id and the sample index within the pixel.
+inline void camera_sample(__constant RenderParams* P, __global const uint* pixel_list, uint i, float3* o,
+                          float3* d, float2* film, uint* pixel, uint* sample) {
+  uint s = P->sample_offset + i % P->spp_batch;
+  uint px_id = pixel_list[i / P->spp_batch];
+  uint px = px_id % (uint)P->width, py = px_id / (uint)P->width;
+  Rng rng = rng_make(P->seed, (ulong)px_id * P->total_spp + s, 0);
+  float2 uv = pixel_sample_2d(P, px_id, s, &rng);
+  float4 u2 = rng_next4(&rng);
+  *film = (float2)((float)px + uv.x, (float)py + uv.y);
+  camera_ray(P, *film, (float2)(u2.x, u2.y), o, d);
+  *pixel = px_id;
+  *sample = s;
+}
 #endif

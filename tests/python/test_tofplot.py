@@ -222,3 +222,27 @@ def test_batch_without_template_exit_2(tmp_path: Path, scripts_dir: Path) -> Non
     r = run(scripts_dir, "tofplot_batch.py", "none", tmp_path)
     assert r.returncode == 2
     assert "none_template.pbrt" in r.stderr
+
+
+def test_readme_main_job(tmp_path: Path, scripts_dir: Path) -> None:
+    """The README's first command without its setup step (scripts/corner_demo.sh): render the
+    shipped corner scene's histogram and plot pixel (50, 50). The direct return of that pixel
+    is the first nonzero bin, at 5.38 m (the original's corner.txt), and the plot is drawn."""
+    import os
+    tracer = os.environ.get("TOF_BINARY")
+    if not tracer or not os.access(tracer, os.X_OK):
+        pytest.skip("TOF_BINARY is not set")
+    scene = scripts_dir.parent / "scenes" / "corner" / "corner.pbrt"
+    out = tmp_path / "corner.txt"
+    r = subprocess.run([tracer, "--quiet", "--outfile", str(out), str(scene)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    tokens = out.read_text().split()
+    assert tokens[:3] == ["#", "50", "50"]
+    pairs = np.array(tokens[3:], dtype=float).reshape(-1, 2)
+    first = pairs[pairs[:, 1] > 0][0, 0]
+    assert first == pytest.approx(5.38, abs=1e-9)
+    r = run(scripts_dir, "tofplot.py", out, 50, 50, tmp_path / "corner_histogram")
+    assert r.returncode == 0, r.stderr
+    check_png(tmp_path / "corner_histogram.png")
+    check_svg(tmp_path / "corner_histogram.svg")

@@ -191,6 +191,9 @@ int main(int argc, char** argv) {
   } catch (const tof::SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return 2;
+  } catch (const tof::OptionError& e) {
+    std::fprintf(stderr, "toftracer: error: %s\n", e.what());
+    return 2;
   } catch (const tof::cl::ClError& e) {
     std::fprintf(stderr, "toftracer: OpenCL error: %s\n", e.what());
     return 1;

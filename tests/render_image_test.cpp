@@ -673,7 +673,7 @@ TEST_CASE("an explicit --local-size too large for a CPU thread's stack is refuse
   std::string log;
   int rc = run_tof("--quiet --nbands 256 --local-size 4096 --outfile \"" + out.string() + "\" \"" + sp.string() + "\"", &log);
   INFO(log);
-  CHECK(rc == 1);
-  CHECK(log.find("--local-size 4096: about") != std::string::npos);
+  CHECK(rc == 2);  // bad input, like other option errors
+  CHECK(log.find("toftracer: error: --local-size 4096: about") != std::string::npos);
   CHECK(!fs::exists(out));
 }

@@ -5,9 +5,17 @@
 #include "flatten/flat_scene.h"
 
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 
 namespace tof {
+
+// A command-line option the render cannot honour (main: exit code 2, like
+// other bad input).
+class OptionError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 struct RenderOptions {
   std::string device;           // "", "cpu", "gpu" or an index

@@ -216,7 +216,7 @@ std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts,
   const std::size_t stack = std::size_t(8) << 20;
   if (opts.local_size != 0) {
     if (private_bytes * opts.local_size > stack)
-      throw std::runtime_error(fmt::format(
+      throw OptionError(fmt::format(
           "--local-size {}: about {} bytes of private memory per work-item make {:.1f} MiB per work-group, more than "
           "a CPU thread's 8 MiB stack holds; use {} or less",
           opts.local_size, private_bytes, private_bytes * opts.local_size / 1048576.0, stack / private_bytes));

@@ -295,28 +295,14 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
 
     // The material (tofpath's shade stage: mix selection, textures, bump).
     ShadeMaterial sm;
-    uint mat_index = sf.material;
-#ifdef TOF_HAS_TEXTURES
-    __global const MatTex* mt = &mat_tex[mat_index];
-    if (mt->flags != 0u) {
-      TexSurface ts = tex_surface(gp, uvs, surfaces, h4, &it);
-      if (mt->flags & MATF_MIX) {
-        float mw[TOF_NBANDS];
-        mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, rng, mw);
-        for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= mw[b];
-        mt = &mat_tex[mat_index];
-        vs[n].mat = mat_index;
-      }
-      sm.m = materials[mat_index];
-      sm.textured = 0u;
-      if (mt->flags & MATF_TEXTURED) tex_apply(&sm, mt, tex_nodes, tex_data, spectra, &ts, &it);
-    } else {
-      sm.m = materials[mat_index];
-      sm.textured = 0u;
+    bool mixed;
+    float mw[TOF_NBANDS];
+    uint mat_index = material_at(gp, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, sf.material,
+                                 h4, &it, rng, &sm, &mixed, mw);
+    if (mixed) {
+      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= mw[b];
+      vs[n].mat = mat_index;
     }
-#else
-    sm.m = materials[mat_index];
-#endif
     for (int b = 0; b < TOF_NBANDS; ++b) betas[n * TOF_NBANDS + b] = beta[b];
     n += 1u;
 

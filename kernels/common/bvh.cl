@@ -393,6 +393,27 @@ typedef struct {
   pkf tmin, tmax;
 } BvhPacket;
 
+// Queue entries [j0, j0 + BVH_PACKET) of a ray queue as a packet; entries at
+// or past n repeat entry j0 and are masked off. Shadow rays carry tmax in
+// dir.w (with_tmax), closest-hit rays have none. Returns the valid mask.
+inline uint bvh_packet_load(BvhPacket* r, __global const uint* queue, uint j0, uint n,
+                            __global const float4* org, __global const float4* dir, bool with_tmax) {
+  r->tmin = (pkf)(0.0f);
+  r->tmax = (pkf)(INFINITY);
+  uint valid = 0u;
+  #pragma unroll
+  for (int l = 0; l < BVH_PACKET; ++l) {
+    bool in = j0 + l < n;
+    uint i = queue[in ? j0 + l : j0];
+    valid |= (in ? 1u : 0u) << l;
+    float4 o = org[i], d = dir[i];
+    r->ox[l] = o.x; r->oy[l] = o.y; r->oz[l] = o.z;
+    r->dx[l] = d.x; r->dy[l] = d.y; r->dz[l] = d.z;
+    if (with_tmax) r->tmax[l] = d.w;
+  }
+  return valid;
+}
+
 // Fills the set-up from ox..dz, tmin, tmax (as tri4_ray_setup per ray).
 TOF_HOT void bvh_packet_setup(BvhPacket* p) {
   p->ix = 1.0f / select(p->dx, copysign((pkf)(1e-30f), p->dx), fabs(p->dx) < (pkf)(1e-30f));

@@ -11,9 +11,8 @@
 // pbrt's fallback du = dv = 0.01.
 #ifndef TOF_TEXTURE_CL
 #define TOF_TEXTURE_CL
-// The body compiles only with TOF_HAS_TEXTURES, so a file may include this
-// one unconditionally (the host's include expansion takes each file once,
-// whatever the #if around the #include).
+// The texture code compiles only with TOF_HAS_TEXTURES; material_at (at
+// the end) exists in every build.
 #include "shared/texture_types.h"
 #include "common/interaction.cl"
 #include "common/material.cl"
@@ -199,5 +198,35 @@ inline void tex_apply(ShadeMaterial* sm, __global const MatTex* mt, __global con
     }
   }
 }
-#endif
 #endif  // TOF_HAS_TEXTURES
+
+// The material at a hit, as tofpath's shade stage and tofbipath's subpath
+// walk both take it: a mix material picks one of its two (*mixed set, the
+// pick's per-band weight in mix_w, for the caller's throughput); textured
+// parameters are evaluated at the hit and bump maps tilt it->ns. Without
+// textures it is the material as flattened. Returns the index used.
+inline uint material_at(const SceneGeom* g, __global const float2* uvs, __global const SurfaceInfo* surfaces,
+                        __global const Material* materials, __global const float* spectra,
+                        __global const TexNode* tex_nodes, __global const float* tex_data,
+                        __global const MatTex* mat_tex, uint mat_index, float4 h, Interaction* it, Rng* rng,
+                        ShadeMaterial* sm, bool* mixed, float* mix_w) {
+  *mixed = false;
+#ifdef TOF_HAS_TEXTURES
+  sm->textured = 0u;
+  __global const MatTex* mt = &mat_tex[mat_index];
+  if (mt->flags != 0u) {
+    TexSurface ts = tex_surface(g, uvs, surfaces, h, it);
+    if (mt->flags & MATF_MIX) {
+      mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, rng, mix_w);
+      *mixed = true;
+      mt = &mat_tex[mat_index];
+    }
+    sm->m = materials[mat_index];
+    if (mt->flags & MATF_TEXTURED) tex_apply(sm, mt, tex_nodes, tex_data, spectra, &ts, it);
+    return mat_index;
+  }
+#endif
+  sm->m = materials[mat_index];
+  return mat_index;
+}
+#endif  // TOF_TEXTURE_CL

@@ -30,18 +30,7 @@ __kernel void intersect_closest(STAGE_PARAMS) {
     uint j0 = get_global_id(0) * BVH_PACKET;
     if (j0 >= n) return;
     BvhPacket r;
-    r.tmin = (pkf)(0.0f);
-    r.tmax = (pkf)(INFINITY);
-    uint valid = 0u;
-    #pragma unroll
-    for (int l = 0; l < BVH_PACKET; ++l) {
-      bool in = j0 + l < n;
-      uint i = queue[in ? j0 + l : j0];
-      valid |= (in ? 1u : 0u) << l;
-      float4 o = ray_o[i], d = ray_d[i];
-      r.ox[l] = o.x; r.oy[l] = o.y; r.oz[l] = o.z;
-      r.dx[l] = d.x; r.dy[l] = d.y; r.dz[l] = d.z;
-    }
+    uint valid = bvh_packet_load(&r, queue, j0, n, ray_o, ray_d, false);
     pkf t, u, v;
     pku ref;
     bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);

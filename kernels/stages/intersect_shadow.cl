@@ -40,17 +40,7 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
     uint j0 = get_global_id(0) * BVH_PACKET;
     if (j0 >= n) return;
     BvhPacket r;
-    r.tmin = (pkf)(0.0f);
-    uint valid = 0u;
-    #pragma unroll
-    for (int l = 0; l < BVH_PACKET; ++l) {
-      bool in = j0 + l < n;
-      uint i = shadow_queue[in ? j0 + l : j0];
-      valid |= (in ? 1u : 0u) << l;
-      float4 o = shadow_o[i], d = shadow_d[i];
-      r.ox[l] = o.x; r.oy[l] = o.y; r.oz[l] = o.z;
-      r.dx[l] = d.x; r.dy[l] = d.y; r.dz[l] = d.z; r.tmax[l] = d.w;
-    }
+    uint valid = bvh_packet_load(&r, shadow_queue, j0, n, shadow_o, shadow_d, true);
     pkf t, u, v;
     pku ref;
     uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);

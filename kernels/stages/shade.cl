@@ -9,9 +9,7 @@
 #include "common/light.cl"
 #include "common/material.cl"
 #include "common/ray_offset.cl"
-#ifdef TOF_HAS_TEXTURES
-#include "common/texture.cl"
-#endif
+#include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
 
 inline void add_emission(__constant RenderParams* P, __global float* throughput,
                          __global float* radiance, __global float* rec_len,
@@ -97,30 +95,15 @@ __kernel void shade(STAGE_PARAMS) {
   ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
                         i % P->spp_batch;
   Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
-  ShadeMaterial sm;
-  uint mat_index = sf.material;
-#ifdef TOF_HAS_TEXTURES
   // Mix materials pick one of theirs, textured parameters are evaluated at
   // the hit and bump maps tilt it.ns (common/texture.cl).
-  __global const MatTex* mt = &mat_tex[mat_index];
-  if (mt->flags != 0u) {
-    TexSurface ts = tex_surface(&g, uvs, surfaces, h, &it);
-    if (mt->flags & MATF_MIX) {
-      float mw[TOF_NBANDS];
-      mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, &rng, mw);
-      for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) *= mw[b];
-      mt = &mat_tex[mat_index];
-    }
-    sm.m = materials[mat_index];
-    sm.textured = 0u;
-    if (mt->flags & MATF_TEXTURED) tex_apply(&sm, mt, tex_nodes, tex_data, spectra, &ts, &it);
-  } else {
-    sm.m = materials[mat_index];
-    sm.textured = 0u;
-  }
-#else
-  sm.m = materials[mat_index];
-#endif
+  ShadeMaterial sm;
+  bool mixed;
+  float mw[TOF_NBANDS];
+  material_at(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, sf.material, h, &it, &rng, &sm,
+              &mixed, mw);
+  if (mixed)
+    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) *= mw[b];
   const ShadeMaterial* m = &sm;
 
   // uber's opacity: with probability 1 - opacity the surface is not there.

@@ -14,10 +14,9 @@ namespace {
 std::string fmt_g(double v) { return fmt::format("{:.9g}", v); }
 }  // namespace
 
-FilmOutput::FilmOutput(const FlatScene& scene, std::uint32_t spp, std::uint32_t nbins, RenderStats& stats)
-    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(spp)), nbins_(nbins) {
-  binned_ = film_.kind == FilmKind::Histogram && film_.binsize_m > 0.0;
-  raw_ = film_.kind == FilmKind::Histogram && film_.binsize_m <= 0.0;
+FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats)
+    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)), nbins_(plan.nbins),
+      binned_(plan.binned), raw_(plan.raw) {
   per_pixel_signal_ = film_.frequencies_hz.size() * film_.phases_rad.size();
   if (film_.kind != FilmKind::Image) out_ = std::make_unique<AtomicFile>(film_.filename);
   if (film_.kind == FilmKind::Signal)

@@ -9,6 +9,7 @@
 #include "flatten/flat_scene.h"
 #include "film/atomic_file.h"
 #include "render/render.h"
+#include "render/render_setup.h"
 
 #include <cstdint>
 #include <memory>
@@ -21,8 +22,8 @@ namespace tof {
 class FilmOutput {
  public:
   // Opens the output (text films) at once, so an unwritable path fails
-  // before rendering. nbins: bins of a binned histogram (0 otherwise).
-  FilmOutput(const FlatScene& scene, std::uint32_t spp, std::uint32_t nbins, RenderStats& stats);
+  // before rendering. The plan gives the samples per pixel and the bins.
+  FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats);
 
   void begin_tile(std::size_t tile_pixels);
   // Raw histogram (binsize 0): a batch of tile_pixels x spp_batch paths with
@@ -35,9 +36,6 @@ class FilmOutput {
                 const std::vector<double>& outside);
   // Writes what waits for the end (signal, image) and commits the file.
   void finish();
-
-  bool binned() const { return binned_; }
-  bool raw() const { return raw_; }
 
  private:
   void put(const std::string& line);

@@ -7,7 +7,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -328,14 +327,12 @@ TEST_CASE("bvh: quadric bounds contain the transformed object-space box") {
   CHECK(d.hi[2] > -2.5f);
 }
 
-TEST_CASE("bvh: a million primitives build in a few seconds") {
+TEST_CASE("bvh: a million-primitive soup builds a valid tree") {
+  // Build time is a benchmark matter (bench/), never asserted here: a loaded CI
+  // machine took 14 s where a quiet one takes 2 s.
   Soup s = random_soup(1 << 20, 9, 0.002f);
-  auto t0 = std::chrono::steady_clock::now();
   BvhBuild b = build_bvh(s.bounds, 4);
-  double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  MESSAGE("1M-primitive build: " << sec << " s, " << b.nodes.size() << " nodes, SAH "
-                                 << bvh_stats(b).sah_cost);
-  CHECK(sec < 5.0);
+  MESSAGE("1M-primitive build: " << b.nodes.size() << " nodes, SAH " << bvh_stats(b).sah_cost);
   check_invariants(b, s.bounds, 4);
 }
 

@@ -2,6 +2,7 @@
 // Exit codes: 0 success, 1 runtime failure (OpenCL, I/O), 2 bad input
 // (scene errors, bad options).
 #include "cl/runtime.h"
+#include "film/atomic_file.h"
 #include "flatten/flat_scene.h"
 #include "render/render.h"
 #include "scene/scene.h"
@@ -9,7 +10,10 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
 
 namespace {
@@ -102,7 +106,9 @@ int main(int argc, char** argv) {
   app.add_flag("--check", check, "parse and validate the scene, print a summary, render nothing");
   app.add_flag("--list-devices", list, "list OpenCL devices");
   app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU)");
-  app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")->check(CLI::PositiveNumber);
+  // CLI::PositiveNumber would print its range up to DBL_MAX (300 digits).
+  app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")
+      ->check(CLI::Range(1, 2147483647, "1..2^31-1"));
   app.add_option("--outfile", outfile, "output file (overrides the film's filename)");
   app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
@@ -114,7 +120,16 @@ int main(int argc, char** argv) {
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
                  "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Validator(
+          [](std::string& v) -> std::string {
+            // PositiveNumber lets "nan" and "inf" through.
+            char* end = nullptr;
+            const double x = std::strtod(v.c_str(), &end);
+            if (end == v.c_str() || *end != '\0' || !std::isfinite(x) || !(x > 0.0) || x > 1e12)
+              return "--memory-budget takes a number of MiB in (0, 1e12], got \"" + v + "\"";
+            return "";
+          },
+          "MiB"));
   app.add_flag("--trace-past-range", past_range,
                "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
   app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
@@ -136,6 +151,27 @@ int main(int argc, char** argv) {
     std::printf("toftracer %s\n", TOF_VERSION);
     return 0;
   }
+  auto bad_option = [](const std::string& msg) {
+    std::fprintf(stderr, "toftracer: error: %s\n", msg.c_str());
+    return 2;
+  };
+  if (app.count("--outfile") && outfile.empty()) return bad_option("--outfile is empty");
+  if (app.count("--kernel-dir")) {
+    std::error_code ec;
+    if (kernel_dir.empty() || !std::filesystem::is_directory(kernel_dir, ec))
+      return bad_option("--kernel-dir \"" + kernel_dir + "\" is not a folder");
+    if (!std::filesystem::is_regular_file(std::filesystem::path(kernel_dir) / "tof_program.cl", ec))
+      return bad_option("--kernel-dir \"" + kernel_dir + "\" holds no kernels (tof_program.cl is missing)");
+  }
+  if (app.count("--device")) {
+    // cpu, gpu, auto or a device index; the index is checked against the
+    // devices when one is chosen.
+    const bool index = !device.empty() && device.find_first_not_of("0123456789") == std::string::npos && device.size() < 10;
+    if (!(device == "cpu" || device == "gpu" || device == "auto" || index))
+      return bad_option("--device \"" + device + "\": expected cpu, gpu or an index from --list-devices");
+  }
+  // An interrupted render removes its temporary output file (exit 130, 143, 129).
+  tof::install_signal_cleanup();
   try {
     if (!kernel_dir.empty()) tof::cl::set_kernel_dir(kernel_dir);
     if (list) {
@@ -174,7 +210,7 @@ int main(int argc, char** argv) {
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     tof::RenderStats st = tof::render_scene(fs, ro);
-    if (st.energy_total > 0.0 && st.energy_outside > 0.0)
+    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside))
       std::fprintf(stderr,
                    "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
                    st.outside_is_lower_bound ? "at least " : "", 100.0 * st.energy_outside / st.energy_total,
@@ -195,8 +231,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "toftracer: error: %s\n", e.what());
     return 2;
   } catch (const tof::cl::ClError& e) {
-    std::fprintf(stderr, "toftracer: OpenCL error: %s\n", e.what());
-    return 1;
+    // A --device index past the devices is bad input, not a runtime failure.
+    const bool bad_device = e.code() == CL_INVALID_DEVICE && std::string(e.what()).rfind("--device", 0) == 0;
+    std::fprintf(stderr, "toftracer: %s: %s\n", bad_device ? "error" : "OpenCL error", e.what());
+    return bad_device ? 2 : 1;
   } catch (const std::exception& e) {
     std::string m = e.what();
     std::fprintf(stderr, "%s%s\n", m.find(": error: ") == std::string::npos ? "toftracer: error: " : "", m.c_str());

@@ -306,3 +306,37 @@ def format_number(v: float) -> str:
 def coords_text(values: Sequence[int]) -> str:
     """Space-separated integers, as pbrt array contents."""
     return " ".join(str(int(v)) for v in values)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python3 tofdata.py FILE...``: checks histogram or groundtruth files and
+    prints a summary line per file (pixels, pairs, total radiance). Exit 0 if
+    every file reads, 2 on a malformed file or no argument, 1 if one cannot
+    be opened."""
+    import sys
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print("usage: tofdata.py FILE...  (a histogram or groundtruth file; "
+              "import tofdata for the readers)", file=sys.stderr)
+        return 0 if args else 2
+    rc = 0
+    for path in args:
+        try:
+            hists = read_histograms(path)
+        except TofDataError as e:
+            print(f"tofdata.py: error: {e}", file=sys.stderr)
+            rc = max(rc, 2)
+            continue
+        except OSError as e:
+            print(f"tofdata.py: error: {path}: {e.strerror or e}", file=sys.stderr)
+            rc = max(rc, 1)
+            continue
+        pairs = sum(len(d) for d, _ in hists.values())
+        total = sum(float(np.sum(v)) for _, v in hists.values())
+        print(f"{path}: {len(hists)} pixels, {pairs} (d, L) pairs, total radiance {total:.9g}")
+    return rc
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -429,7 +429,7 @@ TEST_CASE("a v3 file may end without WorldEnd") {
 
 TEST_CASE("a missing top-level file is an error naming it") {
   CHECK_THROWS_WITH(parse_scene_file("/nonexistent/x.pbrt"),
-                    "<unknown>: error: cannot read scene file \"/nonexistent/x.pbrt\" (not found)");
+                    "/nonexistent/x.pbrt: error: cannot read scene file \"/nonexistent/x.pbrt\" (not found)");
 }
 
 TEST_CASE("known_plugins lists the manual's extensions and pbrt's own names") {

@@ -242,7 +242,9 @@ TEST_CASE("blackbody: pbrt-v2 normalises at 555 nm, peak near Wien's lambda") {
   // As in pbrt (sampled at the CIE wavelengths), constant beyond 830 nm.
   CHECK(spectrum_value(bb, 900, SpectrumUse::Illuminant) ==
         doctest::Approx(spectrum_value(bb, 830, SpectrumUse::Illuminant)));
-  CHECK(spectrum_mean(blackbody(0, 1, false), 400, 1000, SpectrumUse::Illuminant) == 0.0);
+  // pbrt renders a temperature <= 0 black without a word; toftracer refuses it (issue 13).
+  CHECK_THROWS_WITH_AS(spectrum_mean(blackbody(0, 1, false), 400, 1000, SpectrumUse::Illuminant),
+                       doctest::Contains("blackbody temperature must be > 0 K"), SceneError);
 }
 
 TEST_CASE("blackbody: pbrt-v3 normalises the peak to 1") {

@@ -407,6 +407,11 @@ TEST_CASE("fbm, wrinkled and windy follow pbrt-v2's noise; marble and dots rende
   std::vector<Case> cases = {
       {"\"fbm\" \"integer octaves\" [6] \"float roughness\" [0.6]",
        [](float x, float y, float z) { return fbm(x, y, z, 0.6f, 6, false); }},
+      // 40 octaves rendered black ((int)floor overflowed past 2^31 into NaN);
+      // octaves past ~25 have no fraction left in float and add 0, so 40
+      // saturates at the 30-octave sum (the rest is below 0.6^30 / 0.4 = 6e-7).
+      {"\"fbm\" \"integer octaves\" [40] \"float roughness\" [0.6]",
+       [](float x, float y, float z) { return fbm(x, y, z, 0.6f, 30, false); }},
       {"\"wrinkled\"", [](float x, float y, float z) { return fbm(x, y, z, 0.5f, 8, true); }},
       {"\"windy\"", [](float x, float y, float z) {
          return std::fabs(fbm(0.1f * x, 0.1f * y, 0.1f * z, 0.5f, 3, false)) * fbm(x, y, z, 0.5f, 6, false);
@@ -418,6 +423,15 @@ TEST_CASE("fbm, wrinkled and windy follow pbrt-v2's noise; marble and dots rende
       v = 0.5 + 0.2 * c.f(float(x), float(y), 0.37f);
       return true;
     }, c.tex);
+  }
+  {
+    // More than 64 octaves: clamped to 64, said out loud.
+    auto r = render(dir, "many", scene("\"fbm\" \"integer octaves\" [100]"));
+    REQUIRE_MESSAGE(r.code == 0, r.log);
+    CHECK_MESSAGE(has(r.log, "warning: \"octaves\" 100 is clamped to 64"), r.log);
+    auto n = render(dir, "neg", scene("\"fbm\" \"integer octaves\" [-1]"));
+    CHECK(n.code == 2);
+    CHECK_MESSAGE(has(n.log, "error: \"octaves\" must be >= 0 (got -1)"), n.log);
   }
   for (const char* t : {"\"marble\" \"float scale\" [2]", "\"dots\" \"float uscale\" [4] \"float vscale\" [4]"}) {
     auto r = render(dir, "m", header(kRes) + "Texture \"k\" \"spectrum\" " + t + "\nMaterial \"matte\" \"texture Kd\" \"k\"\n" + quad(0.37));

@@ -4,6 +4,7 @@
 // renamed over the target.
 #include "film/atomic_file.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -12,6 +13,7 @@
 #include <utility>
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -41,7 +43,12 @@ int create_temp(const std::string& path, std::string* temp, int* err) {
   static std::atomic<unsigned> counter{0};
   static thread_local std::mt19937_64 rng{std::random_device{}()};
   const auto [dir, base] = split_path(path);
-  const std::string prefix = (dir == "/" ? std::string("/") : dir + "/") + "." + base + ".tmp-";
+  // A name of up to 255 bytes (NAME_MAX) must stay valid: "." + base +
+  // ".tmp-" + a suffix of at most 40 bytes would pass it, so a long base is
+  // cut (the suffix alone keeps the name unique).
+  constexpr std::size_t kNameMax = 255, kSuffixMax = 40;
+  const std::string short_base = base.substr(0, std::min(base.size(), kNameMax - 6 - kSuffixMax));
+  const std::string prefix = (dir == "/" ? std::string("/") : dir + "/") + "." + short_base + ".tmp-";
   for (int attempt = 0; attempt < 64; ++attempt) {
     char suffix[64];
     std::snprintf(suffix, sizeof suffix, "%ld-%u-%08llx", static_cast<long>(getpid()),
@@ -61,7 +68,56 @@ int create_temp(const std::string& path, std::string* temp, int* err) {
   return -1;
 }
 
+// Temporary files that exist now, for the signal handler: fixed slots of
+// plain chars, since a handler may only call async-signal-safe functions
+// (unlink, _exit) and must not allocate or lock.
+constexpr int kSlots = 16;
+constexpr std::size_t kSlotBytes = 4096;
+char g_temp_names[kSlots][kSlotBytes];
+std::atomic<bool> g_temp_used[kSlots];
+
+int register_temp(const std::string& name) {
+  if (name.size() >= kSlotBytes) return -1;
+  for (int i = 0; i < kSlots; ++i) {
+    bool expected = false;
+    if (g_temp_used[i].load() || !g_temp_used[i].compare_exchange_strong(expected, true)) continue;
+    // The handler skips a slot whose first byte is 0, so that byte is
+    // written last, once the rest of the name is in place.
+    std::memcpy(g_temp_names[i] + 1, name.c_str() + 1, name.size());
+    std::atomic_signal_fence(std::memory_order_release);
+    g_temp_names[i][0] = name[0];
+    return i;
+  }
+  return -1;
+}
+
+void unregister_temp(int slot) {
+  if (slot < 0) return;
+  g_temp_names[slot][0] = '\0';
+  g_temp_used[slot].store(false);
+}
+
+extern "C" void remove_temps_and_exit(int sig) {
+  for (int i = 0; i < kSlots; ++i)
+    if (g_temp_used[i].load() && g_temp_names[i][0] != '\0') ::unlink(g_temp_names[i]);
+  ::_exit(128 + sig);
+}
+
+// The target exists and is not a regular file (a device, a FIFO, a socket):
+// written in place, since a rename would replace /dev/null with a file.
+bool is_special(const std::string& path) {
+  struct stat st{};
+  return ::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode);
+}
+
 }  // namespace
+
+void install_signal_cleanup() {
+  struct sigaction sa{};
+  sa.sa_handler = remove_temps_and_exit;
+  sigemptyset(&sa.sa_mask);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
+}
 
 bool can_write_file(const std::string& path, std::string* why) {
   auto no = [&](const std::string& reason) {
@@ -73,6 +129,11 @@ bool can_write_file(const std::string& path, std::string* why) {
   struct stat st{};
   if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
     return no(path + " is a folder, not a file name");
+  if (is_special(path)) {
+    if (::access(path.c_str(), W_OK) != 0) return no("cannot write " + path + " (" + errno_text(errno) + ")");
+    if (why) why->clear();
+    return true;
+  }
   const std::string dir = split_path(path).first;
   if (::stat(dir.c_str(), &st) != 0)
     return no("output folder " + dir + " does not exist (" + errno_text(errno) + ")");
@@ -90,21 +151,32 @@ bool can_write_file(const std::string& path, std::string* why) {
 
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   if (path_.empty() || path_.back() == '/') fail(path_, "not a file name");
+  if (is_special(path_)) {
+    // Written in place; a FIFO's open waits for its reader.
+    in_place_ = true;
+    temp_ = path_;
+    file_ = std::fopen(path_.c_str(), "wb");
+    if (!file_) fail(path_, errno_text(errno));
+    return;
+  }
   int err = 0;
   const int fd = create_temp(path_, &temp_, &err);
   if (fd < 0) fail(path_, "cannot create a temporary file (" + errno_text(err) + ")");
+  slot_ = register_temp(temp_);
   file_ = ::fdopen(fd, "wb");
   if (!file_) {
     err = errno;
     ::close(fd);
     ::unlink(temp_.c_str());
+    unregister_temp(std::exchange(slot_, -1));
     fail(path_, "fdopen: " + errno_text(err));
   }
 }
 
 AtomicFile::~AtomicFile() {
   if (file_) std::fclose(file_);
-  if (!committed_) ::unlink(temp_.c_str());
+  if (!committed_ && !in_place_) ::unlink(temp_.c_str());
+  unregister_temp(slot_);
 }
 
 void AtomicFile::close_stream() {
@@ -112,7 +184,7 @@ void AtomicFile::close_stream() {
   std::FILE* f = std::exchange(file_, nullptr);
   if (std::fclose(f) != 0) {
     const int err = errno;
-    ::unlink(temp_.c_str());
+    if (!in_place_) ::unlink(temp_.c_str());
     committed_ = true;  // nothing left to clean up
     fail(path_, "close: " + errno_text(err));
   }
@@ -120,9 +192,20 @@ void AtomicFile::close_stream() {
 
 void AtomicFile::commit() {
   if (committed_) fail(path_, "already committed");
+  if (in_place_) {
+    committed_ = true;
+    if (file_) {
+      std::FILE* f = std::exchange(file_, nullptr);
+      const bool bad = std::fflush(f) != 0 || std::ferror(f);
+      const int err = errno;
+      if (std::fclose(f) != 0 || bad) fail(path_, "write: " + errno_text(bad ? err : errno));
+    }
+    return;
+  }
   auto abort_with = [&](const std::string& why) {
     if (file_) std::fclose(std::exchange(file_, nullptr));
     ::unlink(temp_.c_str());
+    unregister_temp(std::exchange(slot_, -1));
     committed_ = true;  // the temp file is gone; the destructor has nothing to do
     fail(path_, why);
   };
@@ -142,6 +225,7 @@ void AtomicFile::commit() {
   }
   if (std::rename(temp_.c_str(), path_.c_str()) != 0) abort_with("rename: " + errno_text(errno));
   committed_ = true;
+  unregister_temp(std::exchange(slot_, -1));
 }
 
 void write_file_atomic(const std::string& path, const std::function<void(std::FILE*)>& body) {

@@ -16,7 +16,8 @@ namespace tof {
 // `path` itself must not be a folder. On false, *why (if given) says why.
 bool can_write_file(const std::string& path, std::string* why);
 
-// A temporary file next to `path`, opened for writing. commit() flushes,
+// A temporary file next to `path`, opened for writing (a `path` that is a
+// device or a FIFO is opened and written in place instead). commit() flushes,
 // fsyncs, closes and renames it over `path`; the destructor removes the
 // temporary file unless commit() succeeded. Not copyable.
 class AtomicFile {
@@ -43,7 +44,13 @@ class AtomicFile {
   std::string path_, temp_;
   std::FILE* file_ = nullptr;
   bool committed_ = false;
+  bool in_place_ = false;  // a device or FIFO: written directly, never renamed or removed
+  int slot_ = -1;          // in the signal handler's table of temporary files
 };
+
+// SIGINT, SIGTERM and SIGHUP remove every temporary file of a live
+// AtomicFile and exit with 128 + the signal (130, 143, 129). main() calls it.
+void install_signal_cleanup();
 
 // Writes `path` atomically with `body` filling the stream. If body throws or
 // any write fails, the temporary file is removed, `path` is left as it was,

@@ -22,6 +22,13 @@ struct Float2 {
   float x, y;
 };
 
+// Limits of what a scene may ask for (README "Limits"): pixel ids and sample
+// indices are 32-bit signed; coordinates are floats on the device, and
+// squared lengths of up to kMaxCoordinate^2 must stay finite.
+constexpr std::int64_t kMaxFilmPixels = 2147483647;      // 2^31 - 1
+constexpr int kMaxSamplesPerPixel = 2147483647;          // 2^31 - 1
+constexpr double kMaxCoordinate = 1e18;                  // metres, after the camera recentring
+
 enum class RendererKind { Sampler, GroundTruth };
 enum class FilmKind { Image, Histogram, Signal, GroundTruth };
 enum class IntegratorKind { Direct, Path };
@@ -49,12 +56,35 @@ struct FilmSettings {
   std::vector<double> frequencies_hz, phases_rad;
 };
 
+// The pixels a render traces, in raster order: the listed ids of a subrange
+// sampler, or a rectangle (the film or its crop window) computed on demand,
+// so that a film of 2^31 pixels needs no 8 GiB list (--check included).
+struct PixelList {
+  std::vector<int> ids;  // explicit (subrange), when !rect
+  bool rect = false;
+  int x0 = 0, x1 = 0, y0 = 0, y1 = 0, xres = 0;  // the rectangle [x0, x1) x [y0, y1) of a film xres wide
+  std::size_t size() const { return rect ? std::size_t(x1 - x0) * std::size_t(y1 - y0) : ids.size(); }
+  bool empty() const { return size() == 0; }
+  // Raster id of the i-th pixel.
+  int operator[](std::size_t i) const {
+    if (!rect) return ids[i];
+    const std::size_t w = std::size_t(x1 - x0);
+    return static_cast<int>((std::size_t(y0) + i / w) * std::size_t(xres) + std::size_t(x0) + i % w);
+  }
+  static PixelList rectangle(int x0, int x1, int y0, int y1, int xres) {
+    PixelList p;
+    p.rect = true;
+    p.x0 = x0, p.x1 = x1, p.y0 = y0, p.y1 = y1, p.xres = xres;
+    return p;
+  }
+};
+
 struct SamplerSettings {
   std::string type_name = "lowdiscrepancy";
   tof_uint kind = SAMPLER_LOWDISCREPANCY;
   int spp = 4;
   int strata_x = 2, strata_y = 2;
-  std::vector<int> pixels;  // raster ids to sample, in raster order
+  PixelList pixels;  // raster ids to sample, in raster order
   bool subrange = false;
 };
 
@@ -154,6 +184,9 @@ struct Context {
   tof_uint add_spectrum(const std::vector<double>& bands);
   tof_uint add_spectrum(const SpectrumDesc& s, bool illuminant, double scale = 1.0);
   tof_uint add_constant(double v);
+  // Throws SceneError at `loc` unless every component of p (a recentred world
+  // position) is finite and within kMaxCoordinate.
+  void check_position(const glm::dvec3& p, const SourceLoc& loc, const char* what) const;
 };
 void flatten_settings(Context& c);   // flatten_settings.cpp: film, sampler, integrator, renderer, filter
 void flatten_camera(Context& c);     // flatten_camera.cpp

@@ -40,6 +40,10 @@ void flatten_camera(Context& c) {
   if (!sw.empty()) {
     if (sw.size() != 4) throw SceneError(ps.loc_of("screenwindow", e.loc), "\"screenwindow\" takes 4 values: xmin xmax ymin ymax");
     for (int i = 0; i < 4; ++i) cam.screen[i] = sw[i];
+    // A flipped window mirrors the image (pbrt allows it); an empty one sees nothing.
+    if (sw[0] == sw[1] || sw[2] == sw[3])
+      throw SceneError(ps.loc_of("screenwindow", e.loc),
+                       fmt::format("\"screenwindow\" [{} {} {} {}] is empty: xmin = xmax or ymin = ymax", sw[0], sw[1], sw[2], sw[3]));
   }
   // A crop window narrows the screen window to the cropped part of the film.
   ps.get_float("shutteropen", 0.0);
@@ -60,6 +64,10 @@ void flatten_camera(Context& c) {
   c.origin_shift = pos;
   glm::dmat4 shifted = e.camera_to_world;
   shifted[3] = glm::dvec4(pos - c.origin_shift, 1.0);
+  for (int col = 0; col < 3; ++col)
+    for (int r = 0; r < 3; ++r)
+      if (!(std::fabs(shifted[col][r]) <= kMaxCoordinate))
+        throw SceneError(e.loc, "the camera transform's inverse is past the float range (a near-singular Scale before Camera?)");
   cam.camera_to_world = shifted;
 }
 

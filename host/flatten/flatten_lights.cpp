@@ -266,6 +266,8 @@ void flatten_lights(Context& c) {
       glm::dvec3 from = ps.get_point3("from").value_or(glm::dvec3(0.0));
       glm::dvec3 to = ps.get_point3("to").value_or(glm::dvec3(0, 0, 1));
       double cone = ps.get_float("coneangle", 30.0), delta = ps.get_float("conedeltaangle", 5.0);
+      if (glm::length(glm::dvec3(m * glm::dvec4(to - from, 0.0))) == 0.0)
+        throw SceneError(ps.loc_of("to", e.loc), "spot light: \"from\" and \"to\" coincide");
       l.type = LIGHT_SPOT;
       l.spectrum = sp.offset;
       set3(l.pos, world_point(c, m, from));
@@ -322,6 +324,10 @@ void flatten_lights(Context& c) {
     } else {
       throw SceneError(e.loc, fmt::format("light \"{}\" is not supported", e.type));
     }
+    if (e.type != "distant" && e.type != "infinite")
+      c.check_position(glm::dvec3(l.pos[0], l.pos[1], l.pos[2]), e.loc, "the light");
+    if (!std::isfinite(l.power))
+      throw SceneError(e.loc, fmt::format("light \"{}\": its power is past the float range (3.4e38)", e.type));
     c.out.lights.push_back(l);
     c.out.stats.lights += 1;
   }

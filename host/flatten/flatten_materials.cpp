@@ -130,11 +130,21 @@ struct MatBuilder {
     }
     const ParamSet& ps = m.params;
     const Param* p = ps.find(name);
+    double v = def;
     if (p && p->type == ParamType::Texture) {
       auto b = texture_bands(tc.lookup(ps.get_texture(name), "float", p->loc));
-      return b.empty() ? def : b[0];
+      v = b.empty() ? def : b[0];
+    } else {
+      v = ps.get_float(name, def);
     }
-    return ps.get_float(name, def);
+    // Physical quantities: a negative roughness or a non-positive index of
+    // refraction renders black (or NaN) without a word.
+    const std::string n = name;
+    if ((n == "roughness" || n == "uroughness" || n == "vroughness" || n == "sigma") && v < 0.0)
+      throw SceneError(ps.loc_of(name, m.loc), fmt::format("\"{}\" must be >= 0 (got {})", n, v));
+    if ((n == "index" || n == "eta") && !(v > 0.0))
+      throw SceneError(ps.loc_of(name, m.loc), fmt::format("\"{}\" (index of refraction) must be > 0 (got {})", n, v));
+    return v;
   }
 
   tof_uint spectrum_or_default(const char* name, const SpectrumDesc& def) {

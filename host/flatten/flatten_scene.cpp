@@ -5,6 +5,8 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+
 namespace tof {
 
 std::vector<std::string> FeatureSet::defines() const {
@@ -38,6 +40,14 @@ tof_uint Context::add_spectrum(const SpectrumDesc& s, bool illuminant, double sc
                           illuminant ? SpectrumUse::Illuminant : SpectrumUse::Reflectance);
   for (double& v : b) v *= scale;
   return add_spectrum(b);
+}
+
+void Context::check_position(const glm::dvec3& p, const SourceLoc& loc, const char* what) const {
+  for (int k = 0; k < 3; ++k)
+    if (!(std::fabs(p[k]) <= kMaxCoordinate))
+      throw SceneError(loc, fmt::format("{} at ({:g}, {:g}, {:g}) m from the camera is outside the supported range "
+                                        "(|x| <= {:g} m: coordinates are floats on the device)",
+                                        what, p.x, p.y, p.z, kMaxCoordinate));
 }
 
 tof_uint Context::add_constant(double v) {

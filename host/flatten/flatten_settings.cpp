@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <set>
 
 namespace tof::flatten_detail {
@@ -49,6 +50,10 @@ void film(Context& c) {
   f.yres = ps.get_int("yresolution", 480);
   if (f.xres <= 0 || f.xres > 65536) bad(ps, "xresolution", e.loc, fmt::format("\"xresolution\" must be in 1..65536 (got {})", f.xres));
   if (f.yres <= 0 || f.yres > 65536) bad(ps, "yresolution", e.loc, fmt::format("\"yresolution\" must be in 1..65536 (got {})", f.yres));
+  // Pixel ids are 32-bit signed on the host and the device.
+  if (std::int64_t(f.xres) * f.yres > std::int64_t(kMaxFilmPixels))
+    bad(ps, "yresolution", e.loc, fmt::format("the film's {} x {} = {} pixels are more than {} (pixel ids are 32-bit)",
+                                              f.xres, f.yres, std::int64_t(f.xres) * f.yres, kMaxFilmPixels));
   f.filename = ps.get_string("filename", f.kind == FilmKind::Image ? "output.exr" : "output.txt");
   f.filename_loc = ps.loc_of("filename", e.loc);
   auto crop = ps.get_floats("cropwindow");
@@ -81,6 +86,8 @@ void film(Context& c) {
     if (f.binsize_m < 0.0) bad(ps, "binsize", e.loc, fmt::format("\"binsize\" must be >= 0 (got {})", f.binsize_m));
     if (f.binsize_m > 0.0 && f.range_m / f.binsize_m > 1e8)
       bad(ps, "binsize", e.loc, fmt::format("range / binsize = {:.3g} bins per pixel is more than 1e8", f.range_m / f.binsize_m));
+    if (f.binsize_m > f.range_m)
+      bad(ps, "binsize", e.loc, fmt::format("\"binsize\" ({}) is larger than \"{}\" ({}): the film would have no full bin", f.binsize_m, range_name, f.range_m));
   }
   if (f.kind == FilmKind::Signal) {
     f.frequencies_hz = ps.get_floats("frequencies");
@@ -135,9 +142,15 @@ void sampler(Context& c) {
     s.strata_y = ps.get_int("ysamples", 2);
     if (s.strata_x <= 0) bad(ps, "xsamples", e.loc, "\"xsamples\" must be > 0");
     if (s.strata_y <= 0) bad(ps, "ysamples", e.loc, "\"ysamples\" must be > 0");
-    s.spp = s.strata_x * s.strata_y;
+    const std::int64_t n = std::int64_t(s.strata_x) * s.strata_y;
+    if (n > std::int64_t(kMaxSamplesPerPixel))
+      bad(ps, "ysamples", e.loc, fmt::format("\"xsamples\" x \"ysamples\" = {} x {} = {} samples per pixel is more than {}",
+                                             s.strata_x, s.strata_y, n, kMaxSamplesPerPixel));
+    s.spp = static_cast<int>(n);
   } else {
     s.spp = ps.get_int("pixelsamples", 4);
+    if (s.spp > kMaxSamplesPerPixel)
+      bad(ps, "pixelsamples", e.loc, fmt::format("\"pixelsamples\" must be at most {} (got {})", kMaxSamplesPerPixel, s.spp));
   }
   if (s.spp <= 0) bad(ps, "pixelsamples", e.loc, fmt::format("\"pixelsamples\" must be > 0 (got {})", s.spp));
   if (c.opts.spp_override > 0) s.spp = c.opts.spp_override;
@@ -155,15 +168,13 @@ void sampler(Context& c) {
             fmt::format("pixel ({}, {}) is outside the {}x{} image", xs[i], ys[i], f.xres, f.yres));
       ids.insert(ys[i] * f.xres + xs[i]);
     }
-    s.pixels.assign(ids.begin(), ids.end());  // raster order, each once
+    s.pixels.ids.assign(ids.begin(), ids.end());  // raster order, each once
   } else {
     int x0 = static_cast<int>(std::ceil(f.xres * f.cropwindow[0]));
     int x1 = static_cast<int>(std::ceil(f.xres * f.cropwindow[1]));
     int y0 = static_cast<int>(std::ceil(f.yres * f.cropwindow[2]));
     int y1 = static_cast<int>(std::ceil(f.yres * f.cropwindow[3]));
-    s.pixels.reserve(static_cast<size_t>(x1 - x0) * (y1 - y0));
-    for (int y = y0; y < y1; ++y)
-      for (int x = x0; x < x1; ++x) s.pixels.push_back(y * f.xres + x);
+    s.pixels = PixelList::rectangle(x0, x1, y0, y1, f.xres);
   }
 }
 

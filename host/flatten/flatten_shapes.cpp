@@ -127,6 +127,7 @@ struct ShapeFlattener {
     std::vector<glm::dvec3> wp(mesh.positions.size());
     for (size_t i = 0; i < mesh.positions.size(); ++i) {
       glm::dvec3 p = glm::dvec3(xf * glm::dvec4(mesh.positions[i], 1.0)) - c.origin_shift;
+      c.check_position(p, s.loc, "a vertex");
       wp[i] = p;
       c.out.positions.push_back({float(p.x), float(p.y), float(p.z), 1.0f});
       glm::dvec3 n(0.0);
@@ -171,6 +172,11 @@ struct ShapeFlattener {
     q.phimax = float(std::clamp(phimax_deg, 0.0, 360.0) * kPi / 180.0);
     q.inner_radius = float(inner);
     q.surface = add_surface(s, xf_in, 0);
+    {
+      PrimBounds b = quadric_bounds(q, kind, 0);
+      c.check_position(glm::dvec3(b.lo[0], b.lo[1], b.lo[2]), s.loc, "the shape's bounding box corner");
+      c.check_position(glm::dvec3(b.hi[0], b.hi[1], b.hi[2]), s.loc, "the shape's bounding box corner");
+    }
     tof_uint idx = static_cast<tof_uint>(c.out.quadrics.size());
     c.out.quadrics.push_back(q);
     c.out.stats.quadrics += 1;

@@ -101,6 +101,19 @@ tof_int TextureCompiler::compile_param(const ParamSet& ps, const char* name, con
   return constant_node(bands);
 }
 
+// pbrt sums every octave it is given. Past ~25 octaves an octave's lambda * P
+// has no fraction left in float and adds exactly 0 (tex_noise), so more
+// octaves saturate; 64 is kept as a cap, said out loud.
+int TextureCompiler::octaves(const TextureEntity& t) {
+  const ParamSet& ps = t.params;
+  const int n = ps.get_int("octaves", 8);
+  if (n < 0) throw SceneError(ps.loc_of("octaves", t.loc), fmt::format("\"octaves\" must be >= 0 (got {})", n));
+  if (n > 64)
+    c_.out.warnings.push_back(fmt::format("{}: warning: \"octaves\" {} is clamped to 64 (octaves past about 25 add nothing in float)",
+                                          ps.loc_of("octaves", t.loc).str(), n));
+  return std::min(n, 64);
+}
+
 tof_int TextureCompiler::constant_node(const std::vector<double>& bands) {
   TexNode n{};
   n.type = TEX_CONST;
@@ -292,7 +305,7 @@ tof_int TextureCompiler::tree(const TextureEntity& t, int depth) {
   } else if (k == "fbm" || k == "wrinkled") {
     n.type = k == "fbm" ? TEX_FBM : TEX_WRINKLED;
     n.p[0] = float(ps.get_float("roughness", 0.5));
-    n.p[1] = float(std::clamp(ps.get_int("octaves", 8), 0, 64));
+    n.p[1] = float(octaves(t));
     map3d(t, n);
   } else if (k == "windy") {
     n.type = TEX_WINDY;
@@ -301,7 +314,7 @@ tof_int TextureCompiler::tree(const TextureEntity& t, int depth) {
     no_float();
     n.type = TEX_MARBLE;
     n.p[0] = float(ps.get_float("roughness", 0.5));
-    n.p[1] = float(std::clamp(ps.get_int("octaves", 8), 0, 64));
+    n.p[1] = float(octaves(t));
     n.p[2] = float(ps.get_float("scale", 1.0));
     n.p[3] = float(ps.get_float("variation", 0.2));
     static const double colours[9][3] = {{.58, .58, .6}, {.58, .58, .6}, {.58, .58, .6},

@@ -60,6 +60,9 @@ MeshData mesh_from_params(const ShapeEntity& s, bool need_indices) {
   m.normals = ps.get_normals("N");
   if (!m.normals.empty() && m.normals.size() != m.positions.size())
     throw SceneError(ps.loc_of("N", s.loc), fmt::format("\"N\" has {} normals for {} points", m.normals.size(), m.positions.size()));
+  for (size_t i = 0; i < m.normals.size(); ++i)
+    if (m.normals[i] == glm::dvec3(0.0))
+      throw SceneError(ps.loc_of("N", s.loc), fmt::format("normal {} of \"N\" is (0, 0, 0): a shading normal must have a direction", i));
   const char* uvname = ps.has("uv") ? "uv" : (ps.has("st") ? "st" : nullptr);
   if (uvname) {
     const Param* p = ps.find(uvname);
@@ -97,7 +100,8 @@ MeshData build_mesh(const ShapeEntity& s, const SceneDescription& scene,
     auto pz = ps.get_floats("Pz");
     if (nu < 2 || nv < 2) throw SceneError(ps.loc_of("nu", s.loc), "heightfield needs \"nu\" and \"nv\" >= 2");
     if (pz.size() != static_cast<size_t>(nu) * static_cast<size_t>(nv))
-      throw SceneError(ps.loc_of("Pz", s.loc), fmt::format("\"Pz\" has {} values for nu*nv = {}", pz.size(), nu * nv));
+      throw SceneError(ps.loc_of("Pz", s.loc), fmt::format("\"Pz\" has {} values for nu*nv = {}", pz.size(),
+                                                           static_cast<size_t>(nu) * static_cast<size_t>(nv)));
     MeshData m;
     for (int j = 0; j < nv; ++j)
       for (int i = 0; i < nu; ++i) {

@@ -241,7 +241,37 @@ Pwl sampled_pwl(const SpectrumDesc& s) {
   return p;
 }
 
+// Every spectrum in a scene is a physical quantity that cannot be negative
+// (radiance, intensity, reflectance, index, absorption): a negative one
+// would render black without a word, so it is refused at its place.
+void check_physical(const SpectrumDesc& s) {
+  auto neg = [&](const char* what, double v) {
+    throw SceneError(s.loc, std::string(what) + " must be >= 0 (got " + std::to_string(v) +
+                                "): a negative radiance, reflectance or index renders nothing");
+  };
+  switch (s.kind) {
+    case SpectrumDesc::Kind::RGB:
+    case SpectrumDesc::Kind::XYZ:
+      for (int k = 0; k < 3; ++k)
+        if (s.rgb[k] < 0.0) neg(s.kind == SpectrumDesc::Kind::RGB ? "an rgb component" : "an xyz component", s.rgb[k]);
+      break;
+    case SpectrumDesc::Kind::Blackbody:
+      if (!(s.temperature_k > 0.0))
+        throw SceneError(s.loc, "blackbody temperature must be > 0 K (got " + std::to_string(s.temperature_k) + ")");
+      if (s.blackbody_scale < 0.0) neg("the blackbody scale", s.blackbody_scale);
+      break;
+    case SpectrumDesc::Kind::Sampled:
+      for (double v : s.value)
+        if (v < 0.0) neg("a spectrum value", v);
+      for (double l : s.lambda_nm)
+        if (!(l > 0.0)) throw SceneError(s.loc, "spectrum wavelengths must be > 0 nm (got " + std::to_string(l) + ")");
+      break;
+    case SpectrumDesc::Kind::Named: break;
+  }
+}
+
 Pwl to_pwl(const SpectrumDesc& s, SpectrumUse use) {
+  check_physical(s);
   switch (s.kind) {
     case SpectrumDesc::Kind::RGB:
       return rgb_pwl(s.rgb, use);
@@ -313,6 +343,11 @@ std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double
     const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
     const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
     out[b] = p.integral(a, e) / (e - a);
+    // The device holds bands as floats: a band past float range would be inf.
+    if (!(std::fabs(out[b]) <= 3.4028234663852886e38))
+      throw SceneError(s.loc, "spectrum value " + std::to_string(out[b]) +
+                                  " is past the float range (|x| <= 3.4e38) over " + std::to_string(a) + "-" +
+                                  std::to_string(e) + " nm");
   }
   return out;
 }

@@ -32,6 +32,7 @@ class TextureCompiler {
   tof_int operand(const TextureEntity& t, const char* name, const std::string& value_type,
                   double def, int depth);
   tof_int constant_node(const std::vector<double>& bands);
+  int octaves(const TextureEntity& t);  // fbm, wrinkled, marble: 0..64, a warning past 64
   tof_int push(TexNode n, std::size_t first);
   void map2d(const TextureEntity& t, TexNode& n);
   void map3d(const TextureEntity& t, TexNode& n);

@@ -19,12 +19,18 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
       binned_(plan.binned), raw_(plan.raw) {
   per_pixel_signal_ = film_.frequencies_hz.size() * film_.phases_rad.size();
   if (film_.kind != FilmKind::Image) out_ = std::make_unique<AtomicFile>(film_.filename);
-  if (film_.kind == FilmKind::Signal)
-    signal_all_.assign(std::size_t(film_.xres) * film_.yres * per_pixel_signal_, 0.0);
 }
 
 void FilmOutput::put(const std::string& line) {
   if (std::fputs(line.c_str(), out_->file()) < 0) throw std::runtime_error("write failed: " + film_.filename);
+}
+
+void FilmOutput::signal_zeros_until(std::size_t id) {
+  if (signal_next_ >= id) return;
+  std::string zeros;
+  for (std::size_t k = 0; k < per_pixel_signal_; ++k) zeros += k ? " 0" : "0";
+  zeros += '\n';
+  for (; signal_next_ < id; ++signal_next_) put(zeros);
 }
 
 void FilmOutput::begin_tile(std::size_t tile_pixels) {
@@ -47,7 +53,7 @@ void FilmOutput::add_raw(std::size_t tp, std::size_t sb, std::uint32_t rpp, cons
       }
 }
 
-void FilmOutput::end_tile(const std::vector<int>& pixels, std::size_t t0, std::size_t tp,
+void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp,
                           const std::vector<double>& acc, const std::vector<double>& outside) {
   const double inv_spp = inv_spp_;
   if (binned_) {
@@ -82,10 +88,20 @@ void FilmOutput::end_tile(const std::vector<int>& pixels, std::size_t t0, std::s
       put(line);
     }
   } else if (film_.kind == FilmKind::Signal) {
+    // Streamed in raster order (the pixels are), every pixel of the film.
     const std::size_t per = per_pixel_signal_;
+    std::string line;
     for (std::size_t p = 0; p < tp; ++p) {
       std::size_t id = static_cast<std::size_t>(pixels[t0 + p]);
-      for (std::size_t k = 0; k < per; ++k) signal_all_[id * per + k] = acc[p * per + k] * inv_spp;
+      signal_zeros_until(id);
+      line.clear();
+      for (std::size_t k = 0; k < per; ++k) {
+        if (k) line += ' ';
+        line += fmt_g(acc[p * per + k] * inv_spp);
+      }
+      line += '\n';
+      put(line);
+      signal_next_ = id + 1;
     }
   } else if (film_.kind == FilmKind::GroundTruth) {
     for (std::size_t p = 0; p < tp; ++p) {
@@ -102,19 +118,7 @@ void FilmOutput::end_tile(const std::vector<int>& pixels, std::size_t t0, std::s
 }
 
 void FilmOutput::finish() {
-  if (film_.kind == FilmKind::Signal) {
-    const std::size_t per = per_pixel_signal_;
-    std::string line;
-    for (std::size_t id = 0; id < std::size_t(film_.xres) * film_.yres; ++id) {
-      line.clear();
-      for (std::size_t k = 0; k < per; ++k) {
-        if (k) line += ' ';
-        line += fmt_g(signal_all_[id * per + k]);
-      }
-      line += '\n';
-      put(line);
-    }
-  }
+  if (film_.kind == FilmKind::Signal) signal_zeros_until(std::size_t(film_.xres) * film_.yres);
   if (out_) out_->commit();
   if (film_.kind == FilmKind::Image) {
     std::size_t w = std::size_t(film_.xres), h = std::size_t(film_.yres);
@@ -124,8 +128,9 @@ void FilmOutput::finish() {
     ch[2].name = "B";
     ch[3].name = "L";
     for (auto& c : ch) c.data.assign(w * h, 0.0f);
-    for (int pid : scene_.sampler.pixels) {
-      std::size_t id = static_cast<std::size_t>(pid);
+    const PixelList& sampled = scene_.sampler.pixels;
+    for (std::size_t i = 0; i < sampled.size(); ++i) {
+      std::size_t id = static_cast<std::size_t>(sampled[i]);
       const double* a = &image_all_[id * 5];
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);

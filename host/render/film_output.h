@@ -32,13 +32,14 @@ class FilmOutput {
                const std::vector<float>& val);
   // A finished tile of pixels[t0 .. t0 + tp): `acc` its accumulators;
   // `outside` the out-of-range energy per pixel (binned histogram).
-  void end_tile(const std::vector<int>& pixels, std::size_t t0, std::size_t tp, const std::vector<double>& acc,
+  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, const std::vector<double>& acc,
                 const std::vector<double>& outside);
   // Writes what waits for the end (signal, image) and commits the file.
   void finish();
 
  private:
   void put(const std::string& line);
+  void signal_zeros_until(std::size_t id);  // zero lines for the unsampled pixels before `id`
 
   const FlatScene& scene_;
   const FilmSettings& film_;
@@ -49,7 +50,8 @@ class FilmOutput {
   std::size_t per_pixel_signal_;
   std::unique_ptr<AtomicFile> out_;
   std::vector<std::vector<std::pair<float, float>>> raw_records_;
-  std::vector<double> signal_all_, image_all_;
+  std::vector<double> image_all_;
+  std::size_t signal_next_ = 0;  // signal film: the next raster id to write (unsampled ones are 0)
 };
 
 }  // namespace tof

@@ -81,7 +81,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   if (!scene.integrator.unavailable.empty()) throw SceneError(scene.integrator.unavailable_loc, scene.integrator.unavailable);
   if (scene.integrator.bidirectional) return render_bdpt(scene, opts);  // tofbipath: host/render/bdpt.cpp
   const FilmPlan fp = plan_film(scene);
-  const std::vector<int>& pixels = fp.pixels;
+  const PixelList& pixels = fp.pixels;
   const std::size_t npix = pixels.size();
   const std::uint32_t spp = fp.spp;
   stats.film_bytes = histogram_film_bytes(scene);
@@ -165,7 +165,8 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   std::uint64_t done = 0;
   for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) {
     std::size_t tp = std::min(tile_pixels, npix - t0);
-    std::vector<cl_uint> ids(pixels.begin() + static_cast<long>(t0), pixels.begin() + static_cast<long>(t0 + tp));
+    std::vector<cl_uint> ids(tp);
+    for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
     ctx.write(b_pixels, ids.data(), ids.size() * 4);
     if (red.acc.get()) ctx.fill_zero(red.acc);
     if (red.outside.get()) ctx.fill_zero(red.outside);

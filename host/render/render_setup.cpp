@@ -41,8 +41,7 @@ FilmPlan plan_film(const FlatScene& scene) {
   // The image film gathers each pixel from its neighbours' samples, so it
   // traces every pixel and masks the crop window / subrange when writing.
   if (film.kind == FilmKind::Image) {
-    fp.pixels.resize(std::size_t(film.xres) * std::size_t(film.yres));
-    for (std::size_t i = 0; i < fp.pixels.size(); ++i) fp.pixels[i] = static_cast<int>(i);
+    fp.pixels = PixelList::rectangle(0, film.xres, 0, film.yres, film.xres);
   } else {
     fp.pixels = scene.sampler.pixels;
   }
@@ -73,9 +72,28 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   }
   std::size_t budget = opts.memory_budget;
   if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
+  // A film whose single pixel does not fit (a signal film with 10^5
+  // frequencies x 100 phases: 76 MiB a pixel) is refused, not run into bad_alloc.
+  if (2 * fp.acc_per_pixel > budget)
+    throw OptionError(fmt::format(
+        "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "
+        "budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
+        film.kind == FilmKind::Signal ? "signal" : film.kind == FilmKind::Histogram ? "histogram" : "image",
+        2.0 * fp.acc_per_pixel / 1048576.0, budget / 1048576.0,
+        film.kind == FilmKind::Signal ? " (fewer frequencies x phases)"
+                                      : film.kind == FilmKind::Histogram ? " (fewer bins: range / binsize)" : ""));
   bp.tile_pixels = std::max<std::size_t>(1, budget / (2 * fp.acc_per_pixel));
   if (film.kind == FilmKind::Image) {
-    // The image film gathers from neighbouring pixels: one tile, all pixels.
+    // The image film gathers from neighbouring pixels: one tile, all pixels,
+    // and one batch holds a path for every pixel. It is not tiled, so a film
+    // past the budget is refused before anything is allocated.
+    const std::size_t need = npix * (2 * fp.acc_per_pixel + per_path);
+    if (need > budget && need > avail / 2)
+      throw OptionError(fmt::format(
+          "the image film of {} x {} pixels needs {:.1f} MiB ({} bytes of accumulators and path state per pixel), "
+          "more than the memory budget of {:.1f} MiB; the image film is not tiled, so render it smaller or raise "
+          "--memory-budget",
+          film.xres, film.yres, need / 1048576.0, 2 * fp.acc_per_pixel + per_path, std::max(budget, avail / 2) / 1048576.0));
     bp.tile_pixels = npix;
     bp.capacity = std::max(bp.capacity, npix);
   }

@@ -17,7 +17,7 @@
 namespace tof::render_setup {
 
 struct FilmPlan {
-  std::vector<int> pixels;   // traced, raster ids in raster order (the image film: all)
+  PixelList pixels;          // traced, raster ids in raster order (the image film: all)
   std::uint32_t spp = 1;
   bool binned = false, raw = false;  // histogram with bins / raw records
   std::uint32_t nbins = 0;

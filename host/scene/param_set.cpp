@@ -14,6 +14,7 @@ using scene_detail::qstr;
 
 std::string SourceLoc::str() const {
   if (!file) return "<unknown>";
+  if (line <= 0) return *file;  // the file as a whole (it could not be read)
   return *file + ":" + std::to_string(line) + ":" + std::to_string(col);
 }
 
@@ -74,11 +75,10 @@ std::vector<V> tuples(const Param& p) {
 }  // namespace
 
 void ParamSet::add(Param p) {
-  for (auto& q : params_) {
-    if (q.name == p.name) {
-      q = std::move(p);
-      return;
-    }
+  auto [it, fresh] = index_.emplace(p.name, params_.size());
+  if (!fresh) {
+    params_[it->second] = std::move(p);
+    return;
   }
   params_.push_back(std::move(p));
 }
@@ -86,6 +86,7 @@ void ParamSet::add(Param p) {
 void ParamSet::inherit(const ParamSet& defaults) {
   for (const auto& d : defaults.params_) {
     if (has(d.name)) continue;
+    index_.emplace(d.name, params_.size());
     params_.push_back(d);
     // The copy is reported (if unused) by the directive that wrote it, so the
     // inherited copy must not produce a second warning.
@@ -98,18 +99,14 @@ void ParamSet::mark_all_used() const {
 }
 
 const Param* ParamSet::find(std::string_view name) const {
-  for (const auto& p : params_) {
-    if (p.name == name) {
-      p.looked_up = true;
-      return &p;
-    }
-  }
-  return nullptr;
+  auto it = index_.find(std::string(name));
+  if (it == index_.end()) return nullptr;
+  const Param& p = params_[it->second];
+  p.looked_up = true;
+  return &p;
 }
 
-bool ParamSet::has(std::string_view name) const {
-  return std::any_of(params_.begin(), params_.end(), [&](const Param& p) { return p.name == name; });
-}
+bool ParamSet::has(std::string_view name) const { return index_.count(std::string(name)) != 0; }
 
 double ParamSet::get_float(std::string_view name, double def) const {
   const Param* p = find(name);
@@ -218,9 +215,8 @@ std::string ParamSet::get_texture(std::string_view name) const {
 }
 
 SourceLoc ParamSet::loc_of(std::string_view name, const SourceLoc& fallback) const {
-  for (const auto& p : params_)
-    if (p.name == name) return p.loc;
-  return fallback;
+  auto it = index_.find(std::string(name));
+  return it == index_.end() ? fallback : params_[it->second].loc;
 }
 
 std::vector<const Param*> ParamSet::unused() const {

@@ -43,6 +43,8 @@ constexpr int kMaxFiles = 100000;
 // Larger inputs are certainly a mistake (or /dev/zero behind a link) and would
 // only exhaust memory; gzip'd files are capped after decompression.
 constexpr uint64_t kMaxFileBytes = uint64_t(4) << 30;
+constexpr uint64_t kGzFloorBytes = uint64_t(256) << 20;
+constexpr uint64_t kGzMaxRatio = 64;
 
 using K = Token::Kind;
 
@@ -54,6 +56,11 @@ std::string read_file(const std::string& path, std::string& out) {
   if (!fs::is_regular_file(path, ec)) return "not a regular file";
   const bool gz = path.size() > 3 && path.compare(path.size() - 3, 3, ".gz") == 0;
   if (gz) {
+    // Scene text compresses 3-10x; gzip can reach 1000x. Past 256 MiB the
+    // unpacked text may be at most 64x the packed file, so a small "bomb"
+    // is refused before it fills memory (what is read is held whole).
+    const auto packed = fs::file_size(path, ec);
+    const uint64_t cap = std::min<uint64_t>(kMaxFileBytes, std::max<uint64_t>(kGzFloorBytes, (ec ? 0 : packed) * kGzMaxRatio));
     gzFile f = gzopen(path.c_str(), "rb");
     if (!f) return "cannot open";
     char buf[1 << 16];
@@ -65,9 +72,14 @@ std::string read_file(const std::string& path, std::string& out) {
       }
       if (n == 0) break;
       out.append(buf, static_cast<size_t>(n));
-      if (out.size() > kMaxFileBytes) {
+      if (out.size() > cap) {
         gzclose(f);
-        return "file too large";
+        out.clear();
+        out.shrink_to_fit();
+        return cap == kMaxFileBytes ? std::string("file too large")
+                                    : "unpacks to more than " + std::to_string(cap >> 20) + " MiB, " +
+                                          std::to_string(kGzMaxRatio) +
+                                          " times its packed size: a corrupt file or a gzip bomb";
       }
     }
     gzclose(f);
@@ -82,6 +94,12 @@ std::string read_file(const std::string& path, std::string& out) {
   in.read(out.data(), static_cast<std::streamsize>(size));
   out.resize(static_cast<size_t>(in.gcount()));
   return "";
+}
+
+std::string fmt_num(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
 }
 
 std::string describe(const Token& t) {
@@ -114,6 +132,15 @@ double to_number(const Token& t) {
     v = std::strtod(std::string(b, e).c_str(), nullptr);
   }
   if (!std::isfinite(v)) throw SceneError(t.loc, "number " + qstr(t.text) + " is not finite");
+  // The device computes in float: a number past float range would become inf
+  // there, and a nonzero one below its smallest normal value would become 0
+  // or lose its precision, silently.
+  const double a = std::fabs(v);
+  if (a > double(std::numeric_limits<float>::max()))
+    throw SceneError(t.loc, "number " + qstr(t.text) + " is past the float range (|x| <= 3.4e38)");
+  if (a != 0.0 && a < double(std::numeric_limits<float>::min()))
+    throw SceneError(t.loc, "number " + qstr(t.text) +
+                                " is below the float range (nonzero |x| >= 1.2e-38); write 0 for zero");
   return v;
 }
 
@@ -258,13 +285,20 @@ class Parser {
       throw SceneError(f.loc, std::string(begin_name(f.kind)) + " without matching " + end_name(f.kind));
     }
   }
-  void apply(const Transform& m) {
+  void apply(const Transform& m, const Token& d) {
     // Motion blur is not simulated: only the start transform is kept, so
     // directives under "ActiveTransform EndTime" change nothing.
-    if (gs_.active_start) gs_.ctm = gs_.ctm * m;
+    if (gs_.active_start) set_ctm(gs_.ctm * m, d);
   }
-  void set_ctm(const Transform& m) {
-    if (gs_.active_start) gs_.ctm = m;
+  void set_ctm(const Transform& m, const Token& d) {
+    if (!gs_.active_start) return;
+    // The device computes in float: a transform past float range (Translate
+    // 3e38 twice) would put the geometry at inf and render nothing.
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r)
+        if (!(std::fabs(m[c][r]) <= double(std::numeric_limits<float>::max())))
+          throw SceneError(d.loc, d.text + " makes the current transform leave the float range (|x| <= 3.4e38)");
+    gs_.ctm = m;
   }
   void push_frame(Frame::Kind k, const SourceLoc& loc) { frames_.push_back({k, loc, gs_}); }
   void pop_frame(Frame::Kind k, const Token& end);
@@ -286,9 +320,9 @@ class Parser {
   void d_attr_end(const Token& d) { pop_frame(Frame::Kind::Attribute, d); }
   void d_trans_begin(const Token& d) { push_frame(Frame::Kind::Transform, d.loc); }
   void d_trans_end(const Token& d) { pop_frame(Frame::Kind::Transform, d); }
-  void d_concat(const Token& d) { apply(read_matrix(d)); }
-  void d_transform(const Token& d) { set_ctm(read_matrix(d)); }
-  void d_identity(const Token&) { set_ctm(Transform(1.0)); }
+  void d_concat(const Token& d) { apply(read_matrix(d), d); }
+  void d_transform(const Token& d) { set_ctm(read_matrix(d), d); }
+  void d_identity(const Token& d) { set_ctm(Transform(1.0), d); }
   void d_translate(const Token& d);
   void d_scale(const Token& d);
   void d_rotate(const Token& d);
@@ -653,6 +687,13 @@ Transform Parser::read_matrix(const Token& dir) {
   }
   if (m.size() != 16)
     throw SceneError(dir.loc, dir.text + " needs 16 numbers, got " + std::to_string(m.size()));
+  // Elements 3, 7, 11, 15 are the bottom row. pbrt accepts a projective
+  // matrix but its points and normals then go wrong in ways no renderer
+  // agrees on; toftracer transforms affinely, so it refuses one.
+  if (m[3] != 0.0 || m[7] != 0.0 || m[11] != 0.0 || m[15] != 1.0)
+    throw SceneError(dir.loc, dir.text + " is projective: its bottom row (numbers 4, 8, 12, 16) is [" +
+                                  fmt_num(m[3]) + " " + fmt_num(m[7]) + " " + fmt_num(m[11]) + " " + fmt_num(m[15]) +
+                                  "], and only affine transforms (0 0 0 1) are supported");
   return glm::make_mat4(m.data());
 }
 
@@ -715,13 +756,13 @@ void Parser::d_area_light(const Token& d) {
 void Parser::d_translate(const Token& d) {
   glm::dvec3 v;
   for (int i = 0; i < 3; ++i) v[i] = expect_number(d);
-  apply(glm::translate(Transform(1.0), v));
+  apply(glm::translate(Transform(1.0), v), d);
 }
 
 void Parser::d_scale(const Token& d) {
   glm::dvec3 v;
   for (int i = 0; i < 3; ++i) v[i] = expect_number(d);
-  apply(glm::scale(Transform(1.0), v));
+  apply(glm::scale(Transform(1.0), v), d);
 }
 
 void Parser::d_rotate(const Token& d) {
@@ -730,7 +771,7 @@ void Parser::d_rotate(const Token& d) {
   for (int i = 0; i < 3; ++i) axis[i] = expect_number(d);
   double len = glm::length(axis);
   if (!(len > 0.0) || !std::isfinite(len)) throw SceneError(d.loc, "Rotate axis must not be zero");
-  apply(glm::rotate(Transform(1.0), glm::radians(angle), axis / len));
+  apply(glm::rotate(Transform(1.0), glm::radians(angle), axis / len), d);
 }
 
 void Parser::d_lookat(const Token& d) {
@@ -755,7 +796,7 @@ void Parser::d_lookat(const Token& d) {
   cam_to_world[1] = glm::dvec4(new_up, 0.0);
   cam_to_world[2] = glm::dvec4(dir, 0.0);
   cam_to_world[3] = glm::dvec4(eye, 1.0);
-  apply(glm::inverse(cam_to_world));
+  apply(glm::inverse(cam_to_world), d);
 }
 
 void Parser::d_coordsys_transform(const Token& d) {
@@ -763,7 +804,7 @@ void Parser::d_coordsys_transform(const Token& d) {
   auto it = named_cs_.find(name.text);
   if (it == named_cs_.end())
     throw SceneError(name.loc, "unknown coordinate system " + qstr(name.text));
-  set_ctm(it->second);
+  set_ctm(it->second, d);
 }
 
 void Parser::d_include(const Token& d) {
@@ -780,7 +821,7 @@ void Parser::d_include(const Token& d) {
     candidates.push_back(fs::path(inputs_.back().dir) / rel);
     candidates.push_back(fs::path(top_dir_) / rel);
   }
-  std::string chosen;
+  std::string chosen, other;
   for (const auto& c : candidates) {
     std::error_code ec;
     std::string cs = c.lexically_normal().string();
@@ -788,6 +829,12 @@ void Parser::d_include(const Token& d) {
       chosen = cs;
       break;
     }
+    if (other.empty() && fs::exists(cs, ec)) other = cs;
+  }
+  if (chosen.empty() && !other.empty()) {
+    std::error_code ec;
+    throw SceneError(name.loc, d.text + " file " + qstr(name.text) + " is " +
+                                   (fs::is_directory(other, ec) ? "a folder" : "not a regular file (a FIFO or device?)"));
   }
   if (chosen.empty()) throw SceneError(name.loc, d.text + " file " + qstr(name.text) + " not found");
   std::error_code ec;
@@ -983,7 +1030,11 @@ SceneDescription parse_scene_file(const std::string& path, const ParseOptions& o
   s.top_file = path;
   std::string text;
   std::string err = read_file(path, text);
-  if (!err.empty()) throw SceneError(SourceLoc{}, "cannot read scene file " + qstr(path) + " (" + err + ")");
+  if (!err.empty()) {
+    SourceLoc loc;
+    loc.file = std::make_shared<const std::string>(path);
+    throw SceneError(loc, "cannot read scene file " + qstr(path) + " (" + err + ")");
+  }
   s.file_count = 1;
   Parser p(s, opts);
   std::error_code ec;

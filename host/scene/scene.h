@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 namespace tof {
@@ -102,6 +103,8 @@ class ParamSet {
 
  private:
   std::vector<Param> params_;
+  // name -> index in params_, so adding n parameters is O(n), not O(n^2).
+  std::unordered_map<std::string, std::size_t> index_;
 };
 
 using Transform = glm::dmat4;  // column-major, glm conventions

@@ -54,9 +54,18 @@ inline float tex_noise_weight(float t) {
 }
 inline float tex_lerp(float t, float a, float b) { return (1.0f - t) * a + t * b; }
 
+// The lattice repeats every 256 cells, so the cell is reduced modulo 256 in
+// float (exact) before it becomes an int: pbrt's (int)floor(x) overflows once
+// an FBm octave's lambda * P passes 2^31 (from about 32 octaves on), which
+// made such textures NaN (black). Past 2^24 a float has no fraction, the point
+// is a lattice point and the noise is 0, so extra octaves add nothing.
 inline float tex_noise(float3 P) {
-  int ix = (int)floor(P.x), iy = (int)floor(P.y), iz = (int)floor(P.z);
-  float dx = P.x - ix, dy = P.y - iy, dz = P.z - iz;
+  if (!(fabs(P.x) <= FLT_MAX && fabs(P.y) <= FLT_MAX && fabs(P.z) <= FLT_MAX)) return 0.0f;
+  float3 f = floor(P);
+  float3 d = P - f;
+  f -= 256.0f * floor(f * (1.0f / 256.0f));
+  int ix = (int)f.x, iy = (int)f.y, iz = (int)f.z;
+  float dx = d.x, dy = d.y, dz = d.z;
   ix &= 255;
   iy &= 255;
   iz &= 255;

@@ -186,3 +186,23 @@ def test_format_number() -> None:
     assert [tofdata.format_number(v) for v in (0.30000000000000004, 1.0, 400.0, 1e-5, -2.5)] == [
         "0.3", "1", "400", "1e-05", "-2.5"]
     assert tofdata.coords_text([1, 20, 300]) == "1 20 300"
+
+
+# --- the command line (issue 13: it printed nothing and exited 0) ------------
+
+def test_command_line_summarises_or_fails(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    script = Path(tofdata.__file__)
+    good = write(tmp_path, "# 1 2 0 0.5 0.1 0.25\n# 3 4\n")
+    r = subprocess.run([sys.executable, str(script), str(good)], capture_output=True, text=True)
+    assert r.returncode == 0
+    assert "2 pixels, 2 (d, L) pairs, total radiance 0.75" in r.stdout
+    bad = write(tmp_path, "# 1 2 0 zz\n", "bad.txt")
+    r = subprocess.run([sys.executable, str(script), str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "bad.txt:1:" in r.stderr
+    r = subprocess.run([sys.executable, str(script), str(tmp_path / "missing.txt")], capture_output=True, text=True)
+    assert r.returncode == 1 and "missing.txt" in r.stderr
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    assert r.returncode == 2 and "usage" in r.stderr

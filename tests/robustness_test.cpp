@@ -1,0 +1,405 @@
+// Issue 13, hostile input: values past float range, integer products that
+// overflow, degenerate and negative inputs, bad options, interrupted renders,
+// non-regular outputs, long file names, parameter-parsing cost, gzip bombs
+// and memory bounds. Every case is one the hostile-input review found
+// rendering a silent wrong result (exit 0) or failing badly; each now ends in
+// a clear message at its file:line:col (exit 2) or in a correct result.
+#include "flatten/flat_scene.h"
+#include "scene/scene.h"
+
+#include "cli_support.h"
+
+#include <doctest/doctest.h>
+
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#include <zlib.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace tof_test;
+
+namespace {
+
+// The corner-like scene skeleton: a camera at the origin looking down +z, one
+// quad at z = 2 and a point light; `film`, `world` and `light` replace parts.
+std::string scene_text(const std::string& film, const std::string& world,
+                       const std::string& light = "LightSource \"point\" \"point from\" [0 0 1] \"spectrum I\" [400 1 1000 1]\n",
+                       const std::string& options = "") {
+  return "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [40]\n" + film +
+         "Sampler \"random\" \"integer pixelsamples\" [4]\nSurfaceIntegrator \"tofpath\" \"integer maxdepth\" [1]\n" +
+         options + "WorldBegin\n" + light + world + "WorldEnd\n";
+}
+const char* kFilm = "Film \"histogram\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float range\" [10] \"float binsize\" [0.5]\n";
+const char* kQuad =
+    "Shape \"trianglemesh\" \"point P\" [-1 -1 2  1 -1 2  1 1 2  -1 1 2] \"integer indices\" [0 1 2 0 2 3]\n";
+
+// Parses and flattens; returns the SceneError's message ("" if none).
+std::string error_of(const std::string& text) {
+  try {
+    auto sd = tof::parse_scene_string(text, "s.pbrt");
+    tof::flatten_scene(sd, tof::FlattenOptions{});
+  } catch (const tof::SceneError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Checks that `text` is refused with `what` at line:col of s.pbrt.
+void refused(const std::string& text, const std::string& where, const std::string& what) {
+  std::string e = error_of(text);
+  INFO("scene:\n" << text << "\nerror: " << e);
+  CHECK(has(e, "s.pbrt:" + where + ": error: "));
+  CHECK(has(e, what));
+}
+
+}  // namespace
+
+TEST_CASE("1: numbers past float range, or below it, are refused where they are written") {
+  // Each of these rendered inf bins, all-zero output or a pixel line without bins.
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"spectrum I\" [400 1e39 1000 1e39]\n"), "7:39",
+          "number \"1e39\" is past the float range");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"point from\" [1e39 2 2]\n"), "7:35", "past the float range");
+  refused(scene_text(kFilm, "Material \"matte\" \"rgb Kd\" [1e39 1 1]\n" + std::string(kQuad)), "8:28", "past the float range");
+  refused(scene_text(kFilm, "Translate 1e39 0 0\n" + std::string(kQuad)), "8:11", "past the float range");
+  refused(scene_text(kFilm, "Shape \"trianglemesh\" \"point P\" [0 0 1e39 1 0 2 0 1 2] \"integer indices\" [0 1 2]\n"),
+          "8:37", "past the float range");
+  refused(scene_text("Film \"histogram\" \"float binsize\" [1e39]\n", kQuad), "3:35", "past the float range");
+  // Tiny: 1e-46 is 0 in float, and 0 is refused for both.
+  refused(scene_text("Film \"histogram\" \"float range\" [1e-46]\n", kQuad), "3:33", "below the float range");
+  refused("Camera \"perspective\" \"float fov\" [1e-46]\nWorldBegin\nWorldEnd\n", "1:35", "below the float range");
+  // Values inside float range whose derived quantities are not.
+  refused(scene_text(kFilm, "Translate 3e38 0 0\nTranslate 3e38 0 0\n" + std::string(kQuad)), "9:1",
+          "Translate makes the current transform leave the float range");
+  refused(scene_text(kFilm, "Scale 1e30 1e30 1e30\n" + std::string(kQuad)), "9:1", "a vertex at");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"spectrum I\" [400 3e38 1000 3e38]\n"), "7:1",
+          "its power is past the float range");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"spectrum I\" [400 3e38 1000 3e38] \"spectrum scale\" [400 10 1000 10]\n"),
+          "7:1", "its power is past the float range");
+  // Still fine: large and small numbers inside the range.
+  CHECK(error_of(scene_text(kFilm, "Scale 1e7 1e7 1e7\n" + std::string(kQuad))) == "");
+  CHECK(error_of(scene_text(kFilm, kQuad, "LightSource \"point\" \"point from\" [0 0 1] \"spectrum I\" [400 1e-30 1000 1e-30]\n")) == "");
+}
+
+TEST_CASE("2: a range smaller than binsize (no full bin) is refused") {
+  refused(scene_text("Film \"histogram\" \"float range\" [0.05] \"float binsize\" [0.1]\n", kQuad), "3:39",
+          "\"binsize\" (0.1) is larger than \"range\" (0.05)");
+  CHECK(error_of(scene_text("Film \"histogram\" \"float range\" [0.1] \"float binsize\" [0.1]\n", kQuad)) == "");
+}
+
+TEST_CASE("3: integer products are checked: stratified samples, film pixels, heightfield sizes") {
+  auto strat = [](const std::string& xy) {
+    return "Sampler \"stratified\" " + xy + "\nWorldBegin\nWorldEnd\n";
+  };
+  // 65536^2 gave "0 samples", 65537 x 65535 "-1 samples", 100000^2 1410065408.
+  refused(strat("\"integer xsamples\" [65536] \"integer ysamples\" [65536]"), "1:49",
+          "65536 x 65536 = 4294967296 samples per pixel is more than 2147483647");
+  refused(strat("\"integer xsamples\" [65537] \"integer ysamples\" [65535]"), "1:49", "= 4294967295 samples");
+  refused(strat("\"integer xsamples\" [100000] \"integer ysamples\" [100000]"), "1:50", "= 10000000000 samples");
+  CHECK(error_of(strat("\"integer xsamples\" [46340] \"integer ysamples\" [46340]")) == "");
+  // Film pixel ids are 32-bit: 46341^2 > 2^31 - 1 is refused, 46340^2 accepted.
+  refused("Film \"image\" \"integer xresolution\" [46341] \"integer yresolution\" [46341]\nWorldBegin\nWorldEnd\n", "1:44",
+          "46341 x 46341 = 2147488281 pixels are more than 2147483647");
+  CHECK(error_of("Film \"image\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\nWorldBegin\nWorldEnd\n") == "");
+  // The heightfield's message reported nu*nv = 0 at 65536^2.
+  refused("WorldBegin\nShape \"heightfield\" \"integer nu\" [65536] \"integer nv\" [65536] \"float Pz\" [0 0 0 0]\nWorldEnd\n",
+          "2:63", "\"Pz\" has 4 values for nu*nv = 4294967296");
+}
+
+TEST_CASE("5: a projective Transform or ConcatTransform is refused with its place") {
+  refused("WorldBegin\nTransform [1 0 0 0  0 1 0 0  0 0 1 1  0 0 0 0]\nWorldEnd\n", "2:1",
+          "Transform is projective: its bottom row (numbers 4, 8, 12, 16) is [0 0 1 0]");
+  refused("WorldBegin\nConcatTransform [2 0 0 0  0 2 0 0  0 0 2 0  0 0 0 2]\nWorldEnd\n", "2:1", "is projective");
+  CHECK(error_of("WorldBegin\nConcatTransform [2 0 0 0  0 2 0 0  0 0 2 0  1 2 3 1]\nWorldEnd\n") == "");
+}
+
+TEST_CASE("6: degenerate input: a spot light with from = to, an empty screen window, a zero normal") {
+  refused(scene_text(kFilm, kQuad, "LightSource \"spot\" \"point from\" [0 0 1] \"point to\" [0 0 1]\n"), "7:41",
+          "spot light: \"from\" and \"to\" coincide");
+  refused("Camera \"perspective\" \"float screenwindow\" [0 0 0 0]\nWorldBegin\nWorldEnd\n", "1:22",
+          "\"screenwindow\" [0 0 0 0] is empty");
+  refused(scene_text(kFilm, "Shape \"trianglemesh\" \"point P\" [0 0 2 1 0 2 0 1 2] \"integer indices\" [0 1 2] "
+                            "\"normal N\" [0 0 -1 0 0 0 0 0 -1]\n"),
+          "8:78", "normal 1 of \"N\" is (0, 0, 0)");
+  // A flipped window mirrors the image, as in pbrt.
+  CHECK(error_of("Camera \"perspective\" \"float screenwindow\" [1 -1 -1 1]\nWorldBegin\nWorldEnd\n") == "");
+}
+
+TEST_CASE("7: negative physical quantities are refused where they are written") {
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"spectrum I\" [400 -1 1000 1]\n"), "7:21",
+          "a spectrum value must be >= 0 (got -1");
+  refused(scene_text(kFilm, "Material \"matte\" \"rgb Kd\" [0.5 -0.1 0.5]\n" + std::string(kQuad)), "8:18",
+          "an rgb component must be >= 0");
+  refused(scene_text(kFilm, "AreaLightSource \"diffuse\" \"rgb L\" [-1 -1 -1]\n" + std::string(kQuad)), "8:27",
+          "an rgb component must be >= 0");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [0 1]\n"), "7:21",
+          "blackbody temperature must be > 0 K");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [-5000]\n"), "7:21",
+          "blackbody temperature must be > 0 K");
+  refused(scene_text(kFilm, "Material \"glass\" \"float index\" [0]\n" + std::string(kQuad)), "8:18",
+          "\"index\" (index of refraction) must be > 0");
+  refused(scene_text(kFilm, "Material \"glass\" \"float index\" [-1.5]\n" + std::string(kQuad)), "8:18", "must be > 0");
+  refused(scene_text(kFilm, "Material \"uber\" \"rgb opacity\" [-0.5 -0.5 -0.5]\n" + std::string(kQuad)), "8:17",
+          "an rgb component must be >= 0");
+  refused(scene_text(kFilm, "Material \"uber\" \"float opacity\" [-0.5]\n" + std::string(kQuad)), "8:17",
+          "\"opacity\" must be in [0, 1]");
+  refused(scene_text(kFilm, "Material \"plastic\" \"float roughness\" [-0.1]\n" + std::string(kQuad)), "8:20",
+          "\"roughness\" must be >= 0");
+  refused(scene_text(kFilm, "Material \"matte\" \"float sigma\" [-10]\n" + std::string(kQuad)), "8:18",
+          "\"sigma\" must be >= 0");
+}
+
+TEST_CASE("10: parsing is linear in the parameter count: 100,000 camera parameters") {
+  // This took 383 s (quadratic: each parameter was compared with every
+  // earlier one); a regression shows as a ctest timeout, not an assertion.
+  std::string text = "Camera \"perspective\"";
+  for (int i = 0; i < 100000; ++i) text += " \"float p" + std::to_string(i) + "\" [1]";
+  text += " \"float p7\" [2]\nWorldBegin\nWorldEnd\n";
+  auto t0 = std::chrono::steady_clock::now();
+  auto sd = tof::parse_scene_string(text, "s.pbrt");
+  auto warnings = tof::report_unused(sd, false);
+  MESSAGE("100k parameters parsed and reported in "
+          << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s");
+  CHECK(sd.camera.params.params().size() == 100000);
+  CHECK(warnings.size() == 100000);
+  // A repeated name still replaces the earlier value, in its place.
+  CHECK(sd.camera.params.get_float("p7", 0) == 2.0);
+  CHECK(sd.camera.params.params()[7].name == "p7");
+  CHECK_THROWS_WITH_AS(tof::report_unused(sd, true), doctest::Contains("s.pbrt:1:22: error: unused parameter \"float p0\""),
+                       tof::SceneError);
+}
+
+TEST_CASE("11: a gzip bomb is refused before it fills memory") {
+  TempDir dir("gzbomb");
+  // 300 MiB of spaces pack into about 300 KiB: past the 256 MiB floor and 64x.
+  const std::string path = dir.file("bomb.pbrt.gz");
+  gzFile f = gzopen(path.c_str(), "wb9");
+  REQUIRE(f != nullptr);
+  std::string chunk(1 << 20, ' ');
+  for (int i = 0; i < 300; ++i) REQUIRE(gzwrite(f, chunk.data(), unsigned(chunk.size())) == int(chunk.size()));
+  gzclose(f);
+  CHECK_THROWS_WITH_AS(tof::parse_scene_file(path),
+                       doctest::Contains("unpacks to more than 256 MiB, 64 times its packed size: a corrupt file or a gzip bomb"),
+                       tof::SceneError);
+  // An ordinary .gz still reads.
+  const std::string ok = dir.file("ok.pbrt.gz");
+  f = gzopen(ok.c_str(), "wb");
+  const std::string text = "WorldBegin\nWorldEnd\n";
+  gzwrite(f, text.data(), unsigned(text.size()));
+  gzclose(f);
+  CHECK(tof::parse_scene_file(ok).file_count == 1);
+}
+
+TEST_CASE("17: a missing scene file and an Include of a folder or FIFO say what they are") {
+  TempDir dir("include_kinds");
+  Run r = run_tof("--check '" + dir.file("missing.pbrt") + "'");
+  CHECK(r.code == 2);
+  CHECK(has(r.out, dir.file("missing.pbrt") + ": error: cannot read scene file"));
+  CHECK(!has(r.out, "<unknown>"));
+  fs::create_directories(dir.path / "sub");
+  REQUIRE(mkfifo(dir.file("fifo").c_str(), 0600) == 0);
+  dir.write("a.pbrt", "WorldBegin\nInclude \"sub\"\nWorldEnd\n");
+  dir.write("b.pbrt", "WorldBegin\nInclude \"fifo\"\nWorldEnd\n");
+  r = run_tof("--check '" + dir.file("a.pbrt") + "'");
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "a.pbrt:2:9: error: Include file \"sub\" is a folder"));
+  r = run_tof("--check '" + dir.file("b.pbrt") + "'");
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "b.pbrt:2:9: error: Include file \"fifo\" is not a regular file"));
+}
+
+TEST_CASE("15, 16, 17: bad options exit 2 with a short message") {
+  TempDir dir("badopts");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  struct Case {
+    std::string args, message;
+  };
+  fs::create_directories(dir.path / "empty");
+  const Case cases[] = {
+      {"--outfile ''", "--outfile is empty"},
+      {"--memory-budget nan", "--memory-budget takes a number of MiB"},
+      {"--memory-budget inf", "--memory-budget takes a number of MiB"},
+      {"--memory-budget -3", "--memory-budget takes a number of MiB"},
+      {"--kernel-dir '" + dir.file("nowhere") + "'", "is not a folder"},
+      {"--kernel-dir '" + dir.file("empty") + "'", "holds no kernels"},
+      {"--device abc", "--device \"abc\": expected cpu, gpu or an index"},
+      {"--device -1", "--device \"-1\": expected cpu, gpu or an index"},
+      {"--device 99", "--device 99: expected cpu, gpu or an index"},
+      {"--spp 0", "Value 0 not in range 1 to 2147483647"},
+  };
+  for (const auto& c : cases) {
+    Run r = run_tof("--quiet " + c.args + " --outfile '" + dir.file("o.txt") + "' '" + sp + "'");
+    if (c.args == "--outfile ''") r = run_tof("--quiet --outfile '' '" + sp + "'");
+    INFO(c.args << ":\n" << r.out);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, c.message));
+    CHECK(r.out.size() < 400);  // --spp 0 printed a 300-digit range
+  }
+}
+
+namespace {
+
+// Starts toftracer with `args` in the background (stdout and stderr to
+// /dev/null); returns its pid.
+pid_t spawn_tof(const std::vector<std::string>& args) {
+  pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(TOF_BINARY));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    FILE* null = std::fopen("/dev/null", "w");
+    if (null) {
+      dup2(fileno(null), 1);
+      dup2(fileno(null), 2);
+    }
+    execv(TOF_BINARY, argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+std::vector<std::string> temp_files(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (has(e.path().filename().string(), ".tmp-")) out.push_back(e.path().filename().string());
+  return out;
+}
+
+// A histogram render that takes a while (many samples) and keeps its
+// temporary output open from the start.
+std::string slow_scene() {
+  return scene_text("Film \"histogram\" \"integer xresolution\" [32] \"integer yresolution\" [32] \"float range\" [10] \"float binsize\" [0.5]\n",
+                    kQuad);
+}
+
+}  // namespace
+
+TEST_CASE("12: SIGINT, SIGTERM and SIGHUP remove the temporary output and exit 130, 143, 129") {
+  TempDir dir("signals");
+  const std::string sp = dir.write("s.pbrt", slow_scene());
+  for (auto [sig, code] : {std::pair<int, int>{SIGINT, 130}, {SIGTERM, 143}, {SIGHUP, 129}}) {
+    const std::string out = dir.file("out.txt");
+    pid_t pid = spawn_tof({"--quiet", "--spp", "100000000", "--outfile", out, sp});
+    // Wait (at most a minute) until the temporary file exists, then signal.
+    bool seen = false;
+    for (int i = 0; i < 600 && !seen; ++i) {
+      seen = !temp_files(dir.path).empty();
+      if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    REQUIRE_MESSAGE(seen, "no temporary file appeared");
+    REQUIRE(kill(pid, sig) == 0);
+    int st = 0;
+    REQUIRE(waitpid(pid, &st, 0) == pid);
+    INFO("signal " << sig);
+    REQUIRE(WIFEXITED(st));
+    CHECK(WEXITSTATUS(st) == code);
+    CHECK(temp_files(dir.path).empty());
+    CHECK(!fs::exists(out));
+  }
+}
+
+TEST_CASE("13: an output at a device node or a FIFO is written in place, never replaced") {
+  TempDir dir("special_out");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  Run r = run_tof("--quiet --outfile /dev/null '" + sp + "'");
+  CHECK_MESSAGE(r.code == 0, r.out);
+  struct stat st{};
+  REQUIRE(stat("/dev/null", &st) == 0);
+  CHECK(S_ISCHR(st.st_mode));
+  // A FIFO: a reader gets the histogram text; the FIFO stays a FIFO.
+  const std::string fifo = dir.file("pipe");
+  REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
+  std::string got;
+  std::thread reader([&] {
+    std::ifstream in(fifo);
+    got.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  });
+  r = run_tof("--quiet --outfile '" + fifo + "' '" + sp + "'");
+  reader.join();
+  CHECK_MESSAGE(r.code == 0, r.out);
+  REQUIRE(stat(fifo.c_str(), &st) == 0);
+  CHECK(S_ISFIFO(st.st_mode));
+  CHECK(has(got, "# 0 0 "));
+  CHECK(has(got, "# 3 3 "));
+  CHECK(temp_files(dir.path).empty());
+}
+
+TEST_CASE("14: a valid 250-byte file name works (its temporary name is shortened)") {
+  TempDir dir("longname");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  const std::string name = std::string(246, 'n') + ".txt";  // 250 bytes
+  Run r = run_tof("--quiet --outfile '" + dir.file(name) + "' '" + sp + "'");
+  CHECK_MESSAGE(r.code == 0, r.out);
+  CHECK(read_histogram(dir.file(name)).size() == 16);
+  CHECK(temp_files(dir.path).empty());
+}
+
+TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they allocate") {
+  TempDir dir("membounds");
+  // --check of a 46340^2 histogram listed every pixel (11.7 GB at 65536^2);
+  // now it takes no per-pixel memory. Run under a 1 GiB address-space limit.
+  const std::string big = dir.write(
+      "big.pbrt", scene_text("Film \"histogram\" \"integer xresolution\" [46340] \"integer yresolution\" [46340] \"float range\" [10] \"float binsize\" [0.5]\n", kQuad));
+  Run r = run_tof("--check '" + big + "'");
+  CHECK_MESSAGE(r.code == 0, r.out);
+  CHECK(has(r.out, "pixels      2147395600 sampled of 46340x46340"));
+  {
+    // The same under ulimit -v: the shell applies it to the binary alone.
+    std::string cmd = "bash -c \"ulimit -v 1048576; '" + std::string(TOF_BINARY) + "' --check '" + big + "'\" 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    std::string out;
+    char buf[4096];
+    while (p && fgets(buf, sizeof buf, p)) out += buf;
+    int st = p ? pclose(p) : -1;
+    CHECK_MESSAGE(WIFEXITED(st), out);
+    CHECK_MESSAGE(WEXITSTATUS(st) == 0, out);
+  }
+  // A traced pixel with a raster id near 2^31 (2147395599) on that film.
+  const std::string corner = dir.write(
+      "corner.pbrt",
+      "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [40]\n"
+      "Film \"histogram\" \"integer xresolution\" [46340] \"integer yresolution\" [46340] \"float range\" [10] \"float binsize\" [0.5]\n"
+      "Sampler \"subrange\" \"integer pixelsamples\" [4] \"integer xcoordinates\" [23170 46339] \"integer ycoordinates\" [23170 46339]\n"
+      "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [1]\nWorldBegin\n"
+      "LightSource \"point\" \"point from\" [0 0 1] \"spectrum I\" [400 1 1000 1]\n" + std::string(kQuad) + "WorldEnd\n");
+  r = run_tof("--quiet --memory-budget 64 --outfile '" + dir.file("c.txt") + "' '" + corner + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  auto px = read_histogram(dir.file("c.txt"));
+  REQUIRE(px.size() == 2);
+  CHECK(px[0].x == 23170);
+  CHECK(px[0].y == 23170);
+  CHECK(px[0].total() > 0.0);  // the centre pixel sees the quad
+  CHECK(px[1].x == 46339);
+  CHECK(px[1].y == 46339);
+  // The image film is not tiled: one past the memory is refused at once.
+  const std::string image = dir.write(
+      "image.pbrt", "Film \"image\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\nWorldBegin\nWorldEnd\n");
+  r = run_tof("--quiet --outfile '" + dir.file("i.exr") + "' '" + image + "'");
+  CHECK(r.code == 2);
+  CHECK_MESSAGE(has(r.out, "the image film of 46340 x 46340 pixels needs"), r.out);
+  // 9: a signal film of 100,000 frequencies x 100 phases (76 MiB a pixel)
+  // died with std::bad_alloc; it is sized against the budget and refused.
+  std::string freqs;
+  for (int i = 0; i < 100000; ++i) freqs += std::to_string(1e6 + i) + " ";
+  std::string phases;
+  for (int i = 0; i < 100; ++i) phases += std::to_string(0.01 * i) + " ";
+  const std::string sig = dir.write(
+      "sig.pbrt", scene_text("Film \"signal\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float frequencies\" [" +
+                                 freqs + "] \"float phases\" [" + phases + "]\n",
+                             kQuad));
+  r = run_tof("--quiet --memory-budget 64 --outfile '" + dir.file("s.txt") + "' '" + sig + "'");
+  CHECK(r.code == 2);
+  CHECK_MESSAGE(has(r.out, "the signal film needs 152.6 MiB of accumulators per pixel"), r.out);
+  CHECK_MESSAGE(has(r.out, "more than the memory budget of 64.0 MiB"), r.out);
+  CHECK(!fs::exists(dir.file("s.txt")));
+}

@@ -2,7 +2,9 @@
 // Exit codes: 0 success, 1 runtime failure (OpenCL, I/O), 2 bad input
 // (scene errors, bad options).
 #include "cl/runtime.h"
+#include "film/atomic_file.h"
 #include "flatten/flat_scene.h"
+#include "render/kernel_program.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
@@ -121,6 +123,12 @@ int main(int argc, char** argv) {
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
+  std::string kernel_source, kernel_target = "gpu";
+  app.add_option("--kernel-source", kernel_source,
+                 "write the scene's OpenCL program (includes expanded) to this file, print its build options, render "
+                 "nothing (portability checks)");
+  app.add_option("--kernel-target", kernel_target, "--kernel-source: the options for a gpu (default) or a cpu device")
+      ->check(CLI::IsMember({"gpu", "cpu"}));
   app.add_flag("--version", version, "print the version");
   app.footer(
       "Kernel binaries are cached in $TOF_CACHE_DIR, else $XDG_CACHE_HOME/toftracer, else "
@@ -162,6 +170,20 @@ int main(int argc, char** argv) {
     for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
     if (check) {
       print_summary(sd, fs);
+      return 0;
+    }
+    if (!kernel_source.empty()) {
+      // What Context::build hands the driver; fp64 is the device's, so it is
+      // left to the caller (-DTOF_HAS_FP64 where cl_khr_fp64 is present).
+      const int lay = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
+      const tof::KernelProgram kp = tof::kernel_program(fs, kernel_target == "gpu", lay);
+      const std::string src = tof::cl::program_source(kp.main_file);
+      tof::write_file_atomic(kernel_source, [&](std::FILE* f) {
+        if (std::fwrite(src.data(), 1, src.size(), f) != src.size()) throw std::runtime_error("short write");
+      });
+      std::printf("program %s\noptions %s", kp.main_file.c_str(), tof::cl::kClStd);
+      for (const auto& d : kp.defines) std::printf(" %s", d.c_str());
+      std::printf("\n");
       return 0;
     }
     tof::RenderOptions ro;

@@ -27,3 +27,14 @@ if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(python_tests PROPERTIES ENVIRONMENT
     "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache")
 endif()
+
+# GPU portability without a GPU: every kernel program the shipped and test scenes build,
+# compiled by clang's OpenCL C front end for NVIDIA and AMD targets, with a private-memory
+# check (tests/gpu_compile_check.py). Skipped (77) where clang cannot target them.
+find_program(TOF_CLANG NAMES clang-14 clang)
+if(Python3_FOUND AND TOF_CLANG)
+  add_test(NAME gpu_compile_check
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/gpu_compile_check.py
+                   --toftracer $<TARGET_FILE:toftracer> --source-dir ${CMAKE_SOURCE_DIR} --clang ${TOF_CLANG})
+  set_tests_properties(gpu_compile_check PROPERTIES SKIP_RETURN_CODE 77 LABELS "gpu_compile")
+endif()

@@ -76,19 +76,21 @@ std::string platform_str(cl_platform_id p, cl_platform_info what) {
   return s;
 }
 
-std::string device_str(cl_device_id d, cl_device_info what) {
+// Device queries never fail a render: a driver that does not answer one gets
+// the documented fallback (list_devices, README "Devices").
+std::string device_str(cl_device_id d, cl_device_info what, const char* fallback) {
   size_t n = 0;
-  CL_CHECK(clGetDeviceInfo(d, what, 0, nullptr, &n));
+  if (clGetDeviceInfo(d, what, 0, nullptr, &n) != CL_SUCCESS || n == 0) return fallback;
   std::string s(n, '\0');
-  CL_CHECK(clGetDeviceInfo(d, what, n, s.data(), nullptr));
+  if (clGetDeviceInfo(d, what, n, s.data(), nullptr) != CL_SUCCESS) return fallback;
   while (!s.empty() && s.back() == '\0') s.pop_back();
   return s;
 }
 
 template <class T>
-T device_val(cl_device_id d, cl_device_info what) {
+T device_val(cl_device_id d, cl_device_info what, T fallback) {
   T v{};
-  CL_CHECK(clGetDeviceInfo(d, what, sizeof(T), &v, nullptr));
+  if (clGetDeviceInfo(d, what, sizeof(T), &v, nullptr) != CL_SUCCESS) return fallback;
   return v;
 }
 
@@ -162,6 +164,20 @@ void expand(const std::string& name, std::string& out, std::vector<std::string>&
 
 void set_kernel_dir(const std::string& dir) { g_kernel_dir = dir; }
 
+std::string program_source(const std::string& main_file) {
+  std::string source;
+  std::vector<std::string> chain;
+  expand(main_file, source, chain, 0);
+  return source;
+}
+
+std::string build_options(const DeviceInfo& device, const std::vector<std::string>& options) {
+  std::string opts = kClStd;
+  for (const auto& o : options) opts += " " + o;
+  opts += device.has_fp64 ? " -DTOF_HAS_FP64" : " -DTOF_NO_FP64";
+  return opts;
+}
+
 std::string load_source(const std::string& name) {
   if (!g_kernel_dir.empty() && name.rfind("Random123/", 0) != 0) {
     std::ifstream f(fs::path(g_kernel_dir) / name, std::ios::binary);
@@ -196,16 +212,32 @@ std::vector<DeviceInfo> list_devices() {
       di.platform = p;
       di.device = d;
       di.platform_name = platform_str(p, CL_PLATFORM_NAME);
-      di.device_name = device_str(d, CL_DEVICE_NAME);
-      di.version = device_str(d, CL_DEVICE_VERSION);
-      di.driver = device_str(d, CL_DRIVER_VERSION);
-      di.is_gpu = (device_val<cl_device_type>(d, CL_DEVICE_TYPE) & CL_DEVICE_TYPE_GPU) != 0;
-      di.global_mem_bytes = device_val<cl_ulong>(d, CL_DEVICE_GLOBAL_MEM_SIZE);
-      di.max_alloc_bytes = device_val<cl_ulong>(d, CL_DEVICE_MAX_MEM_ALLOC_SIZE);
-      di.compute_units = static_cast<int>(device_val<cl_uint>(d, CL_DEVICE_MAX_COMPUTE_UNITS));
-      std::string ext = device_str(d, CL_DEVICE_EXTENSIONS);
-      di.has_fp64 = ext.find("cl_khr_fp64") != std::string::npos;
+      // Names and versions only key the program cache and label messages.
+      di.device_name = device_str(d, CL_DEVICE_NAME, "unknown device");
+      di.version = device_str(d, CL_DEVICE_VERSION, "OpenCL 1.2");
+      di.driver = device_str(d, CL_DRIVER_VERSION, "unknown driver");
+      // Not answered: treated as a CPU (path-major state, estimated work-group
+      // sizes), which is correct on any device, only slower on a GPU.
+      di.is_gpu = (device_val<cl_device_type>(d, CL_DEVICE_TYPE, CL_DEVICE_TYPE_CPU) & CL_DEVICE_TYPE_GPU) != 0;
+      // Memory: OpenCL 1.2 guarantees max_alloc >= max(global / 4, 128 MiB), so
+      // each stands in for the other; neither answered: 128 MiB and 512 MiB.
+      const cl_ulong kMinAlloc = cl_ulong(128) << 20;
+      cl_ulong global = device_val<cl_ulong>(d, CL_DEVICE_GLOBAL_MEM_SIZE, 0);
+      cl_ulong alloc = device_val<cl_ulong>(d, CL_DEVICE_MAX_MEM_ALLOC_SIZE, 0);
+      if (alloc == 0) alloc = std::max(global / 4, kMinAlloc);
+      if (global == 0) global = alloc * 4;
+      di.global_mem_bytes = global;
+      di.max_alloc_bytes = std::min(alloc, global);
+      di.compute_units = static_cast<int>(device_val<cl_uint>(d, CL_DEVICE_MAX_COMPUTE_UNITS, 1));
+      // fp64: the extension string, or a non-zero double-precision config (the
+      // OpenCL 1.2 way; some drivers list only one). Neither: float
+      // accumulators (kernels/reduce/film_accumulate.cl).
+      std::string ext = device_str(d, CL_DEVICE_EXTENSIONS, "");
+      di.has_fp64 = ext.find("cl_khr_fp64") != std::string::npos ||
+                    device_val<cl_device_fp_config>(d, CL_DEVICE_DOUBLE_FP_CONFIG, 0) != 0;
       di.has_int64_atomics = ext.find("cl_khr_int64_base_atomics") != std::string::npos;
+      // Testing the fallback on a device that has fp64 (tests/device_fallback_test.cpp).
+      if (const char* e = std::getenv("TOF_DISABLE_FP64"); e && *e == '1') di.has_fp64 = false;
       out.push_back(di);
     }
   }
@@ -321,12 +353,8 @@ bool read_file(const fs::path& p, std::string& out) {
 
 Program Context::build(const std::string& main_file, const std::vector<std::string>& options) {
   auto t0 = std::chrono::steady_clock::now();
-  std::string source;
-  std::vector<std::string> seen;
-  expand(main_file, source, seen, 0);
-  std::string opts = "-cl-std=CL1.2";
-  for (const auto& o : options) opts += " " + o;
-  if (device_.has_fp64) opts += " -DTOF_HAS_FP64";
+  const std::string source = program_source(main_file);
+  const std::string opts = build_options(device_, options);
 
   std::string key_text = source + "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" +
                          device_.device_name + "|" + device_.version + "|" + device_.driver;

@@ -48,7 +48,7 @@ struct DeviceInfo {
   bool is_gpu = false;
   std::uint64_t global_mem_bytes = 0, max_alloc_bytes = 0;
   int compute_units = 0;
-  bool has_fp64 = false, has_int64_atomics = false;
+  bool has_fp64 = false, has_int64_atomics = false;  // TOF_DISABLE_FP64=1 clears has_fp64 (testing)
 };
 
 // All devices of all platforms. Throws ClError with a hint on what to install
@@ -167,6 +167,17 @@ void set_args(cl_kernel k, const char* stage, const Args&... args) {
 // $XDG_CACHE_HOME/toftracer, else ~/.cache/toftracer. Delete it to clear.
 std::string cache_dir();
 void set_kernel_dir(const std::string& dir);  // "" = embedded sources
+
+// The program kernels/<main_file> as the driver is handed it: every #include
+// expanded, with #line markers.
+std::string program_source(const std::string& main_file);
+// OpenCL C 1.2, what NVIDIA's driver accepts and every kernel is written in
+// (tests/gpu_compile_check.py compiles them for NVIDIA and AMD targets).
+constexpr const char* kClStd = "-cl-std=CL1.2";
+// The clBuildProgram options: kClStd, `options`, and -DTOF_HAS_FP64 where the
+// device has fp64 (accumulators are then double), else -DTOF_NO_FP64 (float
+// accumulators; the host widens them, render_setup::read_acc).
+std::string build_options(const DeviceInfo& device, const std::vector<std::string>& options);
 
 // The source table (kernels/**, Random123 headers), generated at build time.
 std::string load_source(const std::string& name);  // throws if absent

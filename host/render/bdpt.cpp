@@ -6,6 +6,7 @@
 // (one per strategy (s, t)), reduced by the same film kernels as tofpath.
 #include "render/bdpt.h"
 #include "render/film_output.h"
+#include "render/kernel_program.h"
 #include "render/render_setup.h"
 
 #include "cl/runtime.h"
@@ -52,9 +53,8 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
   cl::DeviceInfo dev = cl::select_device(opts.device);
   stats.device_name = dev.device_name;
   cl::Context ctx(dev);
-  auto defines = scene.features.defines();
-  if (opts.layout == 1 || (opts.layout < 0 && dev.is_gpu)) defines.push_back("-DTOF_BAND_MAJOR");
-  cl::Program prog = ctx.build("bdpt_program.cl", defines);
+  const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
+  cl::Program prog = ctx.build(kp.main_file, kp.defines);
   stats.build_seconds = prog.build_seconds();
 
   const std::uint32_t rpp = bdpt_records_per_path(D);
@@ -149,8 +149,8 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
       done += std::uint64_t(tp) * sb;
       progress.update(done);
     }
-    if (acc_len) ctx.read(red.acc, host_acc.data(), host_acc.size() * 8);
-    if (fp.binned) host_outside = ctx.download<double>(red.outside, tp);
+    if (acc_len) host_acc = read_acc(ctx, red.acc, acc_len);
+    if (fp.binned) host_outside = read_acc(ctx, red.outside, tp);
     fo.end_tile(pixels, t0, tp, host_acc, host_outside);
   }
   progress.done();

@@ -10,6 +10,7 @@
 #include "render/film_output.h"
 #include "render/render_setup.h"
 #include "render/bdpt.h"
+#include "render/kernel_program.h"
 
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
@@ -89,12 +90,8 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   cl::DeviceInfo dev = cl::select_device(opts.device);
   stats.device_name = dev.device_name;
   cl::Context ctx(dev);
-  auto defines = scene.features.defines();
-  // Band-major state on GPUs (coalesced), path-major on CPUs (one path's
-  // bands in one cache line); --layout forces either, so the GPU layout is
-  // tested on CPUs too.
-  if (opts.layout == 1 || (opts.layout < 0 && dev.is_gpu)) defines.push_back("-DTOF_BAND_MAJOR");
-  cl::Program prog = ctx.build("tof_program.cl", defines);
+  const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
+  cl::Program prog = ctx.build(kp.main_file, kp.defines);
   stats.build_seconds = prog.build_seconds();
 
   const std::uint32_t rpp = 2u * static_cast<std::uint32_t>(scene.integrator.max_depth);
@@ -200,8 +197,8 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
       progress.update(done);
     }
     // The tile is complete: fold it into the output.
-    if (acc_len) ctx.read(red.acc, host_acc.data(), host_acc.size() * 8);
-    if (fp.binned) host_outside = ctx.download<double>(red.outside, tp);
+    if (acc_len) host_acc = read_acc(ctx, red.acc, acc_len);
+    if (fp.binned) host_outside = read_acc(ctx, red.outside, tp);
     fo.end_tile(pixels, t0, tp, host_acc, host_outside);
   }
   progress.done();

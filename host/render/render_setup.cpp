@@ -62,7 +62,11 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
                        std::size_t min_capacity) {
   const FilmSettings& film = scene.film;
   const std::size_t npix = fp.pixels.size();
+  // The accumulators live on the device and again on the host, the paths on
+  // the device: a GPU's own memory (CL_DEVICE_GLOBAL_MEM_SIZE) bounds them as
+  // the host's does (on a CPU device they are the same memory).
   std::size_t avail = available_memory_bytes();
+  if (dev.is_gpu) avail = std::min<std::size_t>(avail, dev.global_mem_bytes);
   BatchPlan bp;
   bp.capacity = opts.path_capacity;
   if (bp.capacity == 0) {
@@ -110,6 +114,14 @@ SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
   return b;
 }
 
+std::size_t acc_bytes(const cl::DeviceInfo& dev) { return dev.has_fp64 ? 8 : 4; }
+
+std::vector<double> read_acc(cl::Context& ctx, const cl::Buffer& acc, std::size_t count) {
+  if (ctx.device().has_fp64) return ctx.download<double>(acc, count);
+  std::vector<float> f = ctx.download<float>(acc, count);
+  return std::vector<double>(f.begin(), f.end());
+}
+
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
                         std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
                         const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
@@ -117,29 +129,35 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
   const FilmSettings& film = scene.film;
   FilmReduce r;
   const std::size_t nf = film.frequencies_hz.size(), nphase = film.phases_rad.size();
+  const std::size_t ab = acc_bytes(ctx.device());
+  // acc_t arrays the kernel reads (frequencies, phases): double or float.
+  auto upload_acc = [&](const std::vector<double>& v) {
+    if (ab == 8) return ctx.upload(v);
+    return ctx.upload(std::vector<float>(v.begin(), v.end()));
+  };
   if (fp.binned) {
     r.acc_len = tile_pixels * fp.nbins;
-    r.acc = ctx.alloc(r.acc_len * 8);
-    r.outside = ctx.alloc(tile_pixels * 8);
+    r.acc = ctx.alloc(r.acc_len * ab);
+    r.outside = ctx.alloc(tile_pixels * ab);
     r.kernel = prog.kernel("histogram_accumulate");
     cl::set_args(r.kernel, "histogram_accumulate", params, rec_len, rec_val, r.acc, r.outside,
                  static_cast<float>(film.binsize_m), fp.nbins);
   } else if (film.kind == FilmKind::Signal) {
     r.acc_len = tile_pixels * nf * nphase;
-    r.acc = ctx.alloc(r.acc_len * 8);
-    r.freq = ctx.upload(film.frequencies_hz);
-    r.phase = ctx.upload(film.phases_rad);
+    r.acc = ctx.alloc(r.acc_len * ab);
+    r.freq = upload_acc(film.frequencies_hz);
+    r.phase = upload_acc(film.phases_rad);
     r.kernel = prog.kernel("signal_accumulate");
     cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
                  static_cast<cl_uint>(nphase), r.acc);
   } else if (film.kind == FilmKind::GroundTruth) {
     r.acc_len = tile_pixels * 3;
-    r.acc = ctx.alloc(r.acc_len * 8);
+    r.acc = ctx.alloc(r.acc_len * ab);
     r.kernel = prog.kernel("groundtruth_accumulate");
     cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, r.acc);
   } else if (film.kind == FilmKind::Image) {
     r.acc_len = tile_pixels * 5;
-    r.acc = ctx.alloc(r.acc_len * 8);
+    r.acc = ctx.alloc(r.acc_len * ab);
     FilterParamsHost f{};
     const FilterSettings& fs = scene.filter;
     f.type = fs.type == "gaussian" ? 1 : fs.type == "mitchell" ? 2 : fs.type == "triangle" ? 3 : fs.type == "sinc" ? 4 : 0;

@@ -54,6 +54,11 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
                         const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
                         const cl::Buffer& film_pos);
 
+// Film accumulators as doubles: the device's acc_t is double with fp64 and
+// float without (kernels/reduce/film_accumulate.cl); floats are widened.
+std::size_t acc_bytes(const cl::DeviceInfo& dev);
+std::vector<double> read_acc(cl::Context& ctx, const cl::Buffer& acc, std::size_t count);
+
 // Per-render constants but the integrator kind and the per-batch fields;
 // sets stats.outside_is_lower_bound.
 RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std::uint32_t rpp,

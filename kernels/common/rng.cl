@@ -4,6 +4,13 @@
 // render bit for bit.
 #ifndef TOF_RNG_CL
 #define TOF_RNG_CL
+// Random123 recognises OpenCL by __OPENCL_VERSION__, which the drivers define
+// (PoCL, NVIDIA, AMD) but a bare OpenCL C compiler does not (clang for
+// nvptx64/amdgcn in tests/gpu_compile_check.py): it would fall through to
+// clangfeatures.h, which is not in the kernel sources.
+#if !defined(__OPENCL_VERSION__) && defined(__OPENCL_C_VERSION__)
+#define __OPENCL_VERSION__ __OPENCL_C_VERSION__
+#endif
 #include "Random123/philox.h"
 
 typedef struct {

@@ -7,11 +7,15 @@
 #ifdef TOF_HAS_FP64
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
 typedef double acc_t;
+#define ACC_PI M_PI
+#define ACC_C_M_PER_S 299792458.0
 #else
+// No double literal may reach a device without fp64 (tests/gpu_compile_check.py
+// builds with cl_khr_fp64 off and -Werror).
 typedef float acc_t;
+#define ACC_PI M_PI_F
+#define ACC_C_M_PER_S 299792458.0f
 #endif
-
-#define TOF_C_M_PER_S 299792458.0
 
 // Histogram: bin floor(length / binsize); records at or past the range are
 // counted in out_of_range (energy) instead.
@@ -57,7 +61,7 @@ __kernel void signal_accumulate(__constant RenderParams* P, __global const float
       if (v == 0.0f) continue;
       acc_t len = rec_len[base + k];
       for (uint f = 0; f < nfreq; ++f) {
-        acc_t w = 2.0 * M_PI * freqs[f] * len / TOF_C_M_PER_S;
+        acc_t w = (acc_t)2 * ACC_PI * freqs[f] * len / ACC_C_M_PER_S;
         for (uint p = 0; p < nphase; ++p) out[f * nphase + p] += (acc_t)v * cos(w + phases[p]);
       }
     }

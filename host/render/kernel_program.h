@@ -1,0 +1,24 @@
+// Which OpenCL program a render of a scene builds and with which -D options:
+// one place for the render loops and for `toftracer --kernel-source`, which
+// hands the same program to tests/gpu_compile_check.py (clang's OpenCL front
+// end for NVIDIA and AMD targets).
+#pragma once
+
+#include "flatten/flat_scene.h"
+
+#include <string>
+#include <vector>
+
+namespace tof {
+
+struct KernelProgram {
+  std::string main_file;             // under kernels/: tof_program.cl or bdpt_program.cl
+  std::vector<std::string> defines;  // the scene's features and the state layout
+};
+
+// gpu: the device is a GPU (band-major state unless `layout` says otherwise);
+// layout: -1 the device's choice, 0 path-major, 1 band-major (--layout).
+// Build options beyond these (OpenCL C version, fp64) are cl::build_options'.
+KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout);
+
+}  // namespace tof

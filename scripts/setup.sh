@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 DEB_PACKAGES=(build-essential cmake pkg-config python3 python3-pip
   ocl-icd-opencl-dev opencl-c-headers pocl-opencl-icd clinfo
   libopenexr-dev libglm-dev doctest-dev libcli11-dev libfmt-dev libtiff-dev libpng-dev zlib1g-dev
-  librandom123-dev clang libclang-rt-14-dev)
+  librandom123-dev clang libclang-rt-14-dev
+  slurmctld slurmd slurm-client munge)
 PY_PACKAGES=(numpy matplotlib pytest)
 
 missing=()

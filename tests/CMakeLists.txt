@@ -22,10 +22,16 @@ endforeach()
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
-  add_test(NAME python_tests
-           COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python)
-  set_tests_properties(python_tests PROPERTIES ENVIRONMENT
+  set(TOF_PY_ENV
     "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache")
+  # The Slurm tests (a real Slurm started on localhost) run as their own ctest entry.
+  add_test(NAME python_tests
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
+                   --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
+  set_tests_properties(python_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}")
+  add_test(NAME slurm_tests
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs ${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
+  set_tests_properties(slurm_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "slurm")
 endif()
 
 # GPU portability without a GPU: every kernel program the shipped and test scenes build,

@@ -21,6 +21,7 @@ find_package(fmt REQUIRED)
 find_package(TIFF REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(PNG REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 find_path(GLM_INCLUDE_DIR glm/glm.hpp REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 
@@ -62,6 +63,8 @@ target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_
                            TOF_VERSION="${PROJECT_VERSION}")
 target_compile_options(toflib PRIVATE ${TOF_WARNINGS})
 target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB PNG::PNG)
+target_include_directories(toflib PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(toflib PUBLIC ${HDF5_C_LIBRARIES})
 set_target_properties(toflib PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(toftracer host/main.cpp)
@@ -76,7 +79,6 @@ include(GNUInstallDirs)
 install(TARGETS toftracer exrtotiff RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(PROGRAMS scripts/tofplot.py scripts/tofplot_batch.py scripts/autogenerate.py
         DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES scripts/tofdata.py DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(TOF_BUILD_TESTS)
   enable_testing()

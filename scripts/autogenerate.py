@@ -56,8 +56,11 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import tofdata  # noqa: E402
+_PKG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
+if os.path.isdir(os.path.join(_PKG, "toftracer")):
+    sys.path.insert(0, _PKG)  # the source tree's own package before an installed one
+import toftracer  # noqa: E402  (pip install -e python/, scripts/setup.sh)
+from toftracer import textio as tofdata  # noqa: E402
 
 # Directives that take a plugin name; only these start a block.
 _DIRECTIVES = {

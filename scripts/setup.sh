@@ -6,9 +6,9 @@ cd "$(dirname "$0")/.."
 
 DEB_PACKAGES=(build-essential cmake pkg-config python3 python3-pip
   ocl-icd-opencl-dev opencl-c-headers pocl-opencl-icd clinfo
-  libopenexr-dev libglm-dev doctest-dev libcli11-dev libfmt-dev libtiff-dev libpng-dev zlib1g-dev
+  libopenexr-dev libglm-dev doctest-dev libcli11-dev libfmt-dev libtiff-dev libpng-dev zlib1g-dev libhdf5-dev ffmpeg
   librandom123-dev clang libclang-rt-14-dev)
-PY_PACKAGES=(numpy matplotlib pytest)
+PY_PACKAGES=(numpy matplotlib pytest h5py openexr OpenImageIO)
 
 missing=()
 for p in "${DEB_PACKAGES[@]}"; do
@@ -21,10 +21,14 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-if ! python3 -c "import numpy, matplotlib, pytest" 2>/dev/null; then
+if ! python3 -c "import numpy, matplotlib, pytest, h5py, OpenEXR, OpenImageIO" 2>/dev/null; then
   echo "setup: installing Python packages ${PY_PACKAGES[*]}"
   python3 -m pip install -q "${PY_PACKAGES[@]}" 2>/dev/null ||
     python3 -m pip install -q --break-system-packages "${PY_PACKAGES[@]}"
+fi
+# The Python package (readers, CW-ToF post-processing, plots), editable.
+if ! python3 -c "import toftracer" 2>/dev/null; then
+  python3 -m pip install -q -e python/ 2>/dev/null || python3 -m pip install -q --break-system-packages -e python/
 fi
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)"

@@ -29,8 +29,11 @@ from pathlib import Path
 from typing import List, Optional, Sequence
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import tofdata  # noqa: E402
+_PKG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
+if os.path.isdir(os.path.join(_PKG, "toftracer")):
+    sys.path.insert(0, _PKG)  # the source tree's own package before an installed one
+import toftracer  # noqa: E402  (pip install -e python/, scripts/setup.sh)
+from toftracer import textio as tofdata  # noqa: E402
 import tofplot  # noqa: E402
 
 

@@ -8,6 +8,9 @@
 #include "film/atomic_file.h"
 
 #include <ImfChannelList.h>
+#include <ImfDoubleAttribute.h>
+#include <ImfFloatVectorAttribute.h>
+#include <ImfStringAttribute.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfIO.h>
@@ -90,6 +93,73 @@ void write_exr(const std::string& path, int width, int height,
     write_fail(path, e.what());  // ~AtomicFile removes the temporary file
   }
   out.commit();
+}
+
+struct ExrStream::Impl {
+  std::string path;
+  AtomicFile out;
+  std::unique_ptr<StdioOStream> os;
+  std::unique_ptr<Imf::OutputFile> file;
+  std::vector<std::string> channels;
+  int width, height, row = 0;
+  Impl(const std::string& p, int w, int h) : path(p), out(p), width(w), height(h) {}
+};
+
+ExrStream::ExrStream(const std::string& path, int width, int height, const std::vector<std::string>& channels,
+                     const ExrAttributes& attrs) {
+  if (width <= 0 || height <= 0)
+    write_fail(path, "image size " + std::to_string(width) + "x" + std::to_string(height));
+  if (channels.empty()) write_fail(path, "no channels");
+  std::set<std::string> names;
+  for (const auto& c : channels)
+    if (c.empty() || !names.insert(c).second) write_fail(path, "empty or duplicate channel \"" + c + "\"");
+  impl_ = std::make_unique<Impl>(path, width, height);
+  impl_->channels = channels;
+  try {
+    Imf::Header header(width, height);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    for (const auto& c : channels) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+    for (const auto& [k, v] : attrs.text) header.insert(k, Imf::StringAttribute(v));
+    for (const auto& [k, v] : attrs.numbers) {
+      if (v.size() == 1) header.insert(k, Imf::DoubleAttribute(v[0]));
+      else header.insert(k, Imf::FloatVectorAttribute(std::vector<float>(v.begin(), v.end())));
+    }
+    impl_->os = std::make_unique<StdioOStream>(impl_->out.file(), impl_->out.temp_path());
+    impl_->file = std::make_unique<Imf::OutputFile>(*impl_->os, header);
+  } catch (const std::exception& e) {
+    write_fail(path, e.what());
+  }
+}
+
+ExrStream::~ExrStream() = default;
+
+void ExrStream::write_row(const float* interleaved) {
+  Impl& m = *impl_;
+  if (m.row >= m.height) write_fail(m.path, "more rows than the image height");
+  try {
+    // yStride 0: every scanline reads this one row.
+    const std::size_t n = m.channels.size();
+    Imf::FrameBuffer fb;
+    for (std::size_t c = 0; c < n; ++c)
+      fb.insert(m.channels[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(interleaved + c)),
+                                          n * sizeof(float), 0));
+    m.file->setFrameBuffer(fb);
+    m.file->writePixels(1);
+  } catch (const std::exception& e) {
+    write_fail(m.path, e.what());
+  }
+  ++m.row;
+}
+
+void ExrStream::commit() {
+  Impl& m = *impl_;
+  if (m.row != m.height) write_fail(m.path, "fewer rows than the image height");
+  try {
+    m.file.reset();  // writes the offset table; errors surface in commit()
+  } catch (const std::exception& e) {
+    write_fail(m.path, e.what());
+  }
+  m.out.commit();
 }
 
 ExrImage read_exr(const std::string& path) {

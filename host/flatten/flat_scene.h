@@ -3,6 +3,7 @@
 // set that becomes -D build options.
 #pragma once
 
+#include "film/output_format.h"
 #include "scene/scene.h"
 #include "shared/geometry.h"
 #include "shared/render_types.h"
@@ -46,6 +47,8 @@ struct FilmSettings {
   std::string type_name;  // as written ("histogram", "groundtruth", ...)
   std::string filename;
   SourceLoc filename_loc;
+  OutputFormat format = OutputFormat::Text;  // by the filename's extension
+  std::string scene_file;                    // the top-level scene file (output metadata)
   int xres = 640, yres = 480;
   double cropwindow[4] = {0, 1, 0, 1};
   // image (pbrt-v3): RGB scale on output, per-sample luminance clamp

@@ -103,6 +103,28 @@ void film(Context& c) {
   if (f.kind == FilmKind::GroundTruth) f.range_m = 1e30;
   if (f.kind == FilmKind::Image) f.range_m = 1e30;
   if (!c.opts.outfile_override.empty()) f.filename = c.opts.outfile_override;
+  f.scene_file = c.scene.top_file;
+  // The output format is the filename's extension (host/film/output_format.h);
+  // one the film cannot write is an error now, before anything renders.
+  std::vector<OutputFormat> ok;
+  if (f.kind == FilmKind::Image) ok = {OutputFormat::Exr, OutputFormat::Png, OutputFormat::Npy, OutputFormat::Hdf5};
+  else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
+  else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
+  auto fmt_ = output_format_of(f.filename);
+  if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
+    std::string list;
+    for (auto o : ok) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);
+    std::string ext = output_extension(f.filename);
+    throw SceneError(f.filename_loc,
+                     fmt::format("{}\"{}\": {}; film \"{}\"{} writes {}",
+                                 c.opts.outfile_override.empty() ? "output " : "--outfile ", f.filename,
+                                 !fmt_ ? (ext.empty() ? std::string("no extension to choose the format by")
+                                                      : "unknown output extension \"." + ext + "\"")
+                                       : std::string("this film cannot write ") + output_format_name(*fmt_),
+                                 type, f.kind == FilmKind::Histogram && f.binsize_m == 0.0 ? " with binsize 0 (raw records)" : "",
+                                 list));
+  }
+  f.format = *fmt_;
 }
 
 // Sampler: pbrt-v2's samplers and the manual's subrange.

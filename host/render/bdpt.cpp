@@ -117,7 +117,7 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
   RenderParams rp = base_params(scene, opts, rpp, stats);
   rp.integrator = INTEGRATOR_PATH;
 
-  FilmOutput fo(scene, fp, stats);  // opens the output now: an unwritable path fails here
+  FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
   std::vector<double> host_acc(acc_len), host_outside;
 
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);

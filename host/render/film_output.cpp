@@ -1,10 +1,11 @@
 #include "render/film_output.h"
 
-#include "film/exr_writer.h"
+#include "film/film_writer.h"
 #include "flatten/spectrum.h"
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <stdexcept>
 
@@ -14,23 +15,65 @@ namespace {
 std::string fmt_g(double v) { return fmt::format("{:.9g}", v); }
 }  // namespace
 
-FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats)
+FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats,
+                       std::uint32_t seed)
     : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)), nbins_(plan.nbins),
       binned_(plan.binned), raw_(plan.raw) {
   per_pixel_signal_ = film_.frequencies_hz.size() * film_.phases_rad.size();
-  if (film_.kind != FilmKind::Image) out_ = std::make_unique<AtomicFile>(film_.filename);
+  if (raw_) {
+    out_ = std::make_unique<AtomicFile>(film_.filename);
+    return;
+  }
+  FilmLayout layout;
+  layout.xres = film_.xres;
+  layout.yres = film_.yres;
+  FilmMeta meta;
+  meta.scene_file = film_.scene_file;
+  meta.version = TOF_VERSION;
+  meta.lambda_min_nm = scene.integrator.lambda_min_nm;
+  meta.lambda_max_nm = scene.integrator.lambda_max_nm;
+  meta.spp = plan.spp;
+  meta.seed = seed;
+  TextStyle style = TextStyle::Histogram;
+  if (binned_) {
+    layout.dims = {nbins_};
+    layout.dataset = meta.film = "histogram";
+    // EXR: a channel per bin, t0000, t0001, ... (more digits past 10000 bins).
+    const int digits = std::max<int>(4, int(std::to_string(nbins_ - 1).size()));
+    for (std::uint32_t b = 0; b < nbins_; ++b) layout.channels.push_back(fmt::format("t{:0{}}", b, digits));
+    meta.units = "radiance W sr^-1 m^-2 per bin; bin i holds path lengths [i*binsize, (i+1)*binsize) m";
+    meta.binsize_m = film_.binsize_m;
+    meta.range_m = film_.range_m;
+  } else if (film_.kind == FilmKind::Signal) {
+    layout.dims = {film_.frequencies_hz.size(), film_.phases_rad.size()};
+    layout.dataset = meta.film = "signal";
+    for (std::size_t f = 0; f < film_.frequencies_hz.size(); ++f)
+      for (std::size_t p = 0; p < film_.phases_rad.size(); ++p) layout.channels.push_back(fmt::format("corr.{}.{}", f, p));
+    meta.units = "sum of L cos(2 pi f d / c + phase), L in W sr^-1 m^-2";
+    meta.frequencies_hz = film_.frequencies_hz;
+    meta.phases_rad = film_.phases_rad;
+    style = TextStyle::Signal;
+  } else if (film_.kind == FilmKind::GroundTruth) {
+    layout.dims = {2};
+    layout.dataset = meta.film = "groundtruth";
+    layout.channels = {"d", "L"};
+    meta.units = "d: mean camera -> first hit -> light length, m; L: radiance W sr^-1 m^-2";
+    style = TextStyle::GroundTruth;
+  } else {
+    layout.dims = {4};
+    layout.dataset = meta.film = "image";
+    layout.channels = {"R", "G", "B", "L"};
+    meta.units = "R, G, B: linear sRGB; L: band-mean radiance W sr^-1 m^-2";
+  }
+  values_.assign(layout.per_pixel(), 0.0);
+  if (film_.format == OutputFormat::Text)
+    writer_ = make_text_writer(film_.filename, layout, style, film_.binsize_m, film_.minimum_l);
+  else
+    writer_ = make_film_writer(film_.format, film_.filename, layout, meta);
 }
 
 void FilmOutput::put(const std::string& line) {
   if (std::fputs(line.c_str(), out_->file()) < 0) throw std::runtime_error("write failed: " + film_.filename);
-}
-
-void FilmOutput::signal_zeros_until(std::size_t id) {
-  if (signal_next_ >= id) return;
-  std::string zeros;
-  for (std::size_t k = 0; k < per_pixel_signal_; ++k) zeros += k ? " 0" : "0";
-  zeros += '\n';
-  for (; signal_next_ < id; ++signal_next_) put(zeros);
 }
 
 void FilmOutput::begin_tile(std::size_t tile_pixels) {
@@ -57,23 +100,14 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
                           const std::vector<double>& acc, const std::vector<double>& outside) {
   const double inv_spp = inv_spp_;
   if (binned_) {
-    std::string line;
     for (std::size_t p = 0; p < tp; ++p) {
-      int id = pixels[t0 + p];
-      line = fmt::format("# {} {}", id % film_.xres, id / film_.xres);
       for (std::uint32_t b = 0; b < nbins_; ++b) {
-        double v = acc[p * nbins_ + b] * inv_spp;
-        stats_.energy_total += v;
-        if (v < film_.minimum_l) continue;
-        line += ' ';
-        line += fmt_g(double(b) * film_.binsize_m);
-        line += ' ';
-        line += fmt_g(v);
+        values_[b] = acc[p * nbins_ + b] * inv_spp;
+        stats_.energy_total += values_[b];
       }
-      line += '\n';
       stats_.energy_outside += outside[p] * inv_spp;
       stats_.energy_total += outside[p] * inv_spp;
-      put(line);
+      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
     }
   } else if (raw_) {
     for (std::size_t p = 0; p < tp; ++p) {
@@ -88,28 +122,17 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
       put(line);
     }
   } else if (film_.kind == FilmKind::Signal) {
-    // Streamed in raster order (the pixels are), every pixel of the film.
     const std::size_t per = per_pixel_signal_;
-    std::string line;
     for (std::size_t p = 0; p < tp; ++p) {
-      std::size_t id = static_cast<std::size_t>(pixels[t0 + p]);
-      signal_zeros_until(id);
-      line.clear();
-      for (std::size_t k = 0; k < per; ++k) {
-        if (k) line += ' ';
-        line += fmt_g(acc[p * per + k] * inv_spp);
-      }
-      line += '\n';
-      put(line);
-      signal_next_ = id + 1;
+      for (std::size_t k = 0; k < per; ++k) values_[k] = acc[p * per + k] * inv_spp;
+      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
     }
   } else if (film_.kind == FilmKind::GroundTruth) {
     for (std::size_t p = 0; p < tp; ++p) {
-      int id = pixels[t0 + p];
       double hits = acc[p * 3 + 1];
-      double d = hits > 0 ? acc[p * 3 + 0] / hits : 0.0;
-      double L = hits == 0 ? 0.0 : acc[p * 3 + 2] * inv_spp;
-      put(fmt::format("# {} {} {} {}\n", id % film_.xres, id / film_.xres, fmt_g(d), fmt_g(L)));
+      values_[0] = hits > 0 ? acc[p * 3 + 0] / hits : 0.0;
+      values_[1] = hits == 0 ? 0.0 : acc[p * 3 + 2] * inv_spp;
+      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
     }
   } else if (film_.kind == FilmKind::Image) {
     image_all_ = acc;  // one tile: every pixel, indexed by raster id
@@ -118,16 +141,8 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
 }
 
 void FilmOutput::finish() {
-  if (film_.kind == FilmKind::Signal) signal_zeros_until(std::size_t(film_.xres) * film_.yres);
-  if (out_) out_->commit();
   if (film_.kind == FilmKind::Image) {
-    std::size_t w = std::size_t(film_.xres), h = std::size_t(film_.yres);
-    std::vector<ExrChannel> ch(4);
-    ch[0].name = "R";
-    ch[1].name = "G";
-    ch[2].name = "B";
-    ch[3].name = "L";
-    for (auto& c : ch) c.data.assign(w * h, 0.0f);
+    // The crop window / subrange pixels; the others stay 0.
     const PixelList& sampled = scene_.sampler.pixels;
     for (std::size_t i = 0; i < sampled.size(); ++i) {
       std::size_t id = static_cast<std::size_t>(sampled[i]);
@@ -135,14 +150,15 @@ void FilmOutput::finish() {
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
       glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;
-      ch[0].data[id] = float(rgb.x);
-      ch[1].data[id] = float(rgb.y);
-      ch[2].data[id] = float(rgb.z);
-      ch[3].data[id] = float(wsum != 0.0 ? a[3] / wsum : 0.0);
-      stats_.energy_total += ch[3].data[id];
+      // float first, as the EXR has always stored them
+      values_ = {double(float(rgb.x)), double(float(rgb.y)), double(float(rgb.z)),
+                 double(float(wsum != 0.0 ? a[3] / wsum : 0.0))};
+      stats_.energy_total += values_[3];
+      writer_->pixel(id, values_.data());
     }
-    write_exr(film_.filename, film_.xres, film_.yres, ch);
   }
+  if (out_) out_->commit();
+  if (writer_) writer_->commit();
 }
 
 }  // namespace tof

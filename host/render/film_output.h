@@ -2,12 +2,14 @@
 // bidirectional (bdpt.cpp) render loops: it takes each finished tile's
 // accumulators (as kernels/reduce/film_accumulate.cl lays them out) or, for a
 // raw histogram, each batch's records, and streams them to the output — the
-// histogram and groundtruth text tile by tile, the signal film and the EXR
-// image at the end — into an atomic file, keeping the energy statistics.
+// histogram, signal and groundtruth films tile by tile, the image at the end —
+// through the writer of the output's format (host/film/film_writer.h),
+// keeping the energy statistics.
 #pragma once
 
 #include "flatten/flat_scene.h"
 #include "film/atomic_file.h"
+#include "film/film_writer.h"
 #include "render/render.h"
 #include "render/render_setup.h"
 
@@ -23,7 +25,7 @@ class FilmOutput {
  public:
   // Opens the output (text films) at once, so an unwritable path fails
   // before rendering. The plan gives the samples per pixel and the bins.
-  FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats);
+  FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats, std::uint32_t seed = 0);
 
   void begin_tile(std::size_t tile_pixels);
   // Raw histogram (binsize 0): a batch of tile_pixels x spp_batch paths with
@@ -39,7 +41,6 @@ class FilmOutput {
 
  private:
   void put(const std::string& line);
-  void signal_zeros_until(std::size_t id);  // zero lines for the unsampled pixels before `id`
 
   const FlatScene& scene_;
   const FilmSettings& film_;
@@ -48,10 +49,10 @@ class FilmOutput {
   std::uint32_t nbins_;
   bool binned_, raw_;
   std::size_t per_pixel_signal_;
-  std::unique_ptr<AtomicFile> out_;
+  std::unique_ptr<AtomicFile> out_;      // raw records (text)
+  std::unique_ptr<FilmWriter> writer_;   // every other film
   std::vector<std::vector<std::pair<float, float>>> raw_records_;
-  std::vector<double> image_all_;
-  std::size_t signal_next_ = 0;  // signal film: the next raster id to write (unsampled ones are 0)
+  std::vector<double> image_all_, values_;
 };
 
 }  // namespace tof

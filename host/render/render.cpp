@@ -156,7 +156,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   rp.integrator = scene.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
                   : scene.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR
                                                           : INTEGRATOR_DIRECT;
-  FilmOutput fo(scene, fp, stats);  // opens the output now: an unwritable path fails here
+  FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
   std::vector<double> host_acc(acc_len), host_outside;
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);
   std::uint64_t done = 0;

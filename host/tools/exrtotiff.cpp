@@ -34,6 +34,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cctype>
 #include <cmath>
 #include <cstdarg>
 #include <cstdint>
@@ -236,6 +237,19 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (opt.srgb) opt.gamma = 0.0;
+  {
+    // It writes TIFF only: another extension (x.png, x.jpg) is refused
+    // rather than given TIFF bytes under a name that says otherwise.
+    std::string ext = opt.output.substr(std::min(opt.output.size(), opt.output.find_last_of('.') + 1));
+    for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    if (opt.output.find_last_of('.') == std::string::npos || (ext != "tif" && ext != "tiff")) {
+      fmt::print(stderr,
+                 "exrtotiff: error: '{}': the output must end in .tif or .tiff (exrtotiff writes TIFF only; the "
+                 "image film writes PNG itself: --outfile x.png)\n",
+                 opt.output);
+      return 2;
+    }
+  }
   try {
     const Image img = read_exr(opt.input);
     write_tiff(opt.output, img, opt);

@@ -20,8 +20,10 @@ SCRIPTS = SOURCE_DIR / "scripts"
 SHARED_DIR = Path(os.environ.get("TOF_SHARED_DIR") or SOURCE_DIR.parent / "shared")
 CORNER_DIR = SHARED_DIR / "reference" / "corner"
 
-if str(SCRIPTS) not in sys.path:
-    sys.path.insert(0, str(SCRIPTS))
+# The source tree's package first (an installed toftracer may be another tree's).
+for _p in (SCRIPTS, SOURCE_DIR / "python"):
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
 HERE = str(Path(__file__).resolve().parent)
 if HERE not in sys.path:
     sys.path.insert(0, HERE)

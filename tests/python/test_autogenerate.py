@@ -21,7 +21,7 @@ from typing import Dict, List, Optional
 import numpy as np
 import pytest
 
-import tofdata
+from toftracer import textio as tofdata
 
 # A copy of the manual's corner batch template, used when the reference
 # material (TOF_SHARED_DIR) is absent; the real file is preferred.

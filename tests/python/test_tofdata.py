@@ -1,4 +1,4 @@
-"""Tests of scripts/tofdata.py: histogram, ground-truth, signal and template readers."""
+"""Tests of toftracer.textio (formerly scripts/tofdata.py): histogram, ground-truth, signal and template readers."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import tofdata
+from toftracer import textio as tofdata
 
 
 def write(tmp_path: Path, text: str, name: str = "h.txt") -> Path:

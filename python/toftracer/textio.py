@@ -1,4 +1,5 @@
-"""Readers for the text files toftracer writes, and for batch template headers.
+"""Readers for the text files toftracer writes, and for batch template headers
+(``toftracer.textio``; the functions are also on the package itself).
 
 The formats are the ones of the original Time-of-Flight Tracer (manual section
 4.1), so the same code reads files from the original tool (numbers printed with
@@ -309,7 +310,7 @@ def coords_text(values: Sequence[int]) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python3 tofdata.py FILE...``: checks histogram or groundtruth files and
+    """``python3 -m toftracer.textio FILE...``: checks histogram or groundtruth files and
     prints a summary line per file (pixels, pairs, total radiance). Exit 0 if
     every file reads, 2 on a malformed file or no argument, 1 if one cannot
     be opened."""
@@ -318,7 +319,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
         print("usage: tofdata.py FILE...  (a histogram or groundtruth file; "
-              "import tofdata for the readers)", file=sys.stderr)
+              "import toftracer for the readers)", file=sys.stderr)
         return 0 if args else 2
     rc = 0
     for path in args:

@@ -3,6 +3,7 @@
 // (scene errors, bad options).
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
+#include "film/cwtof.h"
 #include "flatten/flat_scene.h"
 #include "render/kernel_program.h"
 #include "render/render.h"
@@ -25,6 +26,8 @@ const char* film_kind_name(tof::FilmKind k) {
     case tof::FilmKind::Histogram: return "histogram";
     case tof::FilmKind::Signal: return "signal";
     case tof::FilmKind::GroundTruth: return "groundtruth";
+    case tof::FilmKind::CwTof: return "cwtof";
+    case tof::FilmKind::Gated: return "gated";
   }
   return "?";
 }
@@ -91,6 +94,24 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   if (fs.film.kind == tof::FilmKind::Histogram)
     std::printf("film memory %.1f MiB (pixels x range/binsize x 8 bytes)\n",
                 tof::histogram_film_bytes(fs) / 1048576.0);
+  if (fs.film.kind == tof::FilmKind::CwTof) {
+    std::printf("cwtof       %s waveform, %zu phases;", fs.film.waveform.c_str(), fs.film.phases_rad.size());
+    for (double f : fs.film.frequencies_hz) std::printf(" %g MHz (unambiguous to %.6g m)", f * 1e-6, 299792458.0 / (2 * f));
+    std::printf("\ncwtof range %.6g m unambiguous with all frequencies (c / 2 gcd); unwrapped over [0, %.6g) m\n",
+                tof::cwtof_ambiguity_range(fs.film.frequencies_hz), fs.film.unwrap_range_m);
+    if (fs.film.electrons > 0)
+      std::printf("sensor      %g e- per unit radiance, ambient %g, shot noise %s, read noise %g e-, full well %g e-, ADC %d bits, seed %u\n",
+                  fs.film.electrons, fs.film.ambient, fs.film.shot_noise ? "on" : "off", fs.film.read_noise,
+                  fs.film.full_well, fs.film.adc_bits, fs.film.noise_seed);
+    else
+      std::printf("sensor      off (noise-free samples)\n");
+  }
+  if (fs.film.kind == tof::FilmKind::Gated) {
+    std::printf("gates      ");
+    for (std::size_t g = 0; g < fs.film.gate_start_m.size(); ++g)
+      std::printf(" [%g, %g) m", fs.film.gate_start_m[g], fs.film.gate_start_m[g] + fs.film.gate_width_m[g]);
+    std::printf("\n");
+  }
   std::printf("bvh         %zu nodes over %zu primitives\n", fs.nodes.size(), fs.prims.size());
 }
 

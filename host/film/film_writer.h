@@ -84,9 +84,15 @@ std::unique_ptr<FilmWriter> make_text_writer(const std::string& path, const Film
 std::unique_ptr<FilmWriter> make_npy_writer(const std::string& path, const FilmLayout& layout);
 std::unique_ptr<FilmWriter> make_hdf5_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta);
 std::unique_ptr<FilmWriter> make_exr_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta);
-// Channels "R", "G", "B" (else the first channel, grey), each clamp(v, 0, 1)
-// through the sRGB curve, 8 bits.
-std::unique_ptr<FilmWriter> make_png_writer(const std::string& path, const FilmLayout& layout);
+// Channels "R", "G", "B" (else the first channel, grey), each clamp(v * scale,
+// 0, 1) through the sRGB curve, 8 bits.
+std::unique_ptr<FilmWriter> make_png_writer(const std::string& path, const FilmLayout& layout, double scale = 1.0);
+// One grey PNG per value of a pixel (the gated film's gates): "a/b.png" writes
+// a/b.<channel>.png for each channel of the layout.
+std::unique_ptr<FilmWriter> make_png_series_writer(const std::string& path, const FilmLayout& layout,
+                                                   double scale = 1.0);
+// The file name of one channel of a PNG series.
+std::string png_series_path(const std::string& path, const std::string& channel);
 
 // The writer for `format` (text needs its style: make_text_writer).
 std::unique_ptr<FilmWriter> make_film_writer(OutputFormat format, const std::string& path, const FilmLayout& layout,

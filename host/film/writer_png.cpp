@@ -17,7 +17,8 @@ namespace {
 
 class PngWriter final : public RasterWriter {
  public:
-  PngWriter(const std::string& path, const FilmLayout& layout) : RasterWriter(layout), out_(path) {
+  PngWriter(const std::string& path, const FilmLayout& layout, double scale)
+      : RasterWriter(layout), out_(path), scale_(scale) {
     auto find = [&](const char* n) -> int {
       auto it = std::find(layout.channels.begin(), layout.channels.end(), n);
       return it == layout.channels.end() ? -1 : int(it - layout.channels.begin());
@@ -44,7 +45,7 @@ class PngWriter final : public RasterWriter {
   [[noreturn]] void fail(const char* why) { throw std::runtime_error("cannot write " + out_.path() + ": " + why); }
   void put(const double* v) override {
     for (std::size_t c = 0; c < src_.size(); ++c) {
-      double e = srgb_encode(v[src_[c]]);
+      double e = srgb_encode(v[src_[c]] * scale_);
       row_[x_ * src_.size() + c] = static_cast<png_byte>(std::lround(e * 255.0));
     }
     if (++x_ < std::size_t(layout_.xres)) return;
@@ -59,6 +60,7 @@ class PngWriter final : public RasterWriter {
   }
 
   AtomicFile out_;
+  double scale_;
   std::vector<int> src_;
   std::size_t per_ = 0, x_ = 0;
   std::vector<png_byte> row_;
@@ -66,10 +68,41 @@ class PngWriter final : public RasterWriter {
   png_infop info_ = nullptr;
 };
 
+// One PngWriter per channel, each handed its value of every pixel.
+class PngSeries final : public FilmWriter {
+ public:
+  PngSeries(const std::string& path, const FilmLayout& layout, double scale) {
+    FilmLayout one = layout;
+    one.dims = {1};
+    for (const auto& c : layout.channels) {
+      one.channels = {c};
+      parts_.push_back(std::make_unique<PngWriter>(png_series_path(path, c), one, scale));
+    }
+  }
+  void pixel(std::size_t id, const double* values) override {
+    for (std::size_t i = 0; i < parts_.size(); ++i) parts_[i]->pixel(id, values + i);
+  }
+  void commit() override {
+    for (auto& p : parts_) p->commit();
+  }
+
+ private:
+  std::vector<std::unique_ptr<PngWriter>> parts_;
+};
+
 }  // namespace
 
-std::unique_ptr<FilmWriter> make_png_writer(const std::string& path, const FilmLayout& layout) {
-  return std::make_unique<PngWriter>(path, layout);
+std::string png_series_path(const std::string& path, const std::string& channel) {
+  const auto dot = path.find_last_of('.');
+  return path.substr(0, dot) + "." + channel + path.substr(dot);
+}
+
+std::unique_ptr<FilmWriter> make_png_writer(const std::string& path, const FilmLayout& layout, double scale) {
+  return std::make_unique<PngWriter>(path, layout, scale);
+}
+
+std::unique_ptr<FilmWriter> make_png_series_writer(const std::string& path, const FilmLayout& layout, double scale) {
+  return std::make_unique<PngSeries>(path, layout, scale);
 }
 
 }  // namespace tof

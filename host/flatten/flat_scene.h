@@ -31,7 +31,7 @@ constexpr int kMaxSamplesPerPixel = 2147483647;          // 2^31 - 1
 constexpr double kMaxCoordinate = 1e18;                  // metres, after the camera recentring
 
 enum class RendererKind { Sampler, GroundTruth };
-enum class FilmKind { Image, Histogram, Signal, GroundTruth };
+enum class FilmKind { Image, Histogram, Signal, GroundTruth, CwTof, Gated };
 enum class IntegratorKind { Direct, Path };
 
 struct FilterSettings {
@@ -55,8 +55,20 @@ struct FilmSettings {
   double image_scale = 1.0, max_sample_luminance = INFINITY;
   // histogram
   double minimum_l = 0.0, range_m = 1.0, binsize_m = 0.1;
-  // signal
+  // signal, cwtof
   std::vector<double> frequencies_hz, phases_rad;
+  // cwtof (README "Film cwtof"): waveform table (empty: sine), sensor noise,
+  // the depth range unwrapping searches, the multipath error map
+  std::string waveform = "sine";
+  std::vector<double> waveform_table;
+  double electrons = 0.0, ambient = 0.0, read_noise = 0.0, full_well = 0.0;
+  bool shot_noise = false;
+  int adc_bits = 0;
+  std::uint32_t noise_seed = 0;
+  double unwrap_range_m = 0.0;
+  bool multipath_error = false;
+  // gated: gate i covers path lengths [start_i, start_i + width_i) m
+  std::vector<double> gate_start_m, gate_width_m;
 };
 
 // The pixels a render traces, in raster order: the listed ids of a subrange

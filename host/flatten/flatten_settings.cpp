@@ -1,6 +1,7 @@
 // Film, sampler, integrator, renderer and pixel filter settings, with the
 // manual's parameter tables and defaults. Every bad value is a SceneError at
 // the parameter's place.
+#include "film/cwtof.h"
 #include "flatten/flat_scene.h"
 
 #include <fmt/format.h>
@@ -8,6 +9,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
 #include <set>
 
 namespace tof::flatten_detail {
@@ -21,6 +25,113 @@ namespace {
 const Entity& integrator_entity(const SceneDescription& s) {
   if (!s.integrator.type.empty()) return s.integrator;
   return s.surface_integrator;
+}
+
+// A file named by a parameter, relative to the folder of the file that names it.
+std::string resolve_scene_path(Context&, const std::string& name, const SourceLoc& loc) {
+  std::filesystem::path path(name);
+  if (path.is_relative() && loc.file && !loc.file->empty()) path = std::filesystem::path(*loc.file).parent_path() / path;
+  return path.string();
+}
+
+// Film "cwtof" (README "Film cwtof"): a continuous-wave ToF camera.
+// | float[] | frequencies     | (required) | Hz  | modulation frequencies, > 0          |
+// | float[] | phases          | 0 pi/2 pi 3pi/2 | rad | sampling phases, 3 or more      |
+// | string  | waveform        | sine       |     | sine, square, or a file of samples   |
+// | float   | electrons       | 0          | e-  | photo-electrons per unit radiance; 0: no sensor model |
+// | float   | ambient         | 0          | W/(sr m^2) | added to every sample          |
+// | bool    | shotnoise       | false      |     | Poisson photo-electron counts        |
+// | float   | readnoise       | 0          | e-  | Gaussian read noise (rms)            |
+// | float   | fullwell        | 0          | e-  | saturation; 0: none                  |
+// | integer | adcbits         | 0          |     | quantisation of [0, fullwell]; 0: none |
+// | integer | noiseseed       | 0          |     | seed of the sensor noise             |
+// | float   | unwraprange     | c/(2 gcd f)| m   | depths the unwrapping searches       |
+// | bool    | multipatherror  | false      |     | also write depth - first-hit depth   |
+void cwtof_film(Context& c, const Entity& e, FilmSettings& f) {
+  const ParamSet& ps = e.params;
+  f.frequencies_hz = ps.get_floats("frequencies");
+  if (f.frequencies_hz.empty()) bad(ps, "frequencies", e.loc, "film \"cwtof\" needs a non-empty \"float frequencies\" list (Hz)");
+  for (double v : f.frequencies_hz)
+    if (!(v >= 1.0) || !std::isfinite(v) || v > 1e12)
+      bad(ps, "frequencies", e.loc, fmt::format("\"frequencies\" must be in 1 Hz .. 1 THz (got {})", v));
+  f.phases_rad = ps.get_floats("phases");
+  if (f.phases_rad.empty()) f.phases_rad = {0.0, M_PI / 2, M_PI, 3 * M_PI / 2};
+  if (f.phases_rad.size() < 3) bad(ps, "phases", e.loc, "film \"cwtof\" needs 3 or more \"phases\" (the fit has an offset)");
+  for (double v : f.phases_rad)
+    if (!std::isfinite(v)) bad(ps, "phases", e.loc, "\"phases\" must be finite");
+  f.waveform = ps.get_string("waveform", "sine");
+  if (f.waveform == "square") {
+    // Two square waves correlate to a unit triangle: 1 at 0, -1 at pi;
+    // sampled at its corners, so linear interpolation is exact.
+    const int n = 1024;
+    for (int i = 0; i < n; ++i) f.waveform_table.push_back(1.0 - 4.0 * std::min(i, n - i) / double(n));
+  } else if (f.waveform != "sine") {
+    std::string path = resolve_scene_path(c, f.waveform, ps.loc_of("waveform", e.loc));
+    std::ifstream in(path);
+    if (!in) bad(ps, "waveform", e.loc, fmt::format("\"waveform\": cannot read \"{}\" (sine, square, or a file of correlation samples over one period)", path));
+    double v;
+    while (in >> v) {
+      if (!std::isfinite(v)) bad(ps, "waveform", e.loc, fmt::format("\"{}\": a sample is not finite", path));
+      f.waveform_table.push_back(v);
+    }
+    if (!in.eof() || f.waveform_table.size() < 2)
+      bad(ps, "waveform", e.loc, fmt::format("\"{}\": needs 2 or more numbers (the correlation over one period from phase 0)", path));
+  }
+  f.electrons = ps.get_float("electrons", 0.0);
+  f.ambient = ps.get_float("ambient", 0.0);
+  f.shot_noise = ps.get_bool("shotnoise", false);
+  f.read_noise = ps.get_float("readnoise", 0.0);
+  f.full_well = ps.get_float("fullwell", 0.0);
+  f.adc_bits = ps.get_int("adcbits", 0);
+  f.noise_seed = static_cast<std::uint32_t>(ps.get_int("noiseseed", 0));
+  if (!(f.electrons >= 0.0)) bad(ps, "electrons", e.loc, "\"electrons\" must be >= 0");
+  if (!(f.ambient >= 0.0)) bad(ps, "ambient", e.loc, "\"ambient\" must be >= 0");
+  if (!(f.read_noise >= 0.0)) bad(ps, "readnoise", e.loc, "\"readnoise\" must be >= 0");
+  if (!(f.full_well >= 0.0)) bad(ps, "fullwell", e.loc, "\"fullwell\" must be >= 0");
+  if (f.adc_bits < 0 || f.adc_bits > 24) bad(ps, "adcbits", e.loc, "\"adcbits\" must be in 0..24");
+  const bool sensor = f.shot_noise || f.read_noise > 0 || f.full_well > 0 || f.adc_bits > 0;
+  if (sensor && f.electrons == 0.0)
+    bad(ps, "electrons", e.loc, "the sensor model (shotnoise, readnoise, fullwell, adcbits) needs \"float electrons\" > 0 (photo-electrons per unit radiance)");
+  if (f.adc_bits > 0 && f.full_well == 0.0)
+    bad(ps, "adcbits", e.loc, "\"adcbits\" quantises [0, fullwell]: set \"float fullwell\" too");
+  f.unwrap_range_m = ps.get_float("unwraprange", cwtof_ambiguity_range(f.frequencies_hz));
+  if (!(f.unwrap_range_m > 0.0)) bad(ps, "unwraprange", e.loc, "\"unwraprange\" must be > 0");
+  const double lam = 299792458.0 / (2.0 * *std::min_element(f.frequencies_hz.begin(), f.frequencies_hz.end()));
+  if (f.unwrap_range_m / lam > 65536.0)
+    bad(ps, ps.has("unwraprange") ? "unwraprange" : "frequencies", e.loc,
+        fmt::format("unwrapping would search {:.3g} wraps of the lowest frequency (range {:.4g} m, c / 2 gcd of the "
+                    "frequencies); choose frequencies with a larger common divisor or a smaller \"unwraprange\"",
+                    f.unwrap_range_m / lam, f.unwrap_range_m));
+  f.multipath_error = ps.get_bool("multipatherror", false);
+  f.range_m = 1e30;
+}
+
+// Film "gated": one image per gate, the radiance of the paths whose length
+// falls in [start, start + width).
+// | float[] | gatestart | (required) | m (or ns) | gate openings          |
+// | float[] | gatewidth | (required) | m (or ns) | one, or one per gate   |
+// | string  | gateunit  | m          |           | m or ns (times c)      |
+void gated_film(const Entity& e, FilmSettings& f) {
+  const ParamSet& ps = e.params;
+  f.gate_start_m = ps.get_floats("gatestart");
+  f.gate_width_m = ps.get_floats("gatewidth");
+  std::string unit = ps.get_string("gateunit", "m");
+  f.image_scale = ps.get_float("scale", 1.0);  // PNG only: v * scale through the sRGB curve
+  if (unit != "m" && unit != "ns") bad(ps, "gateunit", e.loc, fmt::format("\"gateunit\" must be \"m\" or \"ns\" (got \"{}\")", unit));
+  if (f.gate_start_m.empty()) bad(ps, "gatestart", e.loc, "film \"gated\" needs a non-empty \"float gatestart\" list");
+  if (f.gate_width_m.size() == 1) f.gate_width_m.assign(f.gate_start_m.size(), f.gate_width_m[0]);
+  if (f.gate_width_m.size() != f.gate_start_m.size())
+    bad(ps, "gatewidth", e.loc, fmt::format("\"gatewidth\" needs one value or one per gate ({} gates, {} widths)",
+                                            f.gate_start_m.size(), f.gate_width_m.size()));
+  if (f.gate_start_m.size() > 4096) bad(ps, "gatestart", e.loc, "at most 4096 gates");
+  const double k = unit == "ns" ? 299792458.0 * 1e-9 : 1.0;
+  for (std::size_t i = 0; i < f.gate_start_m.size(); ++i) {
+    f.gate_start_m[i] *= k;
+    f.gate_width_m[i] *= k;
+    if (!std::isfinite(f.gate_start_m[i])) bad(ps, "gatestart", e.loc, "\"gatestart\" must be finite");
+    if (!(f.gate_width_m[i] > 0.0) || !std::isfinite(f.gate_width_m[i])) bad(ps, "gatewidth", e.loc, "\"gatewidth\" must be > 0");
+  }
+  f.range_m = 1e30;
 }
 
 // Film (manual 4.1):
@@ -42,9 +153,11 @@ void film(Context& c) {
   else if (type == "histogram") f.kind = FilmKind::Histogram;
   else if (type == "signal") f.kind = FilmKind::Signal;
   else if (type == "groundtruth") f.kind = FilmKind::GroundTruth;
+  else if (type == "cwtof") f.kind = FilmKind::CwTof;
+  else if (type == "gated") f.kind = FilmKind::Gated;
   else
     throw SceneError(e.loc, fmt::format("film \"{}\" is not supported; supported: image, histogram, "
-                                        "signal, groundtruth", type));
+                                        "signal, groundtruth, cwtof, gated", type));
   const ParamSet& ps = e.params;
   f.xres = ps.get_int("xresolution", 640);
   f.yres = ps.get_int("yresolution", 480);
@@ -54,7 +167,8 @@ void film(Context& c) {
   if (std::int64_t(f.xres) * f.yres > std::int64_t(kMaxFilmPixels))
     bad(ps, "yresolution", e.loc, fmt::format("the film's {} x {} = {} pixels are more than {} (pixel ids are 32-bit)",
                                               f.xres, f.yres, std::int64_t(f.xres) * f.yres, kMaxFilmPixels));
-  f.filename = ps.get_string("filename", f.kind == FilmKind::Image ? "output.exr" : "output.txt");
+  const bool exr_default = f.kind == FilmKind::Image || f.kind == FilmKind::CwTof || f.kind == FilmKind::Gated;
+  f.filename = ps.get_string("filename", exr_default ? "output.exr" : "output.txt");
   f.filename_loc = ps.loc_of("filename", e.loc);
   auto crop = ps.get_floats("cropwindow");
   if (!crop.empty()) {
@@ -100,6 +214,8 @@ void film(Context& c) {
       if (!std::isfinite(v)) bad(ps, "phases", e.loc, "\"phases\" must be finite");
     f.range_m = ps.get_float("range", 1e30);
   }
+  if (f.kind == FilmKind::CwTof) cwtof_film(c, e, f);
+  if (f.kind == FilmKind::Gated) gated_film(e, f);
   if (f.kind == FilmKind::GroundTruth) f.range_m = 1e30;
   if (f.kind == FilmKind::Image) f.range_m = 1e30;
   if (!c.opts.outfile_override.empty()) f.filename = c.opts.outfile_override;
@@ -107,7 +223,9 @@ void film(Context& c) {
   // The output format is the filename's extension (host/film/output_format.h);
   // one the film cannot write is an error now, before anything renders.
   std::vector<OutputFormat> ok;
-  if (f.kind == FilmKind::Image) ok = {OutputFormat::Exr, OutputFormat::Png, OutputFormat::Npy, OutputFormat::Hdf5};
+  if (f.kind == FilmKind::Image || f.kind == FilmKind::Gated)
+    ok = {OutputFormat::Exr, OutputFormat::Png, OutputFormat::Npy, OutputFormat::Hdf5};
+  else if (f.kind == FilmKind::CwTof) ok = {OutputFormat::Exr, OutputFormat::Npy, OutputFormat::Hdf5};
   else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
   else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
   auto fmt_ = output_format_of(f.filename);

@@ -1,5 +1,6 @@
 #include "render/film_output.h"
 
+#include "film/cwtof.h"
 #include "film/film_writer.h"
 #include "flatten/spectrum.h"
 
@@ -59,6 +60,28 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
     layout.channels = {"d", "L"};
     meta.units = "d: mean camera -> first hit -> light length, m; L: radiance W sr^-1 m^-2";
     style = TextStyle::GroundTruth;
+  } else if (film_.kind == FilmKind::CwTof) {
+    cwtof_ = std::make_unique<CwTofCamera>(film_);
+    layout.channels = cwtof_->channels();
+    layout.dims = {layout.channels.size()};
+    layout.dataset = meta.film = "cwtof";
+    meta.units = "depth, error: m; phase: rad; intensity, amplitude, corr: W sr^-1 m^-2 (README \"Film cwtof\")";
+    meta.frequencies_hz = film_.frequencies_hz;
+    meta.phases_rad = film_.phases_rad;
+    meta.range_m = film_.unwrap_range_m;
+  } else if (film_.kind == FilmKind::Gated) {
+    const std::size_t ng = film_.gate_start_m.size();
+    layout.dims = {ng};
+    layout.dataset = meta.film = "gated";
+    for (std::size_t g = 0; g < ng; ++g) layout.channels.push_back(fmt::format("gate.{:04}", g));
+    meta.units = "radiance W sr^-1 m^-2 of the paths with length in [gate_start, gate_start + gate_width) m";
+    meta.gate_start_m = film_.gate_start_m;
+    meta.gate_width_m = film_.gate_width_m;
+    if (film_.format == OutputFormat::Png) {
+      values_.assign(ng, 0.0);
+      writer_ = make_png_series_writer(film_.filename, layout, film_.image_scale);
+      return;
+    }
   } else {
     layout.dims = {4};
     layout.dataset = meta.film = "image";
@@ -132,6 +155,20 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
       double hits = acc[p * 3 + 1];
       values_[0] = hits > 0 ? acc[p * 3 + 0] / hits : 0.0;
       values_[1] = hits == 0 ? 0.0 : acc[p * 3 + 2] * inv_spp;
+      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
+    }
+  } else if (film_.kind == FilmKind::CwTof) {
+    const std::size_t per = 3 + film_.frequencies_hz.size() * film_.phases_rad.size();
+    for (std::size_t p = 0; p < tp; ++p) {
+      const std::size_t id = std::size_t(pixels[t0 + p]);
+      cwtof_->pixel(id, &acc[p * per], inv_spp, values_.data());
+      stats_.energy_total += values_[1];
+      writer_->pixel(id, values_.data());
+    }
+  } else if (film_.kind == FilmKind::Gated) {
+    const std::size_t ng = film_.gate_start_m.size();
+    for (std::size_t p = 0; p < tp; ++p) {
+      for (std::size_t g = 0; g < ng; ++g) values_[g] = acc[p * ng + g] * inv_spp;
       writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
     }
   } else if (film_.kind == FilmKind::Image) {

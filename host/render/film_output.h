@@ -9,6 +9,7 @@
 
 #include "flatten/flat_scene.h"
 #include "film/atomic_file.h"
+#include "film/cwtof.h"
 #include "film/film_writer.h"
 #include "render/render.h"
 #include "render/render_setup.h"
@@ -51,6 +52,7 @@ class FilmOutput {
   std::size_t per_pixel_signal_;
   std::unique_ptr<AtomicFile> out_;      // raw records (text)
   std::unique_ptr<FilmWriter> writer_;   // every other film
+  std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
   std::vector<std::vector<std::pair<float, float>>> raw_records_;
   std::vector<double> image_all_, values_;
 };

@@ -52,6 +52,8 @@ FilmPlan plan_film(const FlatScene& scene) {
   if (fp.binned) fp.acc_per_pixel = std::size_t(fp.nbins) * 8 + 8;
   if (film.kind == FilmKind::Signal) fp.acc_per_pixel = film.frequencies_hz.size() * film.phases_rad.size() * 8;
   if (film.kind == FilmKind::GroundTruth) fp.acc_per_pixel = 24;
+  if (film.kind == FilmKind::CwTof) fp.acc_per_pixel = (3 + film.frequencies_hz.size() * film.phases_rad.size()) * 8;
+  if (film.kind == FilmKind::Gated) fp.acc_per_pixel = film.gate_start_m.size() * 8;
   if (film.kind == FilmKind::Image) fp.acc_per_pixel = 40;
   return fp;
 }
@@ -168,6 +170,29 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     r.kernel = prog.kernel("signal_accumulate");
     cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
                  static_cast<cl_uint>(nphase), r.acc);
+  } else if (film.kind == FilmKind::CwTof) {
+    r.acc_len = tile_pixels * (3 + nf * nphase);
+    r.acc = ctx.alloc(r.acc_len * 8);
+    r.freq = ctx.upload(film.frequencies_hz);
+    r.phase = ctx.upload(film.phases_rad);
+    std::vector<double> wave = film.waveform_table;
+    const cl_uint nwave = static_cast<cl_uint>(wave.size());
+    if (wave.empty()) wave.push_back(0.0);  // no zero-size buffers
+    r.filter = ctx.upload(wave);
+    r.kernel = prog.kernel("cwtof_accumulate");
+    cl::set_args(r.kernel, "cwtof_accumulate", params, rec_len, rec_val, first_len, r.freq, r.phase,
+                 static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc);
+  } else if (film.kind == FilmKind::Gated) {
+    const std::size_t ng = film.gate_start_m.size();
+    r.acc_len = tile_pixels * ng;
+    r.acc = ctx.alloc(r.acc_len * 8);
+    std::vector<double> hi(ng);
+    for (std::size_t g = 0; g < ng; ++g) hi[g] = film.gate_start_m[g] + film.gate_width_m[g];
+    r.freq = ctx.upload(film.gate_start_m);
+    r.phase = ctx.upload(hi);
+    r.kernel = prog.kernel("gated_accumulate");
+    cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
+                 r.acc);
   } else if (film.kind == FilmKind::GroundTruth) {
     r.acc_len = tile_pixels * 3;
     r.acc = ctx.alloc(r.acc_len * ab);

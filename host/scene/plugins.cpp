@@ -12,7 +12,7 @@ const std::vector<std::string>& known_plugins(std::string_view directive) {
       {"Renderer", {"sampler", "groundtruth", "metropolis", "surfacepoints", "createprobes",
                     "aggregatetest"}},
       // "rgb" is what pbrt-v3 ports (and v4's "gbuffer" after conversion) name an image film.
-      {"Film", {"image", "histogram", "signal", "groundtruth", "rgb"}},
+      {"Film", {"image", "histogram", "signal", "groundtruth", "rgb", "cwtof", "gated"}},
       {"SurfaceIntegrator",
        {"tofdirect", "tofpath", "tofbipath", "directlighting", "path", "whitted", "photonmap",
         "irradiancecache", "igi", "dipolesubsurface", "ambientocclusion", "diffuseprt",

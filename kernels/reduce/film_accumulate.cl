@@ -68,6 +68,78 @@ __kernel void signal_accumulate(__constant RenderParams* P, __global const float
   }
 }
 
+// CW-ToF camera (Film "cwtof"): per pixel [I, C(f, p)..., sum first_len, hits]:
+// I = sum L, C(f, p) = sum L w(2 pi f d / c + phase_p) frequency-major, w
+// the waveform (nwave == 0: cos; else a table of nwave samples over one
+// period, linearly interpolated), and the first-hit lengths of the samples
+// that hit (the groundtruth film's d, for the multipath error map).
+__kernel void cwtof_accumulate(__constant RenderParams* P, __global const float* rec_len,
+                               __global const float* rec_val, __global const float* first_len,
+                               __global const acc_t* freqs, __global const acc_t* phases, uint nfreq,
+                               uint nphase, __global const acc_t* wave, uint nwave, __global acc_t* acc) {
+  uint lp = get_global_id(0);
+  if (lp >= P->pixel_count) return;
+  const uint per = 3 + nfreq * nphase;
+  __global acc_t* out = acc + (ulong)lp * per;
+  uint rpp = P->records_per_path;
+  acc_t sum_first = 0, hits = 0, total = 0;
+  for (uint s = 0; s < P->spp_batch; ++s) {
+    ulong path = (ulong)lp * P->spp_batch + s;
+    float fl = first_len[path];
+    if (fl >= 0.0f) {
+      sum_first += fl;
+      hits += 1;
+    }
+    ulong base = path * rpp;
+    for (uint k = 0; k < rpp; ++k) {
+      float v = rec_val[base + k];
+      if (v == 0.0f) continue;
+      total += (acc_t)v;
+      acc_t len = rec_len[base + k];
+      for (uint f = 0; f < nfreq; ++f) {
+        acc_t w = 2.0 * M_PI * freqs[f] * len / TOF_C_M_PER_S;
+        for (uint p = 0; p < nphase; ++p) {
+          acc_t x = w + phases[p], c;
+          if (nwave == 0) {
+            c = cos(x);
+          } else {
+            acc_t t = x * (1.0 / (2.0 * M_PI));
+            t = (t - floor(t)) * (acc_t)nwave;
+            uint i = min((uint)t, nwave - 1);
+            acc_t fr = t - (acc_t)i;
+            c = wave[i] * (1 - fr) + wave[(i + 1) % nwave] * fr;
+          }
+          out[1 + f * nphase + p] += (acc_t)v * c;
+        }
+      }
+    }
+  }
+  out[0] += total;
+  out[per - 2] += sum_first;
+  out[per - 1] += hits;
+}
+
+// Time-gated images (Film "gated"): per pixel and gate g, the radiance of
+// the records with gate_lo[g] <= length < gate_hi[g].
+__kernel void gated_accumulate(__constant RenderParams* P, __global const float* rec_len,
+                               __global const float* rec_val, __global const acc_t* gate_lo,
+                               __global const acc_t* gate_hi, uint ngates, __global acc_t* acc) {
+  uint lp = get_global_id(0);
+  if (lp >= P->pixel_count) return;
+  __global acc_t* out = acc + (ulong)lp * ngates;
+  uint rpp = P->records_per_path;
+  for (uint s = 0; s < P->spp_batch; ++s) {
+    ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
+    for (uint k = 0; k < rpp; ++k) {
+      float v = rec_val[base + k];
+      if (v == 0.0f) continue;
+      acc_t len = rec_len[base + k];
+      for (uint g = 0; g < ngates; ++g)
+        if (len >= gate_lo[g] && len < gate_hi[g]) out[g] += (acc_t)v;
+    }
+  }
+}
+
 // Ground truth: per pixel, sum of first-hit lengths over the samples that hit,
 // their count, and the radiance. acc = [sum_len, hits, sum_L] per pixel.
 __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const float* rec_val,

@@ -157,8 +157,14 @@ def read_exr(path: PathLike) -> FilmData:
         for fi, pi, k in corr:
             data[..., fi, pi] = chans[k]
         return FilmData(data, film, meta, tuple(k for *_, k in corr))
-    order = {"groundtruth": ["d", "L", "distance", "depth"], "image": ["R", "G", "B", "L"]}.get(film, [])
-    names = tuple([k for k in order if k in chans] + sorted(k for k in chans if k not in order))
+    order = {"groundtruth": ["d", "L", "distance", "depth"], "image": ["R", "G", "B", "L"],
+             "cwtof": ["depth", "intensity", "amplitude", "error"]}.get(film, [])
+
+    def key(k: str):  # phase.<i>, amplitude.<i>, corr.<i>.<j>, gate.<i> in numeric order
+        parts = k.split(".")
+        group = {"phase": 0, "amplitude": 1, "corr": 2}.get(parts[0], 3)
+        return (group, parts[0], [int(p) if p.isdigit() else 0 for p in parts[1:]])
+    names = tuple([k for k in order if k in chans] + sorted((k for k in chans if k not in order), key=key))
     data = np.stack([chans[k] for k in names], axis=-1)
     return FilmData(data, film or "image", meta, names, dict(chans))
 

@@ -318,7 +318,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
-        print("usage: tofdata.py FILE...  (a histogram or groundtruth file; "
+        print("usage: python3 -m toftracer.textio FILE...  (a histogram or groundtruth file; "
               "import toftracer for the readers)", file=sys.stderr)
         return 0 if args else 2
     rc = 0
@@ -326,11 +326,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         try:
             hists = read_histograms(path)
         except TofDataError as e:
-            print(f"tofdata.py: error: {e}", file=sys.stderr)
+            print(f"toftracer.textio: error: {e}", file=sys.stderr)
             rc = max(rc, 2)
             continue
         except OSError as e:
-            print(f"tofdata.py: error: {path}: {e.strerror or e}", file=sys.stderr)
+            print(f"toftracer.textio: error: {path}: {e.strerror or e}", file=sys.stderr)
             rc = max(rc, 1)
             continue
         pairs = sum(len(d) for d, _ in hists.values())

@@ -172,24 +172,24 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
                  static_cast<cl_uint>(nphase), r.acc);
   } else if (film.kind == FilmKind::CwTof) {
     r.acc_len = tile_pixels * (3 + nf * nphase);
-    r.acc = ctx.alloc(r.acc_len * 8);
-    r.freq = ctx.upload(film.frequencies_hz);
-    r.phase = ctx.upload(film.phases_rad);
+    r.acc = ctx.alloc(r.acc_len * ab);
+    r.freq = upload_acc(film.frequencies_hz);
+    r.phase = upload_acc(film.phases_rad);
     std::vector<double> wave = film.waveform_table;
     const cl_uint nwave = static_cast<cl_uint>(wave.size());
     if (wave.empty()) wave.push_back(0.0);  // no zero-size buffers
-    r.filter = ctx.upload(wave);
+    r.filter = upload_acc(wave);
     r.kernel = prog.kernel("cwtof_accumulate");
     cl::set_args(r.kernel, "cwtof_accumulate", params, rec_len, rec_val, first_len, r.freq, r.phase,
                  static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc);
   } else if (film.kind == FilmKind::Gated) {
     const std::size_t ng = film.gate_start_m.size();
     r.acc_len = tile_pixels * ng;
-    r.acc = ctx.alloc(r.acc_len * 8);
+    r.acc = ctx.alloc(r.acc_len * ab);
     std::vector<double> hi(ng);
     for (std::size_t g = 0; g < ng; ++g) hi[g] = film.gate_start_m[g] + film.gate_width_m[g];
-    r.freq = ctx.upload(film.gate_start_m);
-    r.phase = ctx.upload(hi);
+    r.freq = upload_acc(film.gate_start_m);
+    r.phase = upload_acc(hi);
     r.kernel = prog.kernel("gated_accumulate");
     cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
                  r.acc);

@@ -97,13 +97,13 @@ __kernel void cwtof_accumulate(__constant RenderParams* P, __global const float*
       total += (acc_t)v;
       acc_t len = rec_len[base + k];
       for (uint f = 0; f < nfreq; ++f) {
-        acc_t w = 2.0 * M_PI * freqs[f] * len / TOF_C_M_PER_S;
+        acc_t w = (acc_t)2 * ACC_PI * freqs[f] * len / ACC_C_M_PER_S;
         for (uint p = 0; p < nphase; ++p) {
           acc_t x = w + phases[p], c;
           if (nwave == 0) {
             c = cos(x);
           } else {
-            acc_t t = x * (1.0 / (2.0 * M_PI));
+            acc_t t = x / ((acc_t)2 * ACC_PI);
             t = (t - floor(t)) * (acc_t)nwave;
             uint i = min((uint)t, nwave - 1);
             acc_t fr = t - (acc_t)i;

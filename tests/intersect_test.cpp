@@ -593,7 +593,7 @@ TEST_CASE("bvh on the device: closest hits and occlusion agree with double-preci
   CHECK(bad_occ == 0);
 }
 
-TEST_CASE("spawn: rays offset from a plane never re-hit it at scales 1e-3..1e4, a plane 1e-4 x scale (>= 1 um) away is still hit") {
+TEST_CASE("spawn: rays offset from a plane never re-hit it at scales 1e-6..1e7, a plane 1e-4 x scale away is still hit") {
   // Main plane P0 through a point c ~ scale from the origin with a random
   // orientation; a parallel plane P+ at distance 1e-4 * scale on its front side.
   // Rays from behind P0 hit it; from the hit point (barycentric), rays are
@@ -601,17 +601,18 @@ TEST_CASE("spawn: rays offset from a plane never re-hit it at scales 1e-3..1e4, 
   // the back nothing (P0 is the only surface there).
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1, 1), u01(0, 1);
-  for (double scale : {1e-3, 1e-2, 1e-1, 1.0, 10.0, 1e2, 1e3, 1e4}) {
+  for (double scale : {1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7}) {
     for (int orient = 0; orient < 6; ++orient) {
       glm::dvec3 n = orient == 0 ? glm::dvec3(0, 0, 1)
                                  : glm::normalize(glm::dvec3(u(rng), u(rng), u(rng)));
       glm::dvec3 t1 = glm::normalize(glm::cross(n, std::fabs(n.x) < 0.9 ? glm::dvec3(1, 0, 0)
                                                                           : glm::dvec3(0, 1, 0)));
       glm::dvec3 t2 = glm::cross(n, t1);
-      // Cases 4 and 5: the plane through the origin (hit points cross the
-      // coordinate planes, where the absolute floor of the offset applies).
+      // Cases 4 and 5: the plane through the origin (hit points much closer
+      // to the origin than the vertices: the error bound comes from the
+      // vertices, not from the point).
       glm::dvec3 c = orient >= 4 ? glm::dvec3(0.0) : scale * glm::dvec3(u(rng), u(rng), u(rng));
-      double half = 2.0 * scale, delta = std::max(1e-4 * scale, 1e-6);
+      double half = 2.0 * scale, delta = 1e-4 * scale;
       Scene s;
       auto plane = [&](glm::dvec3 at, uint32_t surface) {
         s.quad(at - half * t1 - half * t2, at + half * t1 - half * t2, at + half * t1 + half * t2,
@@ -651,20 +652,9 @@ TEST_CASE("spawn: rays offset from a plane never re-hit it at scales 1e-3..1e4, 
       CAPTURE(scale);
       CAPTURE(orient);
       CHECK(first_wrong == 0);
-      if (orient < 4) {
-        CHECK(rehit == 0);
-        CHECK(missed_front == 0);
-        CHECK(hit_back == 0);
-      } else {
-        // Known limit of a per-point offset: a hit point much closer to the
-        // origin than the plane's vertices (|p| ~ 0.01 |v|) carries the
-        // vertices' rounding error but gets an offset scaled by |p|. In a
-        // 40000-ray stress run this re-hit 1 to 5 in 40000 at scales 1..1e4;
-        // allow 0.1 %.
-        CHECK(rehit <= int(r.size()) / 1000);
-        CHECK(missed_front <= int(r.size()) / 1000);
-        CHECK(hit_back <= int(r.size()) / 1000);
-      }
+      CHECK(rehit == 0);
+      CHECK(missed_front == 0);
+      CHECK(hit_back == 0);
     }
   }
 }
@@ -672,7 +662,7 @@ TEST_CASE("spawn: rays offset from a plane never re-hit it at scales 1e-3..1e4, 
 TEST_CASE("spawn: rays offset from spheres and disks do not re-hit them") {
   std::mt19937 rng(12);
   std::uniform_real_distribution<double> u(-1, 1);
-  for (double scale : {1e-3, 1.0, 1e3}) {
+  for (double scale : {1e-6, 1e-3, 1.0, 1e3, 1e7}) {
     Scene s;
     glm::dvec3 c = scale * glm::dvec3(0.3, -0.2, 0.5);
     s.quadric(PRIM_SPHERE, glm::scale(glm::translate(glm::dmat4(1), c), glm::dvec3(scale)), 1.0f,

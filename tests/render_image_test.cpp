@@ -511,10 +511,11 @@ TEST_CASE("Cornell box: RMSE against a reference falls as 1/sqrt(spp)") {
   std::string ref_scene = cornell_scene(res, "\"random\" \"integer pixelsamples\" [" + std::to_string(R) + "]");
   fs::path cache = fs::temp_directory_path() / "tof_render_image_test_cache";
   fs::create_directories(cache);
-  fs::path ref = cache / ("cornell_ref_" + std::to_string(std::hash<std::string>{}(ref_scene)) + ".exr");
+  // Keyed by the binary's path too: worktrees built side by side share /tmp.
+  fs::path ref = cache / ("cornell_ref_" + std::to_string(std::hash<std::string>{}(ref_scene + TOF_BINARY)) + ".exr");
   std::error_code ec;
   if (!fs::exists(ref) || fs::last_write_time(ref, ec) < fs::last_write_time(TOF_BINARY, ec)) {
-    fs::path sp = cache / "cornell_ref.pbrt";
+    fs::path sp = cache / (ref.stem().string() + ".pbrt");
     write_text(sp, ref_scene);
     std::string log;
     REQUIRE_MESSAGE(run_tof("--quiet --seed 1000 --outfile \"" + ref.string() + "\" \"" + sp.string() + "\"", &log) == 0, log);

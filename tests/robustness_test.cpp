@@ -18,6 +18,8 @@
 #include <zlib.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -28,6 +30,12 @@
 using namespace tof_test;
 
 namespace {
+
+std::string fmt_num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
 
 // The corner-like scene skeleton: a camera at the origin looking down +z, one
 // quad at z = 2 and a point light; `film`, `world` and `light` replace parts.
@@ -402,4 +410,95 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
   CHECK_MESSAGE(has(r.out, "the signal film needs 152.6 MiB of accumulators per pixel"), r.out);
   CHECK_MESSAGE(has(r.out, "more than the memory budget of 64.0 MiB"), r.out);
   CHECK(!fs::exists(dir.file("s.txt")));
+}
+
+namespace {
+
+// Total radiance of the single traced pixel of a histogram render.
+double render_total(const TempDir& dir, const std::string& name, const std::string& scene) {
+  const std::string sp = dir.write(name + ".pbrt", scene), out = dir.file(name + ".txt");
+  Run r = run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  auto px = read_histogram(out);
+  REQUIRE(px.size() == 1);
+  return px[0].total();
+}
+
+}  // namespace
+
+TEST_CASE("18: a point light 1e-6 of the scene size behind a surface is blocked; just in front it lights as without it") {
+  // A camera at z = 0.5 looks up at a receiver at z = 1 (facing down); a
+  // 10 m floor at z = 0 (facing up) lies between the receiver and a light
+  // right under it. Shadow rays ended a relative 1e-4 short of the light, so a
+  // light within ~3e-4 x the scene size behind the floor shone through it.
+  TempDir dir("leak");
+  auto scene = [](double light_z, bool floor) {
+    std::string s =
+        "LookAt 0 0 0.5  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [10]\n"
+        "Film \"histogram\" \"integer xresolution\" [1] \"integer yresolution\" [1] \"float range\" [10] \"float binsize\" [0.1]\n"
+        "Sampler \"random\" \"integer pixelsamples\" [16]\nSurfaceIntegrator \"tofdirect\"\nWorldBegin\n"
+        "LightSource \"point\" \"point from\" [0 0 " + std::to_string(light_z) + "] \"spectrum I\" [400 1 1000 1]\n"
+        "Material \"matte\" \"spectrum Kd\" [400 0.5 1000 0.5]\n"
+        "Shape \"trianglemesh\" \"point P\" [-1 -1 1  1 -1 1  1 1 1  -1 1 1] \"integer indices\" [0 2 1 0 3 2]\n";
+    if (floor)
+      s += "Shape \"trianglemesh\" \"point P\" [-5 -5 0  5 -5 0  5 5 0  -5 5 0] \"integer indices\" [0 1 2 0 2 3]\n";
+    return s + "WorldEnd\n";
+  };
+  // 1e-6 x the 10 m scene = 1e-5 m.
+  const double open_below = render_total(dir, "open_below", scene(-1e-5, false));
+  const double blocked = render_total(dir, "blocked", scene(-1e-5, true));
+  // Kd / pi * I / d^2 at d = 1 m, nearly straight below the receiver.
+  CHECK(open_below == doctest::Approx(0.5 / 3.14159265358979 / (1.00001 * 1.00001)).epsilon(2e-3));
+  CHECK(blocked == 0.0);
+  // The light 1e-5 m in front of the floor: the floor changes nothing.
+  const double open_above = render_total(dir, "open_above", scene(1e-5, false));
+  const double contact = render_total(dir, "contact", scene(1e-5, true));
+  CHECK(contact == doctest::Approx(open_above).epsilon(1e-6));
+}
+
+TEST_CASE("19: the corner scaled by s = 1e-6 ... 1e7 keeps path lengths within 1e-4 and radiance within 1e-3") {
+  // Same seed, same samples: at every decade each record's length / s and
+  // radiance * s^2 (a point light: 1 / d^2) must match the unscaled render.
+  // tofpath with maxdepth 2 has no Russian roulette, so the paths are the
+  // same ones; raw records (binsize 0) give every length exactly.
+  TempDir dir("scale");
+  auto scene = [&](double s) {
+    auto f = [&](double v) { return fmt_num(v * s); };
+    return "LookAt " + f(2) + " " + f(2) + " " + f(2) + "  0 " + f(0.5) + " " + f(1) + "  0 0 1\n"
+           "Camera \"perspective\" \"float fov\" [60]\n"
+           "Film \"histogram\" \"integer xresolution\" [100] \"integer yresolution\" [100] \"float range\" [" + f(15) +
+           "] \"float binsize\" [0]\n"
+           "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [2]\n"
+           "Sampler \"subrange\" \"integer pixelsamples\" [64] \"integer xcoordinates\" [50] \"integer ycoordinates\" [50]\n"
+           "WorldBegin\nLightSource \"point\" \"point from\" [" + f(2) + " " + f(2) + " " + f(2) + "] "
+           "\"spectrum I\" [620 0 630 .5 632 1 634 .5 644 0] \"spectrum scale\" [400 20 1000 20]\n"
+           "Material \"matte\" \"spectrum Kd\" [400 1 1000 1]\n"
+           "Scale " + fmt_num(s) + " " + fmt_num(s) + " " + fmt_num(s) + "\n"
+           "Include \"" TOF_SOURCE_DIR "/scenes/corner/geometry/room_geometry.pbrt\"\nWorldEnd\n";
+  };
+  auto records = [&](double s) {
+    const std::string sp = dir.write("c.pbrt", scene(s)), out = dir.file("c.txt");
+    Run r = run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
+    REQUIRE_MESSAGE(r.code == 0, r.out);
+    auto px = read_histogram(out);
+    REQUIRE(px.size() == 1);
+    return px[0].pairs;
+  };
+  const auto ref = records(1.0);
+  REQUIRE(ref.size() > 64);  // direct and one-bounce records
+  for (int e = -6; e <= 7; ++e) {
+    if (e == 0) continue;
+    const double s = std::pow(10.0, e);
+    const auto got = records(s);
+    CAPTURE(s);
+    REQUIRE(got.size() == ref.size());
+    double worst_len = 0, worst_l = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      worst_len = std::max(worst_len, std::fabs(got[i].first / s / ref[i].first - 1.0));
+      worst_l = std::max(worst_l, std::fabs(got[i].second * s * s / ref[i].second - 1.0));
+    }
+    MESSAGE("s = " << s << ": worst relative length error " << worst_len << ", radiance " << worst_l);
+    CHECK(worst_len < 1e-4);
+    CHECK(worst_l < 1e-3);
+  }
 }

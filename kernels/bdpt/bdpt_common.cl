@@ -116,9 +116,9 @@ inline float bdpt_area_pdf_pos(__global const Light* L, __global const Quadric* 
 inline void bdpt_area_point(__global const Light* L, __global const float4* positions,
                             __global const TriIndex* tris, __global const Quadric* quadrics,
                             __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
-                            float3* ln_out, float* pdf_pos) {
+                            float3* ln_out, float* pdf_pos, float3* err_out) {
   float area_scale;
-  area_light_point(L, positions, tris, quadrics, surfaces, u, lp_out, ln_out, &area_scale);
+  area_light_point(L, positions, tris, quadrics, surfaces, u, lp_out, ln_out, &area_scale, err_out);
   *pdf_pos = 1.0f / (L->area * area_scale);
 }
 
@@ -175,6 +175,7 @@ inline void bdpt_vertex_material(const SceneGeom* g, __global const float2* uvs,
                                  __global const MatTex* mat_tex, const BdptVertex* v,
                                  Interaction* it, ShadeMaterial* sm) {
   it->p = v->p.xyz;
+  it->p_err = point_error_estimate(it->p);  // the hit that made the vertex is gone
   it->ng = v->ng.xyz;
   it->ns = v->ns.xyz;
   it->surface = v->surface;
@@ -313,7 +314,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
       if (uo.x >= sm.m.opacity) {
         vs[n - 1u].flags = BDPT_SURFACE | BDPT_DELTA;
         if (n >= 2u) vs[n - 2u].ns.w = 0.0f;
-        o = offset_ray_origin(it.p, it.ng, d);
+        o = offset_ray_origin(it.p, it.p_err, it.ng, d);
         prev_p = it.p;
         pdf_dir = 0.0f;
         continue;
@@ -361,7 +362,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
       if (ub.w >= q) break;
       for (int b = 0; b < TOF_NBANDS; ++b) beta[b] /= q;
     }
-    o = offset_ray_origin(it.p, it.ng, wi);
+    o = offset_ray_origin(it.p, it.p_err, it.ng, wi);
     d = wi;
     prev_p = it.p;
     prev_spec = spec;

@@ -66,7 +66,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
   y0.surface = 0u;
   y0.light = li;
   y0.ns = (float4)(0.0f);
-  float3 lp, ln, w, o;
+  float3 lp, ln, w, o, lerr;
   float pdf_dir;
   if (bdpt_delta_light(L->type)) {
     lp = (float3)(L->pos[0], L->pos[1], L->pos[2]);
@@ -104,7 +104,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     o = lp;
   } else {  // area light
     float pdf_pos;
-    bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.y, u.z), &lp, &ln, &pdf_pos);
+    bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.y, u.z), &lp, &ln, &pdf_pos, &lerr);
     float3 l = cosine_hemisphere((float2)(u2.x, u2.y));
     float3 tt, bt;
     float3 nside = ln;
@@ -119,7 +119,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     y0.p = (float4)(lp, 0.0f);
     y0.ng = (float4)(ln, p_sel * pdf_pos);
     y0.flags = BDPT_LIGHT | BDPT_SURFACE;
-    o = offset_ray_origin(lp, ln, w);
+    o = offset_ray_origin(lp, lerr, ln, w);
   }
   vs[0] = y0;
   for (int b = 0; b < TOF_NBANDS; ++b) betas[b] = beta[b];
@@ -155,9 +155,9 @@ inline bool bdpt_nee(__global const Light* lights, __global const float* light_c
     return light_sample(lights, light_cdf, num_lights, positions, tris, quadrics, surfaces, light_data,
                         scene_radius, p, u, ls);
   }
-  float3 lp, ln;
+  float3 lp, ln, lerr;
   float pdf_pos;
-  bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &pdf_pos);
+  bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &pdf_pos, &lerr);
   float3 dd = lp - p;
   float d2 = dot(dd, dd);
   if (!(d2 > 0.0f)) return false;
@@ -167,6 +167,8 @@ inline bool bdpt_nee(__global const Light* lights, __global const float* light_c
   if (L->flags & LIGHT_TWOSIDED) cos_l = fabs(cos_l);
   if (cos_l <= 0.0f) return false;
   ls->point = lp;
+  ls->n = ln;
+  ls->p_err = lerr;
   ls->wi = wi;
   ls->dist = dist;
   ls->seg_len = dist;
@@ -227,11 +229,11 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
         sum += c[b];
       }
       if (sum > 0.0f) {
-        float3 org = offset_ray_origin(it.p, it.ng, ls.wi);
-        float3 to = ls.point - org;
+        float3 org = offset_ray_origin(it.p, it.p_err, it.ng, ls.wi);
+        float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
         Hit unused;
         rays += 1u;
-        if (!bvh_traverse_stack(&g, org, to, 0.0f, 1.0f - 1e-4f, true, &unused, stack_node, stack_t)) {
+        if (!bvh_traverse_stack(&g, org, to, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) {
           __global const Light* L = &lights[li];
           float mis = 1.0f;
           if (L->type != LIGHT_DISTANT && L->type != LIGHT_INFINITE) {
@@ -280,8 +282,8 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
         sum += c[b];
       }
       if (!(sum > 0.0f)) continue;
-      float3 org = offset_ray_origin(it.p, it.ng, w);
-      float3 target = offset_ray_target(its.p, its.ng, it.p);
+      float3 org = offset_ray_origin(it.p, it.p_err, it.ng, w);
+      float3 target = offset_ray_target(its.p, its.p_err, its.ng, it.p);
       Hit unused;
       rays += 1u;
       if (bvh_traverse_stack(&g, org, target - org, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) continue;

@@ -36,6 +36,7 @@
 #define TOF_BVH_CL
 
 #include "shared/geometry.h"
+#include "common/ray_offset.cl"
 #include "common/intersect.cl"
 #include "shared/texture_types.h"  // TexNode, for the alpha test
 
@@ -635,7 +636,7 @@ TOF_HOT uint bvh_traverse_packet(const SceneGeom* g, BvhPacket* r, uint valid, c
 // cross(p1 - p0, p2 - p0) (the winding's side; flip by SurfaceInfo as needed).
 // Quadrics: see quadric_surface.
 inline void bvh_hit_surface(const SceneGeom* g, float3 o, float3 d, const Hit* hit, float3* p,
-                            float3* n_geometric) {
+                            float3* n_geometric, float3* p_err) {
   uint kind = PRIM_KIND(hit->prim);
   uint index = PRIM_INDEX(hit->prim);
 #ifdef TOF_HAS_TRIANGLES
@@ -643,15 +644,18 @@ inline void bvh_hit_surface(const SceneGeom* g, float3 o, float3 d, const Hit* h
     TriIndex ti = g->tris[index];
     float3 p0 = g->positions[ti.v[0]].xyz, p1 = g->positions[ti.v[1]].xyz,
            p2 = g->positions[ti.v[2]].xyz;
-    *p = (1.0f - hit->u - hit->v) * p0 + hit->u * p1 + hit->v * p2;
+    float b0 = 1.0f - hit->u - hit->v;
+    *p = b0 * p0 + hit->u * p1 + hit->v * p2;
+    *p_err = tri_point_error(b0, hit->u, hit->v, p0, p1, p2);
     *n_geometric = normalize(cross(p1 - p0, p2 - p0));
     return;
   }
 #endif
 #ifdef BVH_HAS_QUADRICS
-  quadric_surface(&g->quadrics[index], kind, o, d, hit->t, p, n_geometric);
+  quadric_surface(&g->quadrics[index], kind, o, d, hit->t, p, n_geometric, p_err);
 #else
   *p = o + hit->t * d;
+  *p_err = TOF_GAMMA(3) * (fabs(o) + fabs(hit->t * d));
   *n_geometric = -normalize(d);
 #endif
 }

@@ -9,6 +9,7 @@
 
 typedef struct {
   float3 p, ng, ns;
+  float3 p_err;  // rounding-error bound of p per component (common/ray_offset.cl)
   uint surface;
 } Interaction;
 
@@ -21,7 +22,7 @@ inline Interaction interaction_at(const SceneGeom* g, __global const float4* nor
   hit.prim = as_uint(h.y);
   hit.u = h.z;
   hit.v = h.w;
-  bvh_hit_surface(g, o, d, &hit, &it.p, &it.ng);
+  bvh_hit_surface(g, o, d, &hit, &it.p, &it.ng, &it.p_err);
   uint idx = PRIM_INDEX(hit.prim);
   if (PRIM_KIND(hit.prim) == PRIM_TRIANGLE) {
     TriIndex t = g->tris[idx];

@@ -33,6 +33,7 @@
 #define TOF_INTERSECT_CL
 
 #include "shared/geometry.h"
+#include "common/ray_offset.cl"
 
 #if defined(cl_khr_fp64) && !defined(TOF_NO_FP64) && !defined(TOF_HAS_FP64)
 #define TOF_HAS_FP64 1
@@ -367,23 +368,27 @@ inline bool quadric_intersect(__global const Quadric* q, uint kind, float3 o, fl
 // hit at distance t. The point is recomputed in object space and projected
 // back onto the surface, which is more accurate than o + t d.
 inline void quadric_surface(__global const Quadric* q, uint kind, float3 o, float3 d, float t,
-                            float3* p_world, float3* n_world) {
+                            float3* p_world, float3* n_world, float3* p_err) {
   float3 oo = xform_point(q->world_to_object, o);
   float3 od = xform_vector(q->world_to_object, d);
   float3 p = oo + t * od;
-  float3 n;
+  float3 n, e;
   if (kind == PRIM_DISK) {
     p.z = q->zmin;
     n = (float3)(0.0f, 0.0f, 1.0f);
+    e = (float3)(0.0f);
   } else if (kind == PRIM_CYLINDER) {
     float rh = length(p.xy);
     if (rh > 0.0f) p.xy *= q->radius / rh;
     n = (float3)(p.x, p.y, 0.0f);
+    e = TOF_GAMMA(3) * fabs((float3)(p.x, p.y, 0.0f));
   } else {
     p *= q->radius / length(p);
     n = p;
+    e = TOF_GAMMA(5) * fabs(p);
   }
   *p_world = xform_point(q->object_to_world, p);
+  *p_err = xform_point_error(q->object_to_world, p, e);
   *n_world = normalize(xform_normal(q->world_to_object, n));
 }
 

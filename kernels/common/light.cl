@@ -19,6 +19,7 @@ typedef struct {
 
 typedef struct {
   float3 point;     // where the shadow ray ends
+  float3 n, p_err;  // area lights: the point's geometric normal and error bound (else 0: the ray ends at point)
   float3 wi;        // unit direction from p to the light
   float dist;       // |point - p|, the shadow ray's extent
   float seg_len;    // length added to the path (0 for lights at infinity)
@@ -155,7 +156,7 @@ inline float light_sample_band(const LightSample* ls, __global const float* ligh
 inline void area_light_point(__global const Light* L, __global const float4* positions,
                              __global const TriIndex* tris, __global const Quadric* quadrics,
                              __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
-                             float3* ln_out, float* area_scale_out) {
+                             float3* ln_out, float* area_scale_out, float3* err_out) {
   uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
   float3 lp, ln;
   float area_scale = 1.0f;
@@ -167,6 +168,7 @@ inline void area_light_point(__global const Light* L, __global const float4* pos
     float su = sqrt(u.x);
     float b0 = 1.0f - su, b1 = u.y * su;
     lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
+    *err_out = tri_point_error(b0, b1, 1.0f - b0 - b1, p0, p1, p2);
     ln = normalize(cross(p1 - p0, p2 - p0));
     surface = t.surface;
   } else {
@@ -196,6 +198,8 @@ inline void area_light_point(__global const Light* L, __global const float4* pos
       no = (float3)(0.0f, 0.0f, 1.0f);
     }
     __global const float* m = q->object_to_world;
+    // cos/sin and sqrt of the sample: a few ulps of the object-space point.
+    *err_out = xform_point_error(m, po, TOF_GAMMA(8) * fabs(po));
     lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
                   m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
                   m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
@@ -232,6 +236,7 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   if (p_select <= 0.0f) return false;
   __global const Light* L = &lights[li];
   ls->spectrum = L->spectrum;
+  ls->n = ls->p_err = (float3)(0.0f);
 #ifdef TOF_HAS_LIGHT_MAPS
   ls->has_tex = false;
 #endif
@@ -315,9 +320,9 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     return true;
   }
   // Area light: a uniform point on the primitive.
-  float3 lp, ln;
+  float3 lp, ln, lerr;
   float area_scale;
-  area_light_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &area_scale);
+  area_light_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &area_scale, &lerr);
   float3 d = lp - p;
   float d2 = dot(d, d);
   if (d2 <= 0.0f) return false;
@@ -327,6 +332,8 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   if (L->flags & LIGHT_TWOSIDED) cos_l = fabs(cos_l);
   if (cos_l <= 0.0f) return false;
   ls->point = lp;
+  ls->n = ln;
+  ls->p_err = lerr;
   ls->wi = wi;
   ls->dist = dist;
   ls->seg_len = dist;

@@ -1,68 +1,84 @@
-// Spawning rays from surfaces without self-intersection: Wächter and Binder,
-// "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
-// Gems, ch. 6). The hit point is moved along the geometric normal by a fixed
-// number of float ulps per component (integer arithmetic on the bit
-// pattern), so the offset grows with the magnitude of the coordinates, which
-// is what the rounding error of the hit point does. Near zero, where ulps
-// vanish, a small absolute offset takes over.
+// Spawning rays from surfaces without self-intersection, as pbrt-v3/v4 do
+// (Pharr, Jakob, Humphreys, "Physically Based Rendering", 3rd ed., 3.9):
+// every surface point carries a conservative bound on the rounding error of
+// its computation, per component; a spawned ray starts that far off the
+// surface along the geometric normal (dot(|n|, p_err)), rounded one more
+// float away. The bound comes from the numbers that made the point, so the
+// offset scales with the scene: a scene scaled by 1e-6 or 1e7 offsets by the
+// same fraction of its size, and a light 1e-6 of the scene size behind a
+// surface is still behind it.
 //
-// Precondition: p is computed the accurate way (barycentric interpolation of
-// the vertices, or the object-space projection of quadric_surface), not as
-// o + t d, whose error grows with t.
-//
-// Constants (override with -D): the paper uses origin 1/32, float scale
-// 1/65536 and 256 ulps, tuned for scenes of a few metres. toftracer scenes
-// range from 1 mm to 10 km, which needs two changes:
-//  * the absolute floor is lowered to suit a millimetre object at the
-//    origin: below |p_i| = 2^-10 (~1 mm) a component moves by 2^-22 (0.24 um),
-//    eight times the 256-ulp offset at 2^-10, so the regimes meet;
-//  * the error of a component is set by the size of the vertices, not by the
-//    component itself: a hit at p = (5, 0.0001, 3) on a 10 m plane through
-//    the origin has an error of ~1e-6 in y, far above 256 ulps of 1e-4. So a
-//    component smaller than 1/16 of the largest one, m, counts as near zero
-//    too, and moves by m * 2^-16 (8x the 256-ulp offset of m / 16).
-// At 10 km, 256 ulps are 0.25 m.
+// Error bounds (gamma(n) = n eps / (1 - n eps), eps = 2^-24):
+//  * triangles: p = b0 p0 + b1 p1 + b2 p2, error gamma(7) (|b0 p0| + |b1 p1| + |b2 p2|);
+//  * quadrics, re-projected onto the surface in object space: sphere
+//    gamma(5) |p|, cylinder gamma(3) |(x, y, 0)|, disk 0 (z is set exactly),
+//    then through the affine object-to-world M with rounding
+//    (1 + gamma(3)) |M| e + gamma(3) (|M| |p| + |t|);
+//  * a point known only by its value (stored tofbipath vertices):
+//    point_error_estimate, 2^8 ulps of its largest component in every component.
+// The triangle test (kernels/common/intersect.cl) has no t error check of
+// its own (pbrt's deltaT), so the offset is the largest component of the
+// bound (not its projection on the normal), doubled (RAY_OFFSET_ERROR_SCALE).
 #ifndef TOF_RAY_OFFSET_CL
 #define TOF_RAY_OFFSET_CL
 
-#ifndef RAY_OFFSET_ORIGIN
-#define RAY_OFFSET_ORIGIN (1.0f / 1024.0f)
-#endif
-#ifndef RAY_OFFSET_FLOAT_SCALE
-#define RAY_OFFSET_FLOAT_SCALE (1.0f / 4194304.0f)
-#endif
-#ifndef RAY_OFFSET_INT_SCALE
-#define RAY_OFFSET_INT_SCALE 256.0f
-#endif
-#ifndef RAY_OFFSET_REL_ZERO
-#define RAY_OFFSET_REL_ZERO (1.0f / 16.0f)
-#endif
-#ifndef RAY_OFFSET_REL_SCALE
-#define RAY_OFFSET_REL_SCALE (1.0f / 65536.0f)
+#define TOF_GAMMA(n) ((float)(n) * 0x1p-24f / (1.0f - (float)(n) * 0x1p-24f))
+
+#ifndef RAY_OFFSET_ERROR_SCALE
+#define RAY_OFFSET_ERROR_SCALE 2.0f
 #endif
 
-// p: point on the surface; n_geometric: geometric normal (any length, either
-// side); w: direction of the ray to spawn. Returns p moved off the surface to
-// the side w points to.
-inline float3 offset_ray_origin(float3 p, float3 n_geometric, float3 w) {
-  float3 n = normalize(n_geometric);
-  if (dot(n, w) < 0.0f) n = -n;
-  int3 of_i = convert_int3_rtz(RAY_OFFSET_INT_SCALE * n);
-  int3 p_bits = as_int3(p);
-  // Negative floats grow in magnitude as their bit pattern grows.
-  float3 p_i = as_float3(p_bits + select(of_i, -of_i, p_bits < 0));
-  float3 ap = fabs(p);
-  float m = fmax(fmax(ap.x, ap.y), ap.z);
-  float3 p_small = p + fmax(RAY_OFFSET_FLOAT_SCALE, m * RAY_OFFSET_REL_SCALE) * n;
-  return select(p_i, p_small, ap < fmax(RAY_OFFSET_ORIGIN, m * RAY_OFFSET_REL_ZERO));
+inline float3 tri_point_error(float b0, float b1, float b2, float3 p0, float3 p1, float3 p2) {
+  return TOF_GAMMA(7) * (fabs(b0 * p0) + fabs(b1 * p1) + fabs(b2 * p2));
 }
 
-// The far end of a shadow ray: the point on a light (or any target surface
-// with geometric normal n) moved off that surface towards the shading point
+// |M| v for the 3x3 part of a row-major 3x4 affine matrix.
+inline float3 abs_xform_vector(__global const float* m, float3 v) {
+  return (float3)(fabs(m[0]) * v.x + fabs(m[1]) * v.y + fabs(m[2]) * v.z,
+                  fabs(m[4]) * v.x + fabs(m[5]) * v.y + fabs(m[6]) * v.z,
+                  fabs(m[8]) * v.x + fabs(m[9]) * v.y + fabs(m[10]) * v.z);
+}
+
+// World error of M p_obj given the object-space point and its error.
+inline float3 xform_point_error(__global const float* m, float3 p_obj, float3 err_obj) {
+  float3 at = fabs((float3)(m[3], m[7], m[11]));
+  return (1.0f + TOF_GAMMA(3)) * abs_xform_vector(m, err_obj) +
+         TOF_GAMMA(3) * (abs_xform_vector(m, fabs(p_obj)) + at);
+}
+
+inline float3 point_error_estimate(float3 p) {
+  float3 ap = fabs(p);
+  float m = fmax(fmax(ap.x, ap.y), ap.z);
+  return (float3)(m * 0x1p-16f);
+}
+
+// p: point on the surface with error bound p_err; n_geometric: geometric
+// normal (any length, either side); w: direction of the ray to spawn.
+// Returns p moved off the surface to the side w points to. A zero bound (a
+// point light's position) returns p.
+inline float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geometric, float3 w) {
+  float3 n = normalize(n_geometric);
+  // pbrt offsets by dot(|n|, p_err); its triangle test then rejects hits
+  // closer than the test's own error (deltaT). Ours has no such check, and
+  // its error in t comes from every coordinate of the vertices (the shear
+  // onto the ray mixes them), so the offset uses the largest component.
+  float d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(p_err.x, p_err.y), p_err.z);
+  if (!(d > 0.0f)) return p;
+  float3 off = d * n;
+  if (dot(w, n) < 0.0f) off = -off;
+  float3 po = p + off;
+  // Round away from p, so that the rounding of p + off cannot undo it.
+  po = select(po, nextafter(po, (float3)(INFINITY)), isgreater(off, (float3)(0.0f)));
+  po = select(po, nextafter(po, (float3)(-INFINITY)), isless(off, (float3)(0.0f)));
+  return po;
+}
+
+// The far end of a shadow ray: a point on a light (or any target surface
+// with geometric normal n and error p_err) moved off that surface towards
 // `from`. Trace from offset_ray_origin(...) with tmax = 1 along
-// (offset_ray_target(...) - origin).
-inline float3 offset_ray_target(float3 p_light, float3 n_light, float3 from) {
-  return offset_ray_origin(p_light, n_light, from - p_light);
+// (offset_ray_target(...) - origin); with p_err = 0 the ray ends at the point.
+inline float3 offset_ray_target(float3 p_light, float3 p_err, float3 n_light, float3 from) {
+  return offset_ray_origin(p_light, p_err, n_light, from - p_light);
 }
 
 #endif

@@ -111,7 +111,7 @@ __kernel void shade(STAGE_PARAMS) {
     float4 uo = rng_next4(&rng);
     if (uo.x >= m->m.opacity) {
       if (depth + 1u >= P->max_depth) return;
-      float3 org = offset_ray_origin(it.p, it.ng, d);
+      float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
       ray_d[i] = (float4)(d, d4.w);
       uint slot = atomic_inc(&counters[qout_counter]);
@@ -144,11 +144,13 @@ __kernel void shade(STAGE_PARAMS) {
         sum += c;
       }
       if (sum > 0.0f) {  // a connection past the range is traced and counted as outside
-        float3 org = offset_ray_origin(it.p, it.ng, ls.wi);
-        float3 to = ls.point - org;
+        // Both ends off their surfaces by their error bounds; a point light's
+        // ray ends at the light (a relative 1e-4 short of it let a light
+        // just behind a surface shine through).
+        float3 org = offset_ray_origin(it.p, it.p_err, it.ng, ls.wi);
+        float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
         shadow_o[i] = (float4)(org, total_len);
-        // Area-light points lie on geometry: stop just short of them.
-        shadow_d[i] = (float4)(to, 1.0f - 1e-4f);
+        shadow_d[i] = (float4)(to, 1.0f);
         uint slot = atomic_inc(&counters[Q_SHADOW]);
         shadow_queue[slot] = i;
       }
@@ -188,7 +190,7 @@ __kernel void shade(STAGE_PARAMS) {
     if (ub.w >= q) return;
     for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) /= q;
   }
-  float3 org = offset_ray_origin(it.p, it.ng, wi);
+  float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);
   ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
   uint slot = atomic_inc(&counters[qout_counter]);

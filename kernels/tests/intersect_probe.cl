@@ -94,7 +94,7 @@ __kernel void intersect_probe_packet(PROBE_SCENE_ARGS, __global const float4 *ra
 
 // Consumes: primary rays (as above) and a direction w per ray.
 // Produces: the primary hit, the hit of the ray spawned from it along w with
-// origin offset_ray_origin(p, n_g, w) and tmin = 0, and that origin.
+// origin offset_ray_origin(p, p_err, n_g, w) and tmin = 0, and that origin.
 __kernel void spawn_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
                           __global const float4 *ray_d, __global const float4 *spawn_w,
                           __global Hit *first, __global Hit *second, __global float4 *origin,
@@ -109,10 +109,10 @@ __kernel void spawn_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
   h1.u = h1.v = h2.u = h2.v = 0.0f;
   origin[i] = (float4)(0.0f);
   if (bvh_intersect_closest(&g, o.xyz, d.xyz, o.w, d.w, &h1)) {
-    float3 p, ng;
-    bvh_hit_surface(&g, o.xyz, d.xyz, &h1, &p, &ng);
+    float3 p, ng, perr;
+    bvh_hit_surface(&g, o.xyz, d.xyz, &h1, &p, &ng, &perr);
     float3 w = spawn_w[i].xyz;
-    float3 o2 = offset_ray_origin(p, ng, w);
+    float3 o2 = offset_ray_origin(p, perr, ng, w);
     origin[i] = (float4)(o2, 0.0f);
     bvh_intersect_closest(&g, o2, w, 0.0f, INFINITY, &h2);
   }

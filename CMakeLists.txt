@@ -77,7 +77,7 @@ target_link_libraries(exrtotiff PRIVATE OpenEXR::OpenEXR TIFF::TIFF CLI11::CLI11
 
 include(GNUInstallDirs)
 install(TARGETS toftracer exrtotiff RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(PROGRAMS scripts/tofplot.py scripts/tofplot_batch.py scripts/autogenerate.py
+install(PROGRAMS scripts/tofplot.py scripts/tofplot_batch.py scripts/autogenerate.py scripts/tofvideo.py
         DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(TOF_BUILD_TESTS)

@@ -546,3 +546,36 @@ def test_real_toftracer_batch(batch: Batch) -> None:
     direct = lambda d, L: L[(d >= 5.295) & (d < 5.495)].sum()  # noqa: E731
     assert direct(*s1) == pytest.approx(0.008515, rel=0.1)
     assert direct(*s0) == pytest.approx(0.1 * direct(*s1), rel=0.15)
+
+
+def test_shipped_corner_batch_template(tmp_path: Path, scripts_dir: Path) -> None:
+    """scenes/corner_batch (README "Batch example") as the README runs it, with
+    few samples: 5 steps of Kd 0.2 ... 1, two histogram pixels each. The
+    same seed traces the same first bounces, so the direct return scales
+    exactly with Kd (float rounding: 1e-6)."""
+    from conftest import SOURCE_DIR
+    tracer = _real_tool("TOF_BINARY")
+    if tracer is None:
+        pytest.skip("TOF_BINARY is not set or `toftracer --version` fails")
+    exr = os.environ.get("TOF_EXRTOTIFF")
+    if not exr or not os.access(exr, os.X_OK):
+        pytest.skip("TOF_EXRTOTIFF is not set")
+    root = tmp_path / "work"
+    shutil.copytree(SOURCE_DIR / "scenes" / "corner_batch", root, symlinks=False)  # cp -rL
+    assert (root / "geometry" / "room_geometry.pbrt").is_file()
+    r = subprocess.run([sys.executable, str(scripts_dir / "autogenerate.py"), "-r", str(root), "-n", "corner_batch",
+                        "-p", "-q", "--toftracer", tracer, "--exrtotiff", exr, "--render-arg=--spp=16"],
+                       capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stdout + r.stderr
+    base = root / "corner_batch"
+    direct = []
+    for n in range(5):
+        h = tofdata.read_histograms(base / "histograms" / "output" / f"corner_batch_{n}.txt")
+        assert set(h) == {(50, 50), (30, 70)}
+        d, L = h[(50, 50)]
+        direct.append(L[(d >= 5.295) & (d < 5.495)].sum())
+        assert (base / "images" / "images" / f"corner_batch_{n}.tiff").stat().st_size > 0
+        for x, y in ((50, 50), (30, 70)):
+            assert (base / "histograms" / "images" / "jpeg" / f"corner_batch_{n}_{x}_{y}.jpg").is_file()
+    assert direct[0] > 0
+    np.testing.assert_allclose(np.array(direct) / direct[0], [1, 2, 3, 4, 5], rtol=1e-6)

@@ -351,7 +351,8 @@ bool read_file(const fs::path& p, std::string& out) {
 }
 }  // namespace
 
-Program Context::build(const std::string& main_file, const std::vector<std::string>& options) {
+Program Context::build(const std::string& main_file, const std::vector<std::string>& options,
+                       const std::function<void()>& on_compile) {
   auto t0 = std::chrono::steady_clock::now();
   const std::string source = program_source(main_file);
   const std::string opts = build_options(device_, options);
@@ -382,6 +383,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
     }
   }
   if (!prog.program_) {
+    if (on_compile) on_compile();
     const char* src = source.c_str();
     size_t len = source.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <memory>
 #include <stdexcept>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -114,7 +115,9 @@ class Context {
   // pointing at the real .cl file. `options` are passed to clBuildProgram
   // (-D defines). The binary is cached on disk keyed by sources, device and
   // options. A failed build throws ClError with the build log.
-  Program build(const std::string& main_file, const std::vector<std::string>& options);
+  // `on_compile` runs before a build from source (the cache had no binary).
+  Program build(const std::string& main_file, const std::vector<std::string>& options,
+                const std::function<void()>& on_compile = {});
 
   // Buffers. `host` may be null; then the buffer is zero-filled.
   Buffer alloc(std::size_t bytes, const void* host = nullptr,

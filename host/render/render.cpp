@@ -91,7 +91,9 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   stats.device_name = dev.device_name;
   cl::Context ctx(dev);
   const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
-  cl::Program prog = ctx.build(kp.main_file, kp.defines);
+  cl::Program prog = ctx.build(kp.main_file, kp.defines, [&] {
+    if (!opts.quiet) std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
+  });
   stats.build_seconds = prog.build_seconds();
 
   const std::uint32_t rpp = 2u * static_cast<std::uint32_t>(scene.integrator.max_depth);
@@ -200,11 +202,12 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     // The tile is complete: fold it into the output.
     if (acc_len) host_acc = read_acc(ctx, red.acc, acc_len);
     if (fp.binned) host_outside = read_acc(ctx, red.outside, tp);
+    if (t0 + tp >= npix) progress.writing();  // the last tile's write, then finish()
     fo.end_tile(pixels, t0, tp, host_acc, host_outside);
   }
-  progress.done();
-
+  progress.writing();
   fo.finish();
+  progress.done();
   stats.samples = std::uint64_t(npix) * spp;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();

@@ -109,6 +109,16 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
     throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
                                          fp.acc_per_pixel * bp.tile_pixels * 2 / 1048576.0, avail / 1048576.0));
   bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, fp.spp));
+  // The progress bar moves once a batch: split a render into 8 or more
+  // batches while each keeps 2^16 paths (CPU; GPU 2^19) or more, as many as
+  // a launch needs to fill the device. Results do not depend on the split.
+  if (opts.path_capacity == 0 && film.kind != FilmKind::Image) {
+    const std::size_t floor_paths = dev.is_gpu ? (std::size_t(1) << 19) : (std::size_t(1) << 16);
+    const std::size_t eighth = (fp.spp + 7) / 8;
+    const std::size_t by_floor = (floor_paths + bp.tile_pixels - 1) / bp.tile_pixels;
+    bp.spp_batch = static_cast<std::uint32_t>(
+        std::min<std::size_t>(bp.spp_batch, std::max<std::size_t>({eighth, by_floor, 1})));
+  }
   bp.capacity = bp.tile_pixels * bp.spp_batch;
   return bp;
 }
@@ -286,6 +296,86 @@ std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts,
   std::size_t l = 64;
   while (l > 1 && private_bytes * l > stack / 2) l /= 2;
   return l;
+}
+
+Progress::Progress(bool quiet, std::uint64_t total) : quiet_(quiet), total_(total) {
+  t0_ = t_update_ = std::chrono::steady_clock::now();
+  if (quiet_ || total_ == 0) return;
+  ticker_ = std::thread([this] {
+    std::unique_lock<std::mutex> lk(m_);
+    while (!stop_) {
+      draw_locked(false);
+      cv_.wait_for(lk, std::chrono::milliseconds(200));
+    }
+  });
+}
+
+Progress::~Progress() { stop(); }
+
+void Progress::stop() {
+  {
+    std::lock_guard<std::mutex> lk(m_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (ticker_.joinable()) ticker_.join();
+}
+
+void Progress::update(std::uint64_t done) {
+  if (quiet_ || total_ == 0) return;
+  std::lock_guard<std::mutex> lk(m_);
+  last_step_ = done > done_ ? done - done_ : last_step_;
+  done_ = done;
+  t_update_ = std::chrono::steady_clock::now();
+  draw_locked(false);
+}
+
+void Progress::writing() {
+  if (quiet_ || total_ == 0) return;
+  std::lock_guard<std::mutex> lk(m_);
+  label_ = "Writing  ";
+  draw_locked(false);
+}
+
+void Progress::done() {
+  if (quiet_ || total_ == 0 || finished_) return;
+  stop();
+  std::lock_guard<std::mutex> lk(m_);
+  finished_ = true;
+  done_ = total_;
+  draw_locked(true);
+  std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+namespace {
+std::string clock_text(double s) {
+  if (!(s >= 0) || s > 359999) return "--:--";
+  const long t = static_cast<long>(s + 0.5);
+  return t >= 3600 ? fmt::format("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60)
+                   : fmt::format("{:02}:{:02}", t / 60, t % 60);
+}
+}  // namespace
+
+void Progress::draw_locked(bool final) {
+  using sec = std::chrono::duration<double>;
+  const auto now = std::chrono::steady_clock::now();
+  const double elapsed = sec(now - t0_).count();
+  // Between updates, move on at the average rate so far, but not past the
+  // end of the batch in flight (its size: the last step).
+  double est = double(done_);
+  if (!final && done_ > 0 && done_ < total_) {
+    const double rate = double(done_) / std::max(1e-9, sec(t_update_ - t0_).count());
+    const double ahead = rate * sec(now - t_update_).count();
+    est += std::min(ahead, 0.99 * double(std::max<std::uint64_t>(last_step_, 1)));
+  }
+  const double f = std::clamp(est / double(total_), 0.0, 1.0);
+  const int width = 40, fill = static_cast<int>(f * width);
+  const std::string eta = final ? "" : done_ == 0 || f <= 0 ? ", ETA --:--" : ", ETA " + clock_text(elapsed * (1 - f) / f);
+  std::fprintf(stderr, "\r%s: [%s%s] %3d%% %s%s   ", label_, std::string(static_cast<size_t>(fill), '+').c_str(),
+               std::string(static_cast<size_t>(width - fill), ' ').c_str(), static_cast<int>(100.0 * f),
+               clock_text(elapsed).c_str(), eta.c_str());
+  std::fflush(stderr);
 }
 
 }  // namespace tof::render_setup

@@ -9,7 +9,11 @@
 #include "flatten/flat_scene.h"
 #include "render/render.h"
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
+#include <thread>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -69,26 +73,33 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 // --local-size that cannot fit throws.
 std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes);
 
-// The progress bar on stderr (off with --quiet).
+// The progress bar on stderr (off with --quiet): the samples done, elapsed
+// time and ETA. A ticker thread redraws it 5 times a second, moving on
+// between batches at the rate measured so far (never past the next batch's
+// end), so a render of few large batches still moves smoothly. writing()
+// relabels it while the output is written; done() ends the line.
 class Progress {
  public:
-  Progress(bool quiet, std::uint64_t total) : quiet_(quiet), total_(total) {}
-  void update(std::uint64_t done) {
-    if (quiet_ || total_ == 0) return;
-    int width = 40;
-    int fill = static_cast<int>(double(done) / double(total_) * width);
-    std::fprintf(stderr, "\rRendering: [%s%s] %3d%%", std::string(static_cast<size_t>(fill), '+').c_str(),
-                 std::string(static_cast<size_t>(width - fill), ' ').c_str(),
-                 static_cast<int>(100.0 * double(done) / double(total_)));
-    std::fflush(stderr);
-  }
-  void done() {
-    if (!quiet_ && total_ > 0) std::fprintf(stderr, "\n");
-  }
+  Progress(bool quiet, std::uint64_t total);
+  ~Progress();
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
+  void update(std::uint64_t done);  // samples finished so far
+  void writing();
+  void done();
 
  private:
+  void draw_locked(bool final);
+  void stop();
+
   bool quiet_;
-  std::uint64_t total_;
+  std::uint64_t total_, done_ = 0, last_step_ = 0;
+  std::chrono::steady_clock::time_point t0_, t_update_;
+  const char* label_ = "Rendering";
+  bool finished_ = false, stop_ = false;
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::thread ticker_;
 };
 
 }  // namespace tof::render_setup

@@ -217,3 +217,24 @@ def test_exrtotiff_refuses_a_png_name(tmp_path):
     r = subprocess.run([EXRTOTIFF, str(tmp_path / "i.exr"), str(tmp_path / "y.png")], capture_output=True, text=True)
     assert r.returncode == 2 and ".tif or .tiff" in r.stderr
     assert not (tmp_path / "y.png").exists()
+
+
+def test_progress_bar_elapsed_eta_write_and_cold_build_message(tmp_path):
+    import re
+    s = scene(tmp_path, "p", HIST, 'Sampler "random" "integer pixelsamples" [64]')
+    env = dict(os.environ, TOF_CACHE_DIR=str(tmp_path / "cold-cache"))  # toftracer's own cache empty
+    cmd = [BINARY, "--batch-paths", "864", "--outfile", str(tmp_path / "p.npy"), str(s)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr
+    msg = "building kernels for this scene's features (first run, cached afterwards)…"
+    assert r.stderr.startswith(msg)
+    assert re.search(r"Rendering: \[\+* *\] +\d+% \d\d:\d\d, ETA (\d\d:\d\d|--:--)", r.stderr)
+    assert re.search(r"Writing  : \[\++\] 100% \d\d:\d\d", r.stderr)  # the write is on the bar
+    # 12 x 9 pixels x 64 samples in batches of 864 paths (8 samples): 8 steps at least
+    percents = sorted({int(m) for m in re.findall(r"\] +(\d+)%", r.stderr)})
+    assert len(percents) >= 8 and percents[-1] == 100
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)  # now cached
+    assert r.returncode == 0 and msg not in r.stderr
+    r = subprocess.run([BINARY, "--quiet", *cmd[1:]], capture_output=True, text=True, timeout=600,
+                       env=dict(env, TOF_CACHE_DIR=str(tmp_path / "cold2")))
+    assert r.returncode == 0 and msg not in r.stderr and "Rendering" not in r.stderr  # --quiet

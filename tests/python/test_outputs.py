@@ -238,3 +238,21 @@ def test_progress_bar_elapsed_eta_write_and_cold_build_message(tmp_path):
     r = subprocess.run([BINARY, "--quiet", *cmd[1:]], capture_output=True, text=True, timeout=600,
                        env=dict(env, TOF_CACHE_DIR=str(tmp_path / "cold2")))
     assert r.returncode == 0 and msg not in r.stderr and "Rendering" not in r.stderr  # --quiet
+
+
+def test_tofplot_reads_cubes(hist, tmp_path):
+    import sys
+    from conftest import SCRIPTS
+    tmp, s = hist
+    for src, extra in ((tmp / "h.h5", []), (tmp / "h.exr", []), (tmp / "h.npy", ["--binsize", "0.05"])):
+        out = tmp_path / src.suffix[1:]
+        r = subprocess.run([sys.executable, str(SCRIPTS / "tofplot.py"), str(src), "5", "6", str(out), "--no-svg",
+                            *extra], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / f"{src.suffix[1:]}.png").stat().st_size > 1000
+    r = subprocess.run([sys.executable, str(SCRIPTS / "tofplot.py"), str(tmp / "h.npy"), "5", "6", str(tmp_path / "x")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "--binsize" in r.stderr
+    r = subprocess.run([sys.executable, str(SCRIPTS / "tofplot.py"), str(tmp / "h.h5"), "50", "6", str(tmp_path / "x")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "not in" in r.stderr

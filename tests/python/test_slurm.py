@@ -19,7 +19,7 @@ from typing import Dict, Iterator, List, Optional
 
 import pytest
 
-import tofdata
+from toftracer import textio as tofdata
 from test_autogenerate import NAME, Batch, _real_tool, _write_exe, batch  # noqa: F401  (fixture)
 
 FAKE_SBATCH = r'''#!{python}

@@ -17,13 +17,15 @@ foreach(src ${TOF_TEST_SOURCES})
     TOF_BINARY="$<TARGET_FILE:toftracer>" TOF_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
   add_dependencies(${name} toftracer)
   add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache")
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
+  list(APPEND TOF_ALL_TESTS ${name})
 endforeach()
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set(TOF_PY_ENV
-    "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache")
+    "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
+  list(APPEND TOF_ALL_TESTS python_tests)
   # The Slurm tests (a real Slurm started on localhost) run as their own ctest entry.
   add_test(NAME python_tests
            COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
@@ -41,6 +43,8 @@ find_program(TOF_CLANG NAMES clang-14 clang)
 if(Python3_FOUND AND TOF_CLANG)
   add_test(NAME gpu_compile_check
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/gpu_compile_check.py
-                   --toftracer $<TARGET_FILE:toftracer> --source-dir ${CMAKE_SOURCE_DIR} --clang ${TOF_CLANG})
-  set_tests_properties(gpu_compile_check PROPERTIES SKIP_RETURN_CODE 77 LABELS "gpu_compile")
+                   --toftracer $<TARGET_FILE:toftracer> --source-dir ${CMAKE_SOURCE_DIR} --clang ${TOF_CLANG}
+                   --build-log ${CMAKE_BINARY_DIR}/kernel-builds.log)
+  # After the other tests (when they run too), so their kernel builds are in the log.
+  set_tests_properties(gpu_compile_check PROPERTIES SKIP_RETURN_CODE 77 LABELS "gpu_compile" DEPENDS "${TOF_ALL_TESTS}")
 endif()

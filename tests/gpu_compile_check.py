@@ -6,6 +6,9 @@ private memory.
 
     gpu_compile_check.py --toftracer BUILD/toftracer --source-dir REPO [--clang clang]
 
+With --build-log (a TOF_KERNEL_LOG file, which ctest has every test append to), each feature
+set the test suite's own scenes built is compiled too, with the GPU layout.
+
 The program and its -D options come from the host itself (`toftracer --kernel-source`,
 host/render/kernel_program.cpp), so this script knows nothing of the feature set. For each
 distinct (program, options) of the scenes, with the GPU layout (band-major):
@@ -34,7 +37,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import Dict, List, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 TARGETS = {
     "nvptx": ["-target", "nvptx64-nvidia-nvcl"],
@@ -132,6 +135,8 @@ def main() -> int:
     ap.add_argument("--source-dir", required=True)
     ap.add_argument("--clang", default="clang")
     ap.add_argument("--keep", help="keep the generated sources and assembly in this folder")
+    ap.add_argument("--build-log", help="a TOF_KERNEL_LOG file: the programs the test suite built, also compiled "
+                                        "(each feature set once, whatever its band count)")
     args = ap.parse_args()
     src_dir = Path(args.source_dir).resolve()
     toftracer = str(Path(args.toftracer).resolve())
@@ -169,6 +174,29 @@ def main() -> int:
             combos[key] = (out, rel)
     print(f"{len(scenes)} scene files, {len(combos)} distinct programs; not scenes (fragments, error cases): "
           f"{len(skipped)}")
+    # The test suite's own scenes (mostly written by the C++ tests), as the host built them on
+    # the CPU: the same features with the GPU layout, each feature set once.
+    def features(opts: Sequence[str]) -> Tuple[str, ...]:
+        drop = ("-cl-std=", "-DTOF_NBANDS=", "-DTOF_HAS_FP64", "-DTOF_NO_FP64", "-DTOF_BAND_MAJOR")
+        return tuple(sorted(o for o in opts if not o.startswith(drop)))
+    seen = {(prog, features(opts)) for prog, opts in combos}
+    source_of = {prog: src for (prog, _), (src, _) in combos.items()}
+    if args.build_log and Path(args.build_log).is_file():
+        added = 0
+        for line in Path(args.build_log).read_text().splitlines():
+            parts = line.split()
+            if len(parts) < 2 or parts[0] not in source_of:
+                continue  # kernels/tests/ probes, or a program no scene builds
+            prog, opts = parts[0], parts[1:]
+            key = (prog, features(opts))
+            if key in seen:
+                continue
+            seen.add(key)
+            nb = [o for o in opts if o.startswith("-DTOF_NBANDS=")]
+            gpu_opts = ["-cl-std=CL1.2", *nb, *key[1], "-DTOF_BAND_MAJOR"]
+            combos[(prog, tuple(gpu_opts))] = (source_of[prog], "the test suite")
+            added += 1
+        print(f"{added} more feature sets from the test suite's builds ({args.build_log})")
     for s in skipped:
         print(f"  skipped {s}")
     n = 0

@@ -17,6 +17,7 @@
 #include <regex>
 #include <sstream>
 
+#include <fcntl.h>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -349,6 +350,22 @@ bool read_file(const fs::path& p, std::string& out) {
   out = ss.str();
   return true;
 }
+
+// TOF_KERNEL_LOG=FILE appends "<main file> <options>" for every program built:
+// ctest sets it for the whole suite, so tests/gpu_compile_check.py also
+// compiles for GPUs the feature sets the tests' own scenes use. One write per
+// line with O_APPEND, so concurrent test processes do not interleave.
+void log_build(const std::string& main_file, const std::string& opts) {
+  const char* path = std::getenv("TOF_KERNEL_LOG");
+  if (!path || !*path) return;
+  std::string line = main_file + " " + opts + "\n";
+  int fd = ::open(path, O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return;
+  ssize_t n = ::write(fd, line.data(), line.size());
+  (void)n;
+  ::close(fd);
+}
+
 }  // namespace
 
 Program Context::build(const std::string& main_file, const std::vector<std::string>& options,
@@ -356,6 +373,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   auto t0 = std::chrono::steady_clock::now();
   const std::string source = program_source(main_file);
   const std::string opts = build_options(device_, options);
+  log_build(main_file, opts);
 
   std::string key_text = source + "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" +
                          device_.device_name + "|" + device_.version + "|" + device_.driver;

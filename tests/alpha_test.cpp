@@ -128,10 +128,6 @@ void check_pixels(const Rendered& r, const std::function<double(double, double)>
   CHECK(sliver_pixels <= 3);  // expected ~0.1 (64 edge pixels x 16 samples x ~1e-4)
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-}
 
 }  // namespace
 
@@ -150,10 +146,16 @@ TEST_CASE("constant alpha 0: the mesh is invisible and casts no shadow; alpha 1 
   TempDir dir("alpha_zero");
   auto zero = render(dir, "zero", header(2, 0) + quad(-1, "\"float alpha\" [0]"));
   check_pixels(zero, [](double, double) { return 0.25; }, "alpha 0");
-  // Exactly the image without the quad: same hits, same random numbers.
+  // Exactly the image without the quad: same hits, same random numbers. The
+  // pixels are compared, not the bytes: the header names the scene file.
   auto none = render(dir, "none", header(2, 0));
   REQUIRE(none.code == 0);
-  CHECK(slurp(zero.path) == slurp(none.path));
+  auto pixels = [](const std::string& path) {
+    std::vector<std::pair<std::string, std::vector<float>>> all;
+    for (const auto& c : tof::read_exr(path).channels) all.emplace_back(c.name, c.data);
+    return all;
+  };
+  CHECK(pixels(zero.path) == pixels(none.path));
   // plymesh takes alpha too (pbrt-v3 CreatePLYMesh).
   dir.write("q.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
                      "element face 1\nproperty list uchar int vertex_indices\nend_header\n"

@@ -70,8 +70,12 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("output      %s film -> %s\n", film_kind_name(fs.film.kind), fs.film.filename.c_str());
   std::printf("pixels      %zu sampled of %dx%d, %d samples each\n", fs.sampler.pixels.size(),
               fs.film.xres, fs.film.yres, fs.sampler.spp);
-  std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
-              fs.integrator.lambda_max_nm, fs.features.nbands);
+  std::printf("band        %g-%g nm in %d band%s", fs.integrator.lambda_min_nm, fs.integrator.lambda_max_nm,
+              fs.features.nbands, fs.features.nbands == 1 ? "" : "s");
+  if (fs.bands.requested != fs.bands.nbands)
+    std::printf(" (%d requested; %s)\n", fs.bands.requested, fs.bands.why.c_str());
+  else
+    std::printf("%s%s%s\n", fs.bands.why.empty() ? "" : " (", fs.bands.why.c_str(), fs.bands.why.empty() ? "" : ")");
   const int nv = fs.integrator.max_depth;
   if (fs.integrator.bidirectional)
     std::printf("light       bidirectional: paths of up to %d surface vertices besides the light\n", nv);
@@ -115,12 +119,41 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("bvh         %zu nodes over %zu primitives\n", fs.nodes.size(), fs.prims.size());
 }
 
+// --profile: where the process's time went (stdout).
+void print_profile(const tof::RenderStats& st) {
+  const double wall = st.wall_seconds > 0 ? st.wall_seconds : 1.0;
+  auto row = [&](const char* name, double sec, const std::string& note) {
+    std::printf("%-22s %9.4f s %6.1f %%  %s\n", name, sec, 100.0 * sec / wall, note.c_str());
+  };
+  // The wavefront's stage names, in the terms.
+  auto label = [](const std::string& s) -> std::string {
+    if (s == "intersect_closest") return "intersect";
+    if (s == "intersect_shadow") return "shadow";
+    return s;
+  };
+  std::printf("profile (OpenCL profiling events; %% of the process's wall time)\n");
+  std::printf("%-22s %11s %8s  %s\n", "stage", "time", "share", "");
+  row("start-up", st.startup_seconds, "process start to the first kernel launch");
+  double kernels = 0.0;
+  for (const auto& s : st.stages) {
+    kernels += s.seconds;
+    row(label(s.stage).c_str(), s.seconds, fmt::format("{} launches", s.launches));
+  }
+  row("kernels (sum)", kernels, "");
+  row("host output", st.output_writer_seconds, "formatting and writing, on the writer thread (overlaps rendering)");
+  row("output wait", st.output_blocking_seconds, "the render loop waiting for the output");
+  double outside = wall - kernels;
+  row("outside kernels", outside, "wall time minus the kernels' time: start-up, host work, waits");
+  row("wall", st.wall_seconds, "process start to the end of the render");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  tof::seconds_since_process_start();  // the fallback clock starts here
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
   std::string scene_path, device, outfile, kernel_dir;
-  bool check = false, list = false, quiet = false, strict = false, version = false;
+  bool check = false, list = false, quiet = false, strict = false, version = false, profile = false;
   int spp = 0, nbands = 16;
   std::uint32_t seed = 0;
   std::size_t local_size = 0, capacity = 0;
@@ -155,6 +188,9 @@ int main(int argc, char** argv) {
   app.add_flag("--trace-past-range", past_range,
                "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
   app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+  bool keep_bands = false;
+  app.add_flag("--keep-bands", keep_bands,
+               "trace all --nbands bands even where fewer give the same result (testing)");
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
@@ -164,6 +200,8 @@ int main(int argc, char** argv) {
                  "nothing (portability checks)");
   app.add_option("--kernel-target", kernel_target, "--kernel-source: the options for a gpu (default) or a cpu device")
       ->check(CLI::IsMember({"gpu", "cpu"}));
+  app.add_flag("--profile", profile,
+               "print a table of the time per stage (OpenCL profiling events), host output and start-up");
   app.add_flag("--version", version, "print the version");
   app.footer(
       "Kernel binaries are cached in $TOF_CACHE_DIR, else $XDG_CACHE_HOME/toftracer, else "
@@ -220,6 +258,7 @@ int main(int argc, char** argv) {
     fo.spp_override = spp;
     fo.outfile_override = outfile;
     fo.nbands = nbands;
+    fo.keep_bands = keep_bands;
     tof::FlatScene fs = tof::flatten_scene(sd, fo);
     for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
     for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
@@ -251,7 +290,9 @@ int main(int argc, char** argv) {
     ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
+    ro.profile = profile;
     tof::RenderStats st = tof::render_scene(fs, ro);
+    if (profile) print_profile(st);
     if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside))
       std::fprintf(stderr,
                    "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",

@@ -19,7 +19,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <iterator>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -558,4 +560,121 @@ TEST_CASE("tofbipath renders (tests/bdpt_test.cpp checks it); subrange pixels mu
   CHECK(has_located_error(rx.out, "x.pbrt"));
   CHECK(has(rx.out, "(4, 0) is outside the 4x4 image"));
   CHECK(!fs::exists(dir.file("o.txt")));
+}
+
+// --- 3. fewer bands where they are exact (issue 8) ----------------------------
+
+namespace {
+// The "band" line of --check.
+std::string band_line(const std::string& scene_path) {
+  auto r = run_tof("--check " + scene_path);
+  REQUIRE(r.code == 0);
+  auto at = r.out.find("band ");
+  REQUIRE(at != std::string::npos);
+  return r.out.substr(at, r.out.find('\n', at) - at);
+}
+}  // namespace
+
+TEST_CASE("bands: flat reflectances trace one band, which agrees with 16 bands to 1e-6 in every bin") {
+  TempDir dir("bands1");
+  std::string sc = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                             "Sampler \"random\" \"integer pixelsamples\" [16]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 12));
+  std::string line = band_line(sc);
+  INFO(line);
+  CHECK(line.find("in 1 band (16 requested; every non-emitter spectrum is constant") != std::string::npos);
+  auto a = run_tof("--quiet --seed 3 --outfile " + dir.file("one.txt") + " " + sc);
+  auto b = run_tof("--quiet --seed 3 --keep-bands --outfile " + dir.file("all.txt") + " " + sc);
+  INFO(a.out, b.out);
+  REQUIRE(a.code == 0);
+  REQUIRE(b.code == 0);
+  auto ha = read_histogram(dir.file("one.txt")), hb = read_histogram(dir.file("all.txt"));
+  REQUIRE(ha.size() == 144);
+  REQUIRE(hb.size() == ha.size());
+  // The same paths (the random numbers do not depend on the band count):
+  // only float rounding of the band sums differs.
+  double worst = 0.0;
+  std::size_t nonzero = 0;
+  for (std::size_t p = 0; p < ha.size(); ++p) {
+    REQUIRE(ha[p].pairs.size() == hb[p].pairs.size());
+    for (std::size_t k = 0; k < ha[p].pairs.size(); ++k) {
+      CHECK(ha[p].pairs[k].first == hb[p].pairs[k].first);
+      double x = ha[p].pairs[k].second, y = hb[p].pairs[k].second;
+      if (y == 0.0) {
+        CHECK(x == 0.0);
+        continue;
+      }
+      ++nonzero;
+      worst = std::max(worst, std::fabs(x - y) / std::fabs(y));
+    }
+  }
+  MESSAGE("worst relative difference, 1 band against 16: " << worst << " over " << nonzero << " bins");
+  CHECK(nonzero > 1000);
+  CHECK(worst < 1e-6);
+}
+
+TEST_CASE("bands: spectra constant over halves of the range trace 2 bands; a coloured or textured material keeps 16") {
+  TempDir dir("bands2");
+  auto scene_with = [&](const std::string& name, const std::string& material) {
+    std::string s = corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                                 "Sampler \"random\" \"integer pixelsamples\" [4]",
+                                 "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", 8);
+    auto at = s.find("Material \"matte\"");
+    s = s.substr(0, at) + material + "\n" + s.substr(s.find('\n', at) + 1);
+    return dir.write(name, s);
+  };
+  // A step at 700 nm, the edge between bands 8 and 9 of 16 over [400, 1000].
+  std::string halves = scene_with("h.pbrt", "Material \"matte\" \"spectrum Kd\" [400 0.3 700 0.3 700 0.9 1000 0.9]");
+  std::string line = band_line(halves);
+  INFO(line);
+  bool two = line.find("in 2 bands (16 requested; every non-emitter spectrum is constant over each of 2") !=
+             std::string::npos;
+  CHECK(two);
+  if (two) {
+    auto a = run_tof("--quiet --seed 4 --outfile " + dir.file("a.txt") + " " + halves);
+    auto b = run_tof("--quiet --seed 4 --keep-bands --outfile " + dir.file("b.txt") + " " + halves);
+    REQUIRE(a.code == 0);
+    REQUIRE(b.code == 0);
+    auto ha = read_histogram(dir.file("a.txt")), hb = read_histogram(dir.file("b.txt"));
+    REQUIRE(ha.size() == hb.size());
+    double worst = 0.0;
+    for (std::size_t p = 0; p < ha.size(); ++p) {
+      REQUIRE(ha[p].pairs.size() == hb[p].pairs.size());
+      for (std::size_t k = 0; k < ha[p].pairs.size(); ++k)
+        if (hb[p].pairs[k].second != 0.0)
+          worst = std::max(worst, std::fabs(ha[p].pairs[k].second - hb[p].pairs[k].second) / hb[p].pairs[k].second);
+    }
+    MESSAGE("worst relative difference, 2 bands against 16: " << worst);
+    CHECK(worst < 1e-6);
+  }
+  std::string rgb = scene_with("r.pbrt", "Material \"matte\" \"rgb Kd\" [0.8 0.2 0.1]");
+  std::string l2 = band_line(rgb);
+  INFO(l2);
+  CHECK(l2.find("in 16 bands") != std::string::npos);
+  CHECK(l2.find("material \"matte\"") != std::string::npos);
+  std::string tex = scene_with("t.pbrt", "Texture \"c\" \"spectrum\" \"checkerboard\"\nMaterial \"matte\" \"texture Kd\" \"c\"");
+  CHECK(band_line(tex).find("in 16 bands (textures") != std::string::npos);
+}
+
+// --- 4. samplers: padded Sobol' over every dimension ---------------------------
+
+TEST_CASE("samplers: sobol is bit-reproducible per seed whatever the batch split, and other seeds differ") {
+  TempDir dir("sobol");
+  std::string sc = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                             "Sampler \"sobol\" \"integer pixelsamples\" [32]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [4]", 8));
+  auto run = [&](const std::string& extra, const std::string& out) {
+    auto r = run_tof("--quiet " + extra + " --outfile " + dir.file(out) + " " + sc);
+    INFO(r.out);
+    REQUIRE(r.code == 0);
+    std::ifstream f(dir.file(out));
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  std::string a = run("--seed 9", "a.txt"), b = run("--seed 9 --batch-paths 100", "b.txt"),
+              c = run("--seed 10", "c.txt");
+  CHECK(a.size() > 1000);
+  CHECK(a == b);
+  CHECK(a != c);
 }

@@ -13,8 +13,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <string_view>
 #include <mutex>
-#include <regex>
 #include <sstream>
 
 #include <unistd.h>
@@ -116,22 +116,54 @@ uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
 // branch the compiler drops. Include guards (every common/ and shared/ file
 // has one) make the repeats empty; `chain` (the files being expanded) only
 // stops a file from including itself.
+// `#include "x"` or `#include <x>` (spaces allowed around '#'): *target = x.
+// (A hand-written match: std::regex over the megabyte of expanded kernel
+// source took 110-190 ms of every start-up.)
+bool include_target(std::string_view line, std::string* target) {
+  std::size_t i = 0;
+  auto skip = [&] {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+  };
+  skip();
+  if (i >= line.size() || line[i] != '#') return false;
+  ++i;
+  skip();
+  if (line.compare(i, 7, "include") != 0) return false;
+  i += 7;
+  skip();
+  if (i >= line.size() || (line[i] != '"' && line[i] != '<')) return false;
+  const char close = line[i] == '"' ? '"' : '>';
+  const std::size_t end = line.find(close, i + 1);
+  if (end == std::string_view::npos || end == i + 1) return false;
+  *target = std::string(line.substr(i + 1, end - i - 1));
+  return true;
+}
+
+bool source_exists(const std::string& name) {
+  if (!g_kernel_dir.empty() && name.rfind("Random123/", 0) != 0 && fs::exists(fs::path(g_kernel_dir) / name))
+    return true;
+  for (const auto& e : tof::embedded_sources())
+    if (name == e.path) return true;
+  return false;
+}
+
 void expand(const std::string& name, std::string& out, std::vector<std::string>& chain,
             int depth) {
   if (depth > 32) throw std::runtime_error("kernel #include nesting too deep at " + name);
   if (std::find(chain.begin(), chain.end(), name) != chain.end()) return;
   chain.push_back(name);
   std::string text = load_source(name);
-  std::istringstream in(text);
-  std::string line;
   int lineno = 0;
   out += fmt::format("#line 1 \"{}\"\n", name);
-  static const std::regex inc_re(R"(^\s*#\s*include\s*[<"]([^">]+)[">])");
-  while (std::getline(in, line)) {
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t eol = text.find('\n', pos);
+    if (eol == std::string::npos) eol = text.size();
+    std::string_view line(text.data() + pos, eol - pos);
+    pos = eol + 1;
     ++lineno;
-    std::smatch m;
-    if (std::regex_search(line, m, inc_re)) {
-      std::string target = m[1].str();
+    std::string target;
+    if (include_target(line, &target)) {
       bool found = false;
       // Relative to the including file first (Random123's own includes), then
       // relative to kernels/.
@@ -140,12 +172,10 @@ void expand(const std::string& name, std::string& out, std::vector<std::string>&
       if (slash != std::string::npos) candidates.push_back(name.substr(0, slash + 1) + target);
       candidates.push_back(target);
       for (const auto& cand : candidates) {
-        try {
-          load_source(cand);
+        if (source_exists(cand)) {
           target = cand;
           found = true;
           break;
-        } catch (const std::exception&) {
         }
       }
       if (found) {
@@ -312,17 +342,18 @@ Buffer::~Buffer() {
 }
 
 // ---------------------------------------------------------------- Context
-Context::Context(const DeviceInfo& device) : device_(device) {
+Context::Context(const DeviceInfo& device, bool profiling) : device_(device), profiling_(profiling) {
   cl_int err = CL_SUCCESS;
   cl_context_properties props[] = {CL_CONTEXT_PLATFORM,
                                    reinterpret_cast<cl_context_properties>(device.platform), 0};
   context_ = clCreateContext(props, 1, &device_.device, nullptr, nullptr, &err);
   CL_CHECK(err);
-  queue_ = clCreateCommandQueue(context_, device_.device, 0, &err);
+  queue_ = clCreateCommandQueue(context_, device_.device, profiling ? CL_QUEUE_PROFILING_ENABLE : 0, &err);
   CL_CHECK(err);
 }
 
 Context::~Context() {
+  for (auto& e : pending_) clReleaseEvent(e.second);
   if (queue_) clReleaseCommandQueue(queue_);
   if (context_) clReleaseContext(context_);
 }
@@ -375,7 +406,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
         clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) ==
             CL_SUCCESS) {
       prog.from_cache_ = true;
-    } else {
+        } else {
       if (prog.program_) clReleaseProgram(prog.program_);
       prog.program_ = nullptr;
       std::error_code ec;
@@ -467,11 +498,31 @@ void Context::launch(cl_kernel k, std::size_t global, std::size_t local, const c
   size_t g = global;
   if (local > 0) g = (global + local - 1) / local * local;
   size_t l = local;
+  if (!launched_) {
+    launched_ = true;
+    first_launch_ = std::chrono::steady_clock::now();
+  }
+  cl_event ev = nullptr;
   CL_CHECK_STAGE(clEnqueueNDRangeKernel(queue_, k, 1, nullptr, &g, local > 0 ? &l : nullptr, 0,
-                                        nullptr, nullptr),
+                                        nullptr, profiling_ ? &ev : nullptr),
                  stage);
+  if (ev) pending_.emplace_back(stage, ev);
 }
 
-void Context::finish() { CL_CHECK(clFinish(queue_)); }
+void Context::finish() {
+  CL_CHECK(clFinish(queue_));
+  // Profiling: fold the finished launches into the per-stage totals.
+  for (auto& [stage, ev] : pending_) {
+    cl_ulong t0 = 0, t1 = 0;
+    cl_int e0 = clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_START, sizeof(t0), &t0, nullptr);
+    cl_int e1 = clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_END, sizeof(t1), &t1, nullptr);
+    clReleaseEvent(ev);
+    auto it = std::find_if(profile_.begin(), profile_.end(), [&](const StageTime& s) { return s.stage == stage; });
+    if (it == profile_.end()) it = profile_.insert(profile_.end(), StageTime{stage, 0.0, 0});
+    it->launches += 1;
+    if (e0 == CL_SUCCESS && e1 == CL_SUCCESS && t1 >= t0) it->seconds += double(t1 - t0) * 1e-9;
+  }
+  pending_.clear();
+}
 
 }  // namespace tof::cl

@@ -6,6 +6,7 @@
 #define CL_TARGET_OPENCL_VERSION 120
 #include <CL/cl.h>
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -98,9 +99,18 @@ class Buffer {
   std::size_t bytes_ = 0;
 };
 
+// Device time of one stage, summed over its launches (--profile).
+struct StageTime {
+  std::string stage;
+  double seconds = 0.0;
+  int launches = 0;
+};
+
 class Context {
  public:
-  explicit Context(const DeviceInfo& device);
+  // profiling: the queue records OpenCL profiling events for every launch,
+  // summed per stage name at each finish() (profile()).
+  explicit Context(const DeviceInfo& device, bool profiling = false);
   ~Context();
   Context(const Context&) = delete;
   Context& operator=(const Context&) = delete;
@@ -143,10 +153,20 @@ class Context {
   void launch(cl_kernel k, std::size_t global, std::size_t local = 0, const char* stage = "");
   void finish();
 
+  // Per-stage device time of the launches finished so far (profiling only).
+  const std::vector<StageTime>& profile() const { return profile_; }
+  // When the first kernel was enqueued; false before any launch.
+  bool launched() const { return launched_; }
+  std::chrono::steady_clock::time_point first_launch() const { return first_launch_; }
+
  private:
   DeviceInfo device_;
   cl_context context_ = nullptr;
   cl_command_queue queue_ = nullptr;
+  bool profiling_ = false, launched_ = false;
+  std::chrono::steady_clock::time_point first_launch_;
+  std::vector<std::pair<std::string, cl_event>> pending_;
+  std::vector<StageTime> profile_;
 };
 
 // Sets kernel arguments in order: Buffers, and trivially copyable values.

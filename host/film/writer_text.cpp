@@ -1,10 +1,11 @@
 // The original tool's text formats (README "Films"), numbers as %.9g so
-// nothing is lost (the original's %f rounded small bins to zero).
+// nothing is lost (the original's %f rounded small bins to zero), formatted
+// by film/text_format.h into one buffer written in 8 MiB blocks.
 #include "film/atomic_file.h"
 #include "film/film_writer.h"
+#include "film/text_format.h"
 
-#include <fmt/format.h>
-
+#include <algorithm>
 #include <stdexcept>
 
 namespace tof {
@@ -13,54 +14,80 @@ namespace {
 class TextWriter final : public FilmWriter {
  public:
   TextWriter(const std::string& path, const FilmLayout& layout, TextStyle style, double binsize, double minimum_l)
-      : out_(path), layout_(layout), style_(style), binsize_(binsize), minimum_l_(minimum_l) {}
+      : out_(path), layout_(layout), style_(style), minimum_l_(minimum_l) {
+    // Histogram bin labels " d ": the same for every pixel, formatted once.
+    if (style_ == TextStyle::Histogram) {
+      labels_.resize(layout_.per_pixel());
+      for (std::size_t b = 0; b < labels_.size(); ++b) labels_[b] = ' ' + format_g9(double(b) * binsize) + ' ';
+    }
+  }
 
   void pixel(std::size_t id, const double* v) override {
     const std::size_t per = layout_.per_pixel();
     const std::size_t x = id % std::size_t(layout_.xres), y = id / std::size_t(layout_.xres);
-    line_.clear();
     switch (style_) {
       case TextStyle::Histogram:
-        fmt::format_to(std::back_inserter(line_), "# {} {}", x, y);
+        header(x, y);
         for (std::size_t b = 0; b < per; ++b) {
           if (v[b] < minimum_l_) continue;
-          fmt::format_to(std::back_inserter(line_), " {:.9g} {:.9g}", double(b) * binsize_, v[b]);
+          const std::string& lab = labels_[b];
+          char* q = buf_.reserve(lab.size() + TextBuffer::kMaxNumber);
+          q = std::copy(lab.begin(), lab.end(), q);
+          buf_.commit(TextBuffer::format_g9(q, v[b]));
         }
         break;
       case TextStyle::Signal:
         for (; next_ < id; ++next_) put_zeros();
-        for (std::size_t k = 0; k < per; ++k) fmt::format_to(std::back_inserter(line_), "{}{:.9g}", k ? " " : "", v[k]);
+        for (std::size_t k = 0; k < per; ++k) {
+          if (k) buf_.put(' ');
+          buf_.put_g9(v[k]);
+        }
         ++next_;
         break;
       case TextStyle::GroundTruth:
-        fmt::format_to(std::back_inserter(line_), "# {} {} {:.9g} {:.9g}", x, y, v[0], v[1]);
+        header(x, y);
+        buf_.put(' ');
+        buf_.put_g9(v[0]);
+        buf_.put(' ');
+        buf_.put_g9(v[1]);
         break;
     }
-    line_ += '\n';
-    put(line_);
+    buf_.put('\n');
+    if (buf_.size() >= kFlushBytes) flush();
   }
 
   void commit() override {
     if (style_ == TextStyle::Signal)
-      for (; next_ < std::size_t(layout_.xres) * std::size_t(layout_.yres); ++next_) put_zeros();
+      for (; next_ < std::size_t(layout_.xres) * std::size_t(layout_.yres); ++next_) {
+        put_zeros();
+        if (buf_.size() >= kFlushBytes) flush();
+      }
+    flush();
     out_.commit();
   }
 
  private:
-  void put(const std::string& s) {
-    if (std::fputs(s.c_str(), out_.file()) < 0) throw std::runtime_error("cannot write " + out_.path() + ": write failed");
+  static constexpr std::size_t kFlushBytes = std::size_t(8) << 20;
+  void header(std::size_t x, std::size_t y) {
+    buf_.put("# ");
+    buf_.put_int(static_cast<long long>(x));
+    buf_.put(' ');
+    buf_.put_int(static_cast<long long>(y));
+  }
+  void flush() {
+    if (!buf_.flush_to(out_.file())) throw std::runtime_error("cannot write " + out_.path() + ": write failed");
   }
   void put_zeros() {
-    std::string z;
-    for (std::size_t k = 0; k < layout_.per_pixel(); ++k) z += k ? " 0" : "0";
-    put(z + "\n");
+    for (std::size_t k = 0; k < layout_.per_pixel(); ++k) buf_.put(k ? " 0" : "0");
+    buf_.put('\n');
   }
 
   AtomicFile out_;
   FilmLayout layout_;
   TextStyle style_;
-  double binsize_, minimum_l_;
-  std::string line_;
+  double minimum_l_;
+  std::vector<std::string> labels_;
+  TextBuffer buf_;
   std::size_t next_ = 0;
 };
 

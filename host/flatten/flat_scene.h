@@ -138,6 +138,13 @@ struct FeatureSet {
   std::vector<std::string> defines() const;
 };
 
+// How many bands are traced and why (--check): fewer than requested when
+// they give the same result (flatten_scene.cpp, choose_bands).
+struct BandChoice {
+  int nbands = 16, requested = 16;
+  std::string why;
+};
+
 struct SceneStats {
   int shapes = 0, triangles = 0, vertices = 0, quadrics = 0, instances = 0;
   int lights = 0, area_lights = 0, materials = 0, textures = 0;
@@ -174,6 +181,7 @@ struct FlatScene {
   CameraSettings camera;
   FilterSettings filter;
   FeatureSet features;
+  BandChoice bands;
   SceneStats stats;
   std::vector<std::string> warnings;
   std::vector<std::string> material_summaries;  // for --check
@@ -182,7 +190,8 @@ struct FlatScene {
 struct FlattenOptions {
   int spp_override = 0;          // --spp
   std::string outfile_override;  // --outfile
-  int nbands = 16;
+  int nbands = 16;               // requested; fewer are traced where they are exact (BandChoice)
+  bool keep_bands = false;       // --keep-bands: trace all of them
 };
 
 // Turns a parsed scene into flat arrays; throws SceneError at the offending

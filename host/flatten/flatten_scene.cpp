@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace tof {
@@ -56,9 +57,77 @@ tof_uint Context::add_constant(double v) {
 
 }  // namespace flatten_detail
 
-FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts) {
+namespace {
+
+bool close(float a, float b) { return std::fabs(a - b) <= 1e-6f * std::max(std::fabs(a), std::fabs(b)); }
+
+// The fewest bands that give the same ToF result as `requested` bands. A
+// record is the band mean of (emitter x the reflectances, Fresnel terms ...
+// along the path); when every factor but the emitter is constant over each
+// of g equal groups of the requested bands, the mean over a group of the
+// product is the product of the group means, so g bands (the emitter's band
+// means over the groups) give the same records. Emitters may vary freely:
+// each path meets one. Only the non-emitter spectra (materials) are checked,
+// from a scratch flatten of the settings and materials; scenes whose
+// per-band values arise on the device (textures, light maps) and the image
+// film (its colour needs the bands) keep the requested count.
+BandChoice choose_bands(const SceneDescription& scene, const FlattenOptions& opts) {
+  const int nb = opts.nbands;
+  BandChoice keep{nb, nb, ""};
+  if (nb == 1) return {1, 1, "one band requested"};
+  if (opts.keep_bands) return {nb, nb, "--keep-bands"};
+  FlatScene scratch;
+  scratch.features.nbands = nb;
+  try {
+    flatten_detail::Context c{scene, opts, scratch};
+    flatten_detail::flatten_settings(c);
+    if (scratch.film.kind == FilmKind::Image) return {nb, nb, "the image film's colours need every band"};
+    if (!scene.textures.empty()) return {nb, nb, "textures are evaluated per band on the device"};
+    for (const auto& l : scene.lights)
+      if (l.params.has("mapname")) return {nb, nb, "light maps' RGB texels are spectra on the device"};
+    flatten_detail::flatten_materials(c);
+  } catch (const std::exception&) {
+    return keep;  // the real flatten reports it
+  }
+  if (scratch.features.textures) return {nb, nb, "textured or mix materials are evaluated per band"};
+  const std::vector<float>& sp = scratch.spectra;
+  if (sp.size() % std::size_t(nb) != 0) return keep;
+  const std::size_t chunks = sp.size() / std::size_t(nb);
+  for (int g = 1; g < nb; ++g) {
+    if (nb % g != 0) continue;
+    const int w = nb / g;
+    bool ok = true;
+    for (std::size_t k = 0; k < chunks && ok; ++k)
+      for (int b = 0; b < nb && ok; ++b) ok = close(sp[k * nb + b], sp[k * nb + (b / w) * w]);
+    if (ok)
+      return {g, nb,
+              g == 1 ? "every non-emitter spectrum is constant over [lambdamin, lambdamax]: one band is exact"
+                     : fmt::format("every non-emitter spectrum is constant over each of {} equal sub-bands", g)};
+  }
+  // Name the first material whose spectra vary within every grouping.
+  for (std::size_t m = 0; m < scratch.materials.size(); ++m) {
+    const Material& mat = scratch.materials[m];
+    for (tof_uint off : {mat.kd, mat.ks, mat.kr, mat.kt, mat.eta_spec, mat.k_spec, mat.refl_scale, mat.trans_scale}) {
+      if (off == TOF_NO_SPECTRUM || off + tof_uint(nb) > sp.size()) continue;
+      for (int b = 1; b < nb; ++b)
+        if (!close(sp[off + tof_uint(b)], sp[off + tof_uint(b - 1)]))
+          return {nb, nb, m == 0 ? std::string("the default material's spectra vary")
+                                 : fmt::format("material \"{}\" ({}) varies between neighbouring bands",
+                                               scene.materials[m - 1].type, scene.materials[m - 1].loc.str())};
+    }
+  }
+  return {nb, nb, "some non-emitter spectrum varies between neighbouring bands"};
+}
+
+}  // namespace
+
+FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts_in) {
   FlatScene out;
+  const BandChoice bands = choose_bands(scene, opts_in);
+  FlattenOptions opts = opts_in;
+  opts.nbands = bands.nbands;
   out.features.nbands = opts.nbands;
+  out.bands = bands;
   flatten_detail::Context c{scene, opts, out};
   flatten_detail::flatten_settings(c);
   flatten_detail::flatten_camera(c);

@@ -52,7 +52,7 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
 
   cl::DeviceInfo dev = cl::select_device(opts.device);
   stats.device_name = dev.device_name;
-  cl::Context ctx(dev);
+  cl::Context ctx(dev, opts.profile);
   const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
   cl::Program prog = ctx.build(kp.main_file, kp.defines, [&] {
     if (!opts.quiet) std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
@@ -120,7 +120,7 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
   rp.integrator = INTEGRATOR_PATH;
 
   FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
-  std::vector<double> host_acc(acc_len), host_outside;
+  std::vector<double> host_acc, host_outside;  // read at each tile's end, then swapped into FilmOutput
 
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);
   std::uint64_t done = 0;
@@ -163,6 +163,7 @@ RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts) {
   stats.samples = std::uint64_t(npix) * spp;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
+  finish_profile(ctx, fo, stats);
   return stats;
 }
 

@@ -7,13 +7,15 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <stdexcept>
 
 namespace tof {
 namespace {
-// Enough digits that nothing is lost (the original's %f rounded small bins away).
-std::string fmt_g(double v) { return fmt::format("{:.9g}", v); }
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+constexpr std::size_t kFlushBytes = std::size_t(8) << 20;
 }  // namespace
 
 FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats,
@@ -95,8 +97,17 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
     writer_ = make_film_writer(film_.format, film_.filename, layout, meta);
 }
 
-void FilmOutput::put(const std::string& line) {
-  if (std::fputs(line.c_str(), out_->file()) < 0) throw std::runtime_error("write failed: " + film_.filename);
+FilmOutput::~FilmOutput() {
+  if (thread_.joinable()) thread_.join();
+}
+
+void FilmOutput::wait_writer() {
+  if (thread_.joinable()) thread_.join();
+  if (thread_error_) {
+    std::exception_ptr e = thread_error_;
+    thread_error_ = nullptr;
+    std::rethrow_exception(e);
+  }
 }
 
 void FilmOutput::begin_tile(std::size_t tile_pixels) {
@@ -119,65 +130,108 @@ void FilmOutput::add_raw(std::size_t tp, std::size_t sb, std::uint32_t rpp, cons
       }
 }
 
-void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp,
-                          const std::vector<double>& acc, const std::vector<double>& outside) {
+void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
+                          std::vector<double>& outside) {
+  if (film_.kind == FilmKind::Image) {
+    image_all_ = acc;  // one tile: every pixel, indexed by raster id
+    stats_.tiles += 1;
+    return;
+  }
+  // The previous tile must be out first (pixels go out in raster order);
+  // then this one is written while the next tile renders.
+  auto tw = Clock::now();
+  wait_writer();
+  job_.ids.resize(tp);
+  for (std::size_t p = 0; p < tp; ++p) job_.ids[p] = std::size_t(pixels[t0 + p]);
+  job_.acc.swap(acc);
+  job_.outside.swap(outside);
+  job_.raw = std::move(raw_records_);
+  raw_records_.clear();
+  blocking_seconds_ += since(tw);
+  thread_ = std::thread([this] {
+    try {
+      write_tile(job_);
+    } catch (...) {
+      thread_error_ = std::current_exception();
+    }
+  });
+  stats_.tiles += 1;
+}
+
+void FilmOutput::write_tile(const TileJob& job) {
+  auto t0 = Clock::now();
   const double inv_spp = inv_spp_;
+  const std::vector<double>& acc = job.acc;
+  const std::vector<double>& outside = job.outside;
+  const std::size_t tp = job.ids.size();
   if (binned_) {
     for (std::size_t p = 0; p < tp; ++p) {
       for (std::uint32_t b = 0; b < nbins_; ++b) {
         values_[b] = acc[p * nbins_ + b] * inv_spp;
-        stats_.energy_total += values_[b];
+        writer_total_ += values_[b];
       }
-      stats_.energy_outside += outside[p] * inv_spp;
-      stats_.energy_total += outside[p] * inv_spp;
-      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
+      writer_outside_ += outside[p] * inv_spp;
+      writer_total_ += outside[p] * inv_spp;
+      writer_->pixel(job.ids[p], values_.data());
     }
   } else if (raw_) {
     for (std::size_t p = 0; p < tp; ++p) {
-      int id = pixels[t0 + p];
-      std::string line = fmt::format("# {} {}", id % film_.xres, id / film_.xres);
-      for (auto& [d, v] : raw_records_[p]) {
-        stats_.energy_total += v * inv_spp;
+      const std::size_t id = job.ids[p];
+      raw_text_.put("# ");
+      raw_text_.put_int(static_cast<long long>(id % std::size_t(film_.xres)));
+      raw_text_.put(' ');
+      raw_text_.put_int(static_cast<long long>(id / std::size_t(film_.xres)));
+      for (auto& [d, v] : job.raw[p]) {
+        writer_total_ += v * inv_spp;
         if (v * inv_spp < film_.minimum_l) continue;
-        line += fmt::format(" {} {}", fmt_g(d), fmt_g(v * inv_spp));
+        char* q = raw_text_.reserve(2 * TextBuffer::kMaxNumber + 2);
+        *q++ = ' ';
+        q = TextBuffer::format_g9(q, d);
+        *q++ = ' ';
+        raw_text_.commit(TextBuffer::format_g9(q, v * inv_spp));
       }
-      line += '\n';
-      put(line);
+      raw_text_.put('\n');
+      if (raw_text_.size() >= kFlushBytes && !raw_text_.flush_to(out_->file()))
+        throw std::runtime_error("write failed: " + film_.filename);
     }
+    if (!raw_text_.flush_to(out_->file())) throw std::runtime_error("write failed: " + film_.filename);
   } else if (film_.kind == FilmKind::Signal) {
     const std::size_t per = per_pixel_signal_;
     for (std::size_t p = 0; p < tp; ++p) {
       for (std::size_t k = 0; k < per; ++k) values_[k] = acc[p * per + k] * inv_spp;
-      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
+      writer_->pixel(job.ids[p], values_.data());
     }
   } else if (film_.kind == FilmKind::GroundTruth) {
     for (std::size_t p = 0; p < tp; ++p) {
       double hits = acc[p * 3 + 1];
       values_[0] = hits > 0 ? acc[p * 3 + 0] / hits : 0.0;
       values_[1] = hits == 0 ? 0.0 : acc[p * 3 + 2] * inv_spp;
-      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
+      writer_->pixel(job.ids[p], values_.data());
     }
   } else if (film_.kind == FilmKind::CwTof) {
     const std::size_t per = 3 + film_.frequencies_hz.size() * film_.phases_rad.size();
     for (std::size_t p = 0; p < tp; ++p) {
-      const std::size_t id = std::size_t(pixels[t0 + p]);
+      const std::size_t id = job.ids[p];
       cwtof_->pixel(id, &acc[p * per], inv_spp, values_.data());
-      stats_.energy_total += values_[1];
+      writer_total_ += values_[1];
       writer_->pixel(id, values_.data());
     }
   } else if (film_.kind == FilmKind::Gated) {
     const std::size_t ng = film_.gate_start_m.size();
     for (std::size_t p = 0; p < tp; ++p) {
       for (std::size_t g = 0; g < ng; ++g) values_[g] = acc[p * ng + g] * inv_spp;
-      writer_->pixel(std::size_t(pixels[t0 + p]), values_.data());
+      writer_->pixel(job.ids[p], values_.data());
     }
-  } else if (film_.kind == FilmKind::Image) {
-    image_all_ = acc;  // one tile: every pixel, indexed by raster id
   }
-  stats_.tiles += 1;
+  writer_seconds_ += since(t0);
 }
 
 void FilmOutput::finish() {
+  auto tw = Clock::now();
+  wait_writer();
+  stats_.energy_total += writer_total_;
+  stats_.energy_outside += writer_outside_;
+  writer_total_ = writer_outside_ = 0.0;
   if (film_.kind == FilmKind::Image) {
     // The crop window / subrange pixels; the others stay 0.
     const PixelList& sampled = scene_.sampler.pixels;
@@ -196,6 +250,7 @@ void FilmOutput::finish() {
   }
   if (out_) out_->commit();
   if (writer_) writer_->commit();
+  blocking_seconds_ += since(tw);
 }
 
 }  // namespace tof

@@ -4,19 +4,23 @@
 // raw histogram, each batch's records, and streams them to the output — the
 // histogram, signal and groundtruth films tile by tile, the image at the end —
 // through the writer of the output's format (host/film/film_writer.h),
-// keeping the energy statistics.
+// keeping the energy statistics. A tile's pixels go to the writer on a
+// writer thread while the next tile renders (text: film/text_format.h).
 #pragma once
 
 #include "flatten/flat_scene.h"
 #include "film/atomic_file.h"
 #include "film/cwtof.h"
 #include "film/film_writer.h"
+#include "film/text_format.h"
 #include "render/render.h"
 #include "render/render_setup.h"
 
 #include <cstdint>
+#include <exception>
 #include <memory>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -34,14 +38,28 @@ class FilmOutput {
   void add_raw(std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp, const std::vector<float>& len,
                const std::vector<float>& val);
   // A finished tile of pixels[t0 .. t0 + tp): `acc` its accumulators;
-  // `outside` the out-of-range energy per pixel (binned histogram).
-  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, const std::vector<double>& acc,
-                const std::vector<double>& outside);
-  // Writes what waits for the end (signal, image) and commits the file.
+  // `outside` the out-of-range energy per pixel (binned histogram). Both
+  // vectors are taken (swapped with the writer's previous ones): the writer
+  // thread hands the tile to the output while the caller renders the next.
+  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
+                std::vector<double>& outside);
+  // Writes what waits for the end (image) and commits the file.
   void finish();
+  ~FilmOutput();
+
+  // Seconds the writer thread spent formatting and writing (overlapped with
+  // rendering), and seconds the render loop waited for the output.
+  double writer_seconds() const { return writer_seconds_; }
+  double blocking_seconds() const { return blocking_seconds_; }
 
  private:
-  void put(const std::string& line);
+  struct TileJob {
+    std::vector<std::size_t> ids;  // raster ids of the tile's pixels
+    std::vector<double> acc, outside;
+    std::vector<std::vector<std::pair<float, float>>> raw;
+  };
+  void write_tile(const TileJob& job);  // on the writer thread
+  void wait_writer();
 
   const FlatScene& scene_;
   const FilmSettings& film_;
@@ -55,6 +73,12 @@ class FilmOutput {
   std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
   std::vector<std::vector<std::pair<float, float>>> raw_records_;
   std::vector<double> image_all_, values_;
+  TextBuffer raw_text_;
+  TileJob job_;
+  std::thread thread_;
+  std::exception_ptr thread_error_;
+  double writer_total_ = 0.0, writer_outside_ = 0.0;  // energy, folded into stats_ by finish()
+  double writer_seconds_ = 0.0, blocking_seconds_ = 0.0;
 };
 
 }  // namespace tof

@@ -21,12 +21,16 @@
 #include <fmt/format.h>
 
 #include <sys/resource.h>
+#include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 #include <memory>
 #include <stdexcept>
 
@@ -36,6 +40,37 @@ std::size_t peak_rss_bytes() {
   struct rusage ru {};
   getrusage(RUSAGE_SELF, &ru);
   return static_cast<std::size_t>(ru.ru_maxrss) * 1024u;
+}
+
+double seconds_since_process_start() {
+  static const auto first = std::chrono::steady_clock::now();
+  // Field 22 of /proc/self/stat: start time in clock ticks after boot.
+  std::ifstream f("/proc/self/stat");
+  std::string stat((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  auto rp = stat.rfind(')');
+  timespec now {};
+  if (rp != std::string::npos && clock_gettime(CLOCK_BOOTTIME, &now) == 0) {
+    std::istringstream is(stat.substr(rp + 2));
+    std::string field;
+    for (int i = 3; i < 22 && is >> field; ++i) {
+    }
+    unsigned long long ticks = 0;
+    if (is >> ticks) {
+      double up = double(now.tv_sec) + double(now.tv_nsec) * 1e-9;
+      return up - double(ticks) / double(sysconf(_SC_CLK_TCK));
+    }
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - first).count();
+}
+
+void finish_profile(const cl::Context& ctx, const FilmOutput& fo, RenderStats& stats) {
+  auto now = std::chrono::steady_clock::now();
+  stats.wall_seconds = seconds_since_process_start();
+  if (ctx.launched())
+    stats.startup_seconds = stats.wall_seconds - std::chrono::duration<double>(now - ctx.first_launch()).count();
+  for (const auto& s : ctx.profile()) stats.stages.push_back({s.stage, s.seconds, s.launches});
+  stats.output_writer_seconds = fo.writer_seconds();
+  stats.output_blocking_seconds = fo.blocking_seconds();
 }
 
 std::size_t available_memory_bytes() {
@@ -89,14 +124,17 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
 
   cl::DeviceInfo dev = cl::select_device(opts.device);
   stats.device_name = dev.device_name;
-  cl::Context ctx(dev);
+  cl::Context ctx(dev, opts.profile);
   const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
   cl::Program prog = ctx.build(kp.main_file, kp.defines, [&] {
     if (!opts.quiet) std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
   });
   stats.build_seconds = prog.build_seconds();
 
-  const std::uint32_t rpp = 2u * static_cast<std::uint32_t>(scene.integrator.max_depth);
+  // Record slots (kernels/common/records.cl): a light sample per depth, and
+  // an emission record per depth only where emitters can be hit.
+  const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
+  const std::uint32_t rpp = (emission_records ? 2u : 1u) * static_cast<std::uint32_t>(scene.integrator.max_depth);
   std::size_t per_path = 3 * 4;  // queues
   for (const auto& f : kPathFields)
     per_path += f.elem * (f.mult == kONE ? 1 : f.mult == kBANDS ? std::size_t(nb) : rpp);
@@ -140,11 +178,12 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
     }
   }
   // CPU work-groups (render_setup.cpp): a work-item's private memory is
-  // estimated at 1 KiB plus 12 bytes a band (28 with textures), fitted above
+  // estimated at 1 KiB plus 16 bytes a band (32 with textures), fitted above
   // the measured limit (4096 items crash from 224 bands and run at 192, where
-  // the estimate already says 13 MiB).
+  // the estimate already says 13 MiB; shade keeps the throughput in a private
+  // band array since issue 8, hence 16, not 12).
   const std::size_t local1 =
-      cpu_local_size(dev, opts, 1024 + std::size_t(scene.features.textures ? 28 : 12) * std::size_t(nb));
+      cpu_local_size(dev, opts, 1024 + std::size_t(scene.features.textures ? 32 : 16) * std::size_t(nb));
   const std::size_t local[5] = {local1, local1, local1, local1, local1};
 
   // Film accumulators on the device.
@@ -159,7 +198,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
                   : scene.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR
                                                           : INTEGRATOR_DIRECT;
   FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
-  std::vector<double> host_acc(acc_len), host_outside;
+  std::vector<double> host_acc, host_outside;  // read at each tile's end, then swapped into FilmOutput
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);
   std::uint64_t done = 0;
   for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) {
@@ -211,6 +250,7 @@ RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   stats.samples = std::uint64_t(npix) * spp;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
+  finish_profile(ctx, fo, stats);
   return stats;
 }
 

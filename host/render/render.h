@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace tof {
 
@@ -26,6 +27,14 @@ struct RenderOptions {
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice
   bool trace_past_range = false;    // histogram: do not end paths at the range
   int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
+  bool profile = false;             // --profile: OpenCL profiling events per stage
+};
+
+// Device time of one kernel stage over the render (--profile).
+struct StageSeconds {
+  std::string stage;
+  double seconds = 0.0;
+  int launches = 0;
 };
 
 struct RenderStats {
@@ -37,6 +46,12 @@ struct RenderStats {
   double energy_total = 0.0, energy_outside = 0.0;  // histogram: outside = length >= range
   bool outside_is_lower_bound = false;  // paths were ended at the range
   std::string device_name;
+  // --profile: device time per stage (OpenCL events), process start to the
+  // first kernel launch, the writer thread's time (overlapped with rendering)
+  // and the time the render loop waited for the output.
+  std::vector<StageSeconds> stages;
+  double startup_seconds = 0.0, output_writer_seconds = 0.0, output_blocking_seconds = 0.0;
+  double wall_seconds = 0.0;  // process start to the end of the render
 };
 
 // The manual's memory equation for the histogram film: pixels * (range /
@@ -47,6 +62,9 @@ std::size_t histogram_film_bytes(const FlatScene& scene);
 RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts);
 
 std::size_t peak_rss_bytes();
+// Seconds since this process started (the kernel's start time, 10 ms steps),
+// or since the first call when that cannot be read.
+double seconds_since_process_start();
 std::size_t available_memory_bytes();
 
 }  // namespace tof

@@ -73,6 +73,14 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 // --local-size that cannot fit throws.
 std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes);
 
+}  // namespace tof::render_setup
+namespace tof {
+class FilmOutput;
+// The --profile figures of a finished render (render.cpp).
+void finish_profile(const cl::Context& ctx, const FilmOutput& fo, RenderStats& stats);
+}  // namespace tof
+namespace tof::render_setup {
+
 // The progress bar on stderr (off with --quiet): the samples done, elapsed
 // time and ETA. A ticker thread redraws it 5 times a second, moving on
 // between batches at the rate measured so far (never past the next batch's

@@ -278,6 +278,7 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     ls->factor = 1.0f / p_select;
     return true;
   }
+#ifdef TOF_HAS_INFINITE_LIGHT
   if (L->type == LIGHT_INFINITE) {
     float3 w;
     float inv_pdf = 4.0f * TOF_PI;
@@ -319,6 +320,8 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
     ls->factor = inv_pdf / p_select;
     return true;
   }
+#endif
+#ifdef TOF_HAS_AREA_LIGHTS
   // Area light: a uniform point on the primitive.
   float3 lp, ln, lerr;
   float area_scale;
@@ -339,5 +342,8 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   ls->seg_len = dist;
   ls->factor = cos_l * L->area * area_scale / d2 / p_select;
   return true;
+#else
+  return false;
+#endif
 }
 #endif

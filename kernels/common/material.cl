@@ -217,8 +217,8 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
     float e = m->m.exponent;
     float cos_h = pow(u.x, 1.0f / (e + 1.0f));
     float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
-    float phi = 2.0f * TOF_PI * u.y;
-    float3 wh = sin_h * cos(phi) * t + sin_h * sin(phi) * bt + cos_h * nf;
+    float2 cs = cos_sin_2pi(u.y);  // phi = 2 pi u.y
+    float3 wh = sin_h * cs.x * t + sin_h * cs.y * bt + cos_h * nf;
     if (dot(wo, wh) < 0.0f) wh = -wh;
     *wi = 2.0f * dot(wo, wh) * wh - wo;
   }

@@ -62,18 +62,113 @@ inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s,
   return (float2)(u.x, u.y);
 }
 
+// --- Padded, Owen-scrambled Sobol' (pbrt-v4 PaddedSobolSampler) -------------
+// The low-discrepancy samplers (lowdiscrepancy, 02sequence, sobol, halton)
+// draw every bounce dimension from the first two Sobol' dimensions (the
+// (0,2)-sequence) of a per-pixel, per-dimension randomly permuted sample
+// index, Owen-scrambled with a per-dimension seed (Laine-Karras style hash,
+// pbrt-v4's FastOwenScrambler): each 2D pair of numbers is stratified over
+// the pixel's samples, pairs are independent of one another, and the
+// sequence depends only on (seed, pixel, sample, dimension), so renders stay
+// bit-reproducible per seed.
+inline uint ld_mix32(uint h) {
+  h ^= h >> 16;
+  h *= 0x85EBCA6Bu;
+  h ^= h >> 13;
+  h *= 0xC2B2AE35u;
+  h ^= h >> 16;
+  return h;
+}
+inline uint ld_hash(uint seed, uint pixel, uint dim) {
+  return ld_mix32(ld_mix32(seed * 0x9E3779B1u + 0x7F4A7C15u) ^ (pixel * 0x85EBCA77u) ^ ld_mix32(dim + 0x165667B1u));
+}
+// Element i of a pseudo-random permutation of [0, n) (Kensler 2013, as
+// pbrt-v4's PermutationElement).
+inline uint ld_permute(uint i, uint n, uint p) {
+  if (n <= 1u) return 0u;
+  uint w = n - 1u;
+  w |= w >> 1;
+  w |= w >> 2;
+  w |= w >> 4;
+  w |= w >> 8;
+  w |= w >> 16;
+  do {
+    i ^= p;
+    i *= 0xe170893du;
+    i ^= p >> 16;
+    i ^= (i & w) >> 4;
+    i ^= p >> 8;
+    i *= 0x0929eb3fu;
+    i ^= p >> 23;
+    i ^= (i & w) >> 1;
+    i *= 1u | p >> 27;
+    i *= 0x6935fa69u;
+    i ^= (i & w) >> 11;
+    i *= 0x74dcb303u;
+    i ^= (i & w) >> 2;
+    i *= 0x9e501cc3u;
+    i ^= (i & w) >> 2;
+    i *= 0xc860a3dfu;
+    i &= w;
+    i ^= i >> 5;
+  } while (i >= n);
+  return (i + p) % n;
+}
+inline uint ld_owen(uint v, uint seed) {
+  v = reverse_bits32(v);
+  v ^= v * 0x3d20adeau;
+  v += seed;
+  v *= (seed >> 16) | 1u;
+  v ^= v * 0x05526c56u;
+  v ^= v * 0x53a22864u;
+  return reverse_bits32(v);
+}
+// Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel.
+inline float2 ld_sample2(__constant RenderParams* P, uint pixel, uint s, uint dim) {
+  uint h = ld_hash(P->seed, pixel, dim);
+  uint idx = ld_permute(s, P->total_spp, h);
+  uint x = ld_owen(reverse_bits32(idx), ld_mix32(h ^ 0x68E31DA4u));
+  uint y = ld_owen(sobol2_bits(idx), ld_mix32(h ^ 0xB5297A4Du));
+  return (float2)(bits_to_float(x), bits_to_float(y));
+}
+// The four numbers a bounce uses for one purpose (2D dimensions dim and
+// dim + 1): padded Sobol' for the low-discrepancy samplers, else the path's
+// Philox stream (random, stratified: pbrt stratifies only the pixel).
+inline float4 sampler_next4(__constant RenderParams* P, Rng* rng, uint pixel, uint s, uint dim) {
+  if (P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON)
+    return (float4)(ld_sample2(P, pixel, s, dim), ld_sample2(P, pixel, s, dim + 1u));
+  return rng_next4(rng);
+}
+// 2D dimensions: 0 pixel, 1 lens (the camera), then four per depth.
+#define LD_DIM_LIGHT(depth) (2u + 4u * (depth))
+#define LD_DIM_BSDF(depth) (4u + 4u * (depth))
+
+// (cos x, sin x) for |x| <= pi/4 without argument reduction: Cephes'
+// single-precision minimax polynomials (within 1-2 ulp of sin/cos there).
+// PoCL's sin and cos reduce the argument in general, which cost a measurable
+// share of the shade stage (issue 8 profile).
+inline float2 cos_sin_quarter(float x) {
+  float z = x * x;
+  float s = x + x * z * (-1.6666654611e-1f + z * (8.3321608736e-3f + z * -1.9515295891e-4f));
+  float c = 1.0f - 0.5f * z + z * z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f));
+  return (float2)(c, s);
+}
+// (cos, sin) of 2 pi u for u in [0, 1): the quadrant from 4u exactly, the
+// rest by cos_sin_quarter.
+inline float2 cos_sin_2pi(float u) {
+  float q = rint(4.0f * u);
+  float2 cs = cos_sin_quarter((4.0f * u - q) * (TOF_PI / 2.0f));
+  int k = ((int)q) & 3;
+  return k == 0 ? cs : k == 1 ? (float2)(-cs.y, cs.x) : k == 2 ? -cs : (float2)(cs.y, -cs.x);
+}
+
 inline float2 concentric_disk(float2 u) {
   float2 o = 2.0f * u - (float2)(1.0f, 1.0f);
   if (o.x == 0.0f && o.y == 0.0f) return (float2)(0.0f, 0.0f);
-  float r, theta;
-  if (fabs(o.x) > fabs(o.y)) {
-    r = o.x;
-    theta = (TOF_PI / 4.0f) * (o.y / o.x);
-  } else {
-    r = o.y;
-    theta = (TOF_PI / 2.0f) - (TOF_PI / 4.0f) * (o.x / o.y);
-  }
-  return r * (float2)(cos(theta), sin(theta));
+  // theta = pi/4 (o.y / o.x), or pi/2 - pi/4 (o.x / o.y): cos and sin swap.
+  if (fabs(o.x) > fabs(o.y)) return o.x * cos_sin_quarter((TOF_PI / 4.0f) * (o.y / o.x));
+  float2 cs = cos_sin_quarter((TOF_PI / 4.0f) * (o.x / o.y));
+  return o.y * (float2)(cs.y, cs.x);
 }
 
 inline float3 cosine_hemisphere(float2 u) {
@@ -85,8 +180,8 @@ inline float3 cosine_hemisphere(float2 u) {
 inline float3 uniform_sphere(float2 u) {
   float z = 1.0f - 2.0f * u.x;
   float r = sqrt(fmax(0.0f, 1.0f - z * z));
-  float phi = 2.0f * TOF_PI * u.y;
-  return (float3)(r * cos(phi), r * sin(phi), z);
+  float2 cs = cos_sin_2pi(u.y);
+  return (float3)(r * cs.x, r * cs.y, z);
 }
 
 // Orthonormal basis around n (Duff et al. 2017).

@@ -22,11 +22,9 @@ __kernel void generate(STAGE_PARAMS) {
     BAND(throughput, b, i) = 1.0f;
     BAND(radiance, b, i) = 0.0f;
   }
+  // Empty slots have rec_val 0; readers look at rec_len only where it is not.
   uint base = i * P->records_per_path;
-  for (uint k = 0; k < P->records_per_path; ++k) {
-    rec_len[base + k] = 0.0f;
-    rec_val[base + k] = 0.0f;
-  }
+  for (uint k = 0; k < P->records_per_path; ++k) rec_val[base + k] = 0.0f;
   first_len[i] = -1.0f;
   film_pos[i] = film;
   queue_a[i] = i;

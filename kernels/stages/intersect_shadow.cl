@@ -10,6 +10,7 @@
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
+#include "common/records.cl"
 
 #if !defined(TOF_NO_PACKETS) && !defined(TOF_HAS_ALPHA)
 #define TOF_SHADOW_PACKETS 1
@@ -24,7 +25,7 @@
       BAND(radiance, b_, (i)) += c_;                            \
       sum_ += c_;                                               \
     }                                                           \
-    uint slot_ = (i) * P->records_per_path + 2u * depth + 1u;   \
+    uint slot_ = (i) * P->records_per_path + REC_SLOT_LIGHT(depth); \
     rec_len[slot_] = (len);                                     \
     rec_val[slot_] = sum_ * (1.0f / TOF_NBANDS);                \
   } while (0)

@@ -9,8 +9,10 @@
 #include "common/light.cl"
 #include "common/material.cl"
 #include "common/ray_offset.cl"
+#include "common/records.cl"
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
 
+#ifdef TOF_EMISSION_RECORDS
 inline void add_emission(__constant RenderParams* P, __global float* throughput,
                          __global float* radiance, __global float* rec_len,
                          __global float* rec_val, __global const float* spectra, uint spec_off,
@@ -21,10 +23,11 @@ inline void add_emission(__constant RenderParams* P, __global float* throughput,
     BAND(radiance, b, i) += c;
     sum += c;
   }
-  uint slot = i * P->records_per_path + 2u * depth;
+  uint slot = i * P->records_per_path + REC_SLOT_EMISSION(depth);
   rec_len[slot] = length_m;
   rec_val[slot] = sum * (1.0f / TOF_NBANDS);
 }
+#endif
 
 #ifdef TOF_HAS_ENVMAP
 // add_emission for an environment-map texel (spectrum times the texel's).
@@ -39,7 +42,7 @@ inline void add_emission_map(__constant RenderParams* P, __global float* through
     BAND(radiance, b, i) += c;
     sum += c;
   }
-  uint slot = i * P->records_per_path + 2u * depth;
+  uint slot = i * P->records_per_path + REC_SLOT_EMISSION(depth);
   rec_len[slot] = length_m;
   rec_val[slot] = sum * (1.0f / TOF_NBANDS);
 }
@@ -62,6 +65,7 @@ __kernel void shade(STAGE_PARAMS) {
   bool specular = d4.w > 0.5f;
 
   if (h.x < 0.0f) {  // escaped: only an infinite light is left to see
+#ifdef TOF_HAS_INFINITE_LIGHT
     if (P->infinite_light != TOF_NO_SPECTRUM && specular) {
 #ifdef TOF_HAS_ENVMAP
       __global const Light* IL = &lights[P->infinite_light];
@@ -75,15 +79,20 @@ __kernel void shade(STAGE_PARAMS) {
       add_emission(P, throughput, radiance, rec_len, rec_val, spectra,
                    lights[P->infinite_light].spectrum, 1.0f, i, depth, path_len);
     }
+#endif
     return;
   }
   SCENE_GEOM_INIT(g);
   Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
   path_len += h.x;
   if (path_len >= P->path_cut_m) return;
+  // The path's throughput: read once, written back once where the path goes on.
+  float tp[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
   SurfaceInfo sf = surfaces[it.surface];
   float3 wo = -d;
 
+#ifdef TOF_HAS_AREA_LIGHTS
   if (sf.area_light >= 0 && specular) {
     __global const Light* L = &lights[sf.area_light];
     float c = dot(it.ng, wo);
@@ -91,9 +100,10 @@ __kernel void shade(STAGE_PARAMS) {
       add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 1.0f, i, depth,
                    path_len);
   }
+#endif
 
-  ulong global_sample = (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset +
-                        i % P->spp_batch;
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  ulong global_sample = (ulong)pixel_id * P->total_spp + sample_id;
   Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
   // Mix materials pick one of theirs, textured parameters are evaluated at
   // the hit and bump maps tilt it.ns (common/texture.cl).
@@ -103,7 +113,7 @@ __kernel void shade(STAGE_PARAMS) {
   material_at(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, sf.material, h, &it, &rng, &sm,
               &mixed, mw);
   if (mixed)
-    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) *= mw[b];
+    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= mw[b];
   const ShadeMaterial* m = &sm;
 
   // uber's opacity: with probability 1 - opacity the surface is not there.
@@ -111,6 +121,7 @@ __kernel void shade(STAGE_PARAMS) {
     float4 uo = rng_next4(&rng);
     if (uo.x >= m->m.opacity) {
       if (depth + 1u >= P->max_depth) return;
+      for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
       ray_d[i] = (float4)(d, d4.w);
@@ -125,7 +136,7 @@ __kernel void shade(STAGE_PARAMS) {
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
                        (P->integrator == INTEGRATOR_DIRECT_SPECULAR && specular);
 
-  float4 ul = rng_next4(&rng);
+  float4 ul = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth));
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
     if (light_sample(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces,
@@ -138,7 +149,7 @@ __kernel void shade(STAGE_PARAMS) {
       float w = cos_i * ls.factor;
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
-        float c = BAND(throughput, b, i) * f[b] * spectra[ls.spectrum + b] *
+        float c = tp[b] * f[b] * spectra[ls.spectrum + b] *
                   light_sample_band(&ls, light_data, b) * w;
         BAND(shadow_l, b, i) = c;
         sum += c;
@@ -163,7 +174,7 @@ __kernel void shade(STAGE_PARAMS) {
 
   // Continue the path.
   if (depth + 1u >= P->max_depth) return;
-  float4 ub = rng_next4(&rng);
+  float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi;
   float weight[TOF_NBANDS];
   bool spec = false;
@@ -180,16 +191,17 @@ __kernel void shade(STAGE_PARAMS) {
   if (!bsdf_sample(m, spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return;
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) {
-    float t = BAND(throughput, b, i) * weight[b];
-    BAND(throughput, b, i) = t;
+    float t = tp[b] * weight[b];
+    tp[b] = t;
     tmax = fmax(tmax, t);
   }
   if (!(tmax > 0.0f)) return;
   if (depth + 1u >= P->rr_start_depth) {
     float q = fmin(1.0f, tmax);
     if (ub.w >= q) return;
-    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) /= q;
+    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
   }
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
   float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);
   ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);

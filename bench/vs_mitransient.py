@@ -1,0 +1,381 @@
+#!/usr/bin/env python3
+"""toftracer against mitransient (Mitsuba 3's transient renderer), interleaved in one run.
+
+Renders the same scenes with both, alternating run by run, and reports for each
+renderer, integrator and sample count the time, the relative L2 error of all
+bins of all pixels against that renderer's own high-sample reference, and the
+efficiency 1 / (time * err^2) with its ratio to mitransient's.
+
+Scenes (generated here, the pbrt file and the Mitsuba dict from the same numbers):
+  corner   the shipped corner frame: 100x100, point light, three 6 m walls
+           with reflectance 1, tofpath maxdepth 5, 0.1 m bins to 20 m;
+  cornell  a Cornell box transient: 100x100, a 2 m box with grey walls of flat
+           reflectance (0.75, left 0.6, right 0.4) and two blocks, a one-sided
+           area light under the ceiling, same integrator and bins.
+Spectra are flat, so both renderers compute the same thing (toftracer traces one
+band; Mitsuba's RGB channels are equal); the script checks that the two
+references agree.
+
+toftracer runs as tofpath with the random sampler (the same estimator as
+mitransient's transient_path with its independent sampler), tofpath with the
+sobol sampler (padded Owen-scrambled Sobol' over every dimension) and
+tofbipath; all against toftracer's tofpath reference (the same expectation).
+
+Matching conventions (issue 8): mitransient starts camera rays on the near
+plane, so near_clip = 1e-6; pbrt is left-handed, so the sensor's look_at is
+followed by scale(-1, 1, 1); pbrt's maxdepth 5 is Mitsuba's max_depth 6; box
+pixel filter, box temporal filter. mitransient's time is the render call of a
+warm scene (its JIT kernels compiled by an untimed call at the same spp),
+toftracer's the wall time of the whole process with cached kernels (start-up,
+output file and all). References: toftracer 4096 spp; mitransient 8 passes of
+512 spp with different seeds. Errors are corrected for the reference's own
+noise (err * sqrt(N_ref / (N + N_ref))).
+
+Set-up (--setup, or automatically when the venv is missing): apt-get install
+libllvm19 (Dr.Jit's LLVM backend crashes with Debian's LLVM 14/15: "Cannot
+select fminimum"), a venv at ~/.cache/toftracer-bench/mitransient-venv (or
+--venv) and pip install mitransient there. Nothing of it enters the product
+or CI.
+
+Usage:
+  python3 bench/vs_mitransient.py --binary build/toftracer [--spp 256,1024] [--reps 2]
+      [--scenes corner,cornell] [--integrators tofpath,tofpath/sobol,tofbipath] [--ref-spp 4096]
+  python3 bench/vs_mitransient.py --write-scenes DIR   # the pbrt files, for looking at them
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_VENV = os.path.expanduser("~/.cache/toftracer-bench/mitransient-venv")
+LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1"
+RES = 100
+NBINS = 200
+BINSIZE = 0.1
+
+# ----------------------------------------------------------------- scenes
+
+CORNER_WALLS = [
+    ([6, 0, 0, 6, 6, 0, 0, 6, 0, 0, 0, 0], [0, 1, 2, 0, 2, 3]),
+    ([0, 0, 6, 0, 0, 0, 0, 6, 0, 0, 6, 6], [0, 1, 2, 0, 2, 3]),
+    ([6, 0, 6, 6, 0, 0, 0, 0, 0, 0, 0, 6], [0, 1, 2, 0, 2, 3]),
+]
+
+
+def quad(p0, p1, p2, p3):
+    return (list(p0) + list(p1) + list(p2) + list(p3), [0, 1, 2, 0, 2, 3])
+
+
+def box(lo, hi):
+    """A closed axis-aligned box as one mesh (outward normals)."""
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0), (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
+    faces = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (3, 7, 6, 2), (0, 4, 7, 3), (1, 2, 6, 5)]
+    idx = []
+    for a, b, c, d in faces:
+        idx += [a, b, c, a, c, d]
+    return ([c for p in v for c in p], idx)
+
+
+def cornell_geometry():
+    """(name, points, indices, reflectance) of the Cornell box; the light separately."""
+    L, H = 1.0, 2.0
+    meshes = [
+        ("floor", quad((-L, 0, -L), (-L, 0, L), (L, 0, L), (L, 0, -L)), 0.75),
+        ("ceiling", quad((-L, H, -L), (L, H, -L), (L, H, L), (-L, H, L)), 0.75),
+        ("back", quad((-L, 0, -L), (L, 0, -L), (L, H, -L), (-L, H, -L)), 0.75),
+        ("left", quad((-L, 0, -L), (-L, H, -L), (-L, H, L), (-L, 0, L)), 0.6),
+        ("right", quad((L, 0, -L), (L, 0, L), (L, H, L), (L, H, -L)), 0.4),
+        ("short", box((0.05, 0.0, 0.0), (0.65, 0.6, 0.6)), 0.75),
+        ("tall", box((-0.7, 0.0, -0.6), (-0.1, 1.2, 0.0)), 0.75),
+    ]
+    a, h = 0.25, 1.99
+    light = quad((-a, h, -a), (a, h, -a), (a, h, a), (-a, h, a))  # normal -y (down)
+    return meshes, light
+
+
+CORNER_CAM = dict(origin=(2, 2, 2), target=(0, 0.5, 1), up=(0, 0, 1), fov=60)
+CORNELL_CAM = dict(origin=(0, 1, 3.9), target=(0, 1, 0), up=(0, 1, 0), fov=40)
+CORNER_I = 8.0 / 600.0 * 20.0  # band mean of the corner's I (620-644 nm triangle, area 8) x scale 20
+CORNELL_L = 10.0
+
+
+def pbrt_mesh(pts, idx):
+    return ('Shape "trianglemesh" "point P" [' + " ".join(f"{v:g}" for v in pts) + '] "integer indices" [' +
+            " ".join(str(i) for i in idx) + "]\n")
+
+
+def pbrt_scene(name, config):
+    """config: integrator, or integrator/sampler (tofpath/sobol)."""
+    integrator, _, sampler = config.partition("/")
+    sampler = sampler or "random"
+    cam = CORNER_CAM if name == "corner" else CORNELL_CAM
+    o, t, u = cam["origin"], cam["target"], cam["up"]
+    s = f"LookAt {o[0]} {o[1]} {o[2]} {t[0]} {t[1]} {t[2]} {u[0]} {u[1]} {u[2]}\n"
+    s += f'Camera "perspective" "float fov" [{cam["fov"]}]\n'
+    s += (f'Film "histogram" "string filename" ["out.txt"] "integer xresolution" [{RES}] "integer yresolution" [{RES}]\n'
+          f'  "float minimumL" [0] "float range" [{NBINS * BINSIZE:g}] "float binsize" [{BINSIZE:g}]\n')
+    s += f'SurfaceIntegrator "{integrator}" "float lambdamax" [1000] "float lambdamin" [400] "integer maxdepth" [5]\n'
+    s += f'Sampler "{sampler}" "integer pixelsamples" [16]\nWorldBegin\n'
+    if name == "corner":
+        s += ('LightSource "point" "point from" [2 2 2]\n'
+              '  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]\n'
+              'Material "uber" "spectrum Kd" [400 1 1000 1] "spectrum Ks" [400 0 1000 0] "spectrum Kr" [400 0 1000 0]\n')
+        for pts, idx in CORNER_WALLS:
+            s += pbrt_mesh(pts, idx)
+    else:
+        meshes, light = cornell_geometry()
+        for _, (pts, idx), kd in meshes:
+            s += f'AttributeBegin\nMaterial "matte" "spectrum Kd" [400 {kd} 1000 {kd}]\n' + pbrt_mesh(pts, idx) + "AttributeEnd\n"
+        s += (f'AttributeBegin\nAreaLightSource "diffuse" "spectrum L" [400 {CORNELL_L} 1000 {CORNELL_L}]\n'
+              'Material "matte" "spectrum Kd" [400 0 1000 0]\n' + pbrt_mesh(*light) + "AttributeEnd\n")
+    s += "WorldEnd\n"
+    return s
+
+
+def write_obj(path, pts, idx):
+    with open(path, "w") as f:
+        for k in range(0, len(pts), 3):
+            f.write(f"v {pts[k]:g} {pts[k + 1]:g} {pts[k + 2]:g}\n")
+        for k in range(0, len(idx), 3):
+            f.write(f"f {idx[k] + 1} {idx[k + 1] + 1} {idx[k + 2] + 1}\n")
+
+
+# ----------------------------------------------------------------- the mitransient worker (runs in the venv)
+
+def worker():
+    """Reads JSON requests on stdin: {"scene", "spp", "seed", "out"} -> renders, saves
+    the (RES*RES, NBINS) transient (channel mean) as .npy, answers {"seconds"}."""
+    import numpy as np
+    import mitsuba as mi
+    mi.set_variant("llvm_ad_rgb")
+    import mitransient  # noqa: F401  (registers the plugins)
+    tmp = tempfile.mkdtemp(prefix="vs_mitr_")
+    T = mi.ScalarTransform4f
+
+    def sensor(cam):
+        return {"type": "perspective", "fov": cam["fov"], "fov_axis": "smaller", "near_clip": 1e-6,
+                "to_world": T().look_at(origin=list(cam["origin"]), target=list(cam["target"]), up=list(cam["up"]))
+                @ T().scale([-1, 1, 1]),
+                "film": {"type": "transient_hdr_film", "width": RES, "height": RES, "temporal_bins": NBINS,
+                         "bin_width_opl": BINSIZE, "start_opl": 0.0, "rfilter": {"type": "box"}},
+                "sampler": {"type": "independent", "sample_count": 1}}
+
+    def diffuse(r):
+        return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": r}}}
+
+    scenes = {}
+
+    def load(name):
+        if name in scenes:
+            return scenes[name]
+        d = {"type": "scene", "integrator": {"type": "transient_path", "max_depth": 6, "temporal_filter": "box"}}
+        if name == "corner":
+            d["sensor"] = sensor(CORNER_CAM)
+            d["light"] = {"type": "point", "position": [2.0, 2.0, 2.0], "intensity": {"type": "rgb", "value": CORNER_I}}
+            for k, (pts, idx) in enumerate(CORNER_WALLS):
+                p = os.path.join(tmp, f"corner{k}.obj")
+                write_obj(p, pts, idx)
+                d[f"wall{k}"] = {"type": "obj", "filename": p, "face_normals": True, "bsdf": diffuse(1.0)}
+        else:
+            d["sensor"] = sensor(CORNELL_CAM)
+            meshes, light = cornell_geometry()
+            for mname, (pts, idx), kd in meshes:
+                p = os.path.join(tmp, f"cornell_{mname}.obj")
+                write_obj(p, pts, idx)
+                d[mname] = {"type": "obj", "filename": p, "face_normals": True, "bsdf": diffuse(kd)}
+            p = os.path.join(tmp, "cornell_light.obj")
+            write_obj(p, *light)
+            d["light"] = {"type": "obj", "filename": p, "face_normals": True, "bsdf": diffuse(0.0),
+                          "emitter": {"type": "area", "radiance": {"type": "rgb", "value": CORNELL_L}}}
+        scenes[name] = mi.load_dict(d)
+        return scenes[name]
+
+    for line in sys.stdin:
+        req = json.loads(line)
+        scene = load(req["scene"])
+        integ = scene.integrator()
+        t0 = time.perf_counter()
+        _, transient = integ.render(scene, seed=int(req["seed"]), spp=int(req["spp"]))
+        arr = np.array(transient)  # forces evaluation: (height, width, bins, channels)
+        secs = time.perf_counter() - t0
+        h = arr[..., :3].mean(axis=-1).reshape(RES * RES, NBINS)
+        np.save(req["out"], h)
+        print(json.dumps({"seconds": secs, "shape": list(arr.shape)}), flush=True)
+
+
+class Mitransient:
+    def __init__(self, venv):
+        env = dict(os.environ, DRJIT_LIBLLVM_PATH=LIBLLVM)
+        self.p = subprocess.Popen([os.path.join(venv, "bin", "python"), os.path.abspath(__file__), "--worker"],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+
+    def render(self, scene, spp, seed, out):
+        self.p.stdin.write(json.dumps({"scene": scene, "spp": spp, "seed": seed, "out": out}) + "\n")
+        self.p.stdin.flush()
+        line = self.p.stdout.readline()
+        if not line:
+            sys.exit("the mitransient worker died")
+        return json.loads(line)["seconds"]
+
+    def close(self):
+        self.p.stdin.close()
+        self.p.wait()
+
+
+# ----------------------------------------------------------------- set-up
+
+def setup(venv):
+    if not os.path.exists(LIBLLVM):
+        if os.geteuid() != 0:
+            sys.exit(f"{LIBLLVM} is missing: install Debian's libllvm19 (apt-get install libllvm19) as root")
+        subprocess.run(["apt-get", "update", "-qq"], check=True)
+        subprocess.run(["apt-get", "install", "-y", "-qq", "libllvm19"], check=True)
+    if not os.path.exists(os.path.join(venv, "bin", "python")):
+        os.makedirs(os.path.dirname(venv), exist_ok=True)
+        subprocess.run([sys.executable, "-m", "venv", venv], check=True)
+    r = subprocess.run([os.path.join(venv, "bin", "python"), "-c", "import mitransient"], capture_output=True)
+    if r.returncode != 0:
+        subprocess.run([os.path.join(venv, "bin", "pip"), "install", "-q", "mitransient"], check=True)
+
+
+# ----------------------------------------------------------------- toftracer side
+
+def read_histogram(path):
+    import numpy as np
+    h = np.zeros((RES * RES, NBINS))
+    with open(path) as f:
+        for line in f:
+            t = line.split()
+            if not t or t[0] != "#":
+                continue
+            x, y = int(t[1]), int(t[2])
+            v = np.array(t[3:], dtype=float).reshape(-1, 2)
+            h[y * RES + x, np.rint(v[:, 0] / BINSIZE).astype(int)] = v[:, 1]
+    return h
+
+
+def run_tof(binary, scene, out, spp, seed, profile=False):
+    cmd = [binary, "--quiet", "--spp", str(spp), "--seed", str(seed), "--outfile", out, scene]
+    if profile:
+        cmd.insert(1, "--profile")
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr}")
+    return wall, p.stdout
+
+
+def main():
+    if "--worker" in sys.argv:
+        worker()
+        return
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--binary", default=os.path.join(ROOT, "build", "toftracer"))
+    ap.add_argument("--venv", default=DEFAULT_VENV)
+    ap.add_argument("--setup", action="store_true", help="only set up libllvm19 and the venv")
+    ap.add_argument("--scenes", default="corner,cornell")
+    ap.add_argument("--integrators", default="tofpath,tofpath/sobol,tofbipath",
+                    help="toftracer configurations: integrator[/sampler] (default sampler random)")
+    ap.add_argument("--spp", default="256,1024")
+    ap.add_argument("--reps", type=int, default=2, help="interleaved repetitions of each timed run (the fastest counts)")
+    ap.add_argument("--ref-spp", type=int, default=4096)
+    ap.add_argument("--write-scenes", metavar="DIR", help="write the pbrt scenes to DIR and stop")
+    ap.add_argument("--json", default=os.path.join(ROOT, "bench", "results", "vs_mitransient.json"))
+    args = ap.parse_args()
+    if args.write_scenes:
+        os.makedirs(args.write_scenes, exist_ok=True)
+        for sc in ("corner", "cornell"):
+            with open(os.path.join(args.write_scenes, f"{sc}_transient.pbrt"), "w") as f:
+                f.write(pbrt_scene(sc, "tofpath"))
+        return
+    setup(args.venv)
+    if args.setup:
+        return
+    import numpy as np
+    spps = [int(s) for s in args.spp.split(",")]
+    scenes = args.scenes.split(",")
+    integrators = args.integrators.split(",")
+    mt = Mitransient(args.venv)
+    results = {"spp": spps, "ref_spp": args.ref_spp, "rows": [], "refs": {}}
+    with tempfile.TemporaryDirectory(prefix="vs_mitr_") as tmp:
+        files = {}
+        for sc in scenes:
+            for it in set(integrators) | {"tofpath"}:
+                p = os.path.join(tmp, f"{sc}_{it.replace('/', '_')}.pbrt")
+                with open(p, "w") as f:
+                    f.write(pbrt_scene(sc, it))
+                files[(sc, it)] = p
+        out = os.path.join(tmp, "out.txt")
+        npy = os.path.join(tmp, "out.npy")
+        refs = {}
+        for sc in scenes:
+            for it in integrators:
+                run_tof(args.binary, files[(sc, it)], out, 1, 1)  # warm the kernel caches; not timed
+            t_ref, _ = run_tof(args.binary, files[(sc, "tofpath")], out, args.ref_spp, 999)
+            ref_tof = read_histogram(out)
+            passes = max(1, args.ref_spp // 512)
+            mref = np.zeros_like(ref_tof)
+            t_mref = 0.0
+            for k in range(passes):
+                t_mref += mt.render(sc, min(512, args.ref_spp), 5000 + k, npy)
+                mref += np.load(npy)
+            mref /= passes
+            cross = float(np.linalg.norm(ref_tof - mref) / np.linalg.norm(mref))
+            refs[sc] = (ref_tof, mref)
+            results["refs"][sc] = {"toftracer_s": t_ref, "mitransient_s": t_mref, "sum_toftracer": float(ref_tof.sum()),
+                                   "sum_mitransient": float(mref.sum()), "rel_l2_between_refs": cross}
+            print(f"{sc}: references {args.ref_spp} spp: toftracer {t_ref:.1f} s (sum {ref_tof.sum():.6g}), "
+                  f"mitransient {t_mref:.1f} s (sum {mref.sum():.6g}); rel. L2 between them {cross:.4f}", flush=True)
+        for sc in scenes:
+            ref_tof, mref = refs[sc]
+            for spp in spps:
+                mt.render(sc, spp, 1, npy)  # JIT compile at this spp; not timed
+                best = {}
+                for rep in range(args.reps):
+                    seed = 100 + rep
+                    for it in integrators:
+                        wall, _ = run_tof(args.binary, files[(sc, it)], out, spp, seed)
+                        h = read_histogram(out)
+                        e = float(np.linalg.norm(h - ref_tof) / np.linalg.norm(ref_tof))
+                        key = "toftracer " + it
+                        if key not in best or wall < best[key][0]:
+                            best[key] = (wall, e)
+                        print(f"  {sc} {spp} spp rep {rep} {key}: {wall:.2f} s, err {e:.4f}", flush=True)
+                    secs = mt.render(sc, spp, seed, npy)
+                    e = float(np.linalg.norm(np.load(npy) - mref) / np.linalg.norm(mref))
+                    if "mitransient" not in best or secs < best["mitransient"][0]:
+                        best["mitransient"] = (secs, e)
+                    print(f"  {sc} {spp} spp rep {rep} mitransient: {secs:.2f} s, err {e:.4f}", flush=True)
+                corr = np.sqrt(args.ref_spp / (spp + args.ref_spp))
+                eff_m = 1.0 / (best["mitransient"][0] * (best["mitransient"][1] * corr) ** 2)
+                for who, (t, e) in best.items():
+                    ec = e * corr
+                    eff = 1.0 / (t * ec * ec)
+                    row = {"scene": sc, "spp": spp, "renderer": who, "seconds": t, "rel_l2": e, "rel_l2_corrected": ec,
+                           "efficiency": eff, "ratio_to_mitransient": eff / eff_m}
+                    results["rows"].append(row)
+                    print(f"{sc:8s} {spp:5d} spp  {who:22s} {t:7.2f} s  err {ec:.4f}  efficiency {eff:9.2f}  "
+                          f"x{eff / eff_m:.2f} of mitransient", flush=True)
+        # The 128-spp corner's profile: time outside the kernels.
+        if "corner" in scenes:
+            _, prof = run_tof(args.binary, files[("corner", "tofpath")], out, 128, 7, profile=True)
+            results["corner_128spp_profile"] = prof
+            print(prof)
+    mt.close()
+    os.makedirs(os.path.dirname(args.json), exist_ok=True)
+    with open(args.json, "w") as f:
+        json.dump(results, f, indent=2)
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

@@ -286,6 +286,7 @@ def main():
     ap.add_argument("--integrators", default="tofpath,tofpath/sobol,tofbipath",
                     help="toftracer configurations: integrator[/sampler] (default sampler random)")
     ap.add_argument("--spp", default="256,1024")
+    ap.add_argument("--cornell-spp", default=None, help="sample counts for the Cornell box (default: --spp)")
     ap.add_argument("--reps", type=int, default=2, help="interleaved repetitions of each timed run (the fastest counts)")
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--write-scenes", metavar="DIR", help="write the pbrt scenes to DIR and stop")
@@ -305,7 +306,7 @@ def main():
     scenes = args.scenes.split(",")
     integrators = args.integrators.split(",")
     mt = Mitransient(args.venv)
-    results = {"spp": spps, "ref_spp": args.ref_spp, "rows": [], "refs": {}}
+    results = {"spp": spps, "cornell_spp": args.cornell_spp, "reps": args.reps, "load_start": os.getloadavg()[0], "ref_spp": args.ref_spp, "rows": [], "refs": {}}
     with tempfile.TemporaryDirectory(prefix="vs_mitr_") as tmp:
         files = {}
         for sc in scenes:
@@ -337,7 +338,7 @@ def main():
                   f"mitransient {t_mref:.1f} s (sum {mref.sum():.6g}); rel. L2 between them {cross:.4f}", flush=True)
         for sc in scenes:
             ref_tof, mref = refs[sc]
-            for spp in spps:
+            for spp in (spps if sc != "cornell" or not args.cornell_spp else [int(v) for v in args.cornell_spp.split(",")]):
                 mt.render(sc, spp, 1, npy)  # JIT compile at this spp; not timed
                 best = {}
                 for rep in range(args.reps):
@@ -371,6 +372,7 @@ def main():
             results["corner_128spp_profile"] = prof
             print(prof)
     mt.close()
+    results["load_end"] = os.getloadavg()[0]
     os.makedirs(os.path.dirname(args.json), exist_ok=True)
     with open(args.json, "w") as f:
         json.dump(results, f, indent=2)

@@ -103,6 +103,12 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
     bp.tile_pixels = npix;
     bp.capacity = std::max(bp.capacity, npix);
   }
+  // Text films: four tiles or more from 4096 pixels on, so that the writer
+  // thread formats and writes tile k while tile k + 1 renders (one tile's
+  // text could only be written once the whole render is done). Measured on
+  // the corner at 128 spp: see BENCHMARKS.md (issue 8).
+  if ((fp.binned || fp.raw || film.kind == FilmKind::GroundTruth) && npix >= 4096)
+    bp.tile_pixels = std::min(bp.tile_pixels, (npix + 3) / 4);
   bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
   if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
   if (fp.acc_per_pixel * bp.tile_pixels * 2 > avail && film.kind != FilmKind::Image)

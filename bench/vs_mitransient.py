@@ -41,6 +41,7 @@ Usage:
   python3 bench/vs_mitransient.py --binary build/toftracer [--spp 256,1024] [--reps 2]
       [--scenes corner,cornell] [--integrators tofpath,tofpath/sobol,tofbipath] [--ref-spp 4096]
   python3 bench/vs_mitransient.py --write-scenes DIR   # the pbrt files, for looking at them
+  python3 bench/vs_mitransient.py --report bench/results/vs_mitransient.json   # the table again
 """
 import argparse
 import json
@@ -274,7 +275,40 @@ def run_tof(binary, scene, out, spp, seed, profile=False):
     return wall, p.stdout
 
 
+def report(results):
+    """Markdown table of a results JSON. toftracer's reference noise is
+    subtracted as a variance estimated from its random-sampler tofpath run at
+    the same spp (err^2 = c/N + c/N_ref, so the reference's share is
+    err^2 N / (N + N_ref)); this also holds for sobol and tofbipath runs,
+    whose own variance is not c/N. mitransient's runs are independent
+    samples against its own reference: err * sqrt(N_ref / (N + N_ref))."""
+    nref = results["ref_spp"]
+    rows = results["rows"]
+    lines = ["| scene | spp | renderer | time [s] | rel. L2 | corrected | efficiency 1/(t err^2) | x mitransient |",
+             "|---|---:|---|---:|---:|---:|---:|---:|"]
+    keys = sorted({(r["scene"], r["spp"]) for r in rows}, key=lambda k: (k[0] != "corner", k[1]))
+    for sc, spp in keys:
+        group = [r for r in rows if r["scene"] == sc and r["spp"] == spp]
+        base = [r for r in group if r["renderer"] == "toftracer tofpath"]
+        ref_var = base[0]["rel_l2"] ** 2 * spp / (spp + nref) if base else 0.0
+        eff = {}
+        for r in group:
+            if r["renderer"] == "mitransient":
+                ec = r["rel_l2"] * (nref / (spp + nref)) ** 0.5
+            else:
+                ec = max(r["rel_l2"] ** 2 - ref_var, 1e-12) ** 0.5
+            eff[r["renderer"]] = (r["seconds"], r["rel_l2"], ec, 1.0 / (r["seconds"] * ec * ec))
+        em = eff["mitransient"][3]
+        for who, (t, e, ec, ef) in eff.items():
+            lines.append(f"| {sc} | {spp} | {who} | {t:.2f} | {e:.4f} | {ec:.4f} | {ef:.1f} | {ef / em:.2f} |")
+    return "\n".join(lines)
+
+
 def main():
+    if "--report" in sys.argv:
+        with open(sys.argv[sys.argv.index("--report") + 1]) as f:
+            print(report(json.load(f)))
+        return
     if "--worker" in sys.argv:
         worker()
         return
@@ -320,7 +354,10 @@ def main():
         refs = {}
         for sc in scenes:
             for it in integrators:
-                run_tof(args.binary, files[(sc, it)], out, 1, 1)  # warm the kernel caches; not timed
+                # Warm the kernel caches, not timed: at 64 spp, since PoCL compiles
+                # another variant of each kernel for the large grids of full batches
+                # (a 1-spp warm-up left 3-5 s of compilation in the first timed run).
+                run_tof(args.binary, files[(sc, it)], out, 64, 1)
             t_ref, _ = run_tof(args.binary, files[(sc, "tofpath")], out, args.ref_spp, 999)
             ref_tof = read_histogram(out)
             passes = max(1, args.ref_spp // 512)
@@ -376,6 +413,7 @@ def main():
     os.makedirs(os.path.dirname(args.json), exist_ok=True)
     with open(args.json, "w") as f:
         json.dump(results, f, indent=2)
+    print(report(results))
     print(f"wrote {args.json}")
 
 

@@ -39,9 +39,13 @@ inline void camera_sample(__constant RenderParams* P, __global const uint* pixel
   uint px = px_id % (uint)P->width, py = px_id / (uint)P->width;
   Rng rng = rng_make(P->seed, (ulong)px_id * P->total_spp + s, 0);
   float2 uv = pixel_sample_2d(P, px_id, s, &rng);
-  float4 u2 = rng_next4(&rng);
-  if (P->lens_radius > 0.0f && (P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON))
-    u2.xy = ld_sample2(P, px_id, s, 1u);  // the lens: 2D dimension 1 (common/sampling.cl)
+  // The lens sample (a pinhole draws none: the camera's stream ends here).
+  float4 u2 = (float4)(0.0f);
+  if (P->lens_radius > 0.0f) {
+    u2 = rng_next4(&rng);
+    if (P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON)
+      u2.xy = ld_sample2(P, px_id, s, 1u);  // 2D dimension 1 (common/sampling.cl)
+  }
   *film = (float2)((float)px + uv.x, (float)py + uv.y);
   camera_ray(P, *film, (float2)(u2.x, u2.y), o, d);
   *pixel = px_id;

@@ -114,8 +114,10 @@ inline uint ld_permute(uint i, uint n, uint p) {
   } while (i >= n);
   return (i + p) % n;
 }
-inline uint ld_owen(uint v, uint seed) {
-  v = reverse_bits32(v);
+// pbrt-v4's FastOwenScrambler on bit-reversed input: owen(v) =
+// reverse(ld_owen_rev(reverse(v))), so a value that is already reversed
+// (the Sobol' dimensions below) needs one reversal instead of three.
+inline uint ld_owen_rev(uint v, uint seed) {
   v ^= v * 0x3d20adeau;
   v += seed;
   v *= (seed >> 16) | 1u;
@@ -123,12 +125,21 @@ inline uint ld_owen(uint v, uint seed) {
   v ^= v * 0x53a22864u;
   return reverse_bits32(v);
 }
-// Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel.
+// Sobol' dimension 1 of n, bit-reversed (sobol2_bits with the generator
+// vectors reversed: v = 1, v ^= v << 1).
+inline uint sobol2_bits_rev(uint n) {
+  uint r = 0;
+  for (uint v = 1u; n != 0; n >>= 1, v ^= v << 1)
+    if (n & 1u) r ^= v;
+  return r;
+}
+// Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel:
+// Sobol' dimensions 0 (the radical inverse, reversed: idx itself) and 1.
 inline float2 ld_sample2(__constant RenderParams* P, uint pixel, uint s, uint dim) {
   uint h = ld_hash(P->seed, pixel, dim);
   uint idx = ld_permute(s, P->total_spp, h);
-  uint x = ld_owen(reverse_bits32(idx), ld_mix32(h ^ 0x68E31DA4u));
-  uint y = ld_owen(sobol2_bits(idx), ld_mix32(h ^ 0xB5297A4Du));
+  uint x = ld_owen_rev(idx, ld_mix32(h ^ 0x68E31DA4u));
+  uint y = ld_owen_rev(sobol2_bits_rev(idx), ld_mix32(h ^ 0xB5297A4Du));
   return (float2)(bits_to_float(x), bits_to_float(y));
 }
 // The four numbers a bounce uses for one purpose (2D dimensions dim and

@@ -333,6 +333,10 @@ TEST_CASE("13: an output at a device node or a FIFO is written in place, never r
     got.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   });
   r = run_tof("--quiet --outfile '" + fifo + "' '" + sp + "'");
+  if (r.code != 0) {
+    // It never opened the FIFO: open it for writing once so the reader ends.
+    std::ofstream unblock(fifo);
+  }
   reader.join();
   CHECK_MESSAGE(r.code == 0, r.out);
   REQUIRE(stat(fifo.c_str(), &st) == 0);
@@ -371,6 +375,34 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
     int st = p ? pclose(p) : -1;
     CHECK_MESSAGE(WIFEXITED(st), out);
     CHECK_MESSAGE(WEXITSTATUS(st) == 0, out);
+  }
+  {
+    // Rendering that film with --memory-budget 64 streams tiles: sampled a
+    // few seconds into the render, the peak resident memory stays far below
+    // the 8 GiB the per-pixel list took (then the render is interrupted).
+    const std::string gt = dir.write(
+        "gt.pbrt", scene_text("Film \"groundtruth\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\n", kQuad));
+    pid_t pid = spawn_tof({"--quiet", "--memory-budget", "64", "--outfile", dir.file("gt.txt"), gt});
+    bool seen = false;
+    for (int i = 0; i < 600 && !seen; ++i) {
+      seen = !temp_files(dir.path).empty();
+      if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    std::this_thread::sleep_for(std::chrono::seconds(3));
+    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    long hwm_kib = -1;
+    while (std::getline(status, line))
+      if (line.rfind("VmHWM:", 0) == 0) hwm_kib = std::stol(line.substr(6));
+    kill(pid, SIGTERM);
+    int st = 0;
+    waitpid(pid, &st, 0);
+    CHECK(seen);
+    MESSAGE("46340^2 groundtruth film, --memory-budget 64: peak resident " << hwm_kib / 1024 << " MiB");
+    CHECK(hwm_kib > 0);
+    CHECK(hwm_kib < 1536 * 1024);
+    CHECK(WIFEXITED(st));
+    CHECK(temp_files(dir.path).empty());
   }
   // A traced pixel with a raster id near 2^31 (2147395599) on that film.
   const std::string corner = dir.write(

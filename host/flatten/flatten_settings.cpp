@@ -14,6 +14,8 @@
 #include <numeric>
 #include <set>
 
+#include <sys/stat.h>
+
 namespace tof::flatten_detail {
 namespace {
 
@@ -229,6 +231,12 @@ void film(Context& c) {
   else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
   else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
   auto fmt_ = output_format_of(f.filename);
+  if (!fmt_ && output_extension(f.filename).empty()) {
+    // A device or a FIFO (/dev/null, a named pipe) has no extension: it gets
+    // the film's first format (text for the ToF films, EXR for images).
+    struct stat st{};
+    if (::stat(f.filename.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode)) fmt_ = ok.front();
+  }
   if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
     std::string list;
     for (auto o : ok) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);

@@ -459,7 +459,7 @@ TEST_CASE("known_plugins lists the manual's extensions and pbrt's own names") {
 
 TEST_CASE("an unknown plugin name is an error listing the known names") {
   CHECK_THROWS_WITH(parse("Film \"png\"\nWorldBegin\nWorldEnd\n"),
-                    "s.pbrt:1:6: error: unknown Film \"png\" (known: image, histogram, signal, groundtruth, rgb)");
+                    "s.pbrt:1:6: error: unknown Film \"png\" (known: image, histogram, signal, groundtruth, rgb, cwtof, gated)");
   CHECK_THROWS_WITH(world("MakeNamedMaterial \"m\" \"string type\" \"wood\""),
                     doctest::Contains("s.pbrt:2:23: error: unknown Material \"wood\" (known: matte, plastic,"));
 }

@@ -25,6 +25,7 @@
 #include <functional>
 #include <random>
 #include <sstream>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -461,6 +462,12 @@ TEST_CASE("bit-identical images across work-group and batch sizes, and the GPU's
   }
   // A different seed does change the image.
   CHECK(channel(a, "L") != channel(e, "L"));
+  // The files too, byte for byte, rendered from one scene file (the EXR
+  // header records the scene file's name).
+  std::string log;
+  REQUIRE(run_tof("--quiet --seed 7 --local-size 64 --outfile \"" + (temp_dir() / "bits_b.exr").string() + "\" \"" +
+                      (temp_dir() / "bits_a.pbrt").string() + "\"",
+                  &log) == 0);
   std::ifstream fa(temp_dir() / "bits_a.exr", std::ios::binary), fb(temp_dir() / "bits_b.exr", std::ios::binary);
   std::string ba((std::istreambuf_iterator<char>(fa)), {}), bb((std::istreambuf_iterator<char>(fb)), {});
   CHECK(ba == bb);
@@ -475,9 +482,17 @@ TEST_CASE("every shipped scene and the v3 test scenes run") {
   CHECK(scenes.size() >= 2);
   for (const auto& sp : scenes) {
     std::string log;
+    {
+      std::ifstream in(sp);
+      std::string text((std::istreambuf_iterator<char>(in)), {});
+      if (text.find("<var>") != std::string::npos) continue;  // a batch template (test_autogenerate.py)
+    }
     int rc = run_tof("--check \"" + sp.string() + "\"", &log);
     CHECK_MESSAGE(rc == 0, sp.string(), ":\n", log);
-    fs::path out = temp_dir() / ("shipped_" + sp.stem().string() + sp.extension().string() + ".out");
+    // The output format is the film's filename extension: keep it.
+    std::smatch m;
+    std::string ext = std::regex_search(log, m, std::regex("film -> [^\n]*(\\.[A-Za-z0-9]+)\n")) ? m[1].str() : ".txt";
+    fs::path out = temp_dir() / ("shipped_" + sp.stem().string() + ext);
     rc = run_tof("--quiet --spp 1 --outfile \"" + out.string() + "\" \"" + sp.string() + "\"", &log);
     CHECK_MESSAGE(rc == 0, sp.string(), ":\n", log);
     CHECK(fs::exists(out));

@@ -229,6 +229,15 @@ void film(Context& c) {
   else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
   else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
   auto fmt_ = output_format_of(f.filename);
+  if (!fmt_) {
+    // A device node or FIFO (/dev/null, a pipe) has no extension: the film's
+    // first format (text for the ToF films, EXR for images), written in place.
+    std::error_code ec;
+    auto st = std::filesystem::status(f.filename, ec);
+    if (!ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
+                std::filesystem::is_block_file(st)))
+      fmt_ = ok.front();
+  }
   if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
     std::string list;
     for (auto o : ok) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);

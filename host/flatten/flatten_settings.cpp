@@ -231,11 +231,14 @@ void film(Context& c) {
   else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
   else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
   auto fmt_ = output_format_of(f.filename);
-  if (!fmt_ && output_extension(f.filename).empty()) {
-    // A device or a FIFO (/dev/null, a named pipe) has no extension: it gets
-    // the film's first format (text for the ToF films, EXR for images).
-    struct stat st{};
-    if (::stat(f.filename.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode)) fmt_ = ok.front();
+  if (!fmt_) {
+    // A device node or FIFO (/dev/null, a pipe) has no extension: the film's
+    // first format (text for the ToF films, EXR for images), written in place.
+    std::error_code ec;
+    auto st = std::filesystem::status(f.filename, ec);
+    if (!ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
+                std::filesystem::is_block_file(st)))
+      fmt_ = ok.front();
   }
   if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
     std::string list;

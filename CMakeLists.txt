@@ -13,6 +13,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(TOF_BUILD_TESTS "Build the doctest suite" ON)
 option(TOF_BUILD_BENCH "Build the benchmarks (needs Embree)" OFF)
 option(TOF_BUILD_FUZZ "Build the libFuzzer target (needs clang)" OFF)
+option(TOF_WERROR "Treat compiler warnings as errors" OFF)
+set(TOF_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (-fsanitize=...)")
 
 find_package(OpenCL REQUIRED)
 find_package(OpenEXR REQUIRED)
@@ -26,13 +28,61 @@ find_path(GLM_INCLUDE_DIR glm/glm.hpp REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 
 set(TOF_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
+if(TOF_WERROR)
+  list(APPEND TOF_WARNINGS -Werror)
+endif()
+if(TOF_SANITIZE)
+  # For every target, the tests included (scripts/run_tests.sh runs the unit
+  # tests this way in build-sanitize/). UBSan findings abort instead of
+  # printing and going on, so a test fails on them.
+  add_compile_options(-fsanitize=${TOF_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${TOF_SANITIZE})
+endif()
 
 # --- OpenCL sources embedded into the binary -------------------------------
 # Every file under kernels/ plus the Random123 headers the kernels include is
 # turned into a string table; the host resolves #include from that table, so an
 # installed binary needs no kernel directory (--kernel-dir overrides it).
-file(GLOB_RECURSE TOF_KERNEL_FILES CONFIGURE_DEPENDS
-     ${CMAKE_SOURCE_DIR}/kernels/*.cl ${CMAKE_SOURCE_DIR}/kernels/*.h ${CMAKE_SOURCE_DIR}/kernels/*.def)
+# Explicit lists: a new file is added here (and the embedded table is
+# regenerated when any of them changes).
+set(TOF_KERNEL_FILES
+    kernels/tof_program.cl
+    kernels/bdpt_program.cl
+    kernels/bdpt/bdpt_common.cl
+    kernels/bdpt/bdpt_kernels.cl
+    kernels/common/alpha.cl
+    kernels/common/args.cl
+    kernels/common/bvh.cl
+    kernels/common/camera.cl
+    kernels/common/interaction.cl
+    kernels/common/intersect.cl
+    kernels/common/light.cl
+    kernels/common/material.cl
+    kernels/common/ray_offset.cl
+    kernels/common/records.cl
+    kernels/common/rng.cl
+    kernels/common/sampling.cl
+    kernels/common/texture.cl
+    kernels/common/texture_eval.cl
+    kernels/reduce/film_accumulate.cl
+    kernels/shared/bdpt_types.h
+    kernels/shared/compat.h
+    kernels/shared/geometry.h
+    kernels/shared/path_state.h
+    kernels/shared/render_types.h
+    kernels/shared/texture_types.h
+    kernels/stages/advance.cl
+    kernels/stages/generate.cl
+    kernels/stages/intersect_closest.cl
+    kernels/stages/intersect_shadow.cl
+    kernels/stages/shade.cl
+    # probe kernels of the unit tests
+    kernels/tests/intersect_probe.cl
+    kernels/tests/runtime_broken.cl
+    kernels/tests/runtime_cond_include.cl
+    kernels/tests/runtime_inc.h
+    kernels/tests/runtime_probe.cl)
+list(TRANSFORM TOF_KERNEL_FILES PREPEND ${CMAKE_SOURCE_DIR}/)
 set(TOF_R123_FILES
     ${RANDOM123_INCLUDE_DIR}/Random123/philox.h
     ${RANDOM123_INCLUDE_DIR}/Random123/array.h
@@ -53,12 +103,45 @@ add_custom_command(
   VERBATIM)
 
 # --- the library shared by the executable, the tests and the fuzzer --------
-file(GLOB_RECURSE TOF_HOST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/host/*.cpp)
-list(FILTER TOF_HOST_SOURCES EXCLUDE REGEX ".*/host/main\\.cpp$")
-list(FILTER TOF_HOST_SOURCES EXCLUDE REGEX ".*/host/tools/.*")
+set(TOF_HOST_SOURCES
+    host/cl/runtime.cpp
+    host/film/atomic_file.cpp
+    host/film/cwtof.cpp
+    host/film/exr_writer.cpp
+    host/film/film_writer.cpp
+    host/film/text_format.cpp
+    host/film/writer_exr.cpp
+    host/film/writer_hdf5.cpp
+    host/film/writer_npy.cpp
+    host/film/writer_png.cpp
+    host/film/writer_text.cpp
+    host/flatten/bvh.cpp
+    host/flatten/flatten_camera.cpp
+    host/flatten/flatten_lights.cpp
+    host/flatten/flatten_materials.cpp
+    host/flatten/flatten_scene.cpp
+    host/flatten/flatten_settings.cpp
+    host/flatten/flatten_shapes.cpp
+    host/flatten/flatten_textures.cpp
+    host/flatten/mesh.cpp
+    host/flatten/mesh_ply.cpp
+    host/flatten/mesh_subdiv.cpp
+    host/flatten/spectrum.cpp
+    host/flatten/spectrum_data.cpp
+    host/image/image_io.cpp
+    host/render/bdpt.cpp
+    host/render/film_output.cpp
+    host/render/kernel_program.cpp
+    host/render/render.cpp
+    host/render/render_setup.cpp
+    host/scene/param_set.cpp
+    host/scene/parser.cpp
+    host/scene/plugins.cpp
+    host/scene/tokenizer.cpp)
 add_library(toflib STATIC ${TOF_HOST_SOURCES} ${TOF_EMBED_CPP})
-target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels ${CMAKE_SOURCE_DIR}
-                           ${GLM_INCLUDE_DIR} ${RANDOM123_INCLUDE_DIR})
+# host/ and kernels/ (for shared/*.h) are the library's interface; nothing
+# includes files by a path from the repository root.
+target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels ${GLM_INCLUDE_DIR})
 target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_CXX17
                            TOF_VERSION="${PROJECT_VERSION}")
 target_compile_options(toflib PRIVATE ${TOF_WARNINGS})

@@ -1,14 +1,61 @@
 #!/usr/bin/env bash
-# Sets up and builds (scripts/setup.sh), runs a bounded fuzzing run of the
-# scene parser (TOF_FUZZ_SECONDS, default 60), then every test with ctest.
+# scripts/run_tests.sh [--fast]
+#
+# Sets up and builds (scripts/setup.sh), then
+#   default: a bounded fuzzing run of the scene parser (TOF_FUZZ_SECONDS,
+#            default 60), the unit tests built with AddressSanitizer and
+#            UndefinedBehaviorSanitizer (build-sanitize/, TOF_SANITIZE), and
+#            every test with ctest (labels unit, render, slow);
+#   --fast:  builds the unit tests only and runs `ctest -L unit` (seconds).
+# .ci/run calls it without options.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+fast=0
+for a in "$@"; do
+  case "$a" in
+    --fast) fast=1 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    *) echo "run_tests.sh: unknown option $a (use --fast)" >&2; exit 2 ;;
+  esac
+done
+jobs="$(nproc)"
 export POCL_CACHE_DIR="$PWD/build/pocl-cache" TOF_CACHE_DIR="$PWD/build/kernel-cache"
+
+# The targets of the tests with a given label, from ctest's own listing.
+label_targets() {
+  ctest --test-dir "$1" -N -L "$2" | sed -n 's/^ *Test *#[0-9]*: \([a-z0-9_]*_test\)$/\1/p'
+}
+
+if [ "$fast" = 1 ]; then
+  bash scripts/setup.sh toftracer
+  mapfile -t unit < <(label_targets build unit)
+  targets=()
+  for t in "${unit[@]}"; do targets+=(--target "$t"); done
+  cmake --build build -j"$jobs" "${targets[@]}"
+  ctest --test-dir build --output-on-failure -j"$jobs" -L unit
+  exit 0
+fi
+
+bash scripts/setup.sh
 bash scripts/fuzz_smoke.sh "${TOF_FUZZ_SECONDS:-60}" > build/fuzz_smoke.log 2>&1 || {
   tail -40 build/fuzz_smoke.log
   echo "fuzz smoke run failed (log: build/fuzz_smoke.log)"
   exit 1
 }
 tail -3 build/fuzz_smoke.log
-ctest --test-dir build --output-on-failure -j2 --timeout 900
+
+# The unit tests under ASan + UBSan (the ones that run OpenCL kernels
+# in-process are left out: PoCL's LLVM and its thread pool are not built with
+# the sanitizers and report their own allocations).
+san="${TOF_SANITIZE:-address,undefined}"
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DTOF_SANITIZE="$san" "${launcher[@]}" >/dev/null
+mapfile -t unit < <(label_targets build-sanitize unit)
+targets=()
+for t in "${unit[@]}"; do targets+=(--target "$t"); done
+cmake --build build-sanitize -j"$jobs" "${targets[@]}"
+ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}" UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1}" \
+  ctest --test-dir build-sanitize --output-on-failure -j"$jobs" -L unit -LE opencl
+
+ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900

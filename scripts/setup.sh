@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs what toftracer needs on Debian 12 (as root, or with sudo), then
-# configures and builds it in ./build. Safe to run again: it skips what is there.
+# configures and builds it in ./build: scripts/setup.sh [TARGET...] builds only
+# the named targets (scripts/corner_demo.sh: toftracer), else everything.
+# Safe to run again: it skips what is there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,5 +33,9 @@ fi
 if ! python3 -c "import toftracer" 2>/dev/null; then
   python3 -m pip install -q -e python/ 2>/dev/null || python3 -m pip install -q --break-system-packages -e python/
 fi
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j"$(nproc)"
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" >/dev/null
+targets=()
+for t in "$@"; do targets+=(--target "$t"); done
+cmake --build build -j"$(nproc)" "${targets[@]}"

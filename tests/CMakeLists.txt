@@ -1,36 +1,94 @@
-# Every tests/*_test.cpp is its own doctest executable, registered with ctest.
-# Tests that need the reference material get TOF_SHARED_DIR (../shared); they
-# skip themselves when it is absent. Python tests run through pytest.
+# Every tests/<name>_test.cpp is its own doctest executable, registered with
+# ctest under one or more labels:
+#   unit    seconds each, no rendering (parser, flattening, BVH, writers,
+#           kernel probes)
+#   render  renders scenes with the toftracer binary and checks the numbers
+#   slow    tens of seconds each on 2 cores: many renders or seeds, a 10^8-record
+#           reduction, a million-primitive BVH
+#   opencl  (with unit) runs OpenCL in-process: left out of the sanitizer run
+# `ctest -L unit` is the quick check (scripts/run_tests.sh --fast); every test
+# runs by default. Tests that need the reference material get TOF_SHARED_DIR
+# (../shared); they skip themselves when it is absent. Python tests run
+# through pytest.
 find_package(doctest REQUIRED)
 add_library(tof_doctest_main STATIC doctest_main.cpp)
 target_link_libraries(tof_doctest_main PUBLIC doctest::doctest)
 
-get_filename_component(TOF_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
-file(GLOB TOF_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-foreach(src ${TOF_TEST_SOURCES})
-  get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
+get_filename_component(TOF_SHARED_DEFAULT ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
+set(TOF_SHARED_DIR ${TOF_SHARED_DEFAULT} CACHE PATH "The reference material some tests compare with (skipped when absent)")
+set(TOF_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
+
+# tof_test(NAME LABELS... [SLOW_CASES PATTERN]): tests/NAME.cpp, linked with
+# toflib, one ctest entry with LABELS; with SLOW_CASES the doctest cases
+# matching PATTERN are a second entry NAME_slow labelled `slow` and left out of
+# the first.
+function(tof_test name)
+  cmake_parse_arguments(T "" "SLOW_CASES" "" ${ARGN})
+  add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE toflib tof_doctest_main)
   target_compile_options(${name} PRIVATE ${TOF_WARNINGS})
   target_compile_definitions(${name} PRIVATE
     TOF_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TOF_SHARED_DIR="${TOF_SHARED_DIR}"
     TOF_BINARY="$<TARGET_FILE:toftracer>" TOF_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
   add_dependencies(${name} toftracer)
-  add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
-  list(APPEND TOF_ALL_TESTS ${name})
-endforeach()
+  if(T_SLOW_CASES)
+    add_test(NAME ${name} COMMAND ${name} "--test-case-exclude=${T_SLOW_CASES}")
+    add_test(NAME ${name}_slow COMMAND ${name} "--test-case=${T_SLOW_CASES}")
+    set_tests_properties(${name}_slow PROPERTIES ENVIRONMENT "${TOF_TEST_ENV}" LABELS "slow")
+  else()
+    add_test(NAME ${name} COMMAND ${name})
+  endif()
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "${TOF_TEST_ENV}" LABELS "${T_UNPARSED_ARGUMENTS}")
+  # gpu_compile_check runs after every test (their kernel builds are in the log).
+  set(names ${name})
+  if(T_SLOW_CASES)
+    list(APPEND names ${name}_slow)
+  endif()
+  set(TOF_ALL_TESTS ${TOF_ALL_TESTS} ${names} PARENT_SCOPE)
+endfunction()
+set(TOF_ALL_TESTS "")
+
+# unit: no rendering.
+tof_test(scene_tokenizer_test unit)
+tof_test(scene_parser_test unit)
+tof_test(scene_params_test unit)
+tof_test(scene_errors_test unit)
+tof_test(scene_reference_test unit)
+tof_test(spectrum_test unit)
+tof_test(mesh_loaders_test unit)
+tof_test(bvh_test unit SLOW_CASES "*million*")
+tof_test(exr_test unit)
+tof_test(image_io_test unit)
+tof_test(text_format_test unit)
+# unit, but they run OpenCL in-process (probe kernels on PoCL, the binary's
+# --list-devices).
+tof_test(cli_check_test unit opencl)
+tof_test(cl_runtime_test unit opencl)
+tof_test(intersect_test unit opencl)
+tof_test(reduce_precision_test opencl slow)
+# render: the binary renders scenes.
+tof_test(tof_analytic_test render)
+tof_test(tof_films_test render)
+tof_test(tof_memory_test render)
+tof_test(materials_test render)
+tof_test(alpha_test render)
+tof_test(textures_test render)
+tof_test(lights_test render slow)
+tof_test(render_image_test render slow)
+tof_test(bdpt_test render slow)
+tof_test(robustness_test render)
+tof_test(device_fallback_test render)
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set(TOF_PY_ENV
-    "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
+    "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};${TOF_TEST_ENV}")
   list(APPEND TOF_ALL_TESTS python_tests)
   # The Slurm tests (a real Slurm started on localhost) run as their own ctest entry.
   add_test(NAME python_tests
            COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
                    --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
-  set_tests_properties(python_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}")
+  set_tests_properties(python_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "render")
   add_test(NAME slurm_tests
            COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs ${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
   set_tests_properties(slurm_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "slurm")

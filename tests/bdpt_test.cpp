@@ -5,6 +5,7 @@
 // Every comparison estimates its sigma from independent seeds of both
 // integrators and allows 4 of them.
 #include "cli_support.h"
+#include "scene_texts.h"
 
 #include <fmt/format.h>
 
@@ -16,22 +17,12 @@ namespace {
 
 const fs::path kRef = fs::path(TOF_SHARED_DIR) / "reference" / "corner";
 
-// The corner of tests/tof_films_test.cpp (room geometry inline).
-std::string corner_scene(const std::string& integrator, int spp) {
-  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n"
-         "Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01] \"integer xresolution\" [100] "
-         "\"integer yresolution\" [100]\n" +
-         integrator + "\nSampler \"subrange\" \"integer pixelsamples\" [" + std::to_string(spp) +
-         "] \"integer xcoordinates\" [50] \"integer ycoordinates\" [50]\n" + R"(
-WorldBegin
-LightSource "point" "point from" [2 2 2]
-  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]
-Material "matte" "spectrum Kd" [400 1 1000 1]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
-WorldEnd
-)";
+// The corner (tests/scene_texts.h) at pixel (50, 50) with `integrator`.
+std::string corner_at_50_50(const std::string& integrator, int spp) {
+  return corner_scene("Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]",
+                      "Sampler \"subrange\" \"integer pixelsamples\" [" + std::to_string(spp) +
+                          "] \"integer xcoordinates\" [50] \"integer ycoordinates\" [50]",
+                      integrator);
 }
 
 struct MeanErr {
@@ -70,7 +61,7 @@ TEST_CASE("tofbipath agrees with tofpath on the corner (point light) within Mont
   const char* integ[2] = {"tofpath", "tofbipath"};
   for (int k = 0; k < 2; ++k) {
     std::string scene = dir.write(std::string(integ[k]) + ".pbrt",
-                                  corner_scene(fmt::format("SurfaceIntegrator \"{}\" \"integer maxdepth\" [5]", integ[k]), spp));
+                                  corner_at_50_50(fmt::format("SurfaceIntegrator \"{}\" \"integer maxdepth\" [5]", integ[k]), spp));
     for (int s = 1; s <= seeds; ++s) {
       std::string out = dir.file(fmt::format("{}_{}.txt", integ[k], s));
       auto r = run_tof(fmt::format("--quiet --seed {} --outfile {} {}", s, out, scene));

@@ -15,6 +15,7 @@
 #include <doctest/doctest.h>
 
 #include "cli_support.h"
+#include "scene_texts.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -62,26 +63,6 @@ bool have_reference() {
     return true;
   MESSAGE("skipped: " << kRef.string() << " is missing");
   return false;
-}
-
-// corner.pbrt with its settings replaced; the room geometry is written inline
-// (the same mesh as geometry/room_geometry.pbrt, without the 2e-6 jitter).
-std::string corner_scene(const std::string& film, const std::string& sampler,
-                         const std::string& integrator = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]",
-                         int res = 100) {
-  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
-         " \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" +
-         std::to_string(res) + "]\n" + integrator + "\n" + sampler +
-         R"(
-WorldBegin
-LightSource "point" "point from" [2 2 2]
-  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]
-Material "matte" "spectrum Kd" [400 1 1000 1]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
-WorldEnd
-)";
 }
 
 // The point light's mean spectral intensity over [400, 1000] nm:

@@ -2,6 +2,7 @@
 // rendered in pixel tiles streamed to the output, with bounded peak memory,
 // and the tiling does not change a single byte of the output.
 #include "cli_support.h"
+#include "scene_texts.h"
 
 #include <regex>
 #include <sstream>
@@ -10,19 +11,10 @@ using namespace tof_test;
 
 namespace {
 
+// The corner (tests/scene_texts.h) at one sample per pixel, maxdepth 3.
 std::string room(int xres, int yres, const std::string& film) {
-  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
-         " \"integer xresolution\" [" + std::to_string(xres) + "] \"integer yresolution\" [" +
-         std::to_string(yres) + "]\n" + R"(SurfaceIntegrator "tofpath" "integer maxdepth" [3]
-Sampler "random" "integer pixelsamples" [1]
-WorldBegin
-LightSource "point" "point from" [2 2 2] "spectrum I" [400 20 1000 20]
-Material "matte" "spectrum Kd" [400 0.8 1000 0.8]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
-WorldEnd
-)";
+  return corner_scene_xy(film, "Sampler \"random\" \"integer pixelsamples\" [1]",
+                         "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", xres, yres);
 }
 
 std::string slurp(const std::string& path) {

@@ -23,7 +23,10 @@ std::vector<std::string> FeatureSet::defines() const {
   if (envmap) d.push_back("-DTOF_HAS_ENVMAP");
   if (translucent) d.push_back("-DTOF_HAS_TRANSLUCENT");
   if (textures) d.push_back("-DTOF_HAS_TEXTURES");
-  if (textures || alpha) d.push_back(fmt::format("-DTOF_TEX_STACK={}", tex_stack));
+  // The evaluation stack rounded up to a multiple of 8 slots: scenes whose
+  // texture trees differ only in depth then share one program build (a cold
+  // build costs seconds of CPU; the larger private array changes no result).
+  if (textures || alpha) d.push_back(fmt::format("-DTOF_TEX_STACK={}", (tex_stack + 7) / 8 * 8));
   if (alpha) d.push_back("-DTOF_HAS_ALPHA");
   return d;
 }

@@ -1,5 +1,5 @@
 // The one argument list every stage kernel takes, so the host binds the same
-// buffers to every stage in the same order (host/render/wavefront.cpp).
+// buffers to every stage in the same order (host/render/render.cpp).
 #ifndef TOF_ARGS_CL
 #define TOF_ARGS_CL
 #include "shared/geometry.h"

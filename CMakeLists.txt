@@ -52,11 +52,29 @@ add_custom_command(
   COMMENT "Embedding OpenCL kernel sources"
   VERBATIM)
 
+# --- the RGB -> spectrum table, computed at build time ----------------------
+# host/tools/rgb2spec_opt.cpp fits Jakob-Hanika sigmoid polynomials to a
+# TOF_RGB_TABLE_RES^3 x 3 grid of sRGB colours (a few seconds) and writes them
+# as a C++ source that toflib compiles.
+set(TOF_RGB_TABLE_RES 32 CACHE STRING "Resolution of the RGB -> spectrum table")
+add_executable(rgb2spec_opt host/tools/rgb2spec_opt.cpp host/flatten/spectrum_data.cpp)
+target_include_directories(rgb2spec_opt PRIVATE ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels ${GLM_INCLUDE_DIR})
+target_compile_options(rgb2spec_opt PRIVATE ${TOF_WARNINGS})
+find_package(Threads REQUIRED)
+target_link_libraries(rgb2spec_opt PRIVATE Threads::Threads)
+set(TOF_RGB_TABLE_CPP ${CMAKE_BINARY_DIR}/generated/rgb_spectrum_table.cpp)
+add_custom_command(
+  OUTPUT ${TOF_RGB_TABLE_CPP}
+  COMMAND rgb2spec_opt ${TOF_RGB_TABLE_CPP} ${TOF_RGB_TABLE_RES}
+  DEPENDS rgb2spec_opt
+  COMMENT "Fitting the RGB -> spectrum table (rgb2spec_opt, resolution ${TOF_RGB_TABLE_RES})"
+  VERBATIM)
+
 # --- the library shared by the executable, the tests and the fuzzer --------
 file(GLOB_RECURSE TOF_HOST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/host/*.cpp)
 list(FILTER TOF_HOST_SOURCES EXCLUDE REGEX ".*/host/main\\.cpp$")
 list(FILTER TOF_HOST_SOURCES EXCLUDE REGEX ".*/host/tools/.*")
-add_library(toflib STATIC ${TOF_HOST_SOURCES} ${TOF_EMBED_CPP})
+add_library(toflib STATIC ${TOF_HOST_SOURCES} ${TOF_EMBED_CPP} ${TOF_RGB_TABLE_CPP})
 target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels ${CMAKE_SOURCE_DIR}
                            ${GLM_INCLUDE_DIR} ${RANDOM123_INCLUDE_DIR})
 target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_CXX17

@@ -70,8 +70,11 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("output      %s film -> %s\n", film_kind_name(fs.film.kind), fs.film.filename.c_str());
   std::printf("pixels      %zu sampled of %dx%d, %d samples each\n", fs.sampler.pixels.size(),
               fs.film.xres, fs.film.yres, fs.sampler.spp);
-  std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
-              fs.integrator.lambda_max_nm, fs.features.nbands);
+  if (fs.features.color_rgb)
+    std::printf("colour      rgb: 3 channels of linear sRGB (--color rgb; lambdamin/lambdamax unused)\n");
+  else
+    std::printf("band        %g-%g nm in %d bands\n", fs.integrator.lambda_min_nm,
+                fs.integrator.lambda_max_nm, fs.features.nbands);
   const int nv = fs.integrator.max_depth;
   if (fs.integrator.bidirectional)
     std::printf("light       bidirectional: paths of up to %d surface vertices besides the light\n", nv);
@@ -154,7 +157,12 @@ int main(int argc, char** argv) {
           "MiB"));
   app.add_flag("--trace-past-range", past_range,
                "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
-  app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+  auto* nbands_opt =
+      app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+  std::string color = "spectral";
+  app.add_option("--color", color,
+                 "spectral (default: bands, RGB upsampled as pbrt-v4) or rgb (3-channel RGB arithmetic, as pbrt-v3's default build)")
+      ->check(CLI::IsMember({"spectral", "rgb"}));
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
@@ -220,6 +228,12 @@ int main(int argc, char** argv) {
     fo.spp_override = spp;
     fo.outfile_override = outfile;
     fo.nbands = nbands;
+    if (color == "rgb") {
+      if (nbands_opt->count() > 0 && nbands != 3)
+        throw tof::OptionError("--color rgb renders 3 channels; --nbands does not apply");
+      fo.color_rgb = true;
+      fo.nbands = 3;
+    }
     tof::FlatScene fs = tof::flatten_scene(sd, fo);
     for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
     for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());

@@ -15,9 +15,9 @@
 //                integral at the centre of a receiving plane
 //   the manual's sunlight + illuminator case; missing map files
 //
-// Images map texels to spectra with pbrt-v2's illuminant Smits basis, so a
-// white texel of value v emits v * k_white where k_white is the mean of that
-// basis over the bands (computed here with the same library function).
+// Images map texels to spectra as RGB illuminants (sigmoid polynomial times
+// D65 of Y = 1), so a white texel of value v emits v * k_white where k_white
+// is the band mean of D65 / Y(D65) (computed here with the library function).
 #include "render_support.h"
 #include "flatten/spectrum.h"
 
@@ -41,7 +41,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// Mean over the default 16 bands of [400, 1000] nm of pbrt-v2's illuminant
+// Mean over the default 16 bands of [400, 1000] nm of the illuminant
 // upsampling of rgb (1, 1, 1): what a white texel of value 1 emits.
 double k_white() {
   tof::SpectrumDesc d;

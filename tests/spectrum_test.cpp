@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -132,62 +133,70 @@ TEST_CASE("malformed sampled spectra and bad ranges throw") {
                   std::invalid_argument);
 }
 
-TEST_CASE("Smits upsampling: greys are flat") {
-  // pbrt-v2: white basis ~1.062 times 0.94 -> ~0.998, everywhere including
-  // the constant extension past 720 nm.
-  const auto w = spectrum_bands(rgb(1, 1, 1), 400, 1000, 60, SpectrumUse::Reflectance);
-  for (double v : w) {
-    CHECK(v > 0.99);
-    CHECK(v < 1.0);
+TEST_CASE("sigmoid upsampling: greys are flat, black is 0, values past 830 nm are the 830 nm value") {
+  for (double g : {1.0, 0.5, 0.18, 0.02}) {
+    CAPTURE(g);
+    for (double v : spectrum_bands(rgb(g, g, g), 400, 1000, 60, SpectrumUse::Reflectance))
+      CHECK(v == doctest::Approx(g).epsilon(1e-6));
   }
-  const auto h = spectrum_bands(rgb(.5, .5, .5), 400, 1000, 60, SpectrumUse::Reflectance);
-  for (double v : h) CHECK(v == doctest::Approx(0.5).epsilon(0.01));
   CHECK(spectrum_mean(rgb(0, 0, 0), 400, 1000, SpectrumUse::Reflectance) == 0.0);
-  // Beyond 720 nm the spectrum is the 720 nm value (documented extrapolation).
+  // An rgb grey light is that grey times D65 of Y = 1.
+  for (double l : {450.0, 560.0, 700.0})
+    CHECK(spectrum_value(rgb(3, 3, 3), l, SpectrumUse::Illuminant) ==
+          doctest::Approx(3.0 * d65_normalized(l)).epsilon(1e-6));
+  CHECK(d65_normalized(560) == doctest::Approx(100.0 / 98.8898).epsilon(1e-4));  // D65(560) = 100, Y = 98.89
   const SpectrumDesc red = rgb(1, 0, 0);
   CHECK(spectrum_value(red, 950, SpectrumUse::Reflectance) ==
-        doctest::Approx(spectrum_value(red, 720, SpectrumUse::Reflectance)));
-  CHECK(spectrum_value(red, 720, SpectrumUse::Reflectance) ==
-        doctest::Approx(0.94 * 9.8713907792319400e-01));
-  // Knot value at 380 nm for rgb (0.2, 0.5, 0.8): r is the minimum, g <= b ->
-  // 0.2 white + 0.3 cyan + 0.3 blue, times 0.94.
-  CHECK(spectrum_value(rgb(.2, .5, .8), 380, SpectrumUse::Reflectance) ==
-        doctest::Approx(0.94 * (0.2 * 1.0618958571272863 + 0.3 * 1.0414628021426751 +
-                                0.3 * 0.99209771469720676)));
+        doctest::Approx(spectrum_value(red, 830, SpectrumUse::Reflectance)));
+  CHECK(spectrum_value(red, 830, SpectrumUse::Reflectance) > 0.9);   // red reflects the far red
+  CHECK(spectrum_value(red, 450, SpectrumUse::Reflectance) < 0.05);  // and not blue
 }
 
-TEST_CASE("Smits upsampling never goes negative") {
-  for (glm::dvec3 c : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::dvec3(0, 0, 1),
-                       glm::dvec3(0, 1, 1), glm::dvec3(1, 0, 1), glm::dvec3(1, 1, 0)}) {
-    for (auto use : {SpectrumUse::Reflectance, SpectrumUse::Illuminant}) {
-      const SpectrumDesc d = rgb(c.x, c.y, c.z);
-      for (double v : spectrum_bands(d, 380, 720, 340, use)) CHECK(v >= 0.0);
-      for (double l = 380; l <= 720; l += 0.5) CHECK(spectrum_value(d, l, use) >= 0.0);
+TEST_CASE("sigmoid upsampling: reflectances in [0, 1] stay in [0, 1]") {
+  for (glm::dvec3 c : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::dvec3(0, 0, 1), glm::dvec3(0, 1, 1),
+                       glm::dvec3(1, 0, 1), glm::dvec3(1, 1, 0), glm::dvec3(.9, .6, .1), glm::dvec3(.01, .02, .9)}) {
+    const SpectrumDesc d = rgb(c.x, c.y, c.z);
+    for (double v : spectrum_bands(d, 360, 830, 94, SpectrumUse::Reflectance)) {
+      CHECK(v >= 0.0);
+      CHECK(v <= 1.0);
     }
   }
 }
 
-TEST_CASE("RGB -> spectrum -> XYZ -> sRGB round trip, white balanced, within a few %") {
-  // The spectra are viewed under an equal-energy illuminant while sRGB white
-  // is D65, so compare after dividing by the white's own round trip (a von
-  // Kries balance); pbrt-v2's tables then reproduce primaries to ~5%.
-  for (auto use : {SpectrumUse::Reflectance, SpectrumUse::Illuminant}) {
-    const glm::dvec3 white = round_trip({1, 1, 1}, use);
-    for (glm::dvec3 c : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::dvec3(0, 0, 1),
-                         glm::dvec3(.2, .5, .8), glm::dvec3(.9, .6, .1)}) {
-      const glm::dvec3 out = round_trip(c, use) / white;
-      CAPTURE(c.x);
-      CAPTURE(c.y);
-      CAPTURE(c.z);
-      CHECK(std::fabs(out.x - c.x) < 0.05);
-      CHECK(std::fabs(out.y - c.y) < 0.05);
-      CHECK(std::fabs(out.z - c.z) < 0.05);
+TEST_CASE("RGB -> spectrum -> XYZ -> sRGB reproduces the RGB (illuminants; reflectances under D65)") {
+  // 1 nm bands over the CIE range, so the band discretisation is negligible
+  // and what is measured is the fit and the table's interpolation.
+  const glm::dvec3 white = round_trip({1, 1, 1}, SpectrumUse::Illuminant);
+  CHECK(white.x == doctest::Approx(1.0).epsilon(2e-4));
+  CHECK(white.y == doctest::Approx(1.0).epsilon(2e-4));
+  CHECK(white.z == doctest::Approx(1.0).epsilon(2e-4));
+  const auto d65 = spectrum_bands(rgb(1, 1, 1), 360, 830, 470, SpectrumUse::Illuminant);
+  double worst = 0.0, sq = 0.0;
+  std::uint32_t state = 12345u;
+  auto u01 = [&] {
+    state = state * 1664525u + 1013904223u;
+    return (state >> 8) / 16777216.0;
+  };
+  for (int k = 0; k < 200; ++k) {
+    const glm::dvec3 c(u01(), u01(), u01());
+    CAPTURE(c.x);
+    CAPTURE(c.y);
+    CAPTURE(c.z);
+    const glm::dvec3 li = round_trip(c, SpectrumUse::Illuminant);
+    auto refl = spectrum_bands(rgb(c.x, c.y, c.z), 360, 830, 470, SpectrumUse::Reflectance);
+    for (std::size_t i = 0; i < refl.size(); ++i) refl[i] *= d65[i];
+    const glm::dvec3 lr = xyz_to_linear_srgb(bands_to_xyz(refl, 360, 830));
+    for (int q = 0; q < 3; ++q) {
+      worst = std::max({worst, std::fabs(li[q] - c[q]), std::fabs(lr[q] - c[q])});
+      sq += (li[q] - c[q]) * (li[q] - c[q]) + (lr[q] - c[q]) * (lr[q] - c[q]);
+      // The 32^3 table's trilinear interpolation: worst 6e-3 near white.
+      CHECK(std::fabs(li[q] - c[q]) < 1e-2);
+      CHECK(std::fabs(lr[q] - c[q]) < 1e-2);
     }
   }
-  // Illuminant white keeps its chromaticity (white balance factors agree to 1%).
-  const glm::dvec3 wi = round_trip({1, 1, 1}, SpectrumUse::Illuminant);
-  CHECK(wi.x / wi.y == doctest::Approx(1.0).epsilon(0.01));
-  CHECK(wi.z / wi.y == doctest::Approx(1.0).epsilon(0.01));
+  const double rms = std::sqrt(sq / (200 * 6));
+  MESSAGE("round trip over 200 random colours: worst " << worst << ", rms " << rms);
+  CHECK(rms < 2e-3);
 }
 
 TEST_CASE("XYZ input goes through linear sRGB") {
@@ -346,8 +355,10 @@ TEST_CASE("band means average to the overall mean for every kind") {
   for (const auto& s : all) {
     for (auto use : {SpectrumUse::Reflectance, SpectrumUse::Illuminant}) {
       const double m = spectrum_mean(s, 400, 1000, use);
+      // rgb: float quadrature (shared with the kernels), exact to float rounding.
+      const double eps = s.kind == SpectrumDesc::Kind::RGB ? 1e-5 : 1e-12;
       for (int n : {1, 3, 16, 60, 601})
-        CHECK(mean(spectrum_bands(s, 400, 1000, n, use)) == doctest::Approx(m).epsilon(1e-12));
+        CHECK(mean(spectrum_bands(s, 400, 1000, n, use)) == doctest::Approx(m).epsilon(eps));
     }
   }
 }

@@ -20,6 +20,7 @@
 
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -494,45 +495,26 @@ TEST_CASE("malformed texture input: clear errors with file:line:col, exit code 2
   CHECK_MESSAGE(has(cycle.out, "mix materials nest more than"), cycle.out);
 }
 
-TEST_CASE("RGB upsampling on the device's basis tables matches the host's FromRGB") {
-  // The kernels form white + secondary + primary from smits_basis_bands and
-  // clamp each band at 0; the host clamps the continuous spectrum. Random
-  // colours in [0, 1]^3: the band values agree to 1e-3.
-  const int nb = 16;
-  std::vector<std::vector<double>> basis;
-  for (int k = 0; k < 7; ++k) basis.push_back(tof::smits_basis_bands(k, 400, 1000, nb, tof::SpectrumUse::Reflectance));
-  uint32_t state = 12345;
-  auto rnd = [&] {
-    state = state * 1664525u + 1013904223u;
-    return (state >> 8) / double(1 << 24);
-  };
-  double worst = 0;
-  for (int n = 0; n < 500; ++n) {
-    double r = rnd(), g = rnd(), b = rnd();
-    double cw, c2, c3;
-    int k2, k3;
-    if (r <= g && r <= b) {
-      cw = r, k2 = 1;
-      if (g <= b) c2 = g - r, c3 = b - g, k3 = 6;
-      else c2 = b - r, c3 = g - b, k3 = 5;
-    } else if (g <= r && g <= b) {
-      cw = g, k2 = 2;
-      if (r <= b) c2 = r - g, c3 = b - r, k3 = 6;
-      else c2 = b - g, c3 = r - b, k3 = 4;
-    } else {
-      cw = b, k2 = 3;
-      if (r <= g) c2 = r - b, c3 = g - r, k3 = 5;
-      else c2 = g - b, c3 = r - g, k3 = 4;
-    }
-    tof::SpectrumDesc d;
-    d.kind = tof::SpectrumDesc::Kind::RGB;
-    d.rgb = glm::dvec3(r, g, b);
-    auto host = tof::spectrum_bands(d, 400, 1000, nb, tof::SpectrumUse::Reflectance);
-    for (int i = 0; i < nb; ++i) {
-      double dev = std::max(0.0, cw * basis[0][i] + c2 * basis[k2][i] + c3 * basis[k3][i]);
-      worst = std::max(worst, std::abs(dev - host[i]));
+TEST_CASE("RGB texels are upsampled on the device exactly as constant rgb colours on the host") {
+  // A 1x1 PFM texture of colour c against "rgb Kd" c: both go through
+  // shared/rgb_spectrum.h (sigmoid polynomials), so R, G, B and L agree to
+  // float rounding; a saturated, a pale and an above-1 colour.
+  TempDir dir("tex_rgb_same");
+  for (auto c : {std::array<float, 3>{0.8f, 0.1f, 0.05f}, std::array<float, 3>{0.3f, 0.6f, 0.9f},
+                 std::array<float, 3>{1.5f, 0.7f, 0.2f}}) {
+    write_pfm(dir.file("c.pfm"), 1, 1, {c[0], c[1], c[2]});
+    const std::string rgb = std::to_string(c[0]) + " " + std::to_string(c[1]) + " " + std::to_string(c[2]);
+    auto tex = render(dir, "tex", header(4) + "Texture \"c\" \"spectrum\" \"imagemap\" \"string filename\" \"c.pfm\"\n"
+                                              "Material \"matte\" \"texture Kd\" \"c\"\n" + quad());
+    auto con = render(dir, "con", header(4) + "Material \"matte\" \"rgb Kd\" [" + rgb + "]\n" + quad());
+    REQUIRE_MESSAGE(tex.code == 0, tex.log);
+    REQUIRE_MESSAGE(con.code == 0, con.log);
+    REQUIRE(tex.im.channels.size() == con.im.channels.size());
+    for (size_t k = 0; k < tex.im.channels.size(); ++k) {
+      CAPTURE(tex.im.channels[k].name);
+      const float a = tex.im.channels[k].data[5], e = con.im.channels[k].data[5];
+      CHECK(a == doctest::Approx(e).epsilon(1e-5));
+      CHECK(e > 0.0f);
     }
   }
-  MESSAGE("worst band difference " << worst);
-  CHECK(worst < 1e-3);
 }

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "film/output_format.h"
+#include "flatten/spectrum.h"
 #include "scene/scene.h"
 #include "shared/geometry.h"
 #include "shared/render_types.h"
@@ -135,6 +136,7 @@ struct FeatureSet {
   bool alpha = false;     // some triangle mesh has an alpha / shadowalpha cut-out (TOF_HAS_ALPHA)
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
   int nbands = 16;
+  bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;
 };
 
@@ -177,12 +179,17 @@ struct FlatScene {
   SceneStats stats;
   std::vector<std::string> warnings;
   std::vector<std::string> material_summaries;  // for --check
+  // The bands the spectra above are given in.
+  BandSpace band_space() const {
+    return {integrator.lambda_min_nm, integrator.lambda_max_nm, features.nbands, features.color_rgb};
+  }
 };
 
 struct FlattenOptions {
   int spp_override = 0;          // --spp
   std::string outfile_override;  // --outfile
   int nbands = 16;
+  bool color_rgb = false;  // --color rgb (nbands is then 3)
 };
 
 // Turns a parsed scene into flat arrays; throws SceneError at the offending
@@ -202,6 +209,11 @@ struct Context {
   // Throws SceneError at `loc` unless every component of p (a recentred world
   // position) is finite and within kMaxCoordinate.
   void check_position(const glm::dvec3& p, const SourceLoc& loc, const char* what) const;
+  // A spectrum parameter as the scene's bands, and their mean.
+  std::vector<double> bands(const SpectrumDesc& s, SpectrumUse use) const {
+    return spectrum_bands(s, out.band_space(), use);
+  }
+  double mean(const SpectrumDesc& s, SpectrumUse use) const { return spectrum_mean(s, out.band_space(), use); }
 };
 void flatten_settings(Context& c);   // flatten_settings.cpp: film, sampler, integrator, renderer, filter
 void flatten_camera(Context& c);     // flatten_camera.cpp

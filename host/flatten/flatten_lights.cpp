@@ -25,13 +25,12 @@
 // (pbrt uses a bilinear MIP-map lookup), so the environment map's sampling
 // pdf is exactly proportional to what is rendered. 8-bit images (PNG, TGA)
 // are decoded with the sRGB curve. Texel RGB becomes a spectrum on the device
-// with pbrt-v2's illuminant Smits basis (FromRGB(..., SPECTRUM_ILLUMINANT), as
-// pbrt-v2 does for these maps), times the light's I or L.
+// as an RGB illuminant (pbrt-v4's RGBIlluminantSpectrum: sigmoid polynomial
+// times D65), times the light's I or L.
 //
 // light_data (floats), present when any light has a frame or map:
-//   [0, 7 nbands)     the Smits illuminant basis (white, cyan, magenta, yellow,
-//                     red, green, blue) as band means, times 0.86445, unclamped
-//                     (smits_basis_bands; the device clamps the sum per band)
+//   [0, block)        the RGB upsampling block (shared/rgb_spectrum.h,
+//                     rgb_spectrum_block)
 //   per light, at Light.data (LIGHT_MAP_HEADER floats, then the tables):
 //     [0..8]  world-to-light 3x3 (row-major)   [9..17] light-to-world 3x3
 //     [18] width  [19] height (0: no map)      [20] screen x0  [21] y0
@@ -45,6 +44,7 @@
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
 #include "image/image_io.h"
+#include "shared/rgb_spectrum.h"
 
 #include <fmt/format.h>
 
@@ -63,13 +63,13 @@ struct LightSpectrum {
 };
 
 LightSpectrum emission(Context& c, const ParamSet& ps, const char* name) {
-  double lmin = c.out.integrator.lambda_min_nm, lmax = c.out.integrator.lambda_max_nm;
   std::vector<double> scale_bands(static_cast<size_t>(c.opts.nbands), 1.0);
   if (auto sc = ps.get_spectrum("scale"))
-    scale_bands = spectrum_bands(*sc, lmin, lmax, c.opts.nbands, SpectrumUse::Reflectance);
+    scale_bands = c.bands(*sc, SpectrumUse::Reflectance);
   if (ps.has("power")) ps.get_float("power", -1.0);  // v3: radiometric normalisation not applied
+  // An emitter's rgb is an RGB illuminant (times D65); its default is 1 at every wavelength.
   std::vector<double> bands(static_cast<size_t>(c.opts.nbands), 1.0);
-  if (auto s = ps.get_spectrum(name)) bands = spectrum_bands(*s, lmin, lmax, c.opts.nbands, SpectrumUse::Reflectance);
+  if (auto s = ps.get_spectrum(name)) bands = c.bands(*s, SpectrumUse::Illuminant);
   double mean = 0.0;
   for (size_t b = 0; b < bands.size(); ++b) {
     bands[b] *= scale_bands[b];
@@ -89,29 +89,15 @@ void set3(float* dst, glm::dvec3 v) {
   dst[2] = float(v.z);
 }
 
-// pbrt-v2's Smits decomposition (spectrum.cpp rgb_pwl): white plus one
-// secondary and one primary; the device repeats it (light.cl texel_spec).
-// Returns the band-mean of the resulting spectrum given the basis means.
-double texel_mean(const float* rgb, const double* basis_mean) {
-  double r = rgb[0], g = rgb[1], b = rgb[2];
-  enum { W, C, M, Y, R, G, B };
-  double c[7] = {0, 0, 0, 0, 0, 0, 0};
-  if (r <= g && r <= b) {
-    c[W] = r;
-    if (g <= b) c[C] = g - r, c[B] = b - g;
-    else c[C] = b - r, c[G] = g - b;
-  } else if (g <= r && g <= b) {
-    c[W] = g;
-    if (r <= b) c[M] = r - g, c[B] = b - r;
-    else c[M] = b - g, c[R] = r - b;
-  } else {
-    c[W] = b;
-    if (r <= g) c[Y] = r - b, c[G] = g - r;
-    else c[Y] = g - b, c[R] = r - g;
-  }
+// The band mean of a texel's spectrum (what the device makes of it:
+// light.cl texel_spec / texel_band).
+double texel_mean(const float* rgb, const std::vector<float>& blk, int nbands, bool color_rgb) {
+  if (color_rgb) return (double(rgb[0]) + rgb[1] + rgb[2]) / 3.0;
+  float c[3];
+  const double scale = rgbs_coeffs(blk.data(), rgb[0], rgb[1], rgb[2], 1, c);
   double m = 0.0;
-  for (int k = 0; k < 7; ++k) m += c[k] * basis_mean[k];
-  return std::max(0.0, m);
+  for (int b = 0; b < nbands; ++b) m += rgbs_band(blk.data(), c, b, 1);
+  return scale * m / nbands;
 }
 
 struct MapLight {
@@ -120,21 +106,18 @@ struct MapLight {
   glm::dvec3 pos{0.0};
 };
 
-// The basis table at offset 0 of light_data (once).
-void ensure_basis(Context& c, double* basis_mean) {
-  bool fresh = c.out.light_data.empty();
-  for (int k = 0; k < 7; ++k) {
-    // Unclamped, as textures use it: the device clamps the combination.
-    auto bands = smits_basis_bands(k, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, c.opts.nbands,
-                                   SpectrumUse::Illuminant);
-    double m = 0.0;
-    for (double v : bands) {
-      if (fresh) c.out.light_data.push_back(float(v));
-      m += v;
-    }
-    basis_mean[k] = m / double(bands.size());
-  }
+// The RGB upsampling block at offset 0 of light_data (once); in RGB mode
+// texels are the bands and 4 unused floats stand there (map headers are never
+// at offset 0: Light.data = 0 means no map).
+const std::vector<float>& ensure_basis(Context& c) {
+  static const std::vector<float> none(4, 0.0f);
+  const std::vector<float>& blk =
+      c.out.features.color_rgb
+          ? none
+          : rgb_spectrum_block(c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, c.opts.nbands);
+  if (c.out.light_data.empty()) c.out.light_data.assign(blk.begin(), blk.end());
   c.out.features.light_maps = true;
+  return blk;
 }
 
 // The light frame: the CTM, or with from/to the spot light's frame inside it.
@@ -165,8 +148,7 @@ glm::dmat4 light_frame(const LightEntity& e) {
 MapLight add_map_light(Context& c, const LightEntity& e, const glm::dmat4& l2w, bool lat_long, bool spherical,
                        double fov_deg) {
   const ParamSet& ps = e.params;
-  double basis_mean[7];
-  ensure_basis(c, basis_mean);
+  const std::vector<float>& blk = ensure_basis(c);
   ImageRGB im;
   std::string name = ps.get_string("mapname", "");
   if (!name.empty()) {
@@ -215,7 +197,7 @@ MapLight add_map_light(Context& c, const LightEntity& e, const glm::dmat4& l2w, 
         t[k] = std::isfinite(v) && v > 0.0f ? v : 0.0f;  // negative or NaN texels emit nothing
         ld.push_back(t[k]);
       }
-      double l = texel_mean(t, basis_mean);
+      double l = texel_mean(t, blk, c.opts.nbands, c.out.features.color_rgb);
       double wt = spherical ? sin_t : 1.0;
       lum[size_t(y) * w + x] = l * wt;
       sum += l * wt;

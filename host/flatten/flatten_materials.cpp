@@ -65,13 +65,12 @@ struct MatBuilder {
     const ParamSet& ps = m.params;
     const Param* p = ps.find(name);
     std::vector<double> bands;
-    const auto& it = c.out.integrator;
     int nb = c.opts.nbands;
     if (p && p->type == ParamType::Texture) {
       bands = texture_bands(tc.lookup(ps.get_texture(name), "spectrum", p->loc));
     } else if (p) {
       auto s = ps.get_spectrum(name);
-      bands = spectrum_bands(*s, it.lambda_min_nm, it.lambda_max_nm, nb, SpectrumUse::Reflectance);
+      bands = c.bands(*s, SpectrumUse::Reflectance);
     } else {
       bands.assign(static_cast<size_t>(nb), def);
     }
@@ -83,14 +82,13 @@ struct MatBuilder {
 
   // Band values of a constant texture (TextureCompiler::is_constant).
   std::vector<double> texture_bands(const TextureEntity& t) {
-    const auto& it = c.out.integrator;
     int nb = c.opts.nbands;
     const std::string& vt = t.value_type;
     if (t.type == "constant") {
       if (vt == "float") return std::vector<double>(static_cast<size_t>(nb), t.params.get_float("value", 1.0));
       auto s = t.params.get_spectrum("value");
       if (!s) return std::vector<double>(static_cast<size_t>(nb), 1.0);
-      return spectrum_bands(*s, it.lambda_min_nm, it.lambda_max_nm, nb, SpectrumUse::Reflectance);
+      return c.bands(*s, SpectrumUse::Reflectance);
     }
     if (t.type == "scale") {
       auto a = operand(t, "tex1", vt, 1.0), b = operand(t, "tex2", vt, 1.0);
@@ -117,7 +115,7 @@ struct MatBuilder {
     if (p->type == ParamType::Float || value_type == "float")
       return std::vector<double>(static_cast<size_t>(nb), t.params.get_float(name, def));
     auto s = t.params.get_spectrum(name);
-    return spectrum_bands(*s, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, nb, SpectrumUse::Reflectance);
+    return c.bands(*s, SpectrumUse::Reflectance);
   }
 
   // A float parameter: a value or a texture (varying ones go to `slot`; the
@@ -149,9 +147,8 @@ struct MatBuilder {
 
   tof_uint spectrum_or_default(const char* name, const SpectrumDesc& def) {
     const ParamSet& ps = m.params;
-    const auto& it = c.out.integrator;
     if (ps.has(name)) return spectrum(name, 0.0);
-    return c.add_spectrum(spectrum_bands(def, it.lambda_min_nm, it.lambda_max_nm, c.opts.nbands, SpectrumUse::Reflectance));
+    return c.add_spectrum(c.bands(def, SpectrumUse::Reflectance));
   }
 };
 
@@ -234,7 +231,7 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
       if (op->type == ParamType::Float) opacity = ps.get_float("opacity", 1.0);
       else {
         auto s = ps.get_spectrum("opacity");
-        opacity = s ? spectrum_mean(*s, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, SpectrumUse::Reflectance) : 1.0;
+        opacity = s ? c.mean(*s, SpectrumUse::Reflectance) : 1.0;
       }
     }
     if (opacity < 0.0 || opacity > 1.0) throw SceneError(ps.loc_of("opacity", m.loc), "\"opacity\" must be in [0, 1]");

@@ -6,12 +6,14 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <stdexcept>
 
 namespace tof {
 
 std::vector<std::string> FeatureSet::defines() const {
   std::vector<std::string> d;
   d.push_back(fmt::format("-DTOF_NBANDS={}", nbands));
+  if (color_rgb) d.push_back("-DTOF_COLOR_RGB");
   if (triangles) d.push_back("-DTOF_HAS_TRIANGLES");
   if (spheres) d.push_back("-DTOF_HAS_SPHERES");
   if (disks) d.push_back("-DTOF_HAS_DISKS");
@@ -36,8 +38,7 @@ tof_uint Context::add_spectrum(const std::vector<double>& bands) {
 }
 
 tof_uint Context::add_spectrum(const SpectrumDesc& s, bool illuminant, double scale) {
-  auto b = spectrum_bands(s, out.integrator.lambda_min_nm, out.integrator.lambda_max_nm, opts.nbands,
-                          illuminant ? SpectrumUse::Illuminant : SpectrumUse::Reflectance);
+  auto b = bands(s, illuminant ? SpectrumUse::Illuminant : SpectrumUse::Reflectance);
   for (double& v : b) v *= scale;
   return add_spectrum(b);
 }
@@ -58,6 +59,8 @@ tof_uint Context::add_constant(double v) {
 
 FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts) {
   FlatScene out;
+  if (opts.color_rgb && opts.nbands != 3) throw std::invalid_argument("flatten: RGB mode needs nbands = 3");
+  out.features.color_rgb = opts.color_rgb;
   out.features.nbands = opts.nbands;
   flatten_detail::Context c{scene, opts, out};
   flatten_detail::flatten_settings(c);

@@ -40,7 +40,7 @@ struct ShapeFlattener {
     auto L = ps.get_spectrum("L");
     double scale = 1.0;
     if (auto sc = ps.get_spectrum("scale")) {
-      scale = spectrum_mean(*sc, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, SpectrumUse::Illuminant);
+      scale = c.mean(*sc, SpectrumUse::Reflectance);
     }
     ps.get_int("nsamples", 1);
     ps.get_int("samples", 1);
@@ -48,8 +48,8 @@ struct ShapeFlattener {
     tof_uint spec;
     double mean;
     if (L) {
-      spec = c.add_spectrum(*L, false, scale);
-      mean = spectrum_mean(*L, c.out.integrator.lambda_min_nm, c.out.integrator.lambda_max_nm, SpectrumUse::Reflectance) * scale;
+      spec = c.add_spectrum(*L, true, scale);  // rgb L: an RGB illuminant (times D65)
+      mean = c.mean(*L, SpectrumUse::Illuminant) * scale;
     } else {
       spec = c.add_constant(scale);
       mean = scale;

@@ -93,11 +93,10 @@ tof_int TextureCompiler::compile_param(const ParamSet& ps, const char* name, con
                                        double def) {
   const Param* p = ps.find(name);
   if (p && p->type == ParamType::Texture) return compile(lookup(ps.get_texture(name), vt, p->loc));
-  const auto& in = c_.out.integrator;
   int nb = c_.opts.nbands;
   std::vector<double> bands(static_cast<size_t>(nb), def);
   if (p && (vt == "float" || p->type == ParamType::Float)) bands.assign(static_cast<size_t>(nb), ps.get_float(name, def));
-  else if (p) bands = spectrum_bands(*ps.get_spectrum(name), in.lambda_min_nm, in.lambda_max_nm, nb, SpectrumUse::Reflectance);
+  else if (p) bands = c_.bands(*ps.get_spectrum(name), SpectrumUse::Reflectance);
   return constant_node(bands);
 }
 
@@ -141,8 +140,7 @@ tof_int TextureCompiler::operand(const TextureEntity& t, const char* name, const
   if (p && (vt == "float" || p->type == ParamType::Float)) {
     bands.assign(static_cast<size_t>(nb), t.params.get_float(name, def));
   } else if (p) {
-    const auto& in = c_.out.integrator;
-    bands = spectrum_bands(*t.params.get_spectrum(name), in.lambda_min_nm, in.lambda_max_nm, nb, SpectrumUse::Reflectance);
+    bands = c_.bands(*t.params.get_spectrum(name), SpectrumUse::Reflectance);
   }
   return constant_node(bands);
 }
@@ -183,10 +181,12 @@ void TextureCompiler::map3d(const TextureEntity& t, TexNode& n) {
 tof_uint TextureCompiler::basis() {
   if (basis_ != TOF_NO_SPECTRUM) return basis_;
   const auto& in = c_.out.integrator;
-  for (int k = 0; k < 7; ++k) {
-    tof_uint off = c_.add_spectrum(smits_basis_bands(k, in.lambda_min_nm, in.lambda_max_nm, c_.opts.nbands, SpectrumUse::Reflectance));
-    if (k == 0) basis_ = off;
-  }
+  // The RGB upsampling block (shared/rgb_spectrum.h), once per scene; none
+  // in RGB mode (texels are the bands).
+  if (c_.out.features.color_rgb) return basis_ = 0;
+  const std::vector<float>& blk = rgb_spectrum_block(in.lambda_min_nm, in.lambda_max_nm, c_.opts.nbands);
+  basis_ = static_cast<tof_uint>(c_.out.spectra.size());
+  c_.out.spectra.insert(c_.out.spectra.end(), blk.begin(), blk.end());
   return basis_;
 }
 
@@ -320,12 +320,11 @@ tof_int TextureCompiler::tree(const TextureEntity& t, int depth) {
     static const double colours[9][3] = {{.58, .58, .6}, {.58, .58, .6}, {.58, .58, .6},
                                          {.5, .5, .5},   {.6, .59, .58}, {.58, .58, .6},
                                          {.58, .58, .6}, {.2, .2, .33},  {.58, .58, .6}};
-    const auto& in = c_.out.integrator;
     for (int i = 0; i < 9; ++i) {
       SpectrumDesc d;
       d.kind = SpectrumDesc::Kind::RGB;
       d.rgb = glm::dvec3(colours[i][0], colours[i][1], colours[i][2]);
-      tof_uint off = c_.add_spectrum(spectrum_bands(d, in.lambda_min_nm, in.lambda_max_nm, c_.opts.nbands, SpectrumUse::Reflectance));
+      tof_uint off = c_.add_spectrum(c_.bands(d, SpectrumUse::Reflectance));
       if (i == 0) n.data = off;
     }
     map3d(t, n);

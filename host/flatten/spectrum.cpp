@@ -4,10 +4,16 @@
 // and the XYZ <-> linear sRGB matrices. Tables live in spectrum_data.cpp.
 #include "flatten/spectrum.h"
 
+#include "flatten/rgb_spectrum_table.h"
+#include "shared/rgb_spectrum.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
+#include <map>
+#include <mutex>
+#include <tuple>
 #include <utility>
 
 namespace tof {
@@ -94,62 +100,6 @@ Pwl constant_pwl(double v) {
   Pwl p;
   p.x = {0.0};
   p.y = {v};
-  return p;
-}
-
-// pbrt-v2's SampledSpectrum::FromRGB: the rgb triple is decomposed into white
-// plus at most one secondary and one primary basis spectrum (Smits 1999), then
-// scaled (0.94 for reflectance, 0.86445 for illuminants) and clamped at 0.
-// The basis tables cover 380..720 nm only; like every sampled spectrum in pbrt
-// they are extended as constants beyond that, so values past 720 nm (the whole
-// near infrared) are an extrapolation of the 720 nm value, not a measurement.
-Pwl rgb_pwl(glm::dvec3 rgb, SpectrumUse use) {
-  const bool refl = use == SpectrumUse::Reflectance;
-  const auto& T = refl ? sd::kSmitsRefl : sd::kSmitsIllum;
-  enum { White, Cyan, Magenta, Yellow, Red, Green, Blue };
-  double c[7] = {0, 0, 0, 0, 0, 0, 0};
-  const double r = rgb.x, g = rgb.y, b = rgb.z;
-  if (r <= g && r <= b) {
-    c[White] = r;
-    if (g <= b) {
-      c[Cyan] = g - r;
-      c[Blue] = b - g;
-    } else {
-      c[Cyan] = b - r;
-      c[Green] = g - b;
-    }
-  } else if (g <= r && g <= b) {
-    c[White] = g;
-    if (r <= b) {
-      c[Magenta] = r - g;
-      c[Blue] = b - r;
-    } else {
-      c[Magenta] = b - g;
-      c[Red] = r - b;
-    }
-  } else {
-    c[White] = b;
-    if (r <= g) {
-      c[Yellow] = r - b;
-      c[Green] = g - r;
-    } else {
-      c[Yellow] = g - b;
-      c[Red] = r - g;
-    }
-  }
-  const double scale = refl ? 0.94 : 0.86445;
-  Pwl p;
-  p.clamp_negative = true;
-  p.x.resize(sd::kSmitsCount);
-  p.y.assign(sd::kSmitsCount, 0.0);
-  for (int i = 0; i < sd::kSmitsCount; ++i) {
-    p.x[i] = sd::kSmitsLambdaMin +
-             (sd::kSmitsLambdaMax - sd::kSmitsLambdaMin) * i / (sd::kSmitsCount - 1);
-    double v = 0.0;
-    for (int k = 0; k < 7; ++k)
-      if (c[k] != 0.0) v += c[k] * T[k][i];
-    p.y[i] = v * scale;
-  }
   return p;
 }
 
@@ -274,10 +224,8 @@ Pwl to_pwl(const SpectrumDesc& s, SpectrumUse use) {
   check_physical(s);
   switch (s.kind) {
     case SpectrumDesc::Kind::RGB:
-      return rgb_pwl(s.rgb, use);
     case SpectrumDesc::Kind::XYZ:
-      // pbrt-v2 SampledSpectrum::FromXYZ: XYZ -> linear sRGB -> FromRGB.
-      return rgb_pwl(xyz_to_linear_srgb(s.rgb), use);
+      break;  // not piecewise linear: rgb_bands()
     case SpectrumDesc::Kind::Blackbody:
       return blackbody_pwl(s.temperature_k, s.blackbody_scale, s.blackbody_normalized);
     case SpectrumDesc::Kind::Sampled:
@@ -289,6 +237,28 @@ Pwl to_pwl(const SpectrumDesc& s, SpectrumUse use) {
     }
   }
   return constant_pwl(0.0);
+}
+
+bool is_rgb(const SpectrumDesc& s) {
+  return s.kind == SpectrumDesc::Kind::RGB || s.kind == SpectrumDesc::Kind::XYZ;
+}
+
+// xyz parameters are linear sRGB after the matrix (pbrt's FromXYZ).
+glm::dvec3 rgb_of(const SpectrumDesc& s) {
+  return s.kind == SpectrumDesc::Kind::XYZ ? xyz_to_linear_srgb(s.rgb) : s.rgb;
+}
+
+// Band means of an RGB colour: the same float code the kernels run
+// (kernels/shared/rgb_spectrum.h), so constant colours and texels agree.
+std::vector<double> rgb_bands(glm::dvec3 c, double lmin, double lmax, int nbands, SpectrumUse use) {
+  const std::vector<float>& blk = rgb_spectrum_block(lmin, lmax, nbands);
+  const int illum = use == SpectrumUse::Illuminant ? 1 : 0;
+  float coef[3];
+  const double scale = rgbs_coeffs(blk.data(), float(c.x), float(c.y), float(c.z), illum, coef);
+  std::vector<double> out(static_cast<std::size_t>(nbands), 0.0);
+  if (scale == 0.0) return out;
+  for (int b = 0; b < nbands; ++b) out[b] = scale * double(rgbs_band(blk.data(), coef, b, illum));
+  return out;
 }
 
 void check_range(double lmin, double lmax, int nbands) {
@@ -337,6 +307,7 @@ double cmf_integral(const Pwl& f, double a, double b) {
 std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double lmax_nm,
                                    int nbands, SpectrumUse use) {
   check_range(lmin_nm, lmax_nm, nbands);
+  if (is_rgb(s)) return rgb_bands(rgb_of(s), lmin_nm, lmax_nm, nbands, use);
   const Pwl p = to_pwl(s, use);
   std::vector<double> out(static_cast<std::size_t>(nbands));
   for (int b = 0; b < nbands; ++b) {
@@ -352,34 +323,23 @@ std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double
   return out;
 }
 
-std::vector<double> smits_basis_bands(int k, double lmin_nm, double lmax_nm, int nbands,
-                                      SpectrumUse use) {
-  check_range(lmin_nm, lmax_nm, nbands);
-  if (k < 0 || k > 6) throw std::invalid_argument("smits_basis_bands: k must be in 0..6");
-  const bool refl = use == SpectrumUse::Reflectance;
-  const auto& T = refl ? sd::kSmitsRefl : sd::kSmitsIllum;
-  Pwl p;  // not clamped: the device clamps the combination
-  p.x.resize(sd::kSmitsCount);
-  p.y.resize(sd::kSmitsCount);
-  for (int i = 0; i < sd::kSmitsCount; ++i) {
-    p.x[i] = sd::kSmitsLambdaMin + (sd::kSmitsLambdaMax - sd::kSmitsLambdaMin) * i / (sd::kSmitsCount - 1);
-    p.y[i] = T[k][i] * (refl ? 0.94 : 0.86445);
-  }
-  std::vector<double> out(static_cast<std::size_t>(nbands));
-  for (int b = 0; b < nbands; ++b) {
-    const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
-    const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
-    out[b] = p.integral(a, e) / (e - a);
-  }
-  return out;
-}
-
 double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use) {
   check_range(lmin_nm, lmax_nm, 1);
+  if (is_rgb(s)) return rgb_bands(rgb_of(s), lmin_nm, lmax_nm, 1, use)[0];
   return to_pwl(s, use).integral(lmin_nm, lmax_nm) / (lmax_nm - lmin_nm);
 }
 
 double spectrum_value(const SpectrumDesc& s, double lambda_nm, SpectrumUse use) {
+  if (is_rgb(s)) {
+    const glm::dvec3 c = rgb_of(s);
+    float coef[3];
+    const auto& blk = rgb_spectrum_block(RGBS_LAMBDA_MIN, RGBS_LAMBDA_MAX, 1);
+    const bool illum = use == SpectrumUse::Illuminant;
+    const double scale = rgbs_coeffs(blk.data(), float(c.x), float(c.y), float(c.z), illum, coef);
+    const double t = std::clamp((lambda_nm - RGBS_LAMBDA_MIN) / (RGBS_LAMBDA_MAX - RGBS_LAMBDA_MIN), 0.0, 1.0);
+    const double v = scale * rgbs_sigmoid(float((coef[0] * t + coef[1]) * t + coef[2]));
+    return illum ? v * d65_normalized(lambda_nm) : v;
+  }
   return to_pwl(s, use).eval(lambda_nm);
 }
 
@@ -445,17 +405,134 @@ glm::dvec3 bands_to_xyz(const std::vector<double>& bands, double lmin_nm, double
   return xyz;
 }
 
-// pbrt-v2 core/spectrum.h XYZToRGB / RGBToXYZ (sRGB primaries, D65 white).
 glm::dvec3 xyz_to_linear_srgb(glm::dvec3 v) {
-  return {3.240479 * v.x - 1.537150 * v.y - 0.498535 * v.z,
-          -0.969256 * v.x + 1.875991 * v.y + 0.041556 * v.z,
-          0.055648 * v.x - 0.204043 * v.y + 1.057311 * v.z};
+  const auto& m = sd::kXyzToSrgb;
+  return {m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z, m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+          m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
 }
 
 glm::dvec3 linear_srgb_to_xyz(glm::dvec3 c) {
-  return {0.412453 * c.x + 0.357580 * c.y + 0.180423 * c.z,
-          0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z,
-          0.019334 * c.x + 0.119193 * c.y + 0.950227 * c.z};
+  const auto& m = sd::kSrgbToXyz;
+  return {m[0][0] * c.x + m[0][1] * c.y + m[0][2] * c.z, m[1][0] * c.x + m[1][1] * c.y + m[1][2] * c.z,
+          m[2][0] * c.x + m[2][1] * c.y + m[2][2] * c.z};
+}
+
+glm::dvec3 spectrum_to_linear_srgb(const SpectrumDesc& s) {
+  if (is_rgb(s)) return rgb_of(s);
+  const Pwl p = to_pwl(s, SpectrumUse::Reflectance);
+  const CieTables& c = cie();
+  glm::dvec3 xyz(0.0);
+  // Trapezoid on the CIE table's 1 nm grid (the spectrum is evaluated there).
+  for (int i = 0; i < sd::kCieCount; ++i) {
+    const double step = (i == 0 || i == sd::kCieCount - 1) ? 0.5 : 1.0;
+    xyz += p.eval(sd::kCieFirstNm + i) * step * glm::dvec3(c.x.y[i], c.y.y[i], c.z.y[i]);
+  }
+  return xyz_to_linear_srgb(xyz / c.y_integral);
+}
+
+std::vector<double> spectrum_bands(const SpectrumDesc& s, const BandSpace& space, SpectrumUse use) {
+  if (!space.rgb) return spectrum_bands(s, space.lmin_nm, space.lmax_nm, space.nbands, use);
+  const glm::dvec3 c = spectrum_to_linear_srgb(s);
+  return {c.x, c.y, c.z};
+}
+
+double spectrum_mean(const SpectrumDesc& s, const BandSpace& space, SpectrumUse use) {
+  if (!space.rgb) return spectrum_mean(s, space.lmin_nm, space.lmax_nm, use);
+  const glm::dvec3 c = spectrum_to_linear_srgb(s);
+  return (c.x + c.y + c.z) / 3.0;
+}
+
+std::vector<glm::dvec3> band_xyz_weights(const BandSpace& space) {
+  if (!space.rgb) {
+    // Folded in: the bands' white (band_white_rgb) maps to sRGB (1, 1, 1).
+    auto w = band_xyz_weights(space.lmin_nm, space.lmax_nm, space.nbands);
+    const glm::dvec3 white = band_white_rgb(space.lmin_nm, space.lmax_nm, space.nbands);
+    for (auto& v : w) v = linear_srgb_to_xyz(xyz_to_linear_srgb(v) / white);
+    return w;
+  }
+  std::vector<glm::dvec3> w(3);
+  for (int k = 0; k < 3; ++k) w[k] = glm::dvec3(sd::kSrgbToXyz[0][k], sd::kSrgbToXyz[1][k], sd::kSrgbToXyz[2][k]);
+  return w;
+}
+
+glm::dvec3 band_white_rgb(const BandSpace& space) {
+  if (space.rgb) return glm::dvec3(1.0);
+  return band_white_rgb(space.lmin_nm, space.lmax_nm, space.nbands);
+}
+
+glm::dvec3 band_white_rgb(double lmin_nm, double lmax_nm, int nbands) {
+  const auto b = rgb_bands(glm::dvec3(1.0), lmin_nm, lmax_nm, nbands, SpectrumUse::Illuminant);
+  return xyz_to_linear_srgb(bands_to_xyz(b, lmin_nm, lmax_nm));
+}
+
+double d65_normalized(double lambda_nm) {
+  static const double inv_y = [] {
+    // Y of D65 on the CIE table's 1 nm grid (trapezoid), as rgb2spec_opt fits it.
+    double num = 0.0, den = 0.0;
+    for (int i = 0; i < sd::kCieCount; ++i) {
+      const double step = (i == 0 || i == sd::kCieCount - 1) ? 0.5 : 1.0;
+      const double l = sd::kCieFirstNm + i;
+      const double x = (l - sd::kD65FirstNm) / sd::kD65StepNm;
+      const int k = std::min(int(x), sd::kD65Count - 2);
+      const double d = sd::kD65[k] + (x - k) * (sd::kD65[k + 1] - sd::kD65[k]);
+      num += sd::kCieY[i] * d * step;
+      den += sd::kCieY[i] * step;
+    }
+    return den / num;
+  }();
+  const double x = (lambda_nm - sd::kD65FirstNm) / sd::kD65StepNm;
+  if (x <= 0.0) return sd::kD65[0] * inv_y;
+  if (x >= sd::kD65Count - 1) return sd::kD65[sd::kD65Count - 1] * inv_y;
+  const int k = int(x);
+  return (sd::kD65[k] + (x - k) * (sd::kD65[k + 1] - sd::kD65[k])) * inv_y;
+}
+
+const std::vector<float>& rgb_spectrum_block(double lmin_nm, double lmax_nm, int nbands) {
+  check_range(lmin_nm, lmax_nm, nbands);
+  static std::mutex mu;
+  static std::map<std::tuple<double, double, int>, std::vector<float>> cache;
+  std::lock_guard<std::mutex> lock(mu);
+  auto key = std::make_tuple(lmin_nm, lmax_nm, nbands);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  namespace rt = rgb_spectrum_table;
+  std::vector<float> blk(RGBS_BANDS + std::size_t(nbands) + 1, 0.0f);
+  const double lo = RGBS_LAMBDA_MIN, hi = RGBS_LAMBDA_MAX;
+  auto node = [&](double l, double w) {
+    const double t = std::clamp((l - lo) / (hi - lo), 0.0, 1.0);
+    blk.push_back(float(t));
+    blk.push_back(float(w));
+    blk.push_back(float(w * d65_normalized(l)));
+  };
+  const double g = 0.5 / std::sqrt(3.0);  // two-point Gauss-Legendre: mid +- g * length
+  for (int b = 0; b < nbands; ++b) {
+    blk[RGBS_BANDS + b] = float(blk.size());
+    const double a = band_edge(lmin_nm, lmax_nm, nbands, b), e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+    // Pieces cut at D65's 5 nm knots; beyond the tables everything is constant
+    // (one node per piece there).
+    double u = a;
+    while (u < e) {
+      double v = std::min(e, (std::floor(u / sd::kD65StepNm) + 1.0) * sd::kD65StepNm);
+      if (u < sd::kD65FirstNm) v = std::min(e, double(sd::kD65FirstNm));
+      const double last = sd::kD65FirstNm + sd::kD65StepNm * (sd::kD65Count - 1);
+      if (u >= last) v = e;
+      const double w = (v - u) / (e - a);
+      if (u >= last || v <= sd::kD65FirstNm) {
+        node(0.5 * (u + v), w);
+      } else {
+        node(0.5 * (u + v) - g * (v - u), 0.5 * w);
+        node(0.5 * (u + v) + g * (v - u), 0.5 * w);
+      }
+      u = v;
+    }
+  }
+  blk[RGBS_BANDS + nbands] = float(blk.size());
+  blk[RGBS_RES] = float(rt::kRes);
+  blk[RGBS_ZNODES] = float(blk.size());
+  blk.insert(blk.end(), rt::kZNodes, rt::kZNodes + rt::kRes);
+  blk[RGBS_COEFFS] = float(blk.size());
+  blk.insert(blk.end(), rt::kCoeffs, rt::kCoeffs + std::size_t(3) * rt::kRes * rt::kRes * rt::kRes * 3);
+  return cache.emplace(key, std::move(blk)).first->second;
 }
 
 }  // namespace tof

@@ -10,8 +10,10 @@
 //  * Every spectrum is represented as a piecewise-linear function of
 //    wavelength, constant beyond its first and last knot (pbrt-v2/v3's
 //    convention for sampled spectra), and integrated exactly.
+//  * RGB/XYZ colours are Jakob-Hanika sigmoid polynomials (rgb_spectrum.h),
+//    band means by Gauss-Legendre quadrature, not piecewise linear.
 //  * Consequences in the near infrared, where pbrt has no data: RGB/XYZ
-//    colours (Smits basis, 380..720 nm) keep their 720 nm value, blackbodies
+//    colours keep their 830 nm value (the fit and D65 end there), blackbodies
 //    (sampled by pbrt at 360..830 nm) their 830 nm value, named metals their
 //    last tabulated value (~885 nm). These are extrapolations, not physics.
 #pragma once
@@ -25,12 +27,38 @@
 
 namespace tof {
 
-// How an RGB (or XYZ) colour is upsampled, as pbrt-v2's
-// SampledSpectrum::FromRGB(rgb, SPECTRUM_REFLECTANCE / SPECTRUM_ILLUMINANT).
-// Note: pbrt-v2's ParamSet itself converts every "rgb"/"color"/"xyz"
-// parameter with the reflectance tables (FromRGB's default), lights included;
-// callers that want pbrt-v2's numbers exactly pass Reflectance there too.
+// How an RGB (or XYZ) colour is upsampled (pbrt-v4): Reflectance is the
+// sigmoid-polynomial spectrum whose colour under D65 is the RGB
+// (RGBAlbedoSpectrum, RGBUnboundedSpectrum above 1); Illuminant is that
+// spectrum of rgb / 2max, times 2max and D65 / Y(D65)
+// (RGBIlluminantSpectrum), so that an emitter's RGB is the RGB it renders.
+// Other kinds (sampled, named, blackbody) ignore it.
 enum class SpectrumUse { Reflectance, Illuminant };
+
+// Where spectra live: nbands equal bands of [lmin, lmax] (the default), or
+// pbrt-v3's RGB mode (--color rgb): three "bands" holding linear sRGB R, G, B,
+// multiplied channel by channel (pbrt-v3's RGBSpectrum). In RGB mode an rgb
+// value is taken as it is (lights too, no D65), xyz goes through the matrix,
+// and sampled, named and blackbody spectra become the sRGB of their CIE XYZ
+// (pbrt-v3's FromSampled).
+struct BandSpace {
+  double lmin_nm = 400.0, lmax_nm = 1000.0;
+  int nbands = 16;
+  bool rgb = false;
+};
+std::vector<double> spectrum_bands(const SpectrumDesc& s, const BandSpace& space, SpectrumUse use);
+// The mean of those bands (in RGB mode (R + G + B) / 3).
+double spectrum_mean(const SpectrumDesc& s, const BandSpace& space, SpectrumUse use);
+// XYZ weights of the bands as the image film uses them: white balanced, so
+// that the bands of D65 (rgb 1 1 1 as a light) give sRGB (1, 1, 1) whatever
+// the band count and lambdamin (RGB mode: the columns of the sRGB -> XYZ
+// matrix).
+std::vector<glm::dvec3> band_xyz_weights(const BandSpace& space);
+// band_white_rgb below; (1, 1, 1) in RGB mode.
+glm::dvec3 band_white_rgb(const BandSpace& space);
+// Linear sRGB of a spectrum through the CIE 1931 functions (pbrt-v3
+// RGBSpectrum::FromSampled); rgb and xyz kinds as given.
+glm::dvec3 spectrum_to_linear_srgb(const SpectrumDesc& s);
 
 // Band means of `s` over nbands equal bands of [lmin_nm, lmax_nm].
 // Throws SceneError (at s.loc) for an unknown named spectrum or an empty or
@@ -38,12 +66,15 @@ enum class SpectrumUse { Reflectance, Illuminant };
 std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double lmax_nm,
                                    int nbands, SpectrumUse use);
 
-// Band means of pbrt-v2's Smits basis spectrum k (0..6: white, cyan,
-// magenta, yellow, red, green, blue) with FromRGB's scale (0.94 reflectance,
-// 0.86445 illuminant), not clamped: the kernels upsample RGB texels as a
-// linear combination of these (texture.cl tex_rgb_bands) and clamp the sum.
-std::vector<double> smits_basis_bands(int k, double lmin_nm, double lmax_nm, int nbands,
-                                      SpectrumUse use);
+// The RGB upsampling block for bands of [lmin, lmax] (layout in
+// kernels/shared/rgb_spectrum.h): quadrature nodes per band and the
+// Jakob-Hanika coefficient table. Uploaded for textures and light maps;
+// spectrum_bands uses the same block for rgb and xyz parameters.
+const std::vector<float>& rgb_spectrum_block(double lmin_nm, double lmax_nm, int nbands);
+
+// CIE D65 scaled to luminance Y = 1 (linear between its 5 nm samples,
+// constant outside 300..830 nm): the illuminant RGB lights are multiplied by.
+double d65_normalized(double lambda_nm);
 
 // Exact mean of `s` over [lmin_nm, lmax_nm] (= mean of spectrum_bands).
 double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use);
@@ -77,6 +108,10 @@ glm::dvec3 bands_to_xyz(const std::vector<double>& bands, double lmin_nm, double
 // Linear sRGB (Rec. 709 primaries, D65 white) <-> XYZ, pbrt-v2's matrices.
 glm::dvec3 xyz_to_linear_srgb(glm::dvec3 xyz);
 glm::dvec3 linear_srgb_to_xyz(glm::dvec3 rgb);
+// Linear sRGB of the bands of rgb (1, 1, 1) as an illuminant (D65, Y = 1):
+// (1, 1, 1) for continuous spectra, off by the band discretisation otherwise
+// (16 bands over 400..1000 nm: 1.002, 0.999, 0.991). The image film divides by it.
+glm::dvec3 band_white_rgb(double lmin_nm, double lmax_nm, int nbands);
 // Integral of ybar over 360..830 nm (nm units), the normaliser above.
 double cie_y_integral();
 
@@ -88,12 +123,14 @@ extern const double kCieX[kCieCount];
 extern const double kCieY[kCieCount];
 extern const double kCieZ[kCieCount];
 
-// Smits-style RGB -> spectrum basis of pbrt-v2, 32 samples evenly spaced over
-// [380, 720] nm. Index 0..6: white, cyan, magenta, yellow, red, green, blue.
-constexpr int kSmitsCount = 32;
-constexpr double kSmitsLambdaMin = 380.0, kSmitsLambdaMax = 720.0;
-extern const double kSmitsRefl[7][kSmitsCount];
-extern const double kSmitsIllum[7][kSmitsCount];
+// CIE standard illuminant D65 (relative spectral power, 100 at 560 nm),
+// 300..830 nm every 5 nm; the white of sRGB.
+constexpr int kD65FirstNm = 300, kD65StepNm = 5, kD65Count = 107;
+extern const double kD65[kD65Count];
+
+// Linear sRGB (Rec. 709 primaries, D65 white) <-> CIE XYZ, pbrt's matrices.
+extern const double kXyzToSrgb[3][3];
+extern const double kSrgbToXyz[3][3];
 
 struct NamedTable {
   const char* name;

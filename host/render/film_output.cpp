@@ -186,7 +186,7 @@ void FilmOutput::finish() {
       const double* a = &image_all_[id * 5];
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
-      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;
+      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;  // weights white balanced (band_xyz_weights)
       // float first, as the EXR has always stored them
       values_ = {double(float(rgb.x)), double(float(rgb.y)), double(float(rgb.z)),
                  double(float(wsum != 0.0 ? a[3] / wsum : 0.0))};

@@ -224,7 +224,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     f.tau = fs.tau;
     f.max_y = static_cast<float>(std::min(film.max_sample_luminance, 3.0e38));
     r.filter = ctx.alloc(sizeof(f), &f, CL_MEM_READ_ONLY);
-    auto w = band_xyz_weights(scene.integrator.lambda_min_nm, scene.integrator.lambda_max_nm, scene.features.nbands);
+    auto w = band_xyz_weights(scene.band_space());
     std::vector<float> wf;
     for (auto& v : w) {
       wf.push_back(float(v.x));

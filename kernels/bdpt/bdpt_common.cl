@@ -241,7 +241,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
         for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * spectra[IL->spectrum + b];
 #ifdef TOF_HAS_ENVMAP
         if (IL->data != 0u) {
-          TexelSpec ts = texel_spec(envmap_rgb(light_data + IL->data, d));
+          TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
           for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= texel_band(light_data, &ts, b);
         }
 #endif

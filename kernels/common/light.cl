@@ -8,13 +8,14 @@
 #ifndef TOF_LIGHT_CL
 #define TOF_LIGHT_CL
 #include "common/sampling.cl"
+#include "shared/rgb_spectrum.h"
 
-// A texel's spectrum: band b is sum_j c[j] * basis[k[j]][b] (pbrt-v2's
-// Smits decomposition of RGB into white + secondary + primary; the basis
-// band means sit at the start of light_data, see flatten_lights.cpp).
+// A texel's spectrum: scale * the sigmoid polynomial c times D65 (pbrt-v4's
+// RGBIlluminantSpectrum; the upsampling block sits at the start of
+// light_data, see flatten_lights.cpp and shared/rgb_spectrum.h).
 typedef struct {
   float c[3];
-  uint k[3];
+  float scale;
 } TexelSpec;
 
 typedef struct {
@@ -36,38 +37,25 @@ inline float3 tri_vertex(__global const float4* positions, uint i) {
 }
 
 #ifdef TOF_HAS_LIGHT_MAPS
-#define SMITS_W 0u
-#define SMITS_C 1u
-#define SMITS_M 2u
-#define SMITS_Y 3u
-#define SMITS_R 4u
-#define SMITS_G 5u
-#define SMITS_B 6u
-inline TexelSpec texel_spec(float3 rgb) {
+inline TexelSpec texel_spec(__global const float* light_data, float3 rgb) {
   TexelSpec t;
-  float r = rgb.x, g = rgb.y, b = rgb.z;
-  if (r <= g && r <= b) {
-    t.k[0] = SMITS_W; t.c[0] = r; t.k[1] = SMITS_C;
-    if (g <= b) { t.c[1] = g - r; t.k[2] = SMITS_B; t.c[2] = b - g; }
-    else { t.c[1] = b - r; t.k[2] = SMITS_G; t.c[2] = g - b; }
-  } else if (g <= r && g <= b) {
-    t.k[0] = SMITS_W; t.c[0] = g; t.k[1] = SMITS_M;
-    if (r <= b) { t.c[1] = r - g; t.k[2] = SMITS_B; t.c[2] = b - r; }
-    else { t.c[1] = b - g; t.k[2] = SMITS_R; t.c[2] = r - b; }
-  } else {
-    t.k[0] = SMITS_W; t.c[0] = b; t.k[1] = SMITS_Y;
-    if (r <= g) { t.c[1] = r - b; t.k[2] = SMITS_G; t.c[2] = g - r; }
-    else { t.c[1] = g - b; t.k[2] = SMITS_R; t.c[2] = r - g; }
-  }
+#ifdef TOF_COLOR_RGB
+  t.c[0] = rgb.x;  // --color rgb: the texel is the bands
+  t.c[1] = rgb.y;
+  t.c[2] = rgb.z;
+  t.scale = 1.0f;
+#else
+  t.scale = rgbs_coeffs(light_data, rgb.x, rgb.y, rgb.z, 1, t.c);
+#endif
   return t;
 }
 
-// Clamped at 0 like pbrt's FromRGB (per band: exact whenever the sum is
-// non-negative over the band; the basis dips 1% below 0 in places).
 inline float texel_band(__global const float* light_data, const TexelSpec* t, int b) {
-  float v = 0.0f;
-  for (int j = 0; j < 3; ++j) v += t->c[j] * light_data[t->k[j] * TOF_NBANDS + b];
-  return fmax(v, 0.0f);
+#ifdef TOF_COLOR_RGB
+  return t->c[b];
+#else
+  return t->scale * rgbs_band(light_data, t->c, b, 1);
+#endif
 }
 
 inline float3 map_xform(__global const float* m, float3 v) {
@@ -136,7 +124,7 @@ inline bool delta_map_texel(__global const Light* L, __global const float* light
   if (!ls->has_tex) return true;
   float3 rgb = map_lookup(hd, st.x, st.y);
   if (rgb.x <= 0.0f && rgb.y <= 0.0f && rgb.z <= 0.0f) return false;
-  ls->tex = texel_spec(rgb);
+  ls->tex = texel_spec(light_data, rgb);
   return true;
 }
 #endif
@@ -306,7 +294,7 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
       float3 rgb = map_texel(hd, x, y);
       if (rgb.x <= 0.0f && rgb.y <= 0.0f && rgb.z <= 0.0f) return false;
       ls->has_tex = true;
-      ls->tex = texel_spec(rgb);
+      ls->tex = texel_spec(light_data, rgb);
     } else
 #endif
     {

@@ -1,6 +1,6 @@
 // The texture evaluator (kernels/shared/texture_types.h trees at a surface
 // point): pbrt-v2's Perlin noise and procedural textures, bilinear image
-// lookups, RGB -> band upsampling (Smits). No dependencies on the hit, the
+// lookups, RGB -> band upsampling (sigmoid polynomials). No dependencies on the hit, the
 // materials or the BVH, so both the shading (kernels/common/texture.cl:
 // parameterisation, materials, bump mapping) and the alpha test inside
 // traversal (kernels/common/alpha.cl) use it. Compiled in by
@@ -8,6 +8,7 @@
 // include expansion takes each file once, whatever the #if around it).
 #ifndef TOF_TEXTURE_EVAL_CL
 #define TOF_TEXTURE_EVAL_CL
+#include "shared/rgb_spectrum.h"
 #include "shared/texture_types.h"
 #if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ALPHA)
 
@@ -106,55 +107,21 @@ inline float tex_turbulence(float3 P, float omega, int octaves) {
 
 // --- RGB -> bands ---------------------------------------------------------------
 
-// pbrt-v2 SampledSpectrum::FromRGB (reflectance): white plus one secondary
-// and one primary basis spectrum; the band tables (0.94 applied) are at
-// spectra[basis + k * TOF_NBANDS], k = white cyan magenta yellow red green
-// blue. Linear in the tables within each case; clamped at 0 per band.
+// RGB reflectance -> bands: pbrt-v4's sigmoid-polynomial upsampling from
+// the block at spectra[basis] (shared/rgb_spectrum.h; the host's constant
+// colours come from the same code).
 inline void tex_rgb_bands(__global const float* spectra, uint basis, float r, float g, float b,
                           float* out) {
-  float cw, c2, c3;
-  uint k2, k3;
-  if (r <= g && r <= b) {
-    cw = r;
-    k2 = 1u;  // cyan
-    if (g <= b) {
-      c2 = g - r;
-      c3 = b - g;
-      k3 = 6u;
-    } else {
-      c2 = b - r;
-      c3 = g - b;
-      k3 = 5u;
-    }
-  } else if (g <= r && g <= b) {
-    cw = g;
-    k2 = 2u;  // magenta
-    if (r <= b) {
-      c2 = r - g;
-      c3 = b - r;
-      k3 = 6u;
-    } else {
-      c2 = b - g;
-      c3 = r - b;
-      k3 = 4u;
-    }
-  } else {
-    cw = b;
-    k2 = 3u;  // yellow
-    if (r <= g) {
-      c2 = r - b;
-      c3 = g - r;
-      k3 = 5u;
-    } else {
-      c2 = g - b;
-      c3 = r - g;
-      k3 = 4u;
-    }
-  }
-  __global const float* tw = spectra + basis;
-  __global const float* t2 = spectra + basis + k2 * TOF_NBANDS;
-  __global const float* t3 = spectra + basis + k3 * TOF_NBANDS;
-  for (int i = 0; i < TOF_NBANDS; ++i) out[i] = fmax(0.0f, cw * tw[i] + c2 * t2[i] + c3 * t3[i]);
+#ifdef TOF_COLOR_RGB
+  out[0] = r;  // --color rgb: the three bands are R, G, B
+  out[1] = g;
+  out[2] = b;
+  return;
+#endif
+  __global const float* blk = spectra + basis;
+  float c[3];
+  float scale = rgbs_coeffs(blk, r, g, b, 0, c);
+  for (int i = 0; i < TOF_NBANDS; ++i) out[i] = scale * rgbs_band(blk, c, i, 0);
 }
 
 // --- mappings and lookups ---------------------------------------------------------

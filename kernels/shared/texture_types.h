@@ -43,7 +43,7 @@ typedef struct TOF_ALIGN(16) {
   float p[4];
   tof_uint data;     // TEX_IMAGE: offset into tex_data; TEX_CONST, TEX_MARBLE: into spectra
   tof_uint width, height;
-  tof_uint basis;    // spectra offset of the 7 Smits basis tables (RGB -> bands)
+  tof_uint basis;    // spectra offset of the RGB upsampling block (shared/rgb_spectrum.h)
 } TexNode;
 TOF_STATIC_ASSERT(sizeof(TexNode) == 144, "TexNode layout");
 

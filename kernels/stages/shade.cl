@@ -66,7 +66,7 @@ __kernel void shade(STAGE_PARAMS) {
 #ifdef TOF_HAS_ENVMAP
       __global const Light* IL = &lights[P->infinite_light];
       if (IL->data != 0u) {
-        TexelSpec ts = texel_spec(envmap_rgb(light_data + IL->data, d));
+        TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
         add_emission_map(P, throughput, radiance, rec_len, rec_val, spectra, light_data, IL->spectrum,
                          &ts, i, depth, path_len);
         return;

@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -116,6 +117,21 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
     std::printf("\n");
   }
   std::printf("bvh         %zu nodes over %zu primitives\n", fs.nodes.size(), fs.prims.size());
+  std::printf("units       1 scene unit = %g m (--scene-unit); lengths, range and binsize in metres\n",
+              sd.metres_per_unit);
+  if (fs.bounds_lo.x <= fs.bounds_hi.x) {
+    // Rounding of the recentring leaves ~1e-16 where the scene has 0.
+    const double tiny = 1e-9 * std::max(1.0, glm::length(fs.bounds_hi - fs.bounds_lo));
+    glm::dvec3 lo = fs.bounds_lo, hi = fs.bounds_hi;
+    for (int k = 0; k < 3; ++k) {
+      if (std::fabs(lo[k]) < tiny) lo[k] = 0.0;
+      if (std::fabs(hi[k]) < tiny) hi[k] = 0.0;
+    }
+    std::printf("bounds      [%g, %g] x [%g, %g] x [%g, %g] m (%g x %g x %g m)\n", lo.x, hi.x,
+                lo.y, hi.y, lo.z, hi.z, hi.x - lo.x, hi.y - lo.y, hi.z - lo.z);
+  } else {
+    std::printf("bounds      (no shapes)\n");
+  }
 }
 
 }  // namespace
@@ -163,6 +179,9 @@ int main(int argc, char** argv) {
   app.add_option("--color", color,
                  "spectral (default: bands, RGB upsampled as pbrt-v4) or rgb (3-channel RGB arithmetic, as pbrt-v3's default build)")
       ->check(CLI::IsMember({"spectral", "rgb"}));
+  std::string scene_unit = "m";
+  app.add_option("--scene-unit", scene_unit,
+                 "length unit of the scene: m (default), cm, mm, km or metres per unit; every length becomes metres");
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
@@ -223,6 +242,11 @@ int main(int argc, char** argv) {
     }
     tof::ParseOptions po;
     po.strict = strict;
+    try {
+      po.metres_per_unit = tof::parse_scene_unit(scene_unit);
+    } catch (const std::invalid_argument& e) {
+      throw tof::OptionError(e.what());
+    }
     tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
     tof::FlattenOptions fo;
     fo.spp_override = spp;
@@ -266,12 +290,21 @@ int main(int argc, char** argv) {
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     tof::RenderStats st = tof::render_scene(fs, ro);
-    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside))
+    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
+      const double frac = st.energy_outside / st.energy_total;
       std::fprintf(stderr,
                    "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
-                   st.outside_is_lower_bound ? "at least " : "", 100.0 * st.energy_outside / st.energy_total,
-                   fs.film.range_m,
+                   st.outside_is_lower_bound ? "at least " : "", 100.0 * frac, fs.film.range_m,
                    st.outside_is_lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
+      if (frac > 0.5) {
+        const glm::dvec3 size = fs.bounds_hi - fs.bounds_lo;
+        std::fprintf(stderr,
+                     "toftracer: warning: most of the light lies past the film's \"range\" (%g m): raise \"range\", or, if "
+                     "the scene is not modelled in metres, give its unit with --scene-unit (e.g. --scene-unit mm); the "
+                     "scene is %.3g m across at 1 unit = %g m\n",
+                     fs.film.range_m, fs.bounds_lo.x <= fs.bounds_hi.x ? glm::length(size) : 0.0, sd.metres_per_unit);
+      }
+    }
     if (!quiet)
       std::fprintf(stderr,
                    "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",

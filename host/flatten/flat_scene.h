@@ -167,6 +167,9 @@ struct FlatScene {
   tof_uint infinite_light = TOF_NO_SPECTRUM;
   double scene_radius = 1.0;
   glm::dvec3 scene_center{0.0};
+  // The shapes' bounding box in the scene's world space, metres (not
+  // recentred); lo > hi without shapes.
+  glm::dvec3 bounds_lo{1.0}, bounds_hi{-1.0};
   // settings
   RendererKind renderer = RendererKind::Sampler;
   std::string renderer_name = "sampler";

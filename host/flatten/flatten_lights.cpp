@@ -238,7 +238,9 @@ void flatten_lights(Context& c) {
     if (e.type == "point") {
       auto sp = emission(c, ps, "I");
       glm::dvec3 from = ps.get_point3("from").value_or(glm::dvec3(0.0));
-      glm::dvec3 pos = c.scene.syntax >= 3 ? world_point(c, m, from) : world_point(c, m, glm::dvec3(0.0)) + from;
+      // v2: from is a world-space offset, in scene units (--scene-unit).
+      glm::dvec3 pos = c.scene.syntax >= 3 ? world_point(c, m, from)
+                                           : world_point(c, m, glm::dvec3(0.0)) + from * c.scene.metres_per_unit;
       l.type = LIGHT_POINT;
       l.spectrum = sp.offset;
       set3(l.pos, pos);

@@ -264,6 +264,10 @@ void flatten_shapes(Context& c) {
       lo[k] = std::min(lo[k], double(b.lo[k]));
       hi[k] = std::max(hi[k], double(b.hi[k]));
     }
+  if (!bounds.empty()) {
+    c.out.bounds_lo = lo + c.origin_shift;
+    c.out.bounds_hi = hi + c.origin_shift;
+  }
   if (bounds.empty()) {
     lo = glm::dvec3(-1.0);
     hi = glm::dvec3(1.0);

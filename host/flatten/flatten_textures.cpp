@@ -162,6 +162,9 @@ void TextureCompiler::map2d(const TextureEntity& t, TexNode& n) {
     n.mapping = TMAP_PLANAR;
     auto v1s = ps.get_vector3s("v1"), v2s = ps.get_vector3s("v2");
     glm::dvec3 v1 = v1s.empty() ? glm::dvec3(1, 0, 0) : v1s[0], v2 = v2s.empty() ? glm::dvec3(0, 1, 0) : v2s[0];
+    // v1, v2 are per scene unit; the world point is in metres (--scene-unit).
+    v1 /= c_.scene.metres_per_unit;
+    v2 /= c_.scene.metres_per_unit;
     // pbrt's planar mapping reads the world point: fold the recentring into the offsets.
     double du = ps.get_float("udelta", 0.0) + glm::dot(c_.origin_shift, v1);
     double dv = ps.get_float("vdelta", 0.0) + glm::dot(c_.origin_shift, v2);

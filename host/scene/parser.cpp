@@ -27,6 +27,7 @@
 #include <limits>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <unordered_map>
 
 namespace tof {
@@ -218,9 +219,12 @@ struct Input {
 
 class Parser {
  public:
-  // Options only matter to report_unused today; kept in the signature for later rules.
-  Parser(SceneDescription& scene, const ParseOptions&) : s_(scene) {
+  Parser(SceneDescription& scene, const ParseOptions& opts) : s_(scene) {
     named_cs_["world"] = Transform(1.0);
+    if (!(opts.metres_per_unit > 0.0) || !std::isfinite(opts.metres_per_unit))
+      throw std::invalid_argument("metres per scene unit must be a positive number");
+    s_.metres_per_unit = opts.metres_per_unit;
+    unit_ = glm::scale(Transform(1.0), glm::dvec3(opts.metres_per_unit));
   }
 
   void push(std::string text, const std::string& path, const std::string& dir,
@@ -358,6 +362,7 @@ class Parser {
   GraphicsState gs_;
   std::vector<Frame> frames_;
   std::map<std::string, Transform> named_cs_;
+  Transform unit_{1.0};  // scene units -> metres (ParseOptions::metres_per_unit)
   bool in_world_ = false, world_ended_ = false, camera_seen_ = false, motion_warned_ = false;
   std::string current_object_;  // "" outside ObjectBegin/End
 };
@@ -721,9 +726,9 @@ void Parser::d_camera(const Token& d) {
     throw SceneError(d.loc, "the camera transform is singular");
   CameraEntity& c = s_.camera;
   static_cast<Entity&>(c) = std::move(e);
-  c.world_to_camera = gs_.ctm;
-  c.camera_to_world = glm::inverse(gs_.ctm);
-  named_cs_["camera"] = c.camera_to_world;
+  named_cs_["camera"] = glm::inverse(gs_.ctm);  // in scene units, as the CTM is
+  c.world_to_camera = gs_.ctm * glm::inverse(unit_);
+  c.camera_to_world = unit_ * glm::inverse(gs_.ctm);
   camera_seen_ = true;
 }
 
@@ -861,7 +866,7 @@ void Parser::d_light(const Token& d) {
   require_world(d);
   LightEntity l;
   static_cast<Entity&>(l) = read_entity(d);
-  l.light_to_world = gs_.ctm;
+  l.light_to_world = unit_ * gs_.ctm;
   s_.lights.push_back(std::move(l));
 }
 
@@ -932,7 +937,7 @@ void Parser::d_object_instance(const Token& d) {
   if (!s_.objects.count(name.text)) throw SceneError(name.loc, "unknown object " + qstr(name.text));
   InstanceEntity inst;
   inst.object = name.text;
-  inst.instance_to_world = gs_.ctm;
+  inst.instance_to_world = unit_ * gs_.ctm;
   inst.loc = d.loc;
   s_.instances.push_back(std::move(inst));
 }
@@ -941,7 +946,9 @@ void Parser::d_shape(const Token& d) {
   require_world(d);
   ShapeEntity sh;
   static_cast<Entity&>(sh) = read_entity(d);
-  sh.object_to_world = gs_.ctm;
+  // Inside ObjectBegin the transform is relative to the instance's, which
+  // carries the unit.
+  sh.object_to_world = current_object_.empty() ? unit_ * gs_.ctm : gs_.ctm;
   sh.reverse_orientation = gs_.reverse_orientation;
   sh.material = gs_.material;
   sh.area_light = gs_.area_light;
@@ -970,7 +977,7 @@ void Parser::d_texture(const Token& d) {
   t.loc = d.loc;
   t.directive = d.text;
   t.params = read_params();
-  t.texture_to_world = gs_.ctm;
+  t.texture_to_world = unit_ * gs_.ctm;
   s_.textures.push_back(std::move(t));
 }
 
@@ -1056,6 +1063,19 @@ SceneDescription parse_scene_string(std::string_view text, const std::string& na
   p.run("");
   finish(s);
   return s;
+}
+
+double parse_scene_unit(const std::string& u) {
+  if (u == "m") return 1.0;
+  if (u == "cm") return 0.01;
+  if (u == "mm") return 0.001;
+  if (u == "km") return 1000.0;
+  double v = 0.0;
+  const char* end = u.data() + u.size();
+  auto [ptr, ec] = std::from_chars(u.data(), end, v);
+  if (u.empty() || ec != std::errc() || ptr != end || !(v > 0.0) || !std::isfinite(v))
+    throw std::invalid_argument("--scene-unit \"" + u + "\": expected m, cm, mm, km or a positive number of metres per unit");
+  return v;
 }
 
 std::vector<std::string> report_unused(const SceneDescription& scene, bool strict) {

@@ -158,6 +158,7 @@ struct InstanceEntity {
 
 struct SceneDescription {
   int syntax = 2;             // 3 once a v3-only directive or type is seen
+  double metres_per_unit = 1.0;  // ParseOptions::metres_per_unit, already applied
   std::string top_file;       // path of the top-level file ("" for strings)
   CameraEntity camera;        // type "perspective" with fov 90 if absent
   Entity film;                // type "" if absent (then "image")
@@ -178,7 +179,16 @@ struct SceneDescription {
 
 struct ParseOptions {
   bool strict = false;  // unused parameters are errors
+  // --scene-unit: metres per scene unit. Every world transform (shapes,
+  // lights, textures, instances, the camera) gets a uniform scale by it on
+  // the world side, so the scene's world space is in metres: path lengths,
+  // areas and the inverse-square falloff of point lights are metres.
+  double metres_per_unit = 1.0;
 };
+
+// "m", "cm", "mm", "km" or a positive number of metres; throws
+// std::invalid_argument otherwise.
+double parse_scene_unit(const std::string& u);
 
 SceneDescription parse_scene_file(const std::string& path, const ParseOptions& opts = {});
 SceneDescription parse_scene_string(std::string_view text, const std::string& name,

@@ -2,8 +2,11 @@
 // Produces: an emission record (slot 2*depth) when an emitter is seen directly
 // or through specular bounces; one shadow ray per light sample (shadow queue);
 // the continued path in the other ray queue. Russian roulette keeps the
-// estimate unbiased. A histogram's paths end once their length reaches the
-// range (path_cut_m): every later record would lie past it.
+// estimate unbiased. A histogram's paths end at the first vertex past the
+// range (path_cut_m): every later record would lie past it too. That vertex
+// still records its emission and light sample, which the film counts as
+// outside, so the out-of-range warning's lower bound is not 0 when paths
+// start past the range (a scene in millimetres read as metres).
 #include "common/args.cl"
 #include "common/interaction.cl"
 #include "common/light.cl"
@@ -80,7 +83,7 @@ __kernel void shade(STAGE_PARAMS) {
   SCENE_GEOM_INIT(g);
   Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
   path_len += h.x;
-  if (path_len >= P->path_cut_m) return;
+  const bool past_cut = path_len >= P->path_cut_m;
   SurfaceInfo sf = surfaces[it.surface];
   float3 wo = -d;
 
@@ -110,7 +113,7 @@ __kernel void shade(STAGE_PARAMS) {
   if (m->m.opacity < 1.0f) {
     float4 uo = rng_next4(&rng);
     if (uo.x >= m->m.opacity) {
-      if (depth + 1u >= P->max_depth) return;
+      if (depth + 1u >= P->max_depth || past_cut) return;
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
       ray_d[i] = (float4)(d, d4.w);
@@ -162,7 +165,7 @@ __kernel void shade(STAGE_PARAMS) {
   }
 
   // Continue the path.
-  if (depth + 1u >= P->max_depth) return;
+  if (depth + 1u >= P->max_depth || past_cut) return;
   float4 ub = rng_next4(&rng);
   float3 wi;
   float weight[TOF_NBANDS];

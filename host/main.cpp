@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -70,12 +71,16 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("output      %s film -> %s\n", film_kind_name(fs.film.kind), fs.film.filename.c_str());
   std::printf("pixels      %zu sampled of %dx%d, %d samples each\n", fs.sampler.pixels.size(),
               fs.film.xres, fs.film.yres, fs.sampler.spp);
-  std::printf("band        %g-%g nm in %d band%s", fs.integrator.lambda_min_nm, fs.integrator.lambda_max_nm,
-              fs.features.nbands, fs.features.nbands == 1 ? "" : "s");
-  if (fs.bands.requested != fs.bands.nbands)
-    std::printf(" (%d requested; %s)\n", fs.bands.requested, fs.bands.why.c_str());
-  else
-    std::printf("%s%s%s\n", fs.bands.why.empty() ? "" : " (", fs.bands.why.c_str(), fs.bands.why.empty() ? "" : ")");
+  if (fs.features.color_rgb) {
+    std::printf("colour      rgb: 3 channels of linear sRGB (--color rgb; lambdamin/lambdamax unused)\n");
+  } else {
+    std::printf("band        %g-%g nm in %d band%s", fs.integrator.lambda_min_nm, fs.integrator.lambda_max_nm,
+                fs.features.nbands, fs.features.nbands == 1 ? "" : "s");
+    if (fs.bands.requested != fs.bands.nbands)
+      std::printf(" (%d requested; %s)\n", fs.bands.requested, fs.bands.why.c_str());
+    else
+      std::printf("%s%s%s\n", fs.bands.why.empty() ? "" : " (", fs.bands.why.c_str(), fs.bands.why.empty() ? "" : ")");
+  }
   const int nv = fs.integrator.max_depth;
   if (fs.integrator.bidirectional)
     std::printf("light       bidirectional: paths of up to %d surface vertices besides the light\n", nv);
@@ -117,6 +122,21 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
     std::printf("\n");
   }
   std::printf("bvh         %zu nodes over %zu primitives\n", fs.nodes.size(), fs.prims.size());
+  std::printf("units       1 scene unit = %g m (--scene-unit); lengths, range and binsize in metres\n",
+              sd.metres_per_unit);
+  if (fs.bounds_lo.x <= fs.bounds_hi.x) {
+    // Rounding of the recentring leaves ~1e-16 where the scene has 0.
+    const double tiny = 1e-9 * std::max(1.0, glm::length(fs.bounds_hi - fs.bounds_lo));
+    glm::dvec3 lo = fs.bounds_lo, hi = fs.bounds_hi;
+    for (int k = 0; k < 3; ++k) {
+      if (std::fabs(lo[k]) < tiny) lo[k] = 0.0;
+      if (std::fabs(hi[k]) < tiny) hi[k] = 0.0;
+    }
+    std::printf("bounds      [%g, %g] x [%g, %g] x [%g, %g] m (%g x %g x %g m)\n", lo.x, hi.x,
+                lo.y, hi.y, lo.z, hi.z, hi.x - lo.x, hi.y - lo.y, hi.z - lo.z);
+  } else {
+    std::printf("bounds      (no shapes)\n");
+  }
 }
 
 // --profile: where the process's time went (stdout).
@@ -187,10 +207,18 @@ int main(int argc, char** argv) {
           "MiB"));
   app.add_flag("--trace-past-range", past_range,
                "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
-  app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+  auto* nbands_opt =
+      app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
   bool keep_bands = false;
   app.add_flag("--keep-bands", keep_bands,
                "trace all --nbands bands even where fewer give the same result (testing)");
+  std::string color = "spectral";
+  app.add_option("--color", color,
+                 "spectral (default: bands, RGB upsampled as pbrt-v4) or rgb (3-channel RGB arithmetic, as pbrt-v3's default build)")
+      ->check(CLI::IsMember({"spectral", "rgb"}));
+  std::string scene_unit = "m";
+  app.add_option("--scene-unit", scene_unit,
+                 "length unit of the scene: m (default), cm, mm, km or metres per unit; every length becomes metres");
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
@@ -253,12 +281,23 @@ int main(int argc, char** argv) {
     }
     tof::ParseOptions po;
     po.strict = strict;
+    try {
+      po.metres_per_unit = tof::parse_scene_unit(scene_unit);
+    } catch (const std::invalid_argument& e) {
+      throw tof::OptionError(e.what());
+    }
     tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
     tof::FlattenOptions fo;
     fo.spp_override = spp;
     fo.outfile_override = outfile;
     fo.nbands = nbands;
     fo.keep_bands = keep_bands;
+    if (color == "rgb") {
+      if (nbands_opt->count() > 0 && nbands != 3)
+        throw tof::OptionError("--color rgb renders 3 channels; --nbands does not apply");
+      fo.color_rgb = true;
+      fo.nbands = 3;
+    }
     tof::FlatScene fs = tof::flatten_scene(sd, fo);
     for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
     for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
@@ -293,12 +332,21 @@ int main(int argc, char** argv) {
     ro.profile = profile;
     tof::RenderStats st = tof::render_scene(fs, ro);
     if (profile) print_profile(st);
-    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside))
+    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
+      const double frac = st.energy_outside / st.energy_total;
       std::fprintf(stderr,
                    "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
-                   st.outside_is_lower_bound ? "at least " : "", 100.0 * st.energy_outside / st.energy_total,
-                   fs.film.range_m,
+                   st.outside_is_lower_bound ? "at least " : "", 100.0 * frac, fs.film.range_m,
                    st.outside_is_lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
+      if (frac > 0.5) {
+        const glm::dvec3 size = fs.bounds_hi - fs.bounds_lo;
+        std::fprintf(stderr,
+                     "toftracer: warning: most of the light lies past the film's \"range\" (%g m): raise \"range\", or, if "
+                     "the scene is not modelled in metres, give its unit with --scene-unit (e.g. --scene-unit mm); the "
+                     "scene is %.3g m across at 1 unit = %g m\n",
+                     fs.film.range_m, fs.bounds_lo.x <= fs.bounds_hi.x ? glm::length(size) : 0.0, sd.metres_per_unit);
+      }
+    }
     if (!quiet)
       std::fprintf(stderr,
                    "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",

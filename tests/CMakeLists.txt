@@ -78,6 +78,8 @@ tof_test(render_image_test render slow)
 tof_test(bdpt_test render slow)
 tof_test(robustness_test render)
 tof_test(device_fallback_test render)
+tof_test(colour_test render)
+tof_test(units_test render)
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)

@@ -7,12 +7,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace tof {
 
 std::vector<std::string> FeatureSet::defines() const {
   std::vector<std::string> d;
   d.push_back(fmt::format("-DTOF_NBANDS={}", nbands));
+  if (color_rgb) d.push_back("-DTOF_COLOR_RGB");
   if (triangles) d.push_back("-DTOF_HAS_TRIANGLES");
   if (spheres) d.push_back("-DTOF_HAS_SPHERES");
   if (disks) d.push_back("-DTOF_HAS_DISKS");
@@ -40,8 +42,7 @@ tof_uint Context::add_spectrum(const std::vector<double>& bands) {
 }
 
 tof_uint Context::add_spectrum(const SpectrumDesc& s, bool illuminant, double scale) {
-  auto b = spectrum_bands(s, out.integrator.lambda_min_nm, out.integrator.lambda_max_nm, opts.nbands,
-                          illuminant ? SpectrumUse::Illuminant : SpectrumUse::Reflectance);
+  auto b = bands(s, illuminant ? SpectrumUse::Illuminant : SpectrumUse::Reflectance);
   for (double& v : b) v *= scale;
   return add_spectrum(b);
 }
@@ -126,9 +127,13 @@ BandChoice choose_bands(const SceneDescription& scene, const FlattenOptions& opt
 
 FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts_in) {
   FlatScene out;
-  const BandChoice bands = choose_bands(scene, opts_in);
+  if (opts_in.color_rgb && opts_in.nbands != 3) throw std::invalid_argument("flatten: RGB mode needs nbands = 3");
+  // RGB mode's three channels are R, G, B, never merged.
+  const BandChoice bands = opts_in.color_rgb ? BandChoice{3, 3, "--color rgb: the R, G, B channels"}
+                                             : choose_bands(scene, opts_in);
   FlattenOptions opts = opts_in;
   opts.nbands = bands.nbands;
+  out.features.color_rgb = opts.color_rgb;
   out.features.nbands = opts.nbands;
   out.bands = bands;
   flatten_detail::Context c{scene, opts, out};

@@ -2,8 +2,11 @@
 // Produces: an emission record (slot 2*depth) when an emitter is seen directly
 // or through specular bounces; one shadow ray per light sample (shadow queue);
 // the continued path in the other ray queue. Russian roulette keeps the
-// estimate unbiased. A histogram's paths end once their length reaches the
-// range (path_cut_m): every later record would lie past it.
+// estimate unbiased. A histogram's paths end at the first vertex past the
+// range (path_cut_m): every later record would lie past it too. That vertex
+// still records its emission and light sample, which the film counts as
+// outside, so the out-of-range warning's lower bound is not 0 when paths
+// start past the range (a scene in millimetres read as metres).
 #include "common/args.cl"
 #include "common/interaction.cl"
 #include "common/light.cl"
@@ -70,7 +73,7 @@ __kernel void shade(STAGE_PARAMS) {
 #ifdef TOF_HAS_ENVMAP
       __global const Light* IL = &lights[P->infinite_light];
       if (IL->data != 0u) {
-        TexelSpec ts = texel_spec(envmap_rgb(light_data + IL->data, d));
+        TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
         add_emission_map(P, throughput, radiance, rec_len, rec_val, spectra, light_data, IL->spectrum,
                          &ts, i, depth, path_len);
         return;
@@ -85,7 +88,7 @@ __kernel void shade(STAGE_PARAMS) {
   SCENE_GEOM_INIT(g);
   Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
   path_len += h.x;
-  if (path_len >= P->path_cut_m) return;
+  const bool past_cut = path_len >= P->path_cut_m;  // the first vertex past the range: its records count as outside
   // The path's throughput: read once, written back once where the path goes on.
   float tp[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
@@ -120,7 +123,7 @@ __kernel void shade(STAGE_PARAMS) {
   if (m->m.opacity < 1.0f) {
     float4 uo = rng_next4(&rng);
     if (uo.x >= m->m.opacity) {
-      if (depth + 1u >= P->max_depth) return;
+      if (depth + 1u >= P->max_depth || past_cut) return;
       for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
@@ -173,7 +176,7 @@ __kernel void shade(STAGE_PARAMS) {
   }
 
   // Continue the path.
-  if (depth + 1u >= P->max_depth) return;
+  if (depth + 1u >= P->max_depth || past_cut) return;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi;
   float weight[TOF_NBANDS];

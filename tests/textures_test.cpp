@@ -62,10 +62,10 @@ struct Rendered {
   }
 };
 
-Rendered render(const TempDir& dir, const std::string& name, const std::string& scene) {
+Rendered render(const TempDir& dir, const std::string& name, const std::string& scene, const std::string& extra = "") {
   std::string sp = dir.write(name + ".pbrt", scene + "WorldEnd\n"), out = dir.file(name + ".exr");
   Rendered r;
-  Run run = run_tof("--quiet --outfile \"" + out + "\" \"" + sp + "\"");
+  Run run = run_tof("--quiet " + extra + " --outfile \"" + out + "\" \"" + sp + "\"");
   r.code = run.code;
   r.log = run.out;
   if (r.code == 0) r.im = tof::read_exr(out);
@@ -370,6 +370,32 @@ TEST_CASE("bump mapping: a displacement a u on a quad tilts the normal by atan(a
   }, "flat quad");
 }
 
+
+TEST_CASE("bump mapping in millimetres: --scene-unit mm converts the displacement, the tilt stays") {
+  // The quad, camera and displacement of the case above, every length x 1000
+  // and read with --scene-unit mm: the world is the metre scene, so the
+  // bumped normal is tilted 20 deg again (L = Kd cos 50 deg). Left in scene
+  // units, the displacement would be 1000x too steep (L = Kd cos ~89.9 deg).
+  TempDir dir("tex_bump_mm");
+  const double a = 2 * std::tan(20 * kPi / 180), th = 30 * kPi / 180;
+  std::string scene =
+      "LookAt 0 0 5000  0 0 0  0 1 0\nCamera \"orthographic\"\n"
+      "Film \"image\" \"integer xresolution\" [" + std::to_string(kRes) + "] \"integer yresolution\" [" +
+      std::to_string(kRes) + "]\nSampler \"stratified\" \"integer xsamples\" [4] \"integer ysamples\" [4]\n"
+      "SurfaceIntegrator \"directlighting\" \"integer maxdepth\" [1]\nWorldBegin\n"
+      "LightSource \"distant\" \"point from\" [" + std::to_string(std::sin(th)) + " 0 " + std::to_string(std::cos(th)) +
+      "] \"point to\" [0 0 0] \"spectrum L\" [300 3.14159265358979 1100 3.14159265358979]\n"
+      "Texture \"d\" \"float\" \"bilerp\" \"float v00\" [0] \"float v01\" [0] \"float v10\" [" +
+      std::to_string(1000 * a) + "] \"float v11\" [" + std::to_string(1000 * a) + "]\n"
+      "Material \"matte\" \"spectrum Kd\" " + flat(0.5) + " \"texture bumpmap\" \"d\"\n"
+      "Shape \"trianglemesh\" \"point P\" [-1000 -1000 0  1000 -1000 0  1000 1000 0  -1000 1000 0] "
+      "\"integer indices\" [0 1 2 0 2 3] \"float uv\" [0 0 1 0 1 1 0 1]\n";
+  auto r = render(dir, "bump_mm", scene, "--scene-unit mm");
+  check_pixels(r, kRes, [&](double, double, double& v) {
+    v = 0.5 * std::cos(50 * kPi / 180);
+    return true;
+  }, "bumped quad in mm");
+}
 TEST_CASE("mix material: amount 0.25 weights namedmaterial1 (pbrt-v2), unbiased on average") {
   TempDir dir("tex_mix");
   const int res = 16, spp = 64;

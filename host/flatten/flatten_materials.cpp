@@ -194,7 +194,8 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
   if (ps.has("bumpmap")) {  // a constant displacement leaves the normal as it is
     const Param* p = ps.find("bumpmap");
     const TextureEntity& bt = tc.lookup(ps.get_texture("bumpmap"), "float", p->loc);
-    if (!tc.is_constant(bt)) mt.tex[MT_BUMP] = tc.compile(bt);
+    // The displacement is a length in scene units; the world is in metres.
+    if (!tc.is_constant(bt)) mt.tex[MT_BUMP] = tc.compile_scaled(bt, c.scene.metres_per_unit);
   }
   if (t.empty() || t == "matte") {
     mat.kd = b.spectrum("Kd", 0.5, MT_KD);

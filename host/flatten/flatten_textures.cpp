@@ -89,6 +89,18 @@ tof_int TextureCompiler::compile(const TextureEntity& t) {
   return root;
 }
 
+tof_int TextureCompiler::compile_scaled(const TextureEntity& t, double k) {
+  if (k == 1.0) return compile(t);
+  const std::size_t first = c_.out.tex_nodes.size();
+  TexNode n{};
+  for (auto& ch : n.child) ch = -1;
+  n.type = TEX_SCALE;
+  if (t.value_type == "float") n.flags |= TEXF_FLOAT;
+  n.child[0] = tree(t, 0);
+  n.child[1] = constant_node(std::vector<double>(static_cast<size_t>(c_.opts.nbands), k));
+  return push(n, first);
+}
+
 tof_int TextureCompiler::compile_param(const ParamSet& ps, const char* name, const std::string& vt,
                                        double def) {
   const Param* p = ps.find(name);

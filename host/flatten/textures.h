@@ -23,6 +23,9 @@ class TextureCompiler {
   bool is_constant(const TextureEntity& t) const;
   // Root node of t's tree (one tree per texture and material use).
   tof_int compile(const TextureEntity& t);
+  // t's tree times the constant k, a tree of its own (bump displacements are
+  // lengths in scene units: k = metres per unit converts them to metres).
+  tof_int compile_scaled(const TextureEntity& t, double k);
   // A material parameter that is a texture or a value (def when absent).
   tof_int compile_param(const ParamSet& ps, const char* name, const std::string& value_type,
                         double def);

@@ -131,6 +131,14 @@ TEST_CASE("more than half of the energy past the range: a warning with a hint ab
   Render exact = render(dir, "exact", corner(1000.0), "--trace-past-range");
   CHECK_MESSAGE(has(exact.run.out, "100% of the energy"), exact.run.out);
   CHECK_MESSAGE(has(exact.run.out, hint), exact.run.out);
+  // tofbipath keeps the camera subpath's first vertex past the range, so the
+  // same lower bound holds for it.
+  std::string bip = corner(1000.0);
+  bip = replace_once(bip, "SurfaceIntegrator \"tofpath\"", "SurfaceIntegrator \"tofbipath\"");
+  Render bmm = render(dir, "bmm", bip, "");
+  CHECK(bmm.px.total() == 0.0);
+  CHECK_MESSAGE(has(bmm.run.out, "at least 100% of the energy"), bmm.run.out);
+  CHECK_MESSAGE(has(bmm.run.out, hint), bmm.run.out);
   // The metre corner at its 15 m range: no hint; with a 3 m range every
   // return (the first at 5.3 m) lies past it: the hint.
   Render ok = render(dir, "ok", corner(1.0), "");

@@ -253,7 +253,12 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     Interaction it = interaction_at(gp, normals, surfaces, o, d, h4);
     it.ng = normalize(it.ng);  // the densities and cosines below want a unit normal
     len += hh.t;
-    if (len >= P->path_cut_m) break;
+    // Past the range nothing can land in a bin. The camera subpath still keeps
+    // its first vertex there (then ends): every record through it lies past the
+    // range and counts as outside, so the out-of-range warning has a lower bound
+    // even when every path starts past the range.
+    const bool past_cut = len >= P->path_cut_m;
+    if (past_cut && (importance || n > n0)) break;
     SurfaceInfo sf = surfaces[it.surface];
     float3 wo = -d;
     BdptVertex v;
@@ -317,10 +322,11 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
         o = offset_ray_origin(it.p, it.p_err, it.ng, d);
         prev_p = it.p;
         pdf_dir = 0.0f;
+        if (past_cut) break;
         continue;
       }
     }
-    if (n >= nmax) break;
+    if (n >= nmax || past_cut) break;
     LobeWeights lw = material_lobes(&sm);
     if (material_is_black(lw)) break;
     float4 ub = rng_next4(rng);

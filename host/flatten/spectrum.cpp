@@ -245,6 +245,7 @@ bool is_rgb(const SpectrumDesc& s) {
 
 // xyz parameters are linear sRGB after the matrix (pbrt's FromXYZ).
 glm::dvec3 rgb_of(const SpectrumDesc& s) {
+  check_physical(s);  // every RGB path comes here, as every other one through to_pwl
   return s.kind == SpectrumDesc::Kind::XYZ ? xyz_to_linear_srgb(s.rgb) : s.rgb;
 }
 

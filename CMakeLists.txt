@@ -116,6 +116,7 @@ target_link_libraries(rgb2spec_opt PRIVATE Threads::Threads)
 set(TOF_RGB_TABLE_CPP ${CMAKE_BINARY_DIR}/generated/rgb_spectrum_table.cpp)
 add_custom_command(
   OUTPUT ${TOF_RGB_TABLE_CPP}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/generated
   COMMAND rgb2spec_opt ${TOF_RGB_TABLE_CPP} ${TOF_RGB_TABLE_RES}
   DEPENDS rgb2spec_opt
   COMMENT "Fitting the RGB -> spectrum table (rgb2spec_opt, resolution ${TOF_RGB_TABLE_RES})"

@@ -154,6 +154,7 @@ set(TOF_HOST_SOURCES
     host/render/kernel_program.cpp
     host/render/render.cpp
     host/render/render_setup.cpp
+    host/render/tile_driver.cpp
     host/scene/param_set.cpp
     host/scene/parser.cpp
     host/scene/plugins.cpp

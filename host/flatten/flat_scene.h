@@ -113,8 +113,6 @@ struct IntegratorSettings {
   bool bidirectional = false;  // tofbipath: bidirectional path tracing (host/render/bdpt.cpp)
   double lambda_min_nm = 400.0, lambda_max_nm = 1000.0;
   int rr_start_depth = 3;
-  std::string unavailable;  // set: the integrator is recognised but cannot render (message)
-  SourceLoc unavailable_loc;
 };
 
 struct CameraSettings {

@@ -1,8 +1,11 @@
 // tofbipath: bidirectional path tracing with time-of-flight records
-// (kernels/bdpt/). render_scene() hands such scenes to render_bdpt().
+// (kernels/bdpt/), a backend of the tile driver (tile_driver.h);
+// render_scene() picks it for such scenes.
 #pragma once
 
 #include "render/render.h"
+
+#include <memory>
 
 namespace tof {
 
@@ -16,6 +19,7 @@ inline std::uint32_t bdpt_records_per_path(int max_depth) {
 // Bytes of device state per path (vertices, throughputs, records).
 std::size_t bdpt_bytes_per_path(int max_depth, int nbands);
 
-RenderStats render_bdpt(const FlatScene& scene, const RenderOptions& opts);
+class IntegratorBackend;
+std::unique_ptr<IntegratorBackend> make_bdpt_backend(const FlatScene& scene);
 
 }  // namespace tof

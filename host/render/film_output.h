@@ -1,5 +1,5 @@
-// The host side of a film, shared by the unidirectional (render.cpp) and the
-// bidirectional (bdpt.cpp) render loops: it takes each finished tile's
+// The host side of a film, fed by the tile driver (tile_driver.cpp) for
+// every integrator: it takes each finished tile's
 // accumulators (as kernels/reduce/film_accumulate.cl lays them out) or, for a
 // raw histogram, each batch's records, and streams them to the output — the
 // histogram, signal and groundtruth films tile by tile, the image at the end —

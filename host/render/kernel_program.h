@@ -1,5 +1,5 @@
 // Which OpenCL program a render of a scene builds and with which -D options:
-// one place for the render loops and for `toftracer --kernel-source`, which
+// one place for the tile driver (tile_driver.cpp) and for `toftracer --kernel-source`, which
 // hands the same program to tests/gpu_compile_check.py (clang's OpenCL front
 // end for NVIDIA and AMD targets).
 #pragma once

@@ -1,16 +1,14 @@
-// The stage loop. A render is a list of pixel tiles (contiguous in raster
-// order, sized so the film's accumulators fit the memory budget); each tile is
-// traced in batches of samples. A batch runs
+// render_scene and the wavefront integrators' backend of the tile driver
+// (tile_driver.h, which runs the tiles and batches). A batch runs
 //   generate -> [intersect_closest -> shade -> intersect_shadow -> advance] x maxdepth
 //   -> <film>_accumulate
 // with no host synchronisation between stages: queue counts live on the
 // device and every stage is launched at capacity and returns past the count.
-// A finished tile is streamed to the output file, so peak memory stays bounded.
 #include "render/render.h"
 #include "render/film_output.h"
 #include "render/render_setup.h"
 #include "render/bdpt.h"
-#include "render/kernel_program.h"
+#include "render/tile_driver.h"
 
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
@@ -105,153 +103,119 @@ const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_FIELD_INFO)};
 constexpr std::size_t kPacket = 16;  // BVH_PACKET in kernels/common/bvh.cl
 
 
-}  // namespace
-
-RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
-  using namespace render_setup;
-  auto t_start = std::chrono::steady_clock::now();
-  RenderStats stats;
-  const int nb = scene.features.nbands;
-
-  // Check what can be checked before any work starts.
-  if (!scene.integrator.unavailable.empty()) throw SceneError(scene.integrator.unavailable_loc, scene.integrator.unavailable);
-  if (scene.integrator.bidirectional) return render_bdpt(scene, opts);  // tofbipath: host/render/bdpt.cpp
-  const FilmPlan fp = plan_film(scene);
-  const PixelList& pixels = fp.pixels;
-  const std::size_t npix = pixels.size();
-  const std::uint32_t spp = fp.spp;
-  stats.film_bytes = histogram_film_bytes(scene);
-
-  cl::DeviceInfo dev = cl::select_device(opts.device);
-  stats.device_name = dev.device_name;
-  cl::Context ctx(dev, opts.profile);
-  const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
-  cl::Program prog = ctx.build(kp.main_file, kp.defines, [&] {
-    if (!opts.quiet) std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
-  });
-  stats.build_seconds = prog.build_seconds();
-
-  // Record slots (kernels/common/records.cl): a light sample per depth, and
-  // an emission record per depth only where emitters can be hit.
-  const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
-  const std::uint32_t rpp = (emission_records ? 2u : 1u) * static_cast<std::uint32_t>(scene.integrator.max_depth);
-  std::size_t per_path = 3 * 4;  // queues
-  for (const auto& f : kPathFields)
-    per_path += f.elem * (f.mult == kONE ? 1 : f.mult == kBANDS ? std::size_t(nb) : rpp);
-  const BatchPlan bp = plan_batches(scene, fp, opts, dev, per_path, std::size_t(1) << 18, 1024);
-  const std::size_t tile_pixels = bp.tile_pixels, capacity = bp.capacity;
-  const std::uint32_t spp_batch = bp.spp_batch;
-
-  // Scene buffers, per-batch state.
-  const SceneBuffers sb_ = upload_scene(ctx, scene);
-  auto b_params = ctx.alloc(sizeof(RenderParams), nullptr, CL_MEM_READ_ONLY);
-  auto b_pixels = ctx.alloc(tile_pixels * 4);
-  auto b_counters = ctx.alloc(Q_COUNT * 4);
-  auto b_qa = ctx.alloc(capacity * 4), b_qb = ctx.alloc(capacity * 4), b_qs = ctx.alloc(capacity * 4);
-  std::vector<cl::Buffer> state;
-  int idx_rec_len = -1, idx_rec_val = -1, idx_first = -1, idx_film_pos = -1, idx_radiance = -1;
-  for (const auto& f : kPathFields) {
-    std::size_t n = f.mult == kONE ? 1 : f.mult == kBANDS ? std::size_t(nb) : rpp;
-    std::string name = f.name;
-    int i = static_cast<int>(state.size());
-    if (name == "rec_len") idx_rec_len = i;
-    if (name == "rec_val") idx_rec_val = i;
-    if (name == "first_len") idx_first = i;
-    if (name == "film_pos") idx_film_pos = i;
-    if (name == "radiance") idx_radiance = i;
-    state.push_back(ctx.alloc(capacity * n * f.elem));
+// tofpath, tofdirect and the steady-state integrators: the wavefront stages.
+class PathBackend final : public IntegratorBackend {
+ public:
+  explicit PathBackend(const FlatScene& scene) : scene_(scene), nb_(std::size_t(scene.features.nbands)) {
+    // Record slots (kernels/common/records.cl): a light sample per depth, and
+    // an emission record per depth only where emitters can be hit.
+    const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
+    rpp_ = (emission_records ? 2u : 1u) * static_cast<std::uint32_t>(scene.integrator.max_depth);
   }
 
-  // Bind the common stage arguments.
-  const char* stage_names[] = {"generate", "intersect_closest", "shade", "intersect_shadow", "advance"};
-  cl_kernel stages[5];
-  for (int s = 0; s < 5; ++s) {
-    cl_kernel k = prog.kernel(stage_names[s]);
-    stages[s] = k;
-    cl::set_args(k, stage_names[s], b_params, sb_.nodes, sb_.prims, sb_.pos, sb_.nrm, sb_.uv, sb_.tris, sb_.quad,
-                 sb_.surf, sb_.mat, sb_.spec, sb_.lights, sb_.cdf, b_pixels, b_counters, b_qa, b_qb, b_qs,
-                 sb_.light_data, sb_.tex_nodes, sb_.tex_data, sb_.mat_tex);
-    cl_uint arg = 22;
-    for (auto& buf : state) {
-      cl_mem m = buf.get();
-      CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), stage_names[s]);
-    }
+  std::uint32_t records_per_path() const override { return rpp_; }
+  std::size_t bytes_per_path() const override {
+    std::size_t per_path = 3 * 4;  // queues
+    for (const auto& f : kPathFields) per_path += f.elem * count(f);
+    return per_path;
   }
+  std::size_t cpu_batch_paths() const override { return std::size_t(1) << 18; }
+  std::size_t min_batch_paths() const override { return 1024; }
   // CPU work-groups (render_setup.cpp): a work-item's private memory is
   // estimated at 1 KiB plus 16 bytes a band (32 with textures), fitted above
   // the measured limit (4096 items crash from 224 bands and run at 192, where
   // the estimate already says 13 MiB; shade keeps the throughput in a private
   // band array since issue 8, hence 16, not 12).
-  const std::size_t local1 =
-      cpu_local_size(dev, opts, 1024 + std::size_t(scene.features.textures ? 32 : 16) * std::size_t(nb));
-  const std::size_t local[5] = {local1, local1, local1, local1, local1};
+  std::size_t private_bytes() const override {
+    return 1024 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
+  }
+  tof_uint params_integrator() const override {
+    return scene_.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
+           : scene_.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR
+                                                    : INTEGRATOR_DIRECT;
+  }
 
-  // Film accumulators on the device.
-  FilmReduce red = setup_reduce(ctx, prog, scene, fp, tile_pixels, b_params, state[idx_rec_len], state[idx_rec_val],
-                                state[idx_first], state[idx_radiance], state[idx_film_pos]);
-  cl_kernel reduce = red.kernel;
-  const std::size_t acc_len = red.acc_len;
+  std::unique_ptr<BoundBackend> bind(cl::Context& ctx, cl::Program& prog, const BatchBuffers& bb,
+                                     std::size_t capacity, std::size_t local) const override {
+    auto b = std::make_unique<Bound>(scene_, local);
+    b->qa = ctx.alloc(capacity * 4);
+    b->qb = ctx.alloc(capacity * 4);
+    b->qs = ctx.alloc(capacity * 4);
+    for (const auto& f : kPathFields) b->state.push_back(ctx.alloc(capacity * count(f) * f.elem));
+    const auto& sb = bb.scene;
+    for (int s = 0; s < kStages; ++s) {
+      cl_kernel k = prog.kernel(kStageNames[s]);
+      b->stages[s] = k;
+      cl::set_args(k, kStageNames[s], bb.params, sb.nodes, sb.prims, sb.pos, sb.nrm, sb.uv, sb.tris, sb.quad,
+                   sb.surf, sb.mat, sb.spec, sb.lights, sb.cdf, bb.pixels, bb.counters, b->qa, b->qb, b->qs,
+                   sb.light_data, sb.tex_nodes, sb.tex_data, sb.mat_tex);
+      cl_uint arg = 22;
+      for (auto& buf : b->state) {
+        cl_mem m = buf.get();
+        CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), kStageNames[s]);
+      }
+    }
+    return b;
+  }
 
-  // Render parameters common to all batches.
-  RenderParams rp = base_params(scene, opts, rpp, stats);
-  rp.integrator = scene.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
-                  : scene.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR
-                                                          : INTEGRATOR_DIRECT;
-  FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
-  std::vector<double> host_acc, host_outside;  // read at each tile's end, then swapped into FilmOutput
-  Progress progress(opts.quiet, std::uint64_t(npix) * spp);
-  std::uint64_t done = 0;
-  for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) {
-    std::size_t tp = std::min(tile_pixels, npix - t0);
-    std::vector<cl_uint> ids(tp);
-    for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
-    ctx.write(b_pixels, ids.data(), ids.size() * 4);
-    if (red.acc.get()) ctx.fill_zero(red.acc);
-    if (red.outside.get()) ctx.fill_zero(red.outside);
-    fo.begin_tile(tp);
-    for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
-      std::uint32_t sb = std::min(spp_batch, spp - s0);
-      rp.pixel_count = static_cast<tof_uint>(tp);
-      rp.spp_batch = sb;
-      rp.sample_offset = s0;
-      rp.path_capacity = static_cast<tof_uint>(tp * sb);
-      ctx.write(b_params, &rp, sizeof(rp));
-      std::size_t n = tp * sb;
-      ctx.launch(stages[0], n, local[0], "generate");
+ private:
+  static constexpr int kStages = 5;
+  static constexpr const char* kStageNames[kStages] = {"generate", "intersect_closest", "shade", "intersect_shadow",
+                                                       "advance"};
+
+  struct Bound final : BoundBackend {
+    Bound(const FlatScene& s, std::size_t l) : scene(s), local(l) {}
+
+    PathOutputs outputs() const override {
+      PathOutputs o;
+      for (std::size_t i = 0; i < state.size(); ++i) {
+        const std::string name = kPathFields[i].name;
+        if (name == "rec_len") o.rec_len = &state[i];
+        if (name == "rec_val") o.rec_val = &state[i];
+        if (name == "first_len") o.first_len = &state[i];
+        if (name == "radiance") o.radiance = &state[i];
+        if (name == "film_pos") o.film_pos = &state[i];
+      }
+      return o;
+    }
+
+    void enqueue_batch(cl::Context& ctx, std::size_t n) override {
+      ctx.launch(stages[0], n, local, "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
         // The intersect stages trace packets of kPacket queue entries per
         // work-item (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
         const std::size_t per = !scene.features.alpha ? kPacket : 1;
-        ctx.launch(stages[1], (n + per - 1) / per, local[1], "intersect_closest");
-        ctx.launch(stages[2], n, local[2], "shade");
-        ctx.launch(stages[3], (n + per - 1) / per, local[3], "intersect_shadow");
+        ctx.launch(stages[1], (n + per - 1) / per, local, "intersect_closest");
+        ctx.launch(stages[2], n, local, "shade");
+        ctx.launch(stages[3], (n + per - 1) / per, local, "intersect_shadow");
         ctx.launch(stages[4], 1, 0, "advance");
       }
-      if (reduce) ctx.launch(reduce, tp, 0, "reduce");
-      ctx.finish();
-      cl_uint cnt[Q_COUNT];
-      ctx.read(b_counters, cnt, sizeof(cnt));
-      stats.rays = (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];  // cumulative on the device
-      if (fp.raw)
-        fo.add_raw(tp, sb, rpp, ctx.download<float>(state[idx_rec_len], n * rpp),
-                   ctx.download<float>(state[idx_rec_val], n * rpp));
-      done += std::uint64_t(tp) * sb;
-      progress.update(done);
     }
-    // The tile is complete: fold it into the output.
-    if (acc_len) host_acc = read_acc(ctx, red.acc, acc_len);
-    if (fp.binned) host_outside = read_acc(ctx, red.outside, tp);
-    if (t0 + tp >= npix) progress.writing();  // the last tile's write, then finish()
-    fo.end_tile(pixels, t0, tp, host_acc, host_outside);
-  }
-  progress.writing();
-  fo.finish();
-  progress.done();
-  stats.samples = std::uint64_t(npix) * spp;
-  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  stats.peak_rss_bytes = peak_rss_bytes();
-  finish_profile(ctx, fo, stats);
-  return stats;
+
+    // The device counts every ray of the render (Q_TOTAL, 64 bits).
+    std::uint64_t rays(const cl_uint* cnt, std::uint64_t) const override {
+      return (std::uint64_t(cnt[Q_TOTAL_HI]) << 32) | cnt[Q_TOTAL_LO];
+    }
+
+    const FlatScene& scene;
+    std::size_t local;
+    cl::Buffer qa, qb, qs;
+    std::vector<cl::Buffer> state;
+    cl_kernel stages[kStages] = {};
+  };
+
+  std::size_t count(const FieldInfo& f) const { return f.mult == kONE ? 1 : f.mult == kBANDS ? nb_ : rpp_; }
+
+  const FlatScene& scene_;
+  std::size_t nb_;
+  std::uint32_t rpp_ = 0;
+};
+
+}  // namespace
+
+RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
+  if (scene.integrator.bidirectional) return run_tiles(scene, opts, *make_bdpt_backend(scene));  // host/render/bdpt.cpp
+  return run_tiles(scene, opts, PathBackend(scene));
 }
 
 }  // namespace tof

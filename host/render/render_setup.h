@@ -1,5 +1,5 @@
-// What the path (render.cpp) and bidirectional (bdpt.cpp) render loops set
-// up the same way: the traced pixels and the film's accumulator size, the
+// What the tile driver (tile_driver.cpp) sets up for every integrator
+// backend (render.cpp, bdpt.cpp): the traced pixels and the film's accumulator size, the
 // tile and batch sizes that fit the memory, the scene buffers on the device,
 // the film's reduction kernel with its accumulators, the per-render constants
 // and the CPU work-group size.

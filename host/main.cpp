@@ -180,7 +180,7 @@ int main(int argc, char** argv) {
   app.add_option("scene", scene_path, "pbrt scene file (.pbrt or .pbrt.gz)");
   app.add_flag("--check", check, "parse and validate the scene, print a summary, render nothing");
   app.add_flag("--list-devices", list, "list OpenCL devices");
-  app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU)");
+  app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU); all, or a list such as 0,2, splits the render over those devices (same output as the first alone)");
   // CLI::PositiveNumber would print its range up to DBL_MAX (300 digits).
   app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")
       ->check(CLI::Range(1, 2147483647, "1..2^31-1"));
@@ -258,11 +258,14 @@ int main(int argc, char** argv) {
       return bad_option("--kernel-dir \"" + kernel_dir + "\" holds no kernels (tof_program.cl is missing)");
   }
   if (app.count("--device")) {
-    // cpu, gpu, auto or a device index; the index is checked against the
-    // devices when one is chosen.
-    const bool index = !device.empty() && device.find_first_not_of("0123456789") == std::string::npos && device.size() < 10;
-    if (!(device == "cpu" || device == "gpu" || device == "auto" || index))
-      return bad_option("--device \"" + device + "\": expected cpu, gpu or an index from --list-devices");
+    // cpu, gpu, auto, all, a device index or a list of indices ("0,2"); the
+    // indices are checked against the devices when they are chosen.
+    const bool indices = !device.empty() && device.find_first_not_of("0123456789,") == std::string::npos &&
+                         device.front() != ',' && device.back() != ',' && device.find(",,") == std::string::npos &&
+                         device.size() < 200;
+    if (!(device == "cpu" || device == "gpu" || device == "auto" || device == "all" || indices))
+      return bad_option("--device \"" + device +
+                        "\": expected cpu, gpu or an index from --list-devices, all, or a list of indices such as 0,2");
   }
   // An interrupted render removes its temporary output file (exit 130, 143, 129).
   tof::install_signal_cleanup();
@@ -347,10 +350,24 @@ int main(int argc, char** argv) {
                      fs.film.range_m, fs.bounds_lo.x <= fs.bounds_hi.x ? glm::length(size) : 0.0, sd.metres_per_unit);
       }
     }
+    // Several devices: each one's share of the samples (and its tiles).
+    std::string on = st.device_name;
+    if (st.devices.size() > 1) {
+      on += " (";
+      for (std::size_t i = 0; i < st.devices.size(); ++i) {
+        const auto& d = st.devices[i];
+        char part[512];
+        std::snprintf(part, sizeof(part), "%s%d %s: %.1f%% of the samples, %d tile%s", i ? "; " : "", d.index,
+                      d.name.c_str(), st.samples ? 100.0 * double(d.samples) / double(st.samples) : 0.0, d.tiles,
+                      d.tiles == 1 ? "" : "s");
+        on += part;
+      }
+      on += ")";
+    }
     if (!quiet)
       std::fprintf(stderr,
                    "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",
-                   st.seconds, st.build_seconds, st.device_name.c_str(),
+                   st.seconds, st.build_seconds, on.c_str(),
                    static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
                    st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
                    st.peak_rss_bytes / 1048576.0, fs.film.filename.c_str());

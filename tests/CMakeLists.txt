@@ -78,6 +78,7 @@ tof_test(render_image_test render slow)
 tof_test(bdpt_test render slow)
 tof_test(robustness_test render)
 tof_test(device_fallback_test render)
+tof_test(multi_device_test render)
 tof_test(colour_test render)
 tof_test(units_test render)
 

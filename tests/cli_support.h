@@ -28,9 +28,8 @@ struct Run {
   double seconds = 0;
 };
 
-// Runs TOF_BINARY with `args` (a shell fragment).
-inline Run run_tof(const std::string& args) {
-  std::string cmd = std::string(TOF_BINARY) + " " + args + " 2>&1";
+// Runs a shell command line and collects its stdout (add 2>&1 for stderr).
+inline Run run_command(const std::string& cmd) {
   Run r;
   auto t0 = std::chrono::steady_clock::now();
   FILE* p = popen(cmd.c_str(), "r");
@@ -40,6 +39,14 @@ inline Run run_tof(const std::string& args) {
   r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+// Runs TOF_BINARY with `args` (a shell fragment).
+inline Run run_tof(const std::string& args) { return run_command(std::string(TOF_BINARY) + " " + args + " 2>&1"); }
+
+// The same with environment assignments (`env` syntax: "A=1 B='x y'").
+inline Run run_tof_env(const std::string& env, const std::string& args) {
+  return run_command("env " + env + " " + std::string(TOF_BINARY) + " " + args + " 2>&1");
 }
 
 inline bool has(const std::string& s, const std::string& what) {

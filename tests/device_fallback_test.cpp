@@ -35,17 +35,6 @@ std::vector<double> numbers(const std::string& path) {
   return v;
 }
 
-Run run_tof_env(const std::string& env, const std::string& args) {
-  std::string cmd = "env " + env + " " + std::string(TOF_BINARY) + " " + args + " 2>&1";
-  Run r;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  while (p && fgets(buf, sizeof buf, p)) r.out += buf;
-  int st = p ? pclose(p) : -1;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
 void compare(const std::string& what, const std::vector<double>& a, const std::vector<double>& b, double rel) {
   REQUIRE_MESSAGE(a.size() == b.size(), what);
   double scale = 0;

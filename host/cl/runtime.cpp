@@ -15,6 +15,7 @@
 #include <map>
 #include <string_view>
 #include <mutex>
+#include <thread>
 #include <sstream>
 
 #include <fcntl.h>
@@ -301,6 +302,30 @@ DeviceInfo select_device(const std::string& spec) {
   return devs[static_cast<size_t>(idx)];
 }
 
+std::vector<DeviceInfo> select_devices(const std::string& spec) {
+  if (spec == "all") return list_devices();
+  if (spec.find(',') == std::string::npos) return {select_device(spec)};
+  auto devs = list_devices();
+  std::vector<DeviceInfo> out;
+  std::size_t at = 0;
+  while (at <= spec.size()) {
+    const std::size_t comma = std::min(spec.find(',', at), spec.size());
+    const std::string item = spec.substr(at, comma - at);
+    char* end = nullptr;
+    const long idx = item.empty() ? -1 : std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end != '\0' || item.find_first_not_of("0123456789") != std::string::npos || idx < 0 ||
+        idx >= static_cast<long>(devs.size()))
+      throw ClError(fmt::format("--device {}: \"{}\" is not a device index 0..{} (see --list-devices)", spec, item,
+                                devs.size() - 1),
+                    CL_INVALID_DEVICE);
+    for (const auto& d : out)
+      if (d.index == idx) throw ClError(fmt::format("--device {}: device {} is listed twice", spec, idx), CL_INVALID_DEVICE);
+    out.push_back(devs[static_cast<std::size_t>(idx)]);
+    at = comma + 1;
+  }
+  return out;
+}
+
 std::string cache_dir() {
   if (const char* d = std::getenv("TOF_CACHE_DIR"); d && *d) return d;
   if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::string(x) + "/toftracer";
@@ -461,7 +486,10 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
         std::error_code ec;
         fs::create_directories(cache.parent_path(), ec);
         fs::path tmp = cache;
-        tmp += fmt::format(".tmp{}", static_cast<long>(getpid()));
+        // Per process and thread: several devices of one render may build
+        // the same program at once (--device all).
+        tmp += fmt::format(".tmp{}.{}", static_cast<long>(getpid()),
+                           std::hash<std::thread::id>{}(std::this_thread::get_id()));
         {
           std::ofstream f(tmp, std::ios::binary);
           if (f) f.write(bin.data(), static_cast<std::streamsize>(bin.size()));

@@ -60,6 +60,11 @@ std::vector<DeviceInfo> list_devices();
 // "" or "auto": the first GPU, else the first CPU device. "cpu", "gpu", or an
 // index from list_devices().
 DeviceInfo select_device(const std::string& spec);
+// What --device names: "all" (every device of list_devices()), a list of
+// distinct indices such as "0,2" (in that order), or one device as
+// select_device. A bad list throws ClError(CL_INVALID_DEVICE) whose message
+// starts with "--device".
+std::vector<DeviceInfo> select_devices(const std::string& spec);
 
 class Context;
 

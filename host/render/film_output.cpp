@@ -110,28 +110,24 @@ void FilmOutput::wait_writer() {
   }
 }
 
-void FilmOutput::begin_tile(std::size_t tile_pixels) {
-  raw_records_.assign(raw_ ? tile_pixels : 0, {});
-}
-
-void FilmOutput::add_raw(std::size_t tp, std::size_t sb, std::uint32_t rpp, const std::vector<float>& len,
-                         const std::vector<float>& val) {
+void FilmOutput::add_raw(RawTile& tile, std::size_t tp, std::size_t sb, std::uint32_t rpp,
+                         const std::vector<float>& len, const std::vector<float>& val) const {
+  tile.records.resize(tp);
   for (std::size_t p = 0; p < tp; ++p)
     for (std::size_t s = 0; s < sb; ++s)
       for (std::uint32_t k = 0; k < rpp; ++k) {
         std::size_t r = (p * sb + s) * rpp + k;
         if (val[r] == 0.0f) continue;
         if (len[r] >= film_.range_m) {
-          stats_.energy_outside += val[r] * inv_spp_;
-          stats_.energy_total += val[r] * inv_spp_;
+          tile.outside += val[r] * inv_spp_;
           continue;
         }
-        raw_records_[p].push_back({len[r], val[r]});
+        tile.records[p].push_back({len[r], val[r]});
       }
 }
 
 void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
-                          std::vector<double>& outside) {
+                          std::vector<double>& outside, RawTile* raw) {
   if (film_.kind == FilmKind::Image) {
     image_all_ = acc;  // one tile: every pixel, indexed by raster id
     stats_.tiles += 1;
@@ -145,8 +141,13 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
   for (std::size_t p = 0; p < tp; ++p) job_.ids[p] = std::size_t(pixels[t0 + p]);
   job_.acc.swap(acc);
   job_.outside.swap(outside);
-  job_.raw = std::move(raw_records_);
-  raw_records_.clear();
+  job_.raw.clear();
+  if (raw) {
+    stats_.energy_outside += raw->outside;
+    stats_.energy_total += raw->outside;
+    job_.raw = std::move(raw->records);
+    job_.raw.resize(tp);  // a tile with no batch records
+  }
   blocking_seconds_ += since(tw);
   thread_ = std::thread([this] {
     try {

@@ -32,17 +32,23 @@ class FilmOutput {
   // before rendering. The plan gives the samples per pixel and the bins.
   FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats, std::uint32_t seed = 0);
 
-  void begin_tile(std::size_t tile_pixels);
-  // Raw histogram (binsize 0): a batch of tile_pixels x spp_batch paths with
-  // rpp record slots each, path-major (pixel, sample, slot).
-  void add_raw(std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp, const std::vector<float>& len,
-               const std::vector<float>& val);
-  // A finished tile of pixels[t0 .. t0 + tp): `acc` its accumulators;
-  // `outside` the out-of-range energy per pixel (binned histogram). Both
-  // vectors are taken (swapped with the writer's previous ones): the writer
-  // thread hands the tile to the output while the caller renders the next.
+  // A raw histogram's records of one tile, gathered batch by batch.
+  struct RawTile {
+    std::vector<std::vector<std::pair<float, float>>> records;  // per pixel: (length, value)
+    double outside = 0.0;  // energy of the records at or past the range (/ spp)
+  };
+  // Raw histogram (binsize 0): adds a batch of tile_pixels x spp_batch paths
+  // with rpp record slots each, path-major (pixel, sample, slot), to `tile`.
+  // Reads only the film's settings, so device threads call it at once.
+  void add_raw(RawTile& tile, std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp,
+               const std::vector<float>& len, const std::vector<float>& val) const;
+  // A finished tile of pixels[t0 .. t0 + tp), tiles in raster order: `acc`
+  // its accumulators; `outside` the out-of-range energy per pixel (binned
+  // histogram); `raw` its records (raw histogram). The vectors are taken
+  // (swapped with the writer's previous ones): the writer thread hands the
+  // tile to the output while the caller renders the next.
   void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
-                std::vector<double>& outside);
+                std::vector<double>& outside, RawTile* raw = nullptr);
   // Writes what waits for the end (image) and commits the file.
   void finish();
   ~FilmOutput();
@@ -71,7 +77,6 @@ class FilmOutput {
   std::unique_ptr<AtomicFile> out_;      // raw records (text)
   std::unique_ptr<FilmWriter> writer_;   // every other film
   std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
-  std::vector<std::vector<std::pair<float, float>>> raw_records_;
   std::vector<double> image_all_, values_;
   TextBuffer raw_text_;
   TileJob job_;

@@ -61,16 +61,6 @@ double seconds_since_process_start() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - first).count();
 }
 
-void finish_profile(const cl::Context& ctx, const FilmOutput& fo, RenderStats& stats) {
-  auto now = std::chrono::steady_clock::now();
-  stats.wall_seconds = seconds_since_process_start();
-  if (ctx.launched())
-    stats.startup_seconds = stats.wall_seconds - std::chrono::duration<double>(now - ctx.first_launch()).count();
-  for (const auto& s : ctx.profile()) stats.stages.push_back({s.stage, s.seconds, s.launches});
-  stats.output_writer_seconds = fo.writer_seconds();
-  stats.output_blocking_seconds = fo.blocking_seconds();
-}
-
 std::size_t available_memory_bytes() {
   std::ifstream f("/proc/meminfo");
   std::string key;

@@ -19,7 +19,7 @@ class OptionError : public std::runtime_error {
 };
 
 struct RenderOptions {
-  std::string device;           // "", "cpu", "gpu" or an index
+  std::string device;           // "", "cpu", "gpu", an index, "all" or indices "0,2" (cl::select_devices)
   std::uint32_t seed = 0;
   bool quiet = false;
   std::size_t path_capacity = 0;    // paths per batch; 0: chosen from the device
@@ -37,6 +37,14 @@ struct StageSeconds {
   int launches = 0;
 };
 
+// One device's part of a render (--device all or a list).
+struct DeviceShare {
+  int index = 0;  // in --list-devices
+  std::string name;
+  std::uint64_t samples = 0;
+  int tiles = 0;
+};
+
 struct RenderStats {
   double seconds = 0.0, build_seconds = 0.0;
   std::uint64_t samples = 0, rays = 0;
@@ -45,7 +53,8 @@ struct RenderStats {
   int tiles = 0;
   double energy_total = 0.0, energy_outside = 0.0;  // histogram: outside = length >= range
   bool outside_is_lower_bound = false;  // paths were ended at the range
-  std::string device_name;
+  std::string device_name;           // one device's name, or "N devices"
+  std::vector<DeviceShare> devices;  // every device of the render, in --device order
   // --profile: device time per stage (OpenCL events), process start to the
   // first kernel launch, the writer thread's time (overlapped with rendering)
   // and the time the render loop waited for the output.

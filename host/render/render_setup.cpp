@@ -88,7 +88,7 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
         2.0 * fp.acc_per_pixel / 1048576.0, budget / 1048576.0,
         film.kind == FilmKind::Signal ? " (fewer frequencies x phases)"
                                       : film.kind == FilmKind::Histogram ? " (fewer bins: range / binsize)" : ""));
-  bp.tile_pixels = std::max<std::size_t>(1, budget / (2 * fp.acc_per_pixel));
+  bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / (2 * fp.acc_per_pixel));
   if (film.kind == FilmKind::Image) {
     // The image film gathers from neighbouring pixels: one tile, all pixels,
     // and one batch holds a path for every pixel. It is not tiled, so a film

@@ -33,6 +33,7 @@ FilmPlan plan_film(const FlatScene& scene);
 struct BatchPlan {
   std::size_t tile_pixels = 0, capacity = 0;  // pixels per tile, paths per batch
   std::uint32_t spp_batch = 1;                // samples per pixel per batch
+  std::size_t budget_pixels = 0;              // pixels whose accumulators (device and host) fit the budget
 };
 // per_path: device bytes per path; cpu_capacity: paths per batch on CPUs
 // (GPUs: 2^20) unless --batch-paths; min_capacity: the floor when memory is short.
@@ -74,11 +75,6 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes);
 
 }  // namespace tof::render_setup
-namespace tof {
-class FilmOutput;
-// The --profile figures of a finished render (render.cpp).
-void finish_profile(const cl::Context& ctx, const FilmOutput& fo, RenderStats& stats);
-}  // namespace tof
 namespace tof::render_setup {
 
 // The progress bar on stderr (off with --quiet): the samples done, elapsed

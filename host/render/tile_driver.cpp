@@ -2,14 +2,34 @@
 // tile_driver.h). A batch: write RenderParams, the backend's kernels, the
 // film's reduction, then one wait and a read of the counters; a finished
 // tile is folded into the output.
+//
+// Several devices (--device all, --device 0,2): each device has its own
+// DeviceRun (context, queue, program built for it, scene buffers, path state)
+// on its own thread, and the threads take pixel tiles from one shared queue,
+// so a faster device takes more tiles. The render thread writes the finished
+// tiles to the output in tile (raster) order. A pixel's samples all run on
+// the device that took its tile, in the same batches of samples whatever the
+// device and however many there are (the sample split is planned once), and
+// every random number depends on (seed, pixel, sample, bounce) only, so the
+// output is the same bytes as the one-device render on the first listed
+// device (as long as the devices compute the same arithmetic).
 #include "render/tile_driver.h"
 
 #include "render/film_output.h"
 #include "render/kernel_program.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
 #include <vector>
 
 namespace tof {
@@ -20,13 +40,18 @@ namespace {
 // program specialised for it, the scene buffers, the per-batch buffers, the
 // backend bound to them and the film's reduction.
 struct DeviceRun {
-  DeviceRun(const FlatScene& scene, const RenderOptions& opts, const cl::DeviceInfo& info)
+  DeviceRun(const FlatScene& scene, const RenderOptions& opts, const cl::DeviceInfo& info, bool name_device)
       : dev(info), ctx(dev, opts.profile) {
     // The program and its -D options (kernel_program.cpp: the integrator's
     // program, the scene's features, the state layout for this device).
     const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
     prog = ctx.build(kp.main_file, kp.defines, [&] {
-      if (!opts.quiet) std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
+      if (opts.quiet) return;
+      if (name_device)
+        std::fprintf(stderr, "building kernels for this scene's features on device %d (first run, cached afterwards)…\n",
+                     dev.index);
+      else
+        std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
     });
   }
 
@@ -54,8 +79,115 @@ struct DeviceRun {
   std::size_t local = 0;
   std::unique_ptr<BoundBackend> bound;
   render_setup::FilmReduce red;
-  std::uint64_t rays = 0;
+  std::uint64_t rays = 0, samples = 0;
+  int tiles = 0;
 };
+
+// A rendered tile waiting for the output: its accumulators, or a raw
+// histogram's records.
+struct TileResult {
+  std::vector<double> acc, outside;
+  FilmOutput::RawTile raw;
+};
+
+// The shared queue of pixel tiles. Device threads take the next tile and hand
+// back its result; the render thread waits for the results in tile order. A
+// tile is handed out only while it is fewer than `window` tiles past the
+// output, which bounds the finished tiles held on the host. Round robin
+// (TOF_TILE_ROUND_ROBIN=1, for tests): device k takes tiles k, k + n, k + 2n,
+// ... whatever the speeds, so that every device surely renders some.
+class TileQueue {
+ public:
+  TileQueue(std::size_t ntiles, std::size_t window, std::size_t ndev, bool round_robin)
+      : ntiles_(ntiles), window_(window), ndev_(ndev), round_robin_(round_robin) {
+    for (std::size_t k = 0; k < ndev; ++k) rr_next_.push_back(k);
+  }
+
+  // The next tile for device k to render; false when none is left or the
+  // render failed.
+  bool take(std::size_t k, std::size_t& tile) {
+    std::unique_lock<std::mutex> lk(m_);
+    std::size_t& next = round_robin_ ? rr_next_[k] : next_take_;
+    cv_.wait(lk, [&] { return error_ || next >= ntiles_ || next < next_out_ + window_; });
+    if (error_ || next >= ntiles_) return false;
+    tile = next;
+    next += round_robin_ ? ndev_ : 1;
+    return true;
+  }
+  void put(std::size_t tile, TileResult&& r) {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      done_[tile] = std::move(r);
+    }
+    cv_.notify_all();
+  }
+  // Waits for the result of tile `next_out`; false if the render failed.
+  bool next(TileResult& r) {
+    std::unique_lock<std::mutex> lk(m_);
+    cv_.wait(lk, [&] { return error_ || done_.count(next_out_) != 0; });
+    if (error_) return false;
+    auto it = done_.find(next_out_);
+    r = std::move(it->second);
+    done_.erase(it);
+    return true;
+  }
+  // The tile from next() is out: devices may run one tile further.
+  void written() {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      ++next_out_;
+    }
+    cv_.notify_all();
+  }
+  // The first failure ends the render: every waiting thread wakes and stops.
+  void fail(std::exception_ptr e) {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      if (!error_) error_ = e;
+    }
+    cv_.notify_all();
+  }
+  std::exception_ptr error() {
+    std::lock_guard<std::mutex> lk(m_);
+    return error_;
+  }
+
+ private:
+  std::mutex m_;
+  std::condition_variable cv_;
+  const std::size_t ntiles_, window_, ndev_;
+  const bool round_robin_;
+  std::size_t next_take_ = 0, next_out_ = 0;
+  std::vector<std::size_t> rr_next_;
+  std::map<std::size_t, TileResult> done_;
+  std::exception_ptr error_;
+};
+
+// The --profile figures: stage times summed over the devices, start-up up to
+// the first launch on any device.
+void finish_profile(const std::vector<std::unique_ptr<DeviceRun>>& runs, const FilmOutput& fo, RenderStats& stats) {
+  const auto now = std::chrono::steady_clock::now();
+  stats.wall_seconds = seconds_since_process_start();
+  bool launched = false;
+  std::chrono::steady_clock::time_point first;
+  for (const auto& r : runs) {
+    if (!r || !r->ctx.launched()) continue;
+    if (!launched || r->ctx.first_launch() < first) first = r->ctx.first_launch();
+    launched = true;
+    for (const auto& s : r->ctx.profile()) {
+      auto it = std::find_if(stats.stages.begin(), stats.stages.end(), [&](const StageSeconds& x) { return x.stage == s.stage; });
+      if (it == stats.stages.end()) {
+        stats.stages.push_back({s.stage, s.seconds, s.launches});
+      } else {
+        it->seconds += s.seconds;
+        it->launches += s.launches;
+      }
+    }
+  }
+  if (launched) stats.startup_seconds = stats.wall_seconds - std::chrono::duration<double>(now - first).count();
+  stats.output_writer_seconds = fo.writer_seconds();
+  stats.output_blocking_seconds = fo.blocking_seconds();
+}
 
 }  // namespace
 
@@ -70,70 +202,142 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   const std::uint32_t spp = fp.spp;
   stats.film_bytes = histogram_film_bytes(scene);
 
-  DeviceRun d(scene, opts, cl::select_device(opts.device));
-  stats.device_name = d.dev.device_name;
-  stats.build_seconds = d.prog.build_seconds();
+  const std::vector<cl::DeviceInfo> devs = cl::select_devices(opts.device);
+  const std::size_t ndev = devs.size();
+  const cl::DeviceInfo& lead = devs.front();
+  for (const auto& d : devs)
+    if (d.has_fp64 != lead.has_fp64 && !opts.quiet) {
+      std::fprintf(stderr,
+                   "toftracer: warning: the devices differ in fp64 (device %d has %s): their tiles accumulate in %s "
+                   "precision, so the output is not byte-identical to a render on device %d alone\n",
+                   d.index, d.has_fp64 ? "it" : "none", d.has_fp64 ? "double" : "float", lead.index);
+      break;
+    }
 
+  // The tiles and the samples per batch: planned once, from the first
+  // listed device, and run by every device. Per-pixel sums of a batch are
+  // added to the accumulators batch by batch, so the split of a pixel's
+  // samples into batches must not depend on which device or how many
+  // devices take its tile; the pixels a tile holds do not matter (a pixel's
+  // sums are its own). With several devices the tiles are cut smaller: eight
+  // or more a device, so that a faster one takes more, and each a part of
+  // the memory budget, as more tiles are in flight — but the image film,
+  // whose pixels gather their neighbours' samples, stays one tile.
   const std::uint32_t rpp = backend.records_per_path();
-  const BatchPlan bp = plan_batches(scene, fp, opts, d.dev, backend.bytes_per_path(), backend.cpu_batch_paths(),
-                                    backend.min_batch_paths());
+  BatchPlan bp = plan_batches(scene, fp, opts, lead, backend.bytes_per_path(), backend.cpu_batch_paths(),
+                              backend.min_batch_paths());
+  const std::size_t window = ndev == 1 ? 1 : 4 * ndev;  // tiles a device may run past the output
+  if (ndev > 1 && scene.film.kind != FilmKind::Image) {
+    const std::size_t per_device = (npix + 8 * ndev - 1) / (8 * ndev);
+    const std::size_t min_pixels = (std::size_t(4096) + bp.spp_batch - 1) / bp.spp_batch;  // 4096 paths a batch
+    const std::size_t by_memory = std::max<std::size_t>(1, bp.budget_pixels * 2 / (ndev + window + 1));
+    bp.tile_pixels = std::min({std::max(per_device, min_pixels), by_memory, bp.tile_pixels});
+    bp.capacity = bp.tile_pixels * bp.spp_batch;
+  }
   const std::size_t tile_pixels = bp.tile_pixels;
   const std::uint32_t spp_batch = bp.spp_batch;
-  d.setup(scene, opts, fp, backend, tile_pixels, bp.capacity);
-  const PathOutputs po = d.bound->outputs();
-  const std::size_t acc_len = d.red.acc_len;
+  const std::size_t ntiles = (npix + tile_pixels - 1) / tile_pixels;
 
   // Render parameters common to all batches.
-  RenderParams rp = base_params(scene, opts, rpp, stats);
-  rp.integrator = backend.params_integrator();
+  RenderParams rp_base = base_params(scene, opts, rpp, stats);
+  rp_base.integrator = backend.params_integrator();
 
   FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
-  std::vector<double> host_acc, host_outside;  // read at each tile's end, then swapped into FilmOutput
   Progress progress(opts.quiet, std::uint64_t(npix) * spp);
+  std::mutex progress_m;
   std::uint64_t done = 0;
-  cl::Context& ctx = d.ctx;
-  for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) {
-    const std::size_t tp = std::min(tile_pixels, npix - t0);
-    std::vector<cl_uint> ids(tp);
-    for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
-    ctx.write(d.pixels, ids.data(), ids.size() * 4);
-    if (d.red.acc.get()) ctx.fill_zero(d.red.acc);
-    if (d.red.outside.get()) ctx.fill_zero(d.red.outside);
-    fo.begin_tile(tp);
-    for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
-      const std::uint32_t sbatch = std::min(spp_batch, spp - s0);
-      rp.pixel_count = static_cast<tof_uint>(tp);
-      rp.spp_batch = sbatch;
-      rp.sample_offset = s0;
-      rp.path_capacity = static_cast<tof_uint>(tp * sbatch);
-      ctx.write(d.params, &rp, sizeof(rp));
-      const std::size_t n = tp * sbatch;
-      d.bound->enqueue_batch(ctx, n);
-      if (d.red.kernel) ctx.launch(d.red.kernel, tp, 0, "reduce");
-      ctx.finish();
-      cl_uint cnt[Q_COUNT];
-      ctx.read(d.counters, cnt, sizeof(cnt));
-      d.rays = d.bound->rays(cnt, d.rays);
-      if (fp.raw)
-        fo.add_raw(tp, sbatch, rpp, ctx.download<float>(*po.rec_len, n * rpp),
-                   ctx.download<float>(*po.rec_val, n * rpp));
-      done += std::uint64_t(tp) * sbatch;
-      progress.update(done);
+  const char* rr = std::getenv("TOF_TILE_ROUND_ROBIN");
+  TileQueue queue(ntiles, window, ndev, rr && std::string(rr) == "1");
+  std::vector<std::unique_ptr<DeviceRun>> runs(ndev);
+
+  // A device thread: build and set up, then render the tiles it takes.
+  auto device_thread = [&](std::size_t k) {
+    try {
+      runs[k] = std::make_unique<DeviceRun>(scene, opts, devs[k], ndev > 1);
+      DeviceRun& d = *runs[k];
+      d.setup(scene, opts, fp, backend, tile_pixels, bp.capacity);
+      const PathOutputs po = d.bound->outputs();
+      cl::Context& ctx = d.ctx;
+      RenderParams rp = rp_base;
+      std::size_t tile = 0;
+      while (queue.take(k, tile)) {
+        const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
+        std::vector<cl_uint> ids(tp);
+        for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
+        ctx.write(d.pixels, ids.data(), ids.size() * 4);
+        if (d.red.acc.get()) ctx.fill_zero(d.red.acc);
+        if (d.red.outside.get()) ctx.fill_zero(d.red.outside);
+        TileResult res;
+        for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
+          const std::uint32_t sbatch = std::min(spp_batch, spp - s0);
+          rp.pixel_count = static_cast<tof_uint>(tp);
+          rp.spp_batch = sbatch;
+          rp.sample_offset = s0;
+          rp.path_capacity = static_cast<tof_uint>(tp * sbatch);
+          ctx.write(d.params, &rp, sizeof(rp));
+          const std::size_t n = tp * sbatch;
+          d.bound->enqueue_batch(ctx, n);
+          if (d.red.kernel) ctx.launch(d.red.kernel, tp, 0, "reduce");
+          ctx.finish();
+          cl_uint cnt[Q_COUNT];
+          ctx.read(d.counters, cnt, sizeof(cnt));
+          d.rays = d.bound->rays(cnt, d.rays);
+          if (fp.raw)
+            fo.add_raw(res.raw, tp, sbatch, rpp, ctx.download<float>(*po.rec_len, n * rpp),
+                       ctx.download<float>(*po.rec_val, n * rpp));
+          std::lock_guard<std::mutex> lk(progress_m);
+          done += std::uint64_t(tp) * sbatch;
+          progress.update(done);
+        }
+        if (d.red.acc_len) res.acc = read_acc(ctx, d.red.acc, d.red.acc_len);
+        if (fp.binned) res.outside = read_acc(ctx, d.red.outside, tp);
+        d.samples += std::uint64_t(tp) * spp;
+        d.tiles += 1;
+        queue.put(tile, std::move(res));
+      }
+    } catch (const cl::ClError& e) {
+      if (ndev == 1) {
+        queue.fail(std::current_exception());
+      } else {
+        queue.fail(std::make_exception_ptr(
+            cl::ClError(fmt::format("device {} ({}): {}", devs[k].index, devs[k].device_name, e.what()), e.code())));
+      }
+    } catch (...) {
+      queue.fail(std::current_exception());
     }
-    // The tile is complete: fold it into the output.
-    if (acc_len) host_acc = read_acc(ctx, d.red.acc, acc_len);
-    if (fp.binned) host_outside = read_acc(ctx, d.red.outside, tp);
-    if (t0 + tp >= npix) progress.writing();  // the last tile's write, then finish()
-    fo.end_tile(pixels, t0, tp, host_acc, host_outside);
+  };
+
+  std::vector<std::thread> threads;
+  try {
+    for (std::size_t k = 0; k < ndev; ++k) threads.emplace_back(device_thread, k);
+    // The finished tiles go to the output in tile order.
+    for (std::size_t tile = 0; tile < ntiles; ++tile) {
+      TileResult res;
+      if (!queue.next(res)) break;
+      const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
+      if (tile + 1 == ntiles) progress.writing();  // the last tile's write, then finish()
+      fo.end_tile(pixels, t0, tp, res.acc, res.outside, fp.raw ? &res.raw : nullptr);
+      queue.written();
+    }
+  } catch (...) {
+    queue.fail(std::current_exception());
   }
-  stats.rays = d.rays;
+  for (auto& t : threads) t.join();
+  if (std::exception_ptr e = queue.error()) std::rethrow_exception(e);
+
   progress.writing();
   fo.finish();
   progress.done();
+  for (const auto& r : runs) {
+    stats.rays += r->rays;
+    stats.build_seconds = std::max(stats.build_seconds, r->prog.build_seconds());
+    stats.devices.push_back({r->dev.index, r->dev.device_name, r->samples, r->tiles});
+  }
+  stats.device_name = ndev == 1 ? lead.device_name : fmt::format("{} devices", ndev);
   stats.samples = std::uint64_t(npix) * spp;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
-  finish_profile(ctx, fo, stats);
+  finish_profile(runs, fo, stats);
   return stats;
 }
 

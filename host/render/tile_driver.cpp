@@ -206,7 +206,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   const std::size_t ndev = devs.size();
   const cl::DeviceInfo& lead = devs.front();
   for (const auto& d : devs)
-    if (d.has_fp64 != lead.has_fp64 && !opts.quiet) {
+    if (d.has_fp64 != lead.has_fp64) {
       std::fprintf(stderr,
                    "toftracer: warning: the devices differ in fp64 (device %d has %s): their tiles accumulate in %s "
                    "precision, so the output is not byte-identical to a render on device %d alone\n",

@@ -15,7 +15,8 @@
 // film's accumulators fit the memory budget); each tile is traced in batches
 // of samples, reduced into the film's accumulators on the device after every
 // batch, and streamed to the output when complete, so peak memory stays
-// bounded.
+// bounded. With several devices (--device all, 0,2) each device binds the
+// backend once and takes tiles from a shared queue (tile_driver.cpp).
 #pragma once
 
 #include "cl/runtime.h"

@@ -24,6 +24,7 @@ find_package(TIFF REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(PNG REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 fingerprints of split renders
 find_path(GLM_INCLUDE_DIR glm/glm.hpp REQUIRED)
 find_path(RANDOM123_INCLUDE_DIR Random123/philox.h REQUIRED)
 
@@ -65,8 +66,10 @@ set(TOF_KERNEL_FILES
     kernels/common/texture.cl
     kernels/common/texture_eval.cl
     kernels/reduce/film_accumulate.cl
+    kernels/reduce/fixed_point.cl
     kernels/shared/bdpt_types.h
     kernels/shared/compat.h
+    kernels/shared/fixed_point.h
     kernels/shared/geometry.h
     kernels/shared/path_state.h
     kernels/shared/render_types.h
@@ -129,6 +132,8 @@ set(TOF_HOST_SOURCES
     host/film/cwtof.cpp
     host/film/exr_writer.cpp
     host/film/film_writer.cpp
+    host/film/fixed_point.cpp
+    host/film/partial_film.cpp
     host/film/text_format.cpp
     host/film/writer_exr.cpp
     host/film/writer_hdf5.cpp
@@ -166,7 +171,7 @@ target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE
 target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_CXX17
                            TOF_VERSION="${PROJECT_VERSION}")
 target_compile_options(toflib PRIVATE ${TOF_WARNINGS})
-target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB PNG::PNG)
+target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB PNG::PNG OpenSSL::Crypto)
 target_include_directories(toflib PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(toflib PUBLIC ${HDF5_C_LIBRARIES})
 set_target_properties(toflib PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -4,6 +4,7 @@
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
 #include "film/cwtof.h"
+#include "film/partial_film.h"
 #include "flatten/flat_scene.h"
 #include "render/kernel_program.h"
 #include "render/render.h"
@@ -167,10 +168,46 @@ void print_profile(const tof::RenderStats& st) {
   row("wall", st.wall_seconds, "process start to the end of the render");
 }
 
+// toftracer merge -o OUT PART...: film/partial_film.h.
+int merge_main(int argc, char** argv) {
+  CLI::App app{"toftracer merge: adds the partial films of a split render (--samples, --pixels) and writes the film "
+               "byte-identical to the single render"};
+  std::string out;
+  std::vector<std::string> parts;
+  bool quiet = false;
+  app.add_option("-o,--output", out, "the film to write; its extension selects the format, as the film's filename does")
+      ->required();
+  app.add_option("parts", parts, "partial films (.tofpart) covering every sample of every pixel exactly once")
+      ->required();
+  app.add_flag("--quiet", quiet, "no statistics line");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  tof::install_signal_cleanup();
+  try {
+    const tof::MergeStats ms = tof::merge_partials(out, parts);
+    if (ms.energy_total > 0.0 && ms.energy_outside > 0.0)
+      std::fprintf(stderr, "toftracer: warning: %.3g%% of the energy came from paths of length >= range and was dropped\n",
+                   100.0 * ms.energy_outside / ms.energy_total);
+    if (!quiet) std::fprintf(stderr, "toftracer merge: %zu parts, %zu pixels -> %s\n", ms.parts, ms.pixels, out.c_str());
+    return 0;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "toftracer: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "toftracer: error: %s\n", e.what());
+    return 1;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   tof::seconds_since_process_start();  // the fallback clock starts here
+  if (argc >= 2 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1);
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
   std::string scene_path, device, outfile, kernel_dir;
   bool check = false, list = false, quiet = false, strict = false, version = false, profile = false;
@@ -230,8 +267,15 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"gpu", "cpu"}));
   app.add_flag("--profile", profile,
                "print a table of the time per stage (OpenCL profiling events), host output and start-up");
+  std::string samples_range, pixels_range;
+  app.add_option("--samples", samples_range,
+                 "A:B: render samples [A, B) of every pixel and write a partial film to --outfile PART.tofpart "
+                 "(toftracer merge adds the parts)");
+  app.add_option("--pixels", pixels_range,
+                 "A:B: render the pixels with raster ids y * xres + x in [A, B) and write a partial film, as --samples");
   app.add_flag("--version", version, "print the version");
   app.footer(
+      "toftracer merge -o OUT PART... adds the partial films of a split render (toftracer merge --help).\n"
       "Kernel binaries are cached in $TOF_CACHE_DIR, else $XDG_CACHE_HOME/toftracer, else "
       "~/.cache/toftracer; delete that folder to clear the cache.\nExit codes: 0 ok, 1 runtime "
       "error, 2 bad scene or options.");
@@ -290,9 +334,14 @@ int main(int argc, char** argv) {
       throw tof::OptionError(e.what());
     }
     tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
+    // A split render writes a partial film to --outfile, not the film's output.
+    const bool partial = !samples_range.empty() || !pixels_range.empty();
+    if (partial && tof::output_extension(outfile) != "tofpart")
+      throw tof::OptionError("--samples and --pixels write a partial film: name it with --outfile PART.tofpart" +
+                             std::string(outfile.empty() ? "" : " (got \"" + outfile + "\")"));
     tof::FlattenOptions fo;
     fo.spp_override = spp;
-    fo.outfile_override = outfile;
+    if (!partial) fo.outfile_override = outfile;
     fo.nbands = nbands;
     fo.keep_bands = keep_bands;
     if (color == "rgb") {
@@ -333,6 +382,24 @@ int main(int argc, char** argv) {
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;
+    if (partial) {
+      try {
+        if (!samples_range.empty()) {
+          const tof::IndexRange r = tof::parse_index_range(samples_range, "--samples", std::uint64_t(fs.sampler.spp));
+          ro.sample_begin = r.begin;
+          ro.sample_end = r.end;
+        }
+        if (!pixels_range.empty()) {
+          const tof::IndexRange r =
+              tof::parse_index_range(pixels_range, "--pixels", std::uint64_t(fs.film.xres) * std::uint64_t(fs.film.yres));
+          ro.pixel_begin = r.begin;
+          ro.pixel_end = r.end;
+        }
+      } catch (const std::invalid_argument& e) {
+        throw tof::OptionError(e.what());
+      }
+      ro.partial_path = outfile;
+    }
     tof::RenderStats st = tof::render_scene(fs, ro);
     if (profile) print_profile(st);
     if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
@@ -370,7 +437,7 @@ int main(int argc, char** argv) {
                    st.seconds, st.build_seconds, on.c_str(),
                    static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
                    st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
-                   st.peak_rss_bytes / 1048576.0, fs.film.filename.c_str());
+                   st.peak_rss_bytes / 1048576.0, partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
     return 0;
   } catch (const tof::SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());

@@ -81,6 +81,7 @@ tof_test(device_fallback_test render)
 tof_test(multi_device_test render)
 tof_test(colour_test render)
 tof_test(units_test render)
+tof_test(split_merge_test render)
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)

@@ -1,7 +1,8 @@
 // The fallbacks the host takes where a device query gives less than PoCL
 // does (host/cl/runtime.cpp list_devices, README "Devices and GPUs"). A
-// device without fp64 accumulates the film in float (kernels/reduce/
-// film_accumulate.cl) and the host widens the floats (render_setup::read_acc);
+// device without fp64 computes the film's phases and weights in float
+// (kernels/reduce/film_accumulate.cl) before the exact fixed-point sums
+// (kernels/reduce/fixed_point.cl, which needs no double);
 // TOF_DISABLE_FP64=1 makes PoCL's CPU device look like such a GPU.
 #include "cli_support.h"
 
@@ -48,11 +49,12 @@ void compare(const std::string& what, const std::vector<double>& a, const std::v
 
 }  // namespace
 
-TEST_CASE("a device without fp64: float accumulators, widened on the host, match the double render to float precision") {
-  // Float accumulators: 64 samples x a few records per pixel and bin, each
-  // addition off by at most 2^-24 of the running sum: 64 * 3 * 6e-8 = 1.2e-5
-  // of the largest value in the worst case. Intersections also lose their
-  // double fallback for edge functions that round to 0 (no such ray here).
+TEST_CASE("a device without fp64: float arithmetic before the exact sums matches the double render to float precision") {
+  // The sums are exact on both; float phases and cosines (signal film) are
+  // off by a few 2^-24 per contribution, 64 samples x a few records per
+  // pixel: at most 64 * 3 * 6e-8 = 1.2e-5 of the largest value. Intersections
+  // also lose their double fallback for edge functions that round to 0 (no
+  // such ray here).
   TempDir dir("nofp64");
   const std::string films[] = {
       "Film \"histogram\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float range\" [20] \"float binsize\" [0.1]\n",

@@ -1,19 +1,22 @@
 // Precision of the histogram reduction (kernels/reduce/film_accumulate.cl,
 // histogram_accumulate): one work-item per pixel owns its bins and adds the
-// records in a fixed order into double accumulators, relaunch after relaunch.
-// Runs the kernel directly through the OpenCL runtime on synthetic records
-// and compares one bin holding 10^8 records (10^9 with TOF_LONG_TESTS=1)
-// with an exact sum on the host.
+// records into exact accumulators (128-bit fixed point, 64 fractional bits:
+// kernels/shared/fixed_point.h), relaunch after relaunch. Runs the kernel
+// directly through the OpenCL runtime on synthetic records and compares one
+// bin holding 10^8 records (10^9 with TOF_LONG_TESTS=1) with the exact sum on
+// the host.
 //
-// Why double: a float accumulator stops growing once the sum reaches 2^24
-// times the record value (1.7e7 records of ~1), so at 10^8 records its
-// relative error is O(1); even pairwise float sums sit near 1e-7 per level.
-// A double accumulator's error after n additions is bounded by n * 2^-53 *
-// sum, i.e. 1.1e-8 at n = 10^8 and 1.1e-7 at 10^9 (worst case; rounding
-// errors of random-ish values grow like sqrt(n) * 2^-53, ~1e-12). The bound
-// we require, 1e-6, therefore holds with margin at 10^9 by the worst-case
-// estimate, and the long case checks it directly.
+// The records are floats >= 1e-6, so multiples of 2^-44: each is exact in
+// the fixed point, and the bin must equal the host's integer sum bit for bit
+// (the former double accumulators were off by up to n 2^-53 of the sum, 1e-8
+// at 10^8). A float accumulator, for contrast, stops growing once the sum
+// reaches 2^24 times the record value, so at 10^8 records its relative
+// error is O(1).
+//
+// Also: contributions out of the fixed point's range (>= 2^62, NaN, inf) set
+// the kernel's error flag instead of wrapping.
 #include "cl/runtime.h"
+#include "film/fixed_point.h"
 #include "shared/render_types.h"
 
 #include <doctest/doctest.h>
@@ -29,8 +32,8 @@
 namespace {
 
 struct Result {
-  double film = 0, outside = 0;
-  long double exact = 0;
+  tof::fx::Int film = 0, outside = 0, exact = 0;
+  std::uint32_t err = 0;
   double float_sum = 0;  // what a float accumulator would give, for contrast
   double seconds = 0;
 };
@@ -40,7 +43,6 @@ struct Result {
 // bin 12 of 0.1 m bins, into one double histogram.
 Result accumulate(std::size_t per_batch, int batches) {
   tof::cl::Context ctx(tof::cl::select_device("cpu"));
-  REQUIRE_MESSAGE(ctx.device().has_fp64, "the CPU device has no fp64: the reduction would accumulate in float");
   tof::cl::Program prog = ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES"});
   cl_kernel k = prog.kernel("histogram_accumulate");
 
@@ -60,22 +62,24 @@ Result accumulate(std::size_t per_batch, int batches) {
   std::uniform_real_distribution<float> ul(1.2001f, 1.2999f);
   std::uniform_real_distribution<double> ue(std::log(1e-6), 0.0);
   std::vector<float> len(per_batch), val(per_batch);
-  long double batch_exact = 0;
+  tof::fx::Int batch_exact = 0;
   float fsum = 0;
   for (std::size_t i = 0; i < per_batch; ++i) {
     len[i] = ul(gen);
     val[i] = static_cast<float>(std::exp(ue(gen)));
-    // Exact in long double (64-bit mantissa): the batch sum is < 2^17 and
-    // every value is a multiple of 2^-44.
-    batch_exact += val[i];
+    batch_exact += tof::fx::from_double(val[i]);  // exact: a multiple of 2^-44
   }
   const float binsize = 0.1f;
   const cl_uint nbins = 20;
   auto b_params = ctx.alloc(sizeof rp, &rp, CL_MEM_READ_ONLY);
   auto b_len = ctx.upload(len), b_val = ctx.upload(val);
-  auto b_hist = ctx.alloc(nbins * sizeof(double));
-  auto b_out = ctx.alloc(sizeof(double));
-  tof::cl::set_args(k, "histogram_accumulate", b_params, b_len, b_val, b_hist, b_out, binsize, nbins);
+  auto b_hist = ctx.alloc(nbins * 16);
+  auto b_out = ctx.alloc(16);
+  auto b_err = ctx.alloc(4);
+  ctx.fill_zero(b_hist);
+  ctx.fill_zero(b_out);
+  ctx.fill_zero(b_err);
+  tof::cl::set_args(k, "histogram_accumulate", b_params, b_len, b_val, b_hist, b_out, binsize, nbins, b_err);
 
   Result r;
   auto t0 = std::chrono::steady_clock::now();
@@ -88,33 +92,35 @@ Result accumulate(std::size_t per_batch, int batches) {
   }
   ctx.finish();
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  auto hist = ctx.download<double>(b_hist, nbins);
-  r.outside = ctx.download<double>(b_out, 1)[0];
+  auto hist = tof::fx::from_word_pairs(ctx.download<std::uint64_t>(b_hist, 2 * nbins));
+  r.outside = tof::fx::from_word_pairs(ctx.download<std::uint64_t>(b_out, 2))[0];
+  r.err = ctx.download<cl_uint>(b_err, 1)[0];
   for (cl_uint i = 0; i < nbins; ++i)
     if (i != 12) CHECK(hist[i] == 0);
   r.film = hist[12];
-  r.exact = batch_exact * batches;  // exact: the same batch every launch
+  r.exact = batch_exact * batches;  // the same batch every launch
   r.float_sum = double(fsum) * (double(batches) / std::min(batches, 100));
   return r;
 }
 
 void check(std::size_t per_batch, int batches) {
   Result r = accumulate(per_batch, batches);
-  double rel = double(std::fabs((long double)r.film - r.exact) / r.exact);
-  double frel = double(std::fabs((long double)r.float_sum - r.exact) / r.exact);
+  const double exact = tof::fx::to_double(r.exact);
+  double frel = std::fabs(r.float_sum - exact) / exact;
   const double n = double(per_batch) * batches;
-  MESSAGE(n << " records in one bin: relative error " << rel << " (float accumulator: "
-                                      << frel << "), " << r.seconds << " s, "
-                                      << n / r.seconds / 1e6 << " M records/s");
+  MESSAGE(n << " records in one bin: sum " << tof::fx::to_double(r.film) << ", exact " << exact
+            << " (float accumulator: relative error " << frel << "), " << r.seconds << " s, " << n / r.seconds / 1e6
+            << " M records/s");
+  CHECK(r.err == 0);
   CHECK(r.outside == 0);
-  CHECK(rel < 1e-6);
-  // The data is hard enough that float accumulation fails the same bound.
+  CHECK(r.film == r.exact);  // every bit
+  // The data is hard enough that float accumulation is far off.
   CHECK(frel > 1e-6);
 }
 
 }  // namespace
 
-TEST_CASE("histogram_accumulate: 10^8 records in one bin sum to 1e-6 relative in double") {
+TEST_CASE("histogram_accumulate: 10^8 records in one bin sum exactly in the fixed-point accumulators") {
   // 100 launches of 10^6 records (about 1 s on 2 cores).
   check(1000000, 100);
 }
@@ -126,4 +132,43 @@ TEST_CASE("histogram_accumulate: 10^9 records in one bin (TOF_LONG_TESTS=1)") {
     return;
   }
   check(1000000, 1000);
+}
+
+TEST_CASE("histogram_accumulate: contributions past 2^62, NaN and infinity set the error flag, never wrap") {
+  tof::cl::Context ctx(tof::cl::select_device("cpu"));
+  tof::cl::Program prog = ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES"});
+  cl_kernel k = prog.kernel("histogram_accumulate");
+  RenderParams rp;
+  std::memset(&rp, 0, sizeof rp);
+  rp.pixel_count = 1;
+  rp.film_range_m = 1e30f;
+  rp.records_per_path = 1;
+  auto run = [&](std::vector<float> val) {
+    rp.spp_batch = rp.path_capacity = static_cast<tof_uint>(val.size());
+    std::vector<float> len(val.size(), 0.05f);
+    auto b_params = ctx.alloc(sizeof rp, &rp, CL_MEM_READ_ONLY);
+    auto b_len = ctx.upload(len), b_val = ctx.upload(val);
+    auto b_hist = ctx.alloc(2 * 16), b_out = ctx.alloc(16), b_err = ctx.alloc(4);
+    ctx.fill_zero(b_hist);
+    ctx.fill_zero(b_out);
+    ctx.fill_zero(b_err);
+    tof::cl::set_args(k, "histogram_accumulate", b_params, b_len, b_val, b_hist, b_out, 0.1f, cl_uint(2), b_err);
+    ctx.launch(k, 1, 0, "histogram_accumulate");
+    ctx.finish();
+    auto h = tof::fx::from_word_pairs(ctx.download<std::uint64_t>(b_hist, 4));
+    return std::make_pair(ctx.download<cl_uint>(b_err, 1)[0], h[0]);
+  };
+  const float big = std::ldexp(1.0f, 61);  // the largest power of two allowed
+  CHECK(run({big, -big, 1.5f}).first == 0);
+  CHECK(run({big, -big, 1.5f}).second == tof::fx::from_double(1.5));
+  CHECK(run({-0.75f, 0.25f}).second == tof::fx::from_double(-0.5));
+  // 2^-65 rounds away from zero to 2^-64; 2^-66 to 0.
+  CHECK(run({std::ldexp(1.0f, -65)}).second == 1);
+  CHECK(run({std::ldexp(1.0f, -66)}).second == 0);
+  CHECK(run({std::ldexp(1.0f, 62)}).first == TOF_FX_ERR_RANGE);
+  CHECK(run({1.0f, NAN}).first == TOF_FX_ERR_NONFINITE);
+  CHECK(run({INFINITY}).first == TOF_FX_ERR_NONFINITE);
+  // Four contributions of 2^61 sum to 2^63: past the range of the sum.
+  CHECK(run({big, big, big, big}).first == TOF_FX_ERR_RANGE);
+  CHECK(run({big, big, big}).first == 0);
 }

@@ -37,6 +37,9 @@ class Hdf5Writer final : public RasterWriter {
     check(H5Pset_chunk(dcpl, int(chunk.size()), chunk.data()), "chunk");
     check(H5Pset_shuffle(dcpl), "shuffle");
     check(H5Pset_deflate(dcpl, 4), "deflate");
+    // No creation time in the file: the same render writes the same bytes
+    // (toftracer merge's output is byte-identical to the single render).
+    check(H5Pset_obj_track_times(dcpl, 0), "track times");
     dset_ = check(H5Dcreate2(file_, layout.dataset.c_str(), H5T_IEEE_F32LE, space_, H5P_DEFAULT, dcpl, H5P_DEFAULT),
                   "dataset");
     H5Pclose(dcpl);

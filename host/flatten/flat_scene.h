@@ -202,6 +202,10 @@ struct FlattenOptions {
   bool color_rgb = false;        // --color rgb (nbands is then 3)
 };
 
+// The output format of f.filename (its extension) if film f can write it,
+// else throws std::invalid_argument saying why and what it writes.
+OutputFormat choose_output_format(const FilmSettings& f);
+
 // Turns a parsed scene into flat arrays; throws SceneError at the offending
 // directive or parameter. Builds the BVH.
 FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opts);

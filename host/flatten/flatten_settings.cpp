@@ -13,8 +13,45 @@
 #include <fstream>
 #include <numeric>
 #include <set>
+#include <stdexcept>
 
 #include <sys/stat.h>
+
+namespace tof {
+
+OutputFormat choose_output_format(const FilmSettings& f) {
+  std::vector<OutputFormat> ok;
+  if (f.kind == FilmKind::Image || f.kind == FilmKind::Gated)
+    ok = {OutputFormat::Exr, OutputFormat::Png, OutputFormat::Npy, OutputFormat::Hdf5};
+  else if (f.kind == FilmKind::CwTof) ok = {OutputFormat::Exr, OutputFormat::Npy, OutputFormat::Hdf5};
+  else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
+  else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
+  auto fmt_ = output_format_of(f.filename);
+  if (!fmt_) {
+    // A device node or FIFO (/dev/null, a pipe) has no extension: the film's
+    // first format (text for the ToF films, EXR for images), written in place.
+    std::error_code ec;
+    auto st = std::filesystem::status(f.filename, ec);
+    if (!ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
+                std::filesystem::is_block_file(st)))
+      fmt_ = ok.front();
+  }
+  if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
+    std::string list;
+    for (auto o : ok) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);
+    std::string ext = output_extension(f.filename);
+    throw std::invalid_argument(
+        fmt::format("\"{}\": {}; film \"{}\"{} writes {}", f.filename,
+                    !fmt_ ? (ext.empty() ? std::string("no extension to choose the format by")
+                                         : "unknown output extension \"." + ext + "\"")
+                          : std::string("this film cannot write ") + output_format_name(*fmt_),
+                    f.type_name, f.kind == FilmKind::Histogram && f.binsize_m == 0.0 ? " with binsize 0 (raw records)" : "",
+                    list));
+  }
+  return *fmt_;
+}
+
+}  // namespace tof
 
 namespace tof::flatten_detail {
 namespace {
@@ -224,36 +261,11 @@ void film(Context& c) {
   f.scene_file = c.scene.top_file;
   // The output format is the filename's extension (host/film/output_format.h);
   // one the film cannot write is an error now, before anything renders.
-  std::vector<OutputFormat> ok;
-  if (f.kind == FilmKind::Image || f.kind == FilmKind::Gated)
-    ok = {OutputFormat::Exr, OutputFormat::Png, OutputFormat::Npy, OutputFormat::Hdf5};
-  else if (f.kind == FilmKind::CwTof) ok = {OutputFormat::Exr, OutputFormat::Npy, OutputFormat::Hdf5};
-  else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
-  else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
-  auto fmt_ = output_format_of(f.filename);
-  if (!fmt_) {
-    // A device node or FIFO (/dev/null, a pipe) has no extension: the film's
-    // first format (text for the ToF films, EXR for images), written in place.
-    std::error_code ec;
-    auto st = std::filesystem::status(f.filename, ec);
-    if (!ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
-                std::filesystem::is_block_file(st)))
-      fmt_ = ok.front();
+  try {
+    f.format = choose_output_format(f);
+  } catch (const std::invalid_argument& err) {
+    throw SceneError(f.filename_loc, (c.opts.outfile_override.empty() ? "output " : "--outfile ") + std::string(err.what()));
   }
-  if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
-    std::string list;
-    for (auto o : ok) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);
-    std::string ext = output_extension(f.filename);
-    throw SceneError(f.filename_loc,
-                     fmt::format("{}\"{}\": {}; film \"{}\"{} writes {}",
-                                 c.opts.outfile_override.empty() ? "output " : "--outfile ", f.filename,
-                                 !fmt_ ? (ext.empty() ? std::string("no extension to choose the format by")
-                                                      : "unknown output extension \"." + ext + "\"")
-                                       : std::string("this film cannot write ") + output_format_name(*fmt_),
-                                 type, f.kind == FilmKind::Histogram && f.binsize_m == 0.0 ? " with binsize 0 (raw records)" : "",
-                                 list));
-  }
-  f.format = *fmt_;
 }
 
 // Sampler: pbrt-v2's samplers and the manual's subrange.

@@ -23,6 +23,43 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
     : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)), nbins_(plan.nbins),
       binned_(plan.binned), raw_(plan.raw) {
   per_pixel_signal_ = film_.frequencies_hz.size() * film_.phases_rad.size();
+  open_writer(plan, seed);
+}
+
+FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats,
+                       const RenderOptions& opts, const cl::DeviceInfo& dev)
+    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)), nbins_(plan.nbins),
+      binned_(plan.binned), raw_(plan.raw) {
+  per_pixel_signal_ = film_.frequencies_hz.size() * film_.phases_rad.size();
+  if (opts.partial_path.empty()) {
+    open_writer(plan, opts.seed);
+    return;
+  }
+  PartialInfo info;
+  info.fingerprint = render_fingerprint(scene, opts, dev.has_fp64);
+  info.version = TOF_VERSION;
+  info.device = dev.device_name;
+  info.kind = film_.kind;
+  info.binned = binned_;
+  info.raw = raw_;
+  info.xres = film_.xres;
+  info.yres = film_.yres;
+  info.spp = plan.spp;
+  info.seed = opts.seed;
+  info.samples = {plan.sample_begin, plan.sample_end};
+  info.pixels = {plan.pixel_begin, plan.pixel_end};
+  info.values = binned_ ? plan.nbins : raw_ ? 0 : plan.acc_values;
+  info.film = film_;
+  info.lambda_min_nm = scene.integrator.lambda_min_nm;
+  info.lambda_max_nm = scene.integrator.lambda_max_nm;
+  info.sampled = scene.sampler.pixels;
+  pixel_begin_ = plan.pixel_begin;
+  pixel_end_ = plan.pixel_end;
+  partial_ = std::make_unique<PartialWriter>(opts.partial_path, info, scene);
+}
+
+void FilmOutput::open_writer(const render_setup::FilmPlan& plan, std::uint32_t seed) {
+  const FlatScene& scene = scene_;
   if (raw_) {
     out_ = std::make_unique<AtomicFile>(film_.filename);
     return;
@@ -126,10 +163,12 @@ void FilmOutput::add_raw(RawTile& tile, std::size_t tp, std::size_t sb, std::uin
       }
 }
 
-void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
-                          std::vector<double>& outside, RawTile* raw) {
+void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, render_setup::TileAcc& tile,
+                          RawTile* raw) {
+  std::vector<fx::Int>& acc = tile.acc;
+  std::vector<fx::Int>& outside = tile.outside;
   if (film_.kind == FilmKind::Image) {
-    image_all_ = acc;  // one tile: every pixel, indexed by raster id
+    image_all_.swap(acc);  // one tile: every pixel, indexed by raster id
     stats_.tiles += 1;
     return;
   }
@@ -161,18 +200,32 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
 
 void FilmOutput::write_tile(const TileJob& job) {
   auto t0 = Clock::now();
+  const std::size_t per_partial = binned_ ? nbins_ : raw_ ? 0 : job.ids.empty() ? 0 : job.acc.size() / job.ids.size();
+  if (partial_) {
+    for (std::size_t p = 0; p < job.ids.size(); ++p) {
+      const auto id = static_cast<std::uint32_t>(job.ids[p]);
+      if (raw_)
+        partial_->raw_pixel(id, job.raw[p]);
+      else
+        partial_->pixel(id, &job.acc[p * per_partial], binned_ ? &job.outside[p] : nullptr);
+    }
+    writer_seconds_ += since(t0);
+    return;
+  }
   const double inv_spp = inv_spp_;
-  const std::vector<double>& acc = job.acc;
-  const std::vector<double>& outside = job.outside;
+  // The exact sums become doubles here, once (film/fixed_point.h).
+  const std::vector<fx::Int>& acc = job.acc;
+  const std::vector<fx::Int>& outside = job.outside;
+  auto a_ = [&](std::size_t i) { return fx::to_double(acc[i]); };
   const std::size_t tp = job.ids.size();
   if (binned_) {
     for (std::size_t p = 0; p < tp; ++p) {
       for (std::uint32_t b = 0; b < nbins_; ++b) {
-        values_[b] = acc[p * nbins_ + b] * inv_spp;
+        values_[b] = a_(p * nbins_ + b) * inv_spp;
         writer_total_ += values_[b];
       }
-      writer_outside_ += outside[p] * inv_spp;
-      writer_total_ += outside[p] * inv_spp;
+      writer_outside_ += fx::to_double(outside[p]) * inv_spp;
+      writer_total_ += fx::to_double(outside[p]) * inv_spp;
       writer_->pixel(job.ids[p], values_.data());
     }
   } else if (raw_) {
@@ -199,28 +252,30 @@ void FilmOutput::write_tile(const TileJob& job) {
   } else if (film_.kind == FilmKind::Signal) {
     const std::size_t per = per_pixel_signal_;
     for (std::size_t p = 0; p < tp; ++p) {
-      for (std::size_t k = 0; k < per; ++k) values_[k] = acc[p * per + k] * inv_spp;
+      for (std::size_t k = 0; k < per; ++k) values_[k] = a_(p * per + k) * inv_spp;
       writer_->pixel(job.ids[p], values_.data());
     }
   } else if (film_.kind == FilmKind::GroundTruth) {
     for (std::size_t p = 0; p < tp; ++p) {
-      double hits = acc[p * 3 + 1];
-      values_[0] = hits > 0 ? acc[p * 3 + 0] / hits : 0.0;
-      values_[1] = hits == 0 ? 0.0 : acc[p * 3 + 2] * inv_spp;
+      double hits = a_(p * 3 + 1);
+      values_[0] = hits > 0 ? a_(p * 3 + 0) / hits : 0.0;
+      values_[1] = hits == 0 ? 0.0 : a_(p * 3 + 2) * inv_spp;
       writer_->pixel(job.ids[p], values_.data());
     }
   } else if (film_.kind == FilmKind::CwTof) {
     const std::size_t per = 3 + film_.frequencies_hz.size() * film_.phases_rad.size();
+    scratch_.resize(per);
     for (std::size_t p = 0; p < tp; ++p) {
       const std::size_t id = job.ids[p];
-      cwtof_->pixel(id, &acc[p * per], inv_spp, values_.data());
+      for (std::size_t k = 0; k < per; ++k) scratch_[k] = a_(p * per + k);
+      cwtof_->pixel(id, scratch_.data(), inv_spp, values_.data());
       writer_total_ += values_[1];
       writer_->pixel(id, values_.data());
     }
   } else if (film_.kind == FilmKind::Gated) {
     const std::size_t ng = film_.gate_start_m.size();
     for (std::size_t p = 0; p < tp; ++p) {
-      for (std::size_t g = 0; g < ng; ++g) values_[g] = acc[p * ng + g] * inv_spp;
+      for (std::size_t g = 0; g < ng; ++g) values_[g] = a_(p * ng + g) * inv_spp;
       writer_->pixel(job.ids[p], values_.data());
     }
   }
@@ -233,12 +288,19 @@ void FilmOutput::finish() {
   stats_.energy_total += writer_total_;
   stats_.energy_outside += writer_outside_;
   writer_total_ = writer_outside_ = 0.0;
-  if (film_.kind == FilmKind::Image) {
+  if (film_.kind == FilmKind::Image && partial_) {
+    const PixelList sampled = render_setup::restrict_pixels(scene_.sampler.pixels, pixel_begin_, pixel_end_);
+    for (std::size_t i = 0; i < sampled.size(); ++i) {
+      const auto id = static_cast<std::size_t>(sampled[i]);
+      partial_->pixel(static_cast<std::uint32_t>(id), &image_all_[id * 5], nullptr);
+    }
+  } else if (film_.kind == FilmKind::Image) {
     // The crop window / subrange pixels; the others stay 0.
     const PixelList& sampled = scene_.sampler.pixels;
     for (std::size_t i = 0; i < sampled.size(); ++i) {
       std::size_t id = static_cast<std::size_t>(sampled[i]);
-      const double* a = &image_all_[id * 5];
+      double a[5];
+      for (int k = 0; k < 5; ++k) a[k] = fx::to_double(image_all_[id * 5 + std::size_t(k)]);
       double wsum = a[4];
       glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
       glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;  // weights white balanced (band_xyz_weights)
@@ -251,6 +313,7 @@ void FilmOutput::finish() {
   }
   if (out_) out_->commit();
   if (writer_) writer_->commit();
+  if (partial_) partial_->commit();
   blocking_seconds_ += since(tw);
 }
 

@@ -12,6 +12,7 @@
 #include "film/atomic_file.h"
 #include "film/cwtof.h"
 #include "film/film_writer.h"
+#include "film/partial_film.h"
 #include "film/text_format.h"
 #include "render/render.h"
 #include "render/render_setup.h"
@@ -31,6 +32,10 @@ class FilmOutput {
   // Opens the output (text films) at once, so an unwritable path fails
   // before rendering. The plan gives the samples per pixel and the bins.
   FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats, std::uint32_t seed = 0);
+  // A render's output: with opts.partial_path, a partial film of the plan's
+  // samples and pixels (film/partial_film.h) instead of the film's file.
+  FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats, const RenderOptions& opts,
+             const cl::DeviceInfo& dev);
 
   // A raw histogram's records of one tile, gathered batch by batch.
   struct RawTile {
@@ -42,13 +47,14 @@ class FilmOutput {
   // Reads only the film's settings, so device threads call it at once.
   void add_raw(RawTile& tile, std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp,
                const std::vector<float>& len, const std::vector<float>& val) const;
-  // A finished tile of pixels[t0 .. t0 + tp), tiles in raster order: `acc`
-  // its accumulators; `outside` the out-of-range energy per pixel (binned
-  // histogram); `raw` its records (raw histogram). The vectors are taken
-  // (swapped with the writer's previous ones): the writer thread hands the
-  // tile to the output while the caller renders the next.
-  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, std::vector<double>& acc,
-                std::vector<double>& outside, RawTile* raw = nullptr);
+  // A finished tile of pixels[t0 .. t0 + tp), tiles in raster order:
+  // `tile.acc` its exact accumulators; `tile.outside` the out-of-range
+  // energy per pixel (binned histogram); `raw` its records (raw histogram;
+  // merge passes the parts' records). The vectors are taken (swapped with
+  // the writer's previous ones): the writer thread converts them to doubles
+  // and hands the tile to the output while the caller renders the next.
+  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, render_setup::TileAcc& tile,
+                RawTile* raw = nullptr);
   // Writes what waits for the end (image) and commits the file.
   void finish();
   ~FilmOutput();
@@ -61,9 +67,10 @@ class FilmOutput {
  private:
   struct TileJob {
     std::vector<std::size_t> ids;  // raster ids of the tile's pixels
-    std::vector<double> acc, outside;
+    std::vector<fx::Int> acc, outside;
     std::vector<std::vector<std::pair<float, float>>> raw;
   };
+  void open_writer(const render_setup::FilmPlan& plan, std::uint32_t seed);
   void write_tile(const TileJob& job);  // on the writer thread
   void wait_writer();
 
@@ -77,7 +84,10 @@ class FilmOutput {
   std::unique_ptr<AtomicFile> out_;      // raw records (text)
   std::unique_ptr<FilmWriter> writer_;   // every other film
   std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
-  std::vector<double> image_all_, values_;
+  std::unique_ptr<PartialWriter> partial_;  // --samples / --pixels
+  std::uint64_t pixel_begin_ = 0, pixel_end_ = 0;  // the image film's stored pixels (partial)
+  std::vector<fx::Int> image_all_;
+  std::vector<double> values_, scratch_;
   TextBuffer raw_text_;
   TileJob job_;
   std::thread thread_;

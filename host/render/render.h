@@ -28,6 +28,11 @@ struct RenderOptions {
   bool trace_past_range = false;    // histogram: do not end paths at the range
   int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
   bool profile = false;             // --profile: OpenCL profiling events per stage
+  // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
+  // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the
+  // last), written as a partial film to partial_path when that is set.
+  std::uint64_t sample_begin = 0, sample_end = 0, pixel_begin = 0, pixel_end = 0;
+  std::string partial_path;
 };
 
 // Device time of one kernel stage over the render (--profile).

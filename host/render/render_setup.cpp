@@ -31,30 +31,69 @@ struct FilterParamsHost {
 
 }  // namespace
 
-FilmPlan plan_film(const FlatScene& scene) {
+PixelList restrict_pixels(const PixelList& p, std::uint64_t begin, std::uint64_t end) {
+  if (p.empty()) return p;
+  if (begin <= std::uint64_t(p[0]) && end > std::uint64_t(p[p.size() - 1])) return p;  // all of it
+  PixelList r;
+  if (!p.rect) {
+    for (int id : p.ids)
+      if (std::uint64_t(id) >= begin && std::uint64_t(id) < end) r.ids.push_back(id);
+    return r;
+  }
+  // Rows of the rectangle, clipped to the raster range.
+  for (std::uint64_t y = std::uint64_t(p.y0); y < std::uint64_t(p.y1); ++y) {
+    const std::uint64_t row = y * std::uint64_t(p.xres);
+    if (row + std::uint64_t(p.x1) <= begin) continue;
+    if (row + std::uint64_t(p.x0) >= end) break;
+    for (std::uint64_t x = std::uint64_t(p.x0); x < std::uint64_t(p.x1); ++x)
+      if (row + x >= begin && row + x < end) r.ids.push_back(int(row + x));
+  }
+  return r;
+}
+
+FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   const FilmSettings& film = scene.film;
   std::string why;
-  if (!can_write_file(film.filename, &why))
+  if (!opts.partial_path.empty()) {
+    if (!can_write_file(opts.partial_path, &why))
+      throw std::runtime_error(fmt::format("cannot write the partial film \"{}\": {}", opts.partial_path, why));
+  } else if (!can_write_file(film.filename, &why)) {
     throw std::runtime_error(fmt::format("{}: error: cannot write the output \"{}\": {}",
                                          film.filename_loc.str(), film.filename, why));
+  }
   FilmPlan fp;
+  fp.spp = static_cast<std::uint32_t>(scene.sampler.spp);
+  const std::uint64_t npix_film = std::uint64_t(film.xres) * std::uint64_t(film.yres);
+  fp.sample_begin = static_cast<std::uint32_t>(opts.sample_begin);
+  fp.sample_end = opts.sample_end ? static_cast<std::uint32_t>(opts.sample_end) : fp.spp;
+  fp.pixel_begin = opts.pixel_begin;
+  fp.pixel_end = opts.pixel_end ? opts.pixel_end : npix_film;
+  if (fp.sample_begin >= fp.sample_end || fp.sample_end > fp.spp)
+    throw OptionError(fmt::format("--samples {}:{}: the render has {} samples per pixel (0 <= A < B <= {})",
+                                  fp.sample_begin, fp.sample_end, fp.spp, fp.spp));
+  if (fp.pixel_begin >= fp.pixel_end || fp.pixel_end > npix_film)
+    throw OptionError(fmt::format("--pixels {}:{}: the film has {} x {} = {} pixels (0 <= A < B <= {})",
+                                  fp.pixel_begin, fp.pixel_end, film.xres, film.yres, npix_film, npix_film));
   // The image film gathers each pixel from its neighbours' samples, so it
   // traces every pixel and masks the crop window / subrange when writing.
   if (film.kind == FilmKind::Image) {
     fp.pixels = PixelList::rectangle(0, film.xres, 0, film.yres, film.xres);
   } else {
-    fp.pixels = scene.sampler.pixels;
+    fp.pixels = restrict_pixels(scene.sampler.pixels, fp.pixel_begin, fp.pixel_end);
+    if (fp.pixels.empty() && !opts.partial_path.empty())
+      throw OptionError(fmt::format("--pixels {}:{} holds none of the pixels the sampler selects", fp.pixel_begin,
+                                    fp.pixel_end));
   }
-  fp.spp = static_cast<std::uint32_t>(scene.sampler.spp);
   fp.binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
   fp.raw = film.kind == FilmKind::Histogram && film.binsize_m == 0.0;
   fp.nbins = fp.binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
-  if (fp.binned) fp.acc_per_pixel = std::size_t(fp.nbins) * 8 + 8;
-  if (film.kind == FilmKind::Signal) fp.acc_per_pixel = film.frequencies_hz.size() * film.phases_rad.size() * 8;
-  if (film.kind == FilmKind::GroundTruth) fp.acc_per_pixel = 24;
-  if (film.kind == FilmKind::CwTof) fp.acc_per_pixel = (3 + film.frequencies_hz.size() * film.phases_rad.size()) * 8;
-  if (film.kind == FilmKind::Gated) fp.acc_per_pixel = film.gate_start_m.size() * 8;
-  if (film.kind == FilmKind::Image) fp.acc_per_pixel = 40;
+  if (fp.binned) fp.acc_values = std::size_t(fp.nbins) + 1;
+  if (film.kind == FilmKind::Signal) fp.acc_values = film.frequencies_hz.size() * film.phases_rad.size();
+  if (film.kind == FilmKind::GroundTruth) fp.acc_values = 3;
+  if (film.kind == FilmKind::CwTof) fp.acc_values = 3 + film.frequencies_hz.size() * film.phases_rad.size();
+  if (film.kind == FilmKind::Gated) fp.acc_values = film.gate_start_m.size();
+  if (film.kind == FilmKind::Image) fp.acc_values = 5;
+  fp.acc_per_pixel = fp.acc_values * kAccBytesPerValue;
   return fp;
 }
 
@@ -80,26 +119,26 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
   // A film whose single pixel does not fit (a signal film with 10^5
   // frequencies x 100 phases: 76 MiB a pixel) is refused, not run into bad_alloc.
-  if (2 * fp.acc_per_pixel > budget)
+  if (fp.acc_per_pixel > budget)
     throw OptionError(fmt::format(
         "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "
         "budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
         film.kind == FilmKind::Signal ? "signal" : film.kind == FilmKind::Histogram ? "histogram" : "image",
-        2.0 * fp.acc_per_pixel / 1048576.0, budget / 1048576.0,
+        fp.acc_per_pixel / 1048576.0, budget / 1048576.0,
         film.kind == FilmKind::Signal ? " (fewer frequencies x phases)"
                                       : film.kind == FilmKind::Histogram ? " (fewer bins: range / binsize)" : ""));
-  bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / (2 * fp.acc_per_pixel));
+  bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) {
     // The image film gathers from neighbouring pixels: one tile, all pixels,
     // and one batch holds a path for every pixel. It is not tiled, so a film
     // past the budget is refused before anything is allocated.
-    const std::size_t need = npix * (2 * fp.acc_per_pixel + per_path);
+    const std::size_t need = npix * (fp.acc_per_pixel + per_path);
     if (need > budget && need > avail / 2)
       throw OptionError(fmt::format(
           "the image film of {} x {} pixels needs {:.1f} MiB ({} bytes of accumulators and path state per pixel), "
           "more than the memory budget of {:.1f} MiB; the image film is not tiled, so render it smaller or raise "
           "--memory-budget",
-          film.xres, film.yres, need / 1048576.0, 2 * fp.acc_per_pixel + per_path, std::max(budget, avail / 2) / 1048576.0));
+          film.xres, film.yres, need / 1048576.0, fp.acc_per_pixel + per_path, std::max(budget, avail / 2) / 1048576.0));
     bp.tile_pixels = npix;
     bp.capacity = std::max(bp.capacity, npix);
   }
@@ -111,16 +150,17 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
     bp.tile_pixels = std::min(bp.tile_pixels, (npix + 3) / 4);
   bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
   if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
-  if (fp.acc_per_pixel * bp.tile_pixels * 2 > avail && film.kind != FilmKind::Image)
+  if (fp.acc_per_pixel * bp.tile_pixels > avail && film.kind != FilmKind::Image)
     throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
-                                         fp.acc_per_pixel * bp.tile_pixels * 2 / 1048576.0, avail / 1048576.0));
-  bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, fp.spp));
+                                         fp.acc_per_pixel * bp.tile_pixels / 1048576.0, avail / 1048576.0));
+  const std::size_t nsamples = fp.sample_end - fp.sample_begin;
+  bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, nsamples));
   // The progress bar moves once a batch: split a render into 8 or more
   // batches while each keeps 2^16 paths (CPU; GPU 2^19) or more, as many as
   // a launch needs to fill the device. Results do not depend on the split.
   if (opts.path_capacity == 0 && film.kind != FilmKind::Image) {
     const std::size_t floor_paths = dev.is_gpu ? (std::size_t(1) << 19) : (std::size_t(1) << 16);
-    const std::size_t eighth = (fp.spp + 7) / 8;
+    const std::size_t eighth = (nsamples + 7) / 8;
     const std::size_t by_floor = (floor_paths + bp.tile_pixels - 1) / bp.tile_pixels;
     bp.spp_batch = static_cast<std::uint32_t>(
         std::min<std::size_t>(bp.spp_batch, std::max<std::size_t>({eighth, by_floor, 1})));
@@ -150,12 +190,21 @@ SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
   return b;
 }
 
-std::size_t acc_bytes(const cl::DeviceInfo& dev) { return dev.has_fp64 ? 8 : 4; }
+void FilmReduce::clear(cl::Context& ctx) const {
+  if (acc.get()) ctx.fill_zero(acc);
+  if (outside.get()) ctx.fill_zero(outside);
+  if (err.get()) ctx.fill_zero(err);
+}
 
-std::vector<double> read_acc(cl::Context& ctx, const cl::Buffer& acc, std::size_t count) {
-  if (ctx.device().has_fp64) return ctx.download<double>(acc, count);
-  std::vector<float> f = ctx.download<float>(acc, count);
-  return std::vector<double>(f.begin(), f.end());
+TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned) {
+  TileAcc t;
+  if (!red.kernel) return t;
+  const std::uint32_t flags = ctx.download<cl_uint>(red.err, 1)[0];
+  if (flags)
+    throw std::runtime_error("the film's accumulators cannot hold this render: " + fx::error_text(flags));
+  if (red.acc_len) t.acc = fx::from_word_pairs(ctx.download<std::uint64_t>(red.acc, 2 * red.acc_len));
+  if (binned) t.outside = fx::from_word_pairs(ctx.download<std::uint64_t>(red.outside, 2 * tile_pixels));
+  return t;
 }
 
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
@@ -165,10 +214,12 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
   const FilmSettings& film = scene.film;
   FilmReduce r;
   const std::size_t nf = film.frequencies_hz.size(), nphase = film.phases_rad.size();
-  const std::size_t ab = acc_bytes(ctx.device());
-  // acc_t arrays the kernel reads (frequencies, phases): double or float.
+  // acc_t arrays the kernel reads (frequencies, phases): double with fp64,
+  // else float (kernels/reduce/film_accumulate.cl).
+  const std::size_t ab = 2 * sizeof(std::uint64_t);  // an exact accumulator
+  r.err = ctx.alloc(sizeof(cl_uint));
   auto upload_acc = [&](const std::vector<double>& v) {
-    if (ab == 8) return ctx.upload(v);
+    if (ctx.device().has_fp64) return ctx.upload(v);
     return ctx.upload(std::vector<float>(v.begin(), v.end()));
   };
   if (fp.binned) {
@@ -177,7 +228,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     r.outside = ctx.alloc(tile_pixels * ab);
     r.kernel = prog.kernel("histogram_accumulate");
     cl::set_args(r.kernel, "histogram_accumulate", params, rec_len, rec_val, r.acc, r.outside,
-                 static_cast<float>(film.binsize_m), fp.nbins);
+                 static_cast<float>(film.binsize_m), fp.nbins, r.err);
   } else if (film.kind == FilmKind::Signal) {
     r.acc_len = tile_pixels * nf * nphase;
     r.acc = ctx.alloc(r.acc_len * ab);
@@ -185,7 +236,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     r.phase = upload_acc(film.phases_rad);
     r.kernel = prog.kernel("signal_accumulate");
     cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
-                 static_cast<cl_uint>(nphase), r.acc);
+                 static_cast<cl_uint>(nphase), r.acc, r.err);
   } else if (film.kind == FilmKind::CwTof) {
     r.acc_len = tile_pixels * (3 + nf * nphase);
     r.acc = ctx.alloc(r.acc_len * ab);
@@ -197,7 +248,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     r.filter = upload_acc(wave);
     r.kernel = prog.kernel("cwtof_accumulate");
     cl::set_args(r.kernel, "cwtof_accumulate", params, rec_len, rec_val, first_len, r.freq, r.phase,
-                 static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc);
+                 static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc, r.err);
   } else if (film.kind == FilmKind::Gated) {
     const std::size_t ng = film.gate_start_m.size();
     r.acc_len = tile_pixels * ng;
@@ -208,12 +259,12 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     r.phase = upload_acc(hi);
     r.kernel = prog.kernel("gated_accumulate");
     cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
-                 r.acc);
+                 r.acc, r.err);
   } else if (film.kind == FilmKind::GroundTruth) {
     r.acc_len = tile_pixels * 3;
     r.acc = ctx.alloc(r.acc_len * ab);
     r.kernel = prog.kernel("groundtruth_accumulate");
-    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, r.acc);
+    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, r.acc, r.err);
   } else if (film.kind == FilmKind::Image) {
     r.acc_len = tile_pixels * 5;
     r.acc = ctx.alloc(r.acc_len * ab);
@@ -239,7 +290,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     }
     r.bandxyz = ctx.upload(wf);
     r.kernel = prog.kernel("image_accumulate");
-    cl::set_args(r.kernel, "image_accumulate", params, r.filter, radiance, film_pos, r.bandxyz, r.acc);
+    cl::set_args(r.kernel, "image_accumulate", params, r.filter, radiance, film_pos, r.bandxyz, r.acc, r.err);
   }
   return r;
 }

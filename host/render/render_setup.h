@@ -6,6 +6,7 @@
 #pragma once
 
 #include "cl/runtime.h"
+#include "film/fixed_point.h"
 #include "flatten/flat_scene.h"
 #include "render/render.h"
 
@@ -20,15 +21,29 @@
 
 namespace tof::render_setup {
 
+// An exact accumulator (kernels/shared/fixed_point.h) takes 16 bytes on the
+// device and 16 on the host.
+constexpr std::size_t kAccBytesPerValue = 32;
+
 struct FilmPlan {
   PixelList pixels;          // traced, raster ids in raster order (the image film: all)
-  std::uint32_t spp = 1;
+  std::uint32_t spp = 1;     // samples per pixel of the whole render
+  // This render's share (--samples, --pixels): samples [sample_begin,
+  // sample_end) of the pixels with raster ids in [pixel_begin, pixel_end).
+  std::uint32_t sample_begin = 0, sample_end = 1;
+  std::uint64_t pixel_begin = 0, pixel_end = 0;
   bool binned = false, raw = false;  // histogram with bins / raw records
   std::uint32_t nbins = 0;
-  std::size_t acc_per_pixel = 8;     // accumulator bytes per pixel (device; once more on the host)
+  // Accumulator bytes per pixel charged to the memory budget: kAccBytesPerValue
+  // for each of its values (their number: acc_values).
+  std::size_t acc_values = 1, acc_per_pixel = kAccBytesPerValue;
 };
+// The pixels of p with raster ids in [begin, end), in raster order.
+PixelList restrict_pixels(const PixelList& p, std::uint64_t begin, std::uint64_t end);
+
 // Fails (runtime_error with file:line:col) if the output cannot be written.
-FilmPlan plan_film(const FlatScene& scene);
+// Checks the --samples and --pixels ranges (OptionError).
+FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts);
 
 struct BatchPlan {
   std::size_t tile_pixels = 0, capacity = 0;  // pixels per tile, paths per batch
@@ -52,17 +67,23 @@ SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene);
 struct FilmReduce {
   cl_kernel kernel = nullptr;
   cl::Buffer acc, outside, freq, phase, filter, bandxyz;
-  std::size_t acc_len = 0;  // doubles per tile
+  cl::Buffer err;           // the kernels' TOF_FX_ERR_* flags (one uint)
+  std::size_t acc_len = 0;  // accumulators per tile (two 64-bit words each)
+  // Zeroes the accumulators (and the error flags) for the next tile.
+  void clear(cl::Context& ctx) const;
 };
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
                         std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
                         const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
                         const cl::Buffer& film_pos);
 
-// Film accumulators as doubles: the device's acc_t is double with fp64 and
-// float without (kernels/reduce/film_accumulate.cl); floats are widened.
-std::size_t acc_bytes(const cl::DeviceInfo& dev);
-std::vector<double> read_acc(cl::Context& ctx, const cl::Buffer& acc, std::size_t count);
+// The exact accumulators of a finished tile (fixed_point.h): `acc` the
+// tile's acc_len values, `outside` (binned histogram) one per pixel. Throws
+// std::runtime_error if a kernel flagged a contribution or a sum out of range.
+struct TileAcc {
+  std::vector<fx::Int> acc, outside;
+};
+TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned);
 
 // Per-render constants but the integrator kind and the per-batch fields;
 // sets stats.outside_is_lower_bound.

@@ -86,7 +86,7 @@ struct DeviceRun {
 // A rendered tile waiting for the output: its accumulators, or a raw
 // histogram's records.
 struct TileResult {
-  std::vector<double> acc, outside;
+  render_setup::TileAcc acc;  // exact accumulators (and out-of-range energy)
   FilmOutput::RawTile raw;
 };
 
@@ -196,10 +196,9 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   auto t_start = std::chrono::steady_clock::now();
   RenderStats stats;
 
-  const FilmPlan fp = plan_film(scene);  // fails now if the output cannot be written
+  const FilmPlan fp = plan_film(scene, opts);  // fails now if the output cannot be written
   const PixelList& pixels = fp.pixels;
   const std::size_t npix = pixels.size();
-  const std::uint32_t spp = fp.spp;
   stats.film_bytes = histogram_film_bytes(scene);
 
   const std::vector<cl::DeviceInfo> devs = cl::select_devices(opts.device);
@@ -242,8 +241,9 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   RenderParams rp_base = base_params(scene, opts, rpp, stats);
   rp_base.integrator = backend.params_integrator();
 
-  FilmOutput fo(scene, fp, stats, opts.seed);  // opens the output now: an unwritable path fails here
-  Progress progress(opts.quiet, std::uint64_t(npix) * spp);
+  FilmOutput fo(scene, fp, stats, opts, lead);  // opens the output now: an unwritable path fails here
+  const std::uint32_t nsamples = fp.sample_end - fp.sample_begin;  // --samples
+  Progress progress(opts.quiet, std::uint64_t(npix) * nsamples);
   std::mutex progress_m;
   std::uint64_t done = 0;
   const char* rr = std::getenv("TOF_TILE_ROUND_ROBIN");
@@ -265,11 +265,10 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         std::vector<cl_uint> ids(tp);
         for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
         ctx.write(d.pixels, ids.data(), ids.size() * 4);
-        if (d.red.acc.get()) ctx.fill_zero(d.red.acc);
-        if (d.red.outside.get()) ctx.fill_zero(d.red.outside);
+        d.red.clear(ctx);
         TileResult res;
-        for (std::uint32_t s0 = 0; s0 < spp; s0 += spp_batch) {
-          const std::uint32_t sbatch = std::min(spp_batch, spp - s0);
+        for (std::uint32_t s0 = fp.sample_begin; s0 < fp.sample_end; s0 += spp_batch) {
+          const std::uint32_t sbatch = std::min(spp_batch, fp.sample_end - s0);
           rp.pixel_count = static_cast<tof_uint>(tp);
           rp.spp_batch = sbatch;
           rp.sample_offset = s0;
@@ -289,9 +288,8 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           done += std::uint64_t(tp) * sbatch;
           progress.update(done);
         }
-        if (d.red.acc_len) res.acc = read_acc(ctx, d.red.acc, d.red.acc_len);
-        if (fp.binned) res.outside = read_acc(ctx, d.red.outside, tp);
-        d.samples += std::uint64_t(tp) * spp;
+        res.acc = read_tile(ctx, d.red, tp, fp.binned);
+        d.samples += std::uint64_t(tp) * nsamples;
         d.tiles += 1;
         queue.put(tile, std::move(res));
       }
@@ -316,7 +314,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
       if (!queue.next(res)) break;
       const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
       if (tile + 1 == ntiles) progress.writing();  // the last tile's write, then finish()
-      fo.end_tile(pixels, t0, tp, res.acc, res.outside, fp.raw ? &res.raw : nullptr);
+      fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
       queue.written();
     }
   } catch (...) {
@@ -334,7 +332,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     stats.devices.push_back({r->dev.index, r->dev.device_name, r->samples, r->tiles});
   }
   stats.device_name = ndev == 1 ? lead.device_name : fmt::format("{} devices", ndev);
-  stats.samples = std::uint64_t(npix) * spp;
+  stats.samples = std::uint64_t(npix) * nsamples;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
   finish_profile(runs, fo, stats);

@@ -1,8 +1,13 @@
 // Reduction kernels: one work-item per pixel of the batch owns that pixel's
-// accumulators, so sums need no atomics and their order is fixed (the path's
-// sample index, then the record slot): results are reproducible bit for bit.
-// Accumulators are double where the device has fp64.
+// accumulators, so sums need no atomics. Accumulators are exact: each
+// contribution is rounded once to a 128-bit fixed-point integer and summed in
+// integers (reduce/fixed_point.cl, shared/fixed_point.h), so the sum does not
+// depend on the order of the samples, and renders split by samples or pixels
+// merge to the same bits (host/film/partial_film.h). The arithmetic before
+// the rounding (cos of the phase, filter weights) is in acc_t: double where
+// the device has fp64. `err` collects the TOF_FX_ERR_* flags of the launch.
 #include "shared/render_types.h"
+#include "reduce/fixed_point.cl"
 
 #ifdef TOF_HAS_FP64
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
@@ -20,12 +25,14 @@ typedef float acc_t;
 // Histogram: bin floor(length / binsize); records at or past the range are
 // counted in out_of_range (energy) instead.
 __kernel void histogram_accumulate(__constant RenderParams* P, __global const float* rec_len,
-                                   __global const float* rec_val, __global acc_t* hist,
-                                   __global acc_t* out_of_range, float binsize, uint nbins) {
+                                   __global const float* rec_val, __global ulong* hist,
+                                   __global ulong* out_of_range, float binsize, uint nbins,
+                                   __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
-  __global acc_t* h = hist + (ulong)lp * nbins;
-  acc_t outside = 0;
+  __global ulong* h = hist + (ulong)lp * nbins * 2;
+  fx_t outside = fx_zero();
+  uint err = 0;
   uint rpp = P->records_per_path;
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
@@ -35,13 +42,15 @@ __kernel void histogram_accumulate(__constant RenderParams* P, __global const fl
       float len = rec_len[base + k];
       // floor in double: a length of exactly i*binsize lands in bin i.
       long bin = (long)floor((acc_t)len / (acc_t)binsize);
+      fx_t q = fx_from_float(v, &err);
       if (len < P->film_range_m && bin >= 0 && bin < (long)nbins)
-        h[bin] += (acc_t)v;
+        fx_add_global(h, (ulong)bin, q, &err);
       else
-        outside += (acc_t)v;
+        fx_add(&outside, q, &err);
     }
   }
-  out_of_range[lp] += outside;
+  fx_add_global(out_of_range, lp, outside, &err);
+  fx_report(err_flags, err);
 }
 
 // Continuous-wave correlation: sum of L * cos(2 pi f d / c + phase) per
@@ -49,11 +58,11 @@ __kernel void histogram_accumulate(__constant RenderParams* P, __global const fl
 __kernel void signal_accumulate(__constant RenderParams* P, __global const float* rec_len,
                                 __global const float* rec_val, __global const acc_t* freqs,
                                 __global const acc_t* phases, uint nfreq, uint nphase,
-                                __global acc_t* signal) {
+                                __global ulong* signal, __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
-  __global acc_t* out = signal + (ulong)lp * nfreq * nphase;
-  uint rpp = P->records_per_path;
+  __global ulong* out = signal + (ulong)lp * nfreq * nphase * 2;
+  uint rpp = P->records_per_path, err = 0;
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
     for (uint k = 0; k < rpp; ++k) {
@@ -62,10 +71,12 @@ __kernel void signal_accumulate(__constant RenderParams* P, __global const float
       acc_t len = rec_len[base + k];
       for (uint f = 0; f < nfreq; ++f) {
         acc_t w = (acc_t)2 * ACC_PI * freqs[f] * len / ACC_C_M_PER_S;
-        for (uint p = 0; p < nphase; ++p) out[f * nphase + p] += (acc_t)v * cos(w + phases[p]);
+        for (uint p = 0; p < nphase; ++p)
+          fx_add_global(out, f * nphase + p, fx_from_acc((acc_t)v * cos(w + phases[p]), &err), &err);
       }
     }
   }
+  fx_report(err_flags, err);
 }
 
 // CW-ToF camera (Film "cwtof"): per pixel [I, C(f, p)..., sum first_len, hits]:
@@ -76,25 +87,26 @@ __kernel void signal_accumulate(__constant RenderParams* P, __global const float
 __kernel void cwtof_accumulate(__constant RenderParams* P, __global const float* rec_len,
                                __global const float* rec_val, __global const float* first_len,
                                __global const acc_t* freqs, __global const acc_t* phases, uint nfreq,
-                               uint nphase, __global const acc_t* wave, uint nwave, __global acc_t* acc) {
+                               uint nphase, __global const acc_t* wave, uint nwave, __global ulong* acc,
+                               __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
   const uint per = 3 + nfreq * nphase;
-  __global acc_t* out = acc + (ulong)lp * per;
-  uint rpp = P->records_per_path;
-  acc_t sum_first = 0, hits = 0, total = 0;
+  __global ulong* out = acc + (ulong)lp * per * 2;
+  uint rpp = P->records_per_path, err = 0, hits = 0;
+  fx_t sum_first = fx_zero(), total = fx_zero();
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong path = (ulong)lp * P->spp_batch + s;
     float fl = first_len[path];
     if (fl >= 0.0f) {
-      sum_first += fl;
+      fx_add(&sum_first, fx_from_float(fl, &err), &err);
       hits += 1;
     }
     ulong base = path * rpp;
     for (uint k = 0; k < rpp; ++k) {
       float v = rec_val[base + k];
       if (v == 0.0f) continue;
-      total += (acc_t)v;
+      fx_add(&total, fx_from_float(v, &err), &err);
       acc_t len = rec_len[base + k];
       for (uint f = 0; f < nfreq; ++f) {
         acc_t w = (acc_t)2 * ACC_PI * freqs[f] * len / ACC_C_M_PER_S;
@@ -109,57 +121,63 @@ __kernel void cwtof_accumulate(__constant RenderParams* P, __global const float*
             acc_t fr = t - (acc_t)i;
             c = wave[i] * (1 - fr) + wave[(i + 1) % nwave] * fr;
           }
-          out[1 + f * nphase + p] += (acc_t)v * c;
+          fx_add_global(out, 1 + f * nphase + p, fx_from_acc((acc_t)v * c, &err), &err);
         }
       }
     }
   }
-  out[0] += total;
-  out[per - 2] += sum_first;
-  out[per - 1] += hits;
+  fx_add_global(out, 0, total, &err);
+  fx_add_global(out, per - 2, sum_first, &err);
+  fx_add_global(out, per - 1, fx_from_count(hits), &err);
+  fx_report(err_flags, err);
 }
 
 // Time-gated images (Film "gated"): per pixel and gate g, the radiance of
 // the records with gate_lo[g] <= length < gate_hi[g].
 __kernel void gated_accumulate(__constant RenderParams* P, __global const float* rec_len,
                                __global const float* rec_val, __global const acc_t* gate_lo,
-                               __global const acc_t* gate_hi, uint ngates, __global acc_t* acc) {
+                               __global const acc_t* gate_hi, uint ngates, __global ulong* acc,
+                               __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
-  __global acc_t* out = acc + (ulong)lp * ngates;
-  uint rpp = P->records_per_path;
+  __global ulong* out = acc + (ulong)lp * ngates * 2;
+  uint rpp = P->records_per_path, err = 0;
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong base = ((ulong)lp * P->spp_batch + s) * rpp;
     for (uint k = 0; k < rpp; ++k) {
       float v = rec_val[base + k];
       if (v == 0.0f) continue;
       acc_t len = rec_len[base + k];
+      fx_t q = fx_from_float(v, &err);
       for (uint g = 0; g < ngates; ++g)
-        if (len >= gate_lo[g] && len < gate_hi[g]) out[g] += (acc_t)v;
+        if (len >= gate_lo[g] && len < gate_hi[g]) fx_add_global(out, g, q, &err);
     }
   }
+  fx_report(err_flags, err);
 }
 
 // Ground truth: per pixel, sum of first-hit lengths over the samples that hit,
 // their count, and the radiance. acc = [sum_len, hits, sum_L] per pixel.
 __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const float* rec_val,
-                                     __global const float* first_len, __global acc_t* acc) {
+                                     __global const float* first_len, __global ulong* acc,
+                                     __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
-  uint rpp = P->records_per_path;
-  acc_t sum_len = 0, hits = 0, sum_l = 0;
+  uint rpp = P->records_per_path, err = 0, hits = 0;
+  fx_t sum_len = fx_zero(), sum_l = fx_zero();
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong path = (ulong)lp * P->spp_batch + s;
     float fl = first_len[path];
     if (fl >= 0.0f) {
-      sum_len += fl;
+      fx_add(&sum_len, fx_from_float(fl, &err), &err);
       hits += 1;
     }
-    for (uint k = 0; k < rpp; ++k) sum_l += rec_val[path * rpp + k];
+    for (uint k = 0; k < rpp; ++k) fx_add(&sum_l, fx_from_float(rec_val[path * rpp + k], &err), &err);
   }
-  acc[lp * 3 + 0] += sum_len;
-  acc[lp * 3 + 1] += hits;
-  acc[lp * 3 + 2] += sum_l;
+  fx_add_global(acc, (ulong)lp * 3 + 0, sum_len, &err);
+  fx_add_global(acc, (ulong)lp * 3 + 1, fx_from_count(hits), &err);
+  fx_add_global(acc, (ulong)lp * 3 + 2, sum_l, &err);
+  fx_report(err_flags, err);
 }
 
 // Image film: each pixel gathers the samples of the pixels around it, weighted
@@ -211,14 +229,15 @@ inline float filter_eval(__constant FilterParams* F, float dx, float dy) {
 
 __kernel void image_accumulate(__constant RenderParams* P, __constant FilterParams* F,
                                __global const float* radiance, __global const float2* film_pos,
-                               __global const float* band_xyz, __global acc_t* acc) {
+                               __global const float* band_xyz, __global ulong* acc, __global uint* err_flags) {
   uint pix = get_global_id(0);
   if (pix >= P->pixel_count) return;
   int w = P->width, hgt = P->height;
   int x = (int)(pix % (uint)w), y = (int)(pix / (uint)w);
   float cx = (float)x + 0.5f, cy = (float)y + 0.5f;
   int rx = (int)ceil(F->xwidth - 0.5f), ry = (int)ceil(F->ywidth - 0.5f);
-  acc_t X = 0, Y = 0, Z = 0, L = 0, W = 0;
+  fx_t X = fx_zero(), Y = fx_zero(), Z = fx_zero(), L = fx_zero(), W = fx_zero();
+  uint err = 0;
   for (int ny = max(0, y - ry); ny <= min(hgt - 1, y + ry); ++ny)
     for (int nx = max(0, x - rx); nx <= min(w - 1, x + rx); ++nx) {
       uint q = (uint)(ny * w + nx);
@@ -246,16 +265,17 @@ __kernel void image_accumulate(__constant RenderParams* P, __constant FilterPara
           pz *= s;
           pl *= s;
         }
-        X += wt * px;
-        Y += wt * py;
-        Z += wt * pz;
-        L += wt * pl * (1.0f / TOF_NBANDS);
-        W += wt;
+        fx_add(&X, fx_from_float(wt * px, &err), &err);
+        fx_add(&Y, fx_from_float(wt * py, &err), &err);
+        fx_add(&Z, fx_from_float(wt * pz, &err), &err);
+        fx_add(&L, fx_from_float(wt * pl * (1.0f / TOF_NBANDS), &err), &err);
+        fx_add(&W, fx_from_float(wt, &err), &err);
       }
     }
-  acc[pix * 5 + 0] += X;
-  acc[pix * 5 + 1] += Y;
-  acc[pix * 5 + 2] += Z;
-  acc[pix * 5 + 3] += L;
-  acc[pix * 5 + 4] += W;
+  fx_add_global(acc, (ulong)pix * 5 + 0, X, &err);
+  fx_add_global(acc, (ulong)pix * 5 + 1, Y, &err);
+  fx_add_global(acc, (ulong)pix * 5 + 2, Z, &err);
+  fx_add_global(acc, (ulong)pix * 5 + 3, L, &err);
+  fx_add_global(acc, (ulong)pix * 5 + 4, W, &err);
+  fx_report(err_flags, err);
 }

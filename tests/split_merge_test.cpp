@@ -85,7 +85,10 @@ TEST_CASE("split/merge: signal, groundtruth, cwtof and gated films") {
   check_identity(dir, sig, "txt", kMixed);
   const std::string gt = dir.write("g.pbrt", scene("Film \"groundtruth\""));
   check_identity(dir, gt, "txt", kMixed);
-  const std::string cw = dir.write("c.pbrt", scene("Film \"cwtof\" \"float frequencies\" [2e7 1e8]"));
+  // With the sensor model: its noise is keyed by pixel, so the merge draws it alike.
+  const std::string cw = dir.write(
+      "c.pbrt", scene("Film \"cwtof\" \"float frequencies\" [2e7 1e8] \"float electrons\" [1e4] \"bool shotnoise\" "
+                      "[\"true\"] \"float readnoise\" [3] \"integer noiseseed\" [7] \"bool multipatherror\" [\"true\"]"));
   check_identity(dir, cw, "exr", kMixed);
   const std::string ga = dir.write("ga.pbrt", scene("Film \"gated\" \"float gatestart\" [4 5.5] \"float gatewidth\" [1.5 3]"));
   check_identity(dir, ga, "npy", kMixed);

@@ -168,6 +168,14 @@ void print_profile(const tof::RenderStats& st) {
   row("wall", st.wall_seconds, "process start to the end of the render");
 }
 
+// The histogram's warning about energy past the range (render and merge alike).
+void warn_outside(double total, double outside, bool lower_bound, double range_m) {
+  std::fprintf(stderr,
+               "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
+               lower_bound ? "at least " : "", 100.0 * outside / total, range_m,
+               lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
+}
+
 // toftracer merge -o OUT PART...: film/partial_film.h.
 int merge_main(int argc, char** argv) {
   CLI::App app{"toftracer merge: adds the partial films of a split render (--samples, --pixels) and writes the film "
@@ -189,9 +197,8 @@ int merge_main(int argc, char** argv) {
   tof::install_signal_cleanup();
   try {
     const tof::MergeStats ms = tof::merge_partials(out, parts);
-    if (ms.energy_total > 0.0 && ms.energy_outside > 0.0)
-      std::fprintf(stderr, "toftracer: warning: %.3g%% of the energy came from paths of length >= range and was dropped\n",
-                   100.0 * ms.energy_outside / ms.energy_total);
+    if (ms.energy_total > 0.0 && ms.energy_outside > 0.0 && std::isfinite(ms.energy_total / ms.energy_outside))
+      warn_outside(ms.energy_total, ms.energy_outside, ms.outside_is_lower_bound, ms.range_m);
     if (!quiet) std::fprintf(stderr, "toftracer merge: %zu parts, %zu pixels -> %s\n", ms.parts, ms.pixels, out.c_str());
     return 0;
   } catch (const std::invalid_argument& e) {
@@ -404,10 +411,7 @@ int main(int argc, char** argv) {
     if (profile) print_profile(st);
     if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
       const double frac = st.energy_outside / st.energy_total;
-      std::fprintf(stderr,
-                   "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
-                   st.outside_is_lower_bound ? "at least " : "", 100.0 * frac, fs.film.range_m,
-                   st.outside_is_lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
+      warn_outside(st.energy_total, st.energy_outside, st.outside_is_lower_bound, fs.film.range_m);
       if (frac > 0.5) {
         const glm::dvec3 size = fs.bounds_hi - fs.bounds_lo;
         std::fprintf(stderr,

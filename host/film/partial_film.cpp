@@ -194,6 +194,7 @@ std::string header_bytes(const PartialInfo& i) {
   b.put(i.pixels.begin);
   b.put(i.pixels.end);
   b.put(i.values);
+  b.put(static_cast<std::uint8_t>(i.outside_lower_bound));
   put_output(b, i);
   return b.bytes();
 }
@@ -290,6 +291,7 @@ PartialInfo read_header(std::FILE* f, const std::string& path) {
   i.pixels.begin = c.get<std::uint64_t>();
   i.pixels.end = c.get<std::uint64_t>();
   i.values = c.get<std::uint64_t>();
+  i.outside_lower_bound = c.get<std::uint8_t>() != 0;
   i.film = get_film(c);
   i.lambda_min_nm = c.get<double>();
   i.lambda_max_nm = c.get<double>();
@@ -647,6 +649,8 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
   fo.finish();
   ms.energy_total = stats.energy_total;
   ms.energy_outside = stats.energy_outside;
+  ms.outside_is_lower_bound = a.outside_lower_bound;
+  ms.range_m = a.film.range_m;
   return ms;
 }
 

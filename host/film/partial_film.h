@@ -63,6 +63,7 @@ struct PartialInfo {
   IndexRange samples, pixels;        // samples [A, B) of the pixels with raster ids [A, B)
   std::uint64_t values = 0;          // accumulators per pixel (the energy past the range aside)
   std::uint64_t stored = 0;          // pixels in the file
+  bool outside_lower_bound = false;  // paths ended at the range (RenderStats::outside_is_lower_bound)
   // The output's settings (the film, its band range, the sampled pixels).
   FilmSettings film;
   double lambda_min_nm = 0.0, lambda_max_nm = 0.0;
@@ -102,7 +103,9 @@ PartialInfo read_partial_info(const std::string& path);
 // (main: exit 2), std::runtime_error for I/O failures (exit 1).
 struct MergeStats {
   std::size_t parts = 0, pixels = 0;
-  double energy_total = 0.0, energy_outside = 0.0;
+  double energy_total = 0.0, energy_outside = 0.0;  // as RenderStats: the warning about the range
+  bool outside_is_lower_bound = false;
+  double range_m = 0.0;
 };
 MergeStats merge_partials(const std::string& out, const std::vector<std::string>& parts);
 

@@ -49,6 +49,7 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
   info.samples = {plan.sample_begin, plan.sample_end};
   info.pixels = {plan.pixel_begin, plan.pixel_end};
   info.values = binned_ ? plan.nbins : raw_ ? 0 : plan.acc_values;
+  info.outside_lower_bound = stats.outside_is_lower_bound;  // base_params set it before this
   info.film = film_;
   info.lambda_min_nm = scene.integrator.lambda_min_nm;
   info.lambda_max_nm = scene.integrator.lambda_max_nm;

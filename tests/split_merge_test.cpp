@@ -142,7 +142,11 @@ TEST_CASE("merge refuses a gap, an overlap, another render's part and a file tha
   const std::string seed = part("seed.tofpart", "--samples 6:12 --seed 2", sc);
   std::string other_scene = scene(film);
   other_scene.replace(other_scene.find("[400 1 1000 1]"), 14, "[400 0.5 1000 0.5]");  // another Kd
-  const std::string other = part("other.tofpart", "--samples 6:12", dir.write("o.pbrt", other_scene));
+  // The same scene path with other contents, then the same contents under another path.
+  dir.write("h.pbrt", other_scene);
+  const std::string other = part("other.tofpart", "--samples 6:12", sc);
+  dir.write("h.pbrt", scene(film));
+  const std::string moved = part("moved.tofpart", "--samples 6:12", dir.write("moved.pbrt", scene(film)));
   const std::string spp = part("spp.tofpart", "--samples 6:12 --spp 16", sc);
   const std::string out = dir.file("m.txt");
   auto merge = [&](const std::string& parts) { return run_tof("merge -o " + out + " " + parts); };
@@ -159,6 +163,9 @@ TEST_CASE("merge refuses a gap, an overlap, another render's part and a file tha
   auto o = merge(a + " " + other);
   CHECK(o.code == 2);
   CHECK_MESSAGE(has(o.out, "different scenes, film or integrator settings"), o.out);
+  auto mv = merge(a + " " + moved);
+  CHECK(mv.code == 2);
+  CHECK_MESSAGE(has(mv.out, "render every part with the same scene path"), mv.out);
   auto n = merge(a + " " + spp);
   CHECK(n.code == 2);
   CHECK_MESSAGE(has(n.out, "12 and 16 samples per pixel"), n.out);

@@ -537,6 +537,10 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
       differ(fmt::format("films of {} x {} and {} x {} pixels", a.xres, a.yres, b.xres, b.yres));
     if (b.spp != a.spp) differ(fmt::format("{} and {} samples per pixel", a.spp, b.spp));
     if (b.seed != a.seed) differ(fmt::format("seeds {} and {}", a.seed, b.seed));
+    if (b.film.scene_file != a.film.scene_file)
+      differ(fmt::format("scene files \"{}\" and \"{}\" (the path as given goes into the output's metadata: render "
+                         "every part with the same scene path)",
+                         a.film.scene_file, b.film.scene_file));
     if (b.fingerprint != a.fingerprint)
       differ(fmt::format("different scenes, film or integrator settings (fingerprints {}... and {}...)",
                          fingerprint_hex(a.fingerprint).substr(0, 16), fingerprint_hex(b.fingerprint).substr(0, 16)));

@@ -3,7 +3,7 @@
 // (Kd/pi) I cos / d^2), the one-bounce interreflection between two
 // perpendicular planes binned by path length (numerical quadrature here), and
 // the groundtruth renderer (mean first-hit length, direct radiance, 0 0 for
-// pixels that see nothing).
+// pixels that see nothing; the distance and depth of the first hit).
 //
 // Each case writes its scene into a temporary folder and runs TOF_BINARY.
 // Pixel averages are computed numerically over the pixel's square, and every
@@ -12,6 +12,7 @@
 #include <doctest/doctest.h>
 
 #include "cli_support.h"
+#include "film/exr_writer.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -20,6 +21,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -319,4 +321,88 @@ TEST_CASE("groundtruth renderer: d is the mean first-hit length, L the direct ra
   }
   CHECK(hit == 8);
   CHECK(missed == 8);
+}
+
+TEST_CASE("groundtruth film: distance = D / cos(theta) and depth = D for a plane facing the camera at D (tofdirect, tofpath, tofbipath)") {
+  // Camera and point light at the origin looking down -z at the plane z = -D
+  // (D = 2, far larger than the film's 60-degree view). A camera ray at angle
+  // theta to the axis hits at distance D / cos(theta), camera-space z = D,
+  // and d = 2 D / cos(theta) (the light is at the camera). Per pixel the film
+  // averages over the pixel's square: distance against the quadrature of
+  // D / cos over the square (5 sd / sqrt(spp) of it, plus float slack) and
+  // against the closed form at the pixel centre within the spread of D / cos
+  // over the pixel (its footprint); depth is D for every sample, so its mean
+  // is D to float precision; d is twice the distance sample by sample. An
+  // orthographic camera sees distance = depth = D everywhere.
+  const double D = 2.0;
+  const int spp = 64, res = 9;
+  const Camera cam({0, 0, 0}, {0, 0, -1}, {0, 1, 0}, 60, res);
+  TempDir dir("gtdepth");
+  const std::string world = "WorldBegin\nLightSource \"point\" \"point from\" [0 0 0] \"spectrum I\" [400 10 1000 10]\n"
+                            "Material \"matte\" \"spectrum Kd\" [400 0.5 1000 0.5]\n" +
+                            quad_shape({-10, -10, -D}, {10, -10, -D}, {10, 10, -D}, {-10, 10, -D}) + "WorldEnd\n";
+  const std::string film = "Film \"groundtruth\" \"integer xresolution\" [9] \"integer yresolution\" [9]\n"
+                           "Sampler \"random\" \"integer pixelsamples\" [" + std::to_string(spp) + "]\n";
+  auto render = [&](const std::string& name, const std::string& head) {
+    std::string sp = dir.write(name + ".pbrt", head + film + world), out = dir.file(name + ".exr");
+    auto r = run_tof("--quiet --outfile " + out + " " + sp);
+    INFO(r.out);
+    REQUIRE(r.code == 0);
+    tof::ExrImage im = tof::read_exr(out);
+    REQUIRE(im.width == res);
+    REQUIRE(im.height == res);
+    std::map<std::string, std::vector<float>> ch;
+    for (auto& c : im.channels) ch[c.name] = c.data;
+    for (const char* n : {"d", "L", "distance", "depth"}) REQUIRE_MESSAGE(ch.count(n), "channel ", n);
+    return ch;
+  };
+  const V3 p0{0, 0, -D}, n{0, 0, 1};
+  const std::pair<const char*, const char*> integrators[] = {
+      {"direct", "\"tofdirect\""}, {"path", "\"tofpath\" \"integer maxdepth\" [2]"},
+      {"bipath", "\"tofbipath\" \"integer maxdepth\" [2]"}};
+  for (auto [name, integ] : integrators) {
+    INFO("integrator ", std::string(integ));
+    auto ch = render(name, cam.text() + "SurfaceIntegrator " + integ + "\n");
+    double worst_theta = 0;
+    for (int py = 0; py < res; ++py)
+      for (int px = 0; px < res; ++px) {
+        INFO("pixel ", px, " ", py);
+        const std::size_t k = std::size_t(py) * res + px;
+        const double dist = ch["distance"][k], depth = ch["depth"][k], d = ch["d"][k];
+        auto r = [&](V3 w) { return plane_hit({0, 0, 0}, w, p0, n); };
+        auto [mean, sd] = pixel_mean_sd(cam, px, py, r);
+        double lo = 1e30, hi = 0;  // D / cos over the pixel's square: its corners bound it
+        for (double cx : {0.0, 1.0})
+          for (double cy : {0.0, 1.0}) {
+            double v = r(cam.ray(px + cx, py + cy));
+            lo = std::min(lo, v), hi = std::max(hi, v);
+          }
+        lo = std::min(lo, r(cam.ray(px + 0.5, py + 0.5)));  // the centre pixel's minimum is inside it
+        const V3 wc = cam.ray(px + 0.5, py + 0.5);
+        const double theta = std::acos(-wc.z);
+        worst_theta = std::max(worst_theta, theta);
+        CHECK(std::fabs(dist - D / std::cos(theta)) <= hi - lo + 1e-5);
+        CHECK(std::fabs(dist - mean) < 5 * sd / std::sqrt(double(spp)) + 2e-6 * mean);
+        CHECK(std::fabs(depth - D) < 2e-6 * D);
+        CHECK(std::fabs(d - 2 * dist) < 2e-6 * d);
+        CHECK(ch["L"][k] > 0);
+        if (px == res / 2 && py == res / 2) {  // the centre pixel: distance = depth = D up to its footprint
+          CHECK(theta < 1e-6);
+          CHECK(dist > D * (1 - 1e-6));  // no sample is shorter than D
+          CHECK(dist - D < 5e-3 * D);    // D / cos <= 1.0041 D over the pixel's square (its corners)
+        }
+      }
+    const std::size_t c = std::size_t(res / 2) * res + res / 2, e = std::size_t(res) * res - 1;
+    MESSAGE(std::string(name) << ": centre distance " << ch["distance"][c] << " depth " << ch["depth"][c] << "; corner distance "
+                 << ch["distance"][e] << " (D / cos at its centre " << D / std::cos(worst_theta) << ") depth "
+                 << ch["depth"][e]);
+    CHECK(worst_theta > 0.6);  // the corners are 36 degrees off the axis: distance and depth differ by 23 %
+  }
+  // Orthographic: every ray runs along the axis from the film plane.
+  auto ch = render("ortho", "LookAt 0 0 0  0 0 -1  0 1 0\nCamera \"orthographic\"\nSurfaceIntegrator \"tofdirect\"\n");
+  for (std::size_t k = 0; k < std::size_t(res * res); ++k) {
+    INFO("pixel ", k);
+    CHECK(std::fabs(ch["distance"][k] - D) < 2e-6 * D);
+    CHECK(std::fabs(ch["depth"][k] - D) < 2e-6 * D);
+  }
 }

@@ -21,7 +21,7 @@ std::size_t bdpt_bytes_per_path(int max_depth, int nbands) {
   bytes += d * (sizeof(BdptVertex) + nb * 4);        // light vertices and throughputs
   bytes += 2 * 4;                                    // vertex counts
   bytes += std::size_t(bdpt_records_per_path(max_depth)) * 8;  // rec_len, rec_val
-  bytes += nb * 4 + 8 + 4;                           // radiance, film_pos, first_len
+  bytes += nb * 4 + 8 + 4 + 8;                       // radiance, film_pos, first_len, first_hit
   return bytes;
 }
 
@@ -71,6 +71,7 @@ class BdptBackend final : public IntegratorBackend {
     b->radiance = ctx.alloc(capacity * nb_ * 4);
     b->film_pos = ctx.alloc(capacity * 8);
     b->first = ctx.alloc(capacity * 4);
+    b->first_hit = ctx.alloc(capacity * 8);
     const auto& sb = bb.scene;
     for (int s = 0; s < kKernels; ++s) {
       b->ks[s] = prog.kernel(kNames[s]);
@@ -78,7 +79,7 @@ class BdptBackend final : public IntegratorBackend {
                    sb.surf, sb.mat, sb.spec, sb.lights, sb.cdf, sb.light_data, sb.tex_nodes, sb.tex_data,
                    sb.mat_tex, bb.pixels, b->prim_light, quad_base, bb.counters, b->cam_v, b->cam_beta, b->cam_n,
                    b->light_v, b->light_beta, b->light_n, b->rec_len, b->rec_val, b->radiance, b->film_pos,
-                   b->first);
+                   b->first, b->first_hit);
     }
     return b;
   }
@@ -90,7 +91,7 @@ class BdptBackend final : public IntegratorBackend {
   struct Bound final : BoundBackend {
     Bound(std::size_t l, const cl::Buffer& c) : local(l), counters(c) {}
 
-    PathOutputs outputs() const override { return {&rec_len, &rec_val, &first, &radiance, &film_pos}; }
+    PathOutputs outputs() const override { return {&rec_len, &rec_val, &first, &first_hit, &radiance, &film_pos}; }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
       ctx.fill_zero(counters);
@@ -103,7 +104,7 @@ class BdptBackend final : public IntegratorBackend {
     std::size_t local;
     const cl::Buffer& counters;
     cl::Buffer prim_light, cam_v, cam_beta, cam_n, light_v, light_beta, light_n, rec_len, rec_val, radiance,
-        film_pos, first;
+        film_pos, first, first_hit;
     cl_kernel ks[kKernels] = {};
   };
 

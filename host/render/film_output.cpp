@@ -95,10 +95,12 @@ void FilmOutput::open_writer(const render_setup::FilmPlan& plan, std::uint32_t s
     meta.phases_rad = film_.phases_rad;
     style = TextStyle::Signal;
   } else if (film_.kind == FilmKind::GroundTruth) {
-    layout.dims = {2};
+    // The text format writes d and L only.
+    layout.dims = {4};
     layout.dataset = meta.film = "groundtruth";
-    layout.channels = {"d", "L"};
-    meta.units = "d: mean camera -> first hit -> light length, m; L: radiance W sr^-1 m^-2";
+    layout.channels = {"d", "L", "distance", "depth"};
+    meta.units = "d: mean camera -> first hit -> light length, m; L: radiance W sr^-1 m^-2; distance: mean camera -> "
+                 "first hit, m; depth: mean camera-space z of the first hit, m";
     style = TextStyle::GroundTruth;
   } else if (film_.kind == FilmKind::CwTof) {
     cwtof_ = std::make_unique<CwTofCamera>(film_);
@@ -258,9 +260,11 @@ void FilmOutput::write_tile(const TileJob& job) {
     }
   } else if (film_.kind == FilmKind::GroundTruth) {
     for (std::size_t p = 0; p < tp; ++p) {
-      double hits = a_(p * 3 + 1);
-      values_[0] = hits > 0 ? a_(p * 3 + 0) / hits : 0.0;
-      values_[1] = hits == 0 ? 0.0 : a_(p * 3 + 2) * inv_spp;
+      const double hits = a_(p * 5 + 1);
+      values_[0] = hits > 0 ? a_(p * 5 + 0) / hits : 0.0;
+      values_[1] = hits == 0 ? 0.0 : a_(p * 5 + 2) * inv_spp;
+      values_[2] = hits > 0 ? a_(p * 5 + 3) / hits : 0.0;
+      values_[3] = hits > 0 ? a_(p * 5 + 4) / hits : 0.0;
       writer_->pixel(job.ids[p], values_.data());
     }
   } else if (film_.kind == FilmKind::CwTof) {

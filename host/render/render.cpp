@@ -163,6 +163,7 @@ class PathBackend final : public IntegratorBackend {
         if (name == "rec_len") o.rec_len = &state[i];
         if (name == "rec_val") o.rec_val = &state[i];
         if (name == "first_len") o.first_len = &state[i];
+        if (name == "first_hit") o.first_hit = &state[i];
         if (name == "radiance") o.radiance = &state[i];
         if (name == "film_pos") o.film_pos = &state[i];
       }

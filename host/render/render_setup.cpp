@@ -89,7 +89,7 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   fp.nbins = fp.binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
   if (fp.binned) fp.acc_values = std::size_t(fp.nbins) + 1;
   if (film.kind == FilmKind::Signal) fp.acc_values = film.frequencies_hz.size() * film.phases_rad.size();
-  if (film.kind == FilmKind::GroundTruth) fp.acc_values = 3;
+  if (film.kind == FilmKind::GroundTruth) fp.acc_values = 5;
   if (film.kind == FilmKind::CwTof) fp.acc_values = 3 + film.frequencies_hz.size() * film.phases_rad.size();
   if (film.kind == FilmKind::Gated) fp.acc_values = film.gate_start_m.size();
   if (film.kind == FilmKind::Image) fp.acc_values = 5;
@@ -209,7 +209,8 @@ TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixe
 
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
                         std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
-                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
+                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
+                        const cl::Buffer& radiance,
                         const cl::Buffer& film_pos) {
   const FilmSettings& film = scene.film;
   FilmReduce r;
@@ -261,10 +262,10 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
                  r.acc, r.err);
   } else if (film.kind == FilmKind::GroundTruth) {
-    r.acc_len = tile_pixels * 3;
+    r.acc_len = tile_pixels * 5;
     r.acc = ctx.alloc(r.acc_len * ab);
     r.kernel = prog.kernel("groundtruth_accumulate");
-    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, r.acc, r.err);
+    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, first_hit, r.acc, r.err);
   } else if (film.kind == FilmKind::Image) {
     r.acc_len = tile_pixels * 5;
     r.acc = ctx.alloc(r.acc_len * ab);

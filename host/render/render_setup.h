@@ -74,7 +74,8 @@ struct FilmReduce {
 };
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
                         std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
-                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& radiance,
+                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
+                        const cl::Buffer& radiance,
                         const cl::Buffer& film_pos);
 
 // The exact accumulators of a finished tile (fixed_point.h): `acc` the

@@ -68,7 +68,7 @@ struct DeviceRun {
     bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb}, capacity, local);
     const PathOutputs po = bound->outputs();
     red = setup_reduce(ctx, prog, scene, fp, tile_pixels, params, *po.rec_len, *po.rec_val, *po.first_len,
-                       *po.radiance, *po.film_pos);
+                       *po.first_hit, *po.radiance, *po.film_pos);
   }
 
   cl::DeviceInfo dev;

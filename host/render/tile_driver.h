@@ -43,6 +43,7 @@ struct PathOutputs {
   const cl::Buffer* rec_len = nullptr;
   const cl::Buffer* rec_val = nullptr;
   const cl::Buffer* first_len = nullptr;
+  const cl::Buffer* first_hit = nullptr;  // (distance, depth) of the first hit
   const cl::Buffer* radiance = nullptr;
   const cl::Buffer* film_pos = nullptr;
 };

@@ -50,7 +50,8 @@
       __global volatile uint *counters, __global BdptVertex *cam_v, __global float *cam_beta, \
       __global uint *cam_n, __global BdptVertex *light_v, __global float *light_beta,      \
       __global uint *light_n, __global float *rec_len, __global float *rec_val,            \
-      __global float *radiance, __global float2 *film_pos, __global float *first_len
+      __global float *radiance, __global float2 *film_pos, __global float *first_len, \
+      __global float2 *first_hit
 
 // Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
 inline uint bdpt_slot(uint D, uint t, uint s) {

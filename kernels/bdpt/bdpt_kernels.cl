@@ -27,6 +27,7 @@ __kernel void bdpt_camera(BDPT_PARAMS) {
     rec_val[base + k] = 0.0f;
   }
   first_len[i] = -1.0f;
+  first_hit[i] = (float2)(-1.0f, -1.0f);
   film_pos[i] = film;
   SCENE_GEOM_INIT(g);
   const uint D = P->max_depth;
@@ -202,7 +203,10 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
   for (uint t = 1u; t <= nc; ++t) {
     float4 ul = rng_next4(&rng);
     BdptVertex xt = cv[t - 1u];
-    if (t == 1u) first_len[i] = xt.p.w;
+    if (t == 1u) {
+      first_len[i] = xt.p.w;
+      first_hit[i] = camera_first_hit(P, xt.p.w, -xt.wo.xyz);  // wo: back along the camera ray
+    }
     if (xt.flags & BDPT_DELTA) continue;
     Interaction it;
     ShadeMaterial sm;

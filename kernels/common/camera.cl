@@ -28,6 +28,16 @@ inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, f
   *o = cam_xform_point(P->camera_to_world, oc);
   *d = normalize(cam_xform_vector(P->camera_to_world, dc));
 }
+// The groundtruth film's first hit of a camera ray that leaves the camera
+// along unit world direction d and hits at distance t (m): (distance, depth),
+// distance = t (from the ray's origin: the pinhole, the lens point, or the
+// orthographic film plane) and depth = the hit's camera-space z in metres,
+// t times the cosine between d and the view axis (every camera ray starts at
+// camera z = 0).
+inline float2 camera_first_hit(__constant RenderParams* P, float t, float3 d) {
+  float3 axis = normalize(cam_xform_vector(P->camera_to_world, (float3)(0.0f, 0.0f, 1.0f)));
+  return (float2)(t, t * dot(d, axis));
+}
 // The camera ray of path i of the batch (pixel list order, spp_batch
 // samples per pixel): its pixel sample, lens sample and film position, the
 // same for the path and the bidirectional integrators. *pixel and *sample:

@@ -156,27 +156,35 @@ __kernel void gated_accumulate(__constant RenderParams* P, __global const float*
   fx_report(err_flags, err);
 }
 
-// Ground truth: per pixel, sum of first-hit lengths over the samples that hit,
-// their count, and the radiance. acc = [sum_len, hits, sum_L] per pixel.
+// Ground truth: per pixel, over the samples that hit, the sums of the
+// first-hit lengths (camera -> first hit -> light), their count, the
+// radiance, and the sums of the first hits' distances and depths.
+// acc = [sum_len, hits, sum_L, sum_distance, sum_depth] per pixel.
 __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const float* rec_val,
-                                     __global const float* first_len, __global ulong* acc,
+                                     __global const float* first_len, __global const float2* first_hit,
+                                     __global ulong* acc,
                                      __global uint* err_flags) {
   uint lp = get_global_id(0);
   if (lp >= P->pixel_count) return;
   uint rpp = P->records_per_path, err = 0, hits = 0;
-  fx_t sum_len = fx_zero(), sum_l = fx_zero();
+  fx_t sum_len = fx_zero(), sum_l = fx_zero(), sum_dist = fx_zero(), sum_depth = fx_zero();
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong path = (ulong)lp * P->spp_batch + s;
     float fl = first_len[path];
     if (fl >= 0.0f) {
+      float2 fh = first_hit[path];
       fx_add(&sum_len, fx_from_float(fl, &err), &err);
       hits += 1;
+      fx_add(&sum_dist, fx_from_float(fh.x, &err), &err);
+      fx_add(&sum_depth, fx_from_float(fh.y, &err), &err);
     }
     for (uint k = 0; k < rpp; ++k) fx_add(&sum_l, fx_from_float(rec_val[path * rpp + k], &err), &err);
   }
-  fx_add_global(acc, (ulong)lp * 3 + 0, sum_len, &err);
-  fx_add_global(acc, (ulong)lp * 3 + 1, fx_from_count(hits), &err);
-  fx_add_global(acc, (ulong)lp * 3 + 2, sum_l, &err);
+  fx_add_global(acc, (ulong)lp * 5 + 0, sum_len, &err);
+  fx_add_global(acc, (ulong)lp * 5 + 1, fx_from_count(hits), &err);
+  fx_add_global(acc, (ulong)lp * 5 + 2, sum_l, &err);
+  fx_add_global(acc, (ulong)lp * 5 + 3, sum_dist, &err);
+  fx_add_global(acc, (ulong)lp * 5 + 4, sum_depth, &err);
   fx_report(err_flags, err);
 }
 

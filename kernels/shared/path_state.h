@@ -16,7 +16,8 @@
   X(float, shadow_l, BANDS)  /* the connection's contribution if unoccluded */         \
   X(float, rec_len, RECORDS) /* total path length of each record (m) */               \
   X(float, rec_val, RECORDS) /* band-mean radiance of each record; 0: empty slot */   \
-  X(float, first_len, ONE)   /* groundtruth: camera -> first hit -> light; < 0: none */ \
+  X(float, first_len, ONE)   /* groundtruth d: camera -> first hit -> light; < 0: none */ \
+  X(float2, first_hit, ONE)  /* groundtruth: camera -> first hit (m), its depth (m); with first_len */ \
   X(float2, film_pos, ONE)   /* film position of the camera sample (pixels) */        \
   X(float, radiance, BANDS)  /* everything the path delivered (image film) */
 #endif

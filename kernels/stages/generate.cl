@@ -26,6 +26,7 @@ __kernel void generate(STAGE_PARAMS) {
   uint base = i * P->records_per_path;
   for (uint k = 0; k < P->records_per_path; ++k) rec_val[base + k] = 0.0f;
   first_len[i] = -1.0f;
+  first_hit[i] = (float2)(-1.0f, -1.0f);
   film_pos[i] = film;
   queue_a[i] = i;
 }

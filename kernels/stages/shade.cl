@@ -8,6 +8,7 @@
 // outside, so the out-of-range warning's lower bound is not 0 when paths
 // start past the range (a scene in millimetres read as metres).
 #include "common/args.cl"
+#include "common/camera.cl"  // camera_first_hit
 #include "common/interaction.cl"
 #include "common/light.cl"
 #include "common/material.cl"
@@ -136,6 +137,8 @@ __kernel void shade(STAGE_PARAMS) {
 
   LobeWeights lw = material_lobes(m);
   if (material_is_black(lw)) return;
+  // The groundtruth film's first hit (first_len is set below, on the same paths).
+  if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
                        (P->integrator == INTEGRATOR_DIRECT_SPECULAR && specular);
 

@@ -10,7 +10,7 @@ film           ``data``                               last axes
 =============  =====================================  ==========================
 histogram      ``(yres, xres, nbins)``                bin i: [i, i+1) * binsize m
 signal         ``(yres, xres, nfreq, nphase)``        frequency-major
-groundtruth    ``(yres, xres, 2)``                    d (m), L
+groundtruth    ``(yres, xres, 4)``                    d (m), L, distance (m), depth (m)
 image          ``(yres, xres, 4)``                    R, G, B, L
 =============  =====================================  ==========================
 
@@ -178,7 +178,8 @@ def read_text(path: PathLike, film: str = "histogram", shape: Optional[Sequence[
     ``binsize`` defaults to the smallest step between the distances of a
     pixel, ``nbins`` to the last bin + 1 and ``shape`` (yres, xres) to the
     largest coordinates + 1; pixels not in the file are 0.
-    ``film="groundtruth"``: ``[y, x, (d, L)]``. ``film="signal"`` needs
+    ``film="groundtruth"``: ``[y, x, (d, L)]`` (the text has no distance
+    or depth; the array formats do). ``film="signal"`` needs
     ``shape``, ``nfreq`` and ``nphase`` (the file has no header).
     """
     name = os.fspath(path)

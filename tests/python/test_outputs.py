@@ -163,14 +163,18 @@ def test_signal_and_groundtruth_formats(tmp_path):
         render(g, tmp_path / f"g.{ext}")
     ref = toftracer.read_text(tmp_path / "g.txt", film="groundtruth", shape=(YRES, XRES)).data
     a = np.load(tmp_path / "g.npy")
-    assert a.shape == (YRES, XRES, 2)
-    np.testing.assert_allclose(a, ref, rtol=2e-7, atol=0)
+    assert a.shape == (YRES, XRES, 4)  # d, L, distance, depth
+    np.testing.assert_allclose(a[..., :2], ref, rtol=2e-7, atol=0)
     assert (a[..., 0] > 2).all()  # every pixel sees the corner: d > 2 m
+    # The light is at the camera: d = 2 distance sample by sample; depth <= distance.
+    np.testing.assert_allclose(a[..., 0], 2 * a[..., 2], rtol=2e-6)
+    assert (a[..., 3] <= a[..., 2] * (1 + 1e-6)).all() and (a[..., 3] > 0.5 * a[..., 2]).all()
     e = toftracer.read(tmp_path / "g.exr")
-    assert e.channels[:2] == ("d", "L")
-    assert np.array_equal(e.data[..., :2], a)
+    assert e.channels == ("d", "L", "distance", "depth")
+    assert np.array_equal(e.data, a)
     with h5py.File(tmp_path / "g.h5") as f:
         assert np.array_equal(f["groundtruth"][...], a)
+    assert toftracer.read(tmp_path / "g.h5").channels == ("d", "L", "distance", "depth")
 
 
 def test_image_png_is_the_exr_through_the_srgb_curve(tmp_path):

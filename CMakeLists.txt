@@ -59,12 +59,15 @@ set(TOF_KERNEL_FILES
     kernels/common/intersect.cl
     kernels/common/light.cl
     kernels/common/material.cl
+    kernels/common/packets.cl
     kernels/common/ray_offset.cl
     kernels/common/records.cl
     kernels/common/rng.cl
     kernels/common/sampling.cl
     kernels/common/texture.cl
     kernels/common/texture_eval.cl
+    kernels/common/tri_lanes.cl
+    kernels/common/xform.cl
     kernels/reduce/film_accumulate.cl
     kernels/reduce/fixed_point.cl
     kernels/shared/bdpt_types.h

@@ -21,6 +21,7 @@
 
 #include "cl/runtime.h"
 #include "flatten/bvh.h"
+#include "shared/geometry.h"  // BVH_PACKET
 
 using namespace tof;
 
@@ -156,7 +157,7 @@ std::vector<Hit> trace_packet(const Scene& s, const Rays& r, uint32_t mode = 0) 
   cl_kernel k = dev.prog.kernel("intersect_probe_packet");
   tof::cl::set_args(k, "intersect_probe_packet", sb.nodes, sb.prims, sb.positions, sb.tris,
                     sb.quadrics, ro, rd, mode, out, uint32_t(r.size()));
-  dev.ctx->launch(k, (r.size() + 15) / 16, 8, "intersect_probe_packet");  // BVH_PACKET = 16
+  dev.ctx->launch(k, (r.size() + BVH_PACKET - 1) / BVH_PACKET, 8, "intersect_probe_packet");
   dev.ctx->finish();
   return dev.ctx->download<Hit>(out, r.size());
 }

@@ -43,7 +43,8 @@ struct Result {
 // bin 12 of 0.1 m bins, into one double histogram.
 Result accumulate(std::size_t per_batch, int batches) {
   tof::cl::Context ctx(tof::cl::select_device("cpu"));
-  tof::cl::Program prog = ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES"});
+  tof::cl::Program prog =
+      ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=1"});
   cl_kernel k = prog.kernel("histogram_accumulate");
 
   RenderParams rp;

@@ -6,6 +6,7 @@
 
 #include "flatten/flat_scene.h"
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -13,7 +14,10 @@ namespace tof {
 
 struct KernelProgram {
   std::string main_file;             // under kernels/: tof_program.cl or bdpt_program.cl
-  std::vector<std::string> defines;  // the scene's features and the state layout
+  std::vector<std::string> defines;  // the scene's features, the state layout, TOF_RAYS_PER_ITEM
+  // Queue entries per work-item of the tofpath intersect stages (in the
+  // defines as -DTOF_RAYS_PER_ITEM): launches divide by it.
+  std::size_t rays_per_item = 1;
 };
 
 // gpu: the device is a GPU (band-major state unless `layout` says otherwise);

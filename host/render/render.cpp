@@ -90,9 +90,6 @@ struct FieldInfo {
 const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_FIELD_INFO)};
 #undef TOF_FIELD_INFO
 
-constexpr std::size_t kPacket = 16;  // BVH_PACKET in kernels/common/bvh.cl
-
-
 // tofpath, tofdirect and the steady-state integrators: the wavefront stages.
 class PathBackend final : public IntegratorBackend {
  public:
@@ -127,7 +124,7 @@ class PathBackend final : public IntegratorBackend {
 
   std::unique_ptr<BoundBackend> bind(cl::Context& ctx, cl::Program& prog, const BatchBuffers& bb,
                                      std::size_t capacity, std::size_t local) const override {
-    auto b = std::make_unique<Bound>(scene_, local);
+    auto b = std::make_unique<Bound>(scene_, local, bb.rays_per_item);
     b->qa = ctx.alloc(capacity * 4);
     b->qb = ctx.alloc(capacity * 4);
     b->qs = ctx.alloc(capacity * 4);
@@ -154,7 +151,7 @@ class PathBackend final : public IntegratorBackend {
                                                        "advance"};
 
   struct Bound final : BoundBackend {
-    Bound(const FlatScene& s, std::size_t l) : scene(s), local(l) {}
+    Bound(const FlatScene& s, std::size_t l, std::size_t per) : scene(s), local(l), rays_per_item(per) {}
 
     PathOutputs outputs() const override {
       PathOutputs o;
@@ -173,9 +170,9 @@ class PathBackend final : public IntegratorBackend {
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
       ctx.launch(stages[0], n, local, "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
-        // The intersect stages trace packets of kPacket queue entries per
-        // work-item (kernels/common/bvh.cl, BVH_PACKET) unless alpha cut-outs are in.
-        const std::size_t per = !scene.features.alpha ? kPacket : 1;
+        // The intersect stages trace bb.rays_per_item queue entries per
+        // work-item (KernelProgram::rays_per_item, -DTOF_RAYS_PER_ITEM).
+        const std::size_t per = rays_per_item;
         ctx.launch(stages[1], (n + per - 1) / per, local, "intersect_closest");
         ctx.launch(stages[2], n, local, "shade");
         ctx.launch(stages[3], (n + per - 1) / per, local, "intersect_shadow");
@@ -189,7 +186,7 @@ class PathBackend final : public IntegratorBackend {
     }
 
     const FlatScene& scene;
-    std::size_t local;
+    std::size_t local, rays_per_item;
     cl::Buffer qa, qb, qs;
     std::vector<cl::Buffer> state;
     cl_kernel stages[kStages] = {};

@@ -45,6 +45,7 @@ struct DeviceRun {
     // The program and its -D options (kernel_program.cpp: the integrator's
     // program, the scene's features, the state layout for this device).
     const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
+    rays_per_item = kp.rays_per_item;
     prog = ctx.build(kp.main_file, kp.defines, [&] {
       if (opts.quiet) return;
       if (name_device)
@@ -65,7 +66,7 @@ struct DeviceRun {
     pixels = ctx.alloc(tile_pixels * 4);
     counters = ctx.alloc(Q_COUNT * 4);
     local = cpu_local_size(dev, opts, backend.private_bytes());
-    bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb}, capacity, local);
+    bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
     const PathOutputs po = bound->outputs();
     red = setup_reduce(ctx, prog, scene, fp, tile_pixels, params, *po.rec_len, *po.rec_val, *po.first_len,
                        *po.first_hit, *po.radiance, *po.film_pos);
@@ -76,7 +77,7 @@ struct DeviceRun {
   cl::Program prog;
   render_setup::SceneBuffers sb;
   cl::Buffer params, pixels, counters;
-  std::size_t local = 0;
+  std::size_t local = 0, rays_per_item = 1;
   std::unique_ptr<BoundBackend> bound;
   render_setup::FilmReduce red;
   std::uint64_t rays = 0, samples = 0;

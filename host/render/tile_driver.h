@@ -36,6 +36,7 @@ struct BatchBuffers {
   const cl::Buffer& pixels;    // the tile's raster pixel ids
   const cl::Buffer& counters;  // Q_COUNT words (kernels/shared/render_types.h)
   const render_setup::SceneBuffers& scene;
+  std::size_t rays_per_item;   // KernelProgram::rays_per_item of the program built
 };
 
 // The per-path buffers the film reduction reads (kernels/reduce/film_accumulate.cl).

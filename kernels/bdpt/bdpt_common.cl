@@ -34,6 +34,7 @@
 #include "common/light.cl"
 #include "common/material.cl"
 #include "common/ray_offset.cl"
+#include "common/records.cl"
 #include "common/texture.cl"  // compiled in by TOF_HAS_TEXTURES
 #include "shared/bdpt_types.h"
 
@@ -67,19 +68,6 @@ inline float bdpt_to_area(float pdf_dir, float3 from, float3 to, float3 n_to, bo
   if (!(d2 > 0.0f)) return 0.0f;
   if (on_surface) pdf_dir *= fabs(dot(n_to, w)) / sqrt(d2);
   return pdf_dir / d2;
-}
-
-inline float bdpt_light_pselect(__global const float* light_cdf, uint li) {
-  return light_cdf[li] - (li > 0u ? light_cdf[li - 1u] : 0.0f);
-}
-
-inline uint bdpt_pick_light(__global const float* light_cdf, uint n, float u) {
-  uint lo = 0, hi = n - 1u;
-  while (lo < hi) {  // first cdf entry > u, as light_sample picks
-    uint mid = (lo + hi) / 2u;
-    if (light_cdf[mid] > u) hi = mid; else lo = mid + 1u;
-  }
-  return lo;
 }
 
 inline bool bdpt_delta_light(uint type) {
@@ -194,19 +182,8 @@ inline void bdpt_vertex_material(const SceneGeom* g, __global const float2* uvs,
 #define BDPT_VERTEX_MATERIAL(v, it, sm) \
   bdpt_vertex_material(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, (v), (it), (sm))
 
-// Writes a record and adds its bands to the path's radiance.
-#define BDPT_RECORD(slot_, len_, c_, w_)                           \
-  do {                                                             \
-    float sum_ = 0.0f;                                             \
-    for (int b_ = 0; b_ < TOF_NBANDS; ++b_) {                      \
-      float v_ = (c_)[b_] * (w_);                                  \
-      BAND(radiance, b_, i) += v_;                                 \
-      sum_ += v_;                                                  \
-    }                                                              \
-    uint r_ = i * P->records_per_path + (slot_);                   \
-    rec_len[r_] = (len_);                                          \
-    rec_val[r_] = sum_ * (1.0f / TOF_NBANDS);                      \
-  } while (0)
+// Writes a record of strategy slot slot_ (common/records.cl).
+#define BDPT_RECORD(slot_, len_, c_, w_) record_write(P, radiance, rec_len, rec_val, i, (slot_), (len_), (c_), (w_))
 
 // One random walk (pbrt-v3 RandomWalk): from o along unit d, whose
 // direction was sampled with solid-angle density pdf_dir at prev_p (0: not
@@ -285,7 +262,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
           float w = 1.0f;
           if (t >= 2u) {
             float3 ng_unit = normalize(it.ng);
-            float pt_rev = bdpt_light_pselect(light_cdf, li) * bdpt_area_pdf_pos(L, quadrics, ng_unit);
+            float pt_rev = cdf_pick_probability(light_cdf, li) * bdpt_area_pdf_pos(L, quadrics, ng_unit);
             BdptVertex pv = vs[n - 1u];
             float3 to_prev = pv.p.xyz - it.p;
             float dl = length(to_prev);

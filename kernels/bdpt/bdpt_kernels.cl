@@ -20,15 +20,7 @@ __kernel void bdpt_camera(BDPT_PARAMS) {
   float2 film;
   uint pixel, s;
   camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
-  for (int b = 0; b < TOF_NBANDS; ++b) BAND(radiance, b, i) = 0.0f;
-  uint base = i * P->records_per_path;
-  for (uint k = 0; k < P->records_per_path; ++k) {
-    rec_len[base + k] = 0.0f;
-    rec_val[base + k] = 0.0f;
-  }
-  first_len[i] = -1.0f;
-  first_hit[i] = (float2)(-1.0f, -1.0f);
-  film_pos[i] = film;
+  path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
   SCENE_GEOM_INIT(g);
   const uint D = P->max_depth;
   Rng wr = rng_make(P->seed, (ulong)pixel * P->total_spp + s, 0x10000u);
@@ -53,8 +45,8 @@ __kernel void bdpt_light(BDPT_PARAMS) {
   if (P->num_lights == 0u) return;
   Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x20000u);
   float4 u = rng_next4(&rng), u2 = rng_next4(&rng);
-  uint li = bdpt_pick_light(light_cdf, P->num_lights, u.x);
-  float p_sel = bdpt_light_pselect(light_cdf, li);
+  uint li = cdf_find(light_cdf, P->num_lights, u.x);
+  float p_sel = cdf_pick_probability(light_cdf, li);
   __global const Light* L = &lights[li];
   if (!(p_sel > 0.0f) || L->type == LIGHT_DISTANT || L->type == LIGHT_INFINITE) return;
   __global BdptVertex* vs = light_v + (ulong)i * D;
@@ -144,8 +136,8 @@ inline bool bdpt_nee(__global const Light* lights, __global const float* light_c
                      __global const float* light_data, float scene_radius, float3 p, float4 u,
                      LightSample* ls, uint* li_out, float* p_sel_out, float3* ln_out, float* pdf_pos_out) {
   if (num_lights == 0u) return false;
-  uint li = bdpt_pick_light(light_cdf, num_lights, u.z);
-  float p_sel = bdpt_light_pselect(light_cdf, li);
+  uint li = cdf_find(light_cdf, num_lights, u.z);
+  float p_sel = cdf_pick_probability(light_cdf, li);
   if (!(p_sel > 0.0f)) return false;
   *li_out = li;
   *p_sel_out = p_sel;

@@ -299,7 +299,7 @@ inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, flo
 
 // --- packets ---------------------------------------------------------------
 //
-// BVH_PACKET (8 or 16, default 16) coherent rays per work-item, SIMD across
+// BVH_PACKET (8 or 16, default 16: kernels/shared/geometry.h) coherent rays per work-item, SIMD across
 // the rays (float8/float16 hold one value per ray), one shared stack
 // (Wald et al. 2001, with per-entry ray masks). A node's four children are
 // tested one after another, each child against all the packet's rays that
@@ -315,9 +315,6 @@ inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, flo
 // quadric_intersect_range. Any hit: a ray leaves the packet when occluded, the
 // packet ends when all have. Alpha cut-outs are not supported here (callers
 // use bvh_traverse under TOF_HAS_ALPHA).
-#ifndef BVH_PACKET
-#define BVH_PACKET 16
-#endif
 #define BVH_PK_CAT_(a, b) a##b
 #define BVH_PK_CAT(a, b) BVH_PK_CAT_(a, b)
 typedef BVH_PK_CAT(float, BVH_PACKET) pkf;
@@ -371,19 +368,10 @@ TOF_HOT uint pk_bits(pki m) {
 TOF_HOT pki pk_mask(uint bits) { return ((pki)((int)bits) & BVH_PK_LANEBITS) != (pki)(0); }
 TOF_HOT pkf pk_pick(pki k, pkf x, pkf y, pkf z) { return select(select(x, y, k == (pki)(1)), z, k == (pki)(2)); }
 
-TOF_HOT pkf pk_edge(pkf ax, pkf by, pkf ay, pkf bx) {
-#pragma OPENCL FP_CONTRACT OFF
-  pkf p = ax * by;
-  pkf q = ay * bx;
-  return p - q;
-}
-#ifdef TOF_HAS_FP64
-TOF_HOT pkf pk_edge_double(pkf ax, pkf by, pkf ay, pkf bx) {
-  return BVH_PK_CAT(convert_float, BVH_PACKET)(
-      BVH_PK_CAT(convert_double, BVH_PACKET)(ax) * BVH_PK_CAT(convert_double, BVH_PACKET)(by) -
-      BVH_PK_CAT(convert_double, BVH_PACKET)(ay) * BVH_PK_CAT(convert_double, BVH_PACKET)(bx));
-}
-#endif
+// The watertight test on packet lanes (common/tri_lanes.cl).
+#define TRI_N BVH_PACKET
+#define TRI_NAME tri_lanes_pk
+#include "common/tri_lanes.cl"
 
 // The packet's rays: components per ray, the slab set-up and the watertight
 // set-up (permuted origin, shear, axis indices kx, ky, kz per ray).
@@ -435,7 +423,7 @@ TOF_HOT void bvh_packet_setup(BvhPacket* p) {
 }
 
 // One triangle (lane j of a block) against all rays: tri_intersect4's
-// operations, lane by lane.
+// test (the same tri_lanes.cl), lane by lane.
 TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j, pkf tmax,
                              pkf* t, pkf* b1, pkf* b2) {
   pkf X0 = (pkf)(bf[0 + j]), Y0 = (pkf)(bf[4 + j]), Z0 = (pkf)(bf[8 + j]);
@@ -447,35 +435,7 @@ TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j
       b_z = pk_pick(r->kz, X1, Y1, Z1) - r->poz;
   pkf c_x = pk_pick(r->kx, X2, Y2, Z2) - r->pox, c_y = pk_pick(r->ky, X2, Y2, Z2) - r->poy,
       c_z = pk_pick(r->kz, X2, Y2, Z2) - r->poz;
-  pkf ax = a_x - r->sx * a_z, ay = a_y - r->sy * a_z;
-  pkf bx = b_x - r->sx * b_z, by = b_y - r->sy * b_z;
-  pkf cx = c_x - r->sx * c_z, cy = c_y - r->sy * c_z;
-
-  pkf u = pk_edge(cx, by, cy, bx);
-  pkf v = pk_edge(ax, cy, ay, cx);
-  pkf w = pk_edge(bx, ay, by, ax);
-#ifdef TOF_HAS_FP64
-  pki zero = (u == 0.0f) | (v == 0.0f) | (w == 0.0f);
-  if (any(zero)) {
-    u = select(u, pk_edge_double(cx, by, cy, bx), zero);
-    v = select(v, pk_edge_double(ax, cy, ay, cx), zero);
-    w = select(w, pk_edge_double(bx, ay, by, ax), zero);
-  }
-#endif
-  pki ok = ~(((u < 0.0f) | (v < 0.0f) | (w < 0.0f)) & ((u > 0.0f) | (v > 0.0f) | (w > 0.0f)));
-  pkf det = u + v + w;
-  ok &= det != 0.0f;
-
-  pkf az = r->sz * a_z, bz = r->sz * b_z, cz = r->sz * c_z;
-  pkf tt = u * az + v * bz + w * cz;
-  pkf adet = fabs(det);
-  pkf st = select(tt, -tt, det < 0.0f);
-  ok &= (st > r->tmin * adet) & (st < tmax * adet);
-  pkf inv = 1.0f / det;
-  *t = tt * inv;
-  *b1 = v * inv;
-  *b2 = w * inv;
-  return ok & (*t > r->tmin) & (*t < tmax);
+  return tri_lanes_pk(a_x, a_y, a_z, b_x, b_y, b_z, c_x, c_y, c_z, r->sx, r->sy, r->sz, r->tmin, tmax, t, b1, b2);
 }
 
 // Packet traversal. valid: the rays in use (bits). Closest: *hit_t, *hit_ref,

@@ -4,6 +4,7 @@
 #ifndef TOF_CAMERA_CL
 #define TOF_CAMERA_CL
 #include "common/sampling.cl"
+#include "common/xform.cl"
 
 // Returns the world-space ray (unit direction) for a film position in pixels.
 inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, float3* o,
@@ -25,8 +26,8 @@ inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, f
     oc = oc + (float3)(l.x, l.y, 0.0f);
     dc = normalize(pf - oc);
   }
-  *o = cam_xform_point(P->camera_to_world, oc);
-  *d = normalize(cam_xform_vector(P->camera_to_world, dc));
+  *o = xform_point_madd_const(P->camera_to_world, oc);
+  *d = normalize(xform_vector_madd_const(P->camera_to_world, dc));
 }
 // The groundtruth film's first hit of a camera ray that leaves the camera
 // along unit world direction d and hits at distance t (m): (distance, depth),
@@ -35,7 +36,7 @@ inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, f
 // t times the cosine between d and the view axis (every camera ray starts at
 // camera z = 0).
 inline float2 camera_first_hit(__constant RenderParams* P, float t, float3 d) {
-  float3 axis = normalize(cam_xform_vector(P->camera_to_world, (float3)(0.0f, 0.0f, 1.0f)));
+  float3 axis = normalize(xform_vector_madd_const(P->camera_to_world, (float3)(0.0f, 0.0f, 1.0f)));
   return (float2)(t, t * dot(d, axis));
 }
 // The camera ray of path i of the batch (pixel list order, spp_batch

@@ -2,7 +2,9 @@
 // quadrics (sphere, disk, cylinder). Device functions only, no __kernel.
 //
 // Triangles: Woop, Benthin, Wald 2013, "Watertight Ray/Triangle
-// Intersection" (JCGT 2(1)). The ray is mapped to a space where it runs along
+// Intersection" (JCGT 2(1)), written once for vectors of lanes in
+// common/tri_lanes.cl (tri_intersect4 below; the packet traversal's
+// pk_tri_intersect in common/bvh.cl). The ray is mapped to a space where it runs along
 // +z from the origin; the three 2D edge functions are then evaluated with the
 // same float operations for an edge whichever triangle it belongs to, so a
 // ray through a shared edge or vertex hits at least one of the triangles.
@@ -34,6 +36,7 @@
 
 #include "shared/geometry.h"
 #include "common/ray_offset.cl"
+#include "common/xform.cl"
 
 #if defined(cl_khr_fp64) && !defined(TOF_NO_FP64) && !defined(TOF_HAS_FP64)
 #define TOF_HAS_FP64 1
@@ -52,196 +55,58 @@
 
 // --- triangles -------------------------------------------------------------
 
-// Per-ray set-up of the watertight test. kz is the dominant axis of d; the
-// other two axes follow cyclically (kx = kz + 1, ky = kz + 2 mod 3). The paper
-// also swaps kx and ky when d[kz] < 0 to keep the winding; this test is
+// The ray's set-up for the watertight test. kz is the dominant axis of d;
+// the other two axes follow cyclically (kx = kz + 1, ky = kz + 2 mod 3). The
+// paper also swaps kx and ky when d[kz] < 0 to keep the winding; this test is
 // two-sided, so only the sign of the edge functions changes and we skip it.
 typedef struct {
-  float3 o;
-  int kz;
-  float sx, sy, sz;
-} TriRay;
+  int kx, ky, kz;
+  float ox, oy, oz;  // the origin, permuted
+  float sx, sy, sz;  // the shear
+} Tri4Ray;
 
 // The cyclic permutation that puts axis kz last.
 TOF_HOT float3 tri_permute(float3 v, int kz) {
   return kz == 2 ? v : (kz == 0 ? v.yzx : v.zxy);
 }
 
-inline TriRay tri_ray_setup(float3 o, float3 d) {
-  TriRay r;
+inline Tri4Ray tri4_ray_setup(float3 o, float3 d) {
+  Tri4Ray r;
   float3 ad = fabs(d);
   r.kz = (ad.x > ad.y && ad.x > ad.z) ? 0 : (ad.y > ad.z ? 1 : 2);
+  r.kx = r.kz == 2 ? 0 : r.kz + 1;
+  r.ky = r.kx == 2 ? 0 : r.kx + 1;
   float3 pd = tri_permute(d, r.kz);
-  r.o = o;
   r.sz = 1.0f / pd.z;
   r.sx = pd.x * r.sz;
   r.sy = pd.y * r.sz;
-  return r;
-}
-
-// a * d - b * c without contraction, so that swapping the two products
-// negates the result exactly.
-TOF_HOT float tri_edge(float ax, float by, float ay, float bx) {
-#pragma OPENCL FP_CONTRACT OFF
-  float p = ax * by;
-  float q = ay * bx;
-  return p - q;
-}
-
-#ifdef TOF_HAS_FP64
-inline float tri_edge_double(float ax, float by, float ay, float bx) {
-  return (float)((double)ax * (double)by - (double)ay * (double)bx);
-}
-#endif
-
-// The test itself, on a set-up ray. On a hit writes t and the barycentrics of
-// p1 and p2 and returns true.
-TOF_HOT bool tri_intersect_setup(const TriRay* r, float3 p0, float3 p1, float3 p2, float tmin,
-                                float tmax, float* t, float* b1, float* b2) {
-  // Vertices relative to the origin, permuted, then sheared onto the ray.
-  float3 a = tri_permute(p0 - r->o, r->kz);
-  float3 b = tri_permute(p1 - r->o, r->kz);
-  float3 c = tri_permute(p2 - r->o, r->kz);
-  float ax = a.x - r->sx * a.z, ay = a.y - r->sy * a.z;
-  float bx = b.x - r->sx * b.z, by = b.y - r->sy * b.z;
-  float cx = c.x - r->sx * c.z, cy = c.y - r->sy * c.z;
-
-  float u = tri_edge(cx, by, cy, bx);
-  float v = tri_edge(ax, cy, ay, cx);
-  float w = tri_edge(bx, ay, by, ax);
-#ifdef TOF_HAS_FP64
-  if (u == 0.0f || v == 0.0f || w == 0.0f) {
-    u = tri_edge_double(cx, by, cy, bx);
-    v = tri_edge_double(ax, cy, ay, cx);
-    w = tri_edge_double(bx, ay, by, ax);
-  }
-#endif
-  if ((u < 0.0f || v < 0.0f || w < 0.0f) && (u > 0.0f || v > 0.0f || w > 0.0f)) return false;
-  float det = u + v + w;
-  if (det == 0.0f) return false;
-
-  // Scaled distance; compared against the scaled interval before dividing.
-  float az = r->sz * a.z, bz = r->sz * b.z, cz = r->sz * c.z;
-  float tt = u * az + v * bz + w * cz;
-  float adet = fabs(det);
-  float st = det < 0.0f ? -tt : tt;
-  if (!(st > tmin * adet) || !(st < tmax * adet)) return false;
-  float inv = 1.0f / det;
-  *t = tt * inv;
-  *b1 = v * inv;
-  *b2 = w * inv;
-  return *t > tmin && *t < tmax;  // the division may round across an end
-}
-
-// One-off test (sets the ray up on every call; traversal uses
-// tri_ray_setup once per ray and tri_intersect_setup per triangle).
-inline bool tri_intersect_range(float3 o, float3 d, float3 p0, float3 p1, float3 p2, float tmin,
-                                float tmax, float* t, float* b1, float* b2) {
-  TriRay r = tri_ray_setup(o, d);
-  return tri_intersect_setup(&r, p0, p1, p2, tmin, tmax, t, b1, b2);
-}
-inline bool tri_intersect(float3 o, float3 d, float3 p0, float3 p1, float3 p2, float tmax,
-                          float* t, float* b1, float* b2) {
-  return tri_intersect_range(o, d, p0, p1, p2, 0.0f, tmax, t, b1, b2);
-}
-
-// Four triangles at once (the BVH's leaf blocks, kernels/shared/geometry.h):
-// the same operations as tri_intersect_setup, lane by lane, so each lane's
-// result is bit for bit the scalar test's. The block holds vertex k's axis a
-// for the four lanes at blk[3 k + a]; the permutation is per ray, so it only
-// chooses which cells to load.
-typedef struct {
-  int kx, ky, kz;
-  float ox, oy, oz;  // the origin, permuted
-  float sx, sy, sz;
-} Tri4Ray;
-
-inline Tri4Ray tri4_ray_setup(float3 o, float3 d) {
-  TriRay s = tri_ray_setup(o, d);
-  Tri4Ray r;
-  r.kz = s.kz;
-  r.kx = s.kz == 2 ? 0 : s.kz + 1;
-  r.ky = r.kx == 2 ? 0 : r.kx + 1;
-  float3 po = tri_permute(o, s.kz);
+  float3 po = tri_permute(o, r.kz);
   r.ox = po.x;
   r.oy = po.y;
   r.oz = po.z;
-  r.sx = s.sx;
-  r.sy = s.sy;
-  r.sz = s.sz;
   return r;
 }
 
-TOF_HOT float4 tri_edge4(float4 ax, float4 by, float4 ay, float4 bx) {
-#pragma OPENCL FP_CONTRACT OFF
-  float4 p = ax * by;
-  float4 q = ay * bx;
-  return p - q;
-}
+// The test on vectors of lanes (common/tri_lanes.cl), four lanes here.
+#define TRI_N 4
+#define TRI_NAME tri_lanes4
+#include "common/tri_lanes.cl"
 
-#ifdef TOF_HAS_FP64
-inline float4 tri_edge4_double(float4 ax, float4 by, float4 ay, float4 bx) {
-  return convert_float4(convert_double4(ax) * convert_double4(by) -
-                        convert_double4(ay) * convert_double4(bx));
-}
-#endif
-
-// Returns the lanes that hit (-1) with tmin < t < tmax, and t and the
-// barycentrics of p1 and p2 per lane. Lanes with NaN vertices (unused lanes,
-// quadric lanes) never hit.
+// One ray against the four triangles of a BVH leaf block (kernels/shared/geometry.h):
+// the block holds vertex k's axis a for the four lanes at blk[3 k + a]; the
+// permutation is per ray, so it only chooses which cells to load. Returns the
+// lanes that hit (-1) with tmin < t < tmax, and t and the barycentrics of p1
+// and p2 per lane.
 TOF_HOT int4 tri_intersect4(const Tri4Ray* r, __global const float4* blk, float tmin, float tmax,
                             float4* t, float4* b1, float4* b2) {
   float4 a_x = blk[r->kx] - r->ox, a_y = blk[r->ky] - r->oy, a_z = blk[r->kz] - r->oz;
   float4 b_x = blk[3 + r->kx] - r->ox, b_y = blk[3 + r->ky] - r->oy, b_z = blk[3 + r->kz] - r->oz;
   float4 c_x = blk[6 + r->kx] - r->ox, c_y = blk[6 + r->ky] - r->oy, c_z = blk[6 + r->kz] - r->oz;
-  float4 ax = a_x - r->sx * a_z, ay = a_y - r->sy * a_z;
-  float4 bx = b_x - r->sx * b_z, by = b_y - r->sy * b_z;
-  float4 cx = c_x - r->sx * c_z, cy = c_y - r->sy * c_z;
-
-  float4 u = tri_edge4(cx, by, cy, bx);
-  float4 v = tri_edge4(ax, cy, ay, cx);
-  float4 w = tri_edge4(bx, ay, by, ax);
-#ifdef TOF_HAS_FP64
-  int4 zero = (u == 0.0f) | (v == 0.0f) | (w == 0.0f);
-  if (any(zero)) {
-    u = select(u, tri_edge4_double(cx, by, cy, bx), zero);
-    v = select(v, tri_edge4_double(ax, cy, ay, cx), zero);
-    w = select(w, tri_edge4_double(bx, ay, by, ax), zero);
-  }
-#endif
-  int4 ok = ~(((u < 0.0f) | (v < 0.0f) | (w < 0.0f)) & ((u > 0.0f) | (v > 0.0f) | (w > 0.0f)));
-  float4 det = u + v + w;
-  ok &= det != 0.0f;
-
-  float4 az = r->sz * a_z, bz = r->sz * b_z, cz = r->sz * c_z;
-  float4 tt = u * az + v * bz + w * cz;
-  float4 adet = fabs(det);
-  float4 st = select(tt, -tt, det < 0.0f);
-  ok &= (st > tmin * adet) & (st < tmax * adet);
-  float4 inv = 1.0f / det;
-  *t = tt * inv;
-  *b1 = v * inv;
-  *b2 = w * inv;
-  return ok & (*t > tmin) & (*t < tmax);  // the division may round across an end
+  return tri_lanes4(a_x, a_y, a_z, b_x, b_y, b_z, c_x, c_y, c_z, (float4)(r->sx), (float4)(r->sy),
+                    (float4)(r->sz), (float4)(tmin), (float4)(tmax), t, b1, b2);
 }
 
 // --- quadrics --------------------------------------------------------------
-
-// Row-major 3x4 affine transform of a point / a direction.
-inline float3 xform_point(__global const float* m, float3 p) {
-  float4 r0 = vload4(0, m), r1 = vload4(1, m), r2 = vload4(2, m);
-  return (float3)(dot(r0.xyz, p) + r0.w, dot(r1.xyz, p) + r1.w, dot(r2.xyz, p) + r2.w);
-}
-inline float3 xform_vector(__global const float* m, float3 v) {
-  float4 r0 = vload4(0, m), r1 = vload4(1, m), r2 = vload4(2, m);
-  return (float3)(dot(r0.xyz, v), dot(r1.xyz, v), dot(r2.xyz, v));
-}
-// Transpose of the 3x3 part applied to v: with m = world_to_object this maps
-// an object-space normal to world space.
-inline float3 xform_normal(__global const float* m, float3 n) {
-  float4 r0 = vload4(0, m), r1 = vload4(1, m), r2 = vload4(2, m);
-  return r0.xyz * n.x + r1.xyz * n.y + r2.xyz * n.z;
-}
 
 inline float quadric_phi(float x, float y) {
   float phi = atan2(y, x);

@@ -9,6 +9,7 @@
 #define TOF_LIGHT_CL
 #include "common/sampling.cl"
 #include "shared/rgb_spectrum.h"
+#include "common/xform.cl"
 
 // A texel's spectrum: scale * the sigmoid polynomial c times D65 (pbrt-v4's
 // RGBIlluminantSpectrum; the upsampling block sits at the start of
@@ -31,6 +32,23 @@ typedef struct {
   TexelSpec tex;
 #endif
 } LightSample;
+
+// Index of the first of n CDF entries > u (the last entry is exactly 1): the
+// light picked by power (light_sample, tofbipath's light subpaths), an
+// environment map's row and column.
+inline uint cdf_find(__global const float* cdf, uint n, float u) {
+  uint lo = 0, hi = n - 1u;
+  while (lo < hi) {
+    uint mid = (lo + hi) / 2u;
+    if (cdf[mid] > u) hi = mid; else lo = mid + 1u;
+  }
+  return lo;
+}
+
+// The probability that cdf_find picks entry i.
+inline float cdf_pick_probability(__global const float* cdf, uint i) {
+  return cdf[i] - (i > 0u ? cdf[i - 1u] : 0.0f);
+}
 
 inline float3 tri_vertex(__global const float4* positions, uint i) {
   return positions[i].xyz;
@@ -90,16 +108,6 @@ inline float3 envmap_rgb(__global const float* hd, float3 d) {
   float3 w = normalize(map_xform(hd, d));
   float2 st = map_spherical_st(w);
   return map_lookup(hd, st.x, st.y);
-}
-
-// Index of the first of n CDF entries > u (the last entry is exactly 1).
-inline uint cdf_find(__global const float* cdf, uint n, float u) {
-  uint lo = 0, hi = n - 1u;
-  while (lo < hi) {
-    uint mid = (lo + hi) / 2u;
-    if (cdf[mid] > u) hi = mid; else lo = mid + 1u;
-  }
-  return lo;
 }
 #endif
 
@@ -188,13 +196,8 @@ inline void area_light_point(__global const Light* L, __global const float4* pos
     __global const float* m = q->object_to_world;
     // cos/sin and sqrt of the sample: a few ulps of the object-space point.
     *err_out = xform_point_error(m, po, TOF_GAMMA(8) * fabs(po));
-    lp = (float3)(m[0] * po.x + m[1] * po.y + m[2] * po.z + m[3],
-                  m[4] * po.x + m[5] * po.y + m[6] * po.z + m[7],
-                  m[8] * po.x + m[9] * po.y + m[10] * po.z + m[11]);
-    // Normals transform with the inverse transpose.
-    __global const float* w = q->world_to_object;
-    ln = (float3)(w[0] * no.x + w[4] * no.y + w[8] * no.z, w[1] * no.x + w[5] * no.y + w[9] * no.z,
-                  w[2] * no.x + w[6] * no.y + w[10] * no.z);
+    lp = xform_point_madd(m, po);
+    ln = xform_normal(q->world_to_object, no);  // normals: the inverse transpose
     // dA_world = |det M| |M^-T n| dA_object: Light.area holds A_object |det M|.
     area_scale = length(ln);
     ln /= area_scale;
@@ -213,14 +216,8 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
                          __global const SurfaceInfo* surfaces, __global const float* light_data,
                          float scene_radius, float3 p, float4 u, LightSample* ls) {
   if (num_lights == 0) return false;
-  uint lo = 0, hi = num_lights - 1;
-  while (lo < hi) {  // first cdf entry > u.z
-    uint mid = (lo + hi) / 2;
-    if (light_cdf[mid] > u.z) hi = mid; else lo = mid + 1;
-  }
-  uint li = lo;
-  float prev = li > 0 ? light_cdf[li - 1] : 0.0f;
-  float p_select = light_cdf[li] - prev;
+  uint li = cdf_find(light_cdf, num_lights, u.z);
+  float p_select = cdf_pick_probability(light_cdf, li);
   if (p_select <= 0.0f) return false;
   __global const Light* L = &lights[li];
   ls->spectrum = L->spectrum;

@@ -204,13 +204,4 @@ inline void make_frame(float3 n, float3* t, float3* b) {
   *b = (float3)(bb, sign + n.y * n.y * a, -n.y);
 }
 
-inline float3 cam_xform_point(__constant const float* m, float3 p) {
-  return (float3)(m[0] * p.x + m[1] * p.y + m[2] * p.z + m[3],
-                  m[4] * p.x + m[5] * p.y + m[6] * p.z + m[7],
-                  m[8] * p.x + m[9] * p.y + m[10] * p.z + m[11]);
-}
-inline float3 cam_xform_vector(__constant const float* m, float3 v) {
-  return (float3)(m[0] * v.x + m[1] * v.y + m[2] * v.z, m[4] * v.x + m[5] * v.y + m[6] * v.z,
-                  m[8] * v.x + m[9] * v.y + m[10] * v.z);
-}
 #endif

@@ -73,7 +73,7 @@ inline TexSurface tex_surface(const SceneGeom* g, __global const float2* uvs,
     return s;
   }
   __global const Quadric* q = &g->quadrics[idx];
-  float3 po = tex_xform_point(q->world_to_object, it->p);
+  float3 po = xform_point(q->world_to_object, it->p);
   float phi = h.z, pm = q->phimax, r = q->radius;
   float3 dpdu = (float3)(-pm * po.y, pm * po.x, 0.0f), dpdv, dndu = (float3)(0.0f), dndv = (float3)(0.0f);
   s.u = phi / pm;
@@ -93,10 +93,10 @@ inline TexSurface tex_surface(const SceneGeom* g, __global const float2* uvs,
     s.v = (r - dist) / (r - q->inner_radius);
     dpdv = dist > 0.0f ? (float3)(po.x, po.y, 0.0f) * ((q->inner_radius - r) / dist) : (float3)(0.0f);
   }
-  s.dpdu = tex_xform_vector(q->object_to_world, dpdu);
-  s.dpdv = tex_xform_vector(q->object_to_world, dpdv);
-  s.dndu = tex_xform_vector(q->object_to_world, dndu);
-  s.dndv = tex_xform_vector(q->object_to_world, dndv);
+  s.dpdu = xform_vector(q->object_to_world, dpdu);
+  s.dpdv = xform_vector(q->object_to_world, dpdv);
+  s.dndu = xform_vector(q->object_to_world, dndu);
+  s.dndv = xform_vector(q->object_to_world, dndv);
   return s;
 }
 

@@ -10,6 +10,7 @@
 #define TOF_TEXTURE_EVAL_CL
 #include "shared/rgb_spectrum.h"
 #include "shared/texture_types.h"
+#include "common/xform.cl"
 #if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ALPHA)
 
 #ifndef TOF_TEX_STACK
@@ -18,15 +19,6 @@
 #define TEX_PI 3.14159265358979323846f
 #define TEX_INV_PI 0.31830988618379067154f
 #define TEX_INV_TWO_PI 0.15915494309189533577f
-
-inline float3 tex_xform_point(__global const float* m, float3 p) {
-  float4 r0 = vload4(0, m), r1 = vload4(1, m), r2 = vload4(2, m);
-  return (float3)(dot(r0.xyz, p) + r0.w, dot(r1.xyz, p) + r1.w, dot(r2.xyz, p) + r2.w);
-}
-inline float3 tex_xform_vector(__global const float* m, float3 v) {
-  float4 r0 = vload4(0, m), r1 = vload4(1, m), r2 = vload4(2, m);
-  return (float3)(dot(r0.xyz, v), dot(r1.xyz, v), dot(r2.xyz, v));
-}
 
 // --- surface parameterisation -------------------------------------------------
 
@@ -132,7 +124,7 @@ inline float2 tex_map2d(__global const TexNode* n, const TexSurface* s) {
     float3 vs = (float3)(n->map[0], n->map[1], n->map[2]), vt = (float3)(n->map[4], n->map[5], n->map[6]);
     return (float2)(n->map[3] + dot(s->p, vs), n->map[7] + dot(s->p, vt));
   }
-  float3 q = normalize(tex_xform_point(n->xform, s->p));
+  float3 q = normalize(xform_point(n->xform, s->p));
   if (n->mapping == TMAP_SPHERICAL) {
     float phi = atan2(q.y, q.x);
     if (phi < 0.0f) phi += 2.0f * TEX_PI;
@@ -210,7 +202,7 @@ inline void tex_eval(__global const TexNode* nodes, __global const float* tex_da
         float2 st = tex_map2d(n, s);
         sum = (int)floor(st.x) + (int)floor(st.y);
       } else {
-        float3 P = tex_xform_point(n->xform, s->p);
+        float3 P = xform_point(n->xform, s->p);
         sum = (int)floor(P.x) + (int)floor(P.y) + (int)floor(P.z);
       }
       const float* c = (sum & 1) == 0 ? c0 : c1;
@@ -239,14 +231,14 @@ inline void tex_eval(__global const TexNode* nodes, __global const float* tex_da
       }
       for (int b = 0; b < TOF_NBANDS; ++b) o[b] = c[b];
     } else if (type == TEX_FBM || type == TEX_WRINKLED || type == TEX_WINDY) {
-      float3 P = tex_xform_point(n->xform, s->p);
+      float3 P = xform_point(n->xform, s->p);
       float v;
       if (type == TEX_FBM) v = tex_fbm(P, n->p[0], (int)n->p[1]);
       else if (type == TEX_WRINKLED) v = tex_turbulence(P, n->p[0], (int)n->p[1]);
       else v = fabs(tex_fbm(0.1f * P, 0.5f, 3)) * tex_fbm(P, 0.5f, 6);
       tex_fill(o, v);
     } else if (type == TEX_MARBLE) {  // pbrt-v2 MarbleTexture: a Bezier spline through 9 colours
-      float3 P = n->p[2] * tex_xform_point(n->xform, s->p);
+      float3 P = n->p[2] * xform_point(n->xform, s->p);
       float marble = P.y + n->p[3] * tex_fbm(P, n->p[0], (int)n->p[1]);
       float t = 0.5f + 0.5f * sin(marble);
       int seg = clamp((int)floor(t * 6.0f), 0, 5);

@@ -22,6 +22,17 @@ typedef float acc_t;
 #define ACC_C_M_PER_S 299792458.0f
 #endif
 
+// A sample's first-hit length (camera -> first hit -> light), summed with a
+// count where the sample hit (first_len >= 0): the groundtruth film's d, the
+// cwtof film's multipath reference. Returns whether it hit.
+inline bool add_first_len(__global const float* first_len, ulong path, fx_t* sum, uint* hits, uint* err) {
+  float fl = first_len[path];
+  if (!(fl >= 0.0f)) return false;
+  fx_add(sum, fx_from_float(fl, err), err);
+  *hits += 1;
+  return true;
+}
+
 // Histogram: bin floor(length / binsize); records at or past the range are
 // counted in out_of_range (energy) instead.
 __kernel void histogram_accumulate(__constant RenderParams* P, __global const float* rec_len,
@@ -97,11 +108,7 @@ __kernel void cwtof_accumulate(__constant RenderParams* P, __global const float*
   fx_t sum_first = fx_zero(), total = fx_zero();
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong path = (ulong)lp * P->spp_batch + s;
-    float fl = first_len[path];
-    if (fl >= 0.0f) {
-      fx_add(&sum_first, fx_from_float(fl, &err), &err);
-      hits += 1;
-    }
+    add_first_len(first_len, path, &sum_first, &hits, &err);
     ulong base = path * rpp;
     for (uint k = 0; k < rpp; ++k) {
       float v = rec_val[base + k];
@@ -170,11 +177,8 @@ __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const 
   fx_t sum_len = fx_zero(), sum_l = fx_zero(), sum_dist = fx_zero(), sum_depth = fx_zero();
   for (uint s = 0; s < P->spp_batch; ++s) {
     ulong path = (ulong)lp * P->spp_batch + s;
-    float fl = first_len[path];
-    if (fl >= 0.0f) {
+    if (add_first_len(first_len, path, &sum_len, &hits, &err)) {
       float2 fh = first_hit[path];
-      fx_add(&sum_len, fx_from_float(fl, &err), &err);
-      hits += 1;
       fx_add(&sum_dist, fx_from_float(fh.x, &err), &err);
       fx_add(&sum_depth, fx_from_float(fh.y, &err), &err);
     }

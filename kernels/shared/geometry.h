@@ -52,6 +52,17 @@ TOF_STATIC_ASSERT(sizeof(BvhCell) == 16, "BvhCell layout");
 #define BVH_STACK_SIZE 192
 #endif
 
+// Rays per work-item of the packet traversal (kernels/common/bvh.cl): 8 or
+// 16 (bench/rays_bench.cpp builds its probe kernels with 8 too). The
+// tofpath intersect stages trace TOF_RAYS_PER_ITEM queue entries per
+// work-item: BVH_PACKET, or 1 where the packet traversal cannot serve (alpha
+// cut-outs). The host decides it once (render/kernel_program.cpp,
+// KernelProgram::rays_per_item), passes it as -DTOF_RAYS_PER_ITEM and
+// launches by the same number, so kernels and launches cannot disagree.
+#ifndef BVH_PACKET
+#define BVH_PACKET 16
+#endif
+
 // A primitive reference: kind in the top 3 bits, index in the rest.
 #define PRIM_TRIANGLE 0u
 #define PRIM_SPHERE 1u

@@ -2,6 +2,7 @@
 // Produces: one camera ray per path in queue A; resets the counters.
 #include "common/args.cl"
 #include "common/camera.cl"
+#include "common/records.cl"
 
 __kernel void generate(STAGE_PARAMS) {
   uint i = get_global_id(0);
@@ -18,15 +19,7 @@ __kernel void generate(STAGE_PARAMS) {
   camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
   ray_o[i] = (float4)(o, 0.0f);
   ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
-  for (int b = 0; b < TOF_NBANDS; ++b) {
-    BAND(throughput, b, i) = 1.0f;
-    BAND(radiance, b, i) = 0.0f;
-  }
-  // Empty slots have rec_val 0; readers look at rec_len only where it is not.
-  uint base = i * P->records_per_path;
-  for (uint k = 0; k < P->records_per_path; ++k) rec_val[base + k] = 0.0f;
-  first_len[i] = -1.0f;
-  first_hit[i] = (float2)(-1.0f, -1.0f);
-  film_pos[i] = film;
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
+  path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
   queue_a[i] = i;
 }

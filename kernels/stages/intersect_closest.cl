@@ -8,13 +8,14 @@
 // consecutive queue entries are still samples of one pixel, and packets at
 // every depth measured 9 % faster end to end on the Cornell box than packets
 // for camera rays only, with identical output. With alpha cut-outs (which
-// the packet traversal does not test) every ray goes alone; so does the
-// host's launch.
+// the packet traversal does not test) every ray goes alone: the host's
+// TOF_RAYS_PER_ITEM (common/packets.cl), by which it also launches.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 
-#if !defined(TOF_NO_PACKETS) && !defined(TOF_HAS_ALPHA)
+#include "common/packets.cl"  // TOF_RAYS_PER_ITEM, checked
+#if TOF_RAYS_PER_ITEM > 1
 #define TOF_CLOSEST_PACKETS 1
 #endif
 

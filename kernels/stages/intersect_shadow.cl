@@ -5,30 +5,25 @@
 // Packet any-hit traversal, BVH_PACKET queue entries per work-item, at every
 // depth: measured 9 % faster end to end on the Cornell box than packets at
 // depth 0 only (3.90-3.96 s against 4.22-4.35 s, 16 spp), with identical
-// output. With alpha cut-outs every ray goes alone (and so does the host's
-// launch). Either way the same rays are found occluded.
+// output. With alpha cut-outs every ray goes alone (TOF_RAYS_PER_ITEM 1,
+// common/packets.cl: the host's decision, by which it also launches). Either way the same rays are found occluded.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 #include "common/records.cl"
 
-#if !defined(TOF_NO_PACKETS) && !defined(TOF_HAS_ALPHA)
+#include "common/packets.cl"  // TOF_RAYS_PER_ITEM, checked
+#if TOF_RAYS_PER_ITEM > 1
 #define TOF_SHADOW_PACKETS 1
 #endif
 
 // The record and radiance of the unoccluded light sample of path i.
-#define SHADOW_RECORD(i, len)                                   \
-  do {                                                          \
-    float sum_ = 0.0f;                                          \
-    for (int b_ = 0; b_ < TOF_NBANDS; ++b_) {                   \
-      float c_ = BAND(shadow_l, b_, (i));                       \
-      BAND(radiance, b_, (i)) += c_;                            \
-      sum_ += c_;                                               \
-    }                                                           \
-    uint slot_ = (i) * P->records_per_path + REC_SLOT_LIGHT(depth); \
-    rec_len[slot_] = (len);                                     \
-    rec_val[slot_] = sum_ * (1.0f / TOF_NBANDS);                \
-  } while (0)
+inline void shadow_record(__constant RenderParams* P, __global const float* shadow_l, __global float* radiance,
+                          __global float* rec_len, __global float* rec_val, uint i, uint depth, float len_m) {
+  float c[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) c[b] = BAND(shadow_l, b, i);
+  record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_LIGHT(depth), len_m, c, 1.0f);
+}
 
 __kernel void intersect_shadow(STAGE_PARAMS) {
   uint n = counters[Q_SHADOW];
@@ -49,7 +44,7 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u) || ((occ >> l) & 1u)) continue;
       uint i = shadow_queue[j0 + l];
-      SHADOW_RECORD(i, shadow_o[i].w);
+      shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, shadow_o[i].w);
     }
     return;
   }
@@ -60,5 +55,5 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
   float4 so = shadow_o[i], sd = shadow_d[i];
   Hit unused;
   if (bvh_traverse_stack(&g, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t)) return;
-  SHADOW_RECORD(i, so.w);
+  shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
 }

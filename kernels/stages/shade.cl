@@ -17,38 +17,18 @@
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
 
 #ifdef TOF_EMISSION_RECORDS
-inline void add_emission(__constant RenderParams* P, __global float* throughput,
-                         __global float* radiance, __global float* rec_len,
-                         __global float* rec_val, __global const float* spectra, uint spec_off,
-                         float scale, uint i, uint depth, float length_m) {
-  float sum = 0.0f;
+// The emission record of an emitter seen at this depth: the path's
+// throughput times the emitter's spectrum, times texel[b] where an
+// environment map scales it (texel 0: none).
+inline void add_emission(__constant RenderParams* P, __global float* throughput, __global float* radiance,
+                         __global float* rec_len, __global float* rec_val, __global const float* spectra,
+                         uint spec_off, const float* texel, uint i, uint depth, float length_m) {
+  float c[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) {
-    float c = BAND(throughput, b, i) * spectra[spec_off + b] * scale;
-    BAND(radiance, b, i) += c;
-    sum += c;
+    c[b] = BAND(throughput, b, i) * spectra[spec_off + b];
+    if (texel) c[b] *= texel[b];
   }
-  uint slot = i * P->records_per_path + REC_SLOT_EMISSION(depth);
-  rec_len[slot] = length_m;
-  rec_val[slot] = sum * (1.0f / TOF_NBANDS);
-}
-#endif
-
-#ifdef TOF_HAS_ENVMAP
-// add_emission for an environment-map texel (spectrum times the texel's).
-inline void add_emission_map(__constant RenderParams* P, __global float* throughput,
-                             __global float* radiance, __global float* rec_len,
-                             __global float* rec_val, __global const float* spectra,
-                             __global const float* light_data, uint spec_off, const TexelSpec* ts,
-                             uint i, uint depth, float length_m) {
-  float sum = 0.0f;
-  for (int b = 0; b < TOF_NBANDS; ++b) {
-    float c = BAND(throughput, b, i) * spectra[spec_off + b] * texel_band(light_data, ts, b);
-    BAND(radiance, b, i) += c;
-    sum += c;
-  }
-  uint slot = i * P->records_per_path + REC_SLOT_EMISSION(depth);
-  rec_len[slot] = length_m;
-  rec_val[slot] = sum * (1.0f / TOF_NBANDS);
+  record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_EMISSION(depth), length_m, c, 1.0f);
 }
 #endif
 
@@ -75,13 +55,14 @@ __kernel void shade(STAGE_PARAMS) {
       __global const Light* IL = &lights[P->infinite_light];
       if (IL->data != 0u) {
         TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
-        add_emission_map(P, throughput, radiance, rec_len, rec_val, spectra, light_data, IL->spectrum,
-                         &ts, i, depth, path_len);
+        float texel[TOF_NBANDS];
+        for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(light_data, &ts, b);
+        add_emission(P, throughput, radiance, rec_len, rec_val, spectra, IL->spectrum, texel, i, depth, path_len);
         return;
       }
 #endif
-      add_emission(P, throughput, radiance, rec_len, rec_val, spectra,
-                   lights[P->infinite_light].spectrum, 1.0f, i, depth, path_len);
+      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, lights[P->infinite_light].spectrum, 0, i,
+                   depth, path_len);
     }
 #endif
     return;
@@ -101,8 +82,7 @@ __kernel void shade(STAGE_PARAMS) {
     __global const Light* L = &lights[sf.area_light];
     float c = dot(it.ng, wo);
     if (c > 0.0f || (L->flags & LIGHT_TWOSIDED))
-      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 1.0f, i, depth,
-                   path_len);
+      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 0, i, depth, path_len);
   }
 #endif
 

@@ -33,6 +33,9 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import toftracer  # noqa: E402  (the source tree's package)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 SCENE = """LookAt 2 2 2 0 0.5 1 0 0 1
@@ -58,17 +61,7 @@ NPIX = 100 * 100
 
 def read_histogram(path):
     """All bins of all pixels as an (NPIX, NBINS) array, rows in raster order."""
-    h = np.zeros((NPIX, NBINS))
-    with open(path) as f:
-        for line in f:
-            t = line.split()
-            if not t or t[0] != "#":
-                continue
-            x, y = int(t[1]), int(t[2])
-            v = np.array(t[3:], dtype=float).reshape(-1, 2)
-            bins = np.rint(v[:, 0] / 0.1).astype(int)
-            h[y * 100 + x, bins] = v[:, 1]
-    return h
+    return toftracer.read_text(path, shape=(100, 100), binsize=0.1, nbins=NBINS).data.reshape(NPIX, NBINS)
 
 
 def render(binary, scene, out, spp, seed):

@@ -250,17 +250,10 @@ def setup(venv):
 # ----------------------------------------------------------------- toftracer side
 
 def read_histogram(path):
-    import numpy as np
-    h = np.zeros((RES * RES, NBINS))
-    with open(path) as f:
-        for line in f:
-            t = line.split()
-            if not t or t[0] != "#":
-                continue
-            x, y = int(t[1]), int(t[2])
-            v = np.array(t[3:], dtype=float).reshape(-1, 2)
-            h[y * RES + x, np.rint(v[:, 0] / BINSIZE).astype(int)] = v[:, 1]
-    return h
+    """All bins of all pixels as a (RES * RES, NBINS) array, rows in raster order."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+    import toftracer  # the source tree's package (not in the mitransient venv: imported here)
+    return toftracer.read_text(path, shape=(RES, RES), binsize=BINSIZE, nbins=NBINS).data.reshape(RES * RES, NBINS)
 
 
 def run_tof(binary, scene, out, spp, seed, profile=False):

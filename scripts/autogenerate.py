@@ -60,7 +60,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -73,6 +72,7 @@ _PKG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
 if os.path.isdir(os.path.join(_PKG, "toftracer")):
     sys.path.insert(0, _PKG)  # the source tree's own package before an installed one
 import toftracer  # noqa: E402  (pip install -e python/, scripts/setup.sh)
+from toftracer.atomic import atomic_write  # noqa: E402
 from toftracer import textio as tofdata  # noqa: E402
 
 # Directives that take a plugin name; only these start a block.
@@ -238,20 +238,8 @@ class Layout:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with atomic_write(path, "w", encoding="utf-8") as f:
+        f.write(text)
 
 
 def find_executable(option: Optional[str], env_var: str, program: str, root: Path) -> Optional[str]:

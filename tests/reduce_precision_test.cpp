@@ -38,13 +38,17 @@ struct Result {
   double seconds = 0;
 };
 
+// The program that holds the film reductions (the histogram's is tested here).
+tof::cl::Program reduce_program(tof::cl::Context& ctx) {
+  return ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=1"});
+}
+
 // Accumulates `batches` launches of `per_batch` records (one pixel, one path
 // of per_batch records... laid out as spp_batch samples x 1 record), all in
 // bin 12 of 0.1 m bins, into one double histogram.
 Result accumulate(std::size_t per_batch, int batches) {
   tof::cl::Context ctx(tof::cl::select_device("cpu"));
-  tof::cl::Program prog =
-      ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=1"});
+  tof::cl::Program prog = reduce_program(ctx);
   cl_kernel k = prog.kernel("histogram_accumulate");
 
   RenderParams rp;
@@ -137,7 +141,7 @@ TEST_CASE("histogram_accumulate: 10^9 records in one bin (TOF_LONG_TESTS=1)") {
 
 TEST_CASE("histogram_accumulate: contributions past 2^62, NaN and infinity set the error flag, never wrap") {
   tof::cl::Context ctx(tof::cl::select_device("cpu"));
-  tof::cl::Program prog = ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES"});
+  tof::cl::Program prog = reduce_program(ctx);
   cl_kernel k = prog.kernel("histogram_accumulate");
   RenderParams rp;
   std::memset(&rp, 0, sizeof rp);

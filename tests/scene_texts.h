@@ -5,40 +5,52 @@
 // red spectrum, three white Lambertian walls of 6 m meeting at the origin.
 #pragma once
 
+#include <sstream>
 #include <string>
 
 namespace tof_test {
 
-// The corner's world block (WorldBegin .. WorldEnd).
-inline std::string corner_world() {
-  return R"(
-WorldBegin
-LightSource "point" "point from" [2 2 2]
-  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]
-Material "matte" "spectrum Kd" [400 1 1000 1]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
-WorldEnd
-)";
+// A length of the corner times `scale`, as scene text.
+inline std::string corner_length(double v, double scale) {
+  std::ostringstream o;
+  o << v * scale;
+  return o.str();
 }
 
-// The corner with `film` (the Film directive without its resolution), a
-// res x res film, `integrator` and `sampler` directives.
+// The corner's world block (WorldBegin .. WorldEnd), every length times
+// `scale` (units_test: the corner written in millimetres).
+inline std::string corner_world(double scale = 1.0) {
+  auto n = [&](double v) { return corner_length(v, scale); };
+  const double walls[3][4][3] = {{{6, 0, 0}, {6, 6, 0}, {0, 6, 0}, {0, 0, 0}},
+                                 {{0, 0, 6}, {0, 0, 0}, {0, 6, 0}, {0, 6, 6}},
+                                 {{6, 0, 6}, {6, 0, 0}, {0, 0, 0}, {0, 0, 6}}};
+  std::string s = "\nWorldBegin\nLightSource \"point\" \"point from\" [" + n(2) + " " + n(2) + " " + n(2) +
+                  "]\n  \"spectrum I\" [620 0 630 .5 632 1 634 .5 644 0] \"spectrum scale\" [400 20 1000 20]\n"
+                  "Material \"matte\" \"spectrum Kd\" [400 1 1000 1]\n";
+  for (const auto& w : walls) {
+    s += "Shape \"trianglemesh\" \"point P\" [";
+    for (int k = 0; k < 4; ++k) s += (k ? " " : "") + n(w[k][0]) + " " + n(w[k][1]) + " " + n(w[k][2]);
+    s += "]  \"integer indices\" [0 1 2 0 2 3]\n";
+  }
+  return s + "WorldEnd\n";
+}
+
+// The corner with an xres x yres film: `film` (the Film directive without
+// its resolution), `integrator` and `sampler` directives; lengths times `scale`.
+inline std::string corner_scene_xy(const std::string& film, const std::string& sampler, const std::string& integrator,
+                                   int xres, int yres, double scale = 1.0) {
+  auto n = [&](double v) { return corner_length(v, scale); };
+  return "LookAt " + n(2) + " " + n(2) + " " + n(2) + " 0 " + n(0.5) + " " + n(1) +
+         " 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film + " \"integer xresolution\" [" +
+         std::to_string(xres) + "] \"integer yresolution\" [" + std::to_string(yres) + "]\n" + integrator + "\n" +
+         sampler + corner_world(scale);
+}
+
+// The same with a res x res film.
 inline std::string corner_scene(const std::string& film, const std::string& sampler,
                                 const std::string& integrator = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]",
-                                int res = 100) {
-  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
-         " \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" + std::to_string(res) +
-         "]\n" + integrator + "\n" + sampler + corner_world();
-}
-
-// The corner with an xres x yres film (tof_memory_test's large films).
-inline std::string corner_scene_xy(const std::string& film, const std::string& sampler, const std::string& integrator,
-                                   int xres, int yres) {
-  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
-         " \"integer xresolution\" [" + std::to_string(xres) + "] \"integer yresolution\" [" + std::to_string(yres) +
-         "]\n" + integrator + "\n" + sampler + corner_world();
+                                int res = 100, double scale = 1.0) {
+  return corner_scene_xy(film, sampler, integrator, res, res, scale);
 }
 
 }  // namespace tof_test

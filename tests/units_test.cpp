@@ -4,24 +4,16 @@
 // after the parser's scale, so path lengths, the point light's 1/d^2 and the
 // film's range and bins are the same; with one seed the paths are the same.
 #include "cli_support.h"
+#include "scene_texts.h"
 
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 #include <string>
 
 using namespace tof_test;
 
 namespace {
-
-std::string read_file(const std::string& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 std::string replace_once(std::string s, const std::string& from, const std::string& to) {
   size_t at = s.find(from);
@@ -29,25 +21,16 @@ std::string replace_once(std::string s, const std::string& from, const std::stri
   return s.replace(at, from.size(), to);
 }
 
-// The shipped corner, self-contained (the room inlined), with lengths x k.
+// The shipped corner's histogram of pixel (50, 50) (scenes/corner/corner.pbrt;
+// tests/scene_texts.h) with every length times k.
 std::string corner(double k, const std::string& film_range = "15") {
-  const std::string dir = TOF_SOURCE_DIR "/scenes/corner/";
-  std::string s = read_file(dir + "corner.pbrt");
-  auto n = [&](double v) {
-    std::ostringstream o;
-    o << v * k;
-    return o.str();
-  };
-  s = replace_once(s, "LookAt 2 2 2  0 0.5 1", "LookAt " + n(2) + " " + n(2) + " " + n(2) + "  0 " + n(0.5) + " " + n(1));
-  s = replace_once(s, "\"point from\" [2 2 2]", "\"point from\" [" + n(2) + " " + n(2) + " " + n(2) + "]");
-  s = replace_once(s, "\"float range\" [15]", "\"float range\" [" + film_range + "]");
-  const double P[12][3] = {{6, 0, 0}, {6, 6, 0}, {0, 6, 0}, {0, 0, 0}, {0, 0, 6}, {0, 0, 0},
-                           {0, 6, 0}, {0, 6, 6}, {6, 0, 6}, {6, 0, 0}, {0, 0, 0}, {0, 0, 6}};
-  std::string room = "Shape \"trianglemesh\" \"point P\" [";
-  for (auto& p : P) room += " " + n(p[0]) + " " + n(p[1]) + " " + n(p[2]);
-  room += "]\n \"normal N\" [0 0 1 0 0 1 0 0 1 0 0 1 1 0 0 1 0 0 1 0 0 1 0 0 0 1 0 0 1 0 0 1 0 0 1 0]\n"
-          " \"integer indices\" [0 1 2 0 2 3 4 5 6 4 6 7 8 9 10 8 10 11]\n";
-  return replace_once(s, "Include \"geometry/room_geometry.pbrt\"", room);
+  return corner_scene("Film \"histogram\" \"float minimumL\" [0] \"float range\" [" + film_range +
+                          "] \"float binsize\" [0.01]",
+                      "Sampler \"subrange\" \"integer pixelsamples\" [8192] \"integer xcoordinates\" [50] "
+                      "\"integer ycoordinates\" [50]",
+                      "SurfaceIntegrator \"tofpath\" \"float lambdamin\" [400] \"float lambdamax\" [1000] "
+                      "\"integer maxdepth\" [5]",
+                      100, k);
 }
 
 struct Render {

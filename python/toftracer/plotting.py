@@ -5,8 +5,6 @@ Matplotlib runs with the Agg backend (no display needed).
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Dict, Optional, Tuple
 
@@ -16,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .atomic import atomic_write  # noqa: E402
 from .textio import SPEED_OF_LIGHT  # noqa: E402
 
 __all__ = ["make_figure", "plot_histogram", "output_paths", "save_figure_atomic", "cube_frames", "frame_label"]
@@ -98,32 +97,15 @@ def plot_histogram(distances: np.ndarray, radiances: np.ndarray, title: str,
         plt.close(fig)
 
 
-def _file_mode() -> int:
-    """Permissions a plainly created file would get (mkstemp uses 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def save_figure_atomic(fig: "plt.Figure", path: Path, fmt: str, dpi: int) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            kwargs = {}
-            if fmt in ("svg", "png"):
-                kwargs["metadata"] = {"Date": None} if fmt == "svg" else {"Software": "toftracer tofplot"}
-            if fmt in ("jpg", "jpeg"):
-                kwargs["pil_kwargs"] = {"quality": 92}
-            fig.savefig(f, format=fmt, dpi=dpi, **kwargs)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    kwargs = {}
+    if fmt in ("svg", "png"):
+        kwargs["metadata"] = {"Date": None} if fmt == "svg" else {"Software": "toftracer tofplot"}
+    if fmt in ("jpg", "jpeg"):
+        kwargs["pil_kwargs"] = {"quality": 92}
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format=fmt, dpi=dpi, **kwargs)
 
 
 def output_paths(output: str, jpeg: bool = False, png: bool = True, svg: bool = True) -> Dict[str, Path]:

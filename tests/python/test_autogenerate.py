@@ -16,7 +16,7 @@ import stat
 import subprocess
 import sys
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import pytest
@@ -519,16 +519,24 @@ def _real_tool(var: str) -> Optional[str]:
     return p if ok else None
 
 
-def test_real_toftracer_batch(batch: Batch) -> None:
+def real_batch_tools(batch: Batch, histogram_spp: int, image_spp: int) -> Tuple[str, str]:
+    """The real toftracer (TOF_BINARY; skips the test without it) and exrtotiff
+    (TOF_EXRTOTIFF, else the batch's fake) for a batch cut to two steps of
+    `histogram_spp` histogram and `image_spp` image samples."""
     tracer = _real_tool("TOF_BINARY")
     if tracer is None:
         pytest.skip("TOF_BINARY is not set or `toftracer --version` fails")
     exr = os.environ.get("TOF_EXRTOTIFF")
     converter = exr if exr and os.access(exr, os.X_OK) else str(batch.exrtotiff)
-    # Two steps, few samples: a smoke test of the real pipeline, not of accuracy.
     batch.edit_template("# 10", "# 2")
-    batch.edit_template('"integer pixelsamples" [8192]', '"integer pixelsamples" [1024]')
-    batch.edit_template('"integer pixelsamples" [128]', '"integer pixelsamples" [4]')
+    batch.edit_template('"integer pixelsamples" [8192]', f'"integer pixelsamples" [{histogram_spp}]')
+    batch.edit_template('"integer pixelsamples" [128]', f'"integer pixelsamples" [{image_spp}]')
+    return tracer, converter
+
+
+def test_real_toftracer_batch(batch: Batch) -> None:
+    # Two steps, few samples: a smoke test of the real pipeline, not of accuracy.
+    tracer, converter = real_batch_tools(batch, 1024, 4)
     r = batch.run("-p", "--jobs", "1", "--toftracer", tracer, "--exrtotiff", converter,
                   tools=False, timeout=1200)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -20,7 +20,7 @@ from typing import Dict, Iterator, List, Optional
 import pytest
 
 from toftracer import textio as tofdata
-from test_autogenerate import NAME, Batch, _real_tool, _write_exe, batch  # noqa: F401  (fixture)
+from test_autogenerate import NAME, Batch, _write_exe, batch, real_batch_tools  # noqa: F401  (fixture)
 
 FAKE_SBATCH = r'''#!{python}
 """Fake sbatch: logs its argv and prints a job id."""
@@ -229,15 +229,8 @@ def local_slurm(tmp_path: Path) -> Iterator[LocalSlurm]:
 
 
 def test_real_slurm_array_job_merge_and_resume(batch: Batch, local_slurm: LocalSlurm) -> None:
-    tracer = _real_tool("TOF_BINARY")
-    if tracer is None:
-        pytest.skip("TOF_BINARY is not set or `toftracer --version` fails")
-    exr = os.environ.get("TOF_EXRTOTIFF")
-    converter = exr if exr and os.access(exr, os.X_OK) else str(batch.exrtotiff)
     # Two steps, few samples: 4 array tasks (2 histograms, 2 images).
-    batch.edit_template("# 10", "# 2")
-    batch.edit_template('"integer pixelsamples" [8192]', '"integer pixelsamples" [256]')
-    batch.edit_template('"integer pixelsamples" [128]', '"integer pixelsamples" [1]')
+    tracer, converter = real_batch_tools(batch, 256, 1)
     env = dict(local_slurm.env, MPLBACKEND="Agg")
 
     def submit() -> subprocess.CompletedProcess:

@@ -439,7 +439,9 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
                              kQuad));
   r = run_tof("--quiet --memory-budget 64 --outfile '" + dir.file("s.txt") + "' '" + sig + "'");
   CHECK(r.code == 2);
-  CHECK_MESSAGE(has(r.out, "the signal film needs 152.6 MiB of accumulators per pixel"), r.out);
+  // 10^5 x 100 exact accumulators of 16 bytes, on the device and the host:
+  // 3.2e8 bytes = 305.2 MiB.
+  CHECK_MESSAGE(has(r.out, "the signal film needs 305.2 MiB of accumulators per pixel"), r.out);
   CHECK_MESSAGE(has(r.out, "more than the memory budget of 64.0 MiB"), r.out);
   CHECK(!fs::exists(dir.file("s.txt")));
 }

@@ -118,7 +118,7 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   std::size_t budget = opts.memory_budget;
   if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
   // A film whose single pixel does not fit (a signal film with 10^5
-  // frequencies x 100 phases: 76 MiB a pixel) is refused, not run into bad_alloc.
+  // frequencies x 100 phases: 305 MiB a pixel) is refused, not run into bad_alloc.
   if (fp.acc_per_pixel > budget)
     throw OptionError(fmt::format(
         "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "

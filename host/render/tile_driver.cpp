@@ -28,6 +28,7 @@
 #include <exception>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -104,12 +105,35 @@ class TileQueue {
     for (std::size_t k = 0; k < ndev; ++k) rr_next_.push_back(k);
   }
 
-  // The next tile for device k to render; false when none is left or the
-  // render failed.
+  // Device k is built and set up.
+  void ready() {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      ++ready_;
+    }
+    cv_.notify_all();
+  }
+  // Waits until every device is ready; false if the render failed first.
+  bool wait_ready() {
+    std::unique_lock<std::mutex> lk(m_);
+    cv_.wait(lk, [&] { return error_ || ready_ == ndev_; });
+    return !error_;
+  }
+  // Tiles are handed out from now on (the progress bar has started).
+  void open() {
+    {
+      std::lock_guard<std::mutex> lk(m_);
+      open_ = true;
+    }
+    cv_.notify_all();
+  }
+
+  // The next tile for device k to render, once the queue is open; false when
+  // none is left or the render failed.
   bool take(std::size_t k, std::size_t& tile) {
     std::unique_lock<std::mutex> lk(m_);
     std::size_t& next = round_robin_ ? rr_next_[k] : next_take_;
-    cv_.wait(lk, [&] { return error_ || next >= ntiles_ || next < next_out_ + window_; });
+    cv_.wait(lk, [&] { return error_ || (open_ && (next >= ntiles_ || next < next_out_ + window_)); });
     if (error_ || next >= ntiles_) return false;
     tile = next;
     next += round_robin_ ? ndev_ : 1;
@@ -158,7 +182,8 @@ class TileQueue {
   std::condition_variable cv_;
   const std::size_t ntiles_, window_, ndev_;
   const bool round_robin_;
-  std::size_t next_take_ = 0, next_out_ = 0;
+  bool open_ = false;
+  std::size_t next_take_ = 0, next_out_ = 0, ready_ = 0;
   std::vector<std::size_t> rr_next_;
   std::map<std::size_t, TileResult> done_;
   std::exception_ptr error_;
@@ -244,7 +269,9 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
 
   FilmOutput fo(scene, fp, stats, opts, lead);  // opens the output now: an unwritable path fails here
   const std::uint32_t nsamples = fp.sample_end - fp.sample_begin;  // --samples
-  Progress progress(opts.quiet, std::uint64_t(npix) * nsamples);
+  // Started once every device has built its program (the cold-build message
+  // comes first) and runs from the first tile.
+  std::optional<Progress> progress;
   std::mutex progress_m;
   std::uint64_t done = 0;
   const char* rr = std::getenv("TOF_TILE_ROUND_ROBIN");
@@ -257,6 +284,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
       runs[k] = std::make_unique<DeviceRun>(scene, opts, devs[k], ndev > 1);
       DeviceRun& d = *runs[k];
       d.setup(scene, opts, fp, backend, tile_pixels, bp.capacity);
+      queue.ready();
       const PathOutputs po = d.bound->outputs();
       cl::Context& ctx = d.ctx;
       RenderParams rp = rp_base;
@@ -287,7 +315,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
                        ctx.download<float>(*po.rec_val, n * rpp));
           std::lock_guard<std::mutex> lk(progress_m);
           done += std::uint64_t(tp) * sbatch;
-          progress.update(done);
+          progress->update(done);
         }
         res.acc = read_tile(ctx, d.red, tp, fp.binned);
         d.samples += std::uint64_t(tp) * nsamples;
@@ -309,12 +337,16 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   std::vector<std::thread> threads;
   try {
     for (std::size_t k = 0; k < ndev; ++k) threads.emplace_back(device_thread, k);
+    if (queue.wait_ready()) {
+      progress.emplace(opts.quiet, std::uint64_t(npix) * nsamples);
+      queue.open();
+    }
     // The finished tiles go to the output in tile order.
     for (std::size_t tile = 0; tile < ntiles; ++tile) {
       TileResult res;
       if (!queue.next(res)) break;
       const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
-      if (tile + 1 == ntiles) progress.writing();  // the last tile's write, then finish()
+      if (tile + 1 == ntiles) progress->writing();  // the last tile's write, then finish()
       fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
       queue.written();
     }
@@ -324,9 +356,10 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   for (auto& t : threads) t.join();
   if (std::exception_ptr e = queue.error()) std::rethrow_exception(e);
 
-  progress.writing();
+  if (!progress) progress.emplace(opts.quiet, std::uint64_t(npix) * nsamples);
+  progress->writing();
   fo.finish();
-  progress.done();
+  progress->done();
   for (const auto& r : runs) {
     stats.rays += r->rays;
     stats.build_seconds = std::max(stats.build_seconds, r->prog.build_seconds());

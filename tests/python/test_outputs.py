@@ -91,7 +91,9 @@ def test_histogram_tiles_write_the_same_file_as_one_tile(hist, tmp_path):
     r = subprocess.run([BINARY, "--seed", "7", "--memory-budget", "0.01", "--outfile", str(tmp_path / "t.npy"),
                         str(s)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert "2 tiles" in r.stderr  # 10 KiB budget: 2 pixels of 240 bins (x 2 copies) per tile
+    # 10 KiB budget: one pixel of 241 exact accumulators (240 bins and the energy past the range,
+    # 16 bytes each on the device and on the host: 7.5 KiB) per tile, one tile per sampled pixel.
+    assert "4 tiles" in r.stderr
     assert (tmp_path / "t.npy").read_bytes() == (tmp / "h.npy").read_bytes()
     render(s, tmp_path / "t.h5", "--memory-budget", "0.01")
     import h5py

@@ -105,38 +105,27 @@ def _fallback_geometry() -> str:
     return (SOURCE_DIR / "scenes" / "corner" / "geometry" / "room_geometry.pbrt").read_text()
 
 FAKE_TOFTRACER = r'''#!{python}
-"""Fake toftracer: validates the scene, logs the call, writes a plausible output."""
+"""Fake toftracer: validates the scene, logs the call, writes a plausible output. Also
+--check (the samples-per-pixel line), --samples A:B (a JSON partial film) and merge."""
 import json, os, re, sys, time
 t0 = time.time()
 args = sys.argv[1:]
 if args == ["--version"]:
     print("toftracer (fake) 0.0"); sys.exit(0)
-out = args[args.index("--outfile") + 1]
-scene = args[-1]
-text = open(scene).read()
-active = "\n".join(l for l in text.splitlines() if l.strip() and not l.lstrip().startswith("#"))
-blocks = re.findall(r'^\s*(Renderer|Film|SurfaceIntegrator|Sampler)\s+"(\w+)"', active, re.M)
-problems = []
-if re.search(r"<\w+>", active):
-    problems.append("unsubstituted variable: " + re.search(r"<\w+>", active).group())
-for inc in re.findall(r'Include\s+"([^"]+)"', active):
-    if not os.path.isabs(inc) or not os.path.isfile(inc):
-        problems.append("bad include " + inc)
-fn = re.search(r'"string filename"\s*\[\s*"([^"]+)"', active)
-if not fn or fn.group(1) != out:
-    problems.append("Film filename %r != --outfile %r" % (fn and fn.group(1), out))
-kd = re.search(r'"spectrum Kd"\s*\[\s*400\s+(\S+)\s+1000\s+(\S+)\s*\]', active)
-film = dict(blocks).get("Film")
-fail = os.environ.get("FAKE_FAIL_ON")
-if fail and fail == os.path.basename(os.path.dirname(os.path.dirname(scene))) + "/" + os.path.basename(scene):
-    print("fake toftracer: simulated crash while rendering", scene, file=sys.stderr)
-    print("second line of the error", file=sys.stderr)
-    sys.exit(3)
-time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
-if problems:
-    print("fake toftracer: " + "; ".join(problems), file=sys.stderr); sys.exit(4)
-if os.environ.get("FAKE_NO_OUTPUT") != "1":
-    if film == "histogram":
+
+def active_text(scene):
+    text = open(scene).read()
+    return "\n".join(l for l in text.splitlines() if l.strip() and not l.lstrip().startswith("#"))
+
+def kd_of(active):
+    return re.search(r'"spectrum Kd"\s*\[\s*400\s+(\S+)\s+1000\s+(\S+)\s*\]', active)
+
+def film_of(active):
+    return dict(re.findall(r'^\s*(Renderer|Film|SurfaceIntegrator|Sampler)\s+"(\w+)"', active, re.M)).get("Film")
+
+def write_output(active, out):
+    kd = kd_of(active)
+    if film_of(active) == "histogram":
         xs = re.search(r'"integer xcoordinates"\s*\[([^\]]*)\]', active).group(1).split()
         ys = re.search(r'"integer ycoordinates"\s*\[([^\]]*)\]', active).group(1).split()
         k = float(kd.group(1))
@@ -149,10 +138,67 @@ if os.environ.get("FAKE_NO_OUTPUT") != "1":
         from exrio import write_exr
         v = np.full((3, 4), float(kd.group(1)) / 2, dtype=np.float32)
         write_exr(out, {"R": v, "G": v, "B": v})
-rec = dict(tool=os.path.basename(sys.argv[0]), argv=args, blocks=blocks, film=film,
-           kd=kd.groups() if kd else None, start=t0, end=time.time(), pid=os.getpid())
-fd = os.open(os.environ["FAKE_LOG"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-os.write(fd, (json.dumps(rec) + "\n").encode()); os.close(fd)
+
+def log(**rec):
+    rec.update(tool=os.path.basename(sys.argv[0]), argv=args, start=t0, end=time.time(), pid=os.getpid())
+    fd = os.open(os.environ["FAKE_LOG"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    os.write(fd, (json.dumps(rec) + "\n").encode()); os.close(fd)
+
+def spp_of(active):
+    for i, a in enumerate(args):
+        if a.startswith("--spp="):
+            return int(a.split("=", 1)[1])
+        if a == "--spp":
+            return int(args[i + 1])
+    return int(re.search(r'"integer pixelsamples"\s*\[\s*(\d+)', active).group(1))
+
+if args[:1] == ["merge"]:  # merge -o OUT PART...: the parts must cover [0, spp) in order
+    out = args[args.index("-o") + 1]
+    parts = [json.load(open(a)) for a in args[args.index("-o") + 2:]]
+    ranges = [tuple(p["samples"]) for p in parts]
+    want = [(a, b) for a, b in zip([0] + [r[1] for r in ranges[:-1]], [r[1] for r in ranges])]
+    if ranges != want or ranges[-1][1] != parts[0]["spp"] or len({p["scene"] for p in parts}) != 1:
+        print("fake toftracer merge: parts do not cover the render:", ranges, file=sys.stderr); sys.exit(2)
+    write_output(active_text(parts[0]["scene"]), out)
+    log(merge=ranges, film=film_of(active_text(parts[0]["scene"])))
+    sys.exit(0)
+scene = args[-1]
+active = active_text(scene)
+if "--check" in args:
+    print("pixels      1 sampled of 100x100, %d samples each" % spp_of(active)); sys.exit(0)
+out = args[args.index("--outfile") + 1]
+samples = args[args.index("--samples") + 1] if "--samples" in args else None
+blocks = re.findall(r'^\s*(Renderer|Film|SurfaceIntegrator|Sampler)\s+"(\w+)"', active, re.M)
+problems = []
+if re.search(r"<\w+>", active):
+    problems.append("unsubstituted variable: " + re.search(r"<\w+>", active).group())
+for inc in re.findall(r'Include\s+"([^"]+)"', active):
+    if not os.path.isabs(inc) or not os.path.isfile(inc):
+        problems.append("bad include " + inc)
+fn = re.search(r'"string filename"\s*\[\s*"([^"]+)"', active)
+if samples is not None:
+    if not out.endswith(".tofpart"):
+        problems.append("--samples writes a partial film, not %r" % out)
+elif not fn or fn.group(1) != out:
+    problems.append("Film filename %r != --outfile %r" % (fn and fn.group(1), out))
+kd = kd_of(active)
+film = dict(blocks).get("Film")
+fail = os.environ.get("FAKE_FAIL_ON")
+if fail and fail == os.path.basename(os.path.dirname(os.path.dirname(scene))) + "/" + os.path.basename(scene):
+    print("fake toftracer: simulated crash while rendering", scene, file=sys.stderr)
+    print("second line of the error", file=sys.stderr)
+    sys.exit(3)
+time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
+if problems:
+    print("fake toftracer: " + "; ".join(problems), file=sys.stderr); sys.exit(4)
+if os.environ.get("FAKE_NO_OUTPUT") != "1":
+    if samples is not None:
+        a, b = map(int, samples.split(":"))
+        with open(out, "w") as f:
+            json.dump({"scene": scene, "samples": [a, b], "spp": spp_of(active)}, f)
+    else:
+        write_output(active, out)
+log(blocks=blocks, film=film, kd=kd.groups() if kd else None, samples=samples)
 '''
 
 FAKE_EXRTOTIFF = r'''#!{python}

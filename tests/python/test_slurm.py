@@ -1,5 +1,6 @@
 """autogenerate.py --slurm: the sbatch array and merge scripts, the manifest with checksums
-and resume, first with fake programs (toftracer, sbatch), then end to end on a real
+and resume, one task per scene or (--split-samples) per sample range with a dependent array of
+toftracer merges, first with fake programs (toftracer, sbatch), then end to end on a real
 single-node Slurm (munged, slurmctld, slurmd started here on localhost as root).
 
 The real-Slurm test is skipped, saying why, only where those daemons cannot start (not
@@ -111,6 +112,97 @@ def test_slurm_scripts_manifest_and_resume_with_fakes(batch: Batch, tmp_path: Pa
     r = subprocess.run([sys.executable, str(batch.script), "--slurm-merge", str(sl / "manifest.json")],
                        capture_output=True, text=True, env=e, timeout=300)
     assert r.returncode == 1 and "task 4" in r.stderr and "not run" in r.stderr
+
+
+def _manifest(batch: Batch) -> dict:
+    return json.loads((batch.base / "slurm" / "manifest.json").read_text())
+
+
+def test_slurm_split_samples_with_fakes(batch: Batch, tmp_path: Path) -> None:
+    """--split-samples 3: each scene a task per sample range, then a dependent array of
+    merges; a part counts as complete once its scene's merge is, so resubmitting renders only
+    the parts of merges that are missing or corrupted."""
+    batch.edit_template("# 10", "# 2")
+    batch.edit_template('"integer pixelsamples" [8192]', '"integer pixelsamples" [10]')
+    batch.edit_template('"integer pixelsamples" [128]', '"integer pixelsamples" [2]')
+    r = _slurm_run(batch, "--split-samples", "3", "--slurm-throttle", "2")
+    assert r.returncode == 0, r.stderr
+    assert "--dependency=afterok:$job:$pm" in r.stdout  # the by-hand instructions
+    sl = batch.base / "slurm"
+    m = _manifest(batch)
+    tasks = m["tasks"]
+    # histograms: 10 spp in 3 ranges; images: 2 spp, so 2 ranges (not 3); per step 3 + 2 parts
+    assert [t["kind"] for t in tasks] == ["part"] * 10 + ["merge"] * 4
+    assert [t["samples"] for t in tasks[:5]] == [[0, 3], [3, 6], [6, 10], [0, 1], [1, 2]]
+    assert [t["parts"] for t in tasks[10:]] == [[0, 1, 2], [3, 4], [5, 6, 7], [8, 9]]
+    assert all(tasks[p]["merge"] == t["index"] for t in tasks[10:] for p in t["parts"])
+    argv = tasks[1]["commands"][0]["argv"]
+    assert argv[argv.index("--samples") + 1] == "3:6" and argv[argv.index("--outfile") + 1].endswith(".tofpart")
+    hist0 = batch.base / "histograms" / "output" / f"{NAME}_0.txt"
+    merge = tasks[10]["commands"]
+    assert merge[0]["argv"][1:5] == ["merge", "--quiet", "-o", str(hist0)]
+    assert merge[0]["argv"][5:] == [tasks[i]["commands"][0]["output"] for i in range(3)]
+    assert [c["what"] for c in tasks[11]["commands"]] == ["merge of 2 parts", "EXR to TIFF"]
+    array = (sl / "array.sbatch").read_text()
+    partmerge = (sl / "partmerge.sbatch").read_text()
+    assert "#SBATCH --array=0-9%2\n" in array
+    assert "#SBATCH --array=10-13%2\n" in partmerge
+    assert f'#SBATCH --output="{sl / "logs"}/partmerge_%A_%a.log"' in partmerge
+    assert '--slurm-task' in partmerge and '"$SLURM_ARRAY_TASK_ID"' in partmerge
+
+    # A merge before its parts fails (exit 1: afterok holds the final merge), naming them.
+    r = _task(batch, 10)
+    assert r.returncode == 1 and "part task 0" in r.stderr and "not run" in r.stderr
+    assert not hist0.exists()
+    for i in (0, 1, 2):
+        assert _task(batch, i).returncode == 0
+    parts = [Path(tasks[i]["commands"][0]["output"]) for i in range(3)]
+    assert all(p.is_file() for p in parts)
+    r = _task(batch, 10)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "deleted its 3 parts" in r.stdout and not any(p.exists() for p in parts)
+    assert batch.calls()[-1]["merge"] == [[0, 3], [3, 6], [6, 10]]
+    # the merged file is what the (fake) unsplit render writes: its histogram at Kd 0.1
+    assert tofdata.read_histograms(hist0)[(50, 50)][1][1] == pytest.approx(0.004 * 0.1)
+    n_calls = len(batch.calls())
+    r = _task(batch, 1)  # its part is gone, but the merge is complete: nothing to do
+    assert r.returncode == 0 and f"merged into {hist0.name}" in r.stdout and "skipped" in r.stdout
+    assert len(batch.calls()) == n_calls
+    for i in (5, 6, 7):  # step 1's histogram parts, not merged yet
+        assert _task(batch, i).returncode == 0
+
+    sbatch = _write_exe(tmp_path / "sbatch", FAKE_SBATCH)
+    slog = tmp_path / "sbatch.jsonl"
+
+    def submit() -> List[List[str]]:
+        slog.unlink(missing_ok=True)
+        r = _slurm_run(batch, "--split-samples", "3", "--submit", "--slurm-throttle", "2",
+                       "--sbatch", str(sbatch), env={"FAKE_SBATCH_LOG": str(slog)})
+        assert r.returncode == 0, r.stderr
+        return [json.loads(l) for l in slog.read_text().splitlines()]
+
+    calls = submit()
+    assert calls == [["--parsable", "--array=3-4,8-9%2", str(sl / "array.sbatch")],
+                     ["--parsable", "--array=11-13%2", "--dependency=afterok:100", str(sl / "partmerge.sbatch")],
+                     ["--parsable", "--dependency=afterok:100:101", str(sl / "merge.sbatch")]]
+    # A corrupted merged histogram: its merge reruns, and so do its parts (deleted after it).
+    hist0.write_bytes(hist0.read_bytes()[:-3])
+    calls = submit()
+    assert calls[0][1] == "--array=0-4,8-9%2" and calls[1][1] == "--array=10-13%2"
+    # The merge job refuses the batch while a merge is missing.
+    r = subprocess.run([sys.executable, str(batch.script), "--slurm-merge", str(sl / "manifest.json")],
+                       capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"), timeout=300)
+    assert r.returncode == 1 and "task 10" in r.stderr and "does not match its checksum" in r.stderr
+    # Without --split-samples again: one task per scene, and no partmerge script is left.
+    assert _slurm_run(batch).returncode == 0
+    assert not (sl / "partmerge.sbatch").exists() and len(_manifest(batch)["tasks"]) == 4
+
+
+def test_split_samples_needs_slurm(batch: Batch) -> None:
+    r = batch.run("-p", "--split-samples", "2")
+    assert r.returncode == 2 and "--split-samples needs --slurm" in r.stderr
+    r = _slurm_run(batch, "--split-samples", "0")
+    assert r.returncode == 2 and "at least 1" in r.stderr
 
 
 # --- a real Slurm -------------------------------------------------------------
@@ -280,3 +372,50 @@ def test_real_slurm_array_job_merge_and_resume(batch: Batch, local_slurm: LocalS
     assert "all 4 tasks are complete" in r.stdout
     local_slurm.wait_idle(300)
     assert keep.stat().st_mtime_ns == keep_mtime
+
+
+def test_real_slurm_split_samples_byte_identical(batch: Batch, local_slurm: LocalSlurm, tmp_path: Path) -> None:
+    """--split-samples 2 on a real Slurm: the histogram rendered as two sample ranges and
+    merged by the partmerge array job is byte-identical to one unsplit render of the same scene
+    and seed; a corrupted merged histogram is rendered (its parts were deleted) and merged again
+    on resubmission, the image (1 sample: one unsplit task) is left alone."""
+    tracer, converter = real_batch_tools(batch, 256, 1)
+    batch.edit_template("# 2\t", "# 1\t")
+    env = dict(local_slurm.env, MPLBACKEND="Agg")
+
+    def submit() -> subprocess.CompletedProcess:
+        r = batch.run("-p", "--slurm", "--submit", "--split-samples", "2", "--render-arg=--seed=7",
+                      "--toftracer", tracer, "--exrtotiff", converter, tools=False, env=env)
+        assert r.returncode == 0, r.stdout + r.stderr
+        return r
+
+    r = submit()
+    # the histogram in 2 parts (tasks 0, 1), the image whole (task 2), the merge (task 3)
+    assert "4 of 4 tasks" in r.stdout and "(--array=0-2)" in r.stdout, r.stdout
+    assert "(--array=3 --dependency=afterok:" in r.stdout, r.stdout
+    local_slurm.wait_idle(900)
+    sl = batch.base / "slurm"
+    merged = batch.base / "histograms" / "output" / f"{NAME}_0.txt"
+    single = tmp_path / "single.txt"
+    p = subprocess.run([tracer, "--quiet", "--seed=7", "--outfile", str(single),
+                        str(batch.base / "histograms" / "scenes" / f"{NAME}_0.pbrt")],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    logs = "\n".join(p.read_text() for p in sorted((sl / "logs").iterdir()))
+    assert merged.read_bytes() == single.read_bytes(), logs
+    assert tofdata.read_histograms(merged)[(50, 50)][1].sum() > 0
+    assert not list((sl / "parts").iterdir())  # deleted after the verified merge
+    pm_logs = list((sl / "logs").glob("partmerge_*.log"))
+    assert len(pm_logs) == 1 and "merge of 2 parts" in pm_logs[0].read_text()
+    assert "all 4 tasks complete" in "".join(p.read_text() for p in (sl / "logs").glob("merge_*.log"))
+    assert (batch.base / "histograms" / "images" / "jpeg" / f"{NAME}_0_50_50.jpg").is_file()
+    tiff = batch.base / "images" / "images" / f"{NAME}_0.tiff"
+    tiff_mtime = tiff.stat().st_mtime_ns
+
+    merged.write_bytes(merged.read_bytes()[:-10])
+    r = submit()
+    assert "3 of 4 tasks" in r.stdout and "(--array=0-1)" in r.stdout, r.stdout
+    local_slurm.wait_idle(900)
+    assert merged.read_bytes() == single.read_bytes()
+    assert tiff.stat().st_mtime_ns == tiff_mtime
+    assert not list((sl / "parts").iterdir())

@@ -749,7 +749,7 @@ def submit_slurm(sl: SlurmLayout, args: argparse.Namespace, log: Callable[[str],
     n = len(pending[False]) + len(pending[True])
     if n:
         print(f"autogenerate: submitted {n} of {len(tasks)} tasks ({len(tasks) - n} complete, "
-              f"skipped): {', '.join(said)}, and merge job {merge} "
+              f"skipped): {', '.join(said)} and merge job {merge} "
               f"({_afterok(after)[0]}); logs in {sl.logs}")
     else:
         print(f"autogenerate: all {len(tasks)} tasks are complete; submitted merge job {merge}; "
@@ -802,7 +802,7 @@ def run_slurm_task(manifest_path: Path, index: int) -> int:
                                           "outputs": outputs, "finished": time.time()})
     print(f"task {index}: done, recorded in {sl.record(index)}")
     for part in parts:  # merged and recorded: the parts are no longer needed
-        part.unlink()
+        part.unlink(missing_ok=True)
     if parts:
         print(f"task {index}: deleted its {len(parts)} parts")
     return 0

@@ -193,9 +193,11 @@ def test_slurm_split_samples_with_fakes(batch: Batch, tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, str(batch.script), "--slurm-merge", str(sl / "manifest.json")],
                        capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"), timeout=300)
     assert r.returncode == 1 and "task 10" in r.stderr and "does not match its checksum" in r.stderr
-    # Without --split-samples again: one task per scene, and no partmerge script is left.
-    assert _slurm_run(batch).returncode == 0
-    assert not (sl / "partmerge.sbatch").exists() and len(_manifest(batch)["tasks"]) == 4
+    # 1 sample per pixel (--spp, which --check sees too): nothing to split, one task per
+    # scene, and no partmerge script is left.
+    assert _slurm_run(batch, "--split-samples", "3", "--render-arg=--spp=1").returncode == 0
+    assert [t["kind"] for t in _manifest(batch)["tasks"]] == ["render"] * 4
+    assert not (sl / "partmerge.sbatch").exists()
 
 
 def test_split_samples_needs_slurm(batch: Batch) -> None:
@@ -377,9 +379,10 @@ def test_real_slurm_array_job_merge_and_resume(batch: Batch, local_slurm: LocalS
 def test_real_slurm_split_samples_byte_identical(batch: Batch, local_slurm: LocalSlurm, tmp_path: Path) -> None:
     """--split-samples 2 on a real Slurm: the histogram rendered as two sample ranges and
     merged by the partmerge array job is byte-identical to one unsplit render of the same scene
-    and seed; a corrupted merged histogram is rendered (its parts were deleted) and merged again
-    on resubmission, the image (1 sample: one unsplit task) is left alone."""
-    tracer, converter = real_batch_tools(batch, 256, 1)
+    and seed, and so is the image (2 samples, 2 parts; its TIFF converted after the merge); a
+    corrupted merged histogram is rendered (its parts were deleted) and merged again on
+    resubmission, the image is left alone."""
+    tracer, converter = real_batch_tools(batch, 256, 2)
     batch.edit_template("# 2\t", "# 1\t")
     env = dict(local_slurm.env, MPLBACKEND="Agg")
 
@@ -390,31 +393,35 @@ def test_real_slurm_split_samples_byte_identical(batch: Batch, local_slurm: Loca
         return r
 
     r = submit()
-    # the histogram in 2 parts (tasks 0, 1), the image whole (task 2), the merge (task 3)
-    assert "4 of 4 tasks" in r.stdout and "(--array=0-2)" in r.stdout, r.stdout
-    assert "(--array=3 --dependency=afterok:" in r.stdout, r.stdout
+    # parts: the histogram's (tasks 0, 1), the image's (2, 3); their merges (4, 5)
+    assert "6 of 6 tasks" in r.stdout and "(--array=0-3)" in r.stdout, r.stdout
+    assert "(--array=4-5 --dependency=afterok:" in r.stdout, r.stdout
     local_slurm.wait_idle(900)
     sl = batch.base / "slurm"
-    merged = batch.base / "histograms" / "output" / f"{NAME}_0.txt"
-    single = tmp_path / "single.txt"
-    p = subprocess.run([tracer, "--quiet", "--seed=7", "--outfile", str(single),
-                        str(batch.base / "histograms" / "scenes" / f"{NAME}_0.pbrt")],
-                       capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr
     logs = "\n".join(p.read_text() for p in sorted((sl / "logs").iterdir()))
-    assert merged.read_bytes() == single.read_bytes(), logs
+    singles = {}
+    for kind, ext in (("histograms", "txt"), ("images", "exr")):
+        single = tmp_path / f"single.{ext}"
+        p = subprocess.run([tracer, "--quiet", "--seed=7", "--outfile", str(single),
+                            str(batch.base / kind / "scenes" / f"{NAME}_0.pbrt")],
+                           capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        merged = batch.base / kind / "output" / f"{NAME}_0.{ext}"
+        assert merged.read_bytes() == single.read_bytes(), logs
+        singles[kind] = single
+    merged, single = batch.base / "histograms" / "output" / f"{NAME}_0.txt", singles["histograms"]
     assert tofdata.read_histograms(merged)[(50, 50)][1].sum() > 0
     assert not list((sl / "parts").iterdir())  # deleted after the verified merge
     pm_logs = list((sl / "logs").glob("partmerge_*.log"))
-    assert len(pm_logs) == 1 and "merge of 2 parts" in pm_logs[0].read_text()
-    assert "all 4 tasks complete" in "".join(p.read_text() for p in (sl / "logs").glob("merge_*.log"))
+    assert len(pm_logs) == 2 and all("merge of 2 parts" in p.read_text() for p in pm_logs)
+    assert "all 6 tasks complete" in "".join(p.read_text() for p in (sl / "logs").glob("merge_*.log"))
     assert (batch.base / "histograms" / "images" / "jpeg" / f"{NAME}_0_50_50.jpg").is_file()
     tiff = batch.base / "images" / "images" / f"{NAME}_0.tiff"
     tiff_mtime = tiff.stat().st_mtime_ns
 
     merged.write_bytes(merged.read_bytes()[:-10])
     r = submit()
-    assert "3 of 4 tasks" in r.stdout and "(--array=0-1)" in r.stdout, r.stdout
+    assert "3 of 6 tasks" in r.stdout and "(--array=0-1)" in r.stdout, r.stdout
     local_slurm.wait_idle(900)
     assert merged.read_bytes() == single.read_bytes()
     assert tiff.stat().st_mtime_ns == tiff_mtime

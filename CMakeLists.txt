@@ -55,6 +55,7 @@ set(TOF_KERNEL_FILES
     kernels/common/args.cl
     kernels/common/bvh.cl
     kernels/common/camera.cl
+    kernels/common/float_bits.cl
     kernels/common/interaction.cl
     kernels/common/intersect.cl
     kernels/common/light.cl

@@ -115,7 +115,7 @@ typedef struct {
 // (t, ref) comparison decides. Without exact ties the result is the unique
 // nearest hit, as before.
 TOF_HOT float bvh_cull_after(float best, float tmax) {
-  return bvh_minf(tmax, nextafter(best * 1.000002f, INFINITY));
+  return bvh_minf(tmax, next_float_up(best * 1.000002f));
 }
 TOF_HOT bool bvh_better(float t, uint ref, float best_t, uint best_ref) {
   return t < best_t || (t == best_t && ref < best_ref);
@@ -320,6 +320,7 @@ inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, flo
 typedef BVH_PK_CAT(float, BVH_PACKET) pkf;
 typedef BVH_PK_CAT(int, BVH_PACKET) pki;
 typedef BVH_PK_CAT(uint, BVH_PACKET) pku;
+TOF_NEXT_FLOAT_UP_FN(pk_next_up, pkf, pki, BVH_PK_CAT(as_int, BVH_PACKET), BVH_PK_CAT(as_float, BVH_PACKET))
 #define pk_vload(p) BVH_PK_CAT(vload, BVH_PACKET)(0, p)
 #define pk_vstore(v, p) BVH_PK_CAT(vstore, BVH_PACKET)(v, 0, p)
 #if BVH_PACKET == 16
@@ -563,7 +564,7 @@ TOF_HOT uint bvh_traverse_packet(const SceneGeom* g, BvhPacket* r, uint valid, c
         }
         if (!any_hit) {
           pki found = best_ref != (pku)(0xFFFFFFFFu);
-          pkf cull = pk_min(tlimit, nextafter(best_t * 1.000002f, (pkf)(INFINITY)));
+          pkf cull = pk_min(tlimit, pk_next_up(best_t * 1.000002f));
           tc = select(tc, cull, found);
         }
       }

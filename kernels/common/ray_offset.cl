@@ -22,6 +22,8 @@
 #ifndef TOF_RAY_OFFSET_CL
 #define TOF_RAY_OFFSET_CL
 
+#include "common/float_bits.cl"
+
 #define TOF_GAMMA(n) ((float)(n) * 0x1p-24f / (1.0f - (float)(n) * 0x1p-24f))
 
 #ifndef RAY_OFFSET_ERROR_SCALE
@@ -68,8 +70,8 @@ inline float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geometric, floa
   if (dot(w, n) < 0.0f) off = -off;
   float3 po = p + off;
   // Round away from p, so that the rounding of p + off cannot undo it.
-  po = select(po, nextafter(po, (float3)(INFINITY)), isgreater(off, (float3)(0.0f)));
-  po = select(po, nextafter(po, (float3)(-INFINITY)), isless(off, (float3)(0.0f)));
+  po = select(po, next_float_up3(po), isgreater(off, (float3)(0.0f)));
+  po = select(po, next_float_down3(po), isless(off, (float3)(0.0f)));
   return po;
 }
 

@@ -211,12 +211,16 @@ def main() -> int:
                     failures.append(f"{prog} for {t} ({fp64}), options {' '.join(opts)} (from {rel}):\n"
                                     + "\n".join(p.stderr.splitlines()[:60]))
 
-    # 2. The union of the features per program at 256 bands: private memory.
+    # 2. The union of the features per program at 256 bands: private memory. One union per
+    # TOF_RAYS_PER_ITEM of the program (alpha cut-outs need 1, the packets 16, and the kernels
+    # refuse the two together), so both traversals are measured.
     union: Dict[str, Dict[str, str]] = {}
     witness: Dict[str, str] = {}
     for (prog, opts), (src, rel) in combos.items():
-        u = union.setdefault(prog, {})
-        witness.setdefault(prog, rel)
+        rpi = next((o for o in opts if o.startswith("-DTOF_RAYS_PER_ITEM=")), "")
+        key = f"{prog} {rpi.partition('=')[2]} rays/item" if rpi else prog
+        u = union.setdefault(key, {})
+        witness.setdefault(key, rel)
         for o in opts[1:]:
             name, _, value = o.partition("=")
             if name == "-DTOF_TEX_STACK":
@@ -226,7 +230,7 @@ def main() -> int:
     for prog, u in sorted(union.items()):
         u["-DTOF_NBANDS"] = "256"
         scene = src_dir / witness[prog]
-        src = work / f"union_{prog}"
+        src = work / f"union_{prog.replace(' ', '_').replace('/', '_')}"
         rc, err, _, _ = kernel_source(toftracer, scene, src, ["--nbands", "256"])
         if rc != 0:
             failures.append(f"{prog}: --kernel-source at 256 bands failed:\n{err}")
@@ -236,7 +240,7 @@ def main() -> int:
                     if k != "-DTOF_BAND_MAJOR" or layout == "band"]
             for t in TARGETS:
                 extra = ["-mllvm", "-amdgpu-assume-external-call-stack-size=0"] if t == "amdgcn" else []
-                asm = work / f"union_{prog}.{layout}.{t}.s"
+                asm = work / f"union_{prog.replace(' ', '_').replace('/', '_')}.{layout}.{t}.s"
                 p = clang(cc, t, ["-cl-std=CL1.2", *opts, "-DTOF_HAS_FP64", "-O2", "-S", "-o", str(asm), *extra], src)
                 if p.returncode != 0:
                     failures.append(f"{prog} ({layout}-major) for {t} at -O2:\n" + "\n".join(p.stderr.splitlines()[:60]))

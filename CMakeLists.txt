@@ -75,6 +75,7 @@ set(TOF_KERNEL_FILES
     kernels/shared/compat.h
     kernels/shared/fixed_point.h
     kernels/shared/geometry.h
+    kernels/shared/image_tile.h
     kernels/shared/path_state.h
     kernels/shared/render_types.h
     kernels/shared/rgb_spectrum.h
@@ -160,6 +161,7 @@ set(TOF_HOST_SOURCES
     host/image/image_io.cpp
     host/render/bdpt.cpp
     host/render/film_output.cpp
+    host/render/image_tiles.cpp
     host/render/kernel_program.cpp
     host/render/render.cpp
     host/render/render_setup.cpp

@@ -60,6 +60,7 @@ tof_test(bvh_test unit SLOW_CASES "*million*")
 tof_test(exr_test unit)
 tof_test(image_io_test unit)
 tof_test(text_format_test unit)
+tof_test(image_tiles_test unit)
 # unit, but they run OpenCL in-process (probe kernels on PoCL, the binary's
 # --list-devices).
 tof_test(cli_check_test unit opencl)

@@ -141,16 +141,18 @@ TEST_CASE("tofbipath histogram on two devices: the same bytes as on one") {
   CHECK(s[1].tiles > 0);
 }
 
-TEST_CASE("image film on two devices: the same bytes (one tile: the first device renders it)") {
+TEST_CASE("image film on two devices: its tiles (with the filter's halo) are shared, the same bytes") {
   TempDir dir("md_image");
-  const std::string scene = corner_scene("Film \"image\"", "Sampler \"random\" \"integer pixelsamples\" [4]",
+  // A gaussian of width 2 reaches 2 pixels each side; --memory-budget 0.01
+  // holds 65 pixels of accumulators: bands of 4 rows of 16 pixels, tiles
+  // traced with their halos on either device.
+  const std::string scene = corner_scene("PixelFilter \"gaussian\"\nFilm \"image\"",
+                                         "Sampler \"random\" \"integer pixelsamples\" [4]",
                                          "SurfaceIntegrator \"path\" \"integer maxdepth\" [3]", 16);
-  auto s = check_identical(dir, "image", scene, "exr", "");
+  auto s = check_identical(dir, "image", scene, "exr", "--memory-budget 0.01");
   REQUIRE(s.size() == 2);
-  // The image film's pixels gather their neighbours' samples: not tiled yet.
-  CHECK(s[0].tiles == 1);
-  CHECK(s[1].tiles == 0);
-  CHECK(s[0].percent == doctest::Approx(100.0));
+  CHECK(s[0].tiles > 0);
+  CHECK(s[1].tiles > 0);
 }
 
 TEST_CASE("--device lists: bad indices and repeats are bad input (exit 2)") {

@@ -283,6 +283,44 @@ std::vector<std::string> temp_files(const fs::path& dir) {
   return out;
 }
 
+// --check of `scene` under a 1 GiB address-space limit (ulimit -v: the shell
+// applies it to the binary alone) exits 0.
+void check_under_1gib(const std::string& scene) {
+  std::string cmd = "bash -c \"ulimit -v 1048576; '" + std::string(TOF_BINARY) + "' --check '" + scene + "'\" 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  while (p && fgets(buf, sizeof buf, p)) out += buf;
+  int st = p ? pclose(p) : -1;
+  CHECK_MESSAGE(WIFEXITED(st), out);
+  CHECK_MESSAGE(WEXITSTATUS(st) == 0, out);
+}
+
+// Starts a render, waits for its temporary output, lets it run 3 s more and
+// returns its peak resident memory (VmHWM, KiB; -1 if unread); then
+// interrupts it (SIGTERM removes the temporary).
+long peak_kib_while_rendering(const TempDir& dir, const std::vector<std::string>& args) {
+  pid_t pid = spawn_tof(args);
+  bool seen = false;
+  for (int i = 0; i < 600 && !seen; ++i) {
+    seen = !temp_files(dir.path).empty();
+    if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  long hwm_kib = -1;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) hwm_kib = std::stol(line.substr(6));
+  kill(pid, SIGTERM);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  CHECK(seen);
+  CHECK(WIFEXITED(st));
+  CHECK(temp_files(dir.path).empty());
+  return hwm_kib;
+}
+
 // A histogram render that takes a while (many samples) and keeps its
 // temporary output open from the start.
 std::string slow_scene() {
@@ -365,44 +403,17 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
   Run r = run_tof("--check '" + big + "'");
   CHECK_MESSAGE(r.code == 0, r.out);
   CHECK(has(r.out, "pixels      2147395600 sampled of 46340x46340"));
-  {
-    // The same under ulimit -v: the shell applies it to the binary alone.
-    std::string cmd = "bash -c \"ulimit -v 1048576; '" + std::string(TOF_BINARY) + "' --check '" + big + "'\" 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    char buf[4096];
-    while (p && fgets(buf, sizeof buf, p)) out += buf;
-    int st = p ? pclose(p) : -1;
-    CHECK_MESSAGE(WIFEXITED(st), out);
-    CHECK_MESSAGE(WEXITSTATUS(st) == 0, out);
-  }
+  check_under_1gib(big);  // the same under ulimit -v
   {
     // Rendering that film with --memory-budget 64 streams tiles: sampled a
     // few seconds into the render, the peak resident memory stays far below
     // the 8 GiB the per-pixel list took (then the render is interrupted).
     const std::string gt = dir.write(
         "gt.pbrt", scene_text("Film \"groundtruth\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\n", kQuad));
-    pid_t pid = spawn_tof({"--quiet", "--memory-budget", "64", "--outfile", dir.file("gt.txt"), gt});
-    bool seen = false;
-    for (int i = 0; i < 600 && !seen; ++i) {
-      seen = !temp_files(dir.path).empty();
-      if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-    std::this_thread::sleep_for(std::chrono::seconds(3));
-    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-    std::string line;
-    long hwm_kib = -1;
-    while (std::getline(status, line))
-      if (line.rfind("VmHWM:", 0) == 0) hwm_kib = std::stol(line.substr(6));
-    kill(pid, SIGTERM);
-    int st = 0;
-    waitpid(pid, &st, 0);
-    CHECK(seen);
+    const long hwm_kib = peak_kib_while_rendering(dir, {"--quiet", "--memory-budget", "64", "--outfile", dir.file("gt.txt"), gt});
     MESSAGE("46340^2 groundtruth film, --memory-budget 64: peak resident " << hwm_kib / 1024 << " MiB");
     CHECK(hwm_kib > 0);
     CHECK(hwm_kib < 1536 * 1024);
-    CHECK(WIFEXITED(st));
-    CHECK(temp_files(dir.path).empty());
   }
   // A traced pixel with a raster id near 2^31 (2147395599) on that film.
   const std::string corner = dir.write(
@@ -421,12 +432,23 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
   CHECK(px[0].total() > 0.0);  // the centre pixel sees the quad
   CHECK(px[1].x == 46339);
   CHECK(px[1].y == 46339);
-  // The image film is not tiled: one past the memory is refused at once.
+  // The image film is rendered in tiles traced with the filter's halo, in
+  // bands of rows: 46340^2 (2.1e9 pixels, 172 GB of exact accumulators)
+  // with a gaussian filter passes --check under a 1 GiB address-space limit,
+  // and its render with --memory-budget 64 (bands of 9 rows) stays far below
+  // the film's size (then the render is interrupted).
   const std::string image = dir.write(
-      "image.pbrt", "Film \"image\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\nWorldBegin\nWorldEnd\n");
-  r = run_tof("--quiet --outfile '" + dir.file("i.exr") + "' '" + image + "'");
-  CHECK(r.code == 2);
-  CHECK_MESSAGE(has(r.out, "the image film of 46340 x 46340 pixels needs"), r.out);
+      "image.pbrt",
+      scene_text("PixelFilter \"gaussian\"\nFilm \"image\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\n",
+                 kQuad));
+  check_under_1gib(image);
+  {
+    const long hwm_kib =
+        peak_kib_while_rendering(dir, {"--quiet", "--memory-budget", "64", "--outfile", dir.file("i.exr"), image});
+    MESSAGE("46340^2 image film, --memory-budget 64: peak resident " << hwm_kib / 1024 << " MiB");
+    CHECK(hwm_kib > 0);
+    CHECK(hwm_kib < 1536 * 1024);
+  }
   // 9: a signal film of 100,000 frequencies x 100 phases (76 MiB a pixel)
   // died with std::bad_alloc; it is sized against the budget and refused.
   std::string freqs;

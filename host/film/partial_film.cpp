@@ -580,9 +580,7 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
   }
   for (auto& p : parts) p.open();
   const std::size_t nval = a.values;
-  const bool image = a.kind == FilmKind::Image;
   render_setup::TileAcc tile;
-  if (image) tile.acc.assign(std::size_t(npix) * nval, 0);
   std::vector<std::vector<std::pair<float, float>>> raw;
   PixelList ids;  // the tile's raster ids
   std::vector<fx::Int> vals;
@@ -629,27 +627,18 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
               throw std::runtime_error("merge: the sum of the parts leaves the range of the exact accumulators at "
                                        "pixel " + std::to_string(id));
         }
-        if (image) {
-          std::copy(sum.begin(), sum.begin() + std::ptrdiff_t(nval), tile.acc.begin() + std::ptrdiff_t(id * nval));
-        } else {
-          tile.acc.insert(tile.acc.end(), sum.begin(), sum.begin() + std::ptrdiff_t(nval));
-          if (a.binned) tile.outside.push_back(sum[nval]);
-          ids.ids.push_back(int(id));
-        }
+        tile.acc.insert(tile.acc.end(), sum.begin(), sum.begin() + std::ptrdiff_t(nval));
+        if (a.binned) tile.outside.push_back(sum[nval]);
+        ids.ids.push_back(int(id));
       }
       ++ms.pixels;
-      if (!image && ids.ids.size() >= tile_max) flush();
+      if (ids.ids.size() >= tile_max) flush();
     }
   }
   for (const auto& p : parts)
     if (p.read != p.info.stored || p.have_next)
       throw std::invalid_argument(p.path + ": holds pixels outside its range (a damaged part?)");
-  if (image) {
-    ids = PixelList::rectangle(0, a.xres, 0, a.yres, a.xres);
-    fo.end_tile(ids, 0, std::size_t(npix), tile);
-  } else {
-    flush();
-  }
+  flush();
   fo.finish();
   ms.energy_total = stats.energy_total;
   ms.energy_outside = stats.energy_outside;

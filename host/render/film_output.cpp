@@ -54,8 +54,6 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
   info.lambda_min_nm = scene.integrator.lambda_min_nm;
   info.lambda_max_nm = scene.integrator.lambda_max_nm;
   info.sampled = scene.sampler.pixels;
-  pixel_begin_ = plan.pixel_begin;
-  pixel_end_ = plan.pixel_end;
   partial_ = std::make_unique<PartialWriter>(opts.partial_path, info, scene);
 }
 
@@ -170,11 +168,6 @@ void FilmOutput::end_tile(const PixelList& pixels, std::size_t t0, std::size_t t
                           RawTile* raw) {
   std::vector<fx::Int>& acc = tile.acc;
   std::vector<fx::Int>& outside = tile.outside;
-  if (film_.kind == FilmKind::Image) {
-    image_all_.swap(acc);  // one tile: every pixel, indexed by raster id
-    stats_.tiles += 1;
-    return;
-  }
   // The previous tile must be out first (pixels go out in raster order);
   // then this one is written while the next tile renders.
   auto tw = Clock::now();
@@ -283,6 +276,17 @@ void FilmOutput::write_tile(const TileJob& job) {
       for (std::size_t g = 0; g < ng; ++g) values_[g] = a_(p * ng + g) * inv_spp;
       writer_->pixel(job.ids[p], values_.data());
     }
+  } else if (film_.kind == FilmKind::Image) {
+    for (std::size_t p = 0; p < tp; ++p) {
+      const double wsum = a_(p * 5 + 4);
+      glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a_(p * 5 + 0), a_(p * 5 + 1), a_(p * 5 + 2)) / wsum : glm::dvec3(0.0);
+      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;  // weights white balanced (band_xyz_weights)
+      // float first, as the EXR has always stored them
+      values_ = {double(float(rgb.x)), double(float(rgb.y)), double(float(rgb.z)),
+                 double(float(wsum != 0.0 ? a_(p * 5 + 3) / wsum : 0.0))};
+      writer_total_ += values_[3];
+      writer_->pixel(job.ids[p], values_.data());
+    }
   }
   writer_seconds_ += since(t0);
 }
@@ -293,29 +297,6 @@ void FilmOutput::finish() {
   stats_.energy_total += writer_total_;
   stats_.energy_outside += writer_outside_;
   writer_total_ = writer_outside_ = 0.0;
-  if (film_.kind == FilmKind::Image && partial_) {
-    const PixelList sampled = render_setup::restrict_pixels(scene_.sampler.pixels, pixel_begin_, pixel_end_);
-    for (std::size_t i = 0; i < sampled.size(); ++i) {
-      const auto id = static_cast<std::size_t>(sampled[i]);
-      partial_->pixel(static_cast<std::uint32_t>(id), &image_all_[id * 5], nullptr);
-    }
-  } else if (film_.kind == FilmKind::Image) {
-    // The crop window / subrange pixels; the others stay 0.
-    const PixelList& sampled = scene_.sampler.pixels;
-    for (std::size_t i = 0; i < sampled.size(); ++i) {
-      std::size_t id = static_cast<std::size_t>(sampled[i]);
-      double a[5];
-      for (int k = 0; k < 5; ++k) a[k] = fx::to_double(image_all_[id * 5 + std::size_t(k)]);
-      double wsum = a[4];
-      glm::dvec3 xyz = wsum != 0.0 ? glm::dvec3(a[0], a[1], a[2]) / wsum : glm::dvec3(0.0);
-      glm::dvec3 rgb = xyz_to_linear_srgb(xyz) * film_.image_scale;  // weights white balanced (band_xyz_weights)
-      // float first, as the EXR has always stored them
-      values_ = {double(float(rgb.x)), double(float(rgb.y)), double(float(rgb.z)),
-                 double(float(wsum != 0.0 ? a[3] / wsum : 0.0))};
-      stats_.energy_total += values_[3];
-      writer_->pixel(id, values_.data());
-    }
-  }
   if (out_) out_->commit();
   if (writer_) writer_->commit();
   if (partial_) partial_->commit();

@@ -2,7 +2,7 @@
 // every integrator: it takes each finished tile's
 // accumulators (as kernels/reduce/film_accumulate.cl lays them out) or, for a
 // raw histogram, each batch's records, and streams them to the output — the
-// histogram, signal and groundtruth films tile by tile, the image at the end —
+// image film band by band (render/image_tiles.h), the other films tile by tile —
 // through the writer of the output's format (host/film/film_writer.h),
 // keeping the energy statistics. A tile's pixels go to the writer on a
 // writer thread while the next tile renders (text: film/text_format.h).
@@ -47,7 +47,8 @@ class FilmOutput {
   // Reads only the film's settings, so device threads call it at once.
   void add_raw(RawTile& tile, std::size_t tile_pixels, std::size_t spp_batch, std::uint32_t rpp,
                const std::vector<float>& len, const std::vector<float>& val) const;
-  // A finished tile of pixels[t0 .. t0 + tp), tiles in raster order:
+  // A finished tile of pixels[t0 .. t0 + tp), tiles in raster order (the
+  // image film: a band's pixels, gathered from its tiles):
   // `tile.acc` its exact accumulators; `tile.outside` the out-of-range
   // energy per pixel (binned histogram); `raw` its records (raw histogram;
   // merge passes the parts' records). The vectors are taken (swapped with
@@ -55,7 +56,7 @@ class FilmOutput {
   // and hands the tile to the output while the caller renders the next.
   void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, render_setup::TileAcc& tile,
                 RawTile* raw = nullptr);
-  // Writes what waits for the end (image) and commits the file.
+  // Waits for the writer and commits the file.
   void finish();
   ~FilmOutput();
 
@@ -85,8 +86,6 @@ class FilmOutput {
   std::unique_ptr<FilmWriter> writer_;   // every other film
   std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
   std::unique_ptr<PartialWriter> partial_;  // --samples / --pixels
-  std::uint64_t pixel_begin_ = 0, pixel_end_ = 0;  // the image film's stored pixels (partial)
-  std::vector<fx::Int> image_all_;
   std::vector<double> values_, scratch_;
   TextBuffer raw_text_;
   TileJob job_;

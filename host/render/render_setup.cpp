@@ -74,16 +74,11 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   if (fp.pixel_begin >= fp.pixel_end || fp.pixel_end > npix_film)
     throw OptionError(fmt::format("--pixels {}:{}: the film has {} x {} = {} pixels (0 <= A < B <= {})",
                                   fp.pixel_begin, fp.pixel_end, film.xres, film.yres, npix_film, npix_film));
-  // The image film gathers each pixel from its neighbours' samples, so it
-  // traces every pixel and masks the crop window / subrange when writing.
-  if (film.kind == FilmKind::Image) {
-    fp.pixels = PixelList::rectangle(0, film.xres, 0, film.yres, film.xres);
-  } else {
-    fp.pixels = restrict_pixels(scene.sampler.pixels, fp.pixel_begin, fp.pixel_end);
-    if (fp.pixels.empty() && !opts.partial_path.empty())
-      throw OptionError(fmt::format("--pixels {}:{} holds none of the pixels the sampler selects", fp.pixel_begin,
-                                    fp.pixel_end));
-  }
+  // The image film traces its tiles' halos as well (BatchPlan::image).
+  fp.pixels = restrict_pixels(scene.sampler.pixels, fp.pixel_begin, fp.pixel_end);
+  if (fp.pixels.empty() && !opts.partial_path.empty())
+    throw OptionError(fmt::format("--pixels {}:{} holds none of the pixels the sampler selects", fp.pixel_begin,
+                                  fp.pixel_end));
   fp.binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
   fp.raw = film.kind == FilmKind::Histogram && film.binsize_m == 0.0;
   fp.nbins = fp.binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
@@ -128,37 +123,27 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
         film.kind == FilmKind::Signal ? " (fewer frequencies x phases)"
                                       : film.kind == FilmKind::Histogram ? " (fewer bins: range / binsize)" : ""));
   bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
-  if (film.kind == FilmKind::Image) {
-    // The image film gathers from neighbouring pixels: one tile, all pixels,
-    // and one batch holds a path for every pixel. It is not tiled, so a film
-    // past the budget is refused before anything is allocated.
-    const std::size_t need = npix * (fp.acc_per_pixel + per_path);
-    if (need > budget && need > avail / 2)
-      throw OptionError(fmt::format(
-          "the image film of {} x {} pixels needs {:.1f} MiB ({} bytes of accumulators and path state per pixel), "
-          "more than the memory budget of {:.1f} MiB; the image film is not tiled, so render it smaller or raise "
-          "--memory-budget",
-          film.xres, film.yres, need / 1048576.0, fp.acc_per_pixel + per_path, std::max(budget, avail / 2) / 1048576.0));
-    bp.tile_pixels = npix;
-    bp.capacity = std::max(bp.capacity, npix);
-  }
+  if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);
   // Text films: four tiles or more from 4096 pixels on, so that the writer
   // thread formats and writes tile k while tile k + 1 renders (one tile's
   // text could only be written once the whole render is done). Measured on
   // the corner at 128 spp: see BENCHMARKS.md (issue 8).
   if ((fp.binned || fp.raw || film.kind == FilmKind::GroundTruth) && npix >= 4096)
     bp.tile_pixels = std::min(bp.tile_pixels, (npix + 3) / 4);
-  bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
+  if (film.kind != FilmKind::Image) {
+    bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
+    bp.acc_pixels = bp.tile_pixels;
+  }
   if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
-  if (fp.acc_per_pixel * bp.tile_pixels > avail && film.kind != FilmKind::Image)
+  if (fp.acc_per_pixel * bp.acc_pixels > avail)
     throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
-                                         fp.acc_per_pixel * bp.tile_pixels / 1048576.0, avail / 1048576.0));
+                                         fp.acc_per_pixel * bp.acc_pixels / 1048576.0, avail / 1048576.0));
   const std::size_t nsamples = fp.sample_end - fp.sample_begin;
   bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, nsamples));
   // The progress bar moves once a batch: split a render into 8 or more
   // batches while each keeps 2^16 paths (CPU; GPU 2^19) or more, as many as
   // a launch needs to fill the device. Results do not depend on the split.
-  if (opts.path_capacity == 0 && film.kind != FilmKind::Image) {
+  if (opts.path_capacity == 0) {
     const std::size_t floor_paths = dev.is_gpu ? (std::size_t(1) << 19) : (std::size_t(1) << 16);
     const std::size_t eighth = (nsamples + 7) / 8;
     const std::size_t by_floor = (floor_paths + bp.tile_pixels - 1) / bp.tile_pixels;
@@ -167,6 +152,17 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   }
   bp.capacity = bp.tile_pixels * bp.spp_batch;
   return bp;
+}
+
+void BatchPlan::tile_image(const FlatScene& scene, const PixelList& pixels, std::size_t traced_pixels) {
+  // The image film gathers from neighbouring pixels: tiles traced with their
+  // filter's halo, in bands whose accumulators fit the budget (image_tiles.h).
+  const FilmSettings& film = scene.film;
+  image = ImageTiling(pixels, filter_halo(scene.filter.xwidth, film.xres), filter_halo(scene.filter.ywidth, film.yres),
+                      film.xres, film.yres, budget_pixels, traced_pixels);
+  tile_pixels = image.max_traced_pixels();
+  acc_pixels = image.max_interior_pixels();
+  capacity = std::max(capacity, tile_pixels);  // a tile traces one sample of each pixel at least
 }
 
 SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
@@ -202,13 +198,15 @@ TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixe
   const std::uint32_t flags = ctx.download<cl_uint>(red.err, 1)[0];
   if (flags)
     throw std::runtime_error("the film's accumulators cannot hold this render: " + fx::error_text(flags));
-  if (red.acc_len) t.acc = fx::from_word_pairs(ctx.download<std::uint64_t>(red.acc, 2 * red.acc_len));
+  // The tile's own pixels: a short last tile leaves the rest of the buffer.
+  if (red.acc_len)
+    t.acc = fx::from_word_pairs(ctx.download<std::uint64_t>(red.acc, 2 * tile_pixels * red.values));
   if (binned) t.outside = fx::from_word_pairs(ctx.download<std::uint64_t>(red.outside, 2 * tile_pixels));
   return t;
 }
 
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
-                        std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
+                        std::size_t acc_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
                         const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
                         const cl::Buffer& radiance,
                         const cl::Buffer& film_pos) {
@@ -224,14 +222,14 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     return ctx.upload(std::vector<float>(v.begin(), v.end()));
   };
   if (fp.binned) {
-    r.acc_len = tile_pixels * fp.nbins;
+    r.acc_len = acc_pixels * fp.nbins;
     r.acc = ctx.alloc(r.acc_len * ab);
-    r.outside = ctx.alloc(tile_pixels * ab);
+    r.outside = ctx.alloc(acc_pixels * ab);
     r.kernel = prog.kernel("histogram_accumulate");
     cl::set_args(r.kernel, "histogram_accumulate", params, rec_len, rec_val, r.acc, r.outside,
                  static_cast<float>(film.binsize_m), fp.nbins, r.err);
   } else if (film.kind == FilmKind::Signal) {
-    r.acc_len = tile_pixels * nf * nphase;
+    r.acc_len = acc_pixels * nf * nphase;
     r.acc = ctx.alloc(r.acc_len * ab);
     r.freq = upload_acc(film.frequencies_hz);
     r.phase = upload_acc(film.phases_rad);
@@ -239,7 +237,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
                  static_cast<cl_uint>(nphase), r.acc, r.err);
   } else if (film.kind == FilmKind::CwTof) {
-    r.acc_len = tile_pixels * (3 + nf * nphase);
+    r.acc_len = acc_pixels * (3 + nf * nphase);
     r.acc = ctx.alloc(r.acc_len * ab);
     r.freq = upload_acc(film.frequencies_hz);
     r.phase = upload_acc(film.phases_rad);
@@ -252,7 +250,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
                  static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc, r.err);
   } else if (film.kind == FilmKind::Gated) {
     const std::size_t ng = film.gate_start_m.size();
-    r.acc_len = tile_pixels * ng;
+    r.acc_len = acc_pixels * ng;
     r.acc = ctx.alloc(r.acc_len * ab);
     std::vector<double> hi(ng);
     for (std::size_t g = 0; g < ng; ++g) hi[g] = film.gate_start_m[g] + film.gate_width_m[g];
@@ -262,13 +260,14 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
                  r.acc, r.err);
   } else if (film.kind == FilmKind::GroundTruth) {
-    r.acc_len = tile_pixels * 5;
+    r.acc_len = acc_pixels * 5;
     r.acc = ctx.alloc(r.acc_len * ab);
     r.kernel = prog.kernel("groundtruth_accumulate");
     cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, first_hit, r.acc, r.err);
   } else if (film.kind == FilmKind::Image) {
-    r.acc_len = tile_pixels * 5;
+    r.acc_len = acc_pixels * 5;  // a tile's interior
     r.acc = ctx.alloc(r.acc_len * ab);
+    r.tile = ctx.alloc(sizeof(ImageTile), nullptr, CL_MEM_READ_ONLY);
     FilterParamsHost f{};
     const FilterSettings& fs = scene.filter;
     f.type = fs.type == "gaussian" ? 1 : fs.type == "mitchell" ? 2 : fs.type == "triangle" ? 3 : fs.type == "sinc" ? 4 : 0;
@@ -291,8 +290,9 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& sc
     }
     r.bandxyz = ctx.upload(wf);
     r.kernel = prog.kernel("image_accumulate");
-    cl::set_args(r.kernel, "image_accumulate", params, r.filter, radiance, film_pos, r.bandxyz, r.acc, r.err);
+    cl::set_args(r.kernel, "image_accumulate", params, r.filter, r.tile, radiance, film_pos, r.bandxyz, r.acc, r.err);
   }
+  r.values = r.acc_len / std::max<std::size_t>(1, acc_pixels);
   return r;
 }
 

@@ -8,6 +8,7 @@
 #include "cl/runtime.h"
 #include "film/fixed_point.h"
 #include "flatten/flat_scene.h"
+#include "render/image_tiles.h"
 #include "render/render.h"
 
 #include <chrono>
@@ -26,7 +27,7 @@ namespace tof::render_setup {
 constexpr std::size_t kAccBytesPerValue = 32;
 
 struct FilmPlan {
-  PixelList pixels;          // traced, raster ids in raster order (the image film: all)
+  PixelList pixels;          // sampled, raster ids in raster order (the image film traces halos too: BatchPlan::image)
   std::uint32_t spp = 1;     // samples per pixel of the whole render
   // This render's share (--samples, --pixels): samples [sample_begin,
   // sample_end) of the pixels with raster ids in [pixel_begin, pixel_end).
@@ -46,9 +47,14 @@ PixelList restrict_pixels(const PixelList& p, std::uint64_t begin, std::uint64_t
 FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts);
 
 struct BatchPlan {
-  std::size_t tile_pixels = 0, capacity = 0;  // pixels per tile, paths per batch
+  std::size_t tile_pixels = 0, capacity = 0;  // traced pixels per tile (at most), paths per batch
   std::uint32_t spp_batch = 1;                // samples per pixel per batch
   std::size_t budget_pixels = 0;              // pixels whose accumulators (device and host) fit the budget
+  std::size_t acc_pixels = 0;                 // pixels whose accumulators a tile holds on the device
+  ImageTiling image;                          // the image film's tiles and bands (image_tiles.h)
+  // The image film: tiles tracing at most traced_pixels (and bands within
+  // budget_pixels); sets image, tile_pixels, acc_pixels and capacity.
+  void tile_image(const FlatScene& scene, const PixelList& pixels, std::size_t traced_pixels);
 };
 // per_path: device bytes per path; cpu_capacity: paths per batch on CPUs
 // (GPUs: 2^20) unless --batch-paths; min_capacity: the floor when memory is short.
@@ -67,19 +73,22 @@ SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene);
 struct FilmReduce {
   cl_kernel kernel = nullptr;
   cl::Buffer acc, outside, freq, phase, filter, bandxyz;
+  cl::Buffer tile;          // image: the ImageTile being gathered (written per tile)
   cl::Buffer err;           // the kernels' TOF_FX_ERR_* flags (one uint)
   std::size_t acc_len = 0;  // accumulators per tile (two 64-bit words each)
+  std::size_t values = 0;   // accumulators per pixel (the binned histogram's outside aside)
   // Zeroes the accumulators (and the error flags) for the next tile.
   void clear(cl::Context& ctx) const;
 };
+// acc_pixels: BatchPlan::acc_pixels.
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
-                        std::size_t tile_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
+                        std::size_t acc_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
                         const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
                         const cl::Buffer& radiance,
                         const cl::Buffer& film_pos);
 
-// The exact accumulators of a finished tile (fixed_point.h): `acc` the
-// tile's acc_len values, `outside` (binned histogram) one per pixel. Throws
+// The exact accumulators of a finished tile of tile_pixels pixels
+// (fixed_point.h): `acc` its values, `outside` (binned histogram) one per pixel. Throws
 // std::runtime_error if a kernel flagged a contribution or a sum out of range.
 struct TileAcc {
   std::vector<fx::Int> acc, outside;

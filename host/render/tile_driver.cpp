@@ -7,7 +7,8 @@
 // DeviceRun (context, queue, program built for it, scene buffers, path state)
 // on its own thread, and the threads take pixel tiles from one shared queue,
 // so a faster device takes more tiles. The render thread writes the finished
-// tiles to the output in tile (raster) order. A pixel's samples all run on
+// tiles to the output in tile (raster) order (the image film's tiles
+// gathered into bands of rows first). A pixel's samples all run on
 // the device that took its tile, in the same batches of samples whatever the
 // device and however many there are (the sample split is planned once), and
 // every random number depends on (seed, pixel, sample, bounce) only, so the
@@ -58,9 +59,11 @@ struct DeviceRun {
   }
 
   // Uploads the scene, allocates the batch buffers for tiles of tile_pixels
-  // pixels and batches of `capacity` paths, binds the backend and the reduction.
+  // traced pixels and batches of `capacity` paths, binds the backend and the
+  // reduction (accumulators for acc_pixels pixels).
   void setup(const FlatScene& scene, const RenderOptions& opts, const render_setup::FilmPlan& fp,
-             const IntegratorBackend& backend, std::size_t tile_pixels, std::size_t capacity) {
+             const IntegratorBackend& backend, std::size_t tile_pixels, std::size_t capacity,
+             std::size_t acc_pixels) {
     using namespace render_setup;
     sb = upload_scene(ctx, scene);
     params = ctx.alloc(sizeof(RenderParams), nullptr, CL_MEM_READ_ONLY);
@@ -69,7 +72,7 @@ struct DeviceRun {
     local = cpu_local_size(dev, opts, backend.private_bytes());
     bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
     const PathOutputs po = bound->outputs();
-    red = setup_reduce(ctx, prog, scene, fp, tile_pixels, params, *po.rec_len, *po.rec_val, *po.first_len,
+    red = setup_reduce(ctx, prog, scene, fp, acc_pixels, params, *po.rec_len, *po.rec_val, *po.first_len,
                        *po.first_hit, *po.radiance, *po.film_pos);
   }
 
@@ -246,22 +249,31 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   // devices take its tile; the pixels a tile holds do not matter (a pixel's
   // sums are its own). With several devices the tiles are cut smaller: eight
   // or more a device, so that a faster one takes more, and each a part of
-  // the memory budget, as more tiles are in flight — but the image film,
-  // whose pixels gather their neighbours' samples, stays one tile.
+  // the memory budget, as more tiles are in flight. The image film's tiles
+  // are rectangles traced with the filter's halo (image_tiles.h), gathered
+  // in bands of rows on the render thread.
+  const bool image = scene.film.kind == FilmKind::Image;
   const std::uint32_t rpp = backend.records_per_path();
   BatchPlan bp = plan_batches(scene, fp, opts, lead, backend.bytes_per_path(), backend.cpu_batch_paths(),
                               backend.min_batch_paths());
   const std::size_t window = ndev == 1 ? 1 : 4 * ndev;  // tiles a device may run past the output
-  if (ndev > 1 && scene.film.kind != FilmKind::Image) {
-    const std::size_t per_device = (npix + 8 * ndev - 1) / (8 * ndev);
+  if (ndev > 1) {
+    const std::size_t traced = image ? std::size_t(bp.image.traced_total()) : npix;
+    const std::size_t per_device = (traced + 8 * ndev - 1) / (8 * ndev);
     const std::size_t min_pixels = (std::size_t(4096) + bp.spp_batch - 1) / bp.spp_batch;  // 4096 paths a batch
     const std::size_t by_memory = std::max<std::size_t>(1, bp.budget_pixels * 2 / (ndev + window + 1));
-    bp.tile_pixels = std::min({std::max(per_device, min_pixels), by_memory, bp.tile_pixels});
+    const std::size_t limit = std::min({std::max(per_device, min_pixels), by_memory, bp.tile_pixels});
+    if (image)
+      bp.tile_image(scene, pixels, limit);
+    else
+      bp.tile_pixels = limit;
     bp.capacity = bp.tile_pixels * bp.spp_batch;
   }
   const std::size_t tile_pixels = bp.tile_pixels;
   const std::uint32_t spp_batch = bp.spp_batch;
-  const std::size_t ntiles = (npix + tile_pixels - 1) / tile_pixels;
+  const std::size_t ntiles = image ? bp.image.size() : (npix + tile_pixels - 1) / tile_pixels;
+  // Samples traced: the image film's halos included.
+  const std::uint64_t traced_pixels = image ? bp.image.traced_total() : std::uint64_t(npix);
 
   // Render parameters common to all batches.
   RenderParams rp_base = base_params(scene, opts, rpp, stats);
@@ -283,16 +295,32 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     try {
       runs[k] = std::make_unique<DeviceRun>(scene, opts, devs[k], ndev > 1);
       DeviceRun& d = *runs[k];
-      d.setup(scene, opts, fp, backend, tile_pixels, bp.capacity);
+      d.setup(scene, opts, fp, backend, tile_pixels, bp.capacity, bp.acc_pixels);
       queue.ready();
       const PathOutputs po = d.bound->outputs();
       cl::Context& ctx = d.ctx;
       RenderParams rp = rp_base;
       std::size_t tile = 0;
+      std::vector<cl_uint> ids;
       while (queue.take(k, tile)) {
-        const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
-        std::vector<cl_uint> ids(tp);
-        for (std::size_t i = 0; i < tp; ++i) ids[i] = static_cast<cl_uint>(pixels[t0 + i]);
+        // The pixels traced (tp) and those reduced (items): a run of the
+        // pixel list, or an image tile's traced rectangle and its interior.
+        std::size_t tp = 0, items = 0;
+        ids.clear();
+        if (image) {
+          const PixelRect t = bp.image.traced(tile);
+          for (int y = t.y0; y < t.y1; ++y)
+            for (int x = t.x0; x < t.x1; ++x)
+              ids.push_back(cl_uint(y) * cl_uint(scene.film.xres) + cl_uint(x));
+          tp = ids.size();
+          items = bp.image.interior(tile).size();
+          const ImageTile it = bp.image.device_tile(tile);
+          ctx.write(d.red.tile, &it, sizeof(it));
+        } else {
+          const std::size_t t0 = tile * tile_pixels;
+          tp = items = std::min(tile_pixels, npix - t0);
+          for (std::size_t i = 0; i < tp; ++i) ids.push_back(static_cast<cl_uint>(pixels[t0 + i]));
+        }
         ctx.write(d.pixels, ids.data(), ids.size() * 4);
         d.red.clear(ctx);
         TileResult res;
@@ -305,7 +333,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           ctx.write(d.params, &rp, sizeof(rp));
           const std::size_t n = tp * sbatch;
           d.bound->enqueue_batch(ctx, n);
-          if (d.red.kernel) ctx.launch(d.red.kernel, tp, 0, "reduce");
+          if (d.red.kernel) ctx.launch(d.red.kernel, items, 0, "reduce");
           ctx.finish();
           cl_uint cnt[Q_COUNT];
           ctx.read(d.counters, cnt, sizeof(cnt));
@@ -317,7 +345,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           done += std::uint64_t(tp) * sbatch;
           progress->update(done);
         }
-        res.acc = read_tile(ctx, d.red, tp, fp.binned);
+        res.acc = read_tile(ctx, d.red, items, fp.binned);
         d.samples += std::uint64_t(tp) * nsamples;
         d.tiles += 1;
         queue.put(tile, std::move(res));
@@ -334,20 +362,65 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     }
   };
 
+  // The image film: the band being gathered from its tiles, handed to the
+  // output once its last tile is in (bands are runs of tiles).
+  PixelRect band;
+  TileAcc band_acc;
+  auto end_band = [&] {
+    if (band.empty()) return;
+    PixelList ids;
+    ids.ids = pixels_in(pixels, band, scene.film.xres);  // its gathered pixels
+    TileAcc out;
+    if (ids.ids.size() == band.size()) {
+      out.acc.swap(band_acc.acc);
+    } else {
+      out.acc.reserve(ids.ids.size() * 5);
+      const std::size_t xres = std::size_t(scene.film.xres), bw = std::size_t(band.width());
+      for (int id : ids.ids) {
+        const std::size_t q = (std::size_t(id) / xres - std::size_t(band.y0)) * bw + std::size_t(id) % xres -
+                              std::size_t(band.x0);
+        out.acc.insert(out.acc.end(), band_acc.acc.begin() + std::ptrdiff_t(q * 5),
+                       band_acc.acc.begin() + std::ptrdiff_t(q * 5 + 5));
+      }
+    }
+    fo.end_tile(ids, 0, ids.ids.size(), out);
+    band = {};
+  };
+
   std::vector<std::thread> threads;
   try {
     for (std::size_t k = 0; k < ndev; ++k) threads.emplace_back(device_thread, k);
     if (queue.wait_ready()) {
-      progress.emplace(opts.quiet, std::uint64_t(npix) * nsamples);
+      progress.emplace(opts.quiet, traced_pixels * nsamples);
       queue.open();
     }
     // The finished tiles go to the output in tile order.
     for (std::size_t tile = 0; tile < ntiles; ++tile) {
       TileResult res;
       if (!queue.next(res)) break;
-      const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
-      if (tile + 1 == ntiles) progress->writing();  // the last tile's write, then finish()
-      fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
+      if (image) {
+        const PixelRect b = bp.image.band(tile), in = bp.image.interior(tile);
+        if (b != band) {
+          end_band();
+          band = b;
+          band_acc.acc.assign(b.size() * 5, 0);
+        }
+        // The tile's interior rows into the band's.
+        const std::size_t w5 = std::size_t(in.width()) * 5;
+        for (int y = in.y0; y < in.y1; ++y)
+          std::copy(res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0) * w5),
+                    res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0 + 1) * w5),
+                    band_acc.acc.begin() + std::ptrdiff_t(((std::size_t(y - b.y0) * std::size_t(b.width())) +
+                                                           std::size_t(in.x0 - b.x0)) * 5));
+        if (tile + 1 == ntiles) {
+          progress->writing();
+          end_band();
+        }
+      } else {
+        const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
+        if (tile + 1 == ntiles) progress->writing();  // the last tile's write, then finish()
+        fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
+      }
       queue.written();
     }
   } catch (...) {
@@ -356,7 +429,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   for (auto& t : threads) t.join();
   if (std::exception_ptr e = queue.error()) std::rethrow_exception(e);
 
-  if (!progress) progress.emplace(opts.quiet, std::uint64_t(npix) * nsamples);
+  if (!progress) progress.emplace(opts.quiet, traced_pixels * nsamples);
   progress->writing();
   fo.finish();
   progress->done();
@@ -366,7 +439,8 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     stats.devices.push_back({r->dev.index, r->dev.device_name, r->samples, r->tiles});
   }
   stats.device_name = ndev == 1 ? lead.device_name : fmt::format("{} devices", ndev);
-  stats.samples = std::uint64_t(npix) * nsamples;
+  stats.samples = traced_pixels * nsamples;  // the image film: halos included
+  if (image) stats.tiles = static_cast<int>(ntiles);  // end_tile counted bands
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
   finish_profile(runs, fo, stats);

@@ -15,7 +15,9 @@
 // film's accumulators fit the memory budget); each tile is traced in batches
 // of samples, reduced into the film's accumulators on the device after every
 // batch, and streamed to the output when complete, so peak memory stays
-// bounded. With several devices (--device all, 0,2) each device binds the
+// bounded. The image film's tiles are rectangles traced with the filter's
+// halo, grouped in bands of rows that are streamed (host/render/image_tiles.h).
+// With several devices (--device all, 0,2) each device binds the
 // backend once and takes tiles from a shared queue (tile_driver.cpp).
 #pragma once
 

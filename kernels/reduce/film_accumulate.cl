@@ -7,6 +7,7 @@
 // the rounding (cos of the phase, filter weights) is in acc_t: double where
 // the device has fp64. `err` collects the TOF_FX_ERR_* flags of the launch.
 #include "shared/render_types.h"
+#include "shared/image_tile.h"
 #include "reduce/fixed_point.cl"
 
 #ifdef TOF_HAS_FP64
@@ -194,7 +195,9 @@ __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const 
 
 // Image film: each pixel gathers the samples of the pixels around it, weighted
 // by the reconstruction filter (pbrt's filters, evaluated in film space).
-// acc = [X, Y, Z, L, weight] per pixel. The batch covers the whole image.
+// acc = [X, Y, Z, L, weight] per pixel of the tile's interior. The batch
+// traces one tile with its halo (shared/image_tile.h, host/render/image_tiles.h);
+// its interior pixels are the work-items.
 typedef struct {
   uint type;  // 0 box, 1 gaussian, 2 mitchell, 3 triangle, 4 sinc
   float xwidth, ywidth;
@@ -239,20 +242,23 @@ inline float filter_eval(__constant FilterParams* F, float dx, float dy) {
   }
 }
 
-__kernel void image_accumulate(__constant RenderParams* P, __constant FilterParams* F,
+__kernel void image_accumulate(__constant RenderParams* P, __constant FilterParams* F, __constant ImageTile* T,
                                __global const float* radiance, __global const float2* film_pos,
                                __global const float* band_xyz, __global ulong* acc, __global uint* err_flags) {
-  uint pix = get_global_id(0);
-  if (pix >= P->pixel_count) return;
-  int w = P->width, hgt = P->height;
-  int x = (int)(pix % (uint)w), y = (int)(pix / (uint)w);
+  uint i = get_global_id(0);
+  if (i >= (uint)T->w * (uint)T->h) return;
+  int x = T->x0 + (int)(i % (uint)T->w), y = T->y0 + (int)(i / (uint)T->w);
   float cx = (float)x + 0.5f, cy = (float)y + 0.5f;
-  int rx = (int)ceil(F->xwidth - 0.5f), ry = (int)ceil(F->ywidth - 0.5f);
+  // The neighbours a sample can reach from, clipped to the traced pixels
+  // (the interior and its halo clipped to the film: the neighbours on the
+  // film, whatever the tile).
+  int y_lo = max(T->ty0, y - T->halo_y), y_hi = min(T->ty0 + T->th - 1, y + T->halo_y);
+  int x_lo = max(T->tx0, x - T->halo_x), x_hi = min(T->tx0 + T->tw - 1, x + T->halo_x);
   fx_t X = fx_zero(), Y = fx_zero(), Z = fx_zero(), L = fx_zero(), W = fx_zero();
   uint err = 0;
-  for (int ny = max(0, y - ry); ny <= min(hgt - 1, y + ry); ++ny)
-    for (int nx = max(0, x - rx); nx <= min(w - 1, x + rx); ++nx) {
-      uint q = (uint)(ny * w + nx);
+  for (int ny = y_lo; ny <= y_hi; ++ny)
+    for (int nx = x_lo; nx <= x_hi; ++nx) {
+      uint q = (uint)((ny - T->ty0) * T->tw + (nx - T->tx0));
       for (uint s = 0; s < P->spp_batch; ++s) {
         uint path = q * P->spp_batch + s;
         float2 fp = film_pos[path];
@@ -284,10 +290,10 @@ __kernel void image_accumulate(__constant RenderParams* P, __constant FilterPara
         fx_add(&W, fx_from_float(wt, &err), &err);
       }
     }
-  fx_add_global(acc, (ulong)pix * 5 + 0, X, &err);
-  fx_add_global(acc, (ulong)pix * 5 + 1, Y, &err);
-  fx_add_global(acc, (ulong)pix * 5 + 2, Z, &err);
-  fx_add_global(acc, (ulong)pix * 5 + 3, L, &err);
-  fx_add_global(acc, (ulong)pix * 5 + 4, W, &err);
+  fx_add_global(acc, (ulong)i * 5 + 0, X, &err);
+  fx_add_global(acc, (ulong)i * 5 + 1, Y, &err);
+  fx_add_global(acc, (ulong)i * 5 + 2, Z, &err);
+  fx_add_global(acc, (ulong)i * 5 + 3, L, &err);
+  fx_add_global(acc, (ulong)i * 5 + 4, W, &err);
   fx_report(err_flags, err);
 }

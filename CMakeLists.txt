@@ -73,6 +73,7 @@ set(TOF_KERNEL_FILES
     kernels/reduce/fixed_point.cl
     kernels/shared/bdpt_types.h
     kernels/shared/compat.h
+    kernels/shared/filter_params.h
     kernels/shared/fixed_point.h
     kernels/shared/geometry.h
     kernels/shared/image_tile.h
@@ -136,6 +137,13 @@ set(TOF_HOST_SOURCES
     host/film/atomic_file.cpp
     host/film/cwtof.cpp
     host/film/exr_writer.cpp
+    host/film/film.cpp
+    host/film/film_cwtof.cpp
+    host/film/film_gated.cpp
+    host/film/film_groundtruth.cpp
+    host/film/film_histogram.cpp
+    host/film/film_image.cpp
+    host/film/film_signal.cpp
     host/film/film_writer.cpp
     host/film/fixed_point.cpp
     host/film/partial_film.cpp

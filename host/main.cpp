@@ -4,6 +4,7 @@
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
 #include "film/cwtof.h"
+#include "film/film.h"
 #include "film/partial_film.h"
 #include "flatten/flat_scene.h"
 #include "render/kernel_program.h"
@@ -21,18 +22,6 @@
 #include <iostream>
 
 namespace {
-
-const char* film_kind_name(tof::FilmKind k) {
-  switch (k) {
-    case tof::FilmKind::Image: return "image";
-    case tof::FilmKind::Histogram: return "histogram";
-    case tof::FilmKind::Signal: return "signal";
-    case tof::FilmKind::GroundTruth: return "groundtruth";
-    case tof::FilmKind::CwTof: return "cwtof";
-    case tof::FilmKind::Gated: return "gated";
-  }
-  return "?";
-}
 
 std::string param_list(const tof::Entity& e) {
   std::string s;
@@ -69,7 +58,7 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   show("integrator", integ, fs.integrator.type_name);
   show("renderer", sd.renderer, fs.renderer_name);
   if (!sd.filter.type.empty()) show("filter", sd.filter, sd.filter.type);
-  std::printf("output      %s film -> %s\n", film_kind_name(fs.film.kind), fs.film.filename.c_str());
+  std::printf("output      %s film -> %s\n", tof::film_kind_name(fs.film.kind), fs.film.filename.c_str());
   std::printf("pixels      %zu sampled of %dx%d, %d samples each\n", fs.sampler.pixels.size(),
               fs.film.xres, fs.film.yres, fs.sampler.spp);
   if (fs.features.color_rgb) {

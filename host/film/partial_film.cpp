@@ -199,18 +199,6 @@ std::string header_bytes(const PartialInfo& i) {
   return b.bytes();
 }
 
-const char* kind_name(FilmKind k) {
-  switch (k) {
-    case FilmKind::Image: return "image";
-    case FilmKind::Histogram: return "histogram";
-    case FilmKind::Signal: return "signal";
-    case FilmKind::GroundTruth: return "groundtruth";
-    case FilmKind::CwTof: return "cwtof";
-    case FilmKind::Gated: return "gated";
-  }
-  return "?";
-}
-
 class Sha256 {
  public:
   Sha256() : ctx_(EVP_MD_CTX_new()) {
@@ -532,7 +520,7 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
       throw std::invalid_argument(fmt::format("merge: {} and {} are not parts of one render: {}", parts[0].path, p.path, what));
     };
     if (b.version != a.version) differ(fmt::format("rendered by toftracer {} and {}", a.version, b.version));
-    if (b.kind != a.kind) differ(fmt::format("{} film and {} film", kind_name(a.kind), kind_name(b.kind)));
+    if (b.kind != a.kind) differ(fmt::format("{} film and {} film", film_kind_name(a.kind), film_kind_name(b.kind)));
     if (b.xres != a.xres || b.yres != a.yres)
       differ(fmt::format("films of {} x {} and {} x {} pixels", a.xres, a.yres, b.xres, b.yres));
     if (b.spp != a.spp) differ(fmt::format("{} and {} samples per pixel", a.spp, b.spp));
@@ -565,9 +553,6 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
   if (!can_write_file(out, &why)) throw std::runtime_error(fmt::format("merge: cannot write \"{}\": {}", out, why));
   render_setup::FilmPlan plan;
   plan.spp = a.spp;
-  plan.binned = a.binned;
-  plan.raw = a.raw;
-  plan.nbins = a.binned ? static_cast<std::uint32_t>(a.values) : 0;
   RenderStats stats;
   FilmOutput fo(scene, plan, stats, a.seed);
 
@@ -580,7 +565,7 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
   }
   for (auto& p : parts) p.open();
   const std::size_t nval = a.values;
-  render_setup::TileAcc tile;
+  TileAcc tile;
   std::vector<std::vector<std::pair<float, float>>> raw;
   PixelList ids;  // the tile's raster ids
   std::vector<fx::Int> vals;

@@ -1,19 +1,16 @@
-// The host side of a film, fed by the tile driver (tile_driver.cpp) for
-// every integrator: it takes each finished tile's
-// accumulators (as kernels/reduce/film_accumulate.cl lays them out) or, for a
-// raw histogram, each batch's records, and streams them to the output — the
-// image film band by band (render/image_tiles.h), the other films tile by tile —
-// through the writer of the output's format (host/film/film_writer.h),
-// keeping the energy statistics. A tile's pixels go to the writer on a
-// writer thread while the next tile renders (text: film/text_format.h).
+// The output of a render, fed by the tile driver (tile_driver.cpp) for every
+// integrator and by merge: it takes each finished tile's exact accumulators
+// or, for a raw histogram, each batch's records, and streams them in raster
+// order — the image film band by band (render/image_tiles.h), the other films
+// tile by tile — to the film's output (its Film: film/film.h, which turns
+// accumulators into pixels) or to a partial film (film/partial_film.h),
+// keeping the energy statistics. A tile's pixels go out on a writer thread
+// while the next tile renders.
 #pragma once
 
 #include "flatten/flat_scene.h"
-#include "film/atomic_file.h"
-#include "film/cwtof.h"
-#include "film/film_writer.h"
+#include "film/film.h"
 #include "film/partial_film.h"
-#include "film/text_format.h"
 #include "render/render.h"
 #include "render/render_setup.h"
 
@@ -54,7 +51,7 @@ class FilmOutput {
   // merge passes the parts' records). The vectors are taken (swapped with
   // the writer's previous ones): the writer thread converts them to doubles
   // and hands the tile to the output while the caller renders the next.
-  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, render_setup::TileAcc& tile,
+  void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, TileAcc& tile,
                 RawTile* raw = nullptr);
   // Waits for the writer and commits the file.
   void finish();
@@ -66,32 +63,22 @@ class FilmOutput {
   double blocking_seconds() const { return blocking_seconds_; }
 
  private:
-  struct TileJob {
-    std::vector<std::size_t> ids;  // raster ids of the tile's pixels
-    std::vector<fx::Int> acc, outside;
-    std::vector<std::vector<std::pair<float, float>>> raw;
-  };
   void open_writer(const render_setup::FilmPlan& plan, std::uint32_t seed);
-  void write_tile(const TileJob& job);  // on the writer thread
+  void write_tile(const FilmTile& job);  // on the writer thread
   void wait_writer();
 
   const FlatScene& scene_;
   const FilmSettings& film_;
   RenderStats& stats_;
   double inv_spp_;
-  std::uint32_t nbins_;
-  bool binned_, raw_;
-  std::size_t per_pixel_signal_;
-  std::unique_ptr<AtomicFile> out_;      // raw records (text)
-  std::unique_ptr<FilmWriter> writer_;   // every other film
-  std::unique_ptr<CwTofCamera> cwtof_;   // Film "cwtof"
+  std::unique_ptr<Film> kind_;              // the film's output (none for a partial film)
   std::unique_ptr<PartialWriter> partial_;  // --samples / --pixels
-  std::vector<double> values_, scratch_;
-  TextBuffer raw_text_;
-  TileJob job_;
+  std::size_t values_ = 0;                  // accumulators per pixel
+  bool binned_ = false, raw_ = false;
+  FilmTile job_;
   std::thread thread_;
   std::exception_ptr thread_error_;
-  double writer_total_ = 0.0, writer_outside_ = 0.0;  // energy, folded into stats_ by finish()
+  FilmEnergy writer_energy_;  // folded into stats_ by finish()
   double writer_seconds_ = 0.0, blocking_seconds_ = 0.0;
 };
 

@@ -18,17 +18,6 @@ void rowmajor34(const glm::dmat4& m, float* out) {
     for (int c = 0; c < 4; ++c) out[r * 4 + c] = static_cast<float>(m[c][r]);
 }
 
-// The image film's constant block (FilterParams in film_accumulate.cl).
-struct FilterParamsHost {
-  tof_uint type;
-  float xwidth, ywidth;
-  float alpha, exp_x, exp_y;
-  float b, c;
-  float tau;
-  float max_y;
-  float pad[2];
-};
-
 }  // namespace
 
 PixelList restrict_pixels(const PixelList& p, std::uint64_t begin, std::uint64_t end) {
@@ -79,15 +68,10 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   if (fp.pixels.empty() && !opts.partial_path.empty())
     throw OptionError(fmt::format("--pixels {}:{} holds none of the pixels the sampler selects", fp.pixel_begin,
                                   fp.pixel_end));
-  fp.binned = film.kind == FilmKind::Histogram && film.binsize_m > 0.0;
-  fp.raw = film.kind == FilmKind::Histogram && film.binsize_m == 0.0;
-  fp.nbins = fp.binned ? static_cast<std::uint32_t>(std::ceil(film.range_m / film.binsize_m - 1e-9)) : 0;
-  if (fp.binned) fp.acc_values = std::size_t(fp.nbins) + 1;
-  if (film.kind == FilmKind::Signal) fp.acc_values = film.frequencies_hz.size() * film.phases_rad.size();
-  if (film.kind == FilmKind::GroundTruth) fp.acc_values = 5;
-  if (film.kind == FilmKind::CwTof) fp.acc_values = 3 + film.frequencies_hz.size() * film.phases_rad.size();
-  if (film.kind == FilmKind::Gated) fp.acc_values = film.gate_start_m.size();
-  if (film.kind == FilmKind::Image) fp.acc_values = 5;
+  fp.film = make_film(scene);
+  fp.binned = fp.film->binned();
+  fp.raw = fp.film->raw();
+  fp.acc_values = std::max<std::size_t>(1, fp.film->values() + (fp.binned ? 1 : 0));
   fp.acc_per_pixel = fp.acc_values * kAccBytesPerValue;
   return fp;
 }
@@ -118,10 +102,7 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
     throw OptionError(fmt::format(
         "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "
         "budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
-        film.kind == FilmKind::Signal ? "signal" : film.kind == FilmKind::Histogram ? "histogram" : "image",
-        fp.acc_per_pixel / 1048576.0, budget / 1048576.0,
-        film.kind == FilmKind::Signal ? " (fewer frequencies x phases)"
-                                      : film.kind == FilmKind::Histogram ? " (fewer bins: range / binsize)" : ""));
+        fp.film->name(), fp.acc_per_pixel / 1048576.0, budget / 1048576.0, fp.film->smaller_hint()));
   bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);
   // Text films: four tiles or more from 4096 pixels on, so that the writer
@@ -184,116 +165,6 @@ SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
   b.tex_data = ctx.upload(scene.tex_data);
   b.mat_tex = ctx.upload(scene.mat_tex);
   return b;
-}
-
-void FilmReduce::clear(cl::Context& ctx) const {
-  if (acc.get()) ctx.fill_zero(acc);
-  if (outside.get()) ctx.fill_zero(outside);
-  if (err.get()) ctx.fill_zero(err);
-}
-
-TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned) {
-  TileAcc t;
-  if (!red.kernel) return t;
-  const std::uint32_t flags = ctx.download<cl_uint>(red.err, 1)[0];
-  if (flags)
-    throw std::runtime_error("the film's accumulators cannot hold this render: " + fx::error_text(flags));
-  // The tile's own pixels: a short last tile leaves the rest of the buffer.
-  if (red.acc_len)
-    t.acc = fx::from_word_pairs(ctx.download<std::uint64_t>(red.acc, 2 * tile_pixels * red.values));
-  if (binned) t.outside = fx::from_word_pairs(ctx.download<std::uint64_t>(red.outside, 2 * tile_pixels));
-  return t;
-}
-
-FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
-                        std::size_t acc_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
-                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
-                        const cl::Buffer& radiance,
-                        const cl::Buffer& film_pos) {
-  const FilmSettings& film = scene.film;
-  FilmReduce r;
-  const std::size_t nf = film.frequencies_hz.size(), nphase = film.phases_rad.size();
-  // acc_t arrays the kernel reads (frequencies, phases): double with fp64,
-  // else float (kernels/reduce/film_accumulate.cl).
-  const std::size_t ab = 2 * sizeof(std::uint64_t);  // an exact accumulator
-  r.err = ctx.alloc(sizeof(cl_uint));
-  auto upload_acc = [&](const std::vector<double>& v) {
-    if (ctx.device().has_fp64) return ctx.upload(v);
-    return ctx.upload(std::vector<float>(v.begin(), v.end()));
-  };
-  if (fp.binned) {
-    r.acc_len = acc_pixels * fp.nbins;
-    r.acc = ctx.alloc(r.acc_len * ab);
-    r.outside = ctx.alloc(acc_pixels * ab);
-    r.kernel = prog.kernel("histogram_accumulate");
-    cl::set_args(r.kernel, "histogram_accumulate", params, rec_len, rec_val, r.acc, r.outside,
-                 static_cast<float>(film.binsize_m), fp.nbins, r.err);
-  } else if (film.kind == FilmKind::Signal) {
-    r.acc_len = acc_pixels * nf * nphase;
-    r.acc = ctx.alloc(r.acc_len * ab);
-    r.freq = upload_acc(film.frequencies_hz);
-    r.phase = upload_acc(film.phases_rad);
-    r.kernel = prog.kernel("signal_accumulate");
-    cl::set_args(r.kernel, "signal_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(nf),
-                 static_cast<cl_uint>(nphase), r.acc, r.err);
-  } else if (film.kind == FilmKind::CwTof) {
-    r.acc_len = acc_pixels * (3 + nf * nphase);
-    r.acc = ctx.alloc(r.acc_len * ab);
-    r.freq = upload_acc(film.frequencies_hz);
-    r.phase = upload_acc(film.phases_rad);
-    std::vector<double> wave = film.waveform_table;
-    const cl_uint nwave = static_cast<cl_uint>(wave.size());
-    if (wave.empty()) wave.push_back(0.0);  // no zero-size buffers
-    r.filter = upload_acc(wave);
-    r.kernel = prog.kernel("cwtof_accumulate");
-    cl::set_args(r.kernel, "cwtof_accumulate", params, rec_len, rec_val, first_len, r.freq, r.phase,
-                 static_cast<cl_uint>(nf), static_cast<cl_uint>(nphase), r.filter, nwave, r.acc, r.err);
-  } else if (film.kind == FilmKind::Gated) {
-    const std::size_t ng = film.gate_start_m.size();
-    r.acc_len = acc_pixels * ng;
-    r.acc = ctx.alloc(r.acc_len * ab);
-    std::vector<double> hi(ng);
-    for (std::size_t g = 0; g < ng; ++g) hi[g] = film.gate_start_m[g] + film.gate_width_m[g];
-    r.freq = upload_acc(film.gate_start_m);
-    r.phase = upload_acc(hi);
-    r.kernel = prog.kernel("gated_accumulate");
-    cl::set_args(r.kernel, "gated_accumulate", params, rec_len, rec_val, r.freq, r.phase, static_cast<cl_uint>(ng),
-                 r.acc, r.err);
-  } else if (film.kind == FilmKind::GroundTruth) {
-    r.acc_len = acc_pixels * 5;
-    r.acc = ctx.alloc(r.acc_len * ab);
-    r.kernel = prog.kernel("groundtruth_accumulate");
-    cl::set_args(r.kernel, "groundtruth_accumulate", params, rec_val, first_len, first_hit, r.acc, r.err);
-  } else if (film.kind == FilmKind::Image) {
-    r.acc_len = acc_pixels * 5;  // a tile's interior
-    r.acc = ctx.alloc(r.acc_len * ab);
-    r.tile = ctx.alloc(sizeof(ImageTile), nullptr, CL_MEM_READ_ONLY);
-    FilterParamsHost f{};
-    const FilterSettings& fs = scene.filter;
-    f.type = fs.type == "gaussian" ? 1 : fs.type == "mitchell" ? 2 : fs.type == "triangle" ? 3 : fs.type == "sinc" ? 4 : 0;
-    f.xwidth = fs.xwidth;
-    f.ywidth = fs.ywidth;
-    f.alpha = fs.alpha;
-    f.exp_x = std::exp(-fs.alpha * fs.xwidth * fs.xwidth);
-    f.exp_y = std::exp(-fs.alpha * fs.ywidth * fs.ywidth);
-    f.b = fs.b;
-    f.c = fs.c;
-    f.tau = fs.tau;
-    f.max_y = static_cast<float>(std::min(film.max_sample_luminance, 3.0e38));
-    r.filter = ctx.alloc(sizeof(f), &f, CL_MEM_READ_ONLY);
-    auto w = band_xyz_weights(scene.band_space());
-    std::vector<float> wf;
-    for (auto& v : w) {
-      wf.push_back(float(v.x));
-      wf.push_back(float(v.y));
-      wf.push_back(float(v.z));
-    }
-    r.bandxyz = ctx.upload(wf);
-    r.kernel = prog.kernel("image_accumulate");
-    cl::set_args(r.kernel, "image_accumulate", params, r.filter, r.tile, radiance, film_pos, r.bandxyz, r.acc, r.err);
-  }
-  r.values = r.acc_len / std::max<std::size_t>(1, acc_pixels);
-  return r;
 }
 
 RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std::uint32_t rpp,

@@ -1,12 +1,12 @@
 // What the tile driver (tile_driver.cpp) sets up for every integrator
-// backend (render.cpp, bdpt.cpp): the traced pixels and the film's accumulator size, the
-// tile and batch sizes that fit the memory, the scene buffers on the device,
-// the film's reduction kernel with its accumulators, the per-render constants
-// and the CPU work-group size.
+// backend (render.cpp, bdpt.cpp): the traced pixels and the film's kind
+// (film/film.h: its accumulators, reduction and output), the tile and batch
+// sizes that fit the memory, the scene buffers on the device, the per-render
+// constants and the CPU work-group size.
 #pragma once
 
 #include "cl/runtime.h"
-#include "film/fixed_point.h"
+#include "film/film.h"
 #include "flatten/flat_scene.h"
 #include "render/image_tiles.h"
 #include "render/render.h"
@@ -14,6 +14,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <cstdio>
@@ -33,10 +34,11 @@ struct FilmPlan {
   // sample_end) of the pixels with raster ids in [pixel_begin, pixel_end).
   std::uint32_t sample_begin = 0, sample_end = 1;
   std::uint64_t pixel_begin = 0, pixel_end = 0;
+  std::shared_ptr<const Film> film;  // the film's kind: its accumulators and reduction (film/film.h)
   bool binned = false, raw = false;  // histogram with bins / raw records
-  std::uint32_t nbins = 0;
   // Accumulator bytes per pixel charged to the memory budget: kAccBytesPerValue
-  // for each of its values (their number: acc_values).
+  // for each of its values (their number: acc_values, the binned histogram's
+  // out-of-range energy included).
   std::size_t acc_values = 1, acc_per_pixel = kAccBytesPerValue;
 };
 // The pixels of p with raster ids in [begin, end), in raster order.
@@ -67,33 +69,6 @@ struct SceneBuffers {
       tex_data, mat_tex;
 };
 SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene);
-
-// The film's reduction kernel (kernels/reduce/film_accumulate.cl) bound to
-// its accumulators and to the path-state buffers it reads.
-struct FilmReduce {
-  cl_kernel kernel = nullptr;
-  cl::Buffer acc, outside, freq, phase, filter, bandxyz;
-  cl::Buffer tile;          // image: the ImageTile being gathered (written per tile)
-  cl::Buffer err;           // the kernels' TOF_FX_ERR_* flags (one uint)
-  std::size_t acc_len = 0;  // accumulators per tile (two 64-bit words each)
-  std::size_t values = 0;   // accumulators per pixel (the binned histogram's outside aside)
-  // Zeroes the accumulators (and the error flags) for the next tile.
-  void clear(cl::Context& ctx) const;
-};
-// acc_pixels: BatchPlan::acc_pixels.
-FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const FlatScene& scene, const FilmPlan& fp,
-                        std::size_t acc_pixels, const cl::Buffer& params, const cl::Buffer& rec_len,
-                        const cl::Buffer& rec_val, const cl::Buffer& first_len, const cl::Buffer& first_hit,
-                        const cl::Buffer& radiance,
-                        const cl::Buffer& film_pos);
-
-// The exact accumulators of a finished tile of tile_pixels pixels
-// (fixed_point.h): `acc` its values, `outside` (binned histogram) one per pixel. Throws
-// std::runtime_error if a kernel flagged a contribution or a sum out of range.
-struct TileAcc {
-  std::vector<fx::Int> acc, outside;
-};
-TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned);
 
 // Per-render constants but the integrator kind and the per-batch fields;
 // sets stats.outside_is_lower_bound.

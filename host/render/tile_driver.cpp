@@ -72,8 +72,9 @@ struct DeviceRun {
     local = cpu_local_size(dev, opts, backend.private_bytes());
     bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
     const PathOutputs po = bound->outputs();
-    red = setup_reduce(ctx, prog, scene, fp, acc_pixels, params, *po.rec_len, *po.rec_val, *po.first_len,
-                       *po.first_hit, *po.radiance, *po.film_pos);
+    red = setup_reduce(ctx, prog, *fp.film, acc_pixels,
+                       ReduceInputs{params, *po.rec_len, *po.rec_val, *po.first_len, *po.first_hit, *po.radiance,
+                                    *po.film_pos});
   }
 
   cl::DeviceInfo dev;
@@ -83,7 +84,7 @@ struct DeviceRun {
   cl::Buffer params, pixels, counters;
   std::size_t local = 0, rays_per_item = 1;
   std::unique_ptr<BoundBackend> bound;
-  render_setup::FilmReduce red;
+  FilmReduce red;
   std::uint64_t rays = 0, samples = 0;
   int tiles = 0;
 };
@@ -91,7 +92,7 @@ struct DeviceRun {
 // A rendered tile waiting for the output: its accumulators, or a raw
 // histogram's records.
 struct TileResult {
-  render_setup::TileAcc acc;  // exact accumulators (and out-of-range energy)
+  TileAcc acc;  // exact accumulators (and out-of-range energy)
   FilmOutput::RawTile raw;
 };
 

@@ -6,7 +6,10 @@
 // merge to the same bits (host/film/partial_film.h). The arithmetic before
 // the rounding (cos of the phase, filter weights) is in acc_t: double where
 // the device has fp64. `err` collects the TOF_FX_ERR_* flags of the launch.
+// Each kernel's host side (its accumulators per pixel, its arguments, the
+// pixels it writes) is its film's class in host/film/film_<kind>.cpp.
 #include "shared/render_types.h"
+#include "shared/filter_params.h"
 #include "shared/image_tile.h"
 #include "reduce/fixed_point.cl"
 
@@ -198,16 +201,6 @@ __kernel void groundtruth_accumulate(__constant RenderParams* P, __global const 
 // acc = [X, Y, Z, L, weight] per pixel of the tile's interior. The batch
 // traces one tile with its halo (shared/image_tile.h, host/render/image_tiles.h);
 // its interior pixels are the work-items.
-typedef struct {
-  uint type;  // 0 box, 1 gaussian, 2 mitchell, 3 triangle, 4 sinc
-  float xwidth, ywidth;
-  float alpha, exp_x, exp_y;  // gaussian
-  float b, c;                 // mitchell
-  float tau;                  // sinc
-  float max_y;                // pbrt-v3 maxsampleluminance: brighter samples are scaled to it
-  float pad[2];
-} FilterParams;
-
 inline float mitchell_1d(float x, float B, float C) {
   x = fabs(2.0f * x);
   if (x > 1.0f)
@@ -228,16 +221,16 @@ inline float sinc_1d(float x, float tau) {
 inline float filter_eval(__constant FilterParams* F, float dx, float dy) {
   if (fabs(dx) > F->xwidth || fabs(dy) > F->ywidth) return 0.0f;
   switch (F->type) {
-    case 1:
+    case TOF_FILTER_GAUSSIAN:
       return fmax(0.0f, exp(-F->alpha * dx * dx) - F->exp_x) *
              fmax(0.0f, exp(-F->alpha * dy * dy) - F->exp_y);
-    case 2:
+    case TOF_FILTER_MITCHELL:
       return mitchell_1d(dx / F->xwidth, F->b, F->c) * mitchell_1d(dy / F->ywidth, F->b, F->c);
-    case 3:
+    case TOF_FILTER_TRIANGLE:
       return fmax(0.0f, F->xwidth - fabs(dx)) * fmax(0.0f, F->ywidth - fabs(dy));
-    case 4:
+    case TOF_FILTER_SINC:
       return sinc_1d(dx / F->xwidth, F->tau) * sinc_1d(dy / F->ywidth, F->tau);
-    default:
+    default:  // TOF_FILTER_BOX
       return 1.0f;
   }
 }

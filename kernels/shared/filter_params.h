@@ -1,0 +1,26 @@
+// The image film's reconstruction filter, shared by the host
+// (host/film/film_image.cpp fills it from the scene's PixelFilter) and
+// image_accumulate (kernels/reduce/film_accumulate.cl, __constant).
+#ifndef TOF_FILTER_PARAMS_H
+#define TOF_FILTER_PARAMS_H
+#include "shared/compat.h"
+
+// FilterParams.type: pbrt's pixel filters.
+#define TOF_FILTER_BOX 0u
+#define TOF_FILTER_GAUSSIAN 1u
+#define TOF_FILTER_MITCHELL 2u
+#define TOF_FILTER_TRIANGLE 3u
+#define TOF_FILTER_SINC 4u
+
+typedef struct {
+  tof_uint type;              // TOF_FILTER_*
+  float xwidth, ywidth;       // radius in pixels
+  float alpha, exp_x, exp_y;  // gaussian: exp(-alpha x^2) - exp(-alpha width^2)
+  float b, c;                 // mitchell
+  float tau;                  // sinc
+  float max_y;                // pbrt-v3 maxsampleluminance: brighter samples are scaled to it
+  float pad[2];
+} FilterParams;
+TOF_STATIC_ASSERT(sizeof(FilterParams) == 48, "FilterParams is 48 bytes on the host and the device");
+
+#endif

@@ -59,7 +59,9 @@ TEST_CASE("runtime: a second build of the same program comes from the disk cache
   auto p3 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.75f"});
   CHECK_FALSE(p3.from_cache());  // other options, other key
   int entries = 0;
-  for (auto& e : fs::directory_iterator(dir)) entries += e.path().extension() == ".bin";
+  // One entry per program: the binary, or for PoCL a marker (its own cache
+  // holds the build; runtime.cpp says why).
+  for (auto& e : fs::directory_iterator(dir)) entries += e.path().extension() == (dev.platform_name.find("Portable") != std::string::npos ? ".src" : ".bin");
   CHECK(entries == 2);
   fs::remove_all(dir);
   unsetenv("TOF_CACHE_DIR");

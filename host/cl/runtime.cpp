@@ -434,12 +434,33 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   std::string key_text = source + "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" +
                          device_.device_name + "|" + device_.version + "|" + device_.driver;
   std::string key = fmt::format("{:016x}", fnv1a(key_text));
-  fs::path cache = fs::path(cache_dir()) / (key + ".bin");
+  // PoCL caches the build of a source itself (POCL_CACHE_DIR: the program's
+  // bitcode, and each kernel's code per work-group size at its first
+  // launch), and asking it for CL_PROGRAM_BINARIES compiles every kernel of
+  // the program once more for a dynamic work-group size that no launch uses:
+  // measured on 2 cores, 10 s to build the corner's program from source and
+  // 31 s more for the binary, against 0.3 s for a rebuild from PoCL's cache.
+  // So for PoCL the cache holds a marker (key.src): the program was built
+  // here before, build the source again (from PoCL's cache). Other drivers
+  // get their binary stored (key.bin).
+  const bool pocl = device_.platform_name.find("Portable Computing Language") != std::string::npos;
+  fs::path cache = fs::path(cache_dir()) / (key + (pocl ? ".src" : ".bin"));
 
   Program prog;
   cl_int err = CL_SUCCESS;
   std::string binary;
-  if (read_file(cache, binary) && !binary.empty()) {
+  if (pocl && fs::exists(cache)) {
+    const char* src = source.c_str();
+    size_t len = source.size();
+    prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
+    CL_CHECK_STAGE(err, main_file);
+    if (clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) == CL_SUCCESS) {
+      prog.from_cache_ = true;
+    } else {  // rebuilt below, which reports the log
+      clReleaseProgram(prog.program_);
+      prog.program_ = nullptr;
+    }
+  } else if (!pocl && read_file(cache, binary) && !binary.empty()) {
     const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
     size_t bs = binary.size();
     cl_int bin_status = CL_SUCCESS;
@@ -474,9 +495,14 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
                                 device_.device_name, error_name(err), opts, tidy_log(log)),
                     err);
     }
-    // Store the binary; a cache failure is not an error (read-only home, say).
+    // Store the binary (PoCL: the marker); a cache failure is not an error
+    // (read-only home, say).
     size_t bs = 0;
-    if (clGetProgramInfo(prog.program_, CL_PROGRAM_BINARY_SIZES, sizeof(bs), &bs, nullptr) ==
+    if (pocl) {
+      std::error_code ec;
+      fs::create_directories(cache.parent_path(), ec);
+      std::ofstream(cache) << main_file << " " << opts << "\n";
+    } else if (clGetProgramInfo(prog.program_, CL_PROGRAM_BINARY_SIZES, sizeof(bs), &bs, nullptr) ==
             CL_SUCCESS &&
         bs > 0) {
       std::string bin(bs, '\0');

@@ -191,7 +191,8 @@ void set_args(cl_kernel k, const char* stage, const Args&... args) {
   (detail::set_arg(k, i++, args, stage), ...);
 }
 
-// Where program binaries are cached: $TOF_CACHE_DIR, else
+// Where program binaries are cached (for PoCL, which caches builds itself in
+// POCL_CACHE_DIR, markers of the programs built): $TOF_CACHE_DIR, else
 // $XDG_CACHE_HOME/toftracer, else ~/.cache/toftracer. Delete it to clear.
 std::string cache_dir();
 void set_kernel_dir(const std::string& dir);  // "" = embedded sources

@@ -14,8 +14,11 @@ using namespace tof_test;
 
 namespace {
 
-// A point light at the camera, a Lambertian plane 1.5 m away: every path's
-// records fall into a few bins per pixel.
+// A point light at the camera, a Lambertian plane 1.5 m away and a slanted
+// panel in front of it (multipath between the two): every path's records fall
+// into a few bins per pixel. Triangles only and flat reflectances, as the
+// corner scene: the device with fp64 runs the program the other ToF tests
+// build (a sphere here cost a program build of its own).
 std::string scene(const std::string& film) {
   return "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [30]\n" + film +
          "Sampler \"random\" \"integer pixelsamples\" [64]\n"
@@ -23,7 +26,7 @@ std::string scene(const std::string& film) {
          "WorldBegin\nLightSource \"point\" \"point from\" [0 0 0] \"spectrum I\" [400 1 1000 1]\n"
          "Material \"matte\" \"spectrum Kd\" [400 0.5 1000 0.5]\n"
          "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [-5 -5 1.5 5 -5 1.5 5 5 1.5 -5 5 1.5]\n"
-         "Shape \"sphere\" \"float radius\" [0.2]\n"  // off-axis geometry: some multipath
+         "Shape \"trianglemesh\" \"integer indices\" [0 1 2 0 2 3] \"point P\" [0 -0.2 1  0.3 -0.2 1.3  0.3 0.2 1.3 0 0.2 1]\n"
          "WorldEnd\n";
 }
 

@@ -38,9 +38,13 @@ struct Result {
   double seconds = 0;
 };
 
-// The program that holds the film reductions (the histogram's is tested here).
+// The program that holds the film reductions (the histogram's is tested
+// here), with the options of the corner scene's ToF renders (one flat band,
+// triangles, packets), which the render tests build too: the reduction does
+// not depend on them, and a cold build of a program of its own cost this
+// test most of its time.
 tof::cl::Program reduce_program(tof::cl::Context& ctx) {
-  return ctx.build("tof_program.cl", {"-DTOF_NBANDS=16", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=1"});
+  return ctx.build("tof_program.cl", {"-DTOF_NBANDS=1", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=16"});
 }
 
 // Accumulates `batches` launches of `per_batch` records (one pixel, one path

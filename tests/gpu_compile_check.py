@@ -31,11 +31,13 @@ Exit 0 when everything compiles and fits; 1 otherwise (the compiler output is sh
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
@@ -200,16 +202,20 @@ def main() -> int:
     for s in skipped:
         print(f"  skipped {s}")
     n = 0
-    for (prog, opts), (src, rel) in sorted(combos.items()):
-        for t in TARGETS:
-            for fp64, extra in (("fp64", ["-DTOF_HAS_FP64"]), ("no fp64", NO_FP64)):
-                p = clang(cc, t, [*opts, *extra, "-fsyntax-only", "-Werror"], src)
-                n += 1
-                status = "ok" if p.returncode == 0 else "FAILED"
-                print(f"{status:6s} {t:6s} {fp64:7s} {prog} ({rel}) {' '.join(opts[1:])}")
-                if p.returncode != 0:
-                    failures.append(f"{prog} for {t} ({fp64}), options {' '.join(opts)} (from {rel}):\n"
-                                    + "\n".join(p.stderr.splitlines()[:60]))
+    # The front-end runs are independent: one per core at a time (this test runs last, alone).
+    jobs = [(prog, opts, src, rel, t, fp64, extra)
+            for (prog, opts), (src, rel) in sorted(combos.items())
+            for t in TARGETS
+            for fp64, extra in (("fp64", ["-DTOF_HAS_FP64"]), ("no fp64", NO_FP64))]
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        results = list(pool.map(lambda j: clang(cc, j[4], [*j[1], *j[6], "-fsyntax-only", "-Werror"], j[2]), jobs))
+    for (prog, opts, src, rel, t, fp64, extra), p in zip(jobs, results):
+        n += 1
+        status = "ok" if p.returncode == 0 else "FAILED"
+        print(f"{status:6s} {t:6s} {fp64:7s} {prog} ({rel}) {' '.join(opts[1:])}")
+        if p.returncode != 0:
+            failures.append(f"{prog} for {t} ({fp64}), options {' '.join(opts)} (from {rel}):\n"
+                            + "\n".join(p.stderr.splitlines()[:60]))
 
     # 2. The union of the features per program at 256 bands: private memory. One union per
     # TOF_RAYS_PER_ITEM of the program (alpha cut-outs need 1, the packets 16, and the kernels

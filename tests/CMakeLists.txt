@@ -88,12 +88,20 @@ find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set(TOF_PY_ENV
     "TOF_BINARY=$<TARGET_FILE:toftracer>;TOF_EXRTOTIFF=$<TARGET_FILE:exrtotiff>;TOF_SOURCE_DIR=${CMAKE_SOURCE_DIR};TOF_SHARED_DIR=${TOF_SHARED_DIR};${TOF_TEST_ENV}")
-  list(APPEND TOF_ALL_TESTS python_tests)
-  # The Slurm tests (a real Slurm started on localhost) run as their own ctest entry.
-  add_test(NAME python_tests
-           COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
-                   --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
-  set_tests_properties(python_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "render")
+  # One ctest entry per test file (python_test_NAME), so that ctest -j spreads
+  # them over the cores; the Slurm tests (a real Slurm started on localhost)
+  # are slurm_tests.
+  file(GLOB TOF_PY_TEST_FILES ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(f ${TOF_PY_TEST_FILES})
+    get_filename_component(n ${f} NAME_WE)
+    if(n STREQUAL "test_slurm")
+      continue()
+    endif()
+    string(REGEX REPLACE "^test_" "python_test_" n ${n})
+    add_test(NAME ${n} COMMAND ${Python3_EXECUTABLE} -m pytest -q ${f})
+    set_tests_properties(${n} PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "render")
+    list(APPEND TOF_ALL_TESTS ${n})
+  endforeach()
   add_test(NAME slurm_tests
            COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs ${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
   set_tests_properties(slurm_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "slurm")
@@ -102,6 +110,22 @@ endif()
 # GPU portability without a GPU: every kernel program the shipped and test scenes build,
 # compiled by clang's OpenCL C front end for NVIDIA and AMD targets, with a private-memory
 # check (tests/gpu_compile_check.py). Skipped (77) where clang cannot target them.
+# ctest -j starts the tests of highest COST first; without costs (a fresh
+# build folder has no Testing/Temporary/CTestCostData.txt) it takes them in the
+# order above and the long ones that come last stretch the run. Seconds on 2
+# busy cores with cold kernel caches (scripts/run_tests.sh), rounded.
+foreach(c render_image_test:200 lights_test:120 bdpt_test:120 tof_films_test:100 textures_test:90
+          colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 device_fallback_test:60
+          materials_test:50 tof_memory_test:50 slurm_tests:60 python_test_outputs:40 split_merge_test:30
+          intersect_test:30 cli_check_test:30)
+  string(REPLACE ":" ";" c ${c})
+  list(GET c 0 t)
+  list(GET c 1 cost)
+  if(TEST ${t})
+    set_tests_properties(${t} PROPERTIES COST ${cost})
+  endif()
+endforeach()
+
 find_program(TOF_CLANG NAMES clang-14 clang)
 if(Python3_FOUND AND TOF_CLANG)
   add_test(NAME gpu_compile_check

@@ -21,9 +21,10 @@ done
 jobs="$(nproc)"
 export POCL_CACHE_DIR="$PWD/build/pocl-cache" TOF_CACHE_DIR="$PWD/build/kernel-cache"
 
-# The targets of the tests with a given label, from ctest's own listing.
+# The targets of the tests with a given label (and without label $3), from
+# ctest's own listing.
 label_targets() {
-  ctest --test-dir "$1" -N -L "$2" | sed -n 's/^ *Test *#[0-9]*: \([a-z0-9_]*_test\)$/\1/p'
+  ctest --test-dir "$1" -N -L "$2" ${3:+-LE "$3"} | sed -n 's/^ *Test *#[0-9]*: \([a-z0-9_]*_test\)$/\1/p'
 }
 
 if [ "$fast" = 1 ]; then
@@ -51,7 +52,7 @@ san="${TOF_SANITIZE:-address,undefined}"
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DTOF_SANITIZE="$san" "${launcher[@]}" >/dev/null
-mapfile -t unit < <(label_targets build-sanitize unit)
+mapfile -t unit < <(label_targets build-sanitize unit opencl)  # only those that run below
 targets=()
 for t in "${unit[@]}"; do targets+=(--target "$t"); done
 cmake --build build-sanitize -j"$jobs" "${targets[@]}"

@@ -19,7 +19,8 @@ for a in "$@"; do
   esac
 done
 jobs="$(nproc)"
-export POCL_CACHE_DIR="$PWD/build/pocl-cache" TOF_CACHE_DIR="$PWD/build/kernel-cache"
+# Cold kernel builds: the suite keeps PoCL builds in PoCL's cache only (README "Kernel cache").
+export POCL_CACHE_DIR="$PWD/build/pocl-cache" TOF_CACHE_DIR="$PWD/build/kernel-cache" TOF_KERNEL_CACHE_MODE=source
 
 # The targets of the tests with a given label (and without label $3), from
 # ctest's own listing.

@@ -16,7 +16,7 @@ target_link_libraries(tof_doctest_main PUBLIC doctest::doctest)
 
 get_filename_component(TOF_SHARED_DEFAULT ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
 set(TOF_SHARED_DIR ${TOF_SHARED_DEFAULT} CACHE PATH "The reference material some tests compare with (skipped when absent)")
-set(TOF_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log")
+set(TOF_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log;TOF_KERNEL_CACHE_MODE=source")
 
 # tof_test(NAME LABELS... [SLOW_CASES PATTERN]): tests/NAME.cpp, linked with
 # toflib, one ctest entry with LABELS; with SLOW_CASES the doctest cases

@@ -48,23 +48,42 @@ TEST_CASE("runtime: a file first included inside a dropped #if branch is still t
 TEST_CASE("runtime: a second build of the same program comes from the disk cache") {
   namespace fs = std::filesystem;
   std::string dir = (fs::temp_directory_path() / "tof_cache_test").string();
-  fs::remove_all(dir);
-  setenv("TOF_CACHE_DIR", dir.c_str(), 1);
   auto dev = cl::select_device("cpu");
-  cl::Context ctx(dev);
-  auto p1 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
-  CHECK_FALSE(p1.from_cache());
-  auto p2 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
-  CHECK(p2.from_cache());
-  auto p3 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.75f"});
-  CHECK_FALSE(p3.from_cache());  // other options, other key
-  int entries = 0;
-  // One entry per program: the binary, or for PoCL a marker (its own cache
-  // holds the build; runtime.cpp says why).
-  for (auto& e : fs::directory_iterator(dir)) entries += e.path().extension() == (dev.platform_name.find("Portable") != std::string::npos ? ".src" : ".bin");
-  CHECK(entries == 2);
+  const bool pocl = dev.platform_name.find("Portable") != std::string::npos;
+  const char* env_mode = std::getenv("TOF_KERNEL_CACHE_MODE");  // restored at the end
+  const std::string saved_mode = env_mode ? env_mode : "";
+  // binary: the program binary (key.bin, the default); source: for PoCL a
+  // marker (key.src) and the build from PoCL's own cache (runtime.cpp says why).
+  for (const char* mode : {"binary", "source"}) {
+    CAPTURE(mode);
+    fs::remove_all(dir);
+    setenv("TOF_CACHE_DIR", dir.c_str(), 1);
+    setenv("TOF_KERNEL_CACHE_MODE", mode, 1);
+    cl::Context ctx(dev);
+    auto p1 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
+    CHECK_FALSE(p1.from_cache());
+    auto p2 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"});
+    CHECK(p2.from_cache());
+    auto p3 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.75f"});
+    CHECK_FALSE(p3.from_cache());  // other options, other key
+    const std::string ext = pocl && std::string(mode) == "source" ? ".src" : ".bin";
+    int entries = 0, others = 0;
+    for (auto& e : fs::directory_iterator(dir)) (e.path().extension() == ext ? entries : others) += 1;
+    CHECK(entries == 2);
+    CHECK(others == 0);
+  }
+  setenv("TOF_KERNEL_CACHE_MODE", "sideways", 1);
+  {
+    cl::Context ctx(dev);
+    CHECK_THROWS_WITH(ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.5f"}),
+                      doctest::Contains("TOF_KERNEL_CACHE_MODE must be binary or source"));
+  }
   fs::remove_all(dir);
   unsetenv("TOF_CACHE_DIR");
+  if (env_mode)
+    setenv("TOF_KERNEL_CACHE_MODE", saved_mode.c_str(), 1);
+  else
+    unsetenv("TOF_KERNEL_CACHE_MODE");
 }
 
 TEST_CASE("runtime: a failed build shows the log with the kernel file and line") {

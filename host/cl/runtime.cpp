@@ -440,10 +440,18 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   // the program once more for a dynamic work-group size that no launch uses:
   // measured on 2 cores, 10 s to build the corner's program from source and
   // 31 s more for the binary, against 0.3 s for a rebuild from PoCL's cache.
-  // So for PoCL the cache holds a marker (key.src): the program was built
-  // here before, build the source again (from PoCL's cache). Other drivers
-  // get their binary stored (key.bin).
-  const bool pocl = device_.platform_name.find("Portable Computing Language") != std::string::npos;
+  // But a warm start from that cache is slower than from the stored binary
+  // (0.20 s against 0.125 s to the corner's first launch, measured), and a
+  // user's renders are mostly warm. So the binary is kept by default
+  // (key.bin); TOF_KERNEL_CACHE_MODE=source, which the test suite sets (its
+  // builds are mostly cold), keeps a marker (key.src) for PoCL instead: the
+  // program was built here before, build the source again (from PoCL's
+  // cache). Other drivers always get their binary stored.
+  const char* mode = std::getenv("TOF_KERNEL_CACHE_MODE");
+  if (mode && *mode && std::string(mode) != "binary" && std::string(mode) != "source")
+    throw std::runtime_error(fmt::format("TOF_KERNEL_CACHE_MODE must be binary or source, not '{}'", mode));
+  const bool pocl = device_.platform_name.find("Portable Computing Language") != std::string::npos &&
+                    mode && std::string(mode) == "source";
   fs::path cache = fs::path(cache_dir()) / (key + (pocl ? ".src" : ".bin"));
 
   Program prog;

@@ -65,6 +65,7 @@ set(TOF_KERNEL_FILES
     kernels/common/records.cl
     kernels/common/rng.cl
     kernels/common/sampling.cl
+    kernels/common/scene.cl
     kernels/common/texture.cl
     kernels/common/texture_eval.cl
     kernels/common/tri_lanes.cl
@@ -80,6 +81,7 @@ set(TOF_KERNEL_FILES
     kernels/shared/path_state.h
     kernels/shared/render_types.h
     kernels/shared/rgb_spectrum.h
+    kernels/shared/scene_buffers.h
     kernels/shared/texture_types.h
     kernels/stages/advance.cl
     kernels/stages/generate.cl

@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace tof::cl {
@@ -124,7 +125,7 @@ class Context {
   cl_context get() const { return context_; }
   cl_command_queue queue() const { return queue_; }
 
-  // Builds kernels/<main_file> (e.g. "stages/trace.cl") from the embedded
+  // Builds kernels/<main_file> (e.g. "tof_program.cl") from the embedded
   // sources, or from `kernel_dir` when set (see set_kernel_dir). #include
   // "x" is resolved in the source table and #line markers keep build logs
   // pointing at the real .cl file. `options` are passed to clBuildProgram
@@ -174,21 +175,41 @@ class Context {
   std::vector<StageTime> profile_;
 };
 
-// Sets kernel arguments in order: Buffers, and trivially copyable values.
-namespace detail {
-inline void set_arg(cl_kernel k, cl_uint i, const Buffer& b, const char* stage) {
-  cl_mem m = b.get();
-  CL_CHECK_STAGE(clSetKernelArg(k, i, sizeof(cl_mem), &m), stage);
-}
-template <class T>
-void set_arg(cl_kernel k, cl_uint i, const T& v, const char* stage) {
-  CL_CHECK_STAGE(clSetKernelArg(k, i, sizeof(T), &v), stage);
-}
-}  // namespace detail
+// Sets a kernel's arguments in order, from argument 0: Buffers (a vector of
+// them: each in turn) and trivially copyable values. Helpers that bind a
+// group of arguments (render_setup::bind_scene) take the KernelArgs and go
+// on from where it stands, so no caller counts argument positions.
+class KernelArgs {
+ public:
+  KernelArgs(cl_kernel k, const char* stage) : k_(k), stage_(stage) {}
+  template <class... Args>
+  KernelArgs& add(const Args&... args) {
+    (set(args), ...);
+    return *this;
+  }
+  cl_uint count() const { return next_; }  // arguments set so far
+
+ private:
+  void set(const Buffer& b) {
+    cl_mem m = b.get();
+    CL_CHECK_STAGE(clSetKernelArg(k_, next_++, sizeof(cl_mem), &m), stage_);
+  }
+  void set(const std::vector<Buffer>& bs) {
+    for (const Buffer& b : bs) set(b);
+  }
+  template <class T>
+  void set(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>, "a kernel argument by value");
+    CL_CHECK_STAGE(clSetKernelArg(k_, next_++, sizeof(T), &v), stage_);
+  }
+
+  cl_kernel k_;
+  const char* stage_;
+  cl_uint next_ = 0;
+};
 template <class... Args>
 void set_args(cl_kernel k, const char* stage, const Args&... args) {
-  cl_uint i = 0;
-  (detail::set_arg(k, i++, args, stage), ...);
+  KernelArgs(k, stage).add(args...);
 }
 
 // Where program binaries are cached (for PoCL, which caches builds itself in
@@ -204,8 +225,9 @@ std::string program_source(const std::string& main_file);
 // (tests/gpu_compile_check.py compiles them for NVIDIA and AMD targets).
 constexpr const char* kClStd = "-cl-std=CL1.2";
 // The clBuildProgram options: kClStd, `options`, and -DTOF_HAS_FP64 where the
-// device has fp64 (accumulators are then double), else -DTOF_NO_FP64 (float
-// accumulators; the host widens them, render_setup::read_acc).
+// device has fp64, else -DTOF_NO_FP64: the film reductions' arithmetic before
+// their exact accumulators (acc_t, kernels/reduce/film_accumulate.cl) is then
+// double, else float.
 std::string build_options(const DeviceInfo& device, const std::vector<std::string>& options);
 
 // The source table (kernels/**, Random123 headers), generated at build time.

@@ -72,14 +72,15 @@ class BdptBackend final : public IntegratorBackend {
     b->film_pos = ctx.alloc(capacity * 8);
     b->first = ctx.alloc(capacity * 4);
     b->first_hit = ctx.alloc(capacity * 8);
-    const auto& sb = bb.scene;
+    // BDPT_PARAMS (kernels/bdpt/bdpt_common.cl): the scene, the parameters,
+    // the batch's pixels and counters, then tofbipath's own buffers.
     for (int s = 0; s < kKernels; ++s) {
       b->ks[s] = prog.kernel(kNames[s]);
-      cl::set_args(b->ks[s], kNames[s], bb.params, sb.nodes, sb.prims, sb.pos, sb.nrm, sb.uv, sb.tris, sb.quad,
-                   sb.surf, sb.mat, sb.spec, sb.lights, sb.cdf, sb.light_data, sb.tex_nodes, sb.tex_data,
-                   sb.mat_tex, bb.pixels, b->prim_light, quad_base, bb.counters, b->cam_v, b->cam_beta, b->cam_n,
-                   b->light_v, b->light_beta, b->light_n, b->rec_len, b->rec_val, b->radiance, b->film_pos,
-                   b->first, b->first_hit);
+      cl::KernelArgs args(b->ks[s], kNames[s]);
+      render_setup::bind_scene(args, bb.scene);
+      args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->cam_v, b->cam_beta, b->cam_n,
+               b->light_v, b->light_beta, b->light_n, b->rec_len, b->rec_val, b->radiance, b->film_pos, b->first,
+               b->first_hit);
     }
     return b;
   }

@@ -82,13 +82,17 @@ namespace {
 constexpr std::size_t kSize_float = 4, kSize_float2 = 8, kSize_float4 = 16;
 enum Mult { kONE, kBANDS, kRECORDS };
 struct FieldInfo {
-  const char* name;
   std::size_t elem;
   Mult mult;
 };
-#define TOF_FIELD_INFO(type, name, mult) FieldInfo{#name, kSize_##type, k##mult},
+#define TOF_FIELD_INFO(type, name, mult) FieldInfo{kSize_##type, k##mult},
 const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_FIELD_INFO)};
 #undef TOF_FIELD_INFO
+// Each path-state array's index in kPathFields and in the bound state buffers.
+#define TOF_FIELD_INDEX(type, name, mult) kField_##name,
+enum PathField : std::size_t { TOF_PATH_STATE(TOF_FIELD_INDEX) kPathFieldCount };
+#undef TOF_FIELD_INDEX
+static_assert(std::size(kPathFields) == kPathFieldCount);
 
 // tofpath, tofdirect and the steady-state integrators: the wavefront stages.
 class PathBackend final : public IntegratorBackend {
@@ -129,18 +133,14 @@ class PathBackend final : public IntegratorBackend {
     b->qb = ctx.alloc(capacity * 4);
     b->qs = ctx.alloc(capacity * 4);
     for (const auto& f : kPathFields) b->state.push_back(ctx.alloc(capacity * count(f) * f.elem));
-    const auto& sb = bb.scene;
+    // STAGE_PARAMS (kernels/common/args.cl): the scene, the parameters, the
+    // batch's pixels and counters, the queues, the path state in its X-macro's order.
     for (int s = 0; s < kStages; ++s) {
       cl_kernel k = prog.kernel(kStageNames[s]);
       b->stages[s] = k;
-      cl::set_args(k, kStageNames[s], bb.params, sb.nodes, sb.prims, sb.pos, sb.nrm, sb.uv, sb.tris, sb.quad,
-                   sb.surf, sb.mat, sb.spec, sb.lights, sb.cdf, bb.pixels, bb.counters, b->qa, b->qb, b->qs,
-                   sb.light_data, sb.tex_nodes, sb.tex_data, sb.mat_tex);
-      cl_uint arg = 22;
-      for (auto& buf : b->state) {
-        cl_mem m = buf.get();
-        CL_CHECK_STAGE(clSetKernelArg(k, arg++, sizeof(cl_mem), &m), kStageNames[s]);
-      }
+      cl::KernelArgs args(k, kStageNames[s]);
+      render_setup::bind_scene(args, bb.scene);
+      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state);
     }
     return b;
   }
@@ -155,15 +155,12 @@ class PathBackend final : public IntegratorBackend {
 
     PathOutputs outputs() const override {
       PathOutputs o;
-      for (std::size_t i = 0; i < state.size(); ++i) {
-        const std::string name = kPathFields[i].name;
-        if (name == "rec_len") o.rec_len = &state[i];
-        if (name == "rec_val") o.rec_val = &state[i];
-        if (name == "first_len") o.first_len = &state[i];
-        if (name == "first_hit") o.first_hit = &state[i];
-        if (name == "radiance") o.radiance = &state[i];
-        if (name == "film_pos") o.film_pos = &state[i];
-      }
+      o.rec_len = &state[kField_rec_len];
+      o.rec_val = &state[kField_rec_val];
+      o.first_len = &state[kField_first_len];
+      o.first_hit = &state[kField_first_hit];
+      o.radiance = &state[kField_radiance];
+      o.film_pos = &state[kField_film_pos];
       return o;
     }
 

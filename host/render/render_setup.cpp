@@ -146,27 +146,33 @@ void BatchPlan::tile_image(const FlatScene& scene, const PixelList& pixels, std:
   capacity = std::max(capacity, tile_pixels);  // a tile traces one sample of each pixel at least
 }
 
+namespace device_types {
+// Every FlatScene array the scene buffers are uploaded from holds elements
+// of the size the kernels read (OpenCL's vector and scalar types by their
+// size; the shared structs are the same types on both sides).
+using float4 = float[4];
+using float2 = float[2];
+using uint = tof_uint;
+#define TOF_SCENE_BUFFER_SIZE_CHECK(type, name, member)                                \
+  static_assert(sizeof(type) == sizeof(decltype(FlatScene::member)::value_type),        \
+                "scene buffer " #name ": FlatScene::" #member " does not hold the kernels' " #type);
+TOF_SCENE_BUFFERS(TOF_SCENE_BUFFER_SIZE_CHECK)
+#undef TOF_SCENE_BUFFER_SIZE_CHECK
+}  // namespace device_types
+
 SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
   SceneBuffers b;
-  b.nodes = ctx.upload(scene.bvh_cells);
-  b.prims = ctx.upload(scene.prims);
-  b.pos = ctx.upload(scene.positions);
-  b.nrm = ctx.upload(scene.normals);
-  b.uv = ctx.upload(scene.uvs);
-  b.tris = ctx.upload(scene.tris);
-  b.quad = ctx.upload(scene.quadrics);
-  b.surf = ctx.upload(scene.surfaces);
-  b.mat = ctx.upload(scene.materials);
-  b.spec = ctx.upload(scene.spectra);
-  b.lights = ctx.upload(scene.lights);
-  b.cdf = ctx.upload(scene.light_cdf);
-  b.light_data = ctx.upload(scene.light_data);
-  b.tex_nodes = ctx.upload(scene.tex_nodes);
-  b.tex_data = ctx.upload(scene.tex_data);
-  b.mat_tex = ctx.upload(scene.mat_tex);
+#define TOF_SCENE_BUFFER_UPLOAD(type, name, member) b.name = ctx.upload(scene.member);
+  TOF_SCENE_BUFFERS(TOF_SCENE_BUFFER_UPLOAD)
+#undef TOF_SCENE_BUFFER_UPLOAD
   return b;
 }
 
+void bind_scene(cl::KernelArgs& args, const SceneBuffers& sb) {
+#define TOF_SCENE_BUFFER_BIND(type, name, member) args.add(sb.name);
+  TOF_SCENE_BUFFERS(TOF_SCENE_BUFFER_BIND)
+#undef TOF_SCENE_BUFFER_BIND
+}
 RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std::uint32_t rpp,
                          RenderStats& stats) {
   const FilmSettings& film = scene.film;

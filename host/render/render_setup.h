@@ -10,6 +10,7 @@
 #include "flatten/flat_scene.h"
 #include "render/image_tiles.h"
 #include "render/render.h"
+#include "shared/scene_buffers.h"
 
 #include <chrono>
 #include <condition_variable>
@@ -64,11 +65,17 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
                        const cl::DeviceInfo& dev, std::size_t per_path, std::size_t cpu_capacity,
                        std::size_t min_capacity);
 
+// The scene on the device: one buffer per entry of TOF_SCENE_BUFFERS
+// (kernels/shared/scene_buffers.h), named as the kernels' Scene names it.
+#define TOF_SCENE_BUFFER_MEMBER(type, name, member) cl::Buffer name;
 struct SceneBuffers {
-  cl::Buffer nodes, prims, pos, nrm, uv, tris, quad, surf, mat, spec, lights, cdf, light_data, tex_nodes,
-      tex_data, mat_tex;
+  TOF_SCENE_BUFFERS(TOF_SCENE_BUFFER_MEMBER)
 };
+#undef TOF_SCENE_BUFFER_MEMBER
 SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene);
+// Sets the scene buffers as the next arguments, in the list's order: every
+// kernel takes them first (SCENE_PARAMS, kernels/common/scene.cl).
+void bind_scene(cl::KernelArgs& args, const SceneBuffers& sb);
 
 // Per-render constants but the integrator kind and the per-batch fields;
 // sets stats.outside_is_lower_bound.

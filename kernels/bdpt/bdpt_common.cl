@@ -38,21 +38,17 @@
 #include "common/texture.cl"  // compiled in by TOF_HAS_TEXTURES
 #include "shared/bdpt_types.h"
 
-#define BDPT_PARAMS                                                                         \
-  __constant RenderParams *P, __global const float4 *nodes, __global const uint *prims,    \
-      __global const float4 *positions, __global const float4 *normals,                    \
-      __global const float2 *uvs, __global const TriIndex *tris,                           \
-      __global const Quadric *quadrics, __global const SurfaceInfo *surfaces,              \
-      __global const Material *materials, __global const float *spectra,                   \
-      __global const Light *lights, __global const float *light_cdf,                       \
-      __global const float *light_data, __global const TexNode *tex_nodes,                 \
-      __global const float *tex_data, __global const MatTex *mat_tex,                      \
-      __global const uint *pixel_list, __global const uint *prim_light, uint quad_light_base, \
-      __global volatile uint *counters, __global BdptVertex *cam_v, __global float *cam_beta, \
-      __global uint *cam_n, __global BdptVertex *light_v, __global float *light_beta,      \
-      __global uint *light_n, __global float *rec_len, __global float *rec_val,            \
-      __global float *radiance, __global float2 *film_pos, __global float *first_len, \
-      __global float2 *first_hit
+// The tofbipath kernels' arguments (host/render/bdpt.cpp, BdptBackend::bind):
+// the scene buffers (kernels/shared/scene_buffers.h), the render parameters,
+// the batch's pixels and counters, the light of each emitting primitive
+// (triangles, then quadrics from quad_light_base) and the subpaths' state.
+#define BDPT_PARAMS                                                                           \
+  SCENE_PARAMS __constant RenderParams *P, __global const uint *pixel_list,                   \
+      __global volatile uint *counters, __global const uint *prim_light, uint quad_light_base, \
+      __global BdptVertex *cam_v, __global float *cam_beta, __global uint *cam_n,             \
+      __global BdptVertex *light_v, __global float *light_beta, __global uint *light_n,       \
+      __global float *rec_len, __global float *rec_val, __global float *radiance,             \
+      __global float2 *film_pos, __global float *first_len, __global float2 *first_hit
 
 // Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
 inline uint bdpt_slot(uint D, uint t, uint s) {
@@ -92,9 +88,9 @@ inline float bdpt_light_pdf_dir(__global const Light* L, float3 w, float cos_l) 
 // World-space area density of the uniform point sampling of an area light
 // at a point with unit geometric normal n (quadrics: the object-space
 // density scaled by |M^-T n_object|, which is 1 / |M^T n|).
-inline float bdpt_area_pdf_pos(__global const Light* L, __global const Quadric* quadrics, float3 n) {
+inline float bdpt_area_pdf_pos(const Scene* sc, __global const Light* L, float3 n) {
   if (PRIM_KIND(L->prim) == PRIM_TRIANGLE) return 1.0f / L->area;
-  __global const float* m = quadrics[PRIM_INDEX(L->prim)].object_to_world;
+  __global const float* m = sc->quadrics[PRIM_INDEX(L->prim)].object_to_world;
   float3 mt = (float3)(m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
                        m[2] * n.x + m[6] * n.y + m[10] * n.z);
   return length(mt) / L->area;
@@ -102,12 +98,10 @@ inline float bdpt_area_pdf_pos(__global const Light* L, __global const Quadric* 
 
 // A uniform point on an area light (as light_sample draws it), its oriented
 // unit normal and the world-space area density.
-inline void bdpt_area_point(__global const Light* L, __global const float4* positions,
-                            __global const TriIndex* tris, __global const Quadric* quadrics,
-                            __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
-                            float3* ln_out, float* pdf_pos, float3* err_out) {
+inline void bdpt_area_point(const Scene* sc, __global const Light* L, float2 u, float3* lp_out, float3* ln_out,
+                            float* pdf_pos, float3* err_out) {
   float area_scale;
-  area_light_point(L, positions, tris, quadrics, surfaces, u, lp_out, ln_out, &area_scale, err_out);
+  area_light_point(sc, L, u, lp_out, ln_out, &area_scale, err_out);
   *pdf_pos = 1.0f / (L->area * area_scale);
 }
 
@@ -157,30 +151,22 @@ inline float bdpt_mis(__global const BdptVertex* cv, __global const BdptVertex* 
 // The material at a stored vertex: *it gets the point and normals (the
 // shading normal bumped, with textures), *sm the material with its textures
 // evaluated, exactly as when the vertex was made.
-inline void bdpt_vertex_material(const SceneGeom* g, __global const float2* uvs,
-                                 __global const SurfaceInfo* surfaces,
-                                 __global const Material* materials, __global const float* spectra,
-                                 __global const TexNode* tex_nodes, __global const float* tex_data,
-                                 __global const MatTex* mat_tex, const BdptVertex* v,
-                                 Interaction* it, ShadeMaterial* sm) {
+inline void bdpt_vertex_material(const Scene* sc, const BdptVertex* v, Interaction* it, ShadeMaterial* sm) {
   it->p = v->p.xyz;
   it->p_err = point_error_estimate(it->p);  // the hit that made the vertex is gone
   it->ng = v->ng.xyz;
   it->ns = v->ns.xyz;
   it->surface = v->surface;
-  sm->m = materials[v->mat];
+  sm->m = sc->materials[v->mat];
 #ifdef TOF_HAS_TEXTURES
   sm->textured = 0u;
-  __global const MatTex* mt = &mat_tex[v->mat];
+  __global const MatTex* mt = &sc->mat_tex[v->mat];
   if (mt->flags & MATF_TEXTURED) {
-    TexSurface ts = tex_surface(g, uvs, surfaces, v->h, it);
-    tex_apply(sm, mt, tex_nodes, tex_data, spectra, &ts, it);
+    TexSurface ts = tex_surface(sc, v->h, it);
+    tex_apply(sc, sm, mt, &ts, it);
   }
 #endif
 }
-
-#define BDPT_VERTEX_MATERIAL(v, it, sm) \
-  bdpt_vertex_material(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, (v), (it), (sm))
 
 // Writes a record of strategy slot slot_ (common/records.cl).
 #define BDPT_RECORD(slot_, len_, c_, w_) record_write(P, radiance, rec_len, rec_val, i, (slot_), (len_), (c_), (w_))
@@ -192,15 +178,9 @@ inline void bdpt_vertex_material(const SceneGeom* g, __global const float2* uvs,
 // for importance transport: no eta^2 on refraction, shading-normal
 // correction). Camera subpaths (!importance) write the s = 0 records of the
 // emitters they hit. Russian roulette from tofpath's vertex, unbiased.
-#define BDPT_WALK_ARGS                                                                       \
-  const SceneGeom *gp, __constant RenderParams *P, __global const float4 *normals,          \
-      __global const float2 *uvs, __global const SurfaceInfo *surfaces,                     \
-      __global const Material *materials, __global const float *spectra,                    \
-      __global const Light *lights, __global const float *light_cdf,                        \
-      __global const float *light_data, __global const Quadric *quadrics, __global const TexNode *tex_nodes,                  \
-      __global const float *tex_data, __global const MatTex *mat_tex,                       \
-      __global const uint *prim_light, uint quad_light_base, __global float *rec_len,       \
-      __global float *rec_val, __global float *radiance, uint i
+#define BDPT_WALK_ARGS                                                                          \
+  const Scene *sc, __constant RenderParams *P, __global const uint *prim_light, uint quad_light_base, \
+      __global float *rec_len, __global float *rec_val, __global float *radiance, uint i
 inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, __global float* betas,
                       uint n0, uint nmax, float3 o, float3 d, float3 prev_p, float pdf_dir,
                       float* beta, float len, Rng* rng, uint* rays) {
@@ -212,15 +192,15 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
   while (n < nmax) {
     Hit hh;
     *rays += 1u;
-    if (!bvh_traverse_stack(gp, o, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)) {
+    if (!bvh_traverse_stack(sc, o, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)) {
       if (!importance && P->infinite_light != TOF_NO_SPECTRUM && prev_spec) {
-        __global const Light* IL = &lights[P->infinite_light];
+        __global const Light* IL = &sc->lights[P->infinite_light];
         float c[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * spectra[IL->spectrum + b];
+        for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * sc->spectra[IL->spectrum + b];
 #ifdef TOF_HAS_ENVMAP
         if (IL->data != 0u) {
-          TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
-          for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= texel_band(light_data, &ts, b);
+          TexelSpec ts = texel_spec(sc->light_data, envmap_rgb(sc->light_data + IL->data, d));
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= texel_band(sc->light_data, &ts, b);
         }
 #endif
         BDPT_RECORD(bdpt_slot(D, n + 1u, 0u), len, c, 1.0f);
@@ -228,7 +208,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
       break;
     }
     float4 h4 = (float4)(hh.t, as_float(hh.prim), hh.u, hh.v);
-    Interaction it = interaction_at(gp, normals, surfaces, o, d, h4);
+    Interaction it = interaction_at(sc, o, d, h4);
     it.ng = normalize(it.ng);  // the densities and cosines below want a unit normal
     len += hh.t;
     // Past the range nothing can land in a bin. The camera subpath still keeps
@@ -237,7 +217,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     // even when every path starts past the range.
     const bool past_cut = len >= P->path_cut_m;
     if (past_cut && (importance || n > n0)) break;
-    SurfaceInfo sf = surfaces[it.surface];
+    SurfaceInfo sf = sc->surfaces[it.surface];
     float3 wo = -d;
     BdptVertex v;
     v.p = (float4)(it.p, len);
@@ -255,14 +235,14 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
       uint li = PRIM_KIND(as_uint(h4.y)) == PRIM_TRIANGLE ? prim_light[PRIM_INDEX(as_uint(h4.y))]
                                                           : prim_light[quad_light_base + PRIM_INDEX(as_uint(h4.y))];
       if (li != BDPT_NONE) {
-        __global const Light* L = &lights[li];
+        __global const Light* L = &sc->lights[li];
         float cl = dot(it.ng, wo);
         if (cl > 0.0f || (L->flags & LIGHT_TWOSIDED)) {
           uint t = n + 1u;
           float w = 1.0f;
           if (t >= 2u) {
             float3 ng_unit = normalize(it.ng);
-            float pt_rev = cdf_pick_probability(light_cdf, li) * bdpt_area_pdf_pos(L, quadrics, ng_unit);
+            float pt_rev = cdf_pick_probability(sc->light_cdf, li) * bdpt_area_pdf_pos(sc, L, ng_unit);
             BdptVertex pv = vs[n - 1u];
             float3 to_prev = pv.p.xyz - it.p;
             float dl = length(to_prev);
@@ -271,7 +251,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
             w = bdpt_mis(vs, vs, 0, (int)t, pt_rev, ptm_rev, 0.0f, 0.0f, 0.0f, false);
           }
           float c[TOF_NBANDS];
-          for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * spectra[L->spectrum + b];
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] = beta[b] * sc->spectra[L->spectrum + b];
           BDPT_RECORD(bdpt_slot(D, t, 0u), len, c, w);
         }
       }
@@ -281,8 +261,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     ShadeMaterial sm;
     bool mixed;
     float mw[TOF_NBANDS];
-    uint mat_index = material_at(gp, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, sf.material,
-                                 h4, &it, rng, &sm, &mixed, mw);
+    uint mat_index = material_at(sc, sf.material, h4, &it, rng, &sm, &mixed, mw);
     if (mixed) {
       for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= mw[b];
       vs[n].mat = mat_index;
@@ -312,7 +291,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     float weight[TOF_NBANDS];
     bool spec = false;
     float pdf = 0.0f;
-    if (!bsdf_sample(&sm, spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) break;
+    if (!bsdf_sample(&sm, sc->spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) break;
     float corr = 1.0f;
     if (importance) {
       corr = bdpt_shading_correction(it.ns, it.ng, wo, wi);
@@ -328,7 +307,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
       pdf_dir = 0.0f;
     } else {
       pdf_dir = pdf;
-      pdf_rev_dir = bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, wi, wo);
+      pdf_rev_dir = bdpt_bsdf_pdf(&sm, sc->spectra, lw, it.ns, wi, wo);
     }
     if (n >= 2u) {  // the previous vertex's reverse density (the camera's is not needed)
       BdptVertex pv = vs[n - 2u];

@@ -2,9 +2,7 @@
 // path of the batch in each.
 #include "bdpt/bdpt_common.cl"
 
-#define BDPT_WALK_CALL                                                                         \
-  &g, P, normals, uvs, surfaces, materials, spectra, lights, light_cdf, light_data, quadrics, \
-      tex_nodes, tex_data, mat_tex, prim_light, quad_light_base, rec_len, rec_val, radiance, i
+#define BDPT_WALK_CALL &sc, P, prim_light, quad_light_base, rec_len, rec_val, radiance, i
 
 inline ulong bdpt_global_sample(__constant RenderParams* P, __global const uint* pixel_list, uint i) {
   return (ulong)pixel_list[i / P->spp_batch] * P->total_spp + P->sample_offset + i % P->spp_batch;
@@ -14,6 +12,7 @@ inline ulong bdpt_global_sample(__constant RenderParams* P, __global const uint*
 // sample), up to maxdepth + 1 surface vertices (the last one only for the
 // emission it may see), and the s = 0 records.
 __kernel void bdpt_camera(BDPT_PARAMS) {
+  SCENE_INIT(sc);
   uint i = get_global_id(0);
   if (i >= P->path_capacity) return;
   float3 o, d;
@@ -21,7 +20,6 @@ __kernel void bdpt_camera(BDPT_PARAMS) {
   uint pixel, s;
   camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
   path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
-  SCENE_GEOM_INIT(g);
   const uint D = P->max_depth;
   Rng wr = rng_make(P->seed, (ulong)pixel * P->total_spp + s, 0x10000u);
   float beta[TOF_NBANDS];
@@ -38,6 +36,7 @@ __kernel void bdpt_camera(BDPT_PARAMS) {
 // point lights: uniform sphere; spots: uniform cone), up to maxdepth
 // vertices including the one on the light.
 __kernel void bdpt_light(BDPT_PARAMS) {
+  SCENE_INIT(sc);
   uint i = get_global_id(0);
   if (i >= P->path_capacity) return;
   const uint D = P->max_depth;
@@ -45,9 +44,9 @@ __kernel void bdpt_light(BDPT_PARAMS) {
   if (P->num_lights == 0u) return;
   Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x20000u);
   float4 u = rng_next4(&rng), u2 = rng_next4(&rng);
-  uint li = cdf_find(light_cdf, P->num_lights, u.x);
-  float p_sel = cdf_pick_probability(light_cdf, li);
-  __global const Light* L = &lights[li];
+  uint li = cdf_find(sc.light_cdf, P->num_lights, u.x);
+  float p_sel = cdf_pick_probability(sc.light_cdf, li);
+  __global const Light* L = &sc.lights[li];
   if (!(p_sel > 0.0f) || L->type == LIGHT_DISTANT || L->type == LIGHT_INFINITE) return;
   __global BdptVertex* vs = light_v + (ulong)i * D;
   __global float* betas = light_beta + (ulong)i * D * TOF_NBANDS;
@@ -83,12 +82,12 @@ __kernel void bdpt_light(BDPT_PARAMS) {
       w = uniform_sphere((float2)(u2.x, u2.y));
       pdf_dir = 0.25f * TOF_INV_PI;
     }
-    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = spectra[L->spectrum + b] * scale / (p_sel * pdf_dir);
+    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = sc.spectra[L->spectrum + b] * scale / (p_sel * pdf_dir);
 #ifdef TOF_HAS_LIGHT_MAPS
     if (L->type == LIGHT_GONIOMETRIC || L->type == LIGHT_PROJECTION) {
       LightSample ls;
-      if (!delta_map_texel(L, light_data, w, &ls)) return;
-      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= light_sample_band(&ls, light_data, b);
+      if (!delta_map_texel(L, sc.light_data, w, &ls)) return;
+      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= light_sample_band(&ls, sc.light_data, b);
     }
 #endif
     y0.p = (float4)(lp, 0.0f);
@@ -97,7 +96,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     o = lp;
   } else {  // area light
     float pdf_pos;
-    bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.y, u.z), &lp, &ln, &pdf_pos, &lerr);
+    bdpt_area_point(&sc, L, (float2)(u.y, u.z), &lp, &ln, &pdf_pos, &lerr);
     float3 l = cosine_hemisphere((float2)(u2.x, u2.y));
     float3 tt, bt;
     float3 nside = ln;
@@ -108,7 +107,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     if (!(cl > 0.0f)) return;
     pdf_dir = bdpt_light_pdf_dir(L, w, dot(ln, w));
     if (!(pdf_dir > 0.0f)) return;
-    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = spectra[L->spectrum + b] * cl / (p_sel * pdf_pos * pdf_dir);
+    for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = sc.spectra[L->spectrum + b] * cl / (p_sel * pdf_pos * pdf_dir);
     y0.p = (float4)(lp, 0.0f);
     y0.ng = (float4)(ln, p_sel * pdf_pos);
     y0.flags = BDPT_LIGHT | BDPT_SURFACE;
@@ -120,7 +119,6 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     light_n[i] = 1u;
     return;
   }
-  SCENE_GEOM_INIT(g);
   uint rays = 0;
   uint n = bdpt_walk(BDPT_WALK_CALL, true, vs, betas, 1u, D, o, w, lp, pdf_dir, beta, 0.0f, &rng, &rays);
   light_n[i] = n;
@@ -130,27 +128,23 @@ __kernel void bdpt_light(BDPT_PARAMS) {
 // Next-event sample for s = 1: light_sample's choice of light and point,
 // with the light index, its selection probability, the light's normal and
 // area density (area lights) that the MIS weight needs.
-inline bool bdpt_nee(__global const Light* lights, __global const float* light_cdf, uint num_lights,
-                     __global const float4* positions, __global const TriIndex* tris,
-                     __global const Quadric* quadrics, __global const SurfaceInfo* surfaces,
-                     __global const float* light_data, float scene_radius, float3 p, float4 u,
-                     LightSample* ls, uint* li_out, float* p_sel_out, float3* ln_out, float* pdf_pos_out) {
-  if (num_lights == 0u) return false;
-  uint li = cdf_find(light_cdf, num_lights, u.z);
-  float p_sel = cdf_pick_probability(light_cdf, li);
+inline bool bdpt_nee(const Scene* sc, __constant RenderParams* P, float3 p, float4 u, LightSample* ls, uint* li_out,
+                     float* p_sel_out, float3* ln_out, float* pdf_pos_out) {
+  if (P->num_lights == 0u) return false;
+  uint li = cdf_find(sc->light_cdf, P->num_lights, u.z);
+  float p_sel = cdf_pick_probability(sc->light_cdf, li);
   if (!(p_sel > 0.0f)) return false;
   *li_out = li;
   *p_sel_out = p_sel;
-  __global const Light* L = &lights[li];
+  __global const Light* L = &sc->lights[li];
   if (L->type != LIGHT_AREA) {
     *ln_out = (float3)(0.0f);
     *pdf_pos_out = 0.0f;
-    return light_sample(lights, light_cdf, num_lights, positions, tris, quadrics, surfaces, light_data,
-                        scene_radius, p, u, ls);
+    return light_sample(sc, P, p, u, ls);
   }
   float3 lp, ln, lerr;
   float pdf_pos;
-  bdpt_area_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &pdf_pos, &lerr);
+  bdpt_area_point(sc, L, (float2)(u.x, u.y), &lp, &ln, &pdf_pos, &lerr);
   float3 dd = lp - p;
   float d2 = dot(dd, dd);
   if (!(d2 > 0.0f)) return false;
@@ -179,6 +173,7 @@ inline bool bdpt_nee(__global const Light* lights, __global const float* light_c
 // specular, s = 1 (a light sample) and s = 2 .. maxdepth + 1 - t (the light
 // subpath's vertex y_{s-1}); a shadow ray each.
 __kernel void bdpt_connect(BDPT_PARAMS) {
+  SCENE_INIT(sc);
   uint i = get_global_id(0);
   if (i >= P->path_capacity) return;
   const uint D = P->max_depth;
@@ -187,7 +182,6 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
   __global const float* cb = cam_beta + (ulong)i * (D + 1u) * TOF_NBANDS;
   __global const float* lb = light_beta + (ulong)i * D * TOF_NBANDS;
   uint nc = min(cam_n[i], D), nl = light_n[i];
-  SCENE_GEOM_INIT(g);
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x30000u);
@@ -202,7 +196,7 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
     if (xt.flags & BDPT_DELTA) continue;
     Interaction it;
     ShadeMaterial sm;
-    BDPT_VERTEX_MATERIAL(&xt, &it, &sm);
+    bdpt_vertex_material(&sc, &xt, &it, &sm);
     LobeWeights lw = material_lobes(&sm);
     if (lw.w_d + lw.w_g <= 0.0f) continue;
     float3 wo = xt.wo.xyz;
@@ -213,15 +207,14 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
     uint li;
     float p_sel, pdf_pos;
     float3 ln;
-    if (bdpt_nee(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces, light_data,
-                 P->scene_radius, it.p, ul, &ls, &li, &p_sel, &ln, &pdf_pos)) {
+    if (bdpt_nee(&sc, P, it.p, ul, &ls, &li, &p_sel, &ln, &pdf_pos)) {
       if (t == 1u) first_len[i] = xt.p.w + ls.seg_len;
-      float pdf_t = bsdf_eval(&sm, spectra, lw, it.ns, wo, ls.wi, f);
+      float pdf_t = bsdf_eval(&sm, sc.spectra, lw, it.ns, wo, ls.wi, f);
       float w = fabs(dot(it.ns, ls.wi)) * ls.factor;
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
-        c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * spectra[ls.spectrum + b] *
-               light_sample_band(&ls, light_data, b) * w;
+        c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * sc.spectra[ls.spectrum + b] *
+               light_sample_band(&ls, sc.light_data, b) * w;
         sum += c[b];
       }
       if (sum > 0.0f) {
@@ -229,8 +222,8 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
         float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
         Hit unused;
         rays += 1u;
-        if (!bvh_traverse_stack(&g, org, to, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) {
-          __global const Light* L = &lights[li];
+        if (!bvh_traverse_stack(&sc, org, to, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) {
+          __global const Light* L = &sc.lights[li];
           float mis = 1.0f;
           if (L->type != LIGHT_DISTANT && L->type != LIGHT_INFINITE) {
             bool area = L->type == LIGHT_AREA;
@@ -241,7 +234,7 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
             float ptm_rev = 0.0f;
             if (t >= 2u) {
               BdptVertex pv = cv[t - 2u];
-              ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, ls.wi, wo), it.p, pv.p.xyz,
+              ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, sc.spectra, lw, it.ns, ls.wi, wo), it.p, pv.p.xyz,
                                      pv.ng.xyz, true);
             }
             mis = bdpt_mis(cv, lv, 1, (int)t, pt_rev, ptm_rev, qs_rev, 0.0f, area ? p_sel * pdf_pos : 0.0f,
@@ -259,7 +252,7 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
       if (ys.flags & BDPT_DELTA) continue;
       Interaction its;
       ShadeMaterial sms;
-      BDPT_VERTEX_MATERIAL(&ys, &its, &sms);
+      bdpt_vertex_material(&sc, &ys, &its, &sms);
       LobeWeights lws = material_lobes(&sms);
       if (lws.w_d + lws.w_g <= 0.0f) continue;
       float3 dv = its.p - it.p;
@@ -268,8 +261,8 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
       float dist = sqrt(d2);
       float3 w = dv / dist;
       float fs[TOF_NBANDS];
-      float pdf_t = bsdf_eval(&sm, spectra, lw, it.ns, wo, w, f);
-      float pdf_s = bsdf_eval(&sms, spectra, lws, its.ns, ys.wo.xyz, -w, fs);
+      float pdf_t = bsdf_eval(&sm, sc.spectra, lw, it.ns, wo, w, f);
+      float pdf_s = bsdf_eval(&sms, sc.spectra, lws, its.ns, ys.wo.xyz, -w, fs);
       float gsc = fabs(dot(it.ns, w)) * fabs(dot(its.ns, w)) / d2 *
                   bdpt_shading_correction(its.ns, its.ng, ys.wo.xyz, -w);
       float sum = 0.0f;
@@ -282,17 +275,17 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
       float3 target = offset_ray_target(its.p, its.p_err, its.ng, it.p);
       Hit unused;
       rays += 1u;
-      if (bvh_traverse_stack(&g, org, target - org, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) continue;
+      if (bvh_traverse_stack(&sc, org, target - org, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) continue;
       float pt_rev = pdf_s * fabs(dot(xt.ng.xyz, w)) / d2;
       float qs_rev = pdf_t * fabs(dot(ys.ng.xyz, w)) / d2;
       float ptm_rev = 0.0f, qsm_rev;
       if (t >= 2u) {
         BdptVertex pv = cv[t - 2u];
-        ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, spectra, lw, it.ns, w, wo), it.p, pv.p.xyz, pv.ng.xyz, true);
+        ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, sc.spectra, lw, it.ns, w, wo), it.p, pv.p.xyz, pv.ng.xyz, true);
       }
       {
         BdptVertex qv = lv[s - 2u];
-        qsm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sms, spectra, lws, its.ns, -w, ys.wo.xyz), its.p, qv.p.xyz,
+        qsm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sms, sc.spectra, lws, its.ns, -w, ys.wo.xyz), its.p, qv.p.xyz,
                                qv.ng.xyz, (qv.flags & BDPT_SURFACE) != 0u);
       }
       float mis = bdpt_mis(cv, lv, (int)s, (int)t, pt_rev, ptm_rev, qs_rev, qsm_rev, 0.0f, false);

@@ -19,11 +19,11 @@
 #include "common/texture_eval.cl"
 #ifdef TOF_HAS_ALPHA
 
-inline bool alpha_zero(const SceneGeom* g, int root, const TexSurface* s) {
-  return tex_eval_float(g->tex_nodes, g->tex_data, g->spectra, (uint)root, s) == 0.0f;
+inline bool alpha_zero(const Scene* g, int root, const TexSurface* s) {
+  return tex_eval_float(g, (uint)root, s) == 0.0f;
 }
 
-bool alpha_rejects(const SceneGeom* g, uint ref, float b1, float b2, bool shadow) {
+bool alpha_rejects(const Scene* g, uint ref, float b1, float b2, bool shadow) {
   if (PRIM_KIND(ref) != PRIM_TRIANGLE) return false;
   TriIndex t = g->tris[PRIM_INDEX(ref)];
   SurfaceInfo sf = g->surfaces[t.surface];

@@ -38,7 +38,7 @@
 #include "shared/geometry.h"
 #include "common/ray_offset.cl"
 #include "common/intersect.cl"
-#include "shared/texture_types.h"  // TexNode, for the alpha test
+#include "common/scene.cl"  // the buffers the traversal (and the alpha test) reads
 
 #define BVH_BOX_FAR_SCALE 1.00000036f  // 1 + 2 gamma(3), gamma(n) = n eps / (1 - n eps)
 #define BVH4_BLOCKS_MASK ((1u << BVH4_CELL_SHIFT) - 1u)
@@ -47,27 +47,11 @@
 #define BVH_HAS_QUADRICS 1
 #endif
 
-typedef struct {
-  __global const float4* nodes;      // BvhCell array: 4-wide nodes and triangle blocks
-  __global const uint* prims;        // primitive references in BVH2 leaf order (host side)
-  __global const float4* positions;  // triangle vertices, world space (w unused)
-  __global const TriIndex* tris;
-  __global const Quadric* quadrics;  // spheres, disks and cylinders share one array
-#ifdef TOF_HAS_ALPHA
-  // What the alpha test (kernels/common/alpha.cl) reads.
-  __global const SurfaceInfo* surfaces;
-  __global const float2* uvs;
-  __global const TexNode* tex_nodes;
-  __global const float* tex_data;
-  __global const float* spectra;
-#endif
-} SceneGeom;
-
 #ifdef TOF_HAS_ALPHA
 // Defined in kernels/common/alpha.cl, which every kernel that traverses
 // includes: true when the triangle `ref`'s alpha texture (shadow: or its
 // shadowalpha texture) is exactly 0 at barycentrics (b1, b2).
-bool alpha_rejects(const SceneGeom* g, uint ref, float b1, float b2, bool shadow);
+bool alpha_rejects(const Scene* g, uint ref, float b1, float b2, bool shadow);
 #endif
 
 inline float3 bvh_safe_inverse(float3 d) {
@@ -142,7 +126,7 @@ TOF_HOT int bvh_pick_lane(int4 ok, float4 t4, uint4 refs, float* t, uint* ref) {
 // kernel with both traversals keeps one (PoCL's CPU work-groups hold every
 // work-item's private arrays on one 8 MiB thread stack: at the default local
 // size of 4096 a work-item has about 2 KiB).
-TOF_HOT bool bvh_traverse_stack(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
+TOF_HOT bool bvh_traverse_stack(const Scene* g, float3 o, float3 d, float tmin, float tmax,
                                 const bool any_hit, Hit* hit, uint* stack_node, float* stack_t) {
   BvhRay r;
   r.o = o;
@@ -277,7 +261,7 @@ TOF_HOT bool bvh_traverse_stack(const SceneGeom* g, float3 o, float3 d, float tm
   }
 }
 
-TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
+TOF_HOT bool bvh_traverse(const Scene* g, float3 o, float3 d, float tmin, float tmax,
                           const bool any_hit, Hit* hit) {
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
@@ -286,13 +270,13 @@ TOF_HOT bool bvh_traverse(const SceneGeom* g, float3 o, float3 d, float tmin, fl
 
 // Closest hit with tmin < t < tmax. On a hit fills *hit (t, prim reference,
 // u, v) and returns true; *hit is untouched otherwise.
-inline bool bvh_intersect_closest(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax,
+inline bool bvh_intersect_closest(const Scene* g, float3 o, float3 d, float tmin, float tmax,
                                   Hit* hit) {
   return bvh_traverse(g, o, d, tmin, tmax, false, hit);
 }
 
 // Any hit with tmin < t < tmax (shadow rays).
-inline bool bvh_occluded(const SceneGeom* g, float3 o, float3 d, float tmin, float tmax) {
+inline bool bvh_occluded(const Scene* g, float3 o, float3 d, float tmin, float tmax) {
   Hit unused;
   return bvh_traverse(g, o, d, tmin, tmax, true, &unused);
 }
@@ -446,7 +430,7 @@ TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j
 // entry's ray mask lives in the low 16 mantissa bits of its entry distance
 // (which is compared with those bits cleared, so never above the true
 // distance), and the stack is no bigger than the single-ray one.
-TOF_HOT uint bvh_traverse_packet(const SceneGeom* g, BvhPacket* r, uint valid, const bool any_hit,
+TOF_HOT uint bvh_traverse_packet(const Scene* g, BvhPacket* r, uint valid, const bool any_hit,
                                  pkf* hit_t, pku* hit_ref, pkf* hit_u, pkf* hit_v,
                                  uint* stack_node, float* stack_t) {
   bvh_packet_setup(r);
@@ -596,7 +580,7 @@ TOF_HOT uint bvh_traverse_packet(const SceneGeom* g, BvhPacket* r, uint valid, c
 // the vertices (accurate enough for offset_ray_origin), the normal is
 // cross(p1 - p0, p2 - p0) (the winding's side; flip by SurfaceInfo as needed).
 // Quadrics: see quadric_surface.
-inline void bvh_hit_surface(const SceneGeom* g, float3 o, float3 d, const Hit* hit, float3* p,
+inline void bvh_hit_surface(const Scene* g, float3 o, float3 d, const Hit* hit, float3* p,
                             float3* n_geometric, float3* p_err) {
   uint kind = PRIM_KIND(hit->prim);
   uint index = PRIM_INDEX(hit->prim);

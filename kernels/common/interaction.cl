@@ -13,9 +13,7 @@ typedef struct {
   uint surface;
 } Interaction;
 
-inline Interaction interaction_at(const SceneGeom* g, __global const float4* normals,
-                                  __global const SurfaceInfo* surfaces, float3 o, float3 d,
-                                  float4 h) {
+inline Interaction interaction_at(const Scene* g, float3 o, float3 d, float4 h) {
   Interaction it;
   Hit hit;
   hit.t = h.x;
@@ -27,10 +25,10 @@ inline Interaction interaction_at(const SceneGeom* g, __global const float4* nor
   if (PRIM_KIND(hit.prim) == PRIM_TRIANGLE) {
     TriIndex t = g->tris[idx];
     it.surface = t.surface;
-    uint flags = surfaces[t.surface].flags;
+    uint flags = g->surfaces[t.surface].flags;
     if (flags & SURF_HAS_NORMALS) {
       float b1 = h.z, b2 = h.w, b0 = 1.0f - b1 - b2;
-      float3 n = b0 * normals[t.v[0]].xyz + b1 * normals[t.v[1]].xyz + b2 * normals[t.v[2]].xyz;
+      float3 n = b0 * g->normals[t.v[0]].xyz + b1 * g->normals[t.v[1]].xyz + b2 * g->normals[t.v[2]].xyz;
       float l = length(n);
       it.ns = l > 0.0f ? n / l : it.ng;
       // pbrt: the geometric normal follows the shading normal's hemisphere.
@@ -40,7 +38,7 @@ inline Interaction interaction_at(const SceneGeom* g, __global const float4* nor
   } else {
     it.surface = g->quadrics[idx].surface;
   }
-  if (surfaces[it.surface].flags & SURF_REVERSE_ORIENTATION) it.ng = -it.ng;
+  if (g->surfaces[it.surface].flags & SURF_REVERSE_ORIENTATION) it.ng = -it.ng;
   it.ns = it.ng;
   return it;
 }

@@ -8,6 +8,7 @@
 #ifndef TOF_LIGHT_CL
 #define TOF_LIGHT_CL
 #include "common/sampling.cl"
+#include "common/scene.cl"
 #include "shared/rgb_spectrum.h"
 #include "common/xform.cl"
 
@@ -149,18 +150,16 @@ inline float light_sample_band(const LightSample* ls, __global const float* ligh
 // light subpaths draw it the same way), its oriented unit normal, and the
 // factor between world and stored area (Light.area holds A_object |det M|
 // for quadrics; dA_world = |det M| |M^-T n| dA_object).
-inline void area_light_point(__global const Light* L, __global const float4* positions,
-                             __global const TriIndex* tris, __global const Quadric* quadrics,
-                             __global const SurfaceInfo* surfaces, float2 u, float3* lp_out,
-                             float3* ln_out, float* area_scale_out, float3* err_out) {
+inline void area_light_point(const Scene* sc, __global const Light* L, float2 u, float3* lp_out, float3* ln_out,
+                             float* area_scale_out, float3* err_out) {
   uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
   float3 lp, ln;
   float area_scale = 1.0f;
   uint surface;
   if (kind == PRIM_TRIANGLE) {
-    TriIndex t = tris[idx];
-    float3 p0 = tri_vertex(positions, t.v[0]), p1 = tri_vertex(positions, t.v[1]),
-           p2 = tri_vertex(positions, t.v[2]);
+    TriIndex t = sc->tris[idx];
+    float3 p0 = tri_vertex(sc->positions, t.v[0]), p1 = tri_vertex(sc->positions, t.v[1]),
+           p2 = tri_vertex(sc->positions, t.v[2]);
     float su = sqrt(u.x);
     float b0 = 1.0f - su, b1 = u.y * su;
     lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
@@ -171,7 +170,7 @@ inline void area_light_point(__global const Light* L, __global const float4* pos
     // Uniform in object-space area over the partial shape (phi <= phimax,
     // zmin <= z <= zmax, inner_radius <= r); a sphere zone's area is linear
     // in z (Archimedes), so z is uniform on spheres too.
-    __global const Quadric* q = &quadrics[idx];
+    __global const Quadric* q = &sc->quadrics[idx];
     float3 po, no;
     float phi = u.y * q->phimax;
     if (kind == PRIM_SPHERE) {
@@ -203,23 +202,24 @@ inline void area_light_point(__global const Light* L, __global const float4* pos
     ln /= area_scale;
     surface = q->surface;
   }
-  if (surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
+  if (sc->surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
   *lp_out = lp;
   *ln_out = ln;
   *area_scale_out = area_scale;
 }
 
-// Picks a light by power with u.z and samples it; false when it cannot reach p.
-inline bool light_sample(__global const Light* lights, __global const float* light_cdf,
-                         uint num_lights, __global const float4* positions,
-                         __global const TriIndex* tris, __global const Quadric* quadrics,
-                         __global const SurfaceInfo* surfaces, __global const float* light_data,
-                         float scene_radius, float3 p, float4 u, LightSample* ls) {
+// Picks one of P->num_lights lights by power with u.z and samples it; false
+// when it cannot reach p.
+inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, float4 u, LightSample* ls) {
+  __global const float* light_cdf = sc->light_cdf;
+  __global const float* light_data = sc->light_data;
+  const uint num_lights = P->num_lights;
+  const float scene_radius = P->scene_radius;
   if (num_lights == 0) return false;
   uint li = cdf_find(light_cdf, num_lights, u.z);
   float p_select = cdf_pick_probability(light_cdf, li);
   if (p_select <= 0.0f) return false;
-  __global const Light* L = &lights[li];
+  __global const Light* L = &sc->lights[li];
   ls->spectrum = L->spectrum;
   ls->n = ls->p_err = (float3)(0.0f);
 #ifdef TOF_HAS_LIGHT_MAPS
@@ -310,7 +310,7 @@ inline bool light_sample(__global const Light* lights, __global const float* lig
   // Area light: a uniform point on the primitive.
   float3 lp, ln, lerr;
   float area_scale;
-  area_light_point(L, positions, tris, quadrics, surfaces, (float2)(u.x, u.y), &lp, &ln, &area_scale, &lerr);
+  area_light_point(sc, L, (float2)(u.x, u.y), &lp, &ln, &area_scale, &lerr);
   float3 d = lp - p;
   float d2 = dot(d, d);
   if (d2 <= 0.0f) return false;

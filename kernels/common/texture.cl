@@ -27,8 +27,7 @@
 // (theta_max - theta_min), cylinder v = (z - zmin) / (zmax - zmin), disk
 // v = (radius - r) / (radius - inner_radius). With interpolated normals the
 // derivatives are pbrt's shading frame: dpdu, dpdv unit and orthogonal to ns.
-inline TexSurface tex_surface(const SceneGeom* g, __global const float2* uvs,
-                              __global const SurfaceInfo* surfaces, float4 h, const Interaction* it) {
+inline TexSurface tex_surface(const Scene* g, float4 h, const Interaction* it) {
   TexSurface s;
   s.p = it->p;
   s.dndu = (float3)(0.0f);
@@ -37,12 +36,12 @@ inline TexSurface tex_surface(const SceneGeom* g, __global const float2* uvs,
   if (kind == PRIM_TRIANGLE) {
     TriIndex t = g->tris[idx];
     float3 p0 = g->positions[t.v[0]].xyz, p1 = g->positions[t.v[1]].xyz, p2 = g->positions[t.v[2]].xyz;
-    uint flags = surfaces[t.surface].flags;
+    uint flags = g->surfaces[t.surface].flags;
     float2 uv0 = (float2)(0.0f, 0.0f), uv1 = (float2)(1.0f, 0.0f), uv2 = (float2)(1.0f, 1.0f);
     if (flags & SURF_HAS_UV) {
-      uv0 = uvs[t.v[0]];
-      uv1 = uvs[t.v[1]];
-      uv2 = uvs[t.v[2]];
+      uv0 = g->uvs[t.v[0]];
+      uv1 = g->uvs[t.v[1]];
+      uv2 = g->uvs[t.v[2]];
     }
     float b1 = h.z, b2 = h.w, b0 = 1.0f - b1 - b2;
     float2 uv = b0 * uv0 + b1 * uv1 + b2 * uv2;
@@ -106,15 +105,13 @@ inline TexSurface tex_surface(const SceneGeom* g, __global const float2* uvs,
 // 1 - amount namedmaterial2): one of the two is chosen with probability
 // p = mean band of amount, and the throughput takes amount / p (or
 // (1 - amount) / (1 - p)) per band, which is unbiased for spectral amounts.
-inline uint tex_resolve_mix(__global const MatTex* mat_tex, __global const TexNode* nodes,
-                            __global const float* tex_data, __global const float* spectra,
-                            uint mi, const TexSurface* s, Rng* rng, float* w) {
+inline uint tex_resolve_mix(const Scene* sc, uint mi, const TexSurface* s, Rng* rng, float* w) {
   for (int b = 0; b < TOF_NBANDS; ++b) w[b] = 1.0f;
   for (int level = 0; level < TOF_MIX_DEPTH; ++level) {
-    __global const MatTex* mt = &mat_tex[mi];
+    __global const MatTex* mt = &sc->mat_tex[mi];
     if (!(mt->flags & MATF_MIX)) break;
     float a[TOF_NBANDS];
-    tex_eval(nodes, tex_data, spectra, (uint)mt->tex[MT_AMOUNT], s, a);
+    tex_eval(sc, (uint)mt->tex[MT_AMOUNT], s, a);
     float p = 0.0f;
     for (int b = 0; b < TOF_NBANDS; ++b) {
       a[b] = clamp(a[b], 0.0f, 1.0f);
@@ -131,30 +128,30 @@ inline uint tex_resolve_mix(__global const MatTex* mat_tex, __global const TexNo
 
 // Substitutes the material's textured parameters at the hit, then bumps the
 // shading normal (pbrt-v2 Material::Bump, du = dv = 0.01).
-inline void tex_apply(ShadeMaterial* sm, __global const MatTex* mt, __global const TexNode* nodes,
-                      __global const float* tex_data, __global const float* spectra,
-                      const TexSurface* s, Interaction* it) {
+inline void tex_apply(const Scene* sc, ShadeMaterial* sm, __global const MatTex* mt, const TexSurface* s,
+                      Interaction* it) {
+  __global const float* spectra = sc->spectra;
   for (int k = 0; k < 4; ++k)
     if (mt->tex[k] >= 0) {
-      tex_eval(nodes, tex_data, spectra, (uint)mt->tex[k], s, sm->tex[k]);
+      tex_eval(sc, (uint)mt->tex[k], s, sm->tex[k]);
       sm->textured |= 1u << k;
     }
   if (mt->tex[MT_SIGMA] >= 0) {  // Oren-Nayar A, B from sigma in degrees
-    float sg = tex_eval_float(nodes, tex_data, spectra, (uint)mt->tex[MT_SIGMA], s) * (TEX_PI / 180.0f);
+    float sg = tex_eval_float(sc, (uint)mt->tex[MT_SIGMA], s) * (TEX_PI / 180.0f);
     float s2 = sg * sg;
     sm->m.sigma_a = 1.0f - s2 / (2.0f * (s2 + 0.33f));
     sm->m.sigma_b = 0.45f * s2 / (s2 + 0.09f);
   }
   float rough = -1.0f;
-  if (mt->tex[MT_ROUGH] >= 0) rough = tex_eval_float(nodes, tex_data, spectra, (uint)mt->tex[MT_ROUGH], s);
+  if (mt->tex[MT_ROUGH] >= 0) rough = tex_eval_float(sc, (uint)mt->tex[MT_ROUGH], s);
   if (mt->tex[MT_UROUGH] >= 0 && mt->tex[MT_VROUGH] >= 0)
-    rough = 0.5f * (tex_eval_float(nodes, tex_data, spectra, (uint)mt->tex[MT_UROUGH], s) +
-                    tex_eval_float(nodes, tex_data, spectra, (uint)mt->tex[MT_VROUGH], s));
+    rough = 0.5f * (tex_eval_float(sc, (uint)mt->tex[MT_UROUGH], s) +
+                    tex_eval_float(sc, (uint)mt->tex[MT_VROUGH], s));
   if (rough != -1.0f) sm->m.exponent = 1.0f / (rough > 0.0f ? rough : 1e-4f);
-  if (mt->tex[MT_ETA] >= 0) sm->m.eta = tex_eval_float(nodes, tex_data, spectra, (uint)mt->tex[MT_ETA], s);
+  if (mt->tex[MT_ETA] >= 0) sm->m.eta = tex_eval_float(sc, (uint)mt->tex[MT_ETA], s);
   if (mt->tex[MT_OPACITY] >= 0) {
     float v[TOF_NBANDS], mean = 0.0f;
-    tex_eval(nodes, tex_data, spectra, (uint)mt->tex[MT_OPACITY], s, v);
+    tex_eval(sc, (uint)mt->tex[MT_OPACITY], s, v);
     for (int b = 0; b < TOF_NBANDS; ++b) mean += v[b];
     sm->m.opacity = clamp(mean * (1.0f / TOF_NBANDS), 0.0f, 1.0f);
   }
@@ -177,12 +174,12 @@ inline void tex_apply(ShadeMaterial* sm, __global const MatTex* mt, __global con
     TexSurface e = *s;
     e.p = s->p + du * s->dpdu;
     e.u = s->u + du;
-    float u_disp = tex_eval_float(nodes, tex_data, spectra, root, &e);
+    float u_disp = tex_eval_float(sc, root, &e);
     e.p = s->p + dv * s->dpdv;
     e.u = s->u;
     e.v = s->v + dv;
-    float v_disp = tex_eval_float(nodes, tex_data, spectra, root, &e);
-    float disp = tex_eval_float(nodes, tex_data, spectra, root, s);
+    float v_disp = tex_eval_float(sc, root, &e);
+    float disp = tex_eval_float(sc, root, s);
     float3 n = it->ns;
     float3 dpdu = s->dpdu + (u_disp - disp) / du * n + disp * s->dndu;
     float3 dpdv = s->dpdv + (v_disp - disp) / dv * n + disp * s->dndv;
@@ -205,28 +202,25 @@ inline void tex_apply(ShadeMaterial* sm, __global const MatTex* mt, __global con
 // pick's per-band weight in mix_w, for the caller's throughput); textured
 // parameters are evaluated at the hit and bump maps tilt it->ns. Without
 // textures it is the material as flattened. Returns the index used.
-inline uint material_at(const SceneGeom* g, __global const float2* uvs, __global const SurfaceInfo* surfaces,
-                        __global const Material* materials, __global const float* spectra,
-                        __global const TexNode* tex_nodes, __global const float* tex_data,
-                        __global const MatTex* mat_tex, uint mat_index, float4 h, Interaction* it, Rng* rng,
-                        ShadeMaterial* sm, bool* mixed, float* mix_w) {
+inline uint material_at(const Scene* sc, uint mat_index, float4 h, Interaction* it, Rng* rng, ShadeMaterial* sm,
+                        bool* mixed, float* mix_w) {
   *mixed = false;
 #ifdef TOF_HAS_TEXTURES
   sm->textured = 0u;
-  __global const MatTex* mt = &mat_tex[mat_index];
+  __global const MatTex* mt = &sc->mat_tex[mat_index];
   if (mt->flags != 0u) {
-    TexSurface ts = tex_surface(g, uvs, surfaces, h, it);
+    TexSurface ts = tex_surface(sc, h, it);
     if (mt->flags & MATF_MIX) {
-      mat_index = tex_resolve_mix(mat_tex, tex_nodes, tex_data, spectra, mat_index, &ts, rng, mix_w);
+      mat_index = tex_resolve_mix(sc, mat_index, &ts, rng, mix_w);
       *mixed = true;
-      mt = &mat_tex[mat_index];
+      mt = &sc->mat_tex[mat_index];
     }
-    sm->m = materials[mat_index];
-    if (mt->flags & MATF_TEXTURED) tex_apply(sm, mt, tex_nodes, tex_data, spectra, &ts, it);
+    sm->m = sc->materials[mat_index];
+    if (mt->flags & MATF_TEXTURED) tex_apply(sc, sm, mt, &ts, it);
     return mat_index;
   }
 #endif
-  sm->m = materials[mat_index];
+  sm->m = sc->materials[mat_index];
   return mat_index;
 }
 #endif  // TOF_TEXTURE_CL

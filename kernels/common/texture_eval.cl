@@ -1,7 +1,8 @@
 // The texture evaluator (kernels/shared/texture_types.h trees at a surface
 // point): pbrt-v2's Perlin noise and procedural textures, bilinear image
-// lookups, RGB -> band upsampling (sigmoid polynomials). No dependencies on the hit, the
-// materials or the BVH, so both the shading (kernels/common/texture.cl:
+// lookups, RGB -> band upsampling (sigmoid polynomials). It reads only the
+// scene's texture buffers (tex_nodes, tex_data, spectra of the Scene,
+// common/scene.cl), nothing of the hit, the materials or the BVH, so both the shading (kernels/common/texture.cl:
 // parameterisation, materials, bump mapping) and the alpha test inside
 // traversal (kernels/common/alpha.cl) use it. Compiled in by
 // TOF_HAS_TEXTURES or TOF_HAS_ALPHA; it is included unconditionally (the host's
@@ -10,6 +11,7 @@
 #define TOF_TEXTURE_EVAL_CL
 #include "shared/rgb_spectrum.h"
 #include "shared/texture_types.h"
+#include "common/scene.cl"
 #include "common/xform.cl"
 #if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ALPHA)
 
@@ -172,8 +174,10 @@ inline void tex_fill(float* o, float v) {
 }
 
 // The tree rooted at `root` at surface point s; band values into out.
-inline void tex_eval(__global const TexNode* nodes, __global const float* tex_data,
-                     __global const float* spectra, uint root, const TexSurface* s, float* out) {
+inline void tex_eval(const Scene* sc, uint root, const TexSurface* s, float* out) {
+  __global const TexNode* nodes = sc->tex_nodes;
+  __global const float* tex_data = sc->tex_data;
+  __global const float* spectra = sc->spectra;
   float val[TOF_TEX_STACK][TOF_NBANDS];
   uint first = nodes[root].first;
   for (uint k = first; k <= root; ++k) {
@@ -255,10 +259,9 @@ inline void tex_eval(__global const TexNode* nodes, __global const float* tex_da
   }
 }
 
-inline float tex_eval_float(__global const TexNode* nodes, __global const float* tex_data,
-                            __global const float* spectra, uint root, const TexSurface* s) {
+inline float tex_eval_float(const Scene* sc, uint root, const TexSurface* s) {
   float v[TOF_NBANDS];
-  tex_eval(nodes, tex_data, spectra, root, s, v);
+  tex_eval(sc, root, s, v);
   return v[0];
 }
 

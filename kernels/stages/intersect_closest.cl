@@ -20,10 +20,10 @@
 #endif
 
 __kernel void intersect_closest(STAGE_PARAMS) {
+  SCENE_INIT(sc);
   uint depth = counters[Q_DEPTH];
   uint n = counters[(depth & 1u) ? Q_RAYS_B : Q_RAYS_A];
   __global const uint* queue = (depth & 1u) ? queue_b : queue_a;
-  SCENE_GEOM_INIT(g);
   uint stack_node[BVH_STACK_SIZE];  // one stack for either traversal
   float stack_t[BVH_STACK_SIZE];
 #ifdef TOF_CLOSEST_PACKETS
@@ -34,7 +34,7 @@ __kernel void intersect_closest(STAGE_PARAMS) {
     uint valid = bvh_packet_load(&r, queue, j0, n, ray_o, ray_d, false);
     pkf t, u, v;
     pku ref;
-    bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
+    bvh_traverse_packet(&sc, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u)) continue;
@@ -49,7 +49,7 @@ __kernel void intersect_closest(STAGE_PARAMS) {
   uint i = queue[j];
   float4 o = ray_o[i], d = ray_d[i];
   Hit h;
-  if (bvh_traverse_stack(&g, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t))
+  if (bvh_traverse_stack(&sc, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t))
     hit[i] = (float4)(h.t, as_float(h.prim), h.u, h.v);
   else
     hit[i] = (float4)(-1.0f, 0.0f, 0.0f, 0.0f);

@@ -26,9 +26,9 @@ inline void shadow_record(__constant RenderParams* P, __global const float* shad
 }
 
 __kernel void intersect_shadow(STAGE_PARAMS) {
+  SCENE_INIT(sc);
   uint n = counters[Q_SHADOW];
   uint depth = counters[Q_DEPTH];
-  SCENE_GEOM_INIT(g);
   uint stack_node[BVH_STACK_SIZE];  // one stack for either traversal
   float stack_t[BVH_STACK_SIZE];
 #ifdef TOF_SHADOW_PACKETS
@@ -39,7 +39,7 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
     uint valid = bvh_packet_load(&r, shadow_queue, j0, n, shadow_o, shadow_d, true);
     pkf t, u, v;
     pku ref;
-    uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
+    uint occ = bvh_traverse_packet(&sc, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u) || ((occ >> l) & 1u)) continue;
@@ -54,6 +54,6 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
   uint i = shadow_queue[j];
   float4 so = shadow_o[i], sd = shadow_d[i];
   Hit unused;
-  if (bvh_traverse_stack(&g, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t)) return;
+  if (bvh_traverse_stack(&sc, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t)) return;
   shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
 }

@@ -33,6 +33,7 @@ inline void add_emission(__constant RenderParams* P, __global float* throughput,
 #endif
 
 __kernel void shade(STAGE_PARAMS) {
+  SCENE_INIT(sc);
   uint depth = counters[Q_DEPTH];
   bool odd = (depth & 1u) != 0;
   uint n = counters[odd ? Q_RAYS_B : Q_RAYS_A];
@@ -52,37 +53,36 @@ __kernel void shade(STAGE_PARAMS) {
 #ifdef TOF_HAS_INFINITE_LIGHT
     if (P->infinite_light != TOF_NO_SPECTRUM && specular) {
 #ifdef TOF_HAS_ENVMAP
-      __global const Light* IL = &lights[P->infinite_light];
+      __global const Light* IL = &sc.lights[P->infinite_light];
       if (IL->data != 0u) {
-        TexelSpec ts = texel_spec(light_data, envmap_rgb(light_data + IL->data, d));
+        TexelSpec ts = texel_spec(sc.light_data, envmap_rgb(sc.light_data + IL->data, d));
         float texel[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(light_data, &ts, b);
-        add_emission(P, throughput, radiance, rec_len, rec_val, spectra, IL->spectrum, texel, i, depth, path_len);
+        for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(sc.light_data, &ts, b);
+        add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, texel, i, depth, path_len);
         return;
       }
 #endif
-      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, lights[P->infinite_light].spectrum, 0, i,
+      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, sc.lights[P->infinite_light].spectrum, 0, i,
                    depth, path_len);
     }
 #endif
     return;
   }
-  SCENE_GEOM_INIT(g);
-  Interaction it = interaction_at(&g, normals, surfaces, o4.xyz, d, h);
+  Interaction it = interaction_at(&sc, o4.xyz, d, h);
   path_len += h.x;
   const bool past_cut = path_len >= P->path_cut_m;  // the first vertex past the range: its records count as outside
   // The path's throughput: read once, written back once where the path goes on.
   float tp[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
-  SurfaceInfo sf = surfaces[it.surface];
+  SurfaceInfo sf = sc.surfaces[it.surface];
   float3 wo = -d;
 
 #ifdef TOF_HAS_AREA_LIGHTS
   if (sf.area_light >= 0 && specular) {
-    __global const Light* L = &lights[sf.area_light];
+    __global const Light* L = &sc.lights[sf.area_light];
     float c = dot(it.ng, wo);
     if (c > 0.0f || (L->flags & LIGHT_TWOSIDED))
-      add_emission(P, throughput, radiance, rec_len, rec_val, spectra, L->spectrum, 0, i, depth, path_len);
+      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, L->spectrum, 0, i, depth, path_len);
   }
 #endif
 
@@ -94,8 +94,7 @@ __kernel void shade(STAGE_PARAMS) {
   ShadeMaterial sm;
   bool mixed;
   float mw[TOF_NBANDS];
-  material_at(&g, uvs, surfaces, materials, spectra, tex_nodes, tex_data, mat_tex, sf.material, h, &it, &rng, &sm,
-              &mixed, mw);
+  material_at(&sc, sf.material, h, &it, &rng, &sm, &mixed, mw);
   if (mixed)
     for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= mw[b];
   const ShadeMaterial* m = &sm;
@@ -125,18 +124,17 @@ __kernel void shade(STAGE_PARAMS) {
   float4 ul = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth));
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
-    if (light_sample(lights, light_cdf, P->num_lights, positions, tris, quadrics, surfaces,
-                     light_data, P->scene_radius, it.p, ul, &ls)) {
+    if (light_sample(&sc, P, it.p, ul, &ls)) {
       if (depth == 0u) first_len[i] = path_len + ls.seg_len;
       float total_len = path_len + ls.seg_len;
       float f[TOF_NBANDS];
-      bsdf_eval(m, spectra, lw, it.ns, wo, ls.wi, f);
+      bsdf_eval(m, sc.spectra, lw, it.ns, wo, ls.wi, f);
       float cos_i = fabs(dot(it.ns, ls.wi));
       float w = cos_i * ls.factor;
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
-        float c = tp[b] * f[b] * spectra[ls.spectrum + b] *
-                  light_sample_band(&ls, light_data, b) * w;
+        float c = tp[b] * f[b] * sc.spectra[ls.spectrum + b] *
+                  light_sample_band(&ls, sc.light_data, b) * w;
         BAND(shadow_l, b, i) = c;
         sum += c;
       }
@@ -174,7 +172,7 @@ __kernel void shade(STAGE_PARAMS) {
     lw.w_d = 0.0f;
     lw.w_g = 0.0f;
   }
-  if (!bsdf_sample(m, spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return;
+  if (!bsdf_sample(m, sc.spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return;
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) {
     float t = tp[b] * weight[b];

@@ -6,30 +6,21 @@
 #include "common/bvh.cl"
 #include "common/ray_offset.cl"
 
-// nodes: the BvhCell array of build_wide_bvh; prims: the BVH2 leaf order.
-#define PROBE_SCENE_ARGS                                                           \
-  __global const float4 *nodes, __global const uint *prims,                        \
-      __global const float4 *positions, __global const TriIndex *tris,             \
-      __global const Quadric *quadrics
-#define PROBE_SCENE_INIT                                                           \
-  SceneGeom g;                                                                     \
-  g.nodes = nodes;                                                                 \
-  g.prims = prims;                                                                 \
-  g.positions = positions;                                                         \
-  g.tris = tris;                                                                   \
-  g.quadrics = quadrics
+// The scene's geometry buffers first (kernels/shared/scene_buffers.h,
+// TOF_SCENE_GEOMETRY: nodes, prims, positions, tris, quadrics; nodes is the
+// BvhCell array of build_wide_bvh, prims the BVH2 leaf order), as Scene g.
 
 #define PROBE_NO_HIT 0xFFFFFFFFu
 
 // Consumes: rays as (origin.xyz, tmin) and (direction.xyz, tmax).
 // Produces: mode 0 (closest): the Hit, prim = PROBE_NO_HIT on a miss;
 //           mode 1 (any hit): prim = 1 when occluded, 0 otherwise.
-__kernel void intersect_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+__kernel void intersect_probe(SCENE_GEOMETRY_PARAMS __global const float4 *ray_o,
                               __global const float4 *ray_d, uint mode, __global Hit *out,
                               uint count) {
   uint i = get_global_id(0);
   if (i >= count) return;
-  PROBE_SCENE_INIT;
+  SCENE_GEOMETRY_INIT(g);
   float4 o = ray_o[i], d = ray_d[i];
   Hit h;
   h.t = INFINITY;
@@ -46,12 +37,12 @@ __kernel void intersect_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
 // Packets (bvh_traverse_packet): work-item j traces rays
 // [BVH_PACKET j, BVH_PACKET (j + 1)) of the buffer, with the same inputs and
 // outputs as intersect_probe.
-__kernel void intersect_probe_packet(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+__kernel void intersect_probe_packet(SCENE_GEOMETRY_PARAMS __global const float4 *ray_o,
                                      __global const float4 *ray_d, uint mode, __global Hit *out,
                                      uint count) {
   uint j0 = get_global_id(0) * BVH_PACKET;
   if (j0 >= count) return;
-  PROBE_SCENE_INIT;
+  SCENE_GEOMETRY_INIT(g);
   BvhPacket r;
   uint valid = 0u;
   #pragma unroll
@@ -95,13 +86,13 @@ __kernel void intersect_probe_packet(PROBE_SCENE_ARGS, __global const float4 *ra
 // Consumes: primary rays (as above) and a direction w per ray.
 // Produces: the primary hit, the hit of the ray spawned from it along w with
 // origin offset_ray_origin(p, p_err, n_g, w) and tmin = 0, and that origin.
-__kernel void spawn_probe(PROBE_SCENE_ARGS, __global const float4 *ray_o,
+__kernel void spawn_probe(SCENE_GEOMETRY_PARAMS __global const float4 *ray_o,
                           __global const float4 *ray_d, __global const float4 *spawn_w,
                           __global Hit *first, __global Hit *second, __global float4 *origin,
                           uint count) {
   uint i = get_global_id(0);
   if (i >= count) return;
-  PROBE_SCENE_INIT;
+  SCENE_GEOMETRY_INIT(g);
   float4 o = ray_o[i], d = ray_d[i];
   Hit h1, h2;
   h1.t = h2.t = INFINITY;

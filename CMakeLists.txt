@@ -78,6 +78,7 @@ set(TOF_KERNEL_FILES
     kernels/shared/fixed_point.h
     kernels/shared/geometry.h
     kernels/shared/image_tile.h
+    kernels/shared/layout.h
     kernels/shared/path_state.h
     kernels/shared/render_types.h
     kernels/shared/rgb_spectrum.h
@@ -90,6 +91,7 @@ set(TOF_KERNEL_FILES
     kernels/stages/shade.cl
     # probe kernels of the unit tests
     kernels/tests/intersect_probe.cl
+    kernels/tests/layout_probe.cl
     kernels/tests/runtime_broken.cl
     kernels/tests/runtime_cond_include.cl
     kernels/tests/runtime_inc.h

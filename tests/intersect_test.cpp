@@ -2,8 +2,8 @@
 // ray_offset.cl) on the OpenCL CPU device, through the probe kernels in
 // kernels/tests/intersect_probe.cl: watertightness on closed meshes at every
 // scale, grazing and axis-aligned rays, closed-form quadric distances,
-// partial quadrics, agreement with a double-precision brute force, robust
-// ray spawning, and the shared struct layouts.
+// partial quadrics, agreement with a double-precision brute force and robust
+// ray spawning. The shared struct layouts: layout_test.cpp.
 #include <doctest/doctest.h>
 
 #include <glm/glm.hpp>
@@ -299,51 +299,6 @@ void check_watertight(const Scene& s, glm::dvec3 c, double scale, std::mt19937& 
 }
 
 }  // namespace
-
-TEST_CASE("layout: host sizeof/offsetof of the shared geometry structs match the device") {
-  auto& dev = device();
-  auto out = dev.ctx->alloc(64 * sizeof(uint32_t));
-  cl_kernel k = dev.prog.kernel("layout_probe");
-  tof::cl::set_args(k, "layout_probe", out);
-  dev.ctx->launch(k, 1);
-  dev.ctx->finish();
-  auto got = dev.ctx->download<uint32_t>(out, 64);
-  const std::vector<std::pair<const char*, uint32_t>> host = {
-      {"sizeof(BvhNode)", sizeof(BvhNode)},
-      {"BvhNode.lo", offsetof(BvhNode, lo)},
-      {"BvhNode.left_first", offsetof(BvhNode, left_first)},
-      {"BvhNode.hi", offsetof(BvhNode, hi)},
-      {"BvhNode.count", offsetof(BvhNode, count)},
-      {"sizeof(BvhCell)", sizeof(BvhCell)},
-      {"sizeof(TriIndex)", sizeof(TriIndex)},
-      {"TriIndex.v", offsetof(TriIndex, v)},
-      {"TriIndex.surface", offsetof(TriIndex, surface)},
-      {"sizeof(Quadric)", sizeof(Quadric)},
-      {"Quadric.object_to_world", offsetof(Quadric, object_to_world)},
-      {"Quadric.world_to_object", offsetof(Quadric, world_to_object)},
-      {"Quadric.radius", offsetof(Quadric, radius)},
-      {"Quadric.zmin", offsetof(Quadric, zmin)},
-      {"Quadric.zmax", offsetof(Quadric, zmax)},
-      {"Quadric.phimax", offsetof(Quadric, phimax)},
-      {"Quadric.inner_radius", offsetof(Quadric, inner_radius)},
-      {"Quadric.surface", offsetof(Quadric, surface)},
-      {"sizeof(SurfaceInfo)", sizeof(SurfaceInfo)},
-      {"SurfaceInfo.material", offsetof(SurfaceInfo, material)},
-      {"SurfaceInfo.area_light", offsetof(SurfaceInfo, area_light)},
-      {"SurfaceInfo.flags", offsetof(SurfaceInfo, flags)},
-      {"SurfaceInfo.alpha", offsetof(SurfaceInfo, alpha)},
-      {"sizeof(Hit)", sizeof(Hit)},
-      {"Hit.t", offsetof(Hit, t)},
-      {"Hit.prim", offsetof(Hit, prim)},
-      {"Hit.u", offsetof(Hit, u)},
-      {"Hit.v", offsetof(Hit, v)},
-  };
-  REQUIRE(got[0] == host.size());
-  for (std::size_t i = 0; i < host.size(); ++i) {
-    CAPTURE(host[i].first);
-    CHECK(got[i + 1] == host[i].second);
-  }
-}
 
 TEST_CASE("watertight: rays from inside a closed icosphere through its vertices and edges all hit") {
   std::mt19937 rng(1);

@@ -28,5 +28,9 @@ typedef struct TOF_ALIGN(16) {
   tof_uint light;   // light vertex: light index
   tof_uint surface; // surface record
 } BdptVertex;
-TOF_STATIC_ASSERT(sizeof(BdptVertex) == 96, "BdptVertex layout");
+#define TOF_LAYOUT_BdptVertex(S, F)                                                          \
+  S(BdptVertex, 96) F(BdptVertex, p, 0) F(BdptVertex, ng, 16) F(BdptVertex, ns, 32)          \
+  F(BdptVertex, wo, 48) F(BdptVertex, h, 64) F(BdptVertex, mat, 80) F(BdptVertex, flags, 84) \
+  F(BdptVertex, light, 88) F(BdptVertex, surface, 92)
+TOF_CHECK_LAYOUT(BdptVertex)
 #endif

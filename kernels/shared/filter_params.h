@@ -21,6 +21,11 @@ typedef struct {
   float max_y;                // pbrt-v3 maxsampleluminance: brighter samples are scaled to it
   float pad[2];
 } FilterParams;
-TOF_STATIC_ASSERT(sizeof(FilterParams) == 48, "FilterParams is 48 bytes on the host and the device");
+#define TOF_LAYOUT_FilterParams(S, F)                                              \
+  S(FilterParams, 48) F(FilterParams, type, 0) F(FilterParams, xwidth, 4)          \
+  F(FilterParams, ywidth, 8) F(FilterParams, alpha, 12) F(FilterParams, exp_x, 16) \
+  F(FilterParams, exp_y, 20) F(FilterParams, b, 24) F(FilterParams, c, 28)         \
+  F(FilterParams, tau, 32) F(FilterParams, max_y, 36) F(FilterParams, pad, 40)
+TOF_CHECK_LAYOUT(FilterParams)
 
 #endif

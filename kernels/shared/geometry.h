@@ -13,7 +13,10 @@ typedef struct TOF_ALIGN(16) {
   float hi[3];
   tof_int count;
 } BvhNode;
-TOF_STATIC_ASSERT(sizeof(BvhNode) == 32, "BvhNode layout");
+#define TOF_LAYOUT_BvhNode(S, F)                                                 \
+  S(BvhNode, 32) F(BvhNode, lo, 0) F(BvhNode, left_first, 12) F(BvhNode, hi, 16) \
+  F(BvhNode, count, 28)
+TOF_CHECK_LAYOUT(BvhNode)
 
 // The traversed BVH: a 4-wide tree (host/flatten/bvh.h, build_wide_bvh, collapses
 // the BVH2 above) stored as one array of 16-byte cells, inner nodes and leaf
@@ -39,7 +42,9 @@ TOF_STATIC_ASSERT(sizeof(BvhNode) == 32, "BvhNode layout");
 typedef struct TOF_ALIGN(16) {
   tof_uint w[4];
 } BvhCell;
-TOF_STATIC_ASSERT(sizeof(BvhCell) == 16, "BvhCell layout");
+#define TOF_LAYOUT_BvhCell(S, F)  \
+  S(BvhCell, 16) F(BvhCell, w, 0)
+TOF_CHECK_LAYOUT(BvhCell)
 #define BVH4_CELL_SHIFT 3u
 #define BVH4_MAX_BLOCKS 7u
 #define BVH4_NODE_CELLS 8u
@@ -79,6 +84,9 @@ typedef struct TOF_ALIGN(16) {
   tof_uint v[3];
   tof_uint surface;  // index into SurfaceInfo
 } TriIndex;
+#define TOF_LAYOUT_TriIndex(S, F)                            \
+  S(TriIndex, 16) F(TriIndex, v, 0) F(TriIndex, surface, 12)
+TOF_CHECK_LAYOUT(TriIndex)
 
 // Analytic quadric in its object space (pbrt's sphere, disk, cylinder).
 // Row-major 3x4 affine transforms.
@@ -92,7 +100,11 @@ typedef struct TOF_ALIGN(16) {
   tof_uint surface;
   tof_uint pad[2];
 } Quadric;
-TOF_STATIC_ASSERT(sizeof(Quadric) == 128, "Quadric layout");
+#define TOF_LAYOUT_Quadric(S, F)                                                             \
+  S(Quadric, 128) F(Quadric, object_to_world, 0) F(Quadric, world_to_object, 48)             \
+  F(Quadric, radius, 96) F(Quadric, zmin, 100) F(Quadric, zmax, 104) F(Quadric, phimax, 108) \
+  F(Quadric, inner_radius, 112) F(Quadric, surface, 116) F(Quadric, pad, 120)
+TOF_CHECK_LAYOUT(Quadric)
 
 // What a hit needs to know about the surface a primitive belongs to.
 // Alpha cut-outs (triangle meshes' "alpha" and pbrt-v3's "shadowalpha", float
@@ -112,6 +124,10 @@ typedef struct TOF_ALIGN(16) {
   tof_uint flags;
   tof_int alpha;       // texture root (see above); -1 without SURF_ALPHA / SURF_SHADOW_ALPHA
 } SurfaceInfo;
+#define TOF_LAYOUT_SurfaceInfo(S, F)                                           \
+  S(SurfaceInfo, 16) F(SurfaceInfo, material, 0) F(SurfaceInfo, area_light, 4) \
+  F(SurfaceInfo, flags, 8) F(SurfaceInfo, alpha, 12)
+TOF_CHECK_LAYOUT(SurfaceInfo)
 
 // Closest hit: distance along the (unnormalised) direction and the primitive's
 // parametric coordinates (barycentrics b1, b2 for triangles; object-space
@@ -121,4 +137,7 @@ typedef struct {
   tof_uint prim;
   float u, v;
 } Hit;
+#define TOF_LAYOUT_Hit(S, F)                                         \
+  S(Hit, 16) F(Hit, t, 0) F(Hit, prim, 4) F(Hit, u, 8) F(Hit, v, 12)
+TOF_CHECK_LAYOUT(Hit)
 #endif

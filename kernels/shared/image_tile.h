@@ -19,6 +19,10 @@ typedef struct TOF_ALIGN(16) {
   tof_int halo_x, halo_y;
   tof_int pad[2];
 } ImageTile;
-TOF_STATIC_ASSERT(sizeof(ImageTile) == 48, "ImageTile is 48 bytes on the host and the device");
+#define TOF_LAYOUT_ImageTile(S, F)                                                        \
+  S(ImageTile, 48) F(ImageTile, x0, 0) F(ImageTile, y0, 4) F(ImageTile, w, 8) F(ImageTile, h, 12) \
+  F(ImageTile, tx0, 16) F(ImageTile, ty0, 20) F(ImageTile, tw, 24) F(ImageTile, th, 28)            \
+  F(ImageTile, halo_x, 32) F(ImageTile, halo_y, 36) F(ImageTile, pad, 40)
+TOF_CHECK_LAYOUT(ImageTile)
 
 #endif

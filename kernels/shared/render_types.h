@@ -60,6 +60,22 @@ typedef struct TOF_ALIGN(16) {
   float path_cut_m;          // paths are terminated once their length reaches this
   float pad_params[3];
 } RenderParams;
+#define TOF_LAYOUT_RenderParams(S, F)                                                           \
+  S(RenderParams, 192) F(RenderParams, camera_to_world, 0) F(RenderParams, screen_min, 48)      \
+  F(RenderParams, screen_max, 56) F(RenderParams, lens_radius, 64)                              \
+  F(RenderParams, focal_distance, 68) F(RenderParams, tan_half_fov, 72)                         \
+  F(RenderParams, camera_type, 76) F(RenderParams, width, 80) F(RenderParams, height, 84)       \
+  F(RenderParams, pixel_count, 88) F(RenderParams, spp_batch, 92)                               \
+  F(RenderParams, sample_offset, 96) F(RenderParams, total_spp, 100) F(RenderParams, seed, 104) \
+  F(RenderParams, sampler_type, 108) F(RenderParams, strata_x, 112)                             \
+  F(RenderParams, strata_y, 116) F(RenderParams, max_depth, 120)                                \
+  F(RenderParams, integrator, 124) F(RenderParams, num_lights, 128)                             \
+  F(RenderParams, records_per_path, 132) F(RenderParams, rr_threshold, 136)                     \
+  F(RenderParams, rr_start_depth, 140) F(RenderParams, path_capacity, 144)                      \
+  F(RenderParams, scene_radius, 148) F(RenderParams, film_range_m, 152)                         \
+  F(RenderParams, scene_center, 156) F(RenderParams, infinite_light, 168)                       \
+  F(RenderParams, path_cut_m, 172) F(RenderParams, pad_params, 176)
+TOF_CHECK_LAYOUT(RenderParams)
 
 // Materials are sums of lobes; absent lobes have TOF_NO_SPECTRUM.
 #define MAT_FRESNEL_NONE 0u
@@ -86,7 +102,14 @@ typedef struct TOF_ALIGN(16) {
   tof_uint refl_scale, trans_scale;  // band tables, or TOF_NO_SPECTRUM
   float p_transmit;
 } Material;
-TOF_STATIC_ASSERT(sizeof(Material) == 80, "Material layout");
+#define TOF_LAYOUT_Material(S, F)                                                              \
+  S(Material, 80) F(Material, kd, 0) F(Material, ks, 4) F(Material, kr, 8) F(Material, kt, 12) \
+  F(Material, eta_spec, 16) F(Material, k_spec, 20) F(Material, glossy_fresnel, 24)            \
+  F(Material, specular_fresnel, 28) F(Material, sigma_a, 32) F(Material, sigma_b, 36)          \
+  F(Material, exponent, 40) F(Material, eta, 44) F(Material, opacity, 48)                      \
+  F(Material, lobe_weight, 52) F(Material, refl_scale, 68) F(Material, trans_scale, 72)        \
+  F(Material, p_transmit, 76)
+TOF_CHECK_LAYOUT(Material)
 
 #define LIGHT_POINT 0u
 #define LIGHT_SPOT 1u
@@ -113,7 +136,11 @@ typedef struct TOF_ALIGN(16) {
   tof_uint data;      // goniometric, projection, infinite: header offset in light_data (0: none)
   float pad;
 } Light;
-TOF_STATIC_ASSERT(sizeof(Light) == 64, "Light layout");
+#define TOF_LAYOUT_Light(S, F)                                                               \
+  S(Light, 64) F(Light, type, 0) F(Light, spectrum, 4) F(Light, prim, 8) F(Light, flags, 12) \
+  F(Light, pos, 16) F(Light, cos_total, 28) F(Light, dir, 32) F(Light, cos_falloff, 44)      \
+  F(Light, area, 48) F(Light, power, 52) F(Light, data, 56) F(Light, pad, 60)
+TOF_CHECK_LAYOUT(Light)
 
 // Counters and queue slots on the device.
 #define Q_RAYS_A 0

@@ -45,7 +45,12 @@ typedef struct TOF_ALIGN(16) {
   tof_uint width, height;
   tof_uint basis;    // spectra offset of the RGB upsampling block (shared/rgb_spectrum.h)
 } TexNode;
-TOF_STATIC_ASSERT(sizeof(TexNode) == 144, "TexNode layout");
+#define TOF_LAYOUT_TexNode(S, F)                                                          \
+  S(TexNode, 144) F(TexNode, type, 0) F(TexNode, first, 4) F(TexNode, mapping, 8)         \
+  F(TexNode, flags, 12) F(TexNode, child, 16) F(TexNode, map, 32) F(TexNode, xform, 64)   \
+  F(TexNode, p, 112) F(TexNode, data, 128) F(TexNode, width, 132) F(TexNode, height, 136) \
+  F(TexNode, basis, 140)
+TOF_CHECK_LAYOUT(TexNode)
 
 // Texture-valued parameters of one material (parallel to the materials
 // array): the root node per slot, -1 where the Material's folded value holds.
@@ -71,7 +76,9 @@ typedef struct TOF_ALIGN(16) {
   tof_uint flags;
   tof_uint pad;
 } MatTex;
-TOF_STATIC_ASSERT(sizeof(MatTex) == 64, "MatTex layout");
+#define TOF_LAYOUT_MatTex(S, F)                                                              \
+  S(MatTex, 64) F(MatTex, tex, 0) F(MatTex, mix, 48) F(MatTex, flags, 56) F(MatTex, pad, 60)
+TOF_CHECK_LAYOUT(MatTex)
 
 // Ken Perlin's permutation table as pbrt-v2 (core/texture.cpp) uses it; the
 // tests build their reference noise from the same table.

@@ -1,7 +1,6 @@
 // Test kernels for the geometry core (tests/intersect_test.cpp and
 // bench/rays_bench.cpp): trace a buffer of rays through bvh_intersect_closest
-// or bvh_occluded, spawn secondary rays with offset_ray_origin, and report the
-// device's sizeof/offsetof of the shared structs.
+// or bvh_occluded, and spawn secondary rays with offset_ray_origin.
 #include "shared/geometry.h"
 #include "common/bvh.cl"
 #include "common/ray_offset.cl"
@@ -109,40 +108,4 @@ __kernel void spawn_probe(SCENE_GEOMETRY_PARAMS __global const float4 *ray_o,
   }
   first[i] = h1;
   second[i] = h2;
-}
-
-// Produces: out[0] = number of entries, then sizeof/offsetof as listed in
-// tests/intersect_test.cpp (kLayoutNames).
-__kernel void layout_probe(__global uint *out) {
-  if (get_global_id(0) != 0) return;
-  uint k = 1;
-  out[k++] = sizeof(BvhNode);
-  out[k++] = __builtin_offsetof(BvhNode, lo);
-  out[k++] = __builtin_offsetof(BvhNode, left_first);
-  out[k++] = __builtin_offsetof(BvhNode, hi);
-  out[k++] = __builtin_offsetof(BvhNode, count);
-  out[k++] = sizeof(BvhCell);
-  out[k++] = sizeof(TriIndex);
-  out[k++] = __builtin_offsetof(TriIndex, v);
-  out[k++] = __builtin_offsetof(TriIndex, surface);
-  out[k++] = sizeof(Quadric);
-  out[k++] = __builtin_offsetof(Quadric, object_to_world);
-  out[k++] = __builtin_offsetof(Quadric, world_to_object);
-  out[k++] = __builtin_offsetof(Quadric, radius);
-  out[k++] = __builtin_offsetof(Quadric, zmin);
-  out[k++] = __builtin_offsetof(Quadric, zmax);
-  out[k++] = __builtin_offsetof(Quadric, phimax);
-  out[k++] = __builtin_offsetof(Quadric, inner_radius);
-  out[k++] = __builtin_offsetof(Quadric, surface);
-  out[k++] = sizeof(SurfaceInfo);
-  out[k++] = __builtin_offsetof(SurfaceInfo, material);
-  out[k++] = __builtin_offsetof(SurfaceInfo, area_light);
-  out[k++] = __builtin_offsetof(SurfaceInfo, flags);
-  out[k++] = __builtin_offsetof(SurfaceInfo, alpha);
-  out[k++] = sizeof(Hit);
-  out[k++] = __builtin_offsetof(Hit, t);
-  out[k++] = __builtin_offsetof(Hit, prim);
-  out[k++] = __builtin_offsetof(Hit, u);
-  out[k++] = __builtin_offsetof(Hit, v);
-  out[0] = k - 1;
 }

@@ -25,7 +25,7 @@ MeshData build_mesh(const ShapeEntity& s, const SceneDescription& scene,
 // Validates and copies P/N/uv/st/indices (shared by trianglemesh and loopsubdiv).
 MeshData mesh_from_params(const ShapeEntity& s, bool need_indices);
 
-// mesh_files.cpp: "plymesh" (ASCII and binary little/big endian PLY: vertex x y z,
+// mesh_ply.cpp: "plymesh" (ASCII and binary little/big endian PLY: vertex x y z,
 // nx ny nz, u v / s t / texture_u texture_v; faces as vertex_indices or
 // vertex_index lists of 3 or 4). `path` is resolved against the scene file's folder.
 MeshData load_plymesh(const ShapeEntity& s, std::vector<std::string>& warnings);

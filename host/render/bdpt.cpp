@@ -9,19 +9,50 @@
 #include "cl/runtime.h"
 #include "shared/bdpt_types.h"
 
+#include <iterator>
 #include <memory>
 #include <vector>
 
 namespace tof {
 
+namespace {
+
+// The per-path state of TOF_BDPT_STATE (kernels/shared/bdpt_types.h): element
+// sizes, counts per path, and each array's index in the bound state buffers.
+constexpr std::size_t kBytes_BdptVertex = sizeof(BdptVertex), kBytes_float = 4, kBytes_uint = 4, kBytes_float2 = 8;
+enum PerPath { kCAM_VERTS, kLIGHT_VERTS, kCAM_BANDS, kLIGHT_BANDS, kBANDS, kRECORDS, kONE };
+struct BdptField {
+  std::size_t elem;
+  PerPath count;
+};
+#define TOF_BDPT_FIELD(type, name, count) BdptField{kBytes_##type, k##count},
+const BdptField kBdptFields[] = {TOF_BDPT_STATE(TOF_BDPT_FIELD)};
+#undef TOF_BDPT_FIELD
+#define TOF_BDPT_INDEX(type, name, count) kBdpt_##name,
+enum BdptIndex : std::size_t { TOF_BDPT_STATE(TOF_BDPT_INDEX) kBdptFieldCount };
+#undef TOF_BDPT_INDEX
+static_assert(std::size(kBdptFields) == kBdptFieldCount);
+
+// Elements per path of field f at maxdepth d with nb bands.
+std::size_t elements(const BdptField& f, std::size_t d, std::size_t nb) {
+  switch (f.count) {
+    case kCAM_VERTS: return d + 1;
+    case kLIGHT_VERTS: return d;
+    case kCAM_BANDS: return (d + 1) * nb;
+    case kLIGHT_BANDS: return d * nb;
+    case kBANDS: return nb;
+    case kRECORDS: return bdpt_records_per_path(static_cast<int>(d));
+    case kONE: break;
+  }
+  return 1;
+}
+
+}  // namespace
+
 std::size_t bdpt_bytes_per_path(int max_depth, int nbands) {
-  const std::size_t d = static_cast<std::size_t>(max_depth), nb = static_cast<std::size_t>(nbands);
   std::size_t bytes = 0;
-  bytes += (d + 1) * (sizeof(BdptVertex) + nb * 4);  // camera vertices and throughputs
-  bytes += d * (sizeof(BdptVertex) + nb * 4);        // light vertices and throughputs
-  bytes += 2 * 4;                                    // vertex counts
-  bytes += std::size_t(bdpt_records_per_path(max_depth)) * 8;  // rec_len, rec_val
-  bytes += nb * 4 + 8 + 4 + 8;                       // radiance, film_pos, first_len, first_hit
+  for (const BdptField& f : kBdptFields)
+    bytes += f.elem * elements(f, static_cast<std::size_t>(max_depth), static_cast<std::size_t>(nbands));
   return bytes;
 }
 
@@ -60,27 +91,14 @@ class BdptBackend final : public IntegratorBackend {
       if (at < prim_light.size()) prim_light[at] = static_cast<tof_uint>(li);
     }
     b->prim_light = ctx.upload(prim_light);
-    b->cam_v = ctx.alloc(capacity * (D_ + 1) * sizeof(BdptVertex));
-    b->cam_beta = ctx.alloc(capacity * (D_ + 1) * nb_ * 4);
-    b->cam_n = ctx.alloc(capacity * 4);
-    b->light_v = ctx.alloc(capacity * D_ * sizeof(BdptVertex));
-    b->light_beta = ctx.alloc(capacity * D_ * nb_ * 4);
-    b->light_n = ctx.alloc(capacity * 4);
-    b->rec_len = ctx.alloc(capacity * rpp_ * 4);
-    b->rec_val = ctx.alloc(capacity * rpp_ * 4);
-    b->radiance = ctx.alloc(capacity * nb_ * 4);
-    b->film_pos = ctx.alloc(capacity * 8);
-    b->first = ctx.alloc(capacity * 4);
-    b->first_hit = ctx.alloc(capacity * 8);
+    for (const BdptField& f : kBdptFields) b->state.push_back(ctx.alloc(capacity * elements(f, D_, nb_) * f.elem));
     // BDPT_PARAMS (kernels/bdpt/bdpt_common.cl): the scene, the parameters,
-    // the batch's pixels and counters, then tofbipath's own buffers.
+    // the batch's pixels and counters, the emitters' lights, the per-path state.
     for (int s = 0; s < kKernels; ++s) {
       b->ks[s] = prog.kernel(kNames[s]);
       cl::KernelArgs args(b->ks[s], kNames[s]);
       render_setup::bind_scene(args, bb.scene);
-      args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->cam_v, b->cam_beta, b->cam_n,
-               b->light_v, b->light_beta, b->light_n, b->rec_len, b->rec_val, b->radiance, b->film_pos, b->first,
-               b->first_hit);
+      args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->state);
     }
     return b;
   }
@@ -92,7 +110,16 @@ class BdptBackend final : public IntegratorBackend {
   struct Bound final : BoundBackend {
     Bound(std::size_t l, const cl::Buffer& c) : local(l), counters(c) {}
 
-    PathOutputs outputs() const override { return {&rec_len, &rec_val, &first, &first_hit, &radiance, &film_pos}; }
+    PathOutputs outputs() const override {
+      PathOutputs o;
+      o.rec_len = &state[kBdpt_rec_len];
+      o.rec_val = &state[kBdpt_rec_val];
+      o.first_len = &state[kBdpt_first_len];
+      o.first_hit = &state[kBdpt_first_hit];
+      o.radiance = &state[kBdpt_radiance];
+      o.film_pos = &state[kBdpt_film_pos];
+      return o;
+    }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
       ctx.fill_zero(counters);
@@ -104,8 +131,8 @@ class BdptBackend final : public IntegratorBackend {
 
     std::size_t local;
     const cl::Buffer& counters;
-    cl::Buffer prim_light, cam_v, cam_beta, cam_n, light_v, light_beta, light_n, rec_len, rec_val, radiance,
-        film_pos, first, first_hit;
+    cl::Buffer prim_light;
+    std::vector<cl::Buffer> state;  // TOF_BDPT_STATE, in its order
     cl_kernel ks[kKernels] = {};
   };
 

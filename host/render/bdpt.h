@@ -16,7 +16,7 @@ inline std::uint32_t bdpt_records_per_path(int max_depth) {
   return (d + 1u) * (d + 2u) / 2u;
 }
 
-// Bytes of device state per path (vertices, throughputs, records).
+// Bytes of device state per path: TOF_BDPT_STATE (kernels/shared/bdpt_types.h).
 std::size_t bdpt_bytes_per_path(int max_depth, int nbands);
 
 class IntegratorBackend;

@@ -41,14 +41,13 @@
 // The tofbipath kernels' arguments (host/render/bdpt.cpp, BdptBackend::bind):
 // the scene buffers (kernels/shared/scene_buffers.h), the render parameters,
 // the batch's pixels and counters, the light of each emitting primitive
-// (triangles, then quadrics from quad_light_base) and the subpaths' state.
+// (triangles, then quadrics from quad_light_base) and the per-path state
+// (TOF_BDPT_STATE, kernels/shared/bdpt_types.h).
+#define TOF_BDPT_PARAM(type, name, count) , __global type *name
 #define BDPT_PARAMS                                                                           \
   SCENE_PARAMS __constant RenderParams *P, __global const uint *pixel_list,                   \
-      __global volatile uint *counters, __global const uint *prim_light, uint quad_light_base, \
-      __global BdptVertex *cam_v, __global float *cam_beta, __global uint *cam_n,             \
-      __global BdptVertex *light_v, __global float *light_beta, __global uint *light_n,       \
-      __global float *rec_len, __global float *rec_val, __global float *radiance,             \
-      __global float2 *film_pos, __global float *first_len, __global float2 *first_hit
+      __global volatile uint *counters, __global const uint *prim_light,                      \
+      uint quad_light_base TOF_BDPT_STATE(TOF_BDPT_PARAM)
 
 // Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
 inline uint bdpt_slot(uint D, uint t, uint s) {

@@ -1,7 +1,8 @@
 // Bidirectional path tracing (tofbipath): one subpath vertex as the kernels
-// store it (kernels/bdpt/*.cl) and the host sizes it (host/render/bdpt.cpp).
-// Every path of a batch owns max_depth + 1 camera vertices and max_depth
-// light vertices; their throughputs are separate band arrays.
+// store it (kernels/bdpt/*.cl) and the host sizes it (host/render/bdpt.cpp),
+// and the per-path state they share (TOF_BDPT_STATE, below). Every path of a
+// batch owns max_depth + 1 camera vertices and max_depth light vertices;
+// their throughputs are separate band arrays.
 #ifndef TOF_BDPT_TYPES_H
 #define TOF_BDPT_TYPES_H
 #include "shared/compat.h"
@@ -33,4 +34,26 @@ typedef struct TOF_ALIGN(16) {
   F(BdptVertex, wo, 48) F(BdptVertex, h, 64) F(BdptVertex, mat, 80) F(BdptVertex, flags, 84) \
   F(BdptVertex, light, 88) F(BdptVertex, surface, 92)
 TOF_CHECK_LAYOUT(BdptVertex)
+
+// tofbipath's per-path state, declared once as an X-macro: X(element type,
+// name, elements per path). The kernels expand it into the last parameters
+// of BDPT_PARAMS (bdpt/bdpt_common.cl), the host into its allocations, their
+// binding, the bytes per path and the kBdpt_<name> indices by which it finds
+// the film's inputs (host/render/bdpt.cpp). Elements per path, at maxdepth D:
+// CAM_VERTS D + 1, LIGHT_VERTS D, CAM_BANDS and LIGHT_BANDS those times
+// TOF_NBANDS (the vertices' throughputs), BANDS TOF_NBANDS, RECORDS
+// records_per_path (one per strategy (s, t)), ONE 1.
+#define TOF_BDPT_STATE(X)                                                     \
+  X(BdptVertex, cam_v, CAM_VERTS)     /* camera subpath vertices */          \
+  X(float, cam_beta, CAM_BANDS)       /* their throughputs */                \
+  X(uint, cam_n, ONE)                 /* camera vertices stored */           \
+  X(BdptVertex, light_v, LIGHT_VERTS) /* light subpath vertices */           \
+  X(float, light_beta, LIGHT_BANDS)   /* their throughputs */                \
+  X(uint, light_n, ONE)               /* light vertices stored */            \
+  X(float, rec_len, RECORDS)          /* common/records.cl */                \
+  X(float, rec_val, RECORDS)                                                 \
+  X(float, radiance, BANDS)           /* everything the path delivered */    \
+  X(float2, film_pos, ONE)            /* film position of the camera sample */ \
+  X(float, first_len, ONE)            /* groundtruth d */                    \
+  X(float2, first_hit, ONE)           /* groundtruth distance, depth */
 #endif

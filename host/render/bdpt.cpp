@@ -5,6 +5,7 @@
 // (one per strategy (s, t)), reduced by the same film kernels as tofpath.
 #include "render/bdpt.h"
 #include "render/tile_driver.h"
+#include "render/device_types.h"
 
 #include "cl/runtime.h"
 #include "shared/bdpt_types.h"
@@ -19,19 +20,14 @@ namespace {
 
 // The per-path state of TOF_BDPT_STATE (kernels/shared/bdpt_types.h): element
 // sizes, counts per path, and each array's index in the bound state buffers.
-constexpr std::size_t kBytes_BdptVertex = sizeof(BdptVertex), kBytes_float = 4, kBytes_uint = 4, kBytes_float2 = 8;
+using namespace device_types;
 enum PerPath { kCAM_VERTS, kLIGHT_VERTS, kCAM_BANDS, kLIGHT_BANDS, kBANDS, kRECORDS, kONE };
-struct BdptField {
-  std::size_t elem;
-  PerPath count;
+using BdptField = StateField<PerPath>;
+const BdptField kBdptFields[] = {TOF_BDPT_STATE(TOF_STATE_FIELD)};
+struct BdptFieldIndex {
+  enum : std::size_t { TOF_BDPT_STATE(TOF_STATE_INDEX) k_count };
 };
-#define TOF_BDPT_FIELD(type, name, count) BdptField{kBytes_##type, k##count},
-const BdptField kBdptFields[] = {TOF_BDPT_STATE(TOF_BDPT_FIELD)};
-#undef TOF_BDPT_FIELD
-#define TOF_BDPT_INDEX(type, name, count) kBdpt_##name,
-enum BdptIndex : std::size_t { TOF_BDPT_STATE(TOF_BDPT_INDEX) kBdptFieldCount };
-#undef TOF_BDPT_INDEX
-static_assert(std::size(kBdptFields) == kBdptFieldCount);
+static_assert(std::size(kBdptFields) == BdptFieldIndex::k_count);
 
 // Elements per path of field f at maxdepth d with nb bands.
 std::size_t elements(const BdptField& f, std::size_t d, std::size_t nb) {
@@ -110,16 +106,7 @@ class BdptBackend final : public IntegratorBackend {
   struct Bound final : BoundBackend {
     Bound(std::size_t l, const cl::Buffer& c) : local(l), counters(c) {}
 
-    PathOutputs outputs() const override {
-      PathOutputs o;
-      o.rec_len = &state[kBdpt_rec_len];
-      o.rec_val = &state[kBdpt_rec_val];
-      o.first_len = &state[kBdpt_first_len];
-      o.first_hit = &state[kBdpt_first_hit];
-      o.radiance = &state[kBdpt_radiance];
-      o.film_pos = &state[kBdpt_film_pos];
-      return o;
-    }
+    PathOutputs outputs() const override { return PathOutputs::of<BdptFieldIndex>(state); }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
       ctx.fill_zero(counters);

@@ -9,6 +9,7 @@
 #include "render/render_setup.h"
 #include "render/bdpt.h"
 #include "render/tile_driver.h"
+#include "render/device_types.h"
 
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
@@ -79,20 +80,15 @@ std::size_t histogram_film_bytes(const FlatScene& s) {
 
 namespace {
 
-constexpr std::size_t kSize_float = 4, kSize_float2 = 8, kSize_float4 = 16;
+// The path state (TOF_PATH_STATE): sizes, multiplicities, indices.
+using namespace device_types;
 enum Mult { kONE, kBANDS, kRECORDS };
-struct FieldInfo {
-  std::size_t elem;
-  Mult mult;
+using FieldInfo = StateField<Mult>;
+const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_STATE_FIELD)};
+struct PathField {
+  enum : std::size_t { TOF_PATH_STATE(TOF_STATE_INDEX) k_count };
 };
-#define TOF_FIELD_INFO(type, name, mult) FieldInfo{kSize_##type, k##mult},
-const FieldInfo kPathFields[] = {TOF_PATH_STATE(TOF_FIELD_INFO)};
-#undef TOF_FIELD_INFO
-// Each path-state array's index in kPathFields and in the bound state buffers.
-#define TOF_FIELD_INDEX(type, name, mult) kField_##name,
-enum PathField : std::size_t { TOF_PATH_STATE(TOF_FIELD_INDEX) kPathFieldCount };
-#undef TOF_FIELD_INDEX
-static_assert(std::size(kPathFields) == kPathFieldCount);
+static_assert(std::size(kPathFields) == PathField::k_count);
 
 // tofpath, tofdirect and the steady-state integrators: the wavefront stages.
 class PathBackend final : public IntegratorBackend {
@@ -153,16 +149,7 @@ class PathBackend final : public IntegratorBackend {
   struct Bound final : BoundBackend {
     Bound(const FlatScene& s, std::size_t l, std::size_t per) : scene(s), local(l), rays_per_item(per) {}
 
-    PathOutputs outputs() const override {
-      PathOutputs o;
-      o.rec_len = &state[kField_rec_len];
-      o.rec_val = &state[kField_rec_val];
-      o.first_len = &state[kField_first_len];
-      o.first_hit = &state[kField_first_hit];
-      o.radiance = &state[kField_radiance];
-      o.film_pos = &state[kField_film_pos];
-      return o;
-    }
+    PathOutputs outputs() const override { return PathOutputs::of<PathField>(state); }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
       ctx.launch(stages[0], n, local, "generate");
@@ -189,7 +176,7 @@ class PathBackend final : public IntegratorBackend {
     cl_kernel stages[kStages] = {};
   };
 
-  std::size_t count(const FieldInfo& f) const { return f.mult == kONE ? 1 : f.mult == kBANDS ? nb_ : rpp_; }
+  std::size_t count(const FieldInfo& f) const { return f.count == kONE ? 1 : f.count == kBANDS ? nb_ : rpp_; }
 
   const FlatScene& scene_;
   std::size_t nb_;

@@ -1,4 +1,5 @@
 #include "render/render_setup.h"
+#include "render/device_types.h"
 
 #include "film/atomic_file.h"
 #include "flatten/spectrum.h"
@@ -146,19 +147,16 @@ void BatchPlan::tile_image(const FlatScene& scene, const PixelList& pixels, std:
   capacity = std::max(capacity, tile_pixels);  // a tile traces one sample of each pixel at least
 }
 
-namespace device_types {
+namespace {
 // Every FlatScene array the scene buffers are uploaded from holds elements
-// of the size the kernels read (OpenCL's vector and scalar types by their
-// size; the shared structs are the same types on both sides).
-using float4 = float[4];
-using float2 = float[2];
-using uint = tof_uint;
+// of the size the kernels read (render/device_types.h).
+using namespace device_types;
 #define TOF_SCENE_BUFFER_SIZE_CHECK(type, name, member)                                \
   static_assert(sizeof(type) == sizeof(decltype(FlatScene::member)::value_type),        \
                 "scene buffer " #name ": FlatScene::" #member " does not hold the kernels' " #type);
 TOF_SCENE_BUFFERS(TOF_SCENE_BUFFER_SIZE_CHECK)
 #undef TOF_SCENE_BUFFER_SIZE_CHECK
-}  // namespace device_types
+}  // namespace
 
 SceneBuffers upload_scene(cl::Context& ctx, const FlatScene& scene) {
   SceneBuffers b;

@@ -28,6 +28,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 namespace tof {
 
@@ -49,6 +50,21 @@ struct PathOutputs {
   const cl::Buffer* first_hit = nullptr;  // (distance, depth) of the first hit
   const cl::Buffer* radiance = nullptr;
   const cl::Buffer* film_pos = nullptr;
+
+  // Those of a backend's per-path state buffers, bound in the order of its
+  // X-macro list, whose indices Index holds (k_rec_len, ...: TOF_STATE_INDEX,
+  // render/device_types.h).
+  template <class Index>
+  static PathOutputs of(const std::vector<cl::Buffer>& state) {
+    PathOutputs o;
+    o.rec_len = &state[Index::k_rec_len];
+    o.rec_val = &state[Index::k_rec_val];
+    o.first_len = &state[Index::k_first_len];
+    o.first_hit = &state[Index::k_first_hit];
+    o.radiance = &state[Index::k_radiance];
+    o.film_pos = &state[Index::k_film_pos];
+    return o;
+  }
 };
 
 // A backend bound on one device: its path state and kernels.

@@ -38,8 +38,9 @@ TOF_CHECK_LAYOUT(BdptVertex)
 // tofbipath's per-path state, declared once as an X-macro: X(element type,
 // name, elements per path). The kernels expand it into the last parameters
 // of BDPT_PARAMS (bdpt/bdpt_common.cl), the host into its allocations, their
-// binding, the bytes per path and the kBdpt_<name> indices by which it finds
-// the film's inputs (host/render/bdpt.cpp). Elements per path, at maxdepth D:
+// binding, the bytes per path and the BdptFieldIndex::k_<name> indices by
+// which it finds the film's inputs (host/render/bdpt.cpp). Elements per
+// path, at maxdepth D:
 // CAM_VERTS D + 1, LIGHT_VERTS D, CAM_BANDS and LIGHT_BANDS those times
 // TOF_NBANDS (the vertices' throughputs), BANDS TOF_NBANDS, RECORDS
 // records_per_path (one per strategy (s, t)), ONE 1.

@@ -2,7 +2,7 @@
 // declared once as an X-macro: X(type, name, multiplicity). The kernels expand
 // it into parameters (common/args.cl), the host into allocations, their
 // binding and the enum indices by which it finds the film's inputs
-// (host/render/render.cpp: kPathFields, kField_<name>), so adding a field is
+// (host/render/render.cpp: kPathFields, PathField::k_<name>), so adding a field is
 // one line. Multiplicity: ONE, BANDS (TOF_NBANDS floats;
 // the BAND() macro in common/args.cl picks the layout per device) or RECORDS (records_per_path,
 // path-major: [path * records_per_path + slot]).

@@ -31,6 +31,20 @@ TEST_CASE("runtime: a kernel built with -D options computes y = a*x + y + offset
   CHECK(out[999] == doctest::Approx(2.0 * 999 + 1.25));
 }
 
+TEST_CASE("runtime: binding fewer or more arguments than a kernel takes is an error naming it") {
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  auto prog = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.25f"});
+  auto bx = ctx.upload(std::vector<float>(4, 1.0f));
+  cl_kernel k = prog.kernel("saxpy");  // 4 arguments
+  CHECK_THROWS_WITH_AS(cl::set_args(k, "saxpy", bx, bx, 2.0f), "kernel saxpy: 3 arguments set, but it takes 4",
+                       cl::ClError);
+  cl::KernelArgs args(k, "saxpy");
+  args.add(bx, bx, 2.0f, cl_uint(4));
+  CHECK(args.count() == 4);
+  CHECK_NOTHROW(args.done());
+}
+
 TEST_CASE("runtime: a file first included inside a dropped #if branch is still there when included again") {
   auto dev = cl::select_device("cpu");
   cl::Context ctx(dev);

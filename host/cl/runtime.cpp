@@ -67,6 +67,14 @@ void fail(cl_int code, const char* op, const char* file, int line, const std::st
                 code);
 }
 
+void KernelArgs::done() const {
+  cl_uint n = 0;
+  CL_CHECK_STAGE(clGetKernelInfo(k_, CL_KERNEL_NUM_ARGS, sizeof(n), &n, nullptr), stage_);
+  if (n != next_)
+    throw ClError(fmt::format("kernel {}: {} arguments set, but it takes {}", stage_, next_, n),
+                  CL_INVALID_KERNEL_ARGS);
+}
+
 namespace {
 
 std::string platform_str(cl_platform_id p, cl_platform_info what) {

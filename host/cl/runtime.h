@@ -178,7 +178,9 @@ class Context {
 // Sets a kernel's arguments in order, from argument 0: Buffers (a vector of
 // them: each in turn) and trivially copyable values. Helpers that bind a
 // group of arguments (render_setup::bind_scene) take the KernelArgs and go
-// on from where it stands, so no caller counts argument positions.
+// on from where it stands, so no caller counts argument positions; done()
+// then checks that every argument the kernel has was set (ClError
+// CL_INVALID_KERNEL_ARGS naming the kernel and both counts).
 class KernelArgs {
  public:
   KernelArgs(cl_kernel k, const char* stage) : k_(k), stage_(stage) {}
@@ -188,6 +190,7 @@ class KernelArgs {
     return *this;
   }
   cl_uint count() const { return next_; }  // arguments set so far
+  void done() const;
 
  private:
   void set(const Buffer& b) {
@@ -209,7 +212,7 @@ class KernelArgs {
 };
 template <class... Args>
 void set_args(cl_kernel k, const char* stage, const Args&... args) {
-  KernelArgs(k, stage).add(args...);
+  KernelArgs(k, stage).add(args...).done();
 }
 
 // Where program binaries are cached (for PoCL, which caches builds itself in

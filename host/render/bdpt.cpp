@@ -94,7 +94,7 @@ class BdptBackend final : public IntegratorBackend {
       b->ks[s] = prog.kernel(kNames[s]);
       cl::KernelArgs args(b->ks[s], kNames[s]);
       render_setup::bind_scene(args, bb.scene);
-      args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->state);
+      args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->state).done();
     }
     return b;
   }

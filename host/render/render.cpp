@@ -136,7 +136,7 @@ class PathBackend final : public IntegratorBackend {
       b->stages[s] = k;
       cl::KernelArgs args(k, kStageNames[s]);
       render_setup::bind_scene(args, bb.scene);
-      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state);
+      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
     }
     return b;
   }

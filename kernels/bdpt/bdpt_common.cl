@@ -45,9 +45,7 @@
 // (TOF_BDPT_STATE, kernels/shared/bdpt_types.h).
 #define TOF_BDPT_PARAM(type, name, count) , __global type *name
 #define BDPT_PARAMS                                                                           \
-  SCENE_PARAMS __constant RenderParams *P, __global const uint *pixel_list,                   \
-      __global volatile uint *counters, __global const uint *prim_light,                      \
-      uint quad_light_base TOF_BDPT_STATE(TOF_BDPT_PARAM)
+  BATCH_PARAMS, __global const uint *prim_light, uint quad_light_base TOF_BDPT_STATE(TOF_BDPT_PARAM)
 
 // Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
 inline uint bdpt_slot(uint D, uint t, uint s) {

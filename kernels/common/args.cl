@@ -10,8 +10,7 @@
 
 #define TOF_PATH_PARAM(type, name, mult) , __global type* restrict name
 #define STAGE_PARAMS                                                                       \
-  SCENE_PARAMS __constant RenderParams *P, __global const uint *pixel_list,                \
-      __global volatile uint *counters, __global uint *queue_a, __global uint *queue_b,    \
+  BATCH_PARAMS, __global uint *queue_a, __global uint *queue_b,                            \
       __global uint *shadow_queue TOF_PATH_STATE(TOF_PATH_PARAM)
 
 // Band-major on GPUs (neighbouring work-items touch neighbouring words),

@@ -25,6 +25,11 @@ typedef struct {
 #define TOF_SCENE_PARAM(type, name, member) __global const type* scene_##name,
 #define SCENE_PARAMS TOF_SCENE_BUFFERS(TOF_SCENE_PARAM)
 #define SCENE_GEOMETRY_PARAMS TOF_SCENE_GEOMETRY(TOF_SCENE_PARAM)
+// What every kernel of both programs takes first: the scene, the render
+// parameters, the batch's pixel ids and counters (the host's BatchBuffers,
+// host/render/tile_driver.h, bound in this order by each backend's bind).
+#define BATCH_PARAMS \
+  SCENE_PARAMS __constant RenderParams *P, __global const uint *pixel_list, __global volatile uint *counters
 
 // Declares Scene `s` filled from the kernel's scene parameters (in the
 // struct's order); SCENE_GEOMETRY_INIT: from the geometry parameters only,

@@ -458,14 +458,14 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   const char* mode = std::getenv("TOF_KERNEL_CACHE_MODE");
   if (mode && *mode && std::string(mode) != "binary" && std::string(mode) != "source")
     throw std::runtime_error(fmt::format("TOF_KERNEL_CACHE_MODE must be binary or source, not '{}'", mode));
-  const bool pocl = device_.platform_name.find("Portable Computing Language") != std::string::npos &&
-                    mode && std::string(mode) == "source";
-  fs::path cache = fs::path(cache_dir()) / (key + (pocl ? ".src" : ".bin"));
+  const bool marker = device_.platform_name.find("Portable Computing Language") != std::string::npos &&
+                      mode && std::string(mode) == "source";
+  fs::path cache = fs::path(cache_dir()) / (key + (marker ? ".src" : ".bin"));
 
   Program prog;
   cl_int err = CL_SUCCESS;
   std::string binary;
-  if (pocl && fs::exists(cache)) {
+  if (marker && fs::exists(cache)) {
     const char* src = source.c_str();
     size_t len = source.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
@@ -476,7 +476,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
       clReleaseProgram(prog.program_);
       prog.program_ = nullptr;
     }
-  } else if (!pocl && read_file(cache, binary) && !binary.empty()) {
+  } else if (!marker && read_file(cache, binary) && !binary.empty()) {
     const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
     size_t bs = binary.size();
     cl_int bin_status = CL_SUCCESS;
@@ -514,7 +514,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
     // Store the binary (PoCL: the marker); a cache failure is not an error
     // (read-only home, say).
     size_t bs = 0;
-    if (pocl) {
+    if (marker) {
       std::error_code ec;
       fs::create_directories(cache.parent_path(), ec);
       std::ofstream(cache) << main_file << " " << opts << "\n";

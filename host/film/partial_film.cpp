@@ -553,6 +553,7 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
   if (!can_write_file(out, &why)) throw std::runtime_error(fmt::format("merge: cannot write \"{}\": {}", out, why));
   render_setup::FilmPlan plan;
   plan.spp = a.spp;
+  plan.film = make_film(scene);
   RenderStats stats;
   FilmOutput fo(scene, plan, stats, a.seed);
 

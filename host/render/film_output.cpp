@@ -15,21 +15,19 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 
 FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats,
                        std::uint32_t seed)
-    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)) {
+    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)),
+      values_(plan.film->values()), binned_(plan.film->binned()), raw_(plan.film->raw()) {
   open_writer(plan, seed);
 }
 
 FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& plan, RenderStats& stats,
                        const RenderOptions& opts, const cl::DeviceInfo& dev)
-    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)) {
+    : scene_(scene), film_(scene.film), stats_(stats), inv_spp_(1.0 / double(plan.spp)),
+      values_(plan.film->values()), binned_(plan.film->binned()), raw_(plan.film->raw()) {
   if (opts.partial_path.empty()) {
     open_writer(plan, opts.seed);
     return;
   }
-  const std::unique_ptr<Film> kind = make_film(scene);
-  values_ = kind->values();
-  binned_ = kind->binned();
-  raw_ = kind->raw();
   PartialInfo info;
   info.fingerprint = render_fingerprint(scene, opts, dev.has_fp64);
   info.version = TOF_VERSION;
@@ -53,10 +51,7 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
 }
 
 void FilmOutput::open_writer(const render_setup::FilmPlan& plan, std::uint32_t seed) {
-  kind_ = make_film(scene_);
-  values_ = kind_->values();
-  binned_ = kind_->binned();
-  raw_ = kind_->raw();
+  kind_ = make_film(scene_);  // its own object: it holds the writer
   FilmMeta meta;
   meta.scene_file = film_.scene_file;
   meta.version = TOF_VERSION;

@@ -367,6 +367,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   // output once its last tile is in (bands are runs of tiles).
   PixelRect band;
   TileAcc band_acc;
+  const std::size_t nv = fp.film->values();  // accumulators per pixel
   auto end_band = [&] {
     if (band.empty()) return;
     PixelList ids;
@@ -375,13 +376,13 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     if (ids.ids.size() == band.size()) {
       out.acc.swap(band_acc.acc);
     } else {
-      out.acc.reserve(ids.ids.size() * 5);
+      out.acc.reserve(ids.ids.size() * nv);
       const std::size_t xres = std::size_t(scene.film.xres), bw = std::size_t(band.width());
       for (int id : ids.ids) {
         const std::size_t q = (std::size_t(id) / xres - std::size_t(band.y0)) * bw + std::size_t(id) % xres -
                               std::size_t(band.x0);
-        out.acc.insert(out.acc.end(), band_acc.acc.begin() + std::ptrdiff_t(q * 5),
-                       band_acc.acc.begin() + std::ptrdiff_t(q * 5 + 5));
+        out.acc.insert(out.acc.end(), band_acc.acc.begin() + std::ptrdiff_t(q * nv),
+                       band_acc.acc.begin() + std::ptrdiff_t((q + 1) * nv));
       }
     }
     fo.end_tile(ids, 0, ids.ids.size(), out);
@@ -404,15 +405,15 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         if (b != band) {
           end_band();
           band = b;
-          band_acc.acc.assign(b.size() * 5, 0);
+          band_acc.acc.assign(b.size() * nv, 0);
         }
         // The tile's interior rows into the band's.
-        const std::size_t w5 = std::size_t(in.width()) * 5;
+        const std::size_t row = std::size_t(in.width()) * nv;
         for (int y = in.y0; y < in.y1; ++y)
-          std::copy(res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0) * w5),
-                    res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0 + 1) * w5),
+          std::copy(res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0) * row),
+                    res.acc.acc.begin() + std::ptrdiff_t(std::size_t(y - in.y0 + 1) * row),
                     band_acc.acc.begin() + std::ptrdiff_t(((std::size_t(y - b.y0) * std::size_t(b.width())) +
-                                                           std::size_t(in.x0 - b.x0)) * 5));
+                                                           std::size_t(in.x0 - b.x0)) * nv));
         if (tile + 1 == ntiles) {
           progress->writing();
           end_band();

@@ -47,6 +47,17 @@ tof::cl::Program reduce_program(tof::cl::Context& ctx) {
   return ctx.build("tof_program.cl", {"-DTOF_NBANDS=1", "-DTOF_HAS_TRIANGLES", "-DTOF_RAYS_PER_ITEM=16"});
 }
 
+// One pixel, one record a path, every record in range: the parameters both
+// cases launch histogram_accumulate with (spp_batch and path_capacity per launch).
+RenderParams one_pixel_params() {
+  RenderParams rp;
+  std::memset(&rp, 0, sizeof rp);
+  rp.pixel_count = 1;
+  rp.film_range_m = 1e30f;
+  rp.records_per_path = 1;
+  return rp;
+}
+
 // Accumulates `batches` launches of `per_batch` records (one pixel, one path
 // of per_batch records... laid out as spp_batch samples x 1 record), all in
 // bin 12 of 0.1 m bins, into one double histogram.
@@ -55,12 +66,8 @@ Result accumulate(std::size_t per_batch, int batches) {
   tof::cl::Program prog = reduce_program(ctx);
   cl_kernel k = prog.kernel("histogram_accumulate");
 
-  RenderParams rp;
-  std::memset(&rp, 0, sizeof rp);
-  rp.pixel_count = 1;
-  rp.film_range_m = 1e30f;  // every record in range
+  RenderParams rp = one_pixel_params();
   rp.spp_batch = static_cast<tof_uint>(per_batch);
-  rp.records_per_path = 1;
   rp.path_capacity = static_cast<tof_uint>(per_batch);
 
   // Values log-uniform over [1e-6, 1] (radiance-like, many exponents): their
@@ -147,11 +154,7 @@ TEST_CASE("histogram_accumulate: contributions past 2^62, NaN and infinity set t
   tof::cl::Context ctx(tof::cl::select_device("cpu"));
   tof::cl::Program prog = reduce_program(ctx);
   cl_kernel k = prog.kernel("histogram_accumulate");
-  RenderParams rp;
-  std::memset(&rp, 0, sizeof rp);
-  rp.pixel_count = 1;
-  rp.film_range_m = 1e30f;
-  rp.records_per_path = 1;
+  RenderParams rp = one_pixel_params();
   auto run = [&](std::vector<float> val) {
     rp.spp_batch = rp.path_capacity = static_cast<tof_uint>(val.size());
     std::vector<float> len(val.size(), 0.05f);

@@ -61,6 +61,7 @@ set(TOF_KERNEL_FILES
     kernels/common/light.cl
     kernels/common/material.cl
     kernels/common/packets.cl
+    kernels/common/queue.cl
     kernels/common/ray_offset.cl
     kernels/common/records.cl
     kernels/common/rng.cl
@@ -89,6 +90,7 @@ set(TOF_KERNEL_FILES
     kernels/stages/intersect_closest.cl
     kernels/stages/intersect_shadow.cl
     kernels/stages/shade.cl
+    kernels/stages/trace_paths.cl
     # probe kernels of the unit tests
     kernels/tests/intersect_probe.cl
     kernels/tests/layout_probe.cl

@@ -225,6 +225,12 @@ int main(int argc, char** argv) {
   std::string layout = "auto";
   app.add_option("--layout", layout, "per-path band arrays: auto (band-major on GPUs), path or band (testing; results do not change)")
       ->check(CLI::IsMember({"auto", "path", "band"}));
+  std::string schedule = "auto";
+  app.add_option("--schedule", schedule,
+                 "tofpath/tofdirect kernels: auto (fused on CPUs, wavefront on GPUs), wavefront (a kernel per stage and "
+                 "depth: --profile times each stage) or fused (one work-item per path through every depth); results do "
+                 "not change")
+      ->check(CLI::IsMember({"auto", "wavefront", "fused"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
                  "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
@@ -375,6 +381,7 @@ int main(int argc, char** argv) {
     ro.local_size = local_size;
     ro.trace_past_range = past_range;
     ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
+    ro.schedule = schedule == "auto" ? -1 : schedule == "fused" ? 1 : 0;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;

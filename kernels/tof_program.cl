@@ -5,4 +5,5 @@
 #include "stages/shade.cl"
 #include "stages/intersect_shadow.cl"
 #include "stages/advance.cl"
+#include "stages/trace_paths.cl"
 #include "reduce/film_accumulate.cl"

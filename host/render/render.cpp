@@ -10,6 +10,7 @@
 #include "render/bdpt.h"
 #include "render/tile_driver.h"
 #include "render/device_types.h"
+#include "shared/geometry.h"
 
 #include "cl/runtime.h"
 #include "film/atomic_file.h"
@@ -93,7 +94,8 @@ static_assert(std::size(kPathFields) == PathField::k_count);
 // tofpath, tofdirect and the steady-state integrators: the wavefront stages.
 class PathBackend final : public IntegratorBackend {
  public:
-  explicit PathBackend(const FlatScene& scene) : scene_(scene), nb_(std::size_t(scene.features.nbands)) {
+  PathBackend(const FlatScene& scene, int schedule)
+      : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.
     const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
@@ -113,8 +115,10 @@ class PathBackend final : public IntegratorBackend {
   // the measured limit (4096 items crash from 224 bands and run at 192, where
   // the estimate already says 13 MiB; shade keeps the throughput in a private
   // band array since issue 8, hence 16, not 12).
+  // The fused kernel (trace_paths) holds the traversal stack
+  // (BVH_STACK_SIZE x 8 bytes) besides shade's arrays.
   std::size_t private_bytes() const override {
-    return 1024 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
+    return 1024 + std::size_t(BVH_STACK_SIZE) * 8 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
   }
   tof_uint params_integrator() const override {
     return scene_.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
@@ -125,6 +129,10 @@ class PathBackend final : public IntegratorBackend {
   std::unique_ptr<BoundBackend> bind(cl::Context& ctx, cl::Program& prog, const BatchBuffers& bb,
                                      std::size_t capacity, std::size_t local) const override {
     auto b = std::make_unique<Bound>(scene_, local, bb.rays_per_item);
+    // CPUs run one work-item per path through every depth (trace_paths):
+    // the path's state stays in the core's cache and no work-item waits on
+    // a shared queue counter; GPUs keep the wavefront. Same output either way.
+    b->fused = schedule_ < 0 ? !ctx.device().is_gpu : schedule_ == 1;
     b->qa = ctx.alloc(capacity * 4);
     b->qb = ctx.alloc(capacity * 4);
     b->qs = ctx.alloc(capacity * 4);
@@ -142,9 +150,9 @@ class PathBackend final : public IntegratorBackend {
   }
 
  private:
-  static constexpr int kStages = 5;
+  static constexpr int kStages = 6;
   static constexpr const char* kStageNames[kStages] = {"generate", "intersect_closest", "shade", "intersect_shadow",
-                                                       "advance"};
+                                                       "advance", "trace_paths"};
 
   struct Bound final : BoundBackend {
     Bound(const FlatScene& s, std::size_t l, std::size_t per) : scene(s), local(l), rays_per_item(per) {}
@@ -152,6 +160,10 @@ class PathBackend final : public IntegratorBackend {
     PathOutputs outputs() const override { return PathOutputs::of<PathField>(state); }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
+      if (fused) {
+        ctx.launch(stages[5], n, local, "trace_paths");
+        return;
+      }
       ctx.launch(stages[0], n, local, "generate");
       for (int d = 0; d < scene.integrator.max_depth; ++d) {
         // The intersect stages trace bb.rays_per_item queue entries per
@@ -171,6 +183,7 @@ class PathBackend final : public IntegratorBackend {
 
     const FlatScene& scene;
     std::size_t local, rays_per_item;
+    bool fused = false;
     cl::Buffer qa, qb, qs;
     std::vector<cl::Buffer> state;
     cl_kernel stages[kStages] = {};
@@ -181,13 +194,14 @@ class PathBackend final : public IntegratorBackend {
   const FlatScene& scene_;
   std::size_t nb_;
   std::uint32_t rpp_ = 0;
+  int schedule_ = -1;  // RenderOptions::schedule
 };
 
 }  // namespace
 
 RenderStats render_scene(const FlatScene& scene, const RenderOptions& opts) {
   if (scene.integrator.bidirectional) return run_tiles(scene, opts, *make_bdpt_backend(scene));  // host/render/bdpt.cpp
-  return run_tiles(scene, opts, PathBackend(scene));
+  return run_tiles(scene, opts, PathBackend(scene, opts.schedule));
 }
 
 }  // namespace tof

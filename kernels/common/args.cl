@@ -13,6 +13,10 @@
   BATCH_PARAMS, __global uint *queue_a, __global uint *queue_b,                            \
       __global uint *shadow_queue TOF_PATH_STATE(TOF_PATH_PARAM)
 
+// The same list as arguments, for a device function that takes STAGE_PARAMS.
+#define TOF_PATH_ARG(type, name, mult) , name
+#define STAGE_ARGS BATCH_ARGS, queue_a, queue_b, shadow_queue TOF_PATH_STATE(TOF_PATH_ARG)
+
 // Band-major on GPUs (neighbouring work-items touch neighbouring words),
 // path-major on CPUs (one path's bands share a cache line).
 #ifdef TOF_BAND_MAJOR

@@ -36,6 +36,7 @@ typedef struct {
 // the rest null (kernels that only trace, without alpha cut-outs).
 #define TOF_SCENE_ARG(type, name, member) scene_##name,
 #define TOF_SCENE_NULL(type, name, member) 0,
+#define BATCH_ARGS TOF_SCENE_BUFFERS(TOF_SCENE_ARG) P, pixel_list, counters
 #define SCENE_INIT(s) const Scene s = {TOF_SCENE_BUFFERS(TOF_SCENE_ARG)}
 #define SCENE_GEOMETRY_INIT(s) const Scene s = {TOF_SCENE_GEOMETRY(TOF_SCENE_ARG) TOF_SCENE_SHADING(TOF_SCENE_NULL)}
 #endif

@@ -4,6 +4,18 @@
 #include "common/camera.cl"
 #include "common/records.cl"
 
+// Path i's camera ray, unit throughput and empty outputs.
+inline void path_generate(STAGE_PARAMS, uint i) {
+  float3 o, d;
+  float2 film;
+  uint pixel, s;
+  camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
+  ray_o[i] = (float4)(o, 0.0f);
+  ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
+  path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
+}
+
 __kernel void generate(STAGE_PARAMS) {
   uint i = get_global_id(0);
   if (i == 0) {
@@ -13,13 +25,6 @@ __kernel void generate(STAGE_PARAMS) {
     counters[Q_DEPTH] = 0;
   }
   if (i >= P->path_capacity) return;
-  float3 o, d;
-  float2 film;
-  uint pixel, s;
-  camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
-  ray_o[i] = (float4)(o, 0.0f);
-  ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
-  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
-  path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
+  path_generate(STAGE_ARGS, i);
   queue_a[i] = i;
 }

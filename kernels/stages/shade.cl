@@ -15,6 +15,7 @@
 #include "common/ray_offset.cl"
 #include "common/records.cl"
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
+#include "common/queue.cl"
 
 #ifdef TOF_EMISSION_RECORDS
 // The emission record of an emitter seen at this depth: the path's
@@ -32,16 +33,16 @@ inline void add_emission(__constant RenderParams* P, __global float* throughput,
 }
 #endif
 
-__kernel void shade(STAGE_PARAMS) {
+// What shade_path asks to be appended to: the other ray queue (the path
+// goes on) and the shadow queue (a light sample to test).
+#define SHADE_CONTINUE 1u
+#define SHADE_SHADOW 2u
+
+// Shades the hit of path i at this depth; returns the SHADE_* queues the
+// path goes to (the kernel appends it, aggregated per work-group).
+inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   SCENE_INIT(sc);
-  uint depth = counters[Q_DEPTH];
-  bool odd = (depth & 1u) != 0;
-  uint n = counters[odd ? Q_RAYS_B : Q_RAYS_A];
-  uint j = get_global_id(0);
-  if (j >= n) return;
-  uint i = (odd ? queue_b : queue_a)[j];
-  __global uint* qout = odd ? queue_a : queue_b;
-  uint qout_counter = odd ? Q_RAYS_A : Q_RAYS_B;
+  uint push = 0u;
 
   float4 h = hit[i];
   float4 o4 = ray_o[i], d4 = ray_d[i];
@@ -59,14 +60,14 @@ __kernel void shade(STAGE_PARAMS) {
         float texel[TOF_NBANDS];
         for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(sc.light_data, &ts, b);
         add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, texel, i, depth, path_len);
-        return;
+        return push;
       }
 #endif
       add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, sc.lights[P->infinite_light].spectrum, 0, i,
                    depth, path_len);
     }
 #endif
-    return;
+    return push;
   }
   Interaction it = interaction_at(&sc, o4.xyz, d, h);
   path_len += h.x;
@@ -103,19 +104,17 @@ __kernel void shade(STAGE_PARAMS) {
   if (m->m.opacity < 1.0f) {
     float4 uo = rng_next4(&rng);
     if (uo.x >= m->m.opacity) {
-      if (depth + 1u >= P->max_depth || past_cut) return;
+      if (depth + 1u >= P->max_depth || past_cut) return push;
       for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
       ray_d[i] = (float4)(d, d4.w);
-      uint slot = atomic_inc(&counters[qout_counter]);
-      qout[slot] = i;
-      return;
+      return SHADE_CONTINUE;
     }
   }
 
   LobeWeights lw = material_lobes(m);
-  if (material_is_black(lw)) return;
+  if (material_is_black(lw)) return push;
   // The groundtruth film's first hit (first_len is set below, on the same paths).
   if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
@@ -146,8 +145,7 @@ __kernel void shade(STAGE_PARAMS) {
         float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
         shadow_o[i] = (float4)(org, total_len);
         shadow_d[i] = (float4)(to, 1.0f);
-        uint slot = atomic_inc(&counters[Q_SHADOW]);
-        shadow_queue[slot] = i;
+        push |= SHADE_SHADOW;
       }
     } else if (depth == 0u) {
       first_len[i] = path_len;
@@ -157,7 +155,7 @@ __kernel void shade(STAGE_PARAMS) {
   }
 
   // Continue the path.
-  if (depth + 1u >= P->max_depth || past_cut) return;
+  if (depth + 1u >= P->max_depth || past_cut) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi;
   float weight[TOF_NBANDS];
@@ -165,30 +163,45 @@ __kernel void shade(STAGE_PARAMS) {
   float pdf = 0.0f;
   if (P->integrator != INTEGRATOR_PATH) {
     // Direct lighting follows only the specular lobes (pbrt-v2 directlighting).
-    if (lw.w_r + lw.w_t <= 0.0f) return;
+    if (lw.w_r + lw.w_t <= 0.0f) return push;
     float s = lw.w_r + lw.w_t;
     lw.w_r /= s;
     lw.w_t /= s;
     lw.w_d = 0.0f;
     lw.w_g = 0.0f;
   }
-  if (!bsdf_sample(m, sc.spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return;
+  if (!bsdf_sample(m, sc.spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return push;
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) {
     float t = tp[b] * weight[b];
     tp[b] = t;
     tmax = fmax(tmax, t);
   }
-  if (!(tmax > 0.0f)) return;
+  if (!(tmax > 0.0f)) return push;
   if (depth + 1u >= P->rr_start_depth) {
     float q = fmin(1.0f, tmax);
-    if (ub.w >= q) return;
+    if (ub.w >= q) return push;
     for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
   }
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
   float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);
   ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
-  uint slot = atomic_inc(&counters[qout_counter]);
-  qout[slot] = i;
+  return push | SHADE_CONTINUE;
+}
+
+__kernel void shade(STAGE_PARAMS) {
+  __local uint wg_queue[WG_QUEUE_WORDS(2)];
+  uint depth = counters[Q_DEPTH];
+  bool odd = (depth & 1u) != 0;
+  uint n = counters[odd ? Q_RAYS_B : Q_RAYS_A];
+  uint j = get_global_id(0);
+  uint i = 0u, push = 0u;
+  if (j < n) {
+    i = (odd ? queue_b : queue_a)[j];
+    push = shade_path(STAGE_ARGS, i, depth);
+  }
+  // Every work-item gets here: the appends are a work-group's collective.
+  wg_append2(wg_queue, counters, i, (push & SHADE_CONTINUE) != 0u, odd ? Q_RAYS_A : Q_RAYS_B, odd ? queue_a : queue_b,
+             (push & SHADE_SHADOW) != 0u, Q_SHADOW, shadow_queue);
 }

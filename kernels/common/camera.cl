@@ -53,9 +53,10 @@ inline void camera_sample(__constant RenderParams* P, __global const uint* pixel
   // The lens sample (a pinhole draws none: the camera's stream ends here).
   float4 u2 = (float4)(0.0f);
   if (P->lens_radius > 0.0f) {
-    u2 = rng_next4(&rng);
     if (P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON)
       u2.xy = ld_sample2(P, px_id, s, 1u);  // 2D dimension 1 (common/sampling.cl)
+    else
+      u2 = rng_next4(&rng);
   }
   *film = (float2)((float)px + uv.x, (float)py + uv.y);
   camera_ray(P, *film, (float2)(u2.x, u2.y), o, d);

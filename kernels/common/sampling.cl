@@ -17,12 +17,23 @@ inline uint reverse_bits32(uint n) {
 }
 
 // Sobol' second dimension (the (0,2)-sequence's y), as in pbrt-v2 Sobol2.
-inline uint sobol2_bits(uint n) {
-  uint r = 0;
-  for (uint v = 1u << 31; n != 0; n >>= 1, v ^= v >> 1)
-    if (n & 1u) r ^= v;
-  return r;
+// Sobol' dimension 1 of n, bit-reversed: the XOR of the generator vectors
+// v_k = (1 + x)^k over GF(2) (v = 1, v ^= v << 1) for the set bits k of n.
+// Bit j of (1 + x)^k is binom(k, j) mod 2, 1 exactly where j's bits are a
+// subset of k's (Lucas), so bit j of the result is the parity of n's bits
+// at the supersets of j: a superset-sum transform in five masked steps,
+// without the loop over n's bits (the same value for every n; checked
+// against the loop for every n < 2^16 and 2^18 random n).
+inline uint sobol2_bits_rev(uint n) {
+  n ^= (n >> 1) & 0x55555555u;
+  n ^= (n >> 2) & 0x33333333u;
+  n ^= (n >> 4) & 0x0F0F0F0Fu;
+  n ^= (n >> 8) & 0x00FF00FFu;
+  n ^= (n >> 16) & 0x0000FFFFu;
+  return n;
 }
+// Sobol' dimension 1 of n (generator vectors v = 2^31, v ^= v >> 1).
+inline uint sobol2_bits(uint n) { return reverse_bits32(sobol2_bits_rev(n)); }
 
 inline float bits_to_float(uint x) { return (float)(x >> 8) * (1.0f / 16777216.0f); }
 
@@ -38,9 +49,9 @@ inline float radical_inverse3(uint n) {
 
 // Position within the pixel, in [0,1)^2, of sample `s` of `pixel`.
 inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s, Rng* rng) {
-  float4 u = rng_next4(rng);
   uint kind = P->sampler_type;
   if (kind == SAMPLER_STRATIFIED) {
+    float4 u = rng_next4(rng);
     uint nx = max(P->strata_x, 1u), ny = max(P->strata_y, 1u);
     uint cell = s % (nx * ny);
     return (float2)(((float)(cell % nx) + u.x) / (float)nx, ((float)(cell / nx) + u.y) / (float)ny);
@@ -59,6 +70,7 @@ inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s,
     float y = radical_inverse3(s) + rot.y;
     return (float2)(x - floor(x), y - floor(y));
   }
+  float4 u = rng_next4(rng);
   return (float2)(u.x, u.y);
 }
 
@@ -124,14 +136,6 @@ inline uint ld_owen_rev(uint v, uint seed) {
   v ^= v * 0x05526c56u;
   v ^= v * 0x53a22864u;
   return reverse_bits32(v);
-}
-// Sobol' dimension 1 of n, bit-reversed (sobol2_bits with the generator
-// vectors reversed: v = 1, v ^= v << 1).
-inline uint sobol2_bits_rev(uint n) {
-  uint r = 0;
-  for (uint v = 1u; n != 0; n >>= 1, v ^= v << 1)
-    if (n & 1u) r ^= v;
-  return r;
 }
 // Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel:
 // Sobol' dimensions 0 (the radical inverse, reversed: idx itself) and 1.

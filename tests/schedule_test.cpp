@@ -1,0 +1,111 @@
+// The two tofpath schedules (--schedule; host/render/render.cpp PathBackend):
+// the wavefront (a kernel per stage and depth, queues between them: what
+// GPUs run) and the fused kernel (kernels/stages/trace_paths.cl, one
+// work-item per path through every depth: what CPUs run) call the same
+// device functions with the same random numbers, and the fused kernel's
+// single-ray traversal finds bit for bit the hits of the wavefront's
+// packets, so every output must be the same bytes, and the same number of
+// rays must be traced. CI has no GPU: this is where the GPUs' schedule is
+// checked against the one CPUs render with.
+#include "cli_support.h"
+#include "scene_texts.h"
+
+#include <regex>
+#include <sstream>
+
+using namespace tof_test;
+
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// "N rays" from the statistics line.
+std::string rays(const std::string& out) {
+  std::smatch m;
+  REQUIRE_MESSAGE(std::regex_search(out, m, std::regex("samples, ([0-9]+) rays")), out);
+  return m[1];
+}
+
+// Renders `scene` with both schedules; checks the outputs are identical and
+// returns the output's size.
+std::size_t check_schedules(const TempDir& dir, const std::string& name, const std::string& scene,
+                            const std::string& ext, const std::string& args = "") {
+  const std::string sc = dir.write(name + ".pbrt", scene);
+  std::string ref, ref_rays;
+  for (const std::string& how : {std::string("wavefront"), std::string("fused")}) {
+    const std::string out = dir.file(name + "_" + how + "." + ext);
+    Run r = run_tof("--seed 4 --schedule " + how + " " + args + " --outfile " + out + " " + sc);
+    INFO(name << " " << how << ": " << r.out);
+    REQUIRE(r.code == 0);
+    if (how == "wavefront") {
+      ref = slurp(out);
+      ref_rays = rays(r.out);
+      REQUIRE(ref.size() > 0);
+    } else {
+      CHECK(slurp(out) == ref);
+      CHECK(rays(r.out) == ref_rays);
+    }
+  }
+  return ref.size();
+}
+
+// A room with an area light, a mirror and a glass sphere: emission records,
+// specular chains, quadrics and triangles.
+const std::string kRoom = R"(
+WorldBegin
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [4 4 4]
+  Translate 3 3 4
+  Shape "sphere" "float radius" [0.3]
+AttributeEnd
+Material "matte" "rgb Kd" [0.7 0.6 0.5]
+Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
+Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
+Material "mirror"
+Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
+Material "glass"
+Translate 1 1 0.5
+Shape "sphere" "float radius" [0.4]
+WorldEnd
+)";
+
+std::string room(const std::string& film, const std::string& integrator) {
+  return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
+         " \"integer xresolution\" [12] \"integer yresolution\" [10]\n" + integrator +
+         "\nSampler \"random\" \"integer pixelsamples\" [32]\n" + kRoom;
+}
+
+}  // namespace
+
+TEST_CASE("the corner: the fused kernel renders the wavefront's histogram byte for byte") {
+  TempDir dir("schedule_corner");
+  const std::string hist = "Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]";
+  CHECK(check_schedules(dir, "corner", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]",
+                                                    "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 12),
+                        "txt") > 10000);
+  // The sobol sampler (every bounce dimension from the padded sequence) and
+  // small batches (several batches a tile).
+  CHECK(check_schedules(dir, "corner_sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]",
+                                                          "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 12),
+                        "txt", "--batch-paths 2000") > 10000);
+}
+
+TEST_CASE("emitters, specular chains, tofdirect, the image and groundtruth films: the same bytes either way") {
+  TempDir dir("schedule_room");
+  const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [6]";
+  check_schedules(dir, "room_hist", room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]", path),
+                  "txt");
+  check_schedules(dir, "room_image", room("Film \"image\"", path), "exr");
+  check_schedules(dir, "room_direct",
+                  room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]",
+                       "SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [4]"),
+                  "txt");
+  check_schedules(dir, "room_gt", room("Film \"groundtruth\"", path), "txt");
+  check_schedules(dir, "room_signal",
+                  room("Film \"signal\" \"float frequencies\" [2e7] \"float phases\" [0 1.5708]", path), "txt");
+}

@@ -106,12 +106,15 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
         fp.film->name(), fp.acc_per_pixel / 1048576.0, budget / 1048576.0, fp.film->smaller_hint()));
   bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);
-  // Text films: four tiles or more from 4096 pixels on, so that the writer
+  // Text films: eight tiles or more from 4096 pixels on, so that the writer
   // thread formats and writes tile k while tile k + 1 renders (one tile's
-  // text could only be written once the whole render is done). Measured on
-  // the corner at 128 spp: see BENCHMARKS.md (issue 8).
+  // text could only be written once the whole render is done), and the text
+  // of the last tile, written after the render, is short. Measured on the
+  // corner at 128 spp (BENCHMARKS.md, issue 8): eight tiles 0.70 s against
+  // four 0.77 s (output wait 0.019 against 0.037 s, the reduction's
+  // accumulators closer in cache), the same at 1024 spp.
   if ((fp.binned || fp.raw || film.kind == FilmKind::GroundTruth) && npix >= 4096)
-    bp.tile_pixels = std::min(bp.tile_pixels, (npix + 3) / 4);
+    bp.tile_pixels = std::min(bp.tile_pixels, (npix + 7) / 8);
   if (film.kind != FilmKind::Image) {
     bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});
     bp.acc_pixels = bp.tile_pixels;

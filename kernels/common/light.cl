@@ -208,6 +208,16 @@ inline void area_light_point(const Scene* sc, __global const Light* L, float2 u,
   *area_scale_out = area_scale;
 }
 
+// Whether light_sample reads its numbers u: not when the scene's only light
+// is a delta light (point, spot, goniometric, projection, distant), the
+// usual ToF set-up of one illuminator at the camera.
+inline bool light_sample_uses_numbers(const Scene* sc, __constant RenderParams* P) {
+  if (P->num_lights != 1u) return true;
+  uint t = sc->lights[0].type;
+  return !(t == LIGHT_POINT || t == LIGHT_SPOT || t == LIGHT_GONIOMETRIC || t == LIGHT_PROJECTION ||
+           t == LIGHT_DISTANT);
+}
+
 // Picks one of P->num_lights lights by power with u.z and samples it; false
 // when it cannot reach p.
 inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, float4 u, LightSample* ls) {

@@ -43,6 +43,9 @@ inline float4 rng_next4(Rng* r) {
                   rng_u32_to_float(o.v[2]), rng_u32_to_float(o.v[3]));
 }
 
+// Advances the counter as rng_next4 does, without computing the block.
+inline void rng_skip4(Rng* r) { r->ctr.v[3]++; }
+
 inline uint4 rng_next_u4(Rng* r) {
   philox4x32_ctr_t o = philox4x32(r->ctr, r->key);
   r->ctr.v[3]++;

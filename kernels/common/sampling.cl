@@ -154,6 +154,13 @@ inline float4 sampler_next4(__constant RenderParams* P, Rng* rng, uint pixel, ui
     return (float4)(ld_sample2(P, pixel, s, dim), ld_sample2(P, pixel, s, dim + 1u));
   return rng_next4(rng);
 }
+// The same numbers skipped, not computed: the path's stream advances as if
+// they were drawn (the padded sequence has no state), so every later number
+// is unchanged.
+inline float4 sampler_skip4(__constant RenderParams* P, Rng* rng) {
+  if (!(P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON)) rng_skip4(rng);
+  return (float4)(0.0f);
+}
 // 2D dimensions: 0 pixel, 1 lens (the camera), then four per depth.
 #define LD_DIM_LIGHT(depth) (2u + 4u * (depth))
 #define LD_DIM_BSDF(depth) (4u + 4u * (depth))

@@ -120,7 +120,10 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
                        (P->integrator == INTEGRATOR_DIRECT_SPECULAR && specular);
 
-  float4 ul = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth));
+  // A lone delta light needs no numbers: they are skipped, not drawn
+  // (Philox, or four Owen-scrambled Sobol' numbers, a vertex saved).
+  float4 ul = light_sample_uses_numbers(&sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
+                                                 : sampler_skip4(P, &rng);
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
     if (light_sample(&sc, P, it.p, ul, &ls)) {

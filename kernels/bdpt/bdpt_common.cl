@@ -46,6 +46,8 @@
 #define TOF_BDPT_PARAM(type, name, count) , __global type *name
 #define BDPT_PARAMS                                                                           \
   BATCH_PARAMS, __global const uint *prim_light, uint quad_light_base TOF_BDPT_STATE(TOF_BDPT_PARAM)
+#define TOF_BDPT_ARG(type, name, count) , name
+#define BDPT_ARGS BATCH_ARGS, prim_light, quad_light_base TOF_BDPT_STATE(TOF_BDPT_ARG)
 
 // Record slot of strategy (s, t): t = 1..D+1, s = 0..D+1-t, packed by t.
 inline uint bdpt_slot(uint D, uint t, uint s) {

@@ -1,6 +1,7 @@
 // The tofbipath kernels (see kernels/bdpt/bdpt_common.cl): one work-item per
 // path of the batch in each.
 #include "bdpt/bdpt_common.cl"
+#include "common/queue.cl"  // wg_add: one ray-count atomic per work-group
 
 #define BDPT_WALK_CALL &sc, P, prim_light, quad_light_base, rec_len, rec_val, radiance, i
 
@@ -11,10 +12,9 @@ inline ulong bdpt_global_sample(__constant RenderParams* P, __global const uint*
 // Camera subpaths: the camera ray as the generate stage makes it (same pixel
 // sample), up to maxdepth + 1 surface vertices (the last one only for the
 // emission it may see), and the s = 0 records.
-__kernel void bdpt_camera(BDPT_PARAMS) {
+// Path i's part of bdpt_camera; returns the rays it traced.
+inline uint bdpt_camera_path(BDPT_PARAMS, uint i) {
   SCENE_INIT(sc);
-  uint i = get_global_id(0);
-  if (i >= P->path_capacity) return;
   float3 o, d;
   float2 film;
   uint pixel, s;
@@ -28,26 +28,31 @@ __kernel void bdpt_camera(BDPT_PARAMS) {
   uint n = bdpt_walk(BDPT_WALK_CALL, false, cam_v + (ulong)i * (D + 1u), cam_beta + (ulong)i * (D + 1u) * TOF_NBANDS,
                      0u, D + 1u, o, d, o, 0.0f, beta, 0.0f, &wr, &rays);
   cam_n[i] = n;
-  atomic_add(&counters[0], rays);
+  return rays;
+}
+
+__kernel void bdpt_camera(BDPT_PARAMS) {
+  __local uint wg_rays[1];
+  uint i = get_global_id(0);
+  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_camera_path(BDPT_ARGS, i) : 0u);
 }
 
 // Light subpaths: a light picked as light_sample picks it, a point and a
 // direction on it (area lights: uniform area, cosine-weighted direction;
 // point lights: uniform sphere; spots: uniform cone), up to maxdepth
 // vertices including the one on the light.
-__kernel void bdpt_light(BDPT_PARAMS) {
+// Path i's part of bdpt_light; returns the rays it traced.
+inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
   SCENE_INIT(sc);
-  uint i = get_global_id(0);
-  if (i >= P->path_capacity) return;
   const uint D = P->max_depth;
   light_n[i] = 0u;
-  if (P->num_lights == 0u) return;
+  if (P->num_lights == 0u) return 0u;
   Rng rng = rng_make(P->seed, bdpt_global_sample(P, pixel_list, i), 0x20000u);
   float4 u = rng_next4(&rng), u2 = rng_next4(&rng);
   uint li = cdf_find(sc.light_cdf, P->num_lights, u.x);
   float p_sel = cdf_pick_probability(sc.light_cdf, li);
   __global const Light* L = &sc.lights[li];
-  if (!(p_sel > 0.0f) || L->type == LIGHT_DISTANT || L->type == LIGHT_INFINITE) return;
+  if (!(p_sel > 0.0f) || L->type == LIGHT_DISTANT || L->type == LIGHT_INFINITE) return 0u;
   __global BdptVertex* vs = light_v + (ulong)i * D;
   __global float* betas = light_beta + (ulong)i * D * TOF_NBANDS;
   float beta[TOF_NBANDS];
@@ -73,7 +78,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
       w = normalize(st * cos(phi) * tt + st * sin(phi) * bt + ct * sd);
       pdf_dir = 1.0f / (2.0f * TOF_PI * (1.0f - L->cos_total));
       float c = dot(w, sd);
-      if (c < L->cos_total) return;
+      if (c < L->cos_total) return 0u;
       if (c < L->cos_falloff) {
         float delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
         scale = delta * delta * delta * delta;
@@ -86,7 +91,7 @@ __kernel void bdpt_light(BDPT_PARAMS) {
 #ifdef TOF_HAS_LIGHT_MAPS
     if (L->type == LIGHT_GONIOMETRIC || L->type == LIGHT_PROJECTION) {
       LightSample ls;
-      if (!delta_map_texel(L, sc.light_data, w, &ls)) return;
+      if (!delta_map_texel(L, sc.light_data, w, &ls)) return 0u;
       for (int b = 0; b < TOF_NBANDS; ++b) beta[b] *= light_sample_band(&ls, sc.light_data, b);
     }
 #endif
@@ -104,9 +109,9 @@ __kernel void bdpt_light(BDPT_PARAMS) {
     make_frame(nside, &tt, &bt);
     w = l.x * tt + l.y * bt + l.z * nside;
     float cl = l.z;
-    if (!(cl > 0.0f)) return;
+    if (!(cl > 0.0f)) return 0u;
     pdf_dir = bdpt_light_pdf_dir(L, w, dot(ln, w));
-    if (!(pdf_dir > 0.0f)) return;
+    if (!(pdf_dir > 0.0f)) return 0u;
     for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = sc.spectra[L->spectrum + b] * cl / (p_sel * pdf_pos * pdf_dir);
     y0.p = (float4)(lp, 0.0f);
     y0.ng = (float4)(ln, p_sel * pdf_pos);
@@ -117,12 +122,18 @@ __kernel void bdpt_light(BDPT_PARAMS) {
   for (int b = 0; b < TOF_NBANDS; ++b) betas[b] = beta[b];
   if (D < 2u) {
     light_n[i] = 1u;
-    return;
+    return 0u;
   }
   uint rays = 0;
   uint n = bdpt_walk(BDPT_WALK_CALL, true, vs, betas, 1u, D, o, w, lp, pdf_dir, beta, 0.0f, &rng, &rays);
   light_n[i] = n;
-  atomic_add(&counters[0], rays);
+  return rays;
+}
+
+__kernel void bdpt_light(BDPT_PARAMS) {
+  __local uint wg_rays[1];
+  uint i = get_global_id(0);
+  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_light_path(BDPT_ARGS, i) : 0u);
 }
 
 // Next-event sample for s = 1: light_sample's choice of light and point,
@@ -172,10 +183,9 @@ inline bool bdpt_nee(const Scene* sc, __constant RenderParams* P, float3 p, floa
 // The connections: for every camera vertex x_t (t <= maxdepth) that is not
 // specular, s = 1 (a light sample) and s = 2 .. maxdepth + 1 - t (the light
 // subpath's vertex y_{s-1}); a shadow ray each.
-__kernel void bdpt_connect(BDPT_PARAMS) {
+// Path i's part of bdpt_connect; returns the rays it traced.
+inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
   SCENE_INIT(sc);
-  uint i = get_global_id(0);
-  if (i >= P->path_capacity) return;
   const uint D = P->max_depth;
   __global const BdptVertex* cv = cam_v + (ulong)i * (D + 1u);
   __global const BdptVertex* lv = light_v + (ulong)i * D;
@@ -292,5 +302,11 @@ __kernel void bdpt_connect(BDPT_PARAMS) {
       BDPT_RECORD(bdpt_slot(D, t, s), xt.p.w + dist + ys.p.w, c, mis);
     }
   }
-  atomic_add(&counters[0], rays);
+  return rays;
+}
+
+__kernel void bdpt_connect(BDPT_PARAMS) {
+  __local uint wg_rays[1];
+  uint i = get_global_id(0);
+  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_connect_path(BDPT_ARGS, i) : 0u);
 }

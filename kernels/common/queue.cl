@@ -6,7 +6,8 @@
 // reserves the group's block of each queue with one global atomic, so a
 // group's entries stay together and in order.
 //
-// Every work-item of the group must call wg_append2 (it has barriers).
+// Every work-item of the group must call these (they have barriers). The
+// tofbipath kernels count their rays with wg_add the same way.
 #ifndef TOF_QUEUE_CL
 #define TOF_QUEUE_CL
 
@@ -36,16 +37,29 @@ inline void wg_append2(__local volatile uint* w, __global volatile uint* counter
   if (p1) q1[w[3] + s1] = value;
 }
 
-// Adds every work-item's n to the 64-bit ray count counters[Q_TOTAL_LO, HI]
-// with one global atomic per work-group (w: one __local word).
-inline void wg_count_rays(__local volatile uint* w, __global volatile uint* counters, uint n) {
+// The sum of every work-item's n, returned to work-item 0 (0 to the others;
+// w: one __local word).
+inline uint wg_sum(__local volatile uint* w, uint n) {
   if (get_local_id(0) == 0) w[0] = 0u;
   barrier(CLK_LOCAL_MEM_FENCE);
   if (n) atomic_add(&w[0], n);
   barrier(CLK_LOCAL_MEM_FENCE);
-  if (get_local_id(0) == 0 && w[0]) {
-    uint old = atomic_add(&counters[Q_TOTAL_LO], w[0]);
-    if (old + w[0] < old) atomic_inc(&counters[Q_TOTAL_HI]);
+  return get_local_id(0) == 0 ? w[0] : 0u;
+}
+
+// *counter += the group's n, one global atomic per work-group.
+inline void wg_add(__local volatile uint* w, __global volatile uint* counter, uint n) {
+  uint s = wg_sum(w, n);
+  if (s) atomic_add(counter, s);
+}
+
+// Adds every work-item's n to the 64-bit ray count counters[Q_TOTAL_LO, HI]
+// with one global atomic per work-group.
+inline void wg_count_rays(__local volatile uint* w, __global volatile uint* counters, uint n) {
+  uint s = wg_sum(w, n);
+  if (s) {
+    uint old = atomic_add(&counters[Q_TOTAL_LO], s);
+    if (old + s < old) atomic_inc(&counters[Q_TOTAL_HI]);
   }
 }
 #endif

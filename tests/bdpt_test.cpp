@@ -164,22 +164,7 @@ TEST_CASE("corner.pbrt rendered by tofbipath matches the original tool's corner.
 TEST_CASE("tofbipath renders every film, and a seed reproduces it bit for bit") {
   TempDir dir("bdpt_films");
   const std::string base = "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n";
-  const std::string world = R"(
-WorldBegin
-LightSource "point" "point from" [2 2 2] "rgb I" [3 3 3]
-AttributeBegin
-  AreaLightSource "diffuse" "rgb L" [2 2 2]
-  Translate 3 3 4
-  Shape "sphere" "float radius" [0.3]
-AttributeEnd
-Material "matte" "rgb Kd" [0.7 0.7 0.7]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Material "glass"
-Translate 1 1 0.5
-Shape "sphere" "float radius" [0.4]
-WorldEnd
-)";
+  const std::string world = kRoomWorld;
   const std::string integ = "SurfaceIntegrator \"tofbipath\" \"integer maxdepth\" [4]\n";
   const std::string films[] = {
       "Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]",

@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <utility>
 #include <vector>
@@ -51,6 +52,12 @@ inline Run run_tof_env(const std::string& env, const std::string& args) {
 
 inline bool has(const std::string& s, const std::string& what) {
   return s.find(what) != std::string::npos;
+}
+
+// The bytes of a file ("" when it cannot be read).
+inline std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
 }
 
 // A temporary folder removed at the end of the case.

@@ -18,13 +18,6 @@ namespace {
 
 const std::string kTwo = "POCL_DEVICES='pthread pthread'";
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // Each device's "I NAME: P% of the samples, T tiles" from the statistics line.
 struct Share {
   int index;

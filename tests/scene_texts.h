@@ -53,4 +53,24 @@ inline std::string corner_scene(const std::string& film, const std::string& samp
   return corner_scene_xy(film, sampler, integrator, res, res, scale);
 }
 
+// Two walls of the corner (camera as the corner's) with a point light at the
+// eye, a spherical area light under the ceiling and a glass sphere: a delta
+// light and an emitter, quadrics and triangles, specular chains.
+inline const char* const kRoomWorld = R"(
+WorldBegin
+LightSource "point" "point from" [2 2 2] "rgb I" [3 3 3]
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [2 2 2]
+  Translate 3 3 4
+  Shape "sphere" "float radius" [0.3]
+AttributeEnd
+Material "matte" "rgb Kd" [0.7 0.7 0.7]
+Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
+Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
+Material "glass"
+Translate 1 1 0.5
+Shape "sphere" "float radius" [0.4]
+WorldEnd
+)";
+
 }  // namespace tof_test

@@ -17,13 +17,6 @@ using namespace tof_test;
 
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // "N rays" from the statistics line.
 std::string rays(const std::string& out) {
   std::smatch m;
@@ -54,30 +47,12 @@ std::size_t check_schedules(const TempDir& dir, const std::string& name, const s
   return ref.size();
 }
 
-// A room with an area light, a mirror and a glass sphere: emission records,
-// specular chains, quadrics and triangles.
-const std::string kRoom = R"(
-WorldBegin
-AttributeBegin
-  AreaLightSource "diffuse" "rgb L" [4 4 4]
-  Translate 3 3 4
-  Shape "sphere" "float radius" [0.3]
-AttributeEnd
-Material "matte" "rgb Kd" [0.7 0.6 0.5]
-Shape "trianglemesh" "point P" [6 0 0 6 6 0 0 6 0 0 0 0]  "integer indices" [0 1 2 0 2 3]
-Shape "trianglemesh" "point P" [0 0 6 0 0 0 0 6 0 0 6 6]  "integer indices" [0 1 2 0 2 3]
-Material "mirror"
-Shape "trianglemesh" "point P" [6 0 6 6 0 0 0 0 0 0 0 6]  "integer indices" [0 1 2 0 2 3]
-Material "glass"
-Translate 1 1 0.5
-Shape "sphere" "float radius" [0.4]
-WorldEnd
-)";
 
+// The room of tests/scene_texts.h with a 12 x 10 film.
 std::string room(const std::string& film, const std::string& integrator) {
   return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
          " \"integer xresolution\" [12] \"integer yresolution\" [10]\n" + integrator +
-         "\nSampler \"random\" \"integer pixelsamples\" [32]\n" + kRoom;
+         "\nSampler \"random\" \"integer pixelsamples\" [32]\n" + kRoomWorld;
 }
 
 }  // namespace
@@ -95,7 +70,7 @@ TEST_CASE("the corner: the fused kernel renders the wavefront's histogram byte f
                         "txt", "--batch-paths 2000") > 10000);
 }
 
-TEST_CASE("emitters, specular chains, tofdirect, the image and groundtruth films: the same bytes either way") {
+TEST_CASE("two lights, an emitter, specular chains, tofdirect, the image and groundtruth films: the same bytes either way") {
   TempDir dir("schedule_room");
   const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [6]";
   check_schedules(dir, "room_hist", room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]", path),

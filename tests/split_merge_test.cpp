@@ -20,13 +20,6 @@ using namespace tof_test;
 
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 std::string scene(const std::string& film, const std::string& sampler = "Sampler \"random\" \"integer pixelsamples\" [12]",
                   const std::string& integrator = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]") {
   return corner_scene_xy(film, sampler, integrator, 8, 6);

@@ -18,13 +18,6 @@ std::string room(int xres, int yres, const std::string& film) {
                          "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", xres, yres);
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // "..., 28 tiles, peak memory 412.3 MiB -> ..." from the statistics line.
 std::pair<int, double> tiles_and_peak(const std::string& out) {
   std::smatch m;

@@ -141,13 +141,20 @@ void print_profile(const tof::RenderStats& st) {
     if (s == "intersect_shadow") return "shadow";
     return s;
   };
+  // The fused kernel is one launch for every stage of a batch.
+  auto note = [](const tof::StageSeconds& s) {
+    std::string n = fmt::format("{} launches", s.launches);
+    if (s.stage == "trace_paths")
+      n += ": generate, intersect, shade and shadow in one kernel (--schedule wavefront times them apart)";
+    return n;
+  };
   std::printf("profile (OpenCL profiling events; %% of the process's wall time)\n");
   std::printf("%-22s %11s %8s  %s\n", "stage", "time", "share", "");
   row("start-up", st.startup_seconds, "process start to the first kernel launch");
   double kernels = 0.0;
   for (const auto& s : st.stages) {
     kernels += s.seconds;
-    row(label(s.stage).c_str(), s.seconds, fmt::format("{} launches", s.launches));
+    row(label(s.stage).c_str(), s.seconds, note(s));
   }
   row("kernels (sum)", kernels, "");
   row("host output", st.output_writer_seconds, "formatting and writing, on the writer thread (overlaps rendering)");

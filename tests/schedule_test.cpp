@@ -6,10 +6,11 @@
 // single-ray traversal finds bit for bit the hits of the wavefront's
 // packets, so every output must be the same bytes, and the same number of
 // rays must be traced. CI has no GPU: this is where the GPUs' schedule is
-// checked against the one CPUs render with.
+// checked against the one CPUs render with. Also --profile's table for both.
 #include "cli_support.h"
 #include "scene_texts.h"
 
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -83,4 +84,43 @@ TEST_CASE("two lights, an emitter, specular chains, tofdirect, the image and gro
   check_schedules(dir, "room_gt", room("Film \"groundtruth\"", path), "txt");
   check_schedules(dir, "room_signal",
                   room("Film \"signal\" \"float frequencies\" [2e7] \"float phases\" [0 1.5708]", path), "txt");
+}
+
+// --profile's table (stdout): a row per stage with its seconds. Structure
+// only (no timing is asserted): each schedule's stages are there, and the
+// kernels' sum is the sum of the stage rows.
+TEST_CASE("--profile lists the stages of either schedule") {
+  TempDir dir("schedule_profile");
+  const std::string sc = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                             "Sampler \"random\" \"integer pixelsamples\" [8]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 12));
+  const std::vector<std::string> wavefront = {"generate", "intersect", "shade", "shadow", "advance", "reduce"};
+  const std::vector<std::string> fused = {"trace_paths", "reduce"};
+  for (const std::string& how : {std::string("wavefront"), std::string("fused")}) {
+    Run r = run_command(std::string(TOF_BINARY) + " --quiet --profile --schedule " + how + " --outfile " +
+                        dir.file(how + ".txt") + " " + sc + " 2>/dev/null");
+    INFO(how << ":\n" << r.out);
+    REQUIRE(r.code == 0);
+    std::map<std::string, double> rows;
+    std::istringstream in(r.out);
+    std::string line;
+    const std::regex re("^(.+?) +([0-9.]+) s +([0-9.]+) %.*");
+    while (std::getline(in, line)) {
+      std::smatch m;
+      if (std::regex_match(line, m, re)) rows[m[1]] = std::stod(m[2]);
+    }
+    const auto& stages = how == "wavefront" ? wavefront : fused;
+    double sum = 0.0;
+    for (const auto& s : stages) {
+      REQUIRE_MESSAGE(rows.count(s) == 1, s);
+      sum += rows[s];
+    }
+    for (const char* s : {"start-up", "kernels (sum)", "host output", "output wait", "outside kernels", "wall"})
+      CHECK_MESSAGE(rows.count(s) == 1, std::string(s));
+    CHECK(rows.count(how == "wavefront" ? "trace_paths" : "shade") == 0);
+    CHECK(rows["kernels (sum)"] == doctest::Approx(sum).epsilon(0.01).scale(1.0));
+    CHECK(rows["outside kernels"] + rows["kernels (sum)"] == doctest::Approx(rows["wall"]).epsilon(0.01));
+    CHECK(rows["start-up"] < rows["wall"]);
+  }
 }

@@ -91,6 +91,7 @@ set(TOF_KERNEL_FILES
     kernels/stages/intersect_shadow.cl
     kernels/stages/shade.cl
     kernels/stages/trace_paths.cl
+    kernels/stages/trace_lanes.cl
     # probe kernels of the unit tests
     kernels/tests/intersect_probe.cl
     kernels/tests/layout_probe.cl

@@ -144,7 +144,7 @@ void print_profile(const tof::RenderStats& st) {
   // The fused kernel is one launch for every stage of a batch.
   auto note = [](const tof::StageSeconds& s) {
     std::string n = fmt::format("{} launches", s.launches);
-    if (s.stage == "trace_paths")
+    if (s.stage == "trace_paths" || s.stage == "trace_lanes")
       n += ": generate, intersect, shade and shadow in one kernel (--schedule wavefront times them apart)";
     return n;
   };
@@ -234,10 +234,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "path", "band"}));
   std::string schedule = "auto";
   app.add_option("--schedule", schedule,
-                 "tofpath/tofdirect kernels: auto (fused on CPUs, wavefront on GPUs), wavefront (a kernel per stage and "
-                 "depth: --profile times each stage) or fused (one work-item per path through every depth); results do "
-                 "not change")
-      ->check(CLI::IsMember({"auto", "wavefront", "fused"}));
+                 "tofpath/tofdirect kernels: auto (on CPUs lanes where the scene allows, else fused; wavefront on GPUs), "
+                 "wavefront (a kernel per stage and depth: --profile times each stage), fused (one work-item per path "
+                 "through every depth; the same bytes as wavefront) or lanes (16 paths a work-item in vector types, for "
+                 "Lambertian scenes lit by one point light; the same results to rounding)")
+      ->check(CLI::IsMember({"auto", "wavefront", "fused", "lanes"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
                  "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
@@ -388,7 +389,7 @@ int main(int argc, char** argv) {
     ro.local_size = local_size;
     ro.trace_past_range = past_range;
     ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-    ro.schedule = schedule == "auto" ? -1 : schedule == "fused" ? 1 : 0;
+    ro.schedule = schedule == "auto" ? -1 : schedule == "wavefront" ? 0 : schedule == "fused" ? 1 : 2;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;

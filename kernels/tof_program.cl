@@ -6,4 +6,5 @@
 #include "stages/intersect_shadow.cl"
 #include "stages/advance.cl"
 #include "stages/trace_paths.cl"
+#include "stages/trace_lanes.cl"
 #include "reduce/film_accumulate.cl"

@@ -2,7 +2,9 @@
 # Byte-identity check between two toftracer binaries (a refactor must not
 # change a single output byte): renders a fixed-seed set of small scenes with
 # REF_BIN and NEW_BIN and `cmp`s every output. Extra arguments go to NEW_BIN
-# only (e.g. --device all, to compare a multi-device render with one device).
+# only (e.g. --device all, to compare a multi-device render with one device;
+# --schedule fused, to compare the scalar kernels when one binary renders the
+# corner scenes in lanes, which match the scalar kernels only to rounding).
 #
 #   scripts/compare_renders.sh REF_BIN NEW_BIN [NEW_ARGS...]
 #

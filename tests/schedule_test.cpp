@@ -124,3 +124,101 @@ TEST_CASE("--profile lists the stages of either schedule") {
     CHECK(rows["start-up"] < rows["wall"]);
   }
 }
+
+// The lanes kernel (kernels/stages/trace_lanes.cl) computes shade_path's
+// operations for Lambertian scenes lit by one point light per component in
+// vector types, with the same random numbers: its results are the scalar
+// kernels' to rounding. Float32 rounding differs by ~1e-7 an operation and a
+// path takes a few hundred, so a pixel's total may differ by 1e-5
+// (relative); a record whose length lies within rounding of a bin edge may
+// land in the neighbouring bin, which the looser bound on the bins allows
+// (measured: 3e-8 on these 12 x 12 films, 1.2e-4 on the 100 x 100 corner).
+TEST_CASE("lanes: Lambertian scenes with one point light agree with the scalar kernels to rounding") {
+  TempDir dir("schedule_lanes");
+  const std::string hist = "Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]";
+  const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]";
+  struct Case {
+    std::string name, scene;
+  };
+  std::string coloured = corner_scene(hist, "Sampler \"stratified\" \"integer xsamples\" [8] \"integer ysamples\" [8]",
+                                      path, 12);
+  const std::string grey = "\"spectrum Kd\" [400 1 1000 1]";
+  REQUIRE(coloured.find(grey) != std::string::npos);
+  coloured.replace(coloured.find(grey), grey.size(), "\"spectrum Kd\" [400 0.3 700 0.9 1000 0.5]");  // 16 bands
+  const Case cases[] = {
+      {"random", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12)},
+      {"sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]", path, 12)},
+      {"coloured", coloured},
+  };
+  for (const Case& c : cases) {
+    const std::string sc = dir.write(c.name + ".pbrt", c.scene);
+    std::vector<PixelHist> h[2];
+    int k = 0;
+    for (const std::string& how : {std::string("fused"), std::string("lanes")}) {
+      const std::string out = dir.file(c.name + "_" + how + ".txt");
+      Run r = run_tof("--quiet --seed 4 --schedule " + how + " --outfile " + out + " " + sc);
+      INFO(c.name << " " << how << ": " << r.out);
+      REQUIRE(r.code == 0);
+      h[k++] = read_histogram(out);
+    }
+    INFO(c.name);
+    REQUIRE(h[0].size() == 144);
+    REQUIRE(h[1].size() == h[0].size());
+    double d2 = 0.0, n2 = 0.0, total = 0.0;
+    for (std::size_t p = 0; p < h[0].size(); ++p) {
+      REQUIRE(h[1][p].pairs.size() == h[0][p].pairs.size());
+      CHECK(h[1][p].total() == doctest::Approx(h[0][p].total()).epsilon(1e-5));
+      for (std::size_t b = 0; b < h[0][p].pairs.size(); ++b) {
+        const double a = h[0][p].pairs[b].second, l = h[1][p].pairs[b].second;
+        d2 += (a - l) * (a - l);
+        n2 += a * a;
+      }
+      total += h[0][p].total();
+    }
+    CHECK(total > 1.0);
+    CHECK(std::sqrt(d2 / n2) < 1e-3);
+  }
+  // The groundtruth film's d, and a scene lanes cannot render.
+  const std::string gt = dir.write(
+      "gt.pbrt", corner_scene("Film \"groundtruth\"", "Sampler \"random\" \"integer pixelsamples\" [16]",
+                              "SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [1]", 12));
+  Run bad = run_tof("--quiet --schedule lanes --outfile " + dir.file("gt.txt") + " " + gt);
+  CHECK(bad.code == 2);
+  CHECK(has(bad.out, "--schedule lanes renders tofpath scenes"));
+  const std::string gtp = dir.write(
+      "gtp.pbrt", corner_scene("Film \"groundtruth\"", "Sampler \"random\" \"integer pixelsamples\" [16]", path, 12));
+  std::vector<PixelHist> g[2];
+  int k = 0;
+  for (const std::string& how : {std::string("fused"), std::string("lanes")}) {
+    const std::string out = dir.file("gtp_" + how + ".txt");
+    Run r = run_tof("--quiet --seed 4 --schedule " + how + " --outfile " + out + " " + gtp);
+    INFO(how << ": " << r.out);
+    REQUIRE(r.code == 0);
+    g[k++] = read_histogram(out);  // "# x y d L": one pair (d, L)
+  }
+  REQUIRE(g[0].size() == 144);
+  for (std::size_t p = 0; p < g[0].size(); ++p) {
+    REQUIRE(g[0][p].pairs.size() == 1);
+    REQUIRE(g[1][p].pairs.size() == 1);
+    CHECK(g[1][p].pairs[0].first == doctest::Approx(g[0][p].pairs[0].first).epsilon(1e-5));
+    CHECK(g[1][p].pairs[0].second == doctest::Approx(g[0][p].pairs[0].second).epsilon(1e-5));
+  }
+}
+
+TEST_CASE("auto: lanes for the corner, the fused kernel for the room, on a CPU") {
+  TempDir dir("schedule_auto");
+  const std::string corner = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                             "Sampler \"random\" \"integer pixelsamples\" [4]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 8));
+  const std::string rm = dir.write("r.pbrt", room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]",
+                                                  "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]"));
+  Run a = run_command(std::string(TOF_BINARY) + " --quiet --profile --outfile " + dir.file("c.txt") + " " + corner +
+                      " 2>/dev/null");
+  Run b = run_command(std::string(TOF_BINARY) + " --quiet --profile --outfile " + dir.file("r.txt") + " " + rm +
+                      " 2>/dev/null");
+  INFO(a.out << b.out);
+  CHECK(has(a.out, "trace_lanes"));
+  CHECK(has(b.out, "trace_paths"));
+  CHECK_FALSE(has(b.out, "trace_lanes"));
+}

@@ -4,6 +4,19 @@
 
 namespace tof {
 
+bool lanes_scene(const FlatScene& scene) {
+  const FeatureSet& f = scene.features;
+  if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
+  if (f.area_lights || f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
+  if (scene.lights.size() != 1 || scene.lights[0].type != LIGHT_POINT) return false;
+  for (const Material& m : scene.materials)
+    if (m.kd == TOF_NO_SPECTRUM || m.lobe_weight[0] != 1.0f || m.lobe_weight[1] != 0.0f ||
+        m.lobe_weight[2] != 0.0f || m.lobe_weight[3] != 0.0f || m.sigma_a != 1.0f || m.sigma_b != 0.0f ||
+        m.opacity < 1.0f || m.glossy_fresnel == MAT_FRESNEL_BLEND)
+      return false;
+  return true;
+}
+
 KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout) {
   KernelProgram k;
   // tofbipath runs its own program (kernels/bdpt_program.cl), so the
@@ -20,6 +33,8 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout) {
   if (!scene.integrator.bidirectional) {
     k.rays_per_item = scene.features.alpha ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
+    // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not compile it.
+    if (!gpu && lanes_scene(scene)) k.defines.push_back("-DTOF_LANES_OK");
   }
   return k;
 }

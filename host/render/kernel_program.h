@@ -20,6 +20,12 @@ struct KernelProgram {
   std::size_t rays_per_item = 1;
 };
 
+// Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
+// the tofpath integrator, one point light, every material Lambertian alone
+// (matte without roughness, or a material whose other lobes are empty) and
+// opaque, no textures, cut-outs, translucency or emitters to hit.
+bool lanes_scene(const FlatScene& scene);
+
 // gpu: the device is a GPU (band-major state unless `layout` says otherwise);
 // layout: -1 the device's choice, 0 path-major, 1 band-major (--layout).
 // Build options beyond these (OpenCL C version, fp64) are cl::build_options'.

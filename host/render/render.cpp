@@ -9,6 +9,7 @@
 #include "render/render_setup.h"
 #include "render/bdpt.h"
 #include "render/tile_driver.h"
+#include "render/kernel_program.h"
 #include "render/device_types.h"
 #include "shared/geometry.h"
 
@@ -91,11 +92,16 @@ struct PathField {
 };
 static_assert(std::size(kPathFields) == PathField::k_count);
 
-// tofpath, tofdirect and the steady-state integrators: the wavefront stages.
+// tofpath, tofdirect and the steady-state integrators: the wavefront stages,
+// the fused kernel or the lanes kernel (bind: which).
 class PathBackend final : public IntegratorBackend {
  public:
   PathBackend(const FlatScene& scene, int schedule)
       : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
+    if (schedule_ == 2 && !lanes_scene(scene))  // (on a GPU bind refuses it too)
+      throw OptionError(
+          "--schedule lanes renders tofpath scenes of Lambertian materials lit by one point light, without "
+          "textures, cut-outs, translucency or emitters; this scene needs --schedule fused or wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.
     const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
@@ -117,8 +123,12 @@ class PathBackend final : public IntegratorBackend {
   // band array since issue 8, hence 16, not 12).
   // The fused kernel (trace_paths) holds the traversal stack
   // (BVH_STACK_SIZE x 8 bytes) besides shade's arrays.
+  // The lanes kernel (trace_lanes) keeps BVH_PACKET paths' bands three
+  // times (throughput, reflectance, contribution) and two packets.
   std::size_t private_bytes() const override {
-    return 1024 + std::size_t(BVH_STACK_SIZE) * 8 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
+    std::size_t b = 1024 + std::size_t(BVH_STACK_SIZE) * 8 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
+    if (lanes_scene(scene_)) b += 4096 + 3 * std::size_t(BVH_PACKET) * 4 * nb_;
+    return b;
   }
   tof_uint params_integrator() const override {
     return scene_.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
@@ -131,8 +141,19 @@ class PathBackend final : public IntegratorBackend {
     auto b = std::make_unique<Bound>(scene_, local, bb.rays_per_item);
     // CPUs run one work-item per path through every depth (trace_paths):
     // the path's state stays in the core's cache and no work-item waits on
-    // a shared queue counter; GPUs keep the wavefront. Same output either way.
-    b->fused = schedule_ < 0 ? !ctx.device().is_gpu : schedule_ == 1;
+    // a shared queue counter; GPUs keep the wavefront (same output either
+    // way). Lambertian scenes with one point light run in lanes on CPUs
+    // (trace_lanes: BVH_PACKET paths a work-item in vector types; the same
+    // results to rounding).
+    const bool lanes_ok = !ctx.device().is_gpu && lanes_scene(scene_) && bb.rays_per_item > 1;
+    if (schedule_ == 2 && !lanes_ok)
+      throw std::runtime_error("--schedule lanes runs on CPU devices only; " + ctx.device().device_name + " is a GPU");
+    b->mode = schedule_ == 0   ? Bound::kWavefront
+              : schedule_ == 1 ? Bound::kFused
+              : schedule_ == 2 ? Bound::kLanes
+              : ctx.device().is_gpu ? Bound::kWavefront
+              : lanes_ok ? Bound::kLanes
+                         : Bound::kFused;
     b->qa = ctx.alloc(capacity * 4);
     b->qb = ctx.alloc(capacity * 4);
     b->qs = ctx.alloc(capacity * 4);
@@ -143,6 +164,12 @@ class PathBackend final : public IntegratorBackend {
       cl_kernel k = prog.kernel(kStageNames[s]);
       b->stages[s] = k;
       cl::KernelArgs args(k, kStageNames[s]);
+      render_setup::bind_scene(args, bb.scene);
+      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
+    }
+    if (b->mode == Bound::kLanes) {
+      b->lanes = prog.kernel("trace_lanes");
+      cl::KernelArgs args(b->lanes, "trace_lanes");
       render_setup::bind_scene(args, bb.scene);
       args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
     }
@@ -160,8 +187,12 @@ class PathBackend final : public IntegratorBackend {
     PathOutputs outputs() const override { return PathOutputs::of<PathField>(state); }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
-      if (fused) {
+      if (mode == kFused) {
         ctx.launch(stages[5], n, local, "trace_paths");
+        return;
+      }
+      if (mode == kLanes) {
+        ctx.launch(lanes, (n + rays_per_item - 1) / rays_per_item, local, "trace_lanes");
         return;
       }
       ctx.launch(stages[0], n, local, "generate");
@@ -183,7 +214,8 @@ class PathBackend final : public IntegratorBackend {
 
     const FlatScene& scene;
     std::size_t local, rays_per_item;
-    bool fused = false;
+    enum Mode { kWavefront, kFused, kLanes } mode = kFused;
+    cl_kernel lanes = nullptr;  // trace_lanes, built with -DTOF_LANES_OK
     cl::Buffer qa, qb, qs;
     std::vector<cl::Buffer> state;
     cl_kernel stages[kStages] = {};

@@ -27,7 +27,7 @@ struct RenderOptions {
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice
   bool trace_past_range = false;    // histogram: do not end paths at the range
   int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
-  int schedule = -1;                // tofpath: -1 the device's choice, 0 wavefront stages, 1 one kernel per path
+  int schedule = -1;                // tofpath: -1 the device's choice, 0 wavefront stages, 1 one kernel per path, 2 lanes
   bool profile = false;             // --profile: OpenCL profiling events per stage
   // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
   // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the

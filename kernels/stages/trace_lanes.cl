@@ -1,0 +1,307 @@
+// The fused kernel in lanes, for the usual ToF scene: Lambertian materials
+// lit by one point light (the host's test: LanesScene in
+// host/render/render.cpp, -DTOF_LANES_OK). A work-item follows BVH_PACKET
+// paths at once (consecutive samples of a pixel): packets for the closest
+// hit and the shadow ray, the interaction gathered lane by lane with the
+// scalar interaction_at, and the rest of the vertex (light connection,
+// Lambert, cosine-weighted sampling, Russian roulette, the ray offsets, the
+// path's Philox numbers) in OpenCL vector types, one path a lane, which
+// PoCL cannot get from the scalar kernels: LLVM's loop vectoriser does not
+// widen PoCL's work-item loops over code with float3 values
+// (BENCHMARKS.md, issue 8).
+//
+// The operations are shade_path's for this case (kernels/stages/shade.cl,
+// and the functions it calls: light_sample, bsdf_eval, bsdf_sample,
+// cosine_hemisphere, make_frame, offset_ray_origin), with the same random
+// numbers, written per component; the results agree with the scalar
+// kernels to rounding (the vector forms of dot and normalize round
+// differently from the builtins), which tests/schedule_test.cpp checks.
+#include "common/args.cl"
+#include "common/bvh.cl"
+#include "common/queue.cl"
+
+#if defined(TOF_LANES_OK) && TOF_RAYS_PER_ITEM > 1
+
+// --- the scalar helpers' packet forms ---------------------------------------
+
+// Philox4x32-10 (Random123's philox4x32, its rounds and key schedule) for a
+// packet of counters: the numbers rng_next4 draws, bit for bit.
+inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* o0, pku* o1, pku* o2,
+                         pku* o3) {
+  const pku M0 = (pku)(0xD2511F53u), M1 = (pku)(0xCD9E8D57u);
+  for (int r = 0; r < 10; ++r) {
+    pku hi0 = mul_hi(M0, c0), lo0 = M0 * c0;
+    pku hi1 = mul_hi(M1, c2), lo1 = M1 * c2;
+    pku n0 = hi1 ^ c1 ^ (pku)(k0), n2 = hi0 ^ c3 ^ (pku)(k1);
+    c0 = n0;
+    c1 = lo1;
+    c2 = n2;
+    c3 = lo0;
+    k0 += 0x9E3779B9u;
+    k1 += 0xBB67AE85u;
+  }
+  *o0 = c0;
+  *o1 = c1;
+  *o2 = c2;
+  *o3 = c3;
+}
+inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 8) * (1.0f / 16777216.0f); }
+
+// cos_sin_quarter, per lane.
+inline void lanes_cos_sin_quarter(pkf x, pkf* c, pkf* s) {
+  pkf z = x * x;
+  *s = x + x * z * (-1.6666654611e-1f + z * (8.3321608736e-3f + z * -1.9515295891e-4f));
+  *c = 1.0f - 0.5f * z + z * z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f));
+}
+
+// cosine_hemisphere (concentric_disk, then z), per lane.
+inline void lanes_cosine_hemisphere(pkf u0, pkf u1, pkf* x, pkf* y, pkf* z) {
+  pkf ox = 2.0f * u0 - 1.0f, oy = 2.0f * u1 - 1.0f;
+  pki big = fabs(ox) > fabs(oy);
+  pkf num = select(ox, oy, big), den = select(oy, ox, big);
+  pkf c, s;
+  lanes_cos_sin_quarter((TOF_PI / 4.0f) * (num / den), &c, &s);
+  pkf dx = den * select(s, c, big), dy = den * select(c, s, big);
+  pki zero = (ox == 0.0f) & (oy == 0.0f);
+  dx = select(dx, (pkf)(0.0f), zero);
+  dy = select(dy, (pkf)(0.0f), zero);
+  *x = dx;
+  *y = dy;
+  *z = sqrt(fmax((pkf)(0.0f), 1.0f - dx * dx - dy * dy));
+}
+
+// offset_ray_origin, per lane (ng any length, w the direction to spawn).
+inline void lanes_offset_origin(pkf px, pkf py, pkf pz, pkf ex, pkf ey, pkf ez, pkf gx, pkf gy, pkf gz, pkf wx,
+                                pkf wy, pkf wz, pkf* ox, pkf* oy, pkf* oz) {
+  pkf inv = 1.0f / sqrt(gx * gx + gy * gy + gz * gz);
+  pkf nx = gx * inv, ny = gy * inv, nz = gz * inv;
+  pkf d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(ex, ey), ez);
+  pki none = !(d > 0.0f);
+  pkf flip = select((pkf)(1.0f), (pkf)(-1.0f), wx * nx + wy * ny + wz * nz < 0.0f);
+  pkf offx = d * nx * flip, offy = d * ny * flip, offz = d * nz * flip;
+  pkf qx = px + offx, qy = py + offy, qz = pz + offz;
+  qx = select(select(qx, -pk_next_up(-qx), offx < 0.0f), pk_next_up(qx), offx > 0.0f);
+  qy = select(select(qy, -pk_next_up(-qy), offy < 0.0f), pk_next_up(qy), offy > 0.0f);
+  qz = select(select(qz, -pk_next_up(-qz), offz < 0.0f), pk_next_up(qz), offz > 0.0f);
+  *ox = select(qx, px, none);
+  *oy = select(qy, py, none);
+  *oz = select(qz, pz, none);
+}
+
+// A packet from lane arrays; lanes outside `valid` repeat the first valid one.
+inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, const pkf oz, const pkf dx,
+                         const pkf dy, const pkf dz, pkf tmax) {
+  const int first = 31 - clz(valid & (0u - valid));
+  pki in = pk_mask(valid);
+  r->ox = select((pkf)(ox[first]), ox, in);
+  r->oy = select((pkf)(oy[first]), oy, in);
+  r->oz = select((pkf)(oz[first]), oz, in);
+  r->dx = select((pkf)(dx[first]), dx, in);
+  r->dy = select((pkf)(dy[first]), dy, in);
+  r->dz = select((pkf)(dz[first]), dz, in);
+  r->tmin = (pkf)(0.0f);
+  r->tmax = select((pkf)(tmax[first]), tmax, in);
+}
+
+__kernel void trace_lanes(STAGE_PARAMS) {
+  SCENE_INIT(sc);
+  __local uint wg_rays[1];
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  const uint i0 = get_global_id(0) * BVH_PACKET;
+  // The one point light (light_sample with num_lights 1 picks it whatever u).
+  __global const Light* L = &sc.lights[0];
+  const float lpx = L->pos[0], lpy = L->pos[1], lpz = L->pos[2];
+  const float p_select = cdf_pick_probability(sc.light_cdf, 0u);
+  const bool ld = P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON;
+
+  pkf ox, oy, oz, dx, dy, dz, plen = (pkf)(0.0f);
+  pkf tp[TOF_NBANDS];
+  pku gs_lo, gs_hi;  // the paths' global sample index (rng_make)
+  uint pixel[BVH_PACKET], sample[BVH_PACKET];
+  uint alive = 0u, rays = 0u;
+  pkf fx_film, fy_film;  // film positions (pixels)
+  for (uint l = 0u; l < BVH_PACKET; ++l) {
+    const uint i = min(i0 + l, P->path_capacity - 1u);
+    if (i0 + l < P->path_capacity) alive |= 1u << l;
+    pixel[l] = pixel_list[i / P->spp_batch];
+    sample[l] = P->sample_offset + i % P->spp_batch;
+    ulong g = (ulong)pixel[l] * P->total_spp + sample[l];
+    gs_lo[l] = (uint)g;
+    gs_hi[l] = (uint)(g >> 32);
+    fx_film[l] = (float)(pixel[l] % (uint)P->width);
+    fy_film[l] = (float)(pixel[l] / (uint)P->width);
+  }
+  // The camera rays (camera_sample). A pinhole perspective camera with the
+  // random sampler in lanes: the pixel sample is block 0 of the path's
+  // stream 0 (pixel_sample_2d), the ray camera_ray's; other cameras and
+  // samplers path by path with camera_sample itself.
+  if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f) && P->sampler_type == SAMPLER_RANDOM) {
+    pku r0, r1, r2, r3;
+    lanes_philox(gs_lo, gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+    fx_film += lanes_u01(r0);
+    fy_film += lanes_u01(r1);
+    pkf sx = P->screen_min[0] + (fx_film / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
+    pkf sy = P->screen_max[1] - (fy_film / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
+    pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
+    pkf inv = 1.0f / sqrt(cx * cx + cy * cy + 1.0f);
+    cx *= inv;
+    cy *= inv;
+    pkf cz = inv;
+    __constant const float* m = P->camera_to_world;
+    ox = (pkf)(m[0] * 0.0f + m[1] * 0.0f + m[2] * 0.0f + m[3]);
+    oy = (pkf)(m[4] * 0.0f + m[5] * 0.0f + m[6] * 0.0f + m[7]);
+    oz = (pkf)(m[8] * 0.0f + m[9] * 0.0f + m[10] * 0.0f + m[11]);
+    pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
+        wz = m[8] * cx + m[9] * cy + m[10] * cz;
+    pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);
+    dx = wx * iw;
+    dy = wy * iw;
+    dz = wz * iw;
+    for (uint l = 0u; l < BVH_PACKET; ++l)
+      if ((alive >> l) & 1u)
+        path_start(P, i0 + l, (float2)(fx_film[l], fy_film[l]), radiance, rec_val, first_len, first_hit, film_pos);
+  } else {
+    for (uint l = 0u; l < BVH_PACKET; ++l) {
+      const uint i = min(i0 + l, P->path_capacity - 1u);
+      float3 o, d;
+      float2 film;
+      uint px, sm;
+      camera_sample(P, pixel_list, i, &o, &d, &film, &px, &sm);
+      if ((alive >> l) & 1u) path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
+      ox[l] = o.x; oy[l] = o.y; oz[l] = o.z;
+      dx[l] = d.x; dy[l] = d.y; dz[l] = d.z;
+    }
+  }
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = (pkf)(1.0f);
+
+  for (uint depth = 0u; depth < P->max_depth && alive != 0u; ++depth) {
+    // Closest hits of the live paths.
+    BvhPacket r;
+    pkf t, hu, hv;
+    pku ref;
+    lanes_packet(&r, alive, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
+    bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, stack_node, stack_t);
+    rays += popcount(alive);
+    // The interactions, lane by lane (gathers): point, its error bound,
+    // geometric and shading normals, the material's reflectance.
+    pkf px = 0.0f, py = 0.0f, pz = 0.0f, ex = 0.0f, ey = 0.0f, ez = 0.0f, gx = 0.0f, gy = 0.0f, gz = 1.0f;
+    pkf nx = 0.0f, ny = 0.0f, nz = 1.0f, wd = 0.0f;  // lanes without a hit keep these (masked off)
+    pkf kd[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
+    uint live = 0u;
+    for (uint l = 0u; l < BVH_PACKET; ++l) {
+      if (!((alive >> l) & 1u) || ref[l] == 0xFFFFFFFFu) continue;  // escaped: no infinite light here
+      live |= 1u << l;
+      float3 o = (float3)(ox[l], oy[l], oz[l]), d = (float3)(dx[l], dy[l], dz[l]);
+      Interaction it = interaction_at(&sc, o, d, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
+      px[l] = it.p.x; py[l] = it.p.y; pz[l] = it.p.z;
+      ex[l] = it.p_err.x; ey[l] = it.p_err.y; ez[l] = it.p_err.z;
+      gx[l] = it.ng.x; gy[l] = it.ng.y; gz[l] = it.ng.z;
+      nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
+      __global const Material* m = &sc.materials[sc.surfaces[it.surface].material];
+      wd[l] = m->lobe_weight[0];
+      for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
+      if (depth == 0u) first_hit[i0 + l] = camera_first_hit(P, plen[l] + t[l], d);
+    }
+    alive = live;
+    if (alive == 0u) break;
+    const pki in = pk_mask(alive);
+    const pkf path_len = plen + t;
+    const pki past_cut = path_len >= P->path_cut_m;
+    const pkf wox = -dx, woy = -dy, woz = -dz;
+
+    // The light sample (light_sample, point light) and its value
+    // (bsdf_eval: Lambert on the side of wo).
+    pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
+    pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
+    pki lit = in & (d2 > 0.0f);
+    pkf dist = sqrt(d2);
+    pkf wix = ldx / dist, wiy = ldy / dist, wiz = ldz / dist;
+    pkf factor = 1.0f / d2 / p_select;
+    pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
+    pki same_side = cos_o * cos_i > 0.0f;
+    pkf w = fabs(cos_i) * factor;
+    pkf c[TOF_NBANDS];
+    pkf sum = (pkf)(0.0f);
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      pkf f = select((pkf)(0.0f), kd[b] * TOF_INV_PI, same_side);
+      c[b] = tp[b] * f * sc.spectra[L->spectrum + b] * 1.0f * w;
+      sum += c[b];
+    }
+    if (depth == 0u)
+      for (uint l = 0u; l < BVH_PACKET; ++l)
+        if ((alive >> l) & 1u) first_len[i0 + l] = lit[l] ? path_len[l] + dist[l] : path_len[l];
+    const uint shadow = pk_bits(lit & (sum > 0.0f));
+    if (shadow != 0u) {
+      pkf sx, sy, sz;
+      lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, wix, wiy, wiz, &sx, &sy, &sz);
+      lanes_packet(&r, shadow, sx, sy, sz, lpx - sx, lpy - sy, lpz - sz, (pkf)(1.0f));
+      uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, stack_node, stack_t);
+      rays += popcount(shadow);
+      const uint seen = shadow & ~occ;
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        if (!((seen >> l) & 1u)) continue;
+        float cl[TOF_NBANDS];
+        for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
+        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_LIGHT(depth), path_len[l] + dist[l], cl, 1.0f);
+      }
+    }
+
+    // The next bounce (bsdf_sample, the Lambertian lobe).
+    if (depth + 1u >= P->max_depth) break;
+    alive &= ~pk_bits(past_cut);
+    if (alive == 0u) break;
+    pkf u0, u1, u2, u3;
+    if (ld) {
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        Rng unused;
+        float4 ub = sampler_next4(P, &unused, pixel[l], sample[l], LD_DIM_BSDF(depth));
+        u0[l] = ub.x; u1[l] = ub.y; u2[l] = ub.z; u3[l] = ub.w;
+      }
+    } else {
+      // The path's stream at this depth: rng_make(seed, sample, 1 + 4 depth);
+      // the light's block is skipped (a lone delta light), the BSDF's is block 1.
+      pku r0, r1, r2, r3;
+      lanes_philox(gs_lo, gs_hi, (pku)(1u + depth * 4u), (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      u0 = lanes_u01(r0); u1 = lanes_u01(r1); u2 = lanes_u01(r2); u3 = lanes_u01(r3);
+    }
+    pki flipn = cos_o < 0.0f;  // dot(n, wo) < 0: nf = -n
+    pkf fx = select(nx, -nx, flipn), fy = select(ny, -ny, flipn), fz = select(nz, -nz, flipn);
+    // make_frame(nf)
+    pkf sign = select((pkf)(-1.0f), (pkf)(1.0f), fz >= 0.0f);
+    pkf a = -1.0f / (sign + fz);
+    pkf bb = fx * fy * a;
+    pkf tx = 1.0f + sign * fx * fx * a, ty = sign * bb, tz = -sign * fx;
+    pkf bx = bb, by = sign + fy * fy * a, bz = -fy;
+    pkf lx, ly, lz;
+    lanes_cosine_hemisphere(u0, u1, &lx, &ly, &lz);
+    pkf nwx = lx * tx + ly * bx + lz * fx, nwy = lx * ty + ly * by + lz * fy, nwz = lx * tz + ly * bz + lz * fz;
+    // bsdf_eval at the new direction: Lambert's f and the lobe's pdf.
+    pkf co = nx * wox + ny * woy + nz * woz, ci = nx * nwx + ny * nwy + nz * nwz;
+    pki ok = (co * ci > 0.0f) & (u2 < wd);
+    pkf pdf = wd * fabs(ci) * TOF_INV_PI;
+    ok &= pdf > 0.0f;
+    pkf cabs = fabs(ci);
+    pkf tmax = (pkf)(0.0f);
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      pkf weight = kd[b] * TOF_INV_PI * cabs / pdf;
+      tp[b] = tp[b] * weight;
+      tmax = fmax(tmax, tp[b]);
+    }
+    ok &= tmax > 0.0f;
+    if (depth + 1u >= P->rr_start_depth) {
+      pkf q = fmin((pkf)(1.0f), tmax);
+      ok &= !(u3 >= q);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok);
+    }
+    alive &= pk_bits(ok);
+    lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, nwx, nwy, nwz, &ox, &oy, &oz);
+    dx = nwx;
+    dy = nwy;
+    dz = nwz;
+    plen = path_len;
+  }
+  wg_count_rays(wg_rays, counters, rays);
+}
+#endif

@@ -189,23 +189,71 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     pkf nx = 0.0f, ny = 0.0f, nz = 1.0f, wd = 0.0f;  // lanes without a hit keep these (masked off)
     pkf kd[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
-    uint live = 0u;
+    // Flat triangles (no shading normals) gather their vertices here and are
+    // interpolated below in lanes; other hits take interaction_at.
+    pkf p0x = 0.0f, p0y = 0.0f, p0z = 0.0f, p1x = 0.0f, p1y = 0.0f, p1z = 0.0f, p2x = 0.0f, p2y = 0.0f, p2z = 0.0f;
+    pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
+    uint live = 0u, flat = 0u;
     for (uint l = 0u; l < BVH_PACKET; ++l) {
       if (!((alive >> l) & 1u) || ref[l] == 0xFFFFFFFFu) continue;  // escaped: no infinite light here
       live |= 1u << l;
-      float3 o = (float3)(ox[l], oy[l], oz[l]), d = (float3)(dx[l], dy[l], dz[l]);
-      Interaction it = interaction_at(&sc, o, d, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
-      px[l] = it.p.x; py[l] = it.p.y; pz[l] = it.p.z;
-      ex[l] = it.p_err.x; ey[l] = it.p_err.y; ez[l] = it.p_err.z;
-      gx[l] = it.ng.x; gy[l] = it.ng.y; gz[l] = it.ng.z;
-      nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
-      __global const Material* m = &sc.materials[sc.surfaces[it.surface].material];
+      float3 d = (float3)(dx[l], dy[l], dz[l]);
+      uint surface = 0u;
+      bool done = false;
+#ifdef TOF_HAS_TRIANGLES
+      if (PRIM_KIND(ref[l]) == PRIM_TRIANGLE) {
+        TriIndex ti = sc.tris[PRIM_INDEX(ref[l])];
+        uint flags = sc.surfaces[ti.surface].flags;
+        if (!(flags & SURF_HAS_NORMALS)) {
+          float4 a = sc.positions[ti.v[0]], b = sc.positions[ti.v[1]], c = sc.positions[ti.v[2]];
+          p0x[l] = a.x; p0y[l] = a.y; p0z[l] = a.z;
+          p1x[l] = b.x; p1y[l] = b.y; p1z[l] = b.z;
+          p2x[l] = c.x; p2y[l] = c.y; p2z[l] = c.z;
+          if (flags & SURF_REVERSE_ORIENTATION) flip[l] = -1.0f;
+          flat |= 1u << l;
+          surface = ti.surface;
+          done = true;
+        }
+      }
+#endif
+      if (!done) {
+        float3 o = (float3)(ox[l], oy[l], oz[l]);
+        Interaction it = interaction_at(&sc, o, d, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
+        px[l] = it.p.x; py[l] = it.p.y; pz[l] = it.p.z;
+        ex[l] = it.p_err.x; ey[l] = it.p_err.y; ez[l] = it.p_err.z;
+        gx[l] = it.ng.x; gy[l] = it.ng.y; gz[l] = it.ng.z;
+        nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
+        surface = it.surface;
+      }
+      __global const Material* m = &sc.materials[sc.surfaces[surface].material];
       wd[l] = m->lobe_weight[0];
       for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
       if (depth == 0u) first_hit[i0 + l] = camera_first_hit(P, plen[l] + t[l], d);
     }
     alive = live;
     if (alive == 0u) break;
+    if (flat != 0u) {
+      // bvh_hit_surface and interaction_at for flat triangles: the
+      // barycentric point, its error bound (tri_point_error), the unit
+      // geometric normal, oriented, as the shading normal.
+      const pki fm = pk_mask(flat);
+      const pkf b0 = 1.0f - hu - hv;
+      px = select(px, b0 * p0x + hu * p1x + hv * p2x, fm);
+      py = select(py, b0 * p0y + hu * p1y + hv * p2y, fm);
+      pz = select(pz, b0 * p0z + hu * p1z + hv * p2z, fm);
+      ex = select(ex, TOF_GAMMA(7) * (fabs(b0 * p0x) + fabs(hu * p1x) + fabs(hv * p2x)), fm);
+      ey = select(ey, TOF_GAMMA(7) * (fabs(b0 * p0y) + fabs(hu * p1y) + fabs(hv * p2y)), fm);
+      ez = select(ez, TOF_GAMMA(7) * (fabs(b0 * p0z) + fabs(hu * p1z) + fabs(hv * p2z)), fm);
+      pkf e1x = p1x - p0x, e1y = p1y - p0y, e1z = p1z - p0z, e2x = p2x - p0x, e2y = p2y - p0y, e2z = p2z - p0z;
+      pkf cx = e1y * e2z - e1z * e2y, cy = e1z * e2x - e1x * e2z, cz = e1x * e2y - e1y * e2x;
+      pkf inv = flip / sqrt(cx * cx + cy * cy + cz * cz);
+      gx = select(gx, cx * inv, fm);
+      gy = select(gy, cy * inv, fm);
+      gz = select(gz, cz * inv, fm);
+      nx = select(nx, gx, fm);
+      ny = select(ny, gy, fm);
+      nz = select(nz, gz, fm);
+    }
     const pki in = pk_mask(alive);
     const pkf path_len = plen + t;
     const pki past_cut = path_len >= P->path_cut_m;

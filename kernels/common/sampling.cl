@@ -7,31 +7,96 @@
 #define TOF_PI 3.14159265358979323846f
 #define TOF_INV_PI 0.31830988618379067154f
 
-inline uint reverse_bits32(uint n) {
-  n = (n << 16) | (n >> 16);
-  n = ((n & 0x00ff00ffu) << 8) | ((n & 0xff00ff00u) >> 8);
-  n = ((n & 0x0f0f0f0fu) << 4) | ((n & 0xf0f0f0f0u) >> 4);
-  n = ((n & 0x33333333u) << 2) | ((n & 0xccccccccu) >> 2);
-  n = ((n & 0x55555555u) << 1) | ((n & 0xaaaaaaaau) >> 1);
-  return n;
+// The padded sequence's integer steps for one number (T = uint) and for a
+// packet of them (the lanes kernel, kernels/stages/trace_lanes.cl, T =
+// uint16): the same operations, so the same bits. TOF_LD_OPS(T, suffix):
+//   reverse_bits32 — the bits of n in reverse order;
+//   sobol2_bits_rev — Sobol' dimension 1 of n, bit-reversed: the XOR of the
+//     generator vectors v_k = (1 + x)^k over GF(2) (v = 1, v ^= v << 1) for
+//     the set bits k of n. Bit j of (1 + x)^k is binom(k, j) mod 2, 1
+//     exactly where j's bits are a subset of k's (Lucas), so bit j of the
+//     result is the parity of n's bits at the supersets of j: a superset-sum
+//     transform in five masked steps, without the loop over n's bits (the
+//     same value for every n; checked against the loop for every n < 2^16
+//     and 2^18 random n);
+//   ld_mix32 — a 32-bit finaliser (murmur3's);
+//   ld_hash — the per-pixel, per-dimension seed;
+//   ld_permute_round — one round of Kensler's permutation (ld_permute);
+//   ld_owen_rev — pbrt-v4's FastOwenScrambler on bit-reversed input:
+//     owen(v) = reverse(ld_owen_rev(reverse(v))), so a value that is already
+//     reversed (the Sobol' dimensions below) needs one reversal, not three.
+#define TOF_LD_OPS(T, S)                                                                  \
+  inline T reverse_bits32##S(T n) {                                                       \
+    n = (n << 16) | (n >> 16);                                                            \
+    n = ((n & 0x00ff00ffu) << 8) | ((n & 0xff00ff00u) >> 8);                              \
+    n = ((n & 0x0f0f0f0fu) << 4) | ((n & 0xf0f0f0f0u) >> 4);                              \
+    n = ((n & 0x33333333u) << 2) | ((n & 0xccccccccu) >> 2);                              \
+    n = ((n & 0x55555555u) << 1) | ((n & 0xaaaaaaaau) >> 1);                              \
+    return n;                                                                             \
+  }                                                                                       \
+  inline T sobol2_bits_rev##S(T n) {                                                      \
+    n ^= (n >> 1) & 0x55555555u;                                                          \
+    n ^= (n >> 2) & 0x33333333u;                                                          \
+    n ^= (n >> 4) & 0x0F0F0F0Fu;                                                          \
+    n ^= (n >> 8) & 0x00FF00FFu;                                                          \
+    n ^= (n >> 16) & 0x0000FFFFu;                                                         \
+    return n;                                                                             \
+  }                                                                                       \
+  inline T ld_mix32##S(T h) {                                                             \
+    h ^= h >> 16;                                                                         \
+    h *= 0x85EBCA6Bu;                                                                     \
+    h ^= h >> 13;                                                                         \
+    h *= 0xC2B2AE35u;                                                                     \
+    h ^= h >> 16;                                                                         \
+    return h;                                                                             \
+  }                                                                                       \
+  inline T ld_hash##S(uint seed, T pixel, uint dim) {                                     \
+    return ld_mix32##S((T)(ld_mix32##S((T)(seed * 0x9E3779B1u + 0x7F4A7C15u))) ^          \
+                       (pixel * 0x85EBCA77u) ^ ld_mix32##S((T)(dim + 0x165667B1u)));      \
+  }                                                                                       \
+  inline T ld_permute_round##S(T i, T p, uint w) {                                        \
+    i ^= p;                                                                               \
+    i *= 0xe170893du;                                                                     \
+    i ^= p >> 16;                                                                         \
+    i ^= (i & w) >> 4;                                                                    \
+    i ^= p >> 8;                                                                          \
+    i *= 0x0929eb3fu;                                                                     \
+    i ^= p >> 23;                                                                         \
+    i ^= (i & w) >> 1;                                                                    \
+    i *= 1u | p >> 27;                                                                    \
+    i *= 0x6935fa69u;                                                                     \
+    i ^= (i & w) >> 11;                                                                   \
+    i *= 0x74dcb303u;                                                                     \
+    i ^= (i & w) >> 2;                                                                    \
+    i *= 0x9e501cc3u;                                                                     \
+    i ^= (i & w) >> 2;                                                                    \
+    i *= 0xc860a3dfu;                                                                     \
+    i &= w;                                                                               \
+    i ^= i >> 5;                                                                          \
+    return i;                                                                             \
+  }                                                                                       \
+  inline T ld_owen_rev##S(T v, T seed) {                                                  \
+    v ^= v * 0x3d20adeau;                                                                 \
+    v += seed;                                                                            \
+    v *= (seed >> 16) | 1u;                                                               \
+    v ^= v * 0x05526c56u;                                                                 \
+    v ^= v * 0x53a22864u;                                                                 \
+    return reverse_bits32##S(v);                                                          \
+  }
+TOF_LD_OPS(uint, )
+
+// The mask of the bits below n's top bit, n - 1 rounded up to 2^k - 1.
+inline uint ld_permute_mask(uint n) {
+  uint w = n - 1u;
+  w |= w >> 1;
+  w |= w >> 2;
+  w |= w >> 4;
+  w |= w >> 8;
+  w |= w >> 16;
+  return w;
 }
 
-// Sobol' second dimension (the (0,2)-sequence's y), as in pbrt-v2 Sobol2.
-// Sobol' dimension 1 of n, bit-reversed: the XOR of the generator vectors
-// v_k = (1 + x)^k over GF(2) (v = 1, v ^= v << 1) for the set bits k of n.
-// Bit j of (1 + x)^k is binom(k, j) mod 2, 1 exactly where j's bits are a
-// subset of k's (Lucas), so bit j of the result is the parity of n's bits
-// at the supersets of j: a superset-sum transform in five masked steps,
-// without the loop over n's bits (the same value for every n; checked
-// against the loop for every n < 2^16 and 2^18 random n).
-inline uint sobol2_bits_rev(uint n) {
-  n ^= (n >> 1) & 0x55555555u;
-  n ^= (n >> 2) & 0x33333333u;
-  n ^= (n >> 4) & 0x0F0F0F0Fu;
-  n ^= (n >> 8) & 0x00FF00FFu;
-  n ^= (n >> 16) & 0x0000FFFFu;
-  return n;
-}
+// Sobol' second dimension (the (0,2)-sequence's y), as in pbrt-v2 Sobol2:
 // Sobol' dimension 1 of n (generator vectors v = 2^31, v ^= v >> 1).
 inline uint sobol2_bits(uint n) { return reverse_bits32(sobol2_bits_rev(n)); }
 
@@ -82,60 +147,17 @@ inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s,
 // pbrt-v4's FastOwenScrambler): each 2D pair of numbers is stratified over
 // the pixel's samples, pairs are independent of one another, and the
 // sequence depends only on (seed, pixel, sample, dimension), so renders stay
-// bit-reproducible per seed.
-inline uint ld_mix32(uint h) {
-  h ^= h >> 16;
-  h *= 0x85EBCA6Bu;
-  h ^= h >> 13;
-  h *= 0xC2B2AE35u;
-  h ^= h >> 16;
-  return h;
-}
-inline uint ld_hash(uint seed, uint pixel, uint dim) {
-  return ld_mix32(ld_mix32(seed * 0x9E3779B1u + 0x7F4A7C15u) ^ (pixel * 0x85EBCA77u) ^ ld_mix32(dim + 0x165667B1u));
-}
+// bit-reproducible per seed. The integer steps: TOF_LD_OPS above.
+
 // Element i of a pseudo-random permutation of [0, n) (Kensler 2013, as
-// pbrt-v4's PermutationElement).
+// pbrt-v4's PermutationElement): rounds until the value falls in [0, n).
 inline uint ld_permute(uint i, uint n, uint p) {
   if (n <= 1u) return 0u;
-  uint w = n - 1u;
-  w |= w >> 1;
-  w |= w >> 2;
-  w |= w >> 4;
-  w |= w >> 8;
-  w |= w >> 16;
+  const uint w = ld_permute_mask(n);
   do {
-    i ^= p;
-    i *= 0xe170893du;
-    i ^= p >> 16;
-    i ^= (i & w) >> 4;
-    i ^= p >> 8;
-    i *= 0x0929eb3fu;
-    i ^= p >> 23;
-    i ^= (i & w) >> 1;
-    i *= 1u | p >> 27;
-    i *= 0x6935fa69u;
-    i ^= (i & w) >> 11;
-    i *= 0x74dcb303u;
-    i ^= (i & w) >> 2;
-    i *= 0x9e501cc3u;
-    i ^= (i & w) >> 2;
-    i *= 0xc860a3dfu;
-    i &= w;
-    i ^= i >> 5;
+    i = ld_permute_round(i, p, w);
   } while (i >= n);
   return (i + p) % n;
-}
-// pbrt-v4's FastOwenScrambler on bit-reversed input: owen(v) =
-// reverse(ld_owen_rev(reverse(v))), so a value that is already reversed
-// (the Sobol' dimensions below) needs one reversal instead of three.
-inline uint ld_owen_rev(uint v, uint seed) {
-  v ^= v * 0x3d20adeau;
-  v += seed;
-  v *= (seed >> 16) | 1u;
-  v ^= v * 0x05526c56u;
-  v ^= v * 0x53a22864u;
-  return reverse_bits32(v);
 }
 // Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel:
 // Sobol' dimensions 0 (the radical inverse, reversed: idx itself) and 1.

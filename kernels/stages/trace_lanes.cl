@@ -47,6 +47,26 @@ inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* 
 }
 inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 8) * (1.0f / 16777216.0f); }
 
+// The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
+// uint vectors, and ld_permute's rounds until every lane's value is in [0, n).
+TOF_LD_OPS(pku, _pk)
+inline pku ld_permute_pk(pku i, uint n, pku p) {
+  if (n <= 1u) return (pku)(0u);
+  const uint w = ld_permute_mask(n);
+  pki done = (pki)(0);
+  do {
+    i = select(ld_permute_round_pk(i, p, w), i, done);
+    done |= i < (pku)(n);
+  } while (!all(done));
+  return (i + p) % (pku)(n);
+}
+inline void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, uint dim, pkf* x, pkf* y) {
+  pku h = ld_hash_pk(P->seed, pixel, dim);
+  pku idx = ld_permute_pk(s, P->total_spp, h);
+  *x = lanes_u01(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
+  *y = lanes_u01(ld_owen_rev_pk(sobol2_bits_rev_pk(idx), ld_mix32_pk(h ^ 0xB5297A4Du)));
+}
+
 // cos_sin_quarter, per lane.
 inline void lanes_cos_sin_quarter(pkf x, pkf* c, pkf* s) {
   pkf z = x * x;
@@ -118,7 +138,7 @@ __kernel void trace_lanes(STAGE_PARAMS) {
   pkf ox, oy, oz, dx, dy, dz, plen = (pkf)(0.0f);
   pkf tp[TOF_NBANDS];
   pku gs_lo, gs_hi;  // the paths' global sample index (rng_make)
-  uint pixel[BVH_PACKET], sample[BVH_PACKET];
+  pku pixel, sample;
   uint alive = 0u, rays = 0u;
   pkf fx_film, fy_film;  // film positions (pixels)
   for (uint l = 0u; l < BVH_PACKET; ++l) {
@@ -132,15 +152,33 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     fx_film[l] = (float)(pixel[l] % (uint)P->width);
     fy_film[l] = (float)(pixel[l] / (uint)P->width);
   }
-  // The camera rays (camera_sample). A pinhole perspective camera with the
-  // random sampler in lanes: the pixel sample is block 0 of the path's
-  // stream 0 (pixel_sample_2d), the ray camera_ray's; other cameras and
-  // samplers path by path with camera_sample itself.
-  if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f) && P->sampler_type == SAMPLER_RANDOM) {
+  // The camera rays (camera_sample). A pinhole perspective camera in lanes:
+  // the pixel sample as pixel_sample_2d draws it (random: block 0 of the
+  // path's stream 0; lowdiscrepancy: the (0,2)-sequence XOR the pixel's
+  // scramble; the others lane by lane), the ray camera_ray's. Other cameras
+  // path by path with camera_sample itself.
+  if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
     pku r0, r1, r2, r3;
-    lanes_philox(gs_lo, gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-    fx_film += lanes_u01(r0);
-    fy_film += lanes_u01(r1);
+    pkf ux, uy;
+    if (P->sampler_type == SAMPLER_RANDOM) {
+      lanes_philox(gs_lo, gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      ux = lanes_u01(r0);
+      uy = lanes_u01(r1);
+    } else if (P->sampler_type == SAMPLER_LOWDISCREPANCY) {
+      lanes_philox(pixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
+                   &r3);
+      ux = lanes_u01(reverse_bits32_pk(sample) ^ r0);
+      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(sample)) ^ r1);
+    } else {
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 0u);
+        float2 uv = pixel_sample_2d(P, pixel[l], sample[l], &rng);
+        ux[l] = uv.x;
+        uy[l] = uv.y;
+      }
+    }
+    fx_film += ux;
+    fy_film += uy;
     pkf sx = P->screen_min[0] + (fx_film / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
     pkf sy = P->screen_max[1] - (fy_film / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
     pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
@@ -301,12 +339,9 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     alive &= ~pk_bits(past_cut);
     if (alive == 0u) break;
     pkf u0, u1, u2, u3;
-    if (ld) {
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        Rng unused;
-        float4 ub = sampler_next4(P, &unused, pixel[l], sample[l], LD_DIM_BSDF(depth));
-        u0[l] = ub.x; u1[l] = ub.y; u2[l] = ub.z; u3[l] = ub.w;
-      }
+    if (ld) {  // sampler_next4: 2D dimensions dim and dim + 1
+      ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth), &u0, &u1);
+      ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth) + 1u, &u2, &u3);
     } else {
       // The path's stream at this depth: rng_make(seed, sample, 1 + 4 depth);
       // the light's block is skipped (a lone delta light), the BSDF's is block 1.

@@ -126,14 +126,14 @@ TEST_CASE("--profile lists the stages of either schedule") {
 }
 
 // The lanes kernel (kernels/stages/trace_lanes.cl) computes shade_path's
-// operations for Lambertian scenes lit by one point light per component in
+// operations for Lambertian scenes lit by one point or spot light per component in
 // vector types, with the same random numbers: its results are the scalar
 // kernels' to rounding. Float32 rounding differs by ~1e-7 an operation and a
 // path takes a few hundred, so a pixel's total may differ by 1e-5
 // (relative); a record whose length lies within rounding of a bin edge may
 // land in the neighbouring bin, which the looser bound on the bins allows
 // (measured: 3e-8 on these 12 x 12 films, 1.2e-4 on the 100 x 100 corner).
-TEST_CASE("lanes: Lambertian scenes with one point light agree with the scalar kernels to rounding") {
+TEST_CASE("lanes: Lambertian scenes with one point or spot light agree with the scalar kernels to rounding") {
   TempDir dir("schedule_lanes");
   const std::string hist = "Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]";
   const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]";
@@ -145,7 +145,16 @@ TEST_CASE("lanes: Lambertian scenes with one point light agree with the scalar k
   const std::string grey = "\"spectrum Kd\" [400 1 1000 1]";
   REQUIRE(coloured.find(grey) != std::string::npos);
   coloured.replace(coloured.find(grey), grey.size(), "\"spectrum Kd\" [400 0.3 700 0.9 1000 0.5]");  // 16 bands
+  // The corner's point light as a spot aimed at the corner, its cone and
+  // falloff edge inside the picture.
+  std::string spot = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  const std::string point = "LightSource \"point\" \"point from\" [2 2 2]";
+  REQUIRE(spot.find(point) != std::string::npos);
+  spot.replace(spot.find(point), point.size(),
+               "LightSource \"spot\" \"point from\" [2 2 2] \"point to\" [0 0.5 1] \"float coneangle\" [20] "
+               "\"float conedeltaangle\" [8]");
   const Case cases[] = {
+      {"spot", spot},
       {"random", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12)},
       {"sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]", path, 12)},
       {"coloured", coloured},
@@ -175,7 +184,7 @@ TEST_CASE("lanes: Lambertian scenes with one point light agree with the scalar k
       }
       total += h[0][p].total();
     }
-    CHECK(total > 1.0);
+    CHECK(total > 0.1);  // the film is lit (the spot: 0.34; the point light: 3.5)
     CHECK(std::sqrt(d2 / n2) < 1e-3);
   }
   // The groundtruth film's d, and a scene lanes cannot render.

@@ -8,7 +8,8 @@ bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
   if (f.area_lights || f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
-  if (scene.lights.size() != 1 || scene.lights[0].type != LIGHT_POINT) return false;
+  if (scene.lights.size() != 1 || (scene.lights[0].type != LIGHT_POINT && scene.lights[0].type != LIGHT_SPOT))
+    return false;
   for (const Material& m : scene.materials)
     if (m.kd == TOF_NO_SPECTRUM || m.lobe_weight[0] != 1.0f || m.lobe_weight[1] != 0.0f ||
         m.lobe_weight[2] != 0.0f || m.lobe_weight[3] != 0.0f || m.sigma_a != 1.0f || m.sigma_b != 0.0f ||

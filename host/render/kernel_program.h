@@ -21,7 +21,7 @@ struct KernelProgram {
 };
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
-// the tofpath integrator, one point light, every material Lambertian alone
+// the tofpath integrator, one point or spot light, every material Lambertian alone
 // (matte without roughness, or a material whose other lobes are empty) and
 // opaque, no textures, cut-outs, translucency or emitters to hit.
 bool lanes_scene(const FlatScene& scene);

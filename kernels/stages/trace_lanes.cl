@@ -1,5 +1,5 @@
 // The fused kernel in lanes, for the usual ToF scene: Lambertian materials
-// lit by one point light (the host's test: LanesScene in
+// lit by one point or spot light (the host's test: LanesScene in
 // host/render/render.cpp, -DTOF_LANES_OK). A work-item follows BVH_PACKET
 // paths at once (consecutive samples of a pixel): packets for the closest
 // hit and the shadow ray, the interaction gathered lane by lane with the
@@ -129,7 +129,8 @@ __kernel void trace_lanes(STAGE_PARAMS) {
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   const uint i0 = get_global_id(0) * BVH_PACKET;
-  // The one point light (light_sample with num_lights 1 picks it whatever u).
+  // The one point or spot light (light_sample with num_lights 1 picks it
+  // whatever u).
   __global const Light* L = &sc.lights[0];
   const float lpx = L->pos[0], lpy = L->pos[1], lpz = L->pos[2];
   const float p_select = cdf_pick_probability(sc.light_cdf, 0u);
@@ -297,14 +298,21 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     const pki past_cut = path_len >= P->path_cut_m;
     const pkf wox = -dx, woy = -dy, woz = -dz;
 
-    // The light sample (light_sample, point light) and its value
+    // The light sample (light_sample, point and spot light) and its value
     // (bsdf_eval: Lambert on the side of wo).
     pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
     pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
     pki lit = in & (d2 > 0.0f);
     pkf dist = sqrt(d2);
     pkf wix = ldx / dist, wiy = ldy / dist, wiz = ldz / dist;
-    pkf factor = 1.0f / d2 / p_select;
+    pkf falloff = 1.0f;
+    if (L->type == LIGHT_SPOT) {  // the cone and its falloff (light_sample)
+      pkf c = (-wix) * L->dir[0] + (-wiy) * L->dir[1] + (-wiz) * L->dir[2];
+      lit &= c >= L->cos_total;
+      pkf delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
+      falloff = select(falloff, delta * delta * delta * delta, c < L->cos_falloff);
+    }
+    pkf factor = falloff / d2 / p_select;
     pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
     pki same_side = cos_o * cos_i > 0.0f;
     pkf w = fabs(cos_i) * factor;

@@ -153,8 +153,17 @@ TEST_CASE("lanes: Lambertian scenes with one point or spot light agree with the 
   spot.replace(spot.find(point), point.size(),
                "LightSource \"spot\" \"point from\" [2 2 2] \"point to\" [0 0.5 1] \"float coneangle\" [20] "
                "\"float conedeltaangle\" [8]");
+  // The point light beside a black spherical area light (emission records,
+  // two lights: light_sample lane by lane, with its numbers).
+  std::string lit = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  REQUIRE(lit.find("WorldEnd") != std::string::npos);
+  lit.replace(lit.find("WorldEnd"), 8,
+              "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 3 1000 3]\n"
+              "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n  Translate 1.2 1.5 0.8\n"
+              "  Shape \"sphere\" \"float radius\" [0.25]\nAttributeEnd\nWorldEnd");
   const Case cases[] = {
       {"spot", spot},
+      {"area", lit},
       {"random", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12)},
       {"sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]", path, 12)},
       {"coloured", coloured},

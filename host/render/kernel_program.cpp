@@ -7,14 +7,14 @@ namespace tof {
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  if (f.area_lights || f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
-  if (scene.lights.size() != 1 || (scene.lights[0].type != LIGHT_POINT && scene.lights[0].type != LIGHT_SPOT))
-    return false;
-  for (const Material& m : scene.materials)
-    if (m.kd == TOF_NO_SPECTRUM || m.lobe_weight[0] != 1.0f || m.lobe_weight[1] != 0.0f ||
-        m.lobe_weight[2] != 0.0f || m.lobe_weight[3] != 0.0f || m.sigma_a != 1.0f || m.sigma_b != 0.0f ||
-        m.opacity < 1.0f || m.glossy_fresnel == MAT_FRESNEL_BLEND)
-      return false;
+  if (f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
+  for (const Material& m : scene.materials) {
+    const float* w = m.lobe_weight;
+    const bool black = w[0] == 0.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f;  // an emitter's, often
+    const bool lambert = m.kd != TOF_NO_SPECTRUM && w[0] == 1.0f && w[1] == 0.0f && w[2] == 0.0f &&
+                         w[3] == 0.0f && m.sigma_a == 1.0f && m.sigma_b == 0.0f;
+    if (!(black || lambert) || m.opacity < 1.0f || m.glossy_fresnel == MAT_FRESNEL_BLEND) return false;
+  }
   return true;
 }
 

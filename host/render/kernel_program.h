@@ -21,9 +21,10 @@ struct KernelProgram {
 };
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
-// the tofpath integrator, one point or spot light, every material Lambertian alone
-// (matte without roughness, or a material whose other lobes are empty) and
-// opaque, no textures, cut-outs, translucency or emitters to hit.
+// the tofpath integrator, every material Lambertian alone (matte without
+// roughness, or a material whose other lobes are empty) or black, opaque, no
+// textures, cut-outs or translucency, and lights other than infinite,
+// goniometric or projection lights.
 bool lanes_scene(const FlatScene& scene);
 
 // gpu: the device is a GPU (band-major state unless `layout` says otherwise);

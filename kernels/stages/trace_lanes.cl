@@ -1,6 +1,6 @@
 // The fused kernel in lanes, for the usual ToF scene: Lambertian materials
-// lit by one point or spot light (the host's test: LanesScene in
-// host/render/render.cpp, -DTOF_LANES_OK). A work-item follows BVH_PACKET
+// lit by point, spot, distant or area lights (the host's test: lanes_scene in
+// host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item follows BVH_PACKET
 // paths at once (consecutive samples of a pixel): packets for the closest
 // hit and the shadow ray, the interaction gathered lane by lane with the
 // scalar interaction_at, and the rest of the vertex (light connection,
@@ -129,11 +129,14 @@ __kernel void trace_lanes(STAGE_PARAMS) {
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   const uint i0 = get_global_id(0) * BVH_PACKET;
-  // The one point or spot light (light_sample with num_lights 1 picks it
-  // whatever u).
+  // A lone point or spot light is connected in lanes (light_sample with
+  // num_lights 1 picks it whatever u); other lights lane by lane with
+  // light_sample itself.
   __global const Light* L = &sc.lights[0];
-  const float lpx = L->pos[0], lpy = L->pos[1], lpz = L->pos[2];
-  const float p_select = cdf_pick_probability(sc.light_cdf, 0u);
+  const bool lone = P->num_lights == 1u && (L->type == LIGHT_POINT || L->type == LIGHT_SPOT);
+  const bool light_numbers = light_sample_uses_numbers(&sc, P);
+  const float lpx = lone ? L->pos[0] : 0.0f, lpy = lone ? L->pos[1] : 0.0f, lpz = lone ? L->pos[2] : 0.0f;
+  const float p_select = lone ? cdf_pick_probability(sc.light_cdf, 0u) : 1.0f;
   const bool ld = P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON;
 
   pkf ox, oy, oz, dx, dy, dz, plen = (pkf)(0.0f);
@@ -232,7 +235,8 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     // interpolated below in lanes; other hits take interaction_at.
     pkf p0x = 0.0f, p0y = 0.0f, p0z = 0.0f, p1x = 0.0f, p1y = 0.0f, p1z = 0.0f, p2x = 0.0f, p2y = 0.0f, p2z = 0.0f;
     pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
-    uint live = 0u, flat = 0u;
+    int area[BVH_PACKET];  // the surface's area light, -1 for none
+    uint live = 0u, flat = 0u, black = 0u;
     for (uint l = 0u; l < BVH_PACKET; ++l) {
       if (!((alive >> l) & 1u) || ref[l] == 0xFFFFFFFFu) continue;  // escaped: no infinite light here
       live |= 1u << l;
@@ -264,10 +268,17 @@ __kernel void trace_lanes(STAGE_PARAMS) {
         nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
         surface = it.surface;
       }
+      area[l] = sc.surfaces[surface].area_light;
       __global const Material* m = &sc.materials[sc.surfaces[surface].material];
       wd[l] = m->lobe_weight[0];
-      for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
-      if (depth == 0u) first_hit[i0 + l] = camera_first_hit(P, plen[l] + t[l], d);
+      if (m->kd != TOF_NO_SPECTRUM)
+        for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
+      // A black material (no lobes) ends the path after its emission, as
+      // shade_path's material_is_black, before the first hit is recorded.
+      if (!(wd[l] > 0.0f))
+        black |= 1u << l;
+      else if (depth == 0u)
+        first_hit[i0 + l] = camera_first_hit(P, plen[l] + t[l], d);
     }
     alive = live;
     if (alive == 0u) break;
@@ -293,26 +304,86 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       ny = select(ny, gy, fm);
       nz = select(nz, gz, fm);
     }
-    const pki in = pk_mask(alive);
     const pkf path_len = plen + t;
     const pki past_cut = path_len >= P->path_cut_m;
     const pkf wox = -dx, woy = -dy, woz = -dz;
 
-    // The light sample (light_sample, point and spot light) and its value
-    // (bsdf_eval: Lambert on the side of wo).
-    pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
-    pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
-    pki lit = in & (d2 > 0.0f);
-    pkf dist = sqrt(d2);
-    pkf wix = ldx / dist, wiy = ldy / dist, wiz = ldz / dist;
-    pkf falloff = 1.0f;
-    if (L->type == LIGHT_SPOT) {  // the cone and its falloff (light_sample)
-      pkf c = (-wix) * L->dir[0] + (-wiy) * L->dir[1] + (-wiz) * L->dir[2];
-      lit &= c >= L->cos_total;
-      pkf delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
-      falloff = select(falloff, delta * delta * delta * delta, c < L->cos_falloff);
+#ifdef TOF_EMISSION_RECORDS
+    // An area light seen by the camera ray (the only specular ray here):
+    // its emission record, as shade_path's add_emission.
+    if (depth == 0u)
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        if (!((alive >> l) & 1u) || area[l] < 0) continue;
+        __global const Light* E = &sc.lights[area[l]];
+        if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
+        float ce[TOF_NBANDS];
+        for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
+        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_EMISSION(depth), path_len[l], ce, 1.0f);
+      }
+#endif
+    alive &= ~black;
+    if (alive == 0u) break;
+    const pki in = pk_mask(alive);
+    // The light sample (light_sample) and its value (bsdf_eval: Lambert on
+    // the side of wo).
+    pkf wix, wiy, wiz, seg, factor;  // direction, length added, G / pdf
+    pkf tgx, tgy, tgz;               // the shadow ray's far end (lone light: its position)
+    pki lit;
+    pkf lsp[TOF_NBANDS];             // the light's spectrum
+    float3 tg_err[BVH_PACKET], tg_n[BVH_PACKET];  // other lights: offset_ray_target's inputs
+    if (lone) {
+      pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
+      pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
+      lit = in & (d2 > 0.0f);
+      pkf dist = sqrt(d2);
+      wix = ldx / dist;
+      wiy = ldy / dist;
+      wiz = ldz / dist;
+      pkf falloff = 1.0f;
+      if (L->type == LIGHT_SPOT) {  // the cone and its falloff
+        pkf c = (-wix) * L->dir[0] + (-wiy) * L->dir[1] + (-wiz) * L->dir[2];
+        lit &= c >= L->cos_total;
+        pkf delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
+        falloff = select(falloff, delta * delta * delta * delta, c < L->cos_falloff);
+      }
+      factor = falloff / d2 / p_select;
+      seg = dist;
+      tgx = (pkf)(lpx);
+      tgy = (pkf)(lpy);
+      tgz = (pkf)(lpz);
+      for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(sc.spectra[L->spectrum + b]);
+    } else {
+      // sampler_next4 at LD_DIM_LIGHT(depth), or block 0 of the path's
+      // stream 1 + 4 depth; none for a lone delta light (skipped).
+      pkf ul0 = 0.0f, ul1 = 0.0f, ul2 = 0.0f, ul3 = 0.0f;
+      if (light_numbers) {
+        if (ld) {
+          ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth), &ul0, &ul1);
+          ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth) + 1u, &ul2, &ul3);
+        } else {
+          pku r0, r1, r2, r3;
+          lanes_philox(gs_lo, gs_hi, (pku)(1u + depth * 4u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+          ul0 = lanes_u01(r0); ul1 = lanes_u01(r1); ul2 = lanes_u01(r2); ul3 = lanes_u01(r3);
+        }
+      }
+      lit = (pki)(0);
+      wix = wiy = wiz = seg = factor = tgx = tgy = tgz = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(0.0f);
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        if (!((alive >> l) & 1u)) continue;
+        LightSample ls;
+        if (!light_sample(&sc, P, (float3)(px[l], py[l], pz[l]), (float4)(ul0[l], ul1[l], ul2[l], ul3[l]), &ls))
+          continue;
+        lit[l] = -1;
+        wix[l] = ls.wi.x; wiy[l] = ls.wi.y; wiz[l] = ls.wi.z;
+        seg[l] = ls.seg_len;
+        factor[l] = ls.factor;
+        tgx[l] = ls.point.x; tgy[l] = ls.point.y; tgz[l] = ls.point.z;
+        tg_err[l] = ls.p_err;
+        tg_n[l] = ls.n;
+        for (int b = 0; b < TOF_NBANDS; ++b) lsp[b][l] = sc.spectra[ls.spectrum + b];
+      }
     }
-    pkf factor = falloff / d2 / p_select;
     pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
     pki same_side = cos_o * cos_i > 0.0f;
     pkf w = fabs(cos_i) * factor;
@@ -320,17 +391,23 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     pkf sum = (pkf)(0.0f);
     for (int b = 0; b < TOF_NBANDS; ++b) {
       pkf f = select((pkf)(0.0f), kd[b] * TOF_INV_PI, same_side);
-      c[b] = tp[b] * f * sc.spectra[L->spectrum + b] * 1.0f * w;
+      c[b] = tp[b] * f * lsp[b] * 1.0f * w;
       sum += c[b];
     }
     if (depth == 0u)
       for (uint l = 0u; l < BVH_PACKET; ++l)
-        if ((alive >> l) & 1u) first_len[i0 + l] = lit[l] ? path_len[l] + dist[l] : path_len[l];
+        if ((alive >> l) & 1u) first_len[i0 + l] = lit[l] ? path_len[l] + seg[l] : path_len[l];
     const uint shadow = pk_bits(lit & (sum > 0.0f));
     if (shadow != 0u) {
       pkf sx, sy, sz;
       lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, wix, wiy, wiz, &sx, &sy, &sz);
-      lanes_packet(&r, shadow, sx, sy, sz, lpx - sx, lpy - sy, lpz - sz, (pkf)(1.0f));
+      if (!lone)  // offset_ray_target: an area light's point moved off its surface
+        for (uint l = 0u; l < BVH_PACKET; ++l) {
+          if (!((shadow >> l) & 1u)) continue;
+          float3 e = offset_ray_target((float3)(tgx[l], tgy[l], tgz[l]), tg_err[l], tg_n[l], (float3)(sx[l], sy[l], sz[l]));
+          tgx[l] = e.x; tgy[l] = e.y; tgz[l] = e.z;
+        }
+      lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, stack_node, stack_t);
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
@@ -338,7 +415,7 @@ __kernel void trace_lanes(STAGE_PARAMS) {
         if (!((seen >> l) & 1u)) continue;
         float cl[TOF_NBANDS];
         for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
-        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_LIGHT(depth), path_len[l] + dist[l], cl, 1.0f);
+        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_LIGHT(depth), path_len[l] + seg[l], cl, 1.0f);
       }
     }
 

@@ -126,14 +126,14 @@ TEST_CASE("--profile lists the stages of either schedule") {
 }
 
 // The lanes kernel (kernels/stages/trace_lanes.cl) computes shade_path's
-// operations for Lambertian scenes lit by one point or spot light per component in
+// operations for Lambertian scenes (lanes_scene) per component in
 // vector types, with the same random numbers: its results are the scalar
 // kernels' to rounding. Float32 rounding differs by ~1e-7 an operation and a
 // path takes a few hundred, so a pixel's total may differ by 1e-5
 // (relative); a record whose length lies within rounding of a bin edge may
 // land in the neighbouring bin, which the looser bound on the bins allows
 // (measured: 3e-8 on these 12 x 12 films, 1.2e-4 on the 100 x 100 corner).
-TEST_CASE("lanes: Lambertian scenes with one point or spot light agree with the scalar kernels to rounding") {
+TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") {
   TempDir dir("schedule_lanes");
   const std::string hist = "Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]";
   const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]";

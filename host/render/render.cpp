@@ -100,8 +100,9 @@ class PathBackend final : public IntegratorBackend {
       : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
     if (schedule_ == 2 && !lanes_scene(scene))  // (on a GPU bind refuses it too)
       throw OptionError(
-          "--schedule lanes renders tofpath scenes of Lambertian materials lit by one point or spot light, without "
-          "textures, cut-outs, translucency or emitters; this scene needs --schedule fused or wavefront");
+          "--schedule lanes renders tofpath scenes of Lambertian or black opaque materials, without textures, "
+          "cut-outs, translucency or infinite, goniometric and projection lights; this scene needs --schedule fused or "
+          "wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.
     const bool emission_records = scene.features.area_lights || scene.features.infinite_light;
@@ -142,7 +143,7 @@ class PathBackend final : public IntegratorBackend {
     // CPUs run one work-item per path through every depth (trace_paths):
     // the path's state stays in the core's cache and no work-item waits on
     // a shared queue counter; GPUs keep the wavefront (same output either
-    // way). Lambertian scenes with one point or spot light run in lanes on CPUs
+    // way). Lambertian scenes (lanes_scene) run in lanes on CPUs
     // (trace_lanes: BVH_PACKET paths a work-item in vector types; the same
     // results to rounding).
     const bool lanes_ok = !ctx.device().is_gpu && lanes_scene(scene_) && bb.rays_per_item > 1;

@@ -389,7 +389,10 @@ int main(int argc, char** argv) {
     ro.local_size = local_size;
     ro.trace_past_range = past_range;
     ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-    ro.schedule = schedule == "auto" ? -1 : schedule == "wavefront" ? 0 : schedule == "fused" ? 1 : 2;
+    ro.schedule = schedule == "wavefront" ? tof::Schedule::Wavefront
+                  : schedule == "fused"   ? tof::Schedule::Fused
+                  : schedule == "lanes"   ? tof::Schedule::Lanes
+                                          : tof::Schedule::Auto;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;

@@ -96,9 +96,9 @@ static_assert(std::size(kPathFields) == PathField::k_count);
 // the fused kernel or the lanes kernel (bind: which).
 class PathBackend final : public IntegratorBackend {
  public:
-  PathBackend(const FlatScene& scene, int schedule)
+  PathBackend(const FlatScene& scene, Schedule schedule)
       : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
-    if (schedule_ == 2 && !lanes_scene(scene))  // (on a GPU bind refuses it too)
+    if (schedule_ == Schedule::Lanes && !lanes_scene(scene))  // (on a GPU bind refuses it too)
       throw OptionError(
           "--schedule lanes renders tofpath scenes of Lambertian or black opaque materials, without textures, "
           "cut-outs, translucency or infinite, goniometric and projection lights; this scene needs --schedule fused or "
@@ -146,31 +146,25 @@ class PathBackend final : public IntegratorBackend {
     // way). Lambertian scenes (lanes_scene) run in lanes on CPUs
     // (trace_lanes: BVH_PACKET paths a work-item in vector types; the same
     // results to rounding).
-    const bool lanes_ok = !ctx.device().is_gpu && lanes_scene(scene_) && bb.rays_per_item > 1;
-    if (schedule_ == 2 && !lanes_ok)
+    const bool gpu = ctx.device().is_gpu;
+    if (schedule_ == Schedule::Lanes && gpu)
       throw std::runtime_error("--schedule lanes runs on CPU devices only; " + ctx.device().device_name + " is a GPU");
-    b->mode = schedule_ == 0   ? Bound::kWavefront
-              : schedule_ == 1 ? Bound::kFused
-              : schedule_ == 2 ? Bound::kLanes
-              : ctx.device().is_gpu ? Bound::kWavefront
-              : lanes_ok ? Bound::kLanes
-                         : Bound::kFused;
+    b->mode = schedule_ != Schedule::Auto ? schedule_
+              : gpu                       ? Schedule::Wavefront
+              : lanes_scene(scene_)       ? Schedule::Lanes
+                                          : Schedule::Fused;
     b->qa = ctx.alloc(capacity * 4);
     b->qb = ctx.alloc(capacity * 4);
     b->qs = ctx.alloc(capacity * 4);
     for (const auto& f : kPathFields) b->state.push_back(ctx.alloc(capacity * count(f) * f.elem));
     // STAGE_PARAMS (kernels/common/args.cl): the scene, the parameters, the
     // batch's pixels and counters, the queues, the path state in its X-macro's order.
-    for (int s = 0; s < kStages; ++s) {
+    // trace_lanes exists only in programs built with -DTOF_LANES_OK.
+    const int nstages = b->mode == Schedule::Lanes ? kStages : kStages - 1;
+    for (int s = 0; s < nstages; ++s) {
       cl_kernel k = prog.kernel(kStageNames[s]);
       b->stages[s] = k;
       cl::KernelArgs args(k, kStageNames[s]);
-      render_setup::bind_scene(args, bb.scene);
-      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
-    }
-    if (b->mode == Bound::kLanes) {
-      b->lanes = prog.kernel("trace_lanes");
-      cl::KernelArgs args(b->lanes, "trace_lanes");
       render_setup::bind_scene(args, bb.scene);
       args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
     }
@@ -178,9 +172,9 @@ class PathBackend final : public IntegratorBackend {
   }
 
  private:
-  static constexpr int kStages = 6;
+  static constexpr int kStages = 7;
   static constexpr const char* kStageNames[kStages] = {"generate", "intersect_closest", "shade", "intersect_shadow",
-                                                       "advance", "trace_paths"};
+                                                       "advance", "trace_paths", "trace_lanes"};
 
   struct Bound final : BoundBackend {
     Bound(const FlatScene& s, std::size_t l, std::size_t per) : scene(s), local(l), rays_per_item(per) {}
@@ -188,12 +182,12 @@ class PathBackend final : public IntegratorBackend {
     PathOutputs outputs() const override { return PathOutputs::of<PathField>(state); }
 
     void enqueue_batch(cl::Context& ctx, std::size_t n) override {
-      if (mode == kFused) {
+      if (mode == Schedule::Fused) {
         ctx.launch(stages[5], n, local, "trace_paths");
         return;
       }
-      if (mode == kLanes) {
-        ctx.launch(lanes, (n + rays_per_item - 1) / rays_per_item, local, "trace_lanes");
+      if (mode == Schedule::Lanes) {
+        ctx.launch(stages[6], (n + rays_per_item - 1) / rays_per_item, local, "trace_lanes");
         return;
       }
       ctx.launch(stages[0], n, local, "generate");
@@ -215,8 +209,7 @@ class PathBackend final : public IntegratorBackend {
 
     const FlatScene& scene;
     std::size_t local, rays_per_item;
-    enum Mode { kWavefront, kFused, kLanes } mode = kFused;
-    cl_kernel lanes = nullptr;  // trace_lanes, built with -DTOF_LANES_OK
+    Schedule mode = Schedule::Fused;  // resolved: never Auto
     cl::Buffer qa, qb, qs;
     std::vector<cl::Buffer> state;
     cl_kernel stages[kStages] = {};
@@ -227,7 +220,7 @@ class PathBackend final : public IntegratorBackend {
   const FlatScene& scene_;
   std::size_t nb_;
   std::uint32_t rpp_ = 0;
-  int schedule_ = -1;  // RenderOptions::schedule
+  Schedule schedule_;  // RenderOptions::schedule
 };
 
 }  // namespace

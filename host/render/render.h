@@ -18,6 +18,11 @@ class OptionError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Which kernels render tofpath and tofdirect (--schedule; PathBackend in
+// render.cpp): Auto picks lanes where lanes_scene allows and fused otherwise
+// on CPUs, the wavefront on GPUs.
+enum class Schedule { Auto, Wavefront, Fused, Lanes };
+
 struct RenderOptions {
   std::string device;           // "", "cpu", "gpu", an index, "all" or indices "0,2" (cl::select_devices)
   std::uint32_t seed = 0;
@@ -27,7 +32,7 @@ struct RenderOptions {
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice
   bool trace_past_range = false;    // histogram: do not end paths at the range
   int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
-  int schedule = -1;                // tofpath: -1 the device's choice, 0 wavefront stages, 1 one kernel per path, 2 lanes
+  Schedule schedule = Schedule::Auto;
   bool profile = false;             // --profile: OpenCL profiling events per stage
   // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
   // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the

@@ -19,6 +19,17 @@
 #define TOF_CLOSEST_PACKETS 1
 #endif
 
+// Path i's ray alone: hit[i] = (t, prim, u, v), t < 0 for a miss (also the
+// fused kernel's, trace_paths.cl).
+inline void closest_hit_path(const Scene* sc, uint i, __global const float4* ray_o, __global const float4* ray_d,
+                             __global float4* hit, uint* stack_node, float* stack_t) {
+  float4 o = ray_o[i], d = ray_d[i];
+  Hit h;
+  hit[i] = bvh_traverse_stack(sc, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t)
+               ? (float4)(h.t, as_float(h.prim), h.u, h.v)
+               : (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
+}
+
 __kernel void intersect_closest(STAGE_PARAMS) {
   SCENE_INIT(sc);
   uint depth = counters[Q_DEPTH];
@@ -46,11 +57,5 @@ __kernel void intersect_closest(STAGE_PARAMS) {
 #endif
   uint j = get_global_id(0);
   if (j >= n) return;
-  uint i = queue[j];
-  float4 o = ray_o[i], d = ray_d[i];
-  Hit h;
-  if (bvh_traverse_stack(&sc, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t))
-    hit[i] = (float4)(h.t, as_float(h.prim), h.u, h.v);
-  else
-    hit[i] = (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
+  closest_hit_path(&sc, queue[j], ray_o, ray_d, hit, stack_node, stack_t);
 }

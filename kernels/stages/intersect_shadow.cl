@@ -25,6 +25,18 @@ inline void shadow_record(__constant RenderParams* P, __global const float* shad
   record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_LIGHT(depth), len_m, c, 1.0f);
 }
 
+// Path i's shadow ray alone: its record where unoccluded (also the fused
+// kernel's, trace_paths.cl).
+inline void shadow_test_path(const Scene* sc, __constant RenderParams* P, uint i, uint depth,
+                             __global const float4* shadow_o, __global const float4* shadow_d,
+                             __global const float* shadow_l, __global float* radiance, __global float* rec_len,
+                             __global float* rec_val, uint* stack_node, float* stack_t) {
+  float4 so = shadow_o[i], sd = shadow_d[i];
+  Hit unused;
+  if (!bvh_traverse_stack(sc, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t))
+    shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
+}
+
 __kernel void intersect_shadow(STAGE_PARAMS) {
   SCENE_INIT(sc);
   uint n = counters[Q_SHADOW];
@@ -51,9 +63,6 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
 #endif
   uint j = get_global_id(0);
   if (j >= n) return;
-  uint i = shadow_queue[j];
-  float4 so = shadow_o[i], sd = shadow_d[i];
-  Hit unused;
-  if (bvh_traverse_stack(&sc, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t)) return;
-  shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
+  shadow_test_path(&sc, P, shadow_queue[j], depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val,
+                   stack_node, stack_t);
 }

@@ -191,9 +191,10 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     cy *= inv;
     pkf cz = inv;
     __constant const float* m = P->camera_to_world;
-    ox = (pkf)(m[0] * 0.0f + m[1] * 0.0f + m[2] * 0.0f + m[3]);
-    oy = (pkf)(m[4] * 0.0f + m[5] * 0.0f + m[6] * 0.0f + m[7]);
-    oz = (pkf)(m[8] * 0.0f + m[9] * 0.0f + m[10] * 0.0f + m[11]);
+    const float3 eye = xform_point_madd_const(m, (float3)(0.0f));  // the pinhole, as camera_ray's
+    ox = (pkf)(eye.x);
+    oy = (pkf)(eye.y);
+    oz = (pkf)(eye.z);
     pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
         wz = m[8] * cx + m[9] * cy + m[10] * cz;
     pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);

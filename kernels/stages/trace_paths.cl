@@ -22,19 +22,13 @@ __kernel void trace_paths(STAGE_PARAMS) {
   if (i < P->path_capacity) {
     path_generate(STAGE_ARGS, i);
     for (uint depth = 0u; depth < P->max_depth; ++depth) {
-      float4 o = ray_o[i], d = ray_d[i];
-      Hit h;
-      hit[i] = bvh_traverse_stack(&sc, o.xyz, d.xyz, 0.0f, INFINITY, false, &h, stack_node, stack_t)
-                   ? (float4)(h.t, as_float(h.prim), h.u, h.v)
-                   : (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
+      closest_hit_path(&sc, i, ray_o, ray_d, hit, stack_node, stack_t);
       ++rays;
       uint push = shade_path(STAGE_ARGS, i, depth);
       if (push & SHADE_SHADOW) {
         ++rays;
-        float4 so = shadow_o[i], sd = shadow_d[i];
-        Hit unused;
-        if (!bvh_traverse_stack(&sc, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t))
-          shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
+        shadow_test_path(&sc, P, i, depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val, stack_node,
+                         stack_t);
       }
       if (!(push & SHADE_CONTINUE)) break;
     }

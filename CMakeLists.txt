@@ -73,6 +73,7 @@ set(TOF_KERNEL_FILES
     kernels/common/xform.cl
     kernels/reduce/film_accumulate.cl
     kernels/reduce/fixed_point.cl
+    kernels/reduce/histogram_bin.cl
     kernels/shared/bdpt_types.h
     kernels/shared/compat.h
     kernels/shared/filter_params.h

@@ -174,10 +174,22 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
     int k = 0;
     for (const std::string& how : {std::string("fused"), std::string("lanes")}) {
       const std::string out = dir.file(c.name + "_" + how + ".txt");
-      Run r = run_tof("--quiet --seed 4 --schedule " + how + " --outfile " + out + " " + sc);
+      Run r = run_tof("--quiet --profile --seed 4 --schedule " + how + " --outfile " + out + " " + sc);
       INFO(c.name << " " << how << ": " << r.out);
       REQUIRE(r.code == 0);
       h[k++] = read_histogram(out);
+      // Lanes bins its records into the histogram itself (no reduction
+      // launch); with TOF_LANES_RECORDS=1 it writes them for the reduction
+      // instead. Fixed-point sums do not depend on the order: the same bytes.
+      CHECK(has(r.out, "\nreduce ") == (how == "fused"));
+      if (how == "lanes") {
+        const std::string rec = dir.file(c.name + "_records.txt");
+        Run q = run_tof_env("TOF_LANES_RECORDS=1", "--quiet --profile --seed 4 --schedule lanes --outfile " + rec + " " + sc);
+        INFO(q.out);
+        REQUIRE(q.code == 0);
+        CHECK(has(q.out, "\nreduce "));
+        CHECK(slurp(rec) == slurp(out));
+      }
     }
     INFO(c.name);
     REQUIRE(h[0].size() == 144);

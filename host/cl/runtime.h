@@ -183,7 +183,8 @@ class Context {
 // CL_INVALID_KERNEL_ARGS naming the kernel and both counts).
 class KernelArgs {
  public:
-  KernelArgs(cl_kernel k, const char* stage) : k_(k), stage_(stage) {}
+  // Sets arguments from index `first` on (0: all of them).
+  KernelArgs(cl_kernel k, const char* stage, cl_uint first = 0) : k_(k), stage_(stage), next_(first) {}
   template <class... Args>
   KernelArgs& add(const Args&... args) {
     (set(args), ...);

@@ -96,6 +96,12 @@ class Film {
   // sets r.kernel bound to them, to `in` and to the kind's tables. Called
   // once per device, from the device's thread (const: no output state).
   virtual void bind(cl::Context& ctx, cl::Program& prog, const ReduceInputs& in, FilmReduce& r) const = 0;
+  // Whether a path kernel may accumulate into r itself instead of writing
+  // records for the reduction (trace_lanes, RenderParams.lanes_accumulate):
+  // if so, sets the kernel's film arguments from index `first` on (the
+  // histogram's: accumulators, out-of-range energy, bin size, bin count,
+  // error flags) and returns true. Only the binned histogram does.
+  virtual bool bind_in_kernel(cl_kernel, cl_uint /*first*/, const FilmReduce&) const { return false; }
 
   // Output: opens the file (`meta` holds the render's common attributes);
   // writes a tile's pixels (on the writer thread), adding to `e`; commits.

@@ -28,6 +28,12 @@ class HistogramFilm final : public ArrayFilm {
     cl::set_args(r.kernel, "histogram_accumulate", in.params, in.rec_len, in.rec_val, r.acc, r.outside,
                  static_cast<float>(film_.binsize_m), nbins_, r.err);
   }
+  // trace_lanes bins its records with histogram_accumulate's histogram_bin
+  // (kernels/reduce/histogram_bin.cl), into the same accumulators.
+  bool bind_in_kernel(cl_kernel k, cl_uint first, const FilmReduce& r) const override {
+    cl::KernelArgs(k, "trace_lanes", first).add(r.acc, r.outside, static_cast<float>(film_.binsize_m), nbins_, r.err).done();
+    return true;
+  }
 
  protected:
   void describe(FilmLayout& layout, FilmMeta& meta, TextStyle& style) const override {

@@ -108,7 +108,8 @@ class BdptBackend final : public IntegratorBackend {
 
     PathOutputs outputs() const override { return PathOutputs::of<BdptFieldIndex>(state); }
 
-    void enqueue_batch(cl::Context& ctx, std::size_t n) override {
+    void enqueue_batch(cl::Context& ctx, const RenderParams& rp) override {
+      const std::size_t n = rp.path_capacity;
       ctx.fill_zero(counters);
       for (int k = 0; k < kKernels; ++k) ctx.launch(ks[k], n, local, kNames[k]);
     }

@@ -125,10 +125,11 @@ class PathBackend final : public IntegratorBackend {
   // The fused kernel (trace_paths) holds the traversal stack
   // (BVH_STACK_SIZE x 8 bytes) besides shade's arrays.
   // The lanes kernel (trace_lanes) keeps BVH_PACKET paths' bands three
-  // times (throughput, reflectance, contribution) and two packets.
+  // times (throughput, reflectance, contribution), two packets and the
+  // camera rays made ahead (1 KiB).
   std::size_t private_bytes() const override {
     std::size_t b = 1024 + std::size_t(BVH_STACK_SIZE) * 8 + std::size_t(scene_.features.textures ? 32 : 16) * nb_;
-    if (lanes_scene(scene_)) b += 4096 + 3 * std::size_t(BVH_PACKET) * 4 * nb_;
+    if (lanes_scene(scene_)) b += 5120 + 3 * std::size_t(BVH_PACKET) * 4 * nb_;
     return b;
   }
   tof_uint params_integrator() const override {
@@ -166,13 +167,19 @@ class PathBackend final : public IntegratorBackend {
       b->stages[s] = k;
       cl::KernelArgs args(k, kStageNames[s]);
       render_setup::bind_scene(args, bb.scene);
-      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state).done();
+      args.add(bb.params, bb.pixels, bb.counters, b->qa, b->qb, b->qs, b->state);
+      if (s == kLanes) {  // the film's arguments: placeholders until bind_film
+        b->film_arg = args.count();
+        b->placeholder = ctx.alloc(16);
+        args.add(b->placeholder, b->placeholder, 1.0f, cl_uint(0), b->placeholder);
+      }
+      args.done();
     }
     return b;
   }
 
  private:
-  static constexpr int kStages = 7;
+  static constexpr int kStages = 7, kLanes = 6;
   static constexpr const char* kStageNames[kStages] = {"generate", "intersect_closest", "shade", "intersect_shadow",
                                                        "advance", "trace_paths", "trace_lanes"};
 
@@ -181,13 +188,19 @@ class PathBackend final : public IntegratorBackend {
 
     PathOutputs outputs() const override { return PathOutputs::of<PathField>(state); }
 
-    void enqueue_batch(cl::Context& ctx, std::size_t n) override {
+    bool bind_film(const Film& film, const FilmReduce& red) override {
+      return mode == Schedule::Lanes && film.bind_in_kernel(stages[kLanes], film_arg, red);
+    }
+
+    void enqueue_batch(cl::Context& ctx, const RenderParams& rp) override {
+      const std::size_t n = rp.path_capacity;
       if (mode == Schedule::Fused) {
         ctx.launch(stages[5], n, local, "trace_paths");
         return;
       }
       if (mode == Schedule::Lanes) {
-        ctx.launch(stages[6], (n + rays_per_item - 1) / rays_per_item, local, "trace_lanes");
+        const std::size_t chunk = lanes_chunk(rp.pixel_count, rp.spp_batch, rp.lanes_accumulate);
+        ctx.launch(stages[kLanes], (n + chunk - 1) / chunk, local, "trace_lanes");
         return;
       }
       ctx.launch(stages[0], n, local, "generate");
@@ -213,6 +226,8 @@ class PathBackend final : public IntegratorBackend {
     cl::Buffer qa, qb, qs;
     std::vector<cl::Buffer> state;
     cl_kernel stages[kStages] = {};
+    cl_uint film_arg = 0;     // trace_lanes: the index of its first film argument
+    cl::Buffer placeholder;   // trace_lanes: its film buffers until bind_film
   };
 
   std::size_t count(const FieldInfo& f) const { return f.count == kONE ? 1 : f.count == kBANDS ? nb_ : rpp_; }

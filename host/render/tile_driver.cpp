@@ -75,6 +75,7 @@ struct DeviceRun {
     red = setup_reduce(ctx, prog, *fp.film, acc_pixels,
                        ReduceInputs{params, *po.rec_len, *po.rec_val, *po.first_len, *po.first_hit, *po.radiance,
                                     *po.film_pos});
+    film_in_kernel = bound->bind_film(*fp.film, red);
   }
 
   cl::DeviceInfo dev;
@@ -85,6 +86,7 @@ struct DeviceRun {
   std::size_t local = 0, rays_per_item = 1;
   std::unique_ptr<BoundBackend> bound;
   FilmReduce red;
+  bool film_in_kernel = false;  // the path kernel can bin into red itself (BoundBackend::bind_film)
   std::uint64_t rays = 0, samples = 0;
   int tiles = 0;
 };
@@ -288,6 +290,10 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   std::mutex progress_m;
   std::uint64_t done = 0;
   const char* rr = std::getenv("TOF_TILE_ROUND_ROBIN");
+  // TOF_LANES_RECORDS=1 (for tests): the lanes kernel writes records for the
+  // reduction even where it could bin them itself (the same bytes).
+  const char* lr = std::getenv("TOF_LANES_RECORDS");
+  const bool lanes_records = lr && std::string(lr) == "1";
   TileQueue queue(ntiles, window, ndev, rr && std::string(rr) == "1");
   std::vector<std::unique_ptr<DeviceRun>> runs(ndev);
 
@@ -331,10 +337,14 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           rp.spp_batch = sbatch;
           rp.sample_offset = s0;
           rp.path_capacity = static_cast<tof_uint>(tp * sbatch);
+          // The path kernel bins into the film itself where the batch has
+          // the pixels to keep 64 work-items busy (each owns whole pixels:
+          // lanes_chunk, kernels/shared/render_types.h); the same sums.
+          rp.lanes_accumulate = d.film_in_kernel && tp >= 64 && !lanes_records ? 1u : 0u;
           ctx.write(d.params, &rp, sizeof(rp));
           const std::size_t n = tp * sbatch;
-          d.bound->enqueue_batch(ctx, n);
-          if (d.red.kernel) ctx.launch(d.red.kernel, items, 0, "reduce");
+          d.bound->enqueue_batch(ctx, rp);
+          if (d.red.kernel && !rp.lanes_accumulate) ctx.launch(d.red.kernel, items, 0, "reduce");
           ctx.finish();
           cl_uint cnt[Q_COUNT];
           ctx.read(d.counters, cnt, sizeof(cnt));

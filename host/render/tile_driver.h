@@ -72,8 +72,13 @@ class BoundBackend {
  public:
   virtual ~BoundBackend() = default;
   virtual PathOutputs outputs() const = 0;
-  // Enqueues the kernels of one batch of `paths` paths (RenderParams written).
-  virtual void enqueue_batch(cl::Context& ctx, std::size_t paths) = 0;
+  // Enqueues the kernels of one batch (rp: the RenderParams written for it;
+  // rp.path_capacity paths).
+  virtual void enqueue_batch(cl::Context& ctx, const RenderParams& rp) = 0;
+  // Whether the path kernel can bin into the film's accumulators itself
+  // (RenderParams.lanes_accumulate; no records, no reduction launch), given
+  // the film and its bound reduction; binds the kernel to them if so.
+  virtual bool bind_film(const Film&, const FilmReduce&) { return false; }
   // The rays this device has traced so far, given its counters after a batch
   // and the count before it.
   virtual std::uint64_t rays(const cl_uint* counters, std::uint64_t before) const = 0;

@@ -50,7 +50,7 @@
     h ^= h >> 16;                                                                         \
     return h;                                                                             \
   }                                                                                       \
-  inline T ld_hash##S(uint seed, T pixel, uint dim) {                                     \
+  inline T ld_hash##S(uint seed, T pixel, T dim) {                                        \
     return ld_mix32##S((T)(ld_mix32##S((T)(seed * 0x9E3779B1u + 0x7F4A7C15u))) ^          \
                        (pixel * 0x85EBCA77u) ^ ld_mix32##S((T)(dim + 0x165667B1u)));      \
   }                                                                                       \

@@ -12,19 +12,7 @@
 #include "shared/filter_params.h"
 #include "shared/image_tile.h"
 #include "reduce/fixed_point.cl"
-
-#ifdef TOF_HAS_FP64
-#pragma OPENCL EXTENSION cl_khr_fp64 : enable
-typedef double acc_t;
-#define ACC_PI M_PI
-#define ACC_C_M_PER_S 299792458.0
-#else
-// No double literal may reach a device without fp64 (tests/gpu_compile_check.py
-// builds with cl_khr_fp64 off and -Werror).
-typedef float acc_t;
-#define ACC_PI M_PI_F
-#define ACC_C_M_PER_S 299792458.0f
-#endif
+#include "reduce/histogram_bin.cl"  // acc_t, histogram_bin
 
 // A sample's first-hit length (camera -> first hit -> light), summed with a
 // count where the sample hit (first_len >= 0): the groundtruth film's d, the
@@ -37,8 +25,9 @@ inline bool add_first_len(__global const float* first_len, ulong path, fx_t* sum
   return true;
 }
 
-// Histogram: bin floor(length / binsize); records at or past the range are
-// counted in out_of_range (energy) instead.
+// Histogram: bin floor(length / binsize) (histogram_bin); records at or past
+// the range are counted in out_of_range (energy) instead. trace_lanes bins
+// its records the same way itself where it can (RenderParams.lanes_accumulate).
 __kernel void histogram_accumulate(__constant RenderParams* P, __global const float* rec_len,
                                    __global const float* rec_val, __global ulong* hist,
                                    __global ulong* out_of_range, float binsize, uint nbins,
@@ -54,17 +43,10 @@ __kernel void histogram_accumulate(__constant RenderParams* P, __global const fl
     for (uint k = 0; k < rpp; ++k) {
       float v = rec_val[base + k];
       if (v == 0.0f) continue;
-      float len = rec_len[base + k];
-      // floor in double: a length of exactly i*binsize lands in bin i.
-      // Truncation, one step down for negative fractions: floor() without
-      // PoCL's library call (the reduce stage 25 % faster); quotients from
-      // nbins on, and NaN, go to nbins (outside), as floor's did.
-      acc_t b = (acc_t)len / (acc_t)binsize;
-      long bin = b < (acc_t)nbins ? (long)b : (long)nbins;
-      if ((acc_t)bin > b) bin -= 1;
+      uint bin = histogram_bin(P, rec_len[base + k], binsize, nbins);
       fx_t q = fx_from_float(v, &err);
-      if (len < P->film_range_m && bin >= 0 && bin < (long)nbins)
-        fx_add_global(h, (ulong)bin, q, &err);
+      if (bin < nbins)
+        fx_add_global(h, bin, q, &err);
       else
         fx_add(&outside, q, &err);
     }

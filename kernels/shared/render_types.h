@@ -58,7 +58,8 @@ typedef struct TOF_ALIGN(16) {
   tof_uint infinite_light;   // index of the infinite light, or TOF_NO_SPECTRUM
 
   float path_cut_m;          // paths are terminated once their length reaches this
-  float pad_params[3];
+  tof_uint lanes_accumulate; // trace_lanes bins its records into the histogram itself (no records, no reduction)
+  float pad_params[2];
 } RenderParams;
 #define TOF_LAYOUT_RenderParams(S, F)                                                           \
   S(RenderParams, 192) F(RenderParams, camera_to_world, 0) F(RenderParams, screen_min, 48)      \
@@ -74,8 +75,26 @@ typedef struct TOF_ALIGN(16) {
   F(RenderParams, rr_start_depth, 140) F(RenderParams, path_capacity, 144)                      \
   F(RenderParams, scene_radius, 148) F(RenderParams, film_range_m, 152)                         \
   F(RenderParams, scene_center, 156) F(RenderParams, infinite_light, 168)                       \
-  F(RenderParams, path_cut_m, 172) F(RenderParams, pad_params, 176)
+  F(RenderParams, path_cut_m, 172) F(RenderParams, lanes_accumulate, 176)         \
+  F(RenderParams, pad_params, 180)
 TOF_CHECK_LAYOUT(RenderParams)
+
+// The paths of a batch that one work-item of trace_lanes renders
+// (kernels/stages/trace_lanes.cl; the host launches ceil(paths / chunk) of
+// them): about paths / 64, a multiple of 16 from 16 to 256, so that a batch
+// still makes 64 work-items or more; where the kernel bins its records
+// itself (accumulate), whole pixels, so that each pixel's histogram has one
+// writer: k pixels of spp_batch samples, k * spp_batch <= 256 where a pixel
+// fits, and 64 work-items or more where the batch has the pixels.
+inline tof_uint lanes_chunk(tof_uint pixels, tof_uint spp_batch, tof_uint accumulate) {
+  if (accumulate) {
+    tof_uint k = 256u / spp_batch, most = pixels / 64u;
+    k = k < most ? k : most;
+    return (k > 1u ? k : 1u) * spp_batch;
+  }
+  tof_uint c = (pixels * spp_batch / 64u + 15u) & ~15u;
+  return c < 16u ? 16u : c > 256u ? 256u : c;
+}
 
 // Materials are sums of lobes; absent lobes have TOF_NO_SPECTRUM.
 #define MAT_FRESNEL_NONE 0u

@@ -1,14 +1,20 @@
 // The fused kernel in lanes, for the usual ToF scene: Lambertian materials
 // lit by point, spot, distant or area lights (the host's test: lanes_scene in
-// host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item follows BVH_PACKET
-// paths at once (consecutive samples of a pixel): packets for the closest
-// hit and the shadow ray, the interaction gathered lane by lane with the
+// host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
+// of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
+// next path as its own ends (each lane at its own depth): packets for the
+// closest hit and the shadow ray, the interaction gathered lane by lane with the
 // scalar interaction_at, and the rest of the vertex (light connection,
 // Lambert, cosine-weighted sampling, Russian roulette, the ray offsets, the
 // path's Philox numbers) in OpenCL vector types, one path a lane, which
 // PoCL cannot get from the scalar kernels: LLVM's loop vectoriser does not
 // widen PoCL's work-item loops over code with float3 values
-// (BENCHMARKS.md, issue 8).
+// (BENCHMARKS.md, issue 8). With a binned histogram film (and 64 pixels or
+// more in the batch: RenderParams.lanes_accumulate) a work-item's run is
+// whole pixels and it bins its records into their histograms itself, with
+// the reduction's histogram_bin and fixed-point sums, so no records are
+// written and no reduction runs (the same bytes: integer sums do not depend
+// on the order).
 //
 // The operations are shade_path's for this case (kernels/stages/shade.cl,
 // and the functions it calls: light_sample, bsdf_eval, bsdf_sample,
@@ -19,6 +25,8 @@
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/queue.cl"
+#include "reduce/fixed_point.cl"
+#include "reduce/histogram_bin.cl"
 
 #if defined(TOF_LANES_OK) && TOF_RAYS_PER_ITEM > 1
 
@@ -60,7 +68,7 @@ inline pku ld_permute_pk(pku i, uint n, pku p) {
   } while (!all(done));
   return (i + p) % (pku)(n);
 }
-inline void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, uint dim, pkf* x, pkf* y) {
+inline void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
   pku h = ld_hash_pk(P->seed, pixel, dim);
   pku idx = ld_permute_pk(s, P->total_spp, h);
   *x = lanes_u01(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
@@ -123,12 +131,126 @@ inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, c
   r->tmax = select((pkf)(tmax[first]), tmax, in);
 }
 
-__kernel void trace_lanes(STAGE_PARAMS) {
+// The camera rays of paths first .. first + count - 1 of the batch (count
+// <= BVH_PACKET; lanes from count on repeat the last), as camera_sample makes
+// them: a pinhole perspective camera in lanes (the pixel sample as
+// pixel_sample_2d draws it: random: block 0 of the path's stream 0;
+// lowdiscrepancy: the (0,2)-sequence XOR the pixel's scramble; the others
+// lane by lane, the ray camera_ray's), other cameras path by path with
+// camera_sample itself. Also each path's pixel, sample index, global sample
+// index (rng_make's, low and high words), film position and pixel in the
+// batch (i / spp_batch).
+inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_list, uint first, uint count,
+                         pkf* ox, pkf* oy, pkf* oz, pkf* dx, pkf* dy, pkf* dz, pku* pixel, pku* sample,
+                         pku* gs_lo, pku* gs_hi, pkf* fx_film, pkf* fy_film, pku* local_pixel) {
+  for (uint l = 0u; l < BVH_PACKET; ++l) {
+    const uint i = first + min(l, count - 1u);
+    (*local_pixel)[l] = i / P->spp_batch;
+    (*pixel)[l] = pixel_list[(*local_pixel)[l]];
+    (*sample)[l] = P->sample_offset + i % P->spp_batch;
+    ulong g = (ulong)(*pixel)[l] * P->total_spp + (*sample)[l];
+    (*gs_lo)[l] = (uint)g;
+    (*gs_hi)[l] = (uint)(g >> 32);
+    (*fx_film)[l] = (float)((*pixel)[l] % (uint)P->width);
+    (*fy_film)[l] = (float)((*pixel)[l] / (uint)P->width);
+  }
+  if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
+    pku r0, r1, r2, r3;
+    pkf ux, uy;
+    if (P->sampler_type == SAMPLER_RANDOM) {
+      lanes_philox(*gs_lo, *gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      ux = lanes_u01(r0);
+      uy = lanes_u01(r1);
+    } else if (P->sampler_type == SAMPLER_LOWDISCREPANCY) {
+      lanes_philox(*pixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
+                   &r3);
+      ux = lanes_u01(reverse_bits32_pk(*sample) ^ r0);
+      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(*sample)) ^ r1);
+    } else {
+      for (uint l = 0u; l < BVH_PACKET; ++l) {
+        Rng rng = rng_make(P->seed, ((ulong)(*gs_hi)[l] << 32) | (*gs_lo)[l], 0u);
+        float2 uv = pixel_sample_2d(P, (*pixel)[l], (*sample)[l], &rng);
+        ux[l] = uv.x;
+        uy[l] = uv.y;
+      }
+    }
+    *fx_film += ux;
+    *fy_film += uy;
+    pkf sx = P->screen_min[0] + (*fx_film / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
+    pkf sy = P->screen_max[1] - (*fy_film / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
+    pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
+    pkf inv = 1.0f / sqrt(cx * cx + cy * cy + 1.0f);
+    cx *= inv;
+    cy *= inv;
+    pkf cz = inv;
+    __constant const float* m = P->camera_to_world;
+    const float3 eye = xform_point_madd_const(m, (float3)(0.0f));  // the pinhole, as camera_ray's
+    *ox = (pkf)(eye.x);
+    *oy = (pkf)(eye.y);
+    *oz = (pkf)(eye.z);
+    pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
+        wz = m[8] * cx + m[9] * cy + m[10] * cz;
+    pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);
+    *dx = wx * iw;
+    *dy = wy * iw;
+    *dz = wz * iw;
+  } else {
+    for (uint l = 0u; l < BVH_PACKET; ++l) {
+      float3 o, d;
+      float2 film;
+      uint px, sm;
+      camera_sample(P, pixel_list, first + min(l, count - 1u), &o, &d, &film, &px, &sm);
+      (*ox)[l] = o.x; (*oy)[l] = o.y; (*oz)[l] = o.z;
+      (*dx)[l] = d.x; (*dy)[l] = d.y; (*dz)[l] = d.z;
+      (*fx_film)[l] = film.x;
+      (*fy_film)[l] = film.y;
+    }
+  }
+}
+
+// A work-item renders the batch's paths [lanes_chunk(n) g, lanes_chunk(n)
+// (g + 1)), BVH_PACKET at a time: a lane whose path ends takes the next
+// (path regeneration), so the packets stay full while paths end at different
+// depths (escaped, Russian roulette, the range). Each lane keeps its path's
+// own depth; the camera rays are made BVH_PACKET at a time in lanes
+// (lanes_camera) and handed out as lanes free up.
+// A record (total length len, value v: the band mean, record_write's) binned
+// into the histogram of the batch's pixel lp (histogram_accumulate's sums:
+// the same bin, the same fixed-point value).
+inline void lanes_bin(__constant RenderParams* P, __global ulong* hist, __global ulong* hist_outside, float binsize,
+                      uint nbins, uint lp, float len, float v, uint* err) {
+  if (v == 0.0f) return;  // as the reduction, which skips empty slots
+  const uint bin = histogram_bin(P, len, binsize, nbins);
+  const fx_t q = fx_from_float(v, err);
+  if (bin < nbins)
+    fx_add_global(hist + (ulong)lp * nbins * 2u, bin, q, err);
+  else
+    fx_add_global(hist_outside, lp, q, err);
+}
+
+// The band means of the lanes' contributions, as record_write computes them.
+inline pkf lanes_band_mean(const pkf* c) {
+  pkf sum = (pkf)(0.0f);
+  for (int b = 0; b < TOF_NBANDS; ++b) sum += c[b] * 1.0f;
+  return sum * (1.0f / TOF_NBANDS);
+}
+
+// Film arguments (after the stages' own): the histogram film's accumulators,
+// its out-of-range energy per pixel, bin size, bin count and error flags,
+// used where P->lanes_accumulate is set (PathBackend binds them, or
+// placeholders for other films).
+__kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hist_outside, float binsize,
+                          uint nbins, __global uint* fx_err) {
   SCENE_INIT(sc);
   __local uint wg_rays[1];
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
-  const uint i0 = get_global_id(0) * BVH_PACKET;
+  const uint n = P->path_capacity;
+  const bool accumulate = P->lanes_accumulate != 0u;
+  const uint chunk = lanes_chunk(P->pixel_count, P->spp_batch, P->lanes_accumulate);
+  uint fx_errors = 0u;
+  uint next = (uint)min((ulong)get_global_id(0) * chunk, (ulong)n);  // the chunk's next path
+  const uint end = P->max_depth == 0u ? next : min(next + chunk, n);
   // A lone point or spot light is connected in lanes (light_sample with
   // num_lights 1 picks it whatever u); other lights lane by lane with
   // light_sample itself.
@@ -139,86 +261,56 @@ __kernel void trace_lanes(STAGE_PARAMS) {
   const float p_select = lone ? cdf_pick_probability(sc.light_cdf, 0u) : 1.0f;
   const bool ld = P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON;
 
-  pkf ox, oy, oz, dx, dy, dz, plen = (pkf)(0.0f);
+  // The lanes' paths: ray, length so far, throughput, depth, batch index,
+  // pixel, sample, global sample index (rng_make) and pixel in the batch.
+  pkf ox = 0.0f, oy = 0.0f, oz = 0.0f, dx = 0.0f, dy = 0.0f, dz = 1.0f, plen = (pkf)(0.0f);
   pkf tp[TOF_NBANDS];
-  pku gs_lo, gs_hi;  // the paths' global sample index (rng_make)
-  pku pixel, sample;
-  uint alive = 0u, rays = 0u;
-  pkf fx_film, fy_film;  // film positions (pixels)
-  for (uint l = 0u; l < BVH_PACKET; ++l) {
-    const uint i = min(i0 + l, P->path_capacity - 1u);
-    if (i0 + l < P->path_capacity) alive |= 1u << l;
-    pixel[l] = pixel_list[i / P->spp_batch];
-    sample[l] = P->sample_offset + i % P->spp_batch;
-    ulong g = (ulong)pixel[l] * P->total_spp + sample[l];
-    gs_lo[l] = (uint)g;
-    gs_hi[l] = (uint)(g >> 32);
-    fx_film[l] = (float)(pixel[l] % (uint)P->width);
-    fy_film[l] = (float)(pixel[l] / (uint)P->width);
-  }
-  // The camera rays (camera_sample). A pinhole perspective camera in lanes:
-  // the pixel sample as pixel_sample_2d draws it (random: block 0 of the
-  // path's stream 0; lowdiscrepancy: the (0,2)-sequence XOR the pixel's
-  // scramble; the others lane by lane), the ray camera_ray's. Other cameras
-  // path by path with camera_sample itself.
-  if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
-    pku r0, r1, r2, r3;
-    pkf ux, uy;
-    if (P->sampler_type == SAMPLER_RANDOM) {
-      lanes_philox(gs_lo, gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-      ux = lanes_u01(r0);
-      uy = lanes_u01(r1);
-    } else if (P->sampler_type == SAMPLER_LOWDISCREPANCY) {
-      lanes_philox(pixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
-                   &r3);
-      ux = lanes_u01(reverse_bits32_pk(sample) ^ r0);
-      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(sample)) ^ r1);
-    } else {
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 0u);
-        float2 uv = pixel_sample_2d(P, pixel[l], sample[l], &rng);
-        ux[l] = uv.x;
-        uy[l] = uv.y;
-      }
-    }
-    fx_film += ux;
-    fy_film += uy;
-    pkf sx = P->screen_min[0] + (fx_film / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
-    pkf sy = P->screen_max[1] - (fy_film / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
-    pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
-    pkf inv = 1.0f / sqrt(cx * cx + cy * cy + 1.0f);
-    cx *= inv;
-    cy *= inv;
-    pkf cz = inv;
-    __constant const float* m = P->camera_to_world;
-    const float3 eye = xform_point_madd_const(m, (float3)(0.0f));  // the pinhole, as camera_ray's
-    ox = (pkf)(eye.x);
-    oy = (pkf)(eye.y);
-    oz = (pkf)(eye.z);
-    pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
-        wz = m[8] * cx + m[9] * cy + m[10] * cz;
-    pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);
-    dx = wx * iw;
-    dy = wy * iw;
-    dz = wz * iw;
-    for (uint l = 0u; l < BVH_PACKET; ++l)
-      if ((alive >> l) & 1u)
-        path_start(P, i0 + l, (float2)(fx_film[l], fy_film[l]), radiance, rec_val, first_len, first_hit, film_pos);
-  } else {
-    for (uint l = 0u; l < BVH_PACKET; ++l) {
-      const uint i = min(i0 + l, P->path_capacity - 1u);
-      float3 o, d;
-      float2 film;
-      uint px, sm;
-      camera_sample(P, pixel_list, i, &o, &d, &film, &px, &sm);
-      if ((alive >> l) & 1u) path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
-      ox[l] = o.x; oy[l] = o.y; oz[l] = o.z;
-      dx[l] = d.x; dy[l] = d.y; dz[l] = d.z;
-    }
-  }
   for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = (pkf)(1.0f);
+  pku depth = (pku)(0u), pid = (pku)(0u), pixel = (pku)(0u), sample = (pku)(0u), gs_lo = (pku)(0u),
+      gs_hi = (pku)(0u), plp = (pku)(0u);
+  // The camera rays made ahead: qn of them, from path qfirst on; qk handed out.
+  pkf qox, qoy, qoz, qdx, qdy, qdz, qfx, qfy;
+  pku qpixel, qsample, qlo, qhi, qlp;
+  uint qfirst = next, qn = 0u, qk = 0u;
+  uint alive = 0u, rays = 0u;
 
-  for (uint depth = 0u; depth < P->max_depth && alive != 0u; ++depth) {
+  while (true) {
+    // Free lanes take the chunk's next paths, in lane order.
+    uint fresh = 0u;
+    for (uint freel = ~alive & ((1u << BVH_PACKET) - 1u); freel != 0u; freel &= freel - 1u) {
+      if (qk == qn) {  // the next BVH_PACKET camera rays
+        if (next >= end) break;
+        qfirst = next;
+        qn = min((uint)BVH_PACKET, end - next);
+        qk = 0u;
+        next += qn;
+        lanes_camera(P, pixel_list, qfirst, qn, &qox, &qoy, &qoz, &qdx, &qdy, &qdz, &qpixel, &qsample, &qlo, &qhi,
+                     &qfx, &qfy, &qlp);
+      }
+      const uint l = 31 - clz(freel & (0u - freel));
+      fresh |= 1u << l;
+      pid[l] = qfirst + qk;
+      ox[l] = qox[qk]; oy[l] = qoy[qk]; oz[l] = qoz[qk];
+      dx[l] = qdx[qk]; dy[l] = qdy[qk]; dz[l] = qdz[qk];
+      pixel[l] = qpixel[qk];
+      sample[l] = qsample[qk];
+      gs_lo[l] = qlo[qk];
+      gs_hi[l] = qhi[qk];
+      plp[l] = qlp[qk];
+      if (!accumulate)
+        path_start(P, qfirst + qk, (float2)(qfx[qk], qfy[qk]), radiance, rec_val, first_len, first_hit, film_pos);
+      ++qk;
+    }
+    if (fresh != 0u) {
+      const pki fm = pk_mask(fresh);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], (pkf)(1.0f), fm);
+      plen = select(plen, (pkf)(0.0f), fm);
+      depth = select(depth, (pku)(0u), BVH_PK_CAT(as_uint, BVH_PACKET)(fm));
+      alive |= fresh;
+    }
+    if (alive == 0u) break;
+    const pki first_vertex = depth == (pku)(0u);
+
     // Closest hits of the live paths.
     BvhPacket r;
     pkf t, hu, hv;
@@ -278,11 +370,11 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       // shade_path's material_is_black, before the first hit is recorded.
       if (!(wd[l] > 0.0f))
         black |= 1u << l;
-      else if (depth == 0u)
-        first_hit[i0 + l] = camera_first_hit(P, plen[l] + t[l], d);
+      else if (depth[l] == 0u && !accumulate)
+        first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
     }
     alive = live;
-    if (alive == 0u) break;
+    if (alive == 0u) continue;
     if (flat != 0u) {
       // bvh_hit_surface and interaction_at for flat triangles: the
       // barycentric point, its error bound (tri_point_error), the unit
@@ -312,18 +404,23 @@ __kernel void trace_lanes(STAGE_PARAMS) {
 #ifdef TOF_EMISSION_RECORDS
     // An area light seen by the camera ray (the only specular ray here):
     // its emission record, as shade_path's add_emission.
-    if (depth == 0u)
+    if (any(first_vertex))
       for (uint l = 0u; l < BVH_PACKET; ++l) {
-        if (!((alive >> l) & 1u) || area[l] < 0) continue;
+        if (!((alive >> l) & 1u) || depth[l] != 0u || area[l] < 0) continue;
         __global const Light* E = &sc.lights[area[l]];
         if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
         float ce[TOF_NBANDS];
         for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
-        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_EMISSION(depth), path_len[l], ce, 1.0f);
+        if (accumulate) {
+          float sum = 0.0f;
+          for (int b = 0; b < TOF_NBANDS; ++b) sum += ce[b] * 1.0f;
+          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], sum * (1.0f / TOF_NBANDS), &fx_errors);
+        } else
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(0u), path_len[l], ce, 1.0f);
       }
 #endif
     alive &= ~black;
-    if (alive == 0u) break;
+    if (alive == 0u) continue;
     const pki in = pk_mask(alive);
     // The light sample (light_sample) and its value (bsdf_eval: Lambert on
     // the side of wo).
@@ -363,7 +460,7 @@ __kernel void trace_lanes(STAGE_PARAMS) {
           ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth) + 1u, &ul2, &ul3);
         } else {
           pku r0, r1, r2, r3;
-          lanes_philox(gs_lo, gs_hi, (pku)(1u + depth * 4u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+          lanes_philox(gs_lo, gs_hi, 1u + depth * 4u, (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
           ul0 = lanes_u01(r0); ul1 = lanes_u01(r1); ul2 = lanes_u01(r2); ul3 = lanes_u01(r3);
         }
       }
@@ -395,9 +492,9 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       c[b] = tp[b] * f * lsp[b] * 1.0f * w;
       sum += c[b];
     }
-    if (depth == 0u)
+    if (any(first_vertex) && !accumulate)
       for (uint l = 0u; l < BVH_PACKET; ++l)
-        if ((alive >> l) & 1u) first_len[i0 + l] = lit[l] ? path_len[l] + seg[l] : path_len[l];
+        if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
     const uint shadow = pk_bits(lit & (sum > 0.0f));
     if (shadow != 0u) {
       pkf sx, sy, sz;
@@ -412,18 +509,23 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, stack_node, stack_t);
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        if (!((seen >> l) & 1u)) continue;
-        float cl[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
-        record_write(P, radiance, rec_len, rec_val, i0 + l, REC_SLOT_LIGHT(depth), path_len[l] + seg[l], cl, 1.0f);
+      if (accumulate) {
+        const pkf v = lanes_band_mean(c), len = path_len + seg;
+        for (uint l = 0u; l < BVH_PACKET; ++l)
+          if ((seen >> l) & 1u) lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], len[l], v[l], &fx_errors);
+      } else {
+        for (uint l = 0u; l < BVH_PACKET; ++l) {
+          if (!((seen >> l) & 1u)) continue;
+          float cl[TOF_NBANDS];
+          for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), path_len[l] + seg[l], cl, 1.0f);
+        }
       }
     }
 
     // The next bounce (bsdf_sample, the Lambertian lobe).
-    if (depth + 1u >= P->max_depth) break;
-    alive &= ~pk_bits(past_cut);
-    if (alive == 0u) break;
+    alive &= ~pk_bits(past_cut | (depth + 1u >= (pku)(P->max_depth)));
+    if (alive == 0u) continue;
     pkf u0, u1, u2, u3;
     if (ld) {  // sampler_next4: 2D dimensions dim and dim + 1
       ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth), &u0, &u1);
@@ -432,7 +534,7 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       // The path's stream at this depth: rng_make(seed, sample, 1 + 4 depth);
       // the light's block is skipped (a lone delta light), the BSDF's is block 1.
       pku r0, r1, r2, r3;
-      lanes_philox(gs_lo, gs_hi, (pku)(1u + depth * 4u), (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      lanes_philox(gs_lo, gs_hi, 1u + depth * 4u, (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
       u0 = lanes_u01(r0); u1 = lanes_u01(r1); u2 = lanes_u01(r2); u3 = lanes_u01(r3);
     }
     pki flipn = cos_o < 0.0f;  // dot(n, wo) < 0: nf = -n
@@ -459,10 +561,11 @@ __kernel void trace_lanes(STAGE_PARAMS) {
       tmax = fmax(tmax, tp[b]);
     }
     ok &= tmax > 0.0f;
-    if (depth + 1u >= P->rr_start_depth) {
+    const pki rr = depth + 1u >= (pku)(P->rr_start_depth);
+    if (any(rr)) {
       pkf q = fmin((pkf)(1.0f), tmax);
-      ok &= !(u3 >= q);
-      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok);
+      ok &= !(rr & (u3 >= q));
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);
     }
     alive &= pk_bits(ok);
     lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, nwx, nwy, nwz, &ox, &oy, &oz);
@@ -470,7 +573,9 @@ __kernel void trace_lanes(STAGE_PARAMS) {
     dy = nwy;
     dz = nwz;
     plen = path_len;
+    depth += 1u;
   }
   wg_count_rays(wg_rays, counters, rays);
+  fx_report(fx_err, fx_errors);
 }
 #endif

@@ -40,6 +40,44 @@ TEST_CASE("format_g9 equals printf %.9g") {
   CHECK(mismatches == 0);
 }
 
+TEST_CASE("format_g9's nine-digit fast path equals printf %.9g: its whole range, powers of ten, near ties") {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> expo(-21.0, 37.0), unit(0.0, 1.0);
+  int mismatches = 0, checked = 0;
+  auto check = [&](double v) {
+    ++checked;
+    if (tof::format_g9(v) != printf_g9(v)) {
+      if (++mismatches < 10) INFO(printf_g9(v) << " formatted as " << tof::format_g9(v));
+      CHECK(tof::format_g9(v) == printf_g9(v));
+    }
+    if (tof::format_g9(-v) != printf_g9(-v)) ++mismatches;
+  };
+  for (int i = 0; i < 300000; ++i) check(std::pow(10.0, expo(rng)));  // log-uniform over the fast range and past it
+  for (int k = -22; k <= 37; ++k) {
+    const double t = std::pow(10.0, k);  // around every power of ten, where e changes
+    double lo = t, hi = t;
+    for (int j = 0; j < 40; ++j) {
+      check(lo);
+      check(hi);
+      lo = std::nextafter(lo, 0.0);
+      hi = std::nextafter(hi, 1e300);
+    }
+    check(t * (1.0 - 5e-10));  // 9.999999995e(k-1): rounds up to the next power
+    check(t * (1.0 - 4e-10));
+  }
+  for (int i = 0; i < 100000; ++i) {
+    // Near ties: nine digits and a half, 10^(e - 8) apart, and their neighbours.
+    const double d = 100000000.0 + std::floor(unit(rng) * 900000000.0);
+    const double t = (d + 0.5) * std::pow(10.0, int(expo(rng) * 0.5) - 8);
+    check(t);
+    check(std::nextafter(t, 0.0));
+    check(std::nextafter(t, 1e300));
+  }
+  for (std::uint64_t d = 100000000; d < 100000000 + 2000; ++d) check(double(d));  // integers, nine digits
+  CHECK(checked > 600000);
+  CHECK(mismatches == 0);
+}
+
 TEST_CASE("TextBuffer builds a histogram line") {
   tof::TextBuffer t;
   t.put("# ");

@@ -59,8 +59,11 @@ class TextBuffer {
       *p = '0';
       return p + 1;
     }
-    return std::to_chars(p, p + kMaxNumber, v, std::chars_format::general, 9).ptr;
+    return format_g9_nonzero(p, v);
   }
+  // format_g9 of any v but +0 (text_format.cpp): 9 digits by one long double
+  // product where its rounding is unambiguous, else std::to_chars.
+  static char* format_g9_nonzero(char* p, double v);
 
   // Writes the buffer to f and clears it; false on a write error.
   bool flush_to(std::FILE* f) {

@@ -143,16 +143,25 @@ inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, c
 inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_list, uint first, uint count,
                          pkf* ox, pkf* oy, pkf* oz, pkf* dx, pkf* dy, pkf* dz, pku* pixel, pku* sample,
                          pku* gs_lo, pku* gs_hi, pkf* fx_film, pkf* fy_film, pku* local_pixel) {
+  // Path i is sample i % spp_batch of the batch's pixel i / spp_batch: the
+  // divisions once, then counted on (lanes from count on repeat the last).
+  uint lp = first / P->spp_batch, s = first % P->spp_batch;
+  uint id = pixel_list[lp], px = id % (uint)P->width, py = id / (uint)P->width;
   for (uint l = 0u; l < BVH_PACKET; ++l) {
-    const uint i = first + min(l, count - 1u);
-    (*local_pixel)[l] = i / P->spp_batch;
-    (*pixel)[l] = pixel_list[(*local_pixel)[l]];
-    (*sample)[l] = P->sample_offset + i % P->spp_batch;
-    ulong g = (ulong)(*pixel)[l] * P->total_spp + (*sample)[l];
+    if (l > 0u && l < count && ++s == P->spp_batch) {
+      s = 0u;
+      id = pixel_list[++lp];
+      px = id % (uint)P->width;
+      py = id / (uint)P->width;
+    }
+    (*local_pixel)[l] = lp;
+    (*pixel)[l] = id;
+    (*sample)[l] = P->sample_offset + s;
+    ulong g = (ulong)id * P->total_spp + (*sample)[l];
     (*gs_lo)[l] = (uint)g;
     (*gs_hi)[l] = (uint)(g >> 32);
-    (*fx_film)[l] = (float)((*pixel)[l] % (uint)P->width);
-    (*fy_film)[l] = (float)((*pixel)[l] / (uint)P->width);
+    (*fx_film)[l] = (float)px;
+    (*fy_film)[l] = (float)py;
   }
   if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
     pku r0, r1, r2, r3;

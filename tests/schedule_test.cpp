@@ -161,8 +161,14 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
               "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 3 1000 3]\n"
               "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n  Translate 1.2 1.5 0.8\n"
               "  Shape \"sphere\" \"float radius\" [0.25]\nAttributeEnd\nWorldEnd");
+  // A thin lens (camera_sample lane by lane, at each batch's pixel offset).
+  std::string lens = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  const std::string cam = "Camera \"perspective\" \"float fov\" [60]";
+  REQUIRE(lens.find(cam) != std::string::npos);
+  lens.replace(lens.find(cam), cam.size(), cam + " \"float lensradius\" [0.05] \"float focaldistance\" [3]");
   const Case cases[] = {
       {"spot", spot},
+      {"lens", lens},
       {"area", lit},
       {"random", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12)},
       {"sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]", path, 12)},
@@ -189,6 +195,15 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
         REQUIRE(q.code == 0);
         CHECK(has(q.out, "\nreduce "));
         CHECK(slurp(rec) == slurp(out));
+        // Batches of 48 pixels with all their samples (--batch-paths: 64
+        // pixels' worth): each batch bins at its offset in the tile.
+        const std::string runs = dir.file(c.name + "_runs.txt");
+        Run b = run_tof("--quiet --profile --seed 4 --batch-paths 4096 --schedule lanes --outfile " + runs + " " + sc);
+        INFO(b.out);
+        REQUIRE(b.code == 0);
+        CHECK_FALSE(has(b.out, "\nreduce "));
+        CHECK(has(b.out, "3 launches"));
+        CHECK(slurp(runs) == slurp(out));
       }
     }
     INFO(c.name);

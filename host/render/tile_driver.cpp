@@ -331,18 +331,41 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         ctx.write(d.pixels, ids.data(), ids.size() * 4);
         d.red.clear(ctx);
         TileResult res;
-        for (std::uint32_t s0 = fp.sample_begin; s0 < fp.sample_end; s0 += spp_batch) {
-          const std::uint32_t sbatch = std::min(spp_batch, fp.sample_end - s0);
-          rp.pixel_count = static_cast<tof_uint>(tp);
+        // The tile's batches: all its pixels by runs of spp_batch samples;
+        // or, where the path kernel bins into the film itself, all its
+        // pixels with all their samples in one batch (runs of pixels where
+        // that passes --batch-paths, or 2^31 paths): each work-item owns whole pixels
+        // (lanes_chunk, kernels/shared/render_types.h; 64 pixels make 64
+        // work-items), no path state is used (a batch may exceed the
+        // capacity), and one launch of many work-items balances the cores
+        // where batches of 53 samples gave 5 work-groups (corner 1024 spp:
+        // 4.23 -> 2.37 s, BENCHMARKS.md). The same sums either way.
+        struct Batch {
+          std::size_t p0, npx;
+          std::uint32_t s0, ns;
+        };
+        std::vector<Batch> batches;
+        const std::size_t cap = opts.path_capacity ? opts.path_capacity : (std::size_t(1) << 31) - 1;
+        const std::size_t most = std::min<std::size_t>(tp, cap / nsamples);
+        const bool accumulate = d.film_in_kernel && tp >= 64 && most >= 64 && !lanes_records;
+        if (accumulate) {
+          const std::size_t nb = (tp + most - 1) / most, per = (tp + nb - 1) / nb;
+          for (std::size_t p0 = 0; p0 < tp; p0 += per)
+            batches.push_back({p0, std::min(per, tp - p0), fp.sample_begin, nsamples});
+        } else {
+          for (std::uint32_t s0 = fp.sample_begin; s0 < fp.sample_end; s0 += spp_batch)
+            batches.push_back({0, tp, s0, std::min(spp_batch, fp.sample_end - s0)});
+        }
+        for (const Batch& bt : batches) {
+          const std::uint32_t sbatch = bt.ns;
+          rp.pixel_count = static_cast<tof_uint>(bt.npx);
+          rp.pixel_offset = static_cast<tof_uint>(bt.p0);
           rp.spp_batch = sbatch;
-          rp.sample_offset = s0;
-          rp.path_capacity = static_cast<tof_uint>(tp * sbatch);
-          // The path kernel bins into the film itself where the batch has
-          // the pixels to keep 64 work-items busy (each owns whole pixels:
-          // lanes_chunk, kernels/shared/render_types.h); the same sums.
-          rp.lanes_accumulate = d.film_in_kernel && tp >= 64 && !lanes_records ? 1u : 0u;
+          rp.sample_offset = bt.s0;
+          rp.path_capacity = static_cast<tof_uint>(bt.npx * sbatch);
+          rp.lanes_accumulate = accumulate ? 1u : 0u;
           ctx.write(d.params, &rp, sizeof(rp));
-          const std::size_t n = tp * sbatch;
+          const std::size_t n = bt.npx * sbatch;
           d.bound->enqueue_batch(ctx, rp);
           if (d.red.kernel && !rp.lanes_accumulate) ctx.launch(d.red.kernel, items, 0, "reduce");
           ctx.finish();
@@ -353,7 +376,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
             fo.add_raw(res.raw, tp, sbatch, rpp, ctx.download<float>(*po.rec_len, n * rpp),
                        ctx.download<float>(*po.rec_val, n * rpp));
           std::lock_guard<std::mutex> lk(progress_m);
-          done += std::uint64_t(tp) * sbatch;
+          done += std::uint64_t(bt.npx) * sbatch;
           progress->update(done);
         }
         res.acc = read_tile(ctx, d.red, items, fp.binned);

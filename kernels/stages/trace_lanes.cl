@@ -139,13 +139,14 @@ inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, c
 // lane by lane, the ray camera_ray's), other cameras path by path with
 // camera_sample itself. Also each path's pixel, sample index, global sample
 // index (rng_make's, low and high words), film position and pixel in the
-// batch (i / spp_batch).
+// tile (pixel_offset + i / spp_batch).
 inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_list, uint first, uint count,
                          pkf* ox, pkf* oy, pkf* oz, pkf* dx, pkf* dy, pkf* dz, pku* pixel, pku* sample,
                          pku* gs_lo, pku* gs_hi, pkf* fx_film, pkf* fy_film, pku* local_pixel) {
-  // Path i is sample i % spp_batch of the batch's pixel i / spp_batch: the
-  // divisions once, then counted on (lanes from count on repeat the last).
-  uint lp = first / P->spp_batch, s = first % P->spp_batch;
+  // Path i is sample i % spp_batch of the batch's pixel i / spp_batch (the
+  // tile's pixel_offset + i / spp_batch): the divisions once, then counted on
+  // (lanes from count on repeat the last).
+  uint lp = P->pixel_offset + first / P->spp_batch, s = first % P->spp_batch;
   uint id = pixel_list[lp], px = id % (uint)P->width, py = id / (uint)P->width;
   for (uint l = 0u; l < BVH_PACKET; ++l) {
     if (l > 0u && l < count && ++s == P->spp_batch) {
@@ -208,7 +209,7 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
       float3 o, d;
       float2 film;
       uint px, sm;
-      camera_sample(P, pixel_list, first + min(l, count - 1u), &o, &d, &film, &px, &sm);
+      camera_sample(P, pixel_list + P->pixel_offset, first + min(l, count - 1u), &o, &d, &film, &px, &sm);
       (*ox)[l] = o.x; (*oy)[l] = o.y; (*oz)[l] = o.z;
       (*dx)[l] = d.x; (*dy)[l] = d.y; (*dz)[l] = d.z;
       (*fx_film)[l] = film.x;
@@ -224,9 +225,9 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
 // own depth; the camera rays are made BVH_PACKET at a time in lanes
 // (lanes_camera) and handed out as lanes free up.
 // A record (total length len, value v: the band mean, record_write's) binned
-// into the histogram of the batch's pixel lp (histogram_accumulate's sums:
+// into the histogram of the tile's pixel lp (histogram_accumulate's sums:
 // the same bin, the same fixed-point value).
-inline void lanes_bin(__constant RenderParams* P, __global ulong* hist, __global ulong* hist_outside, float binsize,
+TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __global ulong* hist_outside, float binsize,
                       uint nbins, uint lp, float len, float v, uint* err) {
   if (v == 0.0f) return;  // as the reduction, which skips empty slots
   const uint bin = histogram_bin(P, len, binsize, nbins);

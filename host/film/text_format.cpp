@@ -67,7 +67,7 @@ char* write_g9(char* p, bool negative, std::uint64_t d, int e) {
 // relative, 2.2e-10 absolute, of the true value: where its fraction is
 // farther than 10^-6 from one half, its rounding is the true rounding and the
 // nine digits are exact. Otherwise (and outside that range) std::to_chars,
-// exact but about 125 ns a number against about 15 (BENCHMARKS.md, issue 8).
+// exact but about 118 ns a number against about 75 (BENCHMARKS.md, issue 8).
 // tests/text_format_test.cpp compares both with printf.
 char* TextBuffer::format_g9_nonzero(char* p, double v) {
   const double a = std::fabs(v);

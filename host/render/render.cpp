@@ -179,7 +179,7 @@ class PathBackend final : public IntegratorBackend {
   }
 
  private:
-  static constexpr int kStages = 7, kLanes = 6;
+  static constexpr int kStages = 7, kFused = 5, kLanes = 6;
   static constexpr const char* kStageNames[kStages] = {"generate", "intersect_closest", "shade", "intersect_shadow",
                                                        "advance", "trace_paths", "trace_lanes"};
 
@@ -195,7 +195,7 @@ class PathBackend final : public IntegratorBackend {
     void enqueue_batch(cl::Context& ctx, const RenderParams& rp) override {
       const std::size_t n = rp.path_capacity;
       if (mode == Schedule::Fused) {
-        ctx.launch(stages[5], n, local, "trace_paths");
+        ctx.launch(stages[kFused], n, local, "trace_paths");
         return;
       }
       if (mode == Schedule::Lanes) {

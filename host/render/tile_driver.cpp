@@ -339,7 +339,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         // work-items), no path state is used (a batch may exceed the
         // capacity), and one launch of many work-items balances the cores
         // where batches of 53 samples gave 5 work-groups (corner 1024 spp:
-        // 4.23 -> 2.37 s, BENCHMARKS.md). The same sums either way.
+        // 2.88 -> 2.37 s, BENCHMARKS.md). The same sums either way.
         struct Batch {
           std::size_t p0, npx;
           std::uint32_t s0, ns;

@@ -33,19 +33,27 @@ inline void path_start(__constant RenderParams* P, uint i, float2 film, __global
   film_pos[i] = film;
 }
 
-// Record `slot` of path i: a contribution of w c[b] per band at total path
-// length len_m (m). Its band mean goes to the record, its bands to the path's
-// radiance (the image film).
-inline void record_write(__constant RenderParams* P, __global float* radiance, __global float* rec_len,
-                         __global float* rec_val, uint i, uint slot, float len_m, const float* c, float w) {
+// A record's value: the band mean of a contribution of w c[b] per band.
+inline float record_value(const float* c, float w) {
   float sum = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) {
-    float v = c[b] * w;
-    BAND(radiance, b, i) += v;
+    const float v = c[b] * w;  // its own statement: rounded before the sum, never contracted into it
     sum += v;
+  }
+  return sum * (1.0f / TOF_NBANDS);
+}
+
+// Record `slot` of path i: a contribution of w c[b] per band at total path
+// length len_m (m). Its band mean (record_value) goes to the record, its
+// bands to the path's radiance (the image film).
+inline void record_write(__constant RenderParams* P, __global float* radiance, __global float* rec_len,
+                         __global float* rec_val, uint i, uint slot, float len_m, const float* c, float w) {
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    const float v = c[b] * w;  // rounded before the sum, as in record_value
+    BAND(radiance, b, i) += v;
   }
   uint r = i * P->records_per_path + slot;
   rec_len[r] = len_m;
-  rec_val[r] = sum * (1.0f / TOF_NBANDS);
+  rec_val[r] = record_value(c, w);
 }
 #endif

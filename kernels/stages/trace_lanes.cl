@@ -218,12 +218,6 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
   }
 }
 
-// A work-item renders the batch's paths [lanes_chunk(n) g, lanes_chunk(n)
-// (g + 1)), BVH_PACKET at a time: a lane whose path ends takes the next
-// (path regeneration), so the packets stay full while paths end at different
-// depths (escaped, Russian roulette, the range). Each lane keeps its path's
-// own depth; the camera rays are made BVH_PACKET at a time in lanes
-// (lanes_camera) and handed out as lanes free up.
 // A record (total length len, value v: the band mean, record_write's) binned
 // into the histogram of the tile's pixel lp (histogram_accumulate's sums:
 // the same bin, the same fixed-point value).
@@ -238,13 +232,19 @@ TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __globa
     fx_add_global(hist_outside, lp, q, err);
 }
 
-// The band means of the lanes' contributions, as record_write computes them.
+// The band means of the lanes' contributions: record_value per lane.
 inline pkf lanes_band_mean(const pkf* c) {
   pkf sum = (pkf)(0.0f);
   for (int b = 0; b < TOF_NBANDS; ++b) sum += c[b] * 1.0f;
   return sum * (1.0f / TOF_NBANDS);
 }
 
+// A work-item renders the batch's paths [lanes_chunk(n) g, lanes_chunk(n)
+// (g + 1)), BVH_PACKET at a time: a lane whose path ends takes the next
+// (path regeneration), so the packets stay full while paths end at different
+// depths (escaped, Russian roulette, the range). Each lane keeps its path's
+// own depth; the camera rays are made BVH_PACKET at a time in lanes
+// (lanes_camera) and handed out as lanes free up.
 // Film arguments (after the stages' own): the histogram film's accumulators,
 // its out-of-range energy per pixel, bin size, bin count and error flags,
 // used where P->lanes_accumulate is set (PathBackend binds them, or
@@ -272,7 +272,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   const bool ld = P->sampler_type == SAMPLER_LOWDISCREPANCY || P->sampler_type == SAMPLER_HALTON;
 
   // The lanes' paths: ray, length so far, throughput, depth, batch index,
-  // pixel, sample, global sample index (rng_make) and pixel in the batch.
+  // pixel, sample, global sample index (rng_make) and pixel in the tile.
   pkf ox = 0.0f, oy = 0.0f, oz = 0.0f, dx = 0.0f, dy = 0.0f, dz = 1.0f, plen = (pkf)(0.0f);
   pkf tp[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = (pkf)(1.0f);
@@ -421,11 +421,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
         float ce[TOF_NBANDS];
         for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
-        if (accumulate) {
-          float sum = 0.0f;
-          for (int b = 0; b < TOF_NBANDS; ++b) sum += ce[b] * 1.0f;
-          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], sum * (1.0f / TOF_NBANDS), &fx_errors);
-        } else
+        if (accumulate)
+          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], record_value(ce, 1.0f), &fx_errors);
+        else
           record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(0u), path_len[l], ce, 1.0f);
       }
 #endif

@@ -76,6 +76,7 @@ set(TOF_KERNEL_FILES
     kernels/reduce/histogram_bin.cl
     kernels/shared/bdpt_types.h
     kernels/shared/compat.h
+    kernels/shared/fast_mod.h
     kernels/shared/filter_params.h
     kernels/shared/fixed_point.h
     kernels/shared/geometry.h
@@ -94,6 +95,7 @@ set(TOF_KERNEL_FILES
     kernels/stages/trace_paths.cl
     kernels/stages/trace_lanes.cl
     # probe kernels of the unit tests
+    kernels/tests/fast_mod_probe.cl
     kernels/tests/intersect_probe.cl
     kernels/tests/layout_probe.cl
     kernels/tests/runtime_broken.cl

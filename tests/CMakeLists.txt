@@ -66,6 +66,7 @@ tof_test(image_tiles_test unit)
 tof_test(cli_check_test unit opencl)
 tof_test(cl_runtime_test unit opencl)
 tof_test(intersect_test unit opencl)
+tof_test(fast_mod_test unit opencl)
 tof_test(layout_test unit opencl)
 tof_test(reduce_precision_test opencl slow)
 # render: the binary renders scenes.

@@ -1,5 +1,6 @@
 #include "render/render_setup.h"
 #include "render/device_types.h"
+#include "shared/fast_mod.h"
 
 #include "film/atomic_file.h"
 #include "flatten/spectrum.h"
@@ -190,6 +191,7 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
   rp.width = film.xres;
   rp.height = film.yres;
   rp.total_spp = static_cast<tof_uint>(scene.sampler.spp);
+  rp.ld_mod_magic = tof_mod_magic(rp.total_spp);
   rp.seed = opts.seed;
   rp.sampler_type = scene.sampler.kind;
   rp.strata_x = static_cast<tof_uint>(scene.sampler.strata_x);

@@ -2,6 +2,7 @@
 #ifndef TOF_SAMPLING_CL
 #define TOF_SAMPLING_CL
 #include "shared/render_types.h"
+#include "shared/fast_mod.h"
 #include "common/rng.cl"
 
 #define TOF_PI 3.14159265358979323846f
@@ -151,19 +152,21 @@ inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s,
 
 // Element i of a pseudo-random permutation of [0, n) (Kensler 2013, as
 // pbrt-v4's PermutationElement): rounds until the value falls in [0, n).
-inline uint ld_permute(uint i, uint n, uint p) {
+// m = tof_mod_magic(n) (RenderParams.ld_mod_magic): the final modulo by
+// multiplications (shared/fast_mod.h), the same value as (i + p) % n.
+inline uint ld_permute(uint i, uint n, uint m, uint p) {
   if (n <= 1u) return 0u;
   const uint w = ld_permute_mask(n);
   do {
     i = ld_permute_round(i, p, w);
   } while (i >= n);
-  return (i + p) % n;
+  return tof_mod(i + p, n, m);
 }
 // Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel:
 // Sobol' dimensions 0 (the radical inverse, reversed: idx itself) and 1.
 inline float2 ld_sample2(__constant RenderParams* P, uint pixel, uint s, uint dim) {
   uint h = ld_hash(P->seed, pixel, dim);
-  uint idx = ld_permute(s, P->total_spp, h);
+  uint idx = ld_permute(s, P->total_spp, P->ld_mod_magic, h);
   uint x = ld_owen_rev(idx, ld_mix32(h ^ 0x68E31DA4u));
   uint y = ld_owen_rev(sobol2_bits_rev(idx), ld_mix32(h ^ 0xB5297A4Du));
   return (float2)(bits_to_float(x), bits_to_float(y));

@@ -58,7 +58,8 @@ inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 
 // The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
 // uint vectors, and ld_permute's rounds until every lane's value is in [0, n).
 TOF_LD_OPS(pku, _pk)
-inline pku ld_permute_pk(pku i, uint n, pku p) {
+TOF_MOD_OPS(pku, _pk)
+inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
   if (n <= 1u) return (pku)(0u);
   const uint w = ld_permute_mask(n);
   pki done = (pki)(0);
@@ -66,11 +67,11 @@ inline pku ld_permute_pk(pku i, uint n, pku p) {
     i = select(ld_permute_round_pk(i, p, w), i, done);
     done |= i < (pku)(n);
   } while (!all(done));
-  return (i + p) % (pku)(n);
+  return tof_mod_pk(i + p, n, m);
 }
 inline void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
   pku h = ld_hash_pk(P->seed, pixel, dim);
-  pku idx = ld_permute_pk(s, P->total_spp, h);
+  pku idx = ld_permute_pk(s, P->total_spp, P->ld_mod_magic, h);
   *x = lanes_u01(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
   *y = lanes_u01(ld_owen_rev_pk(sobol2_bits_rev_pk(idx), ld_mix32_pk(h ^ 0xB5297A4Du)));
 }

@@ -2,98 +2,133 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
+#include <string>
 
 namespace tof {
 
 namespace {
 
-// 10^k, k = 0..27: exact in long double (x87 extended, 64-bit significand:
-// 5^27 < 2^64).
+// 10^k, k = 0..30, as doubles: exact to 10^22, the nearest double above.
 struct Pow10 {
-  long double v[28];
+  double v[31];
   Pow10() {
-    v[0] = 1.0L;
-    for (int k = 1; k < 28; ++k) v[k] = v[k - 1] * 10.0L;
+    for (int k = 0; k < 31; ++k) v[k] = std::stod("1e" + std::to_string(k));  // correctly rounded
   }
 };
 const Pow10 kPow10;
 
+// 10^j for j = -20 .. 36, the nearest doubles: ten_to(j).
+struct Exp10 {
+  double v[57];
+  Exp10() {
+    for (int j = -20; j <= 36; ++j) v[j + 20] = std::stod("1e" + std::to_string(j));
+  }
+};
+const Exp10 kExp10;
+
+// "00" .. "99".
+struct Digits2 {
+  char v[200];
+  Digits2() {
+    for (int i = 0; i < 100; ++i) {
+      v[2 * i] = char('0' + i / 10);
+      v[2 * i + 1] = char('0' + i % 10);
+    }
+  }
+};
+const Digits2 kDigits2;
+
 // "%.9g" of sign and nine digits d (10^8 <= d < 10^9) times 10^(e - 8):
 // fixed notation for -4 <= e < 9, else d.dddddddde+-XX; trailing zeros
 // (and a bare point) dropped, as %g does.
-char* write_g9(char* p, bool negative, std::uint64_t d, int e) {
-  char dig[9];
-  for (int i = 8; i >= 0; --i) {
-    dig[i] = char('0' + d % 10);
-    d /= 10;
+char* write_g9(char* p, bool negative, std::uint32_t d, int e) {
+  char dig[10];
+  dig[0] = char('0' + d / 100000000u);
+  std::uint32_t r = d % 100000000u;
+  for (int i = 7; i >= 1; i -= 2) {
+    std::memcpy(dig + i, kDigits2.v + 2 * (r % 100u), 2);
+    r /= 100u;
   }
   int nd = 9;
   while (nd > 1 && dig[nd - 1] == '0') --nd;
   if (negative) *p++ = '-';
   if (e >= -4 && e < 9) {
     if (e >= 0) {
-      for (int i = 0; i <= e; ++i) *p++ = dig[i];
+      std::memcpy(p, dig, std::size_t(e) + 1);
+      p += e + 1;
       if (nd > e + 1) {
         *p++ = '.';
-        for (int i = e + 1; i < nd; ++i) *p++ = dig[i];
+        std::memcpy(p, dig + e + 1, std::size_t(nd - e - 1));
+        p += nd - e - 1;
       }
     } else {
       *p++ = '0';
       *p++ = '.';
       for (int i = 0; i < -e - 1; ++i) *p++ = '0';
-      for (int i = 0; i < nd; ++i) *p++ = dig[i];
+      std::memcpy(p, dig, std::size_t(nd));
+      p += nd;
     }
     return p;
   }
   *p++ = dig[0];
   if (nd > 1) {
     *p++ = '.';
-    for (int i = 1; i < nd; ++i) *p++ = dig[i];
+    std::memcpy(p, dig + 1, std::size_t(nd - 1));
+    p += nd - 1;
   }
   *p++ = 'e';
   *p++ = e < 0 ? '-' : '+';
   const int ae = std::abs(e);
   if (ae >= 100) *p++ = char('0' + ae / 100);
-  *p++ = char('0' + ae / 10 % 10);
-  *p++ = char('0' + ae % 10);
-  return p;
+  std::memcpy(p, kDigits2.v + 2 * (ae % 100), 2);
+  return p + 2;
 }
 
 }  // namespace
 
 // %.9g rounds |v| 10^(8 - e) to an integer, e = floor(log10 |v|). For
-// 10^-19 <= |v| < 10^35 that product is one long double operation on exact
-// operands (|v| times or divided by an exact 10^k), so it is within 2^-63
-// relative, 2.2e-10 absolute, of the true value: where its fraction is
-// farther than 10^-6 from one half, its rounding is the true rounding and the
-// nine digits are exact. Otherwise (and outside that range) std::to_chars,
-// exact but about 118 ns a number against about 75 (BENCHMARKS.md, issue 8).
-// tests/text_format_test.cpp compares both with printf.
+// 2^-63 <= |v| < 2^116 (about 1e-19 to 8e34) that product is one double
+// operation on |v| and 10^|8 - e| (exact to 10^22, else correctly rounded),
+// so within 2.3e-16 relative, 2.3e-7 absolute (it is below 10^9), of the true
+// value: where its fraction is farther than 10^-6 from one half, its rounding
+// is the true rounding and the nine digits are exact. Otherwise (and outside
+// that range) std::to_chars, exact but several times slower. No library
+// calls on the fast path: the exponent from the bits, floor(log10 2^k) as
+// (k * 78913) >> 18 (exact for |k| < 1650), truncation for the floor (x > 0).
+// tests/text_format_test.cpp compares both paths with printf; BENCHMARKS.md
+// (issue 8) has the time per number.
 char* TextBuffer::format_g9_nonzero(char* p, double v) {
-  const double a = std::fabs(v);
-  if (a >= 1e-19 && a < 1e35) {
-    int e = int(std::floor(std::ilogb(a) * 0.30102999566398120));  // floor(log10 a), or one less: the loop corrects it
+  std::uint64_t bits;
+  std::memcpy(&bits, &v, sizeof bits);
+  const int be = int((bits >> 52) & 0x7FFu) - 1023;  // |v| in [2^be, 2^(be + 1))
+  if (be >= -63 && be < 116) {
+    const double a = std::fabs(v);
+    // floor(log10 2^be), then one more where a >= 10^(e + 1): floor(log10 a)
+    // but where a is within rounding of a power of ten, which the loop corrects.
+    int e = (be * 78913) >> 18;
+    e += a >= kExp10.v[e + 21] ? 1 : 0;
     for (int tries = 0; tries < 3; ++tries) {
       const int k = 8 - e;
-      if (k < -27 || k > 27) break;
-      const long double x = k >= 0 ? (long double)a * kPow10.v[k] : (long double)a / kPow10.v[-k];
-      if (x < 1e8L) {
+      if (k < -30 || k > 30) break;
+      const double x = k >= 0 ? a * kPow10.v[k] : a / kPow10.v[-k];
+      if (x < 1e8) {
         --e;
         continue;
       }
-      if (x >= 1e9L) {
+      if (x >= 1e9) {
         ++e;
         continue;
       }
-      const long double r = std::floor(x), f = x - r;
-      if (std::fabs(f - 0.5L) < 1e-6L) break;
-      // Through double (exact below 2^53): SSE converts it, x87 would switch rounding modes.
-      std::uint64_t d = std::uint64_t(double(r)) + (f > 0.5L ? 1u : 0u);
+      const std::uint32_t r = std::uint32_t(x);  // x > 0: truncation is the floor
+      const double f = x - double(r);            // exact
+      if (f > 0.5 - 1e-6 && f < 0.5 + 1e-6) break;
+      std::uint32_t d = r + (f > 0.5 ? 1u : 0u);
       if (d == 1000000000u) {
         d = 100000000u;
         ++e;
       }
-      return write_g9(p, std::signbit(v), d, e);
+      return write_g9(p, (bits >> 63) != 0, d, e);
     }
   }
   return std::to_chars(p, p + kMaxNumber, v, std::chars_format::general, 9).ptr;

@@ -228,6 +228,15 @@ void AtomicFile::commit() {
   unregister_temp(std::exchange(slot_, -1));
 }
 
+void AtomicFile::start_writeback() {
+  if (!file_ || in_place_ || std::fflush(file_) != 0) return;  // a write error shows at commit
+#ifdef __linux__
+  // Measured (BENCHMARKS.md, issue 8): the corner frame's 24 MB text took
+  // 0.23 s in commit's fsync when all of it was still dirty at the end.
+  ::sync_file_range(::fileno(file_), 0, 0, SYNC_FILE_RANGE_WRITE);
+#endif
+}
+
 void write_file_atomic(const std::string& path, const std::function<void(std::FILE*)>& body) {
   AtomicFile f(path);
   try {

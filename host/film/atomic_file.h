@@ -33,6 +33,10 @@ class AtomicFile {
   const std::string& path() const { return path_; }
   const std::string& temp_path() const { return temp_; }
 
+  // Hands what was written so far to the kernel and starts writing it to
+  // disk without waiting (Linux: sync_file_range), so that commit()'s fsync
+  // waits only for the rest. Writers call it after each large block.
+  void start_writeback();
   // Closes the stdio stream but keeps the temporary file, for writers (like
   // OpenEXR) that reopen it by name; commit() then only renames.
   void close_stream();

@@ -76,6 +76,7 @@ class TextWriter final : public FilmWriter {
   }
   void flush() {
     if (!buf_.flush_to(out_.file())) throw std::runtime_error("cannot write " + out_.path() + ": write failed");
+    out_.start_writeback();
   }
   void put_zeros() {
     for (std::size_t k = 0; k < layout_.per_pixel(); ++k) buf_.put(k ? " 0" : "0");

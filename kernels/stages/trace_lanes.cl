@@ -69,7 +69,7 @@ inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
   } while (!all(done));
   return tof_mod_pk(i + p, n, m);
 }
-inline void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
+TOF_HOT void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
   pku h = ld_hash_pk(P->seed, pixel, dim);
   pku idx = ld_permute_pk(s, P->total_spp, P->ld_mod_magic, h);
   *x = lanes_u01(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));

@@ -519,9 +519,18 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
       if (accumulate) {
-        const pkf v = lanes_band_mean(c), len = path_len + seg;
-        for (uint l = 0u; l < BVH_PACKET; ++l)
-          if ((seen >> l) & 1u) lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], len[l], v[l], &fx_errors);
+        // The seen lanes' pixel, length and value stored once, then read
+        // lane by lane over the set bits (picking lane l out of a vector
+        // register stored it to the stack again for every lane).
+        uint lp_a[BVH_PACKET];
+        float len_a[BVH_PACKET], v_a[BVH_PACKET];
+        BVH_PK_CAT(vstore, BVH_PACKET)(plp, 0, lp_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(path_len + seg, 0, len_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(lanes_band_mean(c), 0, v_a);
+        for (uint m = seen; m != 0u; m &= m - 1u) {
+          const uint l = 31 - clz(m & (0u - m));
+          lanes_bin(P, hist, hist_outside, binsize, nbins, lp_a[l], len_a[l], v_a[l], &fx_errors);
+        }
       } else {
         for (uint l = 0u; l < BVH_PACKET; ++l) {
           if (!((seen >> l) & 1u)) continue;

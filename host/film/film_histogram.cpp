@@ -90,14 +90,19 @@ class RawFilm final : public Film {
         text_.commit(TextBuffer::format_g9(q, v * inv_spp));
       }
       text_.put('\n');
-      if (text_.size() >= kFlushBytes && !text_.flush_to(out_->file()))
-        throw std::runtime_error("write failed: " + film_.filename);
+      if (text_.size() >= kFlushBytes) flush();
     }
-    if (!text_.flush_to(out_->file())) throw std::runtime_error("write failed: " + film_.filename);
+    flush();
   }
   void commit() override { out_->commit(); }
 
  private:
+  // As the text writer: each block goes to the disk as it is written, so
+  // commit's fsync waits only for the last (AtomicFile::start_writeback).
+  void flush() {
+    if (!text_.flush_to(out_->file())) throw std::runtime_error("write failed: " + film_.filename);
+    out_->start_writeback();
+  }
   std::unique_ptr<AtomicFile> out_;
   TextBuffer text_;
 };

@@ -62,8 +62,13 @@ TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixe
   if (flags)
     throw std::runtime_error("the film's accumulators cannot hold this render: " + fx::error_text(flags));
   // The tile's own pixels: a short last tile leaves the rest of the buffer.
-  t.acc = fx::from_word_pairs(ctx.download<std::uint64_t>(red.acc, 2 * tile_pixels * red.values));
-  if (binned) t.outside = fx::from_word_pairs(ctx.download<std::uint64_t>(red.outside, 2 * tile_pixels));
+  // Word pairs read straight into Ints (fixed_point.h: the same bytes).
+  t.acc.resize(tile_pixels * red.values);
+  ctx.read(red.acc, t.acc.data(), t.acc.size() * sizeof(fx::Int));
+  if (binned) {
+    t.outside.resize(tile_pixels);
+    ctx.read(red.outside, t.outside.data(), t.outside.size() * sizeof(fx::Int));
+  }
   return t;
 }
 

@@ -24,8 +24,20 @@ inline std::uint64_t low_word(Int v) { return static_cast<std::uint64_t>(static_
 inline std::uint64_t high_word(Int v) { return static_cast<std::uint64_t>(static_cast<UInt>(v) >> 64); }
 
 // The value as the nearest double (one rounding: the integer to 53 bits,
-// then an exact scaling by 2^-64).
-inline double to_double(Int v) { return static_cast<double>(v) * 0x1p-64; }
+// then an exact scaling by 2^-64). A value that fits in 64 bits (|x| < 0.5,
+// most bins) converts as an int64, one instruction with the same rounding,
+// rather than through the 128-bit library conversion.
+inline double to_double(Int v) {
+  const auto w = static_cast<std::int64_t>(v);
+  if (static_cast<Int>(w) == v) return static_cast<double>(w) * 0x1p-64;
+  return static_cast<double>(v) * 0x1p-64;
+}
+
+// On this host (little-endian, as the build checks) a device's (low, high)
+// word pair has the bytes of the Int itself, so tiles are read straight into
+// Ints (read_tile) without a pass through from_word_pairs.
+static_assert(sizeof(Int) == 16, "fx::Int is 16 bytes");
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the accumulators are read as little-endian word pairs");
 
 // a += b; false (a unchanged) where the sum leaves the 128-bit range.
 inline bool add(Int& a, Int b) {

@@ -27,7 +27,9 @@ followed by scale(-1, 1, 1); pbrt's maxdepth 5 is Mitsuba's max_depth 6; box
 pixel filter, box temporal filter. mitransient's time is the render call of a
 warm scene (its JIT kernels compiled by an untimed call at the same spp),
 toftracer's the wall time of the whole process with cached kernels (start-up,
-output file and all). References: toftracer 4096 spp; mitransient 8 passes of
+output file and all); the last column leaves toftracer's start-up (process
+start to its first kernel launch, from --profile) out, as mitransient's timing
+leaves out its scene load and JIT. The efficiency ratio is the whole process's. References: toftracer 4096 spp; mitransient 8 passes of
 512 spp with different seeds. Errors are corrected for the reference's own
 noise (err * sqrt(N_ref / (N + N_ref))).
 
@@ -277,8 +279,9 @@ def report(results):
     samples against its own reference: err * sqrt(N_ref / (N + N_ref))."""
     nref = results["ref_spp"]
     rows = results["rows"]
-    lines = ["| scene | spp | renderer | time [s] | rel. L2 | corrected | efficiency 1/(t err^2) | x mitransient |",
-             "|---|---:|---|---:|---:|---:|---:|---:|"]
+    lines = ["| scene | spp | renderer | time [s] | rel. L2 | corrected | efficiency 1/(t err^2) | x mitransient "
+             "| x mitransient, start-up left out |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     keys = sorted({(r["scene"], r["spp"]) for r in rows}, key=lambda k: (k[0] != "corner", k[1]))
     for sc, spp in keys:
         group = [r for r in rows if r["scene"] == sc and r["spp"] == spp]
@@ -290,10 +293,13 @@ def report(results):
                 ec = r["rel_l2"] * (nref / (spp + nref)) ** 0.5
             else:
                 ec = max(r["rel_l2"] ** 2 - ref_var, 1e-12) ** 0.5
-            eff[r["renderer"]] = (r["seconds"], r["rel_l2"], ec, 1.0 / (r["seconds"] * ec * ec))
+            t_run = r["seconds"] - r.get("startup_seconds", 0.0)  # the like-for-like time
+            eff[r["renderer"]] = (r["seconds"], r["rel_l2"], ec, 1.0 / (r["seconds"] * ec * ec), 1.0 / (t_run * ec * ec),
+                                  "startup_seconds" in r)
         em = eff["mitransient"][3]
-        for who, (t, e, ec, ef) in eff.items():
-            lines.append(f"| {sc} | {spp} | {who} | {t:.2f} | {e:.4f} | {ec:.4f} | {ef:.1f} | {ef / em:.2f} |")
+        for who, (t, e, ec, ef, ef_run, known) in eff.items():
+            like = f"{ef_run / em:.2f}" if known else "–"
+            lines.append(f"| {sc} | {spp} | {who} | {t:.2f} | {e:.4f} | {ec:.4f} | {ef:.1f} | {ef / em:.2f} | {like} |")
     return "\n".join(lines)
 
 
@@ -374,25 +380,31 @@ def main():
                 for rep in range(args.reps):
                     seed = 100 + rep
                     for it in integrators:
-                        wall, _ = run_tof(args.binary, files[(sc, it)], out, spp, seed)
+                        # --profile for its start-up row (process start to the first
+                        # launch): the like-for-like column leaves it out, as
+                        # mitransient's timing leaves out its scene load and JIT.
+                        wall, prof = run_tof(args.binary, files[(sc, it)], out, spp, seed, profile=True)
+                        m = re.search(r"^start-up\s+([0-9.]+) s", prof, re.M)
+                        startup = float(m.group(1)) if m else 0.0
                         h = read_histogram(out)
                         e = float(np.linalg.norm(h - ref_tof) / np.linalg.norm(ref_tof))
                         key = "toftracer " + it
                         if key not in best or wall < best[key][0]:
-                            best[key] = (wall, e)
-                        print(f"  {sc} {spp} spp rep {rep} {key}: {wall:.2f} s, err {e:.4f}", flush=True)
+                            best[key] = (wall, e, startup)
+                        print(f"  {sc} {spp} spp rep {rep} {key}: {wall:.2f} s (start-up {startup:.2f} s), err {e:.4f}",
+                              flush=True)
                     secs = mt.render(sc, spp, seed, npy)
                     e = float(np.linalg.norm(np.load(npy) - mref) / np.linalg.norm(mref))
                     if "mitransient" not in best or secs < best["mitransient"][0]:
-                        best["mitransient"] = (secs, e)
+                        best["mitransient"] = (secs, e, 0.0)
                     print(f"  {sc} {spp} spp rep {rep} mitransient: {secs:.2f} s, err {e:.4f}", flush=True)
                 corr = np.sqrt(args.ref_spp / (spp + args.ref_spp))
                 eff_m = 1.0 / (best["mitransient"][0] * (best["mitransient"][1] * corr) ** 2)
-                for who, (t, e) in best.items():
+                for who, (t, e, startup) in best.items():
                     ec = e * corr
                     eff = 1.0 / (t * ec * ec)
                     row = {"scene": sc, "spp": spp, "renderer": who, "seconds": t, "rel_l2": e, "rel_l2_corrected": ec,
-                           "efficiency": eff, "ratio_to_mitransient": eff / eff_m}
+                           "efficiency": eff, "ratio_to_mitransient": eff / eff_m, "startup_seconds": startup}
                     results["rows"].append(row)
                     print(f"{sc:8s} {spp:5d} spp  {who:22s} {t:7.2f} s  err {ec:.4f}  efficiency {eff:9.2f}  "
                           f"x{eff / eff_m:.2f} of mitransient", flush=True)

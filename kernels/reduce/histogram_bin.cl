@@ -25,11 +25,28 @@ typedef float acc_t;
 // floor in acc_t: a length of exactly i * binsize lands in bin i.
 // Truncation, one step down for negative fractions: floor() without PoCL's
 // library call (the reduce stage 25 % faster); quotients from nbins on, and
-// NaN, go to nbins, as floor's did.
-inline uint histogram_bin(__constant RenderParams* P, float len, float binsize, uint nbins) {
-  acc_t b = (acc_t)len / (acc_t)binsize;
-  long bin = b < (acc_t)nbins ? (long)b : (long)nbins;
-  if ((acc_t)bin > b) bin -= 1;
-  return len < P->film_range_m && bin >= 0 && bin < (long)nbins ? (uint)bin : nbins;
-}
+// NaN, go to nbins, as floor's did. One body for the scalar form
+// (histogram_bin, the reduction's) and OpenCL vector forms
+// (TOF_HISTOGRAM_BIN_OPS(_pk, 16): histogram_bin_pk, trace_lanes'), written
+// with select and convert_ so that both compute the same operations, lane by
+// lane (tests/schedule_test.cpp: the lanes kernel's binning and the
+// reduction's give the same file byte for byte).
+#ifdef TOF_HAS_FP64
+#define TOF_ACC_VEC(n) double##n
+#define TOF_ACC_CONVERT(n) convert_double##n
+#else
+#define TOF_ACC_VEC(n) float##n
+#define TOF_ACC_CONVERT(n) convert_float##n
+#endif
+#define TOF_HISTOGRAM_BIN_OPS(S, N) TOF_HISTOGRAM_BIN_OPS_(S, N)
+#define TOF_HISTOGRAM_BIN_OPS_(S, N)                                                                  \
+  inline uint##N histogram_bin##S(__constant RenderParams* P, float##N len, float binsize, uint nbins) { \
+    const TOF_ACC_VEC(N) b = TOF_ACC_CONVERT(N)(len) / (acc_t)binsize;                               \
+    long##N bin = select((long##N)(nbins), convert_long##N(b), convert_long##N(b < (TOF_ACC_VEC(N))((acc_t)nbins))); \
+    bin = select(bin, bin - (long##N)(1), convert_long##N(TOF_ACC_CONVERT(N)(bin) > b));             \
+    const long##N in = convert_long##N(len < P->film_range_m) & convert_long##N(bin >= (long##N)(0)) & \
+                       convert_long##N(bin < (long##N)(nbins));                                       \
+    return convert_uint##N(select((long##N)(nbins), bin, in));                                        \
+  }
+TOF_HISTOGRAM_BIN_OPS(, )
 #endif

@@ -219,19 +219,24 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
   }
 }
 
-// A record (total length len, value v: the band mean, record_write's) binned
-// into the histogram of the tile's pixel lp (histogram_accumulate's sums:
-// the same bin, the same fixed-point value).
-TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __global ulong* hist_outside, float binsize,
-                      uint nbins, uint lp, float len, float v, uint* err) {
+// A record (bin, value v: the band mean, record_write's) added to the
+// histogram of the tile's pixel lp (histogram_accumulate's sums: the same
+// bin, the same fixed-point value); lanes_bin from its total length len.
+TOF_HOT void lanes_bin_at(__global ulong* hist, __global ulong* hist_outside, uint nbins, uint lp, uint bin,
+                         float v, uint* err) {
   if (v == 0.0f) return;  // as the reduction, which skips empty slots
-  const uint bin = histogram_bin(P, len, binsize, nbins);
   const fx_t q = fx_from_float(v, err);
   if (bin < nbins)
     fx_add_global(hist + (ulong)lp * nbins * 2u, bin, q, err);
   else
     fx_add_global(hist_outside, lp, q, err);
 }
+TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __global ulong* hist_outside, float binsize,
+                      uint nbins, uint lp, float len, float v, uint* err) {
+  lanes_bin_at(hist, hist_outside, nbins, lp, histogram_bin(P, len, binsize, nbins), v, err);
+}
+// histogram_bin for a packet (one body, reduce/histogram_bin.cl).
+TOF_HISTOGRAM_BIN_OPS(_pk, BVH_PACKET)
 
 // The band means of the lanes' contributions: record_value per lane.
 inline pkf lanes_band_mean(const pkf* c) {
@@ -522,14 +527,15 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         // The seen lanes' pixel, length and value stored once, then read
         // lane by lane over the set bits (picking lane l out of a vector
         // register stored it to the stack again for every lane).
-        uint lp_a[BVH_PACKET];
-        float len_a[BVH_PACKET], v_a[BVH_PACKET];
+        // The bins in lanes (histogram_bin_pk: the divisions in vector registers).
+        uint lp_a[BVH_PACKET], bin_a[BVH_PACKET];
+        float v_a[BVH_PACKET];
         BVH_PK_CAT(vstore, BVH_PACKET)(plp, 0, lp_a);
-        BVH_PK_CAT(vstore, BVH_PACKET)(path_len + seg, 0, len_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, path_len + seg, binsize, nbins), 0, bin_a);
         BVH_PK_CAT(vstore, BVH_PACKET)(lanes_band_mean(c), 0, v_a);
         for (uint m = seen; m != 0u; m &= m - 1u) {
           const uint l = 31 - clz(m & (0u - m));
-          lanes_bin(P, hist, hist_outside, binsize, nbins, lp_a[l], len_a[l], v_a[l], &fx_errors);
+          lanes_bin_at(hist, hist_outside, nbins, lp_a[l], bin_a[l], v_a[l], &fx_errors);
         }
       } else {
         for (uint l = 0u; l < BVH_PACKET; ++l) {

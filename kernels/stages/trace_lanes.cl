@@ -149,6 +149,10 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
   // (lanes from count on repeat the last).
   uint lp = P->pixel_offset + first / P->spp_batch, s = first % P->spp_batch;
   uint id = pixel_list[lp], px = id % (uint)P->width, py = id / (uint)P->width;
+  // Written lane by lane into private arrays, loaded as vectors after (writing
+  // lane l of a vector through a pointer loaded and stored the whole vector).
+  uint lp_a[BVH_PACKET], id_a[BVH_PACKET], s_a[BVH_PACKET], lo_a[BVH_PACKET], hi_a[BVH_PACKET];
+  float fx_a[BVH_PACKET], fy_a[BVH_PACKET];
   for (uint l = 0u; l < BVH_PACKET; ++l) {
     if (l > 0u && l < count && ++s == P->spp_batch) {
       s = 0u;
@@ -156,15 +160,22 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
       px = id % (uint)P->width;
       py = id / (uint)P->width;
     }
-    (*local_pixel)[l] = lp;
-    (*pixel)[l] = id;
-    (*sample)[l] = P->sample_offset + s;
-    ulong g = (ulong)id * P->total_spp + (*sample)[l];
-    (*gs_lo)[l] = (uint)g;
-    (*gs_hi)[l] = (uint)(g >> 32);
-    (*fx_film)[l] = (float)px;
-    (*fy_film)[l] = (float)py;
+    lp_a[l] = lp;
+    id_a[l] = id;
+    s_a[l] = P->sample_offset + s;
+    ulong g = (ulong)id * P->total_spp + s_a[l];
+    lo_a[l] = (uint)g;
+    hi_a[l] = (uint)(g >> 32);
+    fx_a[l] = (float)px;
+    fy_a[l] = (float)py;
   }
+  *local_pixel = BVH_PK_CAT(vload, BVH_PACKET)(0, lp_a);
+  *pixel = BVH_PK_CAT(vload, BVH_PACKET)(0, id_a);
+  *sample = BVH_PK_CAT(vload, BVH_PACKET)(0, s_a);
+  *gs_lo = BVH_PK_CAT(vload, BVH_PACKET)(0, lo_a);
+  *gs_hi = BVH_PK_CAT(vload, BVH_PACKET)(0, hi_a);
+  *fx_film = BVH_PK_CAT(vload, BVH_PACKET)(0, fx_a);
+  *fy_film = BVH_PK_CAT(vload, BVH_PACKET)(0, fy_a);
   if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
     pku r0, r1, r2, r3;
     pkf ux, uy;

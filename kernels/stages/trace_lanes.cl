@@ -296,13 +296,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   pku depth = (pku)(0u), pid = (pku)(0u), pixel = (pku)(0u), sample = (pku)(0u), gs_lo = (pku)(0u),
       gs_hi = (pku)(0u), plp = (pku)(0u);
   // The camera rays made ahead: qn of them, from path qfirst on; qk handed out.
-  pkf qox, qoy, qoz, qdx, qdy, qdz, qfx, qfy;
-  pku qpixel, qsample, qlo, qhi, qlp;
+  float q_ox[BVH_PACKET], q_oy[BVH_PACKET], q_oz[BVH_PACKET], q_dx[BVH_PACKET], q_dy[BVH_PACKET], q_dz[BVH_PACKET],
+      q_fx[BVH_PACKET], q_fy[BVH_PACKET];
+  uint q_pixel[BVH_PACKET], q_sample[BVH_PACKET], q_lo[BVH_PACKET], q_hi[BVH_PACKET], q_lp[BVH_PACKET];
   uint qfirst = next, qn = 0u, qk = 0u;
   uint alive = 0u, rays = 0u;
 
   while (true) {
-    // Free lanes take the chunk's next paths, in lane order.
+    // Free lanes take the chunk's next paths, in lane order. The camera rays
+    // made ahead wait in private arrays (read by a variable index: scalar
+    // loads) and go into a lane by a broadcast and a masked blend.
     uint fresh = 0u;
     for (uint freel = ~alive & ((1u << BVH_PACKET) - 1u); freel != 0u; freel &= freel - 1u) {
       if (qk == qn) {  // the next BVH_PACKET camera rays
@@ -311,21 +314,32 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         qn = min((uint)BVH_PACKET, end - next);
         qk = 0u;
         next += qn;
+        pkf qox, qoy, qoz, qdx, qdy, qdz, qfx, qfy;
+        pku qpixel, qsample, qlo, qhi, qlp;
         lanes_camera(P, pixel_list, qfirst, qn, &qox, &qoy, &qoz, &qdx, &qdy, &qdz, &qpixel, &qsample, &qlo, &qhi,
                      &qfx, &qfy, &qlp);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qox, 0, q_ox); BVH_PK_CAT(vstore, BVH_PACKET)(qoy, 0, q_oy);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qoz, 0, q_oz); BVH_PK_CAT(vstore, BVH_PACKET)(qdx, 0, q_dx);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qdy, 0, q_dy); BVH_PK_CAT(vstore, BVH_PACKET)(qdz, 0, q_dz);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qfx, 0, q_fx); BVH_PK_CAT(vstore, BVH_PACKET)(qfy, 0, q_fy);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qpixel, 0, q_pixel); BVH_PK_CAT(vstore, BVH_PACKET)(qsample, 0, q_sample);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qlo, 0, q_lo); BVH_PK_CAT(vstore, BVH_PACKET)(qhi, 0, q_hi);
+        BVH_PK_CAT(vstore, BVH_PACKET)(qlp, 0, q_lp);
       }
       const uint l = 31 - clz(freel & (0u - freel));
+      const pki lm = pk_mask(1u << l);
+      const pku lmu = BVH_PK_CAT(as_uint, BVH_PACKET)(lm);
       fresh |= 1u << l;
-      pid[l] = qfirst + qk;
-      ox[l] = qox[qk]; oy[l] = qoy[qk]; oz[l] = qoz[qk];
-      dx[l] = qdx[qk]; dy[l] = qdy[qk]; dz[l] = qdz[qk];
-      pixel[l] = qpixel[qk];
-      sample[l] = qsample[qk];
-      gs_lo[l] = qlo[qk];
-      gs_hi[l] = qhi[qk];
-      plp[l] = qlp[qk];
+      pid = select(pid, (pku)(qfirst + qk), lmu);
+      ox = select(ox, (pkf)(q_ox[qk]), lm); oy = select(oy, (pkf)(q_oy[qk]), lm); oz = select(oz, (pkf)(q_oz[qk]), lm);
+      dx = select(dx, (pkf)(q_dx[qk]), lm); dy = select(dy, (pkf)(q_dy[qk]), lm); dz = select(dz, (pkf)(q_dz[qk]), lm);
+      pixel = select(pixel, (pku)(q_pixel[qk]), lmu);
+      sample = select(sample, (pku)(q_sample[qk]), lmu);
+      gs_lo = select(gs_lo, (pku)(q_lo[qk]), lmu);
+      gs_hi = select(gs_hi, (pku)(q_hi[qk]), lmu);
+      plp = select(plp, (pku)(q_lp[qk]), lmu);
       if (!accumulate)
-        path_start(P, qfirst + qk, (float2)(qfx[qk], qfy[qk]), radiance, rec_val, first_len, first_hit, film_pos);
+        path_start(P, qfirst + qk, (float2)(q_fx[qk], q_fy[qk]), radiance, rec_val, first_len, first_hit, film_pos);
       ++qk;
     }
     if (fresh != 0u) {

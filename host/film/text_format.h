@@ -61,7 +61,7 @@ class TextBuffer {
     }
     return format_g9_nonzero(p, v);
   }
-  // format_g9 of any v but +0 (text_format.cpp): 9 digits by one long double
+  // format_g9 of any v but +0 (text_format.cpp): 9 digits by one double
   // product where its rounding is unambiguous, else std::to_chars.
   static char* format_g9_nonzero(char* p, double v);
 

@@ -9,23 +9,16 @@ namespace tof {
 
 namespace {
 
-// 10^k, k = 0..30, as doubles: exact to 10^22, the nearest double above.
-struct Pow10 {
-  double v[31];
-  Pow10() {
-    for (int k = 0; k < 31; ++k) v[k] = std::stod("1e" + std::to_string(k));  // correctly rounded
-  }
-};
-const Pow10 kPow10;
-
-// 10^j for j = -20 .. 36, the nearest doubles: ten_to(j).
-struct Exp10 {
+// 10^j for j = -20 .. 36, the nearest doubles (exact for 0 <= j <= 22):
+// kTen.at(j).
+struct Ten {
   double v[57];
-  Exp10() {
-    for (int j = -20; j <= 36; ++j) v[j + 20] = std::stod("1e" + std::to_string(j));
+  Ten() {
+    for (int j = -20; j <= 36; ++j) v[j + 20] = std::stod("1e" + std::to_string(j));  // correctly rounded
   }
+  double at(int j) const { return v[j + 20]; }
 };
-const Exp10 kExp10;
+const Ten kTen;
 
 // "00" .. "99".
 struct Digits2 {
@@ -107,11 +100,11 @@ char* TextBuffer::format_g9_nonzero(char* p, double v) {
     // floor(log10 2^be), then one more where a >= 10^(e + 1): floor(log10 a)
     // but where a is within rounding of a power of ten, which the loop corrects.
     int e = (be * 78913) >> 18;
-    e += a >= kExp10.v[e + 21] ? 1 : 0;
+    e += a >= kTen.at(e + 1) ? 1 : 0;
     for (int tries = 0; tries < 3; ++tries) {
       const int k = 8 - e;
       if (k < -30 || k > 30) break;
-      const double x = k >= 0 ? a * kPow10.v[k] : a / kPow10.v[-k];
+      const double x = k >= 0 ? a * kTen.at(k) : a / kTen.at(-k);
       if (x < 1e8) {
         --e;
         continue;

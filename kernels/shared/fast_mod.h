@@ -6,7 +6,7 @@
 // The host computes m once (tof_mod_magic, RenderParams.ld_mod_magic); the
 // kernels' hot modulos use it, because CPUs have no vector integer division
 // (PoCL's 16-lane % is 16 scalar divisions) and GPUs' is a long sequence.
-// The result equals x % n exactly: tests/sampling_test.cpp checks tof_mod
+// The result equals x % n exactly: tests/fast_mod_test.cpp checks tof_mod
 // against % for every n < 5000 and thousands of random n, at the edges of
 // the 32-bit range.
 #ifndef TOF_FAST_MOD_H

@@ -140,19 +140,18 @@ inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, c
 // lane by lane, the ray camera_ray's), other cameras path by path with
 // camera_sample itself. Also each path's pixel, sample index, global sample
 // index (rng_make's, low and high words), film position and pixel in the
-// tile (pixel_offset + i / spp_batch).
+// tile (pixel_offset + i / spp_batch). Each goes to the caller's private
+// array of BVH_PACKET, lane by lane or by one vector store (writing lane l
+// of a vector through a pointer loaded and stored the whole vector).
 inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_list, uint first, uint count,
-                         pkf* ox, pkf* oy, pkf* oz, pkf* dx, pkf* dy, pkf* dz, pku* pixel, pku* sample,
-                         pku* gs_lo, pku* gs_hi, pkf* fx_film, pkf* fy_film, pku* local_pixel) {
+                         float* ox, float* oy, float* oz, float* dx, float* dy, float* dz, uint* pixel,
+                         uint* sample, uint* gs_lo, uint* gs_hi, float* fx_film, float* fy_film,
+                         uint* local_pixel) {
   // Path i is sample i % spp_batch of the batch's pixel i / spp_batch (the
   // tile's pixel_offset + i / spp_batch): the divisions once, then counted on
   // (lanes from count on repeat the last).
   uint lp = P->pixel_offset + first / P->spp_batch, s = first % P->spp_batch;
   uint id = pixel_list[lp], px = id % (uint)P->width, py = id / (uint)P->width;
-  // Written lane by lane into private arrays, loaded as vectors after (writing
-  // lane l of a vector through a pointer loaded and stored the whole vector).
-  uint lp_a[BVH_PACKET], id_a[BVH_PACKET], s_a[BVH_PACKET], lo_a[BVH_PACKET], hi_a[BVH_PACKET];
-  float fx_a[BVH_PACKET], fy_a[BVH_PACKET];
   for (uint l = 0u; l < BVH_PACKET; ++l) {
     if (l > 0u && l < count && ++s == P->spp_batch) {
       s = 0u;
@@ -160,46 +159,41 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
       px = id % (uint)P->width;
       py = id / (uint)P->width;
     }
-    lp_a[l] = lp;
-    id_a[l] = id;
-    s_a[l] = P->sample_offset + s;
-    ulong g = (ulong)id * P->total_spp + s_a[l];
-    lo_a[l] = (uint)g;
-    hi_a[l] = (uint)(g >> 32);
-    fx_a[l] = (float)px;
-    fy_a[l] = (float)py;
+    local_pixel[l] = lp;
+    pixel[l] = id;
+    sample[l] = P->sample_offset + s;
+    ulong g = (ulong)id * P->total_spp + sample[l];
+    gs_lo[l] = (uint)g;
+    gs_hi[l] = (uint)(g >> 32);
+    fx_film[l] = (float)px;
+    fy_film[l] = (float)py;
   }
-  *local_pixel = BVH_PK_CAT(vload, BVH_PACKET)(0, lp_a);
-  *pixel = BVH_PK_CAT(vload, BVH_PACKET)(0, id_a);
-  *sample = BVH_PK_CAT(vload, BVH_PACKET)(0, s_a);
-  *gs_lo = BVH_PK_CAT(vload, BVH_PACKET)(0, lo_a);
-  *gs_hi = BVH_PK_CAT(vload, BVH_PACKET)(0, hi_a);
-  *fx_film = BVH_PK_CAT(vload, BVH_PACKET)(0, fx_a);
-  *fy_film = BVH_PK_CAT(vload, BVH_PACKET)(0, fy_a);
   if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
+    const pku vpixel = BVH_PK_CAT(vload, BVH_PACKET)(0, pixel), vsample = BVH_PK_CAT(vload, BVH_PACKET)(0, sample), vlo = BVH_PK_CAT(vload, BVH_PACKET)(0, gs_lo), vhi = BVH_PK_CAT(vload, BVH_PACKET)(0, gs_hi);
     pku r0, r1, r2, r3;
     pkf ux, uy;
     if (P->sampler_type == SAMPLER_RANDOM) {
-      lanes_philox(*gs_lo, *gs_hi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      lanes_philox(vlo, vhi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
       ux = lanes_u01(r0);
       uy = lanes_u01(r1);
     } else if (P->sampler_type == SAMPLER_LOWDISCREPANCY) {
-      lanes_philox(*pixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
+      lanes_philox(vpixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
                    &r3);
-      ux = lanes_u01(reverse_bits32_pk(*sample) ^ r0);
-      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(*sample)) ^ r1);
+      ux = lanes_u01(reverse_bits32_pk(vsample) ^ r0);
+      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(vsample)) ^ r1);
     } else {
       for (uint l = 0u; l < BVH_PACKET; ++l) {
-        Rng rng = rng_make(P->seed, ((ulong)(*gs_hi)[l] << 32) | (*gs_lo)[l], 0u);
-        float2 uv = pixel_sample_2d(P, (*pixel)[l], (*sample)[l], &rng);
+        Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 0u);
+        float2 uv = pixel_sample_2d(P, pixel[l], sample[l], &rng);
         ux[l] = uv.x;
         uy[l] = uv.y;
       }
     }
-    *fx_film += ux;
-    *fy_film += uy;
-    pkf sx = P->screen_min[0] + (*fx_film / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
-    pkf sy = P->screen_max[1] - (*fy_film / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
+    const pkf fx = BVH_PK_CAT(vload, BVH_PACKET)(0, fx_film) + ux, fy = BVH_PK_CAT(vload, BVH_PACKET)(0, fy_film) + uy;
+    BVH_PK_CAT(vstore, BVH_PACKET)(fx, 0, fx_film);
+    BVH_PK_CAT(vstore, BVH_PACKET)(fy, 0, fy_film);
+    pkf sx = P->screen_min[0] + (fx / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
+    pkf sy = P->screen_max[1] - (fy / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
     pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
     pkf inv = 1.0f / sqrt(cx * cx + cy * cy + 1.0f);
     cx *= inv;
@@ -207,25 +201,25 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
     pkf cz = inv;
     __constant const float* m = P->camera_to_world;
     const float3 eye = xform_point_madd_const(m, (float3)(0.0f));  // the pinhole, as camera_ray's
-    *ox = (pkf)(eye.x);
-    *oy = (pkf)(eye.y);
-    *oz = (pkf)(eye.z);
+    BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.x), 0, ox);
+    BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.y), 0, oy);
+    BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.z), 0, oz);
     pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
         wz = m[8] * cx + m[9] * cy + m[10] * cz;
     pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);
-    *dx = wx * iw;
-    *dy = wy * iw;
-    *dz = wz * iw;
+    BVH_PK_CAT(vstore, BVH_PACKET)(wx * iw, 0, dx);
+    BVH_PK_CAT(vstore, BVH_PACKET)(wy * iw, 0, dy);
+    BVH_PK_CAT(vstore, BVH_PACKET)(wz * iw, 0, dz);
   } else {
     for (uint l = 0u; l < BVH_PACKET; ++l) {
       float3 o, d;
       float2 film;
       uint px, sm;
       camera_sample(P, pixel_list + P->pixel_offset, first + min(l, count - 1u), &o, &d, &film, &px, &sm);
-      (*ox)[l] = o.x; (*oy)[l] = o.y; (*oz)[l] = o.z;
-      (*dx)[l] = d.x; (*dy)[l] = d.y; (*dz)[l] = d.z;
-      (*fx_film)[l] = film.x;
-      (*fy_film)[l] = film.y;
+      ox[l] = o.x; oy[l] = o.y; oz[l] = o.z;
+      dx[l] = d.x; dy[l] = d.y; dz[l] = d.z;
+      fx_film[l] = film.x;
+      fy_film[l] = film.y;
     }
   }
 }
@@ -314,17 +308,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         qn = min((uint)BVH_PACKET, end - next);
         qk = 0u;
         next += qn;
-        pkf qox, qoy, qoz, qdx, qdy, qdz, qfx, qfy;
-        pku qpixel, qsample, qlo, qhi, qlp;
-        lanes_camera(P, pixel_list, qfirst, qn, &qox, &qoy, &qoz, &qdx, &qdy, &qdz, &qpixel, &qsample, &qlo, &qhi,
-                     &qfx, &qfy, &qlp);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qox, 0, q_ox); BVH_PK_CAT(vstore, BVH_PACKET)(qoy, 0, q_oy);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qoz, 0, q_oz); BVH_PK_CAT(vstore, BVH_PACKET)(qdx, 0, q_dx);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qdy, 0, q_dy); BVH_PK_CAT(vstore, BVH_PACKET)(qdz, 0, q_dz);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qfx, 0, q_fx); BVH_PK_CAT(vstore, BVH_PACKET)(qfy, 0, q_fy);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qpixel, 0, q_pixel); BVH_PK_CAT(vstore, BVH_PACKET)(qsample, 0, q_sample);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qlo, 0, q_lo); BVH_PK_CAT(vstore, BVH_PACKET)(qhi, 0, q_hi);
-        BVH_PK_CAT(vstore, BVH_PACKET)(qlp, 0, q_lp);
+        lanes_camera(P, pixel_list, qfirst, qn, q_ox, q_oy, q_oz, q_dx, q_dy, q_dz, q_pixel, q_sample, q_lo, q_hi,
+                     q_fx, q_fy, q_lp);
       }
       const uint l = 31 - clz(freel & (0u - freel));
       const pki lm = pk_mask(1u << l);

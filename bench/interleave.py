@@ -2,8 +2,9 @@
 """Interleaved --profile medians of several toftracer binaries or settings.
 
 Runs each configuration in turn, REPS rounds after one untimed warm-up round,
-and prints the median of each --profile row and of the process's CPU time
-(user + system), one column a configuration. Only figures from one run of
+and prints the median of each --profile row, of the process's CPU time (user +
+system) and of its whole wall time to exit ("process"), one column a
+configuration. Only figures from one run of
 this script compare: the host's speed moves between runs (BENCHMARKS.md).
 
   python3 bench/interleave.py SPP REPS SCENE "label|binary[|extra args[|ENV=v,ENV2=v]]" ...
@@ -19,6 +20,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 
 def main():
@@ -38,8 +40,10 @@ def main():
                         k, v = kv.split("=", 1)
                         env[k] = v
                 r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
                 out = subprocess.run([binary, scene, "--spp", spp, "--outfile", os.path.join(tmp, label + ".txt"),
                                       "--quiet", "--profile"] + args, capture_output=True, text=True, env=env)
+                t1 = time.perf_counter()
                 r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 if out.returncode:
                     sys.exit(out.stderr)
@@ -47,11 +51,12 @@ def main():
                     continue  # warm-up: kernel caches
                 cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
                 res[label].setdefault("cpu", []).append(cpu)
+                res[label].setdefault("process", []).append(t1 - t0)
                 for line in (out.stdout + out.stderr).splitlines():
                     m = re.match(r"(\S.*?)\s{2,}([0-9.]+) s", line)
                     if m:
                         res[label].setdefault(m.group(1), []).append(float(m.group(2)))
-    rows = [k for k in res[cfgs[0][0]] if k != "cpu"] + ["cpu"]
+    rows = [k for k in res[cfgs[0][0]] if k not in ("cpu", "process")] + ["cpu", "process"]
     print("%-18s" % "", "".join("%14s" % c[0] for c in cfgs))
     for row in rows:
         print("%-18s" % row, "".join("%14.4f" % statistics.median(res[c[0]].get(row, [0])) for c in cfgs))

@@ -27,7 +27,10 @@ foreach(f ${R123})
   file(RELATIVE_PATH rel ${R123_ROOT} ${f})
   embed_one(${f} ${rel})
 endforeach()
-string(APPEND content "  };\n  return table;\n}\n}  // namespace tof\n")
+# A fingerprint of every embedded text, paths included: the kernel cache key
+# (runtime.cpp) uses it instead of hashing the expanded program at each start.
+string(SHA256 fingerprint "${content}")
+string(APPEND content "  };\n  return table;\n}\nconst char* embedded_sources_fingerprint() { return \"${fingerprint}\"; }\n}  // namespace tof\n")
 if(EXISTS ${OUT})
   file(READ ${OUT} old)
   if(old STREQUAL content)

@@ -343,6 +343,8 @@ int main(int argc, char** argv) {
     } catch (const std::invalid_argument& e) {
       throw tof::OptionError(e.what());
     }
+    // The OpenCL drivers load while the scene is parsed and flattened.
+    if (!check && kernel_source.empty()) tof::cl::start_platform_init();
     tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
     // A split render writes a partial film to --outfile, not the film's output.
     const bool partial = !samples_range.empty() || !pixels_range.empty();
@@ -396,6 +398,7 @@ int main(int argc, char** argv) {
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;
+    ro.leave_devices_to_exit = true;
     if (partial) {
       try {
         if (!samples_range.empty()) {

@@ -6,6 +6,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -98,6 +99,48 @@ TEST_CASE("runtime: a second build of the same program comes from the disk cache
     setenv("TOF_KERNEL_CACHE_MODE", saved_mode.c_str(), 1);
   else
     unsetenv("TOF_KERNEL_CACHE_MODE");
+}
+
+// The cache key stands for the program's text: with the embedded sources
+// their build-time fingerprint, with a kernel folder the expanded text itself,
+// so an edit to an included file there is a new key, never the old binary.
+TEST_CASE("runtime: with a kernel folder, an edit to an included file rebuilds the program") {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::temp_directory_path() / "tof_cache_kdir_test";
+  fs::remove_all(root);
+  fs::create_directories(root / "kernels" / "tests");
+  fs::create_directories(root / "kernels" / "shared");
+  auto put = [&](const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; };
+  put(root / "kernels" / "tests" / "probe_kdir.cl",
+      "#include \"shared/probe_value.h\"\n"
+      "__kernel void probe(__global float* y) { y[get_global_id(0)] = PROBE_VALUE; }\n");
+  put(root / "kernels" / "shared" / "probe_value.h", "#define PROBE_VALUE 1.5f\n");
+  setenv("TOF_CACHE_DIR", (root / "cache").c_str(), 1);
+  auto dev = cl::select_device("cpu");
+  auto run = [&](bool expect_cached) {
+    cl::Context ctx(dev);
+    auto prog = ctx.build("tests/probe_kdir.cl", {});
+    CHECK(prog.from_cache() == expect_cached);
+    auto by = ctx.upload(std::vector<float>(8, 0.0f), CL_MEM_READ_WRITE);
+    cl_kernel k = prog.kernel("probe");
+    cl::set_args(k, "probe", by);
+    ctx.launch(k, 8, 0, "probe");
+    ctx.finish();
+    return ctx.download<float>(by, 8)[3];
+  };
+  cl::set_kernel_dir((root / "kernels").string());
+  CHECK(run(false) == 1.5f);
+  CHECK(run(true) == 1.5f);
+  put(root / "kernels" / "shared" / "probe_value.h", "#define PROBE_VALUE 2.5f\n");
+  CHECK(run(false) == 2.5f);  // the edited include: a new key
+  cl::set_kernel_dir("");
+  // The embedded sources do not hold this file: the same name no longer builds.
+  {
+    cl::Context ctx(dev);
+    CHECK_THROWS_WITH(ctx.build("tests/probe_kdir.cl", {}), doctest::Contains("kernel source not found"));
+  }
+  unsetenv("TOF_CACHE_DIR");
+  fs::remove_all(root);
 }
 
 TEST_CASE("runtime: a failed build shows the log with the kernel file and line") {

@@ -9,4 +9,6 @@ struct EmbeddedSource {
   const char* text;
 };
 const std::vector<EmbeddedSource>& embedded_sources();
+// SHA-256 of the whole table (paths and texts), computed at build time.
+const char* embedded_sources_fingerprint();
 }  // namespace tof

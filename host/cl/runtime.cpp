@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <map>
 #include <string_view>
 #include <mutex>
@@ -232,7 +233,23 @@ std::string load_source(const std::string& name) {
   throw std::runtime_error("kernel source not found: " + name);
 }
 
+namespace {
+std::once_flag g_platform_once;
+std::shared_future<void> g_platform_init;  // waited for at exit, if never before
+}  // namespace
+
+void start_platform_init() {
+  std::call_once(g_platform_once, [] {
+    g_platform_init = std::async(std::launch::async, [] {
+                        cl_uint n = 0;
+                        clGetPlatformIDs(0, nullptr, &n);  // errors: list_devices asks again and reports
+                      }).share();
+  });
+}
+
 std::vector<DeviceInfo> list_devices() {
+  start_platform_init();
+  g_platform_init.wait();
   cl_uint np = 0;
   cl_int err = clGetPlatformIDs(0, nullptr, &np);
   if (err == -1001 /*CL_PLATFORM_NOT_FOUND_KHR*/ || np == 0)
@@ -435,13 +452,26 @@ void log_build(const std::string& main_file, const std::string& opts) {
 Program Context::build(const std::string& main_file, const std::vector<std::string>& options,
                        const std::function<void()>& on_compile) {
   auto t0 = std::chrono::steady_clock::now();
-  const std::string source = program_source(main_file);
   const std::string opts = build_options(device_, options);
   log_build(main_file, opts);
 
-  std::string key_text = source + "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" +
-                         device_.device_name + "|" + device_.version + "|" + device_.driver;
+  // The key: the program's text, its options and the device. With the
+  // embedded sources the text is fixed by the build, so their fingerprint
+  // (computed at build time) and the main file's name stand for it, and the
+  // program is expanded only when it is compiled: expanding and hashing the
+  // megabyte of source took about 20 ms of every start-up (measured on the
+  // corner, 2 cores). With --kernel-dir the expanded text itself is hashed.
+  std::string source;
+  std::string key_text = g_kernel_dir.empty()
+                             ? std::string(tof::embedded_sources_fingerprint()) + "|" + main_file
+                             : (source = program_source(main_file));
+  key_text += "\n--\n" + opts + "\n--\n" + device_.platform_name + "|" + device_.device_name + "|" +
+              device_.version + "|" + device_.driver;
   std::string key = fmt::format("{:016x}", fnv1a(key_text));
+  auto source_text = [&]() -> const std::string& {
+    if (source.empty()) source = program_source(main_file);
+    return source;
+  };
   // PoCL caches the build of a source itself (POCL_CACHE_DIR: the program's
   // bitcode, and each kernel's code per work-group size at its first
   // launch), and asking it for CL_PROGRAM_BINARIES compiles every kernel of
@@ -466,7 +496,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   cl_int err = CL_SUCCESS;
   std::string binary;
   if (marker && fs::exists(cache)) {
-    const char* src = source.c_str();
+    const char* src = source_text().c_str();
     size_t len = source.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);
@@ -495,7 +525,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   }
   if (!prog.program_) {
     if (on_compile) on_compile();
-    const char* src = source.c_str();
+    const char* src = source_text().c_str();
     size_t len = source.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);

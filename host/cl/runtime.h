@@ -220,6 +220,12 @@ void set_args(cl_kernel k, const char* stage, const Args&... args) {
 // POCL_CACHE_DIR, markers of the programs built): $TOF_CACHE_DIR, else
 // $XDG_CACHE_HOME/toftracer, else ~/.cache/toftracer. Delete it to clear.
 std::string cache_dir();
+// Starts the OpenCL platform's initialisation (the ICD loader and its
+// drivers: for PoCL about 60 ms of loading libLLVM, measured) on a
+// background thread, so that it overlaps the scene's parsing and flattening;
+// list_devices waits for it. Optional: without it list_devices initialises
+// the platform itself. Once per process; later calls do nothing.
+void start_platform_init();
 void set_kernel_dir(const std::string& dir);  // "" = embedded sources
 
 // The program kernels/<main_file> as the driver is handed it: every #include

@@ -5,6 +5,7 @@
 // the old file or the new one.
 #pragma once
 
+#include <cstddef>
 #include <cstdio>
 #include <functional>
 #include <string>
@@ -37,6 +38,11 @@ class AtomicFile {
   // disk without waiting (Linux: sync_file_range), so that commit()'s fsync
   // waits only for the rest. Writers call it after each large block.
   void start_writeback();
+  // The block a writer hands to start_writeback: small, so that commit()'s
+  // fsync waits for little (the corner frame's 24 MB text: fsync 37-47 ms
+  // with 8 MiB blocks, the last block still dirty; see BENCHMARKS.md), and
+  // large enough that the write calls cost nothing.
+  static constexpr std::size_t kWritebackBlock = std::size_t(1) << 20;
   // Closes the stdio stream but keeps the temporary file, for writers (like
   // OpenEXR) that reopen it by name; commit() then only renames.
   void close_stream();

@@ -61,7 +61,6 @@ class HistogramFilm final : public ArrayFilm {
   std::uint32_t nbins_;
 };
 
-constexpr std::size_t kFlushBytes = std::size_t(8) << 20;
 
 // binsize 0: no reduction; the tile driver reads the records back
 // (FilmOutput::add_raw) and they are written as text.
@@ -90,7 +89,7 @@ class RawFilm final : public Film {
         text_.commit(TextBuffer::format_g9(q, v * inv_spp));
       }
       text_.put('\n');
-      if (text_.size() >= kFlushBytes) flush();
+      if (text_.size() >= AtomicFile::kWritebackBlock) flush();
     }
     flush();
   }

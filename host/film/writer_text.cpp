@@ -1,6 +1,7 @@
 // The original tool's text formats (README "Films"), numbers as %.9g so
 // nothing is lost (the original's %f rounded small bins to zero), formatted
-// by film/text_format.h into one buffer written in 8 MiB blocks.
+// by film/text_format.h into one buffer written in blocks of
+// AtomicFile::kWritebackBlock.
 #include "film/atomic_file.h"
 #include "film/film_writer.h"
 #include "film/text_format.h"
@@ -67,7 +68,7 @@ class TextWriter final : public FilmWriter {
   }
 
  private:
-  static constexpr std::size_t kFlushBytes = std::size_t(8) << 20;
+  static constexpr std::size_t kFlushBytes = AtomicFile::kWritebackBlock;
   void header(std::size_t x, std::size_t y) {
     buf_.put("# ");
     buf_.put_int(static_cast<long long>(x));

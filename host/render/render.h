@@ -34,6 +34,12 @@ struct RenderOptions {
   int layout = -1;                  // path state: -1 the device's choice, 0 path-major, 1 band-major
   Schedule schedule = Schedule::Auto;
   bool profile = false;             // --profile: OpenCL profiling events per stage
+  // The command line, which exits after the render: the devices' OpenCL
+  // objects (context, program, buffers) are left to the process's exit
+  // instead of released, as releasing PoCL's program frees its LLVM module
+  // (about 10 ms of every run, measured on the corner). A library caller
+  // that renders again leaves it false.
+  bool leave_devices_to_exit = false;
   // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
   // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the
   // last), written as a partial film to partial_path when that is set.

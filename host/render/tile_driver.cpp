@@ -479,6 +479,11 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
   finish_profile(runs, fo, stats);
+  if (opts.leave_devices_to_exit) {
+    // Never freed: the process ends soon (RenderOptions says why).
+    static auto* left = new std::vector<std::unique_ptr<DeviceRun>>;
+    for (auto& r : runs) left->push_back(std::move(r));
+  }
   return stats;
 }
 

@@ -196,8 +196,26 @@ target_compile_definitions(toflib PUBLIC CL_TARGET_OPENCL_VERSION=120 GLM_FORCE_
                            TOF_VERSION="${PROJECT_VERSION}")
 target_compile_options(toflib PRIVATE ${TOF_WARNINGS})
 target_link_libraries(toflib PUBLIC OpenCL::OpenCL OpenEXR::OpenEXR fmt::fmt ZLIB::ZLIB PNG::PNG OpenSSL::Crypto)
+# libhdf5 is loaded when an .h5 film is written (host/film/writer_hdf5.cpp
+# says why), by its soname: libhdf5_serial.so.103 from .../libhdf5_serial.so.103.3.1.
 target_include_directories(toflib PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(toflib PUBLIC ${HDF5_C_LIBRARIES})
+set(TOF_HDF5_LIB "${HDF5_C_LIBRARY_hdf5}")
+if(NOT TOF_HDF5_LIB)
+  foreach(lib ${HDF5_C_LIBRARIES})
+    if(lib MATCHES "hdf5[^/]*$" AND NOT TOF_HDF5_LIB)
+      set(TOF_HDF5_LIB "${lib}")
+    endif()
+  endforeach()
+endif()
+get_filename_component(TOF_HDF5_REAL "${TOF_HDF5_LIB}" REALPATH)
+get_filename_component(TOF_HDF5_NAME "${TOF_HDF5_REAL}" NAME)
+string(REGEX MATCH "^.*\\.so\\.[0-9]+" TOF_HDF5_SONAME "${TOF_HDF5_NAME}")
+if(NOT TOF_HDF5_SONAME)
+  set(TOF_HDF5_SONAME "${TOF_HDF5_REAL}")
+endif()
+set_source_files_properties(host/film/writer_hdf5.cpp PROPERTIES
+                            COMPILE_DEFINITIONS "TOF_HDF5_SONAME=\"${TOF_HDF5_SONAME}\"")
+target_link_libraries(toflib PUBLIC ${CMAKE_DL_LIBS})
 set_target_properties(toflib PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(toftracer host/main.cpp)

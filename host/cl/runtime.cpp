@@ -423,13 +423,16 @@ std::string tidy_log(const std::string& log) {
   return out;
 }
 
+// One read of the known size (a stringstream copy of the corner's 0.9 MB
+// binary took about 6 ms of the start-up).
 bool read_file(const fs::path& p, std::string& out) {
-  std::ifstream f(p, std::ios::binary);
+  std::ifstream f(p, std::ios::binary | std::ios::ate);
   if (!f) return false;
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  out = ss.str();
-  return true;
+  const std::streamoff n = f.tellg();
+  if (n < 0) return false;
+  out.resize(static_cast<std::size_t>(n));
+  f.seekg(0);
+  return static_cast<bool>(f.read(out.data(), n));
 }
 
 // TOF_KERNEL_LOG=FILE appends "<main file> <options>" for every program built:

@@ -2,24 +2,91 @@
 // named after the film, chunked by rows of pixels and compressed (shuffle +
 // deflate 4), with the render's attributes on it (film_writer.h FilmMeta).
 // Rows are written as they complete, so the file streams.
+//
+// libhdf5 is loaded (dlopen) when the first .h5 film is written, not linked:
+// with the libraries it needs (libcurl, OpenSSL, Kerberos, LDAP... about 30
+// on Debian) it took 13 ms of every process start, HDF5 output or not
+// (measured: an empty program linked with it, 2 cores). hdf5.h gives the
+// types and the functions' signatures; the library's own macros for its
+// type and class ids (H5T_NATIVE_FLOAT and so on) read globals of the
+// library, so they are looked up here too.
 #include "film/atomic_file.h"
 #include "film/film_writer.h"
 
 #include <hdf5.h>
 
+#include <dlfcn.h>
+
 #include <algorithm>
+#include <mutex>
 #include <stdexcept>
 
 namespace tof {
 namespace {
 
+#define TOF_H5_FUNCTIONS(X)                                                                                        \
+  X(H5open) X(H5Eset_auto2) X(H5Fcreate) X(H5Fclose) X(H5Screate) X(H5Screate_simple) X(H5Sselect_hyperslab)     \
+  X(H5Sclose) X(H5Pcreate) X(H5Pset_chunk) X(H5Pset_shuffle) X(H5Pset_deflate) X(H5Pset_obj_track_times)          \
+  X(H5Pclose) X(H5Dcreate2) X(H5Dwrite) X(H5Dclose) X(H5Tcopy) X(H5Tset_size) X(H5Tclose) X(H5Acreate2) X(H5Awrite) \
+  X(H5Aclose)
+#define TOF_H5_IDS(X)                                                                                      \
+  X(H5P_CLS_DATASET_CREATE_ID_g) X(H5T_IEEE_F32LE_g) X(H5T_IEEE_F64LE_g) X(H5T_STD_U32LE_g) X(H5T_C_S1_g) \
+  X(H5T_NATIVE_FLOAT_g) X(H5T_NATIVE_DOUBLE_g) X(H5T_NATIVE_UINT32_g)
+
+// H5F_ACC_TRUNC without its calls of H5check and H5open (the library of the
+// soname this was built against is the one loaded; H5open runs at load).
+constexpr unsigned kAccTrunc = 0x0002u;
+
+// The library's entry points, loaded once; throws if it cannot be loaded.
+struct H5 {
+#define TOF_H5_POINTER(f) decltype(&::f) f = nullptr;
+  TOF_H5_FUNCTIONS(TOF_H5_POINTER)
+#undef TOF_H5_POINTER
+#define TOF_H5_ID(g) hid_t g = -1;
+  TOF_H5_IDS(TOF_H5_ID)
+#undef TOF_H5_ID
+};
+
+const H5& h5(const std::string& path) {
+  static H5 api;
+  static std::string error;
+  static std::once_flag once;
+  std::call_once(once, [] {
+    void* lib = dlopen(TOF_HDF5_SONAME, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+      const char* e = dlerror();
+      error = std::string("cannot load libhdf5 (" TOF_HDF5_SONAME "): ") + (e ? e : "unknown error");
+      return;
+    }
+    auto sym = [&](const char* name) {
+      void* p = dlsym(lib, name);
+      if (!p && error.empty()) error = std::string("libhdf5 (" TOF_HDF5_SONAME ") lacks ") + name;
+      return p;
+    };
+#define TOF_H5_LOAD(f) api.f = reinterpret_cast<decltype(&::f)>(sym(#f));
+    TOF_H5_FUNCTIONS(TOF_H5_LOAD)
+#undef TOF_H5_LOAD
+    if (!error.empty()) return;
+    if (api.H5open() < 0) {  // the ids below are set by H5open
+      error = "libhdf5 (" TOF_HDF5_SONAME "): H5open failed";
+      return;
+    }
+#define TOF_H5_READ(g)                            \
+  if (void* p = sym(#g)) api.g = *static_cast<hid_t*>(p);
+    TOF_H5_IDS(TOF_H5_READ)
+#undef TOF_H5_READ
+  });
+  if (!error.empty()) throw std::runtime_error("cannot write " + path + ": " + error);
+  return api;
+}
+
 class Hdf5Writer final : public RasterWriter {
  public:
   Hdf5Writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta)
-      : RasterWriter(layout), out_(path), per_(layout.per_pixel()), row_(std::size_t(layout.xres) * per_) {
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are thrown, not printed
+      : RasterWriter(layout), h5_(h5(path)), out_(path), per_(layout.per_pixel()), row_(std::size_t(layout.xres) * per_) {
+    h5_.H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are thrown, not printed
     out_.close_stream();
-    file_ = check(H5Fcreate(out_.temp_path().c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), "create");
+    file_ = check(h5_.H5Fcreate(out_.temp_path().c_str(), kAccTrunc, H5P_DEFAULT, H5P_DEFAULT), "create");
     std::vector<hsize_t> shape = {hsize_t(layout.yres), hsize_t(layout.xres)};
     for (auto d : layout.dims) shape.push_back(hsize_t(d));
     // Chunks of about 1 MiB: some pixels of a row, all of their values (or
@@ -32,17 +99,17 @@ class Hdf5Writer final : public RasterWriter {
       inner *= chunk[i];
     }
     chunk[1] = std::max<hsize_t>(1, std::min<hsize_t>(shape[1], target / inner));
-    space_ = check(H5Screate_simple(int(shape.size()), shape.data(), nullptr), "dataspace");
-    hid_t dcpl = check(H5Pcreate(H5P_DATASET_CREATE), "property list");
-    check(H5Pset_chunk(dcpl, int(chunk.size()), chunk.data()), "chunk");
-    check(H5Pset_shuffle(dcpl), "shuffle");
-    check(H5Pset_deflate(dcpl, 4), "deflate");
+    space_ = check(h5_.H5Screate_simple(int(shape.size()), shape.data(), nullptr), "dataspace");
+    hid_t dcpl = check(h5_.H5Pcreate(h5_.H5P_CLS_DATASET_CREATE_ID_g), "property list");
+    check(h5_.H5Pset_chunk(dcpl, int(chunk.size()), chunk.data()), "chunk");
+    check(h5_.H5Pset_shuffle(dcpl), "shuffle");
+    check(h5_.H5Pset_deflate(dcpl, 4), "deflate");
     // No creation time in the file: the same render writes the same bytes
     // (toftracer merge's output is byte-identical to the single render).
-    check(H5Pset_obj_track_times(dcpl, 0), "track times");
-    dset_ = check(H5Dcreate2(file_, layout.dataset.c_str(), H5T_IEEE_F32LE, space_, H5P_DEFAULT, dcpl, H5P_DEFAULT),
+    check(h5_.H5Pset_obj_track_times(dcpl, 0), "track times");
+    dset_ = check(h5_.H5Dcreate2(file_, layout.dataset.c_str(), h5_.H5T_IEEE_F32LE_g, space_, H5P_DEFAULT, dcpl, H5P_DEFAULT),
                   "dataset");
-    H5Pclose(dcpl);
+    h5_.H5Pclose(dcpl);
     attr_string("film", meta.film);
     attr_string("units", meta.units);
     attr_string("scene_file", meta.scene_file);
@@ -73,37 +140,37 @@ class Hdf5Writer final : public RasterWriter {
     return r;
   }
   void close() {
-    if (dset_ >= 0) H5Dclose(dset_);
-    if (space_ >= 0) H5Sclose(space_);
-    herr_t r = file_ >= 0 ? H5Fclose(file_) : 0;
+    if (dset_ >= 0) h5_.H5Dclose(dset_);
+    if (space_ >= 0) h5_.H5Sclose(space_);
+    herr_t r = file_ >= 0 ? h5_.H5Fclose(file_) : 0;
     dset_ = space_ = file_ = -1;
     if (r < 0) throw std::runtime_error("cannot write " + out_.path() + ": HDF5 close failed");
   }
   void attr_string(const char* name, const std::string& v) {
-    hid_t type = check(H5Tcopy(H5T_C_S1), "string type");
-    H5Tset_size(type, std::max<std::size_t>(1, v.size()));
-    hid_t sp = check(H5Screate(H5S_SCALAR), "attribute space");
-    hid_t a = check(H5Acreate2(dset_, name, type, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
+    hid_t type = check(h5_.H5Tcopy(h5_.H5T_C_S1_g), "string type");
+    h5_.H5Tset_size(type, std::max<std::size_t>(1, v.size()));
+    hid_t sp = check(h5_.H5Screate(H5S_SCALAR), "attribute space");
+    hid_t a = check(h5_.H5Acreate2(dset_, name, type, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
     std::string buf = v.empty() ? std::string(1, '\0') : v;
-    check(H5Awrite(a, type, buf.data()), "attribute write");
-    H5Aclose(a);
-    H5Sclose(sp);
-    H5Tclose(type);
+    check(h5_.H5Awrite(a, type, buf.data()), "attribute write");
+    h5_.H5Aclose(a);
+    h5_.H5Sclose(sp);
+    h5_.H5Tclose(type);
   }
   void attr_doubles(const char* name, const std::vector<double>& v) {
     hsize_t n = v.size();
-    hid_t sp = check(v.size() == 1 ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), "attribute space");
-    hid_t a = check(H5Acreate2(dset_, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
-    check(H5Awrite(a, H5T_NATIVE_DOUBLE, v.data()), "attribute write");
-    H5Aclose(a);
-    H5Sclose(sp);
+    hid_t sp = check(v.size() == 1 ? h5_.H5Screate(H5S_SCALAR) : h5_.H5Screate_simple(1, &n, nullptr), "attribute space");
+    hid_t a = check(h5_.H5Acreate2(dset_, name, h5_.H5T_IEEE_F64LE_g, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
+    check(h5_.H5Awrite(a, h5_.H5T_NATIVE_DOUBLE_g, v.data()), "attribute write");
+    h5_.H5Aclose(a);
+    h5_.H5Sclose(sp);
   }
   void attr_uint(const char* name, std::uint32_t v) {
-    hid_t sp = check(H5Screate(H5S_SCALAR), "attribute space");
-    hid_t a = check(H5Acreate2(dset_, name, H5T_STD_U32LE, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
-    check(H5Awrite(a, H5T_NATIVE_UINT32, &v), "attribute write");
-    H5Aclose(a);
-    H5Sclose(sp);
+    hid_t sp = check(h5_.H5Screate(H5S_SCALAR), "attribute space");
+    hid_t a = check(h5_.H5Acreate2(dset_, name, h5_.H5T_STD_U32LE_g, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
+    check(h5_.H5Awrite(a, h5_.H5T_NATIVE_UINT32_g, &v), "attribute write");
+    h5_.H5Aclose(a);
+    h5_.H5Sclose(sp);
   }
   void put(const double* v) override {
     for (std::size_t i = 0; i < per_; ++i) row_[x_ * per_ + i] = static_cast<float>(v[i]);
@@ -112,10 +179,10 @@ class Hdf5Writer final : public RasterWriter {
     std::vector<hsize_t> start(2 + layout_.dims.size(), 0), count = {1, hsize_t(layout_.xres)};
     start[0] = hsize_t(y_);
     for (auto d : layout_.dims) count.push_back(hsize_t(d));
-    hid_t mem = check(H5Screate_simple(int(count.size()), count.data(), nullptr), "memory space");
-    check(H5Sselect_hyperslab(space_, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), "selection");
-    herr_t r = H5Dwrite(dset_, H5T_NATIVE_FLOAT, mem, space_, H5P_DEFAULT, row_.data());
-    H5Sclose(mem);
+    hid_t mem = check(h5_.H5Screate_simple(int(count.size()), count.data(), nullptr), "memory space");
+    check(h5_.H5Sselect_hyperslab(space_, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), "selection");
+    herr_t r = h5_.H5Dwrite(dset_, h5_.H5T_NATIVE_FLOAT_g, mem, space_, H5P_DEFAULT, row_.data());
+    h5_.H5Sclose(mem);
     check(r, "write");
     x_ = 0;
     ++y_;
@@ -125,6 +192,7 @@ class Hdf5Writer final : public RasterWriter {
     out_.commit();
   }
 
+  const H5& h5_;
   AtomicFile out_;
   std::size_t per_;
   std::vector<float> row_;

@@ -55,21 +55,27 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const Film& film, s
   return r;
 }
 
-TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned) {
-  TileAcc t;
-  if (!red.kernel) return t;
+void read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned, TileAcc& t) {
+  if (!red.kernel) {
+    t = {};
+    return;
+  }
   const std::uint32_t flags = ctx.download<cl_uint>(red.err, 1)[0];
   if (flags)
     throw std::runtime_error("the film's accumulators cannot hold this render: " + fx::error_text(flags));
   // The tile's own pixels: a short last tile leaves the rest of the buffer.
-  // Word pairs read straight into Ints (fixed_point.h: the same bytes).
+  // Word pairs read straight into Ints (fixed_point.h: the same bytes). A
+  // spent tile's vectors have the size already: resize neither allocates nor
+  // zeroes them (zeroing and first-touch page faults of fresh vectors were
+  // about 4 ms a tile of the corner frame, on the device's thread).
   t.acc.resize(tile_pixels * red.values);
   ctx.read(red.acc, t.acc.data(), t.acc.size() * sizeof(fx::Int));
   if (binned) {
     t.outside.resize(tile_pixels);
     ctx.read(red.outside, t.outside.data(), t.outside.size() * sizeof(fx::Int));
+  } else {
+    t.outside.clear();
   }
-  return t;
 }
 
 void ArrayFilm::open(FilmMeta meta) {

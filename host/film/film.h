@@ -125,6 +125,7 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const Film& film, s
 
 // The accumulators of a finished tile of tile_pixels pixels. Throws
 // std::runtime_error if a kernel flagged a contribution or a sum out of range.
-TileAcc read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned);
+// Reads a finished tile into `t` (its vectors are reused: see film.cpp).
+void read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned, TileAcc& t);
 
 }  // namespace tof

@@ -162,13 +162,25 @@ class TileQueue {
     done_.erase(it);
     return true;
   }
-  // The tile from next() is out: devices may run one tile further.
-  void written() {
+  // The tile from next() is out: devices may run one tile further. `spent`
+  // holds accumulators the output is done with (FilmOutput::end_tile hands
+  // back the tile before), kept for a device's next read_tile.
+  void written(TileAcc&& spent) {
     {
       std::lock_guard<std::mutex> lk(m_);
       ++next_out_;
+      if (spent.acc.capacity() != 0) spare_.push_back(std::move(spent));
     }
     cv_.notify_all();
+  }
+  // Accumulators to read a tile into: a spent tile's (its memory is
+  // allocated and touched already) or empty ones.
+  TileAcc spare() {
+    std::lock_guard<std::mutex> lk(m_);
+    if (spare_.empty()) return {};
+    TileAcc t = std::move(spare_.back());
+    spare_.pop_back();
+    return t;
   }
   // The first failure ends the render: every waiting thread wakes and stops.
   void fail(std::exception_ptr e) {
@@ -192,6 +204,7 @@ class TileQueue {
   std::size_t next_take_ = 0, next_out_ = 0, ready_ = 0;
   std::vector<std::size_t> rr_next_;
   std::map<std::size_t, TileResult> done_;
+  std::vector<TileAcc> spare_;
   std::exception_ptr error_;
 };
 
@@ -379,7 +392,8 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           done += std::uint64_t(bt.npx) * sbatch;
           progress->update(done);
         }
-        res.acc = read_tile(ctx, d.red, items, fp.binned);
+        res.acc = queue.spare();
+        read_tile(ctx, d.red, items, fp.binned, res.acc);
         d.samples += std::uint64_t(tp) * nsamples;
         d.tiles += 1;
         queue.put(tile, std::move(res));
@@ -456,7 +470,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         if (tile + 1 == ntiles) progress->writing();  // the last tile's write, then finish()
         fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
       }
-      queue.written();
+      queue.written(std::move(res.acc));
     }
   } catch (...) {
     queue.fail(std::current_exception());

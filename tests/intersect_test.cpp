@@ -651,6 +651,49 @@ TEST_CASE("spawn: rays offset from spheres and disks do not re-hit them") {
   }
 }
 
+// pk_bits/pk_any/pk_all take each lane's sign bit by one instruction where
+// the target has it (common/bvh.cl): on every mask of a few kinds they equal
+// the portable OR of lane bits and OpenCL's any() and all().
+TEST_CASE("packets: the packet mask helpers equal the portable lane bits, any() and all()") {
+  Device& dev = device();
+  std::mt19937 rng(5);
+  std::vector<int> masks;
+  std::vector<std::uint32_t> expect;
+  auto add = [&](std::uint32_t bits) {
+    for (int l = 0; l < BVH_PACKET; ++l) masks.push_back((bits >> l) & 1u ? -1 : 0);
+    expect.push_back(bits);
+  };
+  const std::uint32_t full = (1u << BVH_PACKET) - 1u;
+  add(0u);
+  add(full);
+  for (int l = 0; l < BVH_PACKET; ++l) {
+    add(1u << l);
+    add(full & ~(1u << l));
+  }
+  for (int i = 0; i < 1000; ++i) add(rng() & full);
+  const cl_uint count = cl_uint(expect.size());
+  auto bm = dev.ctx->upload(masks);
+  auto bo = dev.ctx->alloc(4 * count * 4), bo2 = dev.ctx->alloc(2 * count * 4);
+  cl_kernel k = dev.prog.kernel("lane_mask_probe");
+  tof::cl::set_args(k, "lane_mask_probe", bm, bo, bo2, count);
+  dev.ctx->launch(k, count, 0, "lane_mask_probe");
+  dev.ctx->finish();
+  auto out = dev.ctx->download<std::uint32_t>(bo, 4 * count);
+  auto out2 = dev.ctx->download<std::uint32_t>(bo2, 2 * count);
+  int wrong = 0;
+  for (cl_uint i = 0; i < count; ++i) {
+    const std::uint32_t e = expect[i];
+    wrong += out[4 * i] != e;
+    wrong += out[4 * i + 1] != e;
+    wrong += out[4 * i + 2] != (e != 0u ? 1u : 0u);
+    wrong += out[4 * i + 3] != (e == full ? 1u : 0u);
+    wrong += out2[2 * i] != out[4 * i + 2];
+    wrong += out2[2 * i + 1] != out[4 * i + 3];
+  }
+  CHECK(count > 1000);
+  CHECK(wrong == 0);
+}
+
 TEST_CASE("packets: packet traversal gives every ray bit for bit the single-ray hit and occlusion") {
   // Triangles with shared edges and vertices (icosphere, tessellated cube:
   // exact ties in t between neighbours), random triangles and spheres, a

@@ -338,8 +338,24 @@ TOF_HOT float pk_hmax(pkf v) {
   float2 m2 = select(m4.hi, m4.lo, m4.lo > m4.hi);
   return m2.x > m2.y ? m2.x : m2.y;
 }
-// Mask (lanes -1/0) <-> bits.
+// Mask (lanes -1/0) <-> bits. Where the target has it, one instruction that
+// takes each lane's sign bit (AVX-512DQ vpmovd2m, AVX vmovmskps); elsewhere
+// (GPUs, other CPUs) the OR of the lanes' bits, which LLVM does not turn
+// into that instruction (on AVX-512 it became a chain of shuffles and ORs).
+#if defined(__has_builtin)
+#if BVH_PACKET == 16 && defined(__AVX512DQ__) && __has_builtin(__builtin_ia32_cvtd2mask512)
+#define TOF_PK_BITS_SIGN(m) ((uint)(ushort)__builtin_ia32_cvtd2mask512(m))
+#elif BVH_PACKET == 16 && defined(__AVX__) && __has_builtin(__builtin_ia32_movmskps256)
+#define TOF_PK_BITS_SIGN(m) \
+  ((uint)__builtin_ia32_movmskps256(as_float8((m).lo)) | ((uint)__builtin_ia32_movmskps256(as_float8((m).hi)) << 8))
+#elif BVH_PACKET == 8 && defined(__AVX__) && __has_builtin(__builtin_ia32_movmskps256)
+#define TOF_PK_BITS_SIGN(m) ((uint)__builtin_ia32_movmskps256(as_float8(m)))
+#endif
+#endif
 TOF_HOT uint pk_bits(pki m) {
+#ifdef TOF_PK_BITS_SIGN
+  return TOF_PK_BITS_SIGN(m);
+#endif
   pki b = m & BVH_PK_LANEBITS;
 #if BVH_PACKET == 16
   int8 b8 = b.lo | b.hi;
@@ -350,12 +366,23 @@ TOF_HOT uint pk_bits(pki m) {
   int2 b2 = b4.lo | b4.hi;
   return (uint)(b2.x | b2.y);
 }
+// any() and all() of a packet mask. PoCL's any() of 16 lanes is a chain of
+// ORs with a branch after each (seen in its code for AVX-512), so where the
+// sign bits come in one instruction they are tested instead.
+#ifdef TOF_PK_BITS_SIGN
+#define pk_any(m) (TOF_PK_BITS_SIGN(m) != 0u)
+#define pk_all(m) (TOF_PK_BITS_SIGN(m) == (uint)((1u << BVH_PACKET) - 1u))
+#else
+#define pk_any(m) any(m)
+#define pk_all(m) all(m)
+#endif
 TOF_HOT pki pk_mask(uint bits) { return ((pki)((int)bits) & BVH_PK_LANEBITS) != (pki)(0); }
 TOF_HOT pkf pk_pick(pki k, pkf x, pkf y, pkf z) { return select(select(x, y, k == (pki)(1)), z, k == (pki)(2)); }
 
 // The watertight test on packet lanes (common/tri_lanes.cl).
 #define TRI_N BVH_PACKET
 #define TRI_NAME tri_lanes_pk
+#define TRI_ANY pk_any
 #include "common/tri_lanes.cl"
 
 // The packet's rays: components per ray, the slab set-up and the watertight
@@ -498,7 +525,7 @@ TOF_HOT uint bvh_traverse_packet(const Scene* g, BvhPacket* r, uint valid, const
           if (kind == PRIM_TRIANGLE) {
             pkf t, u, v;
             pki ok = pk_tri_intersect(r, bf, j, tc, &t, &u, &v) & act;
-            if (!any(ok)) continue;
+            if (!pk_any(ok)) continue;
             if (any_hit) {
               uint hb = pk_bits(ok);
               occluded |= hb;

@@ -18,6 +18,9 @@
 #define TRI_CAT(a, b) TRI_CAT_(a, b)
 #define TRI_F TRI_CAT(float, TRI_N)
 #define TRI_I TRI_CAT(int, TRI_N)
+#ifndef TRI_ANY
+#define TRI_ANY any  // the includer may give its own any() of a lane mask
+#endif
 
 // a * d - b * c without contraction, so that swapping the two products
 // negates the result exactly.
@@ -50,7 +53,7 @@ TOF_HOT TRI_I TRI_NAME(TRI_F a_x, TRI_F a_y, TRI_F a_z, TRI_F b_x, TRI_F b_y, TR
   TRI_F w = TRI_CAT(TRI_NAME, _edge)(bx, ay, by, ax);
 #ifdef TOF_HAS_FP64
   TRI_I zero = (u == 0.0f) | (v == 0.0f) | (w == 0.0f);
-  if (any(zero)) {
+  if (TRI_ANY(zero)) {
     u = select(u, TRI_CAT(TRI_NAME, _edge_double)(cx, by, cy, bx), zero);
     v = select(v, TRI_CAT(TRI_NAME, _edge_double)(ax, cy, ay, cx), zero);
     w = select(w, TRI_CAT(TRI_NAME, _edge_double)(bx, ay, by, ax), zero);
@@ -73,6 +76,7 @@ TOF_HOT TRI_I TRI_NAME(TRI_F a_x, TRI_F a_y, TRI_F a_z, TRI_F b_x, TRI_F b_y, TR
   return ok & (*t > tmin) & (*t < tmax);  // the division may round across an end
 }
 
+#undef TRI_ANY
 #undef TRI_I
 #undef TRI_F
 #undef TRI_CAT

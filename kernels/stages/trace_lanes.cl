@@ -66,7 +66,7 @@ inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
   do {
     i = select(ld_permute_round_pk(i, p, w), i, done);
     done |= i < (pku)(n);
-  } while (!all(done));
+  } while (!pk_all(done));
   return tof_mod_pk(i + p, n, m);
 }
 TOF_HOT void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
@@ -430,7 +430,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #ifdef TOF_EMISSION_RECORDS
     // An area light seen by the camera ray (the only specular ray here):
     // its emission record, as shade_path's add_emission.
-    if (any(first_vertex))
+    if (pk_any(first_vertex))
       for (uint l = 0u; l < BVH_PACKET; ++l) {
         if (!((alive >> l) & 1u) || depth[l] != 0u || area[l] < 0) continue;
         __global const Light* E = &sc.lights[area[l]];
@@ -516,7 +516,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       c[b] = tp[b] * f * lsp[b] * 1.0f * w;
       sum += c[b];
     }
-    if (any(first_vertex) && !accumulate)
+    if (pk_any(first_vertex) && !accumulate)
       for (uint l = 0u; l < BVH_PACKET; ++l)
         if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
     const uint shadow = pk_bits(lit & (sum > 0.0f));
@@ -596,7 +596,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     }
     ok &= tmax > 0.0f;
     const pki rr = depth + 1u >= (pku)(P->rr_start_depth);
-    if (any(rr)) {
+    if (pk_any(rr)) {
       pkf q = fmin((pkf)(1.0f), tmax);
       ok &= !(rr & (u3 >= q));
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);

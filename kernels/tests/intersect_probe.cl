@@ -109,3 +109,23 @@ __kernel void spawn_probe(SCENE_GEOMETRY_PARAMS __global const float4 *ray_o,
   first[i] = h1;
   second[i] = h2;
 }
+
+// The packet mask helpers of common/bvh.cl (pk_bits, pk_any, pk_all; the
+// target's sign-bit instruction where it has one), against the portable
+// OR of lane bits and OpenCL's any() and all(): masks[16 i .. 16 i + 15] is
+// mask i; out[4 i ..] = pk_bits, the OR of lane bits, pk_any, pk_all, and
+// out2[2 i ..] = any(), all().
+__kernel void lane_mask_probe(__global const int* masks, __global uint* out, __global uint* out2, uint count) {
+  uint i = get_global_id(0);
+  if (i >= count) return;
+  pki m = pk_vload(masks + i * BVH_PACKET);
+  pki b = m & BVH_PK_LANEBITS;
+  uint bits = 0u;
+  for (int l = 0; l < BVH_PACKET; ++l) bits |= (uint)b[l];
+  out[4 * i + 0] = pk_bits(m);
+  out[4 * i + 1] = bits;
+  out[4 * i + 2] = pk_any(m) ? 1u : 0u;
+  out[4 * i + 3] = pk_all(m) ? 1u : 0u;
+  out2[2 * i + 0] = any(m) ? 1u : 0u;
+  out2[2 * i + 1] = all(m) ? 1u : 0u;
+}

@@ -16,6 +16,16 @@
 #ifdef __OPENCL_C_VERSION__
 #define tof_mul_hi(a, b) mul_hi(a, b)
 #define tof_clz(x) clz(x)
+// The high halves of N lanes' 64-bit products (tof_mul_hiN): the products
+// taken whole in 64-bit lanes (AVX-512: vpmuludq), as PoCL's mul_hi of
+// uintN splits the factors into 16-bit halves, four 32-bit multiplies and
+// their shifts and adds (BENCHMARKS.md, session 9).
+#define TOF_MUL_HI_OPS(N)                                                      \
+  inline uint##N tof_mul_hi##N(uint##N a, uint##N b) {                        \
+    return convert_uint##N((convert_ulong##N(a) * convert_ulong##N(b)) >> 32); \
+  }
+TOF_MUL_HI_OPS(8)
+TOF_MUL_HI_OPS(16)
 #else
 inline tof_uint tof_mul_hi(tof_uint a, tof_uint b) {
   return static_cast<tof_uint>((static_cast<std::uint64_t>(a) * b) >> 32);
@@ -29,13 +39,14 @@ inline tof_uint tof_mod_magic(tof_uint n) {
 #endif
 
 // tof_mod##S(x, n, m): x % n for n >= 2 and m = tof_mod_magic(n), on T =
-// tof_uint (S empty) or an OpenCL uintN.
-#define TOF_MOD_OPS(T, S)                                                    \
+// tof_uint (S empty) or an OpenCL uintN, with MULHI the high half of T's
+// products (tof_mul_hi, or tof_mul_hiN for uintN).
+#define TOF_MOD_OPS(T, S, MULHI)                                             \
   inline T tof_mod##S(T x, tof_uint n, tof_uint m) {                         \
     const tof_uint l = 32u - tof_clz(n - 1u);                                \
-    const T t = tof_mul_hi(x, (T)(m));                                       \
+    const T t = MULHI(x, (T)(m));                                            \
     return x - ((t + ((x - t) >> 1)) >> (l - 1u)) * (T)(n);                  \
   }
-TOF_MOD_OPS(tof_uint, )
+TOF_MOD_OPS(tof_uint, , tof_mul_hi)
 
 #endif

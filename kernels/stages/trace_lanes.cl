@@ -34,12 +34,20 @@
 
 // Philox4x32-10 (Random123's philox4x32, its rounds and key schedule) for a
 // packet of counters: the numbers rng_next4 draws, bit for bit.
+// Each round's two 32 x 32 -> 64-bit products are taken whole in 64-bit
+// lanes, both halves from one multiply: PoCL's mul_hi of 16 lanes splits the
+// factors into 16-bit halves (four 32-bit multiplies, shifts and adds), and
+// the low half was one more multiply (measured in BENCHMARKS.md).
+#define TOF_LANES_UL BVH_PK_CAT(ulong, BVH_PACKET)
+#define TOF_LANES_TO_UL BVH_PK_CAT(convert_ulong, BVH_PACKET)
+#define TOF_LANES_TO_U BVH_PK_CAT(convert_uint, BVH_PACKET)
 inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* o0, pku* o1, pku* o2,
                          pku* o3) {
-  const pku M0 = (pku)(0xD2511F53u), M1 = (pku)(0xCD9E8D57u);
+  const TOF_LANES_UL M0 = (TOF_LANES_UL)(0xD2511F53ul), M1 = (TOF_LANES_UL)(0xCD9E8D57ul);
   for (int r = 0; r < 10; ++r) {
-    pku hi0 = mul_hi(M0, c0), lo0 = M0 * c0;
-    pku hi1 = mul_hi(M1, c2), lo1 = M1 * c2;
+    const TOF_LANES_UL p0 = M0 * TOF_LANES_TO_UL(c0), p1 = M1 * TOF_LANES_TO_UL(c2);
+    pku hi0 = TOF_LANES_TO_U(p0 >> 32), lo0 = TOF_LANES_TO_U(p0);
+    pku hi1 = TOF_LANES_TO_U(p1 >> 32), lo1 = TOF_LANES_TO_U(p1);
     pku n0 = hi1 ^ c1 ^ (pku)(k0), n2 = hi0 ^ c3 ^ (pku)(k1);
     c0 = n0;
     c1 = lo1;
@@ -58,7 +66,7 @@ inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 
 // The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
 // uint vectors, and ld_permute's rounds until every lane's value is in [0, n).
 TOF_LD_OPS(pku, _pk)
-TOF_MOD_OPS(pku, _pk)
+TOF_MOD_OPS(pku, _pk, BVH_PK_CAT(tof_mul_hi, BVH_PACKET))
 inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
   if (n <= 1u) return (pku)(0u);
   const uint w = ld_permute_mask(n);

@@ -2,7 +2,7 @@
 // tests/fast_mod_test.cpp: out[i] = x[i] % n by the magic m.
 #include "shared/fast_mod.h"
 
-TOF_MOD_OPS(uint16, _16)
+TOF_MOD_OPS(uint16, _16, tof_mul_hi16)  // as trace_lanes.cl
 
 __kernel void mod_scalar(__global const uint* x, __global uint* out, uint n, uint m, uint count) {
   uint i = get_global_id(0);

@@ -363,10 +363,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf p0x = 0.0f, p0y = 0.0f, p0z = 0.0f, p1x = 0.0f, p1y = 0.0f, p1z = 0.0f, p2x = 0.0f, p2y = 0.0f, p2z = 0.0f;
     pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
     int area[BVH_PACKET];  // the surface's area light, -1 for none
-    uint live = 0u, flat = 0u, black = 0u;
-    for (uint l = 0u; l < BVH_PACKET; ++l) {
-      if (!((alive >> l) & 1u) || ref[l] == 0xFFFFFFFFu) continue;  // escaped: no infinite light here
-      live |= 1u << l;
+    // Over the set bits of the lanes with a hit (escaped paths end: no
+    // infinite light here): a test of each lane's bits and ref mispredicted
+    // as often as the lanes' fates vary.
+    const uint live = alive & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
+    uint flat = 0u, black = 0u;
+    for (uint lm = live; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
       float3 d = (float3)(dx[l], dy[l], dz[l]);
       uint surface = 0u;
       bool done = false;

@@ -502,8 +502,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       lit = (pki)(0);
       wix = wiy = wiz = seg = factor = tgx = tgy = tgz = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(0.0f);
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        if (!((alive >> l) & 1u)) continue;
+      for (uint lm = alive; lm != 0u; lm &= lm - 1u) {  // the set bits, as the gathers
+        const uint l = 31 - clz(lm & (0u - lm));
         LightSample ls;
         if (!light_sample(&sc, P, (float3)(px[l], py[l], pz[l]), (float4)(ul0[l], ul1[l], ul2[l], ul3[l]), &ls))
           continue;
@@ -535,8 +535,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       pkf sx, sy, sz;
       lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, wix, wiy, wiz, &sx, &sy, &sz);
       if (!lone)  // offset_ray_target: an area light's point moved off its surface
-        for (uint l = 0u; l < BVH_PACKET; ++l) {
-          if (!((shadow >> l) & 1u)) continue;
+        for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm));
           float3 e = offset_ray_target((float3)(tgx[l], tgy[l], tgz[l]), tg_err[l], tg_n[l], (float3)(sx[l], sy[l], sz[l]));
           tgx[l] = e.x; tgy[l] = e.y; tgz[l] = e.z;
         }

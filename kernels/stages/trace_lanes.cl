@@ -61,6 +61,19 @@ inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* 
   *o2 = c2;
   *o3 = c3;
 }
+// Vector gathers where the target has them (AVX-512 vpgatherdd/vgatherdps):
+// element idx[l] (in 32-bit words) of base for the lanes set in bits, 0 in
+// the others. The builtins take a flat pointer: on a CPU device the global
+// address space is the same memory.
+#if defined(__has_builtin) && BVH_PACKET == 16 && defined(__AVX512F__)
+#if __has_builtin(__builtin_ia32_gathersiv16si) && __has_builtin(__builtin_ia32_gathersiv16sf)
+#define TOF_LANES_GATHER 1
+#define lanes_gather_i(base, idx, bits) \
+  __builtin_ia32_gathersiv16si((int16)(0), (const void*)(ulong)(base), (idx), (ushort)(bits), 4)
+#define lanes_gather_f(base, idx, bits) \
+  __builtin_ia32_gathersiv16sf((float16)(0.0f), (const void*)(ulong)(base), (idx), (ushort)(bits), 4)
+#endif
+#endif
 inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 8) * (1.0f / 16777216.0f); }
 
 // The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
@@ -367,8 +380,51 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // infinite light here): a test of each lane's bits and ref mispredicted
     // as often as the lanes' fates vary.
     const uint live = alive & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
-    uint flat = 0u, black = 0u;
-    for (uint lm = live; lm != 0u; lm &= lm - 1u) {
+    uint flat = 0u, black = 0u, scalar = live;
+#if defined(TOF_LANES_GATHER) && defined(TOF_HAS_TRIANGLES)
+    // Flat triangles by vector gathers where the target has them (AVX-512):
+    // the loop below's loads for those lanes (the triangle's vertices and
+    // surface, the surface's flags, area light and material, the material's
+    // Lambert weight and reflectance), the same values, 16 lanes at a time.
+    {
+      const uint tri = live & pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref >> PRIM_KIND_SHIFT) == (pki)(PRIM_TRIANGLE));
+      if (tri != 0u) {
+        const pki tw = BVH_PK_CAT(as_int, BVH_PACKET)(ref & PRIM_INDEX_MASK) * 4;  // TriIndex: v[3], surface
+        const pki sw = lanes_gather_i(sc.tris, tw + 3, tri) * 4;                    // SurfaceInfo: material, area_light, flags
+        const pki sflags = lanes_gather_i(sc.surfaces, sw + 2, tri);
+        flat = tri & pk_bits((sflags & (pki)(SURF_HAS_NORMALS)) == (pki)(0));
+        if (flat != 0u) {
+          const pki v0 = lanes_gather_i(sc.tris, tw, flat) * 4, v1 = lanes_gather_i(sc.tris, tw + 1, flat) * 4,
+                    v2 = lanes_gather_i(sc.tris, tw + 2, flat) * 4;
+          const pki fm = pk_mask(flat);
+          p0x = lanes_gather_f(sc.positions, v0, flat); p0y = lanes_gather_f(sc.positions, v0 + 1, flat);
+          p0z = lanes_gather_f(sc.positions, v0 + 2, flat);
+          p1x = lanes_gather_f(sc.positions, v1, flat); p1y = lanes_gather_f(sc.positions, v1 + 1, flat);
+          p1z = lanes_gather_f(sc.positions, v1 + 2, flat);
+          p2x = lanes_gather_f(sc.positions, v2, flat); p2y = lanes_gather_f(sc.positions, v2 + 1, flat);
+          p2z = lanes_gather_f(sc.positions, v2 + 2, flat);
+          flip = select(flip, (pkf)(-1.0f), fm & ((sflags & (pki)(SURF_REVERSE_ORIENTATION)) != (pki)(0)));
+          BVH_PK_CAT(vstore, BVH_PACKET)(lanes_gather_i(sc.surfaces, sw + 1, flat), 0, area);
+          const pki mw = lanes_gather_i(sc.surfaces, sw, flat) * (pki)(sizeof(Material) / 4);
+          wd = lanes_gather_f(sc.materials, mw + (pki)(__builtin_offsetof(Material, lobe_weight) / 4), flat);
+          const pki kdi = lanes_gather_i(sc.materials, mw + (pki)(__builtin_offsetof(Material, kd) / 4), flat);
+          const uint with_kd = flat & pk_bits(kdi != (pki)(TOF_NO_SPECTRUM));
+          if (with_kd != 0u)
+            for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = lanes_gather_f(sc.spectra, kdi + b, with_kd);
+          // A black material (no lobes) ends the path after its emission, as below.
+          const uint lit_m = pk_bits(wd > 0.0f);
+          black |= flat & ~lit_m;
+          if (!accumulate)
+            for (uint lm = flat & lit_m & pk_bits(first_vertex); lm != 0u; lm &= lm - 1u) {
+              const uint l = 31 - clz(lm & (0u - lm));
+              first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], (float3)(dx[l], dy[l], dz[l]));
+            }
+          scalar &= ~flat;
+        }
+      }
+    }
+#endif
+    for (uint lm = scalar; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
       float3 d = (float3)(dx[l], dy[l], dz[l]);
       uint surface = 0u;

@@ -355,7 +355,7 @@ TOF_HOT float pk_hmax(pkf v) {
 TOF_HOT uint pk_bits(pki m) {
 #ifdef TOF_PK_BITS_SIGN
   return TOF_PK_BITS_SIGN(m);
-#endif
+#else
   pki b = m & BVH_PK_LANEBITS;
 #if BVH_PACKET == 16
   int8 b8 = b.lo | b.hi;
@@ -365,6 +365,7 @@ TOF_HOT uint pk_bits(pki m) {
   int4 b4 = b8.lo | b8.hi;
   int2 b2 = b4.lo | b4.hi;
   return (uint)(b2.x | b2.y);
+#endif
 }
 // any() and all() of a packet mask. PoCL's any() of 16 lanes is a chain of
 // ORs with a branch after each (seen in its code for AVX-512), so where the

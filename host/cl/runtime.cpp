@@ -499,8 +499,9 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   cl_int err = CL_SUCCESS;
   std::string binary;
   if (marker && fs::exists(cache)) {
-    const char* src = source_text().c_str();
-    size_t len = source.size();
+    const std::string& text = source_text();
+    const char* src = text.c_str();
+    size_t len = text.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);
     if (clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) == CL_SUCCESS) {
@@ -528,8 +529,9 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   }
   if (!prog.program_) {
     if (on_compile) on_compile();
-    const char* src = source_text().c_str();
-    size_t len = source.size();
+    const std::string& text = source_text();
+    const char* src = text.c_str();
+    size_t len = text.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);
     err = clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr);

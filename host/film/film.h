@@ -123,9 +123,9 @@ std::unique_ptr<Film> make_film(const FlatScene& scene);
 FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const Film& film, std::size_t acc_pixels,
                         const ReduceInputs& in);
 
-// The accumulators of a finished tile of tile_pixels pixels. Throws
-// std::runtime_error if a kernel flagged a contribution or a sum out of range.
-// Reads a finished tile into `t` (its vectors are reused: see film.cpp).
+// Reads the accumulators of a finished tile of tile_pixels pixels into `t`,
+// reusing its vectors (film.cpp). Throws std::runtime_error if a kernel
+// flagged a contribution or a sum out of range.
 void read_tile(cl::Context& ctx, const FilmReduce& red, std::size_t tile_pixels, bool binned, TileAcc& t);
 
 }  // namespace tof

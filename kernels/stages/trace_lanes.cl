@@ -68,6 +68,9 @@ inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* 
 #if defined(__has_builtin) && BVH_PACKET == 16 && defined(__AVX512F__)
 #if __has_builtin(__builtin_ia32_gathersiv16si) && __has_builtin(__builtin_ia32_gathersiv16sf)
 #define TOF_LANES_GATHER 1
+// A struct's size and a field's offset in 32-bit words (the gathers' indices).
+#define LANES_WORDS(T) ((int)(sizeof(T) / 4))
+#define LANES_FIELD(T, f) ((int)(__builtin_offsetof(T, f) / 4))
 #define lanes_gather_i(base, idx, bits) \
   __builtin_ia32_gathersiv16si((int16)(0), (const void*)(ulong)(base), (idx), (ushort)(bits), 4)
 #define lanes_gather_f(base, idx, bits) \
@@ -389,13 +392,14 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     {
       const uint tri = live & pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref >> PRIM_KIND_SHIFT) == (pki)(PRIM_TRIANGLE));
       if (tri != 0u) {
-        const pki tw = BVH_PK_CAT(as_int, BVH_PACKET)(ref & PRIM_INDEX_MASK) * 4;  // TriIndex: v[3], surface
-        const pki sw = lanes_gather_i(sc.tris, tw + 3, tri) * 4;                    // SurfaceInfo: material, area_light, flags
-        const pki sflags = lanes_gather_i(sc.surfaces, sw + 2, tri);
+        const pki tw = BVH_PK_CAT(as_int, BVH_PACKET)(ref & PRIM_INDEX_MASK) * LANES_WORDS(TriIndex);
+        const pki sw = lanes_gather_i(sc.tris, tw + LANES_FIELD(TriIndex, surface), tri) * LANES_WORDS(SurfaceInfo);
+        const pki sflags = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, flags), tri);
         flat = tri & pk_bits((sflags & (pki)(SURF_HAS_NORMALS)) == (pki)(0));
         if (flat != 0u) {
-          const pki v0 = lanes_gather_i(sc.tris, tw, flat) * 4, v1 = lanes_gather_i(sc.tris, tw + 1, flat) * 4,
-                    v2 = lanes_gather_i(sc.tris, tw + 2, flat) * 4;
+          const pki vw = tw + LANES_FIELD(TriIndex, v), pw = (pki)(LANES_WORDS(float4));
+          const pki v0 = lanes_gather_i(sc.tris, vw, flat) * pw, v1 = lanes_gather_i(sc.tris, vw + 1, flat) * pw,
+                    v2 = lanes_gather_i(sc.tris, vw + 2, flat) * pw;
           const pki fm = pk_mask(flat);
           p0x = lanes_gather_f(sc.positions, v0, flat); p0y = lanes_gather_f(sc.positions, v0 + 1, flat);
           p0z = lanes_gather_f(sc.positions, v0 + 2, flat);
@@ -404,10 +408,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           p2x = lanes_gather_f(sc.positions, v2, flat); p2y = lanes_gather_f(sc.positions, v2 + 1, flat);
           p2z = lanes_gather_f(sc.positions, v2 + 2, flat);
           flip = select(flip, (pkf)(-1.0f), fm & ((sflags & (pki)(SURF_REVERSE_ORIENTATION)) != (pki)(0)));
-          BVH_PK_CAT(vstore, BVH_PACKET)(lanes_gather_i(sc.surfaces, sw + 1, flat), 0, area);
-          const pki mw = lanes_gather_i(sc.surfaces, sw, flat) * (pki)(sizeof(Material) / 4);
-          wd = lanes_gather_f(sc.materials, mw + (pki)(__builtin_offsetof(Material, lobe_weight) / 4), flat);
-          const pki kdi = lanes_gather_i(sc.materials, mw + (pki)(__builtin_offsetof(Material, kd) / 4), flat);
+          BVH_PK_CAT(vstore, BVH_PACKET)(lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, area_light), flat),
+                                         0, area);
+          const pki mw =
+              lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, material), flat) * LANES_WORDS(Material);
+          wd = lanes_gather_f(sc.materials, mw + LANES_FIELD(Material, lobe_weight), flat);
+          const pki kdi = lanes_gather_i(sc.materials, mw + LANES_FIELD(Material, kd), flat);
           const uint with_kd = flat & pk_bits(kdi != (pki)(TOF_NO_SPECTRUM));
           if (with_kd != 0u)
             for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = lanes_gather_f(sc.spectra, kdi + b, with_kd);

@@ -370,11 +370,15 @@ int main(int argc, char** argv) {
       print_summary(sd, fs);
       return 0;
     }
+    const tof::Schedule schedule_opt = schedule == "wavefront" ? tof::Schedule::Wavefront
+                                       : schedule == "fused"   ? tof::Schedule::Fused
+                                       : schedule == "lanes"   ? tof::Schedule::Lanes
+                                                               : tof::Schedule::Auto;
     if (!kernel_source.empty()) {
       // What Context::build hands the driver; fp64 is the device's, so it is
       // left to the caller (-DTOF_HAS_FP64 where cl_khr_fp64 is present).
       const int lay = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-      const tof::KernelProgram kp = tof::kernel_program(fs, kernel_target == "gpu", lay);
+      const tof::KernelProgram kp = tof::kernel_program(fs, kernel_target == "gpu", lay, schedule_opt);
       const std::string src = tof::cl::program_source(kp.main_file);
       tof::write_file_atomic(kernel_source, [&](std::FILE* f) {
         if (std::fwrite(src.data(), 1, src.size(), f) != src.size()) throw std::runtime_error("short write");
@@ -391,10 +395,7 @@ int main(int argc, char** argv) {
     ro.local_size = local_size;
     ro.trace_past_range = past_range;
     ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-    ro.schedule = schedule == "wavefront" ? tof::Schedule::Wavefront
-                  : schedule == "fused"   ? tof::Schedule::Fused
-                  : schedule == "lanes"   ? tof::Schedule::Lanes
-                                          : tof::Schedule::Auto;
+    ro.schedule = schedule_opt;
     ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
     ro.path_capacity = capacity;
     ro.profile = profile;

@@ -582,6 +582,14 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
 }
 
 Buffer Context::alloc(std::size_t bytes, const void* host, cl_mem_flags flags) {
+  Buffer b = create_buffer(bytes, host, flags);
+  if (!host) fill_zero(b);
+  return b;
+}
+
+Buffer Context::alloc_uninitialized(std::size_t bytes, cl_mem_flags flags) { return create_buffer(bytes, nullptr, flags); }
+
+Buffer Context::create_buffer(std::size_t bytes, const void* host, cl_mem_flags flags) {
   if (bytes == 0) bytes = 16;
   Buffer b;
   cl_int err = CL_SUCCESS;
@@ -592,7 +600,6 @@ Buffer Context::alloc(std::size_t bytes, const void* host, cl_mem_flags flags) {
                               error_name(err), bytes / 1048576.0, device_.device_name),
                   err);
   b.bytes_ = bytes;
-  if (!host) fill_zero(b);
   return b;
 }
 
@@ -606,8 +613,11 @@ void Context::read(const Buffer& b, void* dst, std::size_t bytes, std::size_t of
 
 void Context::fill_zero(const Buffer& b, std::size_t bytes) {
   if (bytes == 0) bytes = b.size();
+  // PoCL fills a 4-byte pattern word by word, a 1-byte one as a memset
+  // (measured on the 2-vCPU Xeon: 4.3 against 2.2 ms for 16 MiB), so CPU
+  // devices get bytes; GPUs keep words.
   const cl_uint zero = 0;
-  if (bytes % 4 == 0) {
+  if (bytes % 4 == 0 && device_.is_gpu) {
     CL_CHECK(clEnqueueFillBuffer(queue_, b.get(), &zero, sizeof(zero), 0, bytes, 0, nullptr,
                                  nullptr));
   } else {

@@ -138,6 +138,12 @@ class Context {
   // Buffers. `host` may be null; then the buffer is zero-filled.
   Buffer alloc(std::size_t bytes, const void* host = nullptr,
                cl_mem_flags flags = CL_MEM_READ_WRITE);
+  // A buffer whose contents stay undefined until written: for buffers that
+  // are cleared or written before every use (a tile's accumulators), or
+  // that a schedule never touches. On a CPU device its pages are not even
+  // touched (the corner frame's path state and accumulators: 14 MB, whose
+  // zero-fill held its first launch back by 18 ms, BENCHMARKS.md).
+  Buffer alloc_uninitialized(std::size_t bytes, cl_mem_flags flags = CL_MEM_READ_WRITE);
   template <class T>
   Buffer upload(const std::vector<T>& v, cl_mem_flags flags = CL_MEM_READ_ONLY) {
     return alloc(v.empty() ? sizeof(T) : v.size() * sizeof(T), v.empty() ? nullptr : v.data(),
@@ -166,6 +172,8 @@ class Context {
   std::chrono::steady_clock::time_point first_launch() const { return first_launch_; }
 
  private:
+  Buffer create_buffer(std::size_t bytes, const void* host, cl_mem_flags flags);
+
   DeviceInfo device_;
   cl_context context_ = nullptr;
   cl_command_queue queue_ = nullptr;

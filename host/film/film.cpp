@@ -48,9 +48,10 @@ FilmReduce setup_reduce(cl::Context& ctx, cl::Program& prog, const Film& film, s
   const std::size_t ab = 2 * sizeof(std::uint64_t);  // an exact accumulator
   r.values = film.values();
   if (film.raw()) return r;
-  r.err = ctx.alloc(sizeof(cl_uint));
-  r.acc = ctx.alloc(acc_pixels * r.values * ab);
-  if (film.binned()) r.outside = ctx.alloc(acc_pixels * ab);
+  // Cleared before every tile (FilmReduce::clear), so not zero-filled here.
+  r.err = ctx.alloc_uninitialized(sizeof(cl_uint));
+  r.acc = ctx.alloc_uninitialized(acc_pixels * r.values * ab);
+  if (film.binned()) r.outside = ctx.alloc_uninitialized(acc_pixels * ab);
   film.bind(ctx, prog, in, r);
   return r;
 }

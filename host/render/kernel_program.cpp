@@ -18,7 +18,12 @@ bool lanes_scene(const FlatScene& scene) {
   return true;
 }
 
-KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout) {
+Schedule resolve_schedule(Schedule requested, bool gpu, const FlatScene& scene) {
+  if (requested != Schedule::Auto) return requested;
+  return gpu ? Schedule::Wavefront : lanes_scene(scene) ? Schedule::Lanes : Schedule::Fused;
+}
+
+KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Schedule schedule) {
   KernelProgram k;
   // tofbipath runs its own program (kernels/bdpt_program.cl), so the
   // unidirectional stages are untouched by it.
@@ -35,7 +40,14 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout) {
     k.rays_per_item = scene.features.alpha ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not compile it.
-    if (!gpu && lanes_scene(scene)) k.defines.push_back("-DTOF_LANES_OK");
+    if (!gpu && lanes_scene(scene)) {
+      k.defines.push_back("-DTOF_LANES_OK");
+      // A render in lanes launches trace_lanes alone (and the reductions
+      // where it does not bin): the other stages stay out of the program,
+      // whose cached binary PoCL parses at every start (corner: 65 -> 52 ms
+      // in clBuildProgram, BENCHMARKS.md).
+      if (resolve_schedule(schedule, gpu, scene) == Schedule::Lanes) k.defines.push_back("-DTOF_LANES_PROGRAM");
+    }
   }
   return k;
 }

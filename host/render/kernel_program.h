@@ -5,6 +5,7 @@
 #pragma once
 
 #include "flatten/flat_scene.h"
+#include "render/render.h"  // Schedule
 
 #include <cstddef>
 #include <string>
@@ -27,9 +28,16 @@ struct KernelProgram {
 // goniometric or projection lights.
 bool lanes_scene(const FlatScene& scene);
 
+// The schedule a tofpath render runs (--schedule; Auto resolved): CPUs
+// run lanes scenes in lanes (trace_lanes), other scenes fused (trace_paths);
+// GPUs keep the wavefront. Never Auto.
+Schedule resolve_schedule(Schedule requested, bool gpu, const FlatScene& scene);
+
 // gpu: the device is a GPU (band-major state unless `layout` says otherwise);
-// layout: -1 the device's choice, 0 path-major, 1 band-major (--layout).
+// layout: -1 the device's choice, 0 path-major, 1 band-major (--layout);
+// schedule: --schedule (a render in lanes builds only trace_lanes and the
+// reductions, -DTOF_LANES_PROGRAM).
 // Build options beyond these (OpenCL C version, fp64) are cl::build_options'.
-KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout);
+KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Schedule schedule);
 
 }  // namespace tof

@@ -150,19 +150,26 @@ class PathBackend final : public IntegratorBackend {
     const bool gpu = ctx.device().is_gpu;
     if (schedule_ == Schedule::Lanes && gpu)
       throw std::runtime_error("--schedule lanes runs on CPU devices only; " + ctx.device().device_name + " is a GPU");
-    b->mode = schedule_ != Schedule::Auto ? schedule_
-              : gpu                       ? Schedule::Wavefront
-              : lanes_scene(scene_)       ? Schedule::Lanes
-                                          : Schedule::Fused;
-    b->qa = ctx.alloc(capacity * 4);
-    b->qb = ctx.alloc(capacity * 4);
-    b->qs = ctx.alloc(capacity * 4);
-    for (const auto& f : kPathFields) b->state.push_back(ctx.alloc(capacity * count(f) * f.elem));
+    b->mode = resolve_schedule(schedule_, gpu, scene_);
+    // The lanes kernel uses no queues, and of the path state only the
+    // outputs, which path_start writes in full before any reader sees them
+    // (kernels/common/records.cl), and only where it does not bin itself:
+    // neither is zero-filled (on a CPU device their pages stay untouched).
+    // The other schedules keep zeroed buffers.
+    auto alloc = [&](std::size_t bytes) {
+      return b->mode == Schedule::Lanes ? ctx.alloc_uninitialized(bytes) : ctx.alloc(bytes);
+    };
+    b->qa = alloc(capacity * 4);
+    b->qb = alloc(capacity * 4);
+    b->qs = alloc(capacity * 4);
+    for (const auto& f : kPathFields) b->state.push_back(alloc(capacity * count(f) * f.elem));
     // STAGE_PARAMS (kernels/common/args.cl): the scene, the parameters, the
     // batch's pixels and counters, the queues, the path state in its X-macro's order.
-    // trace_lanes exists only in programs built with -DTOF_LANES_OK.
+    // trace_lanes exists only in programs built with -DTOF_LANES_OK, and
+    // with -DTOF_LANES_PROGRAM (kernel_program) it is the only stage.
+    const int first = b->mode == Schedule::Lanes ? kLanes : 0;
     const int nstages = b->mode == Schedule::Lanes ? kStages : kStages - 1;
-    for (int s = 0; s < nstages; ++s) {
+    for (int s = first; s < nstages; ++s) {
       cl_kernel k = prog.kernel(kStageNames[s]);
       b->stages[s] = k;
       cl::KernelArgs args(k, kStageNames[s]);

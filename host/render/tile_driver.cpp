@@ -46,7 +46,7 @@ struct DeviceRun {
       : dev(info), ctx(dev, opts.profile) {
     // The program and its -D options (kernel_program.cpp: the integrator's
     // program, the scene's features, the state layout for this device).
-    const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout);
+    const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout, opts.schedule);
     rays_per_item = kp.rays_per_item;
     prog = ctx.build(kp.main_file, kp.defines, [&] {
       if (opts.quiet) return;
@@ -287,7 +287,23 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   }
   const std::size_t tile_pixels = bp.tile_pixels;
   const std::uint32_t spp_batch = bp.spp_batch;
-  const std::size_t ntiles = image ? bp.image.size() : (npix + tile_pixels - 1) / tile_pixels;
+  // The pixel list's tiles: runs of tile_pixels, tile k from pixel
+  // tile_at[k]. The text films' last tile is formatted and written after the
+  // render, while the cores idle, so where it is large (1024 pixels or
+  // more) its second half becomes a tile of its own, rendered while the
+  // first half is written (a quarter rendered faster than the half before it
+  // was written). The corner frame at 256 spp: the end of its last kernel to
+  // the fsync of its output 20 -> 9-12 ms (BENCHMARKS.md, issue 8). Tiles
+  // hold whole pixels, so the output is the same.
+  std::vector<std::size_t> tile_at;
+  if (!image) {
+    for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) tile_at.push_back(t0);
+    const std::size_t last = npix - tile_at.back();
+    if ((fp.binned || fp.raw || scene.film.kind == FilmKind::GroundTruth) && tile_at.size() >= 2 && last >= 1024)
+      tile_at.push_back(npix - last / 2);
+    tile_at.push_back(npix);
+  }
+  const std::size_t ntiles = image ? bp.image.size() : tile_at.size() - 1;
   // Samples traced: the image film's halos included.
   const std::uint64_t traced_pixels = image ? bp.image.traced_total() : std::uint64_t(npix);
 
@@ -337,8 +353,8 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           const ImageTile it = bp.image.device_tile(tile);
           ctx.write(d.red.tile, &it, sizeof(it));
         } else {
-          const std::size_t t0 = tile * tile_pixels;
-          tp = items = std::min(tile_pixels, npix - t0);
+          const std::size_t t0 = tile_at[tile];
+          tp = items = tile_at[tile + 1] - t0;
           for (std::size_t i = 0; i < tp; ++i) ids.push_back(static_cast<cl_uint>(pixels[t0 + i]));
         }
         ctx.write(d.pixels, ids.data(), ids.size() * 4);
@@ -466,7 +482,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           end_band();
         }
       } else {
-        const std::size_t t0 = tile * tile_pixels, tp = std::min(tile_pixels, npix - t0);
+        const std::size_t t0 = tile_at[tile], tp = tile_at[tile + 1] - t0;
         if (tile + 1 == ntiles) progress->writing();  // the last tile's write, then finish()
         fo.end_tile(pixels, t0, tp, res.acc, fp.raw ? &res.raw : nullptr);
       }

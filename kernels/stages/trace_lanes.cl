@@ -24,7 +24,13 @@
 // differently from the builtins), which tests/schedule_test.cpp checks.
 #include "common/args.cl"
 #include "common/bvh.cl"
+#include "common/camera.cl"
+#include "common/interaction.cl"
+#include "common/light.cl"
+#include "common/material.cl"
 #include "common/queue.cl"
+#include "common/records.cl"
+#include "common/texture.cl"
 #include "reduce/fixed_point.cl"
 #include "reduce/histogram_bin.cl"
 

@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <iostream>
 
 namespace {
@@ -150,7 +151,7 @@ void print_profile(const tof::RenderStats& st) {
   };
   std::printf("profile (OpenCL profiling events; %% of the process's wall time)\n");
   std::printf("%-22s %11s %8s  %s\n", "stage", "time", "share", "");
-  row("start-up", st.startup_seconds, "process start to the first kernel launch");
+  row("start-up", st.startup_seconds, "process start (a later scene: its start) to the first kernel launch");
   double kernels = 0.0;
   for (const auto& s : st.stages) {
     kernels += s.seconds;
@@ -161,7 +162,7 @@ void print_profile(const tof::RenderStats& st) {
   row("output wait", st.output_blocking_seconds, "the render loop waiting for the output");
   double outside = wall - kernels;
   row("outside kernels", outside, "wall time minus the kernels' time: start-up, host work, waits");
-  row("wall", st.wall_seconds, "process start to the end of the render");
+  row("wall", st.wall_seconds, "process start (a later scene: its start) to the end of the render");
 }
 
 // The histogram's warning about energy past the range (render and merge alike).
@@ -212,12 +213,15 @@ int main(int argc, char** argv) {
   tof::seconds_since_process_start();  // the fallback clock starts here
   if (argc >= 2 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1);
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
-  std::string scene_path, device, outfile, kernel_dir;
+  std::vector<std::string> scene_paths;
+  std::string device, outfile, kernel_dir;
   bool check = false, list = false, quiet = false, strict = false, version = false, profile = false;
   int spp = 0, nbands = 16;
   std::uint32_t seed = 0;
   std::size_t local_size = 0, capacity = 0;
-  app.add_option("scene", scene_path, "pbrt scene file (.pbrt or .pbrt.gz)");
+  app.add_option("scene", scene_paths,
+                 "pbrt scene file (.pbrt or .pbrt.gz); several are rendered in turn by one process, which starts the "
+                 "OpenCL devices once and keeps the kernels built for the scenes before (a batch's scenes)");
   app.add_flag("--check", check, "parse and validate the scene, print a summary, render nothing");
   app.add_flag("--list-devices", list, "list OpenCL devices");
   app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU); all, or a list such as 0,2, splits the render over those devices (same output as the first alone)");
@@ -330,129 +334,153 @@ int main(int argc, char** argv) {
         std::printf("%d: %s | %s | %s | %s | %.1f GiB%s\n", d.index, d.device_name.c_str(),
                     d.platform_name.c_str(), d.is_gpu ? "GPU" : "CPU", d.version.c_str(),
                     d.global_mem_bytes / 1073741824.0, d.has_fp64 ? " | fp64" : "");
-      if (scene_path.empty()) return 0;
+      if (scene_paths.empty()) return 0;
     }
-    if (scene_path.empty()) {
+    if (scene_paths.empty()) {
       std::fprintf(stderr, "toftracer: error: no scene file given (see --help)\n");
       return 2;
     }
-    tof::ParseOptions po;
-    po.strict = strict;
-    try {
-      po.metres_per_unit = tof::parse_scene_unit(scene_unit);
-    } catch (const std::invalid_argument& e) {
-      throw tof::OptionError(e.what());
+    // Several scenes: each writes its own film's output, so nothing that
+    // names one output or one render applies.
+    if (scene_paths.size() > 1) {
+      for (const char* one : {"--outfile", "--samples", "--pixels", "--kernel-source", "--check"})
+        if (app.count(one))
+          throw tof::OptionError(std::string(one) + " takes one scene file (got " + std::to_string(scene_paths.size()) +
+                                 ")");
     }
-    // The OpenCL drivers load while the scene is parsed and flattened.
-    if (!check && kernel_source.empty()) tof::cl::start_platform_init();
-    tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
-    // A split render writes a partial film to --outfile, not the film's output.
-    const bool partial = !samples_range.empty() || !pixels_range.empty();
-    if (partial && tof::output_extension(outfile) != "tofpart")
-      throw tof::OptionError("--samples and --pixels write a partial film: name it with --outfile PART.tofpart" +
-                             std::string(outfile.empty() ? "" : " (got \"" + outfile + "\")"));
-    tof::FlattenOptions fo;
-    fo.spp_override = spp;
-    if (!partial) fo.outfile_override = outfile;
-    fo.nbands = nbands;
-    fo.keep_bands = keep_bands;
-    if (color == "rgb") {
-      if (nbands_opt->count() > 0 && nbands != 3)
-        throw tof::OptionError("--color rgb renders 3 channels; --nbands does not apply");
-      fo.color_rgb = true;
-      fo.nbands = 3;
-    }
-    tof::FlatScene fs = tof::flatten_scene(sd, fo);
-    for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
-    for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
-    for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
-    if (check) {
-      print_summary(sd, fs);
-      return 0;
-    }
-    const tof::Schedule schedule_opt = schedule == "wavefront" ? tof::Schedule::Wavefront
-                                       : schedule == "fused"   ? tof::Schedule::Fused
-                                       : schedule == "lanes"   ? tof::Schedule::Lanes
-                                                               : tof::Schedule::Auto;
-    if (!kernel_source.empty()) {
-      // What Context::build hands the driver; fp64 is the device's, so it is
-      // left to the caller (-DTOF_HAS_FP64 where cl_khr_fp64 is present).
-      const int lay = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-      const tof::KernelProgram kp = tof::kernel_program(fs, kernel_target == "gpu", lay, schedule_opt);
-      const std::string src = tof::cl::program_source(kp.main_file);
-      tof::write_file_atomic(kernel_source, [&](std::FILE* f) {
-        if (std::fwrite(src.data(), 1, src.size(), f) != src.size()) throw std::runtime_error("short write");
-      });
-      std::printf("program %s\noptions %s", kp.main_file.c_str(), tof::cl::kClStd);
-      for (const auto& d : kp.defines) std::printf(" %s", d.c_str());
-      std::printf("\n");
-      return 0;
-    }
-    tof::RenderOptions ro;
-    ro.device = device;
-    ro.seed = seed;
-    ro.quiet = quiet;
-    ro.local_size = local_size;
-    ro.trace_past_range = past_range;
-    ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
-    ro.schedule = schedule_opt;
-    ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
-    ro.path_capacity = capacity;
-    ro.profile = profile;
-    ro.leave_devices_to_exit = true;
-    if (partial) {
+    std::map<std::string, std::string> written;  // several scenes: each output path and the scene that wrote it
+    for (std::size_t scene_index = 0; scene_index < scene_paths.size(); ++scene_index) {
+      const std::string& scene_path = scene_paths[scene_index];
+      const double scene_start = scene_index == 0 ? 0.0 : tof::seconds_since_process_start();
+      const bool last_scene = scene_index + 1 == scene_paths.size();
+      tof::ParseOptions po;
+      po.strict = strict;
       try {
-        if (!samples_range.empty()) {
-          const tof::IndexRange r = tof::parse_index_range(samples_range, "--samples", std::uint64_t(fs.sampler.spp));
-          ro.sample_begin = r.begin;
-          ro.sample_end = r.end;
-        }
-        if (!pixels_range.empty()) {
-          const tof::IndexRange r =
-              tof::parse_index_range(pixels_range, "--pixels", std::uint64_t(fs.film.xres) * std::uint64_t(fs.film.yres));
-          ro.pixel_begin = r.begin;
-          ro.pixel_end = r.end;
-        }
+        po.metres_per_unit = tof::parse_scene_unit(scene_unit);
       } catch (const std::invalid_argument& e) {
         throw tof::OptionError(e.what());
       }
-      ro.partial_path = outfile;
-    }
-    tof::RenderStats st = tof::render_scene(fs, ro);
-    if (profile) print_profile(st);
-    if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
-      const double frac = st.energy_outside / st.energy_total;
-      warn_outside(st.energy_total, st.energy_outside, st.outside_is_lower_bound, fs.film.range_m);
-      if (frac > 0.5) {
-        const glm::dvec3 size = fs.bounds_hi - fs.bounds_lo;
+      // The OpenCL drivers load while the scene is parsed and flattened.
+      if (!check && kernel_source.empty()) tof::cl::start_platform_init();
+      tof::SceneDescription sd = tof::parse_scene_file(scene_path, po);
+      // A split render writes a partial film to --outfile, not the film's output.
+      const bool partial = !samples_range.empty() || !pixels_range.empty();
+      if (partial && tof::output_extension(outfile) != "tofpart")
+        throw tof::OptionError("--samples and --pixels write a partial film: name it with --outfile PART.tofpart" +
+                               std::string(outfile.empty() ? "" : " (got \"" + outfile + "\")"));
+      tof::FlattenOptions fo;
+      fo.spp_override = spp;
+      if (!partial) fo.outfile_override = outfile;
+      fo.nbands = nbands;
+      fo.keep_bands = keep_bands;
+      if (color == "rgb") {
+        if (nbands_opt->count() > 0 && nbands != 3)
+          throw tof::OptionError("--color rgb renders 3 channels; --nbands does not apply");
+        fo.color_rgb = true;
+        fo.nbands = 3;
+      }
+      tof::FlatScene fs = tof::flatten_scene(sd, fo);
+      for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
+      for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
+      for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
+      if (check) {
+        print_summary(sd, fs);
+        return 0;
+      }
+      if (scene_paths.size() > 1) {
+        std::error_code ec;
+        const std::string out = std::filesystem::absolute(fs.film.filename, ec).lexically_normal().string();
+        auto [it, fresh] = written.emplace(out, scene_path);
+        if (!fresh)
+          throw tof::OptionError(scene_path + " writes " + fs.film.filename + ", which " + it->second +
+                                 " wrote before in this run: give each scene its own film filename");
+      }
+      const tof::Schedule schedule_opt = schedule == "wavefront" ? tof::Schedule::Wavefront
+                                         : schedule == "fused"   ? tof::Schedule::Fused
+                                         : schedule == "lanes"   ? tof::Schedule::Lanes
+                                                                 : tof::Schedule::Auto;
+      if (!kernel_source.empty()) {
+        // What Context::build hands the driver; fp64 is the device's, so it is
+        // left to the caller (-DTOF_HAS_FP64 where cl_khr_fp64 is present).
+        const int lay = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
+        const tof::KernelProgram kp = tof::kernel_program(fs, kernel_target == "gpu", lay, schedule_opt);
+        const std::string src = tof::cl::program_source(kp.main_file);
+        tof::write_file_atomic(kernel_source, [&](std::FILE* f) {
+          if (std::fwrite(src.data(), 1, src.size(), f) != src.size()) throw std::runtime_error("short write");
+        });
+        std::printf("program %s\noptions %s", kp.main_file.c_str(), tof::cl::kClStd);
+        for (const auto& d : kp.defines) std::printf(" %s", d.c_str());
+        std::printf("\n");
+        return 0;
+      }
+      tof::RenderOptions ro;
+      ro.device = device;
+      ro.seed = seed;
+      ro.quiet = quiet;
+      ro.local_size = local_size;
+      ro.trace_past_range = past_range;
+      ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;
+      ro.schedule = schedule_opt;
+      ro.memory_budget = static_cast<std::size_t>(budget_mib * 1048576.0);
+      ro.path_capacity = capacity;
+      ro.profile = profile;
+      ro.leave_devices_to_exit = last_scene;
+      ro.reuse_devices = scene_paths.size() > 1;
+      ro.clock_origin_seconds = scene_start;
+      if (partial) {
+        try {
+          if (!samples_range.empty()) {
+            const tof::IndexRange r = tof::parse_index_range(samples_range, "--samples", std::uint64_t(fs.sampler.spp));
+            ro.sample_begin = r.begin;
+            ro.sample_end = r.end;
+          }
+          if (!pixels_range.empty()) {
+            const tof::IndexRange r =
+                tof::parse_index_range(pixels_range, "--pixels", std::uint64_t(fs.film.xres) * std::uint64_t(fs.film.yres));
+            ro.pixel_begin = r.begin;
+            ro.pixel_end = r.end;
+          }
+        } catch (const std::invalid_argument& e) {
+          throw tof::OptionError(e.what());
+        }
+        ro.partial_path = outfile;
+      }
+      tof::RenderStats st = tof::render_scene(fs, ro);
+      if (profile) print_profile(st);
+      if (st.energy_total > 0.0 && st.energy_outside > 0.0 && std::isfinite(st.energy_total / st.energy_outside)) {
+        const double frac = st.energy_outside / st.energy_total;
+        warn_outside(st.energy_total, st.energy_outside, st.outside_is_lower_bound, fs.film.range_m);
+        if (frac > 0.5) {
+          const glm::dvec3 size = fs.bounds_hi - fs.bounds_lo;
+          std::fprintf(stderr,
+                       "toftracer: warning: most of the light lies past the film's \"range\" (%g m): raise \"range\", or, if "
+                       "the scene is not modelled in metres, give its unit with --scene-unit (e.g. --scene-unit mm); the "
+                       "scene is %.3g m across at 1 unit = %g m\n",
+                       fs.film.range_m, fs.bounds_lo.x <= fs.bounds_hi.x ? glm::length(size) : 0.0, sd.metres_per_unit);
+        }
+      }
+      // Several devices: each one's share of the samples (and its tiles).
+      std::string on = st.device_name;
+      if (st.devices.size() > 1) {
+        on += " (";
+        for (std::size_t i = 0; i < st.devices.size(); ++i) {
+          const auto& d = st.devices[i];
+          char part[512];
+          std::snprintf(part, sizeof(part), "%s%d %s: %.1f%% of the samples, %d tile%s", i ? "; " : "", d.index,
+                        d.name.c_str(), st.samples ? 100.0 * double(d.samples) / double(st.samples) : 0.0, d.tiles,
+                        d.tiles == 1 ? "" : "s");
+          on += part;
+        }
+        on += ")";
+      }
+      if (!quiet)
         std::fprintf(stderr,
-                     "toftracer: warning: most of the light lies past the film's \"range\" (%g m): raise \"range\", or, if "
-                     "the scene is not modelled in metres, give its unit with --scene-unit (e.g. --scene-unit mm); the "
-                     "scene is %.3g m across at 1 unit = %g m\n",
-                     fs.film.range_m, fs.bounds_lo.x <= fs.bounds_hi.x ? glm::length(size) : 0.0, sd.metres_per_unit);
-      }
+                     "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",
+                     st.seconds, st.build_seconds, on.c_str(),
+                     static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
+                     st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
+                     st.peak_rss_bytes / 1048576.0, partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
     }
-    // Several devices: each one's share of the samples (and its tiles).
-    std::string on = st.device_name;
-    if (st.devices.size() > 1) {
-      on += " (";
-      for (std::size_t i = 0; i < st.devices.size(); ++i) {
-        const auto& d = st.devices[i];
-        char part[512];
-        std::snprintf(part, sizeof(part), "%s%d %s: %.1f%% of the samples, %d tile%s", i ? "; " : "", d.index,
-                      d.name.c_str(), st.samples ? 100.0 * double(d.samples) / double(st.samples) : 0.0, d.tiles,
-                      d.tiles == 1 ? "" : "s");
-        on += part;
-      }
-      on += ")";
-    }
-    if (!quiet)
-      std::fprintf(stderr,
-                   "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",
-                   st.seconds, st.build_seconds, on.c_str(),
-                   static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
-                   st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
-                   st.peak_rss_bytes / 1048576.0, partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
     return 0;
   } catch (const tof::SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());

@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include "cli_support.h"
+#include "scene_texts.h"
 
 #include <array>
 #include <cstdio>
@@ -145,4 +146,52 @@ TEST_CASE("check: other estimators of the steady image run as path tracing with 
   INFO(ao.out);
   CHECK(ao.code == 2);
   CHECK(has(ao.out, "ao.pbrt:1:1: error: integrator \"ambientocclusion\" is not supported"));
+}
+
+TEST_CASE("cli: several scenes in one process give each scene's own bytes; outputs they share and bad scenes fail") {
+  tof_test::TempDir dir("multi");
+  // A and C: the same histogram scene (C's output elsewhere), B an image
+  // film with the sobol sampler: another program, so the kept programs are
+  // looked up by their options.
+  const std::string sampler = "Sampler \"random\" \"integer pixelsamples\" [8]";
+  auto hist = [&](const std::string& out) {
+    return tof_test::corner_scene("Film \"histogram\" \"string filename\" [\"" + dir.file(out) +
+                            "\"] \"float range\" [12] \"float binsize\" [0.1]",
+                        sampler, "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", 16);
+  };
+  const std::string a = dir.write("a.pbrt", hist("a.txt")), c = dir.write("c.pbrt", hist("c.txt"));
+  const std::string b = dir.write(
+      "b.pbrt", tof_test::corner_scene("Film \"image\" \"string filename\" [\"" + dir.file("b.exr") + "\"]",
+                             "Sampler \"sobol\" \"integer pixelsamples\" [8]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", 16));
+  auto r = run("--quiet --seed 5 " + a + " " + b + " " + c);
+  INFO(r.out);
+  REQUIRE(r.code == 0);
+  const std::string ma = tof_test::slurp(dir.file("a.txt")), mb = tof_test::slurp(dir.file("b.exr")),
+                    mc = tof_test::slurp(dir.file("c.txt"));
+  REQUIRE(ma.size() > 16 * 16 * 120);
+  CHECK((ma == mc));  // the same scene and seed, its program kept from the first
+  // Each against a process of its own.
+  REQUIRE(run("--quiet --seed 5 --outfile " + dir.file("a1.txt") + " " + a).code == 0);
+  REQUIRE(run("--quiet --seed 5 --outfile " + dir.file("b1.exr") + " " + b).code == 0);
+  CHECK((ma == tof_test::slurp(dir.file("a1.txt"))));
+  CHECK((mb == tof_test::slurp(dir.file("b1.exr"))));
+
+  // Options that name one output or one render take one scene.
+  auto o = run("--quiet --outfile " + dir.file("x.txt") + " " + a + " " + c);
+  CHECK(o.code == 2);
+  CHECK(has(o.out, "--outfile takes one scene file (got 2)"));
+  CHECK(run("--check " + a + " " + c).code == 2);
+  // Two scenes writing one file: the second is refused before it renders.
+  auto d = run("--quiet " + a + " " + a);
+  CHECK(d.code == 2);
+  CHECK(has(d.out, "which " + a + " wrote before in this run"));
+  // A bad scene stops the run with its file:line:col; the scenes before it are written.
+  fs::remove(dir.file("a.txt"));
+  const std::string bad = dir.write("bad.pbrt", "Film \"histogram\"\nShape \"nosuchshape\"\n");
+  auto e = run("--quiet --seed 5 " + a + " " + bad + " " + c);
+  INFO(e.out);
+  CHECK(e.code == 2);
+  CHECK(has(e.out, "bad.pbrt:2:"));
+  CHECK((tof_test::slurp(dir.file("a.txt")) == ma));
 }

@@ -403,6 +403,12 @@ Context::Context(const DeviceInfo& device, bool profiling) : device_(device), pr
   CL_CHECK(err);
 }
 
+void Context::begin_render() {
+  finish();
+  launched_ = false;
+  profile_.clear();
+}
+
 Context::~Context() {
   for (auto& e : pending_) clReleaseEvent(e.second);
   if (queue_) clReleaseCommandQueue(queue_);

@@ -165,6 +165,10 @@ class Context {
   void launch(cl_kernel k, std::size_t global, std::size_t local = 0, const char* stage = "");
   void finish();
 
+  // A new render on this context (RenderOptions::reuse_devices): its
+  // profile and first launch start again.
+  void begin_render();
+
   // Per-stage device time of the launches finished so far (profiling only).
   const std::vector<StageTime>& profile() const { return profile_; }
   // When the first kernel was enqueued; false before any launch.

@@ -40,6 +40,15 @@ struct RenderOptions {
   // (about 10 ms of every run, measured on the corner). A library caller
   // that renders again leaves it false.
   bool leave_devices_to_exit = false;
+  // Keep each device's context and the programs built on it for the renders
+  // that follow in this process (the CLI given several scenes): a later
+  // render of the same features skips PoCL's platform start, the context and
+  // the program's load (about 0.1 s a scene). Kept until the process exits.
+  bool reuse_devices = false;
+  // Where this render's clock starts, in seconds since the process started
+  // (seconds_since_process_start): 0 for the process's first scene, the
+  // start of its handling for a later one (RenderStats' start-up and wall).
+  double clock_origin_seconds = 0.0;
   // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
   // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the
   // last), written as a partial film to partial_path when that is set.
@@ -77,7 +86,7 @@ struct RenderStats {
   // and the time the render loop waited for the output.
   std::vector<StageSeconds> stages;
   double startup_seconds = 0.0, output_writer_seconds = 0.0, output_blocking_seconds = 0.0;
-  double wall_seconds = 0.0;  // process start to the end of the render
+  double wall_seconds = 0.0;  // process start (a later scene: its start) to the end of the render
 };
 
 // The manual's memory equation for the histogram film: pixels * (range /

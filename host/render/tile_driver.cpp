@@ -28,6 +28,7 @@
 #include <cstdlib>
 #include <exception>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -41,21 +42,57 @@ namespace {
 // What a render holds on one device: its context and queue, the scene's
 // program specialised for it, the scene buffers, the per-batch buffers, the
 // backend bound to them and the film's reduction.
+// A device's context and the programs built on it, kept for later renders
+// in this process (RenderOptions::reuse_devices), by device index and
+// profiling; programs by main file and options. Never freed (the process
+// ends with them).
+struct KeptDevice {
+  std::unique_ptr<cl::Context> ctx;
+  std::map<std::string, std::unique_ptr<cl::Program>> programs;
+};
+std::mutex g_kept_m;
+std::map<std::pair<int, bool>, KeptDevice*> g_kept;
+
+KeptDevice& kept_device(const cl::DeviceInfo& dev, bool profiling) {
+  std::lock_guard<std::mutex> lk(g_kept_m);
+  KeptDevice*& k = g_kept[{dev.index, profiling}];
+  if (!k) {
+    k = new KeptDevice;
+    k->ctx = std::make_unique<cl::Context>(dev, profiling);
+  }
+  return *k;
+}
+
 struct DeviceRun {
   DeviceRun(const FlatScene& scene, const RenderOptions& opts, const cl::DeviceInfo& info, bool name_device)
-      : dev(info), ctx(dev, opts.profile) {
+      : dev(info),
+        kept(opts.reuse_devices ? &kept_device(dev, opts.profile) : nullptr),
+        own_ctx(kept ? nullptr : std::make_unique<cl::Context>(dev, opts.profile)),
+        ctx(kept ? *kept->ctx : *own_ctx) {
+    ctx.begin_render();
     // The program and its -D options (kernel_program.cpp: the integrator's
     // program, the scene's features, the state layout for this device).
     const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout, opts.schedule);
     rays_per_item = kp.rays_per_item;
-    prog = ctx.build(kp.main_file, kp.defines, [&] {
-      if (opts.quiet) return;
-      if (name_device)
-        std::fprintf(stderr, "building kernels for this scene's features on device %d (first run, cached afterwards)…\n",
-                     dev.index);
-      else
-        std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
-    });
+    std::unique_ptr<cl::Program>* slot = &own_prog;
+    if (kept) {
+      std::string key = kp.main_file;
+      for (const auto& d : kp.defines) key += " " + d;
+      slot = &kept->programs[key];
+    }
+    if (!*slot) {
+      *slot = std::make_unique<cl::Program>(ctx.build(kp.main_file, kp.defines, [&] {
+        if (opts.quiet) return;
+        if (name_device)
+          std::fprintf(stderr,
+                       "building kernels for this scene's features on device %d (first run, cached afterwards)…\n",
+                       dev.index);
+        else
+          std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
+      }));
+      build_seconds = (*slot)->build_seconds();
+    }
+    prog_ptr = slot->get();
   }
 
   // Uploads the scene, allocates the batch buffers for tiles of tile_pixels
@@ -70,17 +107,22 @@ struct DeviceRun {
     pixels = ctx.alloc(tile_pixels * 4);
     counters = ctx.alloc(Q_COUNT * 4);
     local = cpu_local_size(dev, opts, backend.private_bytes());
-    bound = backend.bind(ctx, prog, BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
+    bound = backend.bind(ctx, prog(), BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
     const PathOutputs po = bound->outputs();
-    red = setup_reduce(ctx, prog, *fp.film, acc_pixels,
+    red = setup_reduce(ctx, prog(), *fp.film, acc_pixels,
                        ReduceInputs{params, *po.rec_len, *po.rec_val, *po.first_len, *po.first_hit, *po.radiance,
                                     *po.film_pos});
     film_in_kernel = bound->bind_film(*fp.film, red);
   }
 
   cl::DeviceInfo dev;
-  cl::Context ctx;
-  cl::Program prog;
+  KeptDevice* kept;                   // reuse_devices: the context and programs kept for later renders
+  std::unique_ptr<cl::Context> own_ctx;  // otherwise this render's own
+  cl::Context& ctx;
+  std::unique_ptr<cl::Program> own_prog;
+  cl::Program* prog_ptr = nullptr;
+  cl::Program& prog() { return *prog_ptr; }
+  double build_seconds = 0.0;  // this render's program build (0 where a kept one was reused)
   render_setup::SceneBuffers sb;
   cl::Buffer params, pixels, counters;
   std::size_t local = 0, rays_per_item = 1;
@@ -210,9 +252,10 @@ class TileQueue {
 
 // The --profile figures: stage times summed over the devices, start-up up to
 // the first launch on any device.
-void finish_profile(const std::vector<std::unique_ptr<DeviceRun>>& runs, const FilmOutput& fo, RenderStats& stats) {
+void finish_profile(const std::vector<std::unique_ptr<DeviceRun>>& runs, const FilmOutput& fo, double origin,
+                    RenderStats& stats) {
   const auto now = std::chrono::steady_clock::now();
-  stats.wall_seconds = seconds_since_process_start();
+  stats.wall_seconds = seconds_since_process_start() - origin;
   bool launched = false;
   std::chrono::steady_clock::time_point first;
   for (const auto& r : runs) {
@@ -500,7 +543,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   progress->done();
   for (const auto& r : runs) {
     stats.rays += r->rays;
-    stats.build_seconds = std::max(stats.build_seconds, r->prog.build_seconds());
+    stats.build_seconds = std::max(stats.build_seconds, r->build_seconds);
     stats.devices.push_back({r->dev.index, r->dev.device_name, r->samples, r->tiles});
   }
   stats.device_name = ndev == 1 ? lead.device_name : fmt::format("{} devices", ndev);
@@ -508,7 +551,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   if (image) stats.tiles = static_cast<int>(ntiles);  // end_tile counted bands
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   stats.peak_rss_bytes = peak_rss_bytes();
-  finish_profile(runs, fo, stats);
+  finish_profile(runs, fo, opts.clock_origin_seconds, stats);
   if (opts.leave_devices_to_exit) {
     // Never freed: the process ends soon (RenderOptions says why).
     static auto* left = new std::vector<std::unique_ptr<DeviceRun>>;

@@ -20,6 +20,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <iostream>
 
 namespace {
@@ -349,6 +350,11 @@ int main(int argc, char** argv) {
                                  ")");
     }
     std::map<std::string, std::string> written;  // several scenes: each output path and the scene that wrote it
+    // Several scenes: a scene's output is committed (fsync, rename into
+    // place) while the next one renders (RenderOptions::defer_commit), and
+    // its FlatScene lives until then. Unwinding joins the commit.
+    std::unique_ptr<tof::FlatScene> pending_scene;
+    std::shared_ptr<tof::PendingCommit> pending;
     for (std::size_t scene_index = 0; scene_index < scene_paths.size(); ++scene_index) {
       const std::string& scene_path = scene_paths[scene_index];
       const double scene_start = scene_index == 0 ? 0.0 : tof::seconds_since_process_start();
@@ -379,7 +385,8 @@ int main(int argc, char** argv) {
         fo.color_rgb = true;
         fo.nbands = 3;
       }
-      tof::FlatScene fs = tof::flatten_scene(sd, fo);
+      auto fs_owned = std::make_unique<tof::FlatScene>(tof::flatten_scene(sd, fo));
+      tof::FlatScene& fs = *fs_owned;
       for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
       for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
       for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
@@ -427,6 +434,7 @@ int main(int argc, char** argv) {
       ro.leave_devices_to_exit = last_scene;
       ro.reuse_devices = scene_paths.size() > 1;
       ro.clock_origin_seconds = scene_start;
+      ro.defer_commit = !last_scene;
       if (partial) {
         try {
           if (!samples_range.empty()) {
@@ -480,6 +488,15 @@ int main(int argc, char** argv) {
                      static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
                      st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
                      st.peak_rss_bytes / 1048576.0, partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
+      if (pending) {  // the scene before this one: its output is in place (or its error thrown)
+        pending->wait();
+        pending.reset();
+        pending_scene.reset();
+      }
+      if (st.pending_commit) {
+        pending = std::move(st.pending_commit);
+        pending_scene = std::move(fs_owned);
+      }
     }
     return 0;
   } catch (const tof::SceneError& e) {

@@ -5,6 +5,8 @@
 #include "film/atomic_file.h"
 #include "film/exr_writer.h"
 
+#include "cli_support.h"
+
 #include <doctest/doctest.h>
 
 #include <ImfChannelList.h>
@@ -57,10 +59,7 @@ struct TempDir {
   std::string operator/(const std::string& name) const { return path + "/" + name; }
 };
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
+using tof_test::slurp;
 
 const ExrChannel* find(const ExrImage& img, const std::string& name) {
   for (const auto& c : img.channels)

@@ -137,15 +137,25 @@ void FilmOutput::write_tile(const FilmTile& job) {
   writer_seconds_ += since(t0);
 }
 
-void FilmOutput::finish() {
+std::shared_ptr<PendingCommit> FilmOutput::finish(bool defer) {
   auto tw = Clock::now();
   wait_writer();
   stats_.energy_total += writer_energy_.total;
   stats_.energy_outside += writer_energy_.outside;
   writer_energy_ = {};
+  if (defer) {
+    auto commit = std::make_shared<PendingCommit>(
+        [kind = std::shared_ptr<Film>(std::move(kind_)), partial = std::shared_ptr<PartialWriter>(std::move(partial_))] {
+          if (kind) kind->commit();
+          if (partial) partial->commit();
+        });
+    blocking_seconds_ += since(tw);
+    return commit;
+  }
   if (kind_) kind_->commit();
   if (partial_) partial_->commit();
   blocking_seconds_ += since(tw);
+  return nullptr;
 }
 
 }  // namespace tof

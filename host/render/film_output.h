@@ -53,8 +53,10 @@ class FilmOutput {
   // and hands the tile to the output while the caller renders the next.
   void end_tile(const PixelList& pixels, std::size_t t0, std::size_t tp, TileAcc& tile,
                 RawTile* raw = nullptr);
-  // Waits for the writer and commits the file.
-  void finish();
+  // Waits for the writer and commits the file; with `defer`, leaves the
+  // commit running on a thread of its own and returns it (the output
+  // objects move there; the scene must outlive it).
+  std::shared_ptr<PendingCommit> finish(bool defer = false);
   ~FilmOutput();
 
   // Seconds the writer thread spent formatting and writing (overlapped with

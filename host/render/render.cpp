@@ -34,6 +34,7 @@
 #include <sstream>
 #include <memory>
 #include <stdexcept>
+#include <utility>
 
 namespace tof {
 
@@ -41,6 +42,34 @@ std::size_t peak_rss_bytes() {
   struct rusage ru {};
   getrusage(RUSAGE_SELF, &ru);
   return static_cast<std::size_t>(ru.ru_maxrss) * 1024u;
+}
+
+PendingCommit::PendingCommit(std::function<void()> commit)
+    : thread_([this, c = std::move(commit)] {
+        try {
+          c();
+        } catch (...) {
+          error_ = std::current_exception();
+        }
+      }) {}
+
+void PendingCommit::wait() {
+  if (thread_.joinable()) thread_.join();
+  waited_ = true;
+  if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
+}
+
+PendingCommit::~PendingCommit() {
+  if (thread_.joinable()) thread_.join();
+  if (error_ && !waited_) {
+    try {
+      std::rethrow_exception(error_);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "toftracer: error: %s\n", e.what());
+    } catch (...) {
+      std::fprintf(stderr, "toftracer: error: the output's commit failed\n");
+    }
+  }
 }
 
 double seconds_since_process_start() {

@@ -5,8 +5,12 @@
 #include "flatten/flat_scene.h"
 
 #include <cstdint>
+#include <exception>
+#include <functional>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace tof {
@@ -49,6 +53,12 @@ struct RenderOptions {
   // (seconds_since_process_start): 0 for the process's first scene, the
   // start of its handling for a later one (RenderStats' start-up and wall).
   double clock_origin_seconds = 0.0;
+  // Leave the output's commit (flush, fsync, rename into place) running on a
+  // thread of its own when the render returns (RenderStats::pending_commit),
+  // so that a run of several scenes renders the next one meanwhile (the
+  // corner frame's commit: 45-60 ms). The output is in place once it is
+  // waited for. The scene must outlive it.
+  bool defer_commit = false;
   // Split renders (film/partial_film.h): samples [sample_begin, sample_end)
   // of the pixels with raster ids in [pixel_begin, pixel_end) (end 0: to the
   // last), written as a partial film to partial_path when that is set.
@@ -71,6 +81,23 @@ struct DeviceShare {
   int tiles = 0;
 };
 
+// A render's output being made durable and renamed into place on a thread
+// of its own (RenderOptions::defer_commit). wait() joins it and rethrows its
+// error; the destructor joins it too and prints an error nobody waited for.
+class PendingCommit {
+ public:
+  explicit PendingCommit(std::function<void()> commit);
+  ~PendingCommit();
+  PendingCommit(const PendingCommit&) = delete;
+  PendingCommit& operator=(const PendingCommit&) = delete;
+  void wait();
+
+ private:
+  std::exception_ptr error_;  // before thread_: set by the thread, so initialised before it starts
+  bool waited_ = false;
+  std::thread thread_;
+};
+
 struct RenderStats {
   double seconds = 0.0, build_seconds = 0.0;
   std::uint64_t samples = 0, rays = 0;
@@ -87,6 +114,8 @@ struct RenderStats {
   std::vector<StageSeconds> stages;
   double startup_seconds = 0.0, output_writer_seconds = 0.0, output_blocking_seconds = 0.0;
   double wall_seconds = 0.0;  // process start (a later scene: its start) to the end of the render
+  // RenderOptions::defer_commit: the output's commit, still running.
+  std::shared_ptr<PendingCommit> pending_commit;
 };
 
 // The manual's memory equation for the histogram film: pixels * (range /

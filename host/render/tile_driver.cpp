@@ -539,7 +539,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
 
   if (!progress) progress.emplace(opts.quiet, traced_pixels * nsamples);
   progress->writing();
-  fo.finish();
+  stats.pending_commit = fo.finish(opts.defer_commit);
   progress->done();
   for (const auto& r : runs) {
     stats.rays += r->rays;

@@ -349,6 +349,10 @@ int main(int argc, char** argv) {
           throw tof::OptionError(std::string(one) + " takes one scene file (got " + std::to_string(scene_paths.size()) +
                                  ")");
     }
+    const tof::Schedule schedule_opt = schedule == "wavefront" ? tof::Schedule::Wavefront
+                                       : schedule == "fused"   ? tof::Schedule::Fused
+                                       : schedule == "lanes"   ? tof::Schedule::Lanes
+                                                               : tof::Schedule::Auto;
     std::map<std::string, std::string> written;  // several scenes: each output path and the scene that wrote it
     // Several scenes: a scene's output is committed (fsync, rename into
     // place) while the next one renders (RenderOptions::defer_commit), and
@@ -402,10 +406,6 @@ int main(int argc, char** argv) {
           throw tof::OptionError(scene_path + " writes " + fs.film.filename + ", which " + it->second +
                                  " wrote before in this run: give each scene its own film filename");
       }
-      const tof::Schedule schedule_opt = schedule == "wavefront" ? tof::Schedule::Wavefront
-                                         : schedule == "fused"   ? tof::Schedule::Fused
-                                         : schedule == "lanes"   ? tof::Schedule::Lanes
-                                                                 : tof::Schedule::Auto;
       if (!kernel_source.empty()) {
         // What Context::build hands the driver; fp64 is the device's, so it is
         // left to the caller (-DTOF_HAS_FP64 where cl_khr_fp64 is present).

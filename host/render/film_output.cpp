@@ -143,19 +143,18 @@ std::shared_ptr<PendingCommit> FilmOutput::finish(bool defer) {
   stats_.energy_total += writer_energy_.total;
   stats_.energy_outside += writer_energy_.outside;
   writer_energy_ = {};
-  if (defer) {
-    auto commit = std::make_shared<PendingCommit>(
-        [kind = std::shared_ptr<Film>(std::move(kind_)), partial = std::shared_ptr<PartialWriter>(std::move(partial_))] {
-          if (kind) kind->commit();
-          if (partial) partial->commit();
-        });
-    blocking_seconds_ += since(tw);
-    return commit;
-  }
-  if (kind_) kind_->commit();
-  if (partial_) partial_->commit();
+  auto commit = [kind = std::shared_ptr<Film>(std::move(kind_)),
+                 partial = std::shared_ptr<PartialWriter>(std::move(partial_))] {
+    if (kind) kind->commit();
+    if (partial) partial->commit();
+  };
+  std::shared_ptr<PendingCommit> pending;
+  if (defer)
+    pending = std::make_shared<PendingCommit>(commit);
+  else
+    commit();
   blocking_seconds_ += since(tw);
-  return nullptr;
+  return pending;
 }
 
 }  // namespace tof

@@ -73,6 +73,7 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   fp.film = make_film(scene);
   fp.binned = fp.film->binned();
   fp.raw = fp.film->raw();
+  fp.streamed = fp.binned || fp.raw || film.kind == FilmKind::GroundTruth;
   fp.acc_values = std::max<std::size_t>(1, fp.film->values() + (fp.binned ? 1 : 0));
   fp.acc_per_pixel = fp.acc_values * kAccBytesPerValue;
   return fp;
@@ -114,7 +115,7 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   // corner at 128 spp (BENCHMARKS.md, issue 8): eight tiles 0.70 s against
   // four 0.77 s (output wait 0.019 against 0.037 s, the reduction's
   // accumulators closer in cache), the same at 1024 spp.
-  if ((fp.binned || fp.raw || film.kind == FilmKind::GroundTruth) && npix >= 4096)
+  if (fp.streamed && npix >= 4096)
     bp.tile_pixels = std::min(bp.tile_pixels, (npix + 7) / 8);
   if (film.kind != FilmKind::Image) {
     bp.tile_pixels = std::min({bp.tile_pixels, npix, bp.capacity});

@@ -37,6 +37,9 @@ struct FilmPlan {
   std::uint64_t pixel_begin = 0, pixel_end = 0;
   std::shared_ptr<const Film> film;  // the film's kind: its accumulators and reduction (film/film.h)
   bool binned = false, raw = false;  // histogram with bins / raw records
+  // Histogram, raw and groundtruth films: each tile's pixels are written
+  // out (text, npy, h5) while the next tile renders.
+  bool streamed = false;
   // Accumulator bytes per pixel charged to the memory budget: kAccBytesPerValue
   // for each of its values (their number: acc_values, the binned histogram's
   // out-of-range energy included).

@@ -39,49 +39,44 @@ namespace tof {
 
 namespace {
 
-// What a render holds on one device: its context and queue, the scene's
-// program specialised for it, the scene buffers, the per-batch buffers, the
-// backend bound to them and the film's reduction.
-// A device's context and the programs built on it, kept for later renders
-// in this process (RenderOptions::reuse_devices), by device index and
-// profiling; programs by main file and options. Never freed (the process
-// ends with them).
-struct KeptDevice {
-  std::unique_ptr<cl::Context> ctx;
+// A device's context and the programs built on it, by main file and
+// options: a render's own, or kept for the later renders of this process
+// (RenderOptions::reuse_devices: by device index and profiling, never freed,
+// as the process ends with them).
+struct DeviceContext {
+  DeviceContext(const cl::DeviceInfo& dev, bool profiling) : ctx(dev, profiling) {}
+  cl::Context ctx;
   std::map<std::string, std::unique_ptr<cl::Program>> programs;
 };
 std::mutex g_kept_m;
-std::map<std::pair<int, bool>, KeptDevice*> g_kept;
+std::map<std::pair<int, bool>, DeviceContext*> g_kept;
 
-KeptDevice& kept_device(const cl::DeviceInfo& dev, bool profiling) {
+DeviceContext& kept_context(const cl::DeviceInfo& dev, bool profiling) {
   std::lock_guard<std::mutex> lk(g_kept_m);
-  KeptDevice*& k = g_kept[{dev.index, profiling}];
-  if (!k) {
-    k = new KeptDevice;
-    k->ctx = std::make_unique<cl::Context>(dev, profiling);
-  }
+  DeviceContext*& k = g_kept[{dev.index, profiling}];
+  if (!k) k = new DeviceContext(dev, profiling);
   return *k;
 }
 
+// What a render holds on one device: its context and queue, the scene's
+// program specialised for it, the scene buffers, the per-batch buffers, the
+// backend bound to them and the film's reduction.
 struct DeviceRun {
   DeviceRun(const FlatScene& scene, const RenderOptions& opts, const cl::DeviceInfo& info, bool name_device)
       : dev(info),
-        kept(opts.reuse_devices ? &kept_device(dev, opts.profile) : nullptr),
-        own_ctx(kept ? nullptr : std::make_unique<cl::Context>(dev, opts.profile)),
-        ctx(kept ? *kept->ctx : *own_ctx) {
+        own(opts.reuse_devices ? nullptr : std::make_unique<DeviceContext>(dev, opts.profile)),
+        held(own ? *own : kept_context(dev, opts.profile)),
+        ctx(held.ctx) {
     ctx.begin_render();
     // The program and its -D options (kernel_program.cpp: the integrator's
     // program, the scene's features, the state layout for this device).
     const KernelProgram kp = kernel_program(scene, dev.is_gpu, opts.layout, opts.schedule);
     rays_per_item = kp.rays_per_item;
-    std::unique_ptr<cl::Program>* slot = &own_prog;
-    if (kept) {
-      std::string key = kp.main_file;
-      for (const auto& d : kp.defines) key += " " + d;
-      slot = &kept->programs[key];
-    }
-    if (!*slot) {
-      *slot = std::make_unique<cl::Program>(ctx.build(kp.main_file, kp.defines, [&] {
+    std::string key = kp.main_file;
+    for (const auto& d : kp.defines) key += " " + d;
+    std::unique_ptr<cl::Program>& slot = held.programs[key];
+    if (!slot) {
+      slot = std::make_unique<cl::Program>(ctx.build(kp.main_file, kp.defines, [&] {
         if (opts.quiet) return;
         if (name_device)
           std::fprintf(stderr,
@@ -90,9 +85,9 @@ struct DeviceRun {
         else
           std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
       }));
-      build_seconds = (*slot)->build_seconds();
+      build_seconds = slot->build_seconds();
     }
-    prog_ptr = slot->get();
+    prog_ = slot.get();
   }
 
   // Uploads the scene, allocates the batch buffers for tiles of tile_pixels
@@ -116,12 +111,10 @@ struct DeviceRun {
   }
 
   cl::DeviceInfo dev;
-  KeptDevice* kept;                   // reuse_devices: the context and programs kept for later renders
-  std::unique_ptr<cl::Context> own_ctx;  // otherwise this render's own
+  std::unique_ptr<DeviceContext> own;  // this render's own context, unless reuse_devices
+  DeviceContext& held;                 // own, or the one kept for the process
   cl::Context& ctx;
-  std::unique_ptr<cl::Program> own_prog;
-  cl::Program* prog_ptr = nullptr;
-  cl::Program& prog() { return *prog_ptr; }
+  cl::Program& prog() { return *prog_; }
   double build_seconds = 0.0;  // this render's program build (0 where a kept one was reused)
   render_setup::SceneBuffers sb;
   cl::Buffer params, pixels, counters;
@@ -131,6 +124,9 @@ struct DeviceRun {
   bool film_in_kernel = false;  // the path kernel can bin into red itself (BoundBackend::bind_film)
   std::uint64_t rays = 0, samples = 0;
   int tiles = 0;
+
+ private:
+  cl::Program* prog_ = nullptr;  // in held.programs
 };
 
 // A rendered tile waiting for the output: its accumulators, or a raw
@@ -342,7 +338,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   if (!image) {
     for (std::size_t t0 = 0; t0 < npix; t0 += tile_pixels) tile_at.push_back(t0);
     const std::size_t last = npix - tile_at.back();
-    if ((fp.binned || fp.raw || scene.film.kind == FilmKind::GroundTruth) && tile_at.size() >= 2 && last >= 1024)
+    if (fp.streamed && tile_at.size() >= 2 && last >= 1024)
       tile_at.push_back(npix - last / 2);
     tile_at.push_back(npix);
   }

@@ -34,48 +34,47 @@ const Digits2 kDigits2;
 
 // "%.9g" of sign and nine digits d (10^8 <= d < 10^9) times 10^(e - 8):
 // fixed notation for -4 <= e < 9, else d.dddddddde+-XX; trailing zeros
-// (and a bare point) dropped, as %g does.
+// (and a bare point) dropped, as %g does. Every copy has a fixed length
+// (moves, no memcpy calls) and writes at most 19 bytes past p, inside the
+// kMaxNumber room: the lengths only move the end pointer.
 char* write_g9(char* p, bool negative, std::uint32_t d, int e) {
-  char dig[10];
+  char dig[16];
   dig[0] = char('0' + d / 100000000u);
   std::uint32_t r = d % 100000000u;
-  for (int i = 7; i >= 1; i -= 2) {
-    std::memcpy(dig + i, kDigits2.v + 2 * (r % 100u), 2);
-    r /= 100u;
-  }
+  const std::uint32_t hi = r / 10000u, lo = r % 10000u;
+  std::memcpy(dig + 1, kDigits2.v + 2 * (hi / 100u), 2);
+  std::memcpy(dig + 3, kDigits2.v + 2 * (hi % 100u), 2);
+  std::memcpy(dig + 5, kDigits2.v + 2 * (lo / 100u), 2);
+  std::memcpy(dig + 7, kDigits2.v + 2 * (lo % 100u), 2);
   int nd = 9;
   while (nd > 1 && dig[nd - 1] == '0') --nd;
-  if (negative) *p++ = '-';
-  if (e >= -4 && e < 9) {
-    if (e >= 0) {
-      std::memcpy(p, dig, std::size_t(e) + 1);
-      p += e + 1;
-      if (nd > e + 1) {
-        *p++ = '.';
-        std::memcpy(p, dig + e + 1, std::size_t(nd - e - 1));
-        p += nd - e - 1;
-      }
-    } else {
-      *p++ = '0';
-      *p++ = '.';
-      for (int i = 0; i < -e - 1; ++i) *p++ = '0';
-      std::memcpy(p, dig, std::size_t(nd));
-      p += nd;
-    }
-    return p;
+  *p = '-';
+  p += negative ? 1 : 0;
+  if (e >= 0 && e < 9) {
+    std::memcpy(p, dig, 9);
+    if (nd <= e + 1) return p + e + 1;
+    p[e + 1] = '.';
+    std::memcpy(p + e + 2, dig + e + 1, 8);  // dig[9..15]: don't-care bytes past the end
+    return p + nd + 1;
   }
-  *p++ = dig[0];
-  if (nd > 1) {
-    *p++ = '.';
-    std::memcpy(p, dig + 1, std::size_t(nd - 1));
-    p += nd - 1;
+  if (e < 0 && e >= -4) {
+    std::memcpy(p, "0.000", 5);
+    std::memcpy(p + 1 - e, dig, 9);  // after "0." and -e - 1 zeros
+    return p + 1 - e + nd;
   }
-  *p++ = 'e';
-  *p++ = e < 0 ? '-' : '+';
+  p[0] = dig[0];
+  p[1] = '.';
+  std::memcpy(p + 2, dig + 1, 8);
+  p += nd > 1 ? nd + 1 : 1;
+  p[0] = 'e';
+  p[1] = e < 0 ? '-' : '+';
   const int ae = std::abs(e);
-  if (ae >= 100) *p++ = char('0' + ae / 100);
-  std::memcpy(p, kDigits2.v + 2 * (ae % 100), 2);
-  return p + 2;
+  if (ae >= 100) {
+    p[2] = char('0' + ae / 100);
+    ++p;
+  }
+  std::memcpy(p + 2, kDigits2.v + 2 * (ae % 100), 2);
+  return p + 4;
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "film/text_format.h"
 
 #include <algorithm>
+#include <cstring>
 #include <stdexcept>
 
 namespace tof {
@@ -16,10 +17,16 @@ class TextWriter final : public FilmWriter {
  public:
   TextWriter(const std::string& path, const FilmLayout& layout, TextStyle style, double binsize, double minimum_l)
       : out_(path), layout_(layout), style_(style), minimum_l_(minimum_l) {
-    // Histogram bin labels " d ": the same for every pixel, formatted once.
+    // Histogram bin labels " d ": the same for every pixel, formatted once,
+    // each in a fixed-size slot that is copied whole (a move, not a memcpy
+    // call) and the end pointer moved by its length.
     if (style_ == TextStyle::Histogram) {
       labels_.resize(layout_.per_pixel());
-      for (std::size_t b = 0; b < labels_.size(); ++b) labels_[b] = ' ' + format_g9(double(b) * binsize) + ' ';
+      for (std::size_t b = 0; b < labels_.size(); ++b) {
+        const std::string s = ' ' + format_g9(double(b) * binsize) + ' ';  // at most kMaxNumber + 2 bytes
+        std::copy(s.begin(), s.end(), labels_[b].text);
+        labels_[b].size = s.size();
+      }
     }
   }
 
@@ -31,10 +38,10 @@ class TextWriter final : public FilmWriter {
         header(x, y);
         for (std::size_t b = 0; b < per; ++b) {
           if (v[b] < minimum_l_) continue;
-          const std::string& lab = labels_[b];
-          char* q = buf_.reserve(lab.size() + TextBuffer::kMaxNumber);
-          q = std::copy(lab.begin(), lab.end(), q);
-          buf_.commit(TextBuffer::format_g9(q, v[b]));
+          const Label& lab = labels_[b];
+          char* q = buf_.reserve(sizeof lab.text + TextBuffer::kMaxNumber);
+          std::memcpy(q, lab.text, sizeof lab.text);
+          buf_.commit(TextBuffer::format_g9(q + lab.size, v[b]));
         }
         break;
       case TextStyle::Signal:
@@ -88,7 +95,11 @@ class TextWriter final : public FilmWriter {
   FilmLayout layout_;
   TextStyle style_;
   double minimum_l_;
-  std::vector<std::string> labels_;
+  struct Label {
+    char text[TextBuffer::kMaxNumber + 8];
+    std::size_t size;
+  };
+  std::vector<Label> labels_;
   TextBuffer buf_;
   std::size_t next_ = 0;
 };

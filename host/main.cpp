@@ -215,7 +215,8 @@ int main(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1);
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
   std::vector<std::string> scene_paths;
-  std::string device, outfile, kernel_dir;
+  std::string device, kernel_dir;
+  std::vector<std::string> outfiles;
   bool check = false, list = false, quiet = false, strict = false, version = false, profile = false;
   int spp = 0, nbands = 16;
   std::uint32_t seed = 0;
@@ -229,7 +230,12 @@ int main(int argc, char** argv) {
   // CLI::PositiveNumber would print its range up to DBL_MAX (300 digits).
   app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")
       ->check(CLI::Range(1, 2147483647, "1..2^31-1"));
-  app.add_option("--outfile", outfile, "output file (overrides the film's filename)");
+  app.add_option("--outfile", outfiles,
+                 "output file (overrides the film's filename); with several scenes, give it once per scene, in the "
+                 "scenes' order")
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->take_all();
   app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
@@ -308,7 +314,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "toftracer: error: %s\n", msg.c_str());
     return 2;
   };
-  if (app.count("--outfile") && outfile.empty()) return bad_option("--outfile is empty");
+  for (const std::string& o : outfiles)
+    if (o.empty()) return bad_option("--outfile is empty");
   if (app.count("--kernel-dir")) {
     std::error_code ec;
     if (kernel_dir.empty() || !std::filesystem::is_directory(kernel_dir, ec))
@@ -343,8 +350,22 @@ int main(int argc, char** argv) {
     }
     // Several scenes: each writes its own film's output, so nothing that
     // names one output or one render applies.
+    if (!outfiles.empty() && outfiles.size() != scene_paths.size())
+      throw tof::OptionError("--outfile is given " + std::to_string(outfiles.size()) + " times for " +
+                             std::to_string(scene_paths.size()) +
+                             " scene files: give it once per scene (in the scenes' order) or not at all");
+    {
+      std::map<std::string, std::size_t> seen;  // the same --outfile twice: refused before anything renders
+      for (std::size_t i = 0; i < outfiles.size(); ++i) {
+        std::error_code ec;
+        auto [it, fresh] = seen.emplace(std::filesystem::absolute(outfiles[i], ec).lexically_normal().string(), i);
+        if (!fresh)
+          throw tof::OptionError("--outfile " + outfiles[i] + " is given for " + scene_paths[it->second] + " and for " +
+                                 scene_paths[i] + ": give each scene its own output");
+      }
+    }
     if (scene_paths.size() > 1) {
-      for (const char* one : {"--outfile", "--samples", "--pixels", "--kernel-source", "--check"})
+      for (const char* one : {"--samples", "--pixels", "--kernel-source", "--check"})
         if (app.count(one))
           throw tof::OptionError(std::string(one) + " takes one scene file (got " + std::to_string(scene_paths.size()) +
                                  ")");
@@ -363,6 +384,7 @@ int main(int argc, char** argv) {
       const std::string& scene_path = scene_paths[scene_index];
       const double scene_start = scene_index == 0 ? 0.0 : tof::seconds_since_process_start();
       const bool last_scene = scene_index + 1 == scene_paths.size();
+      const std::string outfile = outfiles.empty() ? std::string() : outfiles[scene_index];
       tof::ParseOptions po;
       po.strict = strict;
       try {

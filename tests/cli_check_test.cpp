@@ -177,10 +177,29 @@ TEST_CASE("cli: several scenes in one process give each scene's own bytes; outpu
   CHECK((ma == tof_test::slurp(dir.file("a1.txt"))));
   CHECK((mb == tof_test::slurp(dir.file("b1.exr"))));
 
-  // Options that name one output or one render take one scene.
-  auto o = run("--quiet --outfile " + dir.file("x.txt") + " " + a + " " + c);
+  // --outfile once per scene, in the scenes' order (the batch tool's form):
+  // the same bytes as the films' own names; any other count is refused, and
+  // so is one output named twice, before anything renders.
+  const std::string x = dir.file("x.txt"), y = dir.file("y.exr"), z = dir.file("z.txt");
+  auto w = run("--quiet --seed 5 --outfile " + x + " --outfile " + y + " --outfile " + z + " " + a + " " + b + " " + c);
+  INFO(w.out);
+  REQUIRE(w.code == 0);
+  CHECK((tof_test::slurp(x) == ma));
+  CHECK((tof_test::slurp(y) == mb));
+  CHECK((tof_test::slurp(z) == mc));
+  fs::remove(x);
+  auto o = run("--quiet --outfile " + x + " " + a + " " + c);
   CHECK(o.code == 2);
-  CHECK(has(o.out, "--outfile takes one scene file (got 2)"));
+  CHECK(has(o.out, "--outfile is given 1 times for 2 scene files"));
+  auto o2 = run("--quiet --outfile " + x + " --outfile " + x + " " + a + " " + c);
+  CHECK(o2.code == 2);
+  CHECK(has(o2.out, "is given for " + a + " and for " + c));
+  CHECK(!fs::exists(x));
+  // Options that name one render take one scene.
+  auto o3 = run("--quiet --samples 0:4 --outfile " + dir.file("p.tofpart") + " --outfile " + dir.file("q.tofpart") +
+                " " + a + " " + c);
+  CHECK(o3.code == 2);
+  CHECK(has(o3.out, "--samples takes one scene file (got 2)"));
   CHECK(run("--check " + a + " " + c).code == 2);
   // Two scenes writing one file: the second is refused before it renders.
   auto d = run("--quiet " + a + " " + a);

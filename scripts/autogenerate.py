@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Batch data generation (the original's autogenerate.py, manual sections 4.2 and 5.2).
 
-    autogenerate.py -n NAME -r ROOT [-p] [--jobs N] [--dry-run]
+    autogenerate.py -n NAME -r ROOT [-p] [--jobs N] [--scenes-per-process N] [--dry-run]
 
 reads the template <ROOT>/<NAME>.pbrt, whose ``#`` header gives, in order:
 the number of steps n; the start and end value of <var> (varied linearly over
@@ -271,12 +271,23 @@ def find_executable(option: Optional[str], env_var: str, program: str, root: Pat
 
 @dataclass
 class Command:
-    """One child process: its argv, the scene it works on and the file it must write."""
+    """One child process: its argv, the scene it works on and the file it must write; a
+    render of several scenes in one process (--scenes-per-process) lists the others and
+    their outputs in ``more``."""
 
     argv: List[str]
     scene: Path
     output: Path
     what: str  # "histogram render", "image render", "EXR to TIFF"
+    more: List[Tuple[Path, Path]] = field(default_factory=list)
+
+    @property
+    def outputs(self) -> List[Path]:
+        return [self.output] + [o for _, o in self.more]
+
+    @property
+    def scenes_text(self) -> str:
+        return ", ".join(str(p) for p in [self.scene] + [sc for sc, _ in self.more])
 
 
 class ChildFailed(Exception):
@@ -301,10 +312,11 @@ class Runner:
     def _run_one(self, cmd: Command) -> None:
         if self._abort.is_set():
             return
-        try:
-            cmd.output.unlink()  # never mistake an old file for this run's output
-        except FileNotFoundError:
-            pass
+        for out in cmd.outputs:
+            try:
+                out.unlink()  # never mistake an old file for this run's output
+            except FileNotFoundError:
+                pass
         t0 = time.monotonic()
         try:
             proc = subprocess.Popen(cmd.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -325,14 +337,15 @@ class Runner:
         if proc.returncode != 0:
             how = (f"killed by signal {-proc.returncode}" if proc.returncode < 0
                    else f"exit code {proc.returncode}")
-            raise ChildFailed(cmd, f"{cmd.what} of {cmd.scene} failed ({how})", err or out)
-        if not cmd.output.is_file():
-            raise ChildFailed(cmd, f"{cmd.what} of {cmd.scene} exited 0 but did not write "
-                                   f"{cmd.output}", err or out)
+            raise ChildFailed(cmd, f"{cmd.what} of {cmd.scenes_text} failed ({how})", err or out)
+        for o in cmd.outputs:
+            if not o.is_file():
+                raise ChildFailed(cmd, f"{cmd.what} of {cmd.scenes_text} exited 0 but did not write "
+                                       f"{o}", err or out)
         with self._lock:
-            self._done += 1
+            self._done += len(cmd.outputs)
             k = self._done
-        self.log(f"[{k}/{self._total}] {cmd.what}: {cmd.output.name} "
+        self.log(f"[{k}/{self._total}] {cmd.what}: {', '.join(o.name for o in cmd.outputs)} "
                  f"({time.monotonic() - t0:.1f} s)")
 
     def _run_chain(self, chain: Sequence[Command]) -> None:
@@ -351,7 +364,7 @@ class Runner:
 
     def run(self, chains: Sequence[Sequence[Command]]) -> None:
         """Runs all chains (commands within a chain in order); raises ChildFailed."""
-        self._total = sum(len(c) for c in chains)
+        self._total = sum(len(c.outputs) for chain in chains for c in chain)
         pool = cf.ThreadPoolExecutor(max_workers=self.jobs)
         futures = [pool.submit(self._run_chain, c) for c in chains]
         try:
@@ -382,10 +395,38 @@ class Plan:
 
 
 def render_argv(toftracer: str, render_args: Sequence[str], scene: Path, outfile: Path,
-                samples: Optional[Tuple[int, int]] = None) -> List[str]:
-    """toftracer's command line for a scene: the whole render, or samples [A, B) to a partial film."""
+                samples: Optional[Tuple[int, int]] = None,
+                more: Sequence[Tuple[Path, Path]] = ()) -> List[str]:
+    """toftracer's command line for a scene: the whole render, or samples [A, B) to a partial
+    film; with ``more`` (scene, output) pairs, those scenes too, in one process (--outfile once
+    per scene, in the scenes' order)."""
     split = ["--samples", f"{samples[0]}:{samples[1]}"] if samples else []
-    return [toftracer, "--quiet", *render_args, *split, "--outfile", str(outfile), str(scene)]
+    pairs = [(scene, outfile), *more]
+    outs = [a for _, o in pairs for a in ("--outfile", str(o))]
+    return [toftracer, "--quiet", *render_args, *split, *outs, *(str(sc) for sc, _ in pairs)]
+
+
+def group_renders(plan: "Plan", per_process: int, jobs: int) -> List[List[Command]]:
+    """The plan's chains for a local run with several scenes per toftracer process: the
+    renders of one kind (histogram, image) in runs of up to ``per_process`` scenes (fewer where
+    that leaves a run for each of ``jobs``), each run one process that starts OpenCL once and
+    keeps its kernels (README "Using it"), followed by the runs' conversions."""
+    if per_process <= 1:
+        return plan.chains
+    by_kind: Dict[str, List[List[Command]]] = {}
+    for chain in plan.chains:
+        by_kind.setdefault(chain[0].what, []).append(chain)
+    grouped: List[List[Command]] = []
+    for what, chains in by_kind.items():
+        size = max(1, min(per_process, -(-len(chains) // jobs)))
+        for i in range(0, len(chains), size):
+            run = chains[i:i + size]
+            first, more = run[0][0], [(c[0].scene, c[0].output) for c in run[1:]]
+            argv = render_argv(plan.toftracer, plan.render_args, first.scene, first.output, more=more)
+            label = what if not more else f"{what} of {len(run)} scenes"
+            grouped.append([Command(argv, first.scene, first.output, label, more)]
+                           + [c for chain in run for c in chain[1:]])
+    return grouped
 
 
 def make_plan(name: str, root: Path, path_tracing: bool, toftracer: str, exrtotiff: str,
@@ -865,6 +906,9 @@ exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/exe
     p.add_argument("--toftracer", metavar="PATH", help="toftracer executable (default: $TOF_BINARY, PATH, <root>/bin)")
     p.add_argument("--exrtotiff", metavar="PATH", help="exrtotiff executable (default: $TOF_EXRTOTIFF, PATH, <root>/bin)")
     p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="renders to run in parallel (default 1)")
+    p.add_argument("--scenes-per-process", type=int, default=1, metavar="N",
+                   help="render up to N scenes of a kind in one toftracer process, which starts OpenCL "
+                        "once and keeps its kernels (default 1: a process per scene)")
     p.add_argument("--render-arg", action="append", default=[], metavar="ARG",
                    help="extra argument for every toftracer run (repeatable)")
     p.add_argument("--dry-run", action="store_true",
@@ -893,6 +937,10 @@ exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/exe
     args = p.parse_args(argv)
     if args.jobs < 1:
         p.error("--jobs must be at least 1")
+    if args.scenes_per_process < 1:
+        p.error("--scenes-per-process must be at least 1")
+    if args.scenes_per_process > 1 and args.slurm:
+        p.error("--scenes-per-process applies to local runs (a Slurm array task renders one scene)")
     if args.submit and not args.slurm:
         p.error("--submit needs --slurm")
     if args.slurm_throttle < 0:
@@ -963,8 +1011,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(f"autogenerate: error: {e}\n  command: {shlex.join(e.cmd.argv)}\n"
                   f"  stderr:\n{_tail(e.stderr)}", file=sys.stderr)
             return 1
+    chains = group_renders(plan, args.scenes_per_process, args.jobs)
     if args.dry_run:
-        for chain in plan.chains:
+        for chain in chains:
             for cmd in chain:
                 print(shlex.join(cmd.argv))
         print(f"dry run: wrote {len(plan.scenes)} scenes and the folder hierarchy under "
@@ -973,7 +1022,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     t0 = time.monotonic()
     try:
-        Runner(args.jobs, log).run(plan.chains)
+        Runner(args.jobs, log).run(chains)
     except ChildFailed as e:
         print(f"autogenerate: error: {e}\n  command: {shlex.join(e.cmd.argv)}\n"
               f"  stderr:\n{_tail(e.stderr)}", file=sys.stderr)

@@ -166,39 +166,50 @@ scene = args[-1]
 active = active_text(scene)
 if "--check" in args:
     print("pixels      1 sampled of 100x100, %d samples each" % spp_of(active)); sys.exit(0)
-out = args[args.index("--outfile") + 1]
 samples = args[args.index("--samples") + 1] if "--samples" in args else None
-blocks = re.findall(r'^\s*(Renderer|Film|SurfaceIntegrator|Sampler)\s+"(\w+)"', active, re.M)
-problems = []
-if re.search(r"<\w+>", active):
-    problems.append("unsubstituted variable: " + re.search(r"<\w+>", active).group())
-for inc in re.findall(r'Include\s+"([^"]+)"', active):
-    if not os.path.isabs(inc) or not os.path.isfile(inc):
-        problems.append("bad include " + inc)
-fn = re.search(r'"string filename"\s*\[\s*"([^"]+)"', active)
-if samples is not None:
-    if not out.endswith(".tofpart"):
-        problems.append("--samples writes a partial film, not %r" % out)
-elif not fn or fn.group(1) != out:
-    problems.append("Film filename %r != --outfile %r" % (fn and fn.group(1), out))
-kd = kd_of(active)
-film = dict(blocks).get("Film")
-fail = os.environ.get("FAKE_FAIL_ON")
-if fail and fail == os.path.basename(os.path.dirname(os.path.dirname(scene))) + "/" + os.path.basename(scene):
-    print("fake toftracer: simulated crash while rendering", scene, file=sys.stderr)
-    print("second line of the error", file=sys.stderr)
-    sys.exit(3)
-time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
-if problems:
-    print("fake toftracer: " + "; ".join(problems), file=sys.stderr); sys.exit(4)
-if os.environ.get("FAKE_NO_OUTPUT") != "1":
+# Several scenes in one process: --outfile once per scene, the scenes last, in that order;
+# each scene rendered and logged as a process of its own would be.
+outs = [args[i + 1] for i, a in enumerate(args) if a == "--outfile"]
+scenes = args[len(args) - len(outs):] if outs else [scene]
+if len(scenes) > 1 and any(a.startswith("--outfile") or a.startswith("--") for a in scenes):
+    print("fake toftracer: bad several-scene command line", args, file=sys.stderr); sys.exit(2)
+
+def render(scene, out):
+    active = active_text(scene)
+    blocks = re.findall(r'^\s*(Renderer|Film|SurfaceIntegrator|Sampler)\s+"(\w+)"', active, re.M)
+    problems = []
+    if re.search(r"<\w+>", active):
+        problems.append("unsubstituted variable: " + re.search(r"<\w+>", active).group())
+    for inc in re.findall(r'Include\s+"([^"]+)"', active):
+        if not os.path.isabs(inc) or not os.path.isfile(inc):
+            problems.append("bad include " + inc)
+    fn = re.search(r'"string filename"\s*\[\s*"([^"]+)"', active)
     if samples is not None:
-        a, b = map(int, samples.split(":"))
-        with open(out, "w") as f:
-            json.dump({"scene": scene, "samples": [a, b], "spp": spp_of(active)}, f)
-    else:
-        write_output(active, out)
-log(blocks=blocks, film=film, kd=kd.groups() if kd else None, samples=samples)
+        if not out.endswith(".tofpart"):
+            problems.append("--samples writes a partial film, not %r" % out)
+    elif not fn or fn.group(1) != out:
+        problems.append("Film filename %r != --outfile %r" % (fn and fn.group(1), out))
+    kd = kd_of(active)
+    film = dict(blocks).get("Film")
+    fail = os.environ.get("FAKE_FAIL_ON")
+    if fail and fail == os.path.basename(os.path.dirname(os.path.dirname(scene))) + "/" + os.path.basename(scene):
+        print("fake toftracer: simulated crash while rendering", scene, file=sys.stderr)
+        print("second line of the error", file=sys.stderr)
+        sys.exit(3)
+    time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
+    if problems:
+        print("fake toftracer: " + "; ".join(problems), file=sys.stderr); sys.exit(4)
+    if os.environ.get("FAKE_NO_OUTPUT") != "1":
+        if samples is not None:
+            a, b = map(int, samples.split(":"))
+            with open(out, "w") as f:
+                json.dump({"scene": scene, "samples": [a, b], "spp": spp_of(active)}, f)
+        else:
+            write_output(active, out)
+    log(blocks=blocks, film=film, kd=kd.groups() if kd else None, samples=samples, scene=scene)
+
+for scene, out in zip(scenes, outs):
+    render(scene, out)
 '''
 
 FAKE_EXRTOTIFF = r'''#!{python}
@@ -405,6 +416,48 @@ def test_parallel_jobs(batch: Batch) -> None:
     assert max_concurrency(batch.calls()) <= 2
     kds = sorted(float(c["kd"][0]) for c in tracer if c["film"] == "histogram")
     assert kds == [0.1, 0.55, 1.0]
+
+
+def test_scenes_per_process(batch: Batch) -> None:
+    """--scenes-per-process 3: each kind's renders in runs of three scenes, one process each
+    (--outfile once per scene, the scenes in order), conversions after their run."""
+    batch.edit_template("# 10", "# 5")
+    r = batch.run("-p", "--scenes-per-process", "3")
+    assert r.returncode == 0, r.stderr
+    tracer = batch.calls("toftracer")
+    assert len(tracer) == 10  # one record per scene
+    procs: Dict[int, List[dict]] = {}
+    for c in tracer:
+        procs.setdefault(c["pid"], []).append(c)
+    sizes = sorted(len(v) for v in procs.values())
+    assert sizes == [2, 2, 3, 3]  # 5 histograms and 5 images, runs of 3 and 2
+    b = batch.base
+    for recs in procs.values():
+        argv = recs[0]["argv"]
+        k = len(recs)
+        assert argv[:1] == ["--quiet"] and argv.count("--outfile") == k
+        outs = [argv[i + 1] for i, a in enumerate(argv) if a == "--outfile"]
+        scenes = argv[len(argv) - k:]
+        assert [Path(o).stem for o in outs] == [Path(sc).stem for sc in scenes]
+        assert len({c["film"] for c in recs}) == 1  # one kind per process
+    for n in range(5):
+        assert (b / "histograms" / "output" / f"{NAME}_{n}.txt").is_file()
+        assert (b / "images" / "images" / f"{NAME}_{n}.tiff").is_file()
+    ends = {c["scene"]: c["end"] for c in tracer if c["film"] == "image"}
+    for c in batch.calls("exrtotiff"):  # converted after its render's process finished
+        assert ends[str(b / "images" / "scenes" / (Path(c["argv"][0]).stem + ".pbrt"))] <= c["start"]
+    assert "histogram render of 3 scenes" in r.stdout and "10 TIFF images" not in r.stdout
+    assert "5 TIFF images" in r.stdout
+    # a failing scene names its process's scenes; later runs do not start
+    batch.log.unlink()
+    f = batch.run("-p", "--scenes-per-process", "3", env={"FAKE_FAIL_ON": f"histograms/{NAME}_1.pbrt"})
+    assert f.returncode == 1
+    assert str(b / "histograms" / "scenes" / f"{NAME}_1.pbrt") in f.stderr
+    assert "simulated crash" in f.stderr and "Traceback" not in f.stderr
+    assert len(batch.calls("toftracer")) == 1  # the run's first scene; nothing after
+    for bad in (["--scenes-per-process", "0"], ["--scenes-per-process", "2", "--slurm"]):
+        e = batch.run("-p", *bad)
+        assert e.returncode == 2 and "--scenes-per-process" in e.stderr
 
 
 def test_failure_stops_batch(batch: Batch) -> None:
@@ -633,3 +686,14 @@ def test_shipped_corner_batch_template(tmp_path: Path, scripts_dir: Path) -> Non
             assert (base / "histograms" / "images" / "jpeg" / f"corner_batch_{n}_{x}_{y}.jpg").is_file()
     assert direct[0] > 0
     np.testing.assert_allclose(np.array(direct) / direct[0], [1, 2, 3, 4, 5], rtol=1e-6)
+    # The same batch again with all scenes of a kind in one toftracer process: the same bytes
+    # (the EXRs name their scene file, so the batch runs in the same folder).
+    rels = [f"{k}/output/corner_batch_{n}.{e}" for n in range(5) for k, e in (("histograms", "txt"), ("images", "exr"))]
+    first = {rel: (base / rel).read_bytes() for rel in rels}
+    r2 = subprocess.run([sys.executable, str(scripts_dir / "autogenerate.py"), "-r", str(root), "-n", "corner_batch",
+                         "-p", "--scenes-per-process", "5", "--toftracer", tracer, "--exrtotiff", exr,
+                         "--render-arg=--spp=16"], capture_output=True, text=True, timeout=1200)
+    assert r2.returncode == 0, r2.stdout + r2.stderr
+    assert "histogram render of 5 scenes" in r2.stdout and "image render of 5 scenes" in r2.stdout
+    for rel in rels:
+        assert (base / rel).read_bytes() == first[rel], rel

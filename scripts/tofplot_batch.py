@@ -22,6 +22,8 @@ unreadable template.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
+import multiprocessing as mp
 import os
 import sys
 from dataclasses import dataclass, field
@@ -56,44 +58,68 @@ def batch_dirs(root: Path, name: str) -> dict:
     }
 
 
-def plot_batch(name: str, root: Path, log=None) -> BatchPlotResult:
+def _plot_step(name: str, n: int, value: float, dirs: dict, pixels: Sequence[tuple]) -> tuple:
+    """Step n's plots: (files written, errors, log lines)."""
+    written: List[Path] = []
+    errors: List[str] = []
+    lines: List[str] = []
+    src = dirs["output"] / f"{name}_{n}.txt"
+    try:
+        hists = tofdata.read_histograms(src)
+    except OSError as e:
+        return written, [f"cannot read '{src}': {e.strerror or e}"], lines
+    except tofdata.TofDataError as e:
+        return written, [str(e)], lines
+    for x, y in pixels:
+        if (x, y) not in hists:
+            errors.append(f"pixel ({x}, {y}) is not in '{src}'")
+            continue
+        stem = f"{name}_{n}_{x}_{y}"
+        outputs = {"jpg": dirs["jpeg"] / f"{stem}.jpg", "svg": dirs["figures"] / f"{stem}.svg"}
+        d, L = hists[(x, y)]
+        title = f"{name} step {n} (var = {tofdata.format_number(value)}) \u2014 pixel ({x}, {y})"
+        try:
+            tofplot.plot_histogram(d, L, title, outputs)
+        except OSError as e:
+            errors.append(f"cannot write plot {stem}: {e}")
+            continue
+        written.extend(outputs.values())
+        lines.append(f"plotted {src.name} pixel ({x}, {y}) -> {stem}.jpg, {stem}.svg")
+    return written, errors, lines
+
+
+def plot_batch(name: str, root: Path, log=None, jobs: Optional[int] = None) -> BatchPlotResult:
     """Plots all (step, pixel) histograms of a batch; see the module docstring.
 
     Raises ``OSError`` / :class:`tofdata.TofDataError` when the template
     cannot be read; problems with single output files are collected in the
     result instead. ``log`` (a callable taking a line) reports progress.
+    The steps are plotted by ``jobs`` processes (default: one per core), each
+    step's files and problems reported in step order.
     """
     dirs = batch_dirs(Path(root), name)
     params = tofdata.read_template_params(dirs["template"])
     dirs["jpeg"].mkdir(parents=True, exist_ok=True)
     dirs["figures"].mkdir(parents=True, exist_ok=True)
+    steps = list(enumerate(params.values()))
+    workers = max(1, min(jobs or os.cpu_count() or 1, len(steps)))
     result = BatchPlotResult()
-    for n, value in enumerate(params.values()):
-        src = dirs["output"] / f"{name}_{n}.txt"
-        try:
-            hists = tofdata.read_histograms(src)
-        except OSError as e:
-            result.errors.append(f"cannot read '{src}': {e.strerror or e}")
-            continue
-        except tofdata.TofDataError as e:
-            result.errors.append(str(e))
-            continue
-        for x, y in params.pixels:
-            if (x, y) not in hists:
-                result.errors.append(f"pixel ({x}, {y}) is not in '{src}'")
-                continue
-            stem = f"{name}_{n}_{x}_{y}"
-            outputs = {"jpg": dirs["jpeg"] / f"{stem}.jpg", "svg": dirs["figures"] / f"{stem}.svg"}
-            d, L = hists[(x, y)]
-            title = f"{name} step {n} (var = {tofdata.format_number(value)}) \u2014 pixel ({x}, {y})"
-            try:
-                tofplot.plot_histogram(d, L, title, outputs)
-            except OSError as e:
-                result.errors.append(f"cannot write plot {stem}: {e}")
-                continue
-            result.written.extend(outputs.values())
-            if log:
-                log(f"plotted {src.name} pixel ({x}, {y}) -> {stem}.jpg, {stem}.svg")
+    if workers == 1:
+        done = (_plot_step(name, n, v, dirs, params.pixels) for n, v in steps)
+    else:
+        # Forked workers start with matplotlib imported (about 1 s a fresh interpreter).
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        done = pool.map(_plot_step, *zip(*((name, n, v, dirs, params.pixels) for n, v in steps)))
+    try:
+        for written, errors, lines in done:
+            result.written.extend(written)
+            result.errors.extend(errors)
+            for line in lines if log else ():
+                log(line)
+    finally:
+        if workers > 1:
+            pool.shutdown()
     return result
 
 
@@ -108,10 +134,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("name", help="batch name (as given to autogenerate.py -n)")
     p.add_argument("root", help="batch root directory (as given to autogenerate.py -r)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
+    p.add_argument("-j", "--jobs", type=int, default=None, metavar="N",
+                   help="plotting processes (default: one per core)")
     args = p.parse_args(argv)
+    if args.jobs is not None and args.jobs < 1:
+        p.error("--jobs must be at least 1")
     log = None if args.quiet else print
     try:
-        res = plot_batch(args.name, Path(args.root), log=log)
+        res = plot_batch(args.name, Path(args.root), log=log, jobs=args.jobs)
     except OSError as e:
         print(f"tofplot_batch: error: cannot read template: {e}", file=sys.stderr)
         return 2

@@ -64,8 +64,12 @@ def make_figure(distances: np.ndarray, radiances: np.ndarray, title: str) -> "pl
         dense = np.zeros(int(idx[-1]) + 1)
         dense[idx] = L
         edges = d[0] + width * np.arange(dense.size + 1)
-        ax.stairs(dense, edges, fill=True, color="tab:blue", alpha=0.35, linewidth=0)
-        ax.stairs(dense, edges, color="tab:blue", linewidth=0.9)
+        # The step outline and the area under it as a line and a polygon
+        # collection, whose data limits come from their arrays (stairs' and
+        # fill's patches walk every segment in Python: 0.2 s a plot of 1500 bins).
+        xs, ys = np.repeat(edges, 2), np.concatenate(([0.0], np.repeat(dense, 2), [0.0]))
+        ax.fill_between(xs, ys, color="tab:blue", alpha=0.35, linewidth=0)
+        ax.plot(xs, ys, color="tab:blue", linewidth=0.9)
     elif d.size:
         ax.vlines(d, 0, L, color="tab:blue", linewidth=0.9)
         ax.plot(d, L, ".", color="tab:blue", markersize=2)
@@ -91,8 +95,12 @@ def plot_histogram(distances: np.ndarray, radiances: np.ndarray, title: str,
     """
     fig = make_figure(distances, radiances, title)
     try:
-        for fmt, path in outputs.items():
+        for k, (fmt, path) in enumerate(outputs.items()):
             save_figure_atomic(fig, Path(path), fmt, dpi)
+            if k == 0:
+                # The layout is the same for every format: keep the one the
+                # first file computed (constrained layout measures every text).
+                fig.set_layout_engine("none")
     finally:
         plt.close(fig)
 

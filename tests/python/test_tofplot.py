@@ -213,6 +213,9 @@ def test_batch_reports_missing_output(tmp_path: Path, scripts_dir: Path) -> None
     assert len(res.errors) == 2
     assert "b_1.txt" in res.errors[0]
     assert "pixel (0, 0) is not in" in res.errors[1]
+    one = tofplot_batch.plot_batch("b", root, jobs=1)  # in this process: the same files and problems, in step order
+    assert (one.written, one.errors) == (res.written, res.errors)
+    assert tofplot_batch.plot_batch("b", root, jobs=3).errors == res.errors  # three processes
     r = run(scripts_dir, "tofplot_batch.py", "b", root, "-q")
     assert r.returncode == 1
     assert "b_1.txt" in r.stderr

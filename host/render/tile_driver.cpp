@@ -311,7 +311,11 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   const std::uint32_t rpp = backend.records_per_path();
   BatchPlan bp = plan_batches(scene, fp, opts, lead, backend.bytes_per_path(), backend.cpu_batch_paths(),
                               backend.min_batch_paths());
-  const std::size_t window = ndev == 1 ? 1 : 4 * ndev;  // tiles a device may run past the output
+  // Tiles a device may run past the output. One device: two where two
+  // tiles' accumulators fit the budget, so that it renders the next tile
+  // while the render thread hands the last one to the writer (a window of
+  // one held it back 3 ms now and then: BENCHMARKS.md, session 11).
+  const std::size_t window = ndev == 1 ? (2 * bp.tile_pixels <= bp.budget_pixels ? 2 : 1) : 4 * ndev;
   if (ndev > 1) {
     const std::size_t traced = image ? std::size_t(bp.image.traced_total()) : npix;
     const std::size_t per_device = (traced + 8 * ndev - 1) / (8 * ndev);

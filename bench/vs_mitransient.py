@@ -262,6 +262,11 @@ def run_tof(binary, scene, out, spp, seed, profile=False):
     cmd = [binary, "--quiet", "--spp", str(spp), "--seed", str(seed), "--outfile", out, scene]
     if profile:
         cmd.insert(1, "--profile")
+    # A fresh output, as a batch writes (autogenerate.py removes the old one first): on this
+    # host's file system (mounted with discard) replacing the last run's 21 MB text freed its
+    # blocks inside the rename, 13-18 ms a run.
+    if os.path.exists(out):
+        os.unlink(out)
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0

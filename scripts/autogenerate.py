@@ -45,7 +45,8 @@ command) resumes an interrupted batch. With --split-samples N each scene is N ar
 instead, each rendering a range of its samples per pixel to a partial film (slurm/parts/),
 and a second array job (partmerge.sbatch, after the first) runs `toftracer merge` per scene
 (the bytes of the single render), its TIFF conversion, and deletes the parts; a part whose
-scene's merge is complete counts as complete. The scripts assume a file system shared by the
+scene's merge is complete counts as complete. With --scenes-per-process N an array task
+renders a run of up to N scenes of a kind in one toftracer process instead. The scripts assume a file system shared by the
 login and compute nodes (ROOT, the executables, this script); --slurm-modules gives the
 environment set-up (`module load ...`) every job runs first. See README "Clusters".
 
@@ -592,24 +593,31 @@ def scene_samples(toftracer: str, render_args: Sequence[str], scene: Path) -> in
 
 
 def manifest_tasks(plan: Plan, split: int = 1, parts_dir: Optional[Path] = None,
-                   samples_of: Optional[Callable[[Path], int]] = None) -> List[dict]:
+                   samples_of: Optional[Callable[[Path], int]] = None, per_task: int = 1) -> List[dict]:
     """The tasks in index order. First the renders: a task per chain (its render, then its
-    conversion), or, with split > 1, a "part" task per sample range [A, B) of the chain's scene
-    (min(split, spp) ranges of spp // parts or one more samples), each writing a partial film;
-    then a "merge" task per split chain: toftracer merge of its parts into the chain's output,
-    then the chain's conversion. Parts and merges name each other by index."""
+    conversion), or with per_task > 1 a task per run of up to per_task scenes of a kind rendered
+    by one process (group_renders; "scenes" lists them), or, with split > 1, a "part" task per
+    sample range [A, B) of the chain's scene (min(split, spp) ranges of spp // parts or one more
+    samples), each writing a partial film; then a "merge" task per split chain: toftracer merge
+    of its parts into the chain's output, then the chain's conversion. Parts and merges name
+    each other by index."""
     def entry(c: Command) -> dict:
-        return {"argv": c.argv, "output": str(c.output), "what": c.what}
+        e = {"argv": c.argv, "output": str(c.output), "what": c.what}
+        if c.more:
+            e["more"] = [[str(sc), str(o)] for sc, o in c.more]
+        return e
 
     renders: List[dict] = []
     groups: List[Tuple[List[dict], dict]] = []
-    for chain in plan.chains:
+    for chain in (group_renders(plan, per_task, 1) if split <= 1 else plan.chains):
         render = chain[0]
         spp = samples_of(render.scene) if split > 1 and samples_of else 1
         n = min(split, spp)
         if n <= 1:
-            renders.append({"kind": "render", "scene": str(render.scene),
-                            "commands": [entry(c) for c in chain]})
+            task = {"kind": "render", "scene": str(render.scene), "commands": [entry(c) for c in chain]}
+            if render.more:
+                task["scenes"] = [str(render.scene)] + [str(sc) for sc, _ in render.more]
+            renders.append(task)
             continue
         assert parts_dir is not None
         group = []
@@ -636,8 +644,18 @@ def manifest_tasks(plan: Plan, split: int = 1, parts_dir: Optional[Path] = None,
     return tasks
 
 
+def task_scenes(task: dict) -> List[str]:
+    """The scenes a task renders: one, or a run of them in one process."""
+    return task.get("scenes", [task["scene"]])
+
+
+def command_outputs(c: dict) -> List[str]:
+    """The files a manifest command writes: its output and those of its other scenes."""
+    return [c["output"]] + [o for _, o in c.get("more", [])]
+
+
 def task_complete(task: dict, record_path: Path) -> Tuple[bool, str]:
-    """Whether the task's record matches its commands, its scene and its outputs on disk."""
+    """Whether the task's record matches its commands, its scenes and its outputs on disk."""
     try:
         rec = json.loads(record_path.read_text())
     except FileNotFoundError:
@@ -646,16 +664,19 @@ def task_complete(task: dict, record_path: Path) -> Tuple[bool, str]:
         return False, f"unreadable record ({e})"
     if rec.get("commands") != task["commands"]:
         return False, "the commands changed"
-    scene = Path(task["scene"])
-    if not scene.is_file() or sha256_file(scene) != rec.get("scene_sha256"):
-        return False, "the scene changed"
+    shas = rec.get("scenes_sha256", {task["scene"]: rec.get("scene_sha256")})
+    for name in task_scenes(task):
+        scene = Path(name)
+        if not scene.is_file() or sha256_file(scene) != shas.get(name):
+            return False, "the scene changed" if len(task_scenes(task)) == 1 else f"the scene {scene.name} changed"
     for c in task["commands"]:
-        out = Path(c["output"])
-        want = rec.get("outputs", {}).get(c["output"])
-        if not out.is_file():
-            return False, f"{out.name} is missing"
-        if sha256_file(out) != want:
-            return False, f"{out.name} does not match its checksum"
+        for name in command_outputs(c):
+            out = Path(name)
+            want = rec.get("outputs", {}).get(name)
+            if not out.is_file():
+                return False, f"{out.name} is missing"
+            if sha256_file(out) != want:
+                return False, f"{out.name} does not match its checksum"
     return True, "complete"
 
 
@@ -711,7 +732,8 @@ def write_slurm(plan: Plan, args: argparse.Namespace, script: Path) -> Tuple[Slu
     for d in (sl.base, sl.done, sl.logs) + ((sl.parts,) if split > 1 else ()):
         d.mkdir(parents=True, exist_ok=True)
     tasks = manifest_tasks(plan, split, sl.parts,
-                           lambda scene: scene_samples(plan.toftracer, plan.render_args, scene))
+                           lambda scene: scene_samples(plan.toftracer, plan.render_args, scene),
+                           args.scenes_per_process)
     _write_json_atomic(sl.manifest, {
         "version": 2, "name": plan.layout.name, "root": str(plan.layout.root),
         "steps": plan.params.n, "split_samples": split, "tasks": tasks})
@@ -829,8 +851,9 @@ def run_slurm_task(manifest_path: Path, index: int) -> int:
         sl.record(index).unlink()
     except FileNotFoundError:
         pass
-    scene_sha = sha256_file(Path(task["scene"]))
-    chain = [Command(c["argv"], Path(task["scene"]), Path(c["output"]), c["what"])
+    scene_shas = {name: sha256_file(Path(name)) for name in task_scenes(task)}
+    chain = [Command(c["argv"], Path(task["scene"]), Path(c["output"]), c["what"],
+                     [(Path(sc), Path(o)) for sc, o in c.get("more", [])])
              for c in task["commands"]]
     try:
         Runner(1, lambda m: print(m, flush=True)).run([chain])
@@ -838,8 +861,9 @@ def run_slurm_task(manifest_path: Path, index: int) -> int:
         print(f"autogenerate: error: {e}\n  command: {shlex.join(e.cmd.argv)}\n"
               f"  stderr:\n{_tail(e.stderr)}", file=sys.stderr)
         return 1
-    outputs = {c["output"]: sha256_file(Path(c["output"])) for c in task["commands"]}
-    _write_json_atomic(sl.record(index), {"commands": task["commands"], "scene_sha256": scene_sha,
+    outputs = {o: sha256_file(Path(o)) for c in task["commands"] for o in command_outputs(c)}
+    _write_json_atomic(sl.record(index), {"commands": task["commands"],
+                                          "scene_sha256": scene_shas[task["scene"]], "scenes_sha256": scene_shas,
                                           "outputs": outputs, "finished": time.time()})
     print(f"task {index}: done, recorded in {sl.record(index)}")
     for part in parts:  # merged and recorded: the parts are no longer needed
@@ -908,7 +932,8 @@ exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/exe
     p.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="renders to run in parallel (default 1)")
     p.add_argument("--scenes-per-process", type=int, default=1, metavar="N",
                    help="render up to N scenes of a kind in one toftracer process, which starts OpenCL "
-                        "once and keeps its kernels (default 1: a process per scene)")
+                        "once and keeps its kernels (default 1: a process per scene); with --slurm, "
+                        "an array task per run of N scenes")
     p.add_argument("--render-arg", action="append", default=[], metavar="ARG",
                    help="extra argument for every toftracer run (repeatable)")
     p.add_argument("--dry-run", action="store_true",
@@ -939,8 +964,8 @@ exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/exe
         p.error("--jobs must be at least 1")
     if args.scenes_per_process < 1:
         p.error("--scenes-per-process must be at least 1")
-    if args.scenes_per_process > 1 and args.slurm:
-        p.error("--scenes-per-process applies to local runs (a Slurm array task renders one scene)")
+    if args.scenes_per_process > 1 and args.split_samples > 1:
+        p.error("--scenes-per-process and --split-samples do not combine (a split task renders one scene's samples)")
     if args.submit and not args.slurm:
         p.error("--submit needs --slurm")
     if args.slurm_throttle < 0:

@@ -455,7 +455,7 @@ def test_scenes_per_process(batch: Batch) -> None:
     assert str(b / "histograms" / "scenes" / f"{NAME}_1.pbrt") in f.stderr
     assert "simulated crash" in f.stderr and "Traceback" not in f.stderr
     assert len(batch.calls("toftracer")) == 1  # the run's first scene; nothing after
-    for bad in (["--scenes-per-process", "0"], ["--scenes-per-process", "2", "--slurm"]):
+    for bad in (["--scenes-per-process", "0"], ["--scenes-per-process", "2", "--slurm", "--split-samples", "2"]):
         e = batch.run("-p", *bad)
         assert e.returncode == 2 and "--scenes-per-process" in e.stderr
 

@@ -114,6 +114,49 @@ def test_slurm_scripts_manifest_and_resume_with_fakes(batch: Batch, tmp_path: Pa
     assert r.returncode == 1 and "task 4" in r.stderr and "not run" in r.stderr
 
 
+def test_slurm_scenes_per_process_with_fakes(batch: Batch) -> None:
+    """--slurm --scenes-per-process 3: an array task per run of three scenes of a kind, one
+    toftracer process each; its record covers every scene and output of the run."""
+    batch.edit_template("# 10", "# 5")
+    r = _slurm_run(batch, "--scenes-per-process", "3")
+    assert r.returncode == 0, r.stderr
+    sl = batch.base / "slurm"
+    assert "#SBATCH --array=0-3\n" in (sl / "array.sbatch").read_text()
+    m = _manifest(batch)
+    assert [len(t["scenes"]) if "scenes" in t else 1 for t in m["tasks"]] == [3, 2, 3, 2]
+    hist = m["tasks"][0]
+    assert hist["commands"][0]["what"] == "histogram render of 3 scenes"
+    assert [Path(s).name for s in hist["scenes"]] == [f"{NAME}_{n}.pbrt" for n in range(3)]
+    image = m["tasks"][2]
+    assert [c["what"] for c in image["commands"]] == ["image render of 3 scenes"] + ["EXR to TIFF"] * 3
+
+    r = _task(batch, 0)
+    assert r.returncode == 0, r.stdout + r.stderr
+    tracer = batch.calls("toftracer")
+    assert len(tracer) == 3 and len({c["pid"] for c in tracer}) == 1  # three scenes, one process
+    rec = json.loads((sl / "done" / "task_0.json").read_text())
+    assert set(rec["scenes_sha256"]) == set(hist["scenes"])
+    assert set(rec["outputs"]) == {str(batch.base / "histograms" / "output" / f"{NAME}_{n}.txt") for n in range(3)}
+    assert "skipped" in _task(batch, 0).stdout and len(batch.calls("toftracer")) == 3
+    # Any scene of the run changed: the whole run renders again.
+    second = Path(hist["scenes"][1])
+    second.write_text(second.read_text() + "# edited\n")
+    r = _task(batch, 0)
+    assert f"the scene {second.name} changed" in r.stdout and len(batch.calls("toftracer")) == 6
+    # Any output of the run missing: the same.
+    for i in (1, 2, 3):
+        assert _task(batch, i).returncode == 0
+    tiff = Path(image["commands"][3]["output"])
+    tiff.unlink()
+    r = _task(batch, 2)
+    assert f"{tiff.name} is missing" in r.stdout and tiff.is_file()
+    e = dict(os.environ, MPLBACKEND="Agg")
+    r = subprocess.run([sys.executable, str(batch.script), "--slurm-merge", str(sl / "manifest.json")],
+                       capture_output=True, text=True, env=e, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "all 4 tasks complete" in r.stdout
+
+
 def _manifest(batch: Batch) -> dict:
     return json.loads((batch.base / "slurm" / "manifest.json").read_text())
 
@@ -426,3 +469,30 @@ def test_real_slurm_split_samples_byte_identical(batch: Batch, local_slurm: Loca
     assert merged.read_bytes() == single.read_bytes()
     assert tiff.stat().st_mtime_ns == tiff_mtime
     assert not list((sl / "parts").iterdir())
+
+
+def test_real_slurm_scenes_per_process_byte_identical(batch: Batch, local_slurm: LocalSlurm, tmp_path: Path) -> None:
+    """--scenes-per-process 2 on a real Slurm: two array tasks (the two histograms in one
+    toftracer process, the two images in another, their TIFFs after), each output
+    byte-identical to a render of its scene alone."""
+    tracer, converter = real_batch_tools(batch, 256, 2)
+    env = dict(local_slurm.env, MPLBACKEND="Agg")
+    r = batch.run("-p", "--slurm", "--submit", "--scenes-per-process", "2", "--render-arg=--seed=7",
+                  "--toftracer", tracer, "--exrtotiff", converter, tools=False, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "2 of 2 tasks" in r.stdout and "--array=0-1" in r.stdout, r.stdout
+    local_slurm.wait_idle(900)
+    sl = batch.base / "slurm"
+    logs = "\n".join(p.read_text() for p in sorted((sl / "logs").iterdir()))
+    assert "histogram render of 2 scenes" in logs and "image render of 2 scenes" in logs, logs
+    assert "all 2 tasks complete" in logs, logs
+    for kind, ext in (("histograms", "txt"), ("images", "exr")):
+        for n in range(2):
+            single = tmp_path / f"single_{n}.{ext}"
+            p = subprocess.run([tracer, "--quiet", "--seed=7", "--outfile", str(single),
+                                str(batch.base / kind / "scenes" / f"{NAME}_{n}.pbrt")],
+                               capture_output=True, text=True, timeout=600)
+            assert p.returncode == 0, p.stderr
+            assert (batch.base / kind / "output" / f"{NAME}_{n}.{ext}").read_bytes() == single.read_bytes(), logs
+    for n in range(2):
+        assert (batch.base / "images" / "images" / f"{NAME}_{n}.tiff").stat().st_size > 0

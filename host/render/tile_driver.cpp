@@ -211,6 +211,11 @@ class TileQueue {
     }
     cv_.notify_all();
   }
+  // Accumulators allocated ahead (run_tiles: while the devices build).
+  void add_spare(TileAcc&& t) {
+    std::lock_guard<std::mutex> lk(m_);
+    spare_.push_back(std::move(t));
+  }
   // Accumulators to read a tile into: a spent tile's (its memory is
   // allocated and touched already) or empty ones.
   TileAcc spare() {
@@ -498,6 +503,18 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   std::vector<std::thread> threads;
   try {
     for (std::size_t k = 0; k < ndev; ++k) threads.emplace_back(device_thread, k);
+    // The host accumulators of the first tiles a device reads, allocated and
+    // touched on this thread while the devices build their programs (one
+    // core's work; the other core idles then), instead of on a device's
+    // thread between its tiles: the corner frame's first two tiles waited
+    // 4-5 ms each for those page faults (BENCHMARKS.md, session 11).
+    if (!image && nv > 0)
+      for (std::size_t k = 0; k < std::min(ntiles, window + ndev); ++k) {
+        TileAcc t;
+        t.acc.resize(tile_pixels * nv);
+        if (fp.binned) t.outside.resize(tile_pixels);
+        queue.add_spare(std::move(t));
+      }
     if (queue.wait_ready()) {
       progress.emplace(opts.quiet, traced_pixels * nsamples);
       queue.open();

@@ -351,8 +351,9 @@ int main(int argc, char** argv) {
     // Several scenes: each writes its own film's output, so nothing that
     // names one output or one render applies.
     if (!outfiles.empty() && outfiles.size() != scene_paths.size())
-      throw tof::OptionError("--outfile is given " + std::to_string(outfiles.size()) + " times for " +
-                             std::to_string(scene_paths.size()) +
+      throw tof::OptionError("--outfile is given " +
+                             (outfiles.size() == 1 ? std::string("once") : std::to_string(outfiles.size()) + " times") +
+                             " for " + std::to_string(scene_paths.size()) +
                              " scene files: give it once per scene (in the scenes' order) or not at all");
     {
       std::map<std::string, std::size_t> seen;  // the same --outfile twice: refused before anything renders

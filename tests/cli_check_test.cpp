@@ -190,7 +190,7 @@ TEST_CASE("cli: several scenes in one process give each scene's own bytes; outpu
   fs::remove(x);
   auto o = run("--quiet --outfile " + x + " " + a + " " + c);
   CHECK(o.code == 2);
-  CHECK(has(o.out, "--outfile is given 1 times for 2 scene files"));
+  CHECK(has(o.out, "--outfile is given once for 2 scene files"));
   auto o2 = run("--quiet --outfile " + x + " --outfile " + x + " " + a + " " + c);
   CHECK(o2.code == 2);
   CHECK(has(o2.out, "is given for " + a + " and for " + c));

@@ -38,7 +38,7 @@ const Digits2 kDigits2;
 // (moves, no memcpy calls) and writes at most 19 bytes past p, inside the
 // kMaxNumber room: the lengths only move the end pointer.
 char* write_g9(char* p, bool negative, std::uint32_t d, int e) {
-  char dig[16];
+  char dig[16] = {};  // dig[9..15] only pad the fixed-length copies
   dig[0] = char('0' + d / 100000000u);
   std::uint32_t r = d % 100000000u;
   const std::uint32_t hi = r / 10000u, lo = r % 10000u;
@@ -54,7 +54,7 @@ char* write_g9(char* p, bool negative, std::uint32_t d, int e) {
     std::memcpy(p, dig, 9);
     if (nd <= e + 1) return p + e + 1;
     p[e + 1] = '.';
-    std::memcpy(p + e + 2, dig + e + 1, 8);  // dig[9..15]: don't-care bytes past the end
+    std::memcpy(p + e + 2, dig + e + 1, 8);  // bytes from dig[9] on land past the end
     return p + nd + 1;
   }
   if (e < 0 && e >= -4) {

@@ -503,13 +503,16 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   std::vector<std::thread> threads;
   try {
     for (std::size_t k = 0; k < ndev; ++k) threads.emplace_back(device_thread, k);
-    // The host accumulators of the first tiles a device reads, allocated and
-    // touched on this thread while the devices build their programs (one
-    // core's work; the other core idles then), instead of on a device's
-    // thread between its tiles: the corner frame's first two tiles waited
-    // 4-5 ms each for those page faults (BENCHMARKS.md, session 11).
+    // The host accumulators of the first tiles the devices read (one more
+    // than the devices, 64 MiB at most), allocated and touched on this thread
+    // while the devices build their programs (one core's work; the other
+    // core idles then), instead of on a device's thread between its tiles:
+    // the corner frame's first two tiles waited 4-5 ms each for those page
+    // faults (BENCHMARKS.md, session 11).
+    const std::size_t tile_acc_bytes = (tile_pixels * nv + (fp.binned ? tile_pixels : 0)) * sizeof(fx::Int);
     if (!image && nv > 0)
-      for (std::size_t k = 0; k < std::min(ntiles, window + ndev); ++k) {
+      for (std::size_t k = 0; k < std::min(ntiles, ndev + 1) && (k + 1) * tile_acc_bytes <= (std::size_t(64) << 20);
+           ++k) {
         TileAcc t;
         t.acc.resize(tile_pixels * nv);
         if (fp.binned) t.outside.resize(tile_pixels);

@@ -355,14 +355,20 @@ int main(int argc, char** argv) {
                              (outfiles.size() == 1 ? std::string("once") : std::to_string(outfiles.size()) + " times") +
                              " for " + std::to_string(scene_paths.size()) +
                              " scene files: give it once per scene (in the scenes' order) or not at all");
-    {
-      std::map<std::string, std::size_t> seen;  // the same --outfile twice: refused before anything renders
+    if (outfiles.size() > 1) {
+      // Several scenes' outputs: each named once and each writable, checked
+      // before the first scene renders (a single scene's is checked as it sets up).
+      std::map<std::string, std::size_t> seen;
       for (std::size_t i = 0; i < outfiles.size(); ++i) {
         std::error_code ec;
         auto [it, fresh] = seen.emplace(std::filesystem::absolute(outfiles[i], ec).lexically_normal().string(), i);
         if (!fresh)
           throw tof::OptionError("--outfile " + outfiles[i] + " is given for " + scene_paths[it->second] + " and for " +
                                  scene_paths[i] + ": give each scene its own output");
+        std::string why;
+        if (!tof::can_write_file(outfiles[i], &why))
+          throw std::runtime_error("cannot write the output \"" + outfiles[i] + "\" (--outfile of " + scene_paths[i] +
+                                   "): " + why);
       }
     }
     if (scene_paths.size() > 1) {

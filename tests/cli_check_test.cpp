@@ -195,6 +195,12 @@ TEST_CASE("cli: several scenes in one process give each scene's own bytes; outpu
   CHECK(o2.code == 2);
   CHECK(has(o2.out, "is given for " + a + " and for " + c));
   CHECK(!fs::exists(x));
+  // An unwritable --outfile of a later scene fails before the first renders.
+  fs::remove(dir.file("a.txt"));
+  auto o4 = run("--quiet --outfile " + dir.file("a.txt") + " --outfile /nonexistent-dir/c.txt " + a + " " + c);
+  CHECK(o4.code != 0);
+  CHECK(has(o4.out, "cannot write the output \"/nonexistent-dir/c.txt\" (--outfile of " + c + ")"));
+  CHECK(!fs::exists(dir.file("a.txt")));
   // Options that name one render take one scene.
   auto o3 = run("--quiet --samples 0:4 --outfile " + dir.file("p.tofpart") + " --outfile " + dir.file("q.tofpart") +
                 " " + a + " " + c);

@@ -208,6 +208,13 @@ int merge_main(int argc, char** argv) {
   }
 }
 
+// One output file's name as the several-scene checks compare them
+// (absolute, "." and ".." resolved).
+std::string output_key(const std::string& path) {
+  std::error_code ec;
+  return std::filesystem::absolute(path, ec).lexically_normal().string();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -360,8 +367,7 @@ int main(int argc, char** argv) {
       // before the first scene renders (a single scene's is checked as it sets up).
       std::map<std::string, std::size_t> seen;
       for (std::size_t i = 0; i < outfiles.size(); ++i) {
-        std::error_code ec;
-        auto [it, fresh] = seen.emplace(std::filesystem::absolute(outfiles[i], ec).lexically_normal().string(), i);
+        auto [it, fresh] = seen.emplace(output_key(outfiles[i]), i);
         if (!fresh)
           throw tof::OptionError("--outfile " + outfiles[i] + " is given for " + scene_paths[it->second] + " and for " +
                                  scene_paths[i] + ": give each scene its own output");
@@ -428,9 +434,7 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (scene_paths.size() > 1) {
-        std::error_code ec;
-        const std::string out = std::filesystem::absolute(fs.film.filename, ec).lexically_normal().string();
-        auto [it, fresh] = written.emplace(out, scene_path);
+        auto [it, fresh] = written.emplace(output_key(fs.film.filename), scene_path);
         if (!fresh)
           throw tof::OptionError(scene_path + " writes " + fs.film.filename + ", which " + it->second +
                                  " wrote before in this run: give each scene its own film filename");

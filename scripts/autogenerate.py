@@ -664,6 +664,7 @@ def task_complete(task: dict, record_path: Path) -> Tuple[bool, str]:
         return False, f"unreadable record ({e})"
     if rec.get("commands") != task["commands"]:
         return False, "the commands changed"
+    # scenes_sha256; a record written before runs of scenes had scene_sha256 for its one scene
     shas = rec.get("scenes_sha256", {task["scene"]: rec.get("scene_sha256")})
     for name in task_scenes(task):
         scene = Path(name)
@@ -862,8 +863,7 @@ def run_slurm_task(manifest_path: Path, index: int) -> int:
               f"  stderr:\n{_tail(e.stderr)}", file=sys.stderr)
         return 1
     outputs = {o: sha256_file(Path(o)) for c in task["commands"] for o in command_outputs(c)}
-    _write_json_atomic(sl.record(index), {"commands": task["commands"],
-                                          "scene_sha256": scene_shas[task["scene"]], "scenes_sha256": scene_shas,
+    _write_json_atomic(sl.record(index), {"commands": task["commands"], "scenes_sha256": scene_shas,
                                           "outputs": outputs, "finished": time.time()})
     print(f"task {index}: done, recorded in {sl.record(index)}")
     for part in parts:  # merged and recorded: the parts are no longer needed

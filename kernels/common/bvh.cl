@@ -452,14 +452,19 @@ TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j
 }
 
 // Packet traversal. valid: the rays in use (bits). Closest: *hit_t, *hit_ref,
-// *hit_u, *hit_v per ray, ref 0xFFFFFFFF and t INFINITY on a miss. Any hit:
+// *hit_u, *hit_v per ray, ref 0xFFFFFFFF and t INFINITY on a miss, and where
+// hit_tri is not NULL, the hit triangle's vertices p0.xyz, p1.xyz, p2.xyz in
+// hit_tri[0..8] (the leaf block's copies of the positions, the same floats;
+// left as they were for rays that hit no triangle): a masked blend of the
+// values the test loaded, where a lane's vertices cost 9 gathers after the
+// traversal (BENCHMARKS.md, session 12). Any hit:
 // returns the occluded rays as bits (the hit outputs untouched). The stack:
 // BVH_STACK_SIZE entries each, the caller's (see bvh_traverse_stack); an
 // entry's ray mask lives in the low 16 mantissa bits of its entry distance
 // (which is compared with those bits cleared, so never above the true
 // distance), and the stack is no bigger than the single-ray one.
 TOF_HOT uint bvh_traverse_packet(const Scene* g, BvhPacket* r, uint valid, const bool any_hit,
-                                 pkf* hit_t, pku* hit_ref, pkf* hit_u, pkf* hit_v,
+                                 pkf* hit_t, pku* hit_ref, pkf* hit_u, pkf* hit_v, pkf* hit_tri,
                                  uint* stack_node, float* stack_t) {
   bvh_packet_setup(r);
   int sp = 0;
@@ -541,6 +546,8 @@ TOF_HOT uint bvh_traverse_packet(const Scene* g, BvhPacket* r, uint valid, const
             best_u = select(best_u, u, better);
             best_v = select(best_v, v, better);
             best_ref = select(best_ref, (pku)(ref), BVH_PK_CAT(as_uint, BVH_PACKET)(better));
+            if (hit_tri)
+              for (int k = 0; k < 9; ++k) hit_tri[k] = select(hit_tri[k], (pkf)(bf[4 * k + j]), better);
             continue;
           }
 #endif

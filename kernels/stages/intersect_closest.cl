@@ -45,7 +45,7 @@ __kernel void intersect_closest(STAGE_PARAMS) {
     uint valid = bvh_packet_load(&r, queue, j0, n, ray_o, ray_d, false);
     pkf t, u, v;
     pku ref;
-    bvh_traverse_packet(&sc, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
+    bvh_traverse_packet(&sc, &r, valid, false, &t, &ref, &u, &v, 0, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u)) continue;

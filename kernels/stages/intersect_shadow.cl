@@ -51,7 +51,7 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
     uint valid = bvh_packet_load(&r, shadow_queue, j0, n, shadow_o, shadow_d, true);
     pkf t, u, v;
     pku ref;
-    uint occ = bvh_traverse_packet(&sc, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
+    uint occ = bvh_traverse_packet(&sc, &r, valid, true, &t, &ref, &u, &v, 0, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u) || ((occ >> l) & 1u)) continue;

@@ -81,6 +81,11 @@ inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* 
   __builtin_ia32_gathersiv16si((int16)(0), (const void*)(ulong)(base), (idx), (ushort)(bits), 4)
 #define lanes_gather_f(base, idx, bits) \
   __builtin_ia32_gathersiv16sf((float16)(0.0f), (const void*)(ulong)(base), (idx), (ushort)(bits), 4)
+// Whether v holds one value in all the lanes set in bits (not 0); *v0: that value.
+inline bool lanes_uniform(pki v, uint bits, int* v0) {
+  *v0 = v[31 - clz(bits & (0u - bits))];
+  return (pk_bits(v == (pki)(*v0)) & bits) == bits;
+}
 #endif
 #endif
 inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 8) * (1.0f / 16777216.0f); }
@@ -371,8 +376,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     BvhPacket r;
     pkf t, hu, hv;
     pku ref;
+    // The hit triangle's vertices p0, p1, p2 (xyz each), blended in by the
+    // traversal from the leaf it tested (lanes without a triangle keep 0).
+    pkf tv[9];
+    for (int k = 0; k < 9; ++k) tv[k] = (pkf)(0.0f);
     lanes_packet(&r, alive, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
-    bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, stack_node, stack_t);
+    bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, tv, stack_node, stack_t);
     rays += popcount(alive);
     // The interactions, lane by lane (gathers): point, its error bound,
     // geometric and shading normals, the material's reflectance.
@@ -380,9 +389,10 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf nx = 0.0f, ny = 0.0f, nz = 1.0f, wd = 0.0f;  // lanes without a hit keep these (masked off)
     pkf kd[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
-    // Flat triangles (no shading normals) gather their vertices here and are
-    // interpolated below in lanes; other hits take interaction_at.
-    pkf p0x = 0.0f, p0y = 0.0f, p0z = 0.0f, p1x = 0.0f, p1y = 0.0f, p1z = 0.0f, p2x = 0.0f, p2y = 0.0f, p2z = 0.0f;
+    // Flat triangles (no shading normals) are interpolated below in lanes
+    // from the traversal's vertices; other hits take interaction_at.
+    const pkf p0x = tv[0], p0y = tv[1], p0z = tv[2], p1x = tv[3], p1y = tv[4], p1z = tv[5], p2x = tv[6],
+              p2y = tv[7], p2z = tv[8];
     pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
     int area[BVH_PACKET];  // the surface's area light, -1 for none
     // Over the set bits of the lanes with a hit (escaped paths end: no
@@ -392,37 +402,50 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     uint flat = 0u, black = 0u, scalar = live;
 #if defined(TOF_LANES_GATHER) && defined(TOF_HAS_TRIANGLES)
     // Flat triangles by vector gathers where the target has them (AVX-512):
-    // the loop below's loads for those lanes (the triangle's vertices and
-    // surface, the surface's flags, area light and material, the material's
-    // Lambert weight and reflectance), the same values, 16 lanes at a time.
+    // the loop below's loads for those lanes (the triangle's surface, the
+    // surface's flags, area light and material, the material's Lambert
+    // weight and reflectance), the same values, 16 lanes at a time. A
+    // gather costs about 18 ns on this project's Xeon, so values the lanes
+    // share (one surface, one material: a packet's camera rays, most ToF
+    // scenes' walls) are read once and broadcast instead.
     {
       const uint tri = live & pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref >> PRIM_KIND_SHIFT) == (pki)(PRIM_TRIANGLE));
       if (tri != 0u) {
         const pki tw = BVH_PK_CAT(as_int, BVH_PACKET)(ref & PRIM_INDEX_MASK) * LANES_WORDS(TriIndex);
-        const pki sw = lanes_gather_i(sc.tris, tw + LANES_FIELD(TriIndex, surface), tri) * LANES_WORDS(SurfaceInfo);
-        const pki sflags = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, flags), tri);
+        const pki si = lanes_gather_i(sc.tris, tw + LANES_FIELD(TriIndex, surface), tri);
+        int s0;
+        const bool one_surface = lanes_uniform(si, tri, &s0);
+        pki sflags, sarea, smat;
+        if (one_surface) {
+          __global const SurfaceInfo* S = &sc.surfaces[s0];
+          sflags = (pki)((int)S->flags);
+          sarea = (pki)(S->area_light);
+          smat = (pki)((int)S->material);
+        } else {
+          const pki sw = si * LANES_WORDS(SurfaceInfo);
+          sflags = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, flags), tri);
+          sarea = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, area_light), tri);
+          smat = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, material), tri);
+        }
         flat = tri & pk_bits((sflags & (pki)(SURF_HAS_NORMALS)) == (pki)(0));
         if (flat != 0u) {
-          const pki vw = tw + LANES_FIELD(TriIndex, v), pw = (pki)(LANES_WORDS(float4));
-          const pki v0 = lanes_gather_i(sc.tris, vw, flat) * pw, v1 = lanes_gather_i(sc.tris, vw + 1, flat) * pw,
-                    v2 = lanes_gather_i(sc.tris, vw + 2, flat) * pw;
           const pki fm = pk_mask(flat);
-          p0x = lanes_gather_f(sc.positions, v0, flat); p0y = lanes_gather_f(sc.positions, v0 + 1, flat);
-          p0z = lanes_gather_f(sc.positions, v0 + 2, flat);
-          p1x = lanes_gather_f(sc.positions, v1, flat); p1y = lanes_gather_f(sc.positions, v1 + 1, flat);
-          p1z = lanes_gather_f(sc.positions, v1 + 2, flat);
-          p2x = lanes_gather_f(sc.positions, v2, flat); p2y = lanes_gather_f(sc.positions, v2 + 1, flat);
-          p2z = lanes_gather_f(sc.positions, v2 + 2, flat);
           flip = select(flip, (pkf)(-1.0f), fm & ((sflags & (pki)(SURF_REVERSE_ORIENTATION)) != (pki)(0)));
-          BVH_PK_CAT(vstore, BVH_PACKET)(lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, area_light), flat),
-                                         0, area);
-          const pki mw =
-              lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, material), flat) * LANES_WORDS(Material);
-          wd = lanes_gather_f(sc.materials, mw + LANES_FIELD(Material, lobe_weight), flat);
-          const pki kdi = lanes_gather_i(sc.materials, mw + LANES_FIELD(Material, kd), flat);
-          const uint with_kd = flat & pk_bits(kdi != (pki)(TOF_NO_SPECTRUM));
-          if (with_kd != 0u)
-            for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = lanes_gather_f(sc.spectra, kdi + b, with_kd);
+          BVH_PK_CAT(vstore, BVH_PACKET)(sarea, 0, area);
+          int m0 = (int)smat[0];
+          if (one_surface || lanes_uniform(smat, flat, &m0)) {
+            __global const Material* M = &sc.materials[m0];
+            wd = (pkf)(M->lobe_weight[0]);
+            if (M->kd != TOF_NO_SPECTRUM)
+              for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(sc.spectra[M->kd + b]);
+          } else {
+            const pki mw = smat * LANES_WORDS(Material);
+            wd = lanes_gather_f(sc.materials, mw + LANES_FIELD(Material, lobe_weight), flat);
+            const pki kdi = lanes_gather_i(sc.materials, mw + LANES_FIELD(Material, kd), flat);
+            const uint with_kd = flat & pk_bits(kdi != (pki)(TOF_NO_SPECTRUM));
+            if (with_kd != 0u)
+              for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = lanes_gather_f(sc.spectra, kdi + b, with_kd);
+          }
           // A black material (no lobes) ends the path after its emission, as below.
           const uint lit_m = pk_bits(wd > 0.0f);
           black |= flat & ~lit_m;
@@ -445,11 +468,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       if (PRIM_KIND(ref[l]) == PRIM_TRIANGLE) {
         TriIndex ti = sc.tris[PRIM_INDEX(ref[l])];
         uint flags = sc.surfaces[ti.surface].flags;
-        if (!(flags & SURF_HAS_NORMALS)) {
-          float4 a = sc.positions[ti.v[0]], b = sc.positions[ti.v[1]], c = sc.positions[ti.v[2]];
-          p0x[l] = a.x; p0y[l] = a.y; p0z[l] = a.z;
-          p1x[l] = b.x; p1y[l] = b.y; p1z[l] = b.z;
-          p2x[l] = c.x; p2y[l] = c.y; p2z[l] = c.z;
+        if (!(flags & SURF_HAS_NORMALS)) {  // its vertices: the traversal's
           if (flags & SURF_REVERSE_ORIENTATION) flip[l] = -1.0f;
           flat |= 1u << l;
           surface = ti.surface;
@@ -609,7 +628,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           tgx[l] = e.x; tgy[l] = e.y; tgz[l] = e.z;
         }
       lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
-      uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, stack_node, stack_t);
+      uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
       if (accumulate) {

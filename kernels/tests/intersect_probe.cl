@@ -57,7 +57,7 @@ __kernel void intersect_probe_packet(SCENE_GEOMETRY_PARAMS __global const float4
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   if (mode == 0) {
-    bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, stack_node, stack_t);
+    bvh_traverse_packet(&g, &r, valid, false, &t, &ref, &u, &v, 0, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u)) continue;
@@ -69,7 +69,7 @@ __kernel void intersect_probe_packet(SCENE_GEOMETRY_PARAMS __global const float4
       out[j0 + l] = h;
     }
   } else {
-    uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, stack_node, stack_t);
+    uint occ = bvh_traverse_packet(&g, &r, valid, true, &t, &ref, &u, &v, 0, stack_node, stack_t);
     #pragma unroll
     for (int l = 0; l < BVH_PACKET; ++l) {
       if (!((valid >> l) & 1u)) continue;

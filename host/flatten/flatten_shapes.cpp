@@ -13,7 +13,10 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstring>
+#include <map>
 #include <memory>
 
 namespace tof::flatten_detail {
@@ -235,6 +238,29 @@ struct ShapeFlattener {
   std::unique_ptr<TextureCompiler> tex;  // alpha textures, made on first use
 };
 
+// Shapes whose SurfaceInfo is the same (material, area light, flags, alpha:
+// every field the kernels read) share one entry, the first, so that the lanes
+// kernel finds the lanes of a packet on one surface more often and reads it
+// once instead of gathering it (kernels/stages/trace_lanes.cl). The results
+// are the same bytes: only the index changes.
+void share_surfaces(FlatScene& out) {
+  using Bytes = std::array<unsigned char, sizeof(SurfaceInfo)>;
+  std::map<Bytes, tof_uint> index;
+  std::vector<tof_uint> first(out.surfaces.size());
+  std::vector<SurfaceInfo> kept;
+  for (std::size_t i = 0; i < out.surfaces.size(); ++i) {
+    Bytes key;
+    std::memcpy(key.data(), &out.surfaces[i], key.size());
+    auto [it, added] = index.try_emplace(key, static_cast<tof_uint>(kept.size()));
+    if (added) kept.push_back(out.surfaces[i]);
+    first[i] = it->second;
+  }
+  if (kept.size() == out.surfaces.size()) return;
+  for (TriIndex& t : out.tris) t.surface = first[t.surface];
+  for (Quadric& q : out.quadrics) q.surface = first[q.surface];
+  out.surfaces = std::move(kept);
+}
+
 }  // namespace
 
 void flatten_shapes(Context& c) {
@@ -247,6 +273,7 @@ void flatten_shapes(Context& c) {
     c.out.stats.instances += 1;
     for (const auto& s : it->second.shapes) f.shape(s, inst.instance_to_world * s.object_to_world);
   }
+  share_surfaces(c.out);
   // BVH over every primitive.
   std::vector<PrimBounds> bounds;
   bounds.reserve(c.out.tris.size() + c.out.quadrics.size());

@@ -25,7 +25,35 @@
     return convert_uint##N((convert_ulong##N(a) * convert_ulong##N(b)) >> 32); \
   }
 TOF_MUL_HI_OPS(8)
-TOF_MUL_HI_OPS(16)
+// Both halves of 16 lanes' products (Philox's rounds take both). AVX-512:
+// two vpmuludq of 8 (the even lanes, and the odd lanes shifted down) and two
+// blends that put the halves back in place; the generic form widens every
+// factor to 64 bits and narrows each half back, about twice the work
+// (BENCHMARKS.md, session 12).
+#if defined(__has_builtin) && defined(__AVX512F__)
+#if __has_builtin(__builtin_ia32_pmuludq512)
+#define TOF_MUL_HILO16_AVX512 1
+#endif
+#endif
+inline void tof_mul_hilo16(uint16 a, uint16 b, uint16* hi, uint16* lo) {
+#ifdef TOF_MUL_HILO16_AVX512
+  const ulong8 ae = as_ulong8(a), be = as_ulong8(b);
+  const ulong8 pe = as_ulong8(__builtin_ia32_pmuludq512(as_int16(ae), as_int16(be)));
+  const ulong8 po = as_ulong8(__builtin_ia32_pmuludq512(as_int16(ae >> 32), as_int16(be >> 32)));
+  const int16 odd = (int16)(0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1);
+  *lo = select(as_uint16(pe), as_uint16(po << 32), odd);
+  *hi = select(as_uint16(pe >> 32), as_uint16(po), odd);
+#else
+  const ulong16 p = convert_ulong16(a) * convert_ulong16(b);
+  *hi = convert_uint16(p >> 32);
+  *lo = convert_uint16(p);
+#endif
+}
+inline uint16 tof_mul_hi16(uint16 a, uint16 b) {
+  uint16 hi, lo;
+  tof_mul_hilo16(a, b, &hi, &lo);
+  return hi;
+}
 #else
 inline tof_uint tof_mul_hi(tof_uint a, tof_uint b) {
   return static_cast<tof_uint>((static_cast<std::uint64_t>(a) * b) >> 32);

@@ -40,41 +40,24 @@
 
 // Philox4x32-10 (Random123's philox4x32, its rounds and key schedule) for a
 // packet of counters: the numbers rng_next4 draws, bit for bit.
-// Each round's two 32 x 32 -> 64-bit products are taken whole in 64-bit
-// lanes, both halves from one multiply: PoCL's mul_hi of 16 lanes splits the
-// factors into 16-bit halves (four 32-bit multiplies, shifts and adds), and
-// the low half was one more multiply (measured in BENCHMARKS.md).
+// Each round's two 32 x 32 -> 64-bit products are taken whole, both halves
+// from one multiply (16 lanes: tof_mul_hilo16, two vpmuludq on AVX-512):
+// PoCL's mul_hi of 16 lanes splits the factors into 16-bit halves (four
+// 32-bit multiplies, shifts and adds), and the low half was one more
+// multiply (measured in BENCHMARKS.md).
 #define TOF_LANES_UL BVH_PK_CAT(ulong, BVH_PACKET)
 #define TOF_LANES_TO_UL BVH_PK_CAT(convert_ulong, BVH_PACKET)
 #define TOF_LANES_TO_U BVH_PK_CAT(convert_uint, BVH_PACKET)
-#if defined(__has_builtin) && BVH_PACKET == 16 && defined(__AVX512F__)
-#if __has_builtin(__builtin_ia32_pmuludq512)
-// AVX-512: the 16 products as two vpmuludq of 8 (the even lanes, and the odd
-// lanes shifted down), their halves put back in place by two blends; the
-// generic form widens each factor to 64 bits and narrows each half back
-// (BENCHMARKS.md, session 12).
-#define TOF_LANES_MUL_HILO 1
-inline void lanes_mul_hilo(pku c, uint m, pku* hi, pku* lo) {
-  const ulong8 ce = as_ulong8(c), co = ce >> 32;
-  const int16 mm = (int16)((int)m);
-  const ulong8 pe = as_ulong8(__builtin_ia32_pmuludq512(as_int16(ce), mm));
-  const ulong8 po = as_ulong8(__builtin_ia32_pmuludq512(as_int16(co), mm));
-  const int16 odd = (int16)(0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1);
-  *lo = select(as_uint16(pe), as_uint16(po << 32), odd);
-  *hi = select(as_uint16(pe >> 32), as_uint16(po), odd);
-}
-#endif
-#endif
 inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* o0, pku* o1, pku* o2,
                          pku* o3) {
-#ifndef TOF_LANES_MUL_HILO
+#if BVH_PACKET != 16
   const TOF_LANES_UL M0 = (TOF_LANES_UL)(0xD2511F53ul), M1 = (TOF_LANES_UL)(0xCD9E8D57ul);
 #endif
   for (int r = 0; r < 10; ++r) {
-#ifdef TOF_LANES_MUL_HILO
+#if BVH_PACKET == 16  // shared/fast_mod.h
     pku hi0, lo0, hi1, lo1;
-    lanes_mul_hilo(c0, 0xD2511F53u, &hi0, &lo0);
-    lanes_mul_hilo(c2, 0xCD9E8D57u, &hi1, &lo1);
+    tof_mul_hilo16(c0, (pku)(0xD2511F53u), &hi0, &lo0);
+    tof_mul_hilo16(c2, (pku)(0xCD9E8D57u), &hi1, &lo1);
 #else
     const TOF_LANES_UL p0 = M0 * TOF_LANES_TO_UL(c0), p1 = M1 * TOF_LANES_TO_UL(c2);
     pku hi0 = TOF_LANES_TO_U(p0 >> 32), lo0 = TOF_LANES_TO_U(p0);

@@ -143,12 +143,25 @@ inline void lanes_cosine_hemisphere(pkf u0, pkf u1, pkf* x, pkf* y, pkf* z) {
   *z = sqrt(fmax((pkf)(0.0f), 1.0f - dx * dx - dy * dy));
 }
 
-// offset_ray_origin, per lane (ng any length, w the direction to spawn).
-inline void lanes_offset_origin(pkf px, pkf py, pkf pz, pkf ex, pkf ey, pkf ez, pkf gx, pkf gy, pkf gz, pkf wx,
-                                pkf wy, pkf wz, pkf* ox, pkf* oy, pkf* oz) {
+// offset_ray_origin, per lane, in two steps with the same operations: the
+// unit geometric normal and the offset distance once a vertex
+// (lanes_offset_frame; ng any length), then the origin of a ray leaving in
+// direction w (lanes_offset_origin: the shadow ray's, the next bounce's).
+typedef struct {
+  pkf nx, ny, nz, d;
+} LanesOffset;
+TOF_HOT LanesOffset lanes_offset_frame(pkf ex, pkf ey, pkf ez, pkf gx, pkf gy, pkf gz) {
+  LanesOffset f;
   pkf inv = 1.0f / sqrt(gx * gx + gy * gy + gz * gz);
-  pkf nx = gx * inv, ny = gy * inv, nz = gz * inv;
-  pkf d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(ex, ey), ez);
+  f.nx = gx * inv;
+  f.ny = gy * inv;
+  f.nz = gz * inv;
+  f.d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(ex, ey), ez);
+  return f;
+}
+TOF_HOT void lanes_offset_origin(const LanesOffset* f, pkf px, pkf py, pkf pz, pkf wx, pkf wy, pkf wz, pkf* ox,
+                                 pkf* oy, pkf* oz) {
+  const pkf nx = f->nx, ny = f->ny, nz = f->nz, d = f->d;
   pki none = !(d > 0.0f);
   pkf flip = select((pkf)(1.0f), (pkf)(-1.0f), wx * nx + wy * ny + wz * nz < 0.0f);
   pkf offx = d * nx * flip, offy = d * ny * flip, offz = d * nz * flip;
@@ -627,9 +640,10 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (uint l = 0u; l < BVH_PACKET; ++l)
         if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
     const uint shadow = pk_bits(lit & (sum > 0.0f));
+    const LanesOffset off = lanes_offset_frame(ex, ey, ez, gx, gy, gz);  // both rays' origins
     if (shadow != 0u) {
       pkf sx, sy, sz;
-      lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, wix, wiy, wiz, &sx, &sy, &sz);
+      lanes_offset_origin(&off, px, py, pz, wix, wiy, wiz, &sx, &sy, &sz);
       if (!lone)  // offset_ray_target: an area light's point moved off its surface
         for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
           const uint l = 31 - clz(lm & (0u - lm));
@@ -709,7 +723,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);
     }
     alive &= pk_bits(ok);
-    lanes_offset_origin(px, py, pz, ex, ey, ez, gx, gy, gz, nwx, nwy, nwz, &ox, &oy, &oz);
+    lanes_offset_origin(&off, px, py, pz, nwx, nwy, nwz, &ox, &oy, &oz);
     dx = nwx;
     dy = nwy;
     dz = nwz;

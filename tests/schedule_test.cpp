@@ -161,6 +161,27 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
               "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 3 1000 3]\n"
               "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n  Translate 1.2 1.5 0.8\n"
               "  Shape \"sphere\" \"float radius\" [0.25]\nAttributeEnd\nWorldEnd");
+  // Emitting triangles (lanes_area_light_sample): a two-sided quad beside the
+  // point light (a packet's lanes pick either: in lanes and lane by lane),
+  // and a one-sided quad as the only light (every lane in lanes).
+  const std::string quad =
+      "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 4 1000 4] \"bool twosided\" [BOTHSIDES]\n"
+      "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n"
+      "  Shape \"trianglemesh\" \"point P\" [1 1 2.5  2 1 2.5  2 2 2.5  1 2 2.5] \"integer indices\" [0 2 1 0 3 2]\n"
+      "AttributeEnd\nWorldEnd";
+  auto with_quad = [&](bool twosided) {
+    std::string q = quad;
+    q.replace(q.find("BOTHSIDES"), 9, twosided ? "\"true\"" : "\"false\"");
+    std::string sc = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+    REQUIRE(sc.find("WorldEnd") != std::string::npos);
+    sc.replace(sc.find("WorldEnd"), 8, q);
+    return sc;
+  };
+  const std::string quad_point = with_quad(true);
+  std::string quad_only = with_quad(false);
+  const std::size_t light_at = quad_only.find(point), light_end = quad_only.find("\nMaterial", light_at);
+  REQUIRE(light_end != std::string::npos);
+  quad_only.erase(light_at, light_end - light_at);  // the point light and its spectra
   // A thin lens (camera_sample lane by lane, at each batch's pixel offset).
   std::string lens = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
   const std::string cam = "Camera \"perspective\" \"float fov\" [60]";
@@ -170,6 +191,8 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
       {"spot", spot},
       {"lens", lens},
       {"area", lit},
+      {"quad_point", quad_point},
+      {"quad_only", quad_only},
       {"random", corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12)},
       {"sobol", corner_scene(hist, "Sampler \"sobol\" \"integer pixelsamples\" [64]", path, 12)},
       {"coloured", coloured},

@@ -307,6 +307,78 @@ inline pkf lanes_band_mean(const pkf* c) {
   return sum * (1.0f / TOF_NBANDS);
 }
 
+#if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
+// light_sample for the lanes whose pick is a triangle of an area light, in
+// lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
+// took a quarter of the Cornell box's time, BENCHMARKS.md, session 12): the
+// pick by counting the CDF entries at or below u (cdf_find's upper bound,
+// for up to LANES_MAX_LIGHTS lights), each picked light read once and
+// blended into its lanes, then area_light_point's uniform point and the
+// connection in vector types, the same operations per component (the
+// builtins dot and normalize round differently, as elsewhere in this
+// kernel). Sets the outputs of those lanes; returns the lanes left for
+// light_sample (other lights).
+#define LANES_MAX_LIGHTS 64u
+inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P, uint alive, pkf px, pkf py, pkf pz,
+                                    pkf u0, pkf u1, pkf u2, pki* lit, pkf* wix, pkf* wiy, pkf* wiz, pkf* seg,
+                                    pkf* factor, pkf* tgx, pkf* tgy, pkf* tgz, pkf* tg_ex, pkf* tg_ey, pkf* tg_ez,
+                                    pkf* tg_nx, pkf* tg_ny, pkf* tg_nz, pkf* lsp) {
+  pki li = (pki)(0);
+  for (uint i = 0u; i + 1u < P->num_lights; ++i) li -= (pki)(sc->light_cdf[i] <= u2);  // true is -1
+  pkf q0x = 0.0f, q0y = 0.0f, q0z = 0.0f, q1x = 0.0f, q1y = 0.0f, q1z = 0.0f, q2x = 0.0f, q2y = 0.0f, q2z = 0.0f;
+  pkf nx = 0.0f, ny = 0.0f, nz = 1.0f, area = 0.0f, p_select = 0.0f;
+  pki twosided = (pki)(0);
+  uint lanes = 0u;
+  for (uint m = alive; m != 0u;) {
+    const int v = li[31 - clz(m & (0u - m))];
+    const uint same = m & pk_bits(li == (pki)(v));
+    m &= ~same;
+    __global const Light* A = &sc->lights[v];
+    if (A->type != LIGHT_AREA || PRIM_KIND(A->prim) != PRIM_TRIANGLE) continue;
+    lanes |= same;
+    const pki sm = pk_mask(same);
+    const TriIndex t = sc->tris[PRIM_INDEX(A->prim)];
+    const float3 p0 = tri_vertex(sc->positions, t.v[0]), p1 = tri_vertex(sc->positions, t.v[1]),
+                 p2 = tri_vertex(sc->positions, t.v[2]);
+    float3 n = normalize(cross(p1 - p0, p2 - p0));  // area_light_point's, once a light
+    if (sc->surfaces[t.surface].flags & SURF_REVERSE_ORIENTATION) n = -n;
+    q0x = select(q0x, (pkf)(p0.x), sm); q0y = select(q0y, (pkf)(p0.y), sm); q0z = select(q0z, (pkf)(p0.z), sm);
+    q1x = select(q1x, (pkf)(p1.x), sm); q1y = select(q1y, (pkf)(p1.y), sm); q1z = select(q1z, (pkf)(p1.z), sm);
+    q2x = select(q2x, (pkf)(p2.x), sm); q2y = select(q2y, (pkf)(p2.y), sm); q2z = select(q2z, (pkf)(p2.z), sm);
+    nx = select(nx, (pkf)(n.x), sm); ny = select(ny, (pkf)(n.y), sm); nz = select(nz, (pkf)(n.z), sm);
+    area = select(area, (pkf)(A->area), sm);
+    p_select = select(p_select, (pkf)(cdf_pick_probability(sc->light_cdf, (uint)v)), sm);
+    twosided = select(twosided, (pki)((A->flags & LIGHT_TWOSIDED) ? -1 : 0), sm);
+    for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = select(lsp[b], (pkf)(sc->spectra[A->spectrum + b]), sm);
+  }
+  if (lanes == 0u) return alive;
+  const pki in = pk_mask(lanes);
+  // area_light_point: the uniform point and its error bound.
+  const pkf su = sqrt(u0);
+  const pkf b0 = 1.0f - su, b1 = u1 * su, b2 = 1.0f - b0 - b1;
+  const pkf lx = b0 * q0x + b1 * q1x + b2 * q2x, ly = b0 * q0y + b1 * q1y + b2 * q2y,
+            lz = b0 * q0z + b1 * q1z + b2 * q2z;
+  // The connection.
+  const pkf ddx = lx - px, ddy = ly - py, ddz = lz - pz;
+  const pkf d2 = ddx * ddx + ddy * ddy + ddz * ddz;
+  const pkf dist = sqrt(d2);
+  const pkf wx = ddx / dist, wy = ddy / dist, wz = ddz / dist;
+  pkf cos_l = nx * (-wx) + ny * (-wy) + nz * (-wz);
+  cos_l = select(cos_l, fabs(cos_l), twosided);
+  const pki ok = in & (p_select > 0.0f) & (d2 > 0.0f) & (cos_l > 0.0f);
+  *lit = select(*lit, ok, in);
+  *wix = select(*wix, wx, in); *wiy = select(*wiy, wy, in); *wiz = select(*wiz, wz, in);
+  *seg = select(*seg, dist, in);
+  *factor = select(*factor, select((pkf)(0.0f), cos_l * area * 1.0f / d2 / p_select, ok), in);
+  *tgx = select(*tgx, lx, in); *tgy = select(*tgy, ly, in); *tgz = select(*tgz, lz, in);
+  *tg_ex = select(*tg_ex, TOF_GAMMA(7) * (fabs(b0 * q0x) + fabs(b1 * q1x) + fabs(b2 * q2x)), in);
+  *tg_ey = select(*tg_ey, TOF_GAMMA(7) * (fabs(b0 * q0y) + fabs(b1 * q1y) + fabs(b2 * q2y)), in);
+  *tg_ez = select(*tg_ez, TOF_GAMMA(7) * (fabs(b0 * q0z) + fabs(b1 * q1z) + fabs(b2 * q2z)), in);
+  *tg_nx = select(*tg_nx, nx, in); *tg_ny = select(*tg_ny, ny, in); *tg_nz = select(*tg_nz, nz, in);
+  return alive & ~lanes;
+}
+#endif
+
 // A work-item renders the batch's paths [lanes_chunk(n) g, lanes_chunk(n)
 // (g + 1)), BVH_PACKET at a time: a lane whose path ends takes the next
 // (path regeneration), so the packets stay full while paths end at different
@@ -572,7 +644,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf tgx, tgy, tgz;               // the shadow ray's far end (lone light: its position)
     pki lit;
     pkf lsp[TOF_NBANDS];             // the light's spectrum
-    float3 tg_err[BVH_PACKET], tg_n[BVH_PACKET];  // other lights: offset_ray_target's inputs
+    pkf tg_ex = 0.0f, tg_ey = 0.0f, tg_ez = 0.0f, tg_nx = 0.0f, tg_ny = 0.0f, tg_nz = 1.0f;  // offset_ray_target's
     if (lone) {
       pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
       pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
@@ -611,7 +683,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       lit = (pki)(0);
       wix = wiy = wiz = seg = factor = tgx = tgy = tgz = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(0.0f);
-      for (uint lm = alive; lm != 0u; lm &= lm - 1u) {  // the set bits, as the gathers
+      uint rest = alive;  // the lanes for light_sample itself, lane by lane
+#if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
+      if (P->num_lights >= 1u && P->num_lights <= LANES_MAX_LIGHTS)
+        rest = lanes_area_light_sample(&sc, P, alive, px, py, pz, ul0, ul1, ul2, &lit, &wix, &wiy, &wiz, &seg,
+                                       &factor, &tgx, &tgy, &tgz, &tg_ex, &tg_ey, &tg_ez, &tg_nx, &tg_ny, &tg_nz, lsp);
+#endif
+      for (uint lm = rest; lm != 0u; lm &= lm - 1u) {  // the set bits, as the gathers
         const uint l = 31 - clz(lm & (0u - lm));
         LightSample ls;
         if (!light_sample(&sc, P, (float3)(px[l], py[l], pz[l]), (float4)(ul0[l], ul1[l], ul2[l], ul3[l]), &ls))
@@ -621,8 +699,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         seg[l] = ls.seg_len;
         factor[l] = ls.factor;
         tgx[l] = ls.point.x; tgy[l] = ls.point.y; tgz[l] = ls.point.z;
-        tg_err[l] = ls.p_err;
-        tg_n[l] = ls.n;
+        tg_ex[l] = ls.p_err.x; tg_ey[l] = ls.p_err.y; tg_ez[l] = ls.p_err.z;
+        tg_nx[l] = ls.n.x; tg_ny[l] = ls.n.y; tg_nz[l] = ls.n.z;
         for (int b = 0; b < TOF_NBANDS; ++b) lsp[b][l] = sc.spectra[ls.spectrum + b];
       }
     }
@@ -644,12 +722,10 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     if (shadow != 0u) {
       pkf sx, sy, sz;
       lanes_offset_origin(&off, px, py, pz, wix, wiy, wiz, &sx, &sy, &sz);
-      if (!lone)  // offset_ray_target: an area light's point moved off its surface
-        for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
-          const uint l = 31 - clz(lm & (0u - lm));
-          float3 e = offset_ray_target((float3)(tgx[l], tgy[l], tgz[l]), tg_err[l], tg_n[l], (float3)(sx[l], sy[l], sz[l]));
-          tgx[l] = e.x; tgy[l] = e.y; tgz[l] = e.z;
-        }
+      if (!lone) {  // offset_ray_target: an area light's point moved off its surface (none for p_err 0)
+        const LanesOffset to = lanes_offset_frame(tg_ex, tg_ey, tg_ez, tg_nx, tg_ny, tg_nz);
+        lanes_offset_origin(&to, tgx, tgy, tgz, sx - tgx, sy - tgy, sz - tgz, &tgx, &tgy, &tgz);
+      }
       lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
       rays += popcount(shadow);

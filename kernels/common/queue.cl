@@ -53,6 +53,18 @@ inline void wg_add(__local volatile uint* w, __global volatile uint* counter, ui
   if (s) atomic_add(counter, s);
 }
 
+// Adds n to the 64-bit ray count counters[Q_TOTAL_LO, HI]: one global atomic
+// per work-item, for kernels whose work-items each trace many paths
+// (trace_lanes). No barrier: PoCL then compiles the kernel as one parallel
+// region, with no per-work-item context arrays for the state live across a
+// barrier (BENCHMARKS.md, session 12).
+inline void count_rays(__global volatile uint* counters, uint n) {
+  if (n) {
+    uint old = atomic_add(&counters[Q_TOTAL_LO], n);
+    if (old + n < old) atomic_inc(&counters[Q_TOTAL_HI]);
+  }
+}
+
 // Adds every work-item's n to the 64-bit ray count counters[Q_TOTAL_LO, HI]
 // with one global atomic per work-group.
 inline void wg_count_rays(__local volatile uint* w, __global volatile uint* counters, uint n) {

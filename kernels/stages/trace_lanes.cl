@@ -392,7 +392,6 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
 __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hist_outside, float binsize,
                           uint nbins, __global uint* fx_err) {
   SCENE_INIT(sc);
-  __local uint wg_rays[1];
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   const uint n = P->path_capacity;
@@ -806,7 +805,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     plen = path_len;
     depth += 1u;
   }
-  wg_count_rays(wg_rays, counters, rays);
+  count_rays(counters, rays);
   fx_report(fx_err, fx_errors);
 }
 #endif

@@ -14,7 +14,6 @@
 
 __kernel void trace_paths(STAGE_PARAMS) {
   SCENE_INIT(sc);
-  __local uint wg_rays[1];
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   uint i = get_global_id(0);
@@ -33,5 +32,5 @@ __kernel void trace_paths(STAGE_PARAMS) {
       if (!(push & SHADE_CONTINUE)) break;
     }
   }
-  wg_count_rays(wg_rays, counters, rays);
+  count_rays(counters, rays);
 }

@@ -1,7 +1,7 @@
 // The tofbipath kernels (see kernels/bdpt/bdpt_common.cl): one work-item per
 // path of the batch in each.
 #include "bdpt/bdpt_common.cl"
-#include "common/queue.cl"  // wg_add: one ray-count atomic per work-group
+#include "common/queue.cl"  // add_count: the ray count, one atomic per work-item
 
 #define BDPT_WALK_CALL &sc, P, prim_light, quad_light_base, rec_len, rec_val, radiance, i
 
@@ -32,9 +32,8 @@ inline uint bdpt_camera_path(BDPT_PARAMS, uint i) {
 }
 
 __kernel void bdpt_camera(BDPT_PARAMS) {
-  __local uint wg_rays[1];
   uint i = get_global_id(0);
-  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_camera_path(BDPT_ARGS, i) : 0u);
+  add_count(&counters[0], i < P->path_capacity ? bdpt_camera_path(BDPT_ARGS, i) : 0u);
 }
 
 // Light subpaths: a light picked as light_sample picks it, a point and a
@@ -131,9 +130,8 @@ inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
 }
 
 __kernel void bdpt_light(BDPT_PARAMS) {
-  __local uint wg_rays[1];
   uint i = get_global_id(0);
-  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_light_path(BDPT_ARGS, i) : 0u);
+  add_count(&counters[0], i < P->path_capacity ? bdpt_light_path(BDPT_ARGS, i) : 0u);
 }
 
 // Next-event sample for s = 1: light_sample's choice of light and point,
@@ -306,7 +304,6 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
 }
 
 __kernel void bdpt_connect(BDPT_PARAMS) {
-  __local uint wg_rays[1];
   uint i = get_global_id(0);
-  wg_add(wg_rays, &counters[0], i < P->path_capacity ? bdpt_connect_path(BDPT_ARGS, i) : 0u);
+  add_count(&counters[0], i < P->path_capacity ? bdpt_connect_path(BDPT_ARGS, i) : 0u);
 }

@@ -6,8 +6,10 @@
 // reserves the group's block of each queue with one global atomic, so a
 // group's entries stay together and in order.
 //
-// Every work-item of the group must call these (they have barriers). The
-// tofbipath kernels count their rays with wg_add the same way.
+// Every work-item of the group must call these (they have barriers). The ray
+// counts below are one atomic per work-item instead, at its end: a barrier
+// makes PoCL keep every value live across it in per-work-item context
+// arrays, which cost the path kernels 8-9 % (BENCHMARKS.md, session 12).
 #ifndef TOF_QUEUE_CL
 #define TOF_QUEUE_CL
 
@@ -37,20 +39,10 @@ inline void wg_append2(__local volatile uint* w, __global volatile uint* counter
   if (p1) q1[w[3] + s1] = value;
 }
 
-// The sum of every work-item's n, returned to work-item 0 (0 to the others;
-// w: one __local word).
-inline uint wg_sum(__local volatile uint* w, uint n) {
-  if (get_local_id(0) == 0) w[0] = 0u;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  if (n) atomic_add(&w[0], n);
-  barrier(CLK_LOCAL_MEM_FENCE);
-  return get_local_id(0) == 0 ? w[0] : 0u;
-}
-
-// *counter += the group's n, one global atomic per work-group.
-inline void wg_add(__local volatile uint* w, __global volatile uint* counter, uint n) {
-  uint s = wg_sum(w, n);
-  if (s) atomic_add(counter, s);
+// *counter += n: one global atomic per work-item, without a barrier (see
+// count_rays).
+inline void add_count(__global volatile uint* counter, uint n) {
+  if (n) atomic_add(counter, n);
 }
 
 // Adds n to the 64-bit ray count counters[Q_TOTAL_LO, HI]: one global atomic
@@ -65,13 +57,4 @@ inline void count_rays(__global volatile uint* counters, uint n) {
   }
 }
 
-// Adds every work-item's n to the 64-bit ray count counters[Q_TOTAL_LO, HI]
-// with one global atomic per work-group.
-inline void wg_count_rays(__local volatile uint* w, __global volatile uint* counters, uint n) {
-  uint s = wg_sum(w, n);
-  if (s) {
-    uint old = atomic_add(&counters[Q_TOTAL_LO], s);
-    if (old + s < old) atomic_inc(&counters[Q_TOTAL_HI]);
-  }
-}
 #endif

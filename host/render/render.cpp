@@ -161,6 +161,13 @@ class PathBackend final : public IntegratorBackend {
     if (lanes_scene(scene_)) b += 5120 + 3 * std::size_t(BVH_PACKET) * 4 * nb_;
     return b;
   }
+  // The lanes kernel's work-items each render whole pixels (hundreds of
+  // paths): a work-group of one, so that PoCL's threads share a launch's
+  // items evenly (corner 256 and 1024 spp, interleaved: kernels 6 % and 9 %
+  // faster than with 64, BENCHMARKS.md session 12).
+  std::size_t cpu_group_items() const override {
+    return resolve_schedule(schedule_, false, scene_) == Schedule::Lanes ? 1 : 64;
+  }
   tof_uint params_integrator() const override {
     return scene_.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH
            : scene_.integrator.light_after_specular ? INTEGRATOR_DIRECT_SPECULAR

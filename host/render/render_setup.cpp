@@ -218,10 +218,11 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 // and with many bands (--nbands 224 on the Cornell box) that overflowed the
 // stack and crashed. PoCL reports a placeholder for
 // CL_KERNEL_PRIVATE_MEM_SIZE (1024 bytes for every kernel), so the callers
-// estimate it. The default is 64 items: measured as fast as 256 and 1024 on
-// the Cornell box (3.24-3.30 s against 3.21-3.33 s, 16 spp), far from the
-// limit. GPUs keep the driver's choice.
-std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes) {
+// estimate it. The default is the backend's `preferred`, 64 items for a work-item a
+// path: measured as fast as 256 and 1024 on the Cornell box (3.24-3.30 s
+// against 3.21-3.33 s, 16 spp), far from the limit. GPUs keep the driver's choice.
+std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes,
+                           std::size_t preferred) {
   if (dev.is_gpu) return opts.local_size;
   const std::size_t stack = std::size_t(8) << 20;
   if (opts.local_size != 0) {
@@ -232,7 +233,7 @@ std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts,
           opts.local_size, private_bytes, private_bytes * opts.local_size / 1048576.0, stack / private_bytes));
     return opts.local_size;
   }
-  std::size_t l = 64;
+  std::size_t l = std::max<std::size_t>(1, preferred);
   while (l > 1 && private_bytes * l > stack / 2) l /= 2;
   return l;
 }

@@ -101,7 +101,7 @@ struct DeviceRun {
     params = ctx.alloc(sizeof(RenderParams), nullptr, CL_MEM_READ_ONLY);
     pixels = ctx.alloc(tile_pixels * 4);
     counters = ctx.alloc(Q_COUNT * 4);
-    local = cpu_local_size(dev, opts, backend.private_bytes());
+    local = cpu_local_size(dev, opts, backend.private_bytes(), backend.cpu_group_items());
     bound = backend.bind(ctx, prog(), BatchBuffers{params, pixels, counters, sb, rays_per_item}, capacity, local);
     const PathOutputs po = bound->outputs();
     red = setup_reduce(ctx, prog(), *fp.film, acc_pixels,

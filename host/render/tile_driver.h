@@ -92,6 +92,8 @@ class IntegratorBackend {
   virtual std::size_t cpu_batch_paths() const = 0;       // paths per batch on CPUs (GPUs: 2^20)
   virtual std::size_t min_batch_paths() const = 0;       // the floor when memory is short
   virtual std::size_t private_bytes() const = 0;         // per work-item, for the CPU work-group size
+  // Work-items per CPU work-group where --local-size gives none (cpu_local_size).
+  virtual std::size_t cpu_group_items() const { return 64; }
   virtual tof_uint params_integrator() const = 0;        // RenderParams.integrator
   // Allocates the state of `capacity` paths on ctx's device and binds every
   // kernel of the batch to it and to `bb`; `local` is the work-group size to

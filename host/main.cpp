@@ -285,7 +285,9 @@ int main(int argc, char** argv) {
   app.add_option("--scene-unit", scene_unit,
                  "length unit of the scene: m (default), cm, mm, km or metres per unit; every length becomes metres");
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
-  app.add_option("--local-size", local_size, "OpenCL work-group size (default: the driver's choice)");
+  app.add_option("--local-size", local_size,
+                 "OpenCL work-group size (default: on CPUs 64 work-items, 1 for the lanes kernel, fewer where private "
+                 "memory needs; on GPUs the driver's choice)");
   app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
   std::string kernel_source, kernel_target = "gpu";
   app.add_option("--kernel-source", kernel_source,

@@ -163,10 +163,10 @@ class PathBackend final : public IntegratorBackend {
   }
   // The lanes kernel's work-items each render whole pixels (hundreds of
   // paths): a work-group of one, so that PoCL's threads share a launch's
-  // items evenly (corner 256 and 1024 spp, interleaved: kernels 6 % and 9 %
-  // faster than with 64, BENCHMARKS.md session 12).
+  // items evenly (interleaved against 64: corner kernels 5-6 % faster at 256
+  // spp, 6.5-9 % at 1024, the Cornell box 11 %; BENCHMARKS.md session 12).
   std::size_t cpu_group_items() const override {
-    return resolve_schedule(schedule_, false, scene_) == Schedule::Lanes ? 1 : 64;
+    return resolve_schedule(schedule_, false, scene_) == Schedule::Lanes ? 1 : IntegratorBackend::cpu_group_items();
   }
   tof_uint params_integrator() const override {
     return scene_.integrator.kind == IntegratorKind::Path ? INTEGRATOR_PATH

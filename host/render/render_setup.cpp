@@ -218,9 +218,10 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 // and with many bands (--nbands 224 on the Cornell box) that overflowed the
 // stack and crashed. PoCL reports a placeholder for
 // CL_KERNEL_PRIVATE_MEM_SIZE (1024 bytes for every kernel), so the callers
-// estimate it. The default is the backend's `preferred`, 64 items for a work-item a
-// path: measured as fast as 256 and 1024 on the Cornell box (3.24-3.30 s
-// against 3.21-3.33 s, 16 spp), far from the limit. GPUs keep the driver's choice.
+// estimate it. The default is the backend's `preferred`
+// (IntegratorBackend::cpu_group_items), 64 items for a work-item a path:
+// measured as fast as 256 and 1024 on the Cornell box (3.24-3.30 s against
+// 3.21-3.33 s, 16 spp), far from the limit. GPUs keep the driver's choice.
 std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes,
                            std::size_t preferred) {
   if (dev.is_gpu) return opts.local_size;

@@ -89,7 +89,7 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
 // (see render_setup.cpp); 0 (the driver's choice) on GPUs; an explicit
 // --local-size that cannot fit throws.
 std::size_t cpu_local_size(const cl::DeviceInfo& dev, const RenderOptions& opts, std::size_t private_bytes,
-                           std::size_t preferred = 64);
+                           std::size_t preferred);
 
 }  // namespace tof::render_setup
 namespace tof::render_setup {

@@ -246,6 +246,45 @@ TEST_CASE("write_file_atomic: body output lands, failures roll back") {
   CHECK(dir.files() == std::vector<std::string>{"data.txt"});
 }
 
+TEST_CASE("AtomicFile: blocks synced in the background while written land whole") {
+  TempDir dir;
+  const std::string p = dir / "big.txt";
+  const std::size_t block = AtomicFile::kWritebackBlock;
+  std::string expect;
+  {
+    AtomicFile f(p);
+    // Nine blocks, each of its own letter, handed over one by one as the
+    // text writers do: at least one background sync (every kSyncBlock).
+    for (int k = 0; k < 9; ++k) {
+      const std::string b(block, char('a' + k));
+      REQUIRE(std::fwrite(b.data(), 1, b.size(), f.file()) == b.size());
+      expect += b;
+      f.start_writeback();
+    }
+    std::fputs("tail\n", f.file());  // after the last block: only commit's fsync covers it
+    expect += "tail\n";
+    f.commit();
+#ifdef __linux__
+    CHECK(f.background_syncs() >= 1);
+    CHECK(f.background_syncs() <= int(9 * block / AtomicFile::kSyncBlock));
+#endif
+  }
+  CHECK(slurp(p) == expect);
+  CHECK(dir.files() == std::vector<std::string>{"big.txt"});
+  // Abandoned while a sync may be in flight: the temporary file goes, the
+  // thread is joined, the old file stays.
+  {
+    AtomicFile f(p);
+    for (int k = 0; k < 5; ++k) {
+      const std::string b(block, 'z');
+      std::fwrite(b.data(), 1, b.size(), f.file());
+      f.start_writeback();
+    }
+  }
+  CHECK(slurp(p) == expect);
+  CHECK(dir.files() == std::vector<std::string>{"big.txt"});
+}
+
 TEST_CASE("AtomicFile: the new file gets umask-governed permissions, not 0600") {
   TempDir dir;
   const mode_t old = ::umask(022);

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <random>
 #include <stdexcept>
+#include <system_error>
 #include <utility>
 
 #include <fcntl.h>
@@ -174,12 +175,39 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
 }
 
 AtomicFile::~AtomicFile() {
+  stop_syncer();
   if (file_) std::fclose(file_);
   if (!committed_ && !in_place_) ::unlink(temp_.c_str());
   unregister_temp(slot_);
 }
 
+void AtomicFile::stop_syncer() {
+  if (!syncer_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lk(sync_m_);
+    sync_stop_ = true;
+  }
+  sync_cv_.notify_one();
+  syncer_.join();
+}
+
+void AtomicFile::sync_loop(int fd) {
+  std::unique_lock<std::mutex> lk(sync_m_);
+  for (;;) {
+    sync_cv_.wait(lk, [this] { return sync_wanted_ || sync_stop_; });
+    if (!sync_wanted_) return;  // stopped with nothing asked for (a sync asked for is done first)
+    sync_wanted_ = false;
+    lk.unlock();
+    const int r = ::fdatasync(fd);
+    const int err = r != 0 ? errno : 0;
+    lk.lock();
+    if (err != 0 && err != EINVAL && sync_errno_ == 0) sync_errno_ = err;
+    ++syncs_done_;
+  }
+}
+
 void AtomicFile::close_stream() {
+  stop_syncer();
   if (!file_) return;
   std::FILE* f = std::exchange(file_, nullptr);
   if (std::fclose(f) != 0) {
@@ -209,6 +237,8 @@ void AtomicFile::commit() {
     committed_ = true;  // the temp file is gone; the destructor has nothing to do
     fail(path_, why);
   };
+  stop_syncer();
+  if (sync_errno_ != 0) abort_with("fsync: " + errno_text(sync_errno_));
   if (file_) {
     // Data must be on disk before the rename makes it visible, or a crash
     // could leave an empty file under the final name.
@@ -233,7 +263,28 @@ void AtomicFile::start_writeback() {
 #ifdef __linux__
   // Measured (BENCHMARKS.md, issue 8): the corner frame's 24 MB text took
   // 0.23 s in commit's fsync when all of it was still dirty at the end.
-  ::sync_file_range(::fileno(file_), 0, 0, SYNC_FILE_RANGE_WRITE);
+  const int fd = ::fileno(file_);
+  ::sync_file_range(fd, 0, 0, SYNC_FILE_RANGE_WRITE);
+  // Every kSyncBlock, a sync on the sync thread while rendering goes on: the
+  // blocks' allocation is committed to the journal and their data waited for
+  // there, not in commit's fsync (29 -> 2-5 ms at the end of the corner
+  // frame, BENCHMARKS.md, session 13).
+  const long long at = ::lseek(fd, 0, SEEK_CUR);
+  if (at < 0 || at - synced_to_ < static_cast<long long>(kSyncBlock)) return;
+  synced_to_ = at;
+  {
+    std::lock_guard<std::mutex> lk(sync_m_);
+    sync_wanted_ = true;
+  }
+  if (syncer_.joinable()) {
+    sync_cv_.notify_one();
+    return;
+  }
+  try {
+    syncer_ = std::thread([this, fd] { sync_loop(fd); });
+  } catch (const std::system_error&) {
+    // No thread to be had: commit's fsync does it all, as before.
+  }
 #endif
 }
 

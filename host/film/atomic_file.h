@@ -5,10 +5,13 @@
 // the old file or the new one.
 #pragma once
 
+#include <condition_variable>
 #include <cstddef>
 #include <cstdio>
 #include <functional>
+#include <mutex>
 #include <string>
+#include <thread>
 
 namespace tof {
 
@@ -20,7 +23,9 @@ bool can_write_file(const std::string& path, std::string* why);
 // A temporary file next to `path`, opened for writing (a `path` that is a
 // device or a FIFO is opened and written in place instead). commit() flushes,
 // fsyncs, closes and renames it over `path`; the destructor removes the
-// temporary file unless commit() succeeded. Not copyable.
+// temporary file unless commit() succeeded. Not copyable. While it is
+// written, a thread of its own fdatasyncs what start_writeback handed over,
+// kSyncBlock at a time, so that commit's fsync has little left to wait for.
 class AtomicFile {
  public:
   // Throws std::runtime_error("cannot write <path>: <reason>") if the
@@ -35,9 +40,21 @@ class AtomicFile {
   const std::string& temp_path() const { return temp_; }
 
   // Hands what was written so far to the kernel and starts writing it to
-  // disk without waiting (Linux: sync_file_range), so that commit()'s fsync
-  // waits only for the rest. Writers call it after each large block.
+  // disk without waiting (Linux: sync_file_range), and once kSyncBlock more
+  // has been handed over, asks the sync thread to fdatasync it (one sync in
+  // flight at a time), so that commit()'s fsync waits only for the rest.
+  // Writers call it after each large block.
   void start_writeback();
+  // Bytes between background syncs. The final fsync waits about 1.1 ms a
+  // MiB still unsynced plus a journal commit: the corner frame's 24 MB text
+  // 29 ms without background syncs, 2-5 ms with one after most of it
+  // (measured on this project's 2-core host; BENCHMARKS.md, session 13).
+  static constexpr std::size_t kSyncBlock = std::size_t(2) << 20;
+  // Background syncs finished so far (for tests).
+  int background_syncs() {
+    std::lock_guard<std::mutex> lk(sync_m_);
+    return syncs_done_;
+  }
   // The block a writer hands to start_writeback: small, so that commit()'s
   // fsync waits for little (the corner frame's 24 MB text: fsync 37-47 ms
   // with 8 MiB blocks, the last block still dirty; see BENCHMARKS.md), and
@@ -51,11 +68,23 @@ class AtomicFile {
   void commit();
 
  private:
+  void stop_syncer();  // joins the sync thread; its error, if any, stays in sync_errno_
+  void sync_loop(int fd);
   std::string path_, temp_;
   std::FILE* file_ = nullptr;
   bool committed_ = false;
   bool in_place_ = false;  // a device or FIFO: written directly, never renamed or removed
   int slot_ = -1;          // in the signal handler's table of temporary files
+  // The background sync: asked for by start_writeback, stopped by commit,
+  // close_stream and the destructor. Its first error is kept for commit to
+  // report (the kernel reports a write-back error to one sync of a file only).
+  std::thread syncer_;
+  std::mutex sync_m_;
+  std::condition_variable sync_cv_;
+  bool sync_wanted_ = false, sync_stop_ = false;
+  int sync_errno_ = 0;
+  int syncs_done_ = 0;
+  long long synced_to_ = 0;  // the file offset handed to the last sync asked for
 };
 
 // SIGINT, SIGTERM and SIGHUP remove every temporary file of a live

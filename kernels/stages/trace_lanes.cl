@@ -307,6 +307,19 @@ inline pkf lanes_band_mean(const pkf* c) {
   return sum * (1.0f / TOF_NBANDS);
 }
 
+// The lanes' barycentric point b0 p0 + b1 p1 + b2 p2 of a triangle and its
+// error bound (tri_point_error's): for a flat hit and for an area light's
+// point, one body (the same expressions, so the same bits as before).
+TOF_HOT void lanes_tri_point(pkf b0, pkf b1, pkf b2, pkf p0x, pkf p0y, pkf p0z, pkf p1x, pkf p1y, pkf p1z,
+                             pkf p2x, pkf p2y, pkf p2z, pkf* x, pkf* y, pkf* z, pkf* ex, pkf* ey, pkf* ez) {
+  *x = b0 * p0x + b1 * p1x + b2 * p2x;
+  *y = b0 * p0y + b1 * p1y + b2 * p2y;
+  *z = b0 * p0z + b1 * p1z + b2 * p2z;
+  *ex = TOF_GAMMA(7) * (fabs(b0 * p0x) + fabs(b1 * p1x) + fabs(b2 * p2x));
+  *ey = TOF_GAMMA(7) * (fabs(b0 * p0y) + fabs(b1 * p1y) + fabs(b2 * p2y));
+  *ez = TOF_GAMMA(7) * (fabs(b0 * p0z) + fabs(b1 * p1z) + fabs(b2 * p2z));
+}
+
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
 // light_sample for the lanes whose pick is a triangle of an area light, in
 // lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
@@ -356,8 +369,8 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
   // area_light_point: the uniform point and its error bound.
   const pkf su = sqrt(u0);
   const pkf b0 = 1.0f - su, b1 = u1 * su, b2 = 1.0f - b0 - b1;
-  const pkf lx = b0 * q0x + b1 * q1x + b2 * q2x, ly = b0 * q0y + b1 * q1y + b2 * q2y,
-            lz = b0 * q0z + b1 * q1z + b2 * q2z;
+  pkf lx, ly, lz, lex, ley, lez;
+  lanes_tri_point(b0, b1, b2, q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, &lx, &ly, &lz, &lex, &ley, &lez);
   // The connection.
   const pkf ddx = lx - px, ddy = ly - py, ddz = lz - pz;
   const pkf d2 = ddx * ddx + ddy * ddy + ddz * ddz;
@@ -371,9 +384,7 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
   *seg = select(*seg, dist, in);
   *factor = select(*factor, select((pkf)(0.0f), cos_l * area * 1.0f / d2 / p_select, ok), in);
   *tgx = select(*tgx, lx, in); *tgy = select(*tgy, ly, in); *tgz = select(*tgz, lz, in);
-  *tg_ex = select(*tg_ex, TOF_GAMMA(7) * (fabs(b0 * q0x) + fabs(b1 * q1x) + fabs(b2 * q2x)), in);
-  *tg_ey = select(*tg_ey, TOF_GAMMA(7) * (fabs(b0 * q0y) + fabs(b1 * q1y) + fabs(b2 * q2y)), in);
-  *tg_ez = select(*tg_ez, TOF_GAMMA(7) * (fabs(b0 * q0z) + fabs(b1 * q1z) + fabs(b2 * q2z)), in);
+  *tg_ex = select(*tg_ex, lex, in); *tg_ey = select(*tg_ey, ley, in); *tg_ez = select(*tg_ez, lez, in);
   *tg_nx = select(*tg_nx, nx, in); *tg_ny = select(*tg_ny, ny, in); *tg_nz = select(*tg_nz, nz, in);
   return alive & ~lanes;
 }
@@ -597,13 +608,11 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       // barycentric point, its error bound (tri_point_error), the unit
       // geometric normal, oriented, as the shading normal.
       const pki fm = pk_mask(flat);
-      const pkf b0 = 1.0f - hu - hv;
-      px = select(px, b0 * p0x + hu * p1x + hv * p2x, fm);
-      py = select(py, b0 * p0y + hu * p1y + hv * p2y, fm);
-      pz = select(pz, b0 * p0z + hu * p1z + hv * p2z, fm);
-      ex = select(ex, TOF_GAMMA(7) * (fabs(b0 * p0x) + fabs(hu * p1x) + fabs(hv * p2x)), fm);
-      ey = select(ey, TOF_GAMMA(7) * (fabs(b0 * p0y) + fabs(hu * p1y) + fabs(hv * p2y)), fm);
-      ez = select(ez, TOF_GAMMA(7) * (fabs(b0 * p0z) + fabs(hu * p1z) + fabs(hv * p2z)), fm);
+      pkf hx, hy, hz, hex, hey, hez;
+      lanes_tri_point(1.0f - hu - hv, hu, hv, p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, &hx, &hy, &hz, &hex, &hey,
+                      &hez);
+      px = select(px, hx, fm); py = select(py, hy, fm); pz = select(pz, hz, fm);
+      ex = select(ex, hex, fm); ey = select(ey, hey, fm); ez = select(ez, hez, fm);
       pkf e1x = p1x - p0x, e1y = p1y - p0y, e1z = p1z - p0z, e2x = p2x - p0x, e2y = p2y - p0y, e2z = p2z - p0z;
       pkf cx = e1y * e2z - e1z * e2y, cy = e1z * e2x - e1x * e2z, cz = e1x * e2y - e1y * e2x;
       pkf inv = flip / sqrt(cx * cx + cy * cy + cz * cz);

@@ -41,8 +41,15 @@ inline void tof_mul_hilo16(uint16 a, uint16 b, uint16* hi, uint16* lo) {
   const ulong8 pe = as_ulong8(__builtin_ia32_pmuludq512(as_int16(ae), as_int16(be)));
   const ulong8 po = as_ulong8(__builtin_ia32_pmuludq512(as_int16(ae >> 32), as_int16(be >> 32)));
   const int16 odd = (int16)(0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1, 0, -1);
-  *lo = select(as_uint16(pe), as_uint16(po << 32), odd);
-  *hi = select(as_uint16(pe >> 32), as_uint16(po), odd);
+  // The halves moved by swapping each pair of 32-bit words (vpshufd), not by
+  // 64-bit shifts: LLVM folded (x * c) << 32 into x * (c << 32), a vpmullq
+  // (three uops, 15 cycles) in every round where b is a constant, as in
+  // Philox (perf annotate of lanes_camera, BENCHMARKS.md, session 13).
+  const uint16 pe32 = as_uint16(pe), po32 = as_uint16(po);
+  const uint16 pe_sw = __builtin_shufflevector(pe32, pe32, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
+  const uint16 po_sw = __builtin_shufflevector(po32, po32, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
+  *lo = select(pe32, po_sw, odd);
+  *hi = select(pe_sw, po32, odd);
 #else
   const ulong16 p = convert_ulong16(a) * convert_ulong16(b);
   *hi = convert_uint16(p >> 32);

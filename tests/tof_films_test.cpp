@@ -493,6 +493,32 @@ TEST_CASE("signal film: empty or negative frequencies are scene errors with file
   }
 }
 
+TEST_CASE("the progress bar moves before the first tile is done, and the output is the same") {
+  TempDir dir("progress");
+  // 64 x 64 pixels: eight tiles of 512. The lanes kernel bins in the kernel,
+  // a tile a batch, so the first update came at 12 %; the device's first
+  // batch is now an eighth of its first tile, 64 pixels: 1 %.
+  const std::string path = dir.write(
+      "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
+                             "Sampler \"random\" \"integer pixelsamples\" [4]",
+                             "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 64));
+  auto r = run_tof("--schedule lanes --outfile " + dir.file("a.txt") + " " + path);
+  INFO(r.out);
+  REQUIRE(r.code == 0);
+  std::vector<int> shown;  // the percentages drawn, in order
+  const std::regex pct(R"(\] +([0-9]+)% )");
+  for (auto it = std::sregex_iterator(r.out.begin(), r.out.end(), pct); it != std::sregex_iterator(); ++it)
+    shown.push_back(std::stoi((*it)[1].str()));
+  REQUIRE(!shown.empty());
+  CHECK(shown.back() == 100);
+  CHECK(std::any_of(shown.begin(), shown.end(), [](int v) { return v >= 1 && v < 12; }));
+  // The same bytes as a render whose batches are split otherwise (a batch
+  // of at most 64 x 4 paths: a pixel run of 64 each).
+  auto q = run_tof("--quiet --schedule lanes --batch-paths 256 --outfile " + dir.file("b.txt") + " " + path);
+  REQUIRE(q.code == 0);
+  CHECK(tof_test::slurp(dir.file("a.txt")) == tof_test::slurp(dir.file("b.txt")));
+}
+
 TEST_CASE("an unwritable output fails before rendering: non-zero exit, nothing written") {
   TempDir dir("unwritable");
   // 100x100 pixels at 10^7 samples would take hours: the run must stop first.

@@ -426,9 +426,19 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         const std::size_t most = std::min<std::size_t>(tp, cap / nsamples);
         const bool accumulate = d.film_in_kernel && tp >= 64 && most >= 64 && !lanes_records;
         if (accumulate) {
-          const std::size_t nb = (tp + most - 1) / most, per = (tp + nb - 1) / nb;
-          for (std::size_t p0 = 0; p0 < tp; p0 += per)
-            batches.push_back({p0, std::min(per, tp - p0), fp.sample_begin, nsamples});
+          // The device's first batch is an eighth of its first tile (64
+          // pixels at least), so that the progress bar has a rate to go by
+          // long before a large tile ends: a frame of eight 38 400-pixel
+          // tiles showed 0 % and no ETA for its first eighth. A pixel's
+          // samples stay in one batch, so the sums are the same.
+          std::size_t p0 = 0;
+          if (d.tiles == 0 && tp >= 128) {
+            const std::size_t first = std::max<std::size_t>(64, std::min(most, tp / 8));
+            batches.push_back({0, first, fp.sample_begin, nsamples});
+            p0 = first;
+          }
+          const std::size_t rest = tp - p0, nb = (rest + most - 1) / most, per = (rest + nb - 1) / nb;
+          for (; p0 < tp; p0 += per) batches.push_back({p0, std::min(per, tp - p0), fp.sample_begin, nsamples});
         } else {
           for (std::uint32_t s0 = fp.sample_begin; s0 < fp.sample_end; s0 += spp_batch)
             batches.push_back({0, tp, s0, std::min(spp_batch, fp.sample_end - s0)});

@@ -36,9 +36,9 @@ cl::Buffer Film::upload_acc(cl::Context& ctx, const std::vector<double>& v) {
   return ctx.upload(std::vector<float>(v.begin(), v.end()));
 }
 
-void FilmReduce::clear(cl::Context& ctx) const {
-  if (acc.get()) ctx.fill_zero(acc);
-  if (outside.get()) ctx.fill_zero(outside);
+void FilmReduce::clear(cl::Context& ctx, bool accumulators) const {
+  if (accumulators && acc.get()) ctx.fill_zero(acc);
+  if (accumulators && outside.get()) ctx.fill_zero(outside);
   if (err.get()) ctx.fill_zero(err);
 }
 

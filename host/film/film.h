@@ -52,8 +52,9 @@ struct FilmReduce {
   cl::Buffer tile;                 // image: the ImageTile being gathered (written per tile)
   std::vector<cl::Buffer> tables;  // frequencies, phases, gates, waveform, filter, ...
   std::size_t values = 0;          // accumulators per pixel
-  // Zeroes the accumulators (and the error flags) for the next tile.
-  void clear(cl::Context& ctx) const;
+  // Zeroes the error flags and, unless the path kernel zeroes them itself
+  // (trace_lanes binning its own pixels), the accumulators for the next tile.
+  void clear(cl::Context& ctx, bool accumulators = true) const;
 };
 
 // The exact accumulators of a finished tile (fixed_point.h): `acc` its

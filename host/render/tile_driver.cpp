@@ -406,7 +406,6 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           for (std::size_t i = 0; i < tp; ++i) ids.push_back(static_cast<cl_uint>(pixels[t0 + i]));
         }
         ctx.write(d.pixels, ids.data(), ids.size() * 4);
-        d.red.clear(ctx);
         TileResult res;
         // The tile's batches: all its pixels by runs of spp_batch samples;
         // or, where the path kernel bins into the film itself, all its
@@ -425,6 +424,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         const std::size_t cap = opts.path_capacity ? opts.path_capacity : (std::size_t(1) << 31) - 1;
         const std::size_t most = std::min<std::size_t>(tp, cap / nsamples);
         const bool accumulate = d.film_in_kernel && tp >= 64 && most >= 64 && !lanes_records;
+        d.red.clear(ctx, !accumulate);  // binning itself, the kernel zeroes its pixels' accumulators
         if (accumulate) {
           // The device's first batch is an eighth of its first tile (64
           // pixels at least), so that the progress bar has a rate to go by

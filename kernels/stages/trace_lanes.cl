@@ -411,6 +411,22 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   uint fx_errors = 0u;
   uint next = (uint)min((ulong)get_global_id(0) * chunk, (ulong)n);  // the chunk's next path
   const uint end = P->max_depth == 0u ? next : min(next + chunk, n);
+  // Binning itself, the work-item owns whole pixels (its chunk's) and zeroes
+  // their accumulators before it adds to them: the host no longer clears the
+  // tile's accumulators before the launch (3.9 MB, 1.4 ms a tile on the
+  // corner frame, the cores idle), and the lines are warm for the adds.
+  if (accumulate) {
+    const uint zend = min(next + chunk, n);
+    if (next < zend) {
+      const uint lp1 = P->pixel_offset + (zend - 1u) / P->spp_batch;
+      for (uint lp = P->pixel_offset + next / P->spp_batch; lp <= lp1; ++lp) {
+        __global ulong* h = hist + (ulong)lp * nbins * 2u;
+        for (uint i = 0u; i < 2u * nbins; ++i) h[i] = 0ul;
+        hist_outside[2u * lp] = 0ul;
+        hist_outside[2u * lp + 1u] = 0ul;
+      }
+    }
+  }
   // A lone point or spot light is connected in lanes (light_sample with
   // num_lights 1 picks it whatever u); other lights lane by lane with
   // light_sample itself.

@@ -30,8 +30,10 @@ toftracer's the wall time of the whole process with cached kernels (start-up,
 output file and all); the last column leaves toftracer's start-up (process
 start to its first kernel launch, from --profile) out, as mitransient's timing
 leaves out its scene load and JIT. The efficiency ratio is the whole process's. References: toftracer 4096 spp; mitransient 8 passes of
-512 spp with different seeds. Errors are corrected for the reference's own
-noise (err * sqrt(N_ref / (N + N_ref))).
+512 spp with different seeds. Each renderer's time is its fastest rep's and its
+error the RMS over all reps (a seed each), not the fastest rep's own error (the
+Cornell box's error varies 0.042-0.048 by seed). Errors are corrected for the
+reference's own noise (err * sqrt(N_ref / (N + N_ref))).
 
 Set-up (--setup, or automatically when the venv is missing): apt-get install
 libllvm19 (Dr.Jit's LLVM backend crashes with Debian's LLVM 14/15: "Cannot
@@ -325,7 +327,7 @@ def main():
                     help="toftracer configurations: integrator[/sampler] (default sampler random)")
     ap.add_argument("--spp", default="256,1024")
     ap.add_argument("--cornell-spp", default=None, help="sample counts for the Cornell box (default: --spp)")
-    ap.add_argument("--reps", type=int, default=2, help="interleaved repetitions of each timed run (the fastest counts)")
+    ap.add_argument("--reps", type=int, default=2, help="interleaved repetitions of each timed run, each its own seed (the fastest time counts, with the RMS of the reps' errors)")
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--write-scenes", metavar="DIR", help="write the pbrt scenes to DIR and stop")
     ap.add_argument("--json", default=os.path.join(ROOT, "bench", "results", "vs_mitransient.json"))
@@ -381,7 +383,11 @@ def main():
             ref_tof, mref = refs[sc]
             for spp in (spps if sc != "cornell" or not args.cornell_spp else [int(v) for v in args.cornell_spp.split(",")]):
                 mt.render(sc, spp, 1, npy)  # JIT compile at this spp; not timed
-                best = {}
+                # Each renderer's time is its fastest rep's; its error the RMS over
+                # all reps (each rep its own seed). The fastest rep's own error
+                # paired with its time moved the Cornell box's ratio from 1.90 to
+                # 3.12 between two runs (its error varies 0.042-0.048 by seed).
+                best, errs = {}, {}
                 for rep in range(args.reps):
                     seed = 100 + rep
                     for it in integrators:
@@ -394,22 +400,28 @@ def main():
                         h = read_histogram(out)
                         e = float(np.linalg.norm(h - ref_tof) / np.linalg.norm(ref_tof))
                         key = "toftracer " + it
+                        errs.setdefault(key, []).append(e)
                         if key not in best or wall < best[key][0]:
                             best[key] = (wall, e, startup)
                         print(f"  {sc} {spp} spp rep {rep} {key}: {wall:.2f} s (start-up {startup:.2f} s), err {e:.4f}",
                               flush=True)
                     secs = mt.render(sc, spp, seed, npy)
                     e = float(np.linalg.norm(np.load(npy) - mref) / np.linalg.norm(mref))
+                    errs.setdefault("mitransient", []).append(e)
                     if "mitransient" not in best or secs < best["mitransient"][0]:
                         best["mitransient"] = (secs, e, 0.0)
                     print(f"  {sc} {spp} spp rep {rep} mitransient: {secs:.2f} s, err {e:.4f}", flush=True)
+                for who in best:
+                    t, _, startup = best[who]
+                    best[who] = (t, float(np.sqrt(np.mean(np.square(errs[who])))), startup)
                 corr = np.sqrt(args.ref_spp / (spp + args.ref_spp))
                 eff_m = 1.0 / (best["mitransient"][0] * (best["mitransient"][1] * corr) ** 2)
                 for who, (t, e, startup) in best.items():
                     ec = e * corr
                     eff = 1.0 / (t * ec * ec)
                     row = {"scene": sc, "spp": spp, "renderer": who, "seconds": t, "rel_l2": e, "rel_l2_corrected": ec,
-                           "efficiency": eff, "ratio_to_mitransient": eff / eff_m, "startup_seconds": startup}
+                           "rel_l2_reps": errs[who], "efficiency": eff, "ratio_to_mitransient": eff / eff_m,
+                           "startup_seconds": startup}
                     results["rows"].append(row)
                     print(f"{sc:8s} {spp:5d} spp  {who:22s} {t:7.2f} s  err {ec:.4f}  efficiency {eff:9.2f}  "
                           f"x{eff / eff_m:.2f} of mitransient", flush=True)

@@ -105,14 +105,20 @@ inline void fx_add(fx_t* a, fx_t b, uint* err) {
   a->hi = hi;
 }
 
-// acc[2 i], acc[2 i + 1] += b (the pixel's own work-item owns the words).
+// Accumulator i of a buffer of them: the words acc[2 i] (low) and
+// acc[2 i + 1] (high).
+inline void fx_set_global(__global ulong* acc, ulong i, fx_t v) {
+  acc[2 * i] = v.lo;
+  acc[2 * i + 1] = v.hi;
+}
+
+// Accumulator i += b (the pixel's own work-item owns the words).
 inline void fx_add_global(__global ulong* acc, ulong i, fx_t b, uint* err) {
   fx_t a;
   a.lo = acc[2 * i];
   a.hi = acc[2 * i + 1];
   fx_add(&a, b, err);
-  acc[2 * i] = a.lo;
-  acc[2 * i + 1] = a.hi;
+  fx_set_global(acc, i, a);
 }
 
 // Reports a work-item's error flags (rare: one atomic per failing item).

@@ -420,10 +420,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     if (next < zend) {
       const uint lp1 = P->pixel_offset + (zend - 1u) / P->spp_batch;
       for (uint lp = P->pixel_offset + next / P->spp_batch; lp <= lp1; ++lp) {
-        __global ulong* h = hist + (ulong)lp * nbins * 2u;
-        for (uint i = 0u; i < 2u * nbins; ++i) h[i] = 0ul;
-        hist_outside[2u * lp] = 0ul;
-        hist_outside[2u * lp + 1u] = 0ul;
+        __global ulong* h = hist + (ulong)lp * nbins * 2u;  // lanes_bin_at's row
+        for (uint b = 0u; b < nbins; ++b) fx_set_global(h, b, fx_zero());
+        fx_set_global(hist_outside, lp, fx_zero());
       }
     }
   }

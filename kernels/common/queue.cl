@@ -46,8 +46,7 @@ inline void add_count(__global volatile uint* counter, uint n) {
 }
 
 // Adds n to the 64-bit ray count counters[Q_TOTAL_LO, HI]: one global atomic
-// per work-item, for kernels whose work-items each trace many paths
-// (trace_lanes). No barrier: PoCL then compiles the kernel as one parallel
+// per work-item (trace_paths: a path each; trace_lanes: many). No barrier: PoCL then compiles the kernel as one parallel
 // region, with no per-work-item context arrays for the state live across a
 // barrier (BENCHMARKS.md, session 12).
 inline void count_rays(__global volatile uint* counters, uint n) {

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 DEB_PACKAGES=(build-essential cmake pkg-config python3 python3-pip
   ocl-icd-opencl-dev opencl-c-headers pocl-opencl-icd clinfo
   libopenexr-dev libglm-dev doctest-dev libcli11-dev libfmt-dev libtiff-dev libpng-dev zlib1g-dev libhdf5-dev libssl-dev ffmpeg
-  librandom123-dev clang libclang-rt-14-dev
+  librandom123-dev clang libclang-rt-14-dev ccache
   slurmctld slurmd slurm-client munge)
 PY_PACKAGES=(numpy matplotlib pytest h5py openexr OpenImageIO)
 

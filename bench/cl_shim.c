@@ -1,5 +1,5 @@
 // LD_PRELOAD shim that times toftracer's OpenCL calls, fsync and rename, and
-// prints one line each to stderr (BENCHMARKS.md, sessions 10-11: the gaps
+// prints one line each to stderr (BENCHMARKS.md, "Start-up and the time outside kernels": the gaps
 // between tiles, the start-up's parts, the output's tail). Not built by CMake:
 //   gcc -O2 -shared -fPIC bench/cl_shim.c -o /tmp/cl_shim.so -ldl
 //   LD_PRELOAD=/tmp/cl_shim.so build/toftracer --quiet scene.pbrt 2>&1 | grep shim

@@ -1,4 +1,4 @@
-// What a text film's final fsync waits for (BENCHMARKS.md, session 13): 24
+// What a text film's final fsync waits for (BENCHMARKS.md, "Text output and the final fsync"): 24
 // MiB written in 1 MiB blocks, each handed to write-back with
 // sync_file_range as AtomicFile::start_writeback does, 20 ms apart (a
 // render's pace), with one fdatasync after block AT (0: none), then the final

@@ -1,5 +1,5 @@
 // The cost of an AVX-512 16-lane gather from L1-resident data on this host,
-// against the same 16 loads done one by one (BENCHMARKS.md, session 12: why
+// against the same 16 loads done one by one (BENCHMARKS.md, "Where the lanes kernel's time goes": why
 // the lanes kernel blends the hit triangle's vertices in during traversal and
 // reads values its lanes share once). Not built by CMake:
 //   gcc -O2 -mavx512f bench/gather_bench.c -o /tmp/gather_bench && /tmp/gather_bench

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Time of one histogram plot to JPEG and SVG (python/toftracer/plotting.py), best of three:
-BENCHMARKS.md, session 11. Not a test.
+BENCHMARKS.md, "Batches: several scenes in one process, plots". Not a test.
 
     python3 bench/plot_bench.py HISTOGRAM.txt X Y
 

@@ -2,7 +2,7 @@
 # Six corner frames (bench/vs_mitransient.py's corner, random, each its own
 # output) at SPP samples: as six processes of NEW, as one process of OLD and
 # as one process of NEW, interleaved ROUNDS times; prints the wall times.
-# Not a test (BENCHMARKS.md, issue 8, session 10).
+# Not a test (BENCHMARKS.md, "Batches: several scenes in one process, plots").
 #
 #   bench/several_scenes.sh NEW_BIN OLD_BIN [ROUNDS] [SPP]
 set -euo pipefail

@@ -268,7 +268,7 @@ void AtomicFile::start_writeback() {
   // Every kSyncBlock, a sync on the sync thread while rendering goes on: the
   // blocks' allocation is committed to the journal and their data waited for
   // there, not in commit's fsync (29 -> 2-5 ms at the end of the corner
-  // frame, BENCHMARKS.md, session 13).
+  // frame, BENCHMARKS.md, "Text output and the final fsync").
   const long long at = ::lseek(fd, 0, SEEK_CUR);
   if (at < 0 || at - synced_to_ < static_cast<long long>(kSyncBlock)) return;
   synced_to_ = at;

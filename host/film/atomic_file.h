@@ -48,7 +48,7 @@ class AtomicFile {
   // Bytes between background syncs. The final fsync waits about 1.1 ms a
   // MiB still unsynced plus a journal commit: the corner frame's 24 MB text
   // 29 ms without background syncs, 2-5 ms with one after most of it
-  // (measured on this project's 2-core host; BENCHMARKS.md, session 13).
+  // (measured on a 2-core host; BENCHMARKS.md, "Text output and the final fsync").
   static constexpr std::size_t kSyncBlock = std::size_t(2) << 20;
   // Background syncs finished so far (for tests).
   int background_syncs() {

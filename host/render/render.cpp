@@ -164,7 +164,7 @@ class PathBackend final : public IntegratorBackend {
   // The lanes kernel's work-items each render whole pixels (hundreds of
   // paths): a work-group of one, so that PoCL's threads share a launch's
   // items evenly (interleaved against 64: corner kernels 5-6 % faster at 256
-  // spp, 6.5-9 % at 1024, the Cornell box 11 %; BENCHMARKS.md session 12).
+  // spp, 6.5-9 % at 1024, the Cornell box 11 %; BENCHMARKS.md, "Where the lanes kernel's time goes").
   std::size_t cpu_group_items() const override {
     return resolve_schedule(schedule_, false, scene_) == Schedule::Lanes ? 1 : IntegratorBackend::cpu_group_items();
   }

@@ -319,7 +319,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   // Tiles a device may run past the output. One device: two where two
   // tiles' accumulators fit the budget, so that it renders the next tile
   // while the render thread hands the last one to the writer (a window of
-  // one held it back 3 ms now and then: BENCHMARKS.md, session 11).
+  // one held it back 3 ms now and then: BENCHMARKS.md, "Start-up and the time outside kernels").
   const std::size_t window = ndev == 1 ? (2 * bp.tile_pixels <= bp.budget_pixels ? 2 : 1) : 4 * ndev;
   if (ndev > 1) {
     const std::size_t traced = image ? std::size_t(bp.image.traced_total()) : npix;
@@ -518,7 +518,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
     // while the devices build their programs (one core's work; the other
     // core idles then), instead of on a device's thread between its tiles:
     // the corner frame's first two tiles waited 4-5 ms each for those page
-    // faults (BENCHMARKS.md, session 11).
+    // faults (BENCHMARKS.md, "Start-up and the time outside kernels").
     const std::size_t tile_acc_bytes = (tile_pixels * nv + (fp.binned ? tile_pixels : 0)) * sizeof(fx::Int);
     if (!image && nv > 0)
       for (std::size_t k = 0; k < std::min(ntiles, ndev + 1) && (k + 1) * tile_acc_bytes <= (std::size_t(64) << 20);

@@ -457,7 +457,7 @@ TOF_HOT pki pk_tri_intersect(const BvhPacket* r, __global const float* bf, int j
 // hit_tri[0..8] (the leaf block's copies of the positions, the same floats;
 // left as they were for rays that hit no triangle): a masked blend of the
 // values the test loaded, where a lane's vertices cost 9 gathers after the
-// traversal (BENCHMARKS.md, session 12). Any hit:
+// traversal (BENCHMARKS.md, "Where the lanes kernel's time goes"). Any hit:
 // returns the occluded rays as bits (the hit outputs untouched). The stack:
 // BVH_STACK_SIZE entries each, the caller's (see bvh_traverse_stack); an
 // entry's ray mask lives in the low 16 mantissa bits of its entry distance

@@ -9,7 +9,7 @@
 // Every work-item of the group must call these (they have barriers). The ray
 // counts below are one atomic per work-item instead, at its end: a barrier
 // makes PoCL keep every value live across it in per-work-item context
-// arrays, which cost the path kernels 8-9 % (BENCHMARKS.md, session 12).
+// arrays, which cost the path kernels 8-9 % (BENCHMARKS.md, "Where the lanes kernel's time goes").
 #ifndef TOF_QUEUE_CL
 #define TOF_QUEUE_CL
 
@@ -48,7 +48,7 @@ inline void add_count(__global volatile uint* counter, uint n) {
 // Adds n to the 64-bit ray count counters[Q_TOTAL_LO, HI]: one global atomic
 // per work-item (trace_paths: a path each; trace_lanes: many). No barrier: PoCL then compiles the kernel as one parallel
 // region, with no per-work-item context arrays for the state live across a
-// barrier (BENCHMARKS.md, session 12).
+// barrier (BENCHMARKS.md, "Where the lanes kernel's time goes").
 inline void count_rays(__global volatile uint* counters, uint n) {
   if (n) {
     uint old = atomic_add(&counters[Q_TOTAL_LO], n);

@@ -19,7 +19,7 @@
 // The high halves of N lanes' 64-bit products (tof_mul_hiN): the products
 // taken whole in 64-bit lanes (AVX-512: vpmuludq), as PoCL's mul_hi of
 // uintN splits the factors into 16-bit halves, four 32-bit multiplies and
-// their shifts and adds (BENCHMARKS.md, session 9).
+// their shifts and adds (BENCHMARKS.md, "Where the lanes kernel's time goes").
 #define TOF_MUL_HI_OPS(N)                                                      \
   inline uint##N tof_mul_hi##N(uint##N a, uint##N b) {                        \
     return convert_uint##N((convert_ulong##N(a) * convert_ulong##N(b)) >> 32); \
@@ -29,7 +29,7 @@ TOF_MUL_HI_OPS(8)
 // two vpmuludq of 8 (the even lanes, and the odd lanes shifted down) and two
 // blends that put the halves back in place; the generic form widens every
 // factor to 64 bits and narrows each half back, about twice the work
-// (BENCHMARKS.md, session 12).
+// (BENCHMARKS.md, "Where the lanes kernel's time goes").
 #if defined(__has_builtin) && defined(__AVX512F__)
 #if __has_builtin(__builtin_ia32_pmuludq512)
 #define TOF_MUL_HILO16_AVX512 1
@@ -44,7 +44,7 @@ inline void tof_mul_hilo16(uint16 a, uint16 b, uint16* hi, uint16* lo) {
   // The halves moved by swapping each pair of 32-bit words (vpshufd), not by
   // 64-bit shifts: LLVM folded (x * c) << 32 into x * (c << 32), a vpmullq
   // (three uops, 15 cycles) in every round where b is a constant, as in
-  // Philox (perf annotate of lanes_camera, BENCHMARKS.md, session 13).
+  // Philox (perf annotate of lanes_camera, BENCHMARKS.md, "Where the lanes kernel's time goes").
   const uint16 pe32 = as_uint16(pe), po32 = as_uint16(po);
   const uint16 pe_sw = __builtin_shufflevector(pe32, pe32, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);
   const uint16 po_sw = __builtin_shufflevector(po32, po32, 1, 0, 3, 2, 5, 4, 7, 6, 9, 8, 11, 10, 13, 12, 15, 14);

@@ -323,7 +323,7 @@ TOF_HOT void lanes_tri_point(pkf b0, pkf b1, pkf b2, pkf p0x, pkf p0y, pkf p0z, 
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
 // light_sample for the lanes whose pick is a triangle of an area light, in
 // lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
-// took a quarter of the Cornell box's time, BENCHMARKS.md, session 12): the
+// took a quarter of the Cornell box's time, BENCHMARKS.md, "Where the lanes kernel's time goes"): the
 // pick by counting the CDF entries at or below u (cdf_find's upper bound,
 // for up to LANES_MAX_LIGHTS lights), each picked light read once and
 // blended into its lanes, then area_light_point's uniform point and the

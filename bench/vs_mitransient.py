@@ -277,36 +277,51 @@ def run_tof(binary, scene, out, spp, seed, profile=False):
     return wall, p.stdout
 
 
-def report(results):
-    """Markdown table of a results JSON. toftracer's reference noise is
-    subtracted as a variance estimated from its random-sampler tofpath run at
-    the same spp (err^2 = c/N + c/N_ref, so the reference's share is
-    err^2 N / (N + N_ref)); this also holds for sobol and tofbipath runs,
-    whose own variance is not c/N. mitransient's runs are independent
-    samples against its own reference: err * sqrt(N_ref / (N + N_ref))."""
+def corrected(results):
+    """Each row of a results JSON with its error corrected for the reference's
+    noise ("ec"), its efficiency 1 / (t ec^2) ("eff"), the same without
+    toftracer's start-up ("eff_run", None where it was not measured) and its
+    efficiency over mitransient's in the same scene and spp ("ratio").
+    toftracer's reference noise is subtracted as a variance estimated from
+    its random-sampler tofpath run at the same spp (err^2 = c/N + c/N_ref, so
+    the reference's share is err^2 N / (N + N_ref)); this also holds for
+    sobol and tofbipath runs, whose own variance is not c/N. mitransient's
+    runs are independent samples against its own reference:
+    err * sqrt(N_ref / (N + N_ref))."""
     nref = results["ref_spp"]
     rows = results["rows"]
-    lines = ["| scene | spp | renderer | time [s] | rel. L2 | corrected | efficiency 1/(t err^2) | x mitransient "
-             "| x mitransient, start-up left out |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    out = []
     keys = sorted({(r["scene"], r["spp"]) for r in rows}, key=lambda k: (k[0] != "corner", k[1]))
     for sc, spp in keys:
         group = [r for r in rows if r["scene"] == sc and r["spp"] == spp]
         base = [r for r in group if r["renderer"] == "toftracer tofpath"]
         ref_var = base[0]["rel_l2"] ** 2 * spp / (spp + nref) if base else 0.0
-        eff = {}
+        done = []
         for r in group:
             if r["renderer"] == "mitransient":
                 ec = r["rel_l2"] * (nref / (spp + nref)) ** 0.5
             else:
                 ec = max(r["rel_l2"] ** 2 - ref_var, 1e-12) ** 0.5
             t_run = r["seconds"] - r.get("startup_seconds", 0.0)  # the like-for-like time
-            eff[r["renderer"]] = (r["seconds"], r["rel_l2"], ec, 1.0 / (r["seconds"] * ec * ec), 1.0 / (t_run * ec * ec),
-                                  "startup_seconds" in r)
-        em = eff["mitransient"][3]
-        for who, (t, e, ec, ef, ef_run, known) in eff.items():
-            like = f"{ef_run / em:.2f}" if known else "–"
-            lines.append(f"| {sc} | {spp} | {who} | {t:.2f} | {e:.4f} | {ec:.4f} | {ef:.1f} | {ef / em:.2f} | {like} |")
+            done.append(dict(r, ec=ec, eff=1.0 / (r["seconds"] * ec * ec),
+                             eff_run=1.0 / (t_run * ec * ec) if "startup_seconds" in r else None))
+        em = [d for d in done if d["renderer"] == "mitransient"][0]
+        for d in done:
+            d["ratio"] = d["eff"] / em["eff"]
+            d["ratio_run"] = d["eff_run"] / em["eff"] if d["eff_run"] is not None else None
+        out += done
+    return out
+
+
+def report(results):
+    """Markdown table of a results JSON (errors corrected as corrected() says)."""
+    lines = ["| scene | spp | renderer | time [s] | rel. L2 | corrected | efficiency 1/(t err^2) | x mitransient "
+             "| x mitransient, start-up left out |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    for d in corrected(results):
+        like = f"{d['ratio_run']:.2f}" if d["ratio_run"] is not None else "–"
+        lines.append(f"| {d['scene']} | {d['spp']} | {d['renderer']} | {d['seconds']:.2f} | {d['rel_l2']:.4f} | "
+                     f"{d['ec']:.4f} | {d['eff']:.1f} | {d['ratio']:.2f} | {like} |")
     return "\n".join(lines)
 
 

@@ -4,7 +4,7 @@ BENCHMARKS.md, "Batches: several scenes in one process, plots". Not a test.
 
     python3 bench/plot_bench.py HISTOGRAM.txt X Y
 
-e.g. a histogram of the shipped corner batch (README "Batch example"), pixel 50 50.
+e.g. a histogram of the shipped corner batch (docs/tools.md, "A batch"), pixel 50 50.
 """
 import sys
 import tempfile

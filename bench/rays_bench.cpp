@@ -3,7 +3,7 @@
 // in the same run: primary, diffuse-bounce and shadow rays on the corner room,
 // a Cornell box and a procedurally displaced sphere of ~528k triangles.
 //
-//   rays_bench [--rays N] [--runs K] [--scene corner|cornell|sphere|all]
+//   rays_bench [--rays N] [--runs COUNT] [--scene corner|cornell|sphere|all]
 //              [--max-leaf L] [--leaf-block B] [--traversal-cost C]
 //              [--local WG] [--threads T] [--packet K] [--define NAME]
 //

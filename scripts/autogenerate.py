@@ -48,7 +48,7 @@ and a second array job (partmerge.sbatch, after the first) runs `toftracer merge
 scene's merge is complete counts as complete. With --scenes-per-process N an array task
 renders a run of up to N scenes of a kind in one toftracer process instead. The scripts assume a file system shared by the
 login and compute nodes (ROOT, the executables, this script); --slurm-modules gives the
-environment set-up (`module load ...`) every job runs first. See README "Clusters".
+environment set-up (`module load ...`) every job runs first. See docs/clusters.md.
 
 Exit codes: 0 ok; 1 a render, conversion or plot failed (the scene and the
 child's stderr are shown); 2 bad arguments, template or missing executable.
@@ -411,7 +411,7 @@ def group_renders(plan: "Plan", per_process: int, jobs: int) -> List[List[Comman
     """The plan's chains for a local run with several scenes per toftracer process: the
     renders of one kind (histogram, image) in runs of up to ``per_process`` scenes (fewer where
     that leaves a run for each of ``jobs``), each run one process that starts OpenCL once and
-    keeps its kernels (README "Using it"), followed by the runs' conversions."""
+    keeps its kernels (docs/options.md), followed by the runs' conversions."""
     if per_process <= 1:
         return plan.chains
     by_kind: Dict[str, List[List[Command]]] = {}
@@ -939,7 +939,7 @@ exit codes: 0 ok, 1 a child process or plot failed, 2 bad arguments/template/exe
     p.add_argument("--dry-run", action="store_true",
                    help="write the folders and scenes and print the commands, but run nothing")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
-    g = p.add_argument_group("Slurm (README \"Clusters\")")
+    g = p.add_argument_group("Slurm (docs/clusters.md)")
     g.add_argument("--slurm", action="store_true",
                    help="write an sbatch array job (one task per scene) and a merge job under "
                         "<root>/<name>/slurm/ instead of rendering here")

@@ -1,4 +1,4 @@
-// Colour handling end to end (README "Colour"): RGB in renders the same RGB
+// Colour handling end to end (docs/colour-and-units.md): RGB in renders the same RGB
 // out (Jakob-Hanika upsampling, RGB lights times D65, the image film's
 // XYZ -> sRGB with the bands' own white), and --color rgb (pbrt-v3's RGB
 // arithmetic) agrees with the spectral default on the Cornell box.

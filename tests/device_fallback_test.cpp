@@ -1,5 +1,5 @@
 // The fallbacks the host takes where a device query gives less than PoCL
-// does (host/cl/runtime.cpp list_devices, README "Devices and GPUs"). A
+// does (host/cl/runtime.cpp list_devices, docs/devices.md). A
 // device without fp64 computes the film's phases and weights in float
 // (kernels/reduce/film_accumulate.cl) before the exact fixed-point sums
 // (kernels/reduce/fixed_point.cl, which needs no double);

@@ -1,4 +1,4 @@
-// Scene units (--scene-unit) and the out-of-range warning (README "Units").
+// Scene units (--scene-unit) and the out-of-range warning (docs/colour-and-units.md, "Units").
 // The corner scene written in millimetres (every coordinate x 1000) and read
 // with --scene-unit mm renders as the metre corner: the world is in metres
 // after the parser's scale, so path lengths, the point light's 1/d^2 and the

@@ -88,7 +88,7 @@ std::string platform_str(cl_platform_id p, cl_platform_info what) {
 }
 
 // Device queries never fail a render: a driver that does not answer one gets
-// the documented fallback (list_devices, README "Devices").
+// the documented fallback (list_devices, docs/devices.md).
 std::string device_str(cl_device_id d, cl_device_info what, const char* fallback) {
   size_t n = 0;
   if (clGetDeviceInfo(d, what, 0, nullptr, &n) != CL_SUCCESS || n == 0) return fallback;

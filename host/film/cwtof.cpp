@@ -1,4 +1,4 @@
-// The CW-ToF camera (cwtof.h). Conventions, as README "Film cwtof" states
+// The CW-ToF camera (cwtof.h). Conventions, as docs/films.md "cwtof" states
 // them: a return of radiance L at path length d adds L to I and
 // L w(2 pi f d / c + phase_k) to C(f, k); the sensor's sample is
 // q_k = (I + C(f, k)) / 2 + ambient (a correlation with a gate of 0..1, so

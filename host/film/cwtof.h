@@ -1,4 +1,4 @@
-// The CW-ToF camera of Film "cwtof" (README "Film cwtof"): from a pixel's
+// The CW-ToF camera of Film "cwtof" (docs/films.md, "cwtof"): from a pixel's
 // accumulators (kernels/reduce/film_accumulate.cl cwtof_accumulate: I, the
 // correlations C(f, p), the first-hit lengths) to the samples a sensor reads
 // (with its noise), amplitude and phase per frequency, the unwrapped depth

@@ -1,4 +1,4 @@
-// Split renders and their exact merge (README "Split renders and merge").
+// Split renders and their exact merge (docs/split-merge.md).
 // `--samples A:B` renders samples [A, B) of every pixel and `--pixels A:B`
 // the pixels with raster ids (y * xres + x) in [A, B); either writes a
 // partial film instead of the film's output: the exact accumulators

@@ -1,4 +1,4 @@
-// The original tool's text formats (README "Films"), numbers as %.9g so
+// The original tool's text formats (docs/films.md), numbers as %.9g so
 // nothing is lost (the original's %f rounded small bins to zero), formatted
 // by film/text_format.h into one buffer written in blocks of
 // AtomicFile::kWritebackBlock.

@@ -24,7 +24,7 @@ struct Float2 {
   float x, y;
 };
 
-// Limits of what a scene may ask for (README "Limits"): pixel ids and sample
+// Limits of what a scene may ask for (docs/limits.md): pixel ids and sample
 // indices are 32-bit signed; coordinates are floats on the device, and
 // squared lengths of up to kMaxCoordinate^2 must stay finite.
 constexpr std::int64_t kMaxFilmPixels = 2147483647;      // 2^31 - 1
@@ -58,7 +58,7 @@ struct FilmSettings {
   double minimum_l = 0.0, range_m = 1.0, binsize_m = 0.1;
   // signal, cwtof
   std::vector<double> frequencies_hz, phases_rad;
-  // cwtof (README "Film cwtof"): waveform table (empty: sine), sensor noise,
+  // cwtof (docs/films.md, "cwtof"): waveform table (empty: sine), sensor noise,
   // the depth range unwrapping searches, the multipath error map
   std::string waveform = "sine";
   std::vector<double> waveform_table;

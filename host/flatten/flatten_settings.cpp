@@ -73,7 +73,7 @@ std::string resolve_scene_path(Context&, const std::string& name, const SourceLo
   return path.string();
 }
 
-// Film "cwtof" (README "Film cwtof"): a continuous-wave ToF camera.
+// Film "cwtof" (docs/films.md, "cwtof"): a continuous-wave ToF camera.
 // | float[] | frequencies     | (required) | Hz  | modulation frequencies, > 0          |
 // | float[] | phases          | 0 pi/2 pi 3pi/2 | rad | sampling phases, 3 or more      |
 // | string  | waveform        | sine       |     | sine, square, or a file of samples   |

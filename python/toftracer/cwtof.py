@@ -2,7 +2,7 @@
 and on histograms: correlation of path lengths with a modulation waveform,
 amplitude and phase per frequency, depth, and multi-frequency unwrapping.
 
-Conventions (README "Film cwtof", the same as the renderer's):
+Conventions (docs/films.md "cwtof", the same as the renderer's):
 
 * a return of radiance L at total path length d (camera -> scene -> light)
   correlates as ``L * w(2 pi f d / c + phase)``, w the waveform (``cos`` for

@@ -3,7 +3,7 @@ NPY, HDF5 and OpenEXR. Each returns a :class:`FilmData`: a numpy array
 indexed ``[y, x, ...]`` (pixel (0, 0) top left) with the film's metadata and,
 for histograms, the bin edges.
 
-Array shapes (README "Output formats"):
+Array shapes (docs/films.md, "Output formats"):
 
 =============  =====================================  ==========================
 film           ``data``                               last axes
@@ -131,7 +131,7 @@ def read_exr(path: PathLike) -> FilmData:
     """An ``.exr`` output (needs the OpenEXR package). Histograms (channels
     t0000, t0001, ...) become ``(yres, xres, nbins)``; signal films (corr.f.p)
     ``(yres, xres, nfreq, nphase)``; other films stack their channels in the
-    order of README's table (groundtruth d, L, then distance, depth; image R,
+    order of docs/films.md's table (groundtruth d, L, then distance, depth; image R,
     G, B, L) with every channel also in ``extra`` by name."""
     import OpenEXR
 

@@ -656,7 +656,7 @@ def test_real_toftracer_batch(batch: Batch) -> None:
 
 
 def test_shipped_corner_batch_template(tmp_path: Path, scripts_dir: Path) -> None:
-    """scenes/corner_batch (README "Batch example") as the README runs it, with
+    """scenes/corner_batch (docs/tools.md, "A batch") as the docs run it, with
     few samples: 5 steps of Kd 0.2 ... 1, two histogram pixels each. The
     same seed traces the same first bounces, so the direct return scales
     exactly with Kd (float rounding: 1e-6)."""

@@ -13,7 +13,7 @@ all bins of all pixels against the reference,
 fits the slope of log(err) against log(time) (Monte Carlo noise predicts -0.5
 once fixed costs are small), plots err against time (log-log) into
 bench/results/tof_error_vs_time.png, writes bench/results/tof_bench.json and
-replaces the "Time-of-flight: error against run time" section of
+replaces the "Error against run time" section of
 BENCHMARKS.md (other sections are left as they are).
 
 The reference has its own noise: with independent seeds
@@ -77,7 +77,7 @@ def render(binary, scene, out, spp, seed):
 
 
 def write_section(md_path, section):
-    title = "## Time-of-flight: error against run time"
+    title = "## Error against run time"
     text = open(md_path).read() if os.path.exists(md_path) else "# Benchmarks\n"
     start = text.find(title)
     if start < 0:
@@ -170,7 +170,7 @@ def main():
         return
     rel_png = os.path.relpath(png, os.path.dirname(os.path.abspath(args.markdown)))
     lines = [
-        "## Time-of-flight: error against run time",
+        "## Error against run time",
         "",
         "The full-frame corner histogram (100x100 pixels, the reference corner's camera, point light and walls, "
         f"`tofpath` maxdepth 5, 0.1 m bins to 20 m, `{args.sampler}` sampler) at increasing samples per pixel, "

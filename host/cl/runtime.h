@@ -142,7 +142,7 @@ class Context {
   // are cleared or written before every use (a tile's accumulators), or
   // that a schedule never touches. On a CPU device its pages are not even
   // touched (the corner frame's path state and accumulators: 14 MB, whose
-  // zero-fill held its first launch back by 18 ms, BENCHMARKS.md).
+  // zero-fill held its first launch back by 18 ms, BENCHMARKS.md, "Start-up and the time outside kernels").
   Buffer alloc_uninitialized(std::size_t bytes, cl_mem_flags flags = CL_MEM_READ_WRITE);
   template <class T>
   Buffer upload(const std::vector<T>& v, cl_mem_flags flags = CL_MEM_READ_ONLY) {

@@ -261,7 +261,7 @@ void AtomicFile::commit() {
 void AtomicFile::start_writeback() {
   if (!file_ || in_place_ || std::fflush(file_) != 0) return;  // a write error shows at commit
 #ifdef __linux__
-  // Measured (BENCHMARKS.md, issue 8): the corner frame's 24 MB text took
+  // Measured (BENCHMARKS.md, "Text output and the final fsync"): the corner frame's 24 MB text took
   // 0.23 s in commit's fsync when all of it was still dirty at the end.
   const int fd = ::fileno(file_);
   ::sync_file_range(fd, 0, 0, SYNC_FILE_RANGE_WRITE);

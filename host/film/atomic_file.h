@@ -57,7 +57,7 @@ class AtomicFile {
   }
   // The block a writer hands to start_writeback: small, so that commit()'s
   // fsync waits for little (the corner frame's 24 MB text: fsync 37-47 ms
-  // with 8 MiB blocks, the last block still dirty; see BENCHMARKS.md), and
+  // with 8 MiB blocks, the last block still dirty; BENCHMARKS.md, "Text output and the final fsync"), and
   // large enough that the write calls cost nothing.
   static constexpr std::size_t kWritebackBlock = std::size_t(1) << 20;
   // Closes the stdio stream but keeps the temporary file, for writers (like

@@ -89,7 +89,7 @@ char* write_g9(char* p, bool negative, std::uint32_t d, int e) {
 // calls on the fast path: the exponent from the bits, floor(log10 2^k) as
 // (k * 78913) >> 18 (exact for |k| < 1650), truncation for the floor (x > 0).
 // tests/text_format_test.cpp compares both paths with printf; BENCHMARKS.md
-// (issue 8) has the time per number.
+// "Text output and the final fsync" has the time per number.
 char* TextBuffer::format_g9_nonzero(char* p, double v) {
   std::uint64_t bits;
   std::memcpy(&bits, &v, sizeof bits);

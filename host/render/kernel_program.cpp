@@ -45,7 +45,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
       // A render in lanes launches trace_lanes alone (and the reductions
       // where it does not bin): the other stages stay out of the program,
       // whose cached binary PoCL parses at every start (corner: 65 -> 52 ms
-      // in clBuildProgram, BENCHMARKS.md).
+      // in clBuildProgram, BENCHMARKS.md, "Start-up and the time outside kernels").
       if (resolve_schedule(schedule, gpu, scene) == Schedule::Lanes) k.defines.push_back("-DTOF_LANES_PROGRAM");
     }
   }

@@ -112,7 +112,7 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   // thread formats and writes tile k while tile k + 1 renders (one tile's
   // text could only be written once the whole render is done), and the text
   // of the last tile, written after the render, is short. Measured on the
-  // corner at 128 spp (BENCHMARKS.md, issue 8): eight tiles 0.70 s against
+  // corner at 128 spp (BENCHMARKS.md, "Text output and the final fsync"): eight tiles 0.70 s against
   // four 0.77 s (output wait 0.019 against 0.037 s, the reduction's
   // accumulators closer in cache), the same at 1024 spp.
   if (fp.streamed && npix >= 4096)

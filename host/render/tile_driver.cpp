@@ -341,7 +341,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
   // more) its second half becomes a tile of its own, rendered while the
   // first half is written (a quarter rendered faster than the half before it
   // was written). The corner frame at 256 spp: the end of its last kernel to
-  // the fsync of its output 20 -> 9-12 ms (BENCHMARKS.md, issue 8). Tiles
+  // the fsync of its output 20 -> 9-12 ms (BENCHMARKS.md, "Text output and the final fsync"). Tiles
   // hold whole pixels, so the output is the same.
   std::vector<std::size_t> tile_at;
   if (!image) {
@@ -415,7 +415,7 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
         // work-items), no path state is used (a batch may exceed the
         // capacity), and one launch of many work-items balances the cores
         // where batches of 53 samples gave 5 work-groups (corner 1024 spp:
-        // 2.88 -> 2.37 s, BENCHMARKS.md). The same sums either way.
+        // 2.88 -> 2.37 s, BENCHMARKS.md, "Where the lanes kernel's time goes"). The same sums either way.
         struct Batch {
           std::size_t p0, npx;
           std::uint32_t s0, ns;

@@ -5,7 +5,7 @@
 // kernels/shared/geometry.h (host/flatten/bvh.h, build_wide_bvh, writes it).
 //
 // PoCL does not vectorise a branchy per-ray loop across work-items, so the
-// SIMD is written out within the ray (BENCHMARKS.md, "Ray throughput"): one
+// SIMD is written out within the ray (BENCHMARKS.md, "Ray throughput against Embree"): one
 // float4 slab test covers a node's four children, one float4 watertight test
 // (tri_intersect4) a leaf block's four triangles.
 //

@@ -9,7 +9,7 @@
 // path's Philox numbers) in OpenCL vector types, one path a lane, which
 // PoCL cannot get from the scalar kernels: LLVM's loop vectoriser does not
 // widen PoCL's work-item loops over code with float3 values
-// (BENCHMARKS.md, issue 8). With a binned histogram film (and 64 pixels or
+// (BENCHMARKS.md, "Where the lanes kernel's time goes"). With a binned histogram film (and 64 pixels or
 // more in the batch: RenderParams.lanes_accumulate) a work-item's run is
 // whole pixels and it bins its records into their histograms itself, with
 // the reduction's histogram_bin and fixed-point sums, so no records are
@@ -44,7 +44,7 @@
 // from one multiply (16 lanes: tof_mul_hilo16, two vpmuludq on AVX-512):
 // PoCL's mul_hi of 16 lanes splits the factors into 16-bit halves (four
 // 32-bit multiplies, shifts and adds), and the low half was one more
-// multiply (measured in BENCHMARKS.md).
+// multiply (BENCHMARKS.md, "Where the lanes kernel's time goes").
 #define TOF_LANES_UL BVH_PK_CAT(ulong, BVH_PACKET)
 #define TOF_LANES_TO_UL BVH_PK_CAT(convert_ulong, BVH_PACKET)
 #define TOF_LANES_TO_U BVH_PK_CAT(convert_uint, BVH_PACKET)

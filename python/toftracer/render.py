@@ -259,8 +259,13 @@ def render(scene: Union[PathLike, str], spp: Optional[int] = None, seed: Optiona
         pump = threading.Thread(target=_pump, args=(proc.stderr, progress or _to_stderr, err),
                                 daemon=True)
         pump.start()
-        stdout = proc.stdout.read().decode("utf-8", "replace")
-        rc = proc.wait()
+        try:
+            stdout = proc.stdout.read().decode("utf-8", "replace")
+            rc = proc.wait()
+        except BaseException:  # KeyboardInterrupt: stop the render (it removes its temporary output)
+            proc.terminate()
+            proc.wait()
+            raise
         pump.join()
         proc.stdout.close()
         proc.stderr.close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -142,5 +143,17 @@ def test_binary_lookup(monkeypatch, tmp_path):
     assert find_binary("/x/toftracer") == "/x/toftracer"
     assert find_binary() == BINARY  # TOFTRACER_BIN
     monkeypatch.delenv("TOFTRACER_BIN")
-    found = find_binary()  # the build folder next to the package, or PATH
-    assert os.access(found, os.X_OK)
+    tree = Path(toftracer.__file__).resolve().parents[2] / "build" / "toftracer"
+    if tree.is_file():
+        assert find_binary() == str(tree)  # the build folder next to the package comes before PATH
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "toftracer").write_text("#!/bin/sh\n")
+    (fake / "toftracer").chmod(0o755)
+    module = sys.modules["toftracer.render"]  # (toftracer.render is the function)
+    monkeypatch.setattr(module, "__file__", str(tmp_path / "pkg" / "toftracer" / "render.py"))
+    monkeypatch.setenv("PATH", str(fake))
+    assert find_binary() == str(fake / "toftracer")  # then PATH
+    monkeypatch.setenv("PATH", str(tmp_path / "none"))
+    with pytest.raises(FileNotFoundError, match="TOFTRACER_BIN"):
+        find_binary()

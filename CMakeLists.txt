@@ -95,6 +95,7 @@ set(TOF_KERNEL_FILES
     kernels/stages/trace_paths.cl
     kernels/stages/trace_lanes.cl
     # probe kernels of the unit tests
+    kernels/tests/bsdf_probe.cl
     kernels/tests/fast_mod_probe.cl
     kernels/tests/intersect_probe.cl
     kernels/tests/layout_probe.cl

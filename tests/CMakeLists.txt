@@ -66,6 +66,7 @@ tof_test(image_tiles_test unit)
 tof_test(cli_check_test unit opencl)
 tof_test(cl_runtime_test unit opencl)
 tof_test(intersect_test unit opencl)
+tof_test(bsdf_test unit opencl)
 tof_test(fast_mod_test unit opencl)
 tof_test(layout_test unit opencl)
 tof_test(reduce_precision_test opencl slow)
@@ -120,7 +121,7 @@ endif()
 foreach(c render_image_test:200 lights_test:120 bdpt_test:120 tof_films_test:100 textures_test:90
           colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 device_fallback_test:60
           materials_test:50 tof_memory_test:50 slurm_tests:110 python_test_outputs:40 split_merge_test:30
-          intersect_test:30 cli_check_test:30)
+          intersect_test:30 cli_check_test:30 bsdf_test:30)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -133,6 +133,8 @@ struct FeatureSet {
   int tex_stack = 1;      // private slots a texture tree needs (TOF_TEX_STACK)
   bool alpha = false;     // some triangle mesh has an alpha / shadowalpha cut-out (TOF_HAS_ALPHA)
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
+  bool microfacet = false;   // a pbrt-v3 Trowbridge-Reitz lobe (TOF_HAS_MICROFACET)
+  bool anisotropic = false;  // ... with alpha_u != alpha_v: the lobe needs dpdu (TOF_HAS_ANISOTROPIC)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;

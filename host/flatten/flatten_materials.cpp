@@ -21,6 +21,12 @@
 // | mix         | namedmaterial1, namedmaterial2, amount 0.5 (spectrum): amount weights | amount                   |
 // |             | namedmaterial1 and 1 - amount namedmaterial2 (pbrt-v2/v3 MixMaterial) |                          |
 // | measured, subsurface, kdsubsurface: diffuse with their colour, with a warning |
+//
+// That is pbrt-v2's set, what pbrt-v2 files get. pbrt-v3 files (syntax 3)
+// get pbrt-v3's models for plastic, metal, uber, substrate, translucent and
+// rough glass (build_material_v3: Trowbridge-Reitz, remaproughness), and an
+// error for subsurface and kdsubsurface; disney, fourier and hair are an
+// error in any file. docs/materials.md has both tables.
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
 #include "flatten/textures.h"
@@ -173,9 +179,180 @@ void set_oren_nayar(Material& mat, double sigma_deg) {
   mat.sigma_b = static_cast<float>(0.45 * s2 / (s2 + 0.09));
 }
 
+bool mt_has(const MatTex& mt, int slot) { return mt.tex[slot] >= 0; }
+
 float blinn_exponent(double roughness) {
   if (!(roughness > 0.0)) roughness = 1e-4;
   return static_cast<float>(1.0 / roughness);
+}
+
+// uber's opacity: the probability of a surface event (a varying texture
+// goes to the device, MT_OPACITY).
+double uber_opacity(Context& c, MatBuilder& b) {
+  const ParamSet& ps = b.m.params;
+  const Param* op = ps.find("opacity");
+  double opacity = 1.0;
+  if (op && op->type == ParamType::Texture) {
+    const TextureEntity& ot = b.tc.lookup(ps.get_texture("opacity"), "spectrum", op->loc);
+    if (!b.tc.is_constant(ot)) {
+      b.mt.tex[MT_OPACITY] = b.tc.compile(ot);
+      opacity = 0.5;  // below 1: the kernel's opacity test stays on
+    } else {
+      auto bands = b.texture_bands(ot);
+      opacity = 0.0;
+      for (double v : bands) opacity += v / static_cast<double>(bands.size());
+    }
+  } else if (op) {
+    if (op->type == ParamType::Float) opacity = ps.get_float("opacity", 1.0);
+    else {
+      auto s = ps.get_spectrum("opacity");
+      opacity = s ? c.mean(*s, SpectrumUse::Reflectance) : 1.0;
+    }
+  }
+  if (opacity < 0.0 || opacity > 1.0) throw SceneError(ps.loc_of("opacity", b.m.loc), "\"opacity\" must be in [0, 1]");
+  return opacity;
+}
+
+// pbrt-v3 TrowbridgeReitzDistribution::RoughnessToAlpha (the device has
+// the same in kernels/common/material.cl for textured roughness).
+double roughness_to_alpha(double r) {
+  double x = std::log(std::max(r, 1e-3));
+  return 1.62142 + x * (0.819955 + x * (0.1734 + x * (0.0171201 + x * 0.000640711)));
+}
+
+double spectrum_mean(const Context& c, tof_uint off) {
+  if (off == TOF_NO_SPECTRUM) return 0.0;
+  double s = 0.0;
+  for (int k = 0; k < c.opts.nbands; ++k) s += c.out.spectra[off + static_cast<tof_uint>(k)];
+  return s / c.opts.nbands;
+}
+
+// pbrt-v3 files: the glossy lobes are pbrt-v3's Trowbridge-Reitz microfacet
+// BxDFs (docs/materials.md has the table). Returns false for the materials
+// whose model does not depend on the file's version (matte, mirror, mix,
+// none, ...), which build_material then builds as for pbrt-v2.
+bool build_material_v3(Context& c, MatBuilder& b, Material& mat) {
+  const MaterialEntity& m = b.m;
+  const std::string& t = m.type;
+  const ParamSet& ps = m.params;
+  if (t == "kdsubsurface" || t == "subsurface")
+    throw SceneError(m.loc, fmt::format("material \"{}\" is not supported (docs/materials.md lists the materials "
+                                        "toftracer simulates)", t));
+  if (t != "plastic" && t != "metal" && t != "uber" && t != "substrate" && t != "translucent" && t != "glass")
+    return false;
+  const bool remap = ps.get_bool("remaproughness", true);
+  // A roughness parameter: its alpha (remapped), or for a texture the
+  // stand-in 0 (the kernel evaluates and remaps it: MATM_REMAP).
+  auto alpha = [&](const char* name, double def, int slot) {
+    double r = b.scalar(name, def, slot);
+    if (slot >= 0 && b.mt.tex[slot] >= 0) return 0.0;
+    return remap ? roughness_to_alpha(r) : r;
+  };
+  // uroughness / vroughness, each falling back to roughness (pbrt-v3 metal, uber).
+  auto alphas = [&](double def) {
+    const bool hu = ps.has("uroughness"), hv = ps.has("vroughness");
+    double r = (!hu || !hv) ? alpha("roughness", def, MT_ROUGH) : 0.0;
+    mat.alpha_u = static_cast<float>(hu ? alpha("uroughness", def, MT_UROUGH) : r);
+    mat.alpha_v = static_cast<float>(hv ? alpha("vroughness", def, MT_VROUGH) : r);
+  };
+  mat.distribution = MAT_DIST_TR;
+  if (remap) mat.mflags |= MATM_REMAP;
+  if (t == "plastic") {
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
+    double a = alpha("roughness", 0.1, MT_ROUGH);
+    mat.alpha_u = mat.alpha_v = static_cast<float>(a);
+    // pbrt-v3's FresnelDielectric(1.5, 1): index 1 / 1.5 seen from the side of n.
+    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.eta = 1.0f / 1.5f;
+  } else if (t == "metal") {
+    auto table = [&](const char* name, const SpectrumDesc& def) {  // always a table: k may be 0
+      if (!ps.has(name)) return c.add_spectrum(c.bands(def, SpectrumUse::Reflectance));
+      tof_uint off = b.spectrum(name, 0.0);
+      return off == TOF_NO_SPECTRUM ? c.add_constant(0.0) : off;
+    };
+    mat.eta_spec = table("eta", pbrt_v2_copper_eta());
+    mat.k_spec = table("k", pbrt_v2_copper_k());
+    mat.ks = c.add_constant(1.0);
+    mat.glossy_fresnel = MAT_FRESNEL_CONDUCTOR;
+    alphas(0.01);
+  } else if (t == "uber") {
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
+    mat.kr = b.spectrum("Kr", 0.0, MT_KR);
+    mat.kt = b.spectrum("Kt", 0.0, MT_KT);
+    alphas(0.1);
+    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5, MT_ETA));
+    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.specular_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.opacity = static_cast<float>(uber_opacity(c, b));
+  } else if (t == "substrate") {
+    mat.kd = b.spectrum("Kd", 0.5, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.5, MT_KS);
+    mat.alpha_u = static_cast<float>(alpha("uroughness", 0.1, MT_UROUGH));
+    mat.alpha_v = static_cast<float>(alpha("vroughness", 0.1, MT_VROUGH));
+    mat.glossy_fresnel = MAT_FRESNEL_BLEND;
+  } else if (t == "translucent") {
+    mat.kd = b.spectrum("Kd", 0.25, MT_KD);
+    mat.ks = b.spectrum("Ks", 0.25, MT_KS);
+    mat.alpha_u = mat.alpha_v = static_cast<float>(alpha("roughness", 0.1, MT_ROUGH));
+    // pbrt-v3: MicrofacetReflection(reflect Ks, FresnelDielectric(1, 1.5))
+    // and MicrofacetTransmission(transmit Ks, 1, 1.5); Lambertian
+    // reflection and transmission of reflect Kd and transmit Kd.
+    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.eta = 1.5f;
+    mat.mflags |= MATM_GLOSSY_T;
+    mat.refl_scale = b.spectrum("reflect", 0.5);
+    mat.trans_scale = b.spectrum("transmit", 0.5);
+    double r = spectrum_mean(c, mat.refl_scale), tr = spectrum_mean(c, mat.trans_scale);
+    if (r + tr <= 0.0) {
+      mat.kd = mat.ks = TOF_NO_SPECTRUM;
+    } else {
+      mat.p_transmit = static_cast<float>(tr / (r + tr));
+      if (mat.refl_scale == TOF_NO_SPECTRUM) mat.refl_scale = c.add_constant(0.0);
+      if (mat.trans_scale == TOF_NO_SPECTRUM || mat.ks == TOF_NO_SPECTRUM) mat.mflags &= ~MATM_GLOSSY_T;
+      c.out.features.translucent = c.out.features.translucent || tr > 0.0;
+    }
+  } else {  // glass
+    mat.kr = b.spectrum("Kr", 1.0, MT_KR);
+    mat.kt = b.spectrum("Kt", 1.0, MT_KT);
+    mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5, MT_ETA));
+    mat.specular_fresnel = MAT_FRESNEL_DIELECTRIC;
+    mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
+    double ur = b.scalar("uroughness", 0.0, MT_UROUGH), vr = b.scalar("vroughness", 0.0, MT_VROUGH);
+    bool textured = mt_has(b.mt, MT_UROUGH) || mt_has(b.mt, MT_VROUGH);
+    if (ur == 0.0 && vr == 0.0 && !textured) {  // specular: pbrt-v3 FresnelSpecular, as pbrt-v2's lobes
+      mat.distribution = MAT_DIST_BLINN;
+      mat.mflags = 0;
+      return true;
+    }
+    mat.alpha_u = static_cast<float>(mt_has(b.mt, MT_UROUGH) ? 0.0 : remap ? roughness_to_alpha(ur) : ur);
+    mat.alpha_v = static_cast<float>(mt_has(b.mt, MT_VROUGH) ? 0.0 : remap ? roughness_to_alpha(vr) : vr);
+    // MicrofacetReflection(Kr, FresnelDielectric(1, eta)) and
+    // MicrofacetTransmission(Kt, 1, eta): both in the glossy lobe.
+    mat.ks = mat.kr;
+    mat.kr = TOF_NO_SPECTRUM;
+    mat.mflags |= MATM_GLOSSY_T | MATM_ROUGH_KT;
+    if (mat.kt == TOF_NO_SPECTRUM) mat.mflags &= ~(MATM_GLOSSY_T | MATM_ROUGH_KT);
+    if (mat.ks == TOF_NO_SPECTRUM && mat.kt != TOF_NO_SPECTRUM) mat.ks = c.add_constant(0.0);  // kt rides on ks
+    double r = spectrum_mean(c, mat.ks), tr = spectrum_mean(c, mat.kt);
+    mat.p_transmit = r + tr > 0.0 ? static_cast<float>(tr / (r + tr)) : 0.0f;
+    if (b.mt.tex[MT_KR] >= 0) {  // Kr's texture is now the ks lobe's
+      b.mt.tex[MT_KS] = b.mt.tex[MT_KR];
+      b.mt.tex[MT_KR] = -1;
+    }
+  }
+  // A zero alpha is a mirror the microfacet formulas cannot hold: pbrt-v3
+  // itself degenerates there (RoughnessToAlpha clamps roughness at 1e-3);
+  // the smallest alpha kept is 1e-4.
+  mat.alpha_u = std::max(mat.alpha_u, 1e-4f);
+  mat.alpha_v = std::max(mat.alpha_v, 1e-4f);
+  if (mat.ks != TOF_NO_SPECTRUM) {
+    c.out.features.microfacet = true;
+    if (mat.alpha_u != mat.alpha_v || mt_has(b.mt, MT_UROUGH) || mt_has(b.mt, MT_VROUGH))
+      c.out.features.anisotropic = true;
+  }
+  return true;
 }
 
 }  // namespace
@@ -197,6 +374,11 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     // The displacement is a length in scene units; the world is in metres.
     if (!tc.is_constant(bt)) mt.tex[MT_BUMP] = tc.compile_scaled(bt, c.scene.metres_per_unit);
   }
+  // pbrt-v3's materials that toftracer does not simulate: an error, never a stand-in.
+  if (t == "disney" || t == "fourier" || t == "hair")
+    throw SceneError(m.loc, fmt::format("material \"{}\" is not supported (docs/materials.md lists the materials "
+                                        "toftracer simulates)", t));
+  if (c.scene.syntax >= 3 && build_material_v3(c, b, mat)) return mat;
   if (t.empty() || t == "matte") {
     mat.kd = b.spectrum("Kd", 0.5, MT_KD);
     set_oren_nayar(mat, b.scalar("sigma", 0.0, MT_SIGMA));
@@ -216,27 +398,7 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     mat.eta = static_cast<float>(b.scalar(ps.has("eta") ? "eta" : "index", 1.5, MT_ETA));
     mat.glossy_fresnel = MAT_FRESNEL_DIELECTRIC;
     mat.specular_fresnel = MAT_FRESNEL_DIELECTRIC;
-    const Param* op = ps.find("opacity");
-    double opacity = 1.0;
-    if (op && op->type == ParamType::Texture) {
-      const TextureEntity& ot = tc.lookup(ps.get_texture("opacity"), "spectrum", op->loc);
-      if (!tc.is_constant(ot)) {
-        mt.tex[MT_OPACITY] = tc.compile(ot);
-        opacity = 0.5;  // below 1: the kernel's opacity test stays on
-      } else {
-        auto bands = b.texture_bands(ot);
-        opacity = 0.0;
-        for (double v : bands) opacity += v / static_cast<double>(bands.size());
-      }
-    } else if (op) {
-      if (op->type == ParamType::Float) opacity = ps.get_float("opacity", 1.0);
-      else {
-        auto s = ps.get_spectrum("opacity");
-        opacity = s ? c.mean(*s, SpectrumUse::Reflectance) : 1.0;
-      }
-    }
-    if (opacity < 0.0 || opacity > 1.0) throw SceneError(ps.loc_of("opacity", m.loc), "\"opacity\" must be in [0, 1]");
-    mat.opacity = static_cast<float>(opacity);
+    mat.opacity = static_cast<float>(uber_opacity(c, b));
     ps.get_bool("remaproughness", true);
   } else if (t == "mirror") {
     mat.kr = b.spectrum("Kr", 0.9, MT_KR);
@@ -300,8 +462,7 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
       c.out.features.translucent = c.out.features.translucent || tr > 0.0;
     }
     mat.exponent = blinn_exponent(b.scalar("roughness", 0.1, MT_ROUGH));
-  } else if (t == "measured" || t == "subsurface" || t == "kdsubsurface" || t == "fourier" ||
-             t == "disney" || t == "hair") {
+  } else if (t == "measured" || t == "subsurface" || t == "kdsubsurface") {  // pbrt-v2 files
     for (const auto& p : ps.params()) p.looked_up = true;
     const char* colour = ps.has("Kd") ? "Kd" : (ps.has("Kr") ? "Kr" : nullptr);
     mat.kd = colour ? b.spectrum(colour, 0.5) : c.add_constant(0.5);
@@ -336,6 +497,10 @@ static void set_lobe_weights(const FlatScene& out, int nbands, Material& m) {
     return s / nbands;
   };
   double w[4] = {mean(m.kd), mean(m.ks), mean(m.kr), mean(m.kt)};
+  if (m.mflags & MATM_ROUGH_KT) {  // rough glass: Kt is the glossy lobe's transmission
+    w[1] += w[3];
+    w[3] = 0.0;
+  }
   if (m.glossy_fresnel == MAT_FRESNEL_BLEND && w[0] + w[1] > 0.0)
     w[0] = w[1] = 0.5;  // FresnelBlend samples its two halves equally (pbrt: u < 0.5)
   double sum = w[0] + w[1] + w[2] + w[3];

@@ -24,6 +24,8 @@ std::vector<std::string> FeatureSet::defines() const {
   if (light_maps) d.push_back("-DTOF_HAS_LIGHT_MAPS");
   if (envmap) d.push_back("-DTOF_HAS_ENVMAP");
   if (translucent) d.push_back("-DTOF_HAS_TRANSLUCENT");
+  if (microfacet) d.push_back("-DTOF_HAS_MICROFACET");
+  if (anisotropic) d.push_back("-DTOF_HAS_ANISOTROPIC");
   if (textures) d.push_back("-DTOF_HAS_TEXTURES");
   // The evaluation stack rounded up to a multiple of 8 slots: scenes whose
   // texture trees differ only in depth then share one program build (a cold

@@ -1,7 +1,11 @@
 // BSDFs: a material is a sum of lobes (Lambert/Oren-Nayar, Torrance-Sparrow
 // with a Blinn distribution, perfect specular reflection and transmission),
 // as pbrt-v2's matte, plastic, uber, mirror, glass, metal and substrate build
-// them. Directions are world space; n is the shading normal.
+// them; for pbrt-v3 files (Material.distribution == MAT_DIST_TR, compiled in
+// by TOF_HAS_MICROFACET) the glossy lobe is pbrt-v3's: Trowbridge-Reitz
+// microfacet reflection and transmission with Smith's G and visible-normal
+// sampling (bsdf_eval_tr, bsdf_sample_tr; docs/materials.md). Directions are
+// world space; n is the shading normal.
 #ifndef TOF_MATERIAL_CL
 #define TOF_MATERIAL_CL
 #include "common/sampling.cl"
@@ -46,6 +50,9 @@ typedef struct {
   uint textured;
   float tex[4][TOF_NBANDS];
 #endif
+#ifdef TOF_HAS_ANISOTROPIC
+  float3 tangent;  // dpdu at the hit: the x axis of anisotropic lobes (material_at)
+#endif
 } ShadeMaterial;
 #ifdef TOF_HAS_TEXTURES
 #define MAT_SPEC(sm, lobe, off, b) \
@@ -67,9 +74,293 @@ inline LobeWeights material_lobes(const ShadeMaterial* m) {
 
 inline bool material_is_black(LobeWeights w) { return w.w_d + w.w_g + w.w_r + w.w_t <= 0.0f; }
 
+#ifdef TOF_HAS_MICROFACET
+// --- pbrt-v3's microfacet model ------------------------------------------------
+// In the shading frame (x = dpdu, z = n). TrowbridgeReitzDistribution with
+// sampleVisibleArea (pbrt-v3's default), MicrofacetReflection,
+// MicrofacetTransmission (radiance transport), FresnelBlend, FrConductor.
+
+// pbrt-v3 TrowbridgeReitzDistribution::RoughnessToAlpha.
+inline float roughness_to_alpha(float r) {
+  float x = log(fmax(r, 1e-3f));
+  return 1.62142f + x * (0.819955f + x * (0.1734f + x * (0.0171201f + x * 0.000640711f)));
+}
+
+// D(wh) = 1 / (pi ax ay cos^4 (1 + tan^2 (cos^2 phi / ax^2 + sin^2 phi / ay^2))^2),
+// written as 1 / (pi ax ay (x^2 / ax^2 + y^2 / ay^2 + z^2)^2).
+inline float tr_D(float3 wh, float ax, float ay) {
+  if (wh.z == 0.0f) return 0.0f;
+  float x = wh.x / ax, y = wh.y / ay;
+  float d = x * x + y * y + wh.z * wh.z;
+  return 1.0f / (TOF_PI * ax * ay * d * d);
+}
+
+// Smith's Lambda: (-1 + sqrt(1 + alpha^2 tan^2)) / 2 with alpha^2 tan^2 =
+// (ax^2 x^2 + ay^2 y^2) / z^2.
+inline float tr_lambda(float3 w, float ax, float ay) {
+  if (w.z == 0.0f) return 0.0f;  // pbrt-v3: tan infinite -> 0
+  float a2t2 = (ax * ax * w.x * w.x + ay * ay * w.y * w.y) / (w.z * w.z);
+  return 0.5f * (-1.0f + sqrt(1.0f + a2t2));
+}
+inline float tr_G1(float3 w, float ax, float ay) { return 1.0f / (1.0f + tr_lambda(w, ax, ay)); }
+inline float tr_G(float3 wo, float3 wi, float ax, float ay) {
+  return 1.0f / (1.0f + tr_lambda(wo, ax, ay) + tr_lambda(wi, ax, ay));
+}
+
+// The density of visible normals: D(wh) G1(wo) |wo.wh| / |cos wo|.
+inline float tr_pdf(float3 wo, float3 wh, float ax, float ay) {
+  return tr_D(wh, ax, ay) * tr_G1(wo, ax, ay) * fabs(dot(wo, wh)) / fabs(wo.z);
+}
+
+// pbrt-v3 TrowbridgeReitzSample11 / TrowbridgeReitzSample (Heitz and
+// d'Eon 2014): a visible normal for wi in the upper hemisphere. Its slope
+// in y comes from a rational fit, so its samples do not follow the pdf
+// (tr_pdf) exactly: a chi-squared test of rough glass rejects it (p 4e-6,
+// tests/bsdf_test.cpp); compiled only with -DTOF_TR_SAMPLE_PBRT3, for that
+// comparison. The default is tr_sample_visible_exact, the same
+// distribution sampled exactly.
+#ifdef TOF_TR_SAMPLE_PBRT3
+inline float3 tr_sample_visible(float3 wi, float ax, float ay, float u1, float u2) {
+  float3 ws = normalize((float3)(ax * wi.x, ay * wi.y, wi.z));
+  float cos_t = ws.z, sx, sy;
+  if (cos_t > 0.9999f) {
+    float r = sqrt(u1 / (1.0f - u1));
+    float2 cs = cos_sin_2pi(u2);
+    sx = r * cs.x;
+    sy = r * cs.y;
+  } else {
+    float sin_t = sqrt(fmax(0.0f, 1.0f - cos_t * cos_t));
+    float tan_t = sin_t / cos_t;
+    float a = 1.0f / tan_t;
+    float g1 = 2.0f / (1.0f + sqrt(1.0f + 1.0f / (a * a)));
+    float A = 2.0f * u1 / g1 - 1.0f;
+    float tmp = fmin(1.0f / (A * A - 1.0f), 1e10f);
+    float B = tan_t;
+    float D = sqrt(fmax(B * B * tmp * tmp - (A * A - B * B) * tmp, 0.0f));
+    float x1 = B * tmp - D, x2 = B * tmp + D;
+    sx = (A < 0.0f || x2 > 1.0f / tan_t) ? x1 : x2;
+    float S;
+    if (u2 > 0.5f) {
+      S = 1.0f;
+      u2 = 2.0f * (u2 - 0.5f);
+    } else {
+      S = -1.0f;
+      u2 = 2.0f * (0.5f - u2);
+    }
+    float z = (u2 * (u2 * (u2 * 0.27385f - 0.73369f) + 0.46341f)) /
+              (u2 * (u2 * (u2 * 0.093073f + 0.309420f) - 1.0f) + 0.597999f);
+    sy = S * z * sqrt(1.0f + sx * sx);
+  }
+  float sin_s = sqrt(fmax(0.0f, 1.0f - cos_t * cos_t));
+  float cp = sin_s == 0.0f ? 1.0f : clamp(ws.x / sin_s, -1.0f, 1.0f);
+  float sp = sin_s == 0.0f ? 0.0f : clamp(ws.y / sin_s, -1.0f, 1.0f);
+  float tmp = cp * sx - sp * sy;
+  sy = sp * sx + cp * sy;
+  sx = tmp;
+  return normalize((float3)(-ax * sx, -ay * sy, 1.0f));
+}
+#endif
+
+// The same distribution of visible normals, sampled exactly (Heitz 2018,
+// "Sampling the GGX Distribution of Visible Normals"; pbrt-v4's
+// Sample_wm): for wi in the upper hemisphere.
+inline float3 tr_sample_visible_exact(float3 wi, float ax, float ay, float u1, float u2) {
+  float3 vh = normalize((float3)(ax * wi.x, ay * wi.y, wi.z));
+  float lensq = vh.x * vh.x + vh.y * vh.y;
+  float3 t1 = lensq > 0.0f ? (float3)(-vh.y, vh.x, 0.0f) * rsqrt(lensq) : (float3)(1.0f, 0.0f, 0.0f);
+  float3 t2 = cross(vh, t1);
+  float r = sqrt(u1);
+  float2 cs = cos_sin_2pi(u2);
+  float p1 = r * cs.x, p2 = r * cs.y;
+  float s = 0.5f * (1.0f + vh.z);
+  p2 = (1.0f - s) * sqrt(fmax(0.0f, 1.0f - p1 * p1)) + s * p2;
+  float3 nh = p1 * t1 + p2 * t2 + sqrt(fmax(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
+  return normalize((float3)(ax * nh.x, ay * nh.y, fmax(1e-6f, nh.z)));
+}
+
+// TrowbridgeReitzDistribution::Sample_wh: wo in either hemisphere.
+inline float3 tr_sample_wh(float3 wo, float ax, float ay, float2 u) {
+  bool flip = wo.z < 0.0f;
+#ifdef TOF_TR_SAMPLE_PBRT3
+  float3 wh = tr_sample_visible(flip ? -wo : wo, ax, ay, u.x, u.y);
+#else
+  float3 wh = tr_sample_visible_exact(flip ? -wo : wo, ax, ay, u.x, u.y);
+#endif
+  return flip ? -wh : wh;
+}
+
+// pbrt-v3 FrConductor (exact, unpolarised), outside index 1.
+inline float fr_conductor(float cos_i, float eta, float k) {
+  cos_i = clamp(cos_i, -1.0f, 1.0f);
+  float c2 = cos_i * cos_i, s2 = 1.0f - c2;
+  float eta2 = eta * eta, k2 = k * k;
+  float t0 = eta2 - k2 - s2;
+  float a2b2 = sqrt(t0 * t0 + 4.0f * eta2 * k2);
+  float t1 = a2b2 + c2;
+  float a = sqrt(fmax(0.0f, 0.5f * (a2b2 + t0)));
+  float t2 = 2.0f * cos_i * a;
+  float rs = (t1 - t2) / (t1 + t2);
+  float t3 = c2 * a2b2 + s2 * s2;
+  float t4 = t2 * s2;
+  float rp = rs * (t3 - t4) / (t3 + t4);
+  return 0.5f * (rp + rs);
+}
+
+inline float pow5(float x) {
+  float x2 = x * x;
+  return x2 * x2 * x;
+}
+
+// The shading frame: x along dpdu where the lobe is anisotropic.
+inline void tr_frame(const ShadeMaterial* m, float3 n, float3* t, float3* bt) {
+#ifdef TOF_HAS_ANISOTROPIC
+  float3 s = m->tangent - dot(m->tangent, n) * n;
+  float l = dot(s, s);
+  if (m->m.alpha_u != m->m.alpha_v && l > 1e-12f) {
+    *t = s * rsqrt(l);
+    *bt = cross(n, *t);
+    return;
+  }
+#endif
+  make_frame(n, t, bt);
+}
+
+// bsdf_eval for pbrt-v3 materials. The lobes: kd (Lambert / Oren-Nayar;
+// with trans_scale also transmitting, as LambertianTransmission), ks
+// (MicrofacetReflection; with MATM_GLOSSY_T also MicrofacetTransmission
+// into index eta, of colour kt (MATM_ROUGH_KT) or ks x trans_scale), or
+// kd + ks as FresnelBlend (substrate). p_transmit: the probability of
+// sampling the other side.
+inline float bsdf_eval_tr(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw, float3 n,
+                          float3 wo_w, float3 wi_w, float* f) {
+  for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
+  float3 t, bt;
+  tr_frame(m, n, &t, &bt);
+  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  float3 i = (float3)(dot(wi_w, t), dot(wi_w, bt), dot(wi_w, n));
+  if (o.z == 0.0f || i.z == 0.0f) return 0.0f;
+  const bool refl = o.z * i.z > 0.0f;
+  const float ax = m->m.alpha_u, ay = m->m.alpha_v;
+  const float ci = fabs(i.z), co = fabs(o.z);
+  const float p_t = m->m.p_transmit, side_p = refl ? 1.0f - p_t : p_t;
+  const uint side = refl ? m->m.refl_scale : m->m.trans_scale;
+#define SIDE(b) (side == TOF_NO_SPECTRUM ? 1.0f : spectra[side + (b)])
+  float pdf = 0.0f;
+  if (m->m.glossy_fresnel == MAT_FRESNEL_BLEND) {  // substrate: pbrt-v3 FresnelBlend
+    if (!refl) return 0.0f;
+    float3 wh = o + i;
+    if (wh.x == 0.0f && wh.y == 0.0f && wh.z == 0.0f) return 0.0f;
+    wh = normalize(wh);
+    float ih = fabs(dot(i, wh));
+    float spec = tr_D(wh, ax, ay) / (4.0f * ih * fmax(ci, co));
+    float diff = (28.0f / (23.0f * TOF_PI)) * (1.0f - pow5(1.0f - 0.5f * ci)) * (1.0f - pow5(1.0f - 0.5f * co));
+    float s5 = pow5(1.0f - dot(i, wh));
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float rd = m->m.kd != TOF_NO_SPECTRUM ? MAT_SPEC(m, 0, kd, b) : 0.0f;
+      float rs = m->m.ks != TOF_NO_SPECTRUM ? MAT_SPEC(m, 1, ks, b) : 0.0f;
+      f[b] = diff * rd * (1.0f - rs) + spec * (rs + s5 * (1.0f - rs));
+    }
+    return lw.w_d * ci * TOF_INV_PI + lw.w_g * tr_pdf(o, wh, ax, ay) / (4.0f * dot(o, wh));
+  }
+  if (m->m.kd != TOF_NO_SPECTRUM && lw.w_d > 0.0f && (refl || m->m.trans_scale != TOF_NO_SPECTRUM)) {
+    float scale = TOF_INV_PI;
+    if (m->m.sigma_a != 1.0f || m->m.sigma_b != 0.0f) {  // pbrt-v3 OrenNayar::f
+      float si = sqrt(fmax(0.0f, 1.0f - ci * ci)), so = sqrt(fmax(0.0f, 1.0f - co * co));
+      float maxcos = 0.0f;
+      if (si > 1e-4f && so > 1e-4f) maxcos = fmax(0.0f, (i.x * o.x + i.y * o.y) / (si * so));
+      float sin_alpha = ci > co ? so : si, tan_beta = ci > co ? si / ci : so / co;
+      scale *= m->m.sigma_a + m->m.sigma_b * maxcos * sin_alpha * tan_beta;
+    }
+    for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale * SIDE(b);
+    pdf += lw.w_d * side_p * ci * TOF_INV_PI;
+  }
+  if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
+    if (refl) {  // MicrofacetReflection
+      float3 wh = o + i;
+      if (wh.x != 0.0f || wh.y != 0.0f || wh.z != 0.0f) {
+        wh = normalize(wh);
+        float common = tr_D(wh, ax, ay) * tr_G(o, i, ax, ay) / (4.0f * ci * co);
+        // pbrt-v3: F at dot(wi, Faceforward(wh, n)), so the side of n decides
+        // which index is outside.
+        float cf = dot(i, wh.z < 0.0f ? -wh : wh);
+        float Fd = m->m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ? fresnel_dielectric(cf, 1.0f, m->m.eta) : 1.0f;
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          float F = Fd;
+          if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
+            F = fr_conductor(fabs(cf), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
+          f[b] += MAT_SPEC(m, 1, ks, b) * F * common * SIDE(b);
+        }
+        pdf += lw.w_g * side_p * tr_pdf(o, wh, ax, ay) / (4.0f * dot(o, wh));
+      }
+    } else if (m->m.mflags & MATM_GLOSSY_T) {  // MicrofacetTransmission, outside index 1, inside eta
+      float eta = o.z > 0.0f ? m->m.eta : 1.0f / m->m.eta;  // wi's index over wo's
+      float3 wh = normalize(o + i * eta);
+      if (wh.z < 0.0f) wh = -wh;
+      float oh = dot(o, wh), ih = dot(i, wh);
+      float sd = oh + eta * ih;
+      // Both directions see the microfacet's front (pbrt-v3 omits this
+      // test, and so transmits through back-facing microfacets).
+      if (oh * ih < 0.0f && oh * o.z > 0.0f && ih * i.z > 0.0f && sd != 0.0f) {
+        float F = fresnel_dielectric(oh, 1.0f, m->m.eta);
+        float factor = 1.0f / eta;  // radiance transport
+        float v = fabs(tr_D(wh, ax, ay) * tr_G(o, i, ax, ay) * eta * eta * ih * oh * factor * factor /
+                       (ci * co * sd * sd));
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          float T = (m->m.mflags & MATM_ROUGH_KT) ? MAT_SPEC(m, 3, kt, b) : MAT_SPEC(m, 1, ks, b) * SIDE(b);
+          f[b] += (1.0f - F) * T * v;
+        }
+        pdf += lw.w_g * side_p * tr_pdf(o, wh, ax, ay) * fabs(eta * eta * ih / (sd * sd));
+      }
+    }
+  }
+#undef SIDE
+  return pdf;
+}
+
+// The non-specular direction of bsdf_sample for pbrt-v3 materials: sel
+// (in [0, w_d + w_g)) picks the lobe, its remainder the side.
+inline bool bsdf_sample_tr(const ShadeMaterial* m, LobeWeights lw, float3 n, float3 wo_w, float4 u, float sel,
+                           float3* wi) {
+  float3 t, bt;
+  tr_frame(m, n, &t, &bt);
+  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  if (o.z == 0.0f) return false;
+  float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
+  bool other = side_u < m->m.p_transmit;
+  float3 l;
+  if (sel < lw.w_d) {
+    l = cosine_hemisphere((float2)(u.x, u.y));
+    if ((o.z < 0.0f) != other) l.z = -l.z;
+  } else {
+    const float ax = m->m.alpha_u, ay = m->m.alpha_v;
+    float3 wh = tr_sample_wh(o, ax, ay, (float2)(u.x, u.y));
+    float oh = dot(o, wh);
+    if (!(oh > 0.0f)) return false;
+    if (!other) {
+      l = 2.0f * oh * wh - o;
+      if (l.z * o.z <= 0.0f) return false;
+    } else {
+      float eta = o.z > 0.0f ? 1.0f / m->m.eta : m->m.eta;  // pbrt-v3 Refract(wo, wh, etaI / etaT)
+      float sin2_t = eta * eta * fmax(0.0f, 1.0f - oh * oh);
+      if (sin2_t >= 1.0f) return false;
+      float cos_t = sqrt(1.0f - sin2_t);
+      l = -eta * o + (eta * oh - cos_t) * wh;
+      // Refracted back to wo's side by a steep microfacet: no sample
+      // (pbrt-v3's Pdf is 0 there, so its sample carries nothing).
+      if (l.z * o.z >= 0.0f) return false;
+    }
+  }
+  *wi = l.x * t + l.y * bt + l.z * n;
+  return true;
+}
+#endif  // TOF_HAS_MICROFACET
+
 // Non-specular part: f(wo, wi) into f[], returns the mixture pdf of sampling wi.
 inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw,
                        float3 n, float3 wo, float3 wi, float* f) {
+#ifdef TOF_HAS_MICROFACET
+  if (m->m.distribution == MAT_DIST_TR) return bsdf_eval_tr(m, spectra, lw, n, wo, wi, f);
+#endif
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float cos_o = dot(n, wo), cos_i = dot(n, wi);
 #ifdef TOF_HAS_TRANSLUCENT
@@ -203,28 +494,38 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
     return true;
   }
   sel -= lw.w_t;
-  float3 t, bt;
-  make_frame(nf, &t, &bt);
-#ifdef TOF_HAS_TRANSLUCENT
-  // Which side: the rest of the lobe-selection number, uniform and
-  // independent of the direction numbers.
-  float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
+#ifdef TOF_HAS_MICROFACET
+  if (m->m.distribution == MAT_DIST_TR) {
+    if (!bsdf_sample_tr(m, lw, n, wo, u, sel, wi)) return false;
+  } else
 #endif
-  if (sel < lw.w_d) {
-    float3 l = cosine_hemisphere((float2)(u.x, u.y));
-    *wi = l.x * t + l.y * bt + l.z * nf;
-  } else {
-    float e = m->m.exponent;
-    float cos_h = pow(u.x, 1.0f / (e + 1.0f));
-    float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
-    float2 cs = cos_sin_2pi(u.y);  // phi = 2 pi u.y
-    float3 wh = sin_h * cs.x * t + sin_h * cs.y * bt + cos_h * nf;
-    if (dot(wo, wh) < 0.0f) wh = -wh;
-    *wi = 2.0f * dot(wo, wh) * wh - wo;
+  {
+    float3 t, bt;
+    make_frame(nf, &t, &bt);
+#ifdef TOF_HAS_TRANSLUCENT
+    // Which side: the rest of the lobe-selection number, uniform and
+    // independent of the direction numbers.
+    float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
+#endif
+    if (sel < lw.w_d) {
+      float3 l = cosine_hemisphere((float2)(u.x, u.y));
+      *wi = l.x * t + l.y * bt + l.z * nf;
+    } else {
+      float e = m->m.exponent;
+      float cos_h = pow(u.x, 1.0f / (e + 1.0f));
+      float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
+      float2 cs = cos_sin_2pi(u.y);  // phi = 2 pi u.y
+      float3 wh = sin_h * cs.x * t + sin_h * cs.y * bt + cos_h * nf;
+      if (dot(wo, wh) < 0.0f) wh = -wh;
+      *wi = 2.0f * dot(wo, wh) * wh - wo;
+    }
+#ifdef TOF_HAS_TRANSLUCENT
+    // A reflection below the horizon is no sample: mirrored (or not) it
+    // would be taken for the other side's, whose pdf does not hold it.
+    if (dot(nf, *wi) <= 0.0f) return false;
+    if (side_u < m->m.p_transmit) *wi -= 2.0f * dot(nf, *wi) * nf;  // to the other side
+#endif
   }
-#ifdef TOF_HAS_TRANSLUCENT
-  if (side_u < m->m.p_transmit) *wi -= 2.0f * dot(nf, *wi) * nf;  // to the other side
-#endif
   float f[TOF_NBANDS];
   // Mixture pdf over the non-specular lobes, scaled by their share.
   float pdf = bsdf_eval(m, spectra, lw, n, wo, *wi, f);

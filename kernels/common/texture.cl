@@ -18,7 +18,9 @@
 #include "common/material.cl"
 #include "common/rng.cl"
 #include "common/texture_eval.cl"
-#ifdef TOF_HAS_TEXTURES
+// The surface parameterisation serves textures and the frame of
+// anisotropic lobes (ShadeMaterial.tangent).
+#if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ANISOTROPIC)
 
 // --- surface parameterisation -------------------------------------------------
 
@@ -98,6 +100,8 @@ inline TexSurface tex_surface(const Scene* g, float4 h, const Interaction* it) {
   s.dndv = xform_vector(q->object_to_world, dndv);
   return s;
 }
+#endif  // TOF_HAS_TEXTURES || TOF_HAS_ANISOTROPIC
+#ifdef TOF_HAS_TEXTURES
 
 // --- materials ----------------------------------------------------------------------
 
@@ -142,12 +146,33 @@ inline void tex_apply(const Scene* sc, ShadeMaterial* sm, __global const MatTex*
     sm->m.sigma_a = 1.0f - s2 / (2.0f * (s2 + 0.33f));
     sm->m.sigma_b = 0.45f * s2 / (s2 + 0.09f);
   }
-  float rough = -1.0f;
-  if (mt->tex[MT_ROUGH] >= 0) rough = tex_eval_float(sc, (uint)mt->tex[MT_ROUGH], s);
-  if (mt->tex[MT_UROUGH] >= 0 && mt->tex[MT_VROUGH] >= 0)
-    rough = 0.5f * (tex_eval_float(sc, (uint)mt->tex[MT_UROUGH], s) +
-                    tex_eval_float(sc, (uint)mt->tex[MT_VROUGH], s));
-  if (rough != -1.0f) sm->m.exponent = 1.0f / (rough > 0.0f ? rough : 1e-4f);
+#ifdef TOF_HAS_MICROFACET
+  if (sm->m.distribution == MAT_DIST_TR) {  // pbrt-v3: uroughness / vroughness override roughness
+    bool remap = (sm->m.mflags & MATM_REMAP) != 0u;
+    if (mt->tex[MT_ROUGH] >= 0) {
+      float r = fmax(tex_eval_float(sc, (uint)mt->tex[MT_ROUGH], s), 0.0f);
+      sm->m.alpha_u = sm->m.alpha_v = remap ? roughness_to_alpha(r) : r;
+    }
+    if (mt->tex[MT_UROUGH] >= 0) {
+      float r = fmax(tex_eval_float(sc, (uint)mt->tex[MT_UROUGH], s), 0.0f);
+      sm->m.alpha_u = remap ? roughness_to_alpha(r) : r;
+    }
+    if (mt->tex[MT_VROUGH] >= 0) {
+      float r = fmax(tex_eval_float(sc, (uint)mt->tex[MT_VROUGH], s), 0.0f);
+      sm->m.alpha_v = remap ? roughness_to_alpha(r) : r;
+    }
+    sm->m.alpha_u = fmax(sm->m.alpha_u, 1e-4f);
+    sm->m.alpha_v = fmax(sm->m.alpha_v, 1e-4f);
+  } else
+#endif
+  {
+    float rough = -1.0f;
+    if (mt->tex[MT_ROUGH] >= 0) rough = tex_eval_float(sc, (uint)mt->tex[MT_ROUGH], s);
+    if (mt->tex[MT_UROUGH] >= 0 && mt->tex[MT_VROUGH] >= 0)
+      rough = 0.5f * (tex_eval_float(sc, (uint)mt->tex[MT_UROUGH], s) +
+                      tex_eval_float(sc, (uint)mt->tex[MT_VROUGH], s));
+    if (rough != -1.0f) sm->m.exponent = 1.0f / (rough > 0.0f ? rough : 1e-4f);
+  }
   if (mt->tex[MT_ETA] >= 0) sm->m.eta = tex_eval_float(sc, (uint)mt->tex[MT_ETA], s);
   if (mt->tex[MT_OPACITY] >= 0) {
     float v[TOF_NBANDS], mean = 0.0f;
@@ -166,6 +191,13 @@ inline void tex_apply(const Scene* sc, ShadeMaterial* sm, __global const MatTex*
       w[k] = fmax(w[k], 0.0f);  // a negative texture value turns its lobe off
       sum += w[k];
     }
+#ifdef TOF_HAS_MICROFACET
+    if (sm->m.mflags & MATM_ROUGH_KT) {  // rough glass: kt is the glossy lobe's transmission
+      sm->m.p_transmit = w[1] + w[3] > 0.0f ? w[3] / (w[1] + w[3]) : 0.0f;
+      w[1] += w[3];
+      w[3] = 0.0f;
+    }
+#endif
     for (int k = 0; k < 4; ++k) sm->m.lobe_weight[k] = sum > 0.0f ? w[k] / sum : 0.0f;
   }
   if (mt->tex[MT_BUMP] >= 0) {
@@ -205,6 +237,9 @@ inline void tex_apply(const Scene* sc, ShadeMaterial* sm, __global const MatTex*
 inline uint material_at(const Scene* sc, uint mat_index, float4 h, Interaction* it, Rng* rng, ShadeMaterial* sm,
                         bool* mixed, float* mix_w) {
   *mixed = false;
+#ifdef TOF_HAS_ANISOTROPIC
+  sm->tangent = tex_surface(sc, h, it).dpdu;
+#endif
 #ifdef TOF_HAS_TEXTURES
   sm->textured = 0u;
   __global const MatTex* mt = &sc->mat_tex[mat_index];

@@ -102,6 +102,16 @@ inline tof_uint lanes_chunk(tof_uint pixels, tof_uint spp_batch, tof_uint accumu
 #define MAT_FRESNEL_DIELECTRIC 1u
 #define MAT_FRESNEL_CONDUCTOR 2u
 #define MAT_FRESNEL_BLEND 3u  // substrate: kd and ks form pbrt's FresnelBlend (Ashikhmin-Shirley)
+// The glossy lobe's microfacet distribution: pbrt-v2's Blinn (exponent) for
+// pbrt-v2 files, pbrt-v3's Trowbridge-Reitz (alpha_u, alpha_v) for pbrt-v3
+// files (kernels/common/material.cl, docs/materials.md).
+#define MAT_DIST_BLINN 0u
+#define MAT_DIST_TR 1u
+// Material.mflags.
+#define MATM_REMAP 1u         // textured roughness goes through pbrt-v3's RoughnessToAlpha
+#define MATM_GLOSSY_T 2u      // the glossy lobe also transmits (pbrt-v3 MicrofacetTransmission, index eta)
+#define MATM_ROUGH_KT 4u      // kt is the glossy transmission's colour (rough glass), not a specular lobe
+#define MATM_FR_SWAPPED 8u    // dielectric Fresnel as FresnelDielectric(eta, 1) (pbrt-v3 plastic)
 typedef struct TOF_ALIGN(16) {
   tof_uint kd;          // Lambertian (Oren-Nayar when sigma > 0)
   tof_uint ks;          // glossy Torrance-Sparrow with a Blinn distribution
@@ -121,14 +131,18 @@ typedef struct TOF_ALIGN(16) {
   // trans_scale; p_transmit: probability of sampling the other side.
   tof_uint refl_scale, trans_scale;  // band tables, or TOF_NO_SPECTRUM
   float p_transmit;
+  tof_uint distribution;      // MAT_DIST_*
+  tof_uint mflags;            // MATM_*
+  float alpha_u, alpha_v;     // Trowbridge-Reitz alphas along the shading frame's dpdu and its cross
 } Material;
 #define TOF_LAYOUT_Material(S, F)                                                              \
-  S(Material, 80) F(Material, kd, 0) F(Material, ks, 4) F(Material, kr, 8) F(Material, kt, 12) \
+  S(Material, 96) F(Material, kd, 0) F(Material, ks, 4) F(Material, kr, 8) F(Material, kt, 12) \
   F(Material, eta_spec, 16) F(Material, k_spec, 20) F(Material, glossy_fresnel, 24)            \
   F(Material, specular_fresnel, 28) F(Material, sigma_a, 32) F(Material, sigma_b, 36)          \
   F(Material, exponent, 40) F(Material, eta, 44) F(Material, opacity, 48)                      \
   F(Material, lobe_weight, 52) F(Material, refl_scale, 68) F(Material, trans_scale, 72)        \
-  F(Material, p_transmit, 76)
+  F(Material, p_transmit, 76) F(Material, distribution, 80) F(Material, mflags, 84)             \
+  F(Material, alpha_u, 88) F(Material, alpha_v, 92)
 TOF_CHECK_LAYOUT(Material)
 
 #define LIGHT_POINT 0u

@@ -349,12 +349,8 @@ TEST_CASE("bsdf: white furnace, directional albedo <= 1, = 1 for lossless dielec
       double mean = sum / double(n), se = std::sqrt(std::max(0.0, sum2 / double(n) - mean * mean) / double(n));
       MESSAGE(m.label << " cos_o " << ct << ": albedo " << mean << " +- " << se);
       INFO(m.label << " cos_o " << ct << ": albedo " << mean << " +- " << se);
-      // pbrt-v2's Blinn distribution is normalised to (e + 2) / (2 pi)
-      // cos^e, whose projected integral is (e + 2) / (e + 1), not 1; under
-      // a Fresnel of 1 (translucent's FresnelDielectric(1.5, 1) past its
-      // critical angle) it gains energy at grazing: 1.35 at cos 0.25 with
-      // Ks 1. pbrt-v2 files keep that model (docs/materials.md).
-      if (m.label == "translucent glossy (v2)") continue;
+      // (A Blinn reflection below the horizon, mirrored to translucent's
+      // other side, gave "translucent glossy (v2)" 1.35 at cos 0.25.)
       CHECK(mean <= 1.0 + 4.0 * se + 1e-6);
       if (m.label.rfind("glass", 0) == 0) CHECK(mean >= 1.0 - 4.0 * se);  // F + (1 - F): noise alone
       if (m.label.rfind("rough glass alpha 0.03", 0) == 0) {

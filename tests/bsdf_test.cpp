@@ -24,6 +24,7 @@
 
 #include "cl/runtime.h"
 #include "flatten/flat_scene.h"
+#include "render/kernel_program.h"
 #include "scene/scene.h"
 #include "shared/render_types.h"
 
@@ -462,4 +463,20 @@ TEST_CASE("bsdf: disney, fourier and hair are errors, never a stand-in") {
   }
   SceneDescription sd = parse_scene_string("Integrator \"path\"\nWorldBegin\nMaterial \"kdsubsurface\"\nWorldEnd\n", "k.pbrt");
   CHECK_THROWS_WITH(flatten_scene(sd, FlattenOptions{}), doctest::Contains("k.pbrt:3:1: error: material \"kdsubsurface\""));
+}
+
+TEST_CASE("bsdf: the lanes kernel (Lambert only) refuses pbrt-v3's microfacet lobes") {
+  auto lanes = [](const std::string& material) {
+    std::string text = "Integrator \"path\"\nWorldBegin\n" + material +
+                       "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
+    FlattenOptions o;
+    o.nbands = 1;
+    return lanes_scene(flatten_scene(parse_scene_string(text, "l.pbrt"), o));
+  };
+  CHECK(lanes("Material \"matte\""));
+  CHECK(lanes("Material \"plastic\" \"spectrum Ks\" " + sp(0.0)));  // Lambert alone
+  CHECK_FALSE(lanes("Material \"plastic\""));
+  CHECK_FALSE(lanes("Material \"metal\""));
+  CHECK_FALSE(lanes("Material \"glass\" \"float uroughness\" 0.1 \"float vroughness\" 0.1"));
+  CHECK_FALSE(lanes("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
 }

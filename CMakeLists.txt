@@ -60,6 +60,7 @@ set(TOF_KERNEL_FILES
     kernels/common/intersect.cl
     kernels/common/light.cl
     kernels/common/material.cl
+    kernels/common/mis.cl
     kernels/common/packets.cl
     kernels/common/queue.cl
     kernels/common/ray_offset.cl

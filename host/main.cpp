@@ -82,6 +82,13 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
     std::printf("light       sampled at the first hit and along specular chains, up to %d vertices\n", nv);
   else
     std::printf("light       sampled at the first hit only (specular chains followed to %d vertices)\n", nv);
+  if (fs.integrator.optical_length)
+    std::printf("path length optical (--path-length): a segment inside a dielectric of index eta counts eta x its length%s\n",
+                fs.features.optical_length ? "" : " (no dielectric here: the same as geometric)");
+  else
+    std::printf("path length geometric (--path-length): every segment counts its length, as the original tool\n");
+  if (fs.features.mis)
+    std::printf("mis         light and BSDF sampling combined (power heuristic) at glossy vertices\n");
   std::printf("shapes      %d (%d triangles, %d vertices, %d analytic quadrics, %d instances)\n",
               fs.stats.shapes, fs.stats.triangles, fs.stats.vertices, fs.stats.quadrics,
               fs.stats.instances);
@@ -250,6 +257,16 @@ int main(int argc, char** argv) {
   std::string layout = "auto";
   app.add_option("--layout", layout, "per-path band arrays: auto (band-major on GPUs), path or band (testing; results do not change)")
       ->check(CLI::IsMember({"auto", "path", "band"}));
+  std::string path_length = "optical";
+  app.add_option("--path-length", path_length,
+                 "optical (default: a segment inside a dielectric of index eta counts eta times its length, the time "
+                 "light takes) or geometric (its length, as the original tool)")
+      ->check(CLI::IsMember({"optical", "geometric"}));
+  std::string mis = "on";
+  app.add_option("--mis", mis,
+                 "on (default: light and BSDF sampling combined at glossy vertices) or off (light sampling alone, "
+                 "testing: the same expected image, more noise on near-specular surfaces)")
+      ->check(CLI::IsMember({"on", "off"}));
   std::string schedule = "auto";
   app.add_option("--schedule", schedule,
                  "tofpath/tofdirect kernels: auto (on CPUs lanes where the scene allows, else fused; wavefront on GPUs), "
@@ -420,6 +437,8 @@ int main(int argc, char** argv) {
       if (!partial) fo.outfile_override = outfile;
       fo.nbands = nbands;
       fo.keep_bands = keep_bands;
+      fo.optical_length = path_length == "optical";
+      fo.mis = mis == "on";
       if (color == "rgb") {
         if (nbands_opt->count() > 0 && nbands != 3)
           throw tof::OptionError("--color rgb renders 3 channels; --nbands does not apply");

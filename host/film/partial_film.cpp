@@ -341,7 +341,8 @@ Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts
   for (const auto& d : scene.features.defines()) h.add_str(d);
   const IntegratorSettings& in = scene.integrator;
   const std::int32_t integ[] = {static_cast<std::int32_t>(in.kind), in.tof, in.max_depth, in.light_after_specular,
-                                in.bidirectional, in.rr_start_depth, static_cast<std::int32_t>(scene.renderer)};
+                                in.bidirectional, in.rr_start_depth, static_cast<std::int32_t>(scene.renderer),
+                                in.optical_length};
   h.add(integ, sizeof integ);
   const double lam[] = {in.lambda_min_nm, in.lambda_max_nm};
   h.add(lam, sizeof lam);

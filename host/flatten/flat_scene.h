@@ -113,6 +113,10 @@ struct IntegratorSettings {
   bool bidirectional = false;  // tofbipath: bidirectional path tracing (host/render/bdpt.cpp)
   double lambda_min_nm = 400.0, lambda_max_nm = 1000.0;
   int rr_start_depth = 3;
+  // --path-length: optical (default) counts a segment inside a dielectric of
+  // index eta as eta times its length; geometric as its length (the original
+  // tool). FeatureSet::optical_length says whether the scene has a dielectric.
+  bool optical_length = true;
 };
 
 struct CameraSettings {
@@ -133,6 +137,8 @@ struct FeatureSet {
   int tex_stack = 1;      // private slots a texture tree needs (TOF_TEX_STACK)
   bool alpha = false;     // some triangle mesh has an alpha / shadowalpha cut-out (TOF_HAS_ALPHA)
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
+  bool mis = false;  // light + BSDF sampling at glossy vertices: a glossy lobe and an area or infinite light (TOF_HAS_MIS)
+  bool optical_length = false;  // --path-length optical and a dielectric (glass) to count it in (TOF_OPTICAL_LENGTH)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;
@@ -200,6 +206,8 @@ struct FlattenOptions {
   int nbands = 16;               // requested; fewer are traced where they are exact (BandChoice)
   bool keep_bands = false;       // --keep-bands: trace all of them
   bool color_rgb = false;        // --color rgb (nbands is then 3)
+  bool optical_length = true;    // --path-length optical (default) or geometric
+  bool mis = true;               // --mis off: glossy vertices sample the lights only (testing)
 };
 
 // The output format of f.filename (its extension) if film f can write it,

@@ -30,6 +30,8 @@ std::vector<std::string> FeatureSet::defines() const {
   // build costs seconds of CPU; the larger private array changes no result).
   if (textures || alpha) d.push_back(fmt::format("-DTOF_TEX_STACK={}", (tex_stack + 7) / 8 * 8));
   if (alpha) d.push_back("-DTOF_HAS_ALPHA");
+  if (mis) d.push_back("-DTOF_HAS_MIS");
+  if (optical_length) d.push_back("-DTOF_OPTICAL_LENGTH");
   return d;
 }
 
@@ -142,6 +144,18 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
   flatten_detail::flatten_materials(c);
   flatten_detail::flatten_shapes(c);
   flatten_detail::flatten_lights(c);
+  // MIS (kernels/common/mis.cl) where a glossy lobe can see an emitter a ray
+  // can hit; the optical path length where a dielectric changes the medium.
+  // Scenes with neither build the program they built before.
+  bool glossy = false, refracts = false;
+  for (const Material& m : out.materials) {
+    glossy = glossy || m.ks != TOF_NO_SPECTRUM;
+    refracts = refracts || m.kt != TOF_NO_SPECTRUM;
+  }
+  out.integrator.optical_length = opts.optical_length;
+  out.features.mis = opts.mis && glossy && (out.features.area_lights || out.features.infinite_light) &&
+                     !out.integrator.bidirectional;  // tofbipath weighs its own strategies
+  out.features.optical_length = opts.optical_length && refracts;
   return out;
 }
 

@@ -37,6 +37,7 @@
 #include "common/records.cl"
 #include "common/texture.cl"  // compiled in by TOF_HAS_TEXTURES
 #include "shared/bdpt_types.h"
+#include "common/mis.cl"  // material_refracts
 
 // The tofbipath kernels' arguments (host/render/bdpt.cpp, BdptBackend::bind):
 // the scene buffers (kernels/shared/scene_buffers.h), the render parameters,
@@ -84,16 +85,14 @@ inline float bdpt_light_pdf_dir(__global const Light* L, float3 w, float cos_l) 
   return 0.25f * TOF_INV_PI;
 }
 
-// World-space area density of the uniform point sampling of an area light
-// at a point with unit geometric normal n (quadrics: the object-space
-// density scaled by |M^-T n_object|, which is 1 / |M^T n|).
-inline float bdpt_area_pdf_pos(const Scene* sc, __global const Light* L, float3 n) {
-  if (PRIM_KIND(L->prim) == PRIM_TRIANGLE) return 1.0f / L->area;
-  __global const float* m = sc->quadrics[PRIM_INDEX(L->prim)].object_to_world;
-  float3 mt = (float3)(m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
-                       m[2] * n.x + m[6] * n.y + m[10] * n.z);
-  return length(mt) / L->area;
-}
+// The length a connection segment of geometric length len from vertex v
+// adds: its optical length in v's medium (wo.w, set by bdpt_walk) with
+// TOF_OPTICAL_LENGTH, else len.
+#ifdef TOF_OPTICAL_LENGTH
+#define BDPT_SEG(v, len) ((v)->wo.w * (len))
+#else
+#define BDPT_SEG(v, len) (len)
+#endif
 
 // A uniform point on an area light (as light_sample draws it), its oriented
 // unit normal and the world-space area density.
@@ -185,6 +184,9 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
                       float* beta, float len, Rng* rng, uint* rays) {
   uint n = n0;
   bool prev_spec = true;  // camera rays see emitters as specular bounces do
+#ifdef TOF_OPTICAL_LENGTH
+  float eta_cur = 1.0f;  // the medium's index (subpaths start in air): segments add their optical length
+#endif
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   const uint D = P->max_depth;
@@ -209,7 +211,11 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     float4 h4 = (float4)(hh.t, as_float(hh.prim), hh.u, hh.v);
     Interaction it = interaction_at(sc, o, d, h4);
     it.ng = normalize(it.ng);  // the densities and cosines below want a unit normal
+#ifdef TOF_OPTICAL_LENGTH
+    len += eta_cur * hh.t;
+#else
     len += hh.t;
+#endif
     // Past the range nothing can land in a bin. The camera subpath still keeps
     // its first vertex there (then ends): every record through it lies past the
     // range and counts as outside, so the out-of-range warning has a lower bound
@@ -222,7 +228,11 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     v.p = (float4)(it.p, len);
     v.ng = (float4)(it.ng, bdpt_to_area(pdf_dir, prev_p, it.p, it.ng, true));
     v.ns = (float4)(it.ns, 0.0f);
+#ifdef TOF_OPTICAL_LENGTH
+    v.wo = (float4)(wo, eta_cur);  // w: the medium on wo's side (BDPT_SEG)
+#else
     v.wo = (float4)(wo, 0.0f);
+#endif
     v.h = h4;
     v.flags = BDPT_SURFACE;
     v.light = BDPT_NONE;
@@ -241,7 +251,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
           float w = 1.0f;
           if (t >= 2u) {
             float3 ng_unit = normalize(it.ng);
-            float pt_rev = cdf_pick_probability(sc->light_cdf, li) * bdpt_area_pdf_pos(sc, L, ng_unit);
+            float pt_rev = cdf_pick_probability(sc->light_cdf, li) * area_light_pdf_pos(sc, L, ng_unit);
             BdptVertex pv = vs[n - 1u];
             float3 to_prev = pv.p.xyz - it.p;
             float dl = length(to_prev);
@@ -291,6 +301,9 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     bool spec = false;
     float pdf = 0.0f;
     if (!bsdf_sample(&sm, sc->spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) break;
+#ifdef TOF_OPTICAL_LENGTH
+    if (material_refracts(&sm) && dot(it.ns, wo) * dot(it.ns, wi) < 0.0f) eta_cur = dot(it.ns, wo) > 0.0f ? sm.m.eta : 1.0f;
+#endif
     float corr = 1.0f;
     if (importance) {
       corr = bdpt_shading_correction(it.ns, it.ng, wo, wi);

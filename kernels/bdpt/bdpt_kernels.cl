@@ -216,7 +216,7 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
     float p_sel, pdf_pos;
     float3 ln;
     if (bdpt_nee(&sc, P, it.p, ul, &ls, &li, &p_sel, &ln, &pdf_pos)) {
-      if (t == 1u) first_len[i] = xt.p.w + ls.seg_len;
+      if (t == 1u) first_len[i] = xt.p.w + BDPT_SEG(&xt, ls.seg_len);
       float pdf_t = bsdf_eval(&sm, sc.spectra, lw, it.ns, wo, ls.wi, f);
       float w = fabs(dot(it.ns, ls.wi)) * ls.factor;
       float sum = 0.0f;
@@ -248,7 +248,7 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
             mis = bdpt_mis(cv, lv, 1, (int)t, pt_rev, ptm_rev, qs_rev, 0.0f, area ? p_sel * pdf_pos : 0.0f,
                            !area);
           }
-          BDPT_RECORD(bdpt_slot(D, t, 1u), xt.p.w + ls.seg_len, c, mis);
+          BDPT_RECORD(bdpt_slot(D, t, 1u), xt.p.w + BDPT_SEG(&xt, ls.seg_len), c, mis);
         }
       }
     }
@@ -297,7 +297,7 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
                                qv.ng.xyz, (qv.flags & BDPT_SURFACE) != 0u);
       }
       float mis = bdpt_mis(cv, lv, (int)s, (int)t, pt_rev, ptm_rev, qs_rev, qsm_rev, 0.0f, false);
-      BDPT_RECORD(bdpt_slot(D, t, s), xt.p.w + dist + ys.p.w, c, mis);
+      BDPT_RECORD(bdpt_slot(D, t, s), xt.p.w + BDPT_SEG(&xt, dist) + ys.p.w, c, mis);
     }
   }
   return rays;

@@ -17,6 +17,12 @@
 #define TOF_PATH_ARG(type, name, mult) , name
 #define STAGE_ARGS BATCH_ARGS, queue_a, queue_b, shadow_queue TOF_PATH_STATE(TOF_PATH_ARG)
 
+// The path state's `mis` (common/mis.cl) is read and written where MIS or
+// the optical path length is compiled in.
+#if defined(TOF_HAS_MIS) || defined(TOF_OPTICAL_LENGTH)
+#define TOF_MIS_STATE 1
+#endif
+
 // Band-major on GPUs (neighbouring work-items touch neighbouring words),
 // path-major on CPUs (one path's bands share a cache line).
 #ifdef TOF_BAND_MAJOR

@@ -28,6 +28,9 @@ typedef struct {
   float seg_len;    // length added to the path (0 for lights at infinity)
   float factor;     // G / pdf (cosines at the light, 1/d^2, 1/pdf(area))
   uint spectrum;
+#ifdef TOF_HAS_MIS
+  float pdf_sa;     // solid-angle density of this sample with the light's selection (MIS); 0: a delta light
+#endif
 #ifdef TOF_HAS_LIGHT_MAPS
   bool has_tex;     // the light's spectrum is scaled by an image texel
   TexelSpec tex;
@@ -208,6 +211,38 @@ inline void area_light_point(const Scene* sc, __global const Light* L, float2 u,
   *area_scale_out = area_scale;
 }
 
+// World-space area density of area_light_point's uniform sampling at a point
+// of the light with unit geometric normal n (quadrics: the object-space
+// density times |M^-T n_object|, which is 1 / |M^T n|).
+inline float area_light_pdf_pos(const Scene* sc, __global const Light* L, float3 n) {
+  if (PRIM_KIND(L->prim) == PRIM_TRIANGLE) return 1.0f / L->area;
+  __global const float* m = sc->quadrics[PRIM_INDEX(L->prim)].object_to_world;
+  float3 mt = (float3)(m[0] * n.x + m[4] * n.y + m[8] * n.z, m[1] * n.x + m[5] * n.y + m[9] * n.z,
+                       m[2] * n.x + m[6] * n.y + m[10] * n.z);
+  return length(mt) / L->area;
+}
+
+#ifdef TOF_HAS_MIS
+// The light of an emitting primitive hit: a surface's lights are one per
+// primitive, in primitive order from SurfaceInfo.area_light (a quadric has
+// one; a mesh's triangles are consecutive, flatten_shapes.cpp).
+inline uint area_light_of_prim(const Scene* sc, int first_light, uint prim) {
+  uint first = (uint)first_light;
+  if (PRIM_KIND(prim) != PRIM_TRIANGLE) return first;
+  return first + (PRIM_INDEX(prim) - PRIM_INDEX(sc->lights[first].prim));
+}
+
+// light_sample's solid-angle density at p of the point x (unit geometric
+// normal ng, at distance dist along wi) of area light li, its selection
+// included: what MIS weighs a BSDF-sampled ray that hits the light with.
+inline float area_light_pdf(const Scene* sc, uint li, float3 ng, float3 wi, float dist) {
+  __global const Light* L = &sc->lights[li];
+  float cos_l = fabs(dot(ng, wi));
+  if (!(cos_l > 0.0f)) return 0.0f;
+  return cdf_pick_probability(sc->light_cdf, li) * area_light_pdf_pos(sc, L, ng) * dist * dist / cos_l;
+}
+#endif
+
 // Whether light_sample reads its numbers u: not when the scene's only light
 // is a delta light (point, spot, goniometric, projection, distant), the
 // usual ToF set-up of one illuminator at the camera.
@@ -234,6 +269,9 @@ inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, 
   ls->n = ls->p_err = (float3)(0.0f);
 #ifdef TOF_HAS_LIGHT_MAPS
   ls->has_tex = false;
+#endif
+#ifdef TOF_HAS_MIS
+  ls->pdf_sa = 0.0f;
 #endif
   if (L->type == LIGHT_POINT || L->type == LIGHT_SPOT || L->type == LIGHT_GONIOMETRIC ||
       L->type == LIGHT_PROJECTION) {
@@ -313,6 +351,9 @@ inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, 
     ls->point = p + w * ls->dist;
     ls->seg_len = 0.0f;
     ls->factor = inv_pdf / p_select;
+#ifdef TOF_HAS_MIS
+    ls->pdf_sa = p_select / inv_pdf;  // infinite_light_pdf's value for w
+#endif
     return true;
   }
 #endif
@@ -336,9 +377,39 @@ inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, 
   ls->dist = dist;
   ls->seg_len = dist;
   ls->factor = cos_l * L->area * area_scale / d2 / p_select;
+#ifdef TOF_HAS_MIS
+  ls->pdf_sa = p_select * d2 / (cos_l * L->area * area_scale);  // area_light_pdf's value for this point
+#endif
   return true;
 #else
   return false;
 #endif
 }
+#if defined(TOF_HAS_MIS) && defined(TOF_HAS_INFINITE_LIGHT)
+// light_sample's solid-angle density of direction w for the infinite light
+// li, its selection included (a mapped one: pbrt's Distribution2D pdf of the
+// texel w falls in, over 2 pi^2 sin theta).
+inline float infinite_light_pdf(const Scene* sc, uint li, float3 w) {
+  __global const Light* L = &sc->lights[li];
+  float p_select = cdf_pick_probability(sc->light_cdf, li);
+#ifdef TOF_HAS_ENVMAP
+  if (L->data != 0u) {
+    __global const float* hd = sc->light_data + L->data;
+    uint mw = (uint)hd[18], mh = (uint)hd[19];
+    float3 wl = normalize(map_xform(hd, w));
+    float sin_t = sqrt(fmax(0.0f, 1.0f - wl.z * wl.z));
+    if (!(sin_t > 0.0f)) return 0.0f;
+    float2 st = map_spherical_st(wl);
+    uint x = min((uint)fmax(st.x * (float)mw, 0.0f), mw - 1u);
+    uint y = min((uint)fmax(st.y * (float)mh, 0.0f), mh - 1u);
+    __global const float* marg = hd + LIGHT_MAP_HEADER + 3u * mw * mh;
+    float py = marg[y] - (y > 0u ? marg[y - 1u] : 0.0f);
+    __global const float* cond = marg + mh + y * mw;
+    float px = cond[x] - (x > 0u ? cond[x - 1u] : 0.0f);
+    return p_select * px * py * (float)(mw * mh) / (2.0f * TOF_PI * TOF_PI * sin_t);
+  }
+#endif
+  return p_select * 0.25f * TOF_INV_PI;
+}
+#endif
 #endif

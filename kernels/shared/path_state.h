@@ -12,6 +12,7 @@
   X(float4, ray_o, ONE)      /* xyz origin; w: path length so far (m) */              \
   X(float4, ray_d, ONE)      /* xyz unit direction; w: 1 after a specular bounce */   \
   X(float, throughput, BANDS)                                                          \
+  X(float4, mis, ONE)        /* x: glossy vertex's BSDF pdf; y: distance since; z: eta (common/mis.cl) */ \
   X(float4, hit, ONE)        /* t, prim (uint bits), u, v; t < 0: no hit */           \
   X(float4, shadow_o, ONE)   /* xyz origin; w: total path length to the light (m) */  \
   X(float4, shadow_d, ONE)   /* xyz: to the light point; w: tmax */                    \

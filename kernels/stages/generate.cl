@@ -13,6 +13,9 @@ inline void path_generate(STAGE_PARAMS, uint i) {
   ray_o[i] = (float4)(o, 0.0f);
   ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
+#ifdef TOF_MIS_STATE
+  mis[i] = (float4)(0.0f, 0.0f, 1.0f, 0.0f);  // no glossy vertex yet; in air (index 1)
+#endif
   path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
 }
 

@@ -1,6 +1,7 @@
 // Consumes: the ray queue of this depth with its hits.
 // Produces: an emission record (slot 2*depth) when an emitter is seen directly
-// or through specular bounces; one shadow ray per light sample (shadow queue);
+// or through specular bounces, or by the BSDF-sampled ray of a glossy vertex
+// (weighted by MIS, common/mis.cl); one shadow ray per light sample (shadow queue);
 // the continued path in the other ray queue. Russian roulette keeps the
 // estimate unbiased. A histogram's paths end at the first vertex past the
 // range (path_cut_m): every later record would lie past it too. That vertex
@@ -12,6 +13,7 @@
 #include "common/interaction.cl"
 #include "common/light.cl"
 #include "common/material.cl"
+#include "common/mis.cl"
 #include "common/ray_offset.cl"
 #include "common/records.cl"
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
@@ -20,16 +22,17 @@
 #ifdef TOF_EMISSION_RECORDS
 // The emission record of an emitter seen at this depth: the path's
 // throughput times the emitter's spectrum, times texel[b] where an
-// environment map scales it (texel 0: none).
+// environment map scales it (texel 0: none), times the MIS weight w (1
+// without MIS).
 inline void add_emission(__constant RenderParams* P, __global float* throughput, __global float* radiance,
                          __global float* rec_len, __global float* rec_val, __global const float* spectra,
-                         uint spec_off, const float* texel, uint i, uint depth, float length_m) {
+                         uint spec_off, const float* texel, uint i, uint depth, float length_m, float w) {
   float c[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) {
     c[b] = BAND(throughput, b, i) * spectra[spec_off + b];
     if (texel) c[b] *= texel[b];
   }
-  record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_EMISSION(depth), length_m, c, 1.0f);
+  record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_EMISSION(depth), length_m, c, w);
 }
 #endif
 
@@ -49,28 +52,48 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   float3 d = d4.xyz;
   float path_len = o4.w;
   bool specular = d4.w > 0.5f;
+#ifdef TOF_MIS_STATE
+  const float4 ms = mis[i];
+#endif
+#ifdef TOF_HAS_MIS
+  const bool mis_hit = !specular && ms.x > 0.0f;  // a glossy vertex's BSDF ray: emitters count, weighted
+#endif
 
   if (h.x < 0.0f) {  // escaped: only an infinite light is left to see
 #ifdef TOF_HAS_INFINITE_LIGHT
-    if (P->infinite_light != TOF_NO_SPECTRUM && specular) {
+    bool see_sky = specular;
+    float w_sky = 1.0f;
+#ifdef TOF_HAS_MIS
+    if (mis_hit && P->infinite_light != TOF_NO_SPECTRUM) {
+      see_sky = true;
+      w_sky = mis_power(ms.x, infinite_light_pdf(&sc, P->infinite_light, d));
+    }
+#endif
+    if (P->infinite_light != TOF_NO_SPECTRUM && see_sky) {
 #ifdef TOF_HAS_ENVMAP
       __global const Light* IL = &sc.lights[P->infinite_light];
       if (IL->data != 0u) {
         TexelSpec ts = texel_spec(sc.light_data, envmap_rgb(sc.light_data + IL->data, d));
         float texel[TOF_NBANDS];
         for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(sc.light_data, &ts, b);
-        add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, texel, i, depth, path_len);
+        add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, texel, i, depth, path_len,
+                     w_sky);
         return push;
       }
 #endif
       add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, sc.lights[P->infinite_light].spectrum, 0, i,
-                   depth, path_len);
+                   depth, path_len, w_sky);
     }
 #endif
     return push;
   }
   Interaction it = interaction_at(&sc, o4.xyz, d, h);
+#ifdef TOF_OPTICAL_LENGTH
+  const float eta_here = ms.z;  // the medium the segment crossed: its optical length
+  path_len += eta_here * h.x;
+#else
   path_len += h.x;
+#endif
   const bool past_cut = path_len >= P->path_cut_m;  // the first vertex past the range: its records count as outside
   // The path's throughput: read once, written back once where the path goes on.
   float tp[TOF_NBANDS];
@@ -79,11 +102,23 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   float3 wo = -d;
 
 #ifdef TOF_HAS_AREA_LIGHTS
-  if (sf.area_light >= 0 && specular) {
+  bool see_emitter = specular;
+#ifdef TOF_HAS_MIS
+  see_emitter = specular || mis_hit;
+#endif
+  if (sf.area_light >= 0 && see_emitter) {
     __global const Light* L = &sc.lights[sf.area_light];
     float c = dot(it.ng, wo);
-    if (c > 0.0f || (L->flags & LIGHT_TWOSIDED))
-      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, L->spectrum, 0, i, depth, path_len);
+    if (c > 0.0f || (L->flags & LIGHT_TWOSIDED)) {
+      float w_em = 1.0f;
+#ifdef TOF_HAS_MIS
+      if (!specular) {  // this point's light_sample density from the glossy vertex, ms.y + h.x away
+        uint li = area_light_of_prim(&sc, sf.area_light, as_uint(h.y));
+        w_em = mis_power(ms.x, area_light_pdf(&sc, li, normalize(it.ng), d, ms.y + h.x));
+      }
+#endif
+      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, L->spectrum, 0, i, depth, path_len, w_em);
+    }
   }
 #endif
 
@@ -109,9 +144,16 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
       ray_d[i] = (float4)(d, d4.w);
+#ifdef TOF_MIS_STATE
+      mis[i] = (float4)(ms.x, ms.y + h.x, ms.z, 0.0f);  // the emitter MIS may find is still the glossy vertex's
+#endif
       return SHADE_CONTINUE;
     }
   }
+#ifdef TOF_HAS_MIS
+  // tofdirect, directlighting: a glossy vertex's BSDF ray looks for emitters only.
+  if (P->integrator != INTEGRATOR_PATH && mis_hit) return push;
+#endif
 
   LobeWeights lw = material_lobes(m);
   if (material_is_black(lw)) return push;
@@ -119,6 +161,11 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
   bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u ||
                        (P->integrator == INTEGRATOR_DIRECT_SPECULAR && specular);
+#ifdef TOF_HAS_MIS
+  // A glossy vertex weighs its light sample against the BSDF ray it traces
+  // next (the last vertex traces none, so its light sample counts whole).
+  const bool mis_vertex = sample_lights && bsdf_glossy(lw) && depth + 1u < P->max_depth && !past_cut;
+#endif
 
   // A lone delta light needs no numbers: they are skipped, not drawn
   // (Philox, or four Owen-scrambled Sobol' numbers, a vertex saved).
@@ -127,12 +174,21 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
     if (light_sample(&sc, P, it.p, ul, &ls)) {
-      if (depth == 0u) first_len[i] = path_len + ls.seg_len;
+#ifdef TOF_OPTICAL_LENGTH
+      float total_len = path_len + eta_here * ls.seg_len;  // the connection lies in the vertex's medium
+#else
       float total_len = path_len + ls.seg_len;
+#endif
+      if (depth == 0u) first_len[i] = total_len;
       float f[TOF_NBANDS];
-      bsdf_eval(m, sc.spectra, lw, it.ns, wo, ls.wi, f);
+      float pdf_bsdf = bsdf_eval(m, sc.spectra, lw, it.ns, wo, ls.wi, f);
       float cos_i = fabs(dot(it.ns, ls.wi));
       float w = cos_i * ls.factor;
+#ifdef TOF_HAS_MIS
+      if (mis_vertex && ls.pdf_sa > 0.0f) w *= mis_power(ls.pdf_sa, pdf_bsdf);  // delta lights: 0, weight 1
+#else
+      (void)pdf_bsdf;
+#endif
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
         float c = tp[b] * f[b] * sc.spectra[ls.spectrum + b] *
@@ -164,7 +220,11 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   float weight[TOF_NBANDS];
   bool spec = false;
   float pdf = 0.0f;
-  if (P->integrator != INTEGRATOR_PATH) {
+  bool specular_only = P->integrator != INTEGRATOR_PATH;
+#ifdef TOF_HAS_MIS
+  if (mis_vertex) specular_only = false;  // its non-specular ray looks for emitters (above), then ends
+#endif
+  if (specular_only) {
     // Direct lighting follows only the specular lobes (pbrt-v2 directlighting).
     if (lw.w_r + lw.w_t <= 0.0f) return push;
     float s = lw.w_r + lw.w_t;
@@ -190,6 +250,18 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);
   ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
+#ifdef TOF_MIS_STATE
+  float next_pdf = 0.0f, eta_next = ms.z;
+#ifdef TOF_HAS_MIS
+  if (mis_vertex && !spec) next_pdf = pdf;
+#endif
+#ifdef TOF_OPTICAL_LENGTH
+  // A transmission through a dielectric enters it (wo on the side the normal
+  // points to, bsdf_sample's convention) or leaves it, back into air.
+  if (material_refracts(m) && dot(it.ns, wo) * dot(it.ns, wi) < 0.0f) eta_next = dot(it.ns, wo) > 0.0f ? m->m.eta : 1.0f;
+#endif
+  mis[i] = (float4)(next_pdf, 0.0f, eta_next, 0.0f);
+#endif
   return push | SHADE_CONTINUE;
 }
 

@@ -119,7 +119,7 @@ endif()
 # order above and the long ones that come last stretch the run. Seconds on 2
 # busy cores with cold kernel caches (scripts/run_tests.sh), rounded.
 foreach(c render_image_test:200 lights_test:120 bdpt_test:120 tof_films_test:100 textures_test:90
-          colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 mis_path_length_test:60 device_fallback_test:60
+          colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 mis_path_length_test:120 device_fallback_test:60
           materials_test:50 tof_memory_test:50 slurm_tests:110 python_test_outputs:40 split_merge_test:30
           intersect_test:30 cli_check_test:30)
   string(REPLACE ":" ";" c ${c})

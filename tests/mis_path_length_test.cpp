@@ -7,7 +7,8 @@
 //    quad light of three unequal triangles and a uniform infinite light
 //    against numerical quadrature of f cos over the light; on a near-specular
 //    plate MIS has a far smaller error than light sampling alone (--mis off);
-//    under a mapped environment light MIS agrees with light sampling alone;
+//    under a mapped environment light and under scaled sphere, cylinder and
+//    disk lights MIS agrees with light sampling alone;
 //  * scenes without glossy materials or glass build the kernels they built
 //    before and render the same bytes with either option (the corner and the
 //    Cornell box, fused, wavefront and lanes);
@@ -102,10 +103,10 @@ TEST_CASE("optical path length: a glass slab delays the wall's return by 2 (eta 
   // Geometric: camera -> wall 2 m and wall -> annulus 2 .. sqrt(4 + 0.09) m,
   // the no-slab lengths, 4.0 .. 4.023 m.
   const double D = 0.2, eta = 1.5, delay = 2 * (eta - 1) * D;
-  for (const char* integ : {"tofpath", "tofbipath"}) {
+  for (const std::string integ : {"tofpath", "tofbipath"}) {
     INFO(integ);
     TempDir dir("slab");
-    const int spp = std::string(integ) == "tofpath" ? 32768 : 8192;
+    const int spp = integ == "tofpath" ? 32768 : 8192;
     const std::string sp = dir.write("slab.pbrt", slab_scene(integ, D, spp));
     Peak mode[2];
     for (int k = 0; k < 2; ++k) {
@@ -384,6 +385,33 @@ TEST_CASE("MIS: a glossy plate under a mapped environment light: MIS and light s
   MESSAGE("mapped infinite light, roughness 0.05: MIS " << mis.mean << " +- " << mis.se << ", light sampling alone "
                                                         << ls.mean << " +- " << ls.se);
   CHECK(mis.se * std::sqrt(256.0) < 0.5 * ls.se * std::sqrt(2048.0));  // per sample: measured 0.003 against 0.014
+  CHECK(std::fabs(mis.mean - ls.mean) < 4 * std::sqrt(mis.se * mis.se + ls.se * ls.se));
+}
+
+TEST_CASE("MIS: quadric lights under non-uniform transforms (sphere, disk, cylinder): MIS and light sampling agree") {
+  // Three lights around the mirror direction, each under a scaling that
+  // makes the world-space area density vary over the shape (area_light_pdf_pos:
+  // |M^T n| / A), picked half by power and half uniformly; roughness 0.002
+  // (a lobe 0.13 rad wide sees all three), tofpath. Light sampling alone
+  // (--mis off, 16 times the samples) is the reference; 4 combined standard
+  // errors. Measured: 0.116 +- 0.0007 with MIS at 128 spp for the sphere
+  // alone against 0.1157 +- 0.0002.
+  const std::string light =
+      "AttributeBegin\n  Translate " + pt(kC) +
+      "\n  Rotate 45 0 1 0\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 10 1000 10] \"bool twosided\" \"true\"\n"
+      "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n"
+      "  AttributeBegin\n    Scale 1 2 0.5\n    Shape \"sphere\" \"float radius\" [0.05]\n  AttributeEnd\n"
+      "  AttributeBegin\n    Translate 0 0.15 0\n    Scale 1 1 0.5\n    Shape \"cylinder\" \"float radius\" [0.03] "
+      "\"float zmin\" [-0.1] \"float zmax\" [0.1]\n  AttributeEnd\n"
+      "  AttributeBegin\n    Translate 0 -0.15 0\n    Scale 2 1 1\n    Shape \"disk\" \"float radius\" [0.05]\n"
+      "  AttributeEnd\nAttributeEnd\n";
+  TempDir dir("mis_quadrics");
+  const Estimate mis = render_plate(dir, "q_mis", plate_scene("tofpath", 0.002, 128, light), 0.0);
+  const Estimate ls = render_plate(dir, "q_ls", plate_scene("tofpath", 0.002, 2048, light), 0.0, "--mis off");
+  MESSAGE("sphere, cylinder and disk lights, roughness 0.002: MIS " << mis.mean << " +- " << mis.se
+                                                                    << ", light sampling alone " << ls.mean << " +- "
+                                                                    << ls.se);
+  REQUIRE(ls.mean > 0);
   CHECK(std::fabs(mis.mean - ls.mean) < 4 * std::sqrt(mis.se * mis.se + ls.se * ls.se));
 }
 

@@ -8,6 +8,7 @@
 #include "film/partial_film.h"
 #include "flatten/flat_scene.h"
 #include "render/kernel_program.h"
+#include "render/quantity_format.h"
 #include "render/render.h"
 #include "scene/scene.h"
 
@@ -15,6 +16,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -208,6 +210,23 @@ int merge_main(int argc, char** argv) {
   }
 }
 
+// Integer options take decimal digits alone, in [lo, hi]: CLI11's own
+// conversion also reads "0x10", "0b11", " 16" and "+16".
+CLI::Validator decimal_integer(unsigned long long lo, unsigned long long hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& v) -> std::string {
+        if (v.empty() || v.size() > 20 || v.find_first_not_of("0123456789") != std::string::npos)
+          return "expected a whole number in decimal digits (" + std::to_string(lo) + " to " + std::to_string(hi) +
+                 "), got \"" + v + "\"";
+        errno = 0;
+        const unsigned long long x = std::strtoull(v.c_str(), nullptr, 10);
+        if (errno == ERANGE || x < lo || x > hi)
+          return "Value " + v + " not in range " + std::to_string(lo) + " to " + std::to_string(hi);
+        return "";
+      },
+      std::to_string(lo) + ".." + std::to_string(hi));
+}
+
 // One output file's name as the several-scene checks compare them
 // (absolute, "." and ".." resolved).
 std::string output_key(const std::string& path) {
@@ -235,15 +254,15 @@ int main(int argc, char** argv) {
   app.add_flag("--list-devices", list, "list OpenCL devices");
   app.add_option("--device", device, "OpenCL device: an index from --list-devices, cpu or gpu (default: first GPU, else CPU); all, or a list such as 0,2, splits the render over those devices (same output as the first alone)");
   // CLI::PositiveNumber would print its range up to DBL_MAX (300 digits).
-  app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")
-      ->check(CLI::Range(1, 2147483647, "1..2^31-1"));
+  app.add_option("--spp", spp, "samples per pixel (overrides the sampler's)")->check(decimal_integer(1, 2147483647));
   app.add_option("--outfile", outfiles,
                  "output file (overrides the film's filename); with several scenes, give it once per scene, in the "
                  "scenes' order")
       ->expected(1)
       ->allow_extra_args(false)
       ->take_all();
-  app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
+  app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit")
+      ->check(decimal_integer(0, 4294967295ull));
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
   bool past_range = false;
@@ -273,7 +292,7 @@ int main(int argc, char** argv) {
   app.add_flag("--trace-past-range", past_range,
                "histogram: trace paths past the range too, so the out-of-range warning states the exact fraction (slower)");
   auto* nbands_opt =
-      app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(CLI::Range(1, 256));
+      app.add_option("--nbands", nbands, "spectral bands over [lambdamin, lambdamax] (default 16)")->check(decimal_integer(1, 256));
   bool keep_bands = false;
   app.add_flag("--keep-bands", keep_bands,
                "trace all --nbands bands even where fewer give the same result (testing)");
@@ -287,8 +306,10 @@ int main(int argc, char** argv) {
   app.add_option("--kernel-dir", kernel_dir, "read kernels from this folder instead of the embedded copy (development)");
   app.add_option("--local-size", local_size,
                  "OpenCL work-group size (default: on CPUs 64 work-items, 1 for the lanes kernel, fewer where private "
-                 "memory needs; on GPUs the driver's choice)");
-  app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)");
+                 "memory needs; on GPUs the driver's choice)")
+      ->check(decimal_integer(0, 1ull << 32));
+  app.add_option("--batch-paths", capacity, "paths traced per batch (default: from the device)")
+      ->check(decimal_integer(0, 1ull << 40));
   std::string kernel_source, kernel_target = "gpu";
   app.add_option("--kernel-source", kernel_source,
                  "write the scene's OpenCL program (includes expanded) to this file, print its build options, render "
@@ -518,11 +539,12 @@ int main(int argc, char** argv) {
       }
       if (!quiet)
         std::fprintf(stderr,
-                     "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %.2f Mrays/s, %d tile%s, peak memory %.1f MiB -> %s\n",
+                     "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %s, %d tile%s, peak memory %s -> %s\n",
                      st.seconds, st.build_seconds, on.c_str(),
                      static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
-                     st.seconds > 0 ? st.rays / st.seconds / 1e6 : 0.0, st.tiles, st.tiles == 1 ? "" : "s",
-                     st.peak_rss_bytes / 1048576.0, partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
+                     st.seconds > 0 ? tof::format_si(double(st.rays) / st.seconds, "rays/s").c_str() : "- rays/s",
+                     st.tiles, st.tiles == 1 ? "" : "s", tof::format_bytes(double(st.peak_rss_bytes)).c_str(),
+                     partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
       if (pending) {  // the scene before this one: its output is in place (or its error thrown)
         pending->wait();
         pending.reset();

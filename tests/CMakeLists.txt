@@ -86,6 +86,7 @@ tof_test(schedule_test render)
 tof_test(colour_test render)
 tof_test(units_test render)
 tof_test(split_merge_test render)
+tof_test(hostile_input_test render)
 
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)

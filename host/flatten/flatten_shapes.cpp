@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cfloat>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -294,6 +295,26 @@ void flatten_shapes(Context& c) {
   if (!bounds.empty()) {
     c.out.bounds_lo = lo + c.origin_shift;
     c.out.bounds_hi = hi + c.origin_shift;
+    // The kernels intersect in float: the watertight triangle test's
+    // distance is a product of three lengths of the scene's size, which
+    // below 2^24 x the smallest normal float loses its precision and then
+    // flushes to zero: every ray misses and the film is black without a
+    // word (--scene-unit 1e-14). 2^24 x FLT_MIN = 2.0e-31, so scenes
+    // smaller than 5.8e-11 m across are refused; the corner at 1e-10 m per
+    // unit (a 2-unit quad, 0.28 nm across) still renders within 1e-7 of the
+    // metre scene, at 1e-11 it is 1e-3 off.
+    const double across = glm::length(hi - lo);
+    const double min_across = std::cbrt(16777216.0 * double(FLT_MIN));
+    if (across < min_across) {
+      const SourceLoc loc = !c.scene.shapes.empty() ? c.scene.shapes.front().loc
+                            : !c.scene.instances.empty() ? c.scene.instances.front().loc
+                                                         : SourceLoc{};
+      throw SceneError(loc, fmt::format("the scene is {:.3g} m across (at --scene-unit {:g} m per unit), smaller than "
+                                        "the {:.2g} m the kernels' float arithmetic resolves (a ray-triangle distance is "
+                                        "a product of three lengths, and below that it underflows to zero): give the "
+                                        "scene in larger units (--scene-unit)",
+                                        across, c.scene.metres_per_unit, min_across));
+    }
   }
   if (bounds.empty()) {
     lo = glm::dvec3(-1.0);

@@ -7,6 +7,8 @@
 #include "flatten/rgb_spectrum_table.h"
 #include "shared/rgb_spectrum.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -115,26 +117,44 @@ Pwl blackbody_pwl(double T, double scale, bool v3_normalized) {
   p.x.resize(sd::kCieCount);
   p.y.assign(sd::kCieCount, 0.0);
   for (int i = 0; i < sd::kCieCount; ++i) p.x[i] = sd::kCieFirstNm + i;
-  if (!(T > 0.0)) return p;  // pbrt: non-positive temperature emits nothing
+  if (!(T > 0.0) || scale == 0.0) return p;  // pbrt: non-positive temperature emits nothing
+  // Both forms are Planck's law B(l) = 2 h c^2 / (l^5 (exp(c2 / (l T)) - 1))
+  // relative to its value at a reference wavelength r. Where the direct
+  // quotient overflows (at a few kelvin either exponential alone does: a 1 K
+  // body gave inf / inf = NaN), the ratio (r / l)^5 (exp(c2 / (r T)) - 1) /
+  // (exp(c2 / (l T)) - 1) is taken in logarithms, log(exp(x) - 1) = x +
+  // log1p(-exp(-x)); elsewhere the direct one keeps the bands' bits.
+  auto log_expm1 = [](double x) { return x > 30.0 ? x + std::log1p(-std::exp(-x)) : std::log(std::expm1(x)); };
+  auto relative = [&](double l_nm, double ref_nm, double c2_nm_k) {
+    return std::exp(5.0 * std::log(ref_nm / l_nm) + log_expm1(c2_nm_k / (ref_nm * T)) - log_expm1(c2_nm_k / (l_nm * T)));
+  };
   if (!v3_normalized) {
     // pbrt-v2 core/spectrum.cpp Blackbody(): Planck's law relative to its
-    // value at 555 nm, with c2 = hc/k = 1.4388e7 nm K.
+    // value at 555 nm, with c2 = hc/k = 1.4388e7 nm K. Below about 100 K its
+    // value at 830 nm is past the float range relative to that at 555 nm
+    // (spectrum_bands says so).
     const double C2 = 1.4388e7;
     const double norm = std::pow(555.0, 5.0) * (std::exp(C2 / (555.0 * T)) - 1.0);
     for (int i = 0; i < sd::kCieCount; ++i) {
-      const double l = p.x[i];
-      p.y[i] = scale * norm / (std::pow(l, 5.0) * (std::exp(C2 / (l * T)) - 1.0));
+      const double l = p.x[i], den = std::pow(l, 5.0) * (std::exp(C2 / (l * T)) - 1.0);
+      p.y[i] = std::isfinite(norm) && std::isfinite(den) ? scale * norm / den : scale * relative(l, 555.0, C2);
     }
   } else {
     // pbrt-v3 BlackbodyNormalized(): Planck's law divided by its value at the
-    // Wien peak lambda_max = b / T, b = 2.8977721e-3 m K (so the peak is 1).
+    // Wien peak lambda_max = b / T, b = 2.8977721e-3 m K (so the peak is 1);
+    // c2 = h c / k from the same constants. A cold body is black: its
+    // visible values underflow to 0.
     const double c = 299792458.0, h = 6.62606957e-34, kb = 1.3806488e-23;
+    const double c2 = h * c / kb * 1e9;  // nm K
     auto planck = [&](double lambda_nm) {
       const double l = lambda_nm * 1e-9;
       return (2.0 * h * c * c) / (std::pow(l, 5.0) * (std::exp((h * c) / (l * kb * T)) - 1.0));
     };
-    const double peak = planck(2.8977721e-3 / T * 1e9);
-    for (int i = 0; i < sd::kCieCount; ++i) p.y[i] = scale * planck(p.x[i]) / peak;
+    const double peak_nm = 2.8977721e-3 / T * 1e9, peak = planck(peak_nm);
+    for (int i = 0; i < sd::kCieCount; ++i) {
+      const double v = planck(p.x[i]) / peak;
+      p.y[i] = std::isfinite(v) && peak > 0.0 ? scale * v : scale * relative(p.x[i], peak_nm, c2);
+    }
   }
   return p;
 }
@@ -226,8 +246,22 @@ Pwl to_pwl(const SpectrumDesc& s, SpectrumUse use) {
     case SpectrumDesc::Kind::RGB:
     case SpectrumDesc::Kind::XYZ:
       break;  // not piecewise linear: rgb_bands()
-    case SpectrumDesc::Kind::Blackbody:
-      return blackbody_pwl(s.temperature_k, s.blackbody_scale, s.blackbody_normalized);
+    case SpectrumDesc::Kind::Blackbody: {
+      Pwl p = blackbody_pwl(s.temperature_k, s.blackbody_scale, s.blackbody_normalized);
+      for (std::size_t i = 0; i < p.y.size(); ++i)
+        if (!std::isfinite(p.y[i])) {
+          // pbrt-v2's [T scale] form is relative to 555 nm: a cold body is
+          // dark at 555 nm and far brighter in the red, relative to it.
+          const double c2 = 1.4388e7, T = s.temperature_k, l = p.x.back();  // the largest, at 830 nm
+          const double log10_ratio = (5.0 * std::log(555.0 / l) + c2 / (555.0 * T) - c2 / (l * T)) / std::log(10.0);
+          throw SceneError(s.loc, fmt::format(
+              "blackbody [{:g} {:g}]: this pbrt-v2 form is Planck's law relative to its value at 555 nm, and at {:g} K "
+              "its value at {:g} nm is 1e{:.0f} times that, past the float range (temperatures below about 100 K "
+              "overflow); the pbrt-v3 form \"blackbody\" [{:g}], normalised to its peak, renders a cold body black",
+              T, s.blackbody_scale, T, l, log10_ratio, T));
+        }
+      return p;
+    }
     case SpectrumDesc::Kind::Sampled:
       return sampled_pwl(s);
     case SpectrumDesc::Kind::Named: {
@@ -305,29 +339,53 @@ double cmf_integral(const Pwl& f, double a, double b) {
 
 }  // namespace
 
+namespace {
+
+// The device holds bands as floats: a band that is NaN or past the float
+// range (an RGB colour near 3.4e38, whose upsampling scale overflows, or a
+// cold pbrt-v2 blackbody) is refused where the spectrum is written.
+void check_bands(const SpectrumDesc& s, const std::vector<double>& out, double lmin_nm, double lmax_nm) {
+  const int nbands = static_cast<int>(out.size());
+  for (int b = 0; b < nbands; ++b) {
+    if (std::fabs(out[b]) <= 3.4028234663852886e38) continue;
+    const double a = band_edge(lmin_nm, lmax_nm, nbands, b), e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+    const std::string value = std::isnan(out[b]) ? std::string("NaN") : fmt::format("{:g}", out[b]);
+    std::string what = fmt::format("spectrum value {} over {:g}-{:g} nm", value, a, e);
+    if (is_rgb(s)) {
+      const glm::dvec3 c = rgb_of(s);
+      what = fmt::format("the {} colour ({:g}, {:g}, {:g}) upsampled to a spectrum has the value {} over {:g}-{:g} nm",
+                         s.kind == SpectrumDesc::Kind::XYZ ? "xyz" : "rgb", c.x, c.y, c.z, value, a, e);
+    }
+    throw SceneError(s.loc, what + ", past the float range (|x| <= 3.4e38)");
+  }
+}
+
+}  // namespace
+
 std::vector<double> spectrum_bands(const SpectrumDesc& s, double lmin_nm, double lmax_nm,
                                    int nbands, SpectrumUse use) {
   check_range(lmin_nm, lmax_nm, nbands);
-  if (is_rgb(s)) return rgb_bands(rgb_of(s), lmin_nm, lmax_nm, nbands, use);
-  const Pwl p = to_pwl(s, use);
   std::vector<double> out(static_cast<std::size_t>(nbands));
-  for (int b = 0; b < nbands; ++b) {
-    const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
-    const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
-    out[b] = p.integral(a, e) / (e - a);
-    // The device holds bands as floats: a band past float range would be inf.
-    if (!(std::fabs(out[b]) <= 3.4028234663852886e38))
-      throw SceneError(s.loc, "spectrum value " + std::to_string(out[b]) +
-                                  " is past the float range (|x| <= 3.4e38) over " + std::to_string(a) + "-" +
-                                  std::to_string(e) + " nm");
+  if (is_rgb(s)) {
+    out = rgb_bands(rgb_of(s), lmin_nm, lmax_nm, nbands, use);
+  } else {
+    const Pwl p = to_pwl(s, use);
+    for (int b = 0; b < nbands; ++b) {
+      const double a = band_edge(lmin_nm, lmax_nm, nbands, b);
+      const double e = band_edge(lmin_nm, lmax_nm, nbands, b + 1);
+      out[b] = p.integral(a, e) / (e - a);
+    }
   }
+  check_bands(s, out, lmin_nm, lmax_nm);
   return out;
 }
 
 double spectrum_mean(const SpectrumDesc& s, double lmin_nm, double lmax_nm, SpectrumUse use) {
   check_range(lmin_nm, lmax_nm, 1);
-  if (is_rgb(s)) return rgb_bands(rgb_of(s), lmin_nm, lmax_nm, 1, use)[0];
-  return to_pwl(s, use).integral(lmin_nm, lmax_nm) / (lmax_nm - lmin_nm);
+  const std::vector<double> m = {is_rgb(s) ? rgb_bands(rgb_of(s), lmin_nm, lmax_nm, 1, use)[0]
+                                           : to_pwl(s, use).integral(lmin_nm, lmax_nm) / (lmax_nm - lmin_nm)};
+  check_bands(s, m, lmin_nm, lmax_nm);
+  return m[0];
 }
 
 double spectrum_value(const SpectrumDesc& s, double lambda_nm, SpectrumUse use) {

@@ -1,0 +1,207 @@
+// Hostile input on the newer surface: scene units, huge colours and cold
+// blackbodies, damaged or mismatched partial films, partitions of a subrange
+// sampler, degenerate film settings, strict integer options and the
+// statistics line. Each case rendered a silent wrong result (exit 0) or said
+// too little; each now ends in a clear message (a scene error at its
+// file:line:col, exit 2) or in a right answer.
+#include "render/quantity_format.h"
+#include "scene/scene.h"
+#include "flatten/flat_scene.h"
+
+#include "cli_support.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <regex>
+#include <string>
+#include <vector>
+
+using namespace tof_test;
+
+namespace {
+
+// A camera at the origin looking down +z at a 2 x 2 quad at z = 2, lit by a
+// point light at z = 1; `film`, `world`, `light` and `options` replace parts.
+std::string scene_text(const std::string& film, const std::string& world,
+                       const std::string& light = "LightSource \"point\" \"point from\" [0 0 1] \"spectrum I\" [400 1 1000 1]\n",
+                       const std::string& options = "") {
+  return "LookAt 0 0 0  0 0 1  0 1 0\nCamera \"perspective\" \"float fov\" [40]\n" + film +
+         "Sampler \"random\" \"integer pixelsamples\" [4]\nSurfaceIntegrator \"tofpath\" \"integer maxdepth\" [1]\n" +
+         options + "WorldBegin\n" + light + world + "WorldEnd\n";
+}
+const char* kFilm =
+    "Film \"histogram\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float range\" [10] \"float binsize\" [0.5]\n";
+const char* kQuad =
+    "Shape \"trianglemesh\" \"point P\" [-1 -1 2  1 -1 2  1 1 2  -1 1 2] \"integer indices\" [0 1 2 0 2 3]\n";
+
+// Parses and flattens; returns the SceneError's message ("" if none).
+std::string error_of(const std::string& text, double metres_per_unit = 1.0) {
+  try {
+    tof::ParseOptions po;
+    po.metres_per_unit = metres_per_unit;
+    auto sd = tof::parse_scene_string(text, "s.pbrt", po);
+    tof::flatten_scene(sd, tof::FlattenOptions{});
+  } catch (const tof::SceneError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void refused(const std::string& text, const std::string& where, const std::string& what, double unit = 1.0) {
+  const std::string e = error_of(text, unit);
+  INFO("scene:\n" << text << "\nerror: " << e);
+  CHECK(has(e, "s.pbrt:" + where + ": error: "));
+  CHECK(has(e, what));
+}
+
+// Every (label, value) pair of a histogram file, pixel by pixel.
+std::vector<double> values_of(const std::string& path) {
+  std::vector<double> v;
+  for (const auto& px : read_histogram(path))
+    for (const auto& p : px.pairs) v.push_back(p.second);
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("a scene too small for the kernels' float arithmetic is refused; one just above it renders right") {
+  // --scene-unit 1e-14 (and down to 1e-38) rendered an all-zero film with
+  // exit 0: the ray-triangle distance, a product of three lengths, flushed
+  // to zero. The 2-unit quad at 1e-11 m per unit (2.8e-11 m across) was
+  // already 1e-3 off; at 1e-10 it is within 1e-7 of the metre scene.
+  const std::string text = scene_text(kFilm, kQuad);
+  for (double unit : {1e-11, 1e-14, 1e-20, 1e-38})
+    refused(text, "8:1", "smaller than the 5.8e-11 m the kernels' float arithmetic resolves", unit);
+  CHECK(error_of(text, 1e-10) == "");
+  // The metre scene and the same scene at 1e-10 m per unit, its light's
+  // intensity and the film's range scaled so that the film is the same
+  // (radiance of a point light goes as I / d^2).
+  TempDir dir("unit");
+  auto render = [&](const std::string& name, const std::string& scene, const std::string& unit) {
+    const std::string sp = dir.write(name + ".pbrt", scene), out = dir.file(name + ".txt");
+    Run r = run_tof("--quiet --seed 3 --scene-unit " + unit + " --outfile '" + out + "' '" + sp + "'");
+    REQUIRE_MESSAGE(r.code == 0, r.out);
+    return values_of(out);
+  };
+  const auto ref = render("m", text, "1");
+  const std::string small =
+      scene_text("Film \"histogram\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float range\" [1e-9] "
+                 "\"float binsize\" [5e-11]\n",
+                 kQuad, "LightSource \"point\" \"point from\" [0 0 1] \"spectrum I\" [400 1e-20 1000 1e-20]\n");
+  const auto got = render("small", small, "1e-10");
+  REQUIRE(got.size() == ref.size());
+  double total = 0, worst = 0;
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    total += ref[i];
+    worst = std::max(worst, std::fabs(got[i] - ref[i]));
+  }
+  REQUIRE(total > 0.5);  // 16 pixels of about 0.08
+  CHECK(worst < 1e-6);
+}
+
+TEST_CASE("an RGB colour whose upsampled spectrum leaves the float range is refused at its place") {
+  // [3e38 0 0] rendered an all-zero film in the spectral mode: the
+  // upsampling's scale 2 max(r, g, b) overflowed float, and the bands were NaN.
+  refused(scene_text(kFilm, "Material \"matte\" \"rgb Kd\" [3e38 0 0]\n" + std::string(kQuad)), "8:18",
+          "the rgb colour (3e+38, 0, 0) upsampled to a spectrum has the value NaN");
+  refused(scene_text(kFilm, "Material \"matte\" \"rgb Kd\" [3e38 3e38 3e38]\n" + std::string(kQuad)), "8:18",
+          "past the float range");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"rgb I\" [3e38 1 1]\n"), "7:21", "upsampled to a spectrum");
+  CHECK(error_of(scene_text(kFilm, "Material \"matte\" \"rgb Kd\" [1e30 0 0]\n" + std::string(kQuad))) == "");
+}
+
+TEST_CASE("a cold blackbody: black in the peak-normalised form, a clear error in pbrt-v2's form") {
+  // "blackbody I" [1 1] was refused as "spectrum value -nan is past the float
+  // range" (inf / inf in Planck's law). Relative to 555 nm, pbrt-v2's
+  // normalisation, a 1 K body's 830 nm value is 10^(8587 / ln 10) = 1e3729
+  // times larger: that cannot be rendered; the peak-normalised form is black.
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [1 1]\n"), "7:21",
+          "blackbody [1 1]: this pbrt-v2 form is Planck's law relative to its value at 555 nm, and at 1 K its value at "
+          "830 nm is 1e3729 times that");
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [1 1]\n"), "7:21",
+          "the pbrt-v3 form \"blackbody\" [1], normalised to its peak, renders a cold body black");
+  // 10 K: 1e372 (c2 / T (1/555 - 1/830) / ln 10, less 5 log10(830 / 555)).
+  refused(scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [10 2]\n"), "7:21", "is 1e372 times that");
+  TempDir dir("cold");
+  for (const char* bb : {"[1]", "[1e-30]"}) {
+    const std::string sp = dir.write("bb.pbrt", scene_text(kFilm, kQuad, std::string("LightSource \"point\" \"blackbody I\" ") + bb + "\n"));
+    Run r = run_tof("--quiet --outfile '" + dir.file("bb.txt") + "' '" + sp + "'");
+    INFO(bb << ": " << r.out);
+    REQUIRE(r.code == 0);
+    const auto v = values_of(dir.file("bb.txt"));
+    REQUIRE(v.size() == 16 * 20);
+    for (double x : v) CHECK(x == 0.0);
+  }
+  // A warm body still renders light (5000 K, peak-normalised).
+  const std::string sp = dir.write("warm.pbrt", scene_text(kFilm, kQuad, "LightSource \"point\" \"blackbody I\" [5000]\n"));
+  Run r = run_tof("--quiet --outfile '" + dir.file("warm.txt") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  double total = 0;
+  for (double x : values_of(dir.file("warm.txt"))) total += x;
+  CHECK(total > 0.1);
+}
+
+TEST_CASE("integer options take decimal digits alone") {
+  // --spp 0x10 and --spp " 16" rendered 16 samples (CLI11 reads hex, binary,
+  // a sign and spaces).
+  TempDir dir("intopts");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  struct Case {
+    std::string args, message;
+  };
+  const Case cases[] = {
+      {"--spp 0x10", "--spp: expected a whole number in decimal digits (1 to 2147483647), got \"0x10\""},
+      {"--spp ' 16'", "got \" 16\""},
+      {"--spp '16 '", "got \"16 \""},
+      {"--spp +16", "got \"+16\""},
+      {"--spp 2147483648", "Value 2147483648 not in range 1 to 2147483647"},
+      {"--seed 0x10", "--seed: expected a whole number in decimal digits"},
+      {"--seed -1", "--seed: expected a whole number in decimal digits"},
+      {"--seed 4294967296", "Value 4294967296 not in range 0 to 4294967295"},
+      {"--nbands 0x10", "--nbands: expected a whole number"},
+      {"--local-size ' 8'", "--local-size: expected a whole number"},
+      {"--batch-paths 0x100", "--batch-paths: expected a whole number"},
+  };
+  for (const auto& c : cases) {
+    Run r = run_tof("--check " + c.args + " '" + sp + "'");
+    INFO(c.args << ":\n" << r.out);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, c.message));
+  }
+  for (const char* ok : {"--spp 16", "--seed 4294967295", "--nbands 8", "--spp 007"}) {
+    Run r = run_tof(std::string("--check ") + ok + " '" + sp + "'");
+    INFO(ok << ":\n" << r.out);
+    CHECK(r.code == 0);
+  }
+}
+
+TEST_CASE("the statistics line gives rays per second with a unit that fits, and sizes in bytes that say something") {
+  CHECK(tof::format_si(465.0, "rays/s") == "465 rays/s");
+  CHECK(tof::format_si(0.5, "rays/s") == "0.5 rays/s");
+  CHECK(tof::format_si(2460.0, "rays/s") == "2.46 krays/s");
+  CHECK(tof::format_si(99960.0, "rays/s") == "100 krays/s");
+  CHECK(tof::format_si(999700.0, "rays/s") == "1.00 Mrays/s");
+  CHECK(tof::format_si(1.234e9, "rays/s") == "1.23 Grays/s");
+  CHECK(tof::format_bytes(16.0) == "16 bytes");
+  CHECK(tof::format_bytes(1.0) == "1 byte");
+  CHECK(tof::format_bytes(0.25 * 1048576) == "256 KiB");
+  CHECK(tof::format_bytes(1.5 * 1048576) == "1.50 MiB");
+  CHECK(tof::format_bytes(3.0 * 1073741824.0) == "3.00 GiB");
+  // A 4 x 4 render traces 128 rays: it read "0.00 Mrays/s".
+  TempDir dir("stats");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  Run r = run_tof("--outfile '" + dir.file("o.txt") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  INFO(r.out);
+  CHECK(has(r.out, "64 samples, 128 rays, "));
+  CHECK(!has(r.out, "0.00 Mrays/s"));
+  std::smatch m;
+  const std::string out = r.out;
+  REQUIRE(std::regex_search(out, m, std::regex(R"(128 rays, ([0-9.]+) ([kMG]?)rays/s, 1 tile, peak memory ([0-9.]+) (MiB|GiB) )")));
+  const double rate = std::stod(m[1].str()) * (m[2] == "k" ? 1e3 : m[2] == "M" ? 1e6 : m[2] == "G" ? 1e9 : 1.0);
+  CHECK(rate > 0.0);
+}

@@ -205,3 +205,105 @@ TEST_CASE("the statistics line gives rays per second with a unit that fits, and 
   const double rate = std::stod(m[1].str()) * (m[2] == "k" ? 1e3 : m[2] == "M" ? 1e6 : m[2] == "G" ? 1e9 : 1.0);
   CHECK(rate > 0.0);
 }
+
+namespace {
+
+// Renders `args` of scene file `sp` into `out`; requires success.
+void render_part(const std::string& sp, const std::string& args, const std::string& out) {
+  Run r = run_tof("--quiet " + args + " --outfile '" + out + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, args << ": " << r.out);
+}
+
+}  // namespace
+
+TEST_CASE("a partial film carries a checksum: a flipped bit in its data is refused by merge, nothing written") {
+  TempDir dir("flip");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  const std::string a = dir.file("a.tofpart"), b = dir.file("b.tofpart"), out = dir.file("m.txt");
+  render_part(sp, "--samples 0:2", a);
+  render_part(sp, "--samples 2:4", b);
+  Run ok = run_tof("merge --quiet -o '" + out + "' '" + a + "' '" + b + "'");
+  REQUIRE_MESSAGE(ok.code == 0, ok.out);
+  const std::string good = slurp(b);
+  // 16 pixels x (20 bins + the energy past the range) x 16 bytes of data,
+  // each after its u32 raster id, then "TOFEND\0\0", the count and 32 bytes.
+  const std::size_t data = 16 * (4 + 21 * 16), trailer = 16 + 32;
+  REQUIRE(good.size() > data + trailer);
+  const std::size_t first = good.size() - trailer - data;
+  for (std::size_t at : {first + 4, first + data / 2, first + data - 1, good.size() - 40, good.size() - 1}) {
+    for (int bit : {0, 6}) {
+      std::string bad = good;
+      bad[at] = char(bad[at] ^ (1 << bit));
+      const std::string flipped = dir.write("flip.tofpart", bad);
+      fs::remove(out);
+      Run r = run_tof("merge -o '" + out + "' '" + a + "' '" + flipped + "'");
+      INFO("byte " << at << " of " << good.size() << ", bit " << bit << ": " << r.out);
+      CHECK(r.code == 2);
+      CHECK(has(r.out, "flip.tofpart: the partial film's data does not match its checksum (SHA-256)"));
+      CHECK(!fs::exists(out));
+    }
+  }
+  // A part from before the checksum (format version 1) says so.
+  std::string old = good;
+  old[8] = 1;
+  const std::string v1 = dir.write("v1.tofpart", old);
+  Run r = run_tof("merge -o '" + out + "' '" + a + "' '" + v1 + "'");
+  INFO(r.out);
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "v1.tofpart: partial film format version 1, this toftracer reads version 2 (from version 2 on a "
+                   "part carries a checksum of its data): render the part again"));
+}
+
+TEST_CASE("parts from the lanes kernel and from the per-path kernels do not merge") {
+  // They merged with exit 0 into a film that matched neither single render
+  // (the lanes kernel agrees with the others to rounding only). The fused
+  // and wavefront schedules give the same bytes (schedule_test), so their
+  // parts do merge.
+  TempDir dir("kernels");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  const std::string lanes = dir.file("lanes.tofpart"), fused_a = dir.file("fused_a.tofpart"),
+                    fused_b = dir.file("fused_b.tofpart"), out = dir.file("m.txt"), single = dir.file("single.txt");
+  render_part(sp, "--samples 0:2 --schedule lanes", lanes);
+  render_part(sp, "--samples 0:2 --schedule fused", fused_a);
+  render_part(sp, "--samples 2:4 --schedule fused", fused_b);
+  Run r = run_tof("merge -o '" + out + "' '" + lanes + "' '" + fused_b + "'");
+  INFO(r.out);
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "are not parts of one render: rendered by the lanes kernel (--schedule lanes) and by the per-path "
+                   "kernels (--schedule fused or wavefront), whose results agree to rounding, not bit for bit"));
+  CHECK(!fs::exists(out));
+  Run m = run_tof("merge --quiet -o '" + out + "' '" + fused_a + "' '" + fused_b + "'");
+  REQUIRE_MESSAGE(m.code == 0, m.out);
+  render_part(sp, "--schedule fused", single);
+  CHECK(slurp(out) == slurp(single));
+}
+
+TEST_CASE("a subrange sampler's partition: a --pixels range without sampled pixels is an empty part that merges") {
+  // --pixels 0:9 was refused ("holds none of the pixels the sampler
+  // selects"), and merging the other parts was refused as a gap: the
+  // partition could never merge.
+  TempDir dir("subrange");
+  const std::string text = scene_text(kFilm, kQuad);
+  const std::string sub = std::regex_replace(
+      text, std::regex(R"(Sampler "random" "integer pixelsamples" \[4\])"),
+      "Sampler \"subrange\" \"integer pixelsamples\" [4] \"integer xcoordinates\" [1 2] \"integer ycoordinates\" [2 3]");
+  REQUIRE(sub != text);
+  const std::string sp = dir.write("sub.pbrt", sub);  // pixels (1, 2) and (2, 3): raster ids 9 and 14
+  const std::string single = dir.file("single.txt"), out = dir.file("m.txt");
+  render_part(sp, "", single);
+  const std::string p0 = dir.file("p0.tofpart"), p1 = dir.file("p1.tofpart"), p2 = dir.file("p2.tofpart"),
+                    p3 = dir.file("p3.tofpart");
+  render_part(sp, "--pixels 0:9", p0);  // empty
+  render_part(sp, "--pixels 9:10", p1);
+  render_part(sp, "--pixels 10:14", p2);  // empty
+  render_part(sp, "--pixels 14:16", p3);
+  Run m = run_tof("merge -o '" + out + "' '" + p0 + "' '" + p1 + "' '" + p2 + "' '" + p3 + "'");
+  REQUIRE_MESSAGE(m.code == 0, m.out);
+  CHECK(has(m.out, "4 parts, 2 pixels"));
+  CHECK(slurp(out) == slurp(single));
+  REQUIRE(read_histogram(out).size() == 2);
+  // Without the empty parts it is still a gap.
+  Run g = run_tof("merge -o '" + dir.file("g.txt") + "' '" + p1 + "' '" + p3 + "'");
+  CHECK(g.code == 2);
+  CHECK(has(g.out, "a gap: no part holds samples [0, 4) of the pixels [0, 9)"));
+}

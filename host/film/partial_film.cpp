@@ -22,6 +22,7 @@ namespace {
 
 constexpr char kMagic[8] = {'T', 'O', 'F', 'P', 'A', 'R', 'T', '\0'};
 constexpr char kEndMagic[8] = {'T', 'O', 'F', 'E', 'N', 'D', '\0', '\0'};
+constexpr std::size_t kChecksumBytes = 32;  // SHA-256
 
 // Little-endian byte strings (x86 and every OpenCL host this runs on).
 class Blob {
@@ -182,6 +183,7 @@ std::string header_bytes(const PartialInfo& i) {
   Blob b;
   b.put_str(i.version);
   b.put_str(i.device);
+  b.put_str(i.kernel);
   b.put(static_cast<std::uint32_t>(i.kind));
   b.put(static_cast<std::uint8_t>(i.binned));
   b.put(static_cast<std::uint8_t>(i.raw));
@@ -198,6 +200,10 @@ std::string header_bytes(const PartialInfo& i) {
   put_output(b, i);
   return b.bytes();
 }
+
+}  // namespace
+
+namespace detail {
 
 class Sha256 {
  public:
@@ -218,6 +224,10 @@ class Sha256 {
     add(v.data(), v.size() * sizeof(T));
   }
   void add_str(const std::string& s) { add(s.data(), s.size()); }
+  // The bytes alone (a file's checksum).
+  void update(const void* p, std::size_t n) {
+    if (n) EVP_DigestUpdate(ctx_, p, n);
+  }
   Fingerprint done() {
     Fingerprint f{};
     unsigned int n = 0;
@@ -228,6 +238,12 @@ class Sha256 {
  private:
   EVP_MD_CTX* ctx_;
 };
+
+}  // namespace detail
+
+namespace {
+
+using detail::Sha256;
 
 std::FILE* open_read(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
@@ -255,8 +271,10 @@ PartialInfo read_header(std::FILE* f, const std::string& path) {
   std::uint32_t version = 0;
   read_exact(f, &version, 4, path);
   if (version != kPartialVersion)
-    throw std::invalid_argument(fmt::format("{}: partial film format version {}, this toftracer reads version {}", path,
-                                            version, kPartialVersion));
+    throw std::invalid_argument(fmt::format(
+        "{}: partial film format version {}, this toftracer reads version {}{}: render the part again with this "
+        "toftracer",
+        path, version, kPartialVersion, version < 2 ? " (from version 2 on a part carries a checksum of its data)" : ""));
   PartialInfo i;
   read_exact(f, i.fingerprint.data(), i.fingerprint.size(), path);
   std::uint64_t n = 0;
@@ -267,6 +285,7 @@ PartialInfo read_header(std::FILE* f, const std::string& path) {
   Cursor c(bytes, path);
   i.version = c.get_str();
   i.device = c.get_str();
+  i.kernel = c.get_str();
   i.kind = static_cast<FilmKind>(c.get<std::uint32_t>());
   i.binned = c.get<std::uint8_t>() != 0;
   i.raw = c.get<std::uint8_t>() != 0;
@@ -311,12 +330,16 @@ std::string fingerprint_hex(const Fingerprint& f) {
   return s;
 }
 
-Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts, bool fp64) {
+Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts, bool fp64, const std::string& kernel) {
   Sha256 h;
   h.add_str(TOF_VERSION);
   h.add(&kPartialVersion, sizeof kPartialVersion);
   const std::uint8_t prec = fp64;
   h.add(&prec, 1);
+  // The lanes kernel's records agree with the per-path kernels' to rounding,
+  // not bit for bit (README, --schedule): parts of either kind do not sum to
+  // one render.
+  h.add_str(kernel);
   // The device buffers (render_setup::upload_scene).
   h.add_vec(scene.bvh_cells);
   h.add_vec(scene.prims);
@@ -357,7 +380,7 @@ Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts
 }
 
 PartialWriter::PartialWriter(const std::string& path, const PartialInfo& info, const FlatScene& scene)
-    : out_(std::make_unique<AtomicFile>(path)), info_(info) {
+    : out_(std::make_unique<AtomicFile>(path)), hash_(std::make_unique<Sha256>()), info_(info) {
   (void)scene;
   const std::string header = header_bytes(info_);
   put(kMagic, 8);
@@ -373,6 +396,7 @@ PartialWriter::~PartialWriter() = default;
 void PartialWriter::put(const void* p, std::size_t n) {
   if (n && std::fwrite(p, 1, n, out_->file()) != n)
     throw std::runtime_error("write failed: " + out_->path() + ": " + std::strerror(errno));
+  hash_->update(p, n);
 }
 
 void PartialWriter::pixel(std::uint32_t id, const fx::Int* values, const fx::Int* outside) {
@@ -402,20 +426,47 @@ void PartialWriter::raw_pixel(std::uint32_t id, const std::vector<std::pair<floa
 void PartialWriter::commit() {
   put(kEndMagic, 8);
   put(&stored_, 8);
+  // The checksum of every byte before it.
+  const Fingerprint sum = hash_->done();
+  if (std::fwrite(sum.data(), 1, sum.size(), out_->file()) != sum.size())
+    throw std::runtime_error("write failed: " + out_->path() + ": " + std::strerror(errno));
   out_->commit();
 }
 
 PartialInfo read_partial_info(const std::string& path) {
   File f(open_read(path));
   PartialInfo i = read_header(f.get(), path);
-  // The trailer: the stored pixel count (and proof the file is whole).
-  if (std::fseek(f.get(), -16, SEEK_END) != 0) throw std::invalid_argument(path + ": the partial film is cut short");
+  // The trailer: the stored pixel count (and proof the file is whole), then
+  // the checksum (verify_partial_checksum).
+  if (std::fseek(f.get(), -std::int64_t(16 + kChecksumBytes), SEEK_END) != 0)
+    throw std::invalid_argument(path + ": the partial film is cut short");
   char end[8];
   read_exact(f.get(), end, 8, path);
   if (std::memcmp(end, kEndMagic, 8) != 0)
     throw std::invalid_argument(path + ": the partial film is cut short (no end marker; an interrupted copy?)");
   read_exact(f.get(), &i.stored, 8, path);
   return i;
+}
+
+void verify_partial_checksum(const std::string& path) {
+  File f(open_read(path));
+  if (std::fseek(f.get(), 0, SEEK_END) != 0) throw std::invalid_argument(path + ": cannot seek: " + std::strerror(errno));
+  const long size = std::ftell(f.get());
+  if (size < long(kChecksumBytes)) throw std::invalid_argument(path + ": the partial film is cut short");
+  std::rewind(f.get());
+  Sha256 h;
+  std::vector<char> buf(std::size_t(1) << 20);
+  for (long left = size - long(kChecksumBytes); left > 0;) {
+    const std::size_t n = std::size_t(std::min<long>(left, long(buf.size())));
+    read_exact(f.get(), buf.data(), n, path);
+    h.update(buf.data(), n);
+    left -= long(n);
+  }
+  Fingerprint stored{};
+  read_exact(f.get(), stored.data(), stored.size(), path);
+  if (h.done() != stored)
+    throw std::invalid_argument(path + ": the partial film's data does not match its checksum (SHA-256): the file is "
+                                       "damaged; copy or render the part again");
 }
 
 namespace {
@@ -529,12 +580,23 @@ MergeStats merge_partials(const std::string& out, const std::vector<std::string>
       differ(fmt::format("scene files \"{}\" and \"{}\" (the path as given goes into the output's metadata: render "
                          "every part with the same scene path)",
                          a.film.scene_file, b.film.scene_file));
+    if (b.kernel != a.kernel) {
+      auto name = [](const std::string& k) {
+        return k == "lanes" ? std::string("the lanes kernel (--schedule lanes)")
+                            : std::string("the per-path kernels (--schedule fused or wavefront)");
+      };
+      differ(fmt::format("rendered by {} and by {}, whose results agree to rounding, not bit for bit: render every "
+                         "part with the same --schedule",
+                         name(a.kernel), name(b.kernel)));
+    }
     if (b.fingerprint != a.fingerprint)
       differ(fmt::format("different scenes, film or integrator settings (fingerprints {}... and {}...)",
                          fingerprint_hex(a.fingerprint).substr(0, 16), fingerprint_hex(b.fingerprint).substr(0, 16)));
   }
   const std::uint64_t npix = std::uint64_t(a.xres) * std::uint64_t(a.yres);
   check_cover(parts, a.spp, npix);
+  // Every byte as it was written, before anything is added or the output opened.
+  for (const auto& p : parts) verify_partial_checksum(p.path);
 
   // The output, as the render's FilmOutput writes it.
   FlatScene scene;

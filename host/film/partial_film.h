@@ -16,6 +16,7 @@
 //            values x (u64 low, u64 high) [+ the energy past the range], or
 //            (raw histogram) u32 count, count x (f32 length, f32 value)
 //   "TOFEND\0\0" u64 stored pixels
+//   u8[32] SHA-256 of every byte before it (verify_partial_checksum)
 #pragma once
 
 #include "film/fixed_point.h"
@@ -32,11 +33,15 @@ namespace tof {
 
 class AtomicFile;
 struct RenderOptions;
+namespace detail {
+class Sha256;
+}
 namespace cl {
 struct DeviceInfo;
 }
 
-constexpr std::uint32_t kPartialVersion = 1;
+// 2: the kernel (lanes or paths) and the trailing checksum.
+constexpr std::uint32_t kPartialVersion = 2;
 
 // A half-open range [begin, end) of samples or raster pixel ids.
 struct IndexRange {
@@ -56,6 +61,7 @@ struct PartialInfo {
   Fingerprint fingerprint{};
   std::string version;      // the toftracer that rendered it
   std::string device;       // the OpenCL device (information only)
+  std::string kernel;       // "lanes" (trace_lanes) or "paths" (trace_paths, the wavefront, tofbipath)
   FilmKind kind = FilmKind::Image;
   bool binned = false, raw = false;  // histogram with bins / raw records
   int xres = 0, yres = 0;
@@ -72,10 +78,11 @@ struct PartialInfo {
 
 // The fingerprint of a render: SHA-256 of the flattened scene's buffers, the
 // per-render constants (camera, sampler, integrator, seed, spp, ...), the
-// kernel build options, the film's settings, the toftracer version and the
-// accumulation precision (fp64 or not). Parts with equal fingerprints sum
-// to the single render.
-Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts, bool fp64);
+// kernel build options, the film's settings, the toftracer version, the
+// accumulation precision (fp64 or not) and the kernel that made the records
+// (`kernel`: PartialInfo::kernel). Parts with equal fingerprints sum to the
+// single render.
+Fingerprint render_fingerprint(const FlatScene& scene, const RenderOptions& opts, bool fp64, const std::string& kernel);
 
 // Writes a partial film: the header at construction, then pixels in raster
 // order, then commit() (atomic: nothing is left behind without it).
@@ -90,6 +97,7 @@ class PartialWriter {
  private:
   void put(const void* p, std::size_t n);
   std::unique_ptr<AtomicFile> out_;
+  std::unique_ptr<detail::Sha256> hash_;  // of every byte written
   PartialInfo info_;
   std::uint64_t stored_ = 0;
 };
@@ -97,6 +105,9 @@ class PartialWriter {
 // Reads a partial film's header; throws std::invalid_argument ("PATH: ...")
 // for a file that is not one, a truncated one or another format version.
 PartialInfo read_partial_info(const std::string& path);
+// Reads the whole part and compares its data with the checksum it ends
+// with; throws std::invalid_argument ("PATH: ... damaged ...") on a mismatch.
+void verify_partial_checksum(const std::string& path);
 
 // toftracer merge: checks the parts (same render, exact cover of samples x
 // pixels) and writes `out`. Throws std::invalid_argument for bad parts

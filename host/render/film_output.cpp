@@ -1,5 +1,7 @@
 #include "render/film_output.h"
 
+#include "render/kernel_program.h"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -29,7 +31,12 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
     return;
   }
   PartialInfo info;
-  info.fingerprint = render_fingerprint(scene, opts, dev.has_fp64);
+  // Which kernel makes the records (kernel_program.h): the lanes kernel's
+  // agree with the others' to rounding only.
+  const bool lanes = !scene.integrator.bidirectional && scene.integrator.kind == IntegratorKind::Path &&
+                     resolve_schedule(opts.schedule, dev.is_gpu, scene) == Schedule::Lanes;
+  info.kernel = lanes ? "lanes" : "paths";
+  info.fingerprint = render_fingerprint(scene, opts, dev.has_fp64, info.kernel);
   info.version = TOF_VERSION;
   info.device = dev.device_name;
   info.kind = film_.kind;

@@ -302,6 +302,17 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
       break;
     }
 
+  if (npix == 0 && !opts.partial_path.empty()) {
+    // An empty part (plan_film): its header, fingerprint and range, no pixels.
+    base_params(scene, opts, backend.records_per_path(), stats);  // stats.outside_is_lower_bound
+    FilmOutput fo(scene, fp, stats, opts, lead);
+    stats.pending_commit = fo.finish(opts.defer_commit);
+    stats.device_name = ndev == 1 ? lead.device_name : fmt::format("{} devices", ndev);
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    stats.peak_rss_bytes = peak_rss_bytes();
+    return stats;
+  }
+
   // The tiles and the samples per batch: planned once, from the first
   // listed device, and run by every device. Per-pixel sums of a batch are
   // added to the accumulators batch by batch, so the split of a pixel's

@@ -307,3 +307,36 @@ TEST_CASE("a subrange sampler's partition: a --pixels range without sampled pixe
   CHECK(g.code == 2);
   CHECK(has(g.out, "a gap: no part holds samples [0, 4) of the pixels [0, 9)"));
 }
+
+TEST_CASE("messages: degenerate cwtof phases at their place, the groundtruth warning's place, a budget in bytes") {
+  // Phases equal or pi apart modulo 2 pi exited 1 without a place
+  // ("film \"cwtof\": the phases do not determine amplitude and phase").
+  const std::string cw = "Film \"cwtof\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float frequencies\" [2e7] ";
+  for (const char* phases : {"[0 3.14159265358979 0]", "[1 1 1]", "[0 3.14159265358979 6.28318530717959 9.42477796076938]"})
+    refused(scene_text(cw + "\"float phases\" " + phases + "\n", kQuad), "3:92",
+            "film \"cwtof\": these \"phases\" do not determine amplitude and phase (they are equal, or pi apart, modulo 2 pi)");
+  CHECK(error_of(scene_text(cw + "\"float phases\" [0 1 2]\n", kQuad)) == "");
+  CHECK(error_of(scene_text(cw + "\n", kQuad)) == "");
+  // The groundtruth film implies the renderer: its warning about tofpath
+  // was located at "<unknown>:".
+  TempDir dir("messages");
+  const std::string gt = dir.write(
+      "gt.pbrt", scene_text("Film \"groundtruth\" \"integer xresolution\" [4] \"integer yresolution\" [4]\n", kQuad));
+  Run r = run_tof("--check '" + gt + "'");
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(has(r.out, gt + ":3:1: warning: the groundtruth renderer is meant for \"tofdirect\""));
+  CHECK(!has(r.out, "<unknown>"));
+  // With a Renderer line it is that line's.
+  const std::string gt2 = dir.write("gt2.pbrt", "Renderer \"groundtruth\"\n" + scene_text(kFilm, kQuad));
+  Run r2 = run_tof("--check '" + gt2 + "'");
+  CHECK(has(r2.out, gt2 + ":1:1: warning: the groundtruth renderer is meant for \"tofdirect\""));
+  // "needs 0.0 MiB of accumulators per pixel ... more than the memory budget
+  // of 0.0 MiB": 21 values x 16 bytes on the device and the host.
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  Run b = run_tof("--quiet --memory-budget 0.0001 --outfile '" + dir.file("o.txt") + "' '" + sp + "'");
+  INFO(b.out);
+  CHECK(b.code == 2);
+  CHECK(has(b.out, "the histogram film needs 672 bytes of accumulators per pixel (on the device and the host), more "
+                   "than the memory budget of 104 bytes"));
+}

@@ -23,6 +23,27 @@ constexpr double kC = 299792458.0;
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 }  // namespace
 
+namespace {
+// A^T A for A = [1, cos(phase), sin(phase)] (one row a phase); returns its determinant.
+double normal_matrix(const std::vector<double>& phases_rad, double m[3][3]) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m[i][j] = 0.0;
+  for (double p : phases_rad) {
+    const double r[3] = {1.0, std::cos(p), std::sin(p)};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) m[i][j] += r[i] * r[j];
+  }
+  return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+         m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+}
+}  // namespace
+
+bool cwtof_phases_determined(const std::vector<double>& phases_rad) {
+  double m[3][3];
+  const double np = double(phases_rad.size());
+  return np >= 3 && std::fabs(normal_matrix(phases_rad, m)) > 1e-9 * np * np * np;
+}
+
 double cwtof_ambiguity_range(const std::vector<double>& freqs_hz) {
   long long g = 0;
   for (double f : freqs_hz) g = std::gcd(g, std::llround(f));
@@ -38,18 +59,10 @@ CwTofCamera::CwTofCamera(const FilmSettings& film) : film_(film) {
   for (std::size_t i = 0; i < nf; ++i)
     for (std::size_t j = 0; j < np; ++j) channels_.push_back(fmt::format("corr.{}.{}", i, j));
   // (A^T A)^-1 A^T for A = [1, cos(phase), sin(phase)] (np x 3).
-  double m[3][3] = {};
-  for (double p : film.phases_rad) {
-    const double r[3] = {1.0, std::cos(p), std::sin(p)};
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) m[i][j] += r[i] * r[j];
-  }
-  const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-                     m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
-                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-  if (!(std::fabs(det) > 1e-9 * double(np * np * np)))
-    throw std::runtime_error("film \"cwtof\": the phases do not determine amplitude and phase (use distinct phases "
-                             "that are not pi apart only, e.g. the default 4 equally spaced)");
+  double m[3][3];
+  const double det = normal_matrix(film.phases_rad, m);
+  if (!cwtof_phases_determined(film.phases_rad))  // flatten_settings refuses these at the scene's "phases"
+    throw std::runtime_error("film \"cwtof\": the phases do not determine amplitude and phase");
   double inv[3][3];
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) {

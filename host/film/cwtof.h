@@ -16,6 +16,11 @@ struct FilmSettings;
 // Unambiguous depth of a set of frequencies: c / (2 gcd), gcd over whole Hz.
 double cwtof_ambiguity_range(const std::vector<double>& freqs_hz);
 
+// Whether the correlation samples at these phases determine offset,
+// amplitude and phase (the least-squares fit's normal matrix is regular):
+// three or more phases, not all equal modulo pi.
+bool cwtof_phases_determined(const std::vector<double>& phases_rad);
+
 class CwTofCamera {
  public:
   explicit CwTofCamera(const FilmSettings& film);

@@ -98,6 +98,10 @@ void cwtof_film(Context& c, const Entity& e, FilmSettings& f) {
   if (f.phases_rad.size() < 3) bad(ps, "phases", e.loc, "film \"cwtof\" needs 3 or more \"phases\" (the fit has an offset)");
   for (double v : f.phases_rad)
     if (!std::isfinite(v)) bad(ps, "phases", e.loc, "\"phases\" must be finite");
+  if (!cwtof_phases_determined(f.phases_rad))
+    bad(ps, "phases", e.loc,
+        "film \"cwtof\": these \"phases\" do not determine amplitude and phase (they are equal, or pi apart, "
+        "modulo 2 pi): use three or more distinct phases, e.g. the default 0 pi/2 pi 3pi/2");
   f.waveform = ps.get_string("waveform", "sine");
   if (f.waveform == "square") {
     // Two square waves correlate to a unit triangle: 1 at 0, -1 at pi;
@@ -425,9 +429,11 @@ void renderer(Context& c) {
   // The ground-truth renderer averages into one (d, L) per pixel.
   if (c.out.renderer == RendererKind::GroundTruth && c.out.film.kind == FilmKind::Histogram)
     c.out.film.kind = FilmKind::GroundTruth, c.out.film.range_m = 1e30;  // no histogram range: d is a mean
+  // The ground-truth renderer comes from a Renderer "groundtruth" line or
+  // from the film "groundtruth" (then there may be no Renderer line at all).
   if (c.out.renderer == RendererKind::GroundTruth && c.out.integrator.kind != IntegratorKind::Direct)
     c.out.warnings.push_back(fmt::format("{}: warning: the groundtruth renderer is meant for \"tofdirect\"; with \"{}\" its d averages first hits but L holds all bounces",
-                                         e.loc.str(), c.out.integrator.type_name));
+                                         (e.loc.file ? e.loc : c.scene.film.loc).str(), c.out.integrator.type_name));
   bool tof_film = c.out.film.kind != FilmKind::Image;
   if (tof_film && !c.out.integrator.tof)
     c.out.warnings.push_back(fmt::format("{}: warning: film \"{}\" with the steady-state integrator \"{}\": records carry path lengths all the same",

@@ -1,5 +1,7 @@
 #include "render/render_setup.h"
+
 #include "render/device_types.h"
+#include "render/quantity_format.h"
 #include "shared/fast_mod.h"
 
 #include "film/atomic_file.h"
@@ -103,9 +105,10 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   // frequencies x 100 phases: 305 MiB a pixel) is refused, not run into bad_alloc.
   if (fp.acc_per_pixel > budget)
     throw OptionError(fmt::format(
-        "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "
-        "budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
-        fp.film->name(), fp.acc_per_pixel / 1048576.0, budget / 1048576.0, fp.film->smaller_hint()));
+        "the {} film needs {} of accumulators per pixel (on the device and the host), more than the memory "
+        "budget of {}; raise --memory-budget (MiB) or make the film smaller{}",
+        fp.film->name(), format_bytes(double(fp.acc_per_pixel)), format_bytes(double(budget)),
+        fp.film->smaller_hint()));
   bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);
   // Text films: eight tiles or more from 4096 pixels on, so that the writer
@@ -123,8 +126,9 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   }
   if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
   if (fp.acc_per_pixel * bp.acc_pixels > avail)
-    throw std::runtime_error(fmt::format("the film needs {:.1f} MiB per pixel tile but only {:.1f} MiB are available",
-                                         fp.acc_per_pixel * bp.acc_pixels / 1048576.0, avail / 1048576.0));
+    throw std::runtime_error(fmt::format("the film needs {} per pixel tile but only {} are available",
+                                         format_bytes(double(fp.acc_per_pixel * bp.acc_pixels)),
+                                         format_bytes(double(avail))));
   const std::size_t nsamples = fp.sample_end - fp.sample_begin;
   bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, nsamples));
   // The progress bar moves once a batch: split a render into 8 or more

@@ -79,6 +79,12 @@ def read_npy(path: PathLike, film: Optional[str] = None, binsize: Optional[float
     """An ``.npy`` output. ``film`` defaults to "histogram" for 3 axes and
     "signal" for 4 (a groundtruth or image file needs ``film=``)."""
     data = np.load(path, mmap_mode="r")
+    # toftracer writes float32 arrays [y, x, ...] of 3 or 4 axes.
+    if data.ndim not in (3, 4) or not np.issubdtype(data.dtype, np.floating):
+        raise textio.TofDataError(
+            os.fspath(path), 0, 0,
+            f"not a film array: {data.dtype} with shape {tuple(data.shape)}; a film is an array of floats "
+            "indexed [y, x, ...] with 3 or 4 axes")
     m = dict(meta)
     if binsize is not None:
         m["binsize"] = float(binsize)
@@ -171,13 +177,16 @@ def read_exr(path: PathLike) -> FilmData:
 
 def read_text(path: PathLike, film: str = "histogram", shape: Optional[Sequence[int]] = None,
               binsize: Optional[float] = None, nbins: Optional[int] = None,
-              nfreq: Optional[int] = None, nphase: Optional[int] = None) -> FilmData:
+              nfreq: Optional[int] = None, nphase: Optional[int] = None, subset: bool = False) -> FilmData:
     """A text output as an array.
 
     ``film="histogram"``: bins at d = i * binsize become ``[y, x, i]``;
     ``binsize`` defaults to the smallest step between the distances of a
     pixel, ``nbins`` to the last bin + 1 and ``shape`` (yres, xres) to the
-    largest coordinates + 1; pixels not in the file are 0.
+    largest coordinates + 1; pixels not in the file are 0 (a subrange
+    sampler's film). A file that holds the first pixels of the film in
+    raster order and not the rest is cut short: a :class:`TofDataError`
+    unless ``subset=True``. Values must be finite numbers.
     ``film="groundtruth"``: ``[y, x, (d, L)]`` (the text has no distance
     or depth; the array formats do). ``film="signal"`` needs
     ``shape``, ``nfreq`` and ``nphase`` (the file has no header).
@@ -192,6 +201,18 @@ def read_text(path: PathLike, film: str = "histogram", shape: Optional[Sequence[
     if shape is None:
         shape = (max((y for _, y in hists), default=-1) + 1, max((x for x, _ in hists), default=-1) + 1)
     yres, xres = int(shape[0]), int(shape[1])
+    outside = [(x, y) for x, y in hists if x >= xres or y >= yres]
+    if outside:
+        raise textio.TofDataError(name, 0, 0, f"pixel {outside[0]} is outside the film of shape {(yres, xres)}")
+    n = len(hists)
+    if not subset and 0 < n < yres * xres and sorted(y * xres + x for x, y in hists) == list(range(n)):
+        # The first n pixels in raster order: a whole film's text cut short
+        # at the end of a pixel (a subrange sampler's film says subset=True).
+        x, y = (n - 1) % xres, (n - 1) // xres
+        raise textio.TofDataError(
+            name, 0, 0,
+            f"holds {n} of the {yres} x {xres} film's pixels, in raster order up to ({x}, {y}): the file is "
+            "cut short (pass subset=True for a film whose sampler selects only these pixels)")
     if film == "groundtruth":
         data = np.zeros((yres, xres, 2))
         for (x, y), (d, L) in hists.items():

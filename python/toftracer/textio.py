@@ -129,9 +129,38 @@ def parse_histograms(text: str, name: str = "<string>") -> Dict[Tuple[int, int],
             values = np.fromiter(map(float, rest), dtype=np.float64, count=len(rest))
         except ValueError:
             raise _bad_token(text, start, seg, name, f"pixel ({x}, {y})") from None
+        if not np.all(np.isfinite(values)):
+            # float() reads "nan" and "inf"; no film holds them (toftracer
+            # stops with an error before it writes one).
+            bad = int(np.flatnonzero(~np.isfinite(values))[0])
+            m = list(re.finditer(r"\S+", seg))[2 + bad]
+            line, col = _line_col(text, start + m.start())
+            raise TofDataError(name, line, col, f"pixel ({x}, {y}): not a finite number: {m.group()[:40]!r}")
         values = values.reshape(-1, 2)
         result[(x, y)] = (values[:, 0].copy(), values[:, 1].copy())
+    _check_last_pixel(result, text, name)
     return result
+
+
+def _check_last_pixel(result: Dict[Tuple[int, int], Histogram], text: str, name: str) -> None:
+    """A file cut short at a pair boundary: its last pixel holds fewer pairs
+    than every other one, on the bins they all share (a binned histogram
+    writes every bin of every pixel; raw records and ground truth differ from
+    pixel to pixel, so two pixels before the last must agree)."""
+    if len(result) < 3:
+        return
+    pixels = list(result)
+    *first, last = pixels
+    grid = result[first[0]][0]
+    n, k = len(grid), len(result[last][0])
+    if k >= n or any(len(result[p][0]) != n for p in first):
+        return
+    if not (np.array_equal(result[first[-1]][0], grid) and np.array_equal(result[last][0], grid[:k])):
+        return
+    line, col = _line_col(text, len(text))
+    raise TofDataError(name, line, col,
+                       f"pixel {last}, the last in the file, has {k} distance/radiance pairs where every other "
+                       f"pixel has {n} on the same bins: the file is cut short")
 
 
 def read_histograms(path: PathLike) -> Dict[Tuple[int, int], Histogram]:
@@ -187,6 +216,10 @@ def read_signal(path: PathLike, xres: int, yres: int, nfreq: int, nphase: int) -
         values = np.fromiter(map(float, tokens), dtype=np.float64, count=len(tokens))
     except ValueError:
         raise _bad_token(text, 0, text, name, "signal file") from None
+    if not np.all(np.isfinite(values)):
+        m = list(re.finditer(r"\S+", text))[int(np.flatnonzero(~np.isfinite(values))[0])]
+        line, col = _line_col(text, m.start())
+        raise TofDataError(name, line, col, f"signal file: not a finite number: {m.group()[:40]!r}")
     expected = xres * yres * nfreq * nphase
     if values.size != expected:
         raise TofDataError(name, 0, 0,

@@ -188,7 +188,8 @@ TEST_CASE("the statistics line gives rays per second with a unit that fits, and 
   CHECK(tof::format_si(1.234e9, "rays/s") == "1.23 Grays/s");
   CHECK(tof::format_bytes(16.0) == "16 bytes");
   CHECK(tof::format_bytes(1.0) == "1 byte");
-  CHECK(tof::format_bytes(0.25 * 1048576) == "256 KiB");
+  CHECK(tof::format_bytes(0.25 * 1048576) == "256.0 KiB");
+  CHECK(tof::format_bytes(305.2 * 1048576) == "305.2 MiB");
   CHECK(tof::format_bytes(1.5 * 1048576) == "1.50 MiB");
   CHECK(tof::format_bytes(3.0 * 1073741824.0) == "3.00 GiB");
   // A 4 x 4 render traces 128 rays: it read "0.00 Mrays/s".

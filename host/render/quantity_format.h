@@ -11,7 +11,7 @@
 
 namespace tof {
 
-// 512 bytes, 1.50 KiB, 12.0 MiB, 3.25 GiB, 1.00 TiB (powers of 1024).
+// 512 bytes, 1.50 KiB, 12.0 MiB, 305.2 MiB, 3.25 GiB (powers of 1024).
 inline std::string format_bytes(double bytes) {
   static const char* units[] = {"KiB", "MiB", "GiB", "TiB", "PiB"};
   if (!(bytes >= 1024.0)) return fmt::format("{:.4g} byte{}", bytes, bytes == 1.0 ? "" : "s");
@@ -20,7 +20,7 @@ inline std::string format_bytes(double bytes) {
     bytes /= 1024.0;
     ++u;
   }
-  return fmt::format("{:.{}f} {}", bytes, bytes < 10 ? 2 : bytes < 100 ? 1 : 0, units[u]);
+  return fmt::format("{:.{}f} {}", bytes, bytes < 10 ? 2 : 1, units[u]);
 }
 
 // 0.5, 512, 1.50 k, 12.0 M, 3.25 G (powers of 1000), then `unit`:

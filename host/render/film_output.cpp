@@ -31,9 +31,10 @@ FilmOutput::FilmOutput(const FlatScene& scene, const render_setup::FilmPlan& pla
     return;
   }
   PartialInfo info;
-  // Which kernel makes the records (kernel_program.h): the lanes kernel's
-  // agree with the others' to rounding only.
-  const bool lanes = !scene.integrator.bidirectional && scene.integrator.kind == IntegratorKind::Path &&
+  // Which kernel makes the records (kernel_program.h; PathBackend refuses
+  // --schedule lanes where lanes_scene does not hold, tofbipath has its own
+  // kernels): the lanes kernel's agree with the others' to rounding only.
+  const bool lanes = !scene.integrator.bidirectional &&
                      resolve_schedule(opts.schedule, dev.is_gpu, scene) == Schedule::Lanes;
   info.kernel = lanes ? "lanes" : "paths";
   info.fingerprint = render_fingerprint(scene, opts, dev.has_fp64, info.kernel);

@@ -67,10 +67,10 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   if (fp.pixel_begin >= fp.pixel_end || fp.pixel_end > npix_film)
     throw OptionError(fmt::format("--pixels {}:{}: the film has {} x {} = {} pixels (0 <= A < B <= {})",
                                   fp.pixel_begin, fp.pixel_end, film.xres, film.yres, npix_film, npix_film));
-  // The image film traces its tiles' halos as well (BatchPlan::image).
   // A --pixels range that holds none of the pixels the sampler selects (a
   // subrange sampler) is an empty part: run_tiles writes it without
   // rendering, so that every part of a partition exists and merges.
+  // The image film traces its tiles' halos as well (BatchPlan::image).
   fp.pixels = restrict_pixels(scene.sampler.pixels, fp.pixel_begin, fp.pixel_end);
   fp.film = make_film(scene);
   fp.binned = fp.film->binned();

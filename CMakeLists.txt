@@ -60,6 +60,7 @@ set(TOF_KERNEL_FILES
     kernels/common/intersect.cl
     kernels/common/light.cl
     kernels/common/material.cl
+    kernels/common/nlos.cl
     kernels/common/packets.cl
     kernels/common/queue.cl
     kernels/common/ray_offset.cl
@@ -82,6 +83,7 @@ set(TOF_KERNEL_FILES
     kernels/shared/geometry.h
     kernels/shared/image_tile.h
     kernels/shared/layout.h
+    kernels/shared/nlos.h
     kernels/shared/path_state.h
     kernels/shared/render_types.h
     kernels/shared/rgb_spectrum.h
@@ -165,6 +167,7 @@ set(TOF_HOST_SOURCES
     host/film/writer_text.cpp
     host/flatten/bvh.cpp
     host/flatten/flatten_camera.cpp
+    host/flatten/flatten_nlos.cpp
     host/flatten/flatten_lights.cpp
     host/flatten/flatten_materials.cpp
     host/flatten/flatten_scene.cpp

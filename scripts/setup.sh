@@ -29,6 +29,18 @@ if ! python3 -c "import numpy, matplotlib, pytest, h5py, OpenEXR, OpenImageIO" 2
   python3 -m pip install -q "${PY_PACKAGES[@]}" 2>/dev/null ||
     python3 -m pip install -q --break-system-packages "${PY_PACKAGES[@]}"
 fi
+# y-tal (NLOS reconstruction: scripts/nlos_reconstruct.py, tests/python/test_nlos.py). Its
+# dependency nptyping asks for numpy < 2, which OpenImageIO above does not allow, so y-tal and
+# nptyping go in without their dependencies and y-tal's others by name (toftracer.nlos.import_tal
+# gives nptyping numpy 2's removed aliases).
+YTAL_PACKAGES=(y-tal==0.20.0 nptyping==2.5.0)
+YTAL_DEPS=(dill imageio==2.25.1 Pillow==10.3.0 numba pyvista psutil PyYAML scipy tqdm)
+if ! python3 -c "import yaml, scipy, numba, dill, pyvista, nptyping; import importlib.util as u; assert u.find_spec('tal')" 2>/dev/null; then
+  echo "setup: installing ${YTAL_PACKAGES[*]}"
+  { python3 -m pip install -q "${YTAL_DEPS[@]}" && python3 -m pip install -q --no-deps "${YTAL_PACKAGES[@]}"; } 2>/dev/null ||
+    { python3 -m pip install -q --break-system-packages "${YTAL_DEPS[@]}" &&
+      python3 -m pip install -q --break-system-packages --no-deps "${YTAL_PACKAGES[@]}"; }
+fi
 # The Python package (readers, CW-ToF post-processing, plots), editable.
 if ! python3 -c "import toftracer" 2>/dev/null; then
   python3 -m pip install -q -e python/ 2>/dev/null || python3 -m pip install -q --break-system-packages -e python/

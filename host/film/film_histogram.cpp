@@ -45,6 +45,7 @@ class HistogramFilm final : public ArrayFilm {
     meta.units = "radiance W sr^-1 m^-2 per bin; bin i holds path lengths [i*binsize, (i+1)*binsize) m";
     meta.binsize_m = film_.binsize_m;
     meta.range_m = film_.range_m;
+    if (film_.nlos.enabled) meta.nlos = &film_.nlos;
     style = TextStyle::Histogram;
   }
   void pixel(std::size_t, const fx::Int* acc, const fx::Int* outside, double inv_spp, double* out,

@@ -19,6 +19,8 @@
 
 namespace tof {
 
+struct NlosCapture;  // flatten/flat_scene.h
+
 // What self-describing formats (HDF5 attributes, EXR header attributes)
 // record about the render.
 struct FilmMeta {
@@ -31,6 +33,8 @@ struct FilmMeta {
   std::uint32_t spp = 0, seed = 0;
   std::vector<double> frequencies_hz, phases_rad;
   std::vector<double> gate_start_m, gate_width_m;  // gated film
+  // Camera "nlos": its HDF5 output is y-tal's capture format instead (writer_hdf5.cpp)
+  const NlosCapture* nlos = nullptr;
 };
 
 // The array a film writes: yres x xres pixels of `dims` values each (C order).

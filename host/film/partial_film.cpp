@@ -89,7 +89,7 @@ class Cursor {
 // and format are the merge's own). A field added to FilmSettings must be
 // added here too, or a merge would silently use its default: the size check
 // stops the build until it is.
-static_assert(sizeof(FilmSettings) == 432, "FilmSettings changed: serialise the new field in partial_film.cpp");
+static_assert(sizeof(FilmSettings) == 616, "FilmSettings changed: serialise the new field in partial_film.cpp");
 void put_film(Blob& b, const FilmSettings& f) {
   b.put(static_cast<std::uint32_t>(f.kind));
   b.put_str(f.type_name);
@@ -117,6 +117,17 @@ void put_film(Blob& b, const FilmSettings& f) {
   b.put(static_cast<std::uint8_t>(f.multipath_error));
   b.put_vec(f.gate_start_m);
   b.put_vec(f.gate_width_m);
+  const NlosCapture& n = f.nlos;  // Camera "nlos": the output's y-tal fields
+  b.put(static_cast<std::uint8_t>(n.enabled));
+  const std::int32_t ni[] = {n.scan, n.sx, n.sy, n.lx, n.ly, n.devicelegs};
+  for (auto v : ni) b.put(v);
+  b.put(n.power);
+  for (int k = 0; k < 3; ++k) b.put(n.sensor[k]);
+  for (int k = 0; k < 3; ++k) b.put(n.laser[k]);
+  b.put_vec(n.sensor_grid);
+  b.put_vec(n.sensor_normals);
+  b.put_vec(n.laser_grid);
+  b.put_vec(n.laser_normals);
 }
 FilmSettings get_film(Cursor& c) {
   FilmSettings f;
@@ -146,6 +157,21 @@ FilmSettings get_film(Cursor& c) {
   f.multipath_error = c.get<std::uint8_t>() != 0;
   f.gate_start_m = c.get_vec<double>();
   f.gate_width_m = c.get_vec<double>();
+  NlosCapture& n = f.nlos;
+  n.enabled = c.get<std::uint8_t>() != 0;
+  n.scan = c.get<std::int32_t>();
+  n.sx = c.get<std::int32_t>();
+  n.sy = c.get<std::int32_t>();
+  n.lx = c.get<std::int32_t>();
+  n.ly = c.get<std::int32_t>();
+  n.devicelegs = c.get<std::int32_t>() != 0;
+  n.power = c.get<double>();
+  for (int k = 0; k < 3; ++k) n.sensor[k] = c.get<double>();
+  for (int k = 0; k < 3; ++k) n.laser[k] = c.get<double>();
+  n.sensor_grid = c.get_vec<double>();
+  n.sensor_normals = c.get_vec<double>();
+  n.laser_grid = c.get_vec<double>();
+  n.laser_normals = c.get_vec<double>();
   return f;
 }
 

@@ -36,7 +36,7 @@ namespace cl {
 struct DeviceInfo;
 }
 
-constexpr std::uint32_t kPartialVersion = 1;
+constexpr std::uint32_t kPartialVersion = 2;  // 2: the film's Camera "nlos" fields
 
 // A half-open range [begin, end) of samples or raster pixel ids.
 struct IndexRange {

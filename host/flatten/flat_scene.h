@@ -43,6 +43,20 @@ struct FilterSettings {
   float tau = 3.0f;    // sinc
 };
 
+// Camera "nlos" (host/flatten/flatten_nlos.cpp): what the capture's output
+// records (y-tal's HDF5 fields, docs/nlos.md), in the scene's world
+// coordinates (metres, not recentred). Grids are (X, Y, 3), C order:
+// [i][j][xyz] for grid point (i, j).
+struct NlosCapture {
+  bool enabled = false;
+  int scan = 0;  // NLOS_SCAN_* (kernels/shared/nlos.h)
+  int sx = 0, sy = 0, lx = 0, ly = 0;
+  bool devicelegs = false;
+  double power = 1.0;
+  double sensor[3] = {0, 0, 0}, laser[3] = {0, 0, 0};
+  std::vector<double> sensor_grid, sensor_normals, laser_grid, laser_normals;
+};
+
 struct FilmSettings {
   FilmKind kind = FilmKind::Image;
   std::string type_name;  // as written ("histogram", "groundtruth", ...)
@@ -70,6 +84,9 @@ struct FilmSettings {
   bool multipath_error = false;
   // gated: gate i covers path lengths [start_i, start_i + width_i) m
   std::vector<double> gate_start_m, gate_width_m;
+  // histogram with Camera "nlos": the film's rows are the scan's (sensor
+  // rows, then laser points: yres = sy * lx * ly), the .h5 output y-tal's
+  NlosCapture nlos;
 };
 
 // The pixels a render traces, in raster order: the listed ids of a subrange
@@ -123,6 +140,12 @@ struct CameraSettings {
   double lens_radius = 0.0, focal_distance = 1e6;
   glm::dmat4 camera_to_world{1.0};   // in the recentred world
   glm::dvec3 position{0.0};         // original world position (recentring offset)
+  // Camera "nlos": the grids' rectangles and the devices, in the recentred
+  // world (flatten_nlos.cpp; its output metadata is FilmSettings::nlos)
+  struct Nlos {
+    glm::dvec3 laser{0.0}, sensor{0.0}, laserspot{0.0};
+    glm::dvec3 corner{0.0}, u{0.0}, v{0.0}, lcorner{0.0}, lu{0.0}, lv{0.0};
+  } nlos;
 };
 
 struct FeatureSet {
@@ -133,6 +156,7 @@ struct FeatureSet {
   int tex_stack = 1;      // private slots a texture tree needs (TOF_TEX_STACK)
   bool alpha = false;     // some triangle mesh has an alpha / shadowalpha cut-out (TOF_HAS_ALPHA)
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
+  bool nlos = false;         // Camera "nlos" (TOF_HAS_NLOS, kernels/common/nlos.cl)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;
@@ -234,6 +258,8 @@ void flatten_camera(Context& c);     // flatten_camera.cpp
 void flatten_materials(Context& c);  // flatten_materials.cpp
 void flatten_shapes(Context& c);     // flatten_shapes.cpp
 void flatten_lights(Context& c);     // flatten_lights.cpp
+void flatten_nlos_camera(Context& c);  // flatten_nlos.cpp: Camera "nlos"'s parameters (from flatten_camera)
+void flatten_nlos(Context& c);         // flatten_nlos.cpp: its grids on the surfaces, the laser, the tables
 std::string mat_summary(const MaterialEntity& m);
 }  // namespace flatten_detail
 

@@ -24,10 +24,14 @@ void flatten_camera(Context& c) {
   std::string type = e.type.empty() ? "perspective" : e.type;
   cam.type_name = type;
   const ParamSet& ps = e.params;
+  if (type == "nlos") {
+    flatten_nlos_camera(c);
+    return;
+  }
   if (type == "perspective") cam.type = CAM_PERSPECTIVE;
   else if (type == "orthographic") cam.type = CAM_ORTHOGRAPHIC;
   else
-    throw SceneError(e.loc, fmt::format("camera \"{}\" is not supported; supported: perspective, orthographic", type));
+    throw SceneError(e.loc, fmt::format("camera \"{}\" is not supported; supported: perspective, orthographic, nlos", type));
   const FilmSettings& f = c.out.film;
   double frame = ps.get_float("frameaspectratio", double(f.xres) / double(f.yres));
   if (!(frame > 0.0)) throw SceneError(ps.loc_of("frameaspectratio", e.loc), "\"frameaspectratio\" must be > 0");

@@ -30,6 +30,7 @@ std::vector<std::string> FeatureSet::defines() const {
   // build costs seconds of CPU; the larger private array changes no result).
   if (textures || alpha) d.push_back(fmt::format("-DTOF_TEX_STACK={}", (tex_stack + 7) / 8 * 8));
   if (alpha) d.push_back("-DTOF_HAS_ALPHA");
+  if (nlos) d.push_back("-DTOF_HAS_NLOS");
   return d;
 }
 
@@ -142,6 +143,7 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
   flatten_detail::flatten_materials(c);
   flatten_detail::flatten_shapes(c);
   flatten_detail::flatten_lights(c);
+  if (out.features.nlos) flatten_detail::flatten_nlos(c);
   return out;
 }
 

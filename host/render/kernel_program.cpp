@@ -8,6 +8,7 @@ bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
   if (f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
+  if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
   for (const Material& m : scene.materials) {
     const float* w = m.lobe_weight;
     const bool black = w[0] == 0.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f;  // an emitter's, often

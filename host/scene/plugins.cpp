@@ -24,7 +24,7 @@ const std::vector<std::string>& known_plugins(std::string_view directive) {
                    "sobol", "bestcandidate", "adaptive", "maxmindist", "zerotwosequence"}},
       {"Shape", {"trianglemesh", "plymesh", "loopsubdiv", "heightfield", "nurbs", "sphere", "disk",
                  "cylinder", "cone", "paraboloid", "hyperboloid", "bilinearmesh", "curve"}},
-      {"Camera", {"perspective", "orthographic", "environment", "realistic"}},
+      {"Camera", {"perspective", "orthographic", "environment", "realistic", "nlos"}},
       {"LightSource", {"point", "spot", "distant", "goniometric", "projection", "infinite"}},
       {"AreaLightSource", {"diffuse", "area"}},
       {"Material", {"matte", "plastic", "uber", "mirror", "glass", "metal", "substrate",

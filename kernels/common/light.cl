@@ -32,6 +32,9 @@ typedef struct {
   bool has_tex;     // the light's spectrum is scaled by an image texel
   TexelSpec tex;
 #endif
+#ifdef TOF_HAS_NLOS
+  float spot[TOF_NBANDS];  // Camera "nlos": the laser spot's f_w |cos| per band (common/nlos.cl)
+#endif
 } LightSample;
 
 // Index of the first of n CDF entries > u (the last entry is exactly 1): the
@@ -140,6 +143,9 @@ inline bool delta_map_texel(__global const Light* L, __global const float* light
 
 // Band b of what a light sample's spectrum is multiplied by (1 without a map).
 inline float light_sample_band(const LightSample* ls, __global const float* light_data, int b) {
+#ifdef TOF_HAS_NLOS
+  return ls->spot[b];
+#endif
 #ifdef TOF_HAS_LIGHT_MAPS
   if (ls->has_tex) return texel_band(light_data, &ls->tex, b);
 #endif

@@ -3,15 +3,26 @@
 #include "common/args.cl"
 #include "common/camera.cl"
 #include "common/records.cl"
+#include "common/nlos.cl"  // Camera "nlos", compiled in by TOF_HAS_NLOS
 
 // Path i's camera ray, unit throughput and empty outputs.
 inline void path_generate(STAGE_PARAMS, uint i) {
-  float3 o, d;
   float2 film;
+#ifdef TOF_HAS_NLOS
+  {  // the first ray ends at the sensed wall point (common/nlos.cl)
+    SCENE_INIT(sc);
+    float4 o4, d4;
+    nlos_path_start(&sc, P, pixel_list, i, &o4, &d4, &film);
+    ray_o[i] = o4;
+    ray_d[i] = d4;
+  }
+#else
+  float3 o, d;
   uint pixel, s;
   camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
   ray_o[i] = (float4)(o, 0.0f);
   ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
+#endif
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
   path_start(P, i, film, radiance, rec_val, first_len, first_hit, film_pos);
 }

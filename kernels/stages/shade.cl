@@ -16,6 +16,7 @@
 #include "common/records.cl"
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
 #include "common/queue.cl"
+#include "common/nlos.cl"  // Camera "nlos", compiled in by TOF_HAS_NLOS
 
 #ifdef TOF_EMISSION_RECORDS
 // The emission record of an emitter seen at this depth: the path's
@@ -77,6 +78,9 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
   SurfaceInfo sf = sc.surfaces[it.surface];
   float3 wo = -d;
+#ifdef TOF_HAS_NLOS
+  if (depth == 1u && !nlos_arrival(&sc, first_hit[i], h, &it, d, tp)) return push;
+#endif
 
 #ifdef TOF_HAS_AREA_LIGHTS
   if (sf.area_light >= 0 && specular) {
@@ -126,7 +130,11 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
                                                  : sampler_skip4(P, &rng);
   if (sample_lights && lw.w_d + lw.w_g > 0.0f) {
     LightSample ls;
+#ifdef TOF_HAS_NLOS
+    if (nlos_spot_sample(&sc, pixel_id, &it, &rng, &ls)) {
+#else
     if (light_sample(&sc, P, it.p, ul, &ls)) {
+#endif
       if (depth == 0u) first_len[i] = path_len + ls.seg_len;
       float total_len = path_len + ls.seg_len;
       float f[TOF_NBANDS];
@@ -173,6 +181,18 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
     lw.w_d = 0.0f;
     lw.w_g = 0.0f;
   }
+#ifdef TOF_HAS_NLOS
+  if (depth == 0u) {  // leaving the sensed wall point: the hidden geometry or the BSDF (common/nlos.cl)
+    float2 carry;
+    if (!nlos_leave_wall(&sc, m, lw, &it, wo, ub, &rng, tp, &wi, &spec, &carry)) return push;
+    first_hit[i] = carry;
+    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
+    float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
+    ray_o[i] = (float4)(org, path_len);
+    ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
+    return push | SHADE_CONTINUE;
+  }
+#endif
   if (!bsdf_sample(m, sc.spectra, lw, it.ns, wo, ub, &wi, weight, &spec, &pdf)) return push;
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) {

@@ -357,7 +357,7 @@ void flatten_nlos(Context& c) {
   hd[NLOS_HIDDEN_N] = float(refs.size());
   hd[NLOS_HIDDEN_CDF] = float(hd.size());
   hd[NLOS_HIDDEN_AREA] = float(area);
-  hd[NLOS_ALPHA] = refs.empty() ? 0.0f : 0.5f;
+  hd[NLOS_ALPHA] = refs.empty() ? 0.0f : 1.0f;
   for (std::size_t k = 0; k < refs.size(); ++k) hd.push_back(k + 1 == refs.size() ? 1.0f : float(cdf[k] / area));
   for (tof_uint r : refs) hd.push_back(as_float_bits(r));
   hd[NLOS_SURF_HIDDEN] = float(hd.size());

@@ -13,15 +13,20 @@
 //     I(w) = power f_w(w_l, w) |cos theta_w(w)|
 //   (f_w: the wall's BSDF at X_l): with L_o(w) = f_w E and E = power / dA,
 //   I = L_o dA |cos theta_w|. The connection adds f_x I(w) |cos theta_x| / d^2.
-// * the first bounce (leaving S_s, nlos_leave_wall) is a one-sample mixture
-//   of two strategies: with probability NLOS_ALPHA a uniform point on the
-//   hidden geometry (every triangle off the relay wall, by area), else the
-//   wall's BSDF (cosine-weighted for Lambert). Either way the next vertex y
-//   is the first hit; its weight f_x |cos_x| |cos_y| / d^2 over the mixture
-//   density (in area measure) of producing y as that first hit,
+// * the first bounce (leaving S_s, nlos_leave_wall) combines two strategies
+//   by multi-sample MIS with the balance heuristic: the even samples of a
+//   pixel take a uniform point on the hidden geometry (every triangle off the
+//   relay wall, by area), the odd ones the wall's BSDF (cosine-weighted for
+//   Lambert); alpha = ceil(spp / 2) / spp is the area samples' share. Either
+//   way the next vertex y is the first hit; its weight f_x |cos_x| |cos_y| /
+//   d^2 over the combined density (in area measure) of producing y as that
+//   first hit,
 //     alpha p_A(y) + (1 - alpha) p_bsdf(w) |cos_y| / d^2,
-//   is applied when y is known (nlos_arrival); an area sample whose ray
-//   hits something else first is dropped (its point was not visible).
+//   is applied when y is known (nlos_arrival): the film's division by spp
+//   completes the balance heuristic's sum. An area sample whose ray hits
+//   something else first is dropped (its point was not visible). A fixed
+//   share, not a random choice per sample: a pixel's estimate then has no
+//   binomial noise in how many of its samples reach a small hidden object.
 //   The path carries p_bsdf(w) and the sampled triangle's table index from
 //   the first bounce to the second in first_hit (the groundtruth film's
 //   field: NLOS scenes render histograms only).
@@ -35,6 +40,13 @@
 #include "shared/nlos.h"
 
 inline __global const float* nlos_header(const Scene* sc) { return sc->light_data + sc->lights[0].data; }
+
+// The share of a pixel's samples that sample the hidden geometry (the even
+// ones), 0 without hidden triangles.
+inline float nlos_alpha(__global const float* hd, __constant RenderParams* P) {
+  if (!(hd[NLOS_ALPHA] > 0.0f)) return 0.0f;
+  return (float)((P->total_spp + 1u) / 2u) / (float)P->total_spp;
+}
 
 // The sensor grid point s and laser grid point l of raster pixel px_id.
 inline void nlos_indices(__global const float* hd, uint px_id, uint* s, uint* l) {
@@ -112,16 +124,16 @@ inline bool nlos_spot_sample(const Scene* sc, uint pixel_id, const Interaction* 
 // The first bounce, leaving the sensed point (depth 0): the next direction by
 // the mixture above; tp becomes tp f |cos| (the density is divided at the
 // next vertex, nlos_arrival). Returns false where the path ends.
-inline bool nlos_leave_wall(const Scene* sc, const ShadeMaterial* m, LobeWeights lw, const Interaction* it, float3 wo,
-                            float4 ub, Rng* rng, float* tp, float3* wi, bool* spec, float2* carry) {
+inline bool nlos_leave_wall(const Scene* sc, __constant RenderParams* P, uint sample_id, const ShadeMaterial* m,
+                            LobeWeights lw, const Interaction* it, float3 wo, float4 ub, Rng* rng, float* tp, float3* wi,
+                            bool* spec, float2* carry) {
   __global const float* hd = nlos_header(sc);
-  float alpha = hd[NLOS_ALPHA];
   float4 u2 = rng_next4(rng);
   float pdf = 0.0f;
   float fc[TOF_NBANDS];
   uint k = 0u;  // the hidden triangle's table index + 1; 0: the BSDF's sample
   *spec = false;
-  if (u2.x < alpha) {
+  if (hd[NLOS_ALPHA] > 0.0f && (sample_id & 1u) == 0u) {
     uint n = (uint)hd[NLOS_HIDDEN_N];
     __global const float* cdf = hd + (uint)hd[NLOS_HIDDEN_CDF];
     uint j = cdf_find(cdf, n, u2.y);
@@ -162,7 +174,8 @@ inline bool nlos_leave_wall(const Scene* sc, const ShadeMaterial* m, LobeWeights
 // The second vertex (depth 1, hit h along unit d): divides tp by the first
 // bounce's mixture density; false where an area sample was occluded (the
 // path ends) or the density is 0.
-inline bool nlos_arrival(const Scene* sc, float2 carry, float4 h, const Interaction* it, float3 d, float* tp) {
+inline bool nlos_arrival(const Scene* sc, __constant RenderParams* P, float2 carry, float4 h, const Interaction* it,
+                         float3 d, float* tp) {
   if (carry.x < 0.0f) return true;
   __global const float* hd = nlos_header(sc);
   uint prim = as_uint(h.y);
@@ -173,7 +186,7 @@ inline bool nlos_arrival(const Scene* sc, float2 carry, float4 h, const Interact
   float cos_y = fabs(dot(it->ng, d));
   if (!(cos_y > 0.0f)) return false;
   bool hidden = PRIM_KIND(prim) == PRIM_TRIANGLE && hd[(uint)hd[NLOS_SURF_HIDDEN] + it->surface] > 0.0f;
-  float alpha = hd[NLOS_ALPHA];
+  float alpha = nlos_alpha(hd, P);
   float pa = hidden ? alpha / hd[NLOS_HIDDEN_AREA] : 0.0f;
   float denom = pa * (h.x * h.x) / cos_y + (1.0f - alpha) * carry.x;
   if (!(denom > 0.0f)) return false;

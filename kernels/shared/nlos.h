@@ -21,8 +21,8 @@
 //                    followed by their primitive references (uint bits)
 //   NLOS_HIDDEN_AREA their total area (m^2)
 //   NLOS_SURF_HIDDEN offset of one float per SurfaceInfo: 1 where its triangles are hidden geometry
-//   NLOS_ALPHA       the probability that the first bounce samples the hidden geometry by area
-//                    (0 without hidden triangles), else the wall's BSDF
+//   NLOS_ALPHA       1 where the first bounce samples the hidden geometry by area (half of a
+//                    pixel's samples, nlos_alpha), 0 without hidden triangles
 //   NLOS_EPS         a spot closer to a vertex than this is the vertex itself (not connected)
 #ifndef TOF_NLOS_H
 #define TOF_NLOS_H

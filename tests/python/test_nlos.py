@@ -47,7 +47,7 @@ def patch_points(side: float = SIDE):
 
 
 def scene_text(res: int, camera_extra: str = "", spp: int = 64, maxdepth: int = 2, patch: bool = True,
-               side: float = SIDE) -> str:
+               side: float = SIDE, range_m: float = 4) -> str:
     pts = patch_points(side)
     p = " ".join(f"{v:.9g}" for pt in pts for v in pt)
     c, s = GRID
@@ -57,7 +57,7 @@ def scene_text(res: int, camera_extra: str = "", spp: int = 64, maxdepth: int = 
     return f"""Camera "nlos" "point laser" [-1 0.2 1.5] "point sensor" [1 -0.3 1.2] "float power" [{POWER}]
   "point wallcorner" [{c} {c} 0] "vector wallu" [{s} 0 0] "vector wallv" [0 {s} 0] {camera_extra}
 Film "histogram" "string filename" ["x.h5"] "integer xresolution" [{res}] "integer yresolution" [{res}]
-  "float range" [4] "float binsize" [{BIN}]
+  "float range" [{range_m}] "float binsize" [{BIN}]
 SurfaceIntegrator "tofpath" "integer maxdepth" [{maxdepth}]
 Sampler "random" "integer pixelsamples" [{spp}]
 WorldBegin
@@ -82,7 +82,7 @@ def render(tmp: Path, name: str, text: str, *extra: str, expect: int = 0, out_ex
 def grid_points(res: int):
     c, s = GRID
     u = c + (np.arange(res) + 0.5) / res * s
-    return np.stack(np.meshgrid(u, u, indexing="ij") + [np.zeros((res, res))], axis=-1)  # [i, j, xyz]
+    return np.stack(list(np.meshgrid(u, u, indexing="ij")) + [np.zeros((res, res))], axis=-1)  # [i, j, xyz]
 
 
 def pair_formula(pl: np.ndarray, ps: np.ndarray):
@@ -103,7 +103,7 @@ def mean_length(H: np.ndarray) -> np.ndarray:
 
 def test_small_patch_formula_and_fields(tmp_path):
     res = 8
-    out, _ = render(tmp_path, "confocal", scene_text(res))
+    out, _ = render(tmp_path, "confocal", scene_text(res, spp=256))
     with h5py.File(out, "r") as f:
         assert sorted(f.keys()) == sorted([
             "H", "H_format", "sensor_xyz", "laser_xyz", "sensor_grid_xyz", "sensor_grid_normals",
@@ -124,19 +124,21 @@ def test_small_patch_formula_and_fields(tmp_path):
     L, length = pair_formula(p, p)
     total = H.astype(np.float64).sum(axis=0)
     rel = total / L - 1.0
-    # 64 spp, half of them on the patch by area: about 1 % noise per point;
+    # 256 spp, half of them on the patch by area: about 0.5 % noise per point;
     # the small-patch approximation is good to (side / d)^2 ~ 0.4 %.
     assert np.median(np.abs(rel)) < 0.02, rel
     assert np.max(np.abs(rel)) < 0.06, rel
-    # The mean path length: 2 d, to within a bin (the patch spans < 0.5 cm of length).
+    # The mean path length: 2 d, to within a bin (a sample's length spreads over
+    # about +-2.5 cm across the patch: 0.15 cm noise on the mean).
     assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < BIN, mean_length(H) - length
 
 
 def test_device_legs_shift_the_lengths(tmp_path):
     res = 2
-    out, _ = render(tmp_path, "legs", scene_text(res, '"bool devicelegs" [true]', spp=32))
+    out, _ = render(tmp_path, "legs", scene_text(res, '"bool devicelegs" [true]', spp=32, range_m=8))
     with h5py.File(out, "r") as f:
         H = f["H"][()].astype(np.float64)
+        assert H.shape[0] == 1600
         assert bool(f["t_accounts_first_and_last_bounces"][()])
     p = grid_points(res)
     L, length = pair_formula(p, p)
@@ -147,16 +149,18 @@ def test_device_legs_shift_the_lengths(tmp_path):
 
 def test_exhaustive_diagonal_equals_confocal(tmp_path):
     res = 4
-    conf, _ = render(tmp_path, "conf", scene_text(res, spp=64))
-    exh, _ = render(tmp_path, "exh", scene_text(res, '"string scan" ["exhaustive"]', spp=64))
+    conf, _ = render(tmp_path, "conf", scene_text(res, spp=256))
+    exh, _ = render(tmp_path, "exh", scene_text(res, '"string scan" ["exhaustive"]', spp=256))
     with h5py.File(conf, "r") as f:
         Hc = f["H"][()].astype(np.float64)
     with h5py.File(exh, "r") as f:
         He = f["H"][()].astype(np.float64)
         assert He.shape == (800, res, res, res, res) and int(f["H_format"][0]) == 2
         np.testing.assert_allclose(f["laser_grid_xyz"][()], grid_points(res), atol=1e-6)
-    diag = np.stack([[He[:, i, j, i, j] for j in range(res)] for i in range(res)], axis=-1)  # (T, j, i)
-    diag = np.moveaxis(diag, 1, 2)  # (T, i, j)
+    diag = np.empty_like(Hc)
+    for i in range(res):
+        for j in range(res):
+            diag[:, i, j] = He[:, i, j, i, j]
     rel = diag.sum(axis=0) / Hc.sum(axis=0) - 1
     assert np.max(np.abs(rel)) < 0.05, rel
     assert np.max(np.abs(mean_length(diag) - mean_length(Hc))) < BIN
@@ -181,17 +185,26 @@ def test_single_scan(tmp_path):
     assert np.median(np.abs(rel)) < 0.03 and np.max(np.abs(rel)) < 0.1, rel
 
 
-def test_split_merge_byte_identical(tmp_path):
-    text = scene_text(4, spp=16, maxdepth=3)
-    full, _ = render(tmp_path, "full", text)
-    a, _ = render(tmp_path, "a", text, "--pixels", "0:5", out_ext=".tofpart")
-    b, _ = render(tmp_path, "b", text, "--pixels", "5:16", "--samples", "0:7", out_ext=".tofpart")
-    c, _ = render(tmp_path, "c", text, "--pixels", "5:16", "--samples", "7:16", out_ext=".tofpart")
-    # The parts are renders of the same scene file name: rename them into one.
+@pytest.mark.parametrize("scan", ["confocal", "exhaustive"])
+def test_split_merge_byte_identical(tmp_path, scan):
+    scene = tmp_path / "s.pbrt"
+    extra = '"string scan" ["exhaustive"] "integer laserxresolution" [2]' if scan == "exhaustive" else ""
+    scene.write_text(scene_text(4, extra, spp=16, maxdepth=3))
+    npix = 16 if scan == "confocal" else 16 * 2 * 4
+
+    def run(out, *extra):
+        r = subprocess.run([BINARY, "--quiet", "--seed", "3", *extra, "--outfile", str(out), str(scene)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+
+    full = tmp_path / "full.h5"
+    run(full)
+    parts = [tmp_path / f"{k}.tofpart" for k in "abc"]
+    run(parts[0], "--pixels", "0:5")
+    run(parts[1], "--pixels", f"5:{npix}", "--samples", "0:7")
+    run(parts[2], "--pixels", f"5:{npix}", "--samples", "7:16")
     merged = tmp_path / "merged.h5"
-    r = subprocess.run([BINARY, "merge", "-o", str(merged), str(a), str(b), str(c)], capture_output=True, text=True)
-    if r.returncode != 0 and "scene files" in r.stderr:
-        pytest.fail(r.stderr)
+    r = subprocess.run([BINARY, "merge", "-o", str(merged), *map(str, parts)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert merged.read_bytes() == full.read_bytes()
 
@@ -199,7 +212,7 @@ def test_split_merge_byte_identical(tmp_path):
 def test_scan_point_off_the_wall_is_refused(tmp_path):
     text = scene_text(4).replace('"point wallcorner" [-0.4 -0.4 0]', '"point wallcorner" [-0.4 -0.4 0.01]')
     out, r = render(tmp_path, "off", text, expect=r_code_scene())
-    assert "lies on no triangle" in r.stderr and "off.pbrt:1:" in r.stderr, r.stderr
+    assert "lies on no triangle" in r.stderr and "off.pbrt:2:3:" in r.stderr, r.stderr  # at "point wallcorner"
     assert not out.exists()
     text = scene_text(4).replace('"vector wallu" [0.8 0 0]', '"vector wallu" [3 0 0]')
     _, r = render(tmp_path, "outside", text, expect=r_code_scene())
@@ -220,7 +233,9 @@ def r_code_scene() -> int:
 
 
 def test_ytal_round_trip(tmp_path):
-    pytest.importorskip("tal")
+    import importlib.util
+    if importlib.util.find_spec("tal") is None:
+        pytest.skip("y-tal is not installed (scripts/setup.sh installs it)")
     from toftracer import nlos
     tal = nlos.import_tal()
     out, _ = render(tmp_path, "ytal", scene_text(16, spp=16, side=0.1))

@@ -245,3 +245,17 @@ def test_ytal_round_trip(tmp_path):
     volume, rec = nlos.reconstruct(str(out), depths=np.arange(0.5, 1.1, 0.02))
     peak = volume[np.unravel_index(np.argmax(rec), rec.shape)]
     assert np.linalg.norm(peak - Q) < 0.05, peak
+
+
+def test_example_scene_v2_and_v3_same_capture(tmp_path):
+    """scenes/nlos: the pbrt-v2 and pbrt-v3 files are one capture."""
+    H = []
+    for name in ("nlos_t.pbrt", "nlos_t_v3.pbrt"):
+        out = tmp_path / (name + ".h5")
+        r = subprocess.run([BINARY, "--quiet", "--spp", "4", "--outfile", str(out),
+                            str(SOURCE_DIR / "scenes" / "nlos" / name)], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        with h5py.File(out, "r") as f:
+            H.append(f["H"][()])
+    assert H[0].shape == (400, 16, 16) and H[0].sum() > 0
+    assert np.array_equal(H[0], H[1])

@@ -242,7 +242,23 @@ void flatten_nlos(Context& c) {
   const double eps = 1e-4 * std::max(size, 1e-2);
   const glm::dvec3 shift = c.origin_shift;
 
+  // The relay wall: the planes of the triangles the grid points lie on, per
+  // surface (a shape may hold the wall and hidden geometry alike: its
+  // triangles off those planes are hidden).
   std::set<tof_uint> wall_surfaces;
+  struct Plane {
+    tof_uint surface;
+    glm::dvec3 n;
+    double d;
+  };
+  std::vector<Plane> planes;
+  auto add_plane = [&](tof_uint surface, const glm::dvec3& n, const glm::dvec3& p) {
+    for (const Plane& q : planes)
+      if (q.surface == surface && std::fabs(glm::dot(q.n, n)) > 1.0 - 1e-6 &&
+          std::fabs(glm::dot(q.n, p) - q.d) <= tol)
+        return;
+    if (planes.size() < 256) planes.push_back({surface, n, glm::dot(n, p)});
+  };
   // A grid point on the scene: the triangle, its normal towards `device`.
   auto on_wall = [&](const glm::dvec3& p, const glm::dvec3& device, const char* param, const char* what, int i, int j,
                      SurfacePoint& sp) {
@@ -255,6 +271,7 @@ void flatten_nlos(Context& c) {
                                    what, i, j, w.x, w.y, w.z,
                                    std::isfinite(sp.dist) ? fmt::format(" (the nearest is {:g} m away)", sp.dist) : ""));
     wall_surfaces.insert(out.tris[std::size_t(sp.tri)].surface);
+    add_plane(out.tris[std::size_t(sp.tri)].surface, sp.n, sp.p);
     const glm::dvec3 to = device - p;
     if (glm::dot(sp.n, to) < 0.0) sp.n = -sp.n;
     if (!(glm::length(to) > 0.0) || std::fabs(glm::dot(sp.n, glm::normalize(to))) < 1e-3)
@@ -334,16 +351,30 @@ void flatten_nlos(Context& c) {
       }
     }
   hd.insert(hd.end(), spots.begin(), spots.end());
-  // The hidden geometry: every triangle off the relay wall's surfaces.
+  // The hidden geometry: every triangle off the relay wall's planes (a wall
+  // shape's triangles on another plane are hidden: its surface is "mixed").
   std::vector<double> cdf;
   std::vector<tof_uint> refs;
+  std::set<tof_uint> mixed_surfaces;
   double area = 0.0;
   for (std::size_t k = 0; k < out.tris.size(); ++k) {
     const TriIndex& t = out.tris[k];
-    if (wall_surfaces.count(t.surface)) continue;
     auto vtx = [&](tof_uint i) { return glm::dvec3(out.positions[i].x, out.positions[i].y, out.positions[i].z); };
-    const double a = 0.5 * glm::length(glm::cross(vtx(t.v[1]) - vtx(t.v[0]), vtx(t.v[2]) - vtx(t.v[0])));
+    const glm::dvec3 a0 = vtx(t.v[0]), a1 = vtx(t.v[1]), a2 = vtx(t.v[2]);
+    const glm::dvec3 cr = glm::cross(a1 - a0, a2 - a0);
+    const double a = 0.5 * glm::length(cr);
     if (!(a > 0.0)) continue;
+    if (wall_surfaces.count(t.surface)) {
+      const glm::dvec3 n = cr / (2.0 * a);
+      bool in_plane = planes.size() >= 256;  // too many planes to tell: the whole shape is wall
+      for (const Plane& q : planes)
+        if (q.surface == t.surface && std::fabs(glm::dot(q.n, n)) > 1.0 - 1e-6 &&
+            std::fabs(glm::dot(q.n, a0) - q.d) <= tol && std::fabs(glm::dot(q.n, a1) - q.d) <= tol &&
+            std::fabs(glm::dot(q.n, a2) - q.d) <= tol)
+          in_plane = true;
+      if (in_plane) continue;
+      mixed_surfaces.insert(t.surface);
+    }
     area += a;
     cdf.push_back(area);
     refs.push_back(PRIM_MAKE(PRIM_TRIANGLE, tof_uint(k)));
@@ -361,7 +392,8 @@ void flatten_nlos(Context& c) {
   for (std::size_t k = 0; k < refs.size(); ++k) hd.push_back(k + 1 == refs.size() ? 1.0f : float(cdf[k] / area));
   for (tof_uint r : refs) hd.push_back(as_float_bits(r));
   hd[NLOS_SURF_HIDDEN] = float(hd.size());
-  for (std::size_t k = 0; k < out.surfaces.size(); ++k) hd.push_back(wall_surfaces.count(tof_uint(k)) ? 0.0f : 1.0f);
+  for (std::size_t k = 0; k < out.surfaces.size(); ++k)
+    hd.push_back(mixed_surfaces.count(tof_uint(k)) ? 2.0f : wall_surfaces.count(tof_uint(k)) ? 0.0f : 1.0f);
   if (hd.size() + out.light_data.size() >= (std::size_t(1) << 24))
     throw SceneError(e.loc, "Camera \"nlos\": the scan's tables are too large (more than 2^24 floats)");
   // The laser: the scene's one light; its spectrum is the power, flat.

@@ -16,7 +16,7 @@
 // * the first bounce (leaving S_s, nlos_leave_wall) combines two strategies
 //   by multi-sample MIS with the balance heuristic: the even samples of a
 //   pixel take a uniform point on the hidden geometry (every triangle off the
-//   relay wall, by area), the odd ones the wall's BSDF (cosine-weighted for
+//   relay wall's planes, by area), the odd ones the wall's BSDF (cosine-weighted for
 //   Lambert); alpha = ceil(spp / 2) / spp is the area samples' share. Either
 //   way the next vertex y is the first hit; its weight f_x |cos_x| |cos_y| /
 //   d^2 over the combined density (in area measure) of producing y as that
@@ -185,7 +185,21 @@ inline bool nlos_arrival(const Scene* sc, __constant RenderParams* P, float2 car
   if (k > 0u && prim != as_uint(cdf[n + k - 1u])) return false;
   float cos_y = fabs(dot(it->ng, d));
   if (!(cos_y > 0.0f)) return false;
-  bool hidden = PRIM_KIND(prim) == PRIM_TRIANGLE && hd[(uint)hd[NLOS_SURF_HIDDEN] + it->surface] > 0.0f;
+  bool hidden = false;
+  if (PRIM_KIND(prim) == PRIM_TRIANGLE) {
+    float sh = hd[(uint)hd[NLOS_SURF_HIDDEN] + it->surface];
+    if (sh == 1.0f) {
+      hidden = true;
+    } else if (sh == 2.0f && n > 0u) {  // a shape with wall and hidden triangles: is prim in the list?
+      __global const float* refs = cdf + n;
+      uint lo = 0u, hi = n - 1u;
+      while (lo < hi) {
+        uint mid = (lo + hi) / 2u;
+        if (as_uint(refs[mid]) < prim) lo = mid + 1u; else hi = mid;
+      }
+      hidden = as_uint(refs[lo]) == prim;
+    }
+  }
   float alpha = nlos_alpha(hd, P);
   float pa = hidden ? alpha / hd[NLOS_HIDDEN_AREA] : 0.0f;
   float denom = pa * (h.x * h.x) / cos_y + (1.0f - alpha) * carry.x;

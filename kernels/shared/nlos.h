@@ -16,11 +16,12 @@
 //                    hit's primitive (uint bits) whose hit is the spot; the unit direction
 //                    towards the laser xyz, the hit's u; its v, the laser -> spot leg (devicelegs,
 //                    else 0), 0, 0
-//   NLOS_HIDDEN_N    triangles of the hidden geometry (every triangle off the relay wall)
+//   NLOS_HIDDEN_N    triangles of the hidden geometry (every triangle off the relay wall's planes)
 //   NLOS_HIDDEN_CDF  offset of their area CDF (NLOS_HIDDEN_N floats, the last exactly 1),
-//                    followed by their primitive references (uint bits)
+//                    followed by their primitive references (uint bits, increasing)
 //   NLOS_HIDDEN_AREA their total area (m^2)
-//   NLOS_SURF_HIDDEN offset of one float per SurfaceInfo: 1 where its triangles are hidden geometry
+//   NLOS_SURF_HIDDEN offset of one float per SurfaceInfo: 1 where its triangles are hidden geometry,
+//                    0 where none is (the relay wall), 2 where some are (look them up in the list)
 //   NLOS_ALPHA       1 where the first bounce samples the hidden geometry by area (half of a
 //                    pixel's samples, nlos_alpha), 0 without hidden triangles
 //   NLOS_EPS         a spot closer to a vertex than this is the vertex itself (not connected)

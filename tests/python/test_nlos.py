@@ -85,14 +85,14 @@ def grid_points(res: int):
     return np.stack(list(np.meshgrid(u, u, indexing="ij")) + [np.zeros((res, res))], axis=-1)  # [i, j, xyz]
 
 
-def pair_formula(pl: np.ndarray, ps: np.ndarray):
+def pair_formula(pl: np.ndarray, ps: np.ndarray, rho_p: float = RHO_P):
     """Third bounce through the patch for laser point pl, sensor point ps: (L, path length)."""
     area = SIDE * SIDE
     dl, ds = Q - pl, Q - ps
     nl, ns = np.linalg.norm(dl, axis=-1), np.linalg.norm(ds, axis=-1)
     cwl, cws = dl[..., 2] / nl, ds[..., 2] / ns
     cpl, cps = -(dl @ N_P) / nl, -(ds @ N_P) / ns
-    L = RHO_W**2 * RHO_P * POWER * area * cwl * cpl * cws * cps / (np.pi**3 * nl**2 * ns**2)
+    L = RHO_W**2 * rho_p * POWER * area * cwl * cpl * cws * cps / (np.pi**3 * nl**2 * ns**2)
     return L, nl + ns
 
 
@@ -131,6 +131,24 @@ def test_small_patch_formula_and_fields(tmp_path):
     # The mean path length: 2 d, to within a bin (a sample's length spreads over
     # about +-2.5 cm across the patch: 0.15 cm noise on the mean).
     assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < BIN, mean_length(H) - length
+
+
+def test_wall_and_patch_in_one_shape(tmp_path):
+    """A shape holding the relay wall and the patch: the patch's triangles (off
+    the wall's plane) are still sampled as hidden geometry."""
+    res = 4
+    pts = patch_points()
+    p = " ".join(f"{v:.9g}" for pt in pts for v in pt)
+    text = scene_text(res, spp=64, patch=False).replace(
+        '"integer indices" [0 1 2 0 2 3] "point P" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]',
+        f'"integer indices" [0 1 2 0 2 3 4 5 6 4 6 7] "point P" [-1 -1 0  1 -1 0  1 1 0  -1 1 0 {p}]')
+    out, _ = render(tmp_path, "merged", text)
+    with h5py.File(out, "r") as f:
+        H = f["H"][()].astype(np.float64)
+    g = grid_points(res)
+    L, length = pair_formula(g, g, rho_p=RHO_W)
+    rel = H.sum(axis=0) / L - 1
+    assert np.max(np.abs(rel)) < 0.05, rel  # BSDF sampling alone: about 40 % noise at 64 spp
 
 
 def test_device_legs_shift_the_lengths(tmp_path):

@@ -130,8 +130,8 @@ class PathBackend final : public IntegratorBackend {
     if (schedule_ == Schedule::Lanes && !lanes_scene(scene))  // (on a GPU bind refuses it too)
       throw OptionError(
           "--schedule lanes renders tofpath scenes of Lambertian or black opaque materials, without textures, "
-          "cut-outs, translucency or infinite, goniometric and projection lights; this scene needs --schedule fused or "
-          "wavefront");
+          "cut-outs, translucency or infinite, goniometric and projection lights, with a camera other than \"nlos\"; this "
+          "scene needs --schedule fused or wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.
     const bool emission_records = scene.features.area_lights || scene.features.infinite_light;

@@ -277,3 +277,16 @@ def test_example_scene_v2_and_v3_same_capture(tmp_path):
             H.append(f["H"][()])
     assert H[0].shape == (400, 16, 16) and H[0].sum() > 0
     assert np.array_equal(H[0], H[1])
+
+
+def test_schedules_same_bytes_and_lanes_refused(tmp_path):
+    """The wavefront stages (the GPUs' schedule) write the fused kernel's bytes; the lanes
+    kernel does not take NLOS scenes."""
+    text = scene_text(4, '"string scan" ["exhaustive"] "integer laserxresolution" [2] "integer laseryresolution" [1]',
+                      spp=8, maxdepth=3)
+    fused, _ = render(tmp_path, "s", text, "--schedule", "fused")
+    data = fused.read_bytes()
+    out, _ = render(tmp_path, "s", text, "--schedule", "wavefront")
+    assert out.read_bytes() == data
+    _, r = render(tmp_path, "s", text, "--schedule", "lanes", expect=2)
+    assert "nlos" in r.stderr

@@ -17,7 +17,9 @@ rho_w^2 rho_p P A cos^2 cos^2 / (pi^3 d^4) (a scale fitted: mitransient's
 projector laser has its own units).
 
 toftracer: tofpath maxdepth 2 (the third bounce), random sampler, the wall
-time of the whole process with cached kernels. mitransient:
+time of the whole process with cached kernels; the camera's hiddensampling
+0.5 (the default) and 1 (every first bounce samples the hidden geometry, as
+mitransient's; exact here, where no first bounce can reach the wall). mitransient:
 transient_nlos_path with laser sampling and hidden-geometry sampling (relay
 wall excluded), its defaults otherwise; the scene loaded once, the time of
 the per-point render calls after an untimed one (Dr.Jit's kernels compiled;
@@ -85,10 +87,10 @@ def error(totals, ref):
     return float(np.sqrt(np.mean((totals / ref - 1.0) ** 2)))
 
 
-def pbrt_scene(res, spp):
+def pbrt_scene(res, spp, share=0.5):
     p = " ".join(f"{v:.9g}" for pt in patch_points() for v in pt)
     return f"""Camera "nlos" "point laser" [{LASER[0]} {LASER[1]} {LASER[2]}] "point sensor" [{SENSOR[0]} {SENSOR[1]} {SENSOR[2]}]
-  "point wallcorner" [-0.4 -0.4 0] "vector wallu" [0.8 0 0] "vector wallv" [0 0.8 0]
+  "point wallcorner" [-0.4 -0.4 0] "vector wallu" [0.8 0 0] "vector wallv" [0 0.8 0] "float hiddensampling" [{share}]
 Film "histogram" "string filename" ["x.npy"] "integer xresolution" [{res}] "integer yresolution" [{res}]
   "float range" [{NBINS * BIN}] "float binsize" [{BIN}]
 SurfaceIntegrator "tofpath" "integer maxdepth" [2]
@@ -102,10 +104,10 @@ WorldEnd
 """
 
 
-def run_toftracer(binary, res, spp, tmp, seed=0):
-    scene = os.path.join(tmp, f"nlos_{res}_{spp}.pbrt")
+def run_toftracer(binary, res, spp, tmp, seed=0, share=0.5):
+    scene = os.path.join(tmp, f"nlos_{res}_{spp}_{share}.pbrt")
     with open(scene, "w") as f:
-        f.write(pbrt_scene(res, spp))
+        f.write(pbrt_scene(res, spp, share))
     out = os.path.join(tmp, f"nlos_{res}_{spp}.npy")
     subprocess.run([binary, "--quiet", "--spp", "1", "--outfile", out, scene], check=True)  # kernels cached
     t = time.perf_counter()
@@ -181,6 +183,7 @@ def main():
     ap.add_argument("--mt-spp", type=int, default=32)
     ap.add_argument("--stride", type=int, default=4)
     ap.add_argument("--tof-ref-spp", type=int, default=4096)
+    ap.add_argument("--tof-share", default="0.5,1", help="the camera's hiddensampling values to run")
     ap.add_argument("--mt-ref-spp", type=int, default=8192)
     ap.add_argument("--venv", default=DEFAULT_VENV)
     ap.add_argument("--json")
@@ -193,10 +196,11 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         _, ref = run_toftracer(a.binary, a.res, a.tof_ref_spp, tmp, seed=99)
         tof_shape = shape_error(ref, grid(a.res))
-        for spp in map(int, a.tof_spp.split(",")):
-            dt, totals = run_toftracer(a.binary, a.res, spp, tmp)
-            e = error(totals, ref)
-            rows.append(dict(renderer="toftracer", spp=spp, time=dt, err=e, eff=1.0 / (dt * e * e)))
+        for share in map(float, a.tof_share.split(",")):
+            for spp in map(int, a.tof_spp.split(",")):
+                dt, totals = run_toftracer(a.binary, a.res, spp, tmp, share=share)
+                e = error(totals, ref)
+                rows.append(dict(renderer=f"toftracer {share:g}", spp=spp, time=dt, err=e, eff=1.0 / (dt * e * e)))
     py = os.path.join(a.venv, "bin", "python")
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=LIBLLVM)
     r = subprocess.run([py, os.path.abspath(__file__), "--worker", str(a.res), str(a.mt_spp), str(a.stride),
@@ -219,9 +223,9 @@ def main():
           f"(mitransient: {m['points_measured']} of them)")
     print(f"references against the small-patch formula's shape: toftracer {tof_shape:.4f}, mitransient {mt_shape:.4f}, "
           f"mitransient over its spot irradiance cos(theta_l)/d_l^2 {mt_shape_laser:.4f}")
-    print(f"{'renderer':12s} {'spp':>5s} {'time s':>9s} {'error':>8s} {'eff':>10s} {'vs mitr':>8s}")
+    print(f"{'renderer':15s} {'spp':>5s} {'time s':>9s} {'error':>8s} {'eff':>10s} {'vs mitr':>8s}")
     for row in rows:
-        print(f"{row['renderer']:12s} {row['spp']:5d} {row['time']:9.2f} {row['err']:8.4f} {row['eff']:10.3g} "
+        print(f"{row['renderer']:15s} {row['spp']:5d} {row['time']:9.2f} {row['err']:8.4f} {row['eff']:10.3g} "
               f"{row['eff'] / mt:8.1f}")
     if a.json:
         with open(a.json, "w") as f:

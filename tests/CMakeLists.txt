@@ -119,7 +119,7 @@ endif()
 # busy cores with cold kernel caches (scripts/run_tests.sh), rounded.
 foreach(c render_image_test:200 lights_test:120 bdpt_test:120 tof_films_test:100 textures_test:90
           colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 device_fallback_test:60
-          materials_test:50 tof_memory_test:50 slurm_tests:110 python_test_outputs:40 split_merge_test:30
+          materials_test:50 tof_memory_test:50 slurm_tests:110 python_test_outputs:40 python_test_nlos:40 split_merge_test:30
           intersect_test:30 cli_check_test:30)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)

@@ -89,7 +89,7 @@ class Cursor {
 // and format are the merge's own). A field added to FilmSettings must be
 // added here too, or a merge would silently use its default: the size check
 // stops the build until it is.
-static_assert(sizeof(FilmSettings) == 616, "FilmSettings changed: serialise the new field in partial_film.cpp");
+static_assert(sizeof(FilmSettings) == 624, "FilmSettings changed: serialise the new field in partial_film.cpp");
 void put_film(Blob& b, const FilmSettings& f) {
   b.put(static_cast<std::uint32_t>(f.kind));
   b.put_str(f.type_name);
@@ -122,6 +122,7 @@ void put_film(Blob& b, const FilmSettings& f) {
   const std::int32_t ni[] = {n.scan, n.sx, n.sy, n.lx, n.ly, n.devicelegs};
   for (auto v : ni) b.put(v);
   b.put(n.power);
+  b.put(n.hidden_sampling);
   for (int k = 0; k < 3; ++k) b.put(n.sensor[k]);
   for (int k = 0; k < 3; ++k) b.put(n.laser[k]);
   b.put_vec(n.sensor_grid);
@@ -166,6 +167,7 @@ FilmSettings get_film(Cursor& c) {
   n.ly = c.get<std::int32_t>();
   n.devicelegs = c.get<std::int32_t>() != 0;
   n.power = c.get<double>();
+  n.hidden_sampling = c.get<double>();
   for (int k = 0; k < 3; ++k) n.sensor[k] = c.get<double>();
   for (int k = 0; k < 3; ++k) n.laser[k] = c.get<double>();
   n.sensor_grid = c.get_vec<double>();

@@ -259,6 +259,7 @@ class NlosWriter final : public RasterWriter {
     info += "scene_file: '" + meta.scene_file + "'\n";
     info += std::string("scan: ") + scans[nc_.scan] + "\n";
     info += "laser_power_W: " + std::to_string(nc_.power) + "\n";
+    info += "hidden_sampling: " + std::to_string(nc_.hidden_sampling) + "\n";
     info += "spp: " + std::to_string(meta.spp) + "\n";
     info += "seed: " + std::to_string(meta.seed) + "\n";
     info += "lambda_range_nm: [" + std::to_string(meta.lambda_min_nm) + ", " + std::to_string(meta.lambda_max_nm) + "]\n";

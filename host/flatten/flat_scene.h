@@ -53,6 +53,7 @@ struct NlosCapture {
   int sx = 0, sy = 0, lx = 0, ly = 0;
   bool devicelegs = false;
   double power = 1.0;
+  double hidden_sampling = 0.5;  // the first bounce's share of hidden-geometry samples
   double sensor[3] = {0, 0, 0}, laser[3] = {0, 0, 0};
   std::vector<double> sensor_grid, sensor_normals, laser_grid, laser_normals;
 };

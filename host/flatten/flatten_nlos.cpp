@@ -13,6 +13,8 @@
 // | point   | laserwallcorner   | wallcorner | exhaustive: the laser grid's rectangle   |
 // | vector  | laserwallu, laserwallv | wallu, wallv |                                  |
 // | bool    | devicelegs        | false      | lengths include laser->spot, point->sensor |
+// | float   | hiddensampling    | 0.5        | share of a pixel's samples whose first bounce |
+// |         |                   |            | samples the hidden geometry (else the BSDF)   |
 //
 // flatten_nlos_camera reads them (the world is recentred on the wall's
 // centre); flatten_nlos, once the shapes and their BVH exist, puts every grid
@@ -163,6 +165,10 @@ void flatten_nlos_camera(Context& c) {
   if (!(nc.power > 0.0) || !std::isfinite(nc.power) || nc.power > 1e30)
     throw SceneError(ps.loc_of("power", e.loc), fmt::format("\"power\" must be > 0 W (and finite), got {}", nc.power));
   nc.devicelegs = ps.get_bool("devicelegs", false);
+  nc.hidden_sampling = ps.get_float("hiddensampling", 0.5);
+  if (!(nc.hidden_sampling >= 0.0 && nc.hidden_sampling <= 1.0))
+    throw SceneError(ps.loc_of("hiddensampling", e.loc),
+                     fmt::format("\"hiddensampling\" must be in [0, 1] (got {})", nc.hidden_sampling));
   nc.sx = f.xres;
   nc.sy = f.yres;
   nc.lx = nc.ly = 1;
@@ -388,7 +394,7 @@ void flatten_nlos(Context& c) {
   hd[NLOS_HIDDEN_N] = float(refs.size());
   hd[NLOS_HIDDEN_CDF] = float(hd.size());
   hd[NLOS_HIDDEN_AREA] = float(area);
-  hd[NLOS_ALPHA] = refs.empty() ? 0.0f : 1.0f;
+  hd[NLOS_ALPHA] = refs.empty() ? 0.0f : float(std::lround(nc.hidden_sampling * 1024.0));
   for (std::size_t k = 0; k < refs.size(); ++k) hd.push_back(k + 1 == refs.size() ? 1.0f : float(cdf[k] / area));
   for (tof_uint r : refs) hd.push_back(as_float_bits(r));
   hd[NLOS_SURF_HIDDEN] = float(hd.size());

@@ -14,10 +14,11 @@
 //   (f_w: the wall's BSDF at X_l): with L_o(w) = f_w E and E = power / dA,
 //   I = L_o dA |cos theta_w|. The connection adds f_x I(w) |cos theta_x| / d^2.
 // * the first bounce (leaving S_s, nlos_leave_wall) combines two strategies
-//   by multi-sample MIS with the balance heuristic: the even samples of a
-//   pixel take a uniform point on the hidden geometry (every triangle off the
-//   relay wall's planes, by area), the odd ones the wall's BSDF (cosine-weighted for
-//   Lambert); alpha = ceil(spp / 2) / spp is the area samples' share. Either
+//   by multi-sample MIS with the balance heuristic: a share alpha of a
+//   pixel's samples (the camera's "hiddensampling", 0.5 by default,
+//   nlos_samples_hidden) take a uniform point on the hidden geometry (every
+//   triangle off the relay wall's planes, by area), the others the wall's
+//   BSDF (cosine-weighted for Lambert). Either
 //   way the next vertex y is the first hit; its weight f_x |cos_x| |cos_y| /
 //   d^2 over the combined density (in area measure) of producing y as that
 //   first hit,
@@ -41,11 +42,19 @@
 
 inline __global const float* nlos_header(const Scene* sc) { return sc->light_data + sc->lights[0].data; }
 
-// The share of a pixel's samples that sample the hidden geometry (the even
-// ones), 0 without hidden triangles.
+// The first-bounce strategy of a pixel's sample s: the hidden geometry where
+// floor((s + 1) k / 1024) > floor(s k / 1024), k = NLOS_ALPHA (the share in
+// 1024ths), so that floor(total_spp k / 1024) of the pixel's samples do,
+// spread evenly over them (any split of the samples picks the same ones).
+inline bool nlos_samples_hidden(__global const float* hd, uint s) {
+  ulong k = (ulong)hd[NLOS_ALPHA];
+  return ((ulong)(s + 1u) * k) / 1024ul > ((ulong)s * k) / 1024ul;
+}
+
+// Their share alpha of the pixel's samples.
 inline float nlos_alpha(__global const float* hd, __constant RenderParams* P) {
-  if (!(hd[NLOS_ALPHA] > 0.0f)) return 0.0f;
-  return (float)((P->total_spp + 1u) / 2u) / (float)P->total_spp;
+  ulong k = (ulong)hd[NLOS_ALPHA];
+  return (float)(((ulong)P->total_spp * k) / 1024ul) / (float)P->total_spp;
 }
 
 // The sensor grid point s and laser grid point l of raster pixel px_id.
@@ -133,7 +142,7 @@ inline bool nlos_leave_wall(const Scene* sc, __constant RenderParams* P, uint sa
   float fc[TOF_NBANDS];
   uint k = 0u;  // the hidden triangle's table index + 1; 0: the BSDF's sample
   *spec = false;
-  if (hd[NLOS_ALPHA] > 0.0f && (sample_id & 1u) == 0u) {
+  if (nlos_samples_hidden(hd, sample_id)) {
     uint n = (uint)hd[NLOS_HIDDEN_N];
     __global const float* cdf = hd + (uint)hd[NLOS_HIDDEN_CDF];
     uint j = cdf_find(cdf, n, u2.y);

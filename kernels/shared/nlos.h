@@ -22,8 +22,8 @@
 //   NLOS_HIDDEN_AREA their total area (m^2)
 //   NLOS_SURF_HIDDEN offset of one float per SurfaceInfo: 1 where its triangles are hidden geometry,
 //                    0 where none is (the relay wall), 2 where some are (look them up in the list)
-//   NLOS_ALPHA       1 where the first bounce samples the hidden geometry by area (half of a
-//                    pixel's samples, nlos_alpha), 0 without hidden triangles
+//   NLOS_ALPHA       the share of a pixel's samples whose first bounce samples the hidden
+//                    geometry by area, in 1024ths (0..1024; 0 without hidden triangles)
 //   NLOS_EPS         a spot closer to a vertex than this is the vertex itself (not connected)
 #ifndef TOF_NLOS_H
 #define TOF_NLOS_H

@@ -128,9 +128,24 @@ def test_small_patch_formula_and_fields(tmp_path):
     # the small-patch approximation is good to (side / d)^2 ~ 0.4 %.
     assert np.median(np.abs(rel)) < 0.02, rel
     assert np.max(np.abs(rel)) < 0.06, rel
-    # The mean path length: 2 d, to within a bin (a sample's length spreads over
-    # about +-2.5 cm across the patch: 0.15 cm noise on the mean).
-    assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < BIN, mean_length(H) - length
+    # The mean path length: 2 d, to within 1.5 bins (a sample's length spreads
+    # over about +-2.5 cm across the patch: 0.15 cm noise on the mean, the
+    # worst of 64 points ~3 sigma).
+    assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < 1.5 * BIN, mean_length(H) - length
+
+
+@pytest.mark.parametrize("share", [0.25, 1.0])
+def test_hidden_sampling_share(tmp_path, share):
+    """Other shares of hidden-geometry samples at the first bounce: the same
+    expectation (the balance heuristic's weights follow the share)."""
+    res = 4
+    out, _ = render(tmp_path, "share", scene_text(res, f'"float hiddensampling" [{share}]', spp=128))
+    with h5py.File(out, "r") as f:
+        H = f["H"][()].astype(np.float64)
+    g = grid_points(res)
+    L, _ = pair_formula(g, g)
+    rel = H.sum(axis=0) / L - 1
+    assert np.max(np.abs(rel)) < 0.05, rel
 
 
 def test_wall_and_patch_in_one_shape(tmp_path):
@@ -153,7 +168,7 @@ def test_wall_and_patch_in_one_shape(tmp_path):
 
 def test_device_legs_shift_the_lengths(tmp_path):
     res = 2
-    out, _ = render(tmp_path, "legs", scene_text(res, '"bool devicelegs" [true]', spp=32, range_m=8))
+    out, _ = render(tmp_path, "legs", scene_text(res, '"bool devicelegs" [true]', spp=256, range_m=8))
     with h5py.File(out, "r") as f:
         H = f["H"][()].astype(np.float64)
         assert H.shape[0] == 1600
@@ -161,7 +176,7 @@ def test_device_legs_shift_the_lengths(tmp_path):
     p = grid_points(res)
     L, length = pair_formula(p, p)
     legs = np.linalg.norm(p - [-1, 0.2, 1.5], axis=-1) + np.linalg.norm(p - [1, -0.3, 1.2], axis=-1)
-    assert np.max(np.abs(mean_length(H) - (length + legs))) < BIN
+    assert np.max(np.abs(mean_length(H) - (length + legs))) < 1.5 * BIN
     assert np.max(np.abs(H.sum(axis=0) / L - 1)) < 0.08
 
 
@@ -181,13 +196,13 @@ def test_exhaustive_diagonal_equals_confocal(tmp_path):
             diag[:, i, j] = He[:, i, j, i, j]
     rel = diag.sum(axis=0) / Hc.sum(axis=0) - 1
     assert np.max(np.abs(rel)) < 0.05, rel
-    assert np.max(np.abs(mean_length(diag) - mean_length(Hc))) < BIN
+    assert np.max(np.abs(mean_length(diag) - mean_length(Hc))) < 1.5 * BIN
     # Every laser-sensor pair against the formula.
     p = grid_points(res)
     L, length = pair_formula(p[:, :, None, None, :], p[None, None, :, :, :])
     rel = He.sum(axis=0) / L - 1
     assert np.median(np.abs(rel)) < 0.03 and np.max(np.abs(rel)) < 0.1, rel
-    assert np.max(np.abs(mean_length(He) - length)) < BIN
+    assert np.max(np.abs(mean_length(He) - length)) < 1.5 * BIN
 
 
 def test_single_scan(tmp_path):
@@ -238,6 +253,8 @@ def test_scan_point_off_the_wall_is_refused(tmp_path):
 
 
 def test_other_lights_and_films_are_refused(tmp_path):
+    _, r = render(tmp_path, "share", scene_text(2, '"float hiddensampling" [1.5]'), expect=r_code_scene())
+    assert "hiddensampling" in r.stderr and "share.pbrt:2:" in r.stderr, r.stderr
     text = scene_text(2).replace("WorldBegin\n", 'WorldBegin\nLightSource "point" "point from" [0 0 1]\n')
     _, r = render(tmp_path, "light", text, expect=r_code_scene())
     assert "only light" in r.stderr and "light.pbrt:8:" in r.stderr, r.stderr

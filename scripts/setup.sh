@@ -35,7 +35,7 @@ fi
 # gives nptyping numpy 2's removed aliases).
 YTAL_PACKAGES=(y-tal==0.20.0 nptyping==2.5.0)
 YTAL_DEPS=(dill imageio==2.25.1 Pillow==10.3.0 numba pyvista psutil PyYAML scipy tqdm)
-if ! python3 -c "import yaml, scipy, numba, dill, pyvista, nptyping; import importlib.util as u; assert u.find_spec('tal')" 2>/dev/null; then
+if ! python3 -c "import importlib.util as u, sys; sys.exit(any(u.find_spec(m) is None for m in ('tal', 'nptyping', 'yaml', 'scipy', 'numba', 'dill', 'pyvista', 'imageio', 'tqdm', 'psutil')))" 2>/dev/null; then
   echo "setup: installing ${YTAL_PACKAGES[*]}"
   { python3 -m pip install -q "${YTAL_DEPS[@]}" && python3 -m pip install -q --no-deps "${YTAL_PACKAGES[@]}"; } 2>/dev/null ||
     { python3 -m pip install -q --break-system-packages "${YTAL_DEPS[@]}" &&

@@ -51,6 +51,17 @@ inline bool nlos_samples_hidden(__global const float* hd, uint s) {
   return ((ulong)(s + 1u) * k) / 1024ul > ((ulong)s * k) / 1024ul;
 }
 
+// The 2D point of a pixel's j-th hidden-geometry sample (of n): point j of
+// Sobol' (0,2)-sequence, Owen-scrambled per pixel (ld_owen_rev,
+// common/sampling.cl), so the pixel's n points stratify the hidden area
+// whatever the sampler; uniform each, as any scrambled point.
+inline float2 nlos_area_sample2(__constant RenderParams* P, uint pixel, uint j) {
+  uint h = ld_hash(P->seed, pixel, 0x4E4C4F53u);
+  uint x = ld_owen_rev(j, ld_mix32(h ^ 0x68E31DA4u));
+  uint y = ld_owen_rev(sobol2_bits_rev(j), ld_mix32(h ^ 0xB5297A4Du));
+  return (float2)(bits_to_float(x), bits_to_float(y));
+}
+
 // Their share alpha of the pixel's samples.
 inline float nlos_alpha(__global const float* hd, __constant RenderParams* P) {
   ulong k = (ulong)hd[NLOS_ALPHA];
@@ -133,11 +144,10 @@ inline bool nlos_spot_sample(const Scene* sc, uint pixel_id, const Interaction* 
 // The first bounce, leaving the sensed point (depth 0): the next direction by
 // the mixture above; tp becomes tp f |cos| (the density is divided at the
 // next vertex, nlos_arrival). Returns false where the path ends.
-inline bool nlos_leave_wall(const Scene* sc, __constant RenderParams* P, uint sample_id, const ShadeMaterial* m,
-                            LobeWeights lw, const Interaction* it, float3 wo, float4 ub, Rng* rng, float* tp, float3* wi,
-                            bool* spec, float2* carry) {
+inline bool nlos_leave_wall(const Scene* sc, __constant RenderParams* P, uint pixel_id, uint sample_id,
+                            const ShadeMaterial* m, LobeWeights lw, const Interaction* it, float3 wo, float4 ub,
+                            float* tp, float3* wi, bool* spec, float2* carry) {
   __global const float* hd = nlos_header(sc);
-  float4 u2 = rng_next4(rng);
   float pdf = 0.0f;
   float fc[TOF_NBANDS];
   uint k = 0u;  // the hidden triangle's table index + 1; 0: the BSDF's sample
@@ -145,11 +155,19 @@ inline bool nlos_leave_wall(const Scene* sc, __constant RenderParams* P, uint sa
   if (nlos_samples_hidden(hd, sample_id)) {
     uint n = (uint)hd[NLOS_HIDDEN_N];
     __global const float* cdf = hd + (uint)hd[NLOS_HIDDEN_CDF];
-    uint j = cdf_find(cdf, n, u2.y);
+    // This sample's rank among the pixel's hidden-geometry samples; its
+    // point: a triangle by the CDF with u.x, u.x rescaled within the
+    // triangle's step and u.y placing the point (area-preserving, so the
+    // stratification carries over to the hidden area).
+    uint rank = (uint)(((ulong)sample_id * (ulong)hd[NLOS_ALPHA]) / 1024ul);
+    float2 u = nlos_area_sample2(P, pixel_id, rank);
+    uint j = cdf_find(cdf, n, u.x);
+    float c0 = j > 0u ? cdf[j - 1u] : 0.0f, pj = cdf[j] - c0;
+    float ux = pj > 0.0f ? clamp((u.x - c0) / pj, 0.0f, 1.0f) : u.x;
     TriIndex t = sc->tris[PRIM_INDEX(as_uint(cdf[n + j]))];
     float3 p0 = sc->positions[t.v[0]].xyz, p1 = sc->positions[t.v[1]].xyz, p2 = sc->positions[t.v[2]].xyz;
-    float su = sqrt(u2.z);
-    float b0 = 1.0f - su, b1 = u2.w * su;
+    float su = sqrt(ux);
+    float b0 = 1.0f - su, b1 = u.y * su;
     float3 y = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
     float3 dv = y - it->p;
     float l2 = dot(dv, dv);

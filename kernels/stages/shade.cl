@@ -184,7 +184,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
 #ifdef TOF_HAS_NLOS
   if (depth == 0u) {  // leaving the sensed wall point: the hidden geometry or the BSDF (common/nlos.cl)
     float2 carry;
-    if (!nlos_leave_wall(&sc, P, sample_id, m, lw, &it, wo, ub, &rng, tp, &wi, &spec, &carry)) return push;
+    if (!nlos_leave_wall(&sc, P, pixel_id, sample_id, m, lw, &it, wo, ub, tp, &wi, &spec, &carry)) return push;
     first_hit[i] = carry;
     for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
     float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);

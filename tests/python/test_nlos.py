@@ -124,14 +124,15 @@ def test_small_patch_formula_and_fields(tmp_path):
     L, length = pair_formula(p, p)
     total = H.astype(np.float64).sum(axis=0)
     rel = total / L - 1.0
-    # 256 spp, half of them on the patch by area: about 0.5 % noise per point;
-    # the small-patch approximation is good to (side / d)^2 ~ 0.4 %.
-    assert np.median(np.abs(rel)) < 0.02, rel
-    assert np.max(np.abs(rel)) < 0.06, rel
-    # The mean path length: 2 d, to within 1.5 bins (a sample's length spreads
-    # over about +-2.5 cm across the patch: 0.15 cm noise on the mean, the
-    # worst of 64 points ~3 sigma).
-    assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < 1.5 * BIN, mean_length(H) - length
+    # 256 spp, half of them on the patch by area (stratified over it): about
+    # 0.2 % noise per point, a BSDF sample that reaches the patch adds 1/128
+    # of a point's total; the small-patch approximation is good to
+    # (side / d)^2 ~ 0.4 %.
+    assert np.median(np.abs(rel)) < 0.01, rel
+    assert np.max(np.abs(rel)) < 0.03, rel
+    # The mean path length: 2 d, to within 0.75 bins (a sample's length spreads
+    # over about +-2.5 cm across the patch; the stratified points average it).
+    assert np.max(np.abs(mean_length(H.astype(np.float64)) - length)) < 0.75 * BIN, mean_length(H) - length
 
 
 @pytest.mark.parametrize("share", [0.25, 1.0])

@@ -195,6 +195,13 @@ void flatten_nlos_camera(Context& c) {
                        fmt::format("the exhaustive scan's {} x {} sensor x {} x {} laser points are more than {} pixels",
                                    f.xres, f.yres, nc.lx, nc.ly, kMaxFilmPixels));
   }
+  // The kernels' tables hold a few floats per grid point in light_data, whose
+  // offsets are floats (exact below 2^24): about 2 million scan points.
+  const double table_floats = double(nc.sx) * nc.sy * NLOS_SENSOR_FLOATS + double(nc.lx) * nc.ly * NLOS_SPOT_FLOATS;
+  if (table_floats >= double(1 << 24) - 1e6)
+    throw SceneError(e.loc, fmt::format("Camera \"nlos\": {} x {} sensor and {} x {} laser points are more than the "
+                                        "scan's tables hold (about 2 million scan points)",
+                                        nc.sx, nc.sy, nc.lx, nc.ly));
   // What the camera films: a histogram of the scan, every pixel.
   if (f.kind != FilmKind::Histogram)
     throw SceneError(e.loc, fmt::format("Camera \"nlos\" records a histogram film (Film \"histogram\"), not \"{}\"",

@@ -308,3 +308,21 @@ def test_schedules_same_bytes_and_lanes_refused(tmp_path):
     assert out.read_bytes() == data
     _, r = render(tmp_path, "s", text, "--schedule", "lanes", expect=2)
     assert "nlos" in r.stderr
+
+
+@pytest.mark.parametrize("scan", ['"string scan" ["exhaustive"] "integer laserxresolution" [2] "integer laseryresolution" [2]',
+                                  '"string scan" ["single"] "point laserspot" [0 0 0]'])
+def test_ytal_reads_exhaustive_and_single(tmp_path, scan):
+    import importlib.util
+    if importlib.util.find_spec("tal") is None:
+        pytest.skip("y-tal is not installed (scripts/setup.sh installs it)")
+    from toftracer import nlos
+    tal = nlos.import_tal()
+    out, _ = render(tmp_path, "scan", scene_text(8, scan, spp=16, side=0.1))
+    data = tal.io.read_capture(str(out))
+    exhaustive = "exhaustive" in scan
+    assert data.H_format == (tal.enums.HFormat.T_Lx_Ly_Sx_Sy if exhaustive else tal.enums.HFormat.T_Sx_Sy)
+    assert data.laser_grid_xyz.shape == ((2, 2, 3) if exhaustive else (1, 1, 3)) and not data.is_confocal()
+    volume, rec = nlos.reconstruct(str(out), depths=np.arange(0.5, 1.1, 0.05))
+    peak = volume[np.unravel_index(np.argmax(rec), rec.shape)]
+    assert np.linalg.norm(peak - Q) < 0.08, peak  # the grid's spacing is 0.1 m

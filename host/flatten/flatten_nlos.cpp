@@ -130,6 +130,60 @@ SurfacePoint locate(const FlatScene& s, const glm::dvec3& p, double tol) {
   return best;
 }
 
+// The first triangle that the segment a -> b (b excluded by `stop` metres)
+// crosses, or -1 (Moller-Trumbore in double over the BVH2).
+int segment_blocked(const FlatScene& s, const glm::dvec3& a, const glm::dvec3& b, double stop, glm::dvec3* where) {
+  if (s.nodes.empty()) return -1;
+  const glm::dvec3 d = b - a;
+  const double len = glm::length(d);
+  if (!(len > stop)) return -1;
+  const glm::dvec3 dir = d / len;
+  const double tmax = len - stop;
+  auto vtx = [&](tof_uint i) { return glm::dvec3(s.positions[i].x, s.positions[i].y, s.positions[i].z); };
+  std::vector<int> stack{0};
+  while (!stack.empty()) {
+    const BvhNode& nd = s.nodes[std::size_t(stack.back())];
+    stack.pop_back();
+    double t0 = 0.0, t1 = tmax;
+    for (int k = 0; k < 3; ++k) {
+      const double inv = 1.0 / dir[k];
+      double ta = (double(nd.lo[k]) - a[k]) * inv, tb = (double(nd.hi[k]) - a[k]) * inv;
+      if (ta > tb) std::swap(ta, tb);
+      if (std::isnan(ta)) ta = -INFINITY;
+      if (std::isnan(tb)) tb = INFINITY;
+      t0 = std::max(t0, ta);
+      t1 = std::min(t1, tb);
+    }
+    if (t0 > t1 * (1 + 1e-9) + 1e-12) continue;
+    if (nd.count == 0) {
+      stack.push_back(nd.left_first);
+      stack.push_back(nd.left_first + 1);
+      continue;
+    }
+    for (int k = 0; k < nd.count; ++k) {
+      const tof_uint ref = s.prims[std::size_t(nd.left_first + k)];
+      if (PRIM_KIND(ref) != PRIM_TRIANGLE) continue;
+      const TriIndex& t = s.tris[PRIM_INDEX(ref)];
+      const glm::dvec3 p0 = vtx(t.v[0]), e1 = vtx(t.v[1]) - p0, e2 = vtx(t.v[2]) - p0;
+      const glm::dvec3 pv = glm::cross(dir, e2);
+      const double det = glm::dot(e1, pv);
+      if (std::fabs(det) < 1e-300) continue;
+      const glm::dvec3 tv = a - p0;
+      const double u = glm::dot(tv, pv) / det;
+      if (u < 0.0 || u > 1.0) continue;
+      const glm::dvec3 qv = glm::cross(tv, e1);
+      const double v = glm::dot(dir, qv) / det;
+      if (v < 0.0 || u + v > 1.0) continue;
+      const double th = glm::dot(e2, qv) / det;
+      if (th > 0.0 && th < tmax) {
+        *where = a + th * dir;
+        return int(PRIM_INDEX(ref));
+      }
+    }
+  }
+  return -1;
+}
+
 float as_float_bits(tof_uint u) {
   float f;
   std::memcpy(&f, &u, sizeof f);
@@ -293,6 +347,14 @@ void flatten_nlos(Context& c) {
                                    "lies in the wall's plane",
                                    std::string(what) == "scan" ? "sensor" : "laser", what, i, j, w.x, w.y, w.z));
   };
+  // The device legs are not traced: a grid point the device cannot see is
+  // counted (one warning per device).
+  int blocked[2] = {0, 0};
+  glm::dvec3 first_block[2];
+  auto check_leg = [&](int dev, const glm::dvec3& device, const glm::dvec3& p) {
+    glm::dvec3 w;
+    if (segment_blocked(out, device, p, 10.0 * eps, &w) >= 0 && blocked[dev]++ == 0) first_block[dev] = w + shift;
+  };
   auto grid_point = [](const glm::dvec3& corner, const glm::dvec3& u, const glm::dvec3& v, int i, int j, int nx, int ny) {
     return corner + (double(i) + 0.5) / double(nx) * u + (double(j) + 0.5) / double(ny) * v;
   };
@@ -314,6 +376,7 @@ void flatten_nlos(Context& c) {
       const glm::dvec3 p = grid_point(g.corner, g.u, g.v, i, j, nc.sx, nc.sy);
       SurfacePoint sp;
       on_wall(p, g.sensor, "wallcorner", "scan", i, j, sp);
+      check_leg(0, g.sensor, sp.p);
       const glm::dvec3 ws = glm::normalize(g.sensor - p);
       const double back = eps / glm::dot(sp.n, ws);
       const glm::dvec3 o = p + back * ws;
@@ -349,6 +412,7 @@ void flatten_nlos(Context& c) {
       }
       SurfacePoint sp;
       on_wall(p, g.laser, param, "laser", li, lj, sp);
+      check_leg(1, g.laser, sp.p);
       const glm::dvec3 wl = glm::normalize(g.laser - p);
       const double t = eps / glm::dot(sp.n, wl);
       const glm::dvec3 o = p + t * wl;
@@ -364,6 +428,13 @@ void flatten_nlos(Context& c) {
       }
     }
   hd.insert(hd.end(), spots.begin(), spots.end());
+  for (int dev = 0; dev < 2; ++dev)
+    if (blocked[dev] > 0)
+      out.warnings.push_back(fmt::format(
+          "{}: warning: Camera \"nlos\": the {} does not see {} of its {} wall points (the first blocked at ({:g}, "
+          "{:g}, {:g})); the device legs are not traced, so the capture takes them as seen",
+          ps.loc_of(dev ? "laser" : "sensor", e.loc).str(), dev ? "laser" : "sensor", blocked[dev],
+          dev ? nc.lx * nc.ly : nc.sx * nc.sy, first_block[dev].x, first_block[dev].y, first_block[dev].z));
   // The hidden geometry: every triangle off the relay wall's planes (a wall
   // shape's triangles on another plane are hidden: its surface is "mixed").
   std::vector<double> cdf;

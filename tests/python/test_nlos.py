@@ -326,3 +326,13 @@ def test_ytal_reads_exhaustive_and_single(tmp_path, scan):
     volume, rec = nlos.reconstruct(str(out), depths=np.arange(0.5, 1.1, 0.05))
     peak = volume[np.unravel_index(np.argmax(rec), rec.shape)]
     assert np.linalg.norm(peak - Q) < 0.08, peak  # the grid's spacing is 0.1 m
+
+
+def test_blocked_device_legs_warn(tmp_path):
+    """The device legs are not traced: a wall point the laser cannot see is reported."""
+    scene = tmp_path / "occ.pbrt"
+    scene.write_text(scene_text(4, side=0.5).replace('"point laser" [-1 0.2 1.5]', '"point laser" [0.1 0.05 1.5]'))
+    r = subprocess.run([BINARY, "--check", str(scene)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "the laser does not see" in r.stderr and "occ.pbrt:1:" in r.stderr, r.stderr
+    assert "the sensor does not see" not in r.stderr

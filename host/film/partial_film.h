@@ -40,7 +40,7 @@ namespace cl {
 struct DeviceInfo;
 }
 
-// 2: the kernel (lanes or paths) and the trailing checksum.
+// 2: the kernel (lanes or paths), the film's Camera "nlos" fields and the trailing checksum.
 constexpr std::uint32_t kPartialVersion = 2;
 
 // A half-open range [begin, end) of samples or raster pixel ids.

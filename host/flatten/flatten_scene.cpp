@@ -34,6 +34,7 @@ std::vector<std::string> FeatureSet::defines() const {
   if (alpha) d.push_back("-DTOF_HAS_ALPHA");
   if (mis) d.push_back("-DTOF_HAS_MIS");
   if (optical_length) d.push_back("-DTOF_OPTICAL_LENGTH");
+  if (nlos) d.push_back("-DTOF_HAS_NLOS");
   return d;
 }
 
@@ -158,6 +159,7 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
   out.features.mis = opts.mis && glossy && (out.features.area_lights || out.features.infinite_light) &&
                      !out.integrator.bidirectional;  // tofbipath weighs its own strategies
   out.features.optical_length = opts.optical_length && refracts;
+  if (out.features.nlos) flatten_detail::flatten_nlos(c);
   return out;
 }
 

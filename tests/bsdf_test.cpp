@@ -56,7 +56,7 @@ Device& device() {
     r.info = tof::cl::select_device("cpu");
     r.ctx = std::make_unique<tof::cl::Context>(r.info);
     r.prog = r.ctx->build("tests/bsdf_probe.cl", {"-DTOF_NBANDS=1", "-DTOF_HAS_TRANSLUCENT", "-DTOF_HAS_MICROFACET",
-                                                  "-DTOF_HAS_ANISOTROPIC"});
+                                                  "-DTOF_HAS_ANISOTROPIC", "-DTOF_HAS_DISNEY"});
     return r;
   }();
   return d;
@@ -71,7 +71,12 @@ struct Mat {
   float eta_inside = 1.0f;  // the index behind n for transmission with refraction, else 1
   bool specular_only = false;
   bool mixed_transmission = false;  // a Lambertian and a refracting transmission (pbrt-v3 translucent)
+  bool disney = false;
+  int sample_shift = 0;  // the statistical checks take 2^-shift of their samples (disney: its lobes are smooth)
 };
+
+// A disney material's parameter (its block in the spectra table).
+float dsn(const Mat& m, int k) { return m.spectra[m.m.eta_spec + tof_uint(k)]; }
 
 // The material of `line` as flatten_materials builds it for a pbrt-v2 or a
 // pbrt-v3 file (a v3 file: one that uses Integrator).
@@ -94,6 +99,14 @@ Mat flat_material(const std::string& label, const std::string& line, int version
   if (m.kt != TOF_NO_SPECTRUM || ((m.mflags & MATM_GLOSSY_T) && m.ks != TOF_NO_SPECTRUM)) r.eta_inside = m.eta;
   r.mixed_transmission = (m.mflags & MATM_GLOSSY_T) && m.ks != TOF_NO_SPECTRUM && m.kd != TOF_NO_SPECTRUM;
   r.specular_only = m.lobe_weight[0] + m.lobe_weight[1] == 0.0f;
+  if (m.distribution == MAT_DIST_DISNEY) {
+    // MicrofacetTransmission refracts into eta (thin surfaces too, as
+    // pbrt-v3); a thin one's LambertianTransmission does not.
+    r.disney = true;
+    r.sample_shift = 2;
+    r.eta_inside = dsn(r, DSN_SPECTRANS) > 0.0f ? m.eta : 1.0f;
+    r.mixed_transmission = dsn(r, DSN_SPECTRANS) > 0.0f && dsn(r, DSN_THIN) != 0.0f && dsn(r, DSN_DIFFTRANS) > 0.0f;
+  }
   return r;
 }
 
@@ -299,6 +312,21 @@ std::vector<Mat> all_materials() {
                                     "\"float vroughness\" 0.03 \"bool remaproughness\" \"false\"");
       add("rough glass anisotropic", "Material \"glass\" \"float index\" 1.33 \"float uroughness\" 0.1 "
                                      "\"float vroughness\" 0.3 \"bool remaproughness\" \"false\"");
+      // pbrt-v3's disney: its lobes one group at a time, then thin surfaces.
+      add("disney", "Material \"disney\" \"rgb color\" [0.6 0.6 0.6]");
+      add("disney rough 1", "Material \"disney\" \"rgb color\" [0.8 0.8 0.8] \"float roughness\" 1");
+      add("disney metallic anisotropic", "Material \"disney\" \"rgb color\" [0.8 0.8 0.8] \"float metallic\" 1 "
+                                         "\"float roughness\" 0.4 \"float anisotropic\" 0.6");
+      add("disney sheen clearcoat", "Material \"disney\" \"rgb color\" [0.5 0.5 0.5] \"float roughness\" 0.3 "
+                                    "\"float sheen\" 1 \"float clearcoat\" 1 \"float clearcoatgloss\" 0.5 "
+                                    "\"float speculartint\" 0.5 \"float metallic\" 0.3");
+      add("disney glass", "Material \"disney\" \"rgb color\" [1 1 1] \"float spectrans\" 1 \"float roughness\" 0.4");
+      add("disney glass smooth", "Material \"disney\" \"rgb color\" [1 1 1] \"float spectrans\" 1 "
+                                 "\"float roughness\" 0.1 \"float eta\" 1.33");
+      add("disney thin", "Material \"disney\" \"rgb color\" [0.7 0.7 0.7] \"bool thin\" \"true\" "
+                         "\"float flatness\" 0.5 \"float difftrans\" 1.2");
+      add("disney thin spectrans", "Material \"disney\" \"rgb color\" [0.9 0.9 0.9] \"bool thin\" \"true\" "
+                                   "\"float spectrans\" 0.5 \"float difftrans\" 0.6 \"float roughness\" 0.6");
     }
   }
   return v;
@@ -324,14 +352,16 @@ TEST_CASE("bsdf: the file's version picks the model (v2 Blinn, v3 Trowbridge-Rei
 }
 
 TEST_CASE("bsdf: white furnace, directional albedo <= 1, = 1 for lossless dielectrics from both sides") {
-  const std::size_t n = 1u << 17;
+  const std::size_t n_all = 1u << 17;
   for (const Mat& m : materials()) {
     // Power needs to know which transmission a sample took: pbrt-v3's
     // translucent is checked lobe by lobe ("translucent diffuse",
     // "translucent glossy").
     if (m.mixed_transmission) continue;
     std::vector<double> cosines = {0.95, 0.6, 0.25};
-    if (transmits(m)) cosines.insert(cosines.end(), {-0.95, -0.6, -0.25});
+    // disney from behind too: an opaque or thin one is outside on both sides.
+    if (transmits(m) || m.disney) cosines.insert(cosines.end(), {-0.95, -0.6, -0.25});
+    const std::size_t n = n_all >> m.sample_shift;
     for (double ct : cosines) {
       F4 wo = dir(ct, 0.7);
       Samples s = sample(m, wo, n, 17u);
@@ -360,6 +390,10 @@ TEST_CASE("bsdf: white furnace, directional albedo <= 1, = 1 for lossless dielec
         // grazing from inside (1 % at cos 0.25); at alpha 0.2 it is 5 % and more.
         CHECK(mean >= 1.0 - 4.0 * se - (std::fabs(ct) < 0.5 ? 0.015 : 0.0));
       }
+      if (m.label == "disney glass smooth (v3)") {
+        // alpha 0.01: what Smith's separable G loses (2 % at grazing from inside).
+        CHECK(mean >= 1.0 - 4.0 * se - (std::fabs(ct) < 0.5 ? 0.03 : 0.005));
+      }
     }
   }
 }
@@ -378,7 +412,7 @@ TEST_CASE("bsdf: reciprocity f(wo, wi) / eta_o^2 = f(wi, wo) / eta_i^2") {
     // pbrt-v3's translucent sums a Lambertian transmission (symmetric) and
     // a refracting one (eta-scaled): each is reciprocal in its own sense,
     // the sum in neither; its two lobes are checked alone.
-    if (m.label == "translucent (v3)") continue;
+    if (m.label == "translucent (v3)" || m.mixed_transmission) continue;
     INFO(m.label);
     auto f1 = eval(m, a, b), f2 = eval(m, b, a);
     int nonzero = 0, bad = 0;
@@ -397,12 +431,13 @@ TEST_CASE("bsdf: reciprocity f(wo, wi) / eta_o^2 = f(wi, wo) / eta_i^2") {
 }
 
 TEST_CASE("bsdf: the pdf integrates to the sampled fraction and sampled directions follow it (chi-squared)") {
-  const std::size_t n = 1u << 18;
+  const std::size_t n_all = 1u << 18;
   for (const Mat& m : materials()) {
     if (m.specular_only) continue;
     // Its lobe is narrower than the quadrature grid resolves (the furnace
     // test takes it; "rough glass" is the sampling test's dielectric).
-    if (m.label.rfind("rough glass alpha 0.03", 0) == 0) continue;
+    if (m.label.rfind("rough glass alpha 0.03", 0) == 0 || m.label == "disney glass smooth (v3)") continue;
+    const std::size_t n = n_all >> m.sample_shift;
     std::vector<double> cosines = {0.9, 0.5, 0.2};
     if (transmits(m)) cosines.push_back(-0.5);
     for (double ct : cosines) {
@@ -454,8 +489,8 @@ TEST_CASE("bsdf: remaproughness: a v3 plastic's alpha is RoughnessToAlpha(r) whe
   }
 }
 
-TEST_CASE("bsdf: disney, fourier and hair are errors, never a stand-in") {
-  for (const char* t : {"disney", "fourier", "hair"}) {
+TEST_CASE("bsdf: fourier and hair are errors, never a stand-in") {
+  for (const char* t : {"fourier", "hair"}) {
     std::string text = std::string("Integrator \"path\"\nWorldBegin\n  Material \"") + t + "\"\nWorldEnd\n";
     SceneDescription sd = parse_scene_string(text, "m.pbrt");
     std::string want = std::string("m.pbrt:3:3: error: material \"") + t + "\" is not supported";
@@ -479,4 +514,52 @@ TEST_CASE("bsdf: the lanes kernel (Lambert only) refuses pbrt-v3's microfacet lo
   CHECK_FALSE(lanes("Material \"metal\""));
   CHECK_FALSE(lanes("Material \"glass\" \"float uroughness\" 0.1 \"float vroughness\" 0.1"));
   CHECK_FALSE(lanes("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
+  CHECK_FALSE(lanes("Material \"disney\""));
+}
+
+TEST_CASE("bsdf: disney at normal incidence, closed forms") {
+  // wo = wi = n: the Schlick weights are 0, cos theta_d = 1, so DisneyRetro
+  // is 0 and DisneyDiffuse color / pi; at roughness 1 alpha = 1, D(n) = 1 / pi,
+  // G1(n) = 1, so the specular lobe is F / (4 pi) with F = FrDielectric(1) =
+  // 0.04 (eta 1.5) or Schlick's R0 = color (metallic 1).
+  struct Case {
+    const char* params;
+    double f;
+  };
+  for (const Case& k : {Case{"\"rgb color\" [0.5 0.5 0.5] \"float roughness\" 1", 0.5 / kPi + 0.04 / (4.0 * kPi)},
+                        Case{"\"rgb color\" [0.8 0.8 0.8] \"float roughness\" 1 \"float metallic\" 1", 0.8 / (4.0 * kPi)},
+                        Case{"\"rgb color\" [0.5 0.5 0.5] \"float roughness\" 1 \"float spectrans\" 0.5",
+                             0.5 * 0.5 / kPi + 0.04 / (4.0 * kPi)}}) {
+    Mat m = flat_material("disney", std::string("Material \"disney\" ") + k.params, 3);
+    INFO(k.params);
+    F4 up = dir(1.0, 0.0);
+    auto out = eval(m, {up}, {up});
+    CHECK(double(out[0].x) == doctest::Approx(k.f).epsilon(1e-4));
+    double pdf = double(dsn(m, DSN_P_DIFFUSE)) / kPi + double(dsn(m, DSN_P_SPEC)) / (4.0 * kPi);
+    CHECK(double(out[0].y) == doctest::Approx(pdf).epsilon(1e-4));
+  }
+}
+
+TEST_CASE("bsdf: disney: the BSSRDF and textured scalars are errors, textured color is not") {
+  auto flat = [](const std::string& body) {
+    std::string text = "Integrator \"path\"\nWorldBegin\n" + body + "\nWorldEnd\n";
+    return flatten_scene(parse_scene_string(text, "d.pbrt"), FlattenOptions{});
+  };
+  CHECK_THROWS_WITH(flat("Material \"disney\" \"rgb scatterdistance\" [0.1 0.1 0.1]"),
+                    doctest::Contains("material \"disney\": subsurface scattering"));
+  // thin (or no diffuse part): pbrt-v3 ignores scatterdistance there.
+  CHECK_NOTHROW(flat("Material \"disney\" \"rgb scatterdistance\" [0.1 0.1 0.1] \"bool thin\" \"true\""));
+  const std::string tex = "Texture \"c\" \"float\" \"checkerboard\"\n";
+  CHECK_THROWS_WITH(flat(tex + "Material \"disney\" \"texture roughness\" \"c\""),
+                    doctest::Contains("\"roughness\" of material \"disney\" must be constant"));
+  CHECK_THROWS_WITH(flat("Material \"disney\" \"float metallic\" 1.5"),
+                    doctest::Contains("\"metallic\" of material \"disney\" must be in [0, 1]"));
+  FlatScene fs = flat("Texture \"k\" \"spectrum\" \"checkerboard\"\nMaterial \"disney\" \"texture color\" \"k\"");
+  CHECK(fs.features.disney);
+  CHECK(fs.features.textures);
+  std::string defs;
+  for (const auto& d : fs.features.defines()) defs += d + " ";
+  CHECK(defs.find("-DTOF_HAS_DISNEY") != std::string::npos);
+  CHECK(defs.find("-DTOF_HAS_MICROFACET") != std::string::npos);
+  CHECK(flat("Material \"plastic\"").features.disney == false);
 }

@@ -60,7 +60,8 @@ SCENE_GLOBS = ["scenes/**/*.pbrt", "tests/data/scenes/**/*.pbrt", "tests/data/sc
 # These must give a program (the others may be fragments or error cases).
 REQUIRED = ["scenes/corner/corner.pbrt", "scenes/cornellbox/cornellbox.pbrt",
             "tests/data/gpu_check/all_tofpath.pbrt", "tests/data/gpu_check/all_tofbipath.pbrt",
-            "tests/data/gpu_check/alpha_tofbipath.pbrt"]
+            "tests/data/gpu_check/alpha_tofbipath.pbrt", "tests/data/gpu_check/v3_materials_tofpath.pbrt",
+            "tests/data/gpu_check/v3_materials_tofbipath.pbrt"]
 
 
 def kernel_source(toftracer: str, scene: Path, out: Path, extra: List[str]) -> Tuple[int, str, str, List[str]]:

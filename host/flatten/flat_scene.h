@@ -135,6 +135,7 @@ struct FeatureSet {
   bool translucent = false;  // a translucent material transmits (TOF_HAS_TRANSLUCENT)
   bool microfacet = false;   // a pbrt-v3 Trowbridge-Reitz lobe (TOF_HAS_MICROFACET)
   bool anisotropic = false;  // ... with alpha_u != alpha_v: the lobe needs dpdu (TOF_HAS_ANISOTROPIC)
+  bool disney = false;       // a pbrt-v3 disney material (TOF_HAS_DISNEY; with microfacet)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;

@@ -25,8 +25,9 @@
 // That is pbrt-v2's set, what pbrt-v2 files get. pbrt-v3 files (syntax 3)
 // get pbrt-v3's models for plastic, metal, uber, substrate, translucent and
 // rough glass (build_material_v3: Trowbridge-Reitz, remaproughness), and an
-// error for subsurface and kdsubsurface; disney, fourier and hair are an
-// error in any file. docs/materials.md has both tables.
+// error for subsurface and kdsubsurface; disney is pbrt-v3's in any file
+// (build_disney); fourier and hair are an error in any file.
+// docs/materials.md has both tables.
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
 #include "flatten/textures.h"
@@ -355,6 +356,92 @@ bool build_material_v3(Context& c, MatBuilder& b, Material& mat) {
   return true;
 }
 
+// pbrt-v3's DisneyMaterial (CreateDisneyMaterial's parameters and
+// defaults; the lobes in kernels/common/material.cl, bsdf_eval_disney).
+// color may be textured (the kd slot); the scalars must be constant. The
+// BSSRDF (scatterdistance non-zero with thin false) is an error.
+void build_disney(Context& c, MatBuilder& b, Material& mat) {
+  const MaterialEntity& m = b.m;
+  const ParamSet& ps = m.params;
+  auto scalar = [&](const char* name, double def, double lo, double hi) {
+    double v = b.scalar(name, def);
+    if (!(v >= lo && v <= hi))
+      throw SceneError(ps.loc_of(name, m.loc),
+                       fmt::format("\"{}\" of material \"disney\" must be in [{:g}, {:g}] (got {:g})", name, lo, hi, v));
+    return v;
+  };
+  const double metallic = scalar("metallic", 0.0, 0.0, 1.0), eta = scalar("eta", 1.5, 1e-3, 1e3);
+  const double rough = scalar("roughness", 0.5, 0.0, 1.0), spec_tint = scalar("speculartint", 0.0, 0.0, 1.0);
+  const double aniso = scalar("anisotropic", 0.0, 0.0, 1.0), sheen = scalar("sheen", 0.0, 0.0, 1e3);
+  const double sheen_tint = scalar("sheentint", 0.5, 0.0, 1.0), cc = scalar("clearcoat", 0.0, 0.0, 1e3);
+  const double cc_gloss = scalar("clearcoatgloss", 1.0, 0.0, 1.0), strans = scalar("spectrans", 0.0, 0.0, 1.0);
+  const double flatness = scalar("flatness", 0.0, 0.0, 1.0), difftrans = scalar("difftrans", 1.0, 0.0, 2.0);
+  const bool thin = ps.get_bool("thin", false);
+  if (ps.has("scatterdistance")) {
+    tof_uint sd = b.spectrum("scatterdistance", 0.0);
+    if (sd != TOF_NO_SPECTRUM && !thin && (1.0 - metallic) * (1.0 - strans) > 0.0)
+      throw SceneError(ps.loc_of("scatterdistance", m.loc),
+                       "material \"disney\": subsurface scattering (\"scatterdistance\" non-zero, \"thin\" false) is "
+                       "not supported (docs/materials.md)");
+  }
+  mat.kd = b.spectrum("color", 0.5, MT_KD);
+  if (mat.kd == TOF_NO_SPECTRUM) mat.kd = c.add_constant(0.0);  // the lobes read it
+  const double mean_c = spectrum_mean(c, mat.kd);
+  mat.distribution = MAT_DIST_DISNEY;
+  mat.eta = static_cast<float>(eta);
+  double aspect = std::sqrt(1.0 - 0.9 * aniso);
+  mat.alpha_u = static_cast<float>(std::max(0.001, rough * rough / aspect));
+  mat.alpha_v = static_cast<float>(std::max(0.001, rough * rough * aspect));
+  // Sampling: each strategy by a rough share of what it reflects (any
+  // positive share of a lobe that is present keeps the estimate unbiased).
+  const double dw = (1.0 - metallic) * (1.0 - strans), dt = thin ? 0.5 * difftrans : 0.0;
+  const double w_diffuse = dw > 0.0 ? dw * (1.0 - dt) * std::max(mean_c, 0.05) + dw * sheen * 0.1 : 0.0;
+  const double w_dtrans = thin ? dt * std::max(mean_c, 0.05) : 0.0;
+  const double w_spec = 0.1 + 0.9 * metallic + 0.1 * strans;
+  const double w_cc = cc > 0.0 ? 0.25 * std::min(cc, 1.0) : 0.0;
+  const double w_trans = strans > 0.0 ? strans * std::max(std::sqrt(std::max(mean_c, 0.0)), 0.05) : 0.0;
+  const double w_sum = w_diffuse + w_dtrans + w_spec + w_cc + w_trans;
+  std::vector<double> block(static_cast<size_t>(DSN_COUNT), 0.0);
+  block[DSN_METALLIC] = metallic;
+  block[DSN_ROUGHNESS] = rough;
+  block[DSN_SPECTINT] = spec_tint;
+  block[DSN_ANISOTROPIC] = aniso;
+  block[DSN_SHEEN] = sheen;
+  block[DSN_SHEENTINT] = sheen_tint;
+  block[DSN_CLEARCOAT] = cc;
+  block[DSN_CCGLOSS] = (1.0 - cc_gloss) * 0.1 + cc_gloss * 0.001;
+  block[DSN_SPECTRANS] = strans;
+  block[DSN_FLATNESS] = flatness;
+  block[DSN_DIFFTRANS] = dt;
+  block[DSN_THIN] = thin ? 1.0 : 0.0;
+  block[DSN_P_DIFFUSE] = w_diffuse / w_sum;
+  block[DSN_P_DTRANS] = w_dtrans / w_sum;
+  block[DSN_P_SPEC] = w_spec / w_sum;
+  block[DSN_P_CLEARCOAT] = w_cc / w_sum;
+  block[DSN_P_TRANS] = w_trans / w_sum;
+  // pbrt's Spectrum::y() over the bands (Y weights, normalised to sum 1 so
+  // that white has luminance 1; the bands' mean where they miss the visible).
+  const BandSpace space = c.out.band_space();
+  const int nb = c.opts.nbands;
+  std::vector<double> lum(static_cast<size_t>(nb), 1.0 / nb);
+  if (space.rgb && nb == 3) {
+    lum = {0.212671, 0.715160, 0.072169};
+  } else {
+    auto xyz = band_xyz_weights(space.lmin_nm, space.lmax_nm, nb);
+    double sum = 0.0;
+    for (const auto& w : xyz) sum += w.y;
+    if (sum > 0.0)
+      for (int k = 0; k < nb; ++k) lum[static_cast<size_t>(k)] = xyz[static_cast<size_t>(k)].y / sum;
+  }
+  block.insert(block.end(), lum.begin(), lum.end());
+  mat.eta_spec = c.add_spectrum(block);
+  mat.p_transmit = static_cast<float>((w_dtrans + w_trans) / w_sum);
+  // bsdf_sample's lobe choice: all of it is the disney lobe (set_lobe_weights).
+  c.out.features.microfacet = true;
+  c.out.features.disney = true;
+  if (mat.alpha_u != mat.alpha_v) c.out.features.anisotropic = true;
+}
+
 }  // namespace
 
 std::string mat_summary(const MaterialEntity& m) {
@@ -374,8 +461,12 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     // The displacement is a length in scene units; the world is in metres.
     if (!tc.is_constant(bt)) mt.tex[MT_BUMP] = tc.compile_scaled(bt, c.scene.metres_per_unit);
   }
+  if (t == "disney") {  // a pbrt-v3 material, whatever the file's version
+    build_disney(c, b, mat);
+    return mat;
+  }
   // pbrt-v3's materials that toftracer does not simulate: an error, never a stand-in.
-  if (t == "disney" || t == "fourier" || t == "hair")
+  if (t == "fourier" || t == "hair")
     throw SceneError(m.loc, fmt::format("material \"{}\" is not supported (docs/materials.md lists the materials "
                                         "toftracer simulates)", t));
   if (c.scene.syntax >= 3 && build_material_v3(c, b, mat)) return mat;
@@ -496,6 +587,11 @@ static void set_lobe_weights(const FlatScene& out, int nbands, Material& m) {
     for (int b = 0; b < nbands; ++b) s += out.spectra[off + static_cast<tof_uint>(b)];
     return s / nbands;
   };
+  if (m.distribution == MAT_DIST_DISNEY) {  // its strategies are weighted in its parameter block
+    m.lobe_weight[0] = 1.0f;
+    m.lobe_weight[1] = m.lobe_weight[2] = m.lobe_weight[3] = 0.0f;
+    return;
+  }
   double w[4] = {mean(m.kd), mean(m.ks), mean(m.kr), mean(m.kt)};
   if (m.mflags & MATM_ROUGH_KT) {  // rough glass: Kt is the glossy lobe's transmission
     w[1] += w[3];

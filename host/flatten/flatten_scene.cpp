@@ -26,6 +26,7 @@ std::vector<std::string> FeatureSet::defines() const {
   if (translucent) d.push_back("-DTOF_HAS_TRANSLUCENT");
   if (microfacet) d.push_back("-DTOF_HAS_MICROFACET");
   if (anisotropic) d.push_back("-DTOF_HAS_ANISOTROPIC");
+  if (disney) d.push_back("-DTOF_HAS_DISNEY");
   if (textures) d.push_back("-DTOF_HAS_TEXTURES");
   // The evaluation stack rounded up to a multiple of 8 slots: scenes whose
   // texture trees differ only in depth then share one program build (a cold

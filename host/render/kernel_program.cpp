@@ -14,7 +14,8 @@ bool lanes_scene(const FlatScene& scene) {
     const bool lambert = m.kd != TOF_NO_SPECTRUM && w[0] == 1.0f && w[1] == 0.0f && w[2] == 0.0f &&
                          w[3] == 0.0f && m.sigma_a == 1.0f && m.sigma_b == 0.0f;
     if (!(black || lambert) || m.opacity < 1.0f || m.glossy_fresnel == MAT_FRESNEL_BLEND) return false;
-    // pbrt-v3's microfacet lobes are not in trace_lanes (nor are transmitting ones).
+    // pbrt-v3's microfacet lobes are not in trace_lanes (nor are transmitting ones, nor disney).
+    if (m.distribution == MAT_DIST_DISNEY) return false;
     if (m.distribution != MAT_DIST_BLINN && (m.ks != TOF_NO_SPECTRUM || m.mflags & MATM_GLOSSY_T)) return false;
   }
   return true;

@@ -4,7 +4,9 @@
 // them; for pbrt-v3 files (Material.distribution == MAT_DIST_TR, compiled in
 // by TOF_HAS_MICROFACET) the glossy lobe is pbrt-v3's: Trowbridge-Reitz
 // microfacet reflection and transmission with Smith's G and visible-normal
-// sampling (bsdf_eval_tr, bsdf_sample_tr; docs/materials.md). Directions are
+// sampling (bsdf_eval_tr, bsdf_sample_tr; docs/materials.md), and pbrt-v3's
+// disney (MAT_DIST_DISNEY, TOF_HAS_DISNEY: bsdf_eval_disney,
+// bsdf_sample_disney). Directions are
 // world space; n is the shading normal.
 #ifndef TOF_MATERIAL_CL
 #define TOF_MATERIAL_CL
@@ -225,6 +227,45 @@ inline void tr_frame(const ShadeMaterial* m, float3 n, float3* t, float3* bt) {
   make_frame(n, t, bt);
 }
 
+// pbrt-v3 MicrofacetTransmission between o and i (shading frame, opposite
+// sides), outside index 1, inside eta, radiance transport, without its
+// colour and (1 - F): returns |D G eta^2 (i.wh) (o.wh)| / (eta^2 |cos i|
+// |cos o| (o.wh + eta i.wh)^2) with eta = wi's index over wo's (the
+// 1/eta^2 of radiance cancels the eta^2); *F the dielectric Fresnel at o.wh,
+// *pdf the density of sampling i through a visible normal. G is Smith's
+// 1 / (1 + L(o) + L(i)), or G1(o) G1(i) where `separable` (Disney's). Both
+// directions must see the microfacet's front (pbrt-v3 omits this test, and
+// so transmits through back-facing microfacets): 0 otherwise.
+inline float tr_transmission(float3 o, float3 i, float ax, float ay, float eta_in, bool separable, float* F,
+                             float* pdf) {
+  *F = 1.0f;
+  *pdf = 0.0f;
+  float eta = o.z > 0.0f ? eta_in : 1.0f / eta_in;  // wi's index over wo's
+  float3 wh = normalize(o + i * eta);
+  if (wh.z < 0.0f) wh = -wh;
+  float oh = dot(o, wh), ih = dot(i, wh);
+  float sd = oh + eta * ih;
+  if (!(oh * ih < 0.0f && oh * o.z > 0.0f && ih * i.z > 0.0f && sd != 0.0f)) return 0.0f;
+  *F = fresnel_dielectric(oh, 1.0f, eta_in);
+  float G = separable ? tr_G1(o, ax, ay) * tr_G1(i, ax, ay) : tr_G(o, i, ax, ay);
+  *pdf = tr_pdf(o, wh, ax, ay) * fabs(eta * eta * ih / (sd * sd));
+  return fabs(tr_D(wh, ax, ay) * G * ih * oh / (i.z * o.z * sd * sd));
+}
+
+// pbrt-v3 Refract(wo, wh, eta_i / eta_t) for the microfacet wh (o.wh > 0),
+// outside index 1, inside eta: false at total internal reflection, and
+// where the refracted direction stays on wo's side (a steep microfacet;
+// pbrt-v3's Pdf is 0 there, so its sample carries nothing).
+inline bool tr_refract(float3 o, float3 wh, float eta_in, float3* l) {
+  float oh = dot(o, wh);
+  float eta = o.z > 0.0f ? 1.0f / eta_in : eta_in;
+  float sin2_t = eta * eta * fmax(0.0f, 1.0f - oh * oh);
+  if (sin2_t >= 1.0f) return false;
+  float cos_t = sqrt(1.0f - sin2_t);
+  *l = -eta * o + (eta * oh - cos_t) * wh;
+  return l->z * o.z < 0.0f;
+}
+
 // bsdf_eval for pbrt-v3 materials. The lobes: kd (Lambert / Oren-Nayar;
 // with trans_scale also transmitting, as LambertianTransmission), ks
 // (MicrofacetReflection; with MATM_GLOSSY_T also MicrofacetTransmission
@@ -293,23 +334,14 @@ inline float bsdf_eval_tr(const ShadeMaterial* m, __global const float* spectra,
         pdf += lw.w_g * side_p * tr_pdf(o, wh, ax, ay) / (4.0f * dot(o, wh));
       }
     } else if (m->m.mflags & MATM_GLOSSY_T) {  // MicrofacetTransmission, outside index 1, inside eta
-      float eta = o.z > 0.0f ? m->m.eta : 1.0f / m->m.eta;  // wi's index over wo's
-      float3 wh = normalize(o + i * eta);
-      if (wh.z < 0.0f) wh = -wh;
-      float oh = dot(o, wh), ih = dot(i, wh);
-      float sd = oh + eta * ih;
-      // Both directions see the microfacet's front (pbrt-v3 omits this
-      // test, and so transmits through back-facing microfacets).
-      if (oh * ih < 0.0f && oh * o.z > 0.0f && ih * i.z > 0.0f && sd != 0.0f) {
-        float F = fresnel_dielectric(oh, 1.0f, m->m.eta);
-        float factor = 1.0f / eta;  // radiance transport
-        float v = fabs(tr_D(wh, ax, ay) * tr_G(o, i, ax, ay) * eta * eta * ih * oh * factor * factor /
-                       (ci * co * sd * sd));
+      float F, tpdf;
+      float v = tr_transmission(o, i, ax, ay, m->m.eta, false, &F, &tpdf);
+      if (v > 0.0f) {
         for (int b = 0; b < TOF_NBANDS; ++b) {
           float T = (m->m.mflags & MATM_ROUGH_KT) ? MAT_SPEC(m, 3, kt, b) : MAT_SPEC(m, 1, ks, b) * SIDE(b);
           f[b] += (1.0f - F) * T * v;
         }
-        pdf += lw.w_g * side_p * tr_pdf(o, wh, ax, ay) * fabs(eta * eta * ih / (sd * sd));
+        pdf += lw.w_g * side_p * tpdf;
       }
     }
   }
@@ -340,19 +372,168 @@ inline bool bsdf_sample_tr(const ShadeMaterial* m, LobeWeights lw, float3 n, flo
       l = 2.0f * oh * wh - o;
       if (l.z * o.z <= 0.0f) return false;
     } else {
-      float eta = o.z > 0.0f ? 1.0f / m->m.eta : m->m.eta;  // pbrt-v3 Refract(wo, wh, etaI / etaT)
-      float sin2_t = eta * eta * fmax(0.0f, 1.0f - oh * oh);
-      if (sin2_t >= 1.0f) return false;
-      float cos_t = sqrt(1.0f - sin2_t);
-      l = -eta * o + (eta * oh - cos_t) * wh;
-      // Refracted back to wo's side by a steep microfacet: no sample
-      // (pbrt-v3's Pdf is 0 there, so its sample carries nothing).
-      if (l.z * o.z >= 0.0f) return false;
+      if (!tr_refract(o, wh, m->m.eta, &l)) return false;
     }
   }
   *wi = l.x * t + l.y * bt + l.z * n;
   return true;
 }
+#ifdef TOF_HAS_DISNEY
+// --- pbrt-v3's DisneyMaterial ---------------------------------------------------
+// Its BxDFs (pbrt-v3 src/materials/disney.cpp), summed: DisneyDiffuse,
+// DisneyFakeSS (thin, by flatness), DisneyRetro, DisneySheen (these four
+// weighted by (1 - metallic)(1 - spectrans)), MicrofacetReflection with the
+// Disney distribution (Trowbridge-Reitz with the separable G1(o) G1(i)) and
+// DisneyFresnel, DisneyClearcoat (GTR1, Schlick 0.04, Smith G at alpha
+// 0.25), MicrofacetTransmission of spectrans x sqrt(color) (thin: standard
+// Trowbridge-Reitz at roughness x (0.65 eta - 0.35)) and for thin surfaces
+// LambertianTransmission of difftrans / 2 x color. The parameters: the
+// block at m.eta_spec (DSN_*, shared/render_types.h); color is kd.
+
+inline float schlick_weight(float c) { return pow5(clamp(1.0f - c, 0.0f, 1.0f)); }
+inline float gtr1(float c, float a) {
+  float a2 = a * a;
+  return (a2 - 1.0f) / (TOF_PI * log(a2) * (1.0f + (a2 - 1.0f) * c * c));
+}
+inline float smith_g_ggx(float c, float a) {  // Disney's G1 / (2 cos)
+  float a2 = a * a, c2 = c * c;
+  return 1.0f / (c + sqrt(a2 + c2 - a2 * c2));
+}
+
+// The transmission lobe's alphas: the specular ones, or for thin surfaces
+// pbrt-v3's IOR-scaled roughness (Burley 2015, figure 15).
+inline float2 disney_trans_alphas(const ShadeMaterial* m, __global const float* P) {
+  if (P[DSN_THIN] == 0.0f) return (float2)(m->m.alpha_u, m->m.alpha_v);
+  float aspect = sqrt(1.0f - 0.9f * P[DSN_ANISOTROPIC]);
+  float r = (0.65f * m->m.eta - 0.35f) * P[DSN_ROUGHNESS];
+  r *= r;
+  return (float2)(fmax(0.001f, r / aspect), fmax(0.001f, r * aspect));
+}
+
+#define DSN_COLOR(b) fmax(MAT_SPEC(m, 0, kd, b), 0.0f)  // pbrt-v3: color->Evaluate().Clamp()
+
+inline float bsdf_eval_disney(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw, float3 n,
+                              float3 wo_w, float3 wi_w, float* f) {
+  for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
+  float3 t, bt;
+  tr_frame(m, n, &t, &bt);
+  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  float3 i = (float3)(dot(wi_w, t), dot(wi_w, bt), dot(wi_w, n));
+  if (o.z == 0.0f || i.z == 0.0f) return 0.0f;
+  __global const float* P = spectra + m->m.eta_spec;
+  const float metallic = P[DSN_METALLIC], rough = P[DSN_ROUGHNESS], strans = P[DSN_SPECTRANS];
+  const float eta = m->m.eta, dw = (1.0f - metallic) * (1.0f - strans);
+  const bool thin = P[DSN_THIN] != 0.0f;
+  const float ci = fabs(i.z), co = fabs(o.z);
+  float lum = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) lum += P[DSN_LUM + b] * DSN_COLOR(b);
+  float pdf = 0.0f;
+  if (o.z * i.z > 0.0f) {
+    const float3 wh = normalize(o + i);  // o.z i.z > 0: o + i is not 0
+    const float cd = dot(i, wh), oh = dot(o, wh);
+    const float Fo = schlick_weight(co), Fi = schlick_weight(ci);
+    float diff = 0.0f, sheen = 0.0f;
+    if (dw > 0.0f) {
+      float dt = thin ? P[DSN_DIFFTRANS] : 0.0f, flat = thin ? P[DSN_FLATNESS] : 0.0f;
+      diff = (1.0f - flat) * (1.0f - dt) * (1.0f - 0.5f * Fo) * (1.0f - 0.5f * Fi);  // DisneyDiffuse
+      if (flat > 0.0f) {  // DisneyFakeSS
+        float fss90 = cd * cd * rough;
+        float fss = mix(1.0f, fss90, Fo) * mix(1.0f, fss90, Fi);
+        diff += flat * (1.0f - dt) * 1.25f * (fss * (1.0f / (co + ci) - 0.5f) + 0.5f);
+      }
+      float rr = 2.0f * rough * cd * cd;  // DisneyRetro
+      diff += rr * (Fo + Fi + Fo * Fi * (rr - 1.0f));
+      diff *= dw * TOF_INV_PI;
+      sheen = dw * P[DSN_SHEEN] * schlick_weight(cd);  // DisneySheen
+    }
+    const float ax = m->m.alpha_u, ay = m->m.alpha_v;
+    const float spec = tr_D(wh, ax, ay) * tr_G1(o, ax, ay) * tr_G1(i, ax, ay) / (4.0f * ci * co);
+    // DisneyFresnel at dot(wi, Faceforward(wh, n)), as MicrofacetReflection
+    // gives it, negative seen from behind. There the dielectric part sees the
+    // inside (total internal reflection) only where the surface refracts
+    // (spectrans, not thin): behind an opaque or a thin surface is outside
+    // too, and pbrt-v3's inside Fresnel would add a mirror to the diffuse
+    // lobes (albedo 1.4 at cos -0.6, tests/bsdf_test.cpp). Schlick's part
+    // takes |cos| (pbrt-v3's clamp makes a metal a perfect mirror from behind).
+    const float cf = dot(i, wh.z < 0.0f ? -wh : wh);
+    const bool refracts = strans > 0.0f && !thin;
+    const float Fd = fresnel_dielectric(refracts ? cf : fabs(cf), 1.0f, eta), sw = schlick_weight(fabs(cf));
+    const float r0 = (eta - 1.0f) * (eta - 1.0f) / ((eta + 1.0f) * (eta + 1.0f));
+    float cc = 0.0f;
+    if (P[DSN_CLEARCOAT] > 0.0f) {  // DisneyClearcoat
+      float Dr = gtr1(fabs(wh.z), P[DSN_CCGLOSS]);
+      float Fr = mix(0.04f, 1.0f, schlick_weight(oh));
+      float Gr = smith_g_ggx(co, 0.25f) * smith_g_ggx(ci, 0.25f);
+      cc = P[DSN_CLEARCOAT] * Gr * Fr * Dr * 0.25f;
+      pdf += P[DSN_P_CLEARCOAT] * Dr * fabs(wh.z) / (4.0f * oh);
+    }
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float c = DSN_COLOR(b), tint = lum > 0.0f ? c / lum : 1.0f;
+      float cspec0 = mix(r0 * mix(1.0f, tint, P[DSN_SPECTINT]), c, metallic);
+      float F = mix(Fd, mix(cspec0, 1.0f, sw), metallic);
+      f[b] = c * diff + sheen * mix(1.0f, tint, P[DSN_SHEENTINT]) + spec * F + cc;
+    }
+    pdf += P[DSN_P_DIFFUSE] * ci * TOF_INV_PI + P[DSN_P_SPEC] * tr_pdf(o, wh, ax, ay) / (4.0f * oh);
+  } else {
+    if (strans > 0.0f) {  // MicrofacetTransmission(spectrans sqrt(color), 1, eta)
+      float2 a = disney_trans_alphas(m, P);
+      float F, tpdf;
+      float v = tr_transmission(o, i, a.x, a.y, eta, !thin, &F, &tpdf);
+      if (v > 0.0f) {
+        for (int b = 0; b < TOF_NBANDS; ++b) f[b] += (1.0f - F) * strans * sqrt(DSN_COLOR(b)) * v;
+        pdf += P[DSN_P_TRANS] * tpdf;
+      }
+    }
+    if (thin) {  // LambertianTransmission(difftrans / 2 color)
+      for (int b = 0; b < TOF_NBANDS; ++b) f[b] += P[DSN_DIFFTRANS] * DSN_COLOR(b) * TOF_INV_PI;
+      pdf += P[DSN_P_DTRANS] * ci * TOF_INV_PI;
+    }
+  }
+  return pdf * (lw.w_d + lw.w_g);
+}
+
+// The direction of bsdf_sample for disney: sel (in [0, w_d + w_g)) picks
+// the strategy by the block's probabilities.
+inline bool bsdf_sample_disney(const ShadeMaterial* m, __global const float* spectra, LobeWeights lw, float3 n,
+                               float3 wo_w, float4 u, float sel, float3* wi) {
+  float3 t, bt;
+  tr_frame(m, n, &t, &bt);
+  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  if (o.z == 0.0f) return false;
+  __global const float* P = spectra + m->m.eta_spec;
+  sel /= fmax(lw.w_d + lw.w_g, 1e-30f);
+  float3 l;
+  const float p_refl = P[DSN_P_DIFFUSE], p_dt = p_refl + P[DSN_P_DTRANS];
+  const float p_spec = p_dt + P[DSN_P_SPEC], p_cc = p_spec + P[DSN_P_CLEARCOAT];
+  if (sel < p_dt) {  // the diffuse lobes: cosine-weighted on wo's side or the other
+    l = cosine_hemisphere((float2)(u.x, u.y));
+    if ((o.z < 0.0f) != (sel >= p_refl)) l.z = -l.z;
+  } else if (sel < p_cc) {
+    float3 wh;
+    if (sel < p_spec) {
+      wh = tr_sample_wh(o, m->m.alpha_u, m->m.alpha_v, (float2)(u.x, u.y));
+    } else {  // GTR1, sampled exactly (pbrt-v3 DisneyClearcoat::Sample_f)
+      float a2 = P[DSN_CCGLOSS] * P[DSN_CCGLOSS];
+      float cos_h = sqrt(fmax(0.0f, (1.0f - pow(a2, 1.0f - u.x)) / (1.0f - a2)));
+      float sin_h = sqrt(fmax(0.0f, 1.0f - cos_h * cos_h));
+      float2 cs = cos_sin_2pi(u.y);
+      wh = (float3)(sin_h * cs.x, sin_h * cs.y, o.z < 0.0f ? -cos_h : cos_h);
+    }
+    float oh = dot(o, wh);
+    if (!(oh > 0.0f)) return false;
+    l = 2.0f * oh * wh - o;
+    if (l.z * o.z <= 0.0f) return false;
+  } else {  // MicrofacetTransmission
+    float2 a = disney_trans_alphas(m, P);
+    float3 wh = tr_sample_wh(o, a.x, a.y, (float2)(u.x, u.y));
+    if (!(dot(o, wh) > 0.0f)) return false;
+    if (!tr_refract(o, wh, m->m.eta, &l)) return false;
+  }
+  *wi = l.x * t + l.y * bt + l.z * n;
+  return true;
+}
+#undef DSN_COLOR
+#endif  // TOF_HAS_DISNEY
 #endif  // TOF_HAS_MICROFACET
 
 // Non-specular part: f(wo, wi) into f[], returns the mixture pdf of sampling wi.
@@ -360,6 +541,9 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
                        float3 n, float3 wo, float3 wi, float* f) {
 #ifdef TOF_HAS_MICROFACET
   if (m->m.distribution == MAT_DIST_TR) return bsdf_eval_tr(m, spectra, lw, n, wo, wi, f);
+#endif
+#ifdef TOF_HAS_DISNEY
+  if (m->m.distribution == MAT_DIST_DISNEY) return bsdf_eval_disney(m, spectra, lw, n, wo, wi, f);
 #endif
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float cos_o = dot(n, wo), cos_i = dot(n, wi);
@@ -494,6 +678,11 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
     return true;
   }
   sel -= lw.w_t;
+#ifdef TOF_HAS_DISNEY
+  if (m->m.distribution == MAT_DIST_DISNEY) {
+    if (!bsdf_sample_disney(m, spectra, lw, n, wo, u, sel, wi)) return false;
+  } else
+#endif
 #ifdef TOF_HAS_MICROFACET
   if (m->m.distribution == MAT_DIST_TR) {
     if (!bsdf_sample_tr(m, lw, n, wo, u, sel, wi)) return false;

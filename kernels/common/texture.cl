@@ -180,7 +180,13 @@ inline void tex_apply(const Scene* sc, ShadeMaterial* sm, __global const MatTex*
     for (int b = 0; b < TOF_NBANDS; ++b) mean += v[b];
     sm->m.opacity = clamp(mean * (1.0f / TOF_NBANDS), 0.0f, 1.0f);
   }
-  if (sm->textured) {  // lobe selection by mean albedo, as the host does for folded lobes
+  // Lobe selection by mean albedo, as the host does for folded lobes
+  // (disney keeps its own strategy weights: its colour is not a lobe's albedo).
+#ifdef TOF_HAS_DISNEY
+  if (sm->textured && sm->m.distribution != MAT_DIST_DISNEY) {
+#else
+  if (sm->textured) {
+#endif
     uint offs[4] = {sm->m.kd, sm->m.ks, sm->m.kr, sm->m.kt};
     float w[4], sum = 0.0f;
     for (int k = 0; k < 4; ++k) {

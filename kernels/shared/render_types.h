@@ -107,6 +107,32 @@ inline tof_uint lanes_chunk(tof_uint pixels, tof_uint spp_batch, tof_uint accumu
 // files (kernels/common/material.cl, docs/materials.md).
 #define MAT_DIST_BLINN 0u
 #define MAT_DIST_TR 1u
+// pbrt-v3's DisneyMaterial (kernels/common/material.cl bsdf_eval_disney,
+// compiled in by TOF_HAS_DISNEY): kd is its colour, alpha_u / alpha_v the
+// specular lobe's alphas, eta its index, p_transmit the probability of
+// sampling the other side, and eta_spec the offset in the spectra table of
+// its parameter block: DSN_COUNT scalars (DSN_*) followed by TOF_NBANDS
+// luminance weights (pbrt's Spectrum::y() over the bands, summing to 1).
+#define MAT_DIST_DISNEY 2u
+#define DSN_METALLIC 0
+#define DSN_ROUGHNESS 1
+#define DSN_SPECTINT 2
+#define DSN_ANISOTROPIC 3
+#define DSN_SHEEN 4
+#define DSN_SHEENTINT 5
+#define DSN_CLEARCOAT 6
+#define DSN_CCGLOSS 7      // GTR1 alpha: lerp(clearcoatgloss, 0.1, 0.001)
+#define DSN_SPECTRANS 8
+#define DSN_FLATNESS 9
+#define DSN_DIFFTRANS 10   // difftrans / 2, as pbrt-v3's dt
+#define DSN_THIN 11        // 1 for thin surfaces, else 0
+#define DSN_P_DIFFUSE 12   // sampling probabilities of the strategies: cosine on wo's side,
+#define DSN_P_DTRANS 13    // cosine on the other side (thin), Trowbridge-Reitz reflection,
+#define DSN_P_SPEC 14      // GTR1 (clearcoat), Trowbridge-Reitz transmission; they sum to 1
+#define DSN_P_CLEARCOAT 15
+#define DSN_P_TRANS 16
+#define DSN_LUM 17         // the luminance weights, TOF_NBANDS of them
+#define DSN_COUNT 17
 // Material.mflags.
 #define MATM_REMAP 1u         // textured roughness goes through pbrt-v3's RoughnessToAlpha
 #define MATM_GLOSSY_T 2u      // the glossy lobe also transmits (pbrt-v3 MicrofacetTransmission, index eta)

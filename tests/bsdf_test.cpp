@@ -103,9 +103,13 @@ Mat flat_material(const std::string& label, const std::string& line, int version
     // MicrofacetTransmission refracts into eta (thin surfaces too, as
     // pbrt-v3); a thin one's LambertianTransmission does not.
     r.disney = true;
-    r.sample_shift = 2;
     r.eta_inside = dsn(r, DSN_SPECTRANS) > 0.0f ? m.eta : 1.0f;
     r.mixed_transmission = dsn(r, DSN_SPECTRANS) > 0.0f && dsn(r, DSN_THIN) != 0.0f && dsn(r, DSN_DIFFTRANS) > 0.0f;
+    // A quarter of the samples, except for a thin surface that both
+    // transmissions spread over the two hemispheres: at 2^16 samples its
+    // chi-squared p-values sat at 0.02-0.03 (bins expecting 5-20 dominate), at
+    // 2^18 0.45-0.50.
+    r.sample_shift = r.mixed_transmission ? 0 : 2;
   }
   return r;
 }
@@ -538,6 +542,17 @@ TEST_CASE("bsdf: disney at normal incidence, closed forms") {
     double pdf = double(dsn(m, DSN_P_DIFFUSE)) / kPi + double(dsn(m, DSN_P_SPEC)) / (4.0 * kPi);
     CHECK(double(out[0].y) == doctest::Approx(pdf).epsilon(1e-4));
   }
+  // Disney's separable G: metallic 1, color 1 (F = 1), roughness sqrt(0.5)
+  // (alpha 0.5), wo and wi mirrored about n at cos 0.6 (wh = n): f = D(n)
+  // G1(wo) G1(wi) / (4 cos^2) with D(n) = 1 / (pi alpha^2) and G1 = 1 / (1 +
+  // Lambda), Lambda = (-1 + sqrt(1 + alpha^2 tan^2)) / 2; Smith's correlated
+  // 1 / (1 + 2 Lambda) would be 0.8 % higher.
+  Mat m = flat_material("disney", "Material \"disney\" \"rgb color\" [1 1 1] \"float metallic\" 1 \"float roughness\" " +
+                                      std::to_string(std::sqrt(0.5)), 3);
+  const double a = 0.5, c = 0.6, t2 = (1.0 - c * c) / (c * c);
+  const double lambda = 0.5 * (-1.0 + std::sqrt(1.0 + a * a * t2)), g1 = 1.0 / (1.0 + lambda);
+  auto out = eval(m, {dir(c, 0.0)}, {dir(c, kPi)});
+  CHECK(double(out[0].x) == doctest::Approx(g1 * g1 / (kPi * a * a * 4.0 * c * c)).epsilon(2e-4));
 }
 
 TEST_CASE("bsdf: disney: the BSSRDF and textured scalars are errors, textured color is not") {
@@ -546,7 +561,7 @@ TEST_CASE("bsdf: disney: the BSSRDF and textured scalars are errors, textured co
     return flatten_scene(parse_scene_string(text, "d.pbrt"), FlattenOptions{});
   };
   CHECK_THROWS_WITH(flat("Material \"disney\" \"rgb scatterdistance\" [0.1 0.1 0.1]"),
-                    doctest::Contains("material \"disney\": subsurface scattering"));
+                    doctest::Contains("d.pbrt:3:19: error: material \"disney\": subsurface scattering"));
   // thin (or no diffuse part): pbrt-v3 ignores scatterdistance there.
   CHECK_NOTHROW(flat("Material \"disney\" \"rgb scatterdistance\" [0.1 0.1 0.1] \"bool thin\" \"true\""));
   const std::string tex = "Texture \"c\" \"float\" \"checkerboard\"\n";
@@ -562,4 +577,8 @@ TEST_CASE("bsdf: disney: the BSSRDF and textured scalars are errors, textured co
   CHECK(defs.find("-DTOF_HAS_DISNEY") != std::string::npos);
   CHECK(defs.find("-DTOF_HAS_MICROFACET") != std::string::npos);
   CHECK(flat("Material \"plastic\"").features.disney == false);
+  // pbrt-v3's material in a file without pbrt-v3 directives: the same model.
+  FlatScene v2 = flatten_scene(parse_scene_string("WorldBegin\nMaterial \"disney\"\nWorldEnd\n", "d2.pbrt"), FlattenOptions{});
+  REQUIRE(v2.materials.size() == 2);
+  CHECK(v2.materials[1].distribution == MAT_DIST_DISNEY);
 }

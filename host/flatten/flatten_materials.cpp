@@ -20,6 +20,8 @@
 // |             | lobes reflect x reflect and transmit x transmit (pbrt's BRDFToBTDF)   |                          |
 // | mix         | namedmaterial1, namedmaterial2, amount 0.5 (spectrum): amount weights | amount                   |
 // |             | namedmaterial1 and 1 - amount namedmaterial2 (pbrt-v2/v3 MixMaterial) |                          |
+// | disney      | pbrt-v3's (build_disney, any file): color 0.5, metallic 0, eta 1.5,  | color                    |
+// |             | roughness 0.5, ... (docs/materials.md); scatterdistance: an error     |                          |
 // | measured, subsurface, kdsubsurface: diffuse with their colour, with a warning |
 //
 // That is pbrt-v2's set, what pbrt-v2 files get. pbrt-v3 files (syntax 3)
@@ -397,7 +399,9 @@ void build_disney(Context& c, MatBuilder& b, Material& mat) {
   const double dw = (1.0 - metallic) * (1.0 - strans), dt = thin ? 0.5 * difftrans : 0.0;
   const double w_diffuse = dw > 0.0 ? dw * (1.0 - dt) * std::max(mean_c, 0.05) + dw * sheen * 0.1 : 0.0;
   const double w_dtrans = thin ? dt * std::max(mean_c, 0.05) : 0.0;
-  const double w_spec = 0.1 + 0.9 * metallic + 0.1 * strans;
+  // Reflection against refraction 1 : 1 for a clear disney, as rough glass
+  // (total internal reflection inside makes the reflection lobe carry all).
+  const double w_spec = 0.1 + 0.9 * std::max(metallic, strans);
   const double w_cc = cc > 0.0 ? 0.25 * std::min(cc, 1.0) : 0.0;
   const double w_trans = strans > 0.0 ? strans * std::max(std::sqrt(std::max(mean_c, 0.0)), 0.05) : 0.0;
   const double w_sum = w_diffuse + w_dtrans + w_spec + w_cc + w_trans;

@@ -555,6 +555,34 @@ TEST_CASE("bsdf: disney at normal incidence, closed forms") {
   CHECK(double(out[0].x) == doctest::Approx(g1 * g1 / (kPi * a * a * 4.0 * c * c)).epsilon(2e-4));
 }
 
+TEST_CASE("bsdf: disney furnace at roughness 0 against its closed form") {
+  // Roughness 0: DisneyRetro is 0 and the specular lobe a mirror (alpha
+  // 0.001) of FrDielectric(cos_o, 1, 1.5), so the directional albedo is
+  // c (1 - F_o / 2) int (1 - F_i / 2) cos / pi = c (1 - F_o / 2) 41 / 42
+  // (int_0^1 2 mu (1 - mu)^5 = 1 / 21) plus FrDielectric(cos_o).
+  auto fr = [](double ci, double eta) {  // unpolarised Fresnel, from outside
+    double st = std::sqrt(std::max(0.0, 1.0 - ci * ci)) / eta, ct = std::sqrt(1.0 - st * st);
+    double rpar = (eta * ci - ct) / (eta * ci + ct), rper = (ci - eta * ct) / (ci + eta * ct);
+    return 0.5 * (rpar * rpar + rper * rper);
+  };
+  Mat m = flat_material("disney", "Material \"disney\" \"rgb color\" [0.6 0.6 0.6] \"float roughness\" 0", 3);
+  const std::size_t n = 1u << 15;
+  for (double ct : {0.95, 0.6, 0.25}) {
+    Samples s = sample(m, dir(ct, 0.4), n, 31u);
+    double sum = 0.0, sum2 = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      double w = s.wi[i].w > 0.0f ? double(s.wp[i].x) : 0.0;
+      sum += w;
+      sum2 += w * w;
+    }
+    double mean = sum / double(n), se = std::sqrt(std::max(0.0, sum2 / double(n) - mean * mean) / double(n));
+    double fo = std::pow(1.0 - ct, 5.0), want = 0.6 * (1.0 - 0.5 * fo) * 41.0 / 42.0 + fr(ct, 1.5);
+    MESSAGE("disney roughness 0 cos_o " << ct << ": albedo " << mean << " +- " << se << ", closed form " << want);
+    // 5e-4: what the mirror's G at alpha 0.001 may lose.
+    CHECK(std::fabs(mean - want) <= 4.0 * se + 5e-4);
+  }
+}
+
 TEST_CASE("bsdf: disney: the BSSRDF and textured scalars are errors, textured color is not") {
   auto flat = [](const std::string& body) {
     std::string text = "Integrator \"path\"\nWorldBegin\n" + body + "\nWorldEnd\n";

@@ -166,6 +166,7 @@ struct FeatureSet {
   bool mis = false;  // light + BSDF sampling at glossy vertices: a glossy lobe and an area or infinite light (TOF_HAS_MIS)
   bool optical_length = false;  // --path-length optical and a dielectric (glass) to count it in (TOF_OPTICAL_LENGTH)
   bool nlos = false;         // Camera "nlos" (TOF_HAS_NLOS, kernels/common/nlos.cl)
+  bool disney = false;       // a pbrt-v3 disney material (TOF_HAS_DISNEY; with microfacet)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;

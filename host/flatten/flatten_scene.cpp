@@ -26,6 +26,7 @@ std::vector<std::string> FeatureSet::defines() const {
   if (translucent) d.push_back("-DTOF_HAS_TRANSLUCENT");
   if (microfacet) d.push_back("-DTOF_HAS_MICROFACET");
   if (anisotropic) d.push_back("-DTOF_HAS_ANISOTROPIC");
+  if (disney) d.push_back("-DTOF_HAS_DISNEY");
   if (textures) d.push_back("-DTOF_HAS_TEXTURES");
   // The evaluation stack rounded up to a multiple of 8 slots: scenes whose
   // texture trees differ only in depth then share one program build (a cold
@@ -152,8 +153,8 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
   // Scenes with neither build the program they built before.
   bool glossy = false, refracts = false;
   for (const Material& m : out.materials) {
-    glossy = glossy || m.ks != TOF_NO_SPECTRUM;
-    refracts = refracts || m.kt != TOF_NO_SPECTRUM;
+    glossy = glossy || m.ks != TOF_NO_SPECTRUM || m.distribution == MAT_DIST_DISNEY;
+    refracts = refracts || m.kt != TOF_NO_SPECTRUM || (m.mflags & MATM_REFRACTS) != 0u;
   }
   out.integrator.optical_length = opts.optical_length;
   out.features.mis = opts.mis && glossy && (out.features.area_lights || out.features.infinite_light) &&

@@ -33,11 +33,16 @@ inline float mis_power(float a, float b) {
 
 // Whether a vertex combines light and BSDF sampling: its material (after mix
 // selection) has a glossy lobe. Lambertian, Oren-Nayar and purely specular
-// vertices do not.
-inline bool bsdf_glossy(LobeWeights lw) { return lw.w_g > 0.0f; }
+// vertices do not. A disney material's lobes (all sampled as its one lobe,
+// lobe_weight[0]) are glossy.
+inline bool bsdf_glossy(const ShadeMaterial* m, LobeWeights lw) {
+  return lw.w_g > 0.0f || m->m.distribution == MAT_DIST_DISNEY;
+}
 
 // Whether a transmission through this material changes the medium (a
 // dielectric interface: glass), for the optical path length. translucent's
 // transmission is a thin sheet's and does not.
-inline bool material_refracts(const ShadeMaterial* m) { return m->m.kt != TOF_NO_SPECTRUM; }
+inline bool material_refracts(const ShadeMaterial* m) {
+  return m->m.kt != TOF_NO_SPECTRUM || (m->m.mflags & MATM_REFRACTS) != 0u;
+}
 #endif

@@ -168,7 +168,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
 #ifdef TOF_HAS_MIS
   // A glossy vertex weighs its light sample against the BSDF ray it traces
   // next (the last vertex traces none, so its light sample counts whole).
-  const bool mis_vertex = sample_lights && bsdf_glossy(lw) && depth + 1u < P->max_depth && !past_cut;
+  const bool mis_vertex = sample_lights && bsdf_glossy(m, lw) && depth + 1u < P->max_depth && !past_cut;
 #endif
 
   // A lone delta light needs no numbers: they are skipped, not drawn

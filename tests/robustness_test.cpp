@@ -4,6 +4,7 @@
 // and memory bounds. Every case is one the hostile-input review found
 // rendering a silent wrong result (exit 0) or failing badly; each now ends in
 // a clear message at its file:line:col (exit 2) or in a correct result.
+#include "film/cwtof.h"
 #include "flatten/flat_scene.h"
 #include "scene/scene.h"
 
@@ -11,6 +12,7 @@
 
 #include <doctest/doctest.h>
 
+#include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -21,6 +23,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -556,5 +559,105 @@ TEST_CASE("19: the corner scaled by s = 1e-6 ... 1e7 keeps path lengths within 1
     MESSAGE("s = " << s << ": worst relative length error " << worst_len << ", radiance " << worst_l);
     CHECK(worst_len < 1e-4);
     CHECK(worst_l < 1e-3);
+  }
+}
+
+// Robustness, round three (crashes, hangs and broken promises on the outputs,
+// the films and the kernel cache).
+namespace {
+
+// Runs `body` in a forked child that must exit 0 within `seconds`; what it
+// writes to the pipe's fd comes back. A hang is killed and reported.
+struct ChildResult {
+  bool finished = false;
+  int code = -1;
+  std::string out;
+};
+template <class F>
+ChildResult run_child(F body, int seconds) {
+  int fds[2];
+  REQUIRE(pipe(fds) == 0);
+  pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    close(fds[0]);
+    body(fds[1]);
+    _exit(0);
+  }
+  close(fds[1]);
+  ChildResult r;
+  const auto t0 = std::chrono::steady_clock::now();
+  int st = 0;
+  for (;;) {
+    pollfd p{fds[0], POLLIN, 0};
+    if (poll(&p, 1, 100) > 0) {
+      char buf[4096];
+      const ssize_t n = read(fds[0], buf, sizeof buf);
+      if (n > 0) r.out.append(buf, std::size_t(n));
+    }
+    if (waitpid(pid, &st, WNOHANG) == pid) {
+      r.finished = true;
+      break;
+    }
+    if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(seconds)) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &st, 0);
+      break;
+    }
+  }
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fds[0], buf, sizeof buf)) > 0) r.out.append(buf, std::size_t(n));
+  close(fds[0]);
+  r.code = r.finished && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("cwtof sensor: huge electrons or ambient with shot noise end, with the right mean") {
+  // std::poisson_distribution<long long> looped without end for a mean of
+  // about 1e30: the film's post-processing never finished.
+  struct Case {
+    double electrons, ambient, acc_i;
+  };
+  for (const Case c : {Case{1e30, 0.0, 1.0}, Case{1.0, 1e30, 1.0}, Case{1e10, 0.0, 3.0}, Case{1e4, 0.0, 3.0}}) {
+    CAPTURE(c.electrons);
+    CAPTURE(c.ambient);
+    const std::string text = scene_text("Film \"cwtof\" \"integer xresolution\" [1] \"integer yresolution\" [1] \"float frequencies\" [2e7] "
+                                        "\"float electrons\" [" + fmt_num(c.electrons) + "] \"float ambient\" [" + fmt_num(c.ambient) +
+                                            "] \"bool shotnoise\" \"true\"\n",
+                                        kQuad);
+    auto sd = tof::parse_scene_string(text, "s.pbrt");
+    const tof::FlatScene fs = tof::flatten_scene(sd, tof::FlattenOptions{});
+    const tof::CwTofCamera cam(fs.film);
+    // I = acc_i, correlations acc_i * cos(phase): q_k = 0.5 (I + C_k) + ambient.
+    std::vector<double> acc = {c.acc_i};
+    for (double ph : fs.film.phases_rad) acc.push_back(c.acc_i * std::cos(ph));
+    acc.push_back(0.0);
+    acc.push_back(0.0);
+    std::vector<double> out(cam.channels().size());
+    ChildResult r = run_child(
+        [&](int fd) {
+          cam.pixel(0, acc.data(), 1.0, out.data());
+          const ssize_t n = write(fd, out.data(), out.size() * sizeof(double));
+          (void)n;
+        },
+        20);
+    REQUIRE_MESSAGE(r.finished, "the sensor model did not finish within 20 s");
+    REQUIRE(r.code == 0);
+    REQUIRE(r.out.size() == out.size() * sizeof(double));
+    std::memcpy(out.data(), r.out.data(), r.out.size());
+    // The samples: the last nphase channels. Each is N / electrons with N a
+    // Poisson count of mean mu = electrons * q: within 6 sigma of q.
+    const std::size_t np = fs.film.phases_rad.size();
+    for (std::size_t k = 0; k < np; ++k) {
+      const double q = 0.5 * (acc[0] + acc[1 + k]) + c.ambient;
+      const double v = out[out.size() - np + k];
+      const double sigma = std::sqrt(c.electrons * q) / c.electrons;
+      CAPTURE(k);
+      CHECK(std::isfinite(v));
+      CHECK(std::fabs(v - q) <= 6.0 * sigma + 1e-12 * q);
+    }
   }
 }

@@ -111,6 +111,18 @@ double CwTofCamera::unwrap(const double* theta) const {
   return s / sw;
 }
 
+namespace {
+// A Poisson count of mean `mu`. std::poisson_distribution<long long> never
+// returns for a mean near 1e30 (and a count past 2^63 has no long long), so
+// from a mean of 1e9 on the count is the normal approximation N(mu, mu),
+// rounded: the Poisson law's skewness there, 1 / sqrt(mu), is below 3.2e-5.
+double shot_noise(double mu, std::mt19937_64& rng, std::normal_distribution<double>& gauss) {
+  constexpr double kNormalFrom = 1e9;
+  if (mu < kNormalFrom) return double(std::poisson_distribution<long long>(mu)(rng));
+  return std::max(0.0, std::round(mu + std::sqrt(mu) * gauss(rng)));
+}
+}  // namespace
+
 void CwTofCamera::pixel(std::size_t pixel, const double* acc, double inv_spp, double* out) const {
   const std::size_t nf = film_.frequencies_hz.size(), np = film_.phases_rad.size();
   const double I = acc[0] * inv_spp;
@@ -126,7 +138,7 @@ void CwTofCamera::pixel(std::size_t pixel, const double* acc, double inv_spp, do
     std::normal_distribution<double> gauss(0.0, 1.0);
     for (double& v : q) {
       double n = film_.electrons * v;
-      if (film_.shot_noise) n = double(std::poisson_distribution<long long>(std::max(0.0, n))(rng));
+      if (film_.shot_noise) n = shot_noise(std::max(0.0, n), rng, gauss);
       if (film_.read_noise > 0.0) n += film_.read_noise * gauss(rng);
       if (film_.full_well > 0.0) n = std::clamp(n, 0.0, film_.full_well);
       if (film_.adc_bits > 0) {

@@ -219,6 +219,11 @@ std::string output_key(const std::string& path) {
 
 int main(int argc, char** argv) {
   tof::seconds_since_process_start();  // the fallback clock starts here
+  // Every return waits for the OpenCL platform's background start-up
+  // (runtime.h finish_platform_init): exiting inside it crashed.
+  struct PlatformInitJoin {
+    ~PlatformInitJoin() { tof::cl::finish_platform_init(); }
+  } platform_init_join;
   if (argc >= 2 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1);
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
   std::vector<std::string> scene_paths;

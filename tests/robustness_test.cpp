@@ -661,3 +661,29 @@ TEST_CASE("cwtof sensor: huge electrons or ambient with shot noise end, with the
     }
   }
 }
+
+TEST_CASE("an error exit while the OpenCL platform starts never crashes: 60 gated films of too many gates") {
+  // The error came while the OpenCL platform's background start-up was in
+  // the ICD loader's dlopen of PoCL (LLVM's static constructors), and exit's
+  // destructors crashed it (rc 139): on a 2-core host about one run in ten
+  // where parsing the gates takes as long as that start-up (70,000 to
+  // 100,000 gates). The gate counts vary, so that on other machines too some
+  // errors land inside it.
+  TempDir dir("gates_exit");
+  int crashes = 0, runs = 0;
+  for (int k = 0; k < 60; ++k) {
+    std::string starts;
+    const int n = 40000 + 2000 * k;
+    starts.reserve(std::size_t(n) * 8);
+    for (int i = 0; i < n; ++i) starts += std::to_string(i) + "e-3 ";
+    const std::string sp =
+        dir.write("g.pbrt", "Film \"gated\" \"float gatestart\" [" + starts + "] \"float gatewidth\" [0.001]\nWorldBegin\nWorldEnd\n");
+    Run r = run_tof("--quiet '" + sp + "'");
+    ++runs;
+    if (r.code != 2) ++crashes;
+    INFO(n << " gates: exit " << r.code << "\n" << r.out);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, "g.pbrt:1:14: error: at most 4096 gates"));
+  }
+  MESSAGE(crashes << " of " << runs << " error exits failed");
+}

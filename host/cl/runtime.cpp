@@ -235,7 +235,7 @@ std::string load_source(const std::string& name) {
 
 namespace {
 std::once_flag g_platform_once;
-std::shared_future<void> g_platform_init;  // waited for at exit, if never before
+std::shared_future<void> g_platform_init;  // waited for by list_devices and finish_platform_init
 }  // namespace
 
 void start_platform_init() {
@@ -245,6 +245,11 @@ void start_platform_init() {
                         clGetPlatformIDs(0, nullptr, &n);  // errors: list_devices asks again and reports
                       }).share();
   });
+}
+
+void finish_platform_init() {
+  // Called by the thread that starts it (main), so valid() is not racy.
+  if (g_platform_init.valid()) g_platform_init.wait();
 }
 
 std::vector<DeviceInfo> list_devices() {

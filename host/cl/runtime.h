@@ -238,6 +238,12 @@ std::string cache_dir();
 // list_devices waits for it. Optional: without it list_devices initialises
 // the platform itself. Once per process; later calls do nothing.
 void start_platform_init();
+// Waits for the background initialisation, if one was started. The process
+// must not exit while that thread is inside the driver's loading (the ICD
+// loader's dlopen of PoCL runs LLVM's static constructors): exit's static
+// destructors then crashed about one error exit in ten. main() calls it on
+// every return.
+void finish_platform_init();
 void set_kernel_dir(const std::string& dir);  // "" = embedded sources
 
 // The program kernels/<main_file> as the driver is handed it: every #include

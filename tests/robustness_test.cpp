@@ -687,3 +687,18 @@ TEST_CASE("an error exit while the OpenCL platform starts never crashes: 60 gate
   }
   MESSAGE(crashes << " of " << runs << " error exits failed");
 }
+
+TEST_CASE("an output name past NAME_MAX is refused before rendering") {
+  // A 300-byte name rendered the whole scene, then failed at the rename.
+  TempDir dir("toolong");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  const std::string name = std::string(296, 'n') + ".txt";
+  // Not --quiet: the progress bar would show a render.
+  Run r = run_tof("--outfile '" + dir.file(name) + "' '" + sp + "'");
+  INFO(r.out);
+  CHECK(r.code == 1);
+  CHECK(has(r.out, "cannot write the output"));
+  CHECK(has(r.out, "the file name is 300 bytes long; the file system of " + dir.path.string() + " allows 255"));
+  CHECK(!has(r.out, "Rendering"));
+  CHECK(temp_files(dir.path).empty());
+}

@@ -14,6 +14,7 @@
 #include <utility>
 
 #include <fcntl.h>
+#include <limits.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -135,10 +136,22 @@ bool can_write_file(const std::string& path, std::string* why) {
     if (why) why->clear();
     return true;
   }
-  const std::string dir = split_path(path).first;
+  const auto [dir, base] = split_path(path);
   if (::stat(dir.c_str(), &st) != 0)
     return no("output folder " + dir + " does not exist (" + errno_text(errno) + ")");
   if (!S_ISDIR(st.st_mode)) return no(dir + " is not a folder");
+  // The name itself: the probe below is made under a shortened name, so a
+  // name past NAME_MAX would only fail at the final rename, after the render.
+  long name_max = ::pathconf(dir.c_str(), _PC_NAME_MAX);
+  if (name_max <= 0) name_max = NAME_MAX;
+  if (base.size() > std::size_t(name_max))
+    return no("the file name is " + std::to_string(base.size()) + " bytes long; the file system of " + dir +
+              " allows " + std::to_string(name_max) + " (File name too long)");
+  long path_max = ::pathconf(dir.c_str(), _PC_PATH_MAX);
+  if (path_max <= 0) path_max = PATH_MAX;
+  if (path.size() >= std::size_t(path_max))
+    return no("the path is " + std::to_string(path.size()) + " bytes long; at most " + std::to_string(path_max - 1) +
+              " are allowed (File name too long)");
   // The only reliable test (ACLs, read-only mounts, root): make a file there.
   std::string probe;
   int err = 0;

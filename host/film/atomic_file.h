@@ -16,8 +16,9 @@
 namespace tof {
 
 // Checks, before a render starts, that `path` can be written: its folder
-// exists, is a folder, and a probe file can be created and removed there;
-// `path` itself must not be a folder. On false, *why (if given) says why.
+// exists, is a folder, the name fits NAME_MAX and the path PATH_MAX, and a
+// probe file can be created and removed there; `path` itself must not be a
+// folder. On false, *why (if given) says why.
 bool can_write_file(const std::string& path, std::string* why);
 
 // A temporary file next to `path`, opened for writing (a `path` that is a

@@ -16,6 +16,7 @@
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/types.h>
 #include <zlib.h>
 
@@ -701,4 +702,71 @@ TEST_CASE("an output name past NAME_MAX is refused before rendering") {
   CHECK(has(r.out, "the file name is 300 bytes long; the file system of " + dir.path.string() + " allows 255"));
   CHECK(!has(r.out, "Rendering"));
   CHECK(temp_files(dir.path).empty());
+}
+
+namespace {
+
+// A 64 KiB tmpfs at `dir`/disk (needs root; none where mount fails), filled
+// up to `free_bytes` free by a file named fill; unmounted at the end.
+struct SmallDisk {
+  std::string at;
+  bool mounted = false;
+  explicit SmallDisk(const TempDir& dir) : at(dir.file("disk")) {
+    fs::create_directories(at);
+    mounted = run_command("mount -t tmpfs -o size=64k tmpfs '" + at + "' 2>&1").code == 0;
+  }
+  ~SmallDisk() {
+    if (mounted) run_command("umount '" + at + "' 2>&1");
+  }
+  void leave_free(long free_bytes) {
+    for (const auto& e : fs::directory_iterator(at)) fs::remove_all(e.path());
+    struct statvfs sv{};
+    REQUIRE(statvfs(at.c_str(), &sv) == 0);
+    const long avail = long(sv.f_bavail) * long(sv.f_frsize);
+    std::ofstream(at + "/fill", std::ios::binary) << std::string(std::size_t(std::max(0L, avail - free_bytes)), '\0');
+  }
+  std::vector<std::string> names() const {
+    std::vector<std::string> out;
+    for (const auto& e : fs::directory_iterator(at)) out.push_back(e.path().filename().string());
+    return out;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("an HDF5 output on a full disk fails cleanly: render and merge, every fill level") {
+  // "HDF5 write failed", then a crash at exit (rc 139 in H5F__close_cb from
+  // H5_term_library): the file id a failed close left open.
+  TempDir dir("fulldisk");
+  SmallDisk disk(dir);
+  if (!disk.mounted) {
+    MESSAGE("skipped: cannot mount a tmpfs here (not root?)");
+    return;
+  }
+  // 32x32 pixels of 1000 bins: about 32 KB of compressed HDF5.
+  const std::string film = "Film \"histogram\" \"integer xresolution\" [32] \"integer yresolution\" [32] \"float range\" [10] \"float binsize\" [0.01]\n";
+  const std::string sp = dir.write("s.pbrt", scene_text(film, kQuad));
+  Run r = run_tof("--quiet --samples 0:2 --outfile '" + dir.file("a.tofpart") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  r = run_tof("--quiet --samples 2:4 --outfile '" + dir.file("b.tofpart") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  const std::string out = disk.at + "/o.h5";
+  int failed = 0;
+  for (long free_bytes : {30000L, 16000L, 12000L, 8000L, 4000L, 2000L}) {
+    for (const bool merge : {false, true}) {
+      disk.leave_free(free_bytes);
+      r = merge ? run_tof("merge --quiet -o '" + out + "' '" + dir.file("a.tofpart") + "' '" + dir.file("b.tofpart") + "'")
+                : run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
+      INFO(std::string(merge ? "merge, " : "render, ") << free_bytes << " bytes free: exit " << r.code << "\n" << r.out);
+      CHECK((r.code == 0 || r.code == 1));  // never a crash
+      CHECK(!has(r.out, "HDF5-DIAG"));     // the library's own error stack is not printed
+      const auto names = disk.names();
+      if (r.code == 1) {
+        ++failed;
+        CHECK(has(r.out, "cannot write " + out + ": HDF5 "));
+        CHECK(names == std::vector<std::string>{"fill"});  // nothing half written
+      }
+    }
+  }
+  CHECK(failed >= 8);  // most fill levels are too full for the file
 }

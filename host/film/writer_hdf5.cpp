@@ -16,9 +16,12 @@
 #include <hdf5.h>
 
 #include <dlfcn.h>
+#include <fcntl.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <mutex>
+#include <utility>
 #include <stdexcept>
 
 namespace tof {
@@ -28,7 +31,7 @@ namespace {
   X(H5open) X(H5Eset_auto2) X(H5Fcreate) X(H5Fclose) X(H5Screate) X(H5Screate_simple) X(H5Sselect_hyperslab)     \
   X(H5Sclose) X(H5Pcreate) X(H5Pset_chunk) X(H5Pset_shuffle) X(H5Pset_deflate) X(H5Pset_obj_track_times)          \
   X(H5Pclose) X(H5Dcreate2) X(H5Dwrite) X(H5Dclose) X(H5Tcopy) X(H5Tset_size) X(H5Tclose) X(H5Acreate2) X(H5Awrite) \
-  X(H5Aclose)
+  X(H5Aclose) X(H5Fflush) X(H5Fget_vfd_handle)
 #define TOF_H5_IDS(X)                                                                                      \
   X(H5P_CLS_DATASET_CREATE_ID_g) X(H5T_IEEE_F32LE_g) X(H5T_IEEE_F64LE_g) X(H5T_STD_U32LE_g) X(H5T_C_S1_g) \
   X(H5T_NATIVE_FLOAT_g) X(H5T_NATIVE_DOUBLE_g) X(H5T_NATIVE_UINT32_g)
@@ -84,8 +87,24 @@ class Hdf5Writer final : public RasterWriter {
  public:
   Hdf5Writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta)
       : RasterWriter(layout), h5_(h5(path)), out_(path), per_(layout.per_pixel()), row_(std::size_t(layout.xres) * per_) {
-    h5_.H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // errors are thrown, not printed
     out_.close_stream();
+    try {
+      create(layout, meta);
+    } catch (...) {
+      abandon();  // a throwing constructor runs no destructor: close what is open
+      throw;
+    }
+  }
+  ~Hdf5Writer() override {
+    // Not committed (an error elsewhere, or in finish): nothing of the file
+    // is kept, and every id is closed, or the library's exit handler
+    // (H5_term_library) crashed closing them.
+    abandon();
+  }
+
+ private:
+  void create(const FilmLayout& layout, const FilmMeta& meta) {
+    quiet();
     file_ = check(h5_.H5Fcreate(out_.temp_path().c_str(), kAccTrunc, H5P_DEFAULT, H5P_DEFAULT), "create");
     std::vector<hsize_t> shape = {hsize_t(layout.yres), hsize_t(layout.xres)};
     for (auto d : layout.dims) shape.push_back(hsize_t(d));
@@ -100,16 +119,15 @@ class Hdf5Writer final : public RasterWriter {
     }
     chunk[1] = std::max<hsize_t>(1, std::min<hsize_t>(shape[1], target / inner));
     space_ = check(h5_.H5Screate_simple(int(shape.size()), shape.data(), nullptr), "dataspace");
-    hid_t dcpl = check(h5_.H5Pcreate(h5_.H5P_CLS_DATASET_CREATE_ID_g), "property list");
-    check(h5_.H5Pset_chunk(dcpl, int(chunk.size()), chunk.data()), "chunk");
-    check(h5_.H5Pset_shuffle(dcpl), "shuffle");
-    check(h5_.H5Pset_deflate(dcpl, 4), "deflate");
+    Id dcpl(check(h5_.H5Pcreate(h5_.H5P_CLS_DATASET_CREATE_ID_g), "property list"), h5_.H5Pclose);
+    check(h5_.H5Pset_chunk(dcpl.id, int(chunk.size()), chunk.data()), "chunk");
+    check(h5_.H5Pset_shuffle(dcpl.id), "shuffle");
+    check(h5_.H5Pset_deflate(dcpl.id, 4), "deflate");
     // No creation time in the file: the same render writes the same bytes
     // (toftracer merge's output is byte-identical to the single render).
-    check(h5_.H5Pset_obj_track_times(dcpl, 0), "track times");
-    dset_ = check(h5_.H5Dcreate2(file_, layout.dataset.c_str(), h5_.H5T_IEEE_F32LE_g, space_, H5P_DEFAULT, dcpl, H5P_DEFAULT),
+    check(h5_.H5Pset_obj_track_times(dcpl.id, 0), "track times");
+    dset_ = check(h5_.H5Dcreate2(file_, layout.dataset.c_str(), h5_.H5T_IEEE_F32LE_g, space_, H5P_DEFAULT, dcpl.id, H5P_DEFAULT),
                   "dataset");
-    h5_.H5Pclose(dcpl);
     attr_string("film", meta.film);
     attr_string("units", meta.units);
     attr_string("scene_file", meta.scene_file);
@@ -127,50 +145,74 @@ class Hdf5Writer final : public RasterWriter {
     if (!meta.gate_start_m.empty()) attr_doubles("gate_start", meta.gate_start_m);
     if (!meta.gate_width_m.empty()) attr_doubles("gate_width", meta.gate_width_m);
   }
-  ~Hdf5Writer() override {
-    try {
-      close();
-    } catch (...) {
+  // A temporary id (property list, type, space, attribute), closed on every path.
+  struct Id {
+    Id(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
+    ~Id() {
+      if (id >= 0) close(id);
     }
-  }
-
- private:
+    Id(const Id&) = delete;
+    Id& operator=(const Id&) = delete;
+    hid_t id;
+    herr_t (*close)(hid_t);
+  };
+  // The library prints its error stack unless told not to, on each thread
+  // (the writer runs on the output thread): errors are thrown, not printed.
+  void quiet() { h5_.H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
   hid_t check(hid_t r, const char* what) {
     if (r < 0) throw std::runtime_error("cannot write " + out_.path() + ": HDF5 " + what + " failed");
     return r;
   }
+  // Everything is in the file: flush, then close. A flush that fails (a full
+  // disk) leaves the ids open and whole, and abandon() closes them.
   void close() {
-    if (dset_ >= 0) h5_.H5Dclose(dset_);
-    if (space_ >= 0) h5_.H5Sclose(space_);
-    herr_t r = file_ >= 0 ? h5_.H5Fclose(file_) : 0;
-    dset_ = space_ = file_ = -1;
+    quiet();
+    check(h5_.H5Fflush(file_, H5F_SCOPE_LOCAL), "flush");
+    herr_t r = h5_.H5Dclose(std::exchange(dset_, -1));
+    r = std::min(r, h5_.H5Sclose(std::exchange(space_, -1)));
+    r = std::min(r, h5_.H5Fclose(std::exchange(file_, -1)));
     if (r < 0) throw std::runtime_error("cannot write " + out_.path() + ": HDF5 close failed");
   }
+  // The file is given up: its descriptor is pointed at /dev/null first, so
+  // that what the library still writes as it closes (the chunk cache, the
+  // metadata) cannot fail; a close that fails half-way left a file id that
+  // H5_term_library crashed on at exit. The AtomicFile removes the file.
+  void abandon() {
+    if (file_ < 0 && dset_ < 0 && space_ < 0) return;
+    quiet();
+    if (file_ >= 0) {
+      void* handle = nullptr;
+      if (h5_.H5Fget_vfd_handle(file_, H5P_DEFAULT, &handle) >= 0 && handle) {
+        const int null_fd = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+        if (null_fd >= 0) {
+          ::dup2(null_fd, *static_cast<int*>(handle));
+          ::close(null_fd);
+        }
+      }
+    }
+    if (dset_ >= 0) h5_.H5Dclose(std::exchange(dset_, -1));
+    if (space_ >= 0) h5_.H5Sclose(std::exchange(space_, -1));
+    if (file_ >= 0) h5_.H5Fclose(std::exchange(file_, -1));
+  }
   void attr_string(const char* name, const std::string& v) {
-    hid_t type = check(h5_.H5Tcopy(h5_.H5T_C_S1_g), "string type");
-    h5_.H5Tset_size(type, std::max<std::size_t>(1, v.size()));
-    hid_t sp = check(h5_.H5Screate(H5S_SCALAR), "attribute space");
-    hid_t a = check(h5_.H5Acreate2(dset_, name, type, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
+    Id type(check(h5_.H5Tcopy(h5_.H5T_C_S1_g), "string type"), h5_.H5Tclose);
+    h5_.H5Tset_size(type.id, std::max<std::size_t>(1, v.size()));
+    Id sp(check(h5_.H5Screate(H5S_SCALAR), "attribute space"), h5_.H5Sclose);
+    Id a(check(h5_.H5Acreate2(dset_, name, type.id, sp.id, H5P_DEFAULT, H5P_DEFAULT), "attribute"), h5_.H5Aclose);
     std::string buf = v.empty() ? std::string(1, '\0') : v;
-    check(h5_.H5Awrite(a, type, buf.data()), "attribute write");
-    h5_.H5Aclose(a);
-    h5_.H5Sclose(sp);
-    h5_.H5Tclose(type);
+    check(h5_.H5Awrite(a.id, type.id, buf.data()), "attribute write");
   }
   void attr_doubles(const char* name, const std::vector<double>& v) {
     hsize_t n = v.size();
-    hid_t sp = check(v.size() == 1 ? h5_.H5Screate(H5S_SCALAR) : h5_.H5Screate_simple(1, &n, nullptr), "attribute space");
-    hid_t a = check(h5_.H5Acreate2(dset_, name, h5_.H5T_IEEE_F64LE_g, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
-    check(h5_.H5Awrite(a, h5_.H5T_NATIVE_DOUBLE_g, v.data()), "attribute write");
-    h5_.H5Aclose(a);
-    h5_.H5Sclose(sp);
+    Id sp(check(v.size() == 1 ? h5_.H5Screate(H5S_SCALAR) : h5_.H5Screate_simple(1, &n, nullptr), "attribute space"),
+          h5_.H5Sclose);
+    Id a(check(h5_.H5Acreate2(dset_, name, h5_.H5T_IEEE_F64LE_g, sp.id, H5P_DEFAULT, H5P_DEFAULT), "attribute"), h5_.H5Aclose);
+    check(h5_.H5Awrite(a.id, h5_.H5T_NATIVE_DOUBLE_g, v.data()), "attribute write");
   }
   void attr_uint(const char* name, std::uint32_t v) {
-    hid_t sp = check(h5_.H5Screate(H5S_SCALAR), "attribute space");
-    hid_t a = check(h5_.H5Acreate2(dset_, name, h5_.H5T_STD_U32LE_g, sp, H5P_DEFAULT, H5P_DEFAULT), "attribute");
-    check(h5_.H5Awrite(a, h5_.H5T_NATIVE_UINT32_g, &v), "attribute write");
-    h5_.H5Aclose(a);
-    h5_.H5Sclose(sp);
+    Id sp(check(h5_.H5Screate(H5S_SCALAR), "attribute space"), h5_.H5Sclose);
+    Id a(check(h5_.H5Acreate2(dset_, name, h5_.H5T_STD_U32LE_g, sp.id, H5P_DEFAULT, H5P_DEFAULT), "attribute"), h5_.H5Aclose);
+    check(h5_.H5Awrite(a.id, h5_.H5T_NATIVE_UINT32_g, &v), "attribute write");
   }
   void put(const double* v) override {
     for (std::size_t i = 0; i < per_; ++i) row_[x_ * per_ + i] = static_cast<float>(v[i]);
@@ -179,11 +221,10 @@ class Hdf5Writer final : public RasterWriter {
     std::vector<hsize_t> start(2 + layout_.dims.size(), 0), count = {1, hsize_t(layout_.xres)};
     start[0] = hsize_t(y_);
     for (auto d : layout_.dims) count.push_back(hsize_t(d));
-    hid_t mem = check(h5_.H5Screate_simple(int(count.size()), count.data(), nullptr), "memory space");
+    quiet();
+    Id mem(check(h5_.H5Screate_simple(int(count.size()), count.data(), nullptr), "memory space"), h5_.H5Sclose);
     check(h5_.H5Sselect_hyperslab(space_, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), "selection");
-    herr_t r = h5_.H5Dwrite(dset_, h5_.H5T_NATIVE_FLOAT_g, mem, space_, H5P_DEFAULT, row_.data());
-    h5_.H5Sclose(mem);
-    check(r, "write");
+    check(h5_.H5Dwrite(dset_, h5_.H5T_NATIVE_FLOAT_g, mem.id, space_, H5P_DEFAULT, row_.data()), "write");
     x_ = 0;
     ++y_;
   }

@@ -250,6 +250,10 @@ int main(int argc, char** argv) {
       ->take_all();
   app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit");
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
+  bool verbose = false;
+  app.add_flag("--verbose", verbose,
+               "print the compiler's messages of a kernel build (kept as KEY.log in the kernel cache folder); not with "
+               "--quiet");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
   bool past_range = false;
   std::string layout = "auto";
@@ -464,6 +468,7 @@ int main(int argc, char** argv) {
       ro.device = device;
       ro.seed = seed;
       ro.quiet = quiet;
+      ro.verbose = verbose;
       ro.local_size = local_size;
       ro.trace_past_range = past_range;
       ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;

@@ -4,11 +4,16 @@
 
 #include "cl/runtime.h"
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
+
+#include <fcntl.h>
+#include <unistd.h>
 
 using namespace tof;
 
@@ -99,6 +104,151 @@ TEST_CASE("runtime: a second build of the same program comes from the disk cache
     setenv("TOF_KERNEL_CACHE_MODE", saved_mode.c_str(), 1);
   else
     unsetenv("TOF_KERNEL_CACHE_MODE");
+}
+
+namespace {
+
+// The binary-mode cache entries (KEY.bin) of a folder.
+std::vector<std::filesystem::path> bin_entries(const std::string& dir) {
+  std::vector<std::filesystem::path> out;
+  for (auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".bin") out.push_back(e.path());
+  return out;
+}
+
+// runtime_probe.cl's saxpy on 1000 values: y = 2 x + 1 + PROBE_OFFSET.
+float probe_value(cl::Context& ctx, cl::Program& prog) {
+  std::vector<float> x(1000, 3.0f), y(1000, 1.0f);
+  auto bx = ctx.upload(x);
+  auto by = ctx.upload(y, CL_MEM_READ_WRITE);
+  cl_kernel k = prog.kernel("saxpy");
+  cl::set_args(k, "saxpy", bx, by, 2.0f, cl_uint(1000));
+  ctx.launch(k, 1000, 64, "saxpy");
+  ctx.finish();
+  return ctx.download<float>(by, 1000)[999];
+}
+
+// Restores an environment variable at the end of a case.
+struct EnvSaved {
+  std::string name, value;
+  bool had;
+  explicit EnvSaved(const char* n) : name(n) {
+    const char* v = std::getenv(n);
+    had = v != nullptr;
+    value = v ? v : "";
+  }
+  ~EnvSaved() {
+    if (had)
+      setenv(name.c_str(), value.c_str(), 1);
+    else
+      unsetenv(name.c_str());
+  }
+};
+
+}  // namespace
+
+TEST_CASE("runtime: a truncated or damaged cache entry is rebuilt, never loaded") {
+  // A truncated KEY.bin crashed PoCL inside clBuildProgram, with no message;
+  // a flipped byte was loaded as it was.
+  namespace fs = std::filesystem;
+  const std::string dir = (fs::temp_directory_path() / ("tof_cache_damage_" + std::to_string(getpid()))).string();
+  EnvSaved keep_dir("TOF_CACHE_DIR"), keep_mode("TOF_KERNEL_CACHE_MODE");
+  fs::remove_all(dir);
+  setenv("TOF_CACHE_DIR", dir.c_str(), 1);
+  setenv("TOF_KERNEL_CACHE_MODE", "binary", 1);
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  const std::vector<std::string> opts = {"-DPROBE_OFFSET=0.125f"};
+  {
+    auto p = ctx.build("tests/runtime_probe.cl", opts);
+    CHECK_FALSE(p.from_cache());
+  }
+  REQUIRE(bin_entries(dir).size() == 1);
+  const fs::path entry = bin_entries(dir).front();
+  const auto whole = fs::file_size(entry);
+  REQUIRE(whole > 64);
+  auto damage = [&](const std::string& how) {
+    if (how == "truncated") {
+      fs::resize_file(entry, whole / 2);
+    } else if (how == "one byte short") {
+      fs::resize_file(entry, whole - 1);
+    } else if (how == "flipped") {
+      std::fstream f(entry, std::ios::in | std::ios::out | std::ios::binary);
+      f.seekg(std::streamoff(whole / 2));
+      char c = 0;
+      f.read(&c, 1);
+      c = char(c ^ 0x10);
+      f.seekp(std::streamoff(whole / 2));
+      f.write(&c, 1);
+    } else {
+      std::ofstream(entry, std::ios::binary) << "not a program";
+    }
+  };
+  for (const std::string how : {"truncated", "one byte short", "flipped", "replaced"}) {
+    CAPTURE(how);
+    damage(how);
+    auto p = ctx.build("tests/runtime_probe.cl", opts);
+    CHECK_FALSE(p.from_cache());  // rebuilt from source
+    CHECK(probe_value(ctx, p) == 2.0f * 3.0f + 1.0f + 0.125f);
+    REQUIRE(bin_entries(dir).size() == 1);
+    auto q = ctx.build("tests/runtime_probe.cl", opts);
+    CHECK(q.from_cache());  // stored again, whole
+    CHECK(probe_value(ctx, q) == 7.125f);
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("runtime: the compiler's warnings go to the build log and KEY.log, not to stderr") {
+  // PoCL's clang printed "N warnings generated." on the user's terminal
+  // (--quiet or not).
+  namespace fs = std::filesystem;
+  const fs::path root = fs::temp_directory_path() / ("tof_build_log_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root / "kernels" / "tests");
+  // Unique text: PoCL's own cache must not know the program.
+  std::ofstream(root / "kernels" / "tests" / "warn_probe.cl")
+      << "#warning \"a probe warning " << getpid() << "\"\n"
+      << "__kernel void probe(__global float* y) { y[get_global_id(0)] = 4.5f; }\n";
+  EnvSaved keep_dir("TOF_CACHE_DIR");
+  setenv("TOF_CACHE_DIR", (root / "cache").c_str(), 1);
+  auto dev = cl::select_device("cpu");
+  cl::set_kernel_dir((root / "kernels").string());
+  // fd 2 into a file while the program builds.
+  std::fflush(stderr);
+  const int saved = dup(2);
+  const std::string err_path = (root / "stderr.txt").string();
+  const int fd = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  REQUIRE(fd >= 0);
+  dup2(fd, 2);
+  std::string log;
+  bool cached = true;
+  {
+    cl::Context ctx(dev);
+    auto prog = ctx.build("tests/warn_probe.cl", {});
+    log = prog.build_log();
+    cached = prog.from_cache();
+  }
+  std::fflush(stderr);
+  dup2(saved, 2);
+  ::close(saved);
+  ::close(fd);
+  cl::set_kernel_dir("");
+  std::ifstream in(err_path);
+  const std::string printed((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK_FALSE(cached);
+  CHECK_MESSAGE(printed.find("warning") == std::string::npos, printed);
+  CHECK_MESSAGE(log.find("a probe warning") != std::string::npos, log);
+  // Kept next to the cache entry.
+  int logs = 0;
+  for (auto& e : fs::directory_iterator(root / "cache"))
+    if (e.path().extension() == ".log") {
+      std::ifstream l(e.path());
+      const std::string text((std::istreambuf_iterator<char>(l)), std::istreambuf_iterator<char>());
+      CHECK(text.find("a probe warning") != std::string::npos);
+      ++logs;
+    }
+  CHECK(logs == 1);
+  fs::remove_all(root);
 }
 
 // The cache key stands for the program's text: with the embedded sources

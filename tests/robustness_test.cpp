@@ -770,3 +770,37 @@ TEST_CASE("an HDF5 output on a full disk fails cleanly: render and merge, every 
   }
   CHECK(failed >= 8);  // most fill levels are too full for the file
 }
+
+TEST_CASE("kernel build warnings never reach the terminal; --verbose shows them, KEY.log keeps them") {
+  // "275 warnings generated." was printed by the first render (PoCL's clang
+  // writes the count to the process's stderr), --quiet or not. The kernels
+  // here carry a #warning, and fresh caches make both renders compile.
+  TempDir dir("buildwarn");
+  fs::copy(TOF_SOURCE_DIR "/kernels", dir.path / "kernels", fs::copy_options::recursive);
+  const std::string main_file = (dir.path / "kernels" / "tof_program.cl").string();
+  const std::string text = slurp(main_file);
+  std::ofstream(main_file, std::ios::binary) << "#warning \"a probe warning " << getpid() << "\"\n" << text;
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  auto env = [&](const std::string& tag) {
+    // Source mode (as ctest sets it): PoCL keeps no binary, the build is one compile.
+    return "TOF_KERNEL_CACHE_MODE=source TOF_CACHE_DIR='" + dir.file("cache_" + tag) + "' POCL_CACHE_DIR='" +
+           dir.file("pocl_" + tag) + "'";
+  };
+  const std::string args = "--kernel-dir '" + dir.file("kernels") + "' --outfile '" + dir.file("o.txt") + "' '" + sp + "'";
+  Run r = run_tof_env(env("plain"), args);
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(!has(r.out, "warning"));
+  CHECK(has(r.out, "building kernels"));  // it did compile
+  int logs = 0;
+  for (const auto& e : fs::directory_iterator(dir.file("cache_plain")))
+    if (e.path().extension() == ".log") {
+      CHECK(has(slurp(e.path().string()), "a probe warning"));
+      ++logs;
+    }
+  CHECK(logs == 1);
+  r = run_tof_env(env("verbose"), "--verbose " + args);
+  CHECK(r.code == 0);
+  CHECK(has(r.out, "kernel build messages"));
+  CHECK(has(r.out, "a probe warning"));
+}

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -21,6 +22,7 @@
 
 #include <fcntl.h>
 #include <unistd.h>
+#include <zlib.h>
 
 namespace fs = std::filesystem;
 
@@ -370,6 +372,7 @@ Program& Program::operator=(Program&& o) noexcept {
   std::swap(kernels_, o.kernels_);
   from_cache_ = o.from_cache_;
   build_seconds_ = o.build_seconds_;
+  std::swap(build_log_, o.build_log_);
   return *this;
 }
 Program::~Program() {
@@ -461,6 +464,142 @@ void log_build(const std::string& main_file, const std::string& opts) {
   ::close(fd);
 }
 
+// The compiler's own printing: PoCL's clang writes "N warnings generated."
+// straight to the process's stderr (the warnings themselves go to the build
+// log), so every clBuildProgram runs with fd 2 pointed at a temporary file,
+// and what it printed joins the build log instead of the user's terminal.
+// Builds on several devices at once share the redirection (a count of
+// users); each takes what was printed while it built.
+class StderrCapture {
+ public:
+  StderrCapture() {
+    std::lock_guard<std::mutex> lk(m());
+    State& s = state();
+    if (s.users == 0) {
+      std::fflush(stderr);
+      std::FILE* f = std::tmpfile();
+      s.saved = f ? ::dup(2) : -1;
+      if (f && s.saved >= 0 && ::dup2(::fileno(f), 2) >= 0) {
+        s.file = f;
+      } else {
+        if (s.saved >= 0) ::close(s.saved);
+        if (f) std::fclose(f);
+        s.saved = -1;
+      }
+    }
+    ++s.users;
+    start_ = s.file ? ::lseek(::fileno(s.file), 0, SEEK_END) : 0;
+  }
+  // What was printed since this capture began.
+  std::string take() {
+    std::lock_guard<std::mutex> lk(m());
+    State& s = state();
+    std::string out;
+    if (!s.file) return out;
+    std::fflush(stderr);
+    const off_t end = ::lseek(::fileno(s.file), 0, SEEK_END);
+    if (end > start_) {
+      out.resize(std::size_t(end - start_));
+      const ssize_t n = ::pread(::fileno(s.file), out.data(), out.size(), start_);
+      out.resize(n > 0 ? std::size_t(n) : 0);
+    }
+    start_ = end;
+    return out;
+  }
+  ~StderrCapture() {
+    std::lock_guard<std::mutex> lk(m());
+    State& s = state();
+    if (--s.users > 0 || !s.file) return;
+    std::fflush(stderr);
+    ::dup2(s.saved, 2);
+    ::close(s.saved);
+    std::fclose(s.file);
+    s.file = nullptr;
+    s.saved = -1;
+  }
+  StderrCapture(const StderrCapture&) = delete;
+  StderrCapture& operator=(const StderrCapture&) = delete;
+
+ private:
+  struct State {
+    int users = 0, saved = -1;
+    std::FILE* file = nullptr;
+  };
+  static std::mutex& m() {
+    static std::mutex mu;
+    return mu;
+  }
+  static State& state() {
+    static State st;
+    return st;
+  }
+  off_t start_ = 0;
+};
+
+// clBuildProgram with the compiler's printing captured; *log gets the build
+// log and that printing (trimmed; "" when the compiler said nothing).
+cl_int build_program(cl_program prog, cl_device_id dev, const std::string& opts, std::string* log) {
+  StderrCapture capture;
+  const cl_int err = clBuildProgram(prog, 1, &dev, opts.c_str(), nullptr, nullptr);
+  std::string printed = capture.take();
+  size_t n = 0;
+  std::string text;
+  if (clGetProgramBuildInfo(prog, dev, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n) == CL_SUCCESS && n > 1) {
+    text.assign(n, '\0');
+    clGetProgramBuildInfo(prog, dev, CL_PROGRAM_BUILD_LOG, n, text.data(), nullptr);
+    while (!text.empty() && text.back() == '\0') text.pop_back();
+  }
+  if (!printed.empty()) text += (text.empty() || text.back() == '\n' ? "" : "\n") + printed;
+  const auto first = text.find_first_not_of(" \t\r\n");
+  if (log) *log = first == std::string::npos ? std::string() : text.substr(first);
+  return err;
+}
+
+// A cache entry (KEY.bin): a header of the magic, the binary's size and its
+// CRC-32, then the binary. A truncated or damaged entry (a full disk, a
+// flipped byte) crashed PoCL inside clBuildProgram; one that does not match
+// its header is rebuilt.
+constexpr char kEntryMagic[8] = {'T', 'O', 'F', 'K', 'B', 'I', 'N', '1'};
+constexpr std::size_t kEntryHeader = 24;  // magic, u64 size, u32 crc, u32 zero
+
+std::string entry_of(const std::string& binary) {
+  std::string e(kEntryHeader, '\0');
+  std::memcpy(e.data(), kEntryMagic, 8);
+  const std::uint64_t size = binary.size();
+  const std::uint32_t crc = std::uint32_t(
+      crc32_z(crc32_z(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(binary.data()), binary.size()));
+  for (int i = 0; i < 8; ++i) e[8 + i] = char((size >> (8 * i)) & 0xff);
+  for (int i = 0; i < 4; ++i) e[16 + i] = char((crc >> (8 * i)) & 0xff);
+  return e + binary;
+}
+
+// The binary of a cache entry read whole; false when it does not check out.
+bool binary_of(const std::string& entry, std::string* binary) {
+  if (entry.size() < kEntryHeader || std::memcmp(entry.data(), kEntryMagic, 8) != 0) return false;
+  std::uint64_t size = 0;
+  std::uint32_t crc = 0;
+  for (int i = 0; i < 8; ++i) size |= std::uint64_t(static_cast<unsigned char>(entry[8 + i])) << (8 * i);
+  for (int i = 0; i < 4; ++i) crc |= std::uint32_t(static_cast<unsigned char>(entry[16 + i])) << (8 * i);
+  if (size == 0 || size != entry.size() - kEntryHeader) return false;
+  const Bytef* data = reinterpret_cast<const Bytef*>(entry.data() + kEntryHeader);
+  if (std::uint32_t(crc32_z(crc32_z(0L, Z_NULL, 0), data, std::size_t(size))) != crc) return false;
+  binary->assign(entry, kEntryHeader, std::string::npos);
+  return true;
+}
+
+// The build log kept next to the cache entry (KEY.log), or none.
+void keep_log(const fs::path& entry, const std::string& log) {
+  fs::path p = entry;
+  p.replace_extension(".log");
+  std::error_code ec;
+  if (log.empty()) {
+    fs::remove(p, ec);
+    return;
+  }
+  fs::create_directories(p.parent_path(), ec);
+  std::ofstream(p, std::ios::binary) << log << (log.back() == '\n' ? "" : "\n");
+}
+
 }  // namespace
 
 Program Context::build(const std::string& main_file, const std::vector<std::string>& options,
@@ -515,27 +654,31 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
     size_t len = text.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);
-    if (clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) == CL_SUCCESS) {
+    if (build_program(prog.program_, device_.device, opts, nullptr) == CL_SUCCESS) {
       prog.from_cache_ = true;
     } else {  // rebuilt below, which reports the log
       clReleaseProgram(prog.program_);
       prog.program_ = nullptr;
     }
-  } else if (!marker && read_file(cache, binary) && !binary.empty()) {
+  } else if (std::string entry; !marker && read_file(cache, entry) && !entry.empty()) {
+    if (!binary_of(entry, &binary)) {  // truncated or damaged: rebuilt below
+      std::error_code ec;
+      fs::remove(cache, ec);
+    } else {
     const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
     size_t bs = binary.size();
     cl_int bin_status = CL_SUCCESS;
     prog.program_ =
         clCreateProgramWithBinary(context_, 1, &device_.device, &bs, &bp, &bin_status, &err);
     if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
-        clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr) ==
-            CL_SUCCESS) {
+        build_program(prog.program_, device_.device, opts, nullptr) == CL_SUCCESS) {
       prog.from_cache_ = true;
-        } else {
+    } else {
       if (prog.program_) clReleaseProgram(prog.program_);
       prog.program_ = nullptr;
       std::error_code ec;
       fs::remove(cache, ec);  // stale or corrupt entry
+    }
     }
   }
   if (!prog.program_) {
@@ -545,14 +688,11 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
     size_t len = text.size();
     prog.program_ = clCreateProgramWithSource(context_, 1, &src, &len, &err);
     CL_CHECK_STAGE(err, main_file);
-    err = clBuildProgram(prog.program_, 1, &device_.device, opts.c_str(), nullptr, nullptr);
+    std::string log;
+    err = build_program(prog.program_, device_.device, opts, &log);
+    keep_log(cache, log);
+    prog.build_log_ = log;
     if (err != CL_SUCCESS) {
-      size_t n = 0;
-      clGetProgramBuildInfo(prog.program_, device_.device, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n);
-      std::string log(n, '\0');
-      clGetProgramBuildInfo(prog.program_, device_.device, CL_PROGRAM_BUILD_LOG, n, log.data(),
-                            nullptr);
-      while (!log.empty() && log.back() == '\0') log.pop_back();
       throw ClError(fmt::format("building kernels/{} for {} failed ({}), options: {}\n{}", main_file,
                                 device_.device_name, error_name(err), opts, tidy_log(log)),
                     err);
@@ -579,8 +719,11 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
         tmp += fmt::format(".tmp{}.{}", static_cast<long>(getpid()),
                            std::hash<std::thread::id>{}(std::this_thread::get_id()));
         {
+          const std::string entry = entry_of(bin);
           std::ofstream f(tmp, std::ios::binary);
-          if (f) f.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+          if (f) f.write(entry.data(), static_cast<std::streamsize>(entry.size()));
+          f.close();
+          if (!f) fs::remove(tmp, ec);  // a short write (a full disk) is no entry
         }
         fs::rename(tmp, cache, ec);
         if (ec) fs::remove(tmp, ec);

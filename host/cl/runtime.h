@@ -80,6 +80,11 @@ class Program {
   cl_program get() const { return program_; }
   bool from_cache() const { return from_cache_; }
   double build_seconds() const { return build_seconds_; }
+  // What the compiler said about a build from source (its warnings: the
+  // driver's build log and what the compiler printed to stderr, such as
+  // "N warnings generated."), "" for none or a build from the cache. Kept
+  // in the cache folder as KEY.log; shown by toftracer --verbose only.
+  const std::string& build_log() const { return build_log_; }
 
  private:
   friend class Context;
@@ -87,6 +92,7 @@ class Program {
   std::vector<std::pair<std::string, cl_kernel>> kernels_;
   bool from_cache_ = false;
   double build_seconds_ = 0.0;
+  std::string build_log_;
 };
 
 class Buffer {

@@ -31,6 +31,7 @@ struct RenderOptions {
   std::string device;           // "", "cpu", "gpu", an index, "all" or indices "0,2" (cl::select_devices)
   std::uint32_t seed = 0;
   bool quiet = false;
+  bool verbose = false;             // print the kernel build's compiler messages (never with quiet)
   std::size_t path_capacity = 0;    // paths per batch; 0: chosen from the device
   std::size_t memory_budget = 0;    // bytes for film tiles; 0: from available memory
   std::size_t local_size = 0;       // work-group size; 0: the driver's choice

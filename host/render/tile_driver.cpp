@@ -86,6 +86,11 @@ struct DeviceRun {
           std::fprintf(stderr, "building kernels for this scene's features (first run, cached afterwards)…\n");
       }));
       build_seconds = slot->build_seconds();
+      // The compiler's warnings are kept next to the cache entry (KEY.log);
+      // they reach the terminal only when asked for.
+      if (opts.verbose && !opts.quiet && !slot->build_log().empty())
+        std::fprintf(stderr, "kernel build messages (device %d, %s):\n%s%s", dev.index, dev.device_name.c_str(),
+                     slot->build_log().c_str(), slot->build_log().back() == '\n' ? "" : "\n");
     }
     prog_ = slot.get();
   }

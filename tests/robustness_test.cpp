@@ -12,6 +12,7 @@
 
 #include <doctest/doctest.h>
 
+#include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -803,4 +804,66 @@ TEST_CASE("kernel build warnings never reach the terminal; --verbose shows them,
   CHECK(r.code == 0);
   CHECK(has(r.out, "kernel build messages"));
   CHECK(has(r.out, "a probe warning"));
+}
+
+TEST_CASE("a FIFO output: text, .npy and .png stream into it byte for byte; .exr and .h5 are refused before rendering") {
+  // An image film into a FIFO exited 1 ("ftello: Illegal seek") after the
+  // render, and fifo.exr and fifo.h5 failed the same way.
+  TempDir dir("fifo_formats");
+  const std::string hist = dir.write("h.pbrt", scene_text(kFilm, kQuad));
+  const std::string image =
+      dir.write("i.pbrt", scene_text("Film \"image\" \"integer xresolution\" [4] \"integer yresolution\" [4]\n", kQuad));
+  const std::string gated = dir.write(
+      "g.pbrt", scene_text("Film \"gated\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float gatestart\" [1 2] "
+                           "\"float gatewidth\" [1]\n",
+                           kQuad));
+  struct Case {
+    std::string scene, fifo, regular;  // the FIFO's name, and the regular file holding the same format
+  };
+  // A render into a new FIFO with a reader on the other end: its run and what the reader got.
+  auto into_fifo = [&](const Case& c, const std::string& flags, std::string* got) {
+    const std::string fifo = dir.file(c.fifo);
+    fs::remove(fifo);
+    REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
+    std::thread reader([&] {
+      std::ifstream in(fifo, std::ios::binary);
+      got->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    });
+    Run r = run_tof(flags + " --outfile '" + fifo + "' '" + c.scene + "'");
+    // Where it never opened the FIFO, a writer that comes and goes ends the
+    // reader (fails with ENXIO where the reader is done already).
+    const int unblock = ::open(fifo.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+    if (unblock >= 0) ::close(unblock);
+    reader.join();
+    struct stat st{};
+    REQUIRE(stat(fifo.c_str(), &st) == 0);
+    CHECK(S_ISFIFO(st.st_mode));
+    return r;
+  };
+  // Streamed: the FIFO's reader gets the bytes the regular file holds.
+  for (const Case& c : {Case{hist, "p", "r.txt"}, Case{hist, "p.txt", "r.txt"}, Case{hist, "p.npy", "r.npy"},
+                        Case{image, "q", "r.npy"}, Case{image, "q.npy", "r.npy"}, Case{image, "q.png", "r.png"}}) {
+    CAPTURE(c.scene);
+    CAPTURE(c.fifo);
+    const std::string regular = dir.file(c.regular);
+    Run r = run_tof("--quiet --outfile '" + regular + "' '" + c.scene + "'");
+    REQUIRE_MESSAGE(r.code == 0, r.out);
+    std::string got;
+    r = into_fifo(c, "--quiet", &got);
+    CHECK_MESSAGE(r.code == 0, r.out);
+    CHECK(!got.empty());
+    CHECK(got == slurp(regular));
+  }
+  // Refused before rendering: the FIFO is never opened.
+  for (const Case& c : {Case{image, "e.exr", ".exr"}, Case{image, "e.h5", ".h5"}, Case{hist, "e2.h5", ".h5"},
+                        Case{hist, "e2.exr", ".exr"}, Case{gated, "e3.png", ".png"}}) {
+    CAPTURE(c.fifo);
+    std::string got;
+    Run r = into_fifo(c, "", &got);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, "\"" + dir.file(c.fifo) + "\" is a FIFO that cannot seek"));
+    CHECK(has(r.out, "(or write " + c.regular + " to a regular file)"));
+    CHECK(!has(r.out, "Rendering"));
+    CHECK(got.empty());
+  }
 }

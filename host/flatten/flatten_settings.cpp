@@ -15,7 +15,9 @@
 #include <set>
 #include <stdexcept>
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 namespace tof {
 
@@ -27,14 +29,46 @@ OutputFormat choose_output_format(const FilmSettings& f) {
   else if (f.kind == FilmKind::Histogram && f.binsize_m == 0.0) ok = {OutputFormat::Text};
   else ok = {OutputFormat::Text, OutputFormat::Npy, OutputFormat::Hdf5, OutputFormat::Exr};
   auto fmt_ = output_format_of(f.filename);
-  if (!fmt_) {
-    // A device node or FIFO (/dev/null, a pipe) has no extension: the film's
-    // first format (text for the ToF films, EXR for images), written in place.
-    std::error_code ec;
-    auto st = std::filesystem::status(f.filename, ec);
-    if (!ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
-                std::filesystem::is_block_file(st)))
-      fmt_ = ok.front();
+  // A device node or FIFO (/dev/null, a pipe) is written in place, front to
+  // back. Text, .npy and a single .png stream; EXR (its offset table) and
+  // HDF5 write out of order, and the gated film's PNGs are one file a gate,
+  // so a target that cannot seek (a FIFO, a socket, a terminal) is refused
+  // for them here, before rendering.
+  std::error_code ec;
+  const auto st = std::filesystem::status(f.filename, ec);
+  const bool special = !ec && (std::filesystem::is_character_file(st) || std::filesystem::is_fifo(st) ||
+                               std::filesystem::is_block_file(st) || std::filesystem::is_socket(st));
+  bool seekable = true;
+  if (special && (std::filesystem::is_fifo(st) || std::filesystem::is_socket(st))) {
+    seekable = false;
+  } else if (special) {
+    const int fd = ::open(f.filename.c_str(), O_WRONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd >= 0) {
+      seekable = ::lseek(fd, 0, SEEK_CUR) >= 0;
+      ::close(fd);
+    }
+  }
+  auto streams = [&](OutputFormat o) {
+    return o == OutputFormat::Text || o == OutputFormat::Npy || (o == OutputFormat::Png && f.kind != FilmKind::Gated);
+  };
+  if (!fmt_ && special) {
+    // No extension: the film's first format (text for the ToF films, EXR
+    // for images), or where that one cannot stream into it, .npy.
+    fmt_ = ok.front();
+    if (!seekable && !streams(*fmt_) && std::find(ok.begin(), ok.end(), OutputFormat::Npy) != ok.end())
+      fmt_ = OutputFormat::Npy;
+  }
+  if (fmt_ && special && !seekable && !streams(*fmt_) && std::find(ok.begin(), ok.end(), *fmt_) != ok.end()) {
+    std::string list;
+    for (auto o : ok)
+      if (streams(o)) list += std::string(list.empty() ? "" : ", ") + output_format_name(o);
+    const std::string why = *fmt_ == OutputFormat::Png ? "this film writes .png as one file per gate"
+                                                         : fmt::format("{} output is not written front to back",
+                                                                       output_format_name(*fmt_));
+    throw std::invalid_argument(fmt::format(
+        "\"{}\" is a {} that cannot seek, and {}; film \"{}\" streams {} into it (or write {} to a regular file)",
+        f.filename, std::filesystem::is_fifo(st) ? "FIFO" : std::filesystem::is_socket(st) ? "socket" : "device", why,
+        f.type_name, list.empty() ? "nothing" : list, output_format_name(*fmt_)));
   }
   if (!fmt_ || std::find(ok.begin(), ok.end(), *fmt_) == ok.end()) {
     std::string list;

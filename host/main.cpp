@@ -268,7 +268,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "wavefront", "fused", "lanes"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
-                 "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
+                 "MiB for what scales with the film: its accumulators on the device and in the host's tiles in flight (default: a third of the available memory); the film is rendered in pixel tiles that fit (docs/memory.md)")
       ->check(CLI::Validator(
           [](std::string& v) -> std::string {
             // PositiveNumber lets "nan" and "inf" through.
@@ -276,6 +276,9 @@ int main(int argc, char** argv) {
             const double x = std::strtod(v.c_str(), &end);
             if (end == v.c_str() || *end != '\0' || !std::isfinite(x) || !(x > 0.0) || x > 1e12)
               return "--memory-budget takes a number of MiB in (0, 1e12], got \"" + v + "\"";
+            // Below one byte it rounded to 0, which means no budget at all.
+            if (x * 1048576.0 < 1.0)
+              return "--memory-budget " + v + " is less than one byte (1 byte = 9.5e-7 MiB)";
             return "";
           },
           "MiB"));

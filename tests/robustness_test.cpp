@@ -466,9 +466,9 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
                              kQuad));
   r = run_tof("--quiet --memory-budget 64 --outfile '" + dir.file("s.txt") + "' '" + sig + "'");
   CHECK(r.code == 2);
-  // 10^5 x 100 exact accumulators of 16 bytes, on the device and the host:
-  // 3.2e8 bytes = 305.2 MiB.
-  CHECK_MESSAGE(has(r.out, "the signal film needs 305.2 MiB of accumulators per pixel"), r.out);
+  // 10^5 x 100 exact accumulators of 16 bytes, on the device and in three
+  // host tiles: 6.4e8 bytes = 610.4 MiB.
+  CHECK_MESSAGE(has(r.out, "the signal film needs 610.4 MiB of accumulators per pixel"), r.out);
   CHECK_MESSAGE(has(r.out, "more than the memory budget of 64.0 MiB"), r.out);
   CHECK(!fs::exists(dir.file("s.txt")));
 }
@@ -866,4 +866,44 @@ TEST_CASE("a FIFO output: text, .npy and .png stream into it byte for byte; .exr
     CHECK(!has(r.out, "Rendering"));
     CHECK(got.empty());
   }
+}
+
+namespace {
+
+// Runs toftracer to the end; its peak resident memory in MiB (wait4's
+// ru_maxrss), -1 on a failed run.
+double peak_mib_of_run(const std::vector<std::string>& args) {
+  pid_t pid = spawn_tof(args);
+  int st = 0;
+  struct rusage ru{};
+  REQUIRE(wait4(pid, &st, 0, &ru) == pid);
+  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) return -1;
+  return double(ru.ru_maxrss) / 1024.0;
+}
+
+}  // namespace
+
+TEST_CASE("--memory-budget bounds the film's memory over the fixed base; below one byte it is refused") {
+  // The budget counted one host copy of a tile's accumulators, but up to
+  // three are in flight (written, queued, spare): a 48 MiB budget peaked at
+  // about 80 MiB over the fixed base (a 1-pixel film of the same bins).
+  TempDir dir("budget");
+  auto film = [](int res) {
+    return "Film \"histogram\" \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" +
+           std::to_string(res) + "] \"float range\" [10] \"float binsize\" [0.001]\n";
+  };
+  const std::string base_scene = dir.write("base.pbrt", scene_text(film(1), kQuad));
+  const std::string scene = dir.write("s.pbrt", scene_text(film(32), kQuad));  // 164 MB of accumulators
+  const double base = peak_mib_of_run({"--quiet", "--spp", "1", "--outfile", dir.file("b.npy"), base_scene});
+  const double peak = peak_mib_of_run({"--quiet", "--spp", "1", "--memory-budget", "48", "--outfile", dir.file("o.npy"), scene});
+  MESSAGE("fixed base " << base << " MiB; 32x32 x 10^4 bins under --memory-budget 48: peak " << peak << " MiB");
+  REQUIRE(base > 0);
+  REQUIRE(peak > 0);
+  CHECK(peak - base <= 48.0 + 8.0);  // 8 MiB: the writer's rows and the allocator's slack
+  CHECK(fs::file_size(dir.file("o.npy")) == 128 + 32u * 32u * 10000u * 4u);
+  // One byte is 9.5e-7 MiB: 1e-7 rounded to no budget at all.
+  Run r = run_tof("--quiet --memory-budget 1e-7 --outfile '" + dir.file("t.txt") + "' '" + base_scene + "'");
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "--memory-budget 1e-7 is less than one byte"));
+  CHECK(!fs::exists(dir.file("t.txt")));
 }

@@ -29,8 +29,9 @@ std::pair<int, double> tiles_and_peak(const std::string& out) {
 
 TEST_CASE("histogram film: tiling under a memory budget leaves the output unchanged, byte for byte") {
   // 64 x 48 pixels x 1501 exact accumulators (1500 bins and the energy past
-  // the range) of 16 bytes on the device and 16 on the host: 48032 bytes a
-  // pixel. A 1 MiB budget gives tiles of 21 pixels, so 147 tiles.
+  // the range) of 16 bytes on the device and 16 in each of three host tiles:
+  // 96064 bytes a pixel. A 1 MiB budget gives tiles of 10 pixels, so 308
+  // tiles (the last one, 2 pixels, is not split).
   TempDir dir("tiles");
   std::string scene = dir.write("s.pbrt", room(64, 48, "Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]"));
   auto one = run_tof("--outfile " + dir.file("one.txt") + " " + scene);
@@ -39,7 +40,7 @@ TEST_CASE("histogram film: tiling under a memory budget leaves the output unchan
   REQUIRE(one.code == 0);
   REQUIRE(many.code == 0);
   CHECK(tiles_and_peak(one.out).first == 1);
-  CHECK(tiles_and_peak(many.out).first == 147);
+  CHECK(tiles_and_peak(many.out).first == 308);
   std::string a = slurp(dir.file("one.txt")), b = slurp(dir.file("many.txt"));
   REQUIRE(a.size() > 64 * 48 * 1500 * 2);  // every bin of every pixel is written
   CHECK(a == b);

@@ -103,8 +103,8 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   // frequencies x 100 phases: 305 MiB a pixel) is refused, not run into bad_alloc.
   if (fp.acc_per_pixel > budget)
     throw OptionError(fmt::format(
-        "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and the host), more than the memory "
-        "budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
+        "the {} film needs {:.1f} MiB of accumulators per pixel (on the device and in the host's tiles in flight), "
+        "more than the memory budget of {:.1f} MiB; raise --memory-budget or make the film smaller{}",
         fp.film->name(), fp.acc_per_pixel / 1048576.0, budget / 1048576.0, fp.film->smaller_hint()));
   bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);

@@ -25,8 +25,12 @@
 namespace tof::render_setup {
 
 // An exact accumulator (kernels/shared/fixed_point.h) takes 16 bytes on the
-// device and 16 on the host.
-constexpr std::size_t kAccBytesPerValue = 32;
+// device and 16 in each of the host's tiles in flight: the tile the writer
+// thread formats, the one read back or queued for it, and a spare the next
+// read goes into (tile_driver.cpp TileQueue). --memory-budget charges all
+// four (docs/memory.md): measured, counting one host copy let a budget of 64
+// MiB peak at 122 MiB over the fixed base.
+constexpr std::size_t kAccBytesPerValue = 16 * (1 + 3);
 
 struct FilmPlan {
   PixelList pixels;          // sampled, raster ids in raster order (the image film traces halos too: BatchPlan::image)

@@ -87,7 +87,7 @@ TEST_CASE("tofpath histogram on two devices: the same bytes as on one, both devi
   const std::string scene = corner_scene("Film \"histogram\" \"float range\" [12] \"float binsize\" [0.05]",
                                          "Sampler \"random\" \"integer pixelsamples\" [8]",
                                          "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", 24);
-  auto s = check_identical(dir, "hist", scene, "txt", "--memory-budget 0.05");
+  auto s = check_identical(dir, "hist", scene, "txt", "--memory-budget 0.1");
   REQUIRE(s.size() == 2);
   CHECK(s[0].tiles > 0);
   CHECK(s[1].tiles > 0);
@@ -117,7 +117,7 @@ TEST_CASE("raw histogram on two devices: the same bytes (records gathered on eac
   const std::string scene = corner_scene("Film \"histogram\" \"float range\" [12] \"float binsize\" [0]",
                                          "Sampler \"random\" \"integer pixelsamples\" [4]",
                                          "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [3]", 8);
-  auto s = check_identical(dir, "raw", scene, "txt", "--batch-paths 64 --memory-budget 0.001");
+  auto s = check_identical(dir, "raw", scene, "txt", "--batch-paths 64 --memory-budget 0.002");
   REQUIRE(s.size() == 2);
   CHECK(s[0].tiles > 0);
   CHECK(s[1].tiles > 0);
@@ -128,7 +128,7 @@ TEST_CASE("tofbipath histogram on two devices: the same bytes as on one") {
   const std::string scene = corner_scene("Film \"histogram\" \"float range\" [12] \"float binsize\" [0.05]",
                                          "Sampler \"random\" \"integer pixelsamples\" [4]",
                                          "SurfaceIntegrator \"tofbipath\" \"integer maxdepth\" [3]", 12);
-  auto s = check_identical(dir, "bdpt", scene, "txt", "--memory-budget 0.02");
+  auto s = check_identical(dir, "bdpt", scene, "txt", "--memory-budget 0.04");
   REQUIRE(s.size() == 2);
   CHECK(s[0].tiles > 0);
   CHECK(s[1].tiles > 0);
@@ -136,13 +136,13 @@ TEST_CASE("tofbipath histogram on two devices: the same bytes as on one") {
 
 TEST_CASE("image film on two devices: its tiles (with the filter's halo) are shared, the same bytes") {
   TempDir dir("md_image");
-  // A gaussian of width 2 reaches 2 pixels each side; --memory-budget 0.01
+  // A gaussian of width 2 reaches 2 pixels each side; --memory-budget 0.02
   // holds 65 pixels of accumulators: bands of 4 rows of 16 pixels, tiles
   // traced with their halos on either device.
   const std::string scene = corner_scene("PixelFilter \"gaussian\"\nFilm \"image\"",
                                          "Sampler \"random\" \"integer pixelsamples\" [4]",
                                          "SurfaceIntegrator \"path\" \"integer maxdepth\" [3]", 16);
-  auto s = check_identical(dir, "image", scene, "exr", "--memory-budget 0.01");
+  auto s = check_identical(dir, "image", scene, "exr", "--memory-budget 0.02");
   REQUIRE(s.size() == 2);
   CHECK(s[0].tiles > 0);
   CHECK(s[1].tiles > 0);

@@ -76,10 +76,10 @@ TEST_CASE("split/merge: signal, groundtruth, cwtof and gated films") {
   const std::string sig =
       dir.write("s.pbrt", scene("Film \"signal\" \"float frequencies\" [2e7 5e7] \"float phases\" [0 1.5707963]"));
   check_identity(dir, sig, "txt", kMixed);
-  // Tiles of 16 pixels (--memory-budget 0.002): --pixels 0:20 ends on a
+  // Tiles of 16 pixels (--memory-budget 0.004): --pixels 0:20 ends on a
   // short tile, whose part stored the first pixels' values shifted (only
   // the tile's own accumulators are read now).
-  check_identity(dir, sig, "txt", kMixed, "--memory-budget 0.002");
+  check_identity(dir, sig, "txt", kMixed, "--memory-budget 0.004");
   const std::string gt = dir.write("g.pbrt", scene("Film \"groundtruth\""));
   check_identity(dir, gt, "txt", kMixed);
   // With the sensor model: its noise is keyed by pixel, so the merge draws it alike.
@@ -97,9 +97,9 @@ TEST_CASE("split/merge: image film (a 2-pixel Gaussian filter gathers from neigh
       "i.pbrt", "PixelFilter \"gaussian\" \"float xwidth\" [2] \"float ywidth\" [2]\n" + scene("Film \"image\""));
   check_identity(dir, sc, "exr", kMixed);
   check_identity(dir, sc, "png", kByPixels);
-  // Tiles of a few pixels (--memory-budget 0.002: 13 pixels a band), shared
+  // Tiles of a few pixels (--memory-budget 0.004: 13 pixels a band), shared
   // by the parts' pixel ranges as by the single render.
-  check_identity(dir, sc, "exr", kMixed, "--memory-budget 0.002");
+  check_identity(dir, sc, "exr", kMixed, "--memory-budget 0.004");
   // --pixels 0:13 gathers row 0 and 5 pixels of row 1: it traces rows 0..3
   // (the halo of 2), 8 x 4 pixels, not the whole film.
   auto r = run_tof("--pixels 0:13 --outfile " + dir.file("p.tofpart") + " " + sc);

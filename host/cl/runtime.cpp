@@ -665,20 +665,20 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
       std::error_code ec;
       fs::remove(cache, ec);
     } else {
-    const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
-    size_t bs = binary.size();
-    cl_int bin_status = CL_SUCCESS;
-    prog.program_ =
-        clCreateProgramWithBinary(context_, 1, &device_.device, &bs, &bp, &bin_status, &err);
-    if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
-        build_program(prog.program_, device_.device, opts, nullptr) == CL_SUCCESS) {
-      prog.from_cache_ = true;
-    } else {
-      if (prog.program_) clReleaseProgram(prog.program_);
-      prog.program_ = nullptr;
-      std::error_code ec;
-      fs::remove(cache, ec);  // stale or corrupt entry
-    }
+      const unsigned char* bp = reinterpret_cast<const unsigned char*>(binary.data());
+      size_t bs = binary.size();
+      cl_int bin_status = CL_SUCCESS;
+      prog.program_ =
+          clCreateProgramWithBinary(context_, 1, &device_.device, &bs, &bp, &bin_status, &err);
+      if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
+          build_program(prog.program_, device_.device, opts, nullptr) == CL_SUCCESS) {
+        prog.from_cache_ = true;
+      } else {
+        if (prog.program_) clReleaseProgram(prog.program_);
+        prog.program_ = nullptr;
+        std::error_code ec;
+        fs::remove(cache, ec);  // stale or corrupt entry
+      }
     }
   }
   if (!prog.program_) {

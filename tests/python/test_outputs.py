@@ -88,14 +88,14 @@ def test_histogram_npy_matches_text_and_is_streamed_header_first(hist):
 
 def test_histogram_tiles_write_the_same_file_as_one_tile(hist, tmp_path):
     tmp, s = hist
-    r = subprocess.run([BINARY, "--seed", "7", "--memory-budget", "0.01", "--outfile", str(tmp_path / "t.npy"),
+    r = subprocess.run([BINARY, "--seed", "7", "--memory-budget", "0.02", "--outfile", str(tmp_path / "t.npy"),
                         str(s)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    # 10 KiB budget: one pixel of 241 exact accumulators (240 bins and the energy past the range,
-    # 16 bytes each on the device and on the host: 7.5 KiB) per tile, one tile per sampled pixel.
+    # 20 KiB budget: one pixel of 241 exact accumulators (240 bins and the energy past the range,
+    # 16 bytes each on the device and in three host tiles: 15 KiB) per tile, one tile per sampled pixel.
     assert "4 tiles" in r.stderr
     assert (tmp_path / "t.npy").read_bytes() == (tmp / "h.npy").read_bytes()
-    render(s, tmp_path / "t.h5", "--memory-budget", "0.01")
+    render(s, tmp_path / "t.h5", "--memory-budget", "0.02")
     import h5py
     with h5py.File(tmp_path / "t.h5") as f, h5py.File(tmp / "h.h5") as g:
         assert np.array_equal(f["histogram"][...], g["histogram"][...])

@@ -245,6 +245,11 @@ std::string output_key(const std::string& path) {
 
 int main(int argc, char** argv) {
   tof::seconds_since_process_start();  // the fallback clock starts here
+  // Every return waits for the OpenCL platform's background start-up
+  // (runtime.h finish_platform_init): exiting inside it crashed.
+  struct PlatformInitJoin {
+    ~PlatformInitJoin() { tof::cl::finish_platform_init(); }
+  } platform_init_join;
   if (argc >= 2 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1);
   CLI::App app{"toftracer: a time-of-flight path tracer for pbrt-v2/v3 scenes (OpenCL)"};
   std::vector<std::string> scene_paths;
@@ -271,6 +276,10 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed, "random seed; the same seed reproduces a render bit for bit")
       ->check(decimal_integer(0, 4294967295ull));
   app.add_flag("--quiet", quiet, "no progress bar and no statistics line");
+  bool verbose = false;
+  app.add_flag("--verbose", verbose,
+               "print the compiler's messages of a kernel build (kept as KEY.log in the kernel cache folder); not with "
+               "--quiet");
   app.add_flag("--strict", strict, "unused scene parameters are errors");
   bool past_range = false;
   std::string layout = "auto";
@@ -295,7 +304,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "wavefront", "fused", "lanes"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
-                 "MiB for the film's accumulators (default: a third of the available memory); the film is rendered in pixel tiles that fit")
+                 "MiB for what scales with the film: its accumulators on the device and in the host's tiles in flight (default: a third of the available memory); the film is rendered in pixel tiles that fit (docs/memory.md)")
       ->check(CLI::Validator(
           [](std::string& v) -> std::string {
             // PositiveNumber lets "nan" and "inf" through.
@@ -303,6 +312,9 @@ int main(int argc, char** argv) {
             const double x = std::strtod(v.c_str(), &end);
             if (end == v.c_str() || *end != '\0' || !std::isfinite(x) || !(x > 0.0) || x > 1e12)
               return "--memory-budget takes a number of MiB in (0, 1e12], got \"" + v + "\"";
+            // Below one byte it rounded to 0, which means no budget at all.
+            if (x * 1048576.0 < 1.0)
+              return "--memory-budget " + v + " is less than one byte (1 byte = 9.5e-7 MiB)";
             return "";
           },
           "MiB"));
@@ -499,6 +511,7 @@ int main(int argc, char** argv) {
       ro.device = device;
       ro.seed = seed;
       ro.quiet = quiet;
+      ro.verbose = verbose;
       ro.local_size = local_size;
       ro.trace_past_range = past_range;
       ro.layout = layout == "auto" ? -1 : layout == "band" ? 1 : 0;

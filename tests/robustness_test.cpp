@@ -4,6 +4,7 @@
 // and memory bounds. Every case is one the hostile-input review found
 // rendering a silent wrong result (exit 0) or failing badly; each now ends in
 // a clear message at its file:line:col (exit 2) or in a correct result.
+#include "film/cwtof.h"
 #include "flatten/flat_scene.h"
 #include "scene/scene.h"
 
@@ -11,9 +12,12 @@
 
 #include <doctest/doctest.h>
 
+#include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/types.h>
 #include <zlib.h>
 
@@ -21,6 +25,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -461,9 +466,9 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
                              kQuad));
   r = run_tof("--quiet --memory-budget 64 --outfile '" + dir.file("s.txt") + "' '" + sig + "'");
   CHECK(r.code == 2);
-  // 10^5 x 100 exact accumulators of 16 bytes, on the device and the host:
-  // 3.2e8 bytes = 305.2 MiB.
-  CHECK_MESSAGE(has(r.out, "the signal film needs 305.2 MiB of accumulators per pixel"), r.out);
+  // 10^5 x 100 exact accumulators of 16 bytes, on the device and in three
+  // host tiles: 6.4e8 bytes = 610.4 MiB.
+  CHECK_MESSAGE(has(r.out, "the signal film needs 610.4 MiB of accumulators per pixel"), r.out);
   CHECK_MESSAGE(has(r.out, "more than the memory budget of 64.0 MiB"), r.out);
   CHECK(!fs::exists(dir.file("s.txt")));
 }
@@ -557,4 +562,348 @@ TEST_CASE("19: the corner scaled by s = 1e-6 ... 1e7 keeps path lengths within 1
     CHECK(worst_len < 1e-4);
     CHECK(worst_l < 1e-3);
   }
+}
+
+// Robustness, round three (crashes, hangs and broken promises on the outputs,
+// the films and the kernel cache).
+namespace {
+
+// Runs `body` in a forked child that must exit 0 within `seconds`; what it
+// writes to the pipe's fd comes back. A hang is killed and reported.
+struct ChildResult {
+  bool finished = false;
+  int code = -1;
+  std::string out;
+};
+template <class F>
+ChildResult run_child(F body, int seconds) {
+  int fds[2];
+  REQUIRE(pipe(fds) == 0);
+  pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    close(fds[0]);
+    body(fds[1]);
+    _exit(0);
+  }
+  close(fds[1]);
+  ChildResult r;
+  const auto t0 = std::chrono::steady_clock::now();
+  int st = 0;
+  for (;;) {
+    pollfd p{fds[0], POLLIN, 0};
+    if (poll(&p, 1, 100) > 0) {
+      char buf[4096];
+      const ssize_t n = read(fds[0], buf, sizeof buf);
+      if (n > 0) r.out.append(buf, std::size_t(n));
+    }
+    if (waitpid(pid, &st, WNOHANG) == pid) {
+      r.finished = true;
+      break;
+    }
+    if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(seconds)) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &st, 0);
+      break;
+    }
+  }
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fds[0], buf, sizeof buf)) > 0) r.out.append(buf, std::size_t(n));
+  close(fds[0]);
+  r.code = r.finished && WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("cwtof sensor: huge electrons or ambient with shot noise end, with the right mean") {
+  // std::poisson_distribution<long long> looped without end for a mean of
+  // about 1e30: the film's post-processing never finished.
+  struct Case {
+    double electrons, ambient, acc_i;
+  };
+  for (const Case c : {Case{1e30, 0.0, 1.0}, Case{1.0, 1e30, 1.0}, Case{1e10, 0.0, 3.0}, Case{1e4, 0.0, 3.0}}) {
+    CAPTURE(c.electrons);
+    CAPTURE(c.ambient);
+    const std::string text = scene_text("Film \"cwtof\" \"integer xresolution\" [1] \"integer yresolution\" [1] \"float frequencies\" [2e7] "
+                                        "\"float electrons\" [" + fmt_num(c.electrons) + "] \"float ambient\" [" + fmt_num(c.ambient) +
+                                            "] \"bool shotnoise\" \"true\"\n",
+                                        kQuad);
+    auto sd = tof::parse_scene_string(text, "s.pbrt");
+    const tof::FlatScene fs = tof::flatten_scene(sd, tof::FlattenOptions{});
+    const tof::CwTofCamera cam(fs.film);
+    // I = acc_i, correlations acc_i * cos(phase): q_k = 0.5 (I + C_k) + ambient.
+    std::vector<double> acc = {c.acc_i};
+    for (double ph : fs.film.phases_rad) acc.push_back(c.acc_i * std::cos(ph));
+    acc.push_back(0.0);
+    acc.push_back(0.0);
+    std::vector<double> out(cam.channels().size());
+    ChildResult r = run_child(
+        [&](int fd) {
+          cam.pixel(0, acc.data(), 1.0, out.data());
+          const ssize_t n = write(fd, out.data(), out.size() * sizeof(double));
+          (void)n;
+        },
+        20);
+    REQUIRE_MESSAGE(r.finished, "the sensor model did not finish within 20 s");
+    REQUIRE(r.code == 0);
+    REQUIRE(r.out.size() == out.size() * sizeof(double));
+    std::memcpy(out.data(), r.out.data(), r.out.size());
+    // The samples: the last nphase channels. Each is N / electrons with N a
+    // Poisson count of mean mu = electrons * q: within 6 sigma of q.
+    const std::size_t np = fs.film.phases_rad.size();
+    for (std::size_t k = 0; k < np; ++k) {
+      const double q = 0.5 * (acc[0] + acc[1 + k]) + c.ambient;
+      const double v = out[out.size() - np + k];
+      const double sigma = std::sqrt(c.electrons * q) / c.electrons;
+      CAPTURE(k);
+      CHECK(std::isfinite(v));
+      CHECK(std::fabs(v - q) <= 6.0 * sigma + 1e-12 * q);
+    }
+  }
+}
+
+TEST_CASE("an error exit while the OpenCL platform starts never crashes: 60 gated films of too many gates") {
+  // The error came while the OpenCL platform's background start-up was in
+  // the ICD loader's dlopen of PoCL (LLVM's static constructors), and exit's
+  // destructors crashed it (rc 139): on a 2-core host about one run in ten
+  // where parsing the gates takes as long as that start-up (70,000 to
+  // 100,000 gates). The gate counts vary, so that on other machines too some
+  // errors land inside it.
+  TempDir dir("gates_exit");
+  int crashes = 0, runs = 0;
+  for (int k = 0; k < 60; ++k) {
+    std::string starts;
+    const int n = 40000 + 2000 * k;
+    starts.reserve(std::size_t(n) * 8);
+    for (int i = 0; i < n; ++i) starts += std::to_string(i) + "e-3 ";
+    const std::string sp =
+        dir.write("g.pbrt", "Film \"gated\" \"float gatestart\" [" + starts + "] \"float gatewidth\" [0.001]\nWorldBegin\nWorldEnd\n");
+    Run r = run_tof("--quiet '" + sp + "'");
+    ++runs;
+    if (r.code != 2) ++crashes;
+    INFO(n << " gates: exit " << r.code << "\n" << r.out);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, "g.pbrt:1:14: error: at most 4096 gates"));
+  }
+  MESSAGE(crashes << " of " << runs << " error exits failed");
+}
+
+TEST_CASE("an output name past NAME_MAX is refused before rendering") {
+  // A 300-byte name rendered the whole scene, then failed at the rename.
+  TempDir dir("toolong");
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  const std::string name = std::string(296, 'n') + ".txt";
+  // Not --quiet: the progress bar would show a render.
+  Run r = run_tof("--outfile '" + dir.file(name) + "' '" + sp + "'");
+  INFO(r.out);
+  CHECK(r.code == 1);
+  CHECK(has(r.out, "cannot write the output"));
+  CHECK(has(r.out, "the file name is 300 bytes long; the file system of " + dir.path.string() + " allows 255"));
+  CHECK(!has(r.out, "Rendering"));
+  CHECK(temp_files(dir.path).empty());
+}
+
+namespace {
+
+// A 64 KiB tmpfs at `dir`/disk (needs root; none where mount fails), filled
+// up to `free_bytes` free by a file named fill; unmounted at the end.
+struct SmallDisk {
+  std::string at;
+  bool mounted = false;
+  explicit SmallDisk(const TempDir& dir) : at(dir.file("disk")) {
+    fs::create_directories(at);
+    mounted = run_command("mount -t tmpfs -o size=64k tmpfs '" + at + "' 2>&1").code == 0;
+  }
+  ~SmallDisk() {
+    if (mounted) run_command("umount '" + at + "' 2>&1");
+  }
+  void leave_free(long free_bytes) {
+    for (const auto& e : fs::directory_iterator(at)) fs::remove_all(e.path());
+    struct statvfs sv{};
+    REQUIRE(statvfs(at.c_str(), &sv) == 0);
+    const long avail = long(sv.f_bavail) * long(sv.f_frsize);
+    std::ofstream(at + "/fill", std::ios::binary) << std::string(std::size_t(std::max(0L, avail - free_bytes)), '\0');
+  }
+  std::vector<std::string> names() const {
+    std::vector<std::string> out;
+    for (const auto& e : fs::directory_iterator(at)) out.push_back(e.path().filename().string());
+    return out;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("an HDF5 output on a full disk fails cleanly: render and merge, every fill level") {
+  // "HDF5 write failed", then a crash at exit (rc 139 in H5F__close_cb from
+  // H5_term_library): the file id a failed close left open.
+  TempDir dir("fulldisk");
+  SmallDisk disk(dir);
+  if (!disk.mounted) {
+    MESSAGE("skipped: cannot mount a tmpfs here (not root?)");
+    return;
+  }
+  // 32x32 pixels of 1000 bins: about 32 KB of compressed HDF5.
+  const std::string film = "Film \"histogram\" \"integer xresolution\" [32] \"integer yresolution\" [32] \"float range\" [10] \"float binsize\" [0.01]\n";
+  const std::string sp = dir.write("s.pbrt", scene_text(film, kQuad));
+  Run r = run_tof("--quiet --samples 0:2 --outfile '" + dir.file("a.tofpart") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  r = run_tof("--quiet --samples 2:4 --outfile '" + dir.file("b.tofpart") + "' '" + sp + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  const std::string out = disk.at + "/o.h5";
+  int failed = 0;
+  for (long free_bytes : {30000L, 16000L, 12000L, 8000L, 4000L, 2000L}) {
+    for (const bool merge : {false, true}) {
+      disk.leave_free(free_bytes);
+      r = merge ? run_tof("merge --quiet -o '" + out + "' '" + dir.file("a.tofpart") + "' '" + dir.file("b.tofpart") + "'")
+                : run_tof("--quiet --outfile '" + out + "' '" + sp + "'");
+      INFO(std::string(merge ? "merge, " : "render, ") << free_bytes << " bytes free: exit " << r.code << "\n" << r.out);
+      CHECK((r.code == 0 || r.code == 1));  // never a crash
+      CHECK(!has(r.out, "HDF5-DIAG"));     // the library's own error stack is not printed
+      const auto names = disk.names();
+      if (r.code == 1) {
+        ++failed;
+        CHECK(has(r.out, "cannot write " + out + ": HDF5 "));
+        CHECK(names == std::vector<std::string>{"fill"});  // nothing half written
+      }
+    }
+  }
+  CHECK(failed >= 8);  // most fill levels are too full for the file
+}
+
+TEST_CASE("kernel build warnings never reach the terminal; --verbose shows them, KEY.log keeps them") {
+  // "275 warnings generated." was printed by the first render (PoCL's clang
+  // writes the count to the process's stderr), --quiet or not. The kernels
+  // here carry a #warning, and fresh caches make both renders compile.
+  TempDir dir("buildwarn");
+  fs::copy(TOF_SOURCE_DIR "/kernels", dir.path / "kernels", fs::copy_options::recursive);
+  const std::string main_file = (dir.path / "kernels" / "tof_program.cl").string();
+  const std::string text = slurp(main_file);
+  std::ofstream(main_file, std::ios::binary) << "#warning \"a probe warning " << getpid() << "\"\n" << text;
+  const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
+  auto env = [&](const std::string& tag) {
+    // Source mode (as ctest sets it): PoCL keeps no binary, the build is one compile.
+    return "TOF_KERNEL_CACHE_MODE=source TOF_CACHE_DIR='" + dir.file("cache_" + tag) + "' POCL_CACHE_DIR='" +
+           dir.file("pocl_" + tag) + "'";
+  };
+  const std::string args = "--kernel-dir '" + dir.file("kernels") + "' --outfile '" + dir.file("o.txt") + "' '" + sp + "'";
+  Run r = run_tof_env(env("plain"), args);
+  INFO(r.out);
+  CHECK(r.code == 0);
+  CHECK(!has(r.out, "warning"));
+  CHECK(has(r.out, "building kernels"));  // it did compile
+  int logs = 0;
+  for (const auto& e : fs::directory_iterator(dir.file("cache_plain")))
+    if (e.path().extension() == ".log") {
+      CHECK(has(slurp(e.path().string()), "a probe warning"));
+      ++logs;
+    }
+  CHECK(logs == 1);
+  r = run_tof_env(env("verbose"), "--verbose " + args);
+  CHECK(r.code == 0);
+  CHECK(has(r.out, "kernel build messages"));
+  CHECK(has(r.out, "a probe warning"));
+}
+
+TEST_CASE("a FIFO output: text, .npy and .png stream into it byte for byte; .exr and .h5 are refused before rendering") {
+  // An image film into a FIFO exited 1 ("ftello: Illegal seek") after the
+  // render, and fifo.exr and fifo.h5 failed the same way.
+  TempDir dir("fifo_formats");
+  const std::string hist = dir.write("h.pbrt", scene_text(kFilm, kQuad));
+  const std::string image =
+      dir.write("i.pbrt", scene_text("Film \"image\" \"integer xresolution\" [4] \"integer yresolution\" [4]\n", kQuad));
+  const std::string gated = dir.write(
+      "g.pbrt", scene_text("Film \"gated\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float gatestart\" [1 2] "
+                           "\"float gatewidth\" [1]\n",
+                           kQuad));
+  struct Case {
+    std::string scene, fifo, regular;  // the FIFO's name, and the regular file holding the same format
+  };
+  // A render into a new FIFO with a reader on the other end: its run and what the reader got.
+  auto into_fifo = [&](const Case& c, const std::string& flags, std::string* got) {
+    const std::string fifo = dir.file(c.fifo);
+    fs::remove(fifo);
+    REQUIRE(mkfifo(fifo.c_str(), 0600) == 0);
+    std::thread reader([&] {
+      std::ifstream in(fifo, std::ios::binary);
+      got->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    });
+    Run r = run_tof(flags + " --outfile '" + fifo + "' '" + c.scene + "'");
+    // Where it never opened the FIFO, a writer that comes and goes ends the
+    // reader (fails with ENXIO where the reader is done already).
+    const int unblock = ::open(fifo.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+    if (unblock >= 0) ::close(unblock);
+    reader.join();
+    struct stat st{};
+    REQUIRE(stat(fifo.c_str(), &st) == 0);
+    CHECK(S_ISFIFO(st.st_mode));
+    return r;
+  };
+  // Streamed: the FIFO's reader gets the bytes the regular file holds.
+  for (const Case& c : {Case{hist, "p", "r.txt"}, Case{hist, "p.txt", "r.txt"}, Case{hist, "p.npy", "r.npy"},
+                        Case{image, "q", "r.npy"}, Case{image, "q.npy", "r.npy"}, Case{image, "q.png", "r.png"}}) {
+    CAPTURE(c.scene);
+    CAPTURE(c.fifo);
+    const std::string regular = dir.file(c.regular);
+    Run r = run_tof("--quiet --outfile '" + regular + "' '" + c.scene + "'");
+    REQUIRE_MESSAGE(r.code == 0, r.out);
+    std::string got;
+    r = into_fifo(c, "--quiet", &got);
+    CHECK_MESSAGE(r.code == 0, r.out);
+    CHECK(!got.empty());
+    CHECK(got == slurp(regular));
+  }
+  // Refused before rendering: the FIFO is never opened.
+  for (const Case& c : {Case{image, "e.exr", ".exr"}, Case{image, "e.h5", ".h5"}, Case{hist, "e2.h5", ".h5"},
+                        Case{hist, "e2.exr", ".exr"}, Case{gated, "e3.png", ".png"}}) {
+    CAPTURE(c.fifo);
+    std::string got;
+    Run r = into_fifo(c, "", &got);
+    CHECK(r.code == 2);
+    CHECK(has(r.out, "\"" + dir.file(c.fifo) + "\" is a FIFO that cannot seek"));
+    CHECK(has(r.out, "(or write " + c.regular + " to a regular file)"));
+    CHECK(!has(r.out, "Rendering"));
+    CHECK(got.empty());
+  }
+}
+
+namespace {
+
+// Runs toftracer to the end; its peak resident memory in MiB (wait4's
+// ru_maxrss), -1 on a failed run.
+double peak_mib_of_run(const std::vector<std::string>& args) {
+  pid_t pid = spawn_tof(args);
+  int st = 0;
+  struct rusage ru{};
+  REQUIRE(wait4(pid, &st, 0, &ru) == pid);
+  if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) return -1;
+  return double(ru.ru_maxrss) / 1024.0;
+}
+
+}  // namespace
+
+TEST_CASE("--memory-budget bounds the film's memory over the fixed base; below one byte it is refused") {
+  // The budget counted one host copy of a tile's accumulators, but up to
+  // three are in flight (written, queued, spare): a 48 MiB budget peaked at
+  // about 80 MiB over the fixed base (a 1-pixel film of the same bins).
+  TempDir dir("budget");
+  auto film = [](int res) {
+    return "Film \"histogram\" \"integer xresolution\" [" + std::to_string(res) + "] \"integer yresolution\" [" +
+           std::to_string(res) + "] \"float range\" [10] \"float binsize\" [0.001]\n";
+  };
+  const std::string base_scene = dir.write("base.pbrt", scene_text(film(1), kQuad));
+  const std::string scene = dir.write("s.pbrt", scene_text(film(32), kQuad));  // 164 MB of accumulators
+  const double base = peak_mib_of_run({"--quiet", "--spp", "1", "--outfile", dir.file("b.npy"), base_scene});
+  const double peak = peak_mib_of_run({"--quiet", "--spp", "1", "--memory-budget", "48", "--outfile", dir.file("o.npy"), scene});
+  MESSAGE("fixed base " << base << " MiB; 32x32 x 10^4 bins under --memory-budget 48: peak " << peak << " MiB");
+  REQUIRE(base > 0);
+  REQUIRE(peak > 0);
+  CHECK(peak - base <= 48.0 + 8.0);  // 8 MiB: the writer's rows and the allocator's slack
+  CHECK(fs::file_size(dir.file("o.npy")) == 128 + 32u * 32u * 10000u * 4u);
+  // One byte is 9.5e-7 MiB: 1e-7 rounded to no budget at all.
+  Run r = run_tof("--quiet --memory-budget 1e-7 --outfile '" + dir.file("t.txt") + "' '" + base_scene + "'");
+  CHECK(r.code == 2);
+  CHECK(has(r.out, "--memory-budget 1e-7 is less than one byte"));
+  CHECK(!fs::exists(dir.file("t.txt")));
 }

@@ -29,8 +29,9 @@ std::pair<int, double> tiles_and_peak(const std::string& out) {
 
 TEST_CASE("histogram film: tiling under a memory budget leaves the output unchanged, byte for byte") {
   // 64 x 48 pixels x 1501 exact accumulators (1500 bins and the energy past
-  // the range) of 16 bytes on the device and 16 on the host: 48032 bytes a
-  // pixel. A 1 MiB budget gives tiles of 21 pixels, so 147 tiles.
+  // the range) of 16 bytes on the device and 16 in each of three host tiles:
+  // 96064 bytes a pixel. A 1 MiB budget gives tiles of 10 pixels, so 308
+  // tiles (the last one, 2 pixels, is not split).
   TempDir dir("tiles");
   std::string scene = dir.write("s.pbrt", room(64, 48, "Film \"histogram\" \"float range\" [15] \"float binsize\" [0.01]"));
   auto one = run_tof("--outfile " + dir.file("one.txt") + " " + scene);
@@ -39,7 +40,7 @@ TEST_CASE("histogram film: tiling under a memory budget leaves the output unchan
   REQUIRE(one.code == 0);
   REQUIRE(many.code == 0);
   CHECK(tiles_and_peak(one.out).first == 1);
-  CHECK(tiles_and_peak(many.out).first == 147);
+  CHECK(tiles_and_peak(many.out).first == 308);
   std::string a = slurp(dir.file("one.txt")), b = slurp(dir.file("many.txt"));
   REQUIRE(a.size() > 64 * 48 * 1500 * 2);  // every bin of every pixel is written
   CHECK(a == b);
@@ -92,10 +93,10 @@ long samples_of(const std::string& out) {
 }  // namespace
 
 TEST_CASE("image film: tiles with filter halos under a tiny memory budget leave the output unchanged, byte for byte") {
-  // 32 x 24 pixels. --memory-budget 0.01 holds 65 pixels of exact
-  // accumulators (5 values of 16 bytes on the device and the host): bands of
-  // 2 rows; --batch-paths 150 lets a tile trace 150 pixels with its halo.
-  // --memory-budget 0.002 (13 pixels) cuts each row into segments. A halo
+  // 32 x 24 pixels. --memory-budget 0.02 holds 65 pixels of exact
+  // accumulators (5 values of 16 bytes on the device and in three host
+  // tiles): bands of 2 rows; --batch-paths 150 lets a tile trace 150 pixels
+  // with its halo. --memory-budget 0.004 (13 pixels) cuts each row into segments. A halo
   // pixel's samples are those the untiled render traces (random numbers of
   // (seed, pixel, sample)) and the sums are exact integers: the files are
   // equal.
@@ -122,7 +123,7 @@ TEST_CASE("image film: tiles with filter halos under a tiny memory budget leave 
     CHECK(tiles_and_peak(r1.out).first == 1);
     const std::string a = slurp(one);
     REQUIRE(a.size() > 0);
-    for (const char* args : {"--memory-budget 0.01 --batch-paths 150", "--memory-budget 0.002 --batch-paths 40"}) {
+    for (const char* args : {"--memory-budget 0.02 --batch-paths 150", "--memory-budget 0.004 --batch-paths 40"}) {
       const std::string many = dir.file(std::string(name) + "_many.exr");
       auto r2 = run_tof("--seed 3 " + std::string(args) + " --outfile " + many + " " + sp);
       INFO(args << ": " << r2.out);

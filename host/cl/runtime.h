@@ -80,6 +80,11 @@ class Program {
   cl_program get() const { return program_; }
   bool from_cache() const { return from_cache_; }
   double build_seconds() const { return build_seconds_; }
+  // What the compiler said about a build from source (its warnings: the
+  // driver's build log and what the compiler printed to stderr, such as
+  // "N warnings generated."), "" for none or a build from the cache. Kept
+  // in the cache folder as KEY.log; shown by toftracer --verbose only.
+  const std::string& build_log() const { return build_log_; }
 
  private:
   friend class Context;
@@ -87,6 +92,7 @@ class Program {
   std::vector<std::pair<std::string, cl_kernel>> kernels_;
   bool from_cache_ = false;
   double build_seconds_ = 0.0;
+  std::string build_log_;
 };
 
 class Buffer {
@@ -238,6 +244,12 @@ std::string cache_dir();
 // list_devices waits for it. Optional: without it list_devices initialises
 // the platform itself. Once per process; later calls do nothing.
 void start_platform_init();
+// Waits for the background initialisation, if one was started. The process
+// must not exit while that thread is inside the driver's loading (the ICD
+// loader's dlopen of PoCL runs LLVM's static constructors): exit's static
+// destructors then crashed about one error exit in ten. main() calls it on
+// every return.
+void finish_platform_init();
 void set_kernel_dir(const std::string& dir);  // "" = embedded sources
 
 // The program kernels/<main_file> as the driver is handed it: every #include

@@ -300,7 +300,7 @@ int main(int argc, char** argv) {
                  "tofpath/tofdirect kernels: auto (on CPUs lanes where the scene allows, else fused; wavefront on GPUs), "
                  "wavefront (a kernel per stage and depth: --profile times each stage), fused (one work-item per path "
                  "through every depth; the same bytes as wavefront) or lanes (16 paths a work-item in vector types, for "
-                 "Lambertian scenes, see README; the same results to rounding)")
+                 "Lambertian scenes, see docs/options.md; the same results to rounding)")
       ->check(CLI::IsMember({"auto", "wavefront", "fused", "lanes"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,

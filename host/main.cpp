@@ -175,11 +175,16 @@ void print_profile(const tof::RenderStats& st) {
   row("wall", st.wall_seconds, "process start (a later scene: its start) to the end of the render");
 }
 
-// The histogram's warning about energy past the range (render and merge alike).
+// The histogram's report of the energy past the range (render and merge
+// alike): what "range" asks for, so a note under 5 % (the corner's
+// multipath tail past 15 m is 2 %), a warning from 5 % on (a range or a unit
+// that is likely wrong).
+constexpr double kOutsideWarnFraction = 0.05;
 void warn_outside(double total, double outside, bool lower_bound, double range_m) {
   std::fprintf(stderr,
-               "toftracer: warning: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
-               lower_bound ? "at least " : "", 100.0 * outside / total, range_m,
+               "toftracer: %s: %s%.3g%% of the energy came from paths of length >= range (%g m) and was dropped%s\n",
+               outside / total >= kOutsideWarnFraction ? "warning" : "note", lower_bound ? "at least " : "",
+               100.0 * outside / total, range_m,
                lower_bound ? " (paths end at the range; --trace-past-range states the exact fraction)" : "");
 }
 

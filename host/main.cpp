@@ -579,7 +579,10 @@ int main(int argc, char** argv) {
                      "toftracer: %.2f s (kernel build %.2f s) on %s, %llu samples, %llu rays, %s, %d tile%s, peak memory %s -> %s\n",
                      st.seconds, st.build_seconds, on.c_str(),
                      static_cast<unsigned long long>(st.samples), static_cast<unsigned long long>(st.rays),
-                     st.seconds > 0 ? tof::format_si(double(st.rays) / st.seconds, "rays/s").c_str() : "- rays/s",
+                     // the rate over the render itself: a first run's kernel build is no ray
+                     st.seconds - st.build_seconds > 0
+                         ? tof::format_si(double(st.rays) / (st.seconds - st.build_seconds), "rays/s").c_str()
+                         : "- rays/s",
                      st.tiles, st.tiles == 1 ? "" : "s", tof::format_bytes(double(st.peak_rss_bytes)).c_str(),
                      partial ? ro.partial_path.c_str() : fs.film.filename.c_str());
       if (pending) {  // the scene before this one: its output is in place (or its error thrown)

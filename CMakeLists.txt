@@ -132,6 +132,17 @@ target_include_directories(rgb2spec_opt PRIVATE ${CMAKE_SOURCE_DIR}/host ${CMAKE
 target_compile_options(rgb2spec_opt PRIVATE ${TOF_WARNINGS})
 find_package(Threads REQUIRED)
 target_link_libraries(rgb2spec_opt PRIVATE Threads::Threads)
+# A build tool: optimised and without sanitizers in every build type. Its fit
+# takes about 4 CPU-seconds at -O2 and 106 under Debug + ASan/UBSan (measured),
+# which the sanitizer build of scripts/run_tests.sh paid every run. The table is
+# the same (no fast-math, no FMA contraction: the bits do not depend on -O).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(rgb2spec_opt PRIVATE -O2)
+  if(TOF_SANITIZE)
+    target_compile_options(rgb2spec_opt PRIVATE -fno-sanitize=all)
+    target_link_options(rgb2spec_opt PRIVATE -fno-sanitize=all)
+  endif()
+endif()
 set(TOF_RGB_TABLE_CPP ${CMAKE_BINARY_DIR}/generated/rgb_spectrum_table.cpp)
 add_custom_command(
   OUTPUT ${TOF_RGB_TABLE_CPP}
@@ -189,6 +200,14 @@ set(TOF_HOST_SOURCES
     host/scene/plugins.cpp
     host/scene/tokenizer.cpp)
 add_library(toflib STATIC ${TOF_HOST_SOURCES} ${TOF_EMBED_CPP} ${TOF_RGB_TABLE_CPP})
+# -DCMAKE_UNITY_BUILD=ON (the sanitizer build of scripts/run_tests.sh) compiles
+# toflib in batches of 8 sources: at -O0 with ASan a batch costs about 60 % of
+# its files compiled one by one (measured), as the headers are parsed once.
+# These define names in an anonymous namespace that another file of the
+# namespace defines too (kPi; bdpt.cpp's kONE, kBANDS, kRECORDS), so they are
+# compiled alone. A new file that clashes so goes on this list.
+set_source_files_properties(host/render/bdpt.cpp host/flatten/flatten_materials.cpp host/flatten/flatten_lights.cpp
+                            host/flatten/mesh_subdiv.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 # host/ and kernels/ (for shared/*.h) are the library's interface; nothing
 # includes files by a path from the repository root.
 target_include_directories(toflib PUBLIC ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels ${GLM_INCLUDE_DIR})

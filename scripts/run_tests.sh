@@ -3,9 +3,11 @@
 #
 # Sets up and builds (scripts/setup.sh), then
 #   default: a bounded fuzzing run of the scene parser (TOF_FUZZ_SECONDS,
-#            default 60), the unit tests built with AddressSanitizer and
-#            UndefinedBehaviorSanitizer (build-sanitize/, TOF_SANITIZE), and
-#            every test with ctest (labels unit, render, slow);
+#            default 30, alongside the sanitizer build), the unit tests built
+#            with AddressSanitizer and UndefinedBehaviorSanitizer
+#            (build-sanitize/, TOF_SANITIZE), and every test with ctest
+#            (labels unit, render, slow); docs/testing.md says what each
+#            part runs and costs;
 #   --fast:  builds the unit tests only and runs `ctest -L unit` (seconds).
 # .ci/run calls it without options.
 set -euo pipefail
@@ -14,7 +16,7 @@ fast=0
 for a in "$@"; do
   case "$a" in
     --fast) fast=1 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "run_tests.sh: unknown option $a (use --fast)" >&2; exit 2 ;;
   esac
 done
@@ -39,12 +41,12 @@ if [ "$fast" = 1 ]; then
 fi
 
 bash scripts/setup.sh
-bash scripts/fuzz_smoke.sh "${TOF_FUZZ_SECONDS:-60}" > build/fuzz_smoke.log 2>&1 || {
-  tail -40 build/fuzz_smoke.log
-  echo "fuzz smoke run failed (log: build/fuzz_smoke.log)"
-  exit 1
-}
-tail -3 build/fuzz_smoke.log
+# The fuzzer is one process that runs for a fixed time: it runs in the
+# background while the sanitizer build below keeps the other core busy, and
+# is waited for before ctest (docs/testing.md: why 30 s).
+bash scripts/fuzz_smoke.sh "${TOF_FUZZ_SECONDS:-30}" > build/fuzz_smoke.log 2>&1 &
+fuzz_pid=$!
+trap 'kill "$fuzz_pid" 2>/dev/null || true' EXIT  # a failed build below: the fuzzer ends within its time anyway
 
 # The unit tests under ASan + UBSan (the ones that run OpenCL kernels
 # in-process are left out: PoCL's LLVM and its thread pool are not built with
@@ -52,12 +54,23 @@ tail -3 build/fuzz_smoke.log
 san="${TOF_SANITIZE:-address,undefined}"
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DTOF_SANITIZE="$san" "${launcher[@]}" >/dev/null
+# Unity batches for toflib (CMakeLists.txt: which files are compiled alone);
+# only the unit tests' targets are built: not the binary, which they do not run.
+cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=Debug -DTOF_SANITIZE="$san" -DCMAKE_UNITY_BUILD=ON "${launcher[@]}" >/dev/null
 mapfile -t unit < <(label_targets build-sanitize unit opencl)  # only those that run below
 targets=()
 for t in "${unit[@]}"; do targets+=(--target "$t"); done
 cmake --build build-sanitize -j"$jobs" "${targets[@]}"
 ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}" UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1}" \
   ctest --test-dir build-sanitize --output-on-failure -j"$jobs" -L unit -LE opencl
+
+fuzz_rc=0
+wait "$fuzz_pid" || fuzz_rc=$?
+if [ "$fuzz_rc" != 0 ]; then
+  tail -40 build/fuzz_smoke.log
+  echo "fuzz smoke run failed (log: build/fuzz_smoke.log)"
+  exit 1
+fi
+tail -3 build/fuzz_smoke.log
 
 ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900

@@ -18,6 +18,14 @@ get_filename_component(TOF_SHARED_DEFAULT ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE
 set(TOF_SHARED_DIR ${TOF_SHARED_DEFAULT} CACHE PATH "The reference material some tests compare with (skipped when absent)")
 set(TOF_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;TOF_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;TOF_KERNEL_LOG=${CMAKE_BINARY_DIR}/kernel-builds.log;TOF_KERNEL_CACHE_MODE=source")
 
+# The test drivers' own code is compiled at -O1 in optimised builds: what they
+# test (toflib, the binary, the kernels) keeps the build type's flags, and -O1
+# compiles a test file in about 55 % of -O3's time (scene_parser_test 7.4 ->
+# 4.0 s, tof_films_test 13.4 -> 8.7 s, measured) while loops in the tests
+# themselves (the 10^8-record reference sum) stay fast.
+set(TOF_TEST_OPT $<$<CONFIG:Release,RelWithDebInfo>:-O1>)
+target_compile_options(tof_doctest_main PRIVATE ${TOF_TEST_OPT})
+
 # tof_test(NAME LABELS... [SLOW_CASES PATTERN]): tests/NAME.cpp, linked with
 # toflib, one ctest entry with LABELS; with SLOW_CASES the doctest cases
 # matching PATTERN are a second entry NAME_slow labelled `slow` and left out of
@@ -26,11 +34,17 @@ function(tof_test name)
   cmake_parse_arguments(T "" "SLOW_CASES" "" ${ARGN})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE toflib tof_doctest_main)
-  target_compile_options(${name} PRIVATE ${TOF_WARNINGS})
+  target_compile_options(${name} PRIVATE ${TOF_WARNINGS} ${TOF_TEST_OPT})
   target_compile_definitions(${name} PRIVATE
     TOF_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TOF_SHARED_DIR="${TOF_SHARED_DIR}"
     TOF_BINARY="$<TARGET_FILE:toftracer>" TOF_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
-  add_dependencies(${name} toftracer)
+  # The binary, for the tests that run it. The unit tests without opencl do
+  # not: the sanitizer build (scripts/run_tests.sh) builds only them, and the
+  # binary would load PoCL, which is not sanitizer-clean (a unit test that runs
+  # the binary is labelled opencl, as cli_check_test is).
+  if(NOT T_UNPARSED_ARGUMENTS STREQUAL "unit")
+    add_dependencies(${name} toftracer)
+  endif()
   if(T_SLOW_CASES)
     add_test(NAME ${name} COMMAND ${name} "--test-case-exclude=${T_SLOW_CASES}")
     add_test(NAME ${name}_slow COMMAND ${name} "--test-case=${T_SLOW_CASES}")

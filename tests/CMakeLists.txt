@@ -129,12 +129,14 @@ endif()
 # check (tests/gpu_compile_check.py). Skipped (77) where clang cannot target them.
 # ctest -j starts the tests of highest COST first; without costs (a fresh
 # build folder has no Testing/Temporary/CTestCostData.txt) it takes them in the
-# order above and the long ones that come last stretch the run. Seconds on 2
-# busy cores with cold kernel caches (scripts/run_tests.sh), rounded.
-foreach(c render_image_test:200 lights_test:120 bdpt_test:120 tof_films_test:100 textures_test:90
-          colour_test:80 python_test_autogenerate:80 tof_analytic_test:60 device_fallback_test:60
-          materials_test:50 tof_memory_test:50 slurm_tests:110 python_test_outputs:40 split_merge_test:30
-          intersect_test:30 cli_check_test:30)
+# order above and the long ones that come last stretch the run. CPU-seconds
+# (user + sys, children included) of each test in a fresh-clone run with cold
+# kernel caches (docs/testing.md), rounded; slurm_tests mostly waits for its
+# daemons, so its figure is its wall time scaled alike.
+foreach(c python_test_autogenerate:64 render_image_test:54 slurm_tests:30 lights_test:28 bdpt_test:27
+          tof_memory_test:23 split_merge_test:20 textures_test:16 tof_films_test:16 python_test_outputs:14
+          colour_test:13 materials_test:9 device_fallback_test:7 intersect_test:6 alpha_test:6
+          cl_runtime_test:6 cli_check_test:5 tof_analytic_test:4)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -131,12 +131,13 @@ endif()
 # build folder has no Testing/Temporary/CTestCostData.txt) it takes them in the
 # order above and the long ones that come last stretch the run. CPU-seconds
 # (user + sys, children included) of each test in a fresh-clone run with cold
-# kernel caches (docs/testing.md), rounded; slurm_tests mostly waits for its
-# daemons, so its figure is its wall time scaled alike.
-foreach(c python_test_autogenerate:64 render_image_test:54 slurm_tests:30 lights_test:28 bdpt_test:27
-          tof_memory_test:23 split_merge_test:20 textures_test:16 tof_films_test:16 python_test_outputs:14
-          colour_test:13 materials_test:9 device_fallback_test:7 intersect_test:6 alpha_test:6
-          cl_runtime_test:6 cli_check_test:5 tof_analytic_test:4)
+# kernel caches (docs/testing.md), rounded; slurm_tests (24 CPU-s) mostly
+# waits for its daemons, so it gets more.
+foreach(c python_test_autogenerate:64 render_image_test:54 schedule_test:49 lights_test:28 bdpt_test:27
+          python_test_tofplot:25 slurm_tests:30 tof_memory_test:23 split_merge_test:20 textures_test:16
+          tof_films_test:16 python_test_outputs:14 colour_test:13 python_test_tofvideo:10 materials_test:9
+          device_fallback_test:7 robustness_test:7 multi_device_test:6 intersect_test:6 alpha_test:6
+          cl_runtime_test:6 cli_check_test:5 python_test_cwtof:5 tof_analytic_test:4)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -66,6 +66,7 @@ ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}" UBSAN_OPTIONS="$
 
 fuzz_rc=0
 wait "$fuzz_pid" || fuzz_rc=$?
+trap - EXIT  # the pid is free now
 if [ "$fuzz_rc" != 0 ]; then
   tail -40 build/fuzz_smoke.log
   echo "fuzz smoke run failed (log: build/fuzz_smoke.log)"

@@ -135,7 +135,7 @@ target_link_libraries(rgb2spec_opt PRIVATE Threads::Threads)
 # A build tool: optimised and without sanitizers in every build type. Its fit
 # takes about 4 CPU-seconds at -O2 and 106 under Debug + ASan/UBSan (measured),
 # which the sanitizer build of scripts/run_tests.sh paid every run. The table is
-# the same (no fast-math, no FMA contraction: the bits do not depend on -O).
+# the same: its -O0 + ASan, -O2 and -O3 builds write identical bytes (checked).
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(rgb2spec_opt PRIVATE -O2)
   if(TOF_SANITIZE)

@@ -89,6 +89,20 @@ void ArrayFilm::open(FilmMeta meta) {
   writer_ = make_writer(layout, meta, style);
 }
 
+std::size_t ArrayFilm::output_bytes() const {
+  FilmLayout layout;
+  layout.xres = film_.xres;
+  layout.yres = film_.yres;
+  FilmMeta meta;
+  TextStyle style = TextStyle::Histogram;
+  describe(layout, meta, style);
+  return layout.per_pixel() * sizeof(double) + writer_bytes(layout, style);  // values_ and the writer's
+}
+
+std::size_t ArrayFilm::writer_bytes(const FilmLayout& layout, TextStyle style) const {
+  return film_writer_bytes(film_.format, layout, style);
+}
+
 std::unique_ptr<FilmWriter> ArrayFilm::make_writer(const FilmLayout& layout, const FilmMeta& meta, TextStyle style) const {
   if (film_.format == OutputFormat::Text)
     return make_text_writer(film_.filename, layout, style, film_.binsize_m, film_.minimum_l);

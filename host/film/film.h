@@ -92,6 +92,10 @@ class Film {
   // What to do about a pixel that does not fit the memory budget, in words
   // (" (fewer bins: range / binsize)"), or "".
   virtual const char* smaller_hint() const { return ""; }
+  // Plan: the bytes its output holds that grow with the film's shape (its
+  // writer's rows, tables and libraries' buffers, a pixel's values:
+  // film_writer_bytes), charged to the memory budget before the tiles.
+  virtual std::size_t output_bytes() const { return 0; }
 
   // Device: r.acc (values() per pixel), r.outside and r.err are allocated;
   // sets r.kernel bound to them, to `in` and to the kind's tables. Called

@@ -38,6 +38,10 @@ class GatedFilm final : public ArrayFilm {
     if (film_.format == OutputFormat::Png) return make_png_series_writer(film_.filename, layout, film_.image_scale);
     return ArrayFilm::make_writer(layout, meta, style);
   }
+  std::size_t writer_bytes(const FilmLayout& layout, TextStyle style) const override {
+    if (film_.format == OutputFormat::Png) return png_series_writer_bytes(layout);
+    return ArrayFilm::writer_bytes(layout, style);
+  }
 };
 
 }  // namespace

@@ -41,7 +41,11 @@ class HistogramFilm final : public ArrayFilm {
     layout.dataset = meta.film = "histogram";
     // EXR: a channel per bin, t0000, t0001, ... (more digits past 10000 bins).
     const int digits = std::max<int>(4, int(std::to_string(nbins_ - 1).size()));
-    for (std::uint32_t b = 0; b < nbins_; ++b) layout.channels.push_back(fmt::format("t{:0{}}", b, digits));
+    // Named only for the formats that read the names (HDF5: up to 64): a
+    // string per bin is 32 bytes or more (32 MB for 10^6 bins).
+    if (film_.format == OutputFormat::Exr || film_.format == OutputFormat::Png ||
+        (film_.format == OutputFormat::Hdf5 && nbins_ <= 64))
+      for (std::uint32_t b = 0; b < nbins_; ++b) layout.channels.push_back(fmt::format("t{:0{}}", b, digits));
     meta.units = "radiance W sr^-1 m^-2 per bin; bin i holds path lengths [i*binsize, (i+1)*binsize) m";
     meta.binsize_m = film_.binsize_m;
     meta.range_m = film_.range_m;

@@ -15,12 +15,15 @@ class ArrayFilm : public Film {
   void open(FilmMeta meta) override;
   void write(const FilmTile& tile, double inv_spp, FilmEnergy& e) override;
   void commit() override { writer_->commit(); }
+  std::size_t output_bytes() const override;
 
  protected:
   // The array the film writes, its metadata, and its text format's style.
   virtual void describe(FilmLayout& layout, FilmMeta& meta, TextStyle& style) const = 0;
   // The writer (the gated film's PNG series overrides it).
   virtual std::unique_ptr<FilmWriter> make_writer(const FilmLayout& layout, const FilmMeta& meta, TextStyle style) const;
+  // What that writer holds (film_writer_bytes).
+  virtual std::size_t writer_bytes(const FilmLayout& layout, TextStyle style) const;
   // One pixel's values (layout.per_pixel()) into `out` from its values()
   // accumulators (and `outside`, binned histogram), adding to `e`. By
   // default the sums / spp (signal, gated).

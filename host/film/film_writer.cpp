@@ -6,6 +6,11 @@
 
 namespace tof {
 
+RasterWriter::RasterWriter(const FilmLayout& layout)
+    : layout_(layout), zeros_(layout.per_pixel(), 0.0), total_(std::size_t(layout.xres) * std::size_t(layout.yres)) {
+  layout_.channels = {};
+}
+
 void RasterWriter::pixel(std::size_t id, const double* values) {
   if (id < next_ || id >= total_) throw std::logic_error("film writer: pixels out of raster order");
   for (; next_ < id; ++next_) put(zeros_.data());
@@ -28,6 +33,17 @@ std::unique_ptr<FilmWriter> make_film_writer(OutputFormat format, const std::str
     case OutputFormat::Text: break;
   }
   throw std::logic_error("make_film_writer: text needs make_text_writer");
+}
+
+std::size_t film_writer_bytes(OutputFormat format, const FilmLayout& layout, TextStyle style) {
+  switch (format) {
+    case OutputFormat::Text: return text_writer_bytes(layout, style);
+    case OutputFormat::Npy: return npy_writer_bytes(layout);
+    case OutputFormat::Hdf5: return hdf5_writer_bytes(layout);
+    case OutputFormat::Exr: return exr_writer_bytes(layout);
+    case OutputFormat::Png: return png_writer_bytes(layout);
+  }
+  return 0;
 }
 
 double srgb_encode(double v) {

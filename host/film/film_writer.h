@@ -62,10 +62,13 @@ class FilmWriter {
 // Base of the array formats: the pixels between those handed are 0.
 class RasterWriter : public FilmWriter {
  public:
-  explicit RasterWriter(const FilmLayout& layout)
-      : layout_(layout), zeros_(layout.per_pixel(), 0.0), total_(std::size_t(layout.xres) * std::size_t(layout.yres)) {}
+  // Keeps the layout but its channel names (a name per bin: read only by
+  // the writers' constructors).
+  explicit RasterWriter(const FilmLayout& layout);
   void pixel(std::size_t id, const double* values) final;
   void commit() final;
+  // What the base holds: a pixel of zeros.
+  static std::size_t held_bytes(const FilmLayout& layout) { return layout.per_pixel() * sizeof(double); }
 
  protected:
   virtual void put(const double* values) = 0;  // the next pixel in raster order
@@ -101,6 +104,20 @@ std::string png_series_path(const std::string& path, const std::string& channel)
 // The writer for `format` (text needs its style: make_text_writer).
 std::unique_ptr<FilmWriter> make_film_writer(OutputFormat format, const std::string& path, const FilmLayout& layout,
                                              const FilmMeta& meta);
+
+// The bytes a writer holds that grow with the film's shape: its rows, a
+// pixel's conversions, its tables, the libraries' buffers of rows and
+// chunks. --memory-budget charges them (docs/memory.md); buffers of a fixed
+// size (the text's 1 MiB blocks) belong to the fixed base. Each writer's own
+// figure is defined next to it (writer_*.cpp); film_writer_bytes picks the
+// one of `format` (text: of `style`).
+std::size_t text_writer_bytes(const FilmLayout& layout, TextStyle style);
+std::size_t npy_writer_bytes(const FilmLayout& layout);
+std::size_t hdf5_writer_bytes(const FilmLayout& layout);
+std::size_t exr_writer_bytes(const FilmLayout& layout);
+std::size_t png_writer_bytes(const FilmLayout& layout);
+std::size_t png_series_writer_bytes(const FilmLayout& layout);
+std::size_t film_writer_bytes(OutputFormat format, const FilmLayout& layout, TextStyle style);
 
 // The sRGB transfer curve, linear [0, 1] -> encoded [0, 1] (PNG, exrtotiff).
 double srgb_encode(double v);

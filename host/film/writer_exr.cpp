@@ -43,6 +43,14 @@ class ExrWriter final : public RasterWriter {
 
 }  // namespace
 
+std::size_t exr_writer_bytes(const FilmLayout& layout) {
+  // The row of floats, and OpenEXR's: ZIP compresses blocks of 16 scanlines,
+  // each block held uncompressed, compressed and in zlib's buffer; the
+  // header's channel list (a map node and a name per channel).
+  const std::size_t row = std::size_t(layout.xres) * layout.per_pixel() * sizeof(float);
+  return RasterWriter::held_bytes(layout) + row + 3 * 16 * row + layout.per_pixel() * 128;
+}
+
 std::unique_ptr<FilmWriter> make_exr_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta) {
   return std::make_unique<ExrWriter>(path, layout, meta);
 }

@@ -403,6 +403,15 @@ class NlosWriter final : public RasterWriter {
 
 }  // namespace
 
+std::size_t hdf5_writer_bytes(const FilmLayout& layout) {
+  // The row of floats, and the library's: the chunk cache (1 MiB, or the
+  // chunk when larger) and the filter pipeline's buffers (shuffle, deflate),
+  // two chunks. Chunks are about 1 MiB (Hdf5Writer::create) or a row.
+  const std::size_t row = std::size_t(layout.xres) * layout.per_pixel() * sizeof(float);
+  const std::size_t chunk = std::min<std::size_t>(row, std::size_t(1) << 20);
+  return RasterWriter::held_bytes(layout) + row + 3 * chunk;
+}
+
 std::unique_ptr<FilmWriter> make_hdf5_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta) {
   if (meta.nlos) return std::make_unique<NlosWriter>(path, layout, meta);
   return std::make_unique<Hdf5Writer>(path, layout, meta);

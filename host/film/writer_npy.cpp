@@ -47,6 +47,10 @@ class NpyWriter final : public RasterWriter {
 
 }  // namespace
 
+std::size_t npy_writer_bytes(const FilmLayout& layout) {
+  return RasterWriter::held_bytes(layout) + layout.per_pixel() * sizeof(float);  // a pixel as floats
+}
+
 std::unique_ptr<FilmWriter> make_npy_writer(const std::string& path, const FilmLayout& layout) {
   return std::make_unique<NpyWriter>(path, layout);
 }

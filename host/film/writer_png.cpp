@@ -97,6 +97,19 @@ std::string png_series_path(const std::string& path, const std::string& channel)
   return path.substr(0, dot) + "." + channel + path.substr(dot);
 }
 
+std::size_t png_writer_bytes(const FilmLayout& layout) {
+  return RasterWriter::held_bytes(layout) + std::size_t(layout.xres) * 3;  // a row of at most 3 bytes a pixel
+}
+
+std::size_t png_series_writer_bytes(const FilmLayout& layout) {
+  // A PNG per channel, each with libpng's and zlib's state (about 300 KiB:
+  // deflate's window and hash tables) besides its row.
+  FilmLayout one;
+  one.xres = layout.xres;
+  one.dims = {1};
+  return layout.per_pixel() * (png_writer_bytes(one) + (std::size_t(300) << 10));
+}
+
 std::unique_ptr<FilmWriter> make_png_writer(const std::string& path, const FilmLayout& layout, double scale) {
   return std::make_unique<PngWriter>(path, layout, scale);
 }

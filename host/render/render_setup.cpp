@@ -78,6 +78,7 @@ FilmPlan plan_film(const FlatScene& scene, const RenderOptions& opts) {
   fp.streamed = fp.binned || fp.raw || film.kind == FilmKind::GroundTruth;
   fp.acc_values = std::max<std::size_t>(1, fp.film->values() + (fp.binned ? 1 : 0));
   fp.acc_per_pixel = fp.acc_values * kAccBytesPerValue;
+  fp.output_bytes = opts.partial_path.empty() ? fp.film->output_bytes() : 0;
   return fp;
 }
 
@@ -103,13 +104,19 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
   if (budget == 0) budget = std::min<std::size_t>(avail / 3, dev.max_alloc_bytes);
   // A film whose single pixel does not fit (a signal film with 10^5
   // frequencies x 100 phases: 305 MiB a pixel) is refused, not run into bad_alloc.
-  if (fp.acc_per_pixel > budget)
+  // The output's buffers (its writer's rows, tables and libraries') are
+  // charged first; the tiles get the rest.
+  if (fp.output_bytes + fp.acc_per_pixel > budget)
     throw OptionError(fmt::format(
-        "the {} film needs {} of accumulators per pixel (on the device and in the host's tiles in flight), "
+        "the {} film needs {} of accumulators per pixel (on the device and in the host's tiles in flight){}, "
         "more than the memory budget of {}; raise --memory-budget (MiB) or make the film smaller{}",
-        fp.film->name(), format_bytes(double(fp.acc_per_pixel)), format_bytes(double(budget)),
-        fp.film->smaller_hint()));
-  bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, budget / fp.acc_per_pixel);
+        fp.film->name(), format_bytes(double(fp.acc_per_pixel)),
+        fp.output_bytes == 0 ? std::string()
+                             : fmt::format(" and {} for its output's buffers, {} in all",
+                                           format_bytes(double(fp.output_bytes)),
+                                           format_bytes(double(fp.output_bytes + fp.acc_per_pixel))),
+        format_bytes(double(budget)), fp.film->smaller_hint()));
+  bp.tile_pixels = bp.budget_pixels = std::max<std::size_t>(1, (budget - fp.output_bytes) / fp.acc_per_pixel);
   if (film.kind == FilmKind::Image) bp.tile_image(scene, fp.pixels, bp.capacity);
   // Text films: eight tiles or more from 4096 pixels on, so that the writer
   // thread formats and writes tile k while tile k + 1 renders (one tile's
@@ -125,9 +132,9 @@ BatchPlan plan_batches(const FlatScene& scene, const FilmPlan& fp, const RenderO
     bp.acc_pixels = bp.tile_pixels;
   }
   if (bp.tile_pixels == 0) throw std::runtime_error("the sampler selects no pixels");
-  if (fp.acc_per_pixel * bp.acc_pixels > avail)
+  if (fp.acc_per_pixel * bp.acc_pixels + fp.output_bytes > avail)
     throw std::runtime_error(fmt::format("the film needs {} per pixel tile but only {} are available",
-                                         format_bytes(double(fp.acc_per_pixel * bp.acc_pixels)),
+                                         format_bytes(double(fp.acc_per_pixel * bp.acc_pixels + fp.output_bytes)),
                                          format_bytes(double(avail))));
   const std::size_t nsamples = fp.sample_end - fp.sample_begin;
   bp.spp_batch = static_cast<std::uint32_t>(std::clamp<std::size_t>(bp.capacity / bp.tile_pixels, 1, nsamples));

@@ -48,6 +48,9 @@ struct FilmPlan {
   // for each of its values (their number: acc_values, the binned histogram's
   // out-of-range energy included).
   std::size_t acc_values = 1, acc_per_pixel = kAccBytesPerValue;
+  // Bytes the output holds whatever the tiles (Film::output_bytes; 0 for a
+  // partial film), charged to the memory budget first.
+  std::size_t output_bytes = 0;
 };
 // The pixels of p with raster ids in [begin, end), in raster order.
 PixelList restrict_pixels(const PixelList& p, std::uint64_t begin, std::uint64_t end);

@@ -334,11 +334,13 @@ TEST_CASE("messages: degenerate cwtof phases at their place, the groundtruth war
   CHECK(has(r2.out, gt2 + ":1:1: warning: the groundtruth renderer is meant for \"tofdirect\""));
   // "needs 0.0 MiB of accumulators per pixel ... more than the memory budget
   // of 0.0 MiB": 21 values x 64 bytes (a 16-byte accumulator on the device
-  // and in three host copies of the tiles in flight).
+  // and in three host copies of the tiles in flight), and the text output's
+  // 20 bins x 48 bytes (a label of 40 bytes and a value of 8).
   const std::string sp = dir.write("s.pbrt", scene_text(kFilm, kQuad));
   Run b = run_tof("--quiet --memory-budget 0.0001 --outfile '" + dir.file("o.txt") + "' '" + sp + "'");
   INFO(b.out);
   CHECK(b.code == 2);
   CHECK(has(b.out, "the histogram film needs 1.31 KiB of accumulators per pixel (on the device and in the host's "
-                   "tiles in flight), more than the memory budget of 104 bytes"));
+                   "tiles in flight) and 960 bytes for its output's buffers, 2.25 KiB in all, more than the memory "
+                   "budget of 104 bytes"));
 }

@@ -883,7 +883,7 @@ double peak_mib_of_run(const std::vector<std::string>& args) {
 
 }  // namespace
 
-TEST_CASE("--memory-budget bounds the film's memory over the fixed base; below one byte it is refused") {
+TEST_CASE("--memory-budget bounds the film's memory over the fixed base, its output's buffers included; below one byte it is refused") {
   // The budget counted one host copy of a tile's accumulators, but up to
   // three are in flight (written, queued, spare): a 48 MiB budget peaked at
   // about 80 MiB over the fixed base (a 1-pixel film of the same bins).
@@ -901,6 +901,35 @@ TEST_CASE("--memory-budget bounds the film's memory over the fixed base; below o
   REQUIRE(peak > 0);
   CHECK(peak - base <= 48.0 + 8.0);  // 8 MiB: the writer's rows and the allocator's slack
   CHECK(fs::file_size(dir.file("o.npy")) == 128 + 32u * 32u * 10000u * 4u);
+  // The output's buffers count too. A 4x4 film of 2*10^5 bins as text
+  // (12.2 MiB of accumulators a pixel, 1.9 MB of text a pixel) under 16 MiB:
+  // its table of bin labels (8 MB), its channel names (twice 6.4 MB), its
+  // line's buffer and a pixel's values sat outside the budget: 28 MiB over
+  // the base (12 MiB now). Under 13 MiB, one pixel's accumulators and the output's
+  // 1.6 MB of values do not fit: refused, with the total.
+  const std::string wide_film =
+      "Film \"histogram\" \"integer xresolution\" [4] \"integer yresolution\" [4] \"float range\" [200] "
+      "\"float binsize\" [0.001]\n";
+  const std::string wide = dir.write("w.pbrt", scene_text(wide_film, kQuad));
+  const std::string tiny = dir.write(
+      "t.pbrt", scene_text("Film \"histogram\" \"integer xresolution\" [1] \"integer yresolution\" [1] "
+                           "\"float range\" [10] \"float binsize\" [1]\n",
+                           kQuad));
+  const double tiny_base = peak_mib_of_run({"--quiet", "--spp", "1", "--outfile", dir.file("t0.txt"), tiny});
+  const double wide_peak =
+      peak_mib_of_run({"--quiet", "--spp", "1", "--memory-budget", "16", "--outfile", dir.file("w.txt"), wide});
+  MESSAGE("fixed base " << tiny_base << " MiB; 4x4 x 2*10^5 bins as text under --memory-budget 16: peak " << wide_peak
+                        << " MiB");
+  REQUIRE(tiny_base > 0);
+  REQUIRE(wide_peak > 0);
+  CHECK(wide_peak - tiny_base <= 16.0 + 4.0);  // 4 MiB: the text's 1 MiB blocks (and their growth) and slack
+  CHECK(fs::file_size(dir.file("w.txt")) > 16u * 200000u * 2u);
+  Run w = run_tof("--quiet --memory-budget 13 --outfile '" + dir.file("w13.txt") + "' '" + wide + "'");
+  CHECK(w.code == 2);
+  CHECK_MESSAGE(has(w.out, "12.2 MiB of accumulators per pixel (on the device and in the host's tiles in flight) and "
+                           "1.53 MiB for its output's buffers, 13.7 MiB in all, more than the memory budget of 13.0 MiB"),
+                w.out);
+  CHECK(!fs::exists(dir.file("w13.txt")));
   // One byte is 9.5e-7 MiB: 1e-7 rounded to no budget at all.
   Run r = run_tof("--quiet --memory-budget 1e-7 --outfile '" + dir.file("t.txt") + "' '" + base_scene + "'");
   CHECK(r.code == 2);

@@ -97,9 +97,11 @@ TEST_CASE("split/merge: image film (a 2-pixel Gaussian filter gathers from neigh
       "i.pbrt", "PixelFilter \"gaussian\" \"float xwidth\" [2] \"float ywidth\" [2]\n" + scene("Film \"image\""));
   check_identity(dir, sc, "exr", kMixed);
   check_identity(dir, sc, "png", kByPixels);
-  // Tiles of a few pixels (--memory-budget 0.004: 13 pixels a band), shared
-  // by the parts' pixel ranges as by the single render.
-  check_identity(dir, sc, "exr", kMixed, "--memory-budget 0.004");
+  // Tiles of a few pixels (--memory-budget 0.0088: 13 pixels a band for the
+  // single render, whose EXR output's buffers take 4.7 KiB of it; 28 for the
+  // parts, whose partial films are not charged), shared by the parts' pixel
+  // ranges as by the single render.
+  check_identity(dir, sc, "exr", kMixed, "--memory-budget 0.0088");
   // --pixels 0:13 gathers row 0 and 5 pixels of row 1: it traces rows 0..3
   // (the halo of 2), 8 x 4 pixels, not the whole film.
   auto r = run_tof("--pixels 0:13 --outfile " + dir.file("p.tofpart") + " " + sc);

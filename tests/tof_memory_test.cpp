@@ -93,10 +93,11 @@ long samples_of(const std::string& out) {
 }  // namespace
 
 TEST_CASE("image film: tiles with filter halos under a tiny memory budget leave the output unchanged, byte for byte") {
-  // 32 x 24 pixels. --memory-budget 0.02 holds 65 pixels of exact
-  // accumulators (5 values of 16 bytes on the device and in three host
-  // tiles): bands of 2 rows; --batch-paths 150 lets a tile trace 150 pixels
-  // with its halo. --memory-budget 0.004 (13 pixels) cuts each row into segments. A halo
+  // 32 x 24 pixels. --memory-budget 0.0367 holds the EXR output's buffers
+  // (17.1 KiB: OpenEXR's 16-row block) and 65 pixels of exact accumulators
+  // (5 values of 16 bytes on the device and in three host tiles): bands of 2
+  // rows; --batch-paths 150 lets a tile trace 150 pixels with its halo.
+  // --memory-budget 0.0207 (13 pixels) cuts each row into segments. A halo
   // pixel's samples are those the untiled render traces (random numbers of
   // (seed, pixel, sample)) and the sums are exact integers: the files are
   // equal.
@@ -123,7 +124,7 @@ TEST_CASE("image film: tiles with filter halos under a tiny memory budget leave 
     CHECK(tiles_and_peak(r1.out).first == 1);
     const std::string a = slurp(one);
     REQUIRE(a.size() > 0);
-    for (const char* args : {"--memory-budget 0.02 --batch-paths 150", "--memory-budget 0.004 --batch-paths 40"}) {
+    for (const char* args : {"--memory-budget 0.0367 --batch-paths 150", "--memory-budget 0.0207 --batch-paths 40"}) {
       const std::string many = dir.file(std::string(name) + "_many.exr");
       auto r2 = run_tof("--seed 3 " + std::string(args) + " --outfile " + many + " " + sp);
       INFO(args << ": " << r2.out);

@@ -45,10 +45,11 @@ class ExrWriter final : public RasterWriter {
 
 std::size_t exr_writer_bytes(const FilmLayout& layout) {
   // The row of floats, and OpenEXR's: ZIP compresses blocks of 16 scanlines,
-  // each block held uncompressed, compressed and in zlib's buffer; the
-  // header's channel list (a map node and a name per channel).
+  // each block held uncompressed and compressed (measured: a 64 x 16 x 10^4
+  // film peaked 69 MiB over the tiles and the base, 28 rows); the header's
+  // channel list (a map node and a name per channel).
   const std::size_t row = std::size_t(layout.xres) * layout.per_pixel() * sizeof(float);
-  return RasterWriter::held_bytes(layout) + row + 3 * 16 * row + layout.per_pixel() * 128;
+  return RasterWriter::held_bytes(layout) + row + 2 * 16 * row + layout.per_pixel() * 128;
 }
 
 std::unique_ptr<FilmWriter> make_exr_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta) {

@@ -92,10 +92,12 @@ def test_histogram_tiles_write_the_same_file_as_one_tile(hist, tmp_path):
                         str(s)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     # 20 KiB budget: one pixel of 241 exact accumulators (240 bins and the energy past the range,
-    # 16 bytes each on the device and in three host tiles: 15 KiB) per tile, one tile per sampled pixel.
+    # 16 bytes each on the device and in three host tiles: 15 KiB) per tile, one tile per sampled pixel,
+    # besides the .npy writer's 4.7 KiB (a pixel's values, zeros and floats).
     assert "4 tiles" in r.stderr
     assert (tmp_path / "t.npy").read_bytes() == (tmp / "h.npy").read_bytes()
-    render(s, tmp_path / "t.h5", "--memory-budget", "0.02")
+    # HDF5 holds rows and chunks (48.8 KiB here): 70 KiB leaves one pixel a tile.
+    render(s, tmp_path / "t.h5", "--memory-budget", "0.07")
     import h5py
     with h5py.File(tmp_path / "t.h5") as f, h5py.File(tmp / "h.h5") as g:
         assert np.array_equal(f["histogram"][...], g["histogram"][...])

@@ -122,7 +122,8 @@ run() {
 run corner_hist_1tile      corner_hist  txt
 run corner_hist_tiles      corner_hist  txt --memory-budget 0.05
 run corner_hist_batches    corner_hist  npy --batch-paths 100
-run corner_hist_exr        corner_hist  exr --memory-budget 0.05
+# 0.8 MiB: the EXR writer's buffers (776 KiB: OpenEXR's 16-row block) and tiles of 2 pixels.
+run corner_hist_exr        corner_hist  exr --memory-budget 0.8
 run cornell_image          cornell      exr
 run bdpt_hist              bdpt_hist    txt
 run bdpt_hist_tiles        bdpt_hist    npy --memory-budget 0.02

@@ -43,6 +43,15 @@ class ExrWriter final : public RasterWriter {
 
 }  // namespace
 
+std::size_t exr_writer_bytes(const FilmLayout& layout) {
+  // The row of floats, and OpenEXR's: ZIP compresses blocks of 16 scanlines,
+  // each block held uncompressed and compressed (measured: a 64 x 16 x 10^4
+  // film peaked 69 MiB over the tiles and the base, 28 rows); the header's
+  // channel list (a map node and a name per channel).
+  const std::size_t row = std::size_t(layout.xres) * layout.per_pixel() * sizeof(float);
+  return RasterWriter::held_bytes(layout) + row + 2 * 16 * row + layout.per_pixel() * 128;
+}
+
 std::unique_ptr<FilmWriter> make_exr_writer(const std::string& path, const FilmLayout& layout, const FilmMeta& meta) {
   return std::make_unique<ExrWriter>(path, layout, meta);
 }

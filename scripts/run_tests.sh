@@ -52,6 +52,8 @@ trap 'kill "$fuzz_pid" 2>/dev/null || true' EXIT  # a failed build below: the fu
 # in-process are left out: PoCL's LLVM and its thread pool are not built with
 # the sanitizers and report their own allocations).
 san="${TOF_SANITIZE:-address,undefined}"
+# ccache keys paths relative to the checkout, so clones in other folders share its cache.
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}"
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 # Unity batches for toflib (CMakeLists.txt: which files are compiled alone);

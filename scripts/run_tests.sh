@@ -76,4 +76,5 @@ if [ "$fuzz_rc" != 0 ]; then
 fi
 tail -3 build/fuzz_smoke.log
 
-ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
+# One slot more than the cores: slurm_tests, started first, mostly waits for its daemons.
+ctest --test-dir build --output-on-failure -j"$((jobs + 1))" --timeout 900

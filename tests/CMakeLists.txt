@@ -125,6 +125,9 @@ if(Python3_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python)
   add_test(NAME slurm_tests
            COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs ${CMAKE_CURRENT_SOURCE_DIR}/python/test_slurm.py)
   set_tests_properties(slurm_tests PROPERTIES ENVIRONMENT "${TOF_PY_ENV}" LABELS "slurm")
+  # In the list gpu_compile_check waits for, so that ctest -j ranks it with the
+  # others and its COST starts it first: it mostly waits for its daemons.
+  list(APPEND TOF_ALL_TESTS slurm_tests)
 endif()
 
 # GPU portability without a GPU: every kernel program the shipped and test scenes build,
@@ -137,7 +140,7 @@ endif()
 # kernel caches (docs/testing.md), rounded; slurm_tests (24 CPU-s) mostly
 # waits for its daemons, so it gets more.
 foreach(c python_test_autogenerate:64 render_image_test:54 schedule_test:49 lights_test:28 bdpt_test:27
-          python_test_tofplot:25 slurm_tests:30 tof_memory_test:23 split_merge_test:20 textures_test:16
+          python_test_tofplot:25 slurm_tests:500 tof_memory_test:23 split_merge_test:20 textures_test:16
           tof_films_test:16 python_test_outputs:14 colour_test:13 python_test_tofvideo:10 materials_test:9
           device_fallback_test:7 robustness_test:25 multi_device_test:6 intersect_test:6 alpha_test:6
           cl_runtime_test:6 cli_check_test:5 python_test_cwtof:5 tof_analytic_test:4

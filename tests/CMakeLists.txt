@@ -138,7 +138,7 @@ endif()
 # order above and the long ones that come last stretch the run. CPU-seconds
 # (user + sys, children included) of each test in a fresh-clone run with cold
 # kernel caches (docs/testing.md), rounded; slurm_tests (24 CPU-s) mostly
-# waits for its daemons, so it gets more.
+# waits for its daemons, so it gets the most and starts first.
 foreach(c python_test_autogenerate:64 render_image_test:54 schedule_test:49 lights_test:28 bdpt_test:27
           python_test_tofplot:25 slurm_tests:500 tof_memory_test:23 split_merge_test:20 textures_test:16
           tof_films_test:16 python_test_outputs:14 colour_test:13 python_test_tofvideo:10 materials_test:9

@@ -227,6 +227,9 @@ inline void tr_frame(const ShadeMaterial* m, float3 n, float3* t, float3* bt) {
   make_frame(n, t, bt);
 }
 
+// A world direction in the shading frame (t, bt, n).
+inline float3 tr_local(float3 w, float3 t, float3 bt, float3 n) { return (float3)(dot(w, t), dot(w, bt), dot(w, n)); }
+
 // pbrt-v3 MicrofacetTransmission between o and i (shading frame, opposite
 // sides), outside index 1, inside eta, radiance transport, without its
 // colour and (1 - F): returns |D G eta^2 (i.wh) (o.wh)| / (eta^2 |cos i|
@@ -277,8 +280,8 @@ inline float bsdf_eval_tr(const ShadeMaterial* m, __global const float* spectra,
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float3 t, bt;
   tr_frame(m, n, &t, &bt);
-  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
-  float3 i = (float3)(dot(wi_w, t), dot(wi_w, bt), dot(wi_w, n));
+  float3 o = tr_local(wo_w, t, bt, n);
+  float3 i = tr_local(wi_w, t, bt, n);
   if (o.z == 0.0f || i.z == 0.0f) return 0.0f;
   const bool refl = o.z * i.z > 0.0f;
   const float ax = m->m.alpha_u, ay = m->m.alpha_v;
@@ -355,7 +358,7 @@ inline bool bsdf_sample_tr(const ShadeMaterial* m, LobeWeights lw, float3 n, flo
                            float3* wi) {
   float3 t, bt;
   tr_frame(m, n, &t, &bt);
-  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  float3 o = tr_local(wo_w, t, bt, n);
   if (o.z == 0.0f) return false;
   float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
   bool other = side_u < m->m.p_transmit;
@@ -417,8 +420,8 @@ inline float bsdf_eval_disney(const ShadeMaterial* m, __global const float* spec
   for (int b = 0; b < TOF_NBANDS; ++b) f[b] = 0.0f;
   float3 t, bt;
   tr_frame(m, n, &t, &bt);
-  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
-  float3 i = (float3)(dot(wi_w, t), dot(wi_w, bt), dot(wi_w, n));
+  float3 o = tr_local(wo_w, t, bt, n);
+  float3 i = tr_local(wi_w, t, bt, n);
   if (o.z == 0.0f || i.z == 0.0f) return 0.0f;
   __global const float* P = spectra + m->m.eta_spec;
   const float metallic = P[DSN_METALLIC], rough = P[DSN_ROUGHNESS], strans = P[DSN_SPECTRANS];
@@ -498,7 +501,7 @@ inline bool bsdf_sample_disney(const ShadeMaterial* m, __global const float* spe
                                float3 wo_w, float4 u, float sel, float3* wi) {
   float3 t, bt;
   tr_frame(m, n, &t, &bt);
-  float3 o = (float3)(dot(wo_w, t), dot(wo_w, bt), dot(wo_w, n));
+  float3 o = tr_local(wo_w, t, bt, n);
   if (o.z == 0.0f) return false;
   __global const float* P = spectra + m->m.eta_spec;
   sel /= fmax(lw.w_d + lw.w_g, 1e-30f);

@@ -60,6 +60,7 @@ set(TOF_KERNEL_FILES
     kernels/common/intersect.cl
     kernels/common/light.cl
     kernels/common/material.cl
+    kernels/common/medium.cl
     kernels/common/mis.cl
     kernels/common/nlos.cl
     kernels/common/packets.cl
@@ -84,6 +85,7 @@ set(TOF_KERNEL_FILES
     kernels/shared/geometry.h
     kernels/shared/image_tile.h
     kernels/shared/layout.h
+    kernels/shared/medium.h
     kernels/shared/nlos.h
     kernels/shared/path_state.h
     kernels/shared/render_types.h
@@ -182,6 +184,7 @@ set(TOF_HOST_SOURCES
     host/flatten/flatten_camera.cpp
     host/flatten/flatten_nlos.cpp
     host/flatten/flatten_lights.cpp
+    host/flatten/flatten_media.cpp
     host/flatten/flatten_materials.cpp
     host/flatten/flatten_scene.cpp
     host/flatten/flatten_settings.cpp

@@ -7,6 +7,7 @@
 #include "flatten/spectrum.h"
 #include "scene/scene.h"
 #include "shared/geometry.h"
+#include "shared/medium.h"
 #include "shared/render_types.h"
 #include "shared/texture_types.h"
 
@@ -167,6 +168,7 @@ struct FeatureSet {
   bool optical_length = false;  // --path-length optical and a dielectric (glass) to count it in (TOF_OPTICAL_LENGTH)
   bool nlos = false;         // Camera "nlos" (TOF_HAS_NLOS, kernels/common/nlos.cl)
   bool disney = false;       // a pbrt-v3 disney material (TOF_HAS_DISNEY; with microfacet)
+  bool media = false;        // participating media (TOF_HAS_MEDIA, kernels/common/medium.cl)
   int nbands = 16;
   bool color_rgb = false;  // --color rgb: 3 bands of linear sRGB (TOF_COLOR_RGB)
   std::vector<std::string> defines() const;
@@ -203,6 +205,9 @@ struct FlatScene {
   std::vector<TexNode> tex_nodes;  // texture trees (flatten_textures.cpp)
   std::vector<float> tex_data;     // image texels
   std::vector<MatTex> mat_tex;     // per material: its texture-valued parameters
+  std::vector<Medium> media;       // participating media (flatten_media.cpp, docs/media.md)
+  std::vector<float> medium_data;  // their density grids
+  int camera_medium = -1;          // the camera's medium, -1 for vacuum
   tof_uint infinite_light = TOF_NO_SPECTRUM;
   double scene_radius = 1.0;
   glm::dvec3 scene_center{0.0};
@@ -270,6 +275,8 @@ void flatten_camera(Context& c);     // flatten_camera.cpp
 void flatten_materials(Context& c);  // flatten_materials.cpp
 void flatten_shapes(Context& c);     // flatten_shapes.cpp
 void flatten_lights(Context& c);     // flatten_lights.cpp
+void flatten_media(Context& c);      // flatten_media.cpp: media, the camera's medium (before flatten_shapes)
+tof_uint surface_medium_flags(const Context& c, const ShapeEntity& s);  // flatten_media.cpp: SURF_* medium bits
 void flatten_nlos_camera(Context& c);  // flatten_nlos.cpp: Camera "nlos"'s parameters (from flatten_camera)
 void flatten_nlos(Context& c);         // flatten_nlos.cpp: its grids on the surfaces, the laser, the tables
 std::string mat_summary(const MaterialEntity& m);

@@ -36,6 +36,7 @@ std::vector<std::string> FeatureSet::defines() const {
   if (mis) d.push_back("-DTOF_HAS_MIS");
   if (optical_length) d.push_back("-DTOF_OPTICAL_LENGTH");
   if (nlos) d.push_back("-DTOF_HAS_NLOS");
+  if (media) d.push_back("-DTOF_HAS_MEDIA");
   return d;
 }
 
@@ -96,6 +97,7 @@ BandChoice choose_bands(const SceneDescription& scene, const FlattenOptions& opt
     for (const auto& l : scene.lights)
       if (l.params.has("mapname")) return {nb, nb, "light maps' RGB texels are spectra on the device"};
     flatten_detail::flatten_materials(c);
+    flatten_detail::flatten_media(c);  // sigma_a, sigma_s are non-emitter spectra too
   } catch (const std::exception&) {
     return keep;  // the real flatten reports it
   }
@@ -146,6 +148,7 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
   flatten_detail::flatten_settings(c);
   flatten_detail::flatten_camera(c);
   flatten_detail::flatten_materials(c);
+  flatten_detail::flatten_media(c);
   flatten_detail::flatten_shapes(c);
   flatten_detail::flatten_lights(c);
   // MIS (kernels/common/mis.cl) where a glossy lobe can see an emitter a ray

@@ -515,15 +515,7 @@ void flatten_settings(Context& c) {
     // Any accelerator is rendered with the BVH; its parameters change nothing.
     for (const auto& p : c.scene.accelerator.params.params()) p.looked_up = true;
   }
-  if (!c.scene.volumes.empty() || !c.scene.media.empty()) {
-    const SourceLoc& loc = !c.scene.volumes.empty() ? c.scene.volumes.front().loc : c.scene.media.front().loc;
-    throw SceneError(loc, "volumes and participating media are not supported yet (Volume, MakeNamedMedium)");
-  }
-  if (!c.scene.volume_integrator.type.empty()) {
-    for (const auto& p : c.scene.volume_integrator.params.params()) p.looked_up = true;
-    c.out.warnings.push_back(fmt::format("{}: warning: VolumeIntegrator \"{}\" has no effect: the scene has no volumes",
-                                         c.scene.volume_integrator.loc.str(), c.scene.volume_integrator.type));
-  }
+  // Volumes, media and the VolumeIntegrator: flatten_media (flatten_media.cpp).
 }
 
 }  // namespace tof::flatten_detail

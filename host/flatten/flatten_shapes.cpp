@@ -79,7 +79,7 @@ struct ShapeFlattener {
     si.material = static_cast<tof_uint>(s.material + 1);
     si.area_light = -1;
     si.alpha = -1;
-    si.flags = flags;
+    si.flags = flags | surface_medium_flags(c, s);
     if (s.reverse_orientation != swaps_handedness(xf)) si.flags |= SURF_REVERSE_ORIENTATION;
     c.out.surfaces.push_back(si);
     return static_cast<tof_uint>(c.out.surfaces.size() - 1);

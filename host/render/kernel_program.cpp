@@ -8,6 +8,7 @@ bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
   if (f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
+  if (f.media) return false;  // media run the fused and wavefront kernels (kernels/common/medium.cl)
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
   for (const Material& m : scene.materials) {
     const float* w = m.lobe_weight;
@@ -41,7 +42,9 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   // with alpha cut-outs, which the packet traversal does not test
   // (kernels/common/packets.cl checks the kernels agree).
   if (!scene.integrator.bidirectional) {
-    k.rays_per_item = scene.features.alpha ? 1 : BVH_PACKET;
+    // Media trace their rays alone too: a shadow ray passes interface
+    // surfaces and its medium is in dir.w (kernels/common/medium.cl).
+    k.rays_per_item = scene.features.alpha || scene.features.media ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not compile it.
     if (!gpu && lanes_scene(scene)) {

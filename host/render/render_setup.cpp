@@ -221,6 +221,7 @@ RenderParams base_params(const FlatScene& scene, const RenderOptions& opts, std:
   rp.rr_start_depth = static_cast<tof_uint>(scene.integrator.rr_start_depth);
   rp.scene_radius = float(scene.scene_radius);
   rp.infinite_light = scene.infinite_light;
+  rp.camera_medium = static_cast<tof_uint>(scene.camera_medium + 1);
   return rp;
 }
 

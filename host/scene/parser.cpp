@@ -185,6 +185,9 @@ struct GraphicsState {
   int plain_material = -1;  // last Material directive: what v2 named materials inherit
   int area_light = -1;
   bool active_start = true, active_end = true;
+  // pbrt-v3 MediumInterface: names ("" vacuum) and where they were written.
+  std::string medium_inside, medium_outside;
+  SourceLoc medium_inside_loc, medium_outside_loc;
 };
 
 struct Frame {
@@ -350,7 +353,20 @@ class Parser {
   void d_object_instance(const Token& d);
   void d_shape(const Token& d);
   void d_texture(const Token& d);
-  void d_volume(const Token& d) { require_world(d); s_.volumes.push_back(read_entity(d)); }
+  void d_volume(const Token& d) {
+    require_world(d);
+    MediumEntity v;
+    static_cast<Entity&>(v) = read_entity(d);
+    v.medium_to_world = unit_ * gs_.ctm;
+    s_.volumes.push_back(std::move(v));
+  }
+  // A MediumInterface name as a medium index (-1: "", vacuum).
+  int medium_index(const std::string& name, const SourceLoc& loc) const {
+    if (name.empty()) return -1;
+    auto it = s_.named_media.find(name);
+    if (it == s_.named_media.end()) throw SceneError(loc, "named medium " + qstr(name) + " is not defined");
+    return it->second;
+  }
   void d_make_named_medium(const Token& d);
   void d_medium_interface(const Token& d);
   void d_world_begin(const Token& d);
@@ -729,6 +745,7 @@ void Parser::d_camera(const Token& d) {
   named_cs_["camera"] = glm::inverse(gs_.ctm);  // in scene units, as the CTM is
   c.world_to_camera = gs_.ctm * glm::inverse(unit_);
   c.camera_to_world = unit_ * glm::inverse(gs_.ctm);
+  c.medium = medium_index(gs_.medium_outside, gs_.medium_outside_loc);
   camera_seen_ = true;
 }
 
@@ -952,6 +969,8 @@ void Parser::d_shape(const Token& d) {
   sh.reverse_orientation = gs_.reverse_orientation;
   sh.material = gs_.material;
   sh.area_light = gs_.area_light;
+  sh.medium_inside = medium_index(gs_.medium_inside, gs_.medium_inside_loc);
+  sh.medium_outside = medium_index(gs_.medium_outside, gs_.medium_outside_loc);
   if (!current_object_.empty())
     s_.objects[current_object_].shapes.push_back(std::move(sh));
   else
@@ -984,7 +1003,9 @@ void Parser::d_texture(const Token& d) {
 void Parser::d_make_named_medium(const Token& d) {
   set_v3();
   Token name = expect_string(d);
-  Entity e;
+  MediumEntity e;
+  e.name = name.text;
+  e.medium_to_world = unit_ * gs_.ctm;
   e.loc = d.loc;
   e.directive = d.text;
   e.params = read_params();
@@ -992,14 +1013,23 @@ void Parser::d_make_named_medium(const Token& d) {
   if (!type) throw SceneError(d.loc, d.text + " " + qstr(name.text) + " needs a \"string type\" parameter");
   e.type = e.params.get_string("type", "");
   check_plugin_name(d.text, e.type, type->loc);
+  if (s_.named_media.count(e.name)) warn(d.loc, "named medium " + qstr(e.name) + " redefined");
   s_.media.push_back(std::move(e));
+  s_.named_media[name.text] = static_cast<int>(s_.media.size()) - 1;
 }
 
+// pbrt-v3: MediumInterface "inside" ["outside"] (one name: both sides).
+// The names are looked up where they are used (Shape, Camera), as pbrt-v3
+// does, so a medium defined later is an error there.
 void Parser::d_medium_interface(const Token& d) {
-  // Media are not simulated: the names are checked for form and dropped.
   set_v3();
-  expect_string(d);
-  if (peek().kind == K::String) next();
+  Token in = expect_string(d);
+  Token out = in;
+  if (peek().kind == K::String) out = next();
+  gs_.medium_inside = in.text;
+  gs_.medium_inside_loc = in.loc;
+  gs_.medium_outside = out.text;
+  gs_.medium_outside_loc = out.loc;
 }
 
 void Parser::d_world_begin(const Token& d) {

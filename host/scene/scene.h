@@ -119,6 +119,14 @@ struct Entity {
 struct CameraEntity : Entity {
   Transform camera_to_world{1.0};  // inverse of the CTM at the Camera directive
   Transform world_to_camera{1.0};
+  int medium = -1;  // pbrt-v3: the outside medium current at Camera (index into media); -1: vacuum
+};
+
+// pbrt-v3 MakeNamedMedium, or a pbrt-v2 Volume (name ""): the transform
+// current at the directive maps the medium's space to the world.
+struct MediumEntity : Entity {
+  std::string name;
+  Transform medium_to_world{1.0};
 };
 
 struct MaterialEntity : Entity {
@@ -142,6 +150,8 @@ struct ShapeEntity : Entity {
   bool reverse_orientation = false;
   int material = -1;    // index into SceneDescription::materials; -1: default matte
   int area_light = -1;  // index into SceneDescription::area_lights; -1: none
+  // pbrt-v3 MediumInterface current at the shape: indices into media, -1 vacuum.
+  int medium_inside = -1, medium_outside = -1;
 };
 
 struct ObjectDefinition {
@@ -172,7 +182,8 @@ struct SceneDescription {
   std::vector<ShapeEntity> shapes;
   std::map<std::string, ObjectDefinition> objects;
   std::vector<InstanceEntity> instances;
-  std::vector<Entity> volumes, media;  // accepted by the parser; rejected when flattened
+  std::vector<MediumEntity> volumes, media;  // pbrt-v2 Volume; pbrt-v3 MakeNamedMedium (docs/media.md)
+  std::map<std::string, int> named_media;    // name -> index into media (the last definition)
   std::vector<std::string> warnings;   // "file:line:col: warning: ..." in order
   int file_count = 0;                  // files read, includes counted
 };

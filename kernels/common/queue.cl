@@ -17,6 +17,11 @@
 // top level, as OpenCL C 1.2 asks).
 #define WG_QUEUE_WORDS(n) (2 * (n))
 
+// What shade_path asks to be appended to: the other ray queue (the path
+// goes on) and the shadow queue (a light sample to test).
+#define SHADE_CONTINUE 1u
+#define SHADE_SHADOW 2u
+
 // Appends `value` to queue q0 (count counters[c0]) where p0 and to q1
 // (counters[c1]) where p1.
 inline void wg_append2(__local volatile uint* w, __global volatile uint* counters, uint value, bool p0, uint c0,

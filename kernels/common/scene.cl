@@ -9,6 +9,7 @@
 #ifndef TOF_SCENE_CL
 #define TOF_SCENE_CL
 #include "shared/geometry.h"
+#include "shared/medium.h"
 #include "shared/render_types.h"
 #include "shared/scene_buffers.h"
 #include "shared/texture_types.h"

@@ -61,6 +61,7 @@ typedef struct TOF_ALIGN(16) {
   tof_uint lanes_accumulate; // trace_lanes bins its records into the histogram itself (no records, no reduction)
   tof_uint pixel_offset;     // lanes_accumulate: the batch's first pixel in the tile's pixel list and accumulators
   tof_uint ld_mod_magic;     // tof_mod_magic(total_spp) (shared/fast_mod.h): the padded Sobol' permutation's modulo
+  tof_uint camera_medium;    // participating media: the camera's medium + 1, 0 for vacuum (shared/medium.h)
 } RenderParams;
 #define TOF_LAYOUT_RenderParams(S, F)                                                           \
   S(RenderParams, 192) F(RenderParams, camera_to_world, 0) F(RenderParams, screen_min, 48)      \
@@ -77,7 +78,7 @@ typedef struct TOF_ALIGN(16) {
   F(RenderParams, scene_radius, 148) F(RenderParams, film_range_m, 152)                         \
   F(RenderParams, scene_center, 156) F(RenderParams, infinite_light, 168)                       \
   F(RenderParams, path_cut_m, 172) F(RenderParams, lanes_accumulate, 176)         \
-  F(RenderParams, pixel_offset, 180) F(RenderParams, ld_mod_magic, 184)
+  F(RenderParams, pixel_offset, 180) F(RenderParams, ld_mod_magic, 184) F(RenderParams, camera_medium, 188)
 TOF_CHECK_LAYOUT(RenderParams)
 
 // The paths of a batch that one work-item of trace_lanes renders

@@ -33,6 +33,8 @@
   X(float, light_data, light_data) /* light frames, images, sampling tables */               \
   X(TexNode, tex_nodes, tex_nodes) /* texture trees (texture_types.h) */                     \
   X(float, tex_data, tex_data)     /* image texels */                                        \
-  X(MatTex, mat_tex, mat_tex)      /* per material: its texture-valued parameters */
+  X(MatTex, mat_tex, mat_tex)      /* per material: its texture-valued parameters */         \
+  X(Medium, media, media)          /* participating media (medium.h) */                      \
+  X(float, medium_data, medium_data) /* their density grids */
 #define TOF_SCENE_BUFFERS(X) TOF_SCENE_GEOMETRY(X) TOF_SCENE_SHADING(X)
 #endif

@@ -4,6 +4,7 @@
 #include "common/camera.cl"
 #include "common/records.cl"
 #include "common/nlos.cl"  // Camera "nlos", compiled in by TOF_HAS_NLOS
+#include "common/medium.cl"  // RAY_W: the camera's medium with TOF_HAS_MEDIA
 
 // Path i's camera ray, unit throughput and empty outputs.
 inline void path_generate(STAGE_PARAMS, uint i) {
@@ -21,7 +22,7 @@ inline void path_generate(STAGE_PARAMS, uint i) {
   uint pixel, s;
   camera_sample(P, pixel_list, i, &o, &d, &film, &pixel, &s);
   ray_o[i] = (float4)(o, 0.0f);
-  ray_d[i] = (float4)(d, 1.0f);  // camera rays see emitters like specular bounces do
+  ray_d[i] = (float4)(d, RAY_W(true, P->camera_medium - 1));  // camera rays see emitters like specular bounces do
 #endif
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = 1.0f;
 #ifdef TOF_MIS_STATE

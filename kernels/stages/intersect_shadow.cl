@@ -11,9 +11,10 @@
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 #include "common/records.cl"
+#include "common/medium.cl"  // shadow_transmittance, compiled in by TOF_HAS_MEDIA
 
 #include "common/packets.cl"  // TOF_RAYS_PER_ITEM, checked
-#if TOF_RAYS_PER_ITEM > 1
+#if TOF_RAYS_PER_ITEM > 1 && !defined(TOF_HAS_MEDIA)
 #define TOF_SHADOW_PACKETS 1
 #endif
 
@@ -27,11 +28,21 @@ inline void shadow_record(__constant RenderParams* P, __global const float* shad
 
 // Path i's shadow ray alone: its record where unoccluded (also the fused
 // kernel's, trace_paths.cl).
-inline void shadow_test_path(const Scene* sc, __constant RenderParams* P, uint i, uint depth,
-                             __global const float4* shadow_o, __global const float4* shadow_d,
+inline void shadow_test_path(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list, uint i,
+                             uint depth, __global const float4* shadow_o, __global const float4* shadow_d,
                              __global const float* shadow_l, __global float* radiance, __global float* rec_len,
                              __global float* rec_val, uint* stack_node, float* stack_t) {
   float4 so = shadow_o[i], sd = shadow_d[i];
+#ifdef TOF_HAS_MEDIA
+  // Through media and interface surfaces, the transmittance multiplied in.
+  float tr[TOF_NBANDS];
+  if (shadow_transmittance(sc, P, pixel_list, i, depth, so.xyz, sd.xyz, SHADOW_MEDIUM(sd.w), tr, stack_node, stack_t)) {
+    float c[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) c[b] = BAND(shadow_l, b, i) * tr[b];
+    record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_LIGHT(depth), so.w, c, 1.0f);
+  }
+  return;
+#endif
   Hit unused;
   if (!bvh_traverse_stack(sc, so.xyz, sd.xyz, 0.0f, sd.w, true, &unused, stack_node, stack_t))
     shadow_record(P, shadow_l, radiance, rec_len, rec_val, i, depth, so.w);
@@ -63,6 +74,6 @@ __kernel void intersect_shadow(STAGE_PARAMS) {
 #endif
   uint j = get_global_id(0);
   if (j >= n) return;
-  shadow_test_path(&sc, P, shadow_queue[j], depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val,
+  shadow_test_path(&sc, P, pixel_list, shadow_queue[j], depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val,
                    stack_node, stack_t);
 }

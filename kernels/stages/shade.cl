@@ -19,6 +19,7 @@
 #include "common/texture.cl"  // material_at; the texture code only with TOF_HAS_TEXTURES
 #include "common/queue.cl"
 #include "common/nlos.cl"  // Camera "nlos", compiled in by TOF_HAS_NLOS
+#include "common/medium.cl"  // participating media, compiled in by TOF_HAS_MEDIA
 
 #ifdef TOF_EMISSION_RECORDS
 // The emission record of an emitter seen at this depth: the path's
@@ -37,11 +38,6 @@ inline void add_emission(__constant RenderParams* P, __global float* throughput,
 }
 #endif
 
-// What shade_path asks to be appended to: the other ray queue (the path
-// goes on) and the shadow queue (a light sample to test).
-#define SHADE_CONTINUE 1u
-#define SHADE_SHADOW 2u
-
 // Shades the hit of path i at this depth; returns the SHADE_* queues the
 // path goes to (the kernel appends it, aggregated per work-group).
 inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
@@ -50,9 +46,15 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
 
   float4 h = hit[i];
   float4 o4 = ray_o[i], d4 = ray_d[i];
+#ifdef TOF_HAS_MEDIA
+  // Free flight and interface surfaces first: the path may scatter in a
+  // medium (a medium vertex) before it reaches a surface it shades.
+  int medium = RAY_MEDIUM(d4.w);
+  if (media_advance(STAGE_ARGS, i, depth, &o4, d4.xyz, &h, &medium, &push)) return push;
+#endif
   float3 d = d4.xyz;
   float path_len = o4.w;
-  bool specular = d4.w > 0.5f;
+  bool specular = RAY_SPECULAR(d4.w);
 #ifdef TOF_MIS_STATE
   const float4 ms = mis[i];
 #endif
@@ -147,7 +149,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
       for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
       float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
       ray_o[i] = (float4)(org, path_len);
-      ray_d[i] = (float4)(d, d4.w);
+      ray_d[i] = (float4)(d, RAY_W(specular, MEDIUM_AFTER(sf.flags, it.ng, d, medium)));
 #ifdef TOF_MIS_STATE
       mis[i] = (float4)(ms.x, ms.y + h.x, ms.z, 0.0f);  // the emitter MIS may find is still the glossy vertex's
 #endif
@@ -211,7 +213,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
         float3 org = offset_ray_origin(it.p, it.p_err, it.ng, ls.wi);
         float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
         shadow_o[i] = (float4)(org, total_len);
-        shadow_d[i] = (float4)(to, 1.0f);
+        shadow_d[i] = (float4)(to, SHADOW_W(MEDIUM_AFTER(sf.flags, it.ng, ls.wi, medium)));
         push |= SHADE_SHADOW;
       }
     } else if (depth == 0u) {
@@ -269,7 +271,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
   float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);
-  ray_d[i] = (float4)(wi, spec ? 1.0f : 0.0f);
+  ray_d[i] = (float4)(wi, RAY_W(spec, MEDIUM_AFTER(sf.flags, it.ng, wi, medium)));
 #ifdef TOF_MIS_STATE
   float next_pdf = 0.0f, eta_next = ms.z;
 #ifdef TOF_HAS_MIS

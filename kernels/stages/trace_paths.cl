@@ -26,7 +26,7 @@ __kernel void trace_paths(STAGE_PARAMS) {
       uint push = shade_path(STAGE_ARGS, i, depth);
       if (push & SHADE_SHADOW) {
         ++rays;
-        shadow_test_path(&sc, P, i, depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val, stack_node,
+        shadow_test_path(&sc, P, pixel_list, i, depth, shadow_o, shadow_d, shadow_l, radiance, rec_len, rec_val, stack_node,
                          stack_t);
       }
       if (!(push & SHADE_CONTINUE)) break;

@@ -1,0 +1,386 @@
+// Participating media (docs/media.md): free-flight sampling, transmittance,
+// the Henyey-Greenstein phase function, and the tofpath hooks that use them
+// (shade.cl: media_advance before a hit is shaded, medium_vertex where a
+// path scatters in a medium; intersect_shadow.cl: shadow_transmittance).
+// Compiled in by TOF_HAS_MEDIA; without it only the ray-word macros below
+// exist, and they compile to what the kernels computed before media.
+//
+// A ray's medium travels in the w word of its direction: ray_d.w =
+// specular (0/1) + 2 (medium + 1), and shadow_d.w = medium + 1 (a shadow ray
+// of a media scene always ends at tmax 1). Without media both are the old
+// values (ray_d.w 0/1, shadow_d.w = tmax 1).
+#ifndef TOF_MEDIUM_CL
+#define TOF_MEDIUM_CL
+
+#ifndef TOF_HAS_MEDIA
+#define RAY_W(spec, medium) ((spec) ? 1.0f : 0.0f)
+#define RAY_SPECULAR(w) ((w) > 0.5f)
+#define SHADOW_W(medium) 1.0f
+#define MEDIUM_AFTER(flags, ng, w, medium) 0
+#else
+#include "common/args.cl"
+#include "common/bvh.cl"
+#include "common/camera.cl"  // camera_first_hit
+#include "common/interaction.cl"
+#include "common/light.cl"
+#include "common/queue.cl"  // SHADE_*
+#include "common/ray_offset.cl"
+#include "common/records.cl"
+#include "common/sampling.cl"
+#include "shared/medium.h"
+
+#define RAY_W(spec, medium) ((float)(((spec) ? 1 : 0) + 2 * ((medium) + 1)))
+#define RAY_SPECULAR(w) ((((int)(w)) & 1) != 0)
+#define RAY_MEDIUM(w) ((((int)(w)) >> 1) - 1)
+#define SHADOW_W(medium) ((float)((medium) + 1))
+#define SHADOW_MEDIUM(w) (((int)(w)) - 1)
+#define MEDIUM_AFTER(flags, ng, w, medium) medium_after((flags), (ng), (w), (medium))
+// Interface surfaces a ray passes in one segment before it gives up (the
+// path ends): a bound against a ray caught between coincident interfaces.
+#define MEDIA_MAX_CROSSINGS 64u
+
+// The medium on the side of a surface that direction w leaves into, as
+// pbrt-v3's SpawnRay: the outside where w is on the side the geometric
+// normal points to. A surface without a transition keeps the ray's medium.
+inline int medium_after(uint flags, float3 ng, float3 w, int medium) {
+  if (!(flags & SURF_MEDIUM_TRANSITION)) return medium;
+  uint shift = dot(ng, w) > 0.0f ? SURF_MEDIUM_OUTSIDE_SHIFT : SURF_MEDIUM_INSIDE_SHIFT;
+  return (int)((flags >> shift) & SURF_MEDIUM_MASK) - 1;
+}
+
+// Henyey-Greenstein with cos_fwd = cos(propagation direction, new direction):
+// pbrt-v3's PhaseHG(dot(wo, wi), g) with wo = -d.
+inline float hg_phase(float cos_fwd, float g) {
+  float denom = 1.0f + g * g - 2.0f * g * cos_fwd;
+  return (1.0f / (4.0f * M_PI_F)) * (1.0f - g * g) / (denom * sqrt(fmax(denom, 1e-30f)));
+}
+
+// A direction about d distributed as hg_phase (the sample's weight is 1).
+inline float3 hg_sample(float3 d, float g, float2 u) {
+  float c;
+  if (fabs(g) < 1e-3f) {
+    c = 1.0f - 2.0f * u.x;
+  } else {
+    float s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u.x);
+    c = (1.0f + g * g - s * s) / (2.0f * g);
+  }
+  c = clamp(c, -1.0f, 1.0f);
+  float st = sqrt(fmax(0.0f, 1.0f - c * c));
+  float2 cs = cos_sin_2pi(u.y);
+  float3 t, b;
+  make_frame(d, &t, &b);
+  return normalize(st * cs.x * t + st * cs.y * b + c * d);
+}
+
+inline float3 medium_xf_point(__global const Medium* m, float3 p) {
+  __global const float* x = m->world_to_medium;
+  return (float3)(x[0] * p.x + x[1] * p.y + x[2] * p.z + x[3], x[4] * p.x + x[5] * p.y + x[6] * p.z + x[7],
+                  x[8] * p.x + x[9] * p.y + x[10] * p.z + x[11]);
+}
+inline float3 medium_xf_dir(__global const Medium* m, float3 d) {
+  __global const float* x = m->world_to_medium;
+  return (float3)(x[0] * d.x + x[1] * d.y + x[2] * d.z, x[4] * d.x + x[5] * d.y + x[6] * d.z,
+                  x[8] * d.x + x[9] * d.y + x[10] * d.z);
+}
+
+// The ray's overlap [*t0, *t1] with the medium's box (medium-space o, d;
+// t in world units along the world ray). False where it misses.
+inline bool medium_box_clip(__global const Medium* m, float3 o, float3 d, float tmax, float* t0, float* t1) {
+  float a = 0.0f, b = tmax;
+  for (int k = 0; k < 3; ++k) {
+    float ok = k == 0 ? o.x : k == 1 ? o.y : o.z;
+    float dk = k == 0 ? d.x : k == 1 ? d.y : d.z;
+    float inv = 1.0f / dk;
+    float n = (m->p0[k] - ok) * inv, f = (m->p1[k] - ok) * inv;
+    if (n > f) {
+      float s = n;
+      n = f;
+      f = s;
+    }
+    if (!(n != n)) a = fmax(a, n);  // a zero direction component within the slab gives -inf/+inf
+    if (!(f != f)) b = fmin(b, f);
+  }
+  *t0 = a;
+  *t1 = b;
+  return a < b;
+}
+
+// Density at medium-space point q (non-homogeneous kinds).
+inline float medium_grid_at(__global const float* data, __global const Medium* m, int x, int y, int z, bool clamp_v2) {
+  if (clamp_v2) {
+    x = clamp(x, 0, m->nx - 1);
+    y = clamp(y, 0, m->ny - 1);
+    z = clamp(z, 0, m->nz - 1);
+  } else if (x < 0 || y < 0 || z < 0 || x >= m->nx || y >= m->ny || z >= m->nz) {
+    return 0.0f;
+  }
+  return data[m->data + ((uint)z * (uint)m->ny + (uint)y) * (uint)m->nx + (uint)x];
+}
+
+inline float medium_density(const Scene* sc, __global const Medium* m, float3 q) {
+  if (q.x < m->p0[0] || q.y < m->p0[1] || q.z < m->p0[2] || q.x > m->p1[0] || q.y > m->p1[1] || q.z > m->p1[2])
+    return 0.0f;
+  if (m->type == MEDIUM_BOX) return 1.0f;
+  if (m->type == MEDIUM_EXPONENTIAL) {
+    float h = (q.x - m->p0[0]) * m->up[0] + (q.y - m->p0[1]) * m->up[1] + (q.z - m->p0[2]) * m->up[2];
+    return m->exp_a * exp(-m->exp_b * h);
+  }
+  // Grids: pbrt-v3 GridDensityMedium::Density (0 outside the samples) or
+  // pbrt-v2 VolumeGridDensity::Density (clamped to the edge samples).
+  float3 u = (float3)((q.x - m->p0[0]) / (m->p1[0] - m->p0[0]), (q.y - m->p0[1]) / (m->p1[1] - m->p0[1]),
+                      (q.z - m->p0[2]) / (m->p1[2] - m->p0[2]));
+  float3 s = (float3)(u.x * m->nx - 0.5f, u.y * m->ny - 0.5f, u.z * m->nz - 0.5f);
+  float3 f = floor(s);
+  int x = (int)f.x, y = (int)f.y, z = (int)f.z;
+  float3 w = s - f;
+  bool v2 = m->type == MEDIUM_GRID_V2;
+  __global const float* D = sc->medium_data;
+  float d00 = mix(medium_grid_at(D, m, x, y, z, v2), medium_grid_at(D, m, x + 1, y, z, v2), w.x);
+  float d10 = mix(medium_grid_at(D, m, x, y + 1, z, v2), medium_grid_at(D, m, x + 1, y + 1, z, v2), w.x);
+  float d01 = mix(medium_grid_at(D, m, x, y, z + 1, v2), medium_grid_at(D, m, x + 1, y, z + 1, v2), w.x);
+  float d11 = mix(medium_grid_at(D, m, x, y + 1, z + 1, v2), medium_grid_at(D, m, x + 1, y + 1, z + 1, v2), w.x);
+  return mix(mix(d00, d10, w.y), mix(d01, d11, w.y), w.z);
+}
+
+// Free flight along the world ray (o, unit d) up to tmax (INFINITY: no
+// surface) in medium `mi`. Multiplies tp[b] by the estimator's weight and
+// returns true with *t where the path scatters before tmax.
+//
+// Homogeneous and box media: exact. One band is picked uniformly, the
+// distance sampled by its sigma_t, and the weight divides by the density
+// averaged over the bands (pbrt-v3's HomogeneousMedium::Sample): scatter
+// sigma_s Tr(t) / mean(sigma_t Tr(t)), pass Tr(L) / mean(Tr(L)).
+// Others: delta tracking against the medium's one majorant (spectral: the
+// null and real collisions weighted per band, chosen by the band means).
+inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tmax, Rng* rng, float* tp, float* t_out) {
+  __global const Medium* m = &sc->media[mi];
+  __global const float* sa = sc->spectra + m->sigma_a;
+  __global const float* ss = sc->spectra + m->sigma_s;
+  float t0 = 0.0f, t1 = tmax;
+  if (m->type != MEDIUM_HOMOGENEOUS) {
+    if (!medium_box_clip(m, medium_xf_point(m, o), medium_xf_dir(m, d), tmax, &t0, &t1)) return false;
+  }
+  if (m->type == MEDIUM_HOMOGENEOUS || m->type == MEDIUM_BOX) {
+    float4 u = rng_next4(rng);
+    int c = min((int)(u.x * TOF_NBANDS), TOF_NBANDS - 1);
+    float st_c = sa[c] + ss[c];
+    float dist = st_c > 0.0f ? -log(1.0f - u.y) / st_c : INFINITY;
+    float len = t1 - t0;
+    bool scatter = dist < len;
+    float l = scatter ? dist : len;
+    if (!(l < INFINITY)) {  // an unbounded segment without a collision: what passes is exp(-sigma_t inf)
+      for (int b = 0; b < TOF_NBANDS; ++b)
+        if (sa[b] + ss[b] > 0.0f) tp[b] = 0.0f;
+      return false;
+    }
+    float tr[TOF_NBANDS];
+    float pdf = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float st = sa[b] + ss[b];
+      tr[b] = exp(-st * l);
+      pdf += scatter ? st * tr[b] : tr[b];
+    }
+    pdf *= 1.0f / TOF_NBANDS;
+    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= pdf > 0.0f ? (scatter ? ss[b] : 1.0f) * tr[b] / pdf : 0.0f;
+    *t_out = t0 + l;
+    return scatter;
+  }
+  float mu = m->majorant;
+  if (!(mu > 0.0f)) return false;
+  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
+  float t = t0;
+  for (;;) {
+    float4 u = rng_next4(rng);
+    t -= log(1.0f - u.x) / mu;
+    if (!(t < t1)) return false;
+    float dens = medium_density(sc, m, om + t * dm);
+    if (dens <= 0.0f) continue;
+    float S = 0.0f, N = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      S += dens * ss[b];
+      N += fmax(0.0f, mu - dens * (sa[b] + ss[b]));
+    }
+    float ps = S + N > 0.0f ? S / (S + N) : 0.0f;
+    if (u.y < ps) {
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= dens * ss[b] / (mu * ps);
+      *t_out = t;
+      return true;
+    }
+    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= fmax(0.0f, mu - dens * (sa[b] + ss[b])) / (mu * (1.0f - ps));
+    float mx = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) mx = fmax(mx, tp[b]);
+    if (!(mx > 0.0f)) return false;
+  }
+}
+
+// Multiplies tr[b] by the transmittance of [0, len] along (o, unit d) in
+// medium mi: exact for homogeneous and box media, ratio tracking against
+// the majorant otherwise.
+inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, float len, Rng* rng, float* tr) {
+  __global const Medium* m = &sc->media[mi];
+  __global const float* sa = sc->spectra + m->sigma_a;
+  __global const float* ss = sc->spectra + m->sigma_s;
+  float t0 = 0.0f, t1 = len;
+  if (m->type != MEDIUM_HOMOGENEOUS) {
+    if (!medium_box_clip(m, medium_xf_point(m, o), medium_xf_dir(m, d), len, &t0, &t1)) return;
+  }
+  if (m->type == MEDIUM_HOMOGENEOUS || m->type == MEDIUM_BOX) {
+    for (int b = 0; b < TOF_NBANDS; ++b) tr[b] *= exp(-(sa[b] + ss[b]) * (t1 - t0));
+    return;
+  }
+  float mu = m->majorant;
+  if (!(mu > 0.0f)) return;
+  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
+  float t = t0;
+  for (;;) {
+    float4 u = rng_next4(rng);
+    t -= log(1.0f - u.x) / mu;
+    if (!(t < t1)) return;
+    float dens = medium_density(sc, m, om + t * dm);
+    float mx = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      tr[b] *= fmax(0.0f, 1.0f - dens * (sa[b] + ss[b]) / mu);
+      mx = fmax(mx, tr[b]);
+    }
+    if (!(mx > 0.0f)) return;
+  }
+}
+
+// A medium vertex of path i at depth `depth` (counted as a bounce, as in
+// pbrt-v3's volpath): its light sample weighted by the phase function (a
+// shadow ray that multiplies in the transmittance) and, for tofpath, the
+// next direction by Henyey-Greenstein sampling, with Russian roulette as on
+// surfaces. Its path length is path_len (the segment included).
+inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, float path_len, int mi) {
+  SCENE_INIT(sc);
+  uint push = 0u;
+  const float g = sc.media[mi].g;
+  const bool past_cut = path_len >= P->path_cut_m;
+  float tp[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
+  if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  ulong global_sample = (ulong)pixel_id * P->total_spp + sample_id;
+  Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
+  float4 ul = light_sample_uses_numbers(&sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
+                                                 : sampler_skip4(P, &rng);
+  const bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
+  LightSample ls;
+  if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
+    float total_len = path_len + ls.seg_len;
+    if (depth == 0u) first_len[i] = total_len;
+    float w = hg_phase(dot(d, ls.wi), g) * ls.factor;
+    float sum = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      float c = tp[b] * sc.spectra[ls.spectrum + b] * light_sample_band(&ls, sc.light_data, b) * w;
+      BAND(shadow_l, b, i) = c;
+      sum += c;
+    }
+    if (sum > 0.0f) {
+      float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, p) - p;
+      shadow_o[i] = (float4)(p, total_len);
+      shadow_d[i] = (float4)(to, SHADOW_W(mi));
+      push |= SHADE_SHADOW;
+    }
+  } else if (depth == 0u) {
+    first_len[i] = path_len;
+  }
+  if (depth + 1u >= P->max_depth || past_cut || P->integrator != INTEGRATOR_PATH) return push;
+  float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
+  float3 wi = hg_sample(d, g, ub.xy);
+  float tmax = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) tmax = fmax(tmax, tp[b]);
+  if (!(tmax > 0.0f)) return push;
+  if (depth + 1u >= P->rr_start_depth) {
+    float q = fmin(1.0f, tmax);
+    if (ub.w >= q) return push;
+    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
+  }
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
+  ray_o[i] = (float4)(p, path_len);
+  ray_d[i] = (float4)(wi, RAY_W(false, mi));
+#ifdef TOF_MIS_STATE
+  mis[i] = (float4)(0.0f, 0.0f, mis[i].z, 0.0f);  // no BSDF ray to weigh: emitters are found by the light sample
+#endif
+  return push | SHADE_CONTINUE;
+}
+
+// Before path i's hit is shaded: free flight through the ray's medium and
+// the interface surfaces (SURF_INTERFACE) it passes, which are no vertices
+// and take no depth. Returns true where the path is done here (it
+// scattered in a medium, *push saying what medium_vertex asked for, or its
+// throughput went to 0); otherwise *o4 and *h are the last segment's
+// origin (w: path length) and hit, the throughput carries the
+// transmittance weights, and *medium is the medium the ray is in.
+inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d, float4* h, int* medium,
+                          uint* push) {
+  SCENE_INIT(sc);
+  *push = 0u;
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 2u + depth * 4u);
+  uint stack_node[BVH_STACK_SIZE];
+  float stack_t[BVH_STACK_SIZE];
+  for (uint k = 0u; k < MEDIA_MAX_CROSSINGS; ++k) {
+    if (*medium >= 0) {
+      float tp[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
+      float t = 0.0f;
+      bool scattered = medium_sample(&sc, *medium, o4->xyz, d, h->x < 0.0f ? INFINITY : h->x, &rng, tp, &t);
+      float mx = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        BAND(throughput, b, i) = tp[b];
+        mx = fmax(mx, tp[b]);
+      }
+      if (!(mx > 0.0f)) return true;
+      if (scattered) {
+        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + t, *medium);
+        return true;
+      }
+    }
+    if (h->x < 0.0f) return false;
+    Interaction it = interaction_at(&sc, o4->xyz, d, *h);
+    uint flags = sc.surfaces[it.surface].flags;
+    if (!(flags & SURF_INTERFACE)) return false;
+    *medium = medium_after(flags, it.ng, d, *medium);
+    float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
+#ifdef TOF_MIS_STATE
+    mis[i].y += h->x;  // the distance MIS converts an emitter's area density by
+#endif
+    *o4 = (float4)(org, o4->w + h->x);
+    Hit hh;
+    *h = bvh_traverse_stack(&sc, org, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)
+             ? (float4)(hh.t, as_float(hh.prim), hh.u, hh.v)
+             : (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
+  }
+  return true;
+}
+
+// The transmittance tr[b] of path i's shadow ray (origin o, to = the vector
+// to its end, starting in `medium`) through media and interface surfaces;
+// false where an opaque surface blocks it. Ratio tracking draws from the
+// path's stream 3 + 4 depth.
+inline bool shadow_transmittance(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list,
+                                 uint i, uint depth, float3 o, float3 to, int medium, float* tr,
+                                 uint* stack_node, float* stack_t) {
+  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 3u + depth * 4u);
+  const float3 target = o + to;
+  for (uint k = 0u; k < MEDIA_MAX_CROSSINGS; ++k) {
+    Hit hh;
+    bool hit = bvh_traverse_stack(sc, o, to, 0.0f, 1.0f, false, &hh, stack_node, stack_t);
+    float len = length(to);
+    float3 dir = to / len;
+    if (medium >= 0) medium_transmittance(sc, medium, o, dir, (hit ? hh.t : 1.0f) * len, &rng, tr);
+    if (!hit) return true;
+    Interaction it = interaction_at(sc, o, to, (float4)(hh.t, as_float(hh.prim), hh.u, hh.v));
+    uint flags = sc->surfaces[it.surface].flags;
+    if (!(flags & SURF_INTERFACE)) return false;
+    medium = medium_after(flags, it.ng, dir, medium);
+    o = offset_ray_origin(it.p, it.p_err, it.ng, dir);
+    to = target - o;
+  }
+  return false;
+}
+#endif
+#endif

@@ -101,6 +101,13 @@ void print_summary(const tof::SceneDescription& sd, const tof::FlatScene& fs) {
   std::printf("materials   %d", fs.stats.materials);
   for (const auto& m : fs.material_summaries) std::printf(" [%s]", m.c_str());
   std::printf("\ntextures    %d\n", fs.stats.textures);
+  if (!fs.media.empty()) {
+    static const char* const kinds[] = {"homogeneous", "box", "grid", "volumegrid", "exponential"};
+    std::printf("media       %zu", fs.media.size());
+    for (const auto& m : fs.media) std::printf(" [%s g %g]", m.type < 5 ? kinds[m.type] : "?", double(m.g));
+    std::printf("; camera in %s (docs/media.md)\n",
+                fs.camera_medium < 0 ? "vacuum" : ("medium " + std::to_string(fs.camera_medium + 1)).c_str());
+  }
   if (fs.film.kind == tof::FilmKind::Histogram)
     std::printf("film memory %.1f MiB (pixels x range/binsize x 8 bytes)\n",
                 tof::histogram_film_bytes(fs) / 1048576.0);

@@ -38,6 +38,14 @@
 // Interface surfaces a ray passes in one segment before it gives up (the
 // path ends): a bound against a ray caught between coincident interfaces.
 #define MEDIA_MAX_CROSSINGS 64u
+// The optical path length (--path-length optical, TOF_OPTICAL_LENGTH): a
+// segment inside a dielectric of index eta (mis.z, common/mis.cl) counts
+// eta times its length, in a medium too.
+#ifdef TOF_OPTICAL_LENGTH
+#define MEDIA_ETA(i) (mis[i].z)
+#else
+#define MEDIA_ETA(i) 1.0f
+#endif
 
 // The medium on the side of a surface that direction w leaves into, as
 // pbrt-v3's SpawnRay: the outside where w is on the side the geometric
@@ -267,7 +275,7 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   const bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
   LightSample ls;
   if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
-    float total_len = path_len + ls.seg_len;
+    float total_len = path_len + MEDIA_ETA(i) * ls.seg_len;
     if (depth == 0u) first_len[i] = total_len;
     float w = hg_phase(dot(d, ls.wi), g) * ls.factor;
     float sum = 0.0f;
@@ -333,7 +341,7 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
       }
       if (!(mx > 0.0f)) return true;
       if (scattered) {
-        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + t, *medium);
+        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + MEDIA_ETA(i) * t, *medium);
         return true;
       }
     }
@@ -346,7 +354,7 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
 #ifdef TOF_MIS_STATE
     mis[i].y += h->x;  // the distance MIS converts an emitter's area density by
 #endif
-    *o4 = (float4)(org, o4->w + h->x);
+    *o4 = (float4)(org, o4->w + MEDIA_ETA(i) * h->x);
     Hit hh;
     *h = bvh_traverse_stack(&sc, org, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)
              ? (float4)(hh.t, as_float(hh.prim), hh.u, hh.v)

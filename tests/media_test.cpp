@@ -246,5 +246,17 @@ TEST_CASE("media: an absorbing slab attenuates the wall's return by exp(-2 sigma
                       "\"point p1\" [5 5 2]\n";
     double v = render_total(dir, "v2", slab_scene(" ", vol, v2i, spp, "v2.txt"));
     CHECK(v / vac == doctest::Approx(std::exp(-1.0)).epsilon(0.03));
+    // Exponential, density 2 exp(-0.8 (z - 1)) up z: optical depth
+    // 0.5 x 2 (1 - exp(-0.8)) / 0.8 one way (its majorant grid: 8 cells an axis).
+    std::string ex = "Volume \"exponential\" \"spectrum sigma_a\" [300 0.5 1100 0.5] \"float a\" [2] \"float b\" [0.8] "
+                     "\"vector updir\" [0 0 1] \"point p0\" [-5 -5 1] \"point p1\" [5 5 2]\n";
+    double e = render_total(dir, "v2exp", slab_scene(" ", ex, v2i, spp, "v2exp.txt"));
+    CHECK(e / vac == doctest::Approx(std::exp(-2.0 * (1.0 - std::exp(-0.8)) / 0.8)).epsilon(0.03));
+    // A grid of 4 z samples, pbrt-v2's clamped lookup: density 1, 1, 3, 3 at
+    // z = 1.125 .. 1.875, trilinear between (optical depth 0.5 x 2 one way).
+    std::string vg = "Volume \"volumegrid\" \"spectrum sigma_a\" [300 0.5 1100 0.5] \"integer nz\" [4] "
+                     "\"float density\" [1 1 3 3] \"point p0\" [-5 -5 1] \"point p1\" [5 5 2]\n";
+    double gv = render_total(dir, "v2grid", slab_scene(" ", vg, v2i, spp, "v2grid.txt"));
+    CHECK(gv / vac == doctest::Approx(std::exp(-2.0)).epsilon(0.04));
   }
 }

@@ -145,6 +145,55 @@ struct MediumBuilder {
 
   double max_density = 1.0;
 
+  // The majorant grid: per cell of a coarse grid over the box, the largest
+  // density any point of the cell can have, times the largest sigma_t (per
+  // metre). Trilinear lookups are bounded by the samples around the cell
+  // (pbrt-v3's are 0 outside the grid, pbrt-v2's clamp to its edge); the
+  // exponential by its value at the cell's lowest corner along up.
+  void majorant_grid(Medium& m, double st_max, glm::dvec3 p0, glm::dvec3 p1) {
+    const int n[3] = {m.nx, m.ny, m.nz};
+    int cells[3];
+    for (int k = 0; k < 3; ++k)
+      cells[k] = m.type == MEDIUM_EXPONENTIAL ? 8 : std::min(MEDIUM_MAJORANT_CELLS, std::max(1, n[k]));
+    m.mx = cells[0];
+    m.my = cells[1];
+    m.mz = cells[2];
+    m.maj_data = static_cast<tof_uint>(c.out.medium_data.size());
+    const float* dens = m.type == MEDIUM_EXPONENTIAL ? nullptr : c.out.medium_data.data() + m.data;
+    std::vector<float> out;
+    out.reserve(size_t(cells[0]) * cells[1] * cells[2]);
+    for (int cz = 0; cz < cells[2]; ++cz)
+      for (int cy = 0; cy < cells[1]; ++cy)
+        for (int cx = 0; cx < cells[0]; ++cx) {
+          const int cc[3] = {cx, cy, cz};
+          double mx = 0.0;
+          if (m.type == MEDIUM_EXPONENTIAL) {
+            glm::dvec3 up(m.up[0], m.up[1], m.up[2]);
+            for (int k = 0; k < 8; ++k) {
+              glm::dvec3 u((cx + (k & 1)) / double(cells[0]), (cy + ((k >> 1) & 1)) / double(cells[1]),
+                           (cz + ((k >> 2) & 1)) / double(cells[2]));
+              glm::dvec3 q = p0 + u * (p1 - p0);
+              mx = std::max(mx, double(m.exp_a) * std::exp(-double(m.exp_b) * glm::dot(q - p0, up)));
+            }
+          } else {
+            int lo[3], hi[3];
+            for (int k = 0; k < 3; ++k) {
+              // Samples s = u n - 0.5 over u in the cell: floor(s) .. floor(s) + 1.
+              lo[k] = static_cast<int>(std::floor(double(cc[k]) / cells[k] * n[k] - 0.5));
+              hi[k] = static_cast<int>(std::floor(double(cc[k] + 1) / cells[k] * n[k] - 0.5)) + 1;
+              lo[k] = std::clamp(lo[k], 0, n[k] - 1);
+              hi[k] = std::clamp(hi[k], 0, n[k] - 1);
+            }
+            for (int z = lo[2]; z <= hi[2]; ++z)
+              for (int y = lo[1]; y <= hi[1]; ++y)
+                for (int x = lo[0]; x <= hi[0]; ++x)
+                  mx = std::max(mx, double(dens[(size_t(z) * n[1] + y) * n[0] + x]));
+          }
+          out.push_back(static_cast<float>(mx * st_max * (1.0 + 1e-5)));
+        }
+    c.out.medium_data.insert(c.out.medium_data.end(), out.begin(), out.end());
+  }
+
   Medium build() {
     Medium m{};
     const ParamSet& ps = e.params;
@@ -247,6 +296,8 @@ struct MediumBuilder {
     // of the density never pushes a null collision's weight below 0.
     m.majorant = static_cast<float>(max_density * st_max * (1.0 + 1e-5));
     if (!std::isfinite(m.majorant)) throw SceneError(e.loc, fmt::format("medium {}: its largest sigma_t is not finite", label()));
+    if (m.type == MEDIUM_GRID || m.type == MEDIUM_GRID_V2 || m.type == MEDIUM_EXPONENTIAL)
+      majorant_grid(m, st_max, p0, p1);
     // The recentred world to the medium's space.
     glm::dmat4 w2m = glm::inverse(e.medium_to_world) * glm::translate(glm::dmat4(1.0), c.origin_shift);
     for (int r = 0; r < 3; ++r)

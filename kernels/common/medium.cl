@@ -150,6 +150,83 @@ inline float medium_density(const Scene* sc, __global const Medium* m, float3 q)
   return mix(mix(d00, d10, w.y), mix(d01, d11, w.y), w.z);
 }
 
+// Tracking through a non-homogeneous medium over [t0, t1] of the world ray
+// (o, unit d): tentative collisions at the rate of the majorant grid's cell
+// (or the medium's one majorant), restarted at each cell's exit (the
+// exponential distribution has no memory), empty cells skipped.
+// ratio: ratio tracking, w[b] *= 1 - sigma_t,b / mu at each collision
+// (the transmittance); else delta tracking, spectral: scatter with
+// probability mean sigma_s / (mean sigma_s + mean sigma_n), each band weighted
+// by its own sigma_s or sigma_n (sigma_n = mu - sigma_t); returns true with
+// *t_out where it scatters.
+inline bool medium_track(const Scene* sc, __global const Medium* m, float3 o, float3 d, float t0, float t1, Rng* rng,
+                         float* w, float* t_out, bool ratio) {
+  __global const float* sa = sc->spectra + m->sigma_a;
+  __global const float* ss = sc->spectra + m->sigma_s;
+  const float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
+  // The unit-box coordinates of the ray, and the DDA over the majorant grid.
+  const float3 p0 = (float3)(m->p0[0], m->p0[1], m->p0[2]), ext = (float3)(m->p1[0], m->p1[1], m->p1[2]) - p0;
+  const float3 ou = (om - p0) / ext, du = dm / ext;
+  const bool grid = m->mx > 0;
+  const int3 cells = grid ? (int3)(m->mx, m->my, m->mz) : (int3)(1, 1, 1);
+  const float3 cf = convert_float3(cells);
+  float3 u0 = ou + t0 * du;
+  int3 c = clamp(convert_int3(floor(u0 * cf)), (int3)(0), cells - 1);
+  const int3 step = (int3)(du.x > 0.0f ? 1 : -1, du.y > 0.0f ? 1 : -1, du.z > 0.0f ? 1 : -1);
+  float t = t0;
+  for (uint guard = 0u; guard < 1000000u; ++guard) {
+    // This cell's exit along the ray.
+    float3 nb = convert_float3(c + (int3)(step.x > 0 ? 1 : 0, step.y > 0 ? 1 : 0, step.z > 0 ? 1 : 0)) / cf;
+    float3 tn = (nb - ou) / du;
+    tn = select(tn, (float3)(INFINITY), du == (float3)(0.0f));
+    float t_exit = fmin(t1, fmin(tn.x, fmin(tn.y, tn.z)));
+    float mu = grid ? sc->medium_data[m->maj_data + ((uint)c.z * (uint)cells.y + (uint)c.y) * (uint)cells.x + (uint)c.x]
+                    : m->majorant;
+    if (mu > 0.0f) {
+      for (;;) {
+        float4 u = rng_next4(rng);
+        t -= log(1.0f - u.x) / mu;
+        if (!(t < t_exit)) break;
+        float dens = medium_density(sc, m, om + t * dm);
+        float mx = 0.0f;
+        if (ratio) {
+          for (int b = 0; b < TOF_NBANDS; ++b) {
+            w[b] *= fmax(0.0f, 1.0f - dens * (sa[b] + ss[b]) / mu);
+            mx = fmax(mx, w[b]);
+          }
+          if (!(mx > 0.0f)) return false;
+          continue;
+        }
+        if (dens <= 0.0f) continue;
+        float S = 0.0f, N = 0.0f;
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          S += dens * ss[b];
+          N += fmax(0.0f, mu - dens * (sa[b] + ss[b]));
+        }
+        float ps = S + N > 0.0f ? S / (S + N) : 0.0f;
+        if (u.y < ps) {
+          for (int b = 0; b < TOF_NBANDS; ++b) w[b] *= dens * ss[b] / (mu * ps);
+          *t_out = t;
+          return true;
+        }
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          w[b] *= fmax(0.0f, mu - dens * (sa[b] + ss[b])) / (mu * (1.0f - ps));
+          mx = fmax(mx, w[b]);
+        }
+        if (!(mx > 0.0f)) return false;
+      }
+    }
+    if (!(t_exit < t1) || !grid) return false;
+    t = t_exit;
+    // Step across the face the ray leaves by.
+    if (tn.x <= tn.y && tn.x <= tn.z) c.x += step.x;
+    else if (tn.y <= tn.z) c.y += step.y;
+    else c.z += step.z;
+    if (c.x < 0 || c.y < 0 || c.z < 0 || c.x >= cells.x || c.y >= cells.y || c.z >= cells.z) return false;
+  }
+  return false;
+}
+
 // Free flight along the world ray (o, unit d) up to tmax (INFINITY: no
 // surface) in medium `mi`. Multiplies tp[b] by the estimator's weight and
 // returns true with *t where the path scatters before tmax.
@@ -158,8 +235,7 @@ inline float medium_density(const Scene* sc, __global const Medium* m, float3 q)
 // distance sampled by its sigma_t, and the weight divides by the density
 // averaged over the bands (pbrt-v3's HomogeneousMedium::Sample): scatter
 // sigma_s Tr(t) / mean(sigma_t Tr(t)), pass Tr(L) / mean(Tr(L)).
-// Others: delta tracking against the medium's one majorant (spectral: the
-// null and real collisions weighted per band, chosen by the band means).
+// Others: delta tracking against the majorant grid (medium_track).
 inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tmax, Rng* rng, float* tp, float* t_out) {
   __global const Medium* m = &sc->media[mi];
   __global const float* sa = sc->spectra + m->sigma_a;
@@ -176,9 +252,12 @@ inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tma
     float len = t1 - t0;
     bool scatter = dist < len;
     float l = scatter ? dist : len;
-    if (!(l < INFINITY)) {  // an unbounded segment without a collision: what passes is exp(-sigma_t inf)
-      for (int b = 0; b < TOF_NBANDS; ++b)
-        if (sa[b] + ss[b] > 0.0f) tp[b] = 0.0f;
+    if (!(l < INFINITY)) {
+      // An unbounded segment passed (the band drawn has sigma_t 0): only such
+      // bands pass, each weighted by 1 / P(pass), P = their share of the bands.
+      int clear = 0;
+      for (int b = 0; b < TOF_NBANDS; ++b) clear += sa[b] + ss[b] > 0.0f ? 0 : 1;
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= sa[b] + ss[b] > 0.0f ? 0.0f : (float)TOF_NBANDS / (float)clear;
       return false;
     }
     float tr[TOF_NBANDS];
@@ -193,37 +272,12 @@ inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tma
     *t_out = t0 + l;
     return scatter;
   }
-  float mu = m->majorant;
-  if (!(mu > 0.0f)) return false;
-  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
-  float t = t0;
-  for (;;) {
-    float4 u = rng_next4(rng);
-    t -= log(1.0f - u.x) / mu;
-    if (!(t < t1)) return false;
-    float dens = medium_density(sc, m, om + t * dm);
-    if (dens <= 0.0f) continue;
-    float S = 0.0f, N = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) {
-      S += dens * ss[b];
-      N += fmax(0.0f, mu - dens * (sa[b] + ss[b]));
-    }
-    float ps = S + N > 0.0f ? S / (S + N) : 0.0f;
-    if (u.y < ps) {
-      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= dens * ss[b] / (mu * ps);
-      *t_out = t;
-      return true;
-    }
-    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= fmax(0.0f, mu - dens * (sa[b] + ss[b])) / (mu * (1.0f - ps));
-    float mx = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) mx = fmax(mx, tp[b]);
-    if (!(mx > 0.0f)) return false;
-  }
+  return medium_track(sc, m, o, d, t0, t1, rng, tp, t_out, false);
 }
 
 // Multiplies tr[b] by the transmittance of [0, len] along (o, unit d) in
 // medium mi: exact for homogeneous and box media, ratio tracking against
-// the majorant otherwise.
+// the majorant grid otherwise.
 inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, float len, Rng* rng, float* tr) {
   __global const Medium* m = &sc->media[mi];
   __global const float* sa = sc->spectra + m->sigma_a;
@@ -236,22 +290,8 @@ inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, fl
     for (int b = 0; b < TOF_NBANDS; ++b) tr[b] *= exp(-(sa[b] + ss[b]) * (t1 - t0));
     return;
   }
-  float mu = m->majorant;
-  if (!(mu > 0.0f)) return;
-  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
-  float t = t0;
-  for (;;) {
-    float4 u = rng_next4(rng);
-    t -= log(1.0f - u.x) / mu;
-    if (!(t < t1)) return;
-    float dens = medium_density(sc, m, om + t * dm);
-    float mx = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) {
-      tr[b] *= fmax(0.0f, 1.0f - dens * (sa[b] + ss[b]) / mu);
-      mx = fmax(mx, tr[b]);
-    }
-    if (!(mx > 0.0f)) return;
-  }
+  float unused;
+  medium_track(sc, m, o, d, t0, t1, rng, tr, &unused, true);
 }
 
 // A medium vertex of path i at depth `depth` (counted as a bounce, as in

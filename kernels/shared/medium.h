@@ -26,6 +26,8 @@
 #define SURF_MEDIUM_OUTSIDE_SHIFT 20u
 #define SURF_MEDIUM_MASK 0xFFFu
 #define TOF_MAX_MEDIA 4095
+// Majorant grid cells per axis (at most; fewer where the density grid has fewer samples).
+#define MEDIUM_MAJORANT_CELLS 16
 
 typedef struct TOF_ALIGN(16) {
   float world_to_medium[12];  // row-major 3x4 affine: the recentred world to the medium's space
@@ -38,12 +40,15 @@ typedef struct TOF_ALIGN(16) {
   float exp_a, exp_b;         // exponential: density a exp(-b h); b per medium-space unit
   tof_uint data;              // grids: offset of nx*ny*nz densities in medium_data (x fastest)
   tof_int nx, ny, nz;
-  tof_uint pad_;
+  tof_uint maj_data;          // the majorant grid: offset of mx*my*mz majorants (per metre) in medium_data
+  tof_int mx, my, mz;         // its cells per axis over the box p0..p1 (0: none, `majorant` alone)
+  tof_uint pad_[3];
 } Medium;
 #define TOF_LAYOUT_Medium(S, F)                                                                      \
-  S(Medium, 144) F(Medium, world_to_medium, 0) F(Medium, p0, 48) F(Medium, p1, 64) F(Medium, up, 80) \
+  S(Medium, 176) F(Medium, world_to_medium, 0) F(Medium, p0, 48) F(Medium, p1, 64) F(Medium, up, 80) \
   F(Medium, type, 96) F(Medium, sigma_a, 100) F(Medium, sigma_s, 104) F(Medium, g, 108)             \
   F(Medium, majorant, 112) F(Medium, exp_a, 116) F(Medium, exp_b, 120) F(Medium, data, 124)         \
-  F(Medium, nx, 128) F(Medium, ny, 132) F(Medium, nz, 136)
+  F(Medium, nx, 128) F(Medium, ny, 132) F(Medium, nz, 136) F(Medium, maj_data, 140) F(Medium, mx, 144) \
+  F(Medium, my, 148) F(Medium, mz, 152)
 TOF_CHECK_LAYOUT(Medium)
 #endif

@@ -160,7 +160,9 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
     refracts = refracts || m.kt != TOF_NO_SPECTRUM || (m.mflags & MATM_REFRACTS) != 0u;
   }
   out.integrator.optical_length = opts.optical_length;
-  out.features.mis = opts.mis && glossy && (out.features.area_lights || out.features.infinite_light) &&
+  // Medium vertices weigh their phase-sampled rays too (kernels/common/medium.cl).
+  out.features.mis = opts.mis && (glossy || out.features.media) &&
+                     (out.features.area_lights || out.features.infinite_light) &&
                      !out.integrator.bidirectional;  // tofbipath weighs its own strategies
   out.features.optical_length = opts.optical_length && refracts;
   if (out.features.nlos) flatten_detail::flatten_nlos(c);

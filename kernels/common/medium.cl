@@ -23,6 +23,7 @@
 #include "common/camera.cl"  // camera_first_hit
 #include "common/interaction.cl"
 #include "common/light.cl"
+#include "common/mis.cl"
 #include "common/queue.cl"  // SHADE_*
 #include "common/ray_offset.cl"
 #include "common/records.cl"
@@ -313,11 +314,23 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   float4 ul = light_sample_uses_numbers(&sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
                                                  : sampler_skip4(P, &rng);
   const bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
+#ifdef TOF_HAS_MIS
+  // With emitters a ray can hit, the light sample and the phase-sampled ray
+  // are combined by the power heuristic (pbrt-v3's volpath); the last vertex
+  // traces no ray, so its light sample counts whole (as a glossy vertex's).
+  const bool mis_vertex = sample_lights && depth + 1u < P->max_depth && !past_cut;
+#else
+  const bool mis_vertex = false;
+#endif
   LightSample ls;
   if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
     float total_len = path_len + MEDIA_ETA(i) * ls.seg_len;
     if (depth == 0u) first_len[i] = total_len;
-    float w = hg_phase(dot(d, ls.wi), g) * ls.factor;
+    float ph = hg_phase(dot(d, ls.wi), g);
+    float w = ph * ls.factor;
+#ifdef TOF_HAS_MIS
+    if (mis_vertex && ls.pdf_sa > 0.0f) w *= mis_power(ls.pdf_sa, ph);  // delta lights: 0, weight 1
+#endif
     float sum = 0.0f;
     for (int b = 0; b < TOF_NBANDS; ++b) {
       float c = tp[b] * sc.spectra[ls.spectrum + b] * light_sample_band(&ls, sc.light_data, b) * w;
@@ -333,7 +346,8 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   } else if (depth == 0u) {
     first_len[i] = path_len;
   }
-  if (depth + 1u >= P->max_depth || past_cut || P->integrator != INTEGRATOR_PATH) return push;
+  // tofdirect traces the phase-sampled ray only to find emitters (MIS).
+  if (depth + 1u >= P->max_depth || past_cut || (P->integrator != INTEGRATOR_PATH && !mis_vertex)) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi = hg_sample(d, g, ub.xy);
   float tmax = 0.0f;
@@ -348,7 +362,9 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   ray_o[i] = (float4)(p, path_len);
   ray_d[i] = (float4)(wi, RAY_W(false, mi));
 #ifdef TOF_MIS_STATE
-  mis[i] = (float4)(0.0f, 0.0f, mis[i].z, 0.0f);  // no BSDF ray to weigh: emitters are found by the light sample
+  // The phase density of the ray for the emitter it may hit (MIS); 0: the
+  // light sample alone finds emitters.
+  mis[i] = (float4)(mis_vertex ? hg_phase(dot(d, wi), g) : 0.0f, 0.0f, mis[i].z, 0.0f);
 #endif
   return push | SHADE_CONTINUE;
 }

@@ -9,11 +9,12 @@
 #include "shared/filter_params.h"
 #include "shared/geometry.h"
 #include "shared/image_tile.h"
+#include "shared/medium.h"
 #include "shared/render_types.h"
 #include "shared/texture_types.h"
 
 #define TOF_SHARED_STRUCTS(X)                                                   \
   X(BvhNode) X(BvhCell) X(TriIndex) X(Quadric) X(SurfaceInfo) X(Hit)            \
   X(RenderParams) X(Material) X(Light) X(TexNode) X(MatTex) X(BdptVertex)       \
-  X(FilterParams) X(ImageTile)
+  X(FilterParams) X(ImageTile) X(Medium)
 #endif

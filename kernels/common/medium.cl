@@ -402,9 +402,13 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
       }
     }
     if (h->x < 0.0f) return false;
+    // The surface's flags first: only an interface needs its point and normal here.
+    uint prim = as_uint(h->y);
+    uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc.tris[PRIM_INDEX(prim)].surface
+                                                    : sc.quadrics[PRIM_INDEX(prim)].surface;
+    if (!(sc.surfaces[surface].flags & SURF_INTERFACE)) return false;
     Interaction it = interaction_at(&sc, o4->xyz, d, *h);
     uint flags = sc.surfaces[it.surface].flags;
-    if (!(flags & SURF_INTERFACE)) return false;
     *medium = medium_after(flags, it.ng, d, *medium);
     float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
 #ifdef TOF_MIS_STATE

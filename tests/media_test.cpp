@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -259,4 +260,33 @@ TEST_CASE("media: an absorbing slab attenuates the wall's return by exp(-2 sigma
     double gv = render_total(dir, "v2grid", slab_scene(" ", vg, v2i, spp, "v2grid.txt"));
     CHECK(gv / vac == doctest::Approx(std::exp(-2.0)).epsilon(0.04));
   }
+}
+
+TEST_CASE("media: the fused and wavefront kernels, and a split render merged, give the same bytes") {
+  TempDir dir("media_sched");
+  // A scattering slab (interfaces, medium vertices, shadow rays through the
+  // slab), three vertices, a 2 x 2 film.
+  std::string m = "MakeNamedMedium \"slab\" \"string type\" \"homogeneous\" \"spectrum sigma_a\" [300 0.1 1100 0.1] "
+                  "\"spectrum sigma_s\" [300 0.9 1100 0.9] \"float g\" [0.3]\n";
+  std::string s = m + slab_scene("", kSlabPlanes, "Integrator \"pathtof\" \"integer maxdepth\" [3]\n", 64, "x.txt");
+  size_t at = s.find("[1] \"integer yresolution\" [1]");
+  REQUIRE(at != std::string::npos);
+  s.replace(at, 30, "[2] \"integer yresolution\" [2]");
+  s.replace(s.find("\"float fov\" [1]"), 15, "\"float fov\" [20]");
+  std::string sp = dir.write("s.pbrt", s);
+  auto render = [&](const std::string& args, const std::string& out) {
+    Run r = run_tof("--quiet " + args + " --outfile '" + dir.file(out) + "' '" + sp + "'");
+    REQUIRE_MESSAGE(r.code == 0, r.out);
+    std::ifstream in(dir.file(out), std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string fused = render("--schedule fused", "f.txt");
+  CHECK(total(read_hist(dir.file("f.txt"))) > 0.0);
+  CHECK(render("--schedule wavefront", "w.txt") == fused);
+  render("--schedule fused --samples 0:24", "a.tofpart");
+  render("--schedule fused --samples 24:64", "b.tofpart");
+  Run r = run_tof("merge -o '" + dir.file("m.txt") + "' '" + dir.file("a.tofpart") + "' '" + dir.file("b.tofpart") + "'");
+  REQUIRE_MESSAGE(r.code == 0, r.out);
+  std::ifstream in(dir.file("m.txt"), std::ios::binary);
+  CHECK(std::string(std::istreambuf_iterator<char>(in), {}) == fused);
 }

@@ -346,7 +346,7 @@ tof_uint surface_medium_flags(const Context& c, const ShapeEntity& s) {
   tof_uint f = 0u;
   if (s.material >= 0) {
     const std::string& t = c.scene.materials[static_cast<size_t>(s.material)].type;
-    if (t == "none" || t == "interface" || (t.empty() && c.scene.syntax >= 3)) f |= SURF_INTERFACE;
+    if (t == "none" || (t.empty() && c.scene.syntax >= 3)) f |= SURF_INTERFACE;
   }
   if (s.medium_inside != s.medium_outside) {
     f |= SURF_MEDIUM_TRANSITION;

@@ -20,7 +20,7 @@
 
 // SurfaceInfo.flags: the surface's pbrt-v3 MediumInterface. Medium indices
 // are stored plus one (0: vacuum) in 12 bits each.
-#define SURF_INTERFACE 32u            // Material "" (or "none"/"interface") with media: no vertex, rays pass
+#define SURF_INTERFACE 32u            // Material "" (or "none") with media: no vertex, rays pass
 #define SURF_MEDIUM_TRANSITION 64u    // inside != outside: a ray crossing here changes medium
 #define SURF_MEDIUM_INSIDE_SHIFT 8u
 #define SURF_MEDIUM_OUTSIDE_SHIFT 20u

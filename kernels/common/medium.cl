@@ -319,8 +319,9 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   // are combined by the power heuristic (pbrt-v3's volpath); the last vertex
   // traces no ray, so its light sample counts whole (as a glossy vertex's).
   const bool mis_vertex = sample_lights && depth + 1u < P->max_depth && !past_cut;
+  const bool go_on = P->integrator == INTEGRATOR_PATH || mis_vertex;
 #else
-  const bool mis_vertex = false;
+  const bool go_on = P->integrator == INTEGRATOR_PATH;
 #endif
   LightSample ls;
   if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
@@ -347,7 +348,7 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
     first_len[i] = path_len;
   }
   // tofdirect traces the phase-sampled ray only to find emitters (MIS).
-  if (depth + 1u >= P->max_depth || past_cut || (P->integrator != INTEGRATOR_PATH && !mis_vertex)) return push;
+  if (depth + 1u >= P->max_depth || past_cut || !go_on) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi = hg_sample(d, g, ub.xy);
   float tmax = 0.0f;
@@ -364,7 +365,12 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
 #ifdef TOF_MIS_STATE
   // The phase density of the ray for the emitter it may hit (MIS); 0: the
   // light sample alone finds emitters.
-  mis[i] = (float4)(mis_vertex ? hg_phase(dot(d, wi), g) : 0.0f, 0.0f, mis[i].z, 0.0f);
+#ifdef TOF_HAS_MIS
+  const float next_pdf = mis_vertex ? hg_phase(dot(d, wi), g) : 0.0f;
+#else
+  const float next_pdf = 0.0f;
+#endif
+  mis[i] = (float4)(next_pdf, 0.0f, mis[i].z, 0.0f);
 #endif
   return push | SHADE_CONTINUE;
 }

@@ -413,3 +413,24 @@ def test_constant_density_grid_equals_the_homogeneous_medium(tmp_path):
         ma, sa = mean_se(a[:, w:w + 4].sum(axis=1))
         mb, sb = mean_se(b[:, w:w + 4].sum(axis=1))
         assert abs(ma - mb) <= Z * math.hypot(sa, sb) + FLOAT_REL * ma, (w, ma, sa, mb, sb)
+
+
+# ----------------------------------------------------------------- pbrt-v2 volumes (the manual's language)
+
+def test_pbrt_v2_homogeneous_volume_slab_attenuates_by_exp_minus_sigma_a_2d(tmp_path, bare_wall):
+    # The slab of test 1 as a pbrt-v2 volume region (Volume "homogeneous" between p0 and p1,
+    # no interface surfaces), VolumeIntegrator "single", the same wall, light and camera in
+    # pbrt-v2 syntax: pbrt-v2 attenuates the surface's radiance along the camera ray and the
+    # light sample by the volume's transmittance, so the return is exp(-0.8 * 2 * 0.5) of the
+    # bare wall's in the same bin, and with sigma_s = 0 nothing else is recorded.
+    lo, hi = SLAB
+    text = (CAMERA + 'Camera "perspective" "float fov" [0.5]\n'
+            'Film "histogram" "string filename" ["o.txt"] "integer xresolution" [8] "integer yresolution" [8] '
+            '"float range" [10] "float binsize" [0.05]\n'
+            'SurfaceIntegrator "tofpath" "integer maxdepth" [1]\nVolumeIntegrator "single" "float stepsize" [0.05]\n'
+            'Sampler "random" "integer pixelsamples" [64]\nWorldBegin\n' + LIGHT + WALL +
+            f'Volume "homogeneous" "spectrum sigma_a" {flat(0.8)} "spectrum sigma_s" {flat(0.0)} '
+            f'"point p0" [{lo[0]} {lo[1]} {lo[2]}] "point p1" [{hi[0]} {hi[1]} {hi[2]}]\nWorldEnd\n')
+    h = render(text, tmp_path, "v2slab")
+    assert np.all(np.delete(h, PEAK, axis=1) == 0)
+    attenuation_check(h, bare_wall, math.exp(-0.8 * 2 * SLAB_D), max_se=0.015)

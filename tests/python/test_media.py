@@ -372,7 +372,7 @@ def test_white_furnace_medium_ball_under_a_uniform_sky(tmp_path, inside):
         camera, fov = OFF_CENTRE, 90
     else:
         camera, fov = "LookAt 3 0.2 0.1  0 0 0  0 0 1\n", 40
-    text = scene(world, before_camera=pre, camera=camera, res=8, fov=fov, maxdepth=100, rng=60.0, binsize=1.0, spp=64)
+    text = scene(world, before_camera=pre, camera=camera, res=8, fov=fov, maxdepth=100, rng=60.0, binsize=1.0, spp=256)
     h = render(text, tmp_path, "sky")
     check_uniform(h, 1.0, max_se=0.01)
     assert h[:, 3:].sum() > 0.1 * h.sum()  # the medium lengthened the paths: it was there

@@ -434,3 +434,52 @@ def test_pbrt_v2_homogeneous_volume_slab_attenuates_by_exp_minus_sigma_a_2d(tmp_
     h = render(text, tmp_path, "v2slab")
     assert np.all(np.delete(h, PEAK, axis=1) == 0)
     attenuation_check(h, bare_wall, math.exp(-0.8 * 2 * SLAB_D), max_se=0.015)
+
+
+# ----------------------------------------------------------------- every film with a medium
+
+C_LIGHT = 299792458.0
+
+
+def test_every_film_records_the_histograms_paths_in_a_medium(tmp_path):
+    # The fog box of test 4 (homogeneous, maxdepth 4; a range of 100 m holds every path), one
+    # seed: every random number depends on the seed, the pixel and the sample, so each film
+    # reduces the same records. image L, the cwtof intensity and the raw records' sum equal
+    # the histogram's total per pixel, gates its bin sums, the signal film
+    # sum L cos(2 pi f d / c + phi) over the raw records; groundtruth is finite.
+    hom = homogeneous("box", 0.15, 0.6, 0.5)
+    world = (LIGHT + "AttributeBegin\n" + hom + 'MediumInterface "box" ""\nMaterial ""\n' + box(*FOG_BOX) +
+             "AttributeEnd\n" + f'Material "matte" "spectrum Kd" {flat(KD)}\n' + wall(-3.0125))
+
+    def run(film: str, out: str):
+        text = (CAMERA + 'Camera "perspective" "float fov" [20]\n' + f'Film {film} "integer xresolution" [8] '
+                '"integer yresolution" [8]\nIntegrator "pathtof" "integer maxdepth" [4]\n'
+                'Sampler "random" "integer pixelsamples" [16]\nWorldBegin\n' + world + "WorldEnd\n")
+        p = tmp_path / (out + ".pbrt")
+        p.write_text(text)
+        r = subprocess.run([BINARY, "--quiet", "--seed", "3", "--outfile", str(tmp_path / out), str(p)],
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        return tmp_path / out
+
+    hist = np.load(run('"histogram" "float maxpathlength" [100] "float binsize" [0.25]', "h.npy")).astype(np.float64)
+    total = hist.sum(axis=-1)
+    assert np.all(np.isfinite(hist)) and total.min() > 0
+    atol = 1e-5 * total.max()
+    img = np.load(run('"image"', "i.npy")).astype(np.float64)
+    np.testing.assert_allclose(img[..., 3], total, rtol=0, atol=atol)
+    gated = np.load(run('"gated" "float gatestart" [0 3 6] "float gatewidth" [3 3 94]', "g.npy")).astype(np.float64)
+    for i, (lo, hi) in enumerate([(0, 12), (12, 24), (24, 400)]):
+        np.testing.assert_allclose(gated[..., i], hist[..., lo:hi].sum(axis=-1), rtol=0, atol=atol)
+    cw = np.load(run('"cwtof" "float frequencies" [2e7]', "c.npy")).astype(np.float64)
+    np.testing.assert_allclose(cw[..., 1], total, rtol=0, atol=atol)
+    sig = np.load(run('"signal" "float frequencies" [2e7] "float phases" [0 1.5707963267948966]', "s.npy"))
+    raw = toftracer.textio.read_histograms(run('"histogram" "float maxpathlength" [100] "float binsize" [0]', "r.txt"))
+    assert len(raw) == 64
+    for (x, y), (d, L) in raw.items():
+        assert abs(L.sum() - total[y, x]) <= atol
+        for k, phi in enumerate((0.0, math.pi / 2)):
+            want = float(np.sum(L * np.cos(2 * math.pi * 2e7 * d / C_LIGHT + phi)))
+            assert abs(float(sig[y, x, 0, k]) - want) <= 1e-4 * total[y, x], (x, y, k)
+    gt = np.load(run('"groundtruth"', "t.npy")).astype(np.float64)
+    assert gt.shape == (8, 8, 4) and np.all(np.isfinite(gt)) and np.all(gt[..., 1] >= 0)

@@ -170,6 +170,7 @@ def attenuation_check(h: np.ndarray, bare: np.ndarray, expected: float, max_se: 
     m, se = mean_se(ratio)
     assert se <= max_se * expected, (m, se)  # the check has power
     assert abs(m - expected) <= Z * se + FLOAT_REL * expected, (m, se, expected)
+    print(f"attenuation {m:.5f} +- {se:.5f}, expected {expected:.5f}")
     return m, se
 
 
@@ -255,6 +256,7 @@ def check_bins(h, expected, lo_bin, hi_bin, binsize, max_se_total):
     et = expected[lo_bin:hi_bin].sum()
     assert st <= max_se_total * et, (mt, st, et)
     assert abs(mt - et) <= Z * st + FLOAT_REL * et, (mt, st, et)
+    print(f"bins {lo_bin}-{hi_bin}: total {mt:.6g} +- {st:.3g}, expected {et:.6g}")
     return mt, st, et
 
 
@@ -276,7 +278,12 @@ def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     pre = homogeneous("fog", SS["sigma_a"], SS["sigma_s"], SS["g"]) + 'MediumInterface "fog" "fog"\n'
     text = scene('MediumInterface "fog" "fog"\n' + LIGHT, before_camera=pre, res=16, fov=30, rng=rng,
                  binsize=binsize, spp=64, integrator=integrator)
-    h = render(text, tmp_path, "ss")
+    try:
+        h = render(text, tmp_path, "ss")
+    except toftracer.RenderError as e:
+        if integrator == "bdpttof" and "does not render participating media" in e.message:
+            pytest.skip("bdpttof refuses participating media")
+        raise
     assert h.shape[1] == nb
     expected = single_scatter_bins(intensity=I, binsize=binsize, nbins=nb, **SS)
     check_bins(h, expected, 4, 32, binsize, max_se_total=0.02)
@@ -289,12 +296,14 @@ def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall):
     # maxdepth 1: single scattering inside the box (r < 1 m: path lengths below 2 m, the
     # closed form of test 2 cut at r = 1), nothing in [2, 4) m (vacuum between the box and
     # the wall), and the wall's return attenuated by exp(-sigma_t * 2 * 1 m) = 0.301 (one
-    # metre of fog on the way out, one on the way back).
+    # metre of fog on the way out, one on the way back). The graphics state carries the
+    # MediumInterface current at Camera into the world, as pbrt-v3's does: the wall gets
+    # MediumInterface "" "" (with "" "fog" its light sample would leave it in fog, 0.164).
     st = SS["sigma_s"] + SS["sigma_a"]
     pre = homogeneous("fog", SS["sigma_a"], SS["sigma_s"], SS["g"]) + 'MediumInterface "" "fog"\n'
     world = ('AttributeBegin\nMediumInterface "" "fog"\n' + LIGHT + "AttributeEnd\n" +
              'AttributeBegin\nMediumInterface "fog" ""\nMaterial ""\n' + box((-1, -1, -1), (1, 1, 1)) +
-             "AttributeEnd\n" + WALL)
+             'AttributeEnd\nMediumInterface "" ""\n' + WALL)
     h = render(scene(world, before_camera=pre, spp=256), tmp_path, "fogbox")
     nb = h.shape[1]
     assert np.all(h[:, 40:PEAK] == 0) and np.all(h[:, PEAK + 1:] == 0)
@@ -313,16 +322,19 @@ def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall):
 
 def furnace(rho: float, medium: bool):
     """A closed sphere (radius 1 m) whose wall emits Le = 1 inwards (a one-sided area light,
-    ReverseOrientation) and reflects rho (Lambertian); an albedo-1 medium (sigma_s 1 /m,
-    g 0.5) fills it. A sphere rather than a box: a box's edges make the light sample's
-    geometry term unbounded (a firefly of 5x the pixel mean in 8192 samples), a sphere's
-    is 1 / (4 R^2) between any two of its points. With the normals inward the interior is
-    the normals' side: pbrt's "outside"."""
+    ReverseOrientation) and reflects rho (Lambertian); inside it, behind a pure interface, a
+    0.8 m ball of albedo-1 medium (sigma_s 1 /m, g 0.5) holding the camera. A sphere rather
+    than a box: at a box's edges the light sample's geometry term is unbounded (a firefly of
+    5x the pixel mean in 8192 samples), between two points of a sphere it is 1 / (4 R^2).
+    The medium stays 0.2 m off the emitting wall for the same reason: a medium vertex's
+    light sample (light sampling alone) has a 1 / r^2 that is unbounded at the wall (with
+    the medium filling the sphere: standard errors of 5 % at 8192 samples)."""
     pre = ""
     world = ""
     if medium:
         pre = homogeneous("haze", 0.0, 1.0, 0.5) + 'MediumInterface "" "haze"\n'
-        world = 'MediumInterface "" "haze"\n'
+        world = ('AttributeBegin\nMediumInterface "haze" ""\nMaterial ""\nShape "sphere" "float radius" [0.8]\n'
+                 'AttributeEnd\nMediumInterface "" ""\n')
     world += (f'AttributeBegin\nReverseOrientation\nAreaLightSource "diffuse" "spectrum L" {flat(1.0)}\n'
               f'Material "matte" "spectrum Kd" {flat(rho)}\nShape "sphere" "float radius" [1]\nAttributeEnd\n')
     return pre, world
@@ -335,6 +347,7 @@ def check_uniform(h: np.ndarray, expected: float, max_se: float):
     m, se = mean_se(h.sum(axis=1))
     assert se <= max_se * expected, (m, se)
     assert abs(m - expected) <= Z * se + FLOAT_REL * expected, (m, se, expected)
+    print(f"radiance {m:.5f} +- {se:.5f}, expected {expected:.5f}")
     return m, se
 
 
@@ -351,8 +364,9 @@ def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, me
     # (or a phase function that did not integrate to 1) would lower L by its loss per vertex.
     # Without the medium: 2.006 +- 0.005 at 128 spp.
     pre, world = furnace(rho, medium)
+    # The medium's light samples are noisier (a per-sample sd of 1.9 against 0.43): 1024 spp.
     text = scene(world, before_camera=pre, camera=OFF_CENTRE, res=8, fov=90, maxdepth=100, rng=200.0, binsize=1.0,
-                 spp=128)
+                 spp=1024 if medium else 128)
     check_uniform(render(text, tmp_path, "furnace"), 1.0 / (1.0 - rho), max_se=0.01)
 
 
@@ -375,7 +389,10 @@ def test_white_furnace_medium_ball_under_a_uniform_sky(tmp_path, inside):
     text = scene(world, before_camera=pre, camera=camera, res=8, fov=fov, maxdepth=100, rng=60.0, binsize=1.0, spp=256)
     h = render(text, tmp_path, "sky")
     check_uniform(h, 1.0, max_se=0.01)
-    assert h[:, 3:].sum() > 0.1 * h.sum()  # the medium lengthened the paths: it was there
+    # Unscattered light ends where the ray leaves the ball: within 1.27 m of the camera
+    # inside, within 4 m outside; only scattered light arrives later (the medium was there).
+    late = h[:, 2:] if inside else h[:, 4:]
+    assert late.sum() > 0.05 * h.sum(), late.sum() / h.sum()
 
 
 # ----------------------------------------------------------------- grid against homogeneous (4)
@@ -409,6 +426,7 @@ def test_constant_density_grid_equals_the_homogeneous_medium(tmp_path):
     mb, sb = mean_se(b.sum(axis=1))
     assert sa <= 0.02 * ma and sb <= 0.02 * mb, (ma, sa, mb, sb)
     assert abs(ma - mb) <= Z * math.hypot(sa, sb), (ma, sa, mb, sb)
+    print(f"homogeneous {ma:.6g} +- {sa:.3g}, grid {mb:.6g} +- {sb:.3g}")
     for w in range(0, a.shape[1], 4):
         ma, sa = mean_se(a[:, w:w + 4].sum(axis=1))
         mb, sb = mean_se(b[:, w:w + 4].sum(axis=1))

@@ -14,12 +14,14 @@ docs/media-tests.md; in short:
    the same in every direction (so every pixel estimates the same value);
 3. furnace: inside a closed sphere with an emitting wall (radiance Le,
    reflectance rho) the radiance is Le / (1 - rho) everywhere and in every
-   direction, with or without an albedo-1 medium filling it; under a uniform
-   sky, an albedo-1 medium ball (camera outside or inside) sees 1;
+   direction, with or without an albedo-1 medium ball inside it; under a
+   uniform sky, an albedo-1 medium ball (camera outside or inside) sees 1;
 4. a constant-density grid medium equals the homogeneous medium;
 5. camera and light inside media (an absorbing medium everywhere; a bounded
    fog box around them);
-6. a medium with sigma_a = sigma_s = 0 equals no medium.
+6. a medium with sigma_a = sigma_s = 0 equals no medium;
+and pbrt-v3's presets and defaults, a pbrt-v2 Volume slab, and every film
+reducing the same records in a medium.
 
 Noise: the scenes are built so that every pixel of the (small) image is an
 independent estimate of the same expectation (a 0.5 degree field of view onto
@@ -263,7 +265,7 @@ def check_bins(h, expected, lo_bin, hi_bin, binsize, max_se_total):
 SS = dict(sigma_s=0.5, sigma_a=0.1, g=0.3)
 
 
-@pytest.mark.parametrize("integrator", ["pathtof", "bdpttof"])
+@pytest.mark.parametrize("integrator", ["pathtof", "directtof", "bdpttof"])
 def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     # Camera and light at the origin, both in the unbounded medium "fog" (sigma_s 0.5,
     # sigma_a 0.1 /m, g 0.3), no surfaces. maxdepth 1: medium vertices count as bounces (as
@@ -272,7 +274,8 @@ def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     # of [1, 8) m are compared one by one, in 1 m windows and in total; the medium is
     # isotropic about the camera, so each of the 16 x 16 pixels (fov 30) is an estimate
     # of the same histogram. A flipped g (backscatter (1 + g) / (1 - g)^2) is 6.4 times the
-    # value, one exp(-sigma_t r) instead of two 2.2-11 times.
+    # value, one exp(-sigma_t r) instead of two 2.2-11 times. directtof samples the light at
+    # the first vertex only, which here is the medium vertex: the same histogram.
     binsize, rng = 0.25, 10.0
     nb = int(rng / binsize)
     pre = homogeneous("fog", SS["sigma_a"], SS["sigma_s"], SS["g"]) + 'MediumInterface "fog" "fog"\n'
@@ -401,6 +404,7 @@ FOG_BOX = ((-1, -1, -2.5), (1, 1, -0.5))
 
 
 def fog_box_scene(medium: str) -> str:
+    """The 2 m box of `medium` (named "box") between the camera and a wall, maxdepth 4."""
     world = (LIGHT + "AttributeBegin\n" + medium + 'MediumInterface "box" ""\nMaterial ""\n' + box(*FOG_BOX) +
              "AttributeEnd\n" + f'Material "matte" "spectrum Kd" {flat(KD)}\n' + wall(-3.0125))
     return scene(world, res=16, fov=0.5, maxdepth=4, rng=12.0, binsize=0.25, spp=64)
@@ -431,6 +435,21 @@ def test_constant_density_grid_equals_the_homogeneous_medium(tmp_path):
         ma, sa = mean_se(a[:, w:w + 4].sum(axis=1))
         mb, sb = mean_se(b[:, w:w + 4].sum(axis=1))
         assert abs(ma - mb) <= Z * math.hypot(sa, sb) + FLOAT_REL * ma, (w, ma, sa, mb, sb)
+
+
+def test_preset_and_defaults_are_pbrt_v3s_whole_milk(tmp_path):
+    # pbrt-v3's homogeneous medium defaults to sigma_a = RGB (.0011, .0024, .014) and sigma_s
+    # = RGB (2.55, 3.21, 3.77) /mm, its table's "Wholemilk"; "preset" sets both from the
+    # table, "scale" multiplies them (0.1 here, for a scene in metres). The same coefficients
+    # give the same bytes with one seed; "Skimmilk" (sigma_s (0.70, 1.22, 1.90)) differs.
+    def fog(params: str) -> str:
+        return f'MakeNamedMedium "box" "string type" "homogeneous" "float scale" [0.1] {params}\n'
+
+    ref = render(fog_box_scene(fog('"rgb sigma_a" [.0011 .0024 .014] "rgb sigma_s" [2.55 3.21 3.77]')), tmp_path, "rgb")
+    assert np.array_equal(render(fog_box_scene(fog('')), tmp_path, "default"), ref)
+    assert np.array_equal(render(fog_box_scene(fog('"string preset" "Wholemilk"')), tmp_path, "preset"), ref)
+    skim = render(fog_box_scene(fog('"string preset" "Skimmilk"')), tmp_path, "skim")
+    assert not np.array_equal(skim, ref) and np.all(np.isfinite(skim))
 
 
 # ----------------------------------------------------------------- pbrt-v2 volumes (the manual's language)

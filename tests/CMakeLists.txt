@@ -146,7 +146,7 @@ foreach(c python_test_autogenerate:64 render_image_test:54 schedule_test:49 ligh
           device_fallback_test:7 robustness_test:25 multi_device_test:6 intersect_test:6 alpha_test:6
           cl_runtime_test:6 cli_check_test:5 python_test_cwtof:5 tof_analytic_test:4
           mis_path_length_test:40 media_test:12 python_test_nlos:15 bsdf_test:13 hostile_input_test:9 python_test_slurm_scripts:8
-          python_test_media:60)
+          python_test_media:54)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -23,6 +23,7 @@
 #include "common/camera.cl"  // camera_first_hit
 #include "common/interaction.cl"
 #include "common/light.cl"
+#include "common/mis.cl"
 #include "common/queue.cl"  // SHADE_*
 #include "common/ray_offset.cl"
 #include "common/records.cl"
@@ -38,6 +39,14 @@
 // Interface surfaces a ray passes in one segment before it gives up (the
 // path ends): a bound against a ray caught between coincident interfaces.
 #define MEDIA_MAX_CROSSINGS 64u
+// The optical path length (--path-length optical, TOF_OPTICAL_LENGTH): a
+// segment inside a dielectric of index eta (mis.z, common/mis.cl) counts
+// eta times its length, in a medium too.
+#ifdef TOF_OPTICAL_LENGTH
+#define MEDIA_ETA(i) (mis[i].z)
+#else
+#define MEDIA_ETA(i) 1.0f
+#endif
 
 // The medium on the side of a surface that direction w leaves into, as
 // pbrt-v3's SpawnRay: the outside where w is on the side the geometric
@@ -142,6 +151,83 @@ inline float medium_density(const Scene* sc, __global const Medium* m, float3 q)
   return mix(mix(d00, d10, w.y), mix(d01, d11, w.y), w.z);
 }
 
+// Tracking through a non-homogeneous medium over [t0, t1] of the world ray
+// (o, unit d): tentative collisions at the rate of the majorant grid's cell
+// (or the medium's one majorant), restarted at each cell's exit (the
+// exponential distribution has no memory), empty cells skipped.
+// ratio: ratio tracking, w[b] *= 1 - sigma_t,b / mu at each collision
+// (the transmittance); else delta tracking, spectral: scatter with
+// probability mean sigma_s / (mean sigma_s + mean sigma_n), each band weighted
+// by its own sigma_s or sigma_n (sigma_n = mu - sigma_t); returns true with
+// *t_out where it scatters.
+inline bool medium_track(const Scene* sc, __global const Medium* m, float3 o, float3 d, float t0, float t1, Rng* rng,
+                         float* w, float* t_out, bool ratio) {
+  __global const float* sa = sc->spectra + m->sigma_a;
+  __global const float* ss = sc->spectra + m->sigma_s;
+  const float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
+  // The unit-box coordinates of the ray, and the DDA over the majorant grid.
+  const float3 p0 = (float3)(m->p0[0], m->p0[1], m->p0[2]), ext = (float3)(m->p1[0], m->p1[1], m->p1[2]) - p0;
+  const float3 ou = (om - p0) / ext, du = dm / ext;
+  const bool grid = m->mx > 0;
+  const int3 cells = grid ? (int3)(m->mx, m->my, m->mz) : (int3)(1, 1, 1);
+  const float3 cf = convert_float3(cells);
+  float3 u0 = ou + t0 * du;
+  int3 c = clamp(convert_int3(floor(u0 * cf)), (int3)(0), cells - 1);
+  const int3 step = (int3)(du.x > 0.0f ? 1 : -1, du.y > 0.0f ? 1 : -1, du.z > 0.0f ? 1 : -1);
+  float t = t0;
+  for (uint guard = 0u; guard < 1000000u; ++guard) {
+    // This cell's exit along the ray.
+    float3 nb = convert_float3(c + (int3)(step.x > 0 ? 1 : 0, step.y > 0 ? 1 : 0, step.z > 0 ? 1 : 0)) / cf;
+    float3 tn = (nb - ou) / du;
+    tn = select(tn, (float3)(INFINITY), du == (float3)(0.0f));
+    float t_exit = fmin(t1, fmin(tn.x, fmin(tn.y, tn.z)));
+    float mu = grid ? sc->medium_data[m->maj_data + ((uint)c.z * (uint)cells.y + (uint)c.y) * (uint)cells.x + (uint)c.x]
+                    : m->majorant;
+    if (mu > 0.0f) {
+      for (;;) {
+        float4 u = rng_next4(rng);
+        t -= log(1.0f - u.x) / mu;
+        if (!(t < t_exit)) break;
+        float dens = medium_density(sc, m, om + t * dm);
+        float mx = 0.0f;
+        if (ratio) {
+          for (int b = 0; b < TOF_NBANDS; ++b) {
+            w[b] *= fmax(0.0f, 1.0f - dens * (sa[b] + ss[b]) / mu);
+            mx = fmax(mx, w[b]);
+          }
+          if (!(mx > 0.0f)) return false;
+          continue;
+        }
+        if (dens <= 0.0f) continue;
+        float S = 0.0f, N = 0.0f;
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          S += dens * ss[b];
+          N += fmax(0.0f, mu - dens * (sa[b] + ss[b]));
+        }
+        float ps = S + N > 0.0f ? S / (S + N) : 0.0f;
+        if (u.y < ps) {
+          for (int b = 0; b < TOF_NBANDS; ++b) w[b] *= dens * ss[b] / (mu * ps);
+          *t_out = t;
+          return true;
+        }
+        for (int b = 0; b < TOF_NBANDS; ++b) {
+          w[b] *= fmax(0.0f, mu - dens * (sa[b] + ss[b])) / (mu * (1.0f - ps));
+          mx = fmax(mx, w[b]);
+        }
+        if (!(mx > 0.0f)) return false;
+      }
+    }
+    if (!(t_exit < t1) || !grid) return false;
+    t = t_exit;
+    // Step across the face the ray leaves by.
+    if (tn.x <= tn.y && tn.x <= tn.z) c.x += step.x;
+    else if (tn.y <= tn.z) c.y += step.y;
+    else c.z += step.z;
+    if (c.x < 0 || c.y < 0 || c.z < 0 || c.x >= cells.x || c.y >= cells.y || c.z >= cells.z) return false;
+  }
+  return false;
+}
+
 // Free flight along the world ray (o, unit d) up to tmax (INFINITY: no
 // surface) in medium `mi`. Multiplies tp[b] by the estimator's weight and
 // returns true with *t where the path scatters before tmax.
@@ -150,8 +236,7 @@ inline float medium_density(const Scene* sc, __global const Medium* m, float3 q)
 // distance sampled by its sigma_t, and the weight divides by the density
 // averaged over the bands (pbrt-v3's HomogeneousMedium::Sample): scatter
 // sigma_s Tr(t) / mean(sigma_t Tr(t)), pass Tr(L) / mean(Tr(L)).
-// Others: delta tracking against the medium's one majorant (spectral: the
-// null and real collisions weighted per band, chosen by the band means).
+// Others: delta tracking against the majorant grid (medium_track).
 inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tmax, Rng* rng, float* tp, float* t_out) {
   __global const Medium* m = &sc->media[mi];
   __global const float* sa = sc->spectra + m->sigma_a;
@@ -168,9 +253,12 @@ inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tma
     float len = t1 - t0;
     bool scatter = dist < len;
     float l = scatter ? dist : len;
-    if (!(l < INFINITY)) {  // an unbounded segment without a collision: what passes is exp(-sigma_t inf)
-      for (int b = 0; b < TOF_NBANDS; ++b)
-        if (sa[b] + ss[b] > 0.0f) tp[b] = 0.0f;
+    if (!(l < INFINITY)) {
+      // An unbounded segment passed (the band drawn has sigma_t 0): only such
+      // bands pass, each weighted by 1 / P(pass), P = their share of the bands.
+      int clear = 0;
+      for (int b = 0; b < TOF_NBANDS; ++b) clear += sa[b] + ss[b] > 0.0f ? 0 : 1;
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= sa[b] + ss[b] > 0.0f ? 0.0f : (float)TOF_NBANDS / (float)clear;
       return false;
     }
     float tr[TOF_NBANDS];
@@ -185,37 +273,12 @@ inline bool medium_sample(const Scene* sc, int mi, float3 o, float3 d, float tma
     *t_out = t0 + l;
     return scatter;
   }
-  float mu = m->majorant;
-  if (!(mu > 0.0f)) return false;
-  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
-  float t = t0;
-  for (;;) {
-    float4 u = rng_next4(rng);
-    t -= log(1.0f - u.x) / mu;
-    if (!(t < t1)) return false;
-    float dens = medium_density(sc, m, om + t * dm);
-    if (dens <= 0.0f) continue;
-    float S = 0.0f, N = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) {
-      S += dens * ss[b];
-      N += fmax(0.0f, mu - dens * (sa[b] + ss[b]));
-    }
-    float ps = S + N > 0.0f ? S / (S + N) : 0.0f;
-    if (u.y < ps) {
-      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= dens * ss[b] / (mu * ps);
-      *t_out = t;
-      return true;
-    }
-    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] *= fmax(0.0f, mu - dens * (sa[b] + ss[b])) / (mu * (1.0f - ps));
-    float mx = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) mx = fmax(mx, tp[b]);
-    if (!(mx > 0.0f)) return false;
-  }
+  return medium_track(sc, m, o, d, t0, t1, rng, tp, t_out, false);
 }
 
 // Multiplies tr[b] by the transmittance of [0, len] along (o, unit d) in
 // medium mi: exact for homogeneous and box media, ratio tracking against
-// the majorant otherwise.
+// the majorant grid otherwise.
 inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, float len, Rng* rng, float* tr) {
   __global const Medium* m = &sc->media[mi];
   __global const float* sa = sc->spectra + m->sigma_a;
@@ -228,22 +291,8 @@ inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, fl
     for (int b = 0; b < TOF_NBANDS; ++b) tr[b] *= exp(-(sa[b] + ss[b]) * (t1 - t0));
     return;
   }
-  float mu = m->majorant;
-  if (!(mu > 0.0f)) return;
-  float3 om = medium_xf_point(m, o), dm = medium_xf_dir(m, d);
-  float t = t0;
-  for (;;) {
-    float4 u = rng_next4(rng);
-    t -= log(1.0f - u.x) / mu;
-    if (!(t < t1)) return;
-    float dens = medium_density(sc, m, om + t * dm);
-    float mx = 0.0f;
-    for (int b = 0; b < TOF_NBANDS; ++b) {
-      tr[b] *= fmax(0.0f, 1.0f - dens * (sa[b] + ss[b]) / mu);
-      mx = fmax(mx, tr[b]);
-    }
-    if (!(mx > 0.0f)) return;
-  }
+  float unused;
+  medium_track(sc, m, o, d, t0, t1, rng, tr, &unused, true);
 }
 
 // A medium vertex of path i at depth `depth` (counted as a bounce, as in
@@ -265,11 +314,23 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   float4 ul = light_sample_uses_numbers(&sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
                                                  : sampler_skip4(P, &rng);
   const bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
+#ifdef TOF_HAS_MIS
+  // With emitters a ray can hit, the light sample and the phase-sampled ray
+  // are combined by the power heuristic (pbrt-v3's volpath); the last vertex
+  // traces no ray, so its light sample counts whole (as a glossy vertex's).
+  const bool mis_vertex = sample_lights && depth + 1u < P->max_depth && !past_cut;
+#else
+  const bool mis_vertex = false;
+#endif
   LightSample ls;
   if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
-    float total_len = path_len + ls.seg_len;
+    float total_len = path_len + MEDIA_ETA(i) * ls.seg_len;
     if (depth == 0u) first_len[i] = total_len;
-    float w = hg_phase(dot(d, ls.wi), g) * ls.factor;
+    float ph = hg_phase(dot(d, ls.wi), g);
+    float w = ph * ls.factor;
+#ifdef TOF_HAS_MIS
+    if (mis_vertex && ls.pdf_sa > 0.0f) w *= mis_power(ls.pdf_sa, ph);  // delta lights: 0, weight 1
+#endif
     float sum = 0.0f;
     for (int b = 0; b < TOF_NBANDS; ++b) {
       float c = tp[b] * sc.spectra[ls.spectrum + b] * light_sample_band(&ls, sc.light_data, b) * w;
@@ -285,7 +346,8 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   } else if (depth == 0u) {
     first_len[i] = path_len;
   }
-  if (depth + 1u >= P->max_depth || past_cut || P->integrator != INTEGRATOR_PATH) return push;
+  // tofdirect traces the phase-sampled ray only to find emitters (MIS).
+  if (depth + 1u >= P->max_depth || past_cut || (P->integrator != INTEGRATOR_PATH && !mis_vertex)) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi = hg_sample(d, g, ub.xy);
   float tmax = 0.0f;
@@ -300,7 +362,9 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   ray_o[i] = (float4)(p, path_len);
   ray_d[i] = (float4)(wi, RAY_W(false, mi));
 #ifdef TOF_MIS_STATE
-  mis[i] = (float4)(0.0f, 0.0f, mis[i].z, 0.0f);  // no BSDF ray to weigh: emitters are found by the light sample
+  // The phase density of the ray for the emitter it may hit (MIS); 0: the
+  // light sample alone finds emitters.
+  mis[i] = (float4)(mis_vertex ? hg_phase(dot(d, wi), g) : 0.0f, 0.0f, mis[i].z, 0.0f);
 #endif
   return push | SHADE_CONTINUE;
 }
@@ -333,7 +397,7 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
       }
       if (!(mx > 0.0f)) return true;
       if (scattered) {
-        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + t, *medium);
+        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + MEDIA_ETA(i) * t, *medium);
         return true;
       }
     }
@@ -346,7 +410,7 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
 #ifdef TOF_MIS_STATE
     mis[i].y += h->x;  // the distance MIS converts an emitter's area density by
 #endif
-    *o4 = (float4)(org, o4->w + h->x);
+    *o4 = (float4)(org, o4->w + MEDIA_ETA(i) * h->x);
     Hit hh;
     *h = bvh_traverse_stack(&sc, org, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)
              ? (float4)(hh.t, as_float(hh.prim), hh.u, hh.v)

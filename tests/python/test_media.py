@@ -14,7 +14,8 @@ docs/media-tests.md; in short:
    the same in every direction (so every pixel estimates the same value);
 3. furnace: inside a closed sphere with an emitting wall (radiance Le,
    reflectance rho) the radiance is Le / (1 - rho) everywhere and in every
-   direction, with or without an albedo-1 medium ball inside it; under a
+   direction, with or without an albedo-1 medium in it (a ball, or filling
+   it); under a
    uniform sky, an albedo-1 medium ball (camera outside or inside) sees 1;
 4. a constant-density grid medium equals the homogeneous medium;
 5. camera and light inside media (an absorbing medium everywhere; a bounded
@@ -323,22 +324,28 @@ def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall):
 
 # ----------------------------------------------------------------- furnace (3)
 
-def furnace(rho: float, medium: bool):
+def furnace(rho: float, medium: str):
     """A closed sphere (radius 1 m) whose wall emits Le = 1 inwards (a one-sided area light,
-    ReverseOrientation) and reflects rho (Lambertian); inside it, behind a pure interface, a
-    0.8 m ball of albedo-1 medium (sigma_s 1 /m, g 0.5) holding the camera. A sphere rather
+    ReverseOrientation) and reflects rho (Lambertian), holding the camera and an albedo-1
+    medium (sigma_s 1 /m, g 0.5): medium "" none, "ball" a 0.8 m ball behind a pure
+    interface, "filled" the whole sphere (the emitting wall is the medium's boundary; with
+    the normals inward the interior is the normals' side, pbrt's "outside"). A sphere rather
     than a box: at a box's edges the light sample's geometry term is unbounded (a firefly of
     5x the pixel mean in 8192 samples), between two points of a sphere it is 1 / (4 R^2).
-    The medium stays 0.2 m off the emitting wall for the same reason: a medium vertex's
-    light sample (light sampling alone) has a 1 / r^2 that is unbounded at the wall (with
-    the medium filling the sphere: standard errors of 5 % at 8192 samples)."""
+    Where the medium touches the emitting wall, a medium vertex's light sample alone carries
+    an unbounded cos / r^2; combined with the phase-sampled ray (MIS) it is bounded."""
     pre = ""
     world = ""
+    wall_mi = ""
     if medium:
         pre = homogeneous("haze", 0.0, 1.0, 0.5) + 'MediumInterface "" "haze"\n'
+    if medium == "ball":
         world = ('AttributeBegin\nMediumInterface "haze" ""\nMaterial ""\nShape "sphere" "float radius" [0.8]\n'
-                 'AttributeEnd\nMediumInterface "" ""\n')
-    world += (f'AttributeBegin\nReverseOrientation\nAreaLightSource "diffuse" "spectrum L" {flat(1.0)}\n'
+                 'AttributeEnd\n')
+        wall_mi = 'MediumInterface "" ""\n'
+    elif medium == "filled":
+        wall_mi = 'MediumInterface "" "haze"\n'
+    world += (f'AttributeBegin\n{wall_mi}ReverseOrientation\nAreaLightSource "diffuse" "spectrum L" {flat(1.0)}\n'
               f'Material "matte" "spectrum Kd" {flat(rho)}\nShape "sphere" "float radius" [1]\nAttributeEnd\n')
     return pre, world
 
@@ -354,7 +361,7 @@ def check_uniform(h: np.ndarray, expected: float, max_se: float):
     return m, se
 
 
-@pytest.mark.parametrize("rho,medium", [(0.5, False), (0.5, True), (0.0, True)])
+@pytest.mark.parametrize("rho,medium", [(0.5, ""), (0.5, "ball"), (0.0, "ball"), (0.5, "filled"), (0.0, "filled")])
 def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, medium):
     # The furnace balance: L = Le + rho L on the wall and, in an albedo-1 medium,
     # in-scattering equals extinction for an isotropic uniform field, so L = Le / (1 - rho)
@@ -367,7 +374,7 @@ def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, me
     # (or a phase function that did not integrate to 1) would lower L by its loss per vertex.
     # Without the medium: 2.006 +- 0.005 at 128 spp.
     pre, world = furnace(rho, medium)
-    # The medium's light samples are noisier (a per-sample sd of 1.9 against 0.43): 1024 spp.
+    # The medium's vertices add noise (a per-sample sd of 0.3-1.9 against 0.43): 1024 spp.
     text = scene(world, before_camera=pre, camera=OFF_CENTRE, res=8, fov=90, maxdepth=100, rng=200.0, binsize=1.0,
                  spp=1024 if medium else 128)
     check_uniform(render(text, tmp_path, "furnace"), 1.0 / (1.0 - rho), max_se=0.01)

@@ -347,7 +347,12 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
     first_len[i] = path_len;
   }
   // tofdirect traces the phase-sampled ray only to find emitters (MIS).
-  if (depth + 1u >= P->max_depth || past_cut || (P->integrator != INTEGRATOR_PATH && !mis_vertex)) return push;
+#ifdef TOF_HAS_MIS
+  const bool phase_ray = P->integrator == INTEGRATOR_PATH || mis_vertex;
+#else
+  const bool phase_ray = P->integrator == INTEGRATOR_PATH;  // (mis_vertex is the constant false here)
+#endif
+  if (depth + 1u >= P->max_depth || past_cut || !phase_ray) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
   float3 wi = hg_sample(d, g, ub.xy);
   float tmax = 0.0f;

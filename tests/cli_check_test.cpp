@@ -76,8 +76,9 @@ TEST_CASE("check: the shipped corner scene checks and names its output") {
 }
 
 TEST_CASE("cli: tofbipath checks and renders (bidirectional), never substituting another integrator") {
-  fs::path dir = fs::temp_directory_path() / "tof_cli_bipath";
-  fs::create_directories(dir);
+  // A folder of this process's own: checkouts running the suite at once do not share it.
+  tof_test::TempDir tmp("cli_bipath");
+  const fs::path dir = tmp.path;
   std::ofstream(dir / "s.pbrt") << "Film \"histogram\" \"string filename\" [\"" << (dir / "o.txt").string()
                                 << "\"]\nSurfaceIntegrator \"tofbipath\"\nWorldBegin\nWorldEnd\n";
   auto c = run("--check " + (dir / "s.pbrt").string());
@@ -88,7 +89,6 @@ TEST_CASE("cli: tofbipath checks and renders (bidirectional), never substituting
   INFO(r.out);
   CHECK(r.code == 0);
   CHECK(fs::exists(dir / "o.txt"));
-  fs::remove_all(dir);
 }
 
 TEST_CASE("cli: bad options exit with 2, --version and --help with 0") {
@@ -110,8 +110,8 @@ TEST_CASE("cli: --list-devices shows the CPU device") {
 }
 
 TEST_CASE("cli: an unwritable output path fails before rendering") {
-  fs::path dir = fs::temp_directory_path() / "tof_cli_unwritable";
-  fs::create_directories(dir);
+  tof_test::TempDir tmp("cli_unwritable");
+  const fs::path dir = tmp.path;
   std::ofstream(dir / "s.pbrt") << "Film \"histogram\" \"string filename\" [\"/nonexistent-dir/o.txt\"]\n"
                                    "SurfaceIntegrator \"tofpath\"\nWorldBegin\nWorldEnd\n";
   auto r = run("--quiet " + (dir / "s.pbrt").string());
@@ -120,7 +120,6 @@ TEST_CASE("cli: an unwritable output path fails before rendering") {
   CHECK(has(r.out, "s.pbrt:1:"));
   CHECK(has(r.out, "cannot write the output \"/nonexistent-dir/o.txt\""));
   CHECK_FALSE(has(r.out, "Rendering"));
-  fs::remove_all(dir);
 }
 
 TEST_CASE("check: other estimators of the steady image run as path tracing with a warning; other quantities are errors") {

@@ -43,14 +43,17 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   if (!scene.integrator.bidirectional) {
     k.rays_per_item = scene.features.alpha ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
-    // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not compile it.
-    if (!gpu && lanes_scene(scene)) {
-      k.defines.push_back("-DTOF_LANES_OK");
+    // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not
+    // compile it, and only in lanes: a lanes scene rendered fused or in the
+    // wavefront (--schedule) never launches it, so its program is the one
+    // any other scene of those features builds.
+    if (!gpu && lanes_scene(scene) && resolve_schedule(schedule, gpu, scene) == Schedule::Lanes) {
       // A render in lanes launches trace_lanes alone (and the reductions
       // where it does not bin): the other stages stay out of the program,
       // whose cached binary PoCL parses at every start (corner: 65 -> 52 ms
       // in clBuildProgram, BENCHMARKS.md, "Start-up and the time outside kernels").
-      if (resolve_schedule(schedule, gpu, scene) == Schedule::Lanes) k.defines.push_back("-DTOF_LANES_PROGRAM");
+      k.defines.push_back("-DTOF_LANES_OK");
+      k.defines.push_back("-DTOF_LANES_PROGRAM");
     }
   }
   return k;

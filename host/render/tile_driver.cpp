@@ -39,6 +39,10 @@ namespace tof {
 
 namespace {
 
+// Work-items per work-group of the film reduction on CPU devices (the launch in
+// the tile loop says why it is fixed).
+constexpr std::size_t kCpuReduceLocal = 64;
+
 // A device's context and the programs built on it, by main file and
 // options: a render's own, or kept for the later renders of this process
 // (RenderOptions::reuse_devices: by device index and profiling, never freed,
@@ -470,7 +474,14 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           ctx.write(d.params, &rp, sizeof(rp));
           const std::size_t n = bt.npx * sbatch;
           d.bound->enqueue_batch(ctx, rp);
-          if (d.red.kernel && !rp.lanes_accumulate) ctx.launch(d.red.kernel, items, 0, "reduce");
+          // The reduction runs a work-item per pixel (the ones past `items`
+          // return), so its work-group size changes no sum. On CPUs it is
+          // fixed: PoCL compiles a kernel for each work-group size it is
+          // launched with, and its own choice follows the item count (a
+          // divisor of it), so each new film or tile size cost a compile
+          // (about 0.4 CPU-s each; the test suite made over a hundred).
+          if (d.red.kernel && !rp.lanes_accumulate)
+            ctx.launch(d.red.kernel, items, d.dev.is_gpu ? 0 : kCpuReduceLocal, "reduce");
           ctx.finish();
           cl_uint cnt[Q_COUNT];
           ctx.read(d.counters, cnt, sizeof(cnt));

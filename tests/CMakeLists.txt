@@ -136,15 +136,16 @@ endif()
 # ctest -j starts the tests of highest COST first; without costs (a fresh
 # build folder has no Testing/Temporary/CTestCostData.txt) it takes them in the
 # order above and the long ones that come last stretch the run. CPU-seconds
-# (user + sys, children included) of each test in a fresh-clone run with cold
-# kernel caches (docs/testing.md), rounded; slurm_tests (24 CPU-s) mostly
-# waits for its daemons, so it gets the most and starts first.
-foreach(c python_test_autogenerate:64 render_image_test:54 schedule_test:49 lights_test:28 bdpt_test:27
-          python_test_tofplot:25 slurm_tests:500 tof_memory_test:23 split_merge_test:20 textures_test:16
-          tof_films_test:16 python_test_outputs:14 colour_test:13 python_test_tofvideo:10 materials_test:9
-          device_fallback_test:7 robustness_test:25 multi_device_test:6 intersect_test:6 alpha_test:6
-          cl_runtime_test:6 cli_check_test:5 python_test_cwtof:5 tof_analytic_test:4
-          mis_path_length_test:40 python_test_nlos:15 bsdf_test:13 hostile_input_test:9 python_test_slurm_scripts:8)
+# (user + sys, children included) of each test run alone, in this order, with
+# the kernel caches shared and cold at the start (docs/testing.md), rounded;
+# slurm_tests (24 CPU-s) mostly waits for its daemons, so it gets the most and
+# starts first.
+foreach(c slurm_tests:500 python_test_autogenerate:48 mis_path_length_test:46 render_image_test:42
+          schedule_test:42 robustness_test:32 bdpt_test:21 python_test_tofplot:21 tof_memory_test:20
+          lights_test:19 split_merge_test:16 textures_test:15 bsdf_test:12 colour_test:11 tof_films_test:10
+          python_test_outputs:9 python_test_nlos:9 python_test_tofvideo:8 multi_device_test:7 materials_test:6
+          device_fallback_test:6 alpha_test:5 cl_runtime_test:5 cli_check_test:5 intersect_test:4
+          python_test_cwtof:4 python_test_slurm_scripts:4 tof_analytic_test:2 hostile_input_test:2)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -81,11 +81,12 @@ TEST_CASE("white furnace with rgb inputs: (1, 1, 1) out, in both colour modes") 
   //     whatever the sample count; the spectral render passes 16 bands over
   //     400..1000 nm through the film's XYZ -> sRGB.
   TempDir dir("colour_furnace");
-  // (The quad behind the camera, which no ray meets, gives (a) the feature
-  // set of other tests' scenes, triangles and an infinite light: one cold
+  // (The sphere behind the camera, which no ray meets, gives the spectral
+  // render of (a) the feature set of lights_test's constant environment
+  // under a sphere, a sphere and an infinite light at 16 bands: one cold
   // kernel build fewer in the suite.)
-  const std::string env = ortho_header() + "LightSource \"infinite\" \"rgb L\" [1 1 1]\nTranslate 0 0 10\n" + kQuad +
-                          "WorldEnd\n";
+  const std::string env = ortho_header() + "LightSource \"infinite\" \"rgb L\" [1 1 1]\nTranslate 0 0 10\n" +
+                          "Shape \"sphere\" \"float radius\" [1]\nWorldEnd\n";
   const std::string quad = ortho_header() +
                            "LightSource \"distant\" \"point from\" [0 0 1] \"point to\" [0 0 0] "
                            "\"rgb L\" [3.14159265358979 3.14159265358979 3.14159265358979]\n"

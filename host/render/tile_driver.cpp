@@ -39,9 +39,12 @@ namespace tof {
 
 namespace {
 
-// Work-items per work-group of the film reduction on CPU devices (the launch in
-// the tile loop says why it is fixed).
-constexpr std::size_t kCpuReduceLocal = 64;
+// Work-items per work-group of the film reduction on CPU devices: 64, or 1024
+// from 4096 items (PoCL starts each work-group at a cost, about 4 us: the
+// Cornell box's 8 launches of 65,536 items took 35 ms more in groups of 64
+// than in PoCL's own groups of 4096); the launch in the tile loop says why it
+// is fixed.
+std::size_t cpu_reduce_local(std::size_t items) { return items >= 4096 ? 1024 : 64; }
 
 // A device's context and the programs built on it, by main file and
 // options: a render's own, or kept for the later renders of this process
@@ -476,12 +479,12 @@ RenderStats run_tiles(const FlatScene& scene, const RenderOptions& opts, const I
           d.bound->enqueue_batch(ctx, rp);
           // The reduction runs a work-item per pixel (the ones past `items`
           // return), so its work-group size changes no sum. On CPUs it is
-          // fixed: PoCL compiles a kernel for each work-group size it is
-          // launched with, and its own choice follows the item count (a
-          // divisor of it), so each new film or tile size cost a compile
+          // one of two sizes: PoCL compiles a kernel for each work-group size
+          // it is launched with, and its own choice follows the item count
+          // (a divisor of it), so each new film or tile size cost a compile
           // (about 0.4 CPU-s each; the test suite made over a hundred).
           if (d.red.kernel && !rp.lanes_accumulate)
-            ctx.launch(d.red.kernel, items, d.dev.is_gpu ? 0 : kCpuReduceLocal, "reduce");
+            ctx.launch(d.red.kernel, items, d.dev.is_gpu ? 0 : cpu_reduce_local(items), "reduce");
           ctx.finish();
           cl_uint cnt[Q_COUNT];
           ctx.read(d.counters, cnt, sizeof(cnt));

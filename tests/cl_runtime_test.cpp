@@ -4,12 +4,16 @@
 
 #include "cl/runtime.h"
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <fcntl.h>
@@ -67,7 +71,8 @@ TEST_CASE("runtime: a file first included inside a dropped #if branch is still t
 
 TEST_CASE("runtime: a second build of the same program comes from the disk cache") {
   namespace fs = std::filesystem;
-  std::string dir = (fs::temp_directory_path() / "tof_cache_test").string();
+  // A folder of this process's own: checkouts running the suite at once do not share it.
+  std::string dir = (fs::temp_directory_path() / ("tof_cache_test_" + std::to_string(getpid()))).string();
   auto dev = cl::select_device("cpu");
   const bool pocl = dev.platform_name.find("Portable") != std::string::npos;
   const char* env_mode = std::getenv("TOF_KERNEL_CACHE_MODE");  // restored at the end
@@ -87,9 +92,11 @@ TEST_CASE("runtime: a second build of the same program comes from the disk cache
     auto p3 = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.75f"});
     CHECK_FALSE(p3.from_cache());  // other options, other key
     const std::string ext = pocl && std::string(mode) == "source" ? ".src" : ".bin";
-    int entries = 0, others = 0;
-    for (auto& e : fs::directory_iterator(dir)) (e.path().extension() == ext ? entries : others) += 1;
+    int entries = 0, locks = 0, others = 0;
+    for (auto& e : fs::directory_iterator(dir))
+      (e.path().extension() == ext ? entries : e.path().extension() == ".lock" ? locks : others) += 1;
     CHECK(entries == 2);
+    CHECK(locks == 2);  // one build lock a key (runtime.cpp: BuildLock)
     CHECK(others == 0);
   }
   setenv("TOF_KERNEL_CACHE_MODE", "sideways", 1);
@@ -256,7 +263,7 @@ TEST_CASE("runtime: the compiler's warnings go to the build log and KEY.log, not
 // so an edit to an included file there is a new key, never the old binary.
 TEST_CASE("runtime: with a kernel folder, an edit to an included file rebuilds the program") {
   namespace fs = std::filesystem;
-  const fs::path root = fs::temp_directory_path() / "tof_cache_kdir_test";
+  const fs::path root = fs::temp_directory_path() / ("tof_cache_kdir_test_" + std::to_string(getpid()));
   fs::remove_all(root);
   fs::create_directories(root / "kernels" / "tests");
   fs::create_directories(root / "kernels" / "shared");
@@ -290,6 +297,89 @@ TEST_CASE("runtime: with a kernel folder, an edit to an included file rebuilds t
     CHECK_THROWS_WITH(ctx.build("tests/probe_kdir.cl", {}), doctest::Contains("kernel source not found"));
   }
   unsetenv("TOF_CACHE_DIR");
+  fs::remove_all(root);
+}
+
+// Two builders of one cold program (two tests of a parallel ctest run, two
+// renders of a scene) compiled it twice. The cache key's lock makes the second
+// wait for the first and start from the cache. The first builder, once it has
+// begun compiling (on_compile), lets the second start and waits up to 2 s for
+// it to begin compiling too: without the lock it does, at once, and the test
+// fails with two compiles. Two threads with a context each: flock holds
+// between two open files of one process as between processes.
+TEST_CASE("runtime: two builders of the same cold program at once compile it once") {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::temp_directory_path() / ("tof_build_lock_" + std::to_string(getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root / "kernels" / "tests");
+  // Unique text: PoCL's own cache must not know the program.
+  std::ofstream(root / "kernels" / "tests" / "lock_probe.cl")
+      << "// lock probe " << getpid() << "\n"
+      << "__kernel void probe(__global float* y) { y[get_global_id(0)] = 5.5f; }\n";
+  EnvSaved keep_dir("TOF_CACHE_DIR");
+  EnvSaved keep_lock("TOF_BUILD_LOCK");
+  unsetenv("TOF_BUILD_LOCK");
+  setenv("TOF_CACHE_DIR", (root / "cache").c_str(), 1);
+  auto dev = cl::select_device("cpu");
+  cl::set_kernel_dir((root / "kernels").string());
+  std::mutex m;
+  std::condition_variable cv;
+  int compiles = 0;
+  bool first_compiling = false;
+  bool cached[2] = {true, true};
+  float value[2] = {0.0f, 0.0f};
+  auto builder = [&](int i) {
+    try {
+      cl::Context ctx(dev);
+      auto prog = ctx.build("tests/lock_probe.cl", {}, [&] {
+        std::unique_lock<std::mutex> lk(m);
+        ++compiles;
+        cv.notify_all();
+        if (i == 0) {
+          first_compiling = true;
+          cv.wait_for(lk, std::chrono::seconds(2), [&] { return compiles >= 2; });
+        }
+      });
+      cached[i] = prog.from_cache();
+      auto by = ctx.upload(std::vector<float>(8, 0.0f), CL_MEM_READ_WRITE);
+      cl_kernel k = prog.kernel("probe");
+      cl::set_args(k, "probe", by);
+      ctx.launch(k, 8, 0, "probe");
+      ctx.finish();
+      value[i] = ctx.download<float>(by, 8)[5];
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lk(m);
+      MESSAGE("builder " << i << ": " << e.what());
+    }
+  };
+  std::thread first(builder, 0);
+  {
+    std::unique_lock<std::mutex> lk(m);
+    cv.wait(lk, [&] { return first_compiling; });
+  }
+  std::thread second(builder, 1);
+  first.join();
+  second.join();
+  cl::set_kernel_dir("");
+  CHECK(compiles == 1);
+  CHECK_FALSE(cached[0]);
+  CHECK(cached[1]);  // waited for the first, then found its entry
+  CHECK(value[0] == 5.5f);
+  CHECK(value[1] == 5.5f);
+  int locks = 0;
+  for (auto& e : fs::directory_iterator(root / "cache")) locks += e.path().extension() == ".lock";
+  CHECK(locks == 1);
+
+  // A cache folder that cannot be made (here: below a file) has no lock
+  // file either: the program still builds, without the lock.
+  std::ofstream(root / "a-file") << "x";
+  setenv("TOF_CACHE_DIR", (root / "a-file" / "cache").c_str(), 1);
+  {
+    cl::Context ctx(dev);
+    auto prog = ctx.build("tests/runtime_probe.cl", {"-DPROBE_OFFSET=0.25f"});
+    CHECK_FALSE(prog.from_cache());
+    CHECK(prog.kernel("saxpy") != nullptr);
+  }
   fs::remove_all(root);
 }
 

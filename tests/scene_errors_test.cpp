@@ -7,6 +7,9 @@
 
 #include <filesystem>
 #include <set>
+#include <string>
+
+#include <unistd.h>
 
 using namespace tof;
 
@@ -160,7 +163,8 @@ TEST_CASE("a ParamSet getter on a parsed scene reports the parameter's place") {
 TEST_CASE("include depth is bounded") {
   // A chain of 80 distinct files (no cycle) must stop at the depth limit.
   namespace fs = std::filesystem;
-  fs::path dir = fs::temp_directory_path() / "tof_scene_depth_test";
+  // A folder of this process's own: checkouts running the suite at once do not share it.
+  fs::path dir = fs::temp_directory_path() / ("tof_scene_depth_test_" + std::to_string(getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   for (int i = 0; i < 80; ++i) {

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <cstdio>
@@ -21,6 +22,7 @@
 #include <sstream>
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -600,6 +602,50 @@ void keep_log(const fs::path& entry, const std::string& log) {
   std::ofstream(p, std::ios::binary) << log << (log.back() == '\n' ? "" : "\n");
 }
 
+// An advisory lock (flock) on KEY.lock in the cache folder, held while a
+// program is looked up in the cache and, on a miss, built and stored: a second
+// process (or thread) that builds the same program waits, then finds the
+// entry and starts from the cache (PoCL's, for the marker) instead of
+// compiling it again. Never an error: where the lock file cannot be opened (a
+// read-only cache folder) or flock fails, the build goes on without it; the
+// kernel drops the lock of a process that dies; a wait longer than
+// kLockWait (a builder stopped or hung) gives up and builds. The lock files
+// stay (an unlinked lock file could be held by one process while another
+// locks a new one of the same name). TOF_BUILD_LOCK=off skips the lock (file
+// systems whose flock blocks or misbehaves).
+class BuildLock {
+ public:
+  static constexpr std::chrono::seconds kLockWait{300};
+  explicit BuildLock(const fs::path& path) {
+    if (const char* v = std::getenv("TOF_BUILD_LOCK"); v && std::string(v) == "off") return;
+    std::error_code ec;
+    fs::create_directories(path.parent_path(), ec);
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) return;
+    const auto until = std::chrono::steady_clock::now() + kLockWait;
+    while (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      if ((errno != EWOULDBLOCK && errno != EINTR) || std::chrono::steady_clock::now() > until) {
+        ::close(fd_);
+        fd_ = -1;
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+  ~BuildLock() {
+    if (fd_ >= 0) {
+      ::flock(fd_, LOCK_UN);
+      ::close(fd_);
+    }
+  }
+  BuildLock(const BuildLock&) = delete;
+  BuildLock& operator=(const BuildLock&) = delete;
+  bool held() const { return fd_ >= 0; }
+
+ private:
+  int fd_ = -1;
+};
+
 }  // namespace
 
 Program Context::build(const std::string& main_file, const std::vector<std::string>& options,
@@ -644,6 +690,7 @@ Program Context::build(const std::string& main_file, const std::vector<std::stri
   const bool marker = device_.platform_name.find("Portable Computing Language") != std::string::npos &&
                       mode && std::string(mode) == "source";
   fs::path cache = fs::path(cache_dir()) / (key + (marker ? ".src" : ".bin"));
+  const BuildLock lock(fs::path(cache_dir()) / (key + ".lock"));
 
   Program prog;
   cl_int err = CL_SUCCESS;

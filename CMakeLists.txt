@@ -58,16 +58,22 @@ set(TOF_KERNEL_FILES
     kernels/common/float_bits.cl
     kernels/common/interaction.cl
     kernels/common/intersect.cl
+    kernels/common/lanes.h
     kernels/common/light.cl
+    kernels/common/light_lanes.cl
     kernels/common/material.cl
     kernels/common/mis.cl
     kernels/common/nlos.cl
     kernels/common/packets.cl
     kernels/common/queue.cl
     kernels/common/ray_offset.cl
+    kernels/common/ray_offset_lanes.cl
     kernels/common/records.cl
+    kernels/common/records_lanes.cl
     kernels/common/rng.cl
+    kernels/common/rng_lanes.cl
     kernels/common/sampling.cl
+    kernels/common/sampling_lanes.cl
     kernels/common/scene.cl
     kernels/common/texture.cl
     kernels/common/texture_eval.cl

@@ -625,8 +625,7 @@ inline void bvh_hit_surface(const Scene* g, float3 o, float3 d, const Hit* hit, 
     float3 p0 = g->positions[ti.v[0]].xyz, p1 = g->positions[ti.v[1]].xyz,
            p2 = g->positions[ti.v[2]].xyz;
     float b0 = 1.0f - hit->u - hit->v;
-    *p = b0 * p0 + hit->u * p1 + hit->v * p2;
-    *p_err = tri_point_error(b0, hit->u, hit->v, p0, p1, p2);
+    tri_point_1(b0, hit->u, hit->v, p0, p1, p2, p, p_err);
     *n_geometric = normalize(cross(p1 - p0, p2 - p0));
     return;
   }

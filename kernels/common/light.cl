@@ -11,6 +11,11 @@
 #include "common/scene.cl"
 #include "shared/rgb_spectrum.h"
 #include "common/xform.cl"
+#include "common/ray_offset.cl"
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/light_lanes.cl"
 
 // A texel's spectrum: scale * the sigmoid polynomial c times D65 (pbrt-v4's
 // RGBIlluminantSpectrum; the upsampling block sits at the start of
@@ -169,10 +174,7 @@ inline void area_light_point(const Scene* sc, __global const Light* L, float2 u,
     TriIndex t = sc->tris[idx];
     float3 p0 = tri_vertex(sc->positions, t.v[0]), p1 = tri_vertex(sc->positions, t.v[1]),
            p2 = tri_vertex(sc->positions, t.v[2]);
-    float su = sqrt(u.x);
-    float b0 = 1.0f - su, b1 = u.y * su;
-    lp = b0 * p0 + b1 * p1 + (1.0f - b0 - b1) * p2;
-    *err_out = tri_point_error(b0, b1, 1.0f - b0 - b1, p0, p1, p2);
+    tri_uniform_point_1(u.x, u.y, p0, p1, p2, &lp, err_out);
     ln = normalize(cross(p1 - p0, p2 - p0));
     surface = t.surface;
   } else {
@@ -281,31 +283,17 @@ inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, 
 #endif
   if (L->type == LIGHT_POINT || L->type == LIGHT_SPOT || L->type == LIGHT_GONIOMETRIC ||
       L->type == LIGHT_PROJECTION) {
-    float3 lp = (float3)(L->pos[0], L->pos[1], L->pos[2]);
-    float3 d = lp - p;
-    float d2 = dot(d, d);
-    if (d2 <= 0.0f) return false;
-    float dist = sqrt(d2);
-    ls->point = lp;
-    ls->wi = d / dist;
+    float dist, factor;
+    if (!delta_light_connect_1(L, p, p_select, &ls->wi, &dist, &factor)) return false;
+    ls->point = (float3)(L->pos[0], L->pos[1], L->pos[2]);
     ls->dist = dist;
     ls->seg_len = dist;
-    float falloff = 1.0f;
-    if (L->type == LIGHT_SPOT) {
-      float3 sd = (float3)(L->dir[0], L->dir[1], L->dir[2]);
-      float c = dot(-ls->wi, sd);
-      if (c < L->cos_total) return false;
-      if (c < L->cos_falloff) {
-        float delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
-        falloff = delta * delta * delta * delta;
-      }
-    }
 #ifdef TOF_HAS_LIGHT_MAPS
     if ((L->type == LIGHT_GONIOMETRIC || L->type == LIGHT_PROJECTION) &&
         !delta_map_texel(L, light_data, -ls->wi, ls))
       return false;
 #endif
-    ls->factor = falloff / d2 / p_select;
+    ls->factor = factor;
     return true;
   }
   if (L->type == LIGHT_DISTANT) {
@@ -368,21 +356,16 @@ inline bool light_sample(const Scene* sc, __constant RenderParams* P, float3 p, 
   float3 lp, ln, lerr;
   float area_scale;
   area_light_point(sc, L, (float2)(u.x, u.y), &lp, &ln, &area_scale, &lerr);
-  float3 d = lp - p;
-  float d2 = dot(d, d);
-  if (d2 <= 0.0f) return false;
-  float dist = sqrt(d2);
-  float3 wi = d / dist;
-  float cos_l = dot(ln, -wi);
-  if (L->flags & LIGHT_TWOSIDED) cos_l = fabs(cos_l);
-  if (cos_l <= 0.0f) return false;
+  float dist, d2, cos_l, factor;
+  if (!area_light_connect_1(p, lp, ln, (L->flags & LIGHT_TWOSIDED) != 0u, L->area, area_scale, p_select, &ls->wi,
+                            &dist, &d2, &cos_l, &factor))
+    return false;
   ls->point = lp;
   ls->n = ln;
   ls->p_err = lerr;
-  ls->wi = wi;
   ls->dist = dist;
   ls->seg_len = dist;
-  ls->factor = cos_l * L->area * area_scale / d2 / p_select;
+  ls->factor = factor;
 #ifdef TOF_HAS_MIS
   ls->pdf_sa = p_select * d2 / (cos_l * L->area * area_scale);  // area_light_pdf's value for this point
 #endif

@@ -620,7 +620,7 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
       scale *= m->m.sigma_a + m->m.sigma_b * maxcos * sin_alpha * tan_beta;
     }
     for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale * SIDE(b);
-    pdf += lw.w_d * cos_i * TOF_INV_PI;
+    pdf += lambert_pdf_1(lw.w_d, cos_i);  // pdf is 0 here: the same bits as the product in place
   }
   if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
     float3 wh = normalize(wo + wi);
@@ -700,8 +700,7 @@ inline bool bsdf_sample(const ShadeMaterial* m, __global const float* spectra, L
     float side_u = sel < lw.w_d ? sel / lw.w_d : (sel - lw.w_d) / fmax(lw.w_g, 1e-30f);
 #endif
     if (sel < lw.w_d) {
-      float3 l = cosine_hemisphere((float2)(u.x, u.y));
-      *wi = l.x * t + l.y * bt + l.z * nf;
+      *wi = frame_to_world_1(cosine_hemisphere_1(u.x, u.y), t, bt, nf);  // lambert_sample_1, the frame shared
     } else {
       float e = m->m.exponent;
       float cos_h = pow(u.x, 1.0f / (e + 1.0f));

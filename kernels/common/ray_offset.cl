@@ -30,9 +30,10 @@
 #define RAY_OFFSET_ERROR_SCALE 2.0f
 #endif
 
-inline float3 tri_point_error(float b0, float b1, float b2, float3 p0, float3 p1, float3 p2) {
-  return TOF_GAMMA(7) * (fabs(b0 * p0) + fabs(b1 * p1) + fabs(b2 * p2));
-}
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/ray_offset_lanes.cl"  // offset_frame_1, offset_origin_1, tri_point_1
 
 // |M| v for the 3x3 part of a row-major 3x4 affine matrix.
 inline float3 abs_xform_vector(__global const float* m, float3 v) {
@@ -59,20 +60,8 @@ inline float3 point_error_estimate(float3 p) {
 // Returns p moved off the surface to the side w points to. A zero bound (a
 // point light's position) returns p.
 inline float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geometric, float3 w) {
-  float3 n = normalize(n_geometric);
-  // pbrt offsets by dot(|n|, p_err); its triangle test then rejects hits
-  // closer than the test's own error (deltaT). Ours has no such check, and
-  // its error in t comes from every coordinate of the vertices (the shear
-  // onto the ray mixes them), so the offset uses the largest component.
-  float d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(p_err.x, p_err.y), p_err.z);
-  if (!(d > 0.0f)) return p;
-  float3 off = d * n;
-  if (dot(w, n) < 0.0f) off = -off;
-  float3 po = p + off;
-  // Round away from p, so that the rounding of p + off cannot undo it.
-  po = select(po, next_float_up3(po), isgreater(off, (float3)(0.0f)));
-  po = select(po, next_float_down3(po), isless(off, (float3)(0.0f)));
-  return po;
+  const RayOffset_1 f = offset_frame_1(p_err, n_geometric);
+  return offset_origin_1(&f, p, w);
 }
 
 // The far end of a shadow ray: a point on a light (or any target surface

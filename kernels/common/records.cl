@@ -33,15 +33,13 @@ inline void path_start(__constant RenderParams* P, uint i, float2 film, __global
   film_pos[i] = film;
 }
 
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/records_lanes.cl"
+
 // A record's value: the band mean of a contribution of w c[b] per band.
-inline float record_value(const float* c, float w) {
-  float sum = 0.0f;
-  for (int b = 0; b < TOF_NBANDS; ++b) {
-    const float v = c[b] * w;  // its own statement: rounded before the sum, never contracted into it
-    sum += v;
-  }
-  return sum * (1.0f / TOF_NBANDS);
-}
+inline float record_value(const float* c, float w) { return record_value_1(c, w); }
 
 // Record `slot` of path i: a contribution of w c[b] per band at total path
 // length len_m (m). Its band mean (record_value) goes to the record, its

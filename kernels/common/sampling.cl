@@ -7,6 +7,10 @@
 
 #define TOF_PI 3.14159265358979323846f
 #define TOF_INV_PI 0.31830988618379067154f
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/sampling_lanes.cl"
 
 // The padded sequence's integer steps for one number (T = uint) and for a
 // packet of them (the lanes kernel, kernels/stages/trace_lanes.cl, T =
@@ -101,7 +105,7 @@ inline uint ld_permute_mask(uint n) {
 // Sobol' dimension 1 of n (generator vectors v = 2^31, v ^= v >> 1).
 inline uint sobol2_bits(uint n) { return reverse_bits32(sobol2_bits_rev(n)); }
 
-inline float bits_to_float(uint x) { return (float)(x >> 8) * (1.0f / 16777216.0f); }
+inline float bits_to_float(uint x) { return u01_1(x); }
 
 inline float radical_inverse3(uint n) {
   float inv = 1.0f / 3.0f, f = inv, r = 0.0f;
@@ -190,14 +194,10 @@ inline float4 sampler_skip4(__constant RenderParams* P, Rng* rng) {
 #define LD_DIM_LIGHT(depth) (2u + 4u * (depth))
 #define LD_DIM_BSDF(depth) (4u + 4u * (depth))
 
-// (cos x, sin x) for |x| <= pi/4 without argument reduction: Cephes'
-// single-precision minimax polynomials (within 1-2 ulp of sin/cos there).
-// PoCL's sin and cos reduce the argument in general, which cost a measurable
-// share of the shade stage (issue 8 profile).
+// (cos x, sin x) for |x| <= pi/4 (cos_sin_quarter_1, common/sampling_lanes.cl).
 inline float2 cos_sin_quarter(float x) {
-  float z = x * x;
-  float s = x + x * z * (-1.6666654611e-1f + z * (8.3321608736e-3f + z * -1.9515295891e-4f));
-  float c = 1.0f - 0.5f * z + z * z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f));
+  float c, s;
+  cos_sin_quarter_1(x, &c, &s);
   return (float2)(c, s);
 }
 // (cos, sin) of 2 pi u for u in [0, 1): the quadrant from 4u exactly, the
@@ -210,19 +210,12 @@ inline float2 cos_sin_2pi(float u) {
 }
 
 inline float2 concentric_disk(float2 u) {
-  float2 o = 2.0f * u - (float2)(1.0f, 1.0f);
-  if (o.x == 0.0f && o.y == 0.0f) return (float2)(0.0f, 0.0f);
-  // theta = pi/4 (o.y / o.x), or pi/2 - pi/4 (o.x / o.y): cos and sin swap.
-  if (fabs(o.x) > fabs(o.y)) return o.x * cos_sin_quarter((TOF_PI / 4.0f) * (o.y / o.x));
-  float2 cs = cos_sin_quarter((TOF_PI / 4.0f) * (o.x / o.y));
-  return o.y * (float2)(cs.y, cs.x);
+  float x, y;
+  concentric_disk_1(u.x, u.y, &x, &y);
+  return (float2)(x, y);
 }
 
-inline float3 cosine_hemisphere(float2 u) {
-  float2 d = concentric_disk(u);
-  float z = sqrt(fmax(0.0f, 1.0f - d.x * d.x - d.y * d.y));
-  return (float3)(d.x, d.y, z);
-}
+inline float3 cosine_hemisphere(float2 u) { return cosine_hemisphere_1(u.x, u.y); }
 
 inline float3 uniform_sphere(float2 u) {
   float z = 1.0f - 2.0f * u.x;
@@ -231,13 +224,7 @@ inline float3 uniform_sphere(float2 u) {
   return (float3)(r * cs.x, r * cs.y, z);
 }
 
-// Orthonormal basis around n (Duff et al. 2017).
-inline void make_frame(float3 n, float3* t, float3* b) {
-  float sign = n.z >= 0.0f ? 1.0f : -1.0f;
-  float a = -1.0f / (sign + n.z);
-  float bb = n.x * n.y * a;
-  *t = (float3)(1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x);
-  *b = (float3)(bb, sign + n.y * n.y * a, -n.y);
-}
+// Orthonormal basis around n (make_frame_1, common/sampling_lanes.cl).
+inline void make_frame(float3 n, float3* t, float3* b) { make_frame_1(n, t, b); }
 
 #endif

@@ -16,12 +16,15 @@
 // written and no reduction runs (the same bytes: integer sums do not depend
 // on the order).
 //
-// The operations are shade_path's for this case (kernels/stages/shade.cl,
-// and the functions it calls: light_sample, bsdf_eval, bsdf_sample,
-// cosine_hemisphere, make_frame, offset_ray_origin), with the same random
-// numbers, written per component; the results agree with the scalar
-// kernels to rounding (the vector forms of dot and normalize round
-// differently from the builtins), which tests/schedule_test.cpp checks.
+// The operations are shade_path's for this case (kernels/stages/shade.cl),
+// with the same random numbers: the vertex's arithmetic (Philox, the warps,
+// the Lambertian lobe, the light connections, the ray offsets, the records'
+// band means) is the scalar kernels' own functions, compiled at the packet
+// width (the lane layer, kernels/common/lanes.h, docs/architecture.md); this
+// file keeps the packet bookkeeping, gathers and blends around them. The
+// results agree with the scalar kernels to rounding (the vector forms of dot
+// and normalize round differently from the builtins), which
+// tests/schedule_test.cpp checks.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/camera.cl"
@@ -36,46 +39,19 @@
 
 #if defined(TOF_LANES_OK) && TOF_RAYS_PER_ITEM > 1
 
-// --- the scalar helpers' packet forms ---------------------------------------
+// --- the vertex's generic functions at the packet width ----------------------
+// One body with the scalar kernels' (common/lanes.h): Philox, the warps and
+// the Lambertian lobe, the ray offsets and a triangle's point, the light
+// connections, the records' band means.
+#undef LW
+#define LW BVH_PACKET
+#include "common/lanes.h"
+#include "common/rng_lanes.cl"
+#include "common/sampling_lanes.cl"
+#include "common/ray_offset_lanes.cl"
+#include "common/light_lanes.cl"
+#include "common/records_lanes.cl"
 
-// Philox4x32-10 (Random123's philox4x32, its rounds and key schedule) for a
-// packet of counters: the numbers rng_next4 draws, bit for bit.
-// Each round's two 32 x 32 -> 64-bit products are taken whole, both halves
-// from one multiply (16 lanes: tof_mul_hilo16, two vpmuludq on AVX-512):
-// PoCL's mul_hi of 16 lanes splits the factors into 16-bit halves (four
-// 32-bit multiplies, shifts and adds), and the low half was one more
-// multiply (BENCHMARKS.md, "Where the lanes kernel's time goes").
-#define TOF_LANES_UL BVH_PK_CAT(ulong, BVH_PACKET)
-#define TOF_LANES_TO_UL BVH_PK_CAT(convert_ulong, BVH_PACKET)
-#define TOF_LANES_TO_U BVH_PK_CAT(convert_uint, BVH_PACKET)
-inline void lanes_philox(pku c0, pku c1, pku c2, pku c3, uint k0, uint k1, pku* o0, pku* o1, pku* o2,
-                         pku* o3) {
-#if BVH_PACKET != 16
-  const TOF_LANES_UL M0 = (TOF_LANES_UL)(0xD2511F53ul), M1 = (TOF_LANES_UL)(0xCD9E8D57ul);
-#endif
-  for (int r = 0; r < 10; ++r) {
-#if BVH_PACKET == 16  // shared/fast_mod.h
-    pku hi0, lo0, hi1, lo1;
-    tof_mul_hilo16(c0, (pku)(0xD2511F53u), &hi0, &lo0);
-    tof_mul_hilo16(c2, (pku)(0xCD9E8D57u), &hi1, &lo1);
-#else
-    const TOF_LANES_UL p0 = M0 * TOF_LANES_TO_UL(c0), p1 = M1 * TOF_LANES_TO_UL(c2);
-    pku hi0 = TOF_LANES_TO_U(p0 >> 32), lo0 = TOF_LANES_TO_U(p0);
-    pku hi1 = TOF_LANES_TO_U(p1 >> 32), lo1 = TOF_LANES_TO_U(p1);
-#endif
-    pku n0 = hi1 ^ c1 ^ (pku)(k0), n2 = hi0 ^ c3 ^ (pku)(k1);
-    c0 = n0;
-    c1 = lo1;
-    c2 = n2;
-    c3 = lo0;
-    k0 += 0x9E3779B9u;
-    k1 += 0xBB67AE85u;
-  }
-  *o0 = c0;
-  *o1 = c1;
-  *o2 = c2;
-  *o3 = c3;
-}
 // Vector gathers where the target has them (AVX-512 vpgatherdd/vgatherdps):
 // element idx[l] (in 32-bit words) of base for the lanes set in bits, 0 in
 // the others. The builtins take a flat pointer: on a CPU device the global
@@ -97,7 +73,6 @@ inline bool lanes_uniform(pki v, uint bits, int* v0) {
 }
 #endif
 #endif
-inline pkf lanes_u01(pku x) { return BVH_PK_CAT(convert_float, BVH_PACKET)(x >> 8) * (1.0f / 16777216.0f); }
 
 // The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
 // uint vectors, and ld_permute's rounds until every lane's value is in [0, n).
@@ -116,62 +91,8 @@ inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
 TOF_HOT void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
   pku h = ld_hash_pk(P->seed, pixel, dim);
   pku idx = ld_permute_pk(s, P->total_spp, P->ld_mod_magic, h);
-  *x = lanes_u01(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
-  *y = lanes_u01(ld_owen_rev_pk(sobol2_bits_rev_pk(idx), ld_mix32_pk(h ^ 0xB5297A4Du)));
-}
-
-// cos_sin_quarter, per lane.
-inline void lanes_cos_sin_quarter(pkf x, pkf* c, pkf* s) {
-  pkf z = x * x;
-  *s = x + x * z * (-1.6666654611e-1f + z * (8.3321608736e-3f + z * -1.9515295891e-4f));
-  *c = 1.0f - 0.5f * z + z * z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f));
-}
-
-// cosine_hemisphere (concentric_disk, then z), per lane.
-inline void lanes_cosine_hemisphere(pkf u0, pkf u1, pkf* x, pkf* y, pkf* z) {
-  pkf ox = 2.0f * u0 - 1.0f, oy = 2.0f * u1 - 1.0f;
-  pki big = fabs(ox) > fabs(oy);
-  pkf num = select(ox, oy, big), den = select(oy, ox, big);
-  pkf c, s;
-  lanes_cos_sin_quarter((TOF_PI / 4.0f) * (num / den), &c, &s);
-  pkf dx = den * select(s, c, big), dy = den * select(c, s, big);
-  pki zero = (ox == 0.0f) & (oy == 0.0f);
-  dx = select(dx, (pkf)(0.0f), zero);
-  dy = select(dy, (pkf)(0.0f), zero);
-  *x = dx;
-  *y = dy;
-  *z = sqrt(fmax((pkf)(0.0f), 1.0f - dx * dx - dy * dy));
-}
-
-// offset_ray_origin, per lane, in two steps with the same operations: the
-// unit geometric normal and the offset distance once a vertex
-// (lanes_offset_frame; ng any length), then the origin of a ray leaving in
-// direction w (lanes_offset_origin: the shadow ray's, the next bounce's).
-typedef struct {
-  pkf nx, ny, nz, d;
-} LanesOffset;
-TOF_HOT LanesOffset lanes_offset_frame(pkf ex, pkf ey, pkf ez, pkf gx, pkf gy, pkf gz) {
-  LanesOffset f;
-  pkf inv = 1.0f / sqrt(gx * gx + gy * gy + gz * gz);
-  f.nx = gx * inv;
-  f.ny = gy * inv;
-  f.nz = gz * inv;
-  f.d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(ex, ey), ez);
-  return f;
-}
-TOF_HOT void lanes_offset_origin(const LanesOffset* f, pkf px, pkf py, pkf pz, pkf wx, pkf wy, pkf wz, pkf* ox,
-                                 pkf* oy, pkf* oz) {
-  const pkf nx = f->nx, ny = f->ny, nz = f->nz, d = f->d;
-  pki none = !(d > 0.0f);
-  pkf flip = select((pkf)(1.0f), (pkf)(-1.0f), wx * nx + wy * ny + wz * nz < 0.0f);
-  pkf offx = d * nx * flip, offy = d * ny * flip, offz = d * nz * flip;
-  pkf qx = px + offx, qy = py + offy, qz = pz + offz;
-  qx = select(select(qx, -pk_next_up(-qx), offx < 0.0f), pk_next_up(qx), offx > 0.0f);
-  qy = select(select(qy, -pk_next_up(-qy), offy < 0.0f), pk_next_up(qy), offy > 0.0f);
-  qz = select(select(qz, -pk_next_up(-qz), offz < 0.0f), pk_next_up(qz), offz > 0.0f);
-  *ox = select(qx, px, none);
-  *oy = select(qy, py, none);
-  *oz = select(qz, pz, none);
+  *x = u01_pk(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
+  *y = u01_pk(ld_owen_rev_pk(sobol2_bits_rev_pk(idx), ld_mix32_pk(h ^ 0xB5297A4Du)));
 }
 
 // A packet from lane arrays; lanes outside `valid` repeat the first valid one.
@@ -230,14 +151,14 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
     pku r0, r1, r2, r3;
     pkf ux, uy;
     if (P->sampler_type == SAMPLER_RANDOM) {
-      lanes_philox(vlo, vhi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-      ux = lanes_u01(r0);
-      uy = lanes_u01(r1);
+      philox4x32_pk(vlo, vhi, (pku)(0u), (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      ux = u01_pk(r0);
+      uy = u01_pk(r1);
     } else if (P->sampler_type == SAMPLER_LOWDISCREPANCY) {
-      lanes_philox(vpixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
+      philox4x32_pk(vpixel, (pku)(0u), (pku)(0xFFFFu), (pku)(0u), P->seed ^ 0x5bd1e995u, 0x9E3779B9u, &r0, &r1, &r2,
                    &r3);
-      ux = lanes_u01(reverse_bits32_pk(vsample) ^ r0);
-      uy = lanes_u01(reverse_bits32_pk(sobol2_bits_rev_pk(vsample)) ^ r1);
+      ux = u01_pk(reverse_bits32_pk(vsample) ^ r0);
+      uy = u01_pk(reverse_bits32_pk(sobol2_bits_rev_pk(vsample)) ^ r1);
     } else {
       for (uint l = 0u; l < BVH_PACKET; ++l) {
         Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 0u);
@@ -300,36 +221,15 @@ TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __globa
 // histogram_bin for a packet (one body, reduce/histogram_bin.cl).
 TOF_HISTOGRAM_BIN_OPS(_pk, BVH_PACKET)
 
-// The band means of the lanes' contributions: record_value per lane.
-inline pkf lanes_band_mean(const pkf* c) {
-  pkf sum = (pkf)(0.0f);
-  for (int b = 0; b < TOF_NBANDS; ++b) sum += c[b] * 1.0f;
-  return sum * (1.0f / TOF_NBANDS);
-}
-
-// The lanes' barycentric point b0 p0 + b1 p1 + b2 p2 of a triangle and its
-// error bound (tri_point_error's): for a flat hit and for an area light's
-// point, one body (the same expressions, so the same bits as before).
-TOF_HOT void lanes_tri_point(pkf b0, pkf b1, pkf b2, pkf p0x, pkf p0y, pkf p0z, pkf p1x, pkf p1y, pkf p1z,
-                             pkf p2x, pkf p2y, pkf p2z, pkf* x, pkf* y, pkf* z, pkf* ex, pkf* ey, pkf* ez) {
-  *x = b0 * p0x + b1 * p1x + b2 * p2x;
-  *y = b0 * p0y + b1 * p1y + b2 * p2y;
-  *z = b0 * p0z + b1 * p1z + b2 * p2z;
-  *ex = TOF_GAMMA(7) * (fabs(b0 * p0x) + fabs(b1 * p1x) + fabs(b2 * p2x));
-  *ey = TOF_GAMMA(7) * (fabs(b0 * p0y) + fabs(b1 * p1y) + fabs(b2 * p2y));
-  *ez = TOF_GAMMA(7) * (fabs(b0 * p0z) + fabs(b1 * p1z) + fabs(b2 * p2z));
-}
-
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
 // light_sample for the lanes whose pick is a triangle of an area light, in
 // lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
 // took a quarter of the Cornell box's time, BENCHMARKS.md, "Where the lanes kernel's time goes"): the
 // pick by counting the CDF entries at or below u (cdf_find's upper bound,
 // for up to LANES_MAX_LIGHTS lights), each picked light read once and
-// blended into its lanes, then area_light_point's uniform point and the
-// connection in vector types, the same operations per component (the
-// builtins dot and normalize round differently, as elsewhere in this
-// kernel). Sets the outputs of those lanes; returns the lanes left for
+// blended into its lanes, then area_light_point's uniform point and
+// light_sample's connection, their generic functions at the packet width
+// (tri_uniform_point, area_light_connect: common/light_lanes.cl). Sets the outputs of those lanes; returns the lanes left for
 // light_sample (other lights).
 #define LANES_MAX_LIGHTS 64u
 inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P, uint alive, pkf px, pkf py, pkf pz,
@@ -366,25 +266,20 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
   }
   if (lanes == 0u) return alive;
   const pki in = pk_mask(lanes);
-  // area_light_point: the uniform point and its error bound.
-  const pkf su = sqrt(u0);
-  const pkf b0 = 1.0f - su, b1 = u1 * su, b2 = 1.0f - b0 - b1;
-  pkf lx, ly, lz, lex, ley, lez;
-  lanes_tri_point(b0, b1, b2, q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, &lx, &ly, &lz, &lex, &ley, &lez);
-  // The connection.
-  const pkf ddx = lx - px, ddy = ly - py, ddz = lz - pz;
-  const pkf d2 = ddx * ddx + ddy * ddy + ddz * ddz;
-  const pkf dist = sqrt(d2);
-  const pkf wx = ddx / dist, wy = ddy / dist, wz = ddz / dist;
-  pkf cos_l = nx * (-wx) + ny * (-wy) + nz * (-wz);
-  cos_l = select(cos_l, fabs(cos_l), twosided);
-  const pki ok = in & (p_select > 0.0f) & (d2 > 0.0f) & (cos_l > 0.0f);
+  // area_light_point's uniform point and its error bound, light_sample's connection.
+  pkf3 lp, lerr, wi;
+  tri_uniform_point_pk(u0, u1, pkf3_make(q0x, q0y, q0z), pkf3_make(q1x, q1y, q1z), pkf3_make(q2x, q2y, q2z), &lp,
+                       &lerr);
+  pkf dist, d2, cos_l, f;
+  const pki ok = in & (p_select > 0.0f) &
+                 area_light_connect_pk(pkf3_make(px, py, pz), lp, pkf3_make(nx, ny, nz), twosided, area, (pkf)(1.0f),
+                                       p_select, &wi, &dist, &d2, &cos_l, &f);
   *lit = select(*lit, ok, in);
-  *wix = select(*wix, wx, in); *wiy = select(*wiy, wy, in); *wiz = select(*wiz, wz, in);
+  *wix = select(*wix, wi.x, in); *wiy = select(*wiy, wi.y, in); *wiz = select(*wiz, wi.z, in);
   *seg = select(*seg, dist, in);
-  *factor = select(*factor, select((pkf)(0.0f), cos_l * area * 1.0f / d2 / p_select, ok), in);
-  *tgx = select(*tgx, lx, in); *tgy = select(*tgy, ly, in); *tgz = select(*tgz, lz, in);
-  *tg_ex = select(*tg_ex, lex, in); *tg_ey = select(*tg_ey, ley, in); *tg_ez = select(*tg_ez, lez, in);
+  *factor = select(*factor, select((pkf)(0.0f), f, ok), in);
+  *tgx = select(*tgx, lp.x, in); *tgy = select(*tgy, lp.y, in); *tgz = select(*tgz, lp.z, in);
+  *tg_ex = select(*tg_ex, lerr.x, in); *tg_ey = select(*tg_ey, lerr.y, in); *tg_ez = select(*tg_ez, lerr.z, in);
   *tg_nx = select(*tg_nx, nx, in); *tg_ny = select(*tg_ny, ny, in); *tg_nz = select(*tg_nz, nz, in);
   return alive & ~lanes;
 }
@@ -620,14 +515,14 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     if (alive == 0u) continue;
     if (flat != 0u) {
       // bvh_hit_surface and interaction_at for flat triangles: the
-      // barycentric point, its error bound (tri_point_error), the unit
+      // barycentric point and its error bound (tri_point), the unit
       // geometric normal, oriented, as the shading normal.
       const pki fm = pk_mask(flat);
-      pkf hx, hy, hz, hex, hey, hez;
-      lanes_tri_point(1.0f - hu - hv, hu, hv, p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, &hx, &hy, &hz, &hex, &hey,
-                      &hez);
-      px = select(px, hx, fm); py = select(py, hy, fm); pz = select(pz, hz, fm);
-      ex = select(ex, hex, fm); ey = select(ey, hey, fm); ez = select(ez, hez, fm);
+      pkf3 h, he;
+      tri_point_pk(1.0f - hu - hv, hu, hv, pkf3_make(p0x, p0y, p0z), pkf3_make(p1x, p1y, p1z),
+                   pkf3_make(p2x, p2y, p2z), &h, &he);
+      px = select(px, h.x, fm); py = select(py, h.y, fm); pz = select(pz, h.z, fm);
+      ex = select(ex, he.x, fm); ey = select(ey, he.y, fm); ez = select(ez, he.z, fm);
       pkf e1x = p1x - p0x, e1y = p1y - p0y, e1z = p1z - p0z, e2x = p2x - p0x, e2y = p2y - p0y, e2z = p2z - p0z;
       pkf cx = e1y * e2z - e1z * e2y, cy = e1z * e2x - e1x * e2z, cz = e1x * e2y - e1y * e2x;
       pkf inv = flip / sqrt(cx * cx + cy * cy + cz * cz);
@@ -669,21 +564,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf lsp[TOF_NBANDS];             // the light's spectrum
     pkf tg_ex = 0.0f, tg_ey = 0.0f, tg_ez = 0.0f, tg_nx = 0.0f, tg_ny = 0.0f, tg_nz = 1.0f;  // offset_ray_target's
     if (lone) {
-      pkf ldx = lpx - px, ldy = lpy - py, ldz = lpz - pz;
-      pkf d2 = ldx * ldx + ldy * ldy + ldz * ldz;
-      lit = in & (d2 > 0.0f);
-      pkf dist = sqrt(d2);
-      wix = ldx / dist;
-      wiy = ldy / dist;
-      wiz = ldz / dist;
-      pkf falloff = 1.0f;
-      if (L->type == LIGHT_SPOT) {  // the cone and its falloff
-        pkf c = (-wix) * L->dir[0] + (-wiy) * L->dir[1] + (-wiz) * L->dir[2];
-        lit &= c >= L->cos_total;
-        pkf delta = (c - L->cos_total) / (L->cos_falloff - L->cos_total);
-        falloff = select(falloff, delta * delta * delta * delta, c < L->cos_falloff);
-      }
-      factor = falloff / d2 / p_select;
+      pkf3 wi;
+      pkf dist;
+      lit = in & delta_light_connect_pk(L, pkf3_make(px, py, pz), p_select, &wi, &dist, &factor);
+      wix = wi.x;
+      wiy = wi.y;
+      wiz = wi.z;
       seg = dist;
       tgx = (pkf)(lpx);
       tgy = (pkf)(lpy);
@@ -699,8 +585,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth) + 1u, &ul2, &ul3);
         } else {
           pku r0, r1, r2, r3;
-          lanes_philox(gs_lo, gs_hi, 1u + depth * 4u, (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-          ul0 = lanes_u01(r0); ul1 = lanes_u01(r1); ul2 = lanes_u01(r2); ul3 = lanes_u01(r3);
+          philox4x32_pk(gs_lo, gs_hi, 1u + depth * 4u, (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+          ul0 = u01_pk(r0); ul1 = u01_pk(r1); ul2 = u01_pk(r2); ul3 = u01_pk(r3);
         }
       }
       lit = (pki)(0);
@@ -741,13 +627,17 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (uint l = 0u; l < BVH_PACKET; ++l)
         if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
     const uint shadow = pk_bits(lit & (sum > 0.0f));
-    const LanesOffset off = lanes_offset_frame(ex, ey, ez, gx, gy, gz);  // both rays' origins
+    const RayOffset_pk off = offset_frame_pk(pkf3_make(ex, ey, ez), pkf3_make(gx, gy, gz));  // both rays' origins
+    const pkf3 pv = pkf3_make(px, py, pz);
     if (shadow != 0u) {
-      pkf sx, sy, sz;
-      lanes_offset_origin(&off, px, py, pz, wix, wiy, wiz, &sx, &sy, &sz);
+      const pkf3 so = offset_origin_pk(&off, pv, pkf3_make(wix, wiy, wiz));
+      const pkf sx = so.x, sy = so.y, sz = so.z;
       if (!lone) {  // offset_ray_target: an area light's point moved off its surface (none for p_err 0)
-        const LanesOffset to = lanes_offset_frame(tg_ex, tg_ey, tg_ez, tg_nx, tg_ny, tg_nz);
-        lanes_offset_origin(&to, tgx, tgy, tgz, sx - tgx, sy - tgy, sz - tgz, &tgx, &tgy, &tgz);
+        const RayOffset_pk to = offset_frame_pk(pkf3_make(tg_ex, tg_ey, tg_ez), pkf3_make(tg_nx, tg_ny, tg_nz));
+        const pkf3 tg = offset_origin_pk(&to, pkf3_make(tgx, tgy, tgz), pkf3_make(sx - tgx, sy - tgy, sz - tgz));
+        tgx = tg.x;
+        tgy = tg.y;
+        tgz = tg.z;
       }
       lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
@@ -762,7 +652,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         float v_a[BVH_PACKET];
         BVH_PK_CAT(vstore, BVH_PACKET)(plp, 0, lp_a);
         BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, path_len + seg, binsize, nbins), 0, bin_a);
-        BVH_PK_CAT(vstore, BVH_PACKET)(lanes_band_mean(c), 0, v_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(record_value_pk(c, 1.0f), 0, v_a);
         for (uint m = seen; m != 0u; m &= m - 1u) {
           const uint l = 31 - clz(m & (0u - m));
           lanes_bin_at(hist, hist_outside, nbins, lp_a[l], bin_a[l], v_a[l], &fx_errors);
@@ -788,24 +678,17 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       // The path's stream at this depth: rng_make(seed, sample, 1 + 4 depth);
       // the light's block is skipped (a lone delta light), the BSDF's is block 1.
       pku r0, r1, r2, r3;
-      lanes_philox(gs_lo, gs_hi, 1u + depth * 4u, (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-      u0 = lanes_u01(r0); u1 = lanes_u01(r1); u2 = lanes_u01(r2); u3 = lanes_u01(r3);
+      philox4x32_pk(gs_lo, gs_hi, 1u + depth * 4u, (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+      u0 = u01_pk(r0); u1 = u01_pk(r1); u2 = u01_pk(r2); u3 = u01_pk(r3);
     }
     pki flipn = cos_o < 0.0f;  // dot(n, wo) < 0: nf = -n
-    pkf fx = select(nx, -nx, flipn), fy = select(ny, -ny, flipn), fz = select(nz, -nz, flipn);
-    // make_frame(nf)
-    pkf sign = select((pkf)(-1.0f), (pkf)(1.0f), fz >= 0.0f);
-    pkf a = -1.0f / (sign + fz);
-    pkf bb = fx * fy * a;
-    pkf tx = 1.0f + sign * fx * fx * a, ty = sign * bb, tz = -sign * fx;
-    pkf bx = bb, by = sign + fy * fy * a, bz = -fy;
-    pkf lx, ly, lz;
-    lanes_cosine_hemisphere(u0, u1, &lx, &ly, &lz);
-    pkf nwx = lx * tx + ly * bx + lz * fx, nwy = lx * ty + ly * by + lz * fy, nwz = lx * tz + ly * bz + lz * fz;
+    const pkf3 nf = pkf3_make(select(nx, -nx, flipn), select(ny, -ny, flipn), select(nz, -nz, flipn));
+    const pkf3 nw = lambert_sample_pk(nf, u0, u1);
+    const pkf nwx = nw.x, nwy = nw.y, nwz = nw.z;
     // bsdf_eval at the new direction: Lambert's f and the lobe's pdf.
     pkf co = nx * wox + ny * woy + nz * woz, ci = nx * nwx + ny * nwy + nz * nwz;
     pki ok = (co * ci > 0.0f) & (u2 < wd);
-    pkf pdf = wd * fabs(ci) * TOF_INV_PI;
+    pkf pdf = lambert_pdf_pk(wd, fabs(ci));
     ok &= pdf > 0.0f;
     pkf cabs = fabs(ci);
     pkf tmax = (pkf)(0.0f);
@@ -822,7 +705,10 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);
     }
     alive &= pk_bits(ok);
-    lanes_offset_origin(&off, px, py, pz, nwx, nwy, nwz, &ox, &oy, &oz);
+    const pkf3 no = offset_origin_pk(&off, pv, nw);
+    ox = no.x;
+    oy = no.y;
+    oz = no.z;
     dx = nwx;
     dy = nwy;
     dz = nwz;

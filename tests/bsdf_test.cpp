@@ -504,19 +504,36 @@ TEST_CASE("bsdf: fourier and hair are errors, never a stand-in") {
   CHECK_THROWS_WITH(flatten_scene(sd, FlattenOptions{}), doctest::Contains("k.pbrt:3:1: error: material \"kdsubsurface\""));
 }
 
-TEST_CASE("bsdf: the lanes kernel (Lambert only) refuses pbrt-v3's microfacet lobes") {
-  auto lanes = [](const std::string& material) {
-    std::string text = "Integrator \"path\"\nWorldBegin\n" + material +
+TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane, and what it refuses") {
+  auto scene = [](const std::string& material, const std::string& light = "") {
+    std::string text = "Integrator \"path\"\nWorldBegin\n" + light + material +
                        "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
     FlattenOptions o;
     o.nbands = 1;
-    return lanes_scene(flatten_scene(parse_scene_string(text, "l.pbrt"), o));
+    return flatten_scene(parse_scene_string(text, "l.pbrt"), o);
   };
+  auto lanes = [&](const std::string& material, const std::string& light = "") {
+    return lanes_scene(scene(material, light));
+  };
+  auto scalar_lobes = [&](const std::string& material) { return lanes_scalar_lobes(scene(material)); };
   CHECK(lanes("Material \"matte\""));
+  CHECK_FALSE(scalar_lobes("Material \"matte\""));
   CHECK(lanes("Material \"plastic\" \"spectrum Ks\" " + sp(0.0)));  // Lambert alone
-  CHECK_FALSE(lanes("Material \"plastic\""));
-  CHECK_FALSE(lanes("Material \"metal\""));
+  CHECK_FALSE(scalar_lobes("Material \"plastic\" \"spectrum Ks\" " + sp(0.0)));
+  // Trowbridge-Reitz reflection: bsdf_eval / bsdf_sample lane by lane.
+  CHECK(lanes("Material \"plastic\""));
+  CHECK(scalar_lobes("Material \"plastic\""));
+  CHECK(lanes("Material \"metal\""));
+  CHECK(scalar_lobes("Material \"metal\""));
+  // Not in lanes: anisotropic lobes (dpdu), glossy vertices with MIS (an
+  // area light), specular and transmitting lobes, translucency, disney.
+  CHECK_FALSE(lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
+  CHECK_FALSE(lanes("Material \"plastic\"",
+                    "AttributeBegin\nAreaLightSource \"diffuse\"\nTranslate 0 0 3\nShape \"disk\"\nAttributeEnd\n"));
+  CHECK(lanes("Material \"matte\"",
+              "AttributeBegin\nAreaLightSource \"diffuse\"\nTranslate 0 0 3\nShape \"disk\"\nAttributeEnd\n"));
   CHECK_FALSE(lanes("Material \"glass\" \"float uroughness\" 0.1 \"float vroughness\" 0.1"));
+  CHECK_FALSE(lanes("Material \"mirror\""));
   CHECK_FALSE(lanes("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
   CHECK_FALSE(lanes("Material \"disney\""));
 }

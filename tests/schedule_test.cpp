@@ -187,7 +187,21 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
   const std::string cam = "Camera \"perspective\" \"float fov\" [60]";
   REQUIRE(lens.find(cam) != std::string::npos);
   lens.replace(lens.find(cam), cam.size(), cam + " \"float lensradius\" [0.05] \"float focaldistance\" [3]");
+  // A rough metal floor and a plastic wall (Trowbridge-Reitz lobes): those
+  // lanes take bsdf_eval / bsdf_sample lane by lane, the matte wall's stay in
+  // vectors, the three in one packet.
+  std::string glossy = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  {
+    const std::string shape = "Shape \"trianglemesh\"";
+    const std::size_t floor_at = glossy.find(shape), wall_at = glossy.find(shape, floor_at + 1),
+                      matte_at = glossy.find(shape, wall_at + 1);
+    REQUIRE(matte_at != std::string::npos);
+    glossy.insert(matte_at, "Material \"matte\" \"spectrum Kd\" [400 0.8 1000 0.8]\n");
+    glossy.insert(wall_at, "Material \"plastic\" \"float roughness\" [0.2]\n");
+    glossy.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
+  }
   const Case cases[] = {
+      {"glossy", glossy},
       {"spot", spot},
       {"lens", lens},
       {"area", lit},

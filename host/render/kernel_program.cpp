@@ -4,26 +4,55 @@
 
 namespace tof {
 
+namespace {
+
+// A material trace_lanes evaluates in vector types: Lambertian alone, or black.
+bool lanes_vector_material(const Material& m) {
+  const float* w = m.lobe_weight;
+  const bool black = w[0] == 0.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f;  // an emitter's, often
+  const bool lambert = m.kd != TOF_NO_SPECTRUM && w[0] == 1.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f &&
+                       m.sigma_a == 1.0f && m.sigma_b == 0.0f;
+  return (black || lambert) && m.opacity >= 1.0f && m.glossy_fresnel != MAT_FRESNEL_BLEND &&
+         m.distribution != MAT_DIST_DISNEY &&
+         (m.distribution == MAT_DIST_BLINN || (m.ks == TOF_NO_SPECTRUM && !(m.mflags & MATM_GLOSSY_T)));
+}
+
+// A material whose lanes take the scalar bsdf_eval / bsdf_sample lane by
+// lane (-DTOF_LANES_SCALAR_LOBES): a glossy reflection lobe (pbrt-v2's Blinn
+// or pbrt-v3's Trowbridge-Reitz: metal, plastic), maybe with Lambert, no
+// specular, transmitting, Oren-Nayar, FresnelBlend or disney lobes, opaque.
+bool lanes_scalar_material(const Material& m) {
+  const float* w = m.lobe_weight;
+  return w[1] > 0.0f && w[2] == 0.0f && w[3] == 0.0f && m.sigma_a == 1.0f && m.sigma_b == 0.0f &&
+         m.opacity >= 1.0f && m.glossy_fresnel != MAT_FRESNEL_BLEND && m.distribution != MAT_DIST_DISNEY &&
+         !(m.mflags & MATM_GLOSSY_T);
+}
+
+}  // namespace
+
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
   if (f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
-  for (const Material& m : scene.materials) {
-    const float* w = m.lobe_weight;
-    const bool black = w[0] == 0.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f;  // an emitter's, often
-    const bool lambert = m.kd != TOF_NO_SPECTRUM && w[0] == 1.0f && w[1] == 0.0f && w[2] == 0.0f &&
-                         w[3] == 0.0f && m.sigma_a == 1.0f && m.sigma_b == 0.0f;
-    if (!(black || lambert) || m.opacity < 1.0f || m.glossy_fresnel == MAT_FRESNEL_BLEND) return false;
-    // pbrt-v3's microfacet lobes are not in trace_lanes (nor are transmitting ones, nor disney).
-    if (m.distribution == MAT_DIST_DISNEY) return false;
-    if (m.distribution != MAT_DIST_BLINN && (m.ks != TOF_NO_SPECTRUM || m.mflags & MATM_GLOSSY_T)) return false;
-  }
+  // Glossy vertices weigh light and BSDF samples (TOF_HAS_MIS), and
+  // anisotropic lobes need dpdu: neither is in trace_lanes.
+  if (f.mis || f.anisotropic || f.optical_length) return false;
+  for (const Material& m : scene.materials)
+    if (!lanes_vector_material(m) && !lanes_scalar_material(m)) return false;
   return true;
+}
+
+bool lanes_scalar_lobes(const FlatScene& scene) {
+  for (const Material& m : scene.materials)
+    if (!lanes_vector_material(m)) return true;
+  return false;
 }
 
 Schedule resolve_schedule(Schedule requested, bool gpu, const FlatScene& scene) {
   if (requested != Schedule::Auto) return requested;
+  // Scenes with glossy lanes too (lanes_scalar_lobes): the corner with a
+  // rough metal floor rendered in 0.49x the fused kernel's time (docs/architecture.md).
   return gpu ? Schedule::Wavefront : lanes_scene(scene) ? Schedule::Lanes : Schedule::Fused;
 }
 
@@ -46,6 +75,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not compile it.
     if (!gpu && lanes_scene(scene)) {
       k.defines.push_back("-DTOF_LANES_OK");
+      if (lanes_scalar_lobes(scene)) k.defines.push_back("-DTOF_LANES_SCALAR_LOBES");
       // A render in lanes launches trace_lanes alone (and the reductions
       // where it does not bin): the other stages stay out of the program,
       // whose cached binary PoCL parses at every start (corner: 65 -> 52 ms

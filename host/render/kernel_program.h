@@ -23,10 +23,16 @@ struct KernelProgram {
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
 // the tofpath integrator, every material Lambertian alone (matte without
-// roughness, or a material whose other lobes are empty) or black, opaque, no
-// textures, cut-outs or translucency, and lights other than infinite,
+// roughness, or a material whose other lobes are empty), black, or with a
+// glossy reflection lobe and no specular or transmitting one (metal,
+// plastic: evaluated lane by lane, lanes_scalar_lobes), opaque and
+// isotropic; no textures, cut-outs or translucency, no MIS (glossy
+// materials with area lights), and lights other than infinite,
 // goniometric or projection lights.
 bool lanes_scene(const FlatScene& scene);
+// Whether some material of a lanes scene is evaluated lane by lane with the
+// scalar bsdf_eval / bsdf_sample (a glossy lobe: -DTOF_LANES_SCALAR_LOBES).
+bool lanes_scalar_lobes(const FlatScene& scene);
 
 // The schedule a tofpath render runs (--schedule; Auto resolved): CPUs
 // run lanes scenes in lanes (trace_lanes), other scenes fused (trace_paths);

@@ -129,8 +129,9 @@ class PathBackend final : public IntegratorBackend {
       : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
     if (schedule_ == Schedule::Lanes && !lanes_scene(scene))  // (on a GPU bind refuses it too)
       throw OptionError(
-          "--schedule lanes renders tofpath scenes of Lambertian or black opaque materials, without textures, "
-          "cut-outs, translucency or infinite, goniometric and projection lights, with a camera other than \"nlos\"; this "
+          "--schedule lanes renders tofpath scenes of opaque Lambertian, black or glossy-reflecting (metal, plastic) "
+          "materials, isotropic, without textures, cut-outs, translucency, specular lobes, glossy materials lit by "
+          "area lights (MIS) or infinite, goniometric and projection lights, with a camera other than \"nlos\"; this "
           "scene needs --schedule fused or wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.

@@ -401,6 +401,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // geometric and shading normals, the material's reflectance.
     pkf px = 0.0f, py = 0.0f, pz = 0.0f, ex = 0.0f, ey = 0.0f, ez = 0.0f, gx = 0.0f, gy = 0.0f, gz = 1.0f;
     pkf nx = 0.0f, ny = 0.0f, nz = 1.0f, wd = 0.0f;  // lanes without a hit keep these (masked off)
+#ifdef TOF_LANES_SCALAR_LOBES
+    // The glossy lobe's weight (lanes with one take the scalar evaluators)
+    // and each lane's material.
+    pkf wg = 0.0f;
+    int mat_a[BVH_PACKET];
+#endif
     pkf kd[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
     // Flat triangles (no shading normals) are interpolated below in lanes
@@ -450,18 +456,29 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           if (one_surface || lanes_uniform(smat, flat, &m0)) {
             __global const Material* M = &sc.materials[m0];
             wd = (pkf)(M->lobe_weight[0]);
+#ifdef TOF_LANES_SCALAR_LOBES
+            wg = (pkf)(M->lobe_weight[1]);
+#endif
             if (M->kd != TOF_NO_SPECTRUM)
               for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(sc.spectra[M->kd + b]);
           } else {
             const pki mw = smat * LANES_WORDS(Material);
             wd = lanes_gather_f(sc.materials, mw + LANES_FIELD(Material, lobe_weight), flat);
+#ifdef TOF_LANES_SCALAR_LOBES
+            wg = lanes_gather_f(sc.materials, mw + (LANES_FIELD(Material, lobe_weight) + 1), flat);
+#endif
             const pki kdi = lanes_gather_i(sc.materials, mw + LANES_FIELD(Material, kd), flat);
             const uint with_kd = flat & pk_bits(kdi != (pki)(TOF_NO_SPECTRUM));
             if (with_kd != 0u)
               for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = lanes_gather_f(sc.spectra, kdi + b, with_kd);
           }
           // A black material (no lobes) ends the path after its emission, as below.
+#ifdef TOF_LANES_SCALAR_LOBES
+          BVH_PK_CAT(vstore, BVH_PACKET)(smat, 0, mat_a);
+          const uint lit_m = pk_bits((wd > 0.0f) | (wg > 0.0f));
+#else
           const uint lit_m = pk_bits(wd > 0.0f);
+#endif
           black |= flat & ~lit_m;
           if (!accumulate)
             for (uint lm = flat & lit_m & pk_bits(first_vertex); lm != 0u; lm &= lm - 1u) {
@@ -506,7 +523,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
       // A black material (no lobes) ends the path after its emission, as
       // shade_path's material_is_black, before the first hit is recorded.
+#ifdef TOF_LANES_SCALAR_LOBES
+      wg[l] = m->lobe_weight[1];
+      mat_a[l] = (int)sc.surfaces[surface].material;
+      if (!(wd[l] > 0.0f) && !(wg[l] > 0.0f))
+#else
       if (!(wd[l] > 0.0f))
+#endif
         black |= 1u << l;
       else if (depth[l] == 0u && !accumulate)
         first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
@@ -616,10 +639,30 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
     pki same_side = cos_o * cos_i > 0.0f;
     pkf w = fabs(cos_i) * factor;
+#ifdef TOF_LANES_SCALAR_LOBES
+    // Lanes with a glossy lobe: bsdf_eval itself, lane by lane (the
+    // material's every lobe; no MIS here: lanes_scene refuses TOF_HAS_MIS).
+    const uint glossy = alive & pk_bits(wg > 0.0f);
+    const pki gm = pk_mask(glossy);
+    pkf fg[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) fg[b] = (pkf)(0.0f);
+    for (uint lm = glossy & pk_bits(lit); lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      ShadeMaterial sm;
+      sm.m = sc.materials[mat_a[l]];
+      float f[TOF_NBANDS];
+      bsdf_eval(&sm, sc.spectra, material_lobes(&sm), (float3)(nx[l], ny[l], nz[l]), (float3)(wox[l], woy[l], woz[l]),
+                (float3)(wix[l], wiy[l], wiz[l]), f);
+      for (int b = 0; b < TOF_NBANDS; ++b) fg[b][l] = f[b];
+    }
+#endif
     pkf c[TOF_NBANDS];
     pkf sum = (pkf)(0.0f);
     for (int b = 0; b < TOF_NBANDS; ++b) {
       pkf f = select((pkf)(0.0f), kd[b] * TOF_INV_PI, same_side);
+#ifdef TOF_LANES_SCALAR_LOBES
+      f = select(f, fg[b], gm);
+#endif
       c[b] = tp[b] * f * lsp[b] * 1.0f * w;
       sum += c[b];
     }
@@ -683,18 +726,47 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     }
     pki flipn = cos_o < 0.0f;  // dot(n, wo) < 0: nf = -n
     const pkf3 nf = pkf3_make(select(nx, -nx, flipn), select(ny, -ny, flipn), select(nz, -nz, flipn));
-    const pkf3 nw = lambert_sample_pk(nf, u0, u1);
-    const pkf nwx = nw.x, nwy = nw.y, nwz = nw.z;
+    pkf3 nw = lambert_sample_pk(nf, u0, u1);
+    pkf nwx = nw.x, nwy = nw.y, nwz = nw.z;
     // bsdf_eval at the new direction: Lambert's f and the lobe's pdf.
     pkf co = nx * wox + ny * woy + nz * woz, ci = nx * nwx + ny * nwy + nz * nwz;
     pki ok = (co * ci > 0.0f) & (u2 < wd);
     pkf pdf = lambert_pdf_pk(wd, fabs(ci));
     ok &= pdf > 0.0f;
     pkf cabs = fabs(ci);
+    pkf weight[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) weight[b] = kd[b] * TOF_INV_PI * cabs / pdf;
+#ifdef TOF_LANES_SCALAR_LOBES
+    // Lanes with a glossy lobe: bsdf_sample itself, lane by lane, with the
+    // same numbers (its lobe choice by u2, Russian roulette below by u3).
+    {
+      const uint gl = alive & pk_bits(wg > 0.0f);
+      uint gok = 0u;
+      for (uint lm = gl; lm != 0u; lm &= lm - 1u) {
+        const uint l = 31 - clz(lm & (0u - lm));
+        ShadeMaterial sm;
+        sm.m = sc.materials[mat_a[l]];
+        float3 wi;
+        float wl[TOF_NBANDS];
+        bool spec;
+        float pdf_l;
+        if (!bsdf_sample(&sm, sc.spectra, material_lobes(&sm), (float3)(nx[l], ny[l], nz[l]),
+                         (float3)(wox[l], woy[l], woz[l]), (float4)(u0[l], u1[l], u2[l], u3[l]), &wi, wl, &spec,
+                         &pdf_l))
+          continue;
+        gok |= 1u << l;
+        nwx[l] = wi.x;
+        nwy[l] = wi.y;
+        nwz[l] = wi.z;
+        for (int b = 0; b < TOF_NBANDS; ++b) weight[b][l] = wl[b];
+      }
+      ok = select(ok, pk_mask(gok), pk_mask(gl));
+      nw = pkf3_make(nwx, nwy, nwz);
+    }
+#endif
     pkf tmax = (pkf)(0.0f);
     for (int b = 0; b < TOF_NBANDS; ++b) {
-      pkf weight = kd[b] * TOF_INV_PI * cabs / pdf;
-      tp[b] = tp[b] * weight;
+      tp[b] = tp[b] * weight[b];
       tmax = fmax(tmax, tp[b]);
     }
     ok &= tmax > 0.0f;

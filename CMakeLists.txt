@@ -55,10 +55,12 @@ set(TOF_KERNEL_FILES
     kernels/common/args.cl
     kernels/common/bvh.cl
     kernels/common/camera.cl
+    kernels/common/camera_lanes.cl
     kernels/common/float_bits.cl
     kernels/common/interaction.cl
     kernels/common/intersect.cl
     kernels/common/lanes.h
+    kernels/common/ld_lanes.cl
     kernels/common/light.cl
     kernels/common/light_lanes.cl
     kernels/common/material.cl

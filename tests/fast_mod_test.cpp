@@ -1,7 +1,7 @@
 // tof_mod (kernels/shared/fast_mod.h): x % n by the magic multiplier, on the
 // host and on the device (scalar and 16 lanes, as the lanes kernel uses it),
 // against the % operator. The padded Sobol' sampler's permutation depends on
-// it (sampling.cl ld_permute), so a wrong quotient would change which sample
+// it (common/ld_lanes.cl ld_permute), so a wrong quotient would change which sample
 // index a pixel's dimension takes and break its stratification.
 #include "cl/runtime.h"
 #include "shared/fast_mod.h"

@@ -5,19 +5,23 @@
 #define TOF_CAMERA_CL
 #include "common/sampling.cl"
 #include "common/xform.cl"
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/camera_lanes.cl"
 
 // Returns the world-space ray (unit direction) for a film position in pixels.
 inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, float3* o,
                        float3* d) {
-  float sx = P->screen_min[0] + (film.x / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
-  float sy = P->screen_max[1] - (film.y / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
+  float sx, sy;
+  camera_screen_1(P, film.x, film.y, &sx, &sy);
   float3 oc, dc;
   if (P->camera_type == CAM_ORTHOGRAPHIC) {
     oc = (float3)(sx, sy, 0.0f);
     dc = (float3)(0.0f, 0.0f, 1.0f);
   } else {
     oc = (float3)(0.0f, 0.0f, 0.0f);
-    dc = normalize((float3)(sx * P->tan_half_fov, sy * P->tan_half_fov, 1.0f));
+    dc = camera_pinhole_dir_1(P, sx, sy);
   }
   if (P->lens_radius > 0.0f) {
     float2 l = P->lens_radius * concentric_disk(lens_u);
@@ -27,7 +31,7 @@ inline void camera_ray(__constant RenderParams* P, float2 film, float2 lens_u, f
     dc = normalize(pf - oc);
   }
   *o = xform_point_madd_const(P->camera_to_world, oc);
-  *d = normalize(xform_vector_madd_const(P->camera_to_world, dc));
+  *d = normalize(camera_vector_to_world_1(P, dc));
 }
 // The groundtruth film's first hit of a camera ray that leaves the camera
 // along unit world direction d and hits at distance t (m): (distance, depth),

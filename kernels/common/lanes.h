@@ -8,7 +8,9 @@
 // included once per width: before each inclusion the includer defines LW and
 // includes this header (no include guard: every inclusion sets the layer
 // for the current LW). LN(name) gives the function its width's name
-// (name_1, name_pk), so both instances live in one program.
+// (name_1, name_pk), so both instances live in one program. LSFX(name) names
+// the instances of the older suffix macros (TOF_LD_OPS, TOF_MOD_OPS: no
+// suffix for scalars, _pk for packets).
 //
 // Types: lane_f, lane_i, lane_u (one value a lane) and lane_f3 (a 3-vector of
 // lane_f with components .x .y .z: float3 at LW 1, a struct of three pkf
@@ -46,6 +48,7 @@
 #undef lane_u
 #undef lane_f3
 #undef LN
+#undef LSFX
 #undef l_sel
 #undef l_any
 #undef l_all
@@ -68,6 +71,7 @@
 #define lane_u uint
 #define lane_f3 float3
 #define LN(name) name##_1
+#define LSFX(name) name
 #define l_sel(a, b, m) ((m) ? (b) : (a))
 #define l_any(m) ((m) != 0)
 #define l_all(m) ((m) != 0)
@@ -97,6 +101,7 @@ inline void lane_mul_hilo_1(uint a, uint b, uint* hi, uint* lo) {
 #define lane_u pku
 #define lane_f3 pkf3
 #define LN(name) name##_pk
+#define LSFX(name) name##_pk
 #define l_sel(a, b, m) select((a), (b), (m))
 #define l_any(m) pk_any(m)
 #define l_all(m) pk_all(m)

@@ -154,26 +154,16 @@ inline float2 pixel_sample_2d(__constant RenderParams* P, uint pixel_id, uint s,
 // sequence depends only on (seed, pixel, sample, dimension), so renders stay
 // bit-reproducible per seed. The integer steps: TOF_LD_OPS above.
 
-// Element i of a pseudo-random permutation of [0, n) (Kensler 2013, as
-// pbrt-v4's PermutationElement): rounds until the value falls in [0, n).
-// m = tof_mod_magic(n) (RenderParams.ld_mod_magic): the final modulo by
-// multiplications (shared/fast_mod.h), the same value as (i + p) % n.
-inline uint ld_permute(uint i, uint n, uint m, uint p) {
-  if (n <= 1u) return 0u;
-  const uint w = ld_permute_mask(n);
-  do {
-    i = ld_permute_round(i, p, w);
-  } while (i >= n);
-  return tof_mod(i + p, n, m);
-}
-// Two numbers in [0,1) of 2D dimension `dim` for sample s of the pixel:
-// Sobol' dimensions 0 (the radical inverse, reversed: idx itself) and 1.
+// ld_sample2 (and its permutation ld_permute_1): common/ld_lanes.cl, one
+// body with the lanes kernel's.
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/ld_lanes.cl"
 inline float2 ld_sample2(__constant RenderParams* P, uint pixel, uint s, uint dim) {
-  uint h = ld_hash(P->seed, pixel, dim);
-  uint idx = ld_permute(s, P->total_spp, P->ld_mod_magic, h);
-  uint x = ld_owen_rev(idx, ld_mix32(h ^ 0x68E31DA4u));
-  uint y = ld_owen_rev(sobol2_bits_rev(idx), ld_mix32(h ^ 0xB5297A4Du));
-  return (float2)(bits_to_float(x), bits_to_float(y));
+  float x, y;
+  ld_sample2_1(P, pixel, s, dim, &x, &y);
+  return (float2)(x, y);
 }
 // The four numbers a bounce uses for one purpose (2D dimensions dim and
 // dim + 1): padded Sobol' for the low-discrepancy samplers, else the path's

@@ -40,8 +40,8 @@
 #if defined(TOF_LANES_OK) && TOF_RAYS_PER_ITEM > 1
 
 // --- the vertex's generic functions at the packet width ----------------------
-// One body with the scalar kernels' (common/lanes.h): Philox, the warps and
-// the Lambertian lobe, the ray offsets and a triangle's point, the light
+// One body with the scalar kernels' (common/lanes.h): Philox and the padded
+// Sobol' numbers, the camera's pinhole rays, the warps and the Lambertian lobe, the ray offsets and a triangle's point, the light
 // connections, the records' band means.
 #undef LW
 #define LW BVH_PACKET
@@ -51,6 +51,8 @@
 #include "common/ray_offset_lanes.cl"
 #include "common/light_lanes.cl"
 #include "common/records_lanes.cl"
+#include "common/ld_lanes.cl"
+#include "common/camera_lanes.cl"
 
 // Vector gathers where the target has them (AVX-512 vpgatherdd/vgatherdps):
 // element idx[l] (in 32-bit words) of base for the lanes set in bits, 0 in
@@ -73,27 +75,6 @@ inline bool lanes_uniform(pki v, uint bits, int* v0) {
 }
 #endif
 #endif
-
-// The padded sequence for a packet (ld_sample2): TOF_LD_OPS's steps on
-// uint vectors, and ld_permute's rounds until every lane's value is in [0, n).
-TOF_LD_OPS(pku, _pk)
-TOF_MOD_OPS(pku, _pk, BVH_PK_CAT(tof_mul_hi, BVH_PACKET))
-inline pku ld_permute_pk(pku i, uint n, uint m, pku p) {
-  if (n <= 1u) return (pku)(0u);
-  const uint w = ld_permute_mask(n);
-  pki done = (pki)(0);
-  do {
-    i = select(ld_permute_round_pk(i, p, w), i, done);
-    done |= i < (pku)(n);
-  } while (!pk_all(done));
-  return tof_mod_pk(i + p, n, m);
-}
-TOF_HOT void ld_sample2_pk(__constant RenderParams* P, pku pixel, pku s, pku dim, pkf* x, pkf* y) {
-  pku h = ld_hash_pk(P->seed, pixel, dim);
-  pku idx = ld_permute_pk(s, P->total_spp, P->ld_mod_magic, h);
-  *x = u01_pk(ld_owen_rev_pk(idx, ld_mix32_pk(h ^ 0x68E31DA4u)));
-  *y = u01_pk(ld_owen_rev_pk(sobol2_bits_rev_pk(idx), ld_mix32_pk(h ^ 0xB5297A4Du)));
-}
 
 // A packet from lane arrays; lanes outside `valid` repeat the first valid one.
 inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, const pkf oz, const pkf dx,
@@ -170,24 +151,17 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
     const pkf fx = BVH_PK_CAT(vload, BVH_PACKET)(0, fx_film) + ux, fy = BVH_PK_CAT(vload, BVH_PACKET)(0, fy_film) + uy;
     BVH_PK_CAT(vstore, BVH_PACKET)(fx, 0, fx_film);
     BVH_PK_CAT(vstore, BVH_PACKET)(fy, 0, fy_film);
-    pkf sx = P->screen_min[0] + (fx / (float)P->width) * (P->screen_max[0] - P->screen_min[0]);
-    pkf sy = P->screen_max[1] - (fy / (float)P->height) * (P->screen_max[1] - P->screen_min[1]);
-    pkf cx = sx * P->tan_half_fov, cy = sy * P->tan_half_fov;
-    pkf inv = 1.0f / sqrt(cx * cx + cy * cy + 1.0f);
-    cx *= inv;
-    cy *= inv;
-    pkf cz = inv;
+    pkf sx, sy;
+    camera_screen_pk(P, fx, fy, &sx, &sy);
+    const pkf3 w = l3_normalize(camera_vector_to_world_pk(P, camera_pinhole_dir_pk(P, sx, sy)));
     __constant const float* m = P->camera_to_world;
     const float3 eye = xform_point_madd_const(m, (float3)(0.0f));  // the pinhole, as camera_ray's
     BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.x), 0, ox);
     BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.y), 0, oy);
     BVH_PK_CAT(vstore, BVH_PACKET)((pkf)(eye.z), 0, oz);
-    pkf wx = m[0] * cx + m[1] * cy + m[2] * cz, wy = m[4] * cx + m[5] * cy + m[6] * cz,
-        wz = m[8] * cx + m[9] * cy + m[10] * cz;
-    pkf iw = 1.0f / sqrt(wx * wx + wy * wy + wz * wz);
-    BVH_PK_CAT(vstore, BVH_PACKET)(wx * iw, 0, dx);
-    BVH_PK_CAT(vstore, BVH_PACKET)(wy * iw, 0, dy);
-    BVH_PK_CAT(vstore, BVH_PACKET)(wz * iw, 0, dz);
+    BVH_PK_CAT(vstore, BVH_PACKET)(w.x, 0, dx);
+    BVH_PK_CAT(vstore, BVH_PACKET)(w.y, 0, dy);
+    BVH_PK_CAT(vstore, BVH_PACKET)(w.z, 0, dz);
   } else {
     for (uint l = 0u; l < BVH_PACKET; ++l) {
       float3 o, d;

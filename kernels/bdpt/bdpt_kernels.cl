@@ -154,18 +154,14 @@ inline bool bdpt_nee(const Scene* sc, __constant RenderParams* P, float3 p, floa
   float3 lp, ln, lerr;
   float pdf_pos;
   bdpt_area_point(sc, L, (float2)(u.x, u.y), &lp, &ln, &pdf_pos, &lerr);
-  float3 dd = lp - p;
-  float d2 = dot(dd, dd);
+  float dist;
+  const float d2 = light_segment_1(p, lp, &ls->wi, &dist);  // light_sample's connection (common/light_lanes.cl)
   if (!(d2 > 0.0f)) return false;
-  float dist = sqrt(d2);
-  float3 wi = dd / dist;
-  float cos_l = dot(ln, -wi);
-  if (L->flags & LIGHT_TWOSIDED) cos_l = fabs(cos_l);
+  const float cos_l = area_light_cos_1(ln, ls->wi, (L->flags & LIGHT_TWOSIDED) != 0u);
   if (cos_l <= 0.0f) return false;
   ls->point = lp;
   ls->n = ln;
   ls->p_err = lerr;
-  ls->wi = wi;
   ls->dist = dist;
   ls->seg_len = dist;
   ls->factor = cos_l / (d2 * pdf_pos * p_sel);

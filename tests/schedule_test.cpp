@@ -200,8 +200,17 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
     glossy.insert(wall_at, "Material \"plastic\" \"float roughness\" [0.2]\n");
     glossy.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
   }
+  // The same in pbrt-v3 syntax: pbrt-v3's Trowbridge-Reitz metal and plastic.
+  std::string glossy_v3 = glossy;
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"SurfaceIntegrator \"tofpath\"", "Integrator \"pathtof\""},
+                                 std::pair<std::string, std::string>{"\"point P\"", "\"point3 P\""}}) {
+    REQUIRE(glossy_v3.find(from) != std::string::npos);
+    for (std::size_t at = glossy_v3.find(from); at != std::string::npos; at = glossy_v3.find(from, at + to.size()))
+      glossy_v3.replace(at, from.size(), to);
+  }
   const Case cases[] = {
       {"glossy", glossy},
+      {"glossy_v3", glossy_v3},
       {"spot", spot},
       {"lens", lens},
       {"area", lit},

@@ -55,10 +55,14 @@ set(TOF_KERNEL_FILES
     kernels/common/args.cl
     kernels/common/bvh.cl
     kernels/common/camera.cl
+    kernels/common/camera_lanes.cl
     kernels/common/float_bits.cl
     kernels/common/interaction.cl
     kernels/common/intersect.cl
+    kernels/common/lanes.h
+    kernels/common/ld_lanes.cl
     kernels/common/light.cl
+    kernels/common/light_lanes.cl
     kernels/common/material.cl
     kernels/common/medium.cl
     kernels/common/mis.cl
@@ -66,9 +70,13 @@ set(TOF_KERNEL_FILES
     kernels/common/packets.cl
     kernels/common/queue.cl
     kernels/common/ray_offset.cl
+    kernels/common/ray_offset_lanes.cl
     kernels/common/records.cl
+    kernels/common/records_lanes.cl
     kernels/common/rng.cl
+    kernels/common/rng_lanes.cl
     kernels/common/sampling.cl
+    kernels/common/sampling_lanes.cl
     kernels/common/scene.cl
     kernels/common/texture.cl
     kernels/common/texture_eval.cl

@@ -187,7 +187,30 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
   const std::string cam = "Camera \"perspective\" \"float fov\" [60]";
   REQUIRE(lens.find(cam) != std::string::npos);
   lens.replace(lens.find(cam), cam.size(), cam + " \"float lensradius\" [0.05] \"float focaldistance\" [3]");
+  // A rough metal floor and a plastic wall (Trowbridge-Reitz lobes): those
+  // lanes take bsdf_eval / bsdf_sample lane by lane, the matte wall's stay in
+  // vectors, the three in one packet.
+  std::string glossy = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  {
+    const std::string shape = "Shape \"trianglemesh\"";
+    const std::size_t floor_at = glossy.find(shape), wall_at = glossy.find(shape, floor_at + 1),
+                      matte_at = glossy.find(shape, wall_at + 1);
+    REQUIRE(matte_at != std::string::npos);
+    glossy.insert(matte_at, "Material \"matte\" \"spectrum Kd\" [400 0.8 1000 0.8]\n");
+    glossy.insert(wall_at, "Material \"plastic\" \"float roughness\" [0.2]\n");
+    glossy.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
+  }
+  // The same in pbrt-v3 syntax: pbrt-v3's Trowbridge-Reitz metal and plastic.
+  std::string glossy_v3 = glossy;
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"SurfaceIntegrator \"tofpath\"", "Integrator \"pathtof\""},
+                                 std::pair<std::string, std::string>{"\"point P\"", "\"point3 P\""}}) {
+    REQUIRE(glossy_v3.find(from) != std::string::npos);
+    for (std::size_t at = glossy_v3.find(from); at != std::string::npos; at = glossy_v3.find(from, at + to.size()))
+      glossy_v3.replace(at, from.size(), to);
+  }
   const Case cases[] = {
+      {"glossy", glossy},
+      {"glossy_v3", glossy_v3},
       {"spot", spot},
       {"lens", lens},
       {"area", lit},

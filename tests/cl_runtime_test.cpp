@@ -96,7 +96,8 @@ TEST_CASE("runtime: a second build of the same program comes from the disk cache
     for (auto& e : fs::directory_iterator(dir))
       (e.path().extension() == ext ? entries : e.path().extension() == ".lock" ? locks : others) += 1;
     CHECK(entries == 2);
-    CHECK(locks == 2);  // one build lock a key (runtime.cpp: BuildLock)
+    const char* lock_env = std::getenv("TOF_BUILD_LOCK");
+    CHECK(locks == (lock_env && std::string(lock_env) == "off" ? 0 : 2));  // one build lock a key (runtime.cpp: BuildLock)
     CHECK(others == 0);
   }
   setenv("TOF_KERNEL_CACHE_MODE", "sideways", 1);

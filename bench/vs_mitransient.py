@@ -11,7 +11,19 @@ Scenes (generated here, the pbrt file and the Mitsuba dict from the same numbers
            with reflectance 1, tofpath maxdepth 5, 0.1 m bins to 20 m;
   cornell  a Cornell box transient: 100x100, a 2 m box with grey walls of flat
            reflectance (0.75, left 0.6, right 0.4) and two blocks, a one-sided
-           area light under the ceiling, same integrator and bins.
+           area light under the ceiling, same integrator and bins;
+  cornermetal  the corner with a rough metal floor, in pbrt-v3 syntax: the floor
+           (z = 0, the wall under the camera's up vector z) pbrt-v3's
+           Trowbridge-Reitz metal, alpha 0.1 (remaproughness false), constant
+           eta 0.2 and k 3.0 (FrConductor's normal-incidence reflectance
+           ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2) = 0.9234 at every wavelength);
+           Mitsuba's roughconductor, ggx, alpha 0.1, the same eta and k (its
+           exact complex conductor Fresnel, like FrConductor). The other two
+           walls are matte with reflectance 1, light, camera and bins as in the
+           corner. One difference remains: pbrt-v3's masking-shadowing is the
+           height-correlated 1 / (1 + Lambda(wo) + Lambda(wi)), Mitsuba's the
+           separable G1(wo) G1(wi); they differ by Lambda(wo) Lambda(wi), under
+           1e-3 of the floor's radiance at alpha 0.1 up to 80 degrees.
 Spectra are flat, so both renderers compute the same thing (toftracer traces one
 band; Mitsuba's RGB channels are equal); the script checks that the two
 references agree.
@@ -20,6 +32,10 @@ toftracer runs as tofpath with the random sampler (the same estimator as
 mitransient's transient_path with its independent sampler), tofpath with the
 sobol sampler (padded Owen-scrambled Sobol' over every dimension) and
 tofbipath; all against toftracer's tofpath reference (the same expectation).
+A configuration's "@schedule" tail (tofpath@fused) renders it with
+--schedule fused (the per-path scalar kernel) instead of the default
+(auto: the lanes kernel on CPUs for the three scenes); the profile's kernel
+line of each configuration is kept in the JSON ("kernels").
 
 Matching conventions (issue 8): mitransient starts camera rays on the near
 plane, so near_clip = 1e-6; pbrt is left-handed, so the sensor's look_at is
@@ -108,6 +124,7 @@ def cornell_geometry():
 
 CORNER_CAM = dict(origin=(2, 2, 2), target=(0, 0.5, 1), up=(0, 0, 1), fov=60)
 CORNELL_CAM = dict(origin=(0, 1, 3.9), target=(0, 1, 0), up=(0, 1, 0), fov=40)
+METAL_ETA, METAL_K, METAL_ALPHA = 0.2, 3.0, 0.1
 CORNER_I = 8.0 / 600.0 * 20.0  # band mean of the corner's I (620-644 nm triangle, area 8) x scale 20
 CORNELL_L = 10.0
 
@@ -118,16 +135,20 @@ def pbrt_mesh(pts, idx):
 
 
 def pbrt_scene(name, config):
-    """config: integrator, or integrator/sampler (tofpath/sobol)."""
-    integrator, _, sampler = config.partition("/")
+    """config: integrator, or integrator/sampler (tofpath/sobol), maybe with an
+    @schedule tail (toftracer's command line, not the scene)."""
+    integrator, _, sampler = config.split("@")[0].partition("/")
     sampler = sampler or "random"
-    cam = CORNER_CAM if name == "corner" else CORNELL_CAM
+    v3 = name == "cornermetal"  # pbrt-v3 syntax: pbrt-v3's Trowbridge-Reitz metal
+    cam = CORNELL_CAM if name == "cornell" else CORNER_CAM
     o, t, u = cam["origin"], cam["target"], cam["up"]
     s = f"LookAt {o[0]} {o[1]} {o[2]} {t[0]} {t[1]} {t[2]} {u[0]} {u[1]} {u[2]}\n"
     s += f'Camera "perspective" "float fov" [{cam["fov"]}]\n'
     s += (f'Film "histogram" "string filename" ["out.txt"] "integer xresolution" [{RES}] "integer yresolution" [{RES}]\n'
           f'  "float minimumL" [0] "float range" [{NBINS * BINSIZE:g}] "float binsize" [{BINSIZE:g}]\n')
-    s += f'SurfaceIntegrator "{integrator}" "float lambdamax" [1000] "float lambdamin" [400] "integer maxdepth" [5]\n'
+    if v3:  # pbrt-v3's names of the same integrators
+        integrator = {"tofpath": "pathtof", "tofdirect": "directtof", "tofbipath": "bdpttof"}.get(integrator, integrator)
+    s += f'{"Integrator" if v3 else "SurfaceIntegrator"} "{integrator}" "float lambdamax" [1000] "float lambdamin" [400] "integer maxdepth" [5]\n'
     s += f'Sampler "{sampler}" "integer pixelsamples" [16]\nWorldBegin\n'
     if name == "corner":
         s += ('LightSource "point" "point from" [2 2 2]\n'
@@ -135,6 +156,16 @@ def pbrt_scene(name, config):
               'Material "uber" "spectrum Kd" [400 1 1000 1] "spectrum Ks" [400 0 1000 0] "spectrum Kr" [400 0 1000 0]\n')
         for pts, idx in CORNER_WALLS:
             s += pbrt_mesh(pts, idx)
+    elif name == "cornermetal":
+        s += ('LightSource "point" "point3 from" [2 2 2]\n'
+              '  "spectrum I" [620 0 630 .5 632 1 634 .5 644 0] "spectrum scale" [400 20 1000 20]\n')
+        for k, (pts, idx) in enumerate(CORNER_WALLS):
+            if k == 0:  # the floor, z = 0, normal +z
+                mat = (f'Material "metal" "bool remaproughness" "false" "float roughness" [{METAL_ALPHA:g}]\n'
+                       f'  "spectrum eta" [400 {METAL_ETA:g} 1000 {METAL_ETA:g}] "spectrum k" [400 {METAL_K:g} 1000 {METAL_K:g}]\n')
+            else:
+                mat = 'Material "matte" "spectrum Kd" [400 1 1000 1]\n'
+            s += "AttributeBegin\n" + mat + pbrt_mesh(pts, idx).replace('"point P"', '"point3 P"') + "AttributeEnd\n"
     else:
         meshes, light = cornell_geometry()
         for _, (pts, idx), kd in meshes:
@@ -182,13 +213,17 @@ def worker():
         if name in scenes:
             return scenes[name]
         d = {"type": "scene", "integrator": {"type": "transient_path", "max_depth": 6, "temporal_filter": "box"}}
-        if name == "corner":
+        if name in ("corner", "cornermetal"):
             d["sensor"] = sensor(CORNER_CAM)
             d["light"] = {"type": "point", "position": [2.0, 2.0, 2.0], "intensity": {"type": "rgb", "value": CORNER_I}}
             for k, (pts, idx) in enumerate(CORNER_WALLS):
                 p = os.path.join(tmp, f"corner{k}.obj")
                 write_obj(p, pts, idx)
-                d[f"wall{k}"] = {"type": "obj", "filename": p, "face_normals": True, "bsdf": diffuse(1.0)}
+                bsdf = diffuse(1.0)
+                if name == "cornermetal" and k == 0:  # the floor: pbrt-v3's metal (see the docstring)
+                    bsdf = {"type": "twosided", "bsdf": {"type": "roughconductor", "distribution": "ggx",
+                                                         "alpha": METAL_ALPHA, "eta": METAL_ETA, "k": METAL_K}}
+                d[f"wall{k}"] = {"type": "obj", "filename": p, "face_normals": True, "bsdf": bsdf}
         else:
             d["sensor"] = sensor(CORNELL_CAM)
             meshes, light = cornell_geometry()
@@ -260,8 +295,11 @@ def read_histogram(path):
     return toftracer.read_text(path, shape=(RES, RES), binsize=BINSIZE, nbins=NBINS).data.reshape(RES * RES, NBINS)
 
 
-def run_tof(binary, scene, out, spp, seed, profile=False):
+def run_tof(binary, scene, out, spp, seed, profile=False, config=""):
+    """config's @schedule tail, if any, becomes --schedule."""
     cmd = [binary, "--quiet", "--spp", str(spp), "--seed", str(seed), "--outfile", out, scene]
+    if "@" in config:
+        cmd[1:1] = ["--schedule", config.split("@", 1)[1]]
     if profile:
         cmd.insert(1, "--profile")
     # A fresh output, as a batch writes (autogenerate.py removes the old one first): on this
@@ -349,7 +387,7 @@ def main():
     args = ap.parse_args()
     if args.write_scenes:
         os.makedirs(args.write_scenes, exist_ok=True)
-        for sc in ("corner", "cornell"):
+        for sc in ("corner", "cornell", "cornermetal"):
             with open(os.path.join(args.write_scenes, f"{sc}_transient.pbrt"), "w") as f:
                 f.write(pbrt_scene(sc, "tofpath"))
         return
@@ -361,24 +399,49 @@ def main():
     scenes = args.scenes.split(",")
     integrators = args.integrators.split(",")
     mt = Mitransient(args.venv)
-    results = {"spp": spps, "cornell_spp": args.cornell_spp, "reps": args.reps, "load_start": os.getloadavg()[0], "ref_spp": args.ref_spp, "rows": [], "refs": {}}
+    def sh(*cmd):
+        try:
+            return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        except OSError:
+            return None
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), None)
+    flags = next((l.split(":", 1)[1].split() for l in open("/proc/cpuinfo") if l.startswith("flags")), [])
+    provenance = {"command": " ".join(["python3"] + sys.argv), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                  "commit": sh("git", "rev-parse", "--short", "HEAD"), "dirty": bool(sh("git", "status", "--porcelain", "--untracked-files=no")),
+                  "binary": os.path.abspath(args.binary), "cpu": cpu, "vcpus": os.cpu_count(),
+                  "isa": "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "other",
+                  "mitransient": sh(os.path.join(args.venv, "bin", "python"), "-c",
+                                    "import importlib.metadata as m; print('mitransient', m.version('mitransient'), 'mitsuba', m.version('mitsuba'))")}
+    results = {"provenance": provenance, "kernels": {}, "spp": spps, "cornell_spp": args.cornell_spp, "reps": args.reps, "load_start": os.getloadavg()[0], "ref_spp": args.ref_spp, "rows": [], "refs": {}}
     with tempfile.TemporaryDirectory(prefix="vs_mitr_") as tmp:
         files = {}
         for sc in scenes:
             for it in set(integrators) | {"tofpath"}:
-                p = os.path.join(tmp, f"{sc}_{it.replace('/', '_')}.pbrt")
+                p = os.path.join(tmp, f"{sc}_{it.replace('/', '_').replace('@', '_')}.pbrt")
                 with open(p, "w") as f:
                     f.write(pbrt_scene(sc, it))
                 files[(sc, it)] = p
         out = os.path.join(tmp, "out.txt")
         npy = os.path.join(tmp, "out.npy")
+        # The OpenCL device, from toftracer's summary line ("on DEVICE").
+        p = subprocess.run([args.binary, "--spp", "1", "--outfile", out, files[(scenes[0], "tofpath")]],
+                           capture_output=True, text=True)
+        m = re.search(r" on (.+?), \d+ samples", p.stdout + p.stderr)
+        provenance["opencl_device"] = m.group(1) if m else None
         refs = {}
         for sc in scenes:
             for it in integrators:
                 # Warm the kernel caches, not timed: at 64 spp, since PoCL compiles
                 # another variant of each kernel for the large grids of full batches
                 # (a 1-spp warm-up left 3-5 s of compilation in the first timed run).
-                run_tof(args.binary, files[(sc, it)], out, 64, 1)
+                _, prof = run_tof(args.binary, files[(sc, it)], out, 64, 1, profile=True, config=it)
+                # The profile's kernel rows: between start-up and the kernels' sum.
+                rows = prof.splitlines()
+                first = next((i for i, l in enumerate(rows) if l.startswith("start-up")), len(rows))
+                kline = [" ".join(l.split()) for l in rows[first + 1:] if l.strip() and not l.startswith("kernels (sum)")]
+                kline = kline[:next((i for i, l in enumerate(kline) if l.startswith("host ") or l.startswith("outside")), len(kline))]
+                results["kernels"][f"{sc} {it}"] = kline[:3]
+                print(f"{sc} {it}: {kline[:1]}", flush=True)
             t_ref, _ = run_tof(args.binary, files[(sc, "tofpath")], out, args.ref_spp, 999)
             ref_tof = read_histogram(out)
             passes = max(1, args.ref_spp // 512)
@@ -389,11 +452,17 @@ def main():
                 mref += np.load(npy)
             mref /= passes
             cross = float(np.linalg.norm(ref_tof - mref) / np.linalg.norm(mref))
+            # The time-integrated (steady-state) images: far less noise per
+            # pixel than the bins, so a bias shows here first.
+            st, sm = ref_tof.sum(axis=1), mref.sum(axis=1)
+            cross_steady = float(np.linalg.norm(st - sm) / np.linalg.norm(sm))
             refs[sc] = (ref_tof, mref)
             results["refs"][sc] = {"toftracer_s": t_ref, "mitransient_s": t_mref, "sum_toftracer": float(ref_tof.sum()),
-                                   "sum_mitransient": float(mref.sum()), "rel_l2_between_refs": cross}
+                                   "sum_mitransient": float(mref.sum()), "rel_l2_between_refs": cross,
+                                   "rel_l2_steady_between_refs": cross_steady}
             print(f"{sc}: references {args.ref_spp} spp: toftracer {t_ref:.1f} s (sum {ref_tof.sum():.6g}), "
-                  f"mitransient {t_mref:.1f} s (sum {mref.sum():.6g}); rel. L2 between them {cross:.4f}", flush=True)
+                  f"mitransient {t_mref:.1f} s (sum {mref.sum():.6g}); rel. L2 between them {cross:.4f} "
+                  f"(time-integrated images {cross_steady:.4f})", flush=True)
         for sc in scenes:
             ref_tof, mref = refs[sc]
             for spp in (spps if sc != "cornell" or not args.cornell_spp else [int(v) for v in args.cornell_spp.split(",")]):
@@ -409,7 +478,7 @@ def main():
                         # --profile for its start-up row (process start to the first
                         # launch): the like-for-like column leaves it out, as
                         # mitransient's timing leaves out its scene load and JIT.
-                        wall, prof = run_tof(args.binary, files[(sc, it)], out, spp, seed, profile=True)
+                        wall, prof = run_tof(args.binary, files[(sc, it)], out, spp, seed, profile=True, config=it)
                         m = re.search(r"^start-up\s+([0-9.]+) s", prof, re.M)
                         startup = float(m.group(1)) if m else 0.0
                         h = read_histogram(out)

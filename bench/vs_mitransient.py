@@ -447,22 +447,39 @@ def main():
             passes = max(1, args.ref_spp // 512)
             mref = np.zeros_like(ref_tof)
             t_mref = 0.0
+            mpasses = []
             for k in range(passes):
                 t_mref += mt.render(sc, min(512, args.ref_spp), 5000 + k, npy)
-                mref += np.load(npy)
+                mpasses.append(np.load(npy))
+                mref += mpasses[-1]
             mref /= passes
+
+            def pass_noise(f):
+                """The relative L2 noise of mitransient's reference (the passes' mean),
+                from the spread of its passes, of f(image)."""
+                if passes < 2:
+                    return None
+                m = f(mref)
+                return float(np.sqrt(sum(np.sum((f(q) - m) ** 2) for q in mpasses) / (passes * (passes - 1))) /
+                             np.linalg.norm(m))
             cross = float(np.linalg.norm(ref_tof - mref) / np.linalg.norm(mref))
             # The time-integrated (steady-state) images: far less noise per
             # pixel than the bins, so a bias shows here first.
             st, sm = ref_tof.sum(axis=1), mref.sum(axis=1)
             cross_steady = float(np.linalg.norm(st - sm) / np.linalg.norm(sm))
+            # Two references of equal noise (the same estimator, the same spp)
+            # differ by sqrt(2) times either's noise where they agree in mean.
+            noise_bins, noise_steady = pass_noise(lambda a: a), pass_noise(lambda a: a.sum(axis=1))
             refs[sc] = (ref_tof, mref)
             results["refs"][sc] = {"toftracer_s": t_ref, "mitransient_s": t_mref, "sum_toftracer": float(ref_tof.sum()),
                                    "sum_mitransient": float(mref.sum()), "rel_l2_between_refs": cross,
-                                   "rel_l2_steady_between_refs": cross_steady}
+                                   "rel_l2_steady_between_refs": cross_steady,
+                                   "mitransient_ref_noise": noise_bins, "mitransient_ref_noise_steady": noise_steady}
             print(f"{sc}: references {args.ref_spp} spp: toftracer {t_ref:.1f} s (sum {ref_tof.sum():.6g}), "
                   f"mitransient {t_mref:.1f} s (sum {mref.sum():.6g}); rel. L2 between them {cross:.4f} "
-                  f"(time-integrated images {cross_steady:.4f})", flush=True)
+                  f"(time-integrated images {cross_steady:.4f}); "
+                  f"mitransient's reference noise from its passes x sqrt(2): {noise_bins * 2 ** .5 if noise_bins else 0:.4f} "
+                  f"({noise_steady * 2 ** .5 if noise_steady else 0:.4f})", flush=True)
         for sc in scenes:
             ref_tof, mref = refs[sc]
             for spp in (spps if sc != "cornell" or not args.cornell_spp else [int(v) for v in args.cornell_spp.split(",")]):

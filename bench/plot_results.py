@@ -6,7 +6,8 @@
 Writes
   error_vs_time.png   relative L2 error against run time for toftracer, mitransient and the
                       original Time-of-Flight Tracer (its pbrt-v3 port) on the corner frame,
-                      the Cornell box and the corner with a rough metal floor, one marker
+                      the Cornell box and the corner with a rough metal floor (two runs: Blinn on the
+                      AVX2 machine, GGX against Mitsuba's roughconductor), one marker
                       shape per machine;
   rays_vs_embree.png  ray throughput of the OpenCL traversal against Embree's.
 
@@ -27,15 +28,17 @@ sys.path.insert(0, HERE)
 CURRENT = {
     "xeon": "vs_mitransient_2026-12-22_xeon_0f15f3e.json",     # Xeon Skylake-SP, AVX-512
     "epyc-avx2": "vs_mitransient_2026-12-24_epyc-avx2.json",   # EPYC, AVX2 only (issue 25's figures)
+    "epyc-avx512": "vs_mitransient_metal_ref8192.json",        # EPYC, AVX-512: the GGX metal floor
     "rays": "rays_bench_2026-12-13.json",
 }
 COLOURS = {"toftracer tofpath": "#1f77b4", "toftracer tofpath/sobol": "#2ca02c",
-           "toftracer tofbipath": "#9467bd", "mitransient": "#d62728", "original": "#7f7f7f"}
+           "toftracer tofbipath": "#9467bd", "toftracer tofpath@fused": "#17becf", "mitransient": "#d62728", "original": "#7f7f7f"}
 LABELS = {"toftracer tofpath": "toftracer (random)", "toftracer tofpath/sobol": "toftracer (sobol)",
-          "toftracer tofbipath": "toftracer tofbipath", "mitransient": "mitransient 1.3.1",
+          "toftracer tofbipath": "toftracer tofbipath",
+          "toftracer tofpath@fused": "toftracer (random, scalar fused kernel)", "mitransient": "mitransient 1.3.1",
           "original": "original (pbrt-v3 port)"}
-MARKERS = {"xeon": "o", "epyc-avx2": "s"}
-MACHINE_LABELS = {"xeon": "Xeon Skylake-SP, AVX-512", "epyc-avx2": "EPYC, AVX2"}
+MARKERS = {"xeon": "o", "epyc-avx2": "s", "epyc-avx512": "^"}
+MACHINE_LABELS = {"xeon": "Xeon Skylake-SP, AVX-512", "epyc-avx2": "EPYC, AVX2", "epyc-avx512": "EPYC, AVX-512"}
 
 
 def load(name):
@@ -63,11 +66,12 @@ def plot_error_vs_time(plt, out):
     panels = [("corner", "corner frame (100 × 100, point light)", "relative L2 error"),
               ("cornell", "Cornell box (100 × 100, area light)", "relative L2 error"),
               ("corner, rough metal floor", "corner, rough metal floor (256 spp)",
-               "error / mitransient's error")]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), constrained_layout=True)
+               "error / mitransient's error"),
+              ("cornermetal", "corner, GGX metal floor (α 0.1)", "relative L2 error")]
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.2), constrained_layout=True)
     seen = set()
     for ax, (scene, title, ylabel) in zip(axes, panels):
-        for machine in ("xeon", "epyc-avx2"):
+        for machine in ("xeon", "epyc-avx2", "epyc-avx512"):
             pts = [p for p in points(machine) if p[0] == scene]
             for who in COLOURS:
                 mine = sorted((p for p in pts if p[1] == who), key=lambda p: p[2])
@@ -75,7 +79,7 @@ def plot_error_vs_time(plt, out):
                     continue
                 label = f"{LABELS[who]}, {MACHINE_LABELS[machine]}"
                 ax.plot([p[3] for p in mine], [p[4] for p in mine], marker=MARKERS[machine], color=COLOURS[who],
-                        linestyle="-" if machine == "xeon" else "--", label=label if label not in seen else None)
+                        linestyle="--" if machine == "epyc-avx2" else "-", label=label if label not in seen else None)
                 seen.add(label)
                 for p in mine:
                     ax.annotate(f"{p[2]}", (p[3], p[4]), textcoords="offset points", xytext=(4, 3), fontsize=7,

@@ -208,7 +208,30 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
     for (std::size_t at = glossy_v3.find(from); at != std::string::npos; at = glossy_v3.find(from, at + to.size()))
       glossy_v3.replace(at, from.size(), to);
   }
+  // Textured reflectances (material_at lane by lane): a matte 2D
+  // checkerboard with black checks on the back wall (those lanes end, as a
+  // black material), a plastic side wall whose Kd and Ks are a 3D
+  // checkerboard of spectra through a mix texture (bsdf_eval / bsdf_sample
+  // with the textured values), beside the untextured rough metal floor.
+  std::string textured = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+  {
+    const std::string shape = "Shape \"trianglemesh\"";
+    const std::size_t floor_at = textured.find(shape), wall_at = textured.find(shape, floor_at + 1),
+                      side_at = textured.find(shape, wall_at + 1);
+    REQUIRE(side_at != std::string::npos);
+    textured.insert(side_at,
+                    "Texture \"c3\" \"float\" \"checkerboard\" \"integer dimension\" [3] \"float tex1\" [0.3] "
+                    "\"float tex2\" [0.9]\nTexture \"k\" \"spectrum\" \"mix\" \"spectrum tex1\" [400 0.1 1000 0.9] "
+                    "\"spectrum tex2\" [400 0.8 1000 0.2] \"texture amount\" \"c3\"\n"
+                    "Material \"plastic\" \"texture Kd\" \"k\" \"texture Ks\" \"k\" \"float roughness\" [0.2]\n");
+    textured.insert(wall_at,
+                    "Texture \"c\" \"spectrum\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4] "
+                    "\"spectrum tex1\" [400 0.7 1000 0.7] \"spectrum tex2\" [400 0 1000 0]\n"
+                    "Material \"matte\" \"texture Kd\" \"c\"\n");
+    textured.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
+  }
   const Case cases[] = {
+      {"textured", textured},
       {"glossy", glossy},
       {"glossy_v3", glossy_v3},
       {"spot", spot},

@@ -28,19 +28,35 @@ bool lanes_scalar_material(const Material& m) {
          !(m.mflags & MATM_GLOSSY_T);
 }
 
+// A material's textures as trace_lanes evaluates them (material_at, lane by
+// lane): none, or textured reflectances: Kd of a Lambertian material, Kd and
+// Ks of a glossy one (lanes_scalar_material: plastic); no mix, bump map,
+// opacity, roughness, eta or Oren-Nayar sigma textures.
+bool lanes_textures(const Material& m, const MatTex& mt) {
+  if (mt.flags == 0u) return true;
+  const bool glossy = lanes_scalar_material(m);
+  if (mt.flags != MATF_TEXTURED || !(lanes_vector_material(m) || glossy)) return false;
+  for (int k = 0; k < MT_SLOTS; ++k)
+    if (k != MT_KD && !(glossy && k == MT_KS) && mt.tex[k] >= 0) return false;
+  return true;
+}
+
 }  // namespace
 
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  if (f.infinite_light || f.light_maps || f.textures || f.alpha || f.translucent) return false;
+  if (f.infinite_light || f.light_maps || f.alpha || f.translucent) return false;
   if (f.media) return false;  // media run the fused and wavefront kernels (kernels/common/medium.cl)
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
   // Glossy vertices weigh light and BSDF samples (TOF_HAS_MIS), and
   // anisotropic lobes need dpdu: neither is in trace_lanes.
   if (f.mis || f.anisotropic || f.optical_length) return false;
-  for (const Material& m : scene.materials)
+  for (std::size_t i = 0; i < scene.materials.size(); ++i) {
+    const Material& m = scene.materials[i];
     if (!lanes_vector_material(m) && !lanes_scalar_material(m)) return false;
+    if (i < scene.mat_tex.size() && !lanes_textures(m, scene.mat_tex[i])) return false;
+  }
   return true;
 }
 
@@ -53,7 +69,8 @@ bool lanes_scalar_lobes(const FlatScene& scene) {
 Schedule resolve_schedule(Schedule requested, bool gpu, const FlatScene& scene) {
   if (requested != Schedule::Auto) return requested;
   // Scenes with glossy lanes too (lanes_scalar_lobes): the corner with a
-  // rough metal floor rendered in 0.49x the fused kernel's time (docs/architecture.md).
+  // rough metal floor rendered in 0.49x the fused kernel's time, and textured
+  // ones (a checkerboard Kd on the corner's walls: 0.52x; docs/architecture.md).
   return gpu ? Schedule::Wavefront : lanes_scene(scene) ? Schedule::Lanes : Schedule::Fused;
 }
 

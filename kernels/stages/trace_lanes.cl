@@ -91,6 +91,39 @@ inline void lanes_packet(BvhPacket* r, uint valid, const pkf ox, const pkf oy, c
   r->tmax = select((pkf)(tmax[first]), tmax, in);
 }
 
+// Whether material mi has textured parameters: its lanes take interaction_at
+// and material_at lane by lane (the scalar texture functions; the host lets
+// in textured reflectances of Lambertian materials: lanes_scene).
+inline bool lanes_textured(const Scene* sc, uint mi) {
+#ifdef TOF_HAS_TEXTURES
+  return sc->mat_tex[mi].flags != 0u;
+#else
+  return false;
+#endif
+}
+
+#ifdef TOF_LANES_SCALAR_LOBES
+// Lane l's material for the scalar bsdf_eval / bsdf_sample: material mi,
+// with what material_at found at a textured hit (tex: its textured bits,
+// 0 for none): the textured Kd and Ks (in kd, ks) and tex_apply's lobe
+// weights (wd, wg).
+inline void lanes_shade_material(const Scene* sc, ShadeMaterial* sm, int mi, uint l, uint tex, const pkf* kd,
+                                 const pkf* ks, pkf wd, pkf wg) {
+  sm->m = sc->materials[mi];
+#ifdef TOF_HAS_TEXTURES
+  sm->textured = tex;
+  if (tex != 0u) {
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      sm->tex[MT_KD][b] = kd[b][l];
+      sm->tex[MT_KS][b] = ks[b][l];
+    }
+    sm->m.lobe_weight[0] = wd[l];
+    sm->m.lobe_weight[1] = wg[l];
+  }
+#endif
+}
+#endif
+
 // The camera rays of paths first .. first + count - 1 of the batch (count
 // <= BVH_PACKET; lanes from count on repeat the last), as camera_sample makes
 // them: a pinhole perspective camera in lanes (the pixel sample as
@@ -380,6 +413,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // and each lane's material.
     pkf wg = 0.0f;
     int mat_a[BVH_PACKET];
+    // Textured lanes (bit l): their textured bits (material_at's) and Ks.
+    uint tex_lanes = 0u, tex_a[BVH_PACKET];
+    pkf ks[TOF_NBANDS];
 #endif
     pkf kd[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
@@ -422,6 +458,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           smat = lanes_gather_i(sc.surfaces, sw + LANES_FIELD(SurfaceInfo, material), tri);
         }
         flat = tri & pk_bits((sflags & (pki)(SURF_HAS_NORMALS)) == (pki)(0));
+#ifdef TOF_HAS_TEXTURES
+        // Textured materials take the loop below (their shading point's uv).
+        for (uint lm = flat; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm));
+          if (lanes_textured(&sc, (uint)smat[l])) flat &= ~(1u << l);
+        }
+#endif
         if (flat != 0u) {
           const pki fm = pk_mask(flat);
           flip = select(flip, (pkf)(-1.0f), fm & ((sflags & (pki)(SURF_REVERSE_ORIENTATION)) != (pki)(0)));
@@ -473,7 +516,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       if (PRIM_KIND(ref[l]) == PRIM_TRIANGLE) {
         TriIndex ti = sc.tris[PRIM_INDEX(ref[l])];
         uint flags = sc.surfaces[ti.surface].flags;
-        if (!(flags & SURF_HAS_NORMALS)) {  // its vertices: the traversal's
+        if (!(flags & SURF_HAS_NORMALS) && !lanes_textured(&sc, sc.surfaces[ti.surface].material)) {  // its vertices: the traversal's
           if (flags & SURF_REVERSE_ORIENTATION) flip[l] = -1.0f;
           flat |= 1u << l;
           surface = ti.surface;
@@ -489,6 +532,38 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         gx[l] = it.ng.x; gy[l] = it.ng.y; gz[l] = it.ng.z;
         nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
         surface = it.surface;
+#ifdef TOF_HAS_TEXTURES
+        // A textured material: material_at's reflectance and lobe weights at
+        // the hit (its textured Kd, tex_apply's weights), as shade_path's.
+        const uint mi = sc.surfaces[surface].material;
+        if (lanes_textured(&sc, mi)) {
+          Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 1u + depth[l] * 4u);
+          ShadeMaterial sm;
+          bool mixed;
+          float mw[TOF_NBANDS];
+          material_at(&sc, mi, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &it, &rng, &sm, &mixed, mw);
+          __global const float* spectra = sc.spectra;  // MAT_SPEC's
+          area[l] = sc.surfaces[surface].area_light;
+          wd[l] = sm.m.lobe_weight[0];
+          if (sm.m.kd != TOF_NO_SPECTRUM)
+            for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = MAT_SPEC(&sm, MT_KD, kd, b);
+#ifdef TOF_LANES_SCALAR_LOBES
+          wg[l] = sm.m.lobe_weight[1];
+          mat_a[l] = (int)mi;
+          tex_lanes |= 1u << l;
+          tex_a[l] = sm.textured;
+          if (sm.m.ks != TOF_NO_SPECTRUM)
+            for (int b = 0; b < TOF_NBANDS; ++b) ks[b][l] = MAT_SPEC(&sm, MT_KS, ks, b);
+          if (!(wd[l] > 0.0f) && !(wg[l] > 0.0f))
+#else
+          if (!(wd[l] > 0.0f))
+#endif
+            black |= 1u << l;
+          else if (depth[l] == 0u && !accumulate)
+            first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
+          continue;
+        }
+#endif
       }
       area[l] = sc.surfaces[surface].area_light;
       __global const Material* m = &sc.materials[sc.surfaces[surface].material];
@@ -623,7 +698,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     for (uint lm = glossy & pk_bits(lit); lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
       ShadeMaterial sm;
-      sm.m = sc.materials[mat_a[l]];
+      lanes_shade_material(&sc, &sm, mat_a[l], l, ((tex_lanes >> l) & 1u) ? tex_a[l] : 0u, kd, ks, wd, wg);
       float f[TOF_NBANDS];
       bsdf_eval(&sm, sc.spectra, material_lobes(&sm), (float3)(nx[l], ny[l], nz[l]), (float3)(wox[l], woy[l], woz[l]),
                 (float3)(wix[l], wiy[l], wiz[l]), f);
@@ -719,7 +794,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (uint lm = gl; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
         ShadeMaterial sm;
-        sm.m = sc.materials[mat_a[l]];
+        lanes_shade_material(&sc, &sm, mat_a[l], l, ((tex_lanes >> l) & 1u) ? tex_a[l] : 0u, kd, ks, wd, wg);
         float3 wi;
         float wl[TOF_NBANDS];
         bool spec;

@@ -536,6 +536,20 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   CHECK_FALSE(lanes("Material \"mirror\""));
   CHECK_FALSE(lanes("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
   CHECK_FALSE(lanes("Material \"disney\""));
+  // Textures: textured reflectances through material_at lane by lane (Kd of
+  // matte, Kd and Ks of plastic); other textured parameters, bump maps and
+  // mix materials not.
+  const std::string ck = "Texture \"c\" \"spectrum\" \"checkerboard\"\nTexture \"f\" \"float\" \"checkerboard\"\n";
+  CHECK(lanes(ck + "Material \"matte\" \"texture Kd\" \"c\""));
+  CHECK_FALSE(scalar_lobes(ck + "Material \"matte\" \"texture Kd\" \"c\""));
+  CHECK(lanes(ck + "Material \"plastic\" \"texture Kd\" \"c\" \"texture Ks\" \"c\""));
+  CHECK_FALSE(lanes(ck + "Material \"matte\" \"texture Kd\" \"c\" \"texture bumpmap\" \"f\""));
+  CHECK_FALSE(lanes(ck + "Material \"matte\" \"texture sigma\" \"f\""));
+  CHECK_FALSE(lanes(ck + "Material \"plastic\" \"texture roughness\" \"f\""));
+  CHECK_FALSE(lanes(ck + "MakeNamedMaterial \"a\" \"string type\" \"matte\"\n"
+                         "MakeNamedMaterial \"b\" \"string type\" \"plastic\"\n"
+                         "Material \"mix\" \"string namedmaterial1\" \"a\" \"string namedmaterial2\" \"b\" "
+                         "\"texture amount\" \"c\""));
 }
 
 TEST_CASE("bsdf: disney at normal incidence, closed forms") {

@@ -524,57 +524,52 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         }
       }
 #endif
+      Interaction it;  // set where !done (the lanes of textured materials among them)
       if (!done) {
         float3 o = (float3)(ox[l], oy[l], oz[l]);
-        Interaction it = interaction_at(&sc, o, d, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
+        it = interaction_at(&sc, o, d, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
         px[l] = it.p.x; py[l] = it.p.y; pz[l] = it.p.z;
         ex[l] = it.p_err.x; ey[l] = it.p_err.y; ez[l] = it.p_err.z;
         gx[l] = it.ng.x; gy[l] = it.ng.y; gz[l] = it.ng.z;
         nx[l] = it.ns.x; ny[l] = it.ns.y; nz[l] = it.ns.z;
         surface = it.surface;
-#ifdef TOF_HAS_TEXTURES
-        // A textured material: material_at's reflectance and lobe weights at
-        // the hit (its textured Kd, tex_apply's weights), as shade_path's.
-        const uint mi = sc.surfaces[surface].material;
-        if (lanes_textured(&sc, mi)) {
-          Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 1u + depth[l] * 4u);
-          ShadeMaterial sm;
-          bool mixed;
-          float mw[TOF_NBANDS];
-          material_at(&sc, mi, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &it, &rng, &sm, &mixed, mw);
-          __global const float* spectra = sc.spectra;  // MAT_SPEC's
-          area[l] = sc.surfaces[surface].area_light;
-          wd[l] = sm.m.lobe_weight[0];
-          if (sm.m.kd != TOF_NO_SPECTRUM)
-            for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = MAT_SPEC(&sm, MT_KD, kd, b);
-#ifdef TOF_LANES_SCALAR_LOBES
-          wg[l] = sm.m.lobe_weight[1];
-          mat_a[l] = (int)mi;
-          tex_lanes |= 1u << l;
-          tex_a[l] = sm.textured;
-          if (sm.m.ks != TOF_NO_SPECTRUM)
-            for (int b = 0; b < TOF_NBANDS; ++b) ks[b][l] = MAT_SPEC(&sm, MT_KS, ks, b);
-          if (!(wd[l] > 0.0f) && !(wg[l] > 0.0f))
-#else
-          if (!(wd[l] > 0.0f))
-#endif
-            black |= 1u << l;
-          else if (depth[l] == 0u && !accumulate)
-            first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
-          continue;
-        }
-#endif
       }
       area[l] = sc.surfaces[surface].area_light;
-      __global const Material* m = &sc.materials[sc.surfaces[surface].material];
+      const uint mi = sc.surfaces[surface].material;
+      __global const Material* m = &sc.materials[mi];
       wd[l] = m->lobe_weight[0];
       if (m->kd != TOF_NO_SPECTRUM)
         for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = sc.spectra[m->kd + b];
+#ifdef TOF_LANES_SCALAR_LOBES
+      wg[l] = m->lobe_weight[1];
+      mat_a[l] = (int)mi;
+#endif
+#ifdef TOF_HAS_TEXTURES
+      // A textured material (it is set: such lanes skip the flat triangles'
+      // shortcut): material_at's reflectances and lobe weights at the hit
+      // (the textured Kd and Ks, tex_apply's weights), as shade_path's.
+      if (lanes_textured(&sc, mi)) {
+        Rng rng = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 1u + depth[l] * 4u);
+        ShadeMaterial sm;
+        bool mixed;
+        float mw[TOF_NBANDS];
+        material_at(&sc, mi, (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &it, &rng, &sm, &mixed, mw);
+        __global const float* spectra = sc.spectra;  // MAT_SPEC's
+        wd[l] = sm.m.lobe_weight[0];
+        if (sm.m.kd != TOF_NO_SPECTRUM)
+          for (int b = 0; b < TOF_NBANDS; ++b) kd[b][l] = MAT_SPEC(&sm, MT_KD, kd, b);
+#ifdef TOF_LANES_SCALAR_LOBES
+        wg[l] = sm.m.lobe_weight[1];
+        tex_lanes |= 1u << l;
+        tex_a[l] = sm.textured;
+        if (sm.m.ks != TOF_NO_SPECTRUM)
+          for (int b = 0; b < TOF_NBANDS; ++b) ks[b][l] = MAT_SPEC(&sm, MT_KS, ks, b);
+#endif
+      }
+#endif
       // A black material (no lobes) ends the path after its emission, as
       // shade_path's material_is_black, before the first hit is recorded.
 #ifdef TOF_LANES_SCALAR_LOBES
-      wg[l] = m->lobe_weight[1];
-      mat_a[l] = (int)sc.surfaces[surface].material;
       if (!(wd[l] > 0.0f) && !(wg[l] > 0.0f))
 #else
       if (!(wd[l] > 0.0f))

@@ -1,5 +1,7 @@
 // The fused kernel in lanes, for the usual ToF scene: Lambertian materials
-// lit by point, spot, distant or area lights (the host's test: lanes_scene in
+// (their Kd maybe a texture: material_at lane by lane; glossy lobes lane by
+// lane, TOF_LANES_SCALAR_LOBES) lit by point, spot, distant or area lights
+// (the host's test: lanes_scene in
 // host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the

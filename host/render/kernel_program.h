@@ -26,8 +26,9 @@ struct KernelProgram {
 // roughness, or a material whose other lobes are empty), black, or with a
 // glossy reflection lobe and no specular or transmitting one (metal,
 // plastic: evaluated lane by lane, lanes_scalar_lobes), opaque and
-// isotropic; textures only as a Lambertian material's Kd (evaluated
-// lane by lane with material_at), no cut-outs or translucency, no MIS (glossy
+// isotropic; textures only as reflectances (a Lambertian material's Kd, a
+// glossy one's Kd and Ks: material_at lane by lane), no cut-outs or
+// translucency, no MIS (glossy
 // materials with area lights), and lights other than infinite,
 // goniometric or projection lights.
 bool lanes_scene(const FlatScene& scene);

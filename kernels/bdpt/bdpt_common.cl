@@ -332,11 +332,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     }
     if (!(tmax > 0.0f)) break;
     uint depth1 = importance ? n - 1u : n;  // surface vertices so far
-    if (depth1 >= P->rr_start_depth) {
-      float q = fmin(1.0f, tmax);
-      if (ub.w >= q) break;
-      for (int b = 0; b < TOF_NBANDS; ++b) beta[b] /= q;
-    }
+    if (!russian_roulette(P, depth1, ub.w, tmax, beta)) break;
     o = offset_ray_origin(it.p, it.p_err, it.ng, wi);
     d = wi;
     prev_p = it.p;

@@ -354,11 +354,7 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) tmax = fmax(tmax, tp[b]);
   if (!(tmax > 0.0f)) return push;
-  if (depth + 1u >= P->rr_start_depth) {
-    float q = fmin(1.0f, tmax);
-    if (ub.w >= q) return push;
-    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
-  }
+  if (!russian_roulette(P, depth + 1u, ub.w, tmax, tp)) return push;
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
   ray_o[i] = (float4)(p, path_len);
   ray_d[i] = (float4)(wi, RAY_W(false, mi));

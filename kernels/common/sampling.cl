@@ -12,6 +12,20 @@
 #include "common/lanes.h"
 #include "common/sampling_lanes.cl"
 
+// Russian roulette after a path's vertex number `vertices` (1 for the first
+// hit), tmax the largest band of its throughput tp: from rr_start_depth
+// vertices on the path goes on with probability min(1, tmax), the survivors'
+// throughput divided by it. False: the path ends. The scalar kernels' surface
+// and medium vertices and tofbipath's subpaths share it (the lanes kernel has
+// its packet form).
+inline bool russian_roulette(__constant RenderParams* P, uint vertices, float u, float tmax, float* tp) {
+  if (vertices < P->rr_start_depth) return true;
+  float q = fmin(1.0f, tmax);
+  if (u >= q) return false;
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
+  return true;
+}
+
 // The padded sequence's integer steps for one number (T = uint) and for a
 // packet of them (the lanes kernel, kernels/stages/trace_lanes.cl, T =
 // uint16): the same operations, so the same bits. TOF_LD_OPS(T, suffix):

@@ -263,11 +263,7 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
     tmax = fmax(tmax, t);
   }
   if (!(tmax > 0.0f)) return push;
-  if (depth + 1u >= P->rr_start_depth) {
-    float q = fmin(1.0f, tmax);
-    if (ub.w >= q) return push;
-    for (int b = 0; b < TOF_NBANDS; ++b) tp[b] /= q;
-  }
+  if (!russian_roulette(P, depth + 1u, ub.w, tmax, tp)) return push;
   for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
   float3 org = offset_ray_origin(it.p, it.p_err, it.ng, wi);
   ray_o[i] = (float4)(org, path_len);

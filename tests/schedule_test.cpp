@@ -8,6 +8,7 @@
 // rays must be traced. CI has no GPU: this is where the GPUs' schedule is
 // checked against the one CPUs render with. Also --profile's table for both.
 #include "cli_support.h"
+#include "film/exr_writer.h"
 #include "scene_texts.h"
 
 #include <map>
@@ -139,6 +140,7 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
   const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]";
   struct Case {
     std::string name, scene;
+    bool auto_lanes = false;  // also: --schedule auto picks lanes on this CPU (resolve_schedule)
   };
   std::string coloured = corner_scene(hist, "Sampler \"stratified\" \"integer xsamples\" [8] \"integer ysamples\" [8]",
                                       path, 12);
@@ -230,7 +232,64 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
                     "Material \"matte\" \"texture Kd\" \"c\"\n");
     textured.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
   }
+  // Every other light kind, two scenes (two kernel feature sets; the first's
+  // fused program is the one lights_test's mapped infinite lights build),
+  // the camera turned to look out of the corner so that its rays escape and
+  // see the sky (shade_path's escaped specular rays; escaped bounces see
+  // nothing, no MIS). "maps": an environment map (its light samples and the
+  // sky seen), a goniometric and a projection light (their texels: light
+  // maps) and a distant light beside the point light; "sky": a uniform
+  // infinite light, a distant light, and area lights on a disk and a
+  // cylinder (light_sample lane by lane). Each light is a share of the
+  // film: without it, the histogram moves by a relative L2 of 0.047
+  // (projection, the least) to 0.92 (the map); another seed moves it by
+  // 0.48 ("maps") and 0.21 ("sky"), the Monte Carlo noise. Lanes and the
+  // scalar kernels use the same numbers: they agree to rounding (measured
+  // 6e-9 and 2e-11), far inside both, so the bound below fails if a kind is
+  // missed or mis-weighted in lanes.
+  {
+    std::vector<tof::ExrChannel> sky(3), map(3);
+    const char* names[] = {"R", "G", "B"};
+    const float texels[8][3] = {{1, 0.5f, 0.2f}, {0.2f, 1, 0.5f}, {0.5f, 0.2f, 1}, {1, 1, 1},
+                                {2, 2, 2},       {0.5f, 0.5f, 0.5f}, {0.1f, 0.1f, 0.1f}, {3, 1, 1}};
+    for (int c = 0; c < 3; ++c) {
+      sky[c].name = map[c].name = names[c];
+      for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 8; ++x) sky[c].data.push_back(c == 0 ? 0.2f + 0.1f * x : c == 1 ? 0.6f - 0.1f * y : 0.3f);
+      sky[c].data[1 * 8 + 2] = 4.0f - float(c);  // a bright texel
+      for (const auto& t : texels) map[c].data.push_back(t[c]);
+    }
+    tof::write_exr(dir.file("sky.exr"), 8, 4, sky);
+    tof::write_exr(dir.file("map.exr"), 4, 2, map);
+  }
+  auto outwards = [&](const std::string& lights) {
+    std::string sc = corner_scene(hist, "Sampler \"random\" \"integer pixelsamples\" [64]", path, 12);
+    const std::string look = "LookAt 2 2 2 0 0.5 1 0 0 1", after_lights = "\nMaterial";
+    REQUIRE(sc.find(look) == 0);
+    sc.replace(0, look.size(), "LookAt 2 2 1.5  5 5 1.8  0 0 1");
+    REQUIRE(sc.find(after_lights) != std::string::npos);
+    sc.insert(sc.find(after_lights) + 1, lights);
+    return sc;
+  };
+  const std::string maps = outwards(
+      "LightSource \"infinite\" \"string mapname\" \"sky.exr\" \"spectrum L\" [400 1 1000 1]\n"
+      "AttributeBegin\n  Translate 3 3 2\n"
+      "  LightSource \"goniometric\" \"string mapname\" \"map.exr\" \"spectrum I\" [400 4 1000 4]\nAttributeEnd\n"
+      "LightSource \"projection\" \"string mapname\" \"map.exr\" \"float fov\" [40] \"point from\" [2 2 2] "
+      "\"point to\" [4 4 0] \"spectrum I\" [400 8 1000 8]\n"
+      "LightSource \"distant\" \"point from\" [1 2 3] \"point to\" [0 0 0] \"spectrum L\" [400 1 1000 1]\n");
+  const std::string sky = outwards(
+      "LightSource \"infinite\" \"spectrum L\" [400 1 1000 1]\n"
+      "LightSource \"distant\" \"point from\" [1 2 3] \"point to\" [0 0 0] \"spectrum L\" [400 4 1000 4]\n"
+      "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 8 1000 8]\n"
+      "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n  Translate 3.5 3 0.8\n  Rotate 30 1 0 0\n"
+      "  Shape \"disk\" \"float radius\" [0.3]\nAttributeEnd\n"
+      "AttributeBegin\n  AreaLightSource \"diffuse\" \"spectrum L\" [400 1 1000 1] \"bool twosided\" \"true\"\n"
+      "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n  Translate 3 4 0.2\n"
+      "  Shape \"cylinder\" \"float radius\" [0.2] \"float zmin\" [0] \"float zmax\" [0.6]\nAttributeEnd\n");
   const Case cases[] = {
+      {"maps", maps, true},
+      {"sky", sky, true},
       {"textured", textured},
       {"glossy", glossy},
       {"glossy_v3", glossy_v3},
@@ -273,6 +332,12 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
         CHECK_FALSE(has(b.out, "\nreduce "));
         CHECK(has(b.out, "3 launches"));
         CHECK(slurp(runs) == slurp(out));
+        if (c.auto_lanes) {
+          Run a = run_tof("--quiet --profile --seed 4 --outfile " + dir.file(c.name + "_auto.txt") + " " + sc);
+          INFO(a.out);
+          REQUIRE(a.code == 0);
+          CHECK(has(a.out, "trace_lanes"));
+        }
       }
     }
     INFO(c.name);

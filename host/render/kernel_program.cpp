@@ -46,7 +46,7 @@ bool lanes_textures(const Material& m, const MatTex& mt) {
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  if (f.infinite_light || f.light_maps || f.alpha || f.translucent) return false;
+  if (f.alpha || f.translucent) return false;
   if (f.media) return false;  // media run the fused and wavefront kernels (kernels/common/medium.cl)
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
   // Glossy vertices weigh light and BSDF samples (TOF_HAS_MIS), and

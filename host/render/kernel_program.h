@@ -29,8 +29,7 @@ struct KernelProgram {
 // isotropic; textures only as reflectances (a Lambertian material's Kd, a
 // glossy one's Kd and Ks: material_at lane by lane), no cut-outs or
 // translucency, no MIS (glossy
-// materials with area lights), and lights other than infinite,
-// goniometric or projection lights.
+// materials with area or infinite lights); every light kind.
 bool lanes_scene(const FlatScene& scene);
 // Whether some material of a lanes scene is evaluated lane by lane with the
 // scalar bsdf_eval / bsdf_sample (a glossy lobe: -DTOF_LANES_SCALAR_LOBES).

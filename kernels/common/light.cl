@@ -160,6 +160,18 @@ inline float light_sample_band(const LightSample* ls, __global const float* ligh
   return 1.0f;
 }
 
+// The triangle of area light L (its primitive is one): the vertices and the
+// unit normal, oriented as the surface is (area_light_point's, and the lanes
+// kernel's once a light for the lanes that pick it).
+inline float3 area_light_triangle(const Scene* sc, __global const Light* L, float3* p0, float3* p1, float3* p2) {
+  const TriIndex t = sc->tris[PRIM_INDEX(L->prim)];
+  *p0 = tri_vertex(sc->positions, t.v[0]);
+  *p1 = tri_vertex(sc->positions, t.v[1]);
+  *p2 = tri_vertex(sc->positions, t.v[2]);
+  const float3 n = normalize(cross(*p1 - *p0, *p2 - *p0));
+  return (sc->surfaces[t.surface].flags & SURF_REVERSE_ORIENTATION) ? -n : n;
+}
+
 // A uniform point on an area light's primitive (light_sample and tofbipath's
 // light subpaths draw it the same way), its oriented unit normal, and the
 // factor between world and stored area (Light.area holds A_object |det M|
@@ -169,14 +181,10 @@ inline void area_light_point(const Scene* sc, __global const Light* L, float2 u,
   uint kind = PRIM_KIND(L->prim), idx = PRIM_INDEX(L->prim);
   float3 lp, ln;
   float area_scale = 1.0f;
-  uint surface;
   if (kind == PRIM_TRIANGLE) {
-    TriIndex t = sc->tris[idx];
-    float3 p0 = tri_vertex(sc->positions, t.v[0]), p1 = tri_vertex(sc->positions, t.v[1]),
-           p2 = tri_vertex(sc->positions, t.v[2]);
+    float3 p0, p1, p2;
+    ln = area_light_triangle(sc, L, &p0, &p1, &p2);
     tri_uniform_point_1(u.x, u.y, p0, p1, p2, &lp, err_out);
-    ln = normalize(cross(p1 - p0, p2 - p0));
-    surface = t.surface;
   } else {
     // Uniform in object-space area over the partial shape (phi <= phimax,
     // zmin <= z <= zmax, inner_radius <= r); a sphere zone's area is linear
@@ -211,9 +219,8 @@ inline void area_light_point(const Scene* sc, __global const Light* L, float2 u,
     // dA_world = |det M| |M^-T n| dA_object: Light.area holds A_object |det M|.
     area_scale = length(ln);
     ln /= area_scale;
-    surface = q->surface;
+    if (sc->surfaces[q->surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
   }
-  if (sc->surfaces[surface].flags & SURF_REVERSE_ORIENTATION) ln = -ln;
   *lp_out = lp;
   *ln_out = ln;
   *area_scale_out = area_scale;
@@ -248,6 +255,22 @@ inline float area_light_pdf(const Scene* sc, uint li, float3 ng, float3 wi, floa
   float cos_l = fabs(dot(ng, wi));
   if (!(cos_l > 0.0f)) return 0.0f;
   return cdf_pick_probability(sc->light_cdf, li) * area_light_pdf_pos(sc, L, ng) * dist * dist / cos_l;
+}
+#endif
+
+#ifdef TOF_HAS_INFINITE_LIGHT
+// What a ray escaping along d sees of the infinite light IL: its spectrum,
+// times texel[b] where an environment map scales it (then true; false
+// leaves texel unset). Escaped rays in shade_path and the lanes kernel.
+inline bool infinite_light_texel(const Scene* sc, __global const Light* IL, float3 d, float* texel) {
+#ifdef TOF_HAS_ENVMAP
+  if (IL->data != 0u) {
+    TexelSpec ts = texel_spec(sc->light_data, envmap_rgb(sc->light_data + IL->data, d));
+    for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(sc->light_data, &ts, b);
+    return true;
+  }
+#endif
+  return false;
 }
 #endif
 

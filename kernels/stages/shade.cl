@@ -73,19 +73,11 @@ inline uint shade_path(STAGE_PARAMS, uint i, uint depth) {
     }
 #endif
     if (P->infinite_light != TOF_NO_SPECTRUM && see_sky) {
-#ifdef TOF_HAS_ENVMAP
       __global const Light* IL = &sc.lights[P->infinite_light];
-      if (IL->data != 0u) {
-        TexelSpec ts = texel_spec(sc.light_data, envmap_rgb(sc.light_data + IL->data, d));
-        float texel[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) texel[b] = texel_band(sc.light_data, &ts, b);
-        add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, texel, i, depth, path_len,
-                     w_sky);
-        return push;
-      }
-#endif
-      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, sc.lights[P->infinite_light].spectrum, 0, i,
-                   depth, path_len, w_sky);
+      float texel[TOF_NBANDS];
+      const bool mapped = infinite_light_texel(&sc, IL, d, texel);
+      add_emission(P, throughput, radiance, rec_len, rec_val, sc.spectra, IL->spectrum, mapped ? texel : 0, i, depth,
+                   path_len, w_sky);
     }
 #endif
     return push;

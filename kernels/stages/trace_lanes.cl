@@ -1,7 +1,10 @@
 // The fused kernel in lanes, for the usual ToF scene: Lambertian materials
 // (their Kd maybe a texture: material_at lane by lane; glossy lobes lane by
-// lane, TOF_LANES_SCALAR_LOBES) lit by point, spot, distant or area lights
-// (the host's test: lanes_scene in
+// lane, TOF_LANES_SCALAR_LOBES) lit by every light kind: a lone point or
+// spot light and emitting triangles in lanes, the others (distant, infinite
+// with or without a map, goniometric, projection, area lights on quadrics)
+// lane by lane with light_sample itself, and escaped camera rays see the
+// infinite light (the host's test: lanes_scene in
 // host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
@@ -230,6 +233,29 @@ TOF_HOT void lanes_bin(__constant RenderParams* P, __global ulong* hist, __globa
 // histogram_bin for a packet (one body, reduce/histogram_bin.cl).
 TOF_HISTOGRAM_BIN_OPS(_pk, BVH_PACKET)
 
+#ifdef TOF_EMISSION_RECORDS
+// The emission record of lane l (batch path i, tile pixel lp) that sees an
+// emitter at path length len: the lane's throughput times the emitter's
+// spectrum (spec_off), times texel[b] where an environment map scales it (0:
+// none), with weight w, as shade_path's add_emission: binned, or written to
+// the path's records.
+TOF_HOT void lanes_emission(__constant RenderParams* P, bool accumulate, __global ulong* hist,
+                           __global ulong* hist_outside, float binsize, uint nbins, __global float* radiance,
+                           __global float* rec_len, __global float* rec_val, __global const float* spectra,
+                           const pkf* tp, uint l, uint i, uint lp, uint depth, float len, uint spec_off,
+                           const float* texel, float w, uint* err) {
+  float c[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    c[b] = tp[b][l] * spectra[spec_off + b];
+    if (texel) c[b] *= texel[b];
+  }
+  if (accumulate)
+    lanes_bin(P, hist, hist_outside, binsize, nbins, lp, len, record_value(c, w), err);
+  else
+    record_write(P, radiance, rec_len, rec_val, i, REC_SLOT_EMISSION(depth), len, c, w);
+}
+#endif
+
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
 // light_sample for the lanes whose pick is a triangle of an area light, in
 // lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
@@ -259,11 +285,8 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
     if (A->type != LIGHT_AREA || PRIM_KIND(A->prim) != PRIM_TRIANGLE) continue;
     lanes |= same;
     const pki sm = pk_mask(same);
-    const TriIndex t = sc->tris[PRIM_INDEX(A->prim)];
-    const float3 p0 = tri_vertex(sc->positions, t.v[0]), p1 = tri_vertex(sc->positions, t.v[1]),
-                 p2 = tri_vertex(sc->positions, t.v[2]);
-    float3 n = normalize(cross(p1 - p0, p2 - p0));  // area_light_point's, once a light
-    if (sc->surfaces[t.surface].flags & SURF_REVERSE_ORIENTATION) n = -n;
+    float3 p0, p1, p2;
+    const float3 n = area_light_triangle(sc, A, &p0, &p1, &p2);  // area_light_point's, once a light
     q0x = select(q0x, (pkf)(p0.x), sm); q0y = select(q0y, (pkf)(p0.y), sm); q0z = select(q0z, (pkf)(p0.z), sm);
     q1x = select(q1x, (pkf)(p1.x), sm); q1y = select(q1y, (pkf)(p1.y), sm); q1z = select(q1z, (pkf)(p1.z), sm);
     q2x = select(q2x, (pkf)(p2.x), sm); q2y = select(q2y, (pkf)(p2.y), sm); q2z = select(q2z, (pkf)(p2.z), sm);
@@ -332,7 +355,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   }
   // A lone point or spot light is connected in lanes (light_sample with
   // num_lights 1 picks it whatever u); other lights lane by lane with
-  // light_sample itself.
+  // light_sample itself (a light map's texel too: light_sample_band).
   __global const Light* L = &sc.lights[0];
   const bool lone = P->num_lights == 1u && (L->type == LIGHT_POINT || L->type == LIGHT_SPOT);
   const bool light_numbers = light_sample_uses_numbers(&sc, P);
@@ -427,9 +450,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
               p2y = tv[7], p2z = tv[8];
     pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
     int area[BVH_PACKET];  // the surface's area light, -1 for none
-    // Over the set bits of the lanes with a hit (escaped paths end: no
-    // infinite light here): a test of each lane's bits and ref mispredicted
-    // as often as the lanes' fates vary.
+    // Over the set bits of the lanes with a hit (escaped paths end, below):
+    // a test of each lane's bits and ref mispredicted as often as the lanes'
+    // fates vary.
     const uint live = alive & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
     uint flat = 0u, black = 0u, scalar = live;
 #if defined(TOF_LANES_GATHER) && defined(TOF_HAS_TRIANGLES)
@@ -580,6 +603,20 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       else if (depth[l] == 0u && !accumulate)
         first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
     }
+#ifdef TOF_HAS_INFINITE_LIGHT
+    // An escaped camera ray (the only specular ray here) sees the infinite
+    // light, as shade_path's escaped rays; an escaped bounce sees nothing,
+    // the light samples count the sky (no MIS: lanes_scene refuses TOF_HAS_MIS).
+    if (P->infinite_light != TOF_NO_SPECTRUM)
+      for (uint lm = alive & ~live & pk_bits(first_vertex); lm != 0u; lm &= lm - 1u) {
+        const uint l = 31 - clz(lm & (0u - lm));
+        __global const Light* IL = &sc.lights[P->infinite_light];
+        float texel[TOF_NBANDS];
+        const bool mapped = infinite_light_texel(&sc, IL, (float3)(dx[l], dy[l], dz[l]), texel);
+        lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
+                       l, pid[l], plp[l], 0u, plen[l], IL->spectrum, mapped ? texel : 0, 1.0f, &fx_errors);
+      }
+#endif
     alive = live;
     if (alive == 0u) continue;
     if (flat != 0u) {
@@ -614,12 +651,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         if (!((alive >> l) & 1u) || depth[l] != 0u || area[l] < 0) continue;
         __global const Light* E = &sc.lights[area[l]];
         if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
-        float ce[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
-        if (accumulate)
-          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], record_value(ce, 1.0f), &fx_errors);
-        else
-          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(0u), path_len[l], ce, 1.0f);
+        lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
+                       l, pid[l], plp[l], 0u, path_len[l], E->spectrum, 0, 1.0f, &fx_errors);
       }
 #endif
     alive &= ~black;
@@ -631,6 +664,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf tgx, tgy, tgz;               // the shadow ray's far end (lone light: its position)
     pki lit;
     pkf lsp[TOF_NBANDS];             // the light's spectrum
+    pkf lband[TOF_NBANDS];           // light_sample_band: a light map's texel (1 without)
+    for (int b = 0; b < TOF_NBANDS; ++b) lband[b] = (pkf)(1.0f);
     pkf tg_ex = 0.0f, tg_ey = 0.0f, tg_ez = 0.0f, tg_nx = 0.0f, tg_ny = 0.0f, tg_nz = 1.0f;  // offset_ray_target's
     if (lone) {
       pkf3 wi;
@@ -680,6 +715,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         tg_ex[l] = ls.p_err.x; tg_ey[l] = ls.p_err.y; tg_ez[l] = ls.p_err.z;
         tg_nx[l] = ls.n.x; tg_ny[l] = ls.n.y; tg_nz[l] = ls.n.z;
         for (int b = 0; b < TOF_NBANDS; ++b) lsp[b][l] = sc.spectra[ls.spectrum + b];
+#ifdef TOF_HAS_LIGHT_MAPS
+        for (int b = 0; b < TOF_NBANDS; ++b) lband[b][l] = light_sample_band(&ls, sc.light_data, b);
+#endif
       }
     }
     pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
@@ -709,7 +747,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #ifdef TOF_LANES_SCALAR_LOBES
       f = select(f, fg[b], gm);
 #endif
-      c[b] = tp[b] * f * lsp[b] * 1.0f * w;
+      c[b] = tp[b] * f * lsp[b] * lband[b] * w;
       sum += c[b];
     }
     if (pk_any(first_vertex) && !accumulate)

@@ -130,8 +130,8 @@ class PathBackend final : public IntegratorBackend {
     if (schedule_ == Schedule::Lanes && !lanes_scene(scene))  // (on a GPU bind refuses it too)
       throw OptionError(
           "--schedule lanes renders tofpath scenes of opaque Lambertian, black or glossy-reflecting (metal, plastic) "
-          "materials, isotropic, without textures, cut-outs, translucency, specular lobes, glossy materials lit by "
-          "area lights (MIS) or infinite, goniometric and projection lights, with a camera other than \"nlos\"; this "
+          "materials, isotropic, without textures other than reflectances, cut-outs, translucency, specular lobes or "
+          "glossy materials lit by area or infinite lights (MIS), with a camera other than \"nlos\"; this "
           "scene needs --schedule fused or wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.

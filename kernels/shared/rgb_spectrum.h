@@ -41,11 +41,29 @@
 #define RGBS_SQRT std::sqrt
 #endif
 
-// S(x), safe for |x| up to float's range.
-inline float rgbs_sigmoid(float x) {
-  x = x > 1e6f ? 1e6f : (x < -1e6f ? -1e6f : x);
-  return 0.5f + 0.5f * x / RGBS_SQRT(1.0f + x * x);
-}
+// S(x), safe for |x| up to float's range (rgbs_sigmoid), and s's mean over
+// band `band` without the scale, of s D65 / Y(D65) for an illuminant
+// (rgbs_band), for values of type T, the names with suffix S: one body for
+// the scalars (RGBS_BAND_OPS(, float): the host's spectra, textures, light
+// maps) and the lanes kernel's packets (RGBS_BAND_OPS(_pk, pkf) in
+// kernels/stages/trace_lanes.cl: a light map's texels, a lane each; OpenCL's
+// ?: selects per lane on vectors).
+#define RGBS_BAND_OPS(S, T) RGBS_BAND_OPS_(S, T)
+#define RGBS_BAND_OPS_(S, T)                                                                    \
+  inline T rgbs_sigmoid##S(T x) {                                                               \
+    x = x > 1e6f ? 1e6f : (x < -1e6f ? -1e6f : x);                                              \
+    return 0.5f + 0.5f * x / RGBS_SQRT(1.0f + x * x);                                           \
+  }                                                                                             \
+  inline T rgbs_band##S(RGBS_GLOBAL const float* blk, const T* c, int band, int illuminant) {   \
+    const int a = (int)blk[RGBS_BANDS + band], e = (int)blk[RGBS_BANDS + band + 1];             \
+    T sum = 0.0f;                                                                               \
+    for (int k = a; k < e; k += 3) {                                                            \
+      const float t = blk[k];                                                                   \
+      sum += blk[k + 1 + illuminant] * rgbs_sigmoid##S((c[0] * t + c[1]) * t + c[2]);           \
+    }                                                                                           \
+    return sum;                                                                                 \
+  }
+RGBS_BAND_OPS(, float)
 
 // The coefficients (c[0..2]) and scale of an RGB colour: the spectrum is
 // scale * s(lambda) (times D65 / Y(D65) for an illuminant). Negative
@@ -101,17 +119,6 @@ inline float rgbs_coeffs(RGBS_GLOBAL const float* blk, float r, float g, float b
     c[q] = c0 * (1.0f - dz) + c1 * dz;
   }
   return scale;
-}
-
-// s's mean over band `band` (without the scale); illuminant: of s D65 / Y(D65).
-inline float rgbs_band(RGBS_GLOBAL const float* blk, const float* c, int band, int illuminant) {
-  const int a = (int)blk[RGBS_BANDS + band], e = (int)blk[RGBS_BANDS + band + 1];
-  float sum = 0.0f;
-  for (int k = a; k < e; k += 3) {
-    const float t = blk[k];
-    sum += blk[k + 1 + illuminant] * rgbs_sigmoid((c[0] * t + c[1]) * t + c[2]);
-  }
-  return sum;
 }
 
 #endif

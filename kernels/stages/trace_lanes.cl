@@ -3,7 +3,8 @@
 // lane, TOF_LANES_SCALAR_LOBES) lit by every light kind: a lone point or
 // spot light and emitting triangles in lanes, the others (distant, infinite
 // with or without a map, goniometric, projection, area lights on quadrics)
-// lane by lane with light_sample itself, and escaped camera rays see the
+// lane by lane with light_sample itself (a light map's texel spectrum in
+// lanes, lanes_texel_bands), and escaped camera rays see the
 // infinite light (the host's test: lanes_scene in
 // host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
@@ -256,6 +257,26 @@ TOF_HOT void lanes_emission(__constant RenderParams* P, bool accumulate, __globa
 }
 #endif
 
+#ifdef TOF_HAS_LIGHT_MAPS
+#ifndef TOF_COLOR_RGB
+RGBS_BAND_OPS(_pk, pkf)  // rgbs_band_pk: rgbs_band's body over the lanes
+#endif
+// light_sample_band for the lanes in `mapped`, whose light sample has a
+// light map's texel (texel_spec's coefficients c and scale): texel_band's
+// value a band, in lanes (the sigmoid polynomial's band means were half the
+// kernel's time lane by lane); the other lanes keep band[b].
+inline void lanes_texel_bands(__global const float* light_data, uint mapped, const pkf* c, pkf scale, pkf* band) {
+  const pki m = pk_mask(mapped);
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+#ifdef TOF_COLOR_RGB
+    band[b] = select(band[b], c[b], m);
+#else
+    band[b] = select(band[b], scale * rgbs_band_pk(light_data, c, b, 1), m);
+#endif
+  }
+}
+#endif
+
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
 // light_sample for the lanes whose pick is a triangle of an area light, in
 // lanes (the ToF scene lit by an emitting quad: a lane by lane light_sample
@@ -355,7 +376,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   }
   // A lone point or spot light is connected in lanes (light_sample with
   // num_lights 1 picks it whatever u); other lights lane by lane with
-  // light_sample itself (a light map's texel too: light_sample_band).
+  // light_sample itself (a light map's texel's bands then in lanes:
+  // lanes_texel_bands).
   __global const Light* L = &sc.lights[0];
   const bool lone = P->num_lights == 1u && (L->type == LIGHT_POINT || L->type == LIGHT_SPOT);
   const bool light_numbers = light_sample_uses_numbers(&sc, P);
@@ -697,6 +719,10 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       wix = wiy = wiz = seg = factor = tgx = tgy = tgz = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(0.0f);
       uint rest = alive;  // the lanes for light_sample itself, lane by lane
+#ifdef TOF_HAS_LIGHT_MAPS
+      uint mapped = 0u;  // of those, the lanes whose sample has a light map's texel: its coefficients
+      pkf tc[3] = {(pkf)(0.0f), (pkf)(0.0f), (pkf)(0.0f)}, tscale = (pkf)(0.0f);
+#endif
 #if defined(TOF_HAS_AREA_LIGHTS) && defined(TOF_HAS_TRIANGLES)
       if (P->num_lights >= 1u && P->num_lights <= LANES_MAX_LIGHTS)
         rest = lanes_area_light_sample(&sc, P, alive, px, py, pz, ul0, ul1, ul2, &lit, &wix, &wiy, &wiz, &seg,
@@ -716,9 +742,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         tg_nx[l] = ls.n.x; tg_ny[l] = ls.n.y; tg_nz[l] = ls.n.z;
         for (int b = 0; b < TOF_NBANDS; ++b) lsp[b][l] = sc.spectra[ls.spectrum + b];
 #ifdef TOF_HAS_LIGHT_MAPS
-        for (int b = 0; b < TOF_NBANDS; ++b) lband[b][l] = light_sample_band(&ls, sc.light_data, b);
+        if (ls.has_tex) {
+          mapped |= 1u << l;
+          for (int k = 0; k < 3; ++k) tc[k][l] = ls.tex.c[k];
+          tscale[l] = ls.tex.scale;
+        }
 #endif
       }
+#ifdef TOF_HAS_LIGHT_MAPS
+      if (mapped != 0u) lanes_texel_bands(sc.light_data, mapped, tc, tscale, lband);
+#endif
     }
     pkf cos_o = nx * wox + ny * woy + nz * woz, cos_i = nx * wix + ny * wiy + nz * wiz;
     pki same_side = cos_o * cos_i > 0.0f;

@@ -74,9 +74,41 @@ TEST_CASE("media: bad media are errors at their place") {
         "4:1: one pbrt-v2 Volume region per scene is supported (docs/media.md)");
   CHECK(error_of(v2 + "Volume \"volumegrid\" \"integer nx\" [2] \"float density\" [1]\nWorldEnd\n") ==
         "3:38: medium Volume \"volumegrid\" has 1 density values; expected nx*ny*nz = 2*1*1 = 2");
-  // tofbipath does not render media: an error, not a silent vacuum.
-  CHECK(error_of("SurfaceIntegrator \"tofbipath\"\n" + v2 + "Volume \"homogeneous\"\nWorldEnd\n") ==
-        "4:1: tofbipath does not render participating media: use tofpath or tofdirect (docs/media.md)");
+  // tofbipath renders media (tests/python/test_media.py); an NLOS camera does not: an error, not a silent vacuum.
+  CHECK(error_of("SurfaceIntegrator \"tofbipath\"\n" + v2 + "Volume \"homogeneous\"\nWorldEnd\n") == "");
+  CHECK(error_of("Camera \"nlos\" \"point laser\" [-1 0 1] \"point sensor\" [-1 0.1 1]\n"
+                 "\"point wallcorner\" [0 0 0] \"vector wallu\" [1 0 0] \"vector wallv\" [0 1 0]\n"
+                 "Film \"histogram\"\nSurfaceIntegrator \"tofpath\"\nWorldBegin\n"
+                 "Shape \"trianglemesh\" \"integer indices\" [0 1 2] \"point P\" [0 0 0 1 0 0 0 1 0]\n"
+                 "Volume \"homogeneous\"\nWorldEnd\n") ==
+        "7:1: Camera \"nlos\" does not render participating media (docs/media.md)");
+}
+
+TEST_CASE("media: a light's medium is the outside medium current at it (tofbipath's light subpaths start there)") {
+  const std::string s = std::string("MakeNamedMedium \"a\" \"string type\" \"homogeneous\"\n"
+                                    "MakeNamedMedium \"b\" \"string type\" \"homogeneous\"\n") +
+                        kV3Head +
+                        "WorldBegin\n"
+                        "LightSource \"point\"\n"
+                        "MediumInterface \"a\" \"b\"\nLightSource \"spot\"\n"
+                        "AreaLightSource \"diffuse\"\nShape \"disk\"\n";
+  FlatScene f = flat(s);
+  REQUIRE(f.lights.size() == 3);
+  int point = 0, spot = 0, area = 0;
+  for (const Light& l : f.lights) {
+    if (l.type == LIGHT_POINT) point = LIGHT_MEDIUM(l.flags) + 10;
+    if (l.type == LIGHT_SPOT) spot = LIGHT_MEDIUM(l.flags) + 10;
+    if (l.type == LIGHT_AREA) area = LIGHT_MEDIUM(l.flags) + 10;
+  }
+  CHECK(point == 9);   // vacuum
+  CHECK(spot == 11);   // "b", the outside medium
+  CHECK(area == 11);   // the disk's outside medium (its interface picks the side a ray leaves into)
+  // pbrt-v2: the one volume is everywhere, the lights in it; without media no bits.
+  FlatScene v2 = flat("Camera \"perspective\"\nWorldBegin\nVolume \"homogeneous\"\nLightSource \"point\"\nWorldEnd\n");
+  REQUIRE(v2.lights.size() == 1);
+  CHECK(LIGHT_MEDIUM(v2.lights[0].flags) == 0);
+  FlatScene plain = flat(std::string(kV3Head) + "WorldBegin\nLightSource \"point\"\n");
+  CHECK(plain.lights[0].flags == 0u);
 }
 
 TEST_CASE("media: pbrt-v3 homogeneous media flatten to per-metre coefficients, presets and interfaces") {

@@ -277,6 +277,7 @@ void flatten_shapes(Context& c);     // flatten_shapes.cpp
 void flatten_lights(Context& c);     // flatten_lights.cpp
 void flatten_media(Context& c);      // flatten_media.cpp: media, the camera's medium (before flatten_shapes)
 tof_uint surface_medium_flags(const Context& c, const ShapeEntity& s);  // flatten_media.cpp: SURF_* medium bits
+tof_uint light_medium_flags(const Context& c, int medium);  // flatten_media.cpp: Light.flags' medium bits
 void flatten_nlos_camera(Context& c);  // flatten_nlos.cpp: Camera "nlos"'s parameters (from flatten_camera)
 void flatten_nlos(Context& c);         // flatten_nlos.cpp: its grids on the surfaces, the laser, the tables
 std::string mat_summary(const MaterialEntity& m);

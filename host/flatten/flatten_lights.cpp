@@ -312,6 +312,7 @@ void flatten_lights(Context& c) {
       c.check_position(glm::dvec3(l.pos[0], l.pos[1], l.pos[2]), e.loc, "the light");
     if (!std::isfinite(l.power))
       throw SceneError(e.loc, fmt::format("light \"{}\": its power is past the float range (3.4e38)", e.type));
+    l.flags |= light_medium_flags(c, e.medium);
     c.out.lights.push_back(l);
     c.out.stats.lights += 1;
   }

@@ -323,8 +323,6 @@ void flatten_media(Context& c) {
     throw SceneError(s.volumes.front().loc, "a scene has pbrt-v3 media (MakeNamedMedium) or pbrt-v2 volumes (Volume), not both");
   if (s.volumes.size() > 1)
     throw SceneError(s.volumes[1].loc, "one pbrt-v2 Volume region per scene is supported (docs/media.md)");
-  if (c.out.integrator.bidirectional)
-    throw SceneError(first, "tofbipath does not render participating media: use tofpath or tofdirect (docs/media.md)");
   if (c.out.features.nlos) throw SceneError(first, "Camera \"nlos\" does not render participating media (docs/media.md)");
   if (s.media.size() + s.volumes.size() > TOF_MAX_MEDIA)
     throw SceneError(first, fmt::format("more than {} media", TOF_MAX_MEDIA));
@@ -338,6 +336,14 @@ void flatten_media(Context& c) {
         "{}: warning: VolumeIntegrator \"single\": every scattering order up to maxdepth is traced, not only single "
         "scattering (docs/media.md)", s.volume_integrator.loc.str()));
   c.out.features.media = true;
+}
+
+// Light.flags' medium bits (LIGHT_MEDIUM_SHIFT) for a light in pbrt-v3
+// medium `medium` (-1: vacuum); pbrt-v2's volume is everywhere, the lights in it.
+tof_uint light_medium_flags(const Context& c, int medium) {
+  if (!c.out.features.media) return 0u;
+  if (!c.scene.volumes.empty()) medium = 0;
+  return tof_uint(medium + 1) << LIGHT_MEDIUM_SHIFT;
 }
 
 // SurfaceInfo flags for a shape's medium interface and material (docs/media.md).

@@ -64,7 +64,7 @@ struct ShapeFlattener {
       l.type = LIGHT_AREA;
       l.spectrum = spec;
       l.prim = ref;
-      l.flags = twosided ? LIGHT_TWOSIDED : 0u;
+      l.flags = (twosided ? LIGHT_TWOSIDED : 0u) | light_medium_flags(c, s.medium_outside);
       l.area = static_cast<float>(area);
       l.power = static_cast<float>(std::max(0.0, mean) * area * kPi * (twosided ? 2.0 : 1.0));
       c.out.lights.push_back(l);

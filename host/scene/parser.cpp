@@ -884,6 +884,7 @@ void Parser::d_light(const Token& d) {
   LightEntity l;
   static_cast<Entity&>(l) = read_entity(d);
   l.light_to_world = unit_ * gs_.ctm;
+  l.medium = medium_index(gs_.medium_outside, gs_.medium_outside_loc);  // pbrt-v3: the light emits into it
   s_.lights.push_back(std::move(l));
 }
 

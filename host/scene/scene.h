@@ -141,6 +141,7 @@ struct TextureEntity : Entity {
 
 struct LightEntity : Entity {
   Transform light_to_world{1.0};
+  int medium = -1;  // pbrt-v3: the outside medium current at LightSource (index into media); -1: vacuum
 };
 
 struct AreaLightEntity : Entity {};

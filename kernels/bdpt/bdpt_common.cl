@@ -19,6 +19,15 @@
 // unbiased. Each (s, t) has its own record slot (bdpt_slot), so every
 // connection keeps its own path length.
 //
+// Participating media (TOF_HAS_MEDIA, docs/media.md) as pbrt-v3's BDPT
+// does them: both walks sample free flights (medium_sample) and store the
+// scattering events as medium vertices (BDPT_MEDIUM; the Henyey-Greenstein
+// phase function is their BSDF, they count as bounces); interface surfaces
+// (SURF_INTERFACE) are no vertices; connections multiply in the ratio-tracked
+// transmittance (segment_transmittance). The MIS densities are the phase and
+// BSDF densities converted to area (no cosine at a medium vertex); the
+// transmittance and the distance sampling's densities do not enter them.
+//
 // Distant and infinite lights have no light subpaths (a light subpath that
 // picks one is empty): they are reached by s = 1 from non-specular vertices
 // and by escaped rays after the camera or a specular vertex (s = 0), each
@@ -38,6 +47,7 @@
 #include "common/texture.cl"  // compiled in by TOF_HAS_TEXTURES
 #include "shared/bdpt_types.h"
 #include "common/mis.cl"  // material_refracts
+#include "common/medium.cl"  // free flight, phase function, transmittance (TOF_HAS_MEDIA)
 
 // The tofbipath kernels' arguments (host/render/bdpt.cpp, BdptBackend::bind):
 // the scene buffers (kernels/shared/scene_buffers.h), the render parameters,
@@ -56,6 +66,12 @@ inline uint bdpt_slot(uint D, uint t, uint s) {
 }
 
 inline float bdpt_remap0(float f) { return f != 0.0f ? f : 1.0f; }
+
+// The cosine at vertex v that a density conversion or a connection's
+// geometry term takes for unit w: 1 off surfaces (medium vertices, point lights).
+inline float bdpt_cos(const BdptVertex* v, float3 w) {
+  return (v->flags & BDPT_SURFACE) ? fabs(dot(v->ng.xyz, w)) : 1.0f;
+}
 
 // A solid-angle density at `from` turned into an area density at `to`.
 inline float bdpt_to_area(float pdf_dir, float3 from, float3 to, float3 n_to, bool on_surface) {
@@ -166,6 +182,38 @@ inline void bdpt_vertex_material(const Scene* sc, const BdptVertex* v, Interacti
 #endif
 }
 
+// Scattering from wo into wi at stored vertex v: f (bands) and the
+// solid-angle density; its BSDF (sm, lw, shading normal ns) on a surface,
+// the Henyey-Greenstein phase function at a medium vertex.
+inline float bdpt_vertex_f(const Scene* sc, const BdptVertex* v, const ShadeMaterial* sm, LobeWeights lw, float3 ns,
+                           float3 wo, float3 wi, float* f) {
+#ifdef TOF_HAS_MEDIA
+  if (v->flags & BDPT_MEDIUM) {
+    float ph = hg_phase(dot(-wo, wi), sc->media[BDPT_VERTEX_MEDIUM(v->flags)].g);
+    for (int b = 0; b < TOF_NBANDS; ++b) f[b] = ph;
+    return ph;
+  }
+#endif
+  return bsdf_eval(sm, sc->spectra, lw, ns, wo, wi, f);
+}
+
+// Whether the connection org -> org + to (leaving vertex v along unit w) is
+// unblocked; tr (bands) gets its transmittance: 1 without media, else the
+// ratio-tracked transmittance through media and interface surfaces from the
+// medium on w's side of v (drawing from rng).
+inline bool bdpt_connect_visible(const Scene* sc, const BdptVertex* v, float3 w, float3 org, float3 to, Rng* rng,
+                                 float* tr, uint* stack_node, float* stack_t) {
+  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
+#ifdef TOF_HAS_MEDIA
+  int medium = BDPT_VERTEX_MEDIUM(v->flags);
+  if (v->flags & BDPT_SURFACE) medium = medium_after(sc->surfaces[v->surface].flags, v->ng.xyz, w, medium);
+  return segment_transmittance(sc, org, to, medium, rng, tr, stack_node, stack_t);
+#else
+  Hit unused;
+  return !bvh_traverse_stack(sc, org, to, 0.0f, 1.0f, true, &unused, stack_node, stack_t);
+#endif
+}
+
 // Writes a record of strategy slot slot_ (common/records.cl).
 #define BDPT_RECORD(slot_, len_, c_, w_) record_write(P, radiance, rec_len, rec_val, i, (slot_), (len_), (c_), (w_))
 
@@ -176,12 +224,13 @@ inline void bdpt_vertex_material(const Scene* sc, const BdptVertex* v, Interacti
 // for importance transport: no eta^2 on refraction, shading-normal
 // correction). Camera subpaths (!importance) write the s = 0 records of the
 // emitters they hit. Russian roulette from tofpath's vertex, unbiased.
+// `medium`: the medium the walk starts in (-1: vacuum; used with TOF_HAS_MEDIA).
 #define BDPT_WALK_ARGS                                                                          \
   const Scene *sc, __constant RenderParams *P, __global const uint *prim_light, uint quad_light_base, \
       __global float *rec_len, __global float *rec_val, __global float *radiance, uint i
 inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, __global float* betas,
                       uint n0, uint nmax, float3 o, float3 d, float3 prev_p, float pdf_dir,
-                      float* beta, float len, Rng* rng, uint* rays) {
+                      float* beta, float len, Rng* rng, uint* rays, int medium) {
   uint n = n0;
   bool prev_spec = true;  // camera rays see emitters as specular bounces do
 #ifdef TOF_OPTICAL_LENGTH
@@ -190,10 +239,88 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
   const uint D = P->max_depth;
+#ifdef TOF_HAS_MEDIA
+  uint crossings = 0u;
+#endif
   while (n < nmax) {
     Hit hh;
     *rays += 1u;
-    if (!bvh_traverse_stack(sc, o, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)) {
+    const bool hit = bvh_traverse_stack(sc, o, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t);
+#ifdef TOF_HAS_MEDIA
+    if (medium >= 0) {
+      float tm = 0.0f;
+      const bool scattered = medium_sample(sc, medium, o, d, hit ? hh.t : INFINITY, rng, beta, &tm);
+      float bmax = 0.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) bmax = fmax(bmax, beta[b]);
+      if (!(bmax > 0.0f)) break;
+      if (scattered) {  // a medium vertex (pbrt-v3 Vertex::CreateMedium)
+        const float3 pm = o + tm * d;
+#ifdef TOF_OPTICAL_LENGTH
+        len += eta_cur * tm;
+#else
+        len += tm;
+#endif
+        const bool past_cut_m = len >= P->path_cut_m;
+        if (past_cut_m && (importance || n > n0)) break;
+        BdptVertex v;
+        v.p = (float4)(pm, len);
+        v.ng = (float4)(0.0f, 0.0f, 0.0f, bdpt_to_area(pdf_dir, prev_p, pm, (float3)(0.0f), false));
+        v.ns = (float4)(0.0f);
+#ifdef TOF_OPTICAL_LENGTH
+        v.wo = (float4)(-d, eta_cur);
+#else
+        v.wo = (float4)(-d, 0.0f);
+#endif
+        v.h = (float4)(0.0f);
+        v.flags = BDPT_MEDIUM | BDPT_MEDIUM_BITS(medium);
+        v.light = BDPT_NONE;
+        v.surface = 0u;
+        v.mat = 0u;
+        vs[n] = v;
+        for (int b = 0; b < TOF_NBANDS; ++b) betas[n * TOF_NBANDS + b] = beta[b];
+        n += 1u;
+        if (n >= nmax || past_cut_m) break;
+        const float g = sc->media[medium].g;
+        float4 ub = rng_next4(rng);
+        const float3 wi = hg_sample(d, g, ub.xy);
+        const float ph = hg_phase(dot(d, wi), g);  // the sample's weight is 1; HG is symmetric: pdf_rev = pdf
+        if (n >= 2u) {
+          BdptVertex pv = vs[n - 2u];
+          vs[n - 2u].ns.w = bdpt_to_area(ph, pm, pv.p.xyz, pv.ng.xyz, (pv.flags & BDPT_SURFACE) != 0u);
+        }
+        uint depth1 = importance ? n - 1u : n;
+        if (!russian_roulette(P, depth1, ub.w, bmax, beta)) break;
+        o = pm;
+        d = wi;
+        prev_p = pm;
+        pdf_dir = ph;
+        prev_spec = false;
+        crossings = 0u;
+        continue;
+      }
+    }
+    if (hit) {
+      // An interface surface (Material "" / "none") is no vertex: the ray
+      // passes into the medium on its other side (pbrt-v3's RandomWalk).
+      uint prim = hh.prim;
+      uint surf = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc->tris[PRIM_INDEX(prim)].surface
+                                                   : sc->quadrics[PRIM_INDEX(prim)].surface;
+      if (sc->surfaces[surf].flags & SURF_INTERFACE) {
+        if (++crossings >= MEDIA_MAX_CROSSINGS) break;
+        Interaction iti = interaction_at(sc, o, d, (float4)(hh.t, as_float(hh.prim), hh.u, hh.v));
+        medium = medium_after(sc->surfaces[iti.surface].flags, iti.ng, d, medium);
+#ifdef TOF_OPTICAL_LENGTH
+        len += eta_cur * hh.t;
+#else
+        len += hh.t;
+#endif
+        o = offset_ray_origin(iti.p, iti.p_err, iti.ng, d);
+        continue;
+      }
+    }
+    crossings = 0u;
+#endif
+    if (!hit) {
       if (!importance && P->infinite_light != TOF_NO_SPECTRUM && prev_spec) {
         __global const Light* IL = &sc->lights[P->infinite_light];
         float c[TOF_NBANDS];
@@ -235,6 +362,9 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
 #endif
     v.h = h4;
     v.flags = BDPT_SURFACE;
+#ifdef TOF_HAS_MEDIA
+    v.flags |= BDPT_MEDIUM_BITS(medium);
+#endif
     v.light = BDPT_NONE;
     v.surface = it.surface;
     v.mat = sf.material;
@@ -256,7 +386,7 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
             float3 to_prev = pv.p.xyz - it.p;
             float dl = length(to_prev);
             float ptm_rev = bdpt_to_area(bdpt_light_pdf_dir(L, to_prev / dl, fabs(dot(ng_unit, wo))),
-                                         it.p, pv.p.xyz, pv.ng.xyz, true);
+                                         it.p, pv.p.xyz, pv.ng.xyz, (pv.flags & BDPT_SURFACE) != 0u);
             w = bdpt_mis(vs, vs, 0, (int)t, pt_rev, ptm_rev, 0.0f, 0.0f, 0.0f, false);
           }
           float c[TOF_NBANDS];
@@ -283,8 +413,11 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     if (sm.m.opacity < 1.0f) {
       float4 uo = rng_next4(rng);
       if (uo.x >= sm.m.opacity) {
-        vs[n - 1u].flags = BDPT_SURFACE | BDPT_DELTA;
+        vs[n - 1u].flags |= BDPT_DELTA;
         if (n >= 2u) vs[n - 2u].ns.w = 0.0f;
+#ifdef TOF_HAS_MEDIA
+        medium = medium_after(sf.flags, it.ng, d, medium);
+#endif
         o = offset_ray_origin(it.p, it.p_err, it.ng, d);
         prev_p = it.p;
         pdf_dir = 0.0f;
@@ -333,6 +466,9 @@ inline uint bdpt_walk(BDPT_WALK_ARGS, bool importance, __global BdptVertex* vs, 
     if (!(tmax > 0.0f)) break;
     uint depth1 = importance ? n - 1u : n;  // surface vertices so far
     if (!russian_roulette(P, depth1, ub.w, tmax, beta)) break;
+#ifdef TOF_HAS_MEDIA
+    medium = medium_after(sf.flags, it.ng, wi, medium);
+#endif
     o = offset_ray_origin(it.p, it.p_err, it.ng, wi);
     d = wi;
     prev_p = it.p;

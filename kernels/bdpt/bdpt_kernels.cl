@@ -26,7 +26,7 @@ inline uint bdpt_camera_path(BDPT_PARAMS, uint i) {
   for (int b = 0; b < TOF_NBANDS; ++b) beta[b] = 1.0f;
   uint rays = 0;
   uint n = bdpt_walk(BDPT_WALK_CALL, false, cam_v + (ulong)i * (D + 1u), cam_beta + (ulong)i * (D + 1u) * TOF_NBANDS,
-                     0u, D + 1u, o, d, o, 0.0f, beta, 0.0f, &wr, &rays);
+                     0u, D + 1u, o, d, o, 0.0f, beta, 0.0f, &wr, &rays, (int)P->camera_medium - 1);
   cam_n[i] = n;
   return rays;
 }
@@ -64,6 +64,7 @@ inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
   y0.ns = (float4)(0.0f);
   float3 lp, ln, w, o, lerr;
   float pdf_dir;
+  int medium = LIGHT_MEDIUM(L->flags);  // the medium the light emits into (area lights: below)
   if (bdpt_delta_light(L->type)) {
     lp = (float3)(L->pos[0], L->pos[1], L->pos[2]);
     float scale = 1.0f;
@@ -116,6 +117,14 @@ inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
     y0.ng = (float4)(ln, p_sel * pdf_pos);
     y0.flags = BDPT_LIGHT | BDPT_SURFACE;
     o = offset_ray_origin(lp, lerr, ln, w);
+#ifdef TOF_HAS_MEDIA
+    {  // the side of the emitting shape's interface the ray leaves into
+      uint prim = L->prim;
+      uint surf = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc.tris[PRIM_INDEX(prim)].surface
+                                                   : sc.quadrics[PRIM_INDEX(prim)].surface;
+      medium = medium_after(sc.surfaces[surf].flags, ln, w, medium);  // ln oriented as a hit's ng
+    }
+#endif
   }
   vs[0] = y0;
   for (int b = 0; b < TOF_NBANDS; ++b) betas[b] = beta[b];
@@ -124,7 +133,7 @@ inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
     return 0u;
   }
   uint rays = 0;
-  uint n = bdpt_walk(BDPT_WALK_CALL, true, vs, betas, 1u, D, o, w, lp, pdf_dir, beta, 0.0f, &rng, &rays);
+  uint n = bdpt_walk(BDPT_WALK_CALL, true, vs, betas, 1u, D, o, w, lp, pdf_dir, beta, 0.0f, &rng, &rays, medium);
   light_n[i] = n;
   return rays;
 }
@@ -176,7 +185,9 @@ inline bool bdpt_nee(const Scene* sc, __constant RenderParams* P, float3 p, floa
 
 // The connections: for every camera vertex x_t (t <= maxdepth) that is not
 // specular, s = 1 (a light sample) and s = 2 .. maxdepth + 1 - t (the light
-// subpath's vertex y_{s-1}); a shadow ray each.
+// subpath's vertex y_{s-1}); a shadow ray each (with media: through the
+// interfaces, multiplying in the transmittance). Either end may be a medium
+// vertex: its phase function stands for the BSDF and it takes no cosine.
 // Path i's part of bdpt_connect; returns the rays it traced.
 inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
   SCENE_INIT(sc);
@@ -198,13 +209,21 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
       first_hit[i] = camera_first_hit(P, xt.p.w, -xt.wo.xyz);  // wo: back along the camera ray
     }
     if (xt.flags & BDPT_DELTA) continue;
+    const bool xt_surf = (xt.flags & BDPT_SURFACE) != 0u;
     Interaction it;
     ShadeMaterial sm;
-    bdpt_vertex_material(&sc, &xt, &it, &sm);
-    LobeWeights lw = material_lobes(&sm);
-    if (lw.w_d + lw.w_g <= 0.0f) continue;
+    LobeWeights lw;
+    if (xt_surf) {
+      bdpt_vertex_material(&sc, &xt, &it, &sm);
+      lw = material_lobes(&sm);
+      if (lw.w_d + lw.w_g <= 0.0f) continue;
+    } else {  // a medium vertex
+      it.p = xt.p.xyz;
+      it.p_err = (float3)(0.0f);
+      it.ng = it.ns = (float3)(0.0f);
+    }
     float3 wo = xt.wo.xyz;
-    float c[TOF_NBANDS], f[TOF_NBANDS];
+    float c[TOF_NBANDS], f[TOF_NBANDS], tr[TOF_NBANDS];
 
     // s = 1: next-event estimation.
     LightSample ls;
@@ -213,8 +232,8 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
     float3 ln;
     if (bdpt_nee(&sc, P, it.p, ul, &ls, &li, &p_sel, &ln, &pdf_pos)) {
       if (t == 1u) first_len[i] = xt.p.w + BDPT_SEG(&xt, ls.seg_len);
-      float pdf_t = bsdf_eval(&sm, sc.spectra, lw, it.ns, wo, ls.wi, f);
-      float w = fabs(dot(it.ns, ls.wi)) * ls.factor;
+      float pdf_t = bdpt_vertex_f(&sc, &xt, &sm, lw, it.ns, wo, ls.wi, f);
+      float w = (xt_surf ? fabs(dot(it.ns, ls.wi)) : 1.0f) * ls.factor;
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
         c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * sc.spectra[ls.spectrum + b] *
@@ -222,24 +241,24 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
         sum += c[b];
       }
       if (sum > 0.0f) {
-        float3 org = offset_ray_origin(it.p, it.p_err, it.ng, ls.wi);
+        float3 org = xt_surf ? offset_ray_origin(it.p, it.p_err, it.ng, ls.wi) : it.p;
         float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, org) - org;
-        Hit unused;
         rays += 1u;
-        if (!bvh_traverse_stack(&sc, org, to, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) {
+        if (bdpt_connect_visible(&sc, &xt, ls.wi, org, to, &rng, tr, stack_node, stack_t)) {
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= tr[b];
           __global const Light* L = &sc.lights[li];
           float mis = 1.0f;
           if (L->type != LIGHT_DISTANT && L->type != LIGHT_INFINITE) {
             bool area = L->type == LIGHT_AREA;
             float d2 = ls.dist * ls.dist;
             float cos_l = area ? dot(ln, -ls.wi) : 0.0f;
-            float pt_rev = bdpt_light_pdf_dir(L, -ls.wi, cos_l) * fabs(dot(xt.ng.xyz, ls.wi)) / d2;
+            float pt_rev = bdpt_light_pdf_dir(L, -ls.wi, cos_l) * bdpt_cos(&xt, ls.wi) / d2;
             float qs_rev = pdf_t * (area ? fabs(cos_l) : 1.0f) / d2;
             float ptm_rev = 0.0f;
             if (t >= 2u) {
               BdptVertex pv = cv[t - 2u];
-              ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, sc.spectra, lw, it.ns, ls.wi, wo), it.p, pv.p.xyz,
-                                     pv.ng.xyz, true);
+              ptm_rev = bdpt_to_area(bdpt_vertex_f(&sc, &xt, &sm, lw, it.ns, ls.wi, wo, f), it.p, pv.p.xyz,
+                                     pv.ng.xyz, (pv.flags & BDPT_SURFACE) != 0u);
             }
             mis = bdpt_mis(cv, lv, 1, (int)t, pt_rev, ptm_rev, qs_rev, 0.0f, area ? p_sel * pdf_pos : 0.0f,
                            !area);
@@ -254,42 +273,51 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
     for (uint s = 2u; s <= smax; ++s) {
       BdptVertex ys = lv[s - 1u];
       if (ys.flags & BDPT_DELTA) continue;
+      const bool ys_surf = (ys.flags & BDPT_SURFACE) != 0u;
       Interaction its;
       ShadeMaterial sms;
-      bdpt_vertex_material(&sc, &ys, &its, &sms);
-      LobeWeights lws = material_lobes(&sms);
-      if (lws.w_d + lws.w_g <= 0.0f) continue;
+      LobeWeights lws;
+      if (ys_surf) {
+        bdpt_vertex_material(&sc, &ys, &its, &sms);
+        lws = material_lobes(&sms);
+        if (lws.w_d + lws.w_g <= 0.0f) continue;
+      } else {
+        its.p = ys.p.xyz;
+        its.p_err = (float3)(0.0f);
+        its.ng = its.ns = (float3)(0.0f);
+      }
       float3 dv = its.p - it.p;
       float d2 = dot(dv, dv);
       if (!(d2 > 0.0f)) continue;
       float dist = sqrt(d2);
       float3 w = dv / dist;
       float fs[TOF_NBANDS];
-      float pdf_t = bsdf_eval(&sm, sc.spectra, lw, it.ns, wo, w, f);
-      float pdf_s = bsdf_eval(&sms, sc.spectra, lws, its.ns, ys.wo.xyz, -w, fs);
-      float gsc = fabs(dot(it.ns, w)) * fabs(dot(its.ns, w)) / d2 *
-                  bdpt_shading_correction(its.ns, its.ng, ys.wo.xyz, -w);
+      float pdf_t = bdpt_vertex_f(&sc, &xt, &sm, lw, it.ns, wo, w, f);
+      float pdf_s = bdpt_vertex_f(&sc, &ys, &sms, lws, its.ns, ys.wo.xyz, -w, fs);
+      float gsc = (xt_surf ? fabs(dot(it.ns, w)) : 1.0f) * (ys_surf ? fabs(dot(its.ns, w)) : 1.0f) / d2 *
+                  (ys_surf ? bdpt_shading_correction(its.ns, its.ng, ys.wo.xyz, -w) : 1.0f);
       float sum = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) {
         c[b] = cb[(t - 1u) * TOF_NBANDS + b] * f[b] * fs[b] * lb[(s - 1u) * TOF_NBANDS + b] * gsc;
         sum += c[b];
       }
       if (!(sum > 0.0f)) continue;
-      float3 org = offset_ray_origin(it.p, it.p_err, it.ng, w);
-      float3 target = offset_ray_target(its.p, its.p_err, its.ng, it.p);
-      Hit unused;
+      float3 org = xt_surf ? offset_ray_origin(it.p, it.p_err, it.ng, w) : it.p;
+      float3 target = ys_surf ? offset_ray_target(its.p, its.p_err, its.ng, it.p) : its.p;
       rays += 1u;
-      if (bvh_traverse_stack(&sc, org, target - org, 0.0f, 1.0f, true, &unused, stack_node, stack_t)) continue;
-      float pt_rev = pdf_s * fabs(dot(xt.ng.xyz, w)) / d2;
-      float qs_rev = pdf_t * fabs(dot(ys.ng.xyz, w)) / d2;
+      if (!bdpt_connect_visible(&sc, &xt, w, org, target - org, &rng, tr, stack_node, stack_t)) continue;
+      for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= tr[b];
+      float pt_rev = pdf_s * bdpt_cos(&xt, w) / d2;
+      float qs_rev = pdf_t * bdpt_cos(&ys, w) / d2;
       float ptm_rev = 0.0f, qsm_rev;
       if (t >= 2u) {
         BdptVertex pv = cv[t - 2u];
-        ptm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sm, sc.spectra, lw, it.ns, w, wo), it.p, pv.p.xyz, pv.ng.xyz, true);
+        ptm_rev = bdpt_to_area(bdpt_vertex_f(&sc, &xt, &sm, lw, it.ns, w, wo, f), it.p, pv.p.xyz, pv.ng.xyz,
+                               (pv.flags & BDPT_SURFACE) != 0u);
       }
       {
         BdptVertex qv = lv[s - 2u];
-        qsm_rev = bdpt_to_area(bdpt_bsdf_pdf(&sms, sc.spectra, lws, its.ns, -w, ys.wo.xyz), its.p, qv.p.xyz,
+        qsm_rev = bdpt_to_area(bdpt_vertex_f(&sc, &ys, &sms, lws, its.ns, -w, ys.wo.xyz, fs), its.p, qv.p.xyz,
                                qv.ng.xyz, (qv.flags & BDPT_SURFACE) != 0u);
       }
       float mis = bdpt_mis(cv, lv, (int)s, (int)t, pt_rev, ptm_rev, qs_rev, qsm_rev, 0.0f, false);

@@ -2,6 +2,8 @@
 // the Henyey-Greenstein phase function, and the tofpath hooks that use them
 // (shade.cl: media_advance before a hit is shaded, medium_vertex where a
 // path scatters in a medium; intersect_shadow.cl: shadow_transmittance).
+// tofbipath (kernels/bdpt/) uses the pieces that take no path state:
+// medium_after, hg_phase, hg_sample, medium_sample, segment_transmittance.
 // Compiled in by TOF_HAS_MEDIA; without it only the ray-word macros below
 // exist, and they compile to what the kernels computed before media.
 //
@@ -425,23 +427,19 @@ inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d
   return true;
 }
 
-// The transmittance tr[b] of path i's shadow ray (origin o, to = the vector
-// to its end, starting in `medium`) through media and interface surfaces;
-// false where an opaque surface blocks it. Ratio tracking draws from the
-// path's stream 3 + 4 depth.
-inline bool shadow_transmittance(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list,
-                                 uint i, uint depth, float3 o, float3 to, int medium, float* tr,
-                                 uint* stack_node, float* stack_t) {
-  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
-  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
-  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 3u + depth * 4u);
+// The transmittance tr[b] (multiplied in) of the segment from o to o + to,
+// starting in `medium`, through media and interface surfaces; false where an
+// opaque surface blocks it. Ratio tracking draws from rng. tofpath's shadow
+// rays (shadow_transmittance) and tofbipath's connections use it.
+inline bool segment_transmittance(const Scene* sc, float3 o, float3 to, int medium, Rng* rng, float* tr,
+                                  uint* stack_node, float* stack_t) {
   const float3 target = o + to;
   for (uint k = 0u; k < MEDIA_MAX_CROSSINGS; ++k) {
     Hit hh;
     bool hit = bvh_traverse_stack(sc, o, to, 0.0f, 1.0f, false, &hh, stack_node, stack_t);
     float len = length(to);
     float3 dir = to / len;
-    if (medium >= 0) medium_transmittance(sc, medium, o, dir, (hit ? hh.t : 1.0f) * len, &rng, tr);
+    if (medium >= 0) medium_transmittance(sc, medium, o, dir, (hit ? hh.t : 1.0f) * len, rng, tr);
     if (!hit) return true;
     Interaction it = interaction_at(sc, o, to, (float4)(hh.t, as_float(hh.prim), hh.u, hh.v));
     uint flags = sc->surfaces[it.surface].flags;
@@ -451,6 +449,18 @@ inline bool shadow_transmittance(const Scene* sc, __constant RenderParams* P, __
     to = target - o;
   }
   return false;
+}
+
+// The transmittance tr[b] of path i's shadow ray (origin o, to = the vector
+// to its end, starting in `medium`): segment_transmittance drawing from the
+// path's stream 3 + 4 depth.
+inline bool shadow_transmittance(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list,
+                                 uint i, uint depth, float3 o, float3 to, int medium, float* tr,
+                                 uint* stack_node, float* stack_t) {
+  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 3u + depth * 4u);
+  return segment_transmittance(sc, o, to, medium, &rng, tr, stack_node, stack_t);
 }
 #endif
 #endif

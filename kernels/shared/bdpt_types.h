@@ -11,6 +11,13 @@
 #define BDPT_LIGHT 2u        // the light subpath's first vertex (on the light)
 #define BDPT_DELTA_LIGHT 4u  // ... of a delta-position light (point, spot, goniometric, projection)
 #define BDPT_SURFACE 8u      // lies on a surface: ng is meaningful (pdf conversions take its cosine)
+#define BDPT_MEDIUM 16u      // a scattering event in a medium (TOF_HAS_MEDIA): the phase function is its BSDF
+// flags bits 16..27: with media, the vertex's medium + 1 (0: vacuum): a
+// medium vertex's own, a surface vertex's on the side its ray arrived from
+// (the side a connection leaves into follows the surface's interface).
+#define BDPT_MEDIUM_SHIFT 16u
+#define BDPT_MEDIUM_BITS(medium) ((tof_uint)((medium) + 1) << BDPT_MEDIUM_SHIFT)
+#define BDPT_VERTEX_MEDIUM(flags) ((int)(((flags) >> BDPT_MEDIUM_SHIFT) & 0xFFFu) - 1)
 #define BDPT_NONE 0xFFFFFFFFu
 
 #ifdef __OPENCL_C_VERSION__
@@ -20,7 +27,7 @@
 #endif
 typedef struct TOF_ALIGN(16) {
   BDPT_F4(p);   // xyz position; w: path length along the subpath from its origin (m)
-  BDPT_F4(ng);  // xyz geometric normal (0 for point lights); w: pdf_fwd (area measure)
+  BDPT_F4(ng);  // xyz geometric normal (0 for point lights and medium vertices); w: pdf_fwd (area measure)
   BDPT_F4(ns);  // xyz shading normal before bump mapping; w: pdf_rev (area measure)
   BDPT_F4(wo);  // xyz unit direction to the previous vertex; w unused
   BDPT_F4(h);   // the hit (t, prim bits, u, v): texture evaluation at connections

@@ -181,6 +181,13 @@ TOF_CHECK_LAYOUT(Material)
 #define LIGHT_GONIOMETRIC 5u
 #define LIGHT_PROJECTION 6u
 #define LIGHT_TWOSIDED 1u
+// Light.flags bits 8..19: with media, the light's medium + 1 (0: vacuum;
+// shared/medium.h). Point, spot, goniometric and projection lights: the
+// outside medium current at LightSource; area lights: their shape's outside
+// medium (the side a ray leaves into follows the shape's interface).
+// tofbipath's light subpaths start in it (kernels/bdpt/bdpt_kernels.cl).
+#define LIGHT_MEDIUM_SHIFT 8u
+#define LIGHT_MEDIUM(flags) ((int)(((flags) >> LIGHT_MEDIUM_SHIFT) & 0xFFFu) - 1)
 // Goniometric, projection and mapped infinite lights keep their frame and
 // image in the light_data buffer (layout: host/flatten/flatten_lights.cpp).
 #define LIGHT_MAP_HEADER 24u

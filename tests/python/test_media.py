@@ -21,6 +21,8 @@ docs/media-tests.md; in short:
 5. camera and light inside media (an absorbing medium everywhere; a bounded
    fog box around them);
 6. a medium with sigma_a = sigma_s = 0 equals no medium;
+7. tofbipath against tofpath in fog (a fog box before a wall; the camera inside fog);
+   tofbipath also runs 1, 3 (a filled black emitting sphere) and 5;
 and pbrt-v3's presets and defaults, a pbrt-v2 Volume slab, and every film
 reducing the same records in a medium.
 
@@ -177,7 +179,8 @@ def attenuation_check(h: np.ndarray, bare: np.ndarray, expected: float, max_se: 
     return m, se
 
 
-def test_absorbing_slab_attenuates_the_wall_by_exp_minus_sigma_a_2d(tmp_path, bare_wall):
+@pytest.mark.parametrize("integrator", ["pathtof", "bdpttof"])
+def test_absorbing_slab_attenuates_the_wall_by_exp_minus_sigma_a_2d(tmp_path, bare_wall, integrator):
     # sigma_a = 0.08 x scale 10 = 0.8 /m (pbrt-v3's "scale" multiplies both coefficients),
     # sigma_s = 0: the return is the bare wall's times exp(-0.8 * 2 * 0.5) = 0.449, in the
     # same bin (a pure interface does not bend or lengthen the path), and no other bin
@@ -185,8 +188,11 @@ def test_absorbing_slab_attenuates_the_wall_by_exp_minus_sigma_a_2d(tmp_path, ba
     # (a free flight that ends in the slab ends the path), each of the 4096 samples
     # survives with p = exp(-0.4): relative sd sqrt((1-p)/(p N)) = 0.9 %; an exact
     # transmittance gives a spread of zero. Counting the slab once would give 0.670.
+    # bdpttof: the camera subpath's free flight through the slab and the s = 1 connection's
+    # transmittance (segment_transmittance through the two interfaces), the same numbers.
     sigma_a = 0.8
-    h = render(scene(LIGHT + WALL + slab(0.08, extra='"float scale" [10]'), spp=64), tmp_path, "slab")
+    h = render(scene(LIGHT + WALL + slab(0.08, extra='"float scale" [10]'), spp=64, integrator=integrator), tmp_path,
+               "slab")
     assert np.all(np.delete(h, PEAK, axis=1) == 0)
     attenuation_check(h, bare_wall, math.exp(-sigma_a * 2 * SLAB_D), max_se=0.015)
 
@@ -206,14 +212,16 @@ def test_a_medium_without_extinction_equals_no_medium(tmp_path, bare_wall):
     assert np.allclose(h, bare_wall, rtol=FLOAT_REL, atol=0)
 
 
-def test_camera_and_light_inside_an_absorbing_medium(tmp_path, bare_wall):
+@pytest.mark.parametrize("integrator", ["pathtof", "bdpttof"])
+def test_camera_and_light_inside_an_absorbing_medium(tmp_path, bare_wall, integrator):
     # (5) The camera and the light in an unbounded absorbing medium (its name current at
     # Camera and at LightSource; the wall takes the ray's medium): the wall's return is
     # exp(-sigma_a 2 D) = exp(-0.3 * 4.025) = 0.299 of the bare one, nothing elsewhere.
     # Sampled camera-segment transmittance: p = exp(-0.604), sd 1.3 % of the value.
     sigma_a = 0.3
     pre = homogeneous("ink", sigma_a, 0.0) + 'MediumInterface "ink" "ink"\n'
-    h = render(scene('MediumInterface "ink" "ink"\n' + LIGHT + WALL, before_camera=pre, spp=64), tmp_path, "ink")
+    h = render(scene('MediumInterface "ink" "ink"\n' + LIGHT + WALL, before_camera=pre, spp=64, integrator=integrator),
+               tmp_path, "ink")
     assert np.all(np.delete(h, PEAK, axis=1) == 0)
     attenuation_check(h, bare_wall, math.exp(-sigma_a * 2 * D), max_se=0.02)
 
@@ -266,7 +274,7 @@ def check_bins(h, expected, lo_bin, hi_bin, binsize, max_se_total):
 SS = dict(sigma_s=0.5, sigma_a=0.1, g=0.3)
 
 
-@pytest.mark.parametrize("integrator", ["pathtof", "directtof", "bdpttof"])
+@pytest.mark.parametrize("integrator", ["pathtof", "directtof"])
 def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     # Camera and light at the origin, both in the unbounded medium "fog" (sigma_s 0.5,
     # sigma_a 0.1 /m, g 0.3), no surfaces. maxdepth 1: medium vertices count as bounces (as
@@ -276,24 +284,22 @@ def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     # isotropic about the camera, so each of the 16 x 16 pixels (fov 30) is an estimate
     # of the same histogram. A flipped g (backscatter (1 + g) / (1 - g)^2) is 6.4 times the
     # value, one exp(-sigma_t r) instead of two 2.2-11 times. directtof samples the light at
-    # the first vertex only, which here is the medium vertex: the same histogram.
+    # the first vertex only, which here is the medium vertex: the same histogram. (bdpttof
+    # passes it too; its single scattering is checked in the fog box below, whose kernel
+    # build the other tofbipath tests share: a scene without triangles needs one of its own.)
     binsize, rng = 0.25, 10.0
     nb = int(rng / binsize)
     pre = homogeneous("fog", SS["sigma_a"], SS["sigma_s"], SS["g"]) + 'MediumInterface "fog" "fog"\n'
     text = scene('MediumInterface "fog" "fog"\n' + LIGHT, before_camera=pre, res=16, fov=30, rng=rng,
                  binsize=binsize, spp=64, integrator=integrator)
-    try:
-        h = render(text, tmp_path, "ss")
-    except toftracer.RenderError as e:
-        if integrator == "bdpttof" and "does not render participating media" in e.message:
-            pytest.skip("bdpttof refuses participating media")
-        raise
+    h = render(text, tmp_path, "ss")
     assert h.shape[1] == nb
     expected = single_scatter_bins(intensity=I, binsize=binsize, nbins=nb, **SS)
     check_bins(h, expected, 4, 32, binsize, max_se_total=0.02)
 
 
-def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall):
+@pytest.mark.parametrize("integrator", ["pathtof", "bdpttof"])
+def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall, integrator):
     # (5) The camera and the light at the centre of a 2 m fog box (pbrt-v3: the outside
     # medium at Camera and at LightSource is "fog"; the box's inside is fog, its outside
     # vacuum; Material "" makes it a pure interface), the wall at D = 2.0125 m beyond it.
@@ -308,7 +314,7 @@ def test_camera_and_light_inside_a_fog_box(tmp_path, bare_wall):
     world = ('AttributeBegin\nMediumInterface "" "fog"\n' + LIGHT + "AttributeEnd\n" +
              'AttributeBegin\nMediumInterface "fog" ""\nMaterial ""\n' + box((-1, -1, -1), (1, 1, 1)) +
              'AttributeEnd\nMediumInterface "" ""\n' + WALL)
-    h = render(scene(world, before_camera=pre, spp=256), tmp_path, "fogbox")
+    h = render(scene(world, before_camera=pre, spp=256, integrator=integrator), tmp_path, "fogbox")
     nb = h.shape[1]
     assert np.all(h[:, 40:PEAK] == 0) and np.all(h[:, PEAK + 1:] == 0)
     attenuation_check(h, bare_wall, math.exp(-st * 2.0), max_se=0.02)
@@ -361,8 +367,10 @@ def check_uniform(h: np.ndarray, expected: float, max_se: float):
     return m, se
 
 
-@pytest.mark.parametrize("rho,medium", [(0.5, ""), (0.5, "ball"), (0.0, "ball"), (0.5, "filled"), (0.0, "filled")])
-def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, medium):
+@pytest.mark.parametrize("rho,medium,integrator", [(0.5, "", "pathtof"), (0.5, "ball", "pathtof"), (0.0, "ball", "pathtof"),
+                                                  (0.5, "filled", "pathtof"), (0.0, "filled", "pathtof"),
+                                                  (0.0, "filled", "bdpttof")])
+def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, medium, integrator):
     # The furnace balance: L = Le + rho L on the wall and, in an albedo-1 medium,
     # in-scattering equals extinction for an isotropic uniform field, so L = Le / (1 - rho)
     # at every point in every direction, with or without the medium (2 for rho 0.5; 1 for
@@ -373,10 +381,16 @@ def test_furnace_closed_emitting_sphere_with_albedo_one_medium(tmp_path, rho, me
     # count, about 2.3 a crossing, so truncation leaves out ~ rho^43. A medium that absorbed
     # (or a phase function that did not integrate to 1) would lower L by its loss per vertex.
     # Without the medium: 2.006 +- 0.005 at 128 spp.
+    # bdpttof (the filled black sphere): long chains of medium vertices ending on the emitting
+    # wall, every strategy (s = 0: the wall hit; s = 1; s >= 2 from light subpaths that start
+    # in the medium the wall emits into) weighted by MIS over phase densities; a weight that
+    # did not sum to 1 over the strategies would move L off 1. Its per-sample sd is 0.33
+    # (L = 1): 256 spp give a standard error of 0.26 %.
     pre, world = furnace(rho, medium)
     # The medium's vertices add noise (a per-sample sd of 0.3-1.9 against 0.43): 1024 spp.
+    spp = (256 if integrator == "bdpttof" else 1024) if medium else 128
     text = scene(world, before_camera=pre, camera=OFF_CENTRE, res=8, fov=90, maxdepth=100, rng=200.0, binsize=1.0,
-                 spp=1024 if medium else 128)
+                 spp=spp, integrator=integrator)
     check_uniform(render(text, tmp_path, "furnace"), 1.0 / (1.0 - rho), max_se=0.01)
 
 
@@ -442,6 +456,60 @@ def test_constant_density_grid_equals_the_homogeneous_medium(tmp_path):
         ma, sa = mean_se(a[:, w:w + 4].sum(axis=1))
         mb, sb = mean_se(b[:, w:w + 4].sum(axis=1))
         assert abs(ma - mb) <= Z * math.hypot(sa, sb) + FLOAT_REL * ma, (w, ma, sa, mb, sb)
+
+
+# ----------------------------------------------------------------- tofbipath against tofpath (7)
+
+LIGHT_BEHIND = f'LightSource "point" "point from" [0 0 2] "spectrum I" {flat(40.0)}\n'
+
+
+def bdpt_fog_scene(kind: str, integrator: str, spp: int) -> str:
+    """Two fog scenes, maxdepth 4, 16 x 16 pixels of 0.5 degree (every pixel the same
+    expectation): "box", the fog box of test 4 (homogeneous, sigma_s 0.6, sigma_a 0.15 /m,
+    g 0.5) between the camera (and the light at it, in vacuum) and the wall at 3.0125 m;
+    "camera_in_fog", the camera at the centre of a 2 m fog box (sigma_s 0.5, sigma_a 0.1 /m,
+    g 0.3; the outside medium at Camera), a point light 1 m behind the box in vacuum and the
+    wall of test 1 at 2.0125 m, 1 m past the box."""
+    if kind == "box":
+        world = (LIGHT + "AttributeBegin\n" + homogeneous("box", 0.15, 0.6, 0.5) + 'MediumInterface "box" ""\n'
+                 'Material ""\n' + box(*FOG_BOX) + "AttributeEnd\n" + f'Material "matte" "spectrum Kd" {flat(KD)}\n' +
+                 wall(-3.0125))
+        return scene(world, res=16, fov=0.5, maxdepth=4, rng=12.0, binsize=0.25, spp=spp, integrator=integrator)
+    pre = homogeneous("fog", 0.1, 0.5, 0.3) + 'MediumInterface "" "fog"\n'
+    world = ('AttributeBegin\nMediumInterface "" ""\n' + LIGHT_BEHIND + "AttributeEnd\n" +
+             'AttributeBegin\nMediumInterface "fog" ""\nMaterial ""\n' + box((-1, -1, -1), (1, 1, 1)) +
+             'AttributeEnd\nMediumInterface "" ""\n' + WALL)
+    return scene(world, before_camera=pre, res=16, fov=0.5, maxdepth=4, rng=12.0, binsize=0.25, spp=spp,
+                 integrator=integrator)
+
+
+@pytest.mark.parametrize("kind", ["box", "camera_in_fog"])
+def test_tofbipath_agrees_with_tofpath_in_fog(tmp_path, kind):
+    # (7) The same expectation by two estimators: tofpath (free flights, light samples at
+    # every vertex, MIS with phase sampling) and tofbipath (camera and light subpaths with
+    # medium vertices, every (s, t) connection through the ratio-tracked transmittance, MIS
+    # over phase and BSDF densities). Multiple scattering up to 4 vertices, in and out of
+    # the fog, the wall's return behind it. Their totals and every 1 m window of the
+    # histogram agree within Z combined standard errors, each from its render's spread over
+    # the 256 pixels (docs/media-tests.md: the spread over 8 seeds matches it). The check has
+    # power: the total's combined standard error is below 0.5 %, the wall window's below 1 %;
+    # a connection without its transmittance, or MIS weights that forgot the medium vertices
+    # (cosines at points in the fog, a surface's density conversion), move them by far more.
+    spp = 1024
+    a = render(bdpt_fog_scene(kind, "pathtof", spp), tmp_path, "path", seed=1)
+    b = render(bdpt_fog_scene(kind, "bdpttof", spp), tmp_path, "bdpt", seed=2)
+    ma, sa = mean_se(a.sum(axis=1))
+    mb, sb = mean_se(b.sum(axis=1))
+    assert math.hypot(sa, sb) <= 0.005 * ma, (ma, sa, mb, sb)
+    assert abs(ma - mb) <= Z * math.hypot(sa, sb) + FLOAT_REL * ma, (ma, sa, mb, sb)
+    print(f"{kind}: tofpath {ma:.6g} +- {sa:.3g}, tofbipath {mb:.6g} +- {sb:.3g}")
+    wall_window = 6  # the wall's direct return: 2 x 3.0125 m (box), 2.0125 + 4.0125 m (camera_in_fog)
+    for w in range(0, a.shape[1], 4):
+        wa, swa = mean_se(a[:, w:w + 4].sum(axis=1))
+        wb, swb = mean_se(b[:, w:w + 4].sum(axis=1))
+        if w // 4 == wall_window:
+            assert math.hypot(swa, swb) <= 0.01 * wa, (w, wa, swa, wb, swb)
+        assert abs(wa - wb) <= Z * math.hypot(swa, swb) + FLOAT_REL * wa, (w, wa, swa, wb, swb)
 
 
 def test_preset_and_defaults_are_pbrt_v3s_whole_milk(tmp_path):

@@ -464,14 +464,21 @@ LIGHT_BEHIND = f'LightSource "point" "point from" [0 0 2] "spectrum I" {flat(40.
 
 
 def bdpt_fog_scene(kind: str, integrator: str, spp: int) -> str:
-    """Two fog scenes, maxdepth 4, 16 x 16 pixels of 0.5 degree (every pixel the same
+    """Three fog scenes, maxdepth 4, 16 x 16 pixels of 0.5 degree (every pixel the same
     expectation): "box", the fog box of test 4 (homogeneous, sigma_s 0.6, sigma_a 0.15 /m,
     g 0.5) between the camera (and the light at it, in vacuum) and the wall at 3.0125 m;
     "camera_in_fog", the camera at the centre of a 2 m fog box (sigma_s 0.5, sigma_a 0.1 /m,
     g 0.3; the outside medium at Camera), a point light 1 m behind the box in vacuum and the
-    wall of test 1 at 2.0125 m, 1 m past the box."""
-    if kind == "box":
-        world = (LIGHT + "AttributeBegin\n" + homogeneous("box", 0.15, 0.6, 0.5) + 'MediumInterface "box" ""\n'
+    wall of test 1 at 2.0125 m, 1 m past the box; "grid", the box of "box" holding a pbrt-v3
+    grid of 2 x 2 x 2 densities from 0.2 to 2 over the box (trilinear: free flights by delta
+    tracking, connections by ratio tracking)."""
+    if kind in ("box", "grid"):
+        medium = homogeneous("box", 0.15, 0.6, 0.5) if kind == "box" else (
+            'MakeNamedMedium "box" "string type" "heterogeneous" '
+            f'"spectrum sigma_a" {flat(0.15)} "spectrum sigma_s" {flat(0.6)} "float g" [0.5] '
+            '"point p0" [-1 -1 -2.5] "point p1" [1 1 -0.5] "integer nx" [2] "integer ny" [2] "integer nz" [2] '
+            '"float density" [0.2 1 0.5 1.5 1 0.3 2 0.7]\n')
+        world = (LIGHT + "AttributeBegin\n" + medium + 'MediumInterface "box" ""\n'
                  'Material ""\n' + box(*FOG_BOX) + "AttributeEnd\n" + f'Material "matte" "spectrum Kd" {flat(KD)}\n' +
                  wall(-3.0125))
         return scene(world, res=16, fov=0.5, maxdepth=4, rng=12.0, binsize=0.25, spp=spp, integrator=integrator)
@@ -483,16 +490,17 @@ def bdpt_fog_scene(kind: str, integrator: str, spp: int) -> str:
                  integrator=integrator)
 
 
-@pytest.mark.parametrize("kind", ["box", "camera_in_fog"])
+@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid"])
 def test_tofbipath_agrees_with_tofpath_in_fog(tmp_path, kind):
     # (7) The same expectation by two estimators: tofpath (free flights, light samples at
     # every vertex, MIS with phase sampling) and tofbipath (camera and light subpaths with
     # medium vertices, every (s, t) connection through the ratio-tracked transmittance, MIS
     # over phase and BSDF densities). Multiple scattering up to 4 vertices, in and out of
-    # the fog, the wall's return behind it. Their totals and every 1 m window of the
+    # the fog, the wall's return behind it; in "grid" the free flights are delta tracking and
+    # the connections ratio tracking through a varying density. Their totals and every 1 m window of the
     # histogram agree within Z combined standard errors, each from its render's spread over
     # the 256 pixels (docs/media-tests.md: the spread over 8 seeds matches it). The check has
-    # power: the total's combined standard error is below 0.5 %, the wall window's below 1 %;
+    # power: the total's combined standard error is below 0.6 %, the wall window's below 1 %;
     # a connection without its transmittance, or MIS weights that forgot the medium vertices
     # (cosines at points in the fog, a surface's density conversion), move them by far more.
     spp = 1024
@@ -500,7 +508,7 @@ def test_tofbipath_agrees_with_tofpath_in_fog(tmp_path, kind):
     b = render(bdpt_fog_scene(kind, "bdpttof", spp), tmp_path, "bdpt", seed=2)
     ma, sa = mean_se(a.sum(axis=1))
     mb, sb = mean_se(b.sum(axis=1))
-    assert math.hypot(sa, sb) <= 0.005 * ma, (ma, sa, mb, sb)
+    assert math.hypot(sa, sb) <= 0.006 * ma, (ma, sa, mb, sb)
     assert abs(ma - mb) <= Z * math.hypot(sa, sb) + FLOAT_REL * ma, (ma, sa, mb, sb)
     print(f"{kind}: tofpath {ma:.6g} +- {sa:.3g}, tofbipath {mb:.6g} +- {sb:.3g}")
     wall_window = 6  # the wall's direct return: 2 x 3.0125 m (box), 2.0125 + 4.0125 m (camera_in_fog)

@@ -147,7 +147,7 @@ foreach(c slurm_tests:500 python_test_autogenerate:48 mis_path_length_test:46 re
           python_test_outputs:9 python_test_nlos:9 python_test_tofvideo:8 multi_device_test:7 materials_test:6
           device_fallback_test:6 alpha_test:5 cl_runtime_test:5 cli_check_test:5 intersect_test:4
           python_test_cwtof:4 python_test_slurm_scripts:4 tof_analytic_test:2 hostile_input_test:2
-          python_test_media:70 media_test:12)
+          python_test_media:72 media_test:12)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

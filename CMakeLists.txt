@@ -81,6 +81,7 @@ set(TOF_KERNEL_FILES
     kernels/common/texture.cl
     kernels/common/texture_eval.cl
     kernels/common/tri_lanes.cl
+    kernels/common/vertex.cl
     kernels/common/xform.cl
     kernels/reduce/film_accumulate.cl
     kernels/reduce/fixed_point.cl

@@ -504,7 +504,7 @@ TEST_CASE("bsdf: fourier and hair are errors, never a stand-in") {
   CHECK_THROWS_WITH(flatten_scene(sd, FlattenOptions{}), doctest::Contains("k.pbrt:3:1: error: material \"kdsubsurface\""));
 }
 
-TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane, and what it refuses") {
+TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane, every other material by shade_vertex") {
   auto scene = [](const std::string& material, const std::string& light = "") {
     std::string text = "Integrator \"path\"\nWorldBegin\n" + light + material +
                        "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
@@ -515,41 +515,53 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   auto lanes = [&](const std::string& material, const std::string& light = "") {
     return lanes_scene(scene(material, light));
   };
-  auto scalar_lobes = [&](const std::string& material) { return lanes_scalar_lobes(scene(material)); };
+  auto scalar_lobes = [&](const std::string& material, const std::string& light = "") {
+    return lanes_scalar_lobes(scene(material, light));
+  };
+  // The last material (the sphere's) is shade_vertex's (MATM_LANES_SCALAR).
+  auto vertex = [&](const std::string& material, const std::string& light = "") {
+    const FlatScene fs = scene(material, light);
+    REQUIRE(lanes_scene(fs));
+    return (fs.materials.back().mflags & MATM_LANES_SCALAR) != 0u && lanes_scalar_vertices(fs);
+  };
+  const std::string area = "AttributeBegin\nAreaLightSource \"diffuse\"\nTranslate 0 0 3\nShape \"disk\"\nAttributeEnd\n";
   CHECK(lanes("Material \"matte\""));
   CHECK_FALSE(scalar_lobes("Material \"matte\""));
+  CHECK_FALSE(vertex("Material \"matte\""));
   CHECK(lanes("Material \"plastic\" \"spectrum Ks\" " + sp(0.0)));  // Lambert alone
   CHECK_FALSE(scalar_lobes("Material \"plastic\" \"spectrum Ks\" " + sp(0.0)));
-  // Trowbridge-Reitz reflection: bsdf_eval / bsdf_sample lane by lane.
-  CHECK(lanes("Material \"plastic\""));
+  // Trowbridge-Reitz reflection: bsdf_eval / bsdf_sample lane by lane in
+  // the vector code, without MIS; with an area light (MIS) shade_vertex's.
   CHECK(scalar_lobes("Material \"plastic\""));
-  CHECK(lanes("Material \"metal\""));
+  CHECK_FALSE(vertex("Material \"plastic\""));
   CHECK(scalar_lobes("Material \"metal\""));
-  // Not in lanes: anisotropic lobes (dpdu), glossy vertices with MIS (an
-  // area light), specular and transmitting lobes, translucency, disney.
-  CHECK_FALSE(lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
-  CHECK_FALSE(lanes("Material \"plastic\"",
-                    "AttributeBegin\nAreaLightSource \"diffuse\"\nTranslate 0 0 3\nShape \"disk\"\nAttributeEnd\n"));
-  CHECK(lanes("Material \"matte\"",
-              "AttributeBegin\nAreaLightSource \"diffuse\"\nTranslate 0 0 3\nShape \"disk\"\nAttributeEnd\n"));
-  CHECK_FALSE(lanes("Material \"glass\" \"float uroughness\" 0.1 \"float vroughness\" 0.1"));
-  CHECK_FALSE(lanes("Material \"mirror\""));
-  CHECK_FALSE(lanes("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
-  CHECK_FALSE(lanes("Material \"disney\""));
-  // Textures: textured reflectances through material_at lane by lane (Kd of
-  // matte, Kd and Ks of plastic); other textured parameters, bump maps and
-  // mix materials not.
+  CHECK(vertex("Material \"plastic\"", area));
+  CHECK_FALSE(scalar_lobes("Material \"plastic\"", area));
+  CHECK_FALSE(vertex("Material \"matte\"", area));
+  // Anisotropic lobes (dpdu), specular and transmitting lobes, translucency,
+  // disney, Oren-Nayar, FresnelBlend, opacity: shade_vertex's.
+  CHECK(vertex("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
+  CHECK(vertex("Material \"glass\" \"float uroughness\" 0.1 \"float vroughness\" 0.1"));
+  CHECK(vertex("Material \"mirror\""));
+  CHECK(vertex("Material \"translucent\" \"spectrum Kd\" " + sp(0.0)));
+  CHECK(vertex("Material \"disney\""));
+  CHECK(vertex("Material \"matte\" \"float sigma\" 20"));
+  CHECK(vertex("Material \"substrate\""));
+  CHECK(vertex("Material \"uber\" \"spectrum opacity\" " + sp(0.5)));
+  // Textures: textured reflectances in the vector code (Kd of matte, Kd and
+  // Ks of plastic, material_at lane by lane); other textured parameters,
+  // bump maps and mix materials shade_vertex's.
   const std::string ck = "Texture \"c\" \"spectrum\" \"checkerboard\"\nTexture \"f\" \"float\" \"checkerboard\"\n";
-  CHECK(lanes(ck + "Material \"matte\" \"texture Kd\" \"c\""));
+  CHECK_FALSE(vertex(ck + "Material \"matte\" \"texture Kd\" \"c\""));
   CHECK_FALSE(scalar_lobes(ck + "Material \"matte\" \"texture Kd\" \"c\""));
-  CHECK(lanes(ck + "Material \"plastic\" \"texture Kd\" \"c\" \"texture Ks\" \"c\""));
-  CHECK_FALSE(lanes(ck + "Material \"matte\" \"texture Kd\" \"c\" \"texture bumpmap\" \"f\""));
-  CHECK_FALSE(lanes(ck + "Material \"matte\" \"texture sigma\" \"f\""));
-  CHECK_FALSE(lanes(ck + "Material \"plastic\" \"texture roughness\" \"f\""));
-  CHECK_FALSE(lanes(ck + "MakeNamedMaterial \"a\" \"string type\" \"matte\"\n"
-                         "MakeNamedMaterial \"b\" \"string type\" \"plastic\"\n"
-                         "Material \"mix\" \"string namedmaterial1\" \"a\" \"string namedmaterial2\" \"b\" "
-                         "\"texture amount\" \"c\""));
+  CHECK_FALSE(vertex(ck + "Material \"plastic\" \"texture Kd\" \"c\" \"texture Ks\" \"c\""));
+  CHECK(vertex(ck + "Material \"matte\" \"texture Kd\" \"c\" \"texture bumpmap\" \"f\""));
+  CHECK(vertex(ck + "Material \"matte\" \"texture sigma\" \"f\""));
+  CHECK(vertex(ck + "Material \"plastic\" \"texture roughness\" \"f\""));
+  CHECK(vertex(ck + "MakeNamedMaterial \"a\" \"string type\" \"matte\"\n"
+                    "MakeNamedMaterial \"b\" \"string type\" \"plastic\"\n"
+                    "Material \"mix\" \"string namedmaterial1\" \"a\" \"string namedmaterial2\" \"b\" "
+                    "\"texture amount\" \"c\""));
 }
 
 TEST_CASE("bsdf: disney at normal incidence, closed forms") {

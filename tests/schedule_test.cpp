@@ -49,6 +49,38 @@ std::size_t check_schedules(const TempDir& dir, const std::string& name, const s
 }
 
 
+// A 12 x 12 view of a floor of material `floor` (its uv 0..4), a wall of
+// material `wall` and a sphere of material `sphere`, lit by a point light,
+// an emitting sphere and an emitting quad (MIS where a glossy lobe sees
+// them); `pre`: texture and named-material statements, `extra`: more
+// shapes; v3: pbrt-v3 syntax.
+std::string material_room(const std::string& pre, const std::string& floor, const std::string& wall,
+                          const std::string& sphere, const std::string& extra, bool v3) {
+  const std::string P = v3 ? "\"point3 P\"" : "\"point P\"";
+  return std::string("LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n") +
+         "Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1] \"integer xresolution\" [12] "
+         "\"integer yresolution\" [12]\n" +
+         (v3 ? "Integrator \"pathtof\"" : "SurfaceIntegrator \"tofpath\"") +
+         " \"integer maxdepth\" [6]\nSampler \"random\" \"integer pixelsamples\" [64]\nWorldBegin\n"
+         "LightSource \"point\" " + (v3 ? "\"point3 from\"" : "\"point from\"") + " [2 2 2] \"rgb I\" [3 3 3]\n"
+         "AttributeBegin\n  AreaLightSource \"diffuse\" \"rgb L\" [2 2 2]\n  Translate 3 3 4\n"
+         "  Shape \"sphere\" \"float radius\" [0.3]\nAttributeEnd\n"
+         "AttributeBegin\n  AreaLightSource \"diffuse\" \"rgb L\" [3 3 3]\n  Material \"matte\" \"rgb Kd\" [0 0 0]\n"
+         "  Shape \"trianglemesh\" " + P + " [1 3 3  2 3 3  2 4 3  1 4 3] \"integer indices\" [0 2 1 0 3 2]\n"
+         "AttributeEnd\n" + pre + "Material " + floor + "\nShape \"trianglemesh\" " + P +
+         " [6 0 0 6 6 0 0 6 0 0 0 0] \"integer indices\" [0 1 2 0 2 3] " +
+         (v3 ? "\"point2 uv\"" : "\"float uv\"") + " [0 0 4 0 4 4 0 4]\nMaterial " + wall +
+         "\nShape \"trianglemesh\" " + P + " [0 0 6 0 0 0 0 6 0 0 6 6] \"integer indices\" [0 1 2 0 2 3] " +
+         (v3 ? "\"point2 uv\"" : "\"float uv\"") + " [0 0 4 0 4 4 0 4]\n" + extra + "Material " + sphere +
+         "\nTranslate 1 1 0.5\nShape \"sphere\" \"float radius\" [0.4]\nWorldEnd\n";
+}
+
+// A sphere of material `mat` at (x, y, z), radius r, for material_room's extra.
+std::string ball(const std::string& mat, const std::string& at, const std::string& r) {
+  return "AttributeBegin\n  Material " + mat + "\n  Translate " + at + "\n  Shape \"sphere\" \"float radius\" [" + r +
+         "]\nAttributeEnd\n";
+}
+
 // The room of tests/scene_texts.h with a 12 x 10 film.
 std::string room(const std::string& film, const std::string& integrator) {
   return "LookAt 2 2 2 0 0.5 1 0 0 1\nCamera \"perspective\" \"float fov\" [60]\n" + film +
@@ -126,14 +158,15 @@ TEST_CASE("--profile lists the stages of either schedule") {
 }
 
 // The lanes kernel (kernels/stages/trace_lanes.cl) computes shade_path's
-// operations for Lambertian scenes (lanes_scene) per component in
-// vector types, with the same random numbers: its results are the scalar
+// operations for Lambertian materials per component in vector types, and
+// calls shade_path's own vertex (shade_vertex) lane by lane for the other
+// materials, with the same random numbers: its results are the scalar
 // kernels' to rounding. Float32 rounding differs by ~1e-7 an operation and a
 // path takes a few hundred, so a pixel's total may differ by 1e-5
 // (relative); a record whose length lies within rounding of a bin edge may
 // land in the neighbouring bin, which the looser bound on the bins allows
 // (measured: 3e-8 on these 12 x 12 films, 1.2e-4 on the 100 x 100 corner).
-TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") {
+TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to rounding") {
   TempDir dir("schedule_lanes");
   const std::string hist = "Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]";
   const std::string path = "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]";
@@ -230,7 +263,42 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
                     "Material \"matte\" \"texture Kd\" \"c\"\n");
     textured.insert(floor_at, "Material \"metal\" \"float roughness\" [0.1]\n");
   }
+  // Every other material kind: the lanes of those materials are
+  // shade_vertex's (kernels/common/vertex.cl), lane by lane, with the fused
+  // kernel's numbers, so they too agree to rounding (measured: pixel totals
+  // within 4e-6, the bins' relative L2 difference 5e-7; with other numbers
+  // they would differ by the noise, several per cent a pixel at 64
+  // samples). One pbrt-v3 scene, one program each way: a plastic floor of
+  // textured roughness under the two area lights (MIS: its light samples
+  // and the emitters its BSDF rays hit, weighted), a wall mixing matte and
+  // plastic by a checkerboard, a rough glass sphere (microfacet
+  // transmission, the optical path length inside), a mirror, an uber sphere
+  // of opacity 0.5, a translucent and a substrate sphere, a bump-mapped
+  // Oren-Nayar one, an anisotropic metal one (dpdu) and a disney one with
+  // spectrans.
+  const std::string pre =
+      "Texture \"ck\" \"spectrum\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4]\n"
+      "Texture \"bmp\" \"float\" \"checkerboard\" \"float uscale\" [8] \"float vscale\" [8] \"float tex1\" [0] "
+      "\"float tex2\" [0.02]\nTexture \"rg\" \"float\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4] "
+      "\"float tex1\" [0.02] \"float tex2\" [0.3]\n"
+      "MakeNamedMaterial \"a\" \"string type\" [\"matte\"] \"rgb Kd\" [0.8 0.2 0.2]\n"
+      "MakeNamedMaterial \"b\" \"string type\" [\"plastic\"] \"float roughness\" [0.1]\n";
+  const std::string extra =
+      ball("\"mirror\"", "0.4 2.2 0.5", "0.3") +
+      ball("\"uber\" \"rgb Kd\" [0.3 0.3 0.3] \"rgb Ks\" [0.2 0.2 0.2] \"rgb opacity\" [0.5 0.5 0.5]", "1.6 0.4 0.35",
+           "0.3") +
+      ball("\"translucent\" \"rgb Kd\" [0.4 0.4 0.4] \"rgb Ks\" [0.2 0.2 0.2] \"rgb reflect\" [0.5 0.5 0.5] "
+           "\"rgb transmit\" [0.5 0.5 0.5]",
+           "0.3 0.6 1.2", "0.25") +
+      ball("\"substrate\" \"rgb Kd\" [0.5 0.5 0.5] \"rgb Ks\" [0.1 0.1 0.1]", "1.0 2.0 0.3", "0.3") +
+      ball("\"matte\" \"rgb Kd\" [0.6 0.6 0.6] \"float sigma\" [20] \"texture bumpmap\" \"bmp\"", "0.5 0.4 0.3", "0.3") +
+      ball("\"metal\" \"float uroughness\" [0.05] \"float vroughness\" [0.3]", "1.8 1.2 0.3", "0.3") +
+      ball("\"disney\" \"float spectrans\" [0.8]", "0.4 1.3 1.0", "0.25");
   const Case cases[] = {
+      {"materials",
+       material_room(pre, "\"plastic\" \"rgb Kd\" [0.3 0.3 0.3] \"rgb Ks\" [0.5 0.5 0.5] \"texture roughness\" \"rg\"",
+                     "\"mix\" \"string namedmaterial1\" [\"a\"] \"string namedmaterial2\" [\"b\"] \"texture amount\" \"ck\"",
+                     "\"glass\" \"float uroughness\" [0.1] \"float vroughness\" [0.1]", extra, true)},
       {"textured", textured},
       {"glossy", glossy},
       {"glossy_v3", glossy_v3},
@@ -319,7 +387,7 @@ TEST_CASE("lanes: Lambertian scenes agree with the scalar kernels to rounding") 
   }
 }
 
-TEST_CASE("auto: lanes for the corner, the fused kernel for the room, on a CPU") {
+TEST_CASE("auto: lanes for the corner and the room, the fused kernel for tofdirect, on a CPU") {
   TempDir dir("schedule_auto");
   const std::string corner = dir.write(
       "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
@@ -327,12 +395,17 @@ TEST_CASE("auto: lanes for the corner, the fused kernel for the room, on a CPU")
                              "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]", 8));
   const std::string rm = dir.write("r.pbrt", room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]",
                                                   "SurfaceIntegrator \"tofpath\" \"integer maxdepth\" [5]"));
+  const std::string direct = dir.write("d.pbrt", room("Film \"histogram\" \"float range\" [30] \"float binsize\" [0.1]",
+                                                      "SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [5]"));
   Run a = run_command(std::string(TOF_BINARY) + " --quiet --profile --outfile " + dir.file("c.txt") + " " + corner +
                       " 2>/dev/null");
   Run b = run_command(std::string(TOF_BINARY) + " --quiet --profile --outfile " + dir.file("r.txt") + " " + rm +
                       " 2>/dev/null");
-  INFO(a.out << b.out);
+  Run c = run_command(std::string(TOF_BINARY) + " --quiet --profile --outfile " + dir.file("d.txt") + " " + direct +
+                      " 2>/dev/null");
+  INFO(a.out << b.out << c.out);
   CHECK(has(a.out, "trace_lanes"));
-  CHECK(has(b.out, "trace_paths"));
-  CHECK_FALSE(has(b.out, "trace_lanes"));
+  CHECK(has(b.out, "trace_lanes"));  // the glass sphere and the emitting sphere: shade_vertex's lanes
+  CHECK(has(c.out, "trace_paths"));
+  CHECK_FALSE(has(c.out, "trace_lanes"));
 }

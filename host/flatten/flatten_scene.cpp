@@ -2,6 +2,7 @@
 // camera (it fixes the recentring), materials, shapes with the BVH, lights.
 #include "flatten/flat_scene.h"
 #include "flatten/spectrum.h"
+#include "render/kernel_program.h"  // mark_lanes_materials
 
 #include <fmt/format.h>
 
@@ -166,6 +167,7 @@ FlatScene flatten_scene(const SceneDescription& scene, const FlattenOptions& opt
                      !out.integrator.bidirectional;  // tofbipath weighs its own strategies
   out.features.optical_length = opts.optical_length && refracts;
   if (out.features.nlos) flatten_detail::flatten_nlos(c);
+  mark_lanes_materials(out);  // which materials trace_lanes shades lane by lane (MATM_LANES_SCALAR)
   return out;
 }
 

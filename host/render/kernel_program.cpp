@@ -13,31 +13,33 @@ bool lanes_vector_material(const Material& m) {
   const bool lambert = m.kd != TOF_NO_SPECTRUM && w[0] == 1.0f && w[1] == 0.0f && w[2] == 0.0f && w[3] == 0.0f &&
                        m.sigma_a == 1.0f && m.sigma_b == 0.0f;
   return (black || lambert) && m.opacity >= 1.0f && m.glossy_fresnel != MAT_FRESNEL_BLEND &&
-         m.distribution != MAT_DIST_DISNEY &&
+         m.distribution != MAT_DIST_DISNEY && m.refl_scale == TOF_NO_SPECTRUM && m.trans_scale == TOF_NO_SPECTRUM &&
          (m.distribution == MAT_DIST_BLINN || (m.ks == TOF_NO_SPECTRUM && !(m.mflags & MATM_GLOSSY_T)));
 }
 
-// A material whose lanes take the scalar bsdf_eval / bsdf_sample lane by
-// lane (-DTOF_LANES_SCALAR_LOBES): a glossy reflection lobe (pbrt-v2's Blinn
-// or pbrt-v3's Trowbridge-Reitz: metal, plastic), maybe with Lambert, no
-// specular, transmitting, Oren-Nayar, FresnelBlend or disney lobes, opaque.
+// A material whose lanes stay in the vector code and take the scalar
+// bsdf_eval / bsdf_sample lane by lane (-DTOF_LANES_SCALAR_LOBES): a glossy
+// reflection lobe (pbrt-v2's Blinn or pbrt-v3's Trowbridge-Reitz: metal,
+// plastic), isotropic, maybe with Lambert, no specular, transmitting,
+// Oren-Nayar, FresnelBlend or disney lobes, opaque.
 bool lanes_scalar_material(const Material& m) {
   const float* w = m.lobe_weight;
   return w[1] > 0.0f && w[2] == 0.0f && w[3] == 0.0f && m.sigma_a == 1.0f && m.sigma_b == 0.0f &&
          m.opacity >= 1.0f && m.glossy_fresnel != MAT_FRESNEL_BLEND && m.distribution != MAT_DIST_DISNEY &&
-         !(m.mflags & MATM_GLOSSY_T);
+         m.refl_scale == TOF_NO_SPECTRUM && m.trans_scale == TOF_NO_SPECTRUM && !(m.mflags & MATM_GLOSSY_T) &&
+         m.alpha_u == m.alpha_v;  // isotropic: an anisotropic lobe's frame is material_at's dpdu
 }
 
-// A material's textures as trace_lanes evaluates them (material_at, lane by
-// lane): none, or textured reflectances: Kd of a Lambertian material, Kd and
-// Ks of a glossy one (lanes_scalar_material: plastic); no mix, bump map,
-// opacity, roughness, eta or Oren-Nayar sigma textures.
-bool lanes_textures(const Material& m, const MatTex& mt) {
-  if (mt.flags == 0u) return true;
+// A material's textures as the vector code evaluates them (material_at,
+// lane by lane): none, or textured reflectances: Kd of a Lambertian
+// material, Kd and Ks of a glossy one (lanes_scalar_material: plastic); no
+// mix, bump map, opacity, roughness, eta or Oren-Nayar sigma textures.
+bool lanes_textures(const Material& m, const MatTex* mt) {
+  if (mt == nullptr || mt->flags == 0u) return true;
   const bool glossy = lanes_scalar_material(m);
-  if (mt.flags != MATF_TEXTURED || !(lanes_vector_material(m) || glossy)) return false;
+  if (mt->flags != MATF_TEXTURED || !(lanes_vector_material(m) || glossy)) return false;
   for (int k = 0; k < MT_SLOTS; ++k)
-    if (k != MT_KD && !(glossy && k == MT_KS) && mt.tex[k] >= 0) return false;
+    if (k != MT_KD && !(glossy && k == MT_KS) && mt->tex[k] >= 0) return false;
   return true;
 }
 
@@ -46,23 +48,35 @@ bool lanes_textures(const Material& m, const MatTex& mt) {
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  if (f.infinite_light || f.light_maps || f.alpha || f.translucent) return false;
+  // Lights at infinity and light maps; cut-outs, which the packet traversal
+  // does not test.
+  if (f.infinite_light || f.light_maps || f.alpha) return false;
   if (f.media) return false;  // media run the fused and wavefront kernels (kernels/common/medium.cl)
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
-  // Glossy vertices weigh light and BSDF samples (TOF_HAS_MIS), and
-  // anisotropic lobes need dpdu: neither is in trace_lanes.
-  if (f.mis || f.anisotropic || f.optical_length) return false;
-  for (std::size_t i = 0; i < scene.materials.size(); ++i) {
-    const Material& m = scene.materials[i];
-    if (!lanes_vector_material(m) && !lanes_scalar_material(m)) return false;
-    if (i < scene.mat_tex.size() && !lanes_textures(m, scene.mat_tex[i])) return false;
-  }
   return true;
+}
+
+bool lanes_scalar_vertices(const FlatScene& scene) {
+  for (std::size_t i = 0; i < scene.materials.size(); ++i)
+    if (scene.materials[i].mflags & MATM_LANES_SCALAR) return true;
+  return false;
+}
+
+void mark_lanes_materials(FlatScene& scene) {
+  for (std::size_t i = 0; i < scene.materials.size(); ++i) {
+    Material& m = scene.materials[i];
+    const MatTex* mt = i < scene.mat_tex.size() ? &scene.mat_tex[i] : nullptr;
+    // Glossy vertices with MIS weigh their light sample and the emitter
+    // their BSDF ray finds: shade_vertex's.
+    const bool in_vectors =
+        (lanes_vector_material(m) || (lanes_scalar_material(m) && !scene.features.mis)) && lanes_textures(m, mt);
+    m.mflags = in_vectors ? m.mflags & ~MATM_LANES_SCALAR : m.mflags | MATM_LANES_SCALAR;
+  }
 }
 
 bool lanes_scalar_lobes(const FlatScene& scene) {
   for (const Material& m : scene.materials)
-    if (!lanes_vector_material(m)) return true;
+    if (!lanes_vector_material(m) && !(m.mflags & MATM_LANES_SCALAR)) return true;
   return false;
 }
 
@@ -104,6 +118,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
       // in clBuildProgram, BENCHMARKS.md, "Start-up and the time outside kernels").
       k.defines.push_back("-DTOF_LANES_OK");
       if (lanes_scalar_lobes(scene)) k.defines.push_back("-DTOF_LANES_SCALAR_LOBES");
+      if (lanes_scalar_vertices(scene)) k.defines.push_back("-DTOF_LANES_SCALAR_VERTEX");
       k.defines.push_back("-DTOF_LANES_PROGRAM");
     }
   }

@@ -22,19 +22,22 @@ struct KernelProgram {
 };
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
-// the tofpath integrator, every material Lambertian alone (matte without
-// roughness, or a material whose other lobes are empty), black, or with a
-// glossy reflection lobe and no specular or transmitting one (metal,
-// plastic: evaluated lane by lane, lanes_scalar_lobes), opaque and
-// isotropic; textures only as reflectances (a Lambertian material's Kd, a
-// glossy one's Kd and Ks: material_at lane by lane), no cut-outs or
-// translucency, no MIS (glossy
-// materials with area lights), and lights other than infinite,
-// goniometric or projection lights.
+// the tofpath integrator, no infinite lights or light maps (goniometric,
+// projection), no alpha cut-outs (the packet traversal does not test
+// them), no media and no NLOS camera. Every material kind is in: Lambertian
+// ones (maybe with a textured Kd) in vector types, the others lane by lane
+// with the scalar shade_vertex (kernels/stages/shade.cl; MATM_LANES_SCALAR).
 bool lanes_scene(const FlatScene& scene);
-// Whether some material of a lanes scene is evaluated lane by lane with the
-// scalar bsdf_eval / bsdf_sample (a glossy lobe: -DTOF_LANES_SCALAR_LOBES).
+// Whether some material of the scene is shaded lane by lane with
+// shade_vertex (-DTOF_LANES_SCALAR_VERTEX).
+bool lanes_scalar_vertices(const FlatScene& scene);
+// Whether some material of a lanes scene stays in the vector code with its
+// glossy lobe evaluated lane by lane by the scalar bsdf_eval / bsdf_sample
+// (metal, plastic without MIS: -DTOF_LANES_SCALAR_LOBES).
 bool lanes_scalar_lobes(const FlatScene& scene);
+// Sets MATM_LANES_SCALAR on the materials trace_lanes does not evaluate in
+// vector types (flatten_scene calls it once the materials and textures are flat).
+void mark_lanes_materials(FlatScene& scene);
 
 // The schedule a tofpath render runs (--schedule; Auto resolved): CPUs
 // run lanes scenes in lanes (trace_lanes), other scenes fused (trace_paths);

@@ -13,6 +13,18 @@
 #include "shared/texture_types.h"
 #include "common/scene.cl"
 #include "common/xform.cl"
+#if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ALPHA) || defined(TOF_HAS_ANISOTROPIC)
+// --- surface parameterisation -------------------------------------------------
+
+// What textures and bump mapping read at a hit: the point (recentred world),
+// (u, v), and the shading-frame derivatives (also the frame of anisotropic
+// lobes, common/texture.cl tex_surface).
+typedef struct {
+  float3 p;
+  float u, v;
+  float3 dpdu, dpdv, dndu, dndv;
+} TexSurface;
+#endif
 #if defined(TOF_HAS_TEXTURES) || defined(TOF_HAS_ALPHA)
 
 #ifndef TOF_TEX_STACK
@@ -21,16 +33,6 @@
 #define TEX_PI 3.14159265358979323846f
 #define TEX_INV_PI 0.31830988618379067154f
 #define TEX_INV_TWO_PI 0.15915494309189533577f
-
-// --- surface parameterisation -------------------------------------------------
-
-// What textures and bump mapping read at a hit: the point (recentred world),
-// (u, v), and the shading-frame derivatives.
-typedef struct {
-  float3 p;
-  float u, v;
-  float3 dpdu, dpdv, dndu, dndv;
-} TexSurface;
 
 // --- Perlin noise (pbrt-v2 core/texture.cpp) ------------------------------------
 

@@ -36,6 +36,7 @@
 #include "common/queue.cl"
 #include "common/records.cl"
 #include "common/texture.cl"
+#include "common/vertex.cl"  // shade_vertex: the lanes of materials not shaded in vectors
 #include "reduce/fixed_point.cl"
 #include "reduce/histogram_bin.cl"
 
@@ -112,6 +113,9 @@ inline bool lanes_textured(const Scene* sc, uint mi) {
 inline void lanes_shade_material(const Scene* sc, ShadeMaterial* sm, int mi, uint l, uint tex, const pkf* kd,
                                  const pkf* ks, pkf wd, pkf wg) {
   sm->m = sc->materials[mi];
+#ifdef TOF_HAS_ANISOTROPIC
+  sm->tangent = (float3)(0.0f);  // isotropic here (lanes_scalar_material): the frame is make_frame's
+#endif
 #ifdef TOF_HAS_TEXTURES
   sm->textured = tex;
   if (tex != 0u) {
@@ -124,6 +128,12 @@ inline void lanes_shade_material(const Scene* sc, ShadeMaterial* sm, int mi, uin
   }
 #endif
 }
+#endif
+
+#ifdef TOF_LANES_SCALAR_VERTEX
+// Whether material mi's vertices are shade_vertex's, lane by lane (the
+// host's mark: mark_lanes_materials in host/render/kernel_program.cpp).
+inline bool lanes_scalar(const Scene* sc, uint mi) { return (sc->materials[mi].mflags & MATM_LANES_SCALAR) != 0u; }
 #endif
 
 // The camera rays of paths first .. first + count - 1 of the batch (count
@@ -353,6 +363,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   uint q_pixel[BVH_PACKET], q_sample[BVH_PACKET], q_lo[BVH_PACKET], q_hi[BVH_PACKET], q_lp[BVH_PACKET];
   uint qfirst = next, qn = 0u, qk = 0u;
   uint alive = 0u, rays = 0u;
+  // The lanes whose ray is specular (RAY_SPECULAR: camera rays, specular
+  // bounces), which see emitters; with MIS or the optical path length the
+  // path state's `mis` (common/mis.cl) by components.
+  uint specl = 0u;
+#ifdef TOF_MIS_STATE
+  pkf msx = 0.0f, msy = 0.0f, msz = 1.0f;
+#endif
 
   while (true) {
     // Free lanes take the chunk's next paths, in lane order. The camera rays
@@ -391,6 +408,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       plen = select(plen, (pkf)(0.0f), fm);
       depth = select(depth, (pku)(0u), BVH_PK_CAT(as_uint, BVH_PACKET)(fm));
       alive |= fresh;
+      specl |= fresh;  // camera rays see emitters like specular bounces do
+#ifdef TOF_MIS_STATE
+      msx = select(msx, (pkf)(0.0f), fm);  // no glossy vertex yet; in air (index 1)
+      msy = select(msy, (pkf)(0.0f), fm);
+      msz = select(msz, (pkf)(1.0f), fm);
+#endif
     }
     if (alive == 0u) break;
     const pki first_vertex = depth == (pku)(0u);
@@ -432,6 +455,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // as often as the lanes' fates vary.
     const uint live = alive & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
     uint flat = 0u, black = 0u, scalar = live;
+    uint full = 0u;  // the lanes shade_vertex shades (MATM_LANES_SCALAR)
 #if defined(TOF_LANES_GATHER) && defined(TOF_HAS_TRIANGLES)
     // Flat triangles by vector gathers where the target has them (AVX-512):
     // the loop below's loads for those lanes (the triangle's surface, the
@@ -465,6 +489,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         for (uint lm = flat; lm != 0u; lm &= lm - 1u) {
           const uint l = 31 - clz(lm & (0u - lm));
           if (lanes_textured(&sc, (uint)smat[l])) flat &= ~(1u << l);
+        }
+#endif
+#ifdef TOF_LANES_SCALAR_VERTEX
+        // So do shade_vertex's lanes (classified there).
+        for (uint lm = flat; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm));
+          if (lanes_scalar(&sc, (uint)smat[l])) flat &= ~(1u << l);
         }
 #endif
         if (flat != 0u) {
@@ -511,6 +542,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #endif
     for (uint lm = scalar; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
+#ifdef TOF_LANES_SCALAR_VERTEX
+      {
+        const uint idx = PRIM_INDEX(ref[l]);
+        const uint s = PRIM_KIND(ref[l]) == PRIM_TRIANGLE ? sc.tris[idx].surface : sc.quadrics[idx].surface;
+        if (lanes_scalar(&sc, sc.surfaces[s].material)) {
+          full |= 1u << l;
+          continue;
+        }
+      }
+#endif
       float3 d = (float3)(dx[l], dy[l], dz[l]);
       uint surface = 0u;
       bool done = false;
@@ -580,8 +621,66 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       else if (depth[l] == 0u && !accumulate)
         first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
     }
-    alive = live;
-    if (alive == 0u) continue;
+    alive = live & ~full;
+    uint fpend = 0u, fcont = 0u;  // shade_vertex's lanes with a shadow ray or a next ray; with a next ray
+#ifdef TOF_LANES_SCALAR_VERTEX
+    // The lanes of other materials: shade_vertex lane by lane, the path's
+    // state handed in and out (shade_path's vertex, with the same numbers);
+    // its emission recorded here, its shadow ray traced in the packet below
+    // and its next ray blended in at the end.
+    uint f_shadow = 0u, f_cont = 0u, f_spec = 0u;
+    pkf f_ox = 0.0f, f_oy = 0.0f, f_oz = 0.0f, f_dx = 0.0f, f_dy = 0.0f, f_dz = 1.0f, f_len = 0.0f;
+    pkf f_sox = 0.0f, f_soy = 0.0f, f_soz = 0.0f, f_sdx = 0.0f, f_sdy = 0.0f, f_sdz = 0.0f, f_slen = 0.0f;
+    pkf f_tp[TOF_NBANDS], f_c[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) f_tp[b] = f_c[b] = (pkf)(0.0f);
+#ifdef TOF_MIS_STATE
+    pkf f_msx = 0.0f, f_msy = 0.0f, f_msz = 1.0f;
+#endif
+    for (uint lm = full; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      const uint bit = 1u << l;
+      float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
+      float4 d4 = (float4)(dx[l], dy[l], dz[l], RAY_W((specl & bit) != 0u, 0));
+      float4 ms = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+#ifdef TOF_MIS_STATE
+      ms = (float4)(msx[l], msy[l], msz[l], 0.0f);
+#endif
+      float tpl[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
+      VertexOut vo;
+      const uint v = shade_vertex(&sc, P, pid[l], pixel[l], sample[l], depth[l],
+                                  (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &o4, &d4, tpl, &ms, 0,
+                                  accumulate ? (__global float*)0 : first_len, first_hit, &vo);
+#ifdef TOF_EMISSION_RECORDS
+      if (v & SHADE_EMISSION) {
+        if (accumulate)
+          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], vo.em_len, record_value(vo.em, vo.em_w), &fx_errors);
+        else
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(depth[l]), vo.em_len, vo.em, vo.em_w);
+      }
+#endif
+      if (v & SHADE_SHADOW) {
+        f_shadow |= bit;
+        f_sox[l] = vo.shadow_o.x; f_soy[l] = vo.shadow_o.y; f_soz[l] = vo.shadow_o.z;
+        f_sdx[l] = vo.shadow_d.x; f_sdy[l] = vo.shadow_d.y; f_sdz[l] = vo.shadow_d.z;
+        f_slen[l] = vo.shadow_o.w;
+        for (int b = 0; b < TOF_NBANDS; ++b) f_c[b][l] = vo.shadow_l[b];
+      }
+      if (v & SHADE_CONTINUE) {
+        f_cont |= bit;
+        if (RAY_SPECULAR(d4.w)) f_spec |= bit;
+        f_ox[l] = o4.x; f_oy[l] = o4.y; f_oz[l] = o4.z; f_len[l] = o4.w;
+        f_dx[l] = d4.x; f_dy[l] = d4.y; f_dz[l] = d4.z;
+        for (int b = 0; b < TOF_NBANDS; ++b) f_tp[b][l] = tpl[b];
+#ifdef TOF_MIS_STATE
+        f_msx[l] = ms.x; f_msy[l] = ms.y; f_msz[l] = ms.z;
+#endif
+      }
+    }
+    fpend = f_shadow | f_cont;
+    fcont = f_cont;
+#endif
+    if ((alive | fpend) == 0u) continue;
     if (flat != 0u) {
       // bvh_hit_surface and interaction_at for flat triangles: the
       // barycentric point and its error bound (tri_point), the unit
@@ -602,28 +701,45 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       ny = select(ny, gy, fm);
       nz = select(nz, gz, fm);
     }
+#ifdef TOF_OPTICAL_LENGTH
+    const pkf path_len = plen + msz * t;  // the medium the segment crossed: its optical length
+#else
     const pkf path_len = plen + t;
+#endif
     const pki past_cut = path_len >= P->path_cut_m;
     const pkf wox = -dx, woy = -dy, woz = -dz;
 
 #ifdef TOF_EMISSION_RECORDS
-    // An area light seen by the camera ray (the only specular ray here):
-    // its emission record, as shade_path's add_emission.
-    if (pk_any(first_vertex))
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        if (!((alive >> l) & 1u) || depth[l] != 0u || area[l] < 0) continue;
-        __global const Light* E = &sc.lights[area[l]];
-        if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
-        float ce[TOF_NBANDS];
-        for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
-        if (accumulate)
-          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], record_value(ce, 1.0f), &fx_errors);
-        else
-          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(0u), path_len[l], ce, 1.0f);
-      }
+    // An area light seen by a specular ray (the camera's, or after a
+    // specular bounce) or, weighted, by a glossy vertex's BSDF ray (MIS): its
+    // emission record, as shade_vertex's.
+    uint see = alive & specl;
+#ifdef TOF_HAS_MIS
+    see |= alive & pk_bits(msx > 0.0f);
+#endif
+    for (uint lm = see; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      if (area[l] < 0) continue;
+      float4 ms = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+#ifdef TOF_MIS_STATE
+      ms = (float4)(msx[l], msy[l], msz[l], 0.0f);
+#endif
+      float w_em;
+      if (!shade_emission_weight(&sc, area[l], ((specl >> l) & 1u) != 0u, ms,
+                                 (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), (float3)(gx[l], gy[l], gz[l]),
+                                 (float3)(dx[l], dy[l], dz[l]), &w_em))
+        continue;
+      __global const Light* E = &sc.lights[area[l]];
+      float ce[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) ce[b] = tp[b][l] * sc.spectra[E->spectrum + b];
+      if (accumulate)
+        lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], path_len[l], record_value(ce, w_em), &fx_errors);
+      else
+        record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(depth[l]), path_len[l], ce, w_em);
+    }
 #endif
     alive &= ~black;
-    if (alive == 0u) continue;
+    if ((alive | fpend) == 0u) continue;
     const pki in = pk_mask(alive);
     // The light sample (light_sample) and its value (bsdf_eval: Lambert on
     // the side of wo).
@@ -687,7 +803,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf w = fabs(cos_i) * factor;
 #ifdef TOF_LANES_SCALAR_LOBES
     // Lanes with a glossy lobe: bsdf_eval itself, lane by lane (the
-    // material's every lobe; no MIS here: lanes_scene refuses TOF_HAS_MIS).
+    // material's every lobe; no MIS here: with MIS such materials are
+    // shade_vertex's, MATM_LANES_SCALAR).
     const uint glossy = alive & pk_bits(wg > 0.0f);
     const pki gm = pk_mask(glossy);
     pkf fg[TOF_NBANDS];
@@ -712,15 +829,24 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       c[b] = tp[b] * f * lsp[b] * 1.0f * w;
       sum += c[b];
     }
+#ifdef TOF_OPTICAL_LENGTH
+    const pkf light_len = path_len + msz * seg;  // the connection lies in the vertex's medium
+#else
+    const pkf light_len = path_len + seg;
+#endif
     if (pk_any(first_vertex) && !accumulate)
       for (uint l = 0u; l < BVH_PACKET; ++l)
-        if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
-    const uint shadow = pk_bits(lit & (sum > 0.0f));
+        if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? light_len[l] : path_len[l];
+    uint shadow = pk_bits(lit & (sum > 0.0f));
+    pkf shadow_len = light_len;
+#ifdef TOF_LANES_SCALAR_VERTEX
+    shadow |= f_shadow;
+#endif
     const RayOffset_pk off = offset_frame_pk(pkf3_make(ex, ey, ez), pkf3_make(gx, gy, gz));  // both rays' origins
     const pkf3 pv = pkf3_make(px, py, pz);
     if (shadow != 0u) {
       const pkf3 so = offset_origin_pk(&off, pv, pkf3_make(wix, wiy, wiz));
-      const pkf sx = so.x, sy = so.y, sz = so.z;
+      pkf sx = so.x, sy = so.y, sz = so.z;
       if (!lone) {  // offset_ray_target: an area light's point moved off its surface (none for p_err 0)
         const RayOffset_pk to = offset_frame_pk(pkf3_make(tg_ex, tg_ey, tg_ez), pkf3_make(tg_nx, tg_ny, tg_nz));
         const pkf3 tg = offset_origin_pk(&to, pkf3_make(tgx, tgy, tgz), pkf3_make(sx - tgx, sy - tgy, sz - tgz));
@@ -728,7 +854,17 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         tgy = tg.y;
         tgz = tg.z;
       }
-      lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
+      pkf sdx = tgx - sx, sdy = tgy - sy, sdz = tgz - sz;
+#ifdef TOF_LANES_SCALAR_VERTEX
+      if (f_shadow != 0u) {  // shade_vertex's shadow rays and contributions
+        const pki fm = pk_mask(f_shadow);
+        sx = select(sx, f_sox, fm); sy = select(sy, f_soy, fm); sz = select(sz, f_soz, fm);
+        sdx = select(sdx, f_sdx, fm); sdy = select(sdy, f_sdy, fm); sdz = select(sdz, f_sdz, fm);
+        shadow_len = select(shadow_len, f_slen, fm);
+        for (int b = 0; b < TOF_NBANDS; ++b) c[b] = select(c[b], f_c[b], fm);
+      }
+#endif
+      lanes_packet(&r, shadow, sx, sy, sz, sdx, sdy, sdz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
@@ -740,7 +876,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         uint lp_a[BVH_PACKET], bin_a[BVH_PACKET];
         float v_a[BVH_PACKET];
         BVH_PK_CAT(vstore, BVH_PACKET)(plp, 0, lp_a);
-        BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, path_len + seg, binsize, nbins), 0, bin_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, shadow_len, binsize, nbins), 0, bin_a);
         BVH_PK_CAT(vstore, BVH_PACKET)(record_value_pk(c, 1.0f), 0, v_a);
         for (uint m = seen; m != 0u; m &= m - 1u) {
           const uint l = 31 - clz(m & (0u - m));
@@ -751,14 +887,14 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           if (!((seen >> l) & 1u)) continue;
           float cl[TOF_NBANDS];
           for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
-          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), path_len[l] + seg[l], cl, 1.0f);
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), shadow_len[l], cl, 1.0f);
         }
       }
     }
 
     // The next bounce (bsdf_sample, the Lambertian lobe).
     alive &= ~pk_bits(past_cut | (depth + 1u >= (pku)(P->max_depth)));
-    if (alive == 0u) continue;
+    if ((alive | fcont) == 0u) continue;
     pkf u0, u1, u2, u3;
     if (ld) {  // sampler_next4: 2D dimensions dim and dim + 1
       ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth), &u0, &u1);
@@ -832,6 +968,25 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     dz = nwz;
     plen = path_len;
     depth += 1u;
+    specl = 0u;  // a Lambertian or glossy bounce is not specular
+#ifdef TOF_MIS_STATE
+    msx = (pkf)(0.0f);  // nor, here, a glossy vertex's (MIS marks those materials MATM_LANES_SCALAR)
+    msy = (pkf)(0.0f);  // msz stays: these vertices do not refract
+#endif
+#ifdef TOF_LANES_SCALAR_VERTEX
+    if (f_cont != 0u) {  // shade_vertex's next rays
+      const pki fm = pk_mask(f_cont);
+      ox = select(ox, f_ox, fm); oy = select(oy, f_oy, fm); oz = select(oz, f_oz, fm);
+      dx = select(dx, f_dx, fm); dy = select(dy, f_dy, fm); dz = select(dz, f_dz, fm);
+      plen = select(plen, f_len, fm);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], f_tp[b], fm);
+#ifdef TOF_MIS_STATE
+      msx = select(msx, f_msx, fm); msy = select(msy, f_msy, fm); msz = select(msz, f_msz, fm);
+#endif
+      specl = f_spec;
+      alive |= f_cont;
+    }
+#endif
   }
   count_rays(counters, rays);
   fx_report(fx_err, fx_errors);

@@ -84,8 +84,9 @@ Schedule resolve_schedule(Schedule requested, bool gpu, const FlatScene& scene) 
   if (requested != Schedule::Auto) return requested;
   // Scenes with glossy lanes too (lanes_scalar_lobes): the corner with a
   // rough metal floor rendered in 0.49x the fused kernel's time, and textured
-  // ones (a checkerboard Kd on the corner's walls: 0.52x; plastic walls: 0.85x;
-  // docs/architecture.md).
+  // ones (a checkerboard Kd on the corner's walls: 0.52x; plastic walls: 0.85x);
+  // shade_vertex's lanes (glass, MIS, mix, bump maps, disney, ...) 0.5x to
+  // 0.9x on rooms with a matte wall (docs/architecture.md): none slower.
   return gpu ? Schedule::Wavefront : lanes_scene(scene) ? Schedule::Lanes : Schedule::Fused;
 }
 

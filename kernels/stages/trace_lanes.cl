@@ -1,8 +1,13 @@
-// The fused kernel in lanes, for the usual ToF scene: Lambertian materials
-// (their Kd maybe a texture: material_at lane by lane; glossy lobes lane by
-// lane, TOF_LANES_SCALAR_LOBES) lit by point, spot, distant or area lights
-// (the host's test: lanes_scene in
-// host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
+// The fused kernel in lanes, for every material (the host's test:
+// lanes_scene in host/render/kernel_program.cpp, -DTOF_LANES_OK) lit by
+// point, spot, distant or area lights: Lambertian materials (their Kd maybe
+// a texture: material_at lane by lane) in vector types, isotropic metal and
+// plastic without MIS with their glossy lobes lane by lane
+// (TOF_LANES_SCALAR_LOBES), and the lanes of every other material
+// (MATM_LANES_SCALAR: specular, transmitting, mixed, bumped, textured
+// parameters, glossy under MIS) by shade_vertex, the scalar kernels' own
+// surface vertex (common/vertex.cl), lane by lane (TOF_LANES_SCALAR_VERTEX).
+// A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
 // closest hit and the shadow ray, the interaction gathered lane by lane with the
@@ -18,7 +23,7 @@
 // written and no reduction runs (the same bytes: integer sums do not depend
 // on the order).
 //
-// The operations are shade_path's for this case (kernels/stages/shade.cl),
+// The operations are shade_path's (kernels/stages/shade.cl),
 // with the same random numbers: the vertex's arithmetic (Philox, the warps,
 // the Lambertian lobe, the light connections, the ray offsets, the records'
 // band means) is the scalar kernels' own functions, compiled at the packet

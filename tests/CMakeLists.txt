@@ -141,8 +141,8 @@ endif()
 # the kernel caches shared and cold at the start (docs/testing.md), rounded;
 # slurm_tests (24 CPU-s) mostly waits for its daemons, so it gets the most and
 # starts first.
-foreach(c slurm_tests:500 python_test_autogenerate:48 mis_path_length_test:46 render_image_test:42
-          schedule_test:42 robustness_test:32 bdpt_test:21 python_test_tofplot:21 tof_memory_test:20
+foreach(c slurm_tests:500 schedule_test:64 python_test_autogenerate:48 mis_path_length_test:46
+          render_image_test:42 robustness_test:32 bdpt_test:21 python_test_tofplot:21 tof_memory_test:20
           lights_test:19 split_merge_test:16 textures_test:15 bsdf_test:12 colour_test:11 tof_films_test:10
           python_test_outputs:9 python_test_nlos:9 python_test_tofvideo:8 multi_device_test:7 materials_test:6
           device_fallback_test:6 alpha_test:5 cl_runtime_test:5 cli_check_test:5 intersect_test:4

@@ -104,10 +104,16 @@ def _fallback_geometry() -> str:
     from conftest import SOURCE_DIR
     return (SOURCE_DIR / "scenes" / "corner" / "geometry" / "room_geometry.pbrt").read_text()
 
-FAKE_TOFTRACER = r'''#!{python}
+# The fakes run as `python -S` (no site-packages: the interpreter starts in half the time)
+# and import only the standard library; what they write from numpy or Pillow is made once,
+# beside them (_write_exe), and copied.
+EXR_MARK = 1234.5  # fake.exr's pixel value, replaced by the fake toftracer
+
+FAKE_TOFTRACER = r'''#!{python} -S
 """Fake toftracer: validates the scene, logs the call, writes a plausible output. Also
 --check (the samples-per-pixel line), --samples A:B (a JSON partial film) and merge."""
 import json, os, re, sys, time
+EXR_MARK = {exr_mark}
 t0 = time.time()
 args = sys.argv[1:]
 if args == ["--version"]:
@@ -132,12 +138,13 @@ def write_output(active, out):
         with open(out, "w") as f:
             for x, y in zip(xs, ys):
                 f.write("# %s %s 5.37 0 5.38 %.9g 5.39 %.9g 6.1 %.9g\n" % (x, y, 0.004 * k, 0.0045 * k, 0.001 * k))
-    else:  # a real 4x3 EXR (written by tests/python/exrio.py) of value Kd / 2
-        sys.path.insert(0, os.environ["FAKE_EXRIO_DIR"])
-        import numpy as np
-        from exrio import write_exr
-        v = np.full((3, 4), float(kd.group(1)) / 2, dtype=np.float32)
-        write_exr(out, {"R": v, "G": v, "B": v})
+    else:  # a real 4x3 EXR of value Kd / 2: fake.exr (exrio's, beside this program) with its value set
+        import struct
+        tmpl = open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "fake.exr"), "rb").read()
+        mark = struct.pack("<f", EXR_MARK)
+        assert tmpl.count(mark) == 36, "fake.exr is not the 4x3 RGB template"
+        with open(out, "wb") as f:
+            f.write(tmpl.replace(mark, struct.pack("<f", float(kd.group(1)) / 2)))
 
 def log(**rec):
     rec.update(tool=os.path.basename(sys.argv[0]), argv=args, start=t0, end=time.time(), pid=os.getpid())
@@ -212,8 +219,9 @@ for scene, out in zip(scenes, outs):
     render(scene, out)
 '''
 
-FAKE_EXRTOTIFF = r'''#!{python}
-"""Fake exrtotiff: checks its input is the fake EXR, writes a 2x2 TIFF, logs the call."""
+FAKE_EXRTOTIFF = r'''#!{python} -S
+"""Fake exrtotiff: checks its input is the fake EXR, writes a 2x2 TIFF (fake.tiff, beside
+this program), logs the call."""
 import json, os, sys, time
 t0 = time.time()
 src, dst = sys.argv[1:]
@@ -221,8 +229,10 @@ if open(src, "rb").read(4) != b"\x76\x2f\x31\x01":
     print("fake exrtotiff: not an EXR:", src, file=sys.stderr); sys.exit(2)
 if os.environ.get("FAKE_TIFF_FAIL") == "1":
     print("fake exrtotiff: cannot write", dst, file=sys.stderr); sys.exit(3)
-from PIL import Image
-Image.new("RGB", (2, 2), (10, 20, 30)).save(dst, format="TIFF")
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "fake.tiff"), "rb") as f:
+    tiff = f.read()
+with open(dst, "wb") as f:
+    f.write(tiff)
 rec = dict(tool=os.path.basename(sys.argv[0]), argv=sys.argv[1:], start=t0, end=time.time(), pid=os.getpid())
 fd = os.open(os.environ["FAKE_LOG"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 os.write(fd, (json.dumps(rec) + "\n").encode()); os.close(fd)
@@ -232,7 +242,17 @@ NAME = "corner_batch"
 
 
 def _write_exe(path: Path, text: str) -> Path:
-    path.write_text(text.replace("{python}", sys.executable))
+    """Writes the fake program `text` to `path` (executable), and beside it the files the
+    fakes copy: fake.exr (4x3, R G B of value EXR_MARK, by exrio) and fake.tiff (2x2 RGB)."""
+    d = path.parent
+    if not (d / "fake.exr").is_file():
+        from exrio import write_exr
+        v = np.full((3, 4), EXR_MARK, dtype=np.float32)
+        write_exr(d / "fake.exr", {"R": v, "G": v, "B": v})
+    if not (d / "fake.tiff").is_file():
+        from PIL import Image
+        Image.new("RGB", (2, 2), (10, 20, 30)).save(d / "fake.tiff", format="TIFF")
+    path.write_text(text.replace("{python}", sys.executable).replace("{exr_mark}", repr(EXR_MARK)))
     path.chmod(path.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
     return path
 
@@ -270,7 +290,6 @@ class Batch:
             timeout: float = 300) -> subprocess.CompletedProcess:
         e = {k: v for k, v in os.environ.items() if k not in ("TOF_BINARY", "TOF_EXRTOTIFF")}
         e["FAKE_LOG"] = str(self.log)
-        e["FAKE_EXRIO_DIR"] = str(Path(__file__).resolve().parent)
         e.update(env or {})
         argv = [sys.executable, str(self.script), "-n", NAME, "-r", str(self.root), *args]
         if tools:

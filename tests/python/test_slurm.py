@@ -40,7 +40,7 @@ def _slurm_run(batch: Batch, *args: str, env: Optional[Dict[str, str]] = None) -
 
 def _task(batch: Batch, index: int, env: Optional[Dict[str, str]] = None) -> subprocess.CompletedProcess:
     manifest = batch.base / "slurm" / "manifest.json"
-    e = dict(os.environ, FAKE_LOG=str(batch.log), FAKE_EXRIO_DIR=str(Path(__file__).resolve().parent))
+    e = dict(os.environ, FAKE_LOG=str(batch.log))
     e.update(env or {})
     return subprocess.run([sys.executable, str(batch.script), "--slurm-task", str(manifest), str(index)],
                           capture_output=True, text=True, env=e, timeout=300)

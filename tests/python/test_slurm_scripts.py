@@ -66,7 +66,7 @@ def _batch_at(batch: Batch, tmp_path: Path, root_name: str, name: str = NAME) ->
     (root / f"{name}.pbrt").write_text((root / f"{name}.pbrt").read_text().replace("# 10", "# 2", 1))
     argv = [sys.executable, str(batch.script), "-n", name, "-r", str(root), "-p", "--slurm",
             "--toftracer", str(batch.toftracer), "--exrtotiff", str(batch.exrtotiff)]
-    env = dict(os.environ, FAKE_LOG=str(batch.log), FAKE_EXRIO_DIR=str(Path(__file__).resolve().parent))
+    env = dict(os.environ, FAKE_LOG=str(batch.log))
     return subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
 
 

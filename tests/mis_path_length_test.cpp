@@ -45,10 +45,28 @@ std::string pt(V3 p) {
 
 // Camera at the origin looking down -z through a glass slab (faces z = -0.5
 // and z = -0.5 - D, outward normals) at a Lambertian wall z = -2; the light is
-// a two-sided annulus (radii 0.02 .. 0.3) in the plane z = 0 around the
-// camera, so the camera ray passes its hole and the wall's light comes back
-// through the slab (the shadow rays stop at the glass; paths reach the light
-// through its two specular transmissions). One pixel of a 0.5 degree camera.
+// a two-sided annulus (radii 0.02 .. 0.3, a ring of 64 triangles) in the plane
+// z = 0 around the camera, so the camera ray passes its hole and the wall's
+// light comes back through the slab (the shadow rays stop at the glass; paths
+// reach the light through its two specular transmissions). One pixel of a 0.5
+// degree camera. A sphere 8 m behind the wall, which the wall hides from every
+// point of the slab and the light, gives the scene the features (triangles,
+// spheres, area lights) of schedule_test's room and bdpt_test's glass scenes,
+// so that it shares their kernel programs instead of building its own.
+std::string annulus_mesh(double r0, double r1, int n) {
+  std::string pts, idx;
+  char b[160];
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * kPi * i / n, c = std::cos(a), s = std::sin(a);
+    std::snprintf(b, sizeof b, "%.9g %.9g 0  %.9g %.9g 0  ", r0 * c, r0 * s, r1 * c, r1 * s);
+    pts += b;
+    const int j = (i + 1) % n;
+    std::snprintf(b, sizeof b, "%d %d %d  %d %d %d  ", 2 * i, 2 * i + 1, 2 * j + 1, 2 * i, 2 * j + 1, 2 * j);
+    idx += b;
+  }
+  return "Shape \"trianglemesh\" \"point P\" [" + pts + "] \"integer indices\" [" + idx + "]\n";
+}
+
 std::string slab_scene(const std::string& integrator, double D, int spp) {
   char b[2048];
   std::snprintf(b, sizeof b,
@@ -61,7 +79,7 @@ std::string slab_scene(const std::string& integrator, double D, int spp) {
                 "AttributeBegin\n"
                 "  AreaLightSource \"diffuse\" \"spectrum L\" [400 10 1000 10] \"bool twosided\" \"true\"\n"
                 "  Material \"matte\" \"spectrum Kd\" [400 0 1000 0]\n"
-                "  Shape \"disk\" \"float radius\" [0.3] \"float innerradius\" [0.02]\n"
+                "  ANNULUS"
                 "AttributeEnd\n"
                 "Material \"glass\" \"float index\" [1.5]\n"
                 "Shape \"trianglemesh\" \"point P\" [-5 -5 -0.5  5 -5 -0.5  5 5 -0.5  -5 5 -0.5] "
@@ -70,9 +88,12 @@ std::string slab_scene(const std::string& integrator, double D, int spp) {
                 "\"integer indices\" [0 1 2 0 2 3]\n"
                 "Material \"matte\" \"spectrum Kd\" [400 0.5 1000 0.5]\n"
                 "Shape \"trianglemesh\" \"point P\" [-5 -5 -2  5 -5 -2  5 5 -2  -5 5 -2] "
-                "\"integer indices\" [0 1 2 0 2 3]\nWorldEnd\n",
+                "\"integer indices\" [0 1 2 0 2 3]\n"
+                "AttributeBegin\n  Translate 0 0 -10\n  Shape \"sphere\" \"float radius\" [0.1]\nAttributeEnd\nWorldEnd\n",
                 spp, integrator.c_str(), -0.5 - D, -0.5 - D, -0.5 - D, -0.5 - D);
-  return b;
+  std::string text = b;
+  text.replace(text.find("ANNULUS"), 7, annulus_mesh(0.02, 0.3, 32));
+  return text;
 }
 
 struct Peak {

@@ -276,11 +276,14 @@ def test_single_scattering_return_in_an_infinite_medium(tmp_path, integrator):
     # isotropic about the camera, so each of the 16 x 16 pixels (fov 30) is an estimate
     # of the same histogram. A flipped g (backscatter (1 + g) / (1 - g)^2) is 6.4 times the
     # value, one exp(-sigma_t r) instead of two 2.2-11 times. directtof samples the light at
-    # the first vertex only, which here is the medium vertex: the same histogram.
+    # the first vertex only, which here is the medium vertex: the same histogram. A wall
+    # 60 m away (every path that meets it is longer than 120 m, past the range) gives the
+    # scene the wall scenes' kernel features (triangles), so it builds no program of its own.
     binsize, rng = 0.25, 10.0
     nb = int(rng / binsize)
     pre = homogeneous("fog", SS["sigma_a"], SS["sigma_s"], SS["g"]) + 'MediumInterface "fog" "fog"\n'
-    text = scene('MediumInterface "fog" "fog"\n' + LIGHT, before_camera=pre, res=16, fov=30, rng=rng,
+    text = scene('MediumInterface "fog" "fog"\n' + LIGHT + WALL.replace(wall(-D), wall(-60.0, h=40.0)),
+                 before_camera=pre, res=16, fov=30, rng=rng,
                  binsize=binsize, spp=64, integrator=integrator)
     try:
         h = render(text, tmp_path, "ss")

@@ -775,7 +775,9 @@ TEST_CASE("an HDF5 output on a full disk fails cleanly: render and merge, every 
 TEST_CASE("kernel build warnings never reach the terminal; --verbose shows them, KEY.log keeps them") {
   // "275 warnings generated." was printed by the first render (PoCL's clang
   // writes the count to the process's stderr), --quiet or not. The kernels
-  // here carry a #warning, and fresh caches make both renders compile.
+  // here carry a #warning, and fresh caches make both renders compile (with
+  // --schedule fused: the program without the lanes kernel, 2.3 CPU-s a cold
+  // build and first launch instead of 4; every program is built by the same call).
   TempDir dir("buildwarn");
   fs::copy(TOF_SOURCE_DIR "/kernels", dir.path / "kernels", fs::copy_options::recursive);
   const std::string main_file = (dir.path / "kernels" / "tof_program.cl").string();
@@ -787,7 +789,7 @@ TEST_CASE("kernel build warnings never reach the terminal; --verbose shows them,
     return "TOF_KERNEL_CACHE_MODE=source TOF_CACHE_DIR='" + dir.file("cache_" + tag) + "' POCL_CACHE_DIR='" +
            dir.file("pocl_" + tag) + "'";
   };
-  const std::string args = "--kernel-dir '" + dir.file("kernels") + "' --outfile '" + dir.file("o.txt") + "' '" + sp + "'";
+  const std::string args = "--schedule fused --kernel-dir '" + dir.file("kernels") + "' --outfile '" + dir.file("o.txt") + "' '" + sp + "'";
   Run r = run_tof_env(env("plain"), args);
   INFO(r.out);
   CHECK(r.code == 0);

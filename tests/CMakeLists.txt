@@ -139,15 +139,15 @@ endif()
 # order above and the long ones that come last stretch the run. CPU-seconds
 # (user + sys, children included) of each test run alone, in this order, with
 # the kernel caches shared and cold at the start (docs/testing.md), rounded;
-# slurm_tests (24 CPU-s) mostly waits for its daemons, so it gets the most and
+# slurm_tests (18 CPU-s) mostly waits for its daemons, so it gets the most and
 # starts first.
-foreach(c slurm_tests:500 python_test_autogenerate:48 mis_path_length_test:46 render_image_test:42
-          schedule_test:42 robustness_test:32 bdpt_test:21 python_test_tofplot:21 tof_memory_test:20
-          lights_test:19 split_merge_test:16 textures_test:15 bsdf_test:12 colour_test:11 tof_films_test:10
-          python_test_outputs:9 python_test_nlos:9 python_test_tofvideo:8 multi_device_test:7 materials_test:6
-          device_fallback_test:6 alpha_test:5 cl_runtime_test:5 cli_check_test:5 intersect_test:4
-          python_test_cwtof:4 python_test_slurm_scripts:4 tof_analytic_test:2 hostile_input_test:2
-          python_test_media:54 media_test:12)
+foreach(c slurm_tests:500 python_test_autogenerate:46 mis_path_length_test:50 render_image_test:39
+          schedule_test:44 robustness_test:26 bdpt_test:14 python_test_tofplot:18 tof_memory_test:14
+          lights_test:16 split_merge_test:17 textures_test:12 bsdf_test:13 colour_test:11 tof_films_test:10
+          python_test_outputs:9 python_test_nlos:8 python_test_tofvideo:6 multi_device_test:6 materials_test:6
+          device_fallback_test:4 alpha_test:5 cl_runtime_test:7 cli_check_test:4 intersect_test:4
+          python_test_cwtof:5 python_test_slurm_scripts:4 tof_analytic_test:2 hostile_input_test:3
+          python_test_media:21 media_test:3)
   string(REPLACE ":" ";" c ${c})
   list(GET c 0 t)
   list(GET c 1 cost)

@@ -47,7 +47,8 @@ bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
   if (f.alpha || f.translucent) return false;
-  if (f.media) return false;  // media run the fused and wavefront kernels (kernels/common/medium.cl)
+  // Media (kernels/common/medium.cl) run in lanes in tofpath and tofdirect,
+  // their free flights, medium vertices and shadow rays lane by lane.
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
   // Glossy vertices weigh light and BSDF samples (TOF_HAS_MIS), and
   // anisotropic lobes need dpdu: neither is in trace_lanes.
@@ -89,15 +90,17 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   // with alpha cut-outs, which the packet traversal does not test
   // (kernels/common/packets.cl checks the kernels agree).
   if (!scene.integrator.bidirectional) {
-    // Media trace their rays alone too: a shadow ray passes interface
-    // surfaces and its medium is in dir.w (kernels/common/medium.cl).
-    k.rays_per_item = scene.features.alpha || scene.features.media ? 1 : BVH_PACKET;
-    k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not
     // compile it, and only in lanes: a lanes scene rendered fused or in the
     // wavefront (--schedule) never launches it, so its program is the one
     // any other scene of those features builds.
-    if (!gpu && lanes_scene(scene) && resolve_schedule(schedule, gpu, scene) == Schedule::Lanes) {
+    const bool lanes = !gpu && lanes_scene(scene) && resolve_schedule(schedule, gpu, scene) == Schedule::Lanes;
+    // Media trace their rays alone too in the other kernels: a shadow ray
+    // passes interface surfaces and its medium is in dir.w
+    // (kernels/common/medium.cl); trace_lanes takes them lane by lane.
+    k.rays_per_item = scene.features.alpha || (scene.features.media && !lanes) ? 1 : BVH_PACKET;
+    k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
+    if (lanes) {
       // A render in lanes launches trace_lanes alone (and the reductions
       // where it does not bin): the other stages stay out of the program,
       // whose cached binary PoCL parses at every start (corner: 65 -> 52 ms

@@ -59,6 +59,13 @@ inline int medium_after(uint flags, float3 ng, float3 w, int medium) {
   return (int)((flags >> shift) & SURF_MEDIUM_MASK) - 1;
 }
 
+// medium_after for a hit on primitive prim (its surface's flags).
+inline int medium_after_prim(const Scene* sc, uint prim, float3 ng, float3 w, int medium) {
+  uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc->tris[PRIM_INDEX(prim)].surface
+                                                  : sc->quadrics[PRIM_INDEX(prim)].surface;
+  return medium_after(sc->surfaces[surface].flags, ng, w, medium);
+}
+
 // Henyey-Greenstein with cos_fwd = cos(propagation direction, new direction):
 // pbrt-v3's PhaseHG(dot(wo, wi), g) with wo = -d.
 inline float hg_phase(float cos_fwd, float g) {
@@ -297,24 +304,28 @@ inline void medium_transmittance(const Scene* sc, int mi, float3 o, float3 d, fl
   medium_track(sc, m, o, d, t0, t1, rng, tr, &unused, true);
 }
 
-// A medium vertex of path i at depth `depth` (counted as a bounce, as in
-// pbrt-v3's volpath): its light sample weighted by the phase function (a
-// shadow ray that multiplies in the transmittance) and, for tofpath, the
-// next direction by Henyey-Greenstein sampling, with Russian roulette as on
-// surfaces. Its path length is path_len (the segment included).
-inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, float path_len, int mi) {
-  SCENE_INIT(sc);
+// A medium vertex at depth `depth` (counted as a bounce, as in pbrt-v3's
+// volpath) without path state, for tofpath's kernels (medium_vertex) and
+// trace_lanes alike: its light sample weighted by the phase function and,
+// for tofpath, the next direction by Henyey-Greenstein sampling, with
+// Russian roulette as on surfaces. Its path length is path_len (the
+// segment included); eta: MEDIA_ETA. Draws from the path's stream
+// 1 + 4 depth (global_sample: rng_make's). tp: the throughput, the
+// continued path's where it returns SHADE_CONTINUE (*wi its direction,
+// *next_pdf its MIS density). SHADE_SHADOW: the light sample's value c[b],
+// its shadow ray's origin (w: total length) in *so and the vector to its
+// end (w: SHADOW_W) in *sto. *first_len: the length the groundtruth film
+// takes at depth 0.
+inline uint medium_scatter(const Scene* sc, __constant RenderParams* P, uint pixel_id, uint sample_id,
+                           ulong global_sample, uint depth, float3 p, float3 d, float path_len, int mi, float eta,
+                           float* tp, float* c, float4* so, float4* sto, float3* wi, float* next_pdf,
+                           float* first_len) {
   uint push = 0u;
-  const float g = sc.media[mi].g;
+  const float g = sc->media[mi].g;
   const bool past_cut = path_len >= P->path_cut_m;
-  float tp[TOF_NBANDS];
-  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
-  if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
-  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
-  ulong global_sample = (ulong)pixel_id * P->total_spp + sample_id;
   Rng rng = rng_make(P->seed, global_sample, 1u + depth * 4u);
-  float4 ul = light_sample_uses_numbers(&sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
-                                                 : sampler_skip4(P, &rng);
+  float4 ul = light_sample_uses_numbers(sc, P) ? sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_LIGHT(depth))
+                                                : sampler_skip4(P, &rng);
   const bool sample_lights = P->integrator == INTEGRATOR_PATH || depth == 0u;
 #ifdef TOF_HAS_MIS
   // With emitters a ray can hit, the light sample and the phase-sampled ray
@@ -325,10 +336,11 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
 #else
   const bool go_on = P->integrator == INTEGRATOR_PATH;
 #endif
+  *first_len = path_len;
   LightSample ls;
-  if (sample_lights && light_sample(&sc, P, p, ul, &ls)) {
-    float total_len = path_len + MEDIA_ETA(i) * ls.seg_len;
-    if (depth == 0u) first_len[i] = total_len;
+  if (sample_lights && light_sample(sc, P, p, ul, &ls)) {
+    float total_len = path_len + eta * ls.seg_len;
+    *first_len = total_len;
     float ph = hg_phase(dot(d, ls.wi), g);
     float w = ph * ls.factor;
 #ifdef TOF_HAS_MIS
@@ -336,91 +348,140 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
 #endif
     float sum = 0.0f;
     for (int b = 0; b < TOF_NBANDS; ++b) {
-      float c = tp[b] * sc.spectra[ls.spectrum + b] * light_sample_band(&ls, sc.light_data, b) * w;
-      BAND(shadow_l, b, i) = c;
-      sum += c;
+      c[b] = tp[b] * sc->spectra[ls.spectrum + b] * light_sample_band(&ls, sc->light_data, b) * w;
+      sum += c[b];
     }
     if (sum > 0.0f) {
       float3 to = offset_ray_target(ls.point, ls.p_err, ls.n, p) - p;
-      shadow_o[i] = (float4)(p, total_len);
-      shadow_d[i] = (float4)(to, SHADOW_W(mi));
+      *so = (float4)(p, total_len);
+      *sto = (float4)(to, SHADOW_W(mi));
       push |= SHADE_SHADOW;
     }
-  } else if (depth == 0u) {
-    first_len[i] = path_len;
   }
   // tofdirect traces the phase-sampled ray only to find emitters (MIS).
   if (depth + 1u >= P->max_depth || past_cut || !go_on) return push;
   float4 ub = sampler_next4(P, &rng, pixel_id, sample_id, LD_DIM_BSDF(depth));
-  float3 wi = hg_sample(d, g, ub.xy);
+  *wi = hg_sample(d, g, ub.xy);
   float tmax = 0.0f;
   for (int b = 0; b < TOF_NBANDS; ++b) tmax = fmax(tmax, tp[b]);
   if (!(tmax > 0.0f)) return push;
   if (!russian_roulette(P, depth + 1u, ub.w, tmax, tp)) return push;
-  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
-  ray_o[i] = (float4)(p, path_len);
-  ray_d[i] = (float4)(wi, RAY_W(false, mi));
-#ifdef TOF_MIS_STATE
   // The phase density of the ray for the emitter it may hit (MIS); 0: the
   // light sample alone finds emitters.
 #ifdef TOF_HAS_MIS
-  const float next_pdf = mis_vertex ? hg_phase(dot(d, wi), g) : 0.0f;
+  *next_pdf = mis_vertex ? hg_phase(dot(d, *wi), g) : 0.0f;
 #else
-  const float next_pdf = 0.0f;
-#endif
-  mis[i] = (float4)(next_pdf, 0.0f, mis[i].z, 0.0f);
+  *next_pdf = 0.0f;
 #endif
   return push | SHADE_CONTINUE;
 }
 
+// Path i's medium vertex (medium_scatter) with the path state buffers.
+inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, float path_len, int mi) {
+  SCENE_INIT(sc);
+  float tp[TOF_NBANDS], c[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
+  if (depth == 0u) first_hit[i] = camera_first_hit(P, path_len, d);
+  uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
+  ulong global_sample = (ulong)pixel_id * P->total_spp + sample_id;
+  float4 so, sto;
+  float3 wi;
+  float next_pdf, fl;
+  uint push = medium_scatter(&sc, P, pixel_id, sample_id, global_sample, depth, p, d, path_len, mi, MEDIA_ETA(i), tp,
+                             c, &so, &sto, &wi, &next_pdf, &fl);
+  if (depth == 0u) first_len[i] = fl;
+  if (push & SHADE_SHADOW) {
+    for (int b = 0; b < TOF_NBANDS; ++b) BAND(shadow_l, b, i) = c[b];
+    shadow_o[i] = so;
+    shadow_d[i] = sto;
+  }
+  if (!(push & SHADE_CONTINUE)) return push;
+  for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
+  ray_o[i] = (float4)(p, path_len);
+  ray_d[i] = (float4)(wi, RAY_W(false, mi));
+#ifdef TOF_MIS_STATE
+  mis[i] = (float4)(next_pdf, 0.0f, mis[i].z, 0.0f);
+#else
+  (void)next_pdf;
+#endif
+  return push;
+}
+
+// One segment of a ray's free flight, for media_advance and trace_lanes:
+// the ray from o4 (w: path length) along d with hit h (x < 0: escaped) in
+// *medium. MEDIA_SCATTER: it scatters at *t_s; MEDIA_END: its throughput
+// tp went to 0; MEDIA_SURFACE: it reaches a surface to shade (or escapes);
+// MEDIA_CROSS: it passes an interface surface (SURF_INTERFACE, no vertex,
+// no depth), *o4 and *medium being the next segment's, whose hit the
+// caller finds. tp carries the transmittance weights.
+#define MEDIA_SURFACE 0
+#define MEDIA_SCATTER 1
+#define MEDIA_END 2
+#define MEDIA_CROSS 3
+inline int media_segment(const Scene* sc, Rng* rng, float4* o4, float3 d, float4 h, int* medium, float eta, float* tp,
+                         float* t_s) {
+  if (*medium >= 0) {
+    float t = 0.0f;
+    bool scattered = medium_sample(sc, *medium, o4->xyz, d, h.x < 0.0f ? INFINITY : h.x, rng, tp, &t);
+    float mx = 0.0f;
+    for (int b = 0; b < TOF_NBANDS; ++b) mx = fmax(mx, tp[b]);
+    if (!(mx > 0.0f)) return MEDIA_END;
+    if (scattered) {
+      *t_s = t;
+      return MEDIA_SCATTER;
+    }
+  }
+  if (h.x < 0.0f) return MEDIA_SURFACE;
+  // The surface's flags first: only an interface needs its point and normal here.
+  uint prim = as_uint(h.y);
+  uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc->tris[PRIM_INDEX(prim)].surface
+                                                  : sc->quadrics[PRIM_INDEX(prim)].surface;
+  if (!(sc->surfaces[surface].flags & SURF_INTERFACE)) return MEDIA_SURFACE;
+  Interaction it = interaction_at(sc, o4->xyz, d, h);
+  uint flags = sc->surfaces[it.surface].flags;
+  *medium = medium_after(flags, it.ng, d, *medium);
+  float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
+  *o4 = (float4)(org, o4->w + eta * h.x);
+  return MEDIA_CROSS;
+}
+
+// The random numbers of a ray's free flight at this depth: the path's stream 2 + 4 depth.
+inline Rng media_rng(__constant RenderParams* P, ulong global_sample, uint depth) {
+  return rng_make(P->seed, global_sample, 2u + depth * 4u);
+}
+
 // Before path i's hit is shaded: free flight through the ray's medium and
-// the interface surfaces (SURF_INTERFACE) it passes, which are no vertices
-// and take no depth. Returns true where the path is done here (it
-// scattered in a medium, *push saying what medium_vertex asked for, or its
-// throughput went to 0); otherwise *o4 and *h are the last segment's
-// origin (w: path length) and hit, the throughput carries the
-// transmittance weights, and *medium is the medium the ray is in.
+// the interface surfaces it passes (media_segment). Returns true where the
+// path is done here (it scattered in a medium, *push saying what
+// medium_vertex asked for, or its throughput went to 0); otherwise *o4 and
+// *h are the last segment's origin (w: path length) and hit, the
+// throughput carries the transmittance weights, and *medium is the medium
+// the ray is in.
 inline bool media_advance(STAGE_PARAMS, uint i, uint depth, float4* o4, float3 d, float4* h, int* medium,
                           uint* push) {
   SCENE_INIT(sc);
   *push = 0u;
   uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
-  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 2u + depth * 4u);
+  Rng rng = media_rng(P, (ulong)pixel_id * P->total_spp + sample_id, depth);
   uint stack_node[BVH_STACK_SIZE];
   float stack_t[BVH_STACK_SIZE];
+  float tp[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
   for (uint k = 0u; k < MEDIA_MAX_CROSSINGS; ++k) {
-    if (*medium >= 0) {
-      float tp[TOF_NBANDS];
-      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = BAND(throughput, b, i);
-      float t = 0.0f;
-      bool scattered = medium_sample(&sc, *medium, o4->xyz, d, h->x < 0.0f ? INFINITY : h->x, &rng, tp, &t);
-      float mx = 0.0f;
-      for (int b = 0; b < TOF_NBANDS; ++b) {
-        BAND(throughput, b, i) = tp[b];
-        mx = fmax(mx, tp[b]);
-      }
-      if (!(mx > 0.0f)) return true;
-      if (scattered) {
-        *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + MEDIA_ETA(i) * t, *medium);
-        return true;
-      }
+    float t = 0.0f;
+    const int r = media_segment(&sc, &rng, o4, d, *h, medium, MEDIA_ETA(i), tp, &t);
+    for (int b = 0; b < TOF_NBANDS; ++b) BAND(throughput, b, i) = tp[b];
+    if (r == MEDIA_END) return true;
+    if (r == MEDIA_SCATTER) {
+      *push = medium_vertex(STAGE_ARGS, i, depth, o4->xyz + t * d, d, o4->w + MEDIA_ETA(i) * t, *medium);
+      return true;
     }
-    if (h->x < 0.0f) return false;
-    // The surface's flags first: only an interface needs its point and normal here.
-    uint prim = as_uint(h->y);
-    uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc.tris[PRIM_INDEX(prim)].surface
-                                                    : sc.quadrics[PRIM_INDEX(prim)].surface;
-    if (!(sc.surfaces[surface].flags & SURF_INTERFACE)) return false;
-    Interaction it = interaction_at(&sc, o4->xyz, d, *h);
-    uint flags = sc.surfaces[it.surface].flags;
-    *medium = medium_after(flags, it.ng, d, *medium);
-    float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
+    if (r == MEDIA_SURFACE) return false;
 #ifdef TOF_MIS_STATE
     mis[i].y += h->x;  // the distance MIS converts an emitter's area density by
 #endif
-    *o4 = (float4)(org, o4->w + MEDIA_ETA(i) * h->x);
     Hit hh;
-    *h = bvh_traverse_stack(&sc, org, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)
+    *h = bvh_traverse_stack(&sc, o4->xyz, d, 0.0f, INFINITY, false, &hh, stack_node, stack_t)
              ? (float4)(hh.t, as_float(hh.prim), hh.u, hh.v)
              : (float4)(-1.0f, 0.0f, 0.0f, 0.0f);
   }
@@ -451,16 +512,23 @@ inline bool segment_transmittance(const Scene* sc, float3 o, float3 to, int medi
   return false;
 }
 
-// The transmittance tr[b] of path i's shadow ray (origin o, to = the vector
-// to its end, starting in `medium`): segment_transmittance drawing from the
-// path's stream 3 + 4 depth.
+// The transmittance tr[b] of a shadow ray of the path of global sample gs
+// at this depth (origin o, to = the vector to its end, starting in
+// `medium`): segment_transmittance drawing from the path's stream 3 + 4 depth.
+inline bool shadow_transmittance_gs(const Scene* sc, __constant RenderParams* P, ulong gs, uint depth, float3 o,
+                                    float3 to, int medium, float* tr, uint* stack_node, float* stack_t) {
+  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
+  Rng rng = rng_make(P->seed, gs, 3u + depth * 4u);
+  return segment_transmittance(sc, o, to, medium, &rng, tr, stack_node, stack_t);
+}
+
+// Path i's shadow ray (shadow_transmittance_gs).
 inline bool shadow_transmittance(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list,
                                  uint i, uint depth, float3 o, float3 to, int medium, float* tr,
                                  uint* stack_node, float* stack_t) {
-  for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = 1.0f;
   uint pixel_id = pixel_list[i / P->spp_batch], sample_id = P->sample_offset + i % P->spp_batch;
-  Rng rng = rng_make(P->seed, (ulong)pixel_id * P->total_spp + sample_id, 3u + depth * 4u);
-  return segment_transmittance(sc, o, to, medium, &rng, tr, stack_node, stack_t);
+  return shadow_transmittance_gs(sc, P, (ulong)pixel_id * P->total_spp + sample_id, depth, o, to, medium, tr,
+                                 stack_node, stack_t);
 }
 #endif
 #endif

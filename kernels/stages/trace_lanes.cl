@@ -40,6 +40,7 @@
 #include "common/queue.cl"
 #include "common/records.cl"
 #include "common/texture.cl"
+#include "common/medium.cl"  // participating media, compiled in by TOF_HAS_MEDIA
 #include "reduce/fixed_point.cl"
 #include "reduce/histogram_bin.cl"
 
@@ -398,8 +399,31 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   uint q_pixel[BVH_PACKET], q_sample[BVH_PACKET], q_lo[BVH_PACKET], q_hi[BVH_PACKET], q_lp[BVH_PACKET];
   uint qfirst = next, qn = 0u, qk = 0u;
   uint alive = 0u, rays = 0u;
+#ifdef TOF_HAS_MEDIA
+  // Media (common/medium.cl): each lane's medium (-1: vacuum), and the
+  // lanes that scattered in a medium, mpend, waiting with their next ray
+  // (m_*) for the next packet.
+  pki med = (pki)(-1);
+  uint mpend = 0u;
+  pkf m_ox = 0.0f, m_oy = 0.0f, m_oz = 0.0f, m_dx = 0.0f, m_dy = 0.0f, m_dz = 1.0f, m_len = 0.0f;
+  pkf m_tp[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b] = (pkf)(0.0f);
+  pku m_depth = (pku)(0u);
+#endif
 
   while (true) {
+#ifdef TOF_HAS_MEDIA
+    if (mpend != 0u) {  // the medium vertices' next rays
+      const pki pm = pk_mask(mpend);
+      ox = select(ox, m_ox, pm); oy = select(oy, m_oy, pm); oz = select(oz, m_oz, pm);
+      dx = select(dx, m_dx, pm); dy = select(dy, m_dy, pm); dz = select(dz, m_dz, pm);
+      plen = select(plen, m_len, pm);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], m_tp[b], pm);
+      depth = select(depth, m_depth, BVH_PK_CAT(as_uint, BVH_PACKET)(pm));
+      alive |= mpend;
+      mpend = 0u;
+    }
+#endif
     // Free lanes take the chunk's next paths, in lane order. The camera rays
     // made ahead wait in private arrays (read by a variable index: scalar
     // loads) and go into a lane by a broadcast and a masked blend.
@@ -435,6 +459,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], (pkf)(1.0f), fm);
       plen = select(plen, (pkf)(0.0f), fm);
       depth = select(depth, (pku)(0u), BVH_PK_CAT(as_uint, BVH_PACKET)(fm));
+#ifdef TOF_HAS_MEDIA
+      med = select(med, (pki)((int)P->camera_medium - 1), fm);
+#endif
       alive |= fresh;
     }
     if (alive == 0u) break;
@@ -451,6 +478,87 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     lanes_packet(&r, alive, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
     bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, tv, stack_node, stack_t);
     rays += popcount(alive);
+#ifdef TOF_HAS_MEDIA
+    // Free flight lane by lane, as shade_path's media_advance: each lane's
+    // segments (media_segment) with its path's numbers, the lanes that
+    // pass an interface surface traced on in a packet; a lane that
+    // scattered takes its medium vertex (medium_scatter, the shadow ray's
+    // transmittance by shadow_transmittance_gs, its record) and waits for
+    // the next packet with its next ray; the others reach the surface their
+    // hit now names (t, ref, hu, hv, tv: the last segment's, from ox, plen).
+    {
+      Rng mrng[BVH_PACKET];
+      uint todo = alive;
+      for (uint k = 0u; todo != 0u; ++k) {
+        uint crossed = 0u;
+        for (uint lm = todo; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+          const ulong gs = ((ulong)gs_hi[l] << 32) | gs_lo[l];
+          if (k == 0u) mrng[l] = media_rng(P, gs, depth[l]);
+          float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
+          const float3 d = (float3)(dx[l], dy[l], dz[l]);
+          const float4 h = ref[l] == 0xFFFFFFFFu ? (float4)(-1.0f, 0.0f, 0.0f, 0.0f)
+                                                 : (float4)(t[l], as_float(ref[l]), hu[l], hv[l]);
+          int mm = med[l];
+          float tpl[TOF_NBANDS];
+          for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
+          float ts = 0.0f;
+          const int mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, 1.0f, tpl, &ts);  // eta 1: no optical lengths here
+          for (int b = 0; b < TOF_NBANDS; ++b) tp[b][l] = tpl[b];
+          med[l] = mm;
+          if (mr == MEDIA_SURFACE) continue;
+          if (mr == MEDIA_CROSS) {
+            ox[l] = o4.x; oy[l] = o4.y; oz[l] = o4.z;
+            plen[l] = o4.w;
+            if (k + 1u < MEDIA_MAX_CROSSINGS) crossed |= bit;
+            else alive &= ~bit;
+            continue;
+          }
+          alive &= ~bit;
+          if (mr == MEDIA_END) continue;
+          const float3 p = o4.xyz + ts * d;
+          const float pl = o4.w + ts;
+          if (depth[l] == 0u && !accumulate) first_hit[pid[l]] = camera_first_hit(P, pl, d);
+          float c[TOF_NBANDS], tr[TOF_NBANDS];
+          float4 so, sto;
+          float3 wi;
+          float npdf, fl;
+          const uint push = medium_scatter(&sc, P, pixel[l], sample[l], gs, depth[l], p, d, pl, mm, 1.0f, tpl, c, &so,
+                                           &sto, &wi, &npdf, &fl);
+          if (depth[l] == 0u && !accumulate) first_len[pid[l]] = fl;
+          if (push & SHADE_SHADOW) {
+            ++rays;
+            if (shadow_transmittance_gs(&sc, P, gs, depth[l], so.xyz, sto.xyz, SHADOW_MEDIUM(sto.w), tr, stack_node,
+                                        stack_t)) {
+              for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= tr[b];
+              if (accumulate)
+                lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], so.w, record_value(c, 1.0f), &fx_errors);
+              else
+                record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), so.w, c, 1.0f);
+            }
+          }
+          if (push & SHADE_CONTINUE) {
+            mpend |= bit;
+            m_ox[l] = p.x; m_oy[l] = p.y; m_oz[l] = p.z;
+            m_dx[l] = wi.x; m_dy[l] = wi.y; m_dz[l] = wi.z;
+            m_len[l] = pl;
+            for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b][l] = tpl[b];
+            m_depth[l] = depth[l] + 1u;
+          }
+        }
+        todo = crossed;
+        if (crossed != 0u) {
+          pkf ct, cu, cv;
+          pku cref;
+          lanes_packet(&r, crossed, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
+          bvh_traverse_packet(&sc, &r, crossed, false, &ct, &cref, &cu, &cv, tv, stack_node, stack_t);
+          const pki cm = pk_mask(crossed);
+          t = select(t, ct, cm); hu = select(hu, cu, cm); hv = select(hv, cv, cm);
+          ref = select(ref, cref, BVH_PK_CAT(as_uint, BVH_PACKET)(cm));
+        }
+      }
+    }
+#endif
     // The interactions, lane by lane (gathers): point, its error bound,
     // geometric and shading normals, the material's reflectance.
     pkf px = 0.0f, py = 0.0f, pz = 0.0f, ex = 0.0f, ey = 0.0f, ez = 0.0f, gx = 0.0f, gy = 0.0f, gz = 1.0f;
@@ -799,8 +907,26 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         tgy = tg.y;
         tgz = tg.z;
       }
+#ifdef TOF_HAS_MEDIA
+      // Through media and interface surfaces lane by lane, as shadow_test_path:
+      // the transmittance multiplied into the lane's value.
+      uint occ = 0u;
+      for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
+        const uint l = 31 - clz(lm & (0u - lm));
+        const int sm = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]),
+                                         med[l]);
+        float tr[TOF_NBANDS];
+        if (!shadow_transmittance_gs(&sc, P, ((ulong)gs_hi[l] << 32) | gs_lo[l], depth[l], (float3)(sx[l], sy[l], sz[l]),
+                                     (float3)(tgx[l] - sx[l], tgy[l] - sy[l], tgz[l] - sz[l]), sm, tr, stack_node,
+                                     stack_t))
+          occ |= 1u << l;
+        else
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b][l] *= tr[b];
+      }
+#else
       lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
+#endif
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
       if (accumulate) {
@@ -894,6 +1020,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);
     }
     alive &= pk_bits(ok);
+#ifdef TOF_HAS_MEDIA
+    for (uint lm = alive; lm != 0u; lm &= lm - 1u) {  // the next ray's medium
+      const uint l = 31 - clz(lm & (0u - lm));
+      med[l] = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(nwx[l], nwy[l], nwz[l]), med[l]);
+    }
+#endif
     const pkf3 no = offset_origin_pk(&off, pv, nw);
     ox = no.x;
     oy = no.y;

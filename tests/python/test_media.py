@@ -603,3 +603,32 @@ def test_every_film_records_the_histograms_paths_in_a_medium(tmp_path):
             assert abs(float(sig[y, x, 0, k]) - want) <= 1e-4 * total[y, x], (x, y, k)
     gt = np.load(run('"groundtruth"', "t.npy")).astype(np.float64)
     assert gt.shape == (8, 8, 4) and np.all(np.isfinite(gt)) and np.all(gt[..., 1] >= 0)
+
+
+# ----------------------------------------------------------------- lanes against the fused kernel
+
+@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid"])
+def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, kind):
+    # trace_lanes (16 paths a work-item) runs the fused kernel's media functions lane by lane
+    # (media_segment, medium_scatter, shadow_transmittance_gs) with the same random numbers:
+    # the same estimate to float rounding, not only in expectation. The scenes of test 7
+    # (a homogeneous fog box, the camera inside fog, a grid by delta and ratio tracking),
+    # multiple scattering up to 4 vertices. Rounding (the lanes' vector dot and normalize)
+    # moves a pixel's total by ~1e-6; a path whose free flight or bin lands within rounding
+    # of a decision may diverge, which the looser bounds allow (schedule_test's lanes check:
+    # 1e-5 on the totals, 1e-3 RMS on the bins). A wrong transmittance, a missed interface or
+    # medium vertex, or different numbers move them by percents (measured: bins RMS 1e-8,
+    # every pixel within 1e-5).
+    text = bdpt_fog_scene(kind, "pathtof", 64)
+    f = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "f.txt", base_dir=tmp_path, quiet=True,
+                                    schedule="fused").data, dtype=np.float64).reshape(256, -1)
+    l = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "l.txt", base_dir=tmp_path, quiet=True,
+                                    schedule="lanes").data, dtype=np.float64).reshape(256, -1)
+    tf, tl = f.sum(axis=1), l.sum(axis=1)
+    assert tf.min() > 0
+    close = np.abs(tl - tf) <= 1e-5 * tf
+    assert close.mean() >= 0.99, (kind, np.sort(np.abs(tl - tf) / tf)[-8:])
+    assert abs(tl.sum() - tf.sum()) <= 1e-3 * tf.sum(), (kind, tl.sum(), tf.sum())
+    rms = math.sqrt(float(np.sum((l - f) ** 2)) / float(np.sum(f ** 2)))
+    print(f"{kind}: lanes/fused total {tl.sum() / tf.sum():.9f}, bins RMS {rms:.3g}, pixels to 1e-5 {close.mean():.3f}")
+    assert rms < 1e-3, (kind, rms)

@@ -23,6 +23,7 @@ docs/media-tests.md; in short:
 6. a medium with sigma_a = sigma_s = 0 equals no medium;
 7. tofbipath against tofpath in fog (a fog box before a wall; the camera inside fog);
    tofbipath also runs 1, 3 (a filled black emitting sphere) and 5;
+8. the lanes kernel against the fused kernel in the scenes of 7: the same estimate to rounding;
 and pbrt-v3's presets and defaults, a pbrt-v2 Volume slab, and every film
 reducing the same records in a medium.
 

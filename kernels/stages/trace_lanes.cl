@@ -1,12 +1,17 @@
-// The fused kernel in lanes, for the usual ToF scene: Lambertian materials
-// (their Kd maybe a texture: material_at lane by lane; glossy lobes lane by
-// lane, TOF_LANES_SCALAR_LOBES) lit by every light kind: a lone point or
-// spot light and emitting triangles in lanes, the others (distant, infinite
-// with or without a map, goniometric, projection, area lights on quadrics)
-// lane by lane with light_sample itself (a light map's texel spectrum in
-// lanes, lanes_texel_bands), and escaped camera rays see the
-// infinite light (the host's test: lanes_scene in
-// host/render/kernel_program.cpp, -DTOF_LANES_OK). A work-item renders a run
+// The fused kernel in lanes, for every material (the host's test:
+// lanes_scene in host/render/kernel_program.cpp, -DTOF_LANES_OK) lit by
+// every light kind. Lambertian materials (their Kd maybe a texture:
+// material_at lane by lane) in vector types, isotropic metal and plastic
+// without MIS with their glossy lobes lane by lane (TOF_LANES_SCALAR_LOBES),
+// and the lanes of every other material (MATM_LANES_SCALAR: specular,
+// transmitting, mixed, bumped, textured parameters, glossy under MIS) by
+// shade_vertex, the scalar kernels' own surface vertex (common/vertex.cl),
+// lane by lane (TOF_LANES_SCALAR_VERTEX). A lone point or spot light and
+// emitting triangles are sampled in lanes, the other lights (distant,
+// infinite with or without a map, goniometric, projection, area lights on
+// quadrics) lane by lane with light_sample itself (a light map's texel
+// spectrum in lanes, lanes_texel_bands); escaped specular rays see the
+// infinite light. A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
 // closest hit and the shadow ray, the interaction gathered lane by lane with the
@@ -22,7 +27,7 @@
 // written and no reduction runs (the same bytes: integer sums do not depend
 // on the order).
 //
-// The operations are shade_path's for this case (kernels/stages/shade.cl),
+// The operations are shade_path's (kernels/stages/shade.cl),
 // with the same random numbers: the vertex's arithmetic (Philox, the warps,
 // the Lambertian lobe, the light connections, the ray offsets, the records'
 // band means) is the scalar kernels' own functions, compiled at the packet
@@ -41,6 +46,7 @@
 #include "common/records.cl"
 #include "common/texture.cl"
 #include "common/medium.cl"  // participating media, compiled in by TOF_HAS_MEDIA
+#include "common/vertex.cl"  // shade_vertex: the lanes of materials not shaded in vectors
 #include "reduce/fixed_point.cl"
 #include "reduce/histogram_bin.cl"
 
@@ -117,6 +123,9 @@ inline bool lanes_textured(const Scene* sc, uint mi) {
 inline void lanes_shade_material(const Scene* sc, ShadeMaterial* sm, int mi, uint l, uint tex, const pkf* kd,
                                  const pkf* ks, pkf wd, pkf wg) {
   sm->m = sc->materials[mi];
+#ifdef TOF_HAS_ANISOTROPIC
+  sm->tangent = (float3)(0.0f);  // isotropic here (lanes_scalar_material): the frame is make_frame's
+#endif
 #ifdef TOF_HAS_TEXTURES
   sm->textured = tex;
   if (tex != 0u) {
@@ -129,6 +138,12 @@ inline void lanes_shade_material(const Scene* sc, ShadeMaterial* sm, int mi, uin
   }
 #endif
 }
+#endif
+
+#ifdef TOF_LANES_SCALAR_VERTEX
+// Whether material mi's vertices are shade_vertex's, lane by lane (the
+// host's mark: mark_lanes_materials in host/render/kernel_program.cpp).
+inline bool lanes_scalar(const Scene* sc, uint mi) { return (sc->materials[mi].mflags & MATM_LANES_SCALAR) != 0u; }
 #endif
 
 // The camera rays of paths first .. first + count - 1 of the batch (count
@@ -399,16 +414,26 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
   uint q_pixel[BVH_PACKET], q_sample[BVH_PACKET], q_lo[BVH_PACKET], q_hi[BVH_PACKET], q_lp[BVH_PACKET];
   uint qfirst = next, qn = 0u, qk = 0u;
   uint alive = 0u, rays = 0u;
+  // The lanes whose ray is specular (RAY_SPECULAR: camera rays, specular
+  // bounces), which see emitters; with MIS or the optical path length the
+  // path state's `mis` (common/mis.cl) by components.
+  uint specl = 0u;
+#ifdef TOF_MIS_STATE
+  pkf msx = 0.0f, msy = 0.0f, msz = 1.0f;
+#endif
 #ifdef TOF_HAS_MEDIA
   // Media (common/medium.cl): each lane's medium (-1: vacuum), and the
   // lanes that scattered in a medium, mpend, waiting with their next ray
-  // (m_*) for the next packet.
+  // (m_*; with MIS its phase density, m_msx) for the next packet.
   pki med = (pki)(-1);
   uint mpend = 0u;
   pkf m_ox = 0.0f, m_oy = 0.0f, m_oz = 0.0f, m_dx = 0.0f, m_dy = 0.0f, m_dz = 1.0f, m_len = 0.0f;
   pkf m_tp[TOF_NBANDS];
   for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b] = (pkf)(0.0f);
   pku m_depth = (pku)(0u);
+#ifdef TOF_MIS_STATE
+  pkf m_msx = 0.0f;
+#endif
 #endif
 
   while (true) {
@@ -420,6 +445,11 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       plen = select(plen, m_len, pm);
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], m_tp[b], pm);
       depth = select(depth, m_depth, BVH_PK_CAT(as_uint, BVH_PACKET)(pm));
+      specl &= ~mpend;  // a phase-sampled ray is not specular (medium_vertex's RAY_W(false, ...))
+#ifdef TOF_MIS_STATE
+      msx = select(msx, m_msx, pm);  // medium_vertex's MIS state; msz stays
+      msy = select(msy, (pkf)(0.0f), pm);
+#endif
       alive |= mpend;
       mpend = 0u;
     }
@@ -463,6 +493,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       med = select(med, (pki)((int)P->camera_medium - 1), fm);
 #endif
       alive |= fresh;
+      specl |= fresh;  // camera rays see emitters like specular bounces do
+#ifdef TOF_MIS_STATE
+      msx = select(msx, (pkf)(0.0f), fm);  // no glossy vertex yet; in air (index 1)
+      msy = select(msy, (pkf)(0.0f), fm);
+      msz = select(msz, (pkf)(1.0f), fm);
+#endif
     }
     if (alive == 0u) break;
     const pki first_vertex = depth == (pku)(0u);
@@ -503,13 +539,21 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           float tpl[TOF_NBANDS];
           for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
           float ts = 0.0f;
-          const int mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, 1.0f, tpl, &ts);  // eta 1: no optical lengths here
+#ifdef TOF_OPTICAL_LENGTH
+          const float eta = msz[l];  // MEDIA_ETA: the dielectric the segment lies in
+#else
+          const float eta = 1.0f;
+#endif
+          const int mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, eta, tpl, &ts);
           for (int b = 0; b < TOF_NBANDS; ++b) tp[b][l] = tpl[b];
           med[l] = mm;
           if (mr == MEDIA_SURFACE) continue;
           if (mr == MEDIA_CROSS) {
             ox[l] = o4.x; oy[l] = o4.y; oz[l] = o4.z;
             plen[l] = o4.w;
+#ifdef TOF_MIS_STATE
+            msy[l] += t[l];  // the distance MIS converts an emitter's area density by (media_advance's)
+#endif
             if (k + 1u < MEDIA_MAX_CROSSINGS) crossed |= bit;
             else alive &= ~bit;
             continue;
@@ -517,13 +561,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           alive &= ~bit;
           if (mr == MEDIA_END) continue;
           const float3 p = o4.xyz + ts * d;
-          const float pl = o4.w + ts;
+          const float pl = o4.w + eta * ts;
           if (depth[l] == 0u && !accumulate) first_hit[pid[l]] = camera_first_hit(P, pl, d);
           float c[TOF_NBANDS], tr[TOF_NBANDS];
           float4 so, sto;
           float3 wi;
           float npdf, fl;
-          const uint push = medium_scatter(&sc, P, pixel[l], sample[l], gs, depth[l], p, d, pl, mm, 1.0f, tpl, c, &so,
+          const uint push = medium_scatter(&sc, P, pixel[l], sample[l], gs, depth[l], p, d, pl, mm, eta, tpl, c, &so,
                                            &sto, &wi, &npdf, &fl);
           if (depth[l] == 0u && !accumulate) first_len[pid[l]] = fl;
           if (push & SHADE_SHADOW) {
@@ -544,6 +588,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
             m_len[l] = pl;
             for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b][l] = tpl[b];
             m_depth[l] = depth[l] + 1u;
+#ifdef TOF_MIS_STATE
+            m_msx[l] = npdf;
+#endif
           }
         }
         todo = crossed;
@@ -585,6 +632,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // fates vary.
     const uint live = alive & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
     uint flat = 0u, black = 0u, scalar = live;
+    uint full = 0u;  // the lanes shade_vertex shades (MATM_LANES_SCALAR)
 #if defined(TOF_LANES_GATHER) && defined(TOF_HAS_TRIANGLES)
     // Flat triangles by vector gathers where the target has them (AVX-512):
     // the loop below's loads for those lanes (the triangle's surface, the
@@ -618,6 +666,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         for (uint lm = flat; lm != 0u; lm &= lm - 1u) {
           const uint l = 31 - clz(lm & (0u - lm));
           if (lanes_textured(&sc, (uint)smat[l])) flat &= ~(1u << l);
+        }
+#endif
+#ifdef TOF_LANES_SCALAR_VERTEX
+        // So do shade_vertex's lanes (classified there).
+        for (uint lm = flat; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm));
+          if (lanes_scalar(&sc, (uint)smat[l])) flat &= ~(1u << l);
         }
 #endif
         if (flat != 0u) {
@@ -664,6 +719,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #endif
     for (uint lm = scalar; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
+#ifdef TOF_LANES_SCALAR_VERTEX
+      {
+        const uint idx = PRIM_INDEX(ref[l]);
+        const uint s = PRIM_KIND(ref[l]) == PRIM_TRIANGLE ? sc.tris[idx].surface : sc.quadrics[idx].surface;
+        if (lanes_scalar(&sc, sc.surfaces[s].material)) {
+          full |= 1u << l;
+          continue;
+        }
+      }
+#endif
       float3 d = (float3)(dx[l], dy[l], dz[l]);
       uint surface = 0u;
       bool done = false;
@@ -734,21 +799,93 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         first_hit[pid[l]] = camera_first_hit(P, plen[l] + t[l], d);
     }
 #ifdef TOF_HAS_INFINITE_LIGHT
-    // An escaped camera ray (the only specular ray here) sees the infinite
-    // light, as shade_path's escaped rays; an escaped bounce sees nothing,
-    // the light samples count the sky (no MIS: lanes_scene refuses TOF_HAS_MIS).
+    // An escaped specular ray (the camera's, or after a specular bounce)
+    // sees the infinite light, as shade_path's escaped rays; an escaped
+    // diffuse or glossy bounce sees nothing, the light samples count the sky
+    // (no MIS: lanes_scene refuses TOF_HAS_MIS with an infinite light).
     if (P->infinite_light != TOF_NO_SPECTRUM)
-      for (uint lm = alive & ~live & pk_bits(first_vertex); lm != 0u; lm &= lm - 1u) {
+      for (uint lm = alive & ~live & specl; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
         __global const Light* IL = &sc.lights[P->infinite_light];
         float texel[TOF_NBANDS];
         const bool mapped = infinite_light_texel(&sc, IL, (float3)(dx[l], dy[l], dz[l]), texel);
         lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
-                       l, pid[l], plp[l], 0u, plen[l], IL->spectrum, mapped ? texel : 0, 1.0f, &fx_errors);
+                       l, pid[l], plp[l], depth[l], plen[l], IL->spectrum, mapped ? texel : 0, 1.0f, &fx_errors);
       }
 #endif
-    alive = live;
-    if (alive == 0u) continue;
+    alive = live & ~full;
+    uint fpend = 0u, fcont = 0u;  // shade_vertex's lanes with a shadow ray or a next ray; with a next ray
+#ifdef TOF_LANES_SCALAR_VERTEX
+    // The lanes of other materials: shade_vertex lane by lane, the path's
+    // state handed in and out (shade_path's vertex, with the same numbers);
+    // its emission recorded here, its shadow ray traced in the packet below
+    // and its next ray blended in at the end.
+    uint f_shadow = 0u, f_cont = 0u, f_spec = 0u;
+    pkf f_ox = 0.0f, f_oy = 0.0f, f_oz = 0.0f, f_dx = 0.0f, f_dy = 0.0f, f_dz = 1.0f, f_len = 0.0f;
+    pkf f_sox = 0.0f, f_soy = 0.0f, f_soz = 0.0f, f_sdx = 0.0f, f_sdy = 0.0f, f_sdz = 0.0f, f_slen = 0.0f;
+    pkf f_tp[TOF_NBANDS], f_c[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) f_tp[b] = f_c[b] = (pkf)(0.0f);
+#ifdef TOF_MIS_STATE
+    pkf f_msx = 0.0f, f_msy = 0.0f, f_msz = 1.0f;
+#endif
+#ifdef TOF_HAS_MEDIA
+    pki f_med = (pki)(-1), f_smed = (pki)(-1);  // the next ray's and the shadow ray's media
+#endif
+    for (uint lm = full; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      const uint bit = 1u << l;
+      int ml = 0;  // the medium the ray crossed (TOF_HAS_MEDIA)
+#ifdef TOF_HAS_MEDIA
+      ml = med[l];
+#endif
+      float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
+      float4 d4 = (float4)(dx[l], dy[l], dz[l], RAY_W((specl & bit) != 0u, ml));
+      float4 ms = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+#ifdef TOF_MIS_STATE
+      ms = (float4)(msx[l], msy[l], msz[l], 0.0f);
+#endif
+      float tpl[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
+      VertexOut vo;
+      const uint v = shade_vertex(&sc, P, pid[l], pixel[l], sample[l], depth[l],
+                                  (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &o4, &d4, tpl, &ms, ml,
+                                  accumulate ? (__global float*)0 : first_len, first_hit, &vo);
+#ifdef TOF_EMISSION_RECORDS
+      if (v & SHADE_EMISSION) {
+        if (accumulate)
+          lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], vo.em_len, record_value(vo.em, vo.em_w), &fx_errors);
+        else
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_EMISSION(depth[l]), vo.em_len, vo.em, vo.em_w);
+      }
+#endif
+      if (v & SHADE_SHADOW) {
+        f_shadow |= bit;
+        f_sox[l] = vo.shadow_o.x; f_soy[l] = vo.shadow_o.y; f_soz[l] = vo.shadow_o.z;
+        f_sdx[l] = vo.shadow_d.x; f_sdy[l] = vo.shadow_d.y; f_sdz[l] = vo.shadow_d.z;
+        f_slen[l] = vo.shadow_o.w;
+        for (int b = 0; b < TOF_NBANDS; ++b) f_c[b][l] = vo.shadow_l[b];
+#ifdef TOF_HAS_MEDIA
+        f_smed[l] = SHADOW_MEDIUM(vo.shadow_d.w);
+#endif
+      }
+      if (v & SHADE_CONTINUE) {
+        f_cont |= bit;
+        if (RAY_SPECULAR(d4.w)) f_spec |= bit;
+        f_ox[l] = o4.x; f_oy[l] = o4.y; f_oz[l] = o4.z; f_len[l] = o4.w;
+        f_dx[l] = d4.x; f_dy[l] = d4.y; f_dz[l] = d4.z;
+        for (int b = 0; b < TOF_NBANDS; ++b) f_tp[b][l] = tpl[b];
+#ifdef TOF_MIS_STATE
+        f_msx[l] = ms.x; f_msy[l] = ms.y; f_msz[l] = ms.z;
+#endif
+#ifdef TOF_HAS_MEDIA
+        f_med[l] = RAY_MEDIUM(d4.w);
+#endif
+      }
+    }
+    fpend = f_shadow | f_cont;
+    fcont = f_cont;
+#endif
+    if ((alive | fpend) == 0u) continue;
     if (flat != 0u) {
       // bvh_hit_surface and interaction_at for flat triangles: the
       // barycentric point and its error bound (tri_point), the unit
@@ -769,24 +906,40 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       ny = select(ny, gy, fm);
       nz = select(nz, gz, fm);
     }
+#ifdef TOF_OPTICAL_LENGTH
+    const pkf path_len = plen + msz * t;  // the medium the segment crossed: its optical length
+#else
     const pkf path_len = plen + t;
+#endif
     const pki past_cut = path_len >= P->path_cut_m;
     const pkf wox = -dx, woy = -dy, woz = -dz;
 
 #ifdef TOF_EMISSION_RECORDS
-    // An area light seen by the camera ray (the only specular ray here):
-    // its emission record, as shade_path's add_emission.
-    if (pk_any(first_vertex))
-      for (uint l = 0u; l < BVH_PACKET; ++l) {
-        if (!((alive >> l) & 1u) || depth[l] != 0u || area[l] < 0) continue;
-        __global const Light* E = &sc.lights[area[l]];
-        if (!(gx[l] * wox[l] + gy[l] * woy[l] + gz[l] * woz[l] > 0.0f) && !(E->flags & LIGHT_TWOSIDED)) continue;
-        lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
-                       l, pid[l], plp[l], 0u, path_len[l], E->spectrum, 0, 1.0f, &fx_errors);
-      }
+    // An area light seen by a specular ray (the camera's, or after a
+    // specular bounce) or, weighted, by a glossy vertex's BSDF ray (MIS): its
+    // emission record, as shade_vertex's.
+    uint see = alive & specl;
+#ifdef TOF_HAS_MIS
+    see |= alive & pk_bits(msx > 0.0f);
+#endif
+    for (uint lm = see; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      if (area[l] < 0) continue;
+      float4 ms = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+#ifdef TOF_MIS_STATE
+      ms = (float4)(msx[l], msy[l], msz[l], 0.0f);
+#endif
+      float w_em;
+      if (!shade_emission_weight(&sc, area[l], ((specl >> l) & 1u) != 0u, ms,
+                                 (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), (float3)(gx[l], gy[l], gz[l]),
+                                 (float3)(dx[l], dy[l], dz[l]), &w_em))
+        continue;
+      lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
+                     l, pid[l], plp[l], depth[l], path_len[l], sc.lights[area[l]].spectrum, 0, w_em, &fx_errors);
+    }
 #endif
     alive &= ~black;
-    if (alive == 0u) continue;
+    if ((alive | fpend) == 0u) continue;
     const pki in = pk_mask(alive);
     // The light sample (light_sample) and its value (bsdf_eval: Lambert on
     // the side of wo).
@@ -866,7 +1019,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf w = fabs(cos_i) * factor;
 #ifdef TOF_LANES_SCALAR_LOBES
     // Lanes with a glossy lobe: bsdf_eval itself, lane by lane (the
-    // material's every lobe; no MIS here: lanes_scene refuses TOF_HAS_MIS).
+    // material's every lobe; no MIS here: with MIS such materials are
+    // shade_vertex's, MATM_LANES_SCALAR).
     const uint glossy = alive & pk_bits(wg > 0.0f);
     const pki gm = pk_mask(glossy);
     pkf fg[TOF_NBANDS];
@@ -891,15 +1045,24 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       c[b] = tp[b] * f * lsp[b] * lband[b] * w;
       sum += c[b];
     }
+#ifdef TOF_OPTICAL_LENGTH
+    const pkf light_len = path_len + msz * seg;  // the connection lies in the vertex's medium
+#else
+    const pkf light_len = path_len + seg;
+#endif
     if (pk_any(first_vertex) && !accumulate)
       for (uint l = 0u; l < BVH_PACKET; ++l)
-        if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? path_len[l] + seg[l] : path_len[l];
-    const uint shadow = pk_bits(lit & (sum > 0.0f));
+        if (((alive >> l) & 1u) && depth[l] == 0u) first_len[pid[l]] = lit[l] ? light_len[l] : path_len[l];
+    uint shadow = pk_bits(lit & (sum > 0.0f));
+    pkf shadow_len = light_len;
+#ifdef TOF_LANES_SCALAR_VERTEX
+    shadow |= f_shadow;
+#endif
     const RayOffset_pk off = offset_frame_pk(pkf3_make(ex, ey, ez), pkf3_make(gx, gy, gz));  // both rays' origins
     const pkf3 pv = pkf3_make(px, py, pz);
     if (shadow != 0u) {
       const pkf3 so = offset_origin_pk(&off, pv, pkf3_make(wix, wiy, wiz));
-      const pkf sx = so.x, sy = so.y, sz = so.z;
+      pkf sx = so.x, sy = so.y, sz = so.z;
       if (!lone) {  // offset_ray_target: an area light's point moved off its surface (none for p_err 0)
         const RayOffset_pk to = offset_frame_pk(pkf3_make(tg_ex, tg_ey, tg_ez), pkf3_make(tg_nx, tg_ny, tg_nz));
         const pkf3 tg = offset_origin_pk(&to, pkf3_make(tgx, tgy, tgz), pkf3_make(sx - tgx, sy - tgy, sz - tgz));
@@ -907,24 +1070,35 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         tgy = tg.y;
         tgz = tg.z;
       }
+      pkf sdx = tgx - sx, sdy = tgy - sy, sdz = tgz - sz;
+#ifdef TOF_LANES_SCALAR_VERTEX
+      if (f_shadow != 0u) {  // shade_vertex's shadow rays and contributions
+        const pki fm = pk_mask(f_shadow);
+        sx = select(sx, f_sox, fm); sy = select(sy, f_soy, fm); sz = select(sz, f_soz, fm);
+        sdx = select(sdx, f_sdx, fm); sdy = select(sdy, f_sdy, fm); sdz = select(sdz, f_sdz, fm);
+        shadow_len = select(shadow_len, f_slen, fm);
+        for (int b = 0; b < TOF_NBANDS; ++b) c[b] = select(c[b], f_c[b], fm);
+      }
+#endif
 #ifdef TOF_HAS_MEDIA
       // Through media and interface surfaces lane by lane, as shadow_test_path:
       // the transmittance multiplied into the lane's value.
       uint occ = 0u;
       for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
-        const int sm = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]),
-                                         med[l]);
+        int sm = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]), med[l]);
+#ifdef TOF_LANES_SCALAR_VERTEX
+        if ((f_shadow >> l) & 1u) sm = f_smed[l];
+#endif
         float tr[TOF_NBANDS];
         if (!shadow_transmittance_gs(&sc, P, ((ulong)gs_hi[l] << 32) | gs_lo[l], depth[l], (float3)(sx[l], sy[l], sz[l]),
-                                     (float3)(tgx[l] - sx[l], tgy[l] - sy[l], tgz[l] - sz[l]), sm, tr, stack_node,
-                                     stack_t))
+                                     (float3)(sdx[l], sdy[l], sdz[l]), sm, tr, stack_node, stack_t))
           occ |= 1u << l;
         else
           for (int b = 0; b < TOF_NBANDS; ++b) c[b][l] *= tr[b];
       }
 #else
-      lanes_packet(&r, shadow, sx, sy, sz, tgx - sx, tgy - sy, tgz - sz, (pkf)(1.0f));
+      lanes_packet(&r, shadow, sx, sy, sz, sdx, sdy, sdz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
 #endif
       rays += popcount(shadow);
@@ -937,7 +1111,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         uint lp_a[BVH_PACKET], bin_a[BVH_PACKET];
         float v_a[BVH_PACKET];
         BVH_PK_CAT(vstore, BVH_PACKET)(plp, 0, lp_a);
-        BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, path_len + seg, binsize, nbins), 0, bin_a);
+        BVH_PK_CAT(vstore, BVH_PACKET)(histogram_bin_pk(P, shadow_len, binsize, nbins), 0, bin_a);
         BVH_PK_CAT(vstore, BVH_PACKET)(record_value_pk(c, 1.0f), 0, v_a);
         for (uint m = seen; m != 0u; m &= m - 1u) {
           const uint l = 31 - clz(m & (0u - m));
@@ -948,14 +1122,14 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           if (!((seen >> l) & 1u)) continue;
           float cl[TOF_NBANDS];
           for (int b = 0; b < TOF_NBANDS; ++b) cl[b] = c[b][l];
-          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), path_len[l] + seg[l], cl, 1.0f);
+          record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), shadow_len[l], cl, 1.0f);
         }
       }
     }
 
     // The next bounce (bsdf_sample, the Lambertian lobe).
     alive &= ~pk_bits(past_cut | (depth + 1u >= (pku)(P->max_depth)));
-    if (alive == 0u) continue;
+    if ((alive | fcont) == 0u) continue;
     pkf u0, u1, u2, u3;
     if (ld) {  // sampler_next4: 2D dimensions dim and dim + 1
       ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth), &u0, &u1);
@@ -1035,6 +1209,28 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     dz = nwz;
     plen = path_len;
     depth += 1u;
+    specl = 0u;  // a Lambertian or glossy bounce is not specular
+#ifdef TOF_MIS_STATE
+    msx = (pkf)(0.0f);  // nor, here, a glossy vertex's (MIS marks those materials MATM_LANES_SCALAR)
+    msy = (pkf)(0.0f);  // msz stays: these vertices do not refract
+#endif
+#ifdef TOF_LANES_SCALAR_VERTEX
+    if (f_cont != 0u) {  // shade_vertex's next rays
+      const pki fm = pk_mask(f_cont);
+      ox = select(ox, f_ox, fm); oy = select(oy, f_oy, fm); oz = select(oz, f_oz, fm);
+      dx = select(dx, f_dx, fm); dy = select(dy, f_dy, fm); dz = select(dz, f_dz, fm);
+      plen = select(plen, f_len, fm);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], f_tp[b], fm);
+#ifdef TOF_MIS_STATE
+      msx = select(msx, f_msx, fm); msy = select(msy, f_msy, fm); msz = select(msz, f_msz, fm);
+#endif
+      specl = f_spec;
+#ifdef TOF_HAS_MEDIA
+      med = select(med, f_med, fm);
+#endif
+      alive |= f_cont;
+    }
+#endif
   }
   count_rays(counters, rays);
   fx_report(fx_err, fx_errors);

@@ -23,7 +23,9 @@ docs/media-tests.md; in short:
 6. a medium with sigma_a = sigma_s = 0 equals no medium;
 7. tofbipath against tofpath in fog (a fog box before a wall; the camera inside fog);
    tofbipath also runs 1, 3 (a filled black emitting sphere) and 5;
-8. the lanes kernel against the fused kernel in the scenes of 7: the same estimate to rounding;
+8. the lanes kernel against the fused kernel in the scenes of 7, and in the fog box with
+   plastic, metal and glass surfaces and an area light (MIS at the medium vertices, the
+   vertices shade_vertex shades lane by lane): the same estimate to rounding;
 and pbrt-v3's presets and defaults, a pbrt-v2 Volume slab, and every film
 reducing the same records in a medium.
 
@@ -610,7 +612,34 @@ def test_every_film_records_the_histograms_paths_in_a_medium(tmp_path):
 
 # ----------------------------------------------------------------- lanes against the fused kernel
 
-@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid"])
+def lanes_fog_scene(kind: str) -> str:
+    """The fog box of bdpt_fog_scene's "box" (16 x 16 pixels of 2 degrees, maxdepth 5) with
+    other surfaces: "plastic", a plastic wall (a glossy lobe; with the point light no MIS);
+    "plastic_area", "metal_area", "glass_area", a 0.4 m emitting square in the fog above the
+    axis too (MIS at glossy and medium vertices: phase-sampled rays that find the emitter),
+    the wall plastic or metal, or a glass ball (0.3 m, vacuum inside) in the fog on the axis
+    (specular vertices that change the medium, the optical path length inside the glass)."""
+    fog = ("AttributeBegin\n" + homogeneous("box", 0.15, 0.6, 0.5) + 'MediumInterface "box" ""\nMaterial ""\n' +
+           box(*FOG_BOX) + "AttributeEnd\n")
+    wall_m = f'Material "matte" "spectrum Kd" {flat(KD)}\n'
+    if kind.startswith("plastic"):
+        wall_m = (f'Material "plastic" "spectrum Kd" {flat(0.4)} "spectrum Ks" {flat(0.3)} '
+                  '"float roughness" [0.05]\n')
+    elif kind == "metal_area":
+        wall_m = 'Material "metal" "float roughness" [0.02]\n'
+    extra = ""
+    if kind == "glass_area":
+        extra = ('AttributeBegin\nMediumInterface "" "box"\nMaterial "glass"\nTranslate 0 0 -1.5\n'
+                 'Shape "sphere" "float radius" [0.3]\nAttributeEnd\n')
+    if kind.endswith("_area"):
+        extra += (f'AttributeBegin\nAreaLightSource "diffuse" "spectrum L" {flat(3.0)}\n' +
+                  quad((-0.2, 0.6, -1.7), (-0.2, 0.6, -1.3), (0.2, 0.6, -1.3), (0.2, 0.6, -1.7)) + "AttributeEnd\n")
+    world = (LIGHT + fog + extra + 'AttributeBegin\nMediumInterface "" ""\n' + wall_m + wall(-3.0125) +
+             "AttributeEnd\n")
+    return scene(world, res=16, fov=2.0, maxdepth=5, rng=12.0, binsize=0.25, spp=64)
+
+
+@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid", "plastic", "plastic_area", "metal_area", "glass_area"])
 def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, kind):
     # trace_lanes (16 paths a work-item) runs the fused kernel's media functions lane by lane
     # (media_segment, medium_scatter, shadow_transmittance_gs) with the same random numbers:
@@ -621,8 +650,11 @@ def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, kind):
     # of a decision may diverge, which the looser bounds allow (schedule_test's lanes check:
     # 1e-5 on the totals, 1e-3 RMS on the bins). A wrong transmittance, a missed interface or
     # medium vertex, or different numbers move them by percents (measured: bins RMS 1e-8,
-    # every pixel within 1e-5).
-    text = bdpt_fog_scene(kind, "pathtof", 64)
+    # every pixel within 1e-5). The other surfaces' scenes (lanes_fog_scene) measured bins
+    # RMS 4e-8 to 1.4e-7; in their variants with the point light alone or a matte wall, a glass
+    # ball's lanes keeping the fog inside it gave RMS 0.58, medium vertices' rays without their
+    # MIS density RMS 0.01.
+    text = bdpt_fog_scene(kind, "pathtof", 64) if kind in ("box", "camera_in_fog", "grid") else lanes_fog_scene(kind)
     f = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "f.txt", base_dir=tmp_path, quiet=True,
                                     schedule="fused").data, dtype=np.float64).reshape(256, -1)
     l = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "l.txt", base_dir=tmp_path, quiet=True,

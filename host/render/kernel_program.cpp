@@ -52,7 +52,7 @@ bool lanes_scene(const FlatScene& scene) {
   // vertices under an infinite light, whose escaped BSDF rays would need
   // their weight (the lanes see the sky from specular rays only).
   if (f.alpha || (f.mis && f.infinite_light)) return false;
-  // Media (kernels/common/medium.cl) run in lanes in tofpath and tofdirect:
+  // Media (kernels/common/medium.cl) run in lanes too (tofpath):
   // free flights, medium vertices and shadow transmittance lane by lane,
   // the surface vertices in vectors or by shade_vertex, as in other scenes.
   if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel

@@ -11,7 +11,9 @@
 // infinite with or without a map, goniometric, projection, area lights on
 // quadrics) lane by lane with light_sample itself (a light map's texel
 // spectrum in lanes, lanes_texel_bands); escaped specular rays see the
-// infinite light. A work-item renders a run
+// infinite light. Participating media (TOF_HAS_MEDIA): free flights, medium
+// vertices and shadow transmittance lane by lane with common/medium.cl's
+// functions, each lane's medium beside its ray. A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
 // closest hit and the shadow ray, the interaction gathered lane by lane with the

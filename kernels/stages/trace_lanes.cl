@@ -11,7 +11,9 @@
 // infinite with or without a map, goniometric, projection, area lights on
 // quadrics) lane by lane with light_sample itself (a light map's texel
 // spectrum in lanes, lanes_texel_bands); escaped specular rays see the
-// infinite light. A work-item renders a run
+// infinite light. Participating media (TOF_HAS_MEDIA): free flights, medium
+// vertices and shadow transmittance lane by lane with common/medium.cl's
+// functions, each lane's medium beside its ray. A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
 // closest hit and the shadow ray, the interaction gathered lane by lane with the
@@ -45,6 +47,7 @@
 #include "common/queue.cl"
 #include "common/records.cl"
 #include "common/texture.cl"
+#include "common/medium.cl"  // participating media, compiled in by TOF_HAS_MEDIA
 #include "common/vertex.cl"  // shade_vertex: the lanes of materials not shaded in vectors
 #include "reduce/fixed_point.cl"
 #include "reduce/histogram_bin.cl"
@@ -420,8 +423,39 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #ifdef TOF_MIS_STATE
   pkf msx = 0.0f, msy = 0.0f, msz = 1.0f;
 #endif
+#ifdef TOF_HAS_MEDIA
+  // Media (common/medium.cl): each lane's medium (-1: vacuum), and the
+  // lanes that scattered in a medium, mpend, waiting with their next ray
+  // (m_*; with MIS its phase density, m_msx) for the next packet.
+  pki med = (pki)(-1);
+  uint mpend = 0u;
+  pkf m_ox = 0.0f, m_oy = 0.0f, m_oz = 0.0f, m_dx = 0.0f, m_dy = 0.0f, m_dz = 1.0f, m_len = 0.0f;
+  pkf m_tp[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b] = (pkf)(0.0f);
+  pku m_depth = (pku)(0u);
+#ifdef TOF_MIS_STATE
+  pkf m_msx = 0.0f;
+#endif
+#endif
 
   while (true) {
+#ifdef TOF_HAS_MEDIA
+    if (mpend != 0u) {  // the medium vertices' next rays
+      const pki pm = pk_mask(mpend);
+      ox = select(ox, m_ox, pm); oy = select(oy, m_oy, pm); oz = select(oz, m_oz, pm);
+      dx = select(dx, m_dx, pm); dy = select(dy, m_dy, pm); dz = select(dz, m_dz, pm);
+      plen = select(plen, m_len, pm);
+      for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], m_tp[b], pm);
+      depth = select(depth, m_depth, BVH_PK_CAT(as_uint, BVH_PACKET)(pm));
+      specl &= ~mpend;  // a phase-sampled ray is not specular (medium_vertex's RAY_W(false, ...))
+#ifdef TOF_MIS_STATE
+      msx = select(msx, m_msx, pm);  // medium_vertex's MIS state; msz stays
+      msy = select(msy, (pkf)(0.0f), pm);
+#endif
+      alive |= mpend;
+      mpend = 0u;
+    }
+#endif
     // Free lanes take the chunk's next paths, in lane order. The camera rays
     // made ahead wait in private arrays (read by a variable index: scalar
     // loads) and go into a lane by a broadcast and a masked blend.
@@ -457,6 +491,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], (pkf)(1.0f), fm);
       plen = select(plen, (pkf)(0.0f), fm);
       depth = select(depth, (pku)(0u), BVH_PK_CAT(as_uint, BVH_PACKET)(fm));
+#ifdef TOF_HAS_MEDIA
+      med = select(med, (pki)((int)P->camera_medium - 1), fm);
+#endif
       alive |= fresh;
       specl |= fresh;  // camera rays see emitters like specular bounces do
 #ifdef TOF_MIS_STATE
@@ -479,6 +516,98 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     lanes_packet(&r, alive, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
     bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, tv, stack_node, stack_t);
     rays += popcount(alive);
+#ifdef TOF_HAS_MEDIA
+    // Free flight lane by lane, as shade_path's media_advance: each lane's
+    // segments (media_segment) with its path's numbers, the lanes that
+    // pass an interface surface traced on in a packet; a lane that
+    // scattered takes its medium vertex (medium_scatter, the shadow ray's
+    // transmittance by shadow_transmittance_gs, its record) and waits for
+    // the next packet with its next ray; the others reach the surface their
+    // hit now names (t, ref, hu, hv, tv: the last segment's, from ox, plen).
+    {
+      Rng mrng[BVH_PACKET];
+      uint todo = alive;
+      for (uint k = 0u; todo != 0u; ++k) {
+        uint crossed = 0u;
+        for (uint lm = todo; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+          const ulong gs = ((ulong)gs_hi[l] << 32) | gs_lo[l];
+          if (k == 0u) mrng[l] = media_rng(P, gs, depth[l]);
+          float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
+          const float3 d = (float3)(dx[l], dy[l], dz[l]);
+          const float4 h = ref[l] == 0xFFFFFFFFu ? (float4)(-1.0f, 0.0f, 0.0f, 0.0f)
+                                                 : (float4)(t[l], as_float(ref[l]), hu[l], hv[l]);
+          int mm = med[l];
+          float tpl[TOF_NBANDS];
+          for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
+          float ts = 0.0f;
+#ifdef TOF_OPTICAL_LENGTH
+          const float eta = msz[l];  // MEDIA_ETA: the dielectric the segment lies in
+#else
+          const float eta = 1.0f;
+#endif
+          const int mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, eta, tpl, &ts);
+          for (int b = 0; b < TOF_NBANDS; ++b) tp[b][l] = tpl[b];
+          med[l] = mm;
+          if (mr == MEDIA_SURFACE) continue;
+          if (mr == MEDIA_CROSS) {
+            ox[l] = o4.x; oy[l] = o4.y; oz[l] = o4.z;
+            plen[l] = o4.w;
+#ifdef TOF_MIS_STATE
+            msy[l] += t[l];  // the distance MIS converts an emitter's area density by (media_advance's)
+#endif
+            if (k + 1u < MEDIA_MAX_CROSSINGS) crossed |= bit;
+            else alive &= ~bit;
+            continue;
+          }
+          alive &= ~bit;
+          if (mr == MEDIA_END) continue;
+          const float3 p = o4.xyz + ts * d;
+          const float pl = o4.w + eta * ts;
+          if (depth[l] == 0u && !accumulate) first_hit[pid[l]] = camera_first_hit(P, pl, d);
+          float c[TOF_NBANDS], tr[TOF_NBANDS];
+          float4 so, sto;
+          float3 wi;
+          float npdf, fl;
+          const uint push = medium_scatter(&sc, P, pixel[l], sample[l], gs, depth[l], p, d, pl, mm, eta, tpl, c, &so,
+                                           &sto, &wi, &npdf, &fl);
+          if (depth[l] == 0u && !accumulate) first_len[pid[l]] = fl;
+          if (push & SHADE_SHADOW) {
+            ++rays;
+            if (shadow_transmittance_gs(&sc, P, gs, depth[l], so.xyz, sto.xyz, SHADOW_MEDIUM(sto.w), tr, stack_node,
+                                        stack_t)) {
+              for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= tr[b];
+              if (accumulate)
+                lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], so.w, record_value(c, 1.0f), &fx_errors);
+              else
+                record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), so.w, c, 1.0f);
+            }
+          }
+          if (push & SHADE_CONTINUE) {
+            mpend |= bit;
+            m_ox[l] = p.x; m_oy[l] = p.y; m_oz[l] = p.z;
+            m_dx[l] = wi.x; m_dy[l] = wi.y; m_dz[l] = wi.z;
+            m_len[l] = pl;
+            for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b][l] = tpl[b];
+            m_depth[l] = depth[l] + 1u;
+#ifdef TOF_MIS_STATE
+            m_msx[l] = npdf;
+#endif
+          }
+        }
+        todo = crossed;
+        if (crossed != 0u) {
+          pkf ct, cu, cv;
+          pku cref;
+          lanes_packet(&r, crossed, ox, oy, oz, dx, dy, dz, (pkf)(INFINITY));
+          bvh_traverse_packet(&sc, &r, crossed, false, &ct, &cref, &cu, &cv, tv, stack_node, stack_t);
+          const pki cm = pk_mask(crossed);
+          t = select(t, ct, cm); hu = select(hu, cu, cm); hv = select(hv, cv, cm);
+          ref = select(ref, cref, BVH_PK_CAT(as_uint, BVH_PACKET)(cm));
+        }
+      }
+    }
+#endif
     // The interactions, lane by lane (gathers): point, its error bound,
     // geometric and shading normals, the material's reflectance.
     pkf px = 0.0f, py = 0.0f, pz = 0.0f, ex = 0.0f, ey = 0.0f, ez = 0.0f, gx = 0.0f, gy = 0.0f, gz = 1.0f;
@@ -701,11 +830,18 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #ifdef TOF_MIS_STATE
     pkf f_msx = 0.0f, f_msy = 0.0f, f_msz = 1.0f;
 #endif
+#ifdef TOF_HAS_MEDIA
+    pki f_med = (pki)(-1), f_smed = (pki)(-1);  // the next ray's and the shadow ray's media
+#endif
     for (uint lm = full; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
       const uint bit = 1u << l;
+      int ml = 0;  // the medium the ray crossed (TOF_HAS_MEDIA)
+#ifdef TOF_HAS_MEDIA
+      ml = med[l];
+#endif
       float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
-      float4 d4 = (float4)(dx[l], dy[l], dz[l], RAY_W((specl & bit) != 0u, 0));
+      float4 d4 = (float4)(dx[l], dy[l], dz[l], RAY_W((specl & bit) != 0u, ml));
       float4 ms = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
 #ifdef TOF_MIS_STATE
       ms = (float4)(msx[l], msy[l], msz[l], 0.0f);
@@ -714,7 +850,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tpl[b] = tp[b][l];
       VertexOut vo;
       const uint v = shade_vertex(&sc, P, pid[l], pixel[l], sample[l], depth[l],
-                                  (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &o4, &d4, tpl, &ms, 0,
+                                  (float4)(t[l], as_float(ref[l]), hu[l], hv[l]), &o4, &d4, tpl, &ms, ml,
                                   accumulate ? (__global float*)0 : first_len, first_hit, &vo);
 #ifdef TOF_EMISSION_RECORDS
       if (v & SHADE_EMISSION) {
@@ -730,6 +866,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         f_sdx[l] = vo.shadow_d.x; f_sdy[l] = vo.shadow_d.y; f_sdz[l] = vo.shadow_d.z;
         f_slen[l] = vo.shadow_o.w;
         for (int b = 0; b < TOF_NBANDS; ++b) f_c[b][l] = vo.shadow_l[b];
+#ifdef TOF_HAS_MEDIA
+        f_smed[l] = SHADOW_MEDIUM(vo.shadow_d.w);
+#endif
       }
       if (v & SHADE_CONTINUE) {
         f_cont |= bit;
@@ -739,6 +878,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         for (int b = 0; b < TOF_NBANDS; ++b) f_tp[b][l] = tpl[b];
 #ifdef TOF_MIS_STATE
         f_msx[l] = ms.x; f_msy[l] = ms.y; f_msz[l] = ms.z;
+#endif
+#ifdef TOF_HAS_MEDIA
+        f_med[l] = RAY_MEDIUM(d4.w);
 #endif
       }
     }
@@ -940,8 +1082,27 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         for (int b = 0; b < TOF_NBANDS; ++b) c[b] = select(c[b], f_c[b], fm);
       }
 #endif
+#ifdef TOF_HAS_MEDIA
+      // Through media and interface surfaces lane by lane, as shadow_test_path:
+      // the transmittance multiplied into the lane's value.
+      uint occ = 0u;
+      for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
+        const uint l = 31 - clz(lm & (0u - lm));
+        int sm = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]), med[l]);
+#ifdef TOF_LANES_SCALAR_VERTEX
+        if ((f_shadow >> l) & 1u) sm = f_smed[l];
+#endif
+        float tr[TOF_NBANDS];
+        if (!shadow_transmittance_gs(&sc, P, ((ulong)gs_hi[l] << 32) | gs_lo[l], depth[l], (float3)(sx[l], sy[l], sz[l]),
+                                     (float3)(sdx[l], sdy[l], sdz[l]), sm, tr, stack_node, stack_t))
+          occ |= 1u << l;
+        else
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b][l] *= tr[b];
+      }
+#else
       lanes_packet(&r, shadow, sx, sy, sz, sdx, sdy, sdz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
+#endif
       rays += popcount(shadow);
       const uint seen = shadow & ~occ;
       if (accumulate) {
@@ -1035,6 +1196,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], tp[b] / q, ok & rr);
     }
     alive &= pk_bits(ok);
+#ifdef TOF_HAS_MEDIA
+    for (uint lm = alive; lm != 0u; lm &= lm - 1u) {  // the next ray's medium
+      const uint l = 31 - clz(lm & (0u - lm));
+      med[l] = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(nwx[l], nwy[l], nwz[l]), med[l]);
+    }
+#endif
     const pkf3 no = offset_origin_pk(&off, pv, nw);
     ox = no.x;
     oy = no.y;
@@ -1060,6 +1227,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       msx = select(msx, f_msx, fm); msy = select(msy, f_msy, fm); msz = select(msz, f_msz, fm);
 #endif
       specl = f_spec;
+#ifdef TOF_HAS_MEDIA
+      med = select(med, f_med, fm);
+#endif
       alive |= f_cont;
     }
 #endif

@@ -180,10 +180,11 @@ def main() -> int:
     # The test suite's own scenes (mostly written by the C++ tests), as the host built them on
     # the CPU: the same features with the GPU layout, each feature set once. TOF_LANES_OK
     # (and TOF_LANES_SCALAR_LOBES, TOF_LANES_SCALAR_VERTEX) compile the lanes kernel, which only CPUs build
-    # (host/render/kernel_program.cpp).
+    # (host/render/kernel_program.cpp); -cl-opt-disable is the tests' TOF_KERNEL_OPT=0, not a
+    # feature (the GPU compile below is at -O2 either way).
     def features(opts: Sequence[str]) -> Tuple[str, ...]:
         drop = ("-cl-std=", "-DTOF_NBANDS=", "-DTOF_HAS_FP64", "-DTOF_NO_FP64", "-DTOF_BAND_MAJOR", "-DTOF_LANES_OK",
-                "-DTOF_LANES_SCALAR_LOBES", "-DTOF_LANES_SCALAR_VERTEX")
+                "-DTOF_LANES_SCALAR_LOBES", "-DTOF_LANES_SCALAR_VERTEX", "-cl-opt-disable")
         return tuple(sorted(o for o in opts if not o.startswith(drop)))
     seen = {(prog, features(opts)) for prog, opts in combos}
     source_of = {prog: src for (prog, _), (src, _) in combos.items()}

@@ -220,6 +220,16 @@ std::string build_options(const DeviceInfo& device, const std::vector<std::strin
   std::string opts = kClStd;
   for (const auto& o : options) opts += " " + o;
   opts += device.has_fp64 ? " -DTOF_HAS_FP64" : " -DTOF_NO_FP64";
+  // TOF_KERNEL_OPT=0 builds the kernels unoptimised (-cl-opt-disable): on
+  // PoCL a cold build takes about half the CPU time and renders run about 4x
+  // slower, with the same output bytes (docs/testing.md, "Unoptimised kernel
+  // builds"). The test suite sets it for tests whose renders are tiny.
+  if (const char* o = std::getenv("TOF_KERNEL_OPT"); o && *o) {
+    if (std::string(o) == "0")
+      opts += " -cl-opt-disable";
+    else if (std::string(o) != "1")
+      throw std::runtime_error(fmt::format("TOF_KERNEL_OPT must be 0 or 1, not '{}'", o));
+  }
   return opts;
 }
 

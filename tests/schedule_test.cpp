@@ -326,14 +326,16 @@ TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to
   // within 4e-6, the bins' relative L2 difference 5e-7; with other numbers
   // they would differ by the noise, several per cent a pixel at 64
   // samples). One pbrt-v3 scene, one program each way: a plastic floor of
-  // textured roughness under the two area lights (MIS: its light samples
-  // and the emitters its BSDF rays hit, weighted), a wall mixing matte and
+  // textured roughness under the two area lights and a uniform sky (MIS:
+  // its light samples and the emitters its BSDF rays hit, the sky its
+  // escaped BSDF rays see, weighted), a wall mixing matte and
   // plastic by a checkerboard, a rough glass sphere (microfacet
   // transmission, the optical path length inside), a mirror, an uber sphere
   // of opacity 0.5, a translucent and a substrate sphere, a bump-mapped
   // Oren-Nayar one, an anisotropic metal one (dpdu) and a disney one with
   // spectrans.
   const std::string pre =
+      "LightSource \"infinite\" \"rgb L\" [0.5 0.5 0.5]\n"
       "Texture \"ck\" \"spectrum\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4]\n"
       "Texture \"bmp\" \"float\" \"checkerboard\" \"float uscale\" [8] \"float vscale\" [8] \"float tex1\" [0] "
       "\"float tex2\" [0.02]\nTexture \"rg\" \"float\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4] "

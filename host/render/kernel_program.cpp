@@ -48,10 +48,8 @@ bool lanes_textures(const Material& m, const MatTex* mt) {
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  // Cut-outs, which the packet traversal does not test; MIS at glossy
-  // vertices under an infinite light, whose escaped BSDF rays would need
-  // their weight (the lanes see the sky from specular rays only).
-  if (f.alpha || (f.mis && f.infinite_light)) return false;
+  // Cut-outs, which the packet traversal does not test.
+  if (f.alpha) return false;
   // Media (kernels/common/medium.cl) run in lanes too (tofpath):
   // free flights, medium vertices and shadow transmittance lane by lane,
   // the surface vertices in vectors or by shade_vertex, as in other scenes.

@@ -23,7 +23,7 @@ struct KernelProgram {
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
 // the tofpath integrator, no alpha cut-outs (the packet traversal does not
-// test them), no MIS under an infinite light and no NLOS camera.
+// test them) and no NLOS camera.
 // Every material kind is in: Lambertian ones (maybe with a textured Kd) in
 // vector types, the others lane by lane with the scalar shade_vertex
 // (kernels/common/vertex.cl; MATM_LANES_SCALAR); every light kind; media

@@ -802,18 +802,29 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     }
 #ifdef TOF_HAS_INFINITE_LIGHT
     // An escaped specular ray (the camera's, or after a specular bounce)
-    // sees the infinite light, as shade_path's escaped rays; an escaped
-    // diffuse or glossy bounce sees nothing, the light samples count the sky
-    // (no MIS: lanes_scene refuses TOF_HAS_MIS with an infinite light).
-    if (P->infinite_light != TOF_NO_SPECTRUM)
-      for (uint lm = alive & ~live & specl; lm != 0u; lm &= lm - 1u) {
+    // sees the infinite light, as shade_path's escaped rays; with MIS so
+    // does a ray a glossy or medium vertex sampled (its density in msx),
+    // weighted against the light sample's density for that direction; other
+    // escaped bounces see nothing (the light samples count the sky).
+    if (P->infinite_light != TOF_NO_SPECTRUM) {
+      uint sky = specl;
+#ifdef TOF_HAS_MIS
+      sky |= pk_bits(msx > 0.0f);
+#endif
+      for (uint lm = alive & ~live & sky; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
         __global const Light* IL = &sc.lights[P->infinite_light];
+        const float3 w = (float3)(dx[l], dy[l], dz[l]);
+        float w_sky = 1.0f;
+#ifdef TOF_HAS_MIS
+        if (!((specl >> l) & 1u)) w_sky = mis_power(msx[l], infinite_light_pdf(&sc, P->infinite_light, w));
+#endif
         float texel[TOF_NBANDS];
-        const bool mapped = infinite_light_texel(&sc, IL, (float3)(dx[l], dy[l], dz[l]), texel);
+        const bool mapped = infinite_light_texel(&sc, IL, w, texel);
         lanes_emission(P, accumulate, hist, hist_outside, binsize, nbins, radiance, rec_len, rec_val, sc.spectra, tp,
-                       l, pid[l], plp[l], depth[l], plen[l], IL->spectrum, mapped ? texel : 0, 1.0f, &fx_errors);
+                       l, pid[l], plp[l], depth[l], plen[l], IL->spectrum, mapped ? texel : 0, w_sky, &fx_errors);
       }
+    }
 #endif
     alive = live & ~full;
     uint fpend = 0u, fcont = 0u;  // shade_vertex's lanes with a shadow ray or a next ray; with a next ray

@@ -332,10 +332,14 @@ TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to
   // plastic by a checkerboard, a rough glass sphere (microfacet
   // transmission, the optical path length inside), a mirror, an uber sphere
   // of opacity 0.5, a translucent and a substrate sphere, a bump-mapped
-  // Oren-Nayar one, an anisotropic metal one (dpdu) and a disney one with
-  // spectrans.
+  // Oren-Nayar one, an anisotropic metal one (dpdu), a disney one with
+  // spectrans, and a quad with checkerboard cut-outs above them (alpha:
+  // the packet traversal drops the rejected candidates of camera, bounce
+  // and shadow rays).
   const std::string pre =
       "LightSource \"infinite\" \"rgb L\" [0.5 0.5 0.5]\n"
+      "Texture \"cut\" \"float\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4] \"float tex1\" [0] "
+      "\"float tex2\" [1]\n"
       "Texture \"ck\" \"spectrum\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4]\n"
       "Texture \"bmp\" \"float\" \"checkerboard\" \"float uscale\" [8] \"float vscale\" [8] \"float tex1\" [0] "
       "\"float tex2\" [0.02]\nTexture \"rg\" \"float\" \"checkerboard\" \"float uscale\" [4] \"float vscale\" [4] "
@@ -352,7 +356,10 @@ TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to
       ball("\"substrate\" \"rgb Kd\" [0.5 0.5 0.5] \"rgb Ks\" [0.1 0.1 0.1]", "1.0 2.0 0.3", "0.3") +
       ball("\"matte\" \"rgb Kd\" [0.6 0.6 0.6] \"float sigma\" [20] \"texture bumpmap\" \"bmp\"", "0.5 0.4 0.3", "0.3") +
       ball("\"metal\" \"float uroughness\" [0.05] \"float vroughness\" [0.3]", "1.8 1.2 0.3", "0.3") +
-      ball("\"disney\" \"float spectrans\" [0.8]", "0.4 1.3 1.0", "0.25");
+      ball("\"disney\" \"float spectrans\" [0.8]", "0.4 1.3 1.0", "0.25") +
+      "AttributeBegin\n  Material \"matte\" \"rgb Kd\" [0.7 0.7 0.7]\n  Shape \"trianglemesh\" \"point3 P\" "
+      "[0.2 1.5 1.4  1.4 1.5 1.4  1.4 2.7 1.4  0.2 2.7 1.4] \"integer indices\" [0 1 2 0 2 3] \"point2 uv\" "
+      "[0 0 1 0 1 1 0 1] \"texture alpha\" \"cut\"\nAttributeEnd\n";
   const Case cases[] = {
       {"maps", maps, true},
       {"sky", sky, true},

@@ -48,8 +48,6 @@ bool lanes_textures(const Material& m, const MatTex* mt) {
 bool lanes_scene(const FlatScene& scene) {
   const FeatureSet& f = scene.features;
   if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  // Cut-outs, which the packet traversal does not test.
-  if (f.alpha) return false;
   // Media (kernels/common/medium.cl) run in lanes too (tofpath):
   // free flights, medium vertices and shadow transmittance lane by lane,
   // the surface vertices in vectors or by shade_vertex, as in other scenes.
@@ -102,8 +100,8 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   // tested on CPUs too.
   if (layout == 1 || (layout < 0 && gpu)) k.defines.push_back("-DTOF_BAND_MAJOR");
   // Packets of BVH_PACKET rays per work-item in the intersect stages, except
-  // with alpha cut-outs, which the packet traversal does not test
-  // (kernels/common/packets.cl checks the kernels agree).
+  // with alpha cut-outs (kernels/common/packets.cl checks the kernels agree;
+  // the packet traversal tests them, but only the lanes kernel uses it so).
   if (!scene.integrator.bidirectional) {
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not
     // compile it, and only in lanes: a lanes scene rendered fused or in the
@@ -113,7 +111,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
     // Media trace their rays alone too in the other kernels: a shadow ray
     // passes interface surfaces and its medium is in dir.w
     // (kernels/common/medium.cl); trace_lanes takes them lane by lane.
-    k.rays_per_item = scene.features.alpha || (scene.features.media && !lanes) ? 1 : BVH_PACKET;
+    k.rays_per_item = (scene.features.alpha || scene.features.media) && !lanes ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
     if (lanes) {
       // A render in lanes launches trace_lanes alone (and the reductions

@@ -297,8 +297,8 @@ inline bool bvh_occluded(const Scene* g, float3 o, float3 d, float tmin, float t
 // identical to bvh_traverse's (tests/intersect_test.cpp and
 // bench/rays_bench.cpp check it). Quadric lanes are tested ray by ray with
 // quadric_intersect_range. Any hit: a ray leaves the packet when occluded, the
-// packet ends when all have. Alpha cut-outs are not supported here (callers
-// use bvh_traverse under TOF_HAS_ALPHA).
+// packet ends when all have. Alpha cut-outs (TOF_HAS_ALPHA): each ray's
+// triangle candidates pass alpha_rejects, as in bvh_traverse.
 #define BVH_PK_CAT_(a, b) a##b
 #define BVH_PK_CAT(a, b) BVH_PK_CAT_(a, b)
 typedef BVH_PK_CAT(float, BVH_PACKET) pkf;
@@ -532,6 +532,17 @@ TOF_HOT uint bvh_traverse_packet(const Scene* g, BvhPacket* r, uint valid, const
             pkf t, u, v;
             pki ok = pk_tri_intersect(r, bf, j, tc, &t, &u, &v) & act;
             if (!pk_any(ok)) continue;
+#ifdef TOF_HAS_ALPHA
+            // Cut-outs: a candidate the alpha texture rejects is dropped for
+            // its ray, as if the triangle were absent (bvh_traverse tests
+            // only the candidates that would be nearer; the test has no side
+            // effects, so each ray's result is the same).
+            for (uint am = pk_bits(ok); am != 0u; am &= am - 1u) {
+              const int l = 31 - clz(am & (0u - am));
+              if (alpha_rejects(g, ref, u[l], v[l], any_hit)) ok[l] = 0;
+            }
+            if (!pk_any(ok)) continue;
+#endif
             if (any_hit) {
               uint hb = pk_bits(ok);
               occluded |= hb;

@@ -40,6 +40,7 @@
 // tests/schedule_test.cpp checks.
 #include "common/args.cl"
 #include "common/bvh.cl"
+#include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA
 #include "common/camera.cl"
 #include "common/interaction.cl"
 #include "common/light.cl"

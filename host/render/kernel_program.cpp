@@ -46,13 +46,11 @@ bool lanes_textures(const Material& m, const MatTex* mt) {
 }  // namespace
 
 bool lanes_scene(const FlatScene& scene) {
-  const FeatureSet& f = scene.features;
-  if (scene.integrator.bidirectional || scene.integrator.kind != IntegratorKind::Path) return false;
-  // Media (kernels/common/medium.cl) run in lanes too (tofpath):
-  // free flights, medium vertices and shadow transmittance lane by lane,
-  // the surface vertices in vectors or by shade_vertex, as in other scenes.
-  if (f.nlos) return false;  // Camera "nlos" paths start on the wall (kernels/common/nlos.cl): the fused kernel
-  return true;
+  // Every tofpath scene: media (kernels/common/medium.cl: free flights,
+  // medium vertices and shadow transmittance lane by lane), alpha cut-outs
+  // (the packet traversal's), NLOS captures (their vertices all
+  // shade_vertex's, mark_lanes_materials).
+  return !scene.integrator.bidirectional && scene.integrator.kind == IntegratorKind::Path;
 }
 
 bool lanes_scalar_vertices(const FlatScene& scene) {
@@ -66,8 +64,10 @@ void mark_lanes_materials(FlatScene& scene) {
     Material& m = scene.materials[i];
     const MatTex* mt = i < scene.mat_tex.size() ? &scene.mat_tex[i] : nullptr;
     // Glossy vertices with MIS weigh their light sample and the emitter
-    // their BSDF ray finds: shade_vertex's.
-    const bool in_vectors =
+    // their BSDF ray finds: shade_vertex's. So are every vertex of an NLOS
+    // capture (Camera "nlos": the wall departure, the arrival's weight and
+    // the laser spot as the light sample, kernels/common/nlos.cl).
+    const bool in_vectors = !scene.features.nlos &&
         (lanes_vector_material(m) || (lanes_scalar_material(m) && !scene.features.mis)) && lanes_textures(m, mt);
     m.mflags = in_vectors ? m.mflags & ~MATM_LANES_SCALAR : m.mflags | MATM_LANES_SCALAR;
   }

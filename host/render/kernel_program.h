@@ -22,8 +22,8 @@ struct KernelProgram {
 };
 
 // Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
-// the tofpath integrator and no NLOS camera (alpha cut-outs are in: the
-// packet traversal tests them).
+// the tofpath integrator (alpha cut-outs are in: the packet traversal tests
+// them; so is the NLOS camera, its vertices all shade_vertex's).
 // Every material kind is in: Lambertian ones (maybe with a textured Kd) in
 // vector types, the others lane by lane with the scalar shade_vertex
 // (kernels/common/vertex.cl; MATM_LANES_SCALAR); every light kind; media

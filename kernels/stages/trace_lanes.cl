@@ -160,9 +160,9 @@ inline bool lanes_scalar(const Scene* sc, uint mi) { return (sc->materials[mi].m
 // tile (pixel_offset + i / spp_batch). Each goes to the caller's private
 // array of BVH_PACKET, lane by lane or by one vector store (writing lane l
 // of a vector through a pointer loaded and stored the whole vector).
-inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_list, uint first, uint count,
-                         float* ox, float* oy, float* oz, float* dx, float* dy, float* dz, uint* pixel,
-                         uint* sample, uint* gs_lo, uint* gs_hi, float* fx_film, float* fy_film,
+inline void lanes_camera(const Scene* sc, __constant RenderParams* P, __global const uint* pixel_list, uint first,
+                         uint count, float* ox, float* oy, float* oz, float* dx, float* dy, float* dz, float* len0,
+                         uint* pixel, uint* sample, uint* gs_lo, uint* gs_hi, float* fx_film, float* fy_film,
                          uint* local_pixel) {
   // Path i is sample i % spp_batch of the batch's pixel i / spp_batch (the
   // tile's pixel_offset + i / spp_batch): the divisions once, then counted on
@@ -184,7 +184,23 @@ inline void lanes_camera(__constant RenderParams* P, __global const uint* pixel_
     gs_hi[l] = (uint)(g >> 32);
     fx_film[l] = (float)px;
     fy_film[l] = (float)py;
+    len0[l] = 0.0f;
   }
+#ifdef TOF_HAS_NLOS
+  // Camera "nlos": each path's first ray ends at its sensed wall point and
+  // starts with the device legs' length (nlos_path_start, as generate's).
+  for (uint l = 0u; l < BVH_PACKET; ++l) {
+    float4 o4, d4;
+    float2 film;
+    nlos_path_start(sc, P, pixel_list + P->pixel_offset, first + min(l, count - 1u), &o4, &d4, &film);
+    ox[l] = o4.x; oy[l] = o4.y; oz[l] = o4.z;
+    dx[l] = d4.x; dy[l] = d4.y; dz[l] = d4.z;
+    len0[l] = o4.w;
+    fx_film[l] = film.x;
+    fy_film[l] = film.y;
+  }
+  return;
+#endif
   if (P->camera_type != CAM_ORTHOGRAPHIC && !(P->lens_radius > 0.0f)) {
     const pku vpixel = BVH_PK_CAT(vload, BVH_PACKET)(0, pixel), vsample = BVH_PK_CAT(vload, BVH_PACKET)(0, sample), vlo = BVH_PK_CAT(vload, BVH_PACKET)(0, gs_lo), vhi = BVH_PK_CAT(vload, BVH_PACKET)(0, gs_hi);
     pku r0, r1, r2, r3;
@@ -413,7 +429,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       gs_hi = (pku)(0u), plp = (pku)(0u);
   // The camera rays made ahead: qn of them, from path qfirst on; qk handed out.
   float q_ox[BVH_PACKET], q_oy[BVH_PACKET], q_oz[BVH_PACKET], q_dx[BVH_PACKET], q_dy[BVH_PACKET], q_dz[BVH_PACKET],
-      q_fx[BVH_PACKET], q_fy[BVH_PACKET];
+      q_len[BVH_PACKET], q_fx[BVH_PACKET], q_fy[BVH_PACKET];
   uint q_pixel[BVH_PACKET], q_sample[BVH_PACKET], q_lo[BVH_PACKET], q_hi[BVH_PACKET], q_lp[BVH_PACKET];
   uint qfirst = next, qn = 0u, qk = 0u;
   uint alive = 0u, rays = 0u;
@@ -468,8 +484,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         qn = min((uint)BVH_PACKET, end - next);
         qk = 0u;
         next += qn;
-        lanes_camera(P, pixel_list, qfirst, qn, q_ox, q_oy, q_oz, q_dx, q_dy, q_dz, q_pixel, q_sample, q_lo, q_hi,
-                     q_fx, q_fy, q_lp);
+        lanes_camera(&sc, P, pixel_list, qfirst, qn, q_ox, q_oy, q_oz, q_dx, q_dy, q_dz, q_len, q_pixel, q_sample, q_lo,
+                     q_hi, q_fx, q_fy, q_lp);
       }
       const uint l = 31 - clz(freel & (0u - freel));
       const pki lm = pk_mask(1u << l);
@@ -478,6 +494,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       pid = select(pid, (pku)(qfirst + qk), lmu);
       ox = select(ox, (pkf)(q_ox[qk]), lm); oy = select(oy, (pkf)(q_oy[qk]), lm); oz = select(oz, (pkf)(q_oz[qk]), lm);
       dx = select(dx, (pkf)(q_dx[qk]), lm); dy = select(dy, (pkf)(q_dy[qk]), lm); dz = select(dz, (pkf)(q_dz[qk]), lm);
+      plen = select(plen, (pkf)(q_len[qk]), lm);
       pixel = select(pixel, (pku)(q_pixel[qk]), lmu);
       sample = select(sample, (pku)(q_sample[qk]), lmu);
       gs_lo = select(gs_lo, (pku)(q_lo[qk]), lmu);
@@ -490,13 +507,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     if (fresh != 0u) {
       const pki fm = pk_mask(fresh);
       for (int b = 0; b < TOF_NBANDS; ++b) tp[b] = select(tp[b], (pkf)(1.0f), fm);
-      plen = select(plen, (pkf)(0.0f), fm);
       depth = select(depth, (pku)(0u), BVH_PK_CAT(as_uint, BVH_PACKET)(fm));
 #ifdef TOF_HAS_MEDIA
       med = select(med, (pki)((int)P->camera_medium - 1), fm);
 #endif
       alive |= fresh;
+#ifndef TOF_HAS_NLOS
       specl |= fresh;  // camera rays see emitters like specular bounces do
+#else
+      specl &= ~fresh;  // an NLOS path's first ray (to its wall point) is not specular (nlos_path_start's)
+#endif
 #ifdef TOF_MIS_STATE
       msx = select(msx, (pkf)(0.0f), fm);  // no glossy vertex yet; in air (index 1)
       msy = select(msy, (pkf)(0.0f), fm);

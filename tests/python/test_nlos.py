@@ -297,17 +297,20 @@ def test_example_scene_v2_and_v3_same_capture(tmp_path):
     assert np.array_equal(H[0], H[1])
 
 
-def test_schedules_same_bytes_and_lanes_refused(tmp_path):
-    """The wavefront stages (the GPUs' schedule) write the fused kernel's bytes; the lanes
-    kernel does not take NLOS scenes."""
+def test_schedules_same_bytes(tmp_path):
+    """The wavefront stages (the GPUs' schedule) and the lanes kernel (a CPU's default: 16 paths
+    a work-item, each NLOS vertex shade_vertex's) write the fused kernel's bytes: the same
+    functions with the same random numbers, and fixed-point bins whose sums do not depend on
+    the order."""
     text = scene_text(4, '"string scan" ["exhaustive"] "integer laserxresolution" [2] "integer laseryresolution" [1]',
                       spp=8, maxdepth=3)
     fused, _ = render(tmp_path, "s", text, "--schedule", "fused")
     data = fused.read_bytes()
     out, _ = render(tmp_path, "s", text, "--schedule", "wavefront")
     assert out.read_bytes() == data
-    _, r = render(tmp_path, "s", text, "--schedule", "lanes", expect=2)
-    assert "nlos" in r.stderr
+    out, r = render(tmp_path, "s", text, "--profile")
+    assert "trace_lanes" in r.stdout + r.stderr
+    assert out.read_bytes() == data
 
 
 @pytest.mark.parametrize("scan", ['"string scan" ["exhaustive"] "integer laserxresolution" [2] "integer laseryresolution" [2]',

@@ -360,14 +360,23 @@ TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to
       "AttributeBegin\n  Material \"matte\" \"rgb Kd\" [0.7 0.7 0.7]\n  Shape \"trianglemesh\" \"point3 P\" "
       "[0.2 1.5 1.4  1.4 1.5 1.4  1.4 2.7 1.4  0.2 2.7 1.4] \"integer indices\" [0 1 2 0 2 3] \"point2 uv\" "
       "[0 0 1 0 1 1 0 1] \"texture alpha\" \"cut\"\nAttributeEnd\n";
+  const std::string materials =
+      material_room(pre, "\"plastic\" \"rgb Kd\" [0.3 0.3 0.3] \"rgb Ks\" [0.5 0.5 0.5] \"texture roughness\" \"rg\"",
+                    "\"mix\" \"string namedmaterial1\" [\"a\"] \"string namedmaterial2\" [\"b\"] \"texture amount\" \"ck\"",
+                    "\"glass\" \"float uroughness\" [0.1] \"float vroughness\" [0.1]", extra, true);
+  // The same room under pbrt-v3's directlighting (light samples at the first
+  // hit and at the ends of specular chains, a glossy vertex's BSDF ray
+  // looking for emitters only): every vertex shade_vertex's, the program the
+  // room's (the integrator is a parameter).
+  std::string direct = materials;
+  const std::string pathtof = "Integrator \"pathtof\"";
+  REQUIRE(direct.find(pathtof) != std::string::npos);
+  direct.replace(direct.find(pathtof), pathtof.size(), "Integrator \"directlighting\"");
   const Case cases[] = {
       {"maps", maps, true},
       {"sky", sky, true},
-      {"materials",
-       material_room(pre, "\"plastic\" \"rgb Kd\" [0.3 0.3 0.3] \"rgb Ks\" [0.5 0.5 0.5] \"texture roughness\" \"rg\"",
-                     "\"mix\" \"string namedmaterial1\" [\"a\"] \"string namedmaterial2\" [\"b\"] \"texture amount\" \"ck\"",
-                     "\"glass\" \"float uroughness\" [0.1] \"float vroughness\" [0.1]", extra, true),
-       true},
+      {"materials", materials, true},
+      {"direct", direct, true},
       {"textured", textured},
       {"glossy", glossy},
       {"glossy_v3", glossy_v3},
@@ -435,34 +444,38 @@ TEST_CASE("lanes: scenes of every material kind agree with the scalar kernels to
     CHECK(total > 0.1);  // the film is lit (the spot: 0.34; the point light: 3.5)
     CHECK(std::sqrt(d2 / n2) < 1e-3);
   }
-  // The groundtruth film's d, and a scene lanes cannot render.
-  const std::string gt = dir.write(
-      "gt.pbrt", corner_scene("Film \"groundtruth\"", "Sampler \"random\" \"integer pixelsamples\" [16]",
-                              "SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [1]", 12));
-  Run bad = run_tof("--quiet --schedule lanes --outfile " + dir.file("gt.txt") + " " + gt);
-  CHECK(bad.code == 2);
-  CHECK(has(bad.out, "--schedule lanes renders tofpath scenes"));
+  // The groundtruth film's d and L, with tofpath (Lambertian lanes in
+  // vectors) and tofdirect (every vertex shade_vertex's, which writes them).
+  const std::string gtd = dir.write(
+      "gtd.pbrt", corner_scene("Film \"groundtruth\"", "Sampler \"random\" \"integer pixelsamples\" [16]",
+                               "SurfaceIntegrator \"tofdirect\" \"integer maxdepth\" [1]", 12));
   const std::string gtp = dir.write(
       "gtp.pbrt", corner_scene("Film \"groundtruth\"", "Sampler \"random\" \"integer pixelsamples\" [16]", path, 12));
-  std::vector<PixelHist> g[2];
-  int k = 0;
-  for (const std::string& how : {std::string("fused"), std::string("lanes")}) {
-    const std::string out = dir.file("gtp_" + how + ".txt");
-    Run r = run_tof("--quiet --seed 4 --schedule " + how + " --outfile " + out + " " + gtp);
-    INFO(how << ": " << r.out);
-    REQUIRE(r.code == 0);
-    g[k++] = read_histogram(out);  // "# x y d L": one pair (d, L)
-  }
-  REQUIRE(g[0].size() == 144);
-  for (std::size_t p = 0; p < g[0].size(); ++p) {
-    REQUIRE(g[0][p].pairs.size() == 1);
-    REQUIRE(g[1][p].pairs.size() == 1);
-    CHECK(g[1][p].pairs[0].first == doctest::Approx(g[0][p].pairs[0].first).epsilon(1e-5));
-    CHECK(g[1][p].pairs[0].second == doctest::Approx(g[0][p].pairs[0].second).epsilon(1e-5));
+  for (const std::string& sc : {gtd, gtp}) {
+    std::vector<PixelHist> g[2];
+    int k = 0;
+    for (const std::string& how : {std::string("fused"), std::string("lanes")}) {
+      const std::string out = dir.file("gt_" + how + ".txt");
+      Run r = run_tof("--quiet --seed 4 --schedule " + how + " --outfile " + out + " " + sc);
+      INFO(sc << " " << how << ": " << r.out);
+      REQUIRE(r.code == 0);
+      g[k++] = read_histogram(out);  // "# x y d L": one pair (d, L)
+    }
+    INFO(sc);
+    REQUIRE(g[0].size() == 144);
+    double lit_sum = 0.0;
+    for (std::size_t p = 0; p < g[0].size(); ++p) {
+      REQUIRE(g[0][p].pairs.size() == 1);
+      REQUIRE(g[1][p].pairs.size() == 1);
+      CHECK(g[1][p].pairs[0].first == doctest::Approx(g[0][p].pairs[0].first).epsilon(1e-5));
+      CHECK(g[1][p].pairs[0].second == doctest::Approx(g[0][p].pairs[0].second).epsilon(1e-5));
+      lit_sum += g[0][p].pairs[0].second;
+    }
+    CHECK(lit_sum > 0.0);
   }
 }
 
-TEST_CASE("auto: lanes for the corner and the room, the fused kernel for tofdirect, on a CPU") {
+TEST_CASE("auto: lanes for the corner, the room and tofdirect on a CPU") {
   TempDir dir("schedule_auto");
   const std::string corner = dir.write(
       "c.pbrt", corner_scene("Film \"histogram\" \"float range\" [20] \"float binsize\" [0.1]",
@@ -481,6 +494,6 @@ TEST_CASE("auto: lanes for the corner and the room, the fused kernel for tofdire
   INFO(a.out << b.out << c.out);
   CHECK(has(a.out, "trace_lanes"));
   CHECK(has(b.out, "trace_lanes"));  // the glass sphere and the emitting sphere: shade_vertex's lanes
-  CHECK(has(c.out, "trace_paths"));
-  CHECK_FALSE(has(c.out, "trace_lanes"));
+  CHECK(has(c.out, "trace_lanes"));  // every vertex shade_vertex's (a direct-lighting integrator)
+  CHECK_FALSE(has(c.out, "trace_paths"));
 }

@@ -46,11 +46,12 @@ bool lanes_textures(const Material& m, const MatTex* mt) {
 }  // namespace
 
 bool lanes_scene(const FlatScene& scene) {
-  // Every tofpath scene: media (kernels/common/medium.cl: free flights,
-  // medium vertices and shadow transmittance lane by lane), alpha cut-outs
-  // (the packet traversal's), NLOS captures (their vertices all
+  // Every scene but tofbipath's (its own program): media
+  // (kernels/common/medium.cl: free flights, medium vertices and shadow
+  // transmittance lane by lane), alpha cut-outs (the packet traversal's),
+  // NLOS captures and the direct-lighting integrators (their vertices all
   // shade_vertex's, mark_lanes_materials).
-  return !scene.integrator.bidirectional && scene.integrator.kind == IntegratorKind::Path;
+  return !scene.integrator.bidirectional;
 }
 
 bool lanes_scalar_vertices(const FlatScene& scene) {
@@ -66,8 +67,11 @@ void mark_lanes_materials(FlatScene& scene) {
     // Glossy vertices with MIS weigh their light sample and the emitter
     // their BSDF ray finds: shade_vertex's. So are every vertex of an NLOS
     // capture (Camera "nlos": the wall departure, the arrival's weight and
-    // the laser spot as the light sample, kernels/common/nlos.cl).
-    const bool in_vectors = !scene.features.nlos &&
+    // the laser spot as the light sample, kernels/common/nlos.cl) and of the
+    // direct-lighting integrators (tofdirect, directlighting, whitted: light
+    // samples at the first hit or the ends of specular chains only).
+    const bool vector_vertices = scene.integrator.kind == IntegratorKind::Path && !scene.features.nlos;
+    const bool in_vectors = vector_vertices &&
         (lanes_vector_material(m) || (lanes_scalar_material(m) && !scene.features.mis)) && lanes_textures(m, mt);
     m.mflags = in_vectors ? m.mflags & ~MATM_LANES_SCALAR : m.mflags | MATM_LANES_SCALAR;
   }

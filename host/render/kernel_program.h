@@ -21,9 +21,10 @@ struct KernelProgram {
   std::size_t rays_per_item = 1;
 };
 
-// Whether tofpath can render the scene in lanes (kernels/stages/trace_lanes.cl):
-// the tofpath integrator (alpha cut-outs are in: the packet traversal tests
-// them; so is the NLOS camera, its vertices all shade_vertex's).
+// Whether the scene can render in lanes (kernels/stages/trace_lanes.cl):
+// every integrator but tofbipath (alpha cut-outs are in: the packet
+// traversal tests them; so are the NLOS camera and the direct-lighting
+// integrators, their vertices all shade_vertex's).
 // Every material kind is in: Lambertian ones (maybe with a textured Kd) in
 // vector types, the others lane by lane with the scalar shade_vertex
 // (kernels/common/vertex.cl; MATM_LANES_SCALAR); every light kind; media

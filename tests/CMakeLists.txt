@@ -159,14 +159,14 @@ endforeach()
 # Tests whose renders are tiny, so that cold kernel builds are most of their
 # time, build the kernels unoptimised (TOF_KERNEL_OPT=0, -cl-opt-disable: a cold
 # PoCL build in about half the CPU time, renders about 4x slower, the same
-# bytes; docs/testing.md, "Unoptimised kernel builds"). They compare schedules,
-# layouts and options with each other, so both sides run the same code; the
-# tests that check closed forms, references and the renderer's own speed
-# paths (bsdf_test, media, films, split/merge, memory) keep optimised kernels.
-# The list shares its programs: mis_path_length_test's scenes are those of
-# schedule_test and bdpt_test.
+# bytes, so what they check does not change; docs/testing.md, "Unoptimised
+# kernel builds"). The tests whose renders are larger (bsdf_test, media,
+# films, split/merge, memory) keep optimised kernels: they take longer
+# unoptimised. The list shares its programs: mis_path_length_test's scenes
+# are those of schedule_test and bdpt_test.
 foreach(t schedule_test mis_path_length_test render_image_test bdpt_test materials_test colour_test
-          lights_test alpha_test device_fallback_test python_test_autogenerate slurm_tests)
+          lights_test alpha_test device_fallback_test python_test_autogenerate slurm_tests textures_test
+          python_test_nlos)
   if(TEST ${t})
     get_test_property(${t} ENVIRONMENT env)
     set_tests_properties(${t} PROPERTIES ENVIRONMENT "${env};TOF_KERNEL_OPT=0")

@@ -1,6 +1,9 @@
 // HDF5 (libhdf5's C API): one float32 dataset of shape (yres, xres, dims...)
 // named after the film, chunked by rows of pixels and compressed (shuffle +
-// deflate 4), with the render's attributes on it (film_writer.h FilmMeta).
+// deflate 1: the corner's 100 x 100 x 1500-bin tofbipath histogram, 256 spp,
+// renders in 2.6-2.8 s instead of 3.4 s at deflate 4, whose zlib took 18 % of
+// the process on 2 cores, for a file 3.7 % larger: 23.0 against 22.2 MB),
+// with the render's attributes on it (film_writer.h FilmMeta).
 // Rows are written as they complete, so the file streams. A histogram of
 // Camera "nlos" is written in y-tal's capture format instead (NlosWriter,
 // docs/nlos.md).
@@ -126,7 +129,7 @@ class Hdf5Writer final : public RasterWriter {
     Id dcpl(check(h5_.H5Pcreate(h5_.H5P_CLS_DATASET_CREATE_ID_g), "property list"), h5_.H5Pclose);
     check(h5_.H5Pset_chunk(dcpl.id, int(chunk.size()), chunk.data()), "chunk");
     check(h5_.H5Pset_shuffle(dcpl.id), "shuffle");
-    check(h5_.H5Pset_deflate(dcpl.id, 4), "deflate");
+    check(h5_.H5Pset_deflate(dcpl.id, 1), "deflate");
     // No creation time in the file: the same render writes the same bytes
     // (toftracer merge's output is byte-identical to the single render).
     check(h5_.H5Pset_obj_track_times(dcpl.id, 0), "track times");
@@ -274,7 +277,7 @@ class NlosWriter final : public RasterWriter {
     hid_t dcpl = check(h5_.H5Pcreate(h5_.H5P_CLS_DATASET_CREATE_ID_g), "property list");
     check(h5_.H5Pset_chunk(dcpl, int(chunk.size()), chunk.data()), "chunk");
     check(h5_.H5Pset_shuffle(dcpl), "shuffle");
-    check(h5_.H5Pset_deflate(dcpl, 4), "deflate");
+    check(h5_.H5Pset_deflate(dcpl, 1), "deflate");
     check(h5_.H5Pset_obj_track_times(dcpl, 0), "track times");
     dset_ = check(h5_.H5Dcreate2(file_, "H", h5_.H5T_IEEE_F32LE_g, space_, H5P_DEFAULT, dcpl, H5P_DEFAULT), "dataset");
     h5_.H5Pclose(dcpl);

@@ -110,7 +110,7 @@ def test_histogram_hdf5_round_trip_with_h5py(hist):
     with h5py.File(tmp / "h.h5", "r") as f:
         d = f["histogram"]
         assert d.dtype == np.float32 and d.shape == a.shape
-        assert d.chunks is not None and d.compression == "gzip" and d.shuffle
+        assert d.chunks is not None and d.compression == "gzip" and d.compression_opts == 1 and d.shuffle
         assert np.array_equal(d[...], a)
         at = d.attrs
         assert at["binsize"] == pytest.approx(0.05) and at["range"] == pytest.approx(12)

@@ -79,10 +79,11 @@ struct Rendered {
   std::vector<float> L;
 };
 
-Rendered render(const TempDir& dir, const std::string& name, const std::string& scene) {
+// args: extra options (a schedule).
+Rendered render(const TempDir& dir, const std::string& name, const std::string& scene, const std::string& args = "") {
   std::string sp = dir.write(name + ".pbrt", scene + "WorldEnd\n"), out = dir.file(name + ".exr");
   Rendered r;
-  Run run = run_tof("--quiet --seed 3 --outfile \"" + out + "\" \"" + sp + "\"");
+  Run run = run_tof("--quiet --seed 3 " + args + " --outfile \"" + out + "\" \"" + sp + "\"");
   r.code = run.code;
   r.log = run.out;
   r.path = out;
@@ -197,6 +198,23 @@ TEST_CASE("shadowalpha (v3): seen by the camera, no shadow where it is 0; alpha 
   auto both_cam = render(dir, "both_cam", header(3, 0) + quad(-1, "\"texture alpha\" \"chk\" \"texture shadowalpha\" \"chk2\""));
   check_pixels(both_cam, [](double x, double y) { return chk(-1, x, y) ? 0.75 : 0.25; },
                "alpha and shadowalpha checkerboards, camera");
+}
+
+TEST_CASE("the wavefront stages cut the same holes: alpha and shadowalpha in packets") {
+  // The tests above render in the lanes kernel (a CPU's default); the
+  // wavefront's intersect stages (the GPUs' schedule) trace their closest
+  // and shadow rays in packets of BVH_PACKET, which test the cut-outs too.
+  TempDir dir("alpha_wavefront");
+  const double lit = 0.25 * kCos45;
+  auto both = render(dir, "both", header(3, -1) + quad(-3, "\"texture alpha\" \"chk\" \"texture shadowalpha\" \"chk2\""),
+                     "--schedule wavefront");
+  check_pixels(both, [&](double x, double y) {
+    return x < 0 && chk(-3, x - 1, y) && chk2(-3, x - 1, y) ? 0.0 : lit;
+  }, "wavefront: alpha and shadowalpha checkerboards, shadows", lit);
+  auto cam = render(dir, "cam", header(3, 0) + quad(-1, "\"texture alpha\" \"chk\" \"texture shadowalpha\" \"chk2\""),
+                    "--schedule wavefront");
+  check_pixels(cam, [](double x, double y) { return chk(-1, x, y) ? 0.75 : 0.25; },
+               "wavefront: alpha and shadowalpha checkerboards, camera");
 }
 
 TEST_CASE("alpha compiles in only where a mesh has a cut-out") {

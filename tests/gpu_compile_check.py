@@ -223,8 +223,7 @@ def main() -> int:
                             + "\n".join(p.stderr.splitlines()[:60]))
 
     # 2. The union of the features per program at 256 bands: private memory. One union per
-    # TOF_RAYS_PER_ITEM of the program (alpha cut-outs need 1, the packets 16, and the kernels
-    # refuse the two together), so both traversals are measured.
+    # TOF_RAYS_PER_ITEM of the program (media outside the lanes kernel need 1, the others 16), so both traversals are measured.
     union: Dict[str, Dict[str, str]] = {}
     witness: Dict[str, str] = {}
     for (prog, opts), (src, rel) in combos.items():

@@ -61,16 +61,17 @@ bool lanes_scalar_vertices(const FlatScene& scene) {
 }
 
 void mark_lanes_materials(FlatScene& scene) {
+  // Every vertex of an NLOS capture (Camera "nlos": the wall departure, the
+  // arrival's weight and the laser spot as the light sample,
+  // kernels/common/nlos.cl) and of the direct-lighting integrators
+  // (tofdirect, directlighting, whitted: light samples at the first hit or
+  // the ends of specular chains only) is shade_vertex's.
+  const bool vector_vertices = scene.integrator.kind == IntegratorKind::Path && !scene.features.nlos;
   for (std::size_t i = 0; i < scene.materials.size(); ++i) {
     Material& m = scene.materials[i];
     const MatTex* mt = i < scene.mat_tex.size() ? &scene.mat_tex[i] : nullptr;
     // Glossy vertices with MIS weigh their light sample and the emitter
-    // their BSDF ray finds: shade_vertex's. So are every vertex of an NLOS
-    // capture (Camera "nlos": the wall departure, the arrival's weight and
-    // the laser spot as the light sample, kernels/common/nlos.cl) and of the
-    // direct-lighting integrators (tofdirect, directlighting, whitted: light
-    // samples at the first hit or the ends of specular chains only).
-    const bool vector_vertices = scene.integrator.kind == IntegratorKind::Path && !scene.features.nlos;
+    // their BSDF ray finds: shade_vertex's.
     const bool in_vectors = vector_vertices &&
         (lanes_vector_material(m) || (lanes_scalar_material(m) && !scene.features.mis)) && lanes_textures(m, mt);
     m.mflags = in_vectors ? m.mflags & ~MATM_LANES_SCALAR : m.mflags | MATM_LANES_SCALAR;
@@ -103,9 +104,9 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   // bands in one cache line); --layout forces either, so the GPU layout is
   // tested on CPUs too.
   if (layout == 1 || (layout < 0 && gpu)) k.defines.push_back("-DTOF_BAND_MAJOR");
-  // Packets of BVH_PACKET rays per work-item in the intersect stages, except
-  // with alpha cut-outs (kernels/common/packets.cl checks the kernels agree;
-  // the packet traversal tests them, but only the lanes kernel uses it so).
+  // Packets of BVH_PACKET rays per work-item in the intersect stages
+  // (kernels/common/packets.cl checks the kernels agree; the packet traversal
+  // tests alpha cut-outs as bvh_traverse does).
   if (!scene.integrator.bidirectional) {
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not
     // compile it, and only in lanes: a lanes scene rendered fused or in the
@@ -115,7 +116,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
     // Media trace their rays alone too in the other kernels: a shadow ray
     // passes interface surfaces and its medium is in dir.w
     // (kernels/common/medium.cl); trace_lanes takes them lane by lane.
-    k.rays_per_item = (scene.features.alpha || scene.features.media) && !lanes ? 1 : BVH_PACKET;
+    k.rays_per_item = scene.features.media && !lanes ? 1 : BVH_PACKET;
     k.defines.push_back("-DTOF_RAYS_PER_ITEM=" + std::to_string(k.rays_per_item));
     if (lanes) {
       // A render in lanes launches trace_lanes alone (and the reductions

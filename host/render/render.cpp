@@ -127,9 +127,6 @@ class PathBackend final : public IntegratorBackend {
  public:
   PathBackend(const FlatScene& scene, Schedule schedule)
       : scene_(scene), nb_(std::size_t(scene.features.nbands)), schedule_(schedule) {
-    if (schedule_ == Schedule::Lanes && !lanes_scene(scene))  // (on a GPU bind refuses it too)
-      throw OptionError(
-          "--schedule lanes does not render this scene; it needs --schedule fused or wavefront");
     // Record slots (kernels/common/records.cl): a light sample per depth, and
     // an emission record per depth only where emitters can be hit.
     const bool emission_records = scene.features.area_lights || scene.features.infinite_light;

@@ -11,7 +11,4 @@
 #if TOF_RAYS_PER_ITEM != 1 && TOF_RAYS_PER_ITEM != BVH_PACKET
 #error "TOF_RAYS_PER_ITEM must be 1 or BVH_PACKET"
 #endif
-#if defined(TOF_HAS_ALPHA) && TOF_RAYS_PER_ITEM != 1
-#error "alpha cut-outs need TOF_RAYS_PER_ITEM 1 in the intersect stages (the host's choice: render/kernel_program.cpp)"
-#endif
 #endif

@@ -5,8 +5,10 @@
 // Packet any-hit traversal, BVH_PACKET queue entries per work-item, at every
 // depth: measured 9 % faster end to end on the Cornell box than packets at
 // depth 0 only (3.90-3.96 s against 4.22-4.35 s, 16 spp), with identical
-// output. With alpha cut-outs every ray goes alone (TOF_RAYS_PER_ITEM 1,
-// common/packets.cl: the host's decision, by which it also launches). Either way the same rays are found occluded.
+// output; alpha cut-outs are tested in packets as by the single-ray
+// traversal. With media every ray goes alone (TOF_RAYS_PER_ITEM 1,
+// common/packets.cl: the host's decision, by which it also launches). Either
+// way the same rays are found occluded.
 #include "common/args.cl"
 #include "common/bvh.cl"
 #include "common/alpha.cl"  // cut-outs, compiled in by TOF_HAS_ALPHA

@@ -1,6 +1,7 @@
 // HDF5 (libhdf5's C API): one float32 dataset of shape (yres, xres, dims...)
 // named after the film, chunked by rows of pixels and compressed (shuffle +
-// deflate 1: the corner's 100 x 100 x 1500-bin tofbipath histogram, 256 spp,
+// deflate 1: the corner's 100 x 100 x 1500-bin tofbipath histogram, 256 spp
+// (bench/scenes/lanes/tofbipath_corner.pbrt, a 2-vCPU AMD EPYC, AVX-512),
 // renders in 2.6-2.8 s instead of 3.4 s at deflate 4, whose zlib took 18 % of
 // the process on 2 cores, for a file 3.7 % larger: 23.0 against 22.2 MB),
 // with the render's attributes on it (film_writer.h FilmMeta).

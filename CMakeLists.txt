@@ -116,6 +116,8 @@ set(TOF_KERNEL_FILES
     kernels/tests/runtime_broken.cl
     kernels/tests/runtime_cond_include.cl
     kernels/tests/runtime_inc.h
+    kernels/tests/runtime_inc2.h
+    kernels/tests/runtime_repeat_include.cl
     kernels/tests/runtime_probe.cl)
 list(TRANSFORM TOF_KERNEL_FILES PREPEND ${CMAKE_SOURCE_DIR}/)
 set(TOF_R123_FILES

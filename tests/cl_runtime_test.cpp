@@ -69,6 +69,38 @@ TEST_CASE("runtime: a file first included inside a dropped #if branch is still t
   CHECK(out[63] == 3.5f);
 }
 
+// How often `needle` occurs in `s`.
+std::size_t count_of(const std::string& s, const std::string& needle) {
+  std::size_t n = 0;
+  for (std::size_t p = s.find(needle); p != std::string::npos; p = s.find(needle, p + 1)) ++n;
+  return n;
+}
+
+TEST_CASE("runtime: a guarded file's repeats are left out of the expansion only where they are certainly empty") {
+  const std::string src = cl::program_source("tests/runtime_repeat_include.cl");
+  // runtime_inc.h: at file level, then inside each runtime_inc2.h expansion,
+  // where it is already in: once. runtime_inc2.h: once in the #ifdef branch
+  // (twice included), once in #else, once after #endif.
+  CHECK(count_of(src, "return 3.5f") == 1);
+  CHECK(count_of(src, "return 0.25f") == 3);
+  // The shipped program: each guarded file of the corner's lanes program
+  // once, not once per inclusion (17 MB before, about 1 MB).
+  const std::string prog = cl::program_source("tof_program.cl");
+  CHECK(prog.size() < 4000000);
+  CHECK(count_of(prog, "#define TOF_COMPAT_H") <= 2);
+  auto dev = cl::select_device("cpu");
+  cl::Context ctx(dev);
+  for (const char* d : {"-DPROBE_A", "-DPROBE_B"}) {
+    auto prog_a = ctx.build("tests/runtime_repeat_include.cl", {d});
+    auto by = ctx.upload(std::vector<float>(8, 0.0f), CL_MEM_READ_WRITE);
+    cl_kernel k = prog_a.kernel("probe");
+    cl::set_args(k, "probe", by);
+    ctx.launch(k, 8, 0, "probe");
+    ctx.finish();
+    CHECK(ctx.download<float>(by, 8)[7] == 3.75f);
+  }
+}
+
 TEST_CASE("runtime: a second build of the same program comes from the disk cache") {
   namespace fs = std::filesystem;
   // A folder of this process's own: checkouts running the suite at once do not share it.

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -125,14 +126,19 @@ uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
 }
 
 // Expands #include "x" from the source table, with #line markers so build
-// logs point at the original file. Every #include is expanded where it
-// stands, even when the file was expanded before: the expansion cannot see
-// #if, so skipping a repeat would lose a file whose first inclusion sits in a
-// branch the compiler drops. Include guards (every common/ and shared/ file
-// has one) make the repeats empty; `chain` (the files being expanded) only
-// stops a file from including itself.
+// logs point at the original file. The expansion cannot see which #if
+// branches the compiler takes, so a repeat is left out only where it is
+// certainly empty: the file has an include guard around all of it, and an
+// earlier inclusion stands outside every #if branch that is still open (or
+// in the same branch), so its guard is defined by then. A file first included
+// in a branch the compiler may drop is expanded again where it is included
+// next (tests/cl_runtime_test.cpp). Repeats left in cost: the corner's
+// program was 17 MB of mostly guarded-out copies, lexed by PoCL's
+// preprocessor at every start (docs/architecture.md, "The kernel program
+// cache").
+// `chain` (the files being expanded) stops a file from including itself.
 // `#include "x"` or `#include <x>` (spaces allowed around '#'): *target = x.
-// (A hand-written match: std::regex over the megabyte of expanded kernel
+// (A hand-written match: std::regex over the megabytes of expanded kernel
 // source took 110-190 ms of every start-up.)
 bool include_target(std::string_view line, std::string* target) {
   std::size_t i = 0;
@@ -162,48 +168,147 @@ bool source_exists(const std::string& name) {
   return false;
 }
 
-void expand(const std::string& name, std::string& out, std::vector<std::string>& chain,
-            int depth) {
-  if (depth > 32) throw std::runtime_error("kernel #include nesting too deep at " + name);
-  if (std::find(chain.begin(), chain.end(), name) != chain.end()) return;
-  chain.push_back(name);
-  std::string text = load_source(name);
-  int lineno = 0;
-  out += fmt::format("#line 1 \"{}\"\n", name);
+// One directive's name and its first word: "ifndef", "G" for `# ifndef G`;
+// false for a line that is not a directive.
+bool directive(std::string_view line, std::string_view* name, std::string_view* arg) {
+  std::size_t i = 0;
+  auto skip = [&] {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+  };
+  auto word = [&] {
+    const std::size_t b = i;
+    while (i < line.size() && (std::isalnum(static_cast<unsigned char>(line[i])) || line[i] == '_')) ++i;
+    return line.substr(b, i - b);
+  };
+  skip();
+  if (i >= line.size() || line[i] != '#') return false;
+  ++i;
+  skip();
+  *name = word();
+  skip();
+  *arg = word();
+  return true;
+}
+
+// Calls f(line, in_comment) for each line of text: in_comment when the line
+// starts inside a /* comment (a '#' there is no directive).
+template <class F>
+void for_lines(const std::string& text, F&& f) {
+  bool block = false;
   std::size_t pos = 0;
   while (pos < text.size()) {
     std::size_t eol = text.find('\n', pos);
     if (eol == std::string::npos) eol = text.size();
-    std::string_view line(text.data() + pos, eol - pos);
+    const std::string_view line(text.data() + pos, eol - pos);
     pos = eol + 1;
-    ++lineno;
-    std::string target;
-    if (include_target(line, &target)) {
-      bool found = false;
-      // Relative to the including file first (Random123's own includes), then
-      // relative to kernels/.
-      auto slash = name.rfind('/');
-      std::vector<std::string> candidates;
-      if (slash != std::string::npos) candidates.push_back(name.substr(0, slash + 1) + target);
-      candidates.push_back(target);
-      for (const auto& cand : candidates) {
-        if (source_exists(cand)) {
-          target = cand;
-          found = true;
-          break;
+    f(line, block);
+    for (std::size_t i = 0; i + 1 < line.size(); ++i) {
+      if (!block && line[i] == '/' && line[i + 1] == '/') break;
+      if (!block && line[i] == '/' && line[i + 1] == '*') block = true, ++i;
+      else if (block && line[i] == '*' && line[i + 1] == '/') block = false, ++i;
+    }
+  }
+}
+
+bool opens_branch(std::string_view d) { return d == "if" || d == "ifdef" || d == "ifndef"; }
+
+// The macro of an include guard around the whole of `text` (`#ifndef G`,
+// `#define G` as its first directives, their #endif its last line of code),
+// or "" when there is none.
+std::string include_guard(const std::string& text) {
+  int depth = 0, n = 0;
+  std::string guard;
+  bool closed = false, code_after = false;
+  for_lines(text, [&](std::string_view line, bool in_comment) {
+    std::string_view d, a;
+    const bool dir = !in_comment && directive(line, &d, &a);
+    const auto blank = line.find_first_not_of(" \t\r") == std::string_view::npos ||
+                       line.substr(line.find_first_not_of(" \t\r")).rfind("//", 0) == 0;
+    if (closed && !blank && !in_comment) code_after = true;
+    if (!dir) return;
+    ++n;
+    if (n == 1 && d == "ifndef" && !a.empty()) guard = std::string(a);
+    if (n == 2 && !(d == "define" && a == guard)) guard.clear();
+    if (opens_branch(d)) ++depth;
+    else if (d == "endif" && --depth == 0) closed = true;
+    else if (depth == 1 && (d == "else" || d == "elif")) guard.clear();  // the guard's own branch
+  });
+  return closed && !code_after && depth == 0 ? guard : std::string();
+}
+
+struct Expander {
+  explicit Expander(std::string& o) : out(o) {}
+  std::string& out;
+  std::vector<std::string> chain;
+  // Per open #if branch (outermost first, the file level at 0): the guarded
+  // files an inclusion in that branch expanded.
+  std::vector<std::vector<std::string>> done{{}};
+
+  bool expanded(const std::string& name) const {
+    for (const auto& d : done)
+      if (std::find(d.begin(), d.end(), name) != d.end()) return true;
+    return false;
+  }
+
+  void expand(const std::string& name, int depth) {
+    if (depth > 32) throw std::runtime_error("kernel #include nesting too deep at " + name);
+    if (std::find(chain.begin(), chain.end(), name) != chain.end()) return;
+    std::string text = load_source(name);
+    const std::string guard = include_guard(text);
+    if (!guard.empty() && expanded(name)) return;
+    chain.push_back(name);
+    out += fmt::format("#line 1 \"{}\"\n", name);
+    int lineno = 0, level = 0;  // level: this file's #if depth (its guard's not counted)
+    bool guard_open = false;
+    for_lines(text, [&](std::string_view line, bool in_comment) {
+      ++lineno;
+      std::string_view d, a;
+      if (!in_comment && directive(line, &d, &a)) {
+        std::string target;
+        if (d == "include" && include_target(line, &target) && include(name, target, depth)) {
+          out += fmt::format("#line {} \"{}\"\n", lineno + 1, name);
+          return;
+        }
+        if (opens_branch(d)) {
+          if (!guard.empty() && !guard_open && level == 0) {
+            guard_open = true;  // the guard: its content is the file's own level
+          } else {
+            ++level;
+            done.emplace_back();
+          }
+        } else if ((d == "else" || d == "elif") && level > 0) {
+          done.back().clear();
+        } else if (d == "endif" && level > 0) {
+          --level;
+          done.pop_back();
         }
       }
-      if (found) {
-        expand(target, out, chain, depth + 1);
-        out += fmt::format("#line {} \"{}\"\n", lineno + 1, name);
-        continue;
+      out += line;
+      out += '\n';
+    });
+    // An unbalanced #if (the compiler reports it) closes with its file here.
+    for (; level > 0; --level) done.pop_back();
+    chain.pop_back();
+    if (!guard.empty()) done.back().push_back(name);
+  }
+
+  // Expands `target` as included from `from`; false when it is no kernel source.
+  bool include(const std::string& from, std::string target, int depth) {
+    // Relative to the including file first (Random123's own includes), then
+    // relative to kernels/.
+    auto slash = from.rfind('/');
+    std::vector<std::string> candidates;
+    if (slash != std::string::npos) candidates.push_back(from.substr(0, slash + 1) + target);
+    candidates.push_back(target);
+    for (const auto& cand : candidates) {
+      if (source_exists(cand)) {
+        expand(cand, depth + 1);
+        return true;
       }
     }
-    out += line;
-    out += '\n';
+    return false;
   }
-  chain.pop_back();
-}
+};
 
 }  // namespace
 
@@ -211,8 +316,7 @@ void set_kernel_dir(const std::string& dir) { g_kernel_dir = dir; }
 
 std::string program_source(const std::string& main_file) {
   std::string source;
-  std::vector<std::string> chain;
-  expand(main_file, source, chain, 0);
+  Expander(source).expand(main_file, 0);
   return source;
 }
 

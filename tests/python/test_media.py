@@ -640,7 +640,7 @@ def lanes_fog_scene(kind: str) -> str:
 
 
 @pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid", "plastic", "plastic_area", "metal_area", "glass_area"])
-def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, kind):
+def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, monkeypatch, kind):
     # trace_lanes (16 paths a work-item) runs the fused kernel's media functions lane by lane
     # (media_segment, medium_scatter, shadow_transmittance_gs) with the same random numbers:
     # the same estimate to float rounding, not only in expectation. The scenes of test 7
@@ -655,6 +655,11 @@ def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, kind):
     # ball's lanes keeping the fog inside it gave RMS 0.58, medium vertices' rays without their
     # MIS density RMS 0.01.
     text = bdpt_fog_scene(kind, "pathtof", 64) if kind in ("box", "camera_in_fog", "grid") else lanes_fog_scene(kind)
+    if kind not in ("box", "camera_in_fog", "grid"):
+        # Programs no other test builds: unoptimised kernels build in half the CPU time and
+        # write the same bytes (docs/testing.md, "Unoptimised kernel builds"): 31 -> 14 CPU-s
+        # for these four scenes, cold.
+        monkeypatch.setenv("TOF_KERNEL_OPT", "0")
     f = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "f.txt", base_dir=tmp_path, quiet=True,
                                     schedule="fused").data, dtype=np.float64).reshape(256, -1)
     l = np.asarray(toftracer.render(text, seed=5, outfile=tmp_path / "l.txt", base_dir=tmp_path, quiet=True,

@@ -212,16 +212,6 @@ def main() -> int:
             for (prog, opts), (src, rel) in sorted(combos.items())
             for t in TARGETS
             for fp64, extra in (("fp64", ["-DTOF_HAS_FP64"]), ("no fp64", NO_FP64))]
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        results = list(pool.map(lambda j: clang(cc, j[4], [*j[1], *j[6], "-fsyntax-only", "-Werror"], j[2]), jobs))
-    for (prog, opts, src, rel, t, fp64, extra), p in zip(jobs, results):
-        n += 1
-        status = "ok" if p.returncode == 0 else "FAILED"
-        print(f"{status:6s} {t:6s} {fp64:7s} {prog} ({rel}) {' '.join(opts[1:])}")
-        if p.returncode != 0:
-            failures.append(f"{prog} for {t} ({fp64}), options {' '.join(opts)} (from {rel}):\n"
-                            + "\n".join(p.stderr.splitlines()[:60]))
-
     # 2. The union of the features per program at 256 bands: private memory. One union per
     # TOF_RAYS_PER_ITEM of the program (media outside the lanes kernel need 1, the others 16), so both traversals are measured.
     union: Dict[str, Dict[str, str]] = {}
@@ -236,7 +226,8 @@ def main() -> int:
             if name == "-DTOF_TEX_STACK":
                 value = str(max(int(value), int(u.get(name, "0") or 0)))
             u[name] = value
-    print(f"\nprivate memory per work-item at 256 bands, all features (limit {PRIVATE_LIMIT} bytes):")
+    # The -O2 compiles (seconds each) start first, the front-end runs beside them.
+    union_jobs = []
     for prog, u in sorted(union.items()):
         u["-DTOF_NBANDS"] = "256"
         scene = src_dir / witness[prog]
@@ -245,27 +236,38 @@ def main() -> int:
         if rc != 0:
             failures.append(f"{prog}: --kernel-source at 256 bands failed:\n{err}")
             continue
-        for layout in ("band",):  # the GPU layout; path-major measured the same
-            opts = [f"{k}={v}" if v else k for k, v in sorted(u.items())
-                    if k != "-DTOF_BAND_MAJOR" or layout == "band"]
-            for t in TARGETS:
-                extra = ["-mllvm", "-amdgpu-assume-external-call-stack-size=0"] if t == "amdgcn" else []
-                asm = work / f"union_{prog.replace(' ', '_').replace('/', '_')}.{layout}.{t}.s"
-                p = clang(cc, t, ["-cl-std=CL1.2", *opts, "-DTOF_HAS_FP64", "-O2", "-S", "-o", str(asm), *extra], src)
-                if p.returncode != 0:
-                    failures.append(f"{prog} ({layout}-major) for {t} at -O2:\n" + "\n".join(p.stderr.splitlines()[:60]))
-                    continue
-                sizes = private_sizes(t, asm.read_text())
-                if not sizes:
-                    failures.append(f"{prog} for {t}: no kernels found in {asm}")
-                worst = max(sizes.items(), key=lambda kv: kv[1], default=("-", 0))
-                print(f"  {prog:16s} {layout}-major {t:6s} " +
-                      ", ".join(f"{k} {v}" for k, v in sorted(sizes.items())))
-                for k, v in sizes.items():
-                    if v > PRIVATE_LIMIT:
-                        failures.append(f"{prog} ({layout}-major, {t}): kernel {k} needs {v} bytes of private memory "
-                                        f"per work-item at 256 bands, more than {PRIVATE_LIMIT}")
-                del worst
+        layout = "band"  # the GPU layout; path-major measured the same
+        opts = [f"{k}={v}" if v else k for k, v in sorted(u.items())]
+        for t in TARGETS:
+            extra = ["-mllvm", "-amdgpu-assume-external-call-stack-size=0"] if t == "amdgcn" else []
+            asm = work / f"union_{prog.replace(' ', '_').replace('/', '_')}.{layout}.{t}.s"
+            union_jobs.append((prog, layout, t, asm,
+                               ["-cl-std=CL1.2", *opts, "-DTOF_HAS_FP64", "-O2", "-S", "-o", str(asm), *extra], src))
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        pending = [pool.submit(clang, cc, j[2], j[4], j[5]) for j in union_jobs]
+        results = list(pool.map(lambda j: clang(cc, j[4], [*j[1], *j[6], "-fsyntax-only", "-Werror"], j[2]), jobs))
+        union_results = [f.result() for f in pending]
+    for (prog, opts, src, rel, t, fp64, extra), p in zip(jobs, results):
+        n += 1
+        status = "ok" if p.returncode == 0 else "FAILED"
+        print(f"{status:6s} {t:6s} {fp64:7s} {prog} ({rel}) {' '.join(opts[1:])}")
+        if p.returncode != 0:
+            failures.append(f"{prog} for {t} ({fp64}), options {' '.join(opts)} (from {rel}):\n"
+                            + "\n".join(p.stderr.splitlines()[:60]))
+
+    print(f"\nprivate memory per work-item at 256 bands, all features (limit {PRIVATE_LIMIT} bytes):")
+    for (prog, layout, t, asm, _, _), p in zip(union_jobs, union_results):
+        if p.returncode != 0:
+            failures.append(f"{prog} ({layout}-major) for {t} at -O2:\n" + "\n".join(p.stderr.splitlines()[:60]))
+            continue
+        sizes = private_sizes(t, asm.read_text())
+        if not sizes:
+            failures.append(f"{prog} for {t}: no kernels found in {asm}")
+        print(f"  {prog:16s} {layout}-major {t:6s} " + ", ".join(f"{k} {v}" for k, v in sorted(sizes.items())))
+        for k, v in sizes.items():
+            if v > PRIVATE_LIMIT:
+                failures.append(f"{prog} ({layout}-major, {t}): kernel {k} needs {v} bytes of private memory "
+                                f"per work-item at 256 bands, more than {PRIVATE_LIMIT}")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     if failures:

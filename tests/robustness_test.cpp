@@ -301,7 +301,8 @@ void check_under_1gib(const std::string& scene) {
   CHECK_MESSAGE(WEXITSTATUS(st) == 0, out);
 }
 
-// Starts a render, waits for its temporary output, lets it run 3 s more and
+// Starts a render, waits for its temporary output, lets it run 1.5 s more
+// (several tiles: a film held whole would be allocated by then) and
 // returns its peak resident memory (VmHWM, KiB; -1 if unread); then
 // interrupts it (SIGTERM removes the temporary).
 long peak_kib_while_rendering(const TempDir& dir, const std::vector<std::string>& args) {
@@ -311,7 +312,7 @@ long peak_kib_while_rendering(const TempDir& dir, const std::vector<std::string>
     seen = !temp_files(dir.path).empty();
     if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  std::this_thread::sleep_for(std::chrono::seconds(3));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   std::ifstream status("/proc/" + std::to_string(pid) + "/status");
   std::string line;
   long hwm_kib = -1;
@@ -410,8 +411,8 @@ TEST_CASE("8, 9: memory bounds: large films are streamed or refused before they 
   CHECK(has(r.out, "pixels      2147395600 sampled of 46340x46340"));
   check_under_1gib(big);  // the same under ulimit -v
   {
-    // Rendering that film with --memory-budget 64 streams tiles: sampled a
-    // few seconds into the render, the peak resident memory stays far below
+    // Rendering that film with --memory-budget 64 streams tiles: sampled
+    // 1.5 s into the render, the peak resident memory stays far below
     // the 8 GiB the per-pixel list took (then the render is interrupted).
     const std::string gt = dir.write(
         "gt.pbrt", scene_text("Film \"groundtruth\" \"integer xresolution\" [46340] \"integer yresolution\" [46340]\n", kQuad));

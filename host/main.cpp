@@ -311,8 +311,9 @@ int main(int argc, char** argv) {
   app.add_option("--schedule", schedule,
                  "tofpath/tofdirect kernels: auto (on CPUs lanes where the scene allows, else fused; wavefront on GPUs), "
                  "wavefront (a kernel per stage and depth: --profile times each stage), fused (one work-item per path "
-                 "through every depth; the same bytes as wavefront) or lanes (16 paths a work-item in vector types, for "
-                 "Lambertian scenes, see docs/options.md; the same results to rounding)")
+                 "through every depth; the same bytes as wavefront) or lanes (16 paths a work-item, CPUs only: every "
+                 "tofpath and tofdirect scene, see docs/options.md; the same results to rounding); tofbipath has its "
+                 "own kernels")
       ->check(CLI::IsMember({"auto", "wavefront", "fused", "lanes"}));
   double budget_mib = 0.0;
   app.add_option("--memory-budget", budget_mib,
@@ -495,6 +496,9 @@ int main(int argc, char** argv) {
       for (const auto& w : sd.warnings) std::fprintf(stderr, "%s\n", w.c_str());
       for (const auto& w : fs.warnings) std::fprintf(stderr, "%s\n", w.c_str());
       for (const auto& w : tof::report_unused(sd, strict)) std::fprintf(stderr, "%s\n", w.c_str());
+      if (schedule != "auto" && fs.integrator.bidirectional)
+        std::fprintf(stderr, "toftracer: note: --schedule %s is for tofpath and tofdirect: %s renders with tofbipath's own kernels\n",
+                     schedule.c_str(), scene_path.c_str());
       if (check) {
         print_summary(sd, fs);
         return 0;

@@ -85,6 +85,11 @@ TEST_CASE("cli: tofbipath checks and renders (bidirectional), never substituting
   CHECK(c.code == 0);
   CHECK_FALSE(has(c.out, "not available"));
   CHECK(has(c.out, "light       bidirectional: paths of up to 5 surface vertices"));
+  CHECK_FALSE(has(c.out, "--schedule"));
+  // --schedule is for the unidirectional kernels: a note, not a silent no-op.
+  auto s = run("--check --schedule lanes " + (dir / "s.pbrt").string());
+  CHECK(s.code == 0);
+  CHECK(has(s.out, "note: --schedule lanes is for tofpath and tofdirect"));
   auto r = run("--quiet " + (dir / "s.pbrt").string());
   INFO(r.out);
   CHECK(r.code == 0);

@@ -29,8 +29,17 @@ if os.path.isdir(os.path.join(_PKG, "toftracer")):
     sys.path.insert(0, _PKG)  # the source tree's own package before an installed one
 import toftracer  # noqa: E402  (pip install -e python/, scripts/setup.sh)
 from toftracer import textio as tofdata  # noqa: E402
-from toftracer.plotting import (_regular_bins, make_figure, output_paths, plot_histogram,  # noqa: E402,F401
-                                save_figure_atomic)
+
+# The drawing functions (toftracer.plotting), imported when first used: matplotlib's import
+# is most of a run's 0.7 s, and a bad input is refused without it.
+_PLOTTING = ("_regular_bins", "make_figure", "output_paths", "plot_histogram", "save_figure_atomic")
+
+
+def __getattr__(name: str):
+    if name in _PLOTTING:
+        from toftracer import plotting
+        return getattr(plotting, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
@@ -55,8 +64,7 @@ def _parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
 
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parse_args(argv)
-    outputs = output_paths(args.output, jpeg=args.jpeg, png=not args.no_png, svg=not args.no_svg)
-    if not outputs:
+    if args.no_png and args.no_svg and not args.jpeg:
         print("tofplot: error: nothing to write (--no-png and --no-svg without --jpeg)", file=sys.stderr)
         return 2
     try:
@@ -89,6 +97,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     d, L = hists[key]
     title = f"{os.path.basename(args.input)} \u2014 pixel ({args.x}, {args.y})"
+    from toftracer.plotting import output_paths, plot_histogram
+    outputs = output_paths(args.output, jpeg=args.jpeg, png=not args.no_png, svg=not args.no_svg)
     try:
         plot_histogram(d, L, title, outputs, dpi=args.dpi)
     except OSError as e:

@@ -108,6 +108,7 @@ def plot_batch(name: str, root: Path, log=None, jobs: Optional[int] = None) -> B
         done = (_plot_step(name, n, v, dirs, params.pixels) for n, v in steps)
     else:
         # Forked workers start with matplotlib imported (about 1 s a fresh interpreter).
+        import toftracer.plotting  # noqa: F401
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
         done = pool.map(_plot_step, *zip(*((name, n, v, dirs, params.pixels) for n, v in steps)))

@@ -35,7 +35,6 @@ _PKG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
 if os.path.isdir(os.path.join(_PKG, "toftracer")):
     sys.path.insert(0, _PKG)  # the source tree's own package before an installed one
 import toftracer  # noqa: E402  (pip install -e python/, scripts/setup.sh)
-from toftracer.plotting import cube_frames, frame_label  # noqa: E402
 
 
 def _parse_args(argv: Optional[Sequence[str]]) -> argparse.Namespace:
@@ -88,6 +87,7 @@ def make_frames(film: "toftracer.FilmData", args: argparse.Namespace) -> np.ndar
     step = max(1, args.step)
     idx = list(range(first, last + 1, step))
     sub = np.stack([cube[..., i:i + step].sum(axis=-1) for i in idx], axis=-1)
+    from toftracer.plotting import cube_frames, frame_label  # matplotlib: imported once the input is read
     frames = cube_frames(sub, norm=args.norm, percentile=args.percentile, gamma=args.gamma,
                          cmap=None if args.cmap == "gray" else args.cmap)
     zoom = args.zoom or max(1, int(np.ceil(256 / frames.shape[1])))

@@ -163,10 +163,11 @@ endforeach()
 # kernel builds"). The tests whose renders are larger (bsdf_test, media,
 # films, split/merge, memory) keep optimised kernels: they take longer
 # unoptimised. The list shares its programs: mis_path_length_test's scenes
-# are those of schedule_test and bdpt_test.
+# are those of schedule_test and bdpt_test. python_test_autogenerate is not
+# in it: its renders with the real binary are 100 x 100 frames of the corner,
+# whose programs the optimised tests build too (48 -> 40 CPU-s warm).
 foreach(t schedule_test mis_path_length_test render_image_test bdpt_test materials_test colour_test
-          lights_test alpha_test device_fallback_test python_test_autogenerate slurm_tests textures_test
-          python_test_nlos)
+          lights_test alpha_test device_fallback_test slurm_tests textures_test python_test_nlos)
   if(TEST ${t})
     get_test_property(${t} ENVIRONMENT env)
     set_tests_properties(${t} PROPERTIES ENVIRONMENT "${env};TOF_KERNEL_OPT=0")

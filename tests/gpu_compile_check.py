@@ -13,10 +13,10 @@ The program and its -D options come from the host itself (`toftracer --kernel-so
 host/render/kernel_program.cpp), so this script knows nothing of the feature set. For each
 distinct (program, options) of the scenes, with the GPU layout (band-major):
 
-  * -fsyntax-only -Werror for both targets, once with cl_khr_fp64 (and -DTOF_HAS_FP64, as
-    the host adds for such devices) and once with the extension switched off and no
-    TOF_HAS_FP64: a `double` outside the fp64 guard is then an error, a double literal a
-    warning (hence an error);
+  * -fsyntax-only -Werror for both targets with cl_khr_fp64 (and -DTOF_HAS_FP64, as the
+    host adds for such devices), and for NVIDIA once more with the extension switched off and
+    no TOF_HAS_FP64: a `double` outside the fp64 guard is then an error, a double literal a
+    warning (hence an error), on either target alike (the front end's rule);
   * address-space mistakes are errors in OpenCL C 1.2 (no generic address space).
 
 For each program, the union of every scene's features at --nbands 256 (the most the CLI
@@ -47,6 +47,9 @@ TARGETS = {
 }
 COMMON = ["-x", "cl", "-Xclang", "-finclude-default-header"]
 NO_FP64 = ["-Xclang", "-cl-ext=-cl_khr_fp64"]
+# The fp64 guard check is the front end's (OpenCL C 1.2 without cl_khr_fp64 has no double on
+# any target): one target is enough.
+NO_FP64_TARGET = "nvptx"
 
 # Per work-item private memory allowed for any kernel at 256 bands. Hardware limits are
 # far above (NVIDIA: 512 KiB of local memory a thread; AMD gfx90a: about 128 KiB of
@@ -211,7 +214,8 @@ def main() -> int:
     jobs = [(prog, opts, src, rel, t, fp64, extra)
             for (prog, opts), (src, rel) in sorted(combos.items())
             for t in TARGETS
-            for fp64, extra in (("fp64", ["-DTOF_HAS_FP64"]), ("no fp64", NO_FP64))]
+            for fp64, extra in (("fp64", ["-DTOF_HAS_FP64"]), ("no fp64", NO_FP64))
+            if fp64 == "fp64" or t == NO_FP64_TARGET]
     # 2. The union of the features per program at 256 bands: private memory. One union per
     # TOF_RAYS_PER_ITEM of the program (media outside the lanes kernel need 1, the others 16), so both traversals are measured.
     union: Dict[str, Dict[str, str]] = {}

@@ -174,6 +174,13 @@ TEST_CASE("media: pbrt-v3 homogeneous media flatten to per-metre coefficients, p
   FlatScene plain = flat(std::string(kV3Head) + "WorldBegin\nMaterial \"\"\nShape \"disk\"\n");
   CHECK_FALSE(plain.features.media);
   CHECK(plain.surfaces[0].flags == 0u);
+  // Without media pbrt-v3's Material "" is "none" as well: no surface for the
+  // rays that meet it (opacity 0, uber's pass-through), not a matte one.
+  CHECK(plain.materials[plain.surfaces[0].material].opacity == 0.0f);
+  FlatScene none = flat(std::string(kV3Head) + "WorldBegin\nMaterial \"none\"\nShape \"disk\"\n");
+  CHECK(none.materials[none.surfaces[0].material].opacity == 0.0f);
+  FlatScene v2 = flat("SurfaceIntegrator \"tofpath\"\nWorldBegin\nMaterial \"\"\nShape \"disk\"\nWorldEnd\n");
+  CHECK(v2.materials[v2.surfaces[0].material].opacity == 1.0f);  // pbrt-v2: its default, matte
 }
 
 TEST_CASE("media: --scene-unit converts coefficients to per metre; grids get their majorant") {

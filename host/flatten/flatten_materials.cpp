@@ -475,7 +475,10 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     throw SceneError(m.loc, fmt::format("material \"{}\" is not supported (docs/materials.md lists the materials "
                                         "toftracer simulates)", t));
   if (c.scene.syntax >= 3 && build_material_v3(c, b, mat)) return mat;
-  if (t.empty() || t == "matte") {
+  // pbrt-v3 reads Material "" as "none" (no surface: MakeMaterial gives no
+  // BSDF); pbrt-v2 has no such type and renders its default, matte.
+  const bool none = t == "none" || t == "interface" || (t.empty() && c.scene.syntax >= 3);
+  if (!none && (t.empty() || t == "matte")) {
     mat.kd = b.spectrum("Kd", 0.5, MT_KD);
     set_oren_nayar(mat, b.scalar("sigma", 0.0, MT_SIGMA));
   } else if (t == "plastic") {
@@ -563,7 +566,7 @@ Material build_material(Context& c, const MaterialEntity& m, TextureCompiler& tc
     const char* colour = ps.has("Kd") ? "Kd" : (ps.has("Kr") ? "Kr" : nullptr);
     mat.kd = colour ? b.spectrum(colour, 0.5) : c.add_constant(0.5);
     c.out.warnings.push_back(fmt::format("{}: warning: material \"{}\" is not simulated: rendered as diffuse with its colour", m.loc.str(), t));
-  } else if (t == "none" || t == "interface") {
+  } else if (none) {
     mat.opacity = 0.0f;
   } else if (t == "mix") {
     for (int k = 0; k < 2; ++k) {

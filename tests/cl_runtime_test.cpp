@@ -69,12 +69,16 @@ TEST_CASE("runtime: a file first included inside a dropped #if branch is still t
   CHECK(out[63] == 3.5f);
 }
 
+namespace {
+
 // How often `needle` occurs in `s`.
 std::size_t count_of(const std::string& s, const std::string& needle) {
   std::size_t n = 0;
   for (std::size_t p = s.find(needle); p != std::string::npos; p = s.find(needle, p + 1)) ++n;
   return n;
 }
+
+}  // namespace
 
 TEST_CASE("runtime: a guarded file's repeats are left out of the expansion only where they are certainly empty") {
   const std::string src = cl::program_source("tests/runtime_repeat_include.cl");
@@ -91,9 +95,9 @@ TEST_CASE("runtime: a guarded file's repeats are left out of the expansion only 
   auto dev = cl::select_device("cpu");
   cl::Context ctx(dev);
   for (const char* d : {"-DPROBE_A", "-DPROBE_B"}) {
-    auto prog_a = ctx.build("tests/runtime_repeat_include.cl", {d});
+    auto probe = ctx.build("tests/runtime_repeat_include.cl", {d});
     auto by = ctx.upload(std::vector<float>(8, 0.0f), CL_MEM_READ_WRITE);
-    cl_kernel k = prog_a.kernel("probe");
+    cl_kernel k = probe.kernel("probe");
     cl::set_args(k, "probe", by);
     ctx.launch(k, 8, 0, "probe");
     ctx.finish();

@@ -240,15 +240,15 @@ def main() -> int:
         if rc != 0:
             failures.append(f"{prog}: --kernel-source at 256 bands failed:\n{err}")
             continue
-        layout = "band"  # the GPU layout; path-major measured the same
+        # The GPU layout (-DTOF_BAND_MAJOR, in the union); path-major measured the same.
         opts = [f"{k}={v}" if v else k for k, v in sorted(u.items())]
         for t in TARGETS:
             extra = ["-mllvm", "-amdgpu-assume-external-call-stack-size=0"] if t == "amdgcn" else []
-            asm = work / f"union_{prog.replace(' ', '_').replace('/', '_')}.{layout}.{t}.s"
-            union_jobs.append((prog, layout, t, asm,
+            asm = work / f"union_{prog.replace(' ', '_').replace('/', '_')}.band.{t}.s"
+            union_jobs.append((prog, t, asm,
                                ["-cl-std=CL1.2", *opts, "-DTOF_HAS_FP64", "-O2", "-S", "-o", str(asm), *extra], src))
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        pending = [pool.submit(clang, cc, j[2], j[4], j[5]) for j in union_jobs]
+        pending = [pool.submit(clang, cc, j[1], j[3], j[4]) for j in union_jobs]
         results = list(pool.map(lambda j: clang(cc, j[4], [*j[1], *j[6], "-fsyntax-only", "-Werror"], j[2]), jobs))
         union_results = [f.result() for f in pending]
     for (prog, opts, src, rel, t, fp64, extra), p in zip(jobs, results):
@@ -260,17 +260,17 @@ def main() -> int:
                             + "\n".join(p.stderr.splitlines()[:60]))
 
     print(f"\nprivate memory per work-item at 256 bands, all features (limit {PRIVATE_LIMIT} bytes):")
-    for (prog, layout, t, asm, _, _), p in zip(union_jobs, union_results):
+    for (prog, t, asm, _, _), p in zip(union_jobs, union_results):
         if p.returncode != 0:
-            failures.append(f"{prog} ({layout}-major) for {t} at -O2:\n" + "\n".join(p.stderr.splitlines()[:60]))
+            failures.append(f"{prog} (band-major) for {t} at -O2:\n" + "\n".join(p.stderr.splitlines()[:60]))
             continue
         sizes = private_sizes(t, asm.read_text())
         if not sizes:
             failures.append(f"{prog} for {t}: no kernels found in {asm}")
-        print(f"  {prog:16s} {layout}-major {t:6s} " + ", ".join(f"{k} {v}" for k, v in sorted(sizes.items())))
+        print(f"  {prog:16s} band-major {t:6s} " + ", ".join(f"{k} {v}" for k, v in sorted(sizes.items())))
         for k, v in sizes.items():
             if v > PRIVATE_LIMIT:
-                failures.append(f"{prog} ({layout}-major, {t}): kernel {k} needs {v} bytes of private memory "
+                failures.append(f"{prog} (band-major, {t}): kernel {k} needs {v} bytes of private memory "
                                 f"per work-item at 256 bands, more than {PRIVATE_LIMIT}")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)

@@ -222,8 +222,8 @@ std::string include_guard(const std::string& text) {
   for_lines(text, [&](std::string_view line, bool in_comment) {
     std::string_view d, a;
     const bool dir = !in_comment && directive(line, &d, &a);
-    const auto blank = line.find_first_not_of(" \t\r") == std::string_view::npos ||
-                       line.substr(line.find_first_not_of(" \t\r")).rfind("//", 0) == 0;
+    const std::size_t first = line.find_first_not_of(" \t\r");
+    const bool blank = first == std::string_view::npos || line.substr(first).rfind("//", 0) == 0;
     if (closed && !blank && !in_comment) code_after = true;
     if (!dir) return;
     ++n;

@@ -102,6 +102,7 @@ def worker():
     import numpy as np
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
+    vm.worker_isa()
     import mitransient
     tmp = tempfile.mkdtemp(prefix="fog_mitr_")
     T = mi.ScalarTransform4f
@@ -252,6 +253,8 @@ def main():
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--ref-spp", type=int, default=2048, help="each reference's samples (a multiple of 1024)")
     ap.add_argument("--write-scene", metavar="DIR")
+    ap.add_argument("--isa", choices=vm.ISA_CHOICES, default="native",
+                    help="avx2: both renderers' code generated for AVX2 on this CPU (vs_mitransient.apply_isa)")
     ap.add_argument("--json", default=os.path.join(ROOT, "bench", "results", "fog_vs_mitransient.json"))
     args = ap.parse_args()
     if args.write_scene:
@@ -260,6 +263,7 @@ def main():
             f.write(pbrt_scene("tofpath"))
         return
     vm.setup(args.venv)
+    isa_label = vm.apply_isa(args.isa, tempfile.gettempdir())
     import numpy as np
     spps = [int(s) for s in args.spp.split(",")]
     integrators = args.integrators.split(",")
@@ -268,6 +272,8 @@ def main():
                "spp": spps, "reps": args.reps, "ref_spp": args.ref_spp, "load_start": os.getloadavg()[0],
                "rows": [], "refs": {}}
     results["provenance"]["versions"] = mt.versions()
+    if isa_label:
+        results["provenance"]["isa"] = isa_label
     with tempfile.TemporaryDirectory(prefix="fog_mitr_") as tmp:
         files = {}
         for it in set(integrators) | {"tofpath"}:

@@ -184,6 +184,47 @@ def write_obj(path, pts, idx):
             f.write(f"f {idx[k] + 1} {idx[k + 1] + 1} {idx[k + 2] + 1}\n")
 
 
+# ----------------------------------------------------------------- code generation for another vector ISA
+
+# --isa avx2 runs both renderers' code generated for AVX2 on a machine that also
+# has AVX-512 (the same cores, another instruction set): PoCL builds toftracer's
+# kernels with its AVX2 kernel library for -target-cpu haswell (POCL_KERNELLIB_NAME,
+# POCL_LLVM_CPU_NAME; the device then reports "pthread-haswell", and toftracer keeps
+# those binaries in their own cache), and the mitransient worker sets Dr.Jit's LLVM
+# target to haswell, 8 lanes, without AVX-512 (jit_llvm_set_target, before its first
+# kernel). An AVX2-only CPU (Zen 2/3, Haswell..Skylake client) has its own speeds:
+# this measures the two renderers' code for that ISA, on this machine's cores.
+ISA_CHOICES = ("native", "avx2")
+AVX2_FEATURES = ("+avx,+avx2,+fma,+f16c,+bmi,+bmi2,+lzcnt,+popcnt,+movbe,+sse4.2,+sse4.1,+ssse3,+sse3,+sse2,"
+                 "+sse,+cx16,-avx512f,-avx512dq,-avx512bw,-avx512vl,-avx512cd")
+
+
+def apply_isa(isa, cache_root):
+    """Sets the environment both renderers inherit for --isa (TOF_BENCH_ISA tells the
+    mitransient worker); returns the ISA label for the results' provenance."""
+    if isa == "native":
+        return None
+    os.environ.update(POCL_KERNELLIB_NAME="avx2", POCL_LLVM_CPU_NAME="haswell", TOF_BENCH_ISA="avx2",
+                      TOF_CACHE_DIR=os.path.join(cache_root, "toftracer-avx2-kernels"))
+    return "AVX2 (code generated for haswell on this CPU)"
+
+
+def worker_isa():
+    """In the mitransient worker, after mi.set_variant: Dr.Jit's LLVM target for TOF_BENCH_ISA."""
+    if os.environ.get("TOF_BENCH_ISA") != "avx2":
+        return
+    import ctypes
+    import drjit as dr
+    lib = ctypes.CDLL(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so"))
+    set_target = lib._Z19jit_llvm_set_targetPKcS0_j  # jit_llvm_set_target(const char*, const char*, uint32_t)
+    set_target.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint]
+    set_target(b"haswell", AVX2_FEATURES.encode(), 8)
+    cpu = lib._Z19jit_llvm_target_cpuv
+    cpu.restype = ctypes.c_char_p
+    if cpu() != b"haswell":
+        sys.exit("could not set Dr.Jit's LLVM target to haswell")
+
+
 # ----------------------------------------------------------------- the mitransient worker (runs in the venv)
 
 def worker():
@@ -192,6 +233,7 @@ def worker():
     import numpy as np
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
+    worker_isa()
     import mitransient  # noqa: F401  (registers the plugins)
     tmp = tempfile.mkdtemp(prefix="vs_mitr_")
     T = mi.ScalarTransform4f
@@ -383,6 +425,8 @@ def main():
     ap.add_argument("--reps", type=int, default=2, help="interleaved repetitions of each timed run, each its own seed (the fastest time counts, with the RMS of the reps' errors)")
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--write-scenes", metavar="DIR", help="write the pbrt scenes to DIR and stop")
+    ap.add_argument("--isa", choices=ISA_CHOICES, default="native",
+                    help="avx2: both renderers' code generated for AVX2 on this CPU (apply_isa)")
     ap.add_argument("--json", default=os.path.join(ROOT, "bench", "results", "vs_mitransient.json"))
     args = ap.parse_args()
     if args.write_scenes:
@@ -394,6 +438,7 @@ def main():
     setup(args.venv)
     if args.setup:
         return
+    isa_label = apply_isa(args.isa, tempfile.gettempdir())
     import numpy as np
     spps = [int(s) for s in args.spp.split(",")]
     scenes = args.scenes.split(",")
@@ -409,7 +454,7 @@ def main():
     provenance = {"command": " ".join(["python3"] + sys.argv), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                   "commit": sh("git", "rev-parse", "--short", "HEAD"), "dirty": bool(sh("git", "status", "--porcelain", "--untracked-files=no")),
                   "binary": os.path.abspath(args.binary), "cpu": cpu, "vcpus": os.cpu_count(),
-                  "isa": "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "other",
+                  "isa": isa_label or ("AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "other"),
                   "mitransient": sh(os.path.join(args.venv, "bin", "python"), "-c",
                                     "import importlib.metadata as m; print('mitransient', m.version('mitransient'), 'mitsuba', m.version('mitsuba'))")}
     results = {"provenance": provenance, "kernels": {}, "spp": spps, "cornell_spp": args.cornell_spp, "reps": args.reps, "load_start": os.getloadavg()[0], "ref_spp": args.ref_spp, "rows": [], "refs": {}}

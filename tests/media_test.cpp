@@ -167,6 +167,18 @@ TEST_CASE("media: pbrt-v3 homogeneous media flatten to per-metre coefficients, p
   }
   CHECK(sphere);
   CHECK(disk);
+  // An emitter that is an interface: camera rays pass it unseen, so the
+  // scene says so at the shape (a matte emitter does not).
+  const std::string lit = std::string("MakeNamedMedium \"g\" \"string type\" \"homogeneous\"\n") + kV3Head +
+                          "WorldBegin\nMediumInterface \"g\" \"\"\nMaterial \"\"\nShape \"sphere\"\n"
+                          "AttributeBegin\nAreaLightSource \"diffuse\"\n";
+  FlatScene li = flat(lit + "Shape \"disk\"\nAttributeEnd\n");
+  REQUIRE(li.warnings.size() == 1);
+  CHECK(li.warnings[0].rfind("m.pbrt:12:1: warning:", 0) == 0);  // the emitting Shape
+  CHECK(li.warnings[0].find("warning: an area light on a Material \"\" surface") != std::string::npos);
+  CHECK(flat(lit + "Material \"matte\"\nShape \"disk\"\nAttributeEnd\n").warnings.empty());
+  CHECK(flat(std::string(kV3Head) + "WorldBegin\nMaterial \"\"\nAreaLightSource \"diffuse\"\nShape \"disk\"\n")
+            .warnings.empty());  // without media Material "" is "none": the emitter is seen
   // Media compile in their kernels; a scene without them builds what it built before.
   bool has = false;
   for (const auto& d : f.features.defines()) has = has || d == "-DTOF_HAS_MEDIA";

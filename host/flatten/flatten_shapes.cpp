@@ -80,6 +80,12 @@ struct ShapeFlattener {
     si.area_light = -1;
     si.alpha = -1;
     si.flags = flags | surface_medium_flags(c, s);
+    if ((si.flags & SURF_INTERFACE) && s.area_light >= 0)
+      c.out.warnings.push_back(fmt::format(
+          "{}: warning: an area light on a Material \"\" surface in a scene with media is a medium interface: "
+          "only light samples reach it, camera rays and bounces pass it without seeing it (docs/media.md); "
+          "give the emitter a material (\"matte\" with Kd 0) to see it",
+          s.loc.str()));
     if (s.reverse_orientation != swaps_handedness(xf)) si.flags |= SURF_REVERSE_ORIENTATION;
     c.out.surfaces.push_back(si);
     return static_cast<tof_uint>(c.out.surfaces.size() - 1);

@@ -407,6 +407,30 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
   return push;
 }
 
+// How a segment of a free flight ends (media_segment).
+#define MEDIA_SURFACE 0
+#define MEDIA_SCATTER 1
+#define MEDIA_END 2
+#define MEDIA_CROSS 3
+// media_segment's end, after the free flight: MEDIA_SURFACE where the ray
+// reaches a surface to shade (or escapes: h.x < 0), MEDIA_CROSS where it
+// passes an interface surface (*o4 and *medium then the next segment's).
+// trace_lanes calls it itself for the lanes whose flight it samples in vectors.
+inline int media_cross(const Scene* sc, float4* o4, float3 d, float4 h, int* medium, float eta) {
+  if (h.x < 0.0f) return MEDIA_SURFACE;
+  // The surface's flags first: only an interface needs its point and normal here.
+  uint prim = as_uint(h.y);
+  uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc->tris[PRIM_INDEX(prim)].surface
+                                                  : sc->quadrics[PRIM_INDEX(prim)].surface;
+  if (!(sc->surfaces[surface].flags & SURF_INTERFACE)) return MEDIA_SURFACE;
+  Interaction it = interaction_at(sc, o4->xyz, d, h);
+  uint flags = sc->surfaces[it.surface].flags;
+  *medium = medium_after(flags, it.ng, d, *medium);
+  float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
+  *o4 = (float4)(org, o4->w + eta * h.x);
+  return MEDIA_CROSS;
+}
+
 // One segment of a ray's free flight, for media_advance and trace_lanes:
 // the ray from o4 (w: path length) along d with hit h (x < 0: escaped) in
 // *medium. MEDIA_SCATTER: it scatters at *t_s; MEDIA_END: its throughput
@@ -414,10 +438,6 @@ inline uint medium_vertex(STAGE_PARAMS, uint i, uint depth, float3 p, float3 d, 
 // MEDIA_CROSS: it passes an interface surface (SURF_INTERFACE, no vertex,
 // no depth), *o4 and *medium being the next segment's, whose hit the
 // caller finds. tp carries the transmittance weights.
-#define MEDIA_SURFACE 0
-#define MEDIA_SCATTER 1
-#define MEDIA_END 2
-#define MEDIA_CROSS 3
 inline int media_segment(const Scene* sc, Rng* rng, float4* o4, float3 d, float4 h, int* medium, float eta, float* tp,
                          float* t_s) {
   if (*medium >= 0) {
@@ -431,18 +451,7 @@ inline int media_segment(const Scene* sc, Rng* rng, float4* o4, float3 d, float4
       return MEDIA_SCATTER;
     }
   }
-  if (h.x < 0.0f) return MEDIA_SURFACE;
-  // The surface's flags first: only an interface needs its point and normal here.
-  uint prim = as_uint(h.y);
-  uint surface = PRIM_KIND(prim) == PRIM_TRIANGLE ? sc->tris[PRIM_INDEX(prim)].surface
-                                                  : sc->quadrics[PRIM_INDEX(prim)].surface;
-  if (!(sc->surfaces[surface].flags & SURF_INTERFACE)) return MEDIA_SURFACE;
-  Interaction it = interaction_at(sc, o4->xyz, d, h);
-  uint flags = sc->surfaces[it.surface].flags;
-  *medium = medium_after(flags, it.ng, d, *medium);
-  float3 org = offset_ray_origin(it.p, it.p_err, it.ng, d);
-  *o4 = (float4)(org, o4->w + eta * h.x);
-  return MEDIA_CROSS;
+  return media_cross(sc, o4, d, h, medium, eta);
 }
 
 // The random numbers of a ray's free flight at this depth: the path's stream 2 + 4 depth.

@@ -11,9 +11,11 @@
 // infinite with or without a map, goniometric, projection, area lights on
 // quadrics) lane by lane with light_sample itself (a light map's texel
 // spectrum in lanes, lanes_texel_bands); escaped specular rays see the
-// infinite light. Participating media (TOF_HAS_MEDIA): free flights, medium
-// vertices and shadow transmittance lane by lane with common/medium.cl's
-// functions, each lane's medium beside its ray. A work-item renders a run
+// infinite light. Participating media (TOF_HAS_MEDIA): each lane's medium
+// beside its ray; homogeneous free flights, interfaces at flat triangles,
+// medium vertices under a lone point or spot light and the shadow rays'
+// transmittance in vectors and packets, the rest lane by lane with
+// common/medium.cl's functions. A work-item renders a run
 // of the batch's paths (lanes_chunk), BVH_PACKET at once, a lane taking the
 // next path as its own ends (each lane at its own depth): packets for the
 // closest hit and the shadow ray, the interaction gathered lane by lane with the
@@ -373,6 +375,257 @@ inline uint lanes_area_light_sample(const Scene* sc, __constant RenderParams* P,
 }
 #endif
 
+// sampler_next4 for the lanes: the padded low-discrepancy sequence's 2D
+// dimensions dim and dim + 1 (ld), or block `block` of the path's stream
+// 1 + 4 depth (rng_make(seed, sample, 1 + 4 depth): the light's numbers
+// block 0, the BSDF's block 1).
+inline void lanes_sampler_next4(__constant RenderParams* P, bool ld, pku pixel, pku sample, pku gs_lo, pku gs_hi,
+                                pku depth, pku dim, uint block, pkf* u0, pkf* u1, pkf* u2, pkf* u3) {
+  if (ld) {
+    ld_sample2_pk(P, pixel, sample, dim, u0, u1);
+    ld_sample2_pk(P, pixel, sample, dim + 1u, u2, u3);
+  } else {
+    pku r0, r1, r2, r3;
+    philox4x32_pk(gs_lo, gs_hi, 1u + depth * 4u, (pku)(block), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+    *u0 = u01_pk(r0); *u1 = u01_pk(r1); *u2 = u01_pk(r2); *u3 = u01_pk(r3);
+  }
+}
+
+// bvh_hit_surface and interaction_at at flat triangles (no shading
+// normals), in vectors: the barycentric point *p and its error bound *p_err
+// (tri_point) from the vertices the packet traversal blended into tv, and
+// the unit geometric normal *ng, times flip (-1 where the surface's
+// orientation is reversed).
+inline void lanes_flat_hit(const pkf* tv, pkf hu, pkf hv, pkf flip, pkf3* p, pkf3* p_err, pkf3* ng) {
+  tri_point_pk(1.0f - hu - hv, hu, hv, pkf3_make(tv[0], tv[1], tv[2]), pkf3_make(tv[3], tv[4], tv[5]),
+               pkf3_make(tv[6], tv[7], tv[8]), p, p_err);
+  const pkf e1x = tv[3] - tv[0], e1y = tv[4] - tv[1], e1z = tv[5] - tv[2], e2x = tv[6] - tv[0],
+            e2y = tv[7] - tv[1], e2z = tv[8] - tv[2];
+  const pkf cx = e1y * e2z - e1z * e2y, cy = e1z * e2x - e1x * e2z, cz = e1x * e2y - e1y * e2x;
+  const pkf inv = flip / sqrt(cx * cx + cy * cy + cz * cz);
+  *ng = pkf3_make(cx * inv, cy * inv, cz * inv);
+}
+
+#ifdef TOF_HAS_MEDIA
+// hg_phase and hg_sample (common/medium.cl) in vectors, their operations
+// (cos_sin_2pi's quadrant reduction, make_frame, the normalisation in the
+// lanes' form).
+inline pkf lanes_hg_phase(pkf cos_fwd, pkf g) {
+  const pkf denom = 1.0f + g * g - 2.0f * g * cos_fwd;
+  return (1.0f / (4.0f * M_PI_F)) * (1.0f - g * g) / (denom * sqrt(fmax(denom, 1e-30f)));
+}
+inline pkf3 lanes_hg_sample(pkf3 d, pkf g, pkf u0, pkf u1) {
+  const pkf s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u0);
+  pkf c = select((1.0f + g * g - s * s) / (2.0f * g), 1.0f - 2.0f * u0, fabs(g) < 1e-3f);
+  c = clamp(c, -1.0f, 1.0f);
+  const pkf st = sqrt(fmax(0.0f, 1.0f - c * c));
+  const pkf q = rint(4.0f * u1);
+  pkf cq, sq;
+  cos_sin_quarter_pk((4.0f * u1 - q) * (TOF_PI / 2.0f), &cq, &sq);
+  const pki k = BVH_PK_CAT(convert_int, BVH_PACKET)(q) & 3;
+  const pkf cx = select(select(select(sq, -cq, k == 2), -sq, k == 1), cq, k == 0);
+  const pkf cy = select(select(select(-cq, -sq, k == 2), cq, k == 1), sq, k == 0);
+  pkf3 t, b;
+  make_frame_pk(d, &t, &b);
+  return pkf3_normalize(pkf3_make(st * cx * t.x + st * cy * b.x + c * d.x, st * cx * t.y + st * cy * b.y + c * d.y,
+                                  st * cx * t.z + st * cy * b.z + c * d.z));
+}
+#endif
+
+#ifdef TOF_HAS_MEDIA
+// medium_sample (common/medium.cl) in vectors for the lanes in `lanes`, each
+// in a pbrt-v3 homogeneous medium med[l] (no box: the flight runs from 0 to
+// tmax, INFINITY where the ray meets nothing), with the lane's numbers: the
+// Philox block ctr of its free flight's stream (media_rng's) and the same
+// operations: one band picked uniformly, the distance by its sigma_t, the
+// weight divided by the band-averaged density (the bands' sigmas gathered
+// lane by lane, or broadcast where the lanes share a medium). Multiplies the
+// weights into tp; *scat: the lanes that scatter (at *ts), *ended: those
+// whose throughput went to 0 (media_segment's MEDIA_END).
+inline void lanes_homogeneous_flight(const Scene* sc, __constant RenderParams* P, uint lanes, pki med, pku gs_lo,
+                                     pku gs_hi, pku depth, pku ctr, pkf tmax, pkf* tp, uint* scat, uint* ended,
+                                     pkf* ts) {
+  pkf sa[TOF_NBANDS], ss[TOF_NBANDS];
+  const int m0 = med[31 - clz(lanes & (0u - lanes))];
+  if ((pk_bits(med == (pki)(m0)) & lanes) == lanes) {
+    __global const Medium* M = &sc->media[m0];
+    for (int b = 0; b < TOF_NBANDS; ++b) {
+      sa[b] = (pkf)(sc->spectra[M->sigma_a + b]);
+      ss[b] = (pkf)(sc->spectra[M->sigma_s + b]);
+    }
+  } else {
+    for (int b = 0; b < TOF_NBANDS; ++b) sa[b] = ss[b] = (pkf)(0.0f);
+    for (uint lm = lanes; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm));
+      __global const Medium* M = &sc->media[med[l]];
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        sa[b][l] = sc->spectra[M->sigma_a + b];
+        ss[b][l] = sc->spectra[M->sigma_s + b];
+      }
+    }
+  }
+  pku r0, r1, r2, r3;
+  philox4x32_pk(gs_lo, gs_hi, 2u + depth * 4u, ctr, P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
+  const pkf ux = u01_pk(r0), uy = u01_pk(r1);
+  const pki c = min(BVH_PK_CAT(convert_int, BVH_PACKET)(ux * TOF_NBANDS), (pki)(TOF_NBANDS - 1));
+  pkf st_c = sa[0] + ss[0];
+  for (int b = 1; b < TOF_NBANDS; ++b) st_c = select(st_c, sa[b] + ss[b], c == (pki)(b));
+  const pkf dist = select((pkf)(INFINITY), -log(1.0f - uy) / st_c, st_c > 0.0f);
+  const pki scatter = dist < tmax;
+  const pkf len = select(tmax, dist, scatter);
+  // An unbounded segment passed (the band drawn has sigma_t 0): only such
+  // bands pass, each weighted by 1 / P(pass).
+  const pki unbounded = ~(len < INFINITY);
+  pkf clear = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) clear += select((pkf)(1.0f), (pkf)(0.0f), sa[b] + ss[b] > 0.0f);
+  pkf tr[TOF_NBANDS];
+  pkf pdf = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    const pkf st = sa[b] + ss[b];
+    tr[b] = exp(-st * len);
+    pdf += select(tr[b], st * tr[b], scatter);
+  }
+  pdf *= 1.0f / TOF_NBANDS;
+  const pki in = pk_mask(lanes);
+  pkf mx = 0.0f;
+  for (int b = 0; b < TOF_NBANDS; ++b) {
+    const pkf w = select((pkf)(0.0f), select((pkf)(1.0f), ss[b], scatter) * tr[b] / pdf, pdf > 0.0f);
+    const pkf wu = select((float)TOF_NBANDS / clear, (pkf)(0.0f), sa[b] + ss[b] > 0.0f);
+    tp[b] = select(tp[b], tp[b] * select(w, wu, unbounded), in);
+    mx = fmax(mx, tp[b]);
+  }
+  *ended = lanes & ~pk_bits(mx > 0.0f);
+  *scat = lanes & pk_bits(scatter & ~unbounded) & ~*ended;
+  *ts = len;
+}
+#endif
+
+#ifdef TOF_HAS_MEDIA
+// medium_after in vectors: the medium on the side of surfaces (flags) that
+// direction w leaves into, for the lanes in m.
+inline pki lanes_medium_after(pki flags, pkf3 ng, pkf3 w, pki medium, pki m) {
+  const pku fl = BVH_PK_CAT(as_uint, BVH_PACKET)(flags);
+  const pki outside = BVH_PK_CAT(as_int, BVH_PACKET)((fl >> SURF_MEDIUM_OUTSIDE_SHIFT) & SURF_MEDIUM_MASK) - 1;
+  const pki inside = BVH_PK_CAT(as_int, BVH_PACKET)((fl >> SURF_MEDIUM_INSIDE_SHIFT) & SURF_MEDIUM_MASK) - 1;
+  const pki after = select(inside, outside, ng.x * w.x + ng.y * w.y + ng.z * w.z > 0.0f);
+  return select(medium, after, m & ((fl & SURF_MEDIUM_TRANSITION) != (pku)(0u)));
+}
+
+// An interface surface passed at flat triangles in vectors (media_cross's
+// operations, interaction_at's at the hit): for the lanes in m, the medium
+// beyond it for direction w into *medium; returns the next segment's origin.
+inline pkf3 lanes_flat_cross(const pkf* tv, pkf hu, pkf hv, pkf flip, pki flags, pkf3 w, pki* medium, pki m) {
+  pkf3 h, he, g;
+  lanes_flat_hit(tv, hu, hv, flip, &h, &he, &g);
+  *medium = lanes_medium_after(flags, g, w, *medium, m);
+  const RayOffset_pk off = offset_frame_pk(he, g);
+  return offset_origin_pk(&off, h, w);
+}
+#endif
+
+#ifdef TOF_HAS_MEDIA
+// Shadow rays through media and interface surfaces in packets: the lanes in
+// `bits`, from (sx, sy, sz) to (sx + sdx, ...), each starting in its medium
+// smed, as segment_transmittance (common/medium.cl) traces one: a
+// closest-hit packet over the lanes still going (the packet traversal's hits
+// are bvh_traverse_stack's bit for bit), the transmittance up to the hit
+// (vectors for vacuum and pbrt-v3 homogeneous media; medium_transmittance
+// lane by lane for the others, ratio tracking drawing from the lane's
+// stream, shadow_transmittance_gs's), and at an interface the medium beyond
+// it and the next segment's origin (in vectors at flat triangles, as the
+// hits' interactions below; interaction_at lane by lane at the others).
+// Multiplies each unblocked lane's whole transmittance into c[b]; returns
+// the blocked lanes.
+inline uint lanes_shadow_media(const Scene* sc, __constant RenderParams* P, uint bits, pkf sx, pkf sy, pkf sz,
+                               pkf sdx, pkf sdy, pkf sdz, pki smed, pku gs_lo, pku gs_hi, pku depth, pkf* c,
+                               uint* stack_node, float* stack_t) {
+  Rng rng[BVH_PACKET];
+  uint made = 0u;  // the lanes whose stream exists (only ratio tracking draws)
+  const pkf tx = sx + sdx, ty = sy + sdy, tz = sz + sdz;  // the targets (segment_transmittance's o + to)
+  pkf trb[TOF_NBANDS];
+  for (int b = 0; b < TOF_NBANDS; ++b) trb[b] = (pkf)(1.0f);
+  uint active = bits, occ = 0u;
+  for (uint k = 0u; k < MEDIA_MAX_CROSSINGS && active != 0u; ++k) {
+    BvhPacket r;
+    pkf t, hu, hv;
+    pku ref;
+    pkf tv[9];
+    for (int j = 0; j < 9; ++j) tv[j] = (pkf)(0.0f);
+    lanes_packet(&r, active, sx, sy, sz, sdx, sdy, sdz, (pkf)(1.0f));
+    bvh_traverse_packet(sc, &r, active, false, &t, &ref, &hu, &hv, tv, stack_node, stack_t);
+    const uint hit = active & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1));
+    const pkf len = sqrt(sdx * sdx + sdy * sdy + sdz * sdz);
+    const pkf ux = sdx / len, uy = sdy / len, uz = sdz / len;
+    const pkf seg = select((pkf)(1.0f), t, pk_mask(hit)) * len;
+    // The segment's medium: sigma_t of homogeneous ones in vectors, the others lane by lane.
+    uint hom = 0u;
+    pkf st[TOF_NBANDS];
+    for (int b = 0; b < TOF_NBANDS; ++b) st[b] = (pkf)(0.0f);
+    for (uint lm = active & pk_bits(smed >= (pki)(0)); lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+      __global const Medium* M = &sc->media[smed[l]];
+      if (M->type == MEDIUM_HOMOGENEOUS) {
+        hom |= bit;
+        for (int b = 0; b < TOF_NBANDS; ++b) st[b][l] = sc->spectra[M->sigma_a + b] + sc->spectra[M->sigma_s + b];
+        continue;
+      }
+      if (!(made & bit)) {
+        rng[l] = rng_make(P->seed, ((ulong)gs_hi[l] << 32) | gs_lo[l], 3u + depth[l] * 4u);
+        made |= bit;
+      }
+      float tr[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) tr[b] = trb[b][l];
+      medium_transmittance(sc, smed[l], (float3)(sx[l], sy[l], sz[l]), (float3)(ux[l], uy[l], uz[l]), seg[l], &rng[l],
+                           tr);
+      for (int b = 0; b < TOF_NBANDS; ++b) trb[b][l] = tr[b];
+    }
+    if (hom != 0u) {
+      const pki hm = pk_mask(hom);
+      for (int b = 0; b < TOF_NBANDS; ++b) trb[b] = select(trb[b], trb[b] * exp(-st[b] * seg), hm);
+    }
+    // The surfaces met: opaque ones block; interfaces are passed.
+    uint iface = 0u, flat = 0u;
+    pki sflags = (pki)(0);
+    pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
+    for (uint lm = hit; lm != 0u; lm &= lm - 1u) {
+      const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+      const uint idx = PRIM_INDEX(ref[l]);
+      const bool tri = PRIM_KIND(ref[l]) == PRIM_TRIANGLE;
+      const uint flags = sc->surfaces[tri ? sc->tris[idx].surface : sc->quadrics[idx].surface].flags;
+      if (!(flags & SURF_INTERFACE)) {
+        occ |= bit;
+        continue;
+      }
+      iface |= bit;
+      if (tri && !(flags & SURF_HAS_NORMALS)) {
+        flat |= bit;
+        sflags[l] = (int)flags;
+        if (flags & SURF_REVERSE_ORIENTATION) flip[l] = -1.0f;
+        continue;
+      }
+      const float3 o = (float3)(sx[l], sy[l], sz[l]), dir = (float3)(ux[l], uy[l], uz[l]);
+      const Interaction it =
+          interaction_at(sc, o, (float3)(sdx[l], sdy[l], sdz[l]), (float4)(t[l], as_float(ref[l]), hu[l], hv[l]));
+      smed[l] = medium_after(flags, it.ng, dir, smed[l]);
+      const float3 no = offset_ray_origin(it.p, it.p_err, it.ng, dir);
+      sx[l] = no.x; sy[l] = no.y; sz[l] = no.z;
+      sdx[l] = tx[l] - no.x; sdy[l] = ty[l] - no.y; sdz[l] = tz[l] - no.z;
+    }
+    if (flat != 0u) {
+      const pki fm = pk_mask(flat);
+      const pkf3 no = lanes_flat_cross(tv, hu, hv, flip, sflags, pkf3_make(ux, uy, uz), &smed, fm);
+      sx = select(sx, no.x, fm); sy = select(sy, no.y, fm); sz = select(sz, no.z, fm);
+      sdx = select(sdx, tx - no.x, fm); sdy = select(sdy, ty - no.y, fm); sdz = select(sdz, tz - no.z, fm);
+    }
+    active = iface;
+  }
+  occ |= active;  // MEDIA_MAX_CROSSINGS interfaces and still going: blocked, as segment_transmittance
+  const pki seen = pk_mask(bits & ~occ);
+  for (int b = 0; b < TOF_NBANDS; ++b) c[b] = select(c[b], c[b] * trb[b], seen);
+  return occ;
+}
+#endif
+
 // A work-item renders the batch's paths [lanes_chunk(n) g, lanes_chunk(n)
 // (g + 1)), BVH_PACKET at a time: a lane whose path ends takes the next
 // (path regeneration), so the packets stay full while paths end at different
@@ -538,22 +791,175 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     bvh_traverse_packet(&sc, &r, alive, false, &t, &ref, &hu, &hv, tv, stack_node, stack_t);
     rays += popcount(alive);
 #ifdef TOF_HAS_MEDIA
-    // Free flight lane by lane, as shade_path's media_advance: each lane's
-    // segments (media_segment) with its path's numbers, the lanes that
-    // pass an interface surface traced on in a packet; a lane that
-    // scattered takes its medium vertex (medium_scatter, the shadow ray's
-    // transmittance by shadow_transmittance_gs, its record) and waits for
-    // the next packet with its next ray; the others reach the surface their
-    // hit now names (t, ref, hu, hv, tv: the last segment's, from ox, plen).
+    // Free flight, as shade_path's media_advance: each lane's segments with
+    // its path's numbers (media_segment's steps, in vectors where the
+    // medium is homogeneous and the interface a flat triangle), the lanes
+    // that pass an interface surface traced on in a packet; a lane that
+    // scattered takes its medium vertex (in vectors, or medium_scatter; its
+    // shadow ray goes with the other lanes' after the flights:
+    // lanes_shadow_media, then its record) and waits for the next packet
+    // with its next ray; the others reach the surface their hit now names
+    // (t, ref, hu, hv, tv: the last segment's, from ox, plen).
     {
       Rng mrng[BVH_PACKET];
+      // The medium vertices' shadow rays (medium_scatter's), traced together
+      // after the flights (lanes_shadow_media): origin (ms_len: the total
+      // length), vector to the light, medium and value.
+      uint ms_bits = 0u;
+      pkf ms_ox = 0.0f, ms_oy = 0.0f, ms_oz = 0.0f, ms_dx = 0.0f, ms_dy = 0.0f, ms_dz = 1.0f, ms_len = 0.0f;
+      pki ms_med = (pki)(-1);
+      pkf ms_c[TOF_NBANDS];
+      for (int b = 0; b < TOF_NBANDS; ++b) ms_c[b] = (pkf)(0.0f);
       uint todo = alive;
       for (uint k = 0u; todo != 0u; ++k) {
         uint crossed = 0u;
-        for (uint lm = todo; lm != 0u; lm &= lm - 1u) {
+        // The lanes in a pbrt-v3 homogeneous medium sample their flight in
+        // vectors (lanes_homogeneous_flight: medium_sample's operations with
+        // the lane's numbers), the lanes in vacuum have none; of both only
+        // those that scatter or pass an interface surface take the loop below.
+        uint scat = 0u, lane_loop = todo;
+        pkf ts_v = 0.0f;
+        {
+          uint hom = 0u, vac = 0u;
+          pku ctr = (pku)(0u);
+          for (uint lm = todo; lm != 0u; lm &= lm - 1u) {
+            const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+            if (k == 0u) mrng[l] = media_rng(P, ((ulong)gs_hi[l] << 32) | gs_lo[l], depth[l]);
+            if (med[l] < 0) {
+              vac |= bit;
+            } else if (sc.media[med[l]].type == MEDIUM_HOMOGENEOUS) {
+              hom |= bit;
+              ctr[l] = mrng[l].ctr.v[3];
+              rng_skip4(&mrng[l]);  // the block the vectors draw
+            }
+          }
+          uint ended = 0u;
+          if (hom != 0u)
+            lanes_homogeneous_flight(&sc, P, hom, med, gs_lo, gs_hi, depth, ctr,
+                                     select(t, (pkf)(INFINITY), BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1)), tp,
+                                     &scat, &ended, &ts_v);
+          alive &= ~ended;
+          // Reaching a surface to shade (or escaping) needs nothing more here;
+          // an interface surface is passed in the loop (media_cross).
+          const uint to_surface = (hom | vac) & ~scat & ~ended;
+          lane_loop = (todo & ~hom & ~vac) | scat;
+          // Those at an interface pass it: at flat triangles in vectors
+          // (media_cross's operations), at other surfaces in the loop.
+          uint flat_x = 0u;
+          pki xflags = (pki)(0);
+          pkf xflip = 1.0f;
+          for (uint lm = to_surface & ~pk_bits(BVH_PK_CAT(as_int, BVH_PACKET)(ref) == (pki)(-1)); lm != 0u;
+               lm &= lm - 1u) {
+            const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
+            const uint idx = PRIM_INDEX(ref[l]);
+            const bool tri = PRIM_KIND(ref[l]) == PRIM_TRIANGLE;
+            const uint flags = sc.surfaces[tri ? sc.tris[idx].surface : sc.quadrics[idx].surface].flags;
+            if (!(flags & SURF_INTERFACE)) continue;
+            if (tri && !(flags & SURF_HAS_NORMALS)) {
+              flat_x |= bit;
+              xflags[l] = (int)flags;
+              if (flags & SURF_REVERSE_ORIENTATION) xflip[l] = -1.0f;
+            } else {
+              lane_loop |= bit;
+            }
+          }
+#ifndef TOF_HAS_MIS
+          // The medium vertices of the lanes that scattered, in vectors where a
+          // lone point or spot light is sampled and the film bins in the
+          // kernel: medium_scatter's operations (the light sample weighted by
+          // the phase function, the phase-sampled next ray, Russian roulette)
+          // with the lane's numbers; their shadow rays go with the others'.
+          if (lone && accumulate && scat != 0u) {
+            const pki sm = pk_mask(scat);
+            lane_loop &= ~scat;
+            alive &= ~scat;
+            pkf g = 0.0f;
+            for (uint lm = scat; lm != 0u; lm &= lm - 1u) {
+              const uint l = 31 - clz(lm & (0u - lm));
+              g[l] = sc.media[med[l]].g;
+            }
+#ifdef TOF_OPTICAL_LENGTH
+            const pkf eta = msz;  // MEDIA_ETA
+#else
+            const pkf eta = 1.0f;
+#endif
+            const pkf3 d = pkf3_make(dx, dy, dz);
+            const pkf3 p = pkf3_make(ox + ts_v * dx, oy + ts_v * dy, oz + ts_v * dz);
+            const pkf pl = plen + eta * ts_v;
+            const pki past_cut = pl >= P->path_cut_m;
+            pkf3 wi;
+            pkf dist, factor;
+            pki lit = sm & delta_light_connect_pk(L, p, p_select, &wi, &dist, &factor);
+            if (P->integrator != INTEGRATOR_PATH) lit &= depth == (pku)(0u);  // tofdirect: the first vertex's
+            const pkf w = lanes_hg_phase(d.x * wi.x + d.y * wi.y + d.z * wi.z, g) * factor;
+            pkf cv[TOF_NBANDS];
+            pkf sum = 0.0f;
+            for (int b = 0; b < TOF_NBANDS; ++b) {
+              cv[b] = tp[b] * sc.spectra[L->spectrum + b] * 1.0f * w;  // light_sample_band: 1 without maps
+              sum += cv[b];
+            }
+            const uint shadow = pk_bits(lit & (sum > 0.0f));
+            if (shadow != 0u) {
+              const pki shm = pk_mask(shadow);
+              ms_bits |= shadow;
+              rays += popcount(shadow);
+              ms_ox = select(ms_ox, p.x, shm); ms_oy = select(ms_oy, p.y, shm); ms_oz = select(ms_oz, p.z, shm);
+              ms_len = select(ms_len, pl + eta * dist, shm);
+              ms_dx = select(ms_dx, (pkf)(lpx) - p.x, shm);
+              ms_dy = select(ms_dy, (pkf)(lpy) - p.y, shm);
+              ms_dz = select(ms_dz, (pkf)(lpz) - p.z, shm);
+              ms_med = select(ms_med, med, shm);
+              for (int b = 0; b < TOF_NBANDS; ++b) ms_c[b] = select(ms_c[b], cv[b], shm);
+            }
+            // The next ray: sampler_next4 at LD_DIM_BSDF(depth), or block 1 of
+            // the path's stream 1 + 4 depth (block 0, the light's, skipped).
+            pki cont = sm & ~past_cut & (depth + 1u < (pku)(P->max_depth));
+            if (P->integrator != INTEGRATOR_PATH) cont = (pki)(0);
+            if (pk_any(cont)) {
+              pkf u0, u1, u2, u3;
+              lanes_sampler_next4(P, ld, pixel, sample, gs_lo, gs_hi, depth, LD_DIM_BSDF(depth), 1u, &u0, &u1, &u2,
+                                  &u3);
+              (void)u2;
+              const pkf3 nwi = lanes_hg_sample(d, g, u0, u1);
+              pkf tmax = 0.0f;
+              for (int b = 0; b < TOF_NBANDS; ++b) tmax = fmax(tmax, tp[b]);
+              cont &= tmax > 0.0f;
+              // russian_roulette at depth + 1 vertices
+              const pkf q = fmin((pkf)(1.0f), tmax);
+              const pki rr = depth + 1u >= (pku)(P->rr_start_depth);
+              cont &= ~rr | (u3 < q);
+              const pki cm = cont;
+              for (int b = 0; b < TOF_NBANDS; ++b) m_tp[b] = select(m_tp[b], select(tp[b], tp[b] / q, rr), cm);
+              m_ox = select(m_ox, p.x, cm); m_oy = select(m_oy, p.y, cm); m_oz = select(m_oz, p.z, cm);
+              m_dx = select(m_dx, nwi.x, cm); m_dy = select(m_dy, nwi.y, cm); m_dz = select(m_dz, nwi.z, cm);
+              m_len = select(m_len, pl, cm);
+              m_depth = select(m_depth, depth + 1u, BVH_PK_CAT(as_uint, BVH_PACKET)(cm));
+#ifdef TOF_MIS_STATE
+              m_msx = select(m_msx, (pkf)(0.0f), cm);  // no MIS here: the light sample alone finds emitters
+#endif
+              mpend |= pk_bits(cont);
+            }
+          }
+#endif
+          if (flat_x != 0u) {
+            const pki xm = pk_mask(flat_x);
+            const pkf3 org = lanes_flat_cross(tv, hu, hv, xflip, xflags, pkf3_make(dx, dy, dz), &med, xm);
+            ox = select(ox, org.x, xm); oy = select(oy, org.y, xm); oz = select(oz, org.z, xm);
+#ifdef TOF_OPTICAL_LENGTH
+            plen = select(plen, plen + msz * t, xm);  // MEDIA_ETA: the dielectric the segment lies in
+#else
+            plen = select(plen, plen + t, xm);
+#endif
+#ifdef TOF_MIS_STATE
+            msy = select(msy, msy + t, xm);  // the distance MIS converts an emitter's area density by
+#endif
+            if (k + 1u < MEDIA_MAX_CROSSINGS) crossed |= flat_x;
+            else alive &= ~flat_x;
+          }
+        }
+        for (uint lm = lane_loop; lm != 0u; lm &= lm - 1u) {
           const uint l = 31 - clz(lm & (0u - lm)), bit = 1u << l;
           const ulong gs = ((ulong)gs_hi[l] << 32) | gs_lo[l];
-          if (k == 0u) mrng[l] = media_rng(P, gs, depth[l]);
           float4 o4 = (float4)(ox[l], oy[l], oz[l], plen[l]);
           const float3 d = (float3)(dx[l], dy[l], dz[l]);
           const float4 h = ref[l] == 0xFFFFFFFFu ? (float4)(-1.0f, 0.0f, 0.0f, 0.0f)
@@ -567,8 +973,16 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
 #else
           const float eta = 1.0f;
 #endif
-          const int mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, eta, tpl, &ts);
-          for (int b = 0; b < TOF_NBANDS; ++b) tp[b][l] = tpl[b];
+          int mr;
+          if ((scat >> l) & 1u) {  // its flight sampled in vectors scattered
+            mr = MEDIA_SCATTER;
+            ts = ts_v[l];
+          } else if (mm < 0 || sc.media[mm].type == MEDIUM_HOMOGENEOUS) {  // ... or passed on to an interface
+            mr = media_cross(&sc, &o4, d, h, &mm, eta);
+          } else {
+            mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, eta, tpl, &ts);
+            for (int b = 0; b < TOF_NBANDS; ++b) tp[b][l] = tpl[b];
+          }
           med[l] = mm;
           if (mr == MEDIA_SURFACE) continue;
           if (mr == MEDIA_CROSS) {
@@ -586,23 +1000,20 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           const float3 p = o4.xyz + ts * d;
           const float pl = o4.w + eta * ts;
           if (depth[l] == 0u && !accumulate) first_hit[pid[l]] = camera_first_hit(P, pl, d);
-          float c[TOF_NBANDS], tr[TOF_NBANDS];
+          float c[TOF_NBANDS];
           float4 so, sto;
           float3 wi;
           float npdf, fl;
           const uint push = medium_scatter(&sc, P, pixel[l], sample[l], gs, depth[l], p, d, pl, mm, eta, tpl, c, &so,
                                            &sto, &wi, &npdf, &fl);
           if (depth[l] == 0u && !accumulate) first_len[pid[l]] = fl;
-          if (push & SHADE_SHADOW) {
+          if (push & SHADE_SHADOW) {  // traced after the flights, in packets
             ++rays;
-            if (shadow_transmittance_gs(&sc, P, gs, depth[l], so.xyz, sto.xyz, SHADOW_MEDIUM(sto.w), tr, stack_node,
-                                        stack_t)) {
-              for (int b = 0; b < TOF_NBANDS; ++b) c[b] *= tr[b];
-              if (accumulate)
-                lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], so.w, record_value(c, 1.0f), &fx_errors);
-              else
-                record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), so.w, c, 1.0f);
-            }
+            ms_bits |= bit;
+            ms_ox[l] = so.x; ms_oy[l] = so.y; ms_oz[l] = so.z; ms_len[l] = so.w;
+            ms_dx[l] = sto.x; ms_dy[l] = sto.y; ms_dz[l] = sto.z;
+            ms_med[l] = SHADOW_MEDIUM(sto.w);
+            for (int b = 0; b < TOF_NBANDS; ++b) ms_c[b][l] = c[b];
           }
           if (push & SHADE_CONTINUE) {
             mpend |= bit;
@@ -627,6 +1038,19 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           ref = select(ref, cref, BVH_PK_CAT(as_uint, BVH_PACKET)(cm));
         }
       }
+      if (ms_bits != 0u) {
+        const uint seen = ms_bits & ~lanes_shadow_media(&sc, P, ms_bits, ms_ox, ms_oy, ms_oz, ms_dx, ms_dy, ms_dz,
+                                                         ms_med, gs_lo, gs_hi, depth, ms_c, stack_node, stack_t);
+        for (uint lm = seen; lm != 0u; lm &= lm - 1u) {
+          const uint l = 31 - clz(lm & (0u - lm));
+          float c[TOF_NBANDS];
+          for (int b = 0; b < TOF_NBANDS; ++b) c[b] = ms_c[b][l];
+          if (accumulate)
+            lanes_bin(P, hist, hist_outside, binsize, nbins, plp[l], ms_len[l], record_value(c, 1.0f), &fx_errors);
+          else
+            record_write(P, radiance, rec_len, rec_val, pid[l], REC_SLOT_LIGHT(depth[l]), ms_len[l], c, 1.0f);
+        }
+      }
     }
 #endif
     // The interactions, lane by lane (gathers): point, its error bound,
@@ -645,9 +1069,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf kd[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) kd[b] = (pkf)(0.0f);
     // Flat triangles (no shading normals) are interpolated below in lanes
-    // from the traversal's vertices; other hits take interaction_at.
-    const pkf p0x = tv[0], p0y = tv[1], p0z = tv[2], p1x = tv[3], p1y = tv[4], p1z = tv[5], p2x = tv[6],
-              p2y = tv[7], p2z = tv[8];
+    // from the traversal's vertices (lanes_flat_hit); other hits take interaction_at.
     pkf flip = 1.0f;  // SURF_REVERSE_ORIENTATION
     int area[BVH_PACKET];  // the surface's area light, -1 for none
     // Over the set bits of the lanes with a hit (escaped paths end, below):
@@ -925,17 +1347,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       // barycentric point and its error bound (tri_point), the unit
       // geometric normal, oriented, as the shading normal.
       const pki fm = pk_mask(flat);
-      pkf3 h, he;
-      tri_point_pk(1.0f - hu - hv, hu, hv, pkf3_make(p0x, p0y, p0z), pkf3_make(p1x, p1y, p1z),
-                   pkf3_make(p2x, p2y, p2z), &h, &he);
+      pkf3 h, he, g;
+      lanes_flat_hit(tv, hu, hv, flip, &h, &he, &g);
       px = select(px, h.x, fm); py = select(py, h.y, fm); pz = select(pz, h.z, fm);
       ex = select(ex, he.x, fm); ey = select(ey, he.y, fm); ez = select(ez, he.z, fm);
-      pkf e1x = p1x - p0x, e1y = p1y - p0y, e1z = p1z - p0z, e2x = p2x - p0x, e2y = p2y - p0y, e2z = p2z - p0z;
-      pkf cx = e1y * e2z - e1z * e2y, cy = e1z * e2x - e1x * e2z, cz = e1x * e2y - e1y * e2x;
-      pkf inv = flip / sqrt(cx * cx + cy * cy + cz * cz);
-      gx = select(gx, cx * inv, fm);
-      gy = select(gy, cy * inv, fm);
-      gz = select(gz, cz * inv, fm);
+      gx = select(gx, g.x, fm);
+      gy = select(gy, g.y, fm);
+      gz = select(gz, g.z, fm);
       nx = select(nx, gx, fm);
       ny = select(ny, gy, fm);
       nz = select(nz, gz, fm);
@@ -1000,16 +1418,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       // sampler_next4 at LD_DIM_LIGHT(depth), or block 0 of the path's
       // stream 1 + 4 depth; none for a lone delta light (skipped).
       pkf ul0 = 0.0f, ul1 = 0.0f, ul2 = 0.0f, ul3 = 0.0f;
-      if (light_numbers) {
-        if (ld) {
-          ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth), &ul0, &ul1);
-          ld_sample2_pk(P, pixel, sample, LD_DIM_LIGHT(depth) + 1u, &ul2, &ul3);
-        } else {
-          pku r0, r1, r2, r3;
-          philox4x32_pk(gs_lo, gs_hi, 1u + depth * 4u, (pku)(0u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-          ul0 = u01_pk(r0); ul1 = u01_pk(r1); ul2 = u01_pk(r2); ul3 = u01_pk(r3);
-        }
-      }
+      if (light_numbers)
+        lanes_sampler_next4(P, ld, pixel, sample, gs_lo, gs_hi, depth, LD_DIM_LIGHT(depth), 0u, &ul0, &ul1, &ul2,
+                            &ul3);
       lit = (pki)(0);
       wix = wiy = wiz = seg = factor = tgx = tgy = tgz = 0.0f;
       for (int b = 0; b < TOF_NBANDS; ++b) lsp[b] = (pkf)(0.0f);
@@ -1115,22 +1526,19 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       }
 #endif
 #ifdef TOF_HAS_MEDIA
-      // Through media and interface surfaces lane by lane, as shadow_test_path:
+      // Through media and interface surfaces in packets (lanes_shadow_media),
+      // each lane from the medium on its shadow ray's side of the surface:
       // the transmittance multiplied into the lane's value.
-      uint occ = 0u;
+      pki smed = med;
       for (uint lm = shadow; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
-        int sm = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]), med[l]);
+        smed[l] = medium_after_prim(&sc, ref[l], (float3)(gx[l], gy[l], gz[l]), (float3)(wix[l], wiy[l], wiz[l]), med[l]);
 #ifdef TOF_LANES_SCALAR_VERTEX
-        if ((f_shadow >> l) & 1u) sm = f_smed[l];
+        if ((f_shadow >> l) & 1u) smed[l] = f_smed[l];
 #endif
-        float tr[TOF_NBANDS];
-        if (!shadow_transmittance_gs(&sc, P, ((ulong)gs_hi[l] << 32) | gs_lo[l], depth[l], (float3)(sx[l], sy[l], sz[l]),
-                                     (float3)(sdx[l], sdy[l], sdz[l]), sm, tr, stack_node, stack_t))
-          occ |= 1u << l;
-        else
-          for (int b = 0; b < TOF_NBANDS; ++b) c[b][l] *= tr[b];
       }
+      const uint occ = lanes_shadow_media(&sc, P, shadow, sx, sy, sz, sdx, sdy, sdz, smed, gs_lo, gs_hi, depth, c,
+                                          stack_node, stack_t);
 #else
       lanes_packet(&r, shadow, sx, sy, sz, sdx, sdy, sdz, (pkf)(1.0f));
       uint occ = bvh_traverse_packet(&sc, &r, shadow, true, &t, &ref, &hu, &hv, 0, stack_node, stack_t);
@@ -1165,16 +1573,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     alive &= ~pk_bits(past_cut | (depth + 1u >= (pku)(P->max_depth)));
     if ((alive | fcont) == 0u) continue;
     pkf u0, u1, u2, u3;
-    if (ld) {  // sampler_next4: 2D dimensions dim and dim + 1
-      ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth), &u0, &u1);
-      ld_sample2_pk(P, pixel, sample, LD_DIM_BSDF(depth) + 1u, &u2, &u3);
-    } else {
-      // The path's stream at this depth: rng_make(seed, sample, 1 + 4 depth);
-      // the light's block is skipped (a lone delta light), the BSDF's is block 1.
-      pku r0, r1, r2, r3;
-      philox4x32_pk(gs_lo, gs_hi, 1u + depth * 4u, (pku)(1u), P->seed, 0x9E3779B9u, &r0, &r1, &r2, &r3);
-      u0 = u01_pk(r0); u1 = u01_pk(r1); u2 = u01_pk(r2); u3 = u01_pk(r3);
-    }
+    lanes_sampler_next4(P, ld, pixel, sample, gs_lo, gs_hi, depth, LD_DIM_BSDF(depth), 1u, &u0, &u1, &u2, &u3);
     pki flipn = cos_o < 0.0f;  // dot(n, wo) < 0: nf = -n
     const pkf3 nf = pkf3_make(select(nx, -nx, flipn), select(ny, -ny, flipn), select(nz, -nz, flipn));
     pkf3 nw = lambert_sample_pk(nf, u0, u1);

@@ -618,7 +618,21 @@ def lanes_fog_scene(kind: str) -> str:
     "plastic_area", "metal_area", "glass_area", a 0.4 m emitting square in the fog above the
     axis too (MIS at glossy and medium vertices: phase-sampled rays that find the emitter),
     the wall plastic or metal, or a glass ball (0.3 m, vacuum inside) in the fog on the axis
-    (specular vertices that change the medium, the optical path length inside the glass)."""
+    (specular vertices that change the medium, the optical path length inside the glass);
+    "spot_two_media", a spot light at the camera over two boxes of different homogeneous
+    media one behind the other, the far one's sigma_s varying over the bands (the lanes'
+    free flights and medium vertices in vectors: a band picked per lane, packets whose lanes
+    lie in different media, the spot's cone and falloff)."""
+    if kind == "spot_two_media":
+        near = homogeneous("near", 0.15, 0.6, 0.5)
+        far = ('MakeNamedMedium "far" "string type" "homogeneous" "spectrum sigma_a" ' + flat(0.05) +
+               ' "spectrum sigma_s" [400 0.4 700 0.9 1000 1.4] "float g" [-0.3]\n')
+        spot = ('LightSource "spot" "point from" [0 0 0] "point to" [0 0 -1] "float coneangle" [1.2] '
+                f'"float conedelta" [0.5] "spectrum I" {flat(I)}\n')
+        world = (spot + "AttributeBegin\n" + near + far + 'MediumInterface "near" ""\nMaterial ""\n' +
+                 box((-1, -1, -1.4), (1, 1, -0.5)) + 'MediumInterface "far" ""\n' + box((-1, -1, -2.5), (1, 1, -1.5)) +
+                 "AttributeEnd\n" + f'Material "matte" "spectrum Kd" {flat(KD)}\n' + wall(-3.0125))
+        return scene(world, res=16, fov=2.0, maxdepth=5, rng=12.0, binsize=0.25, spp=64)
     fog = ("AttributeBegin\n" + homogeneous("box", 0.15, 0.6, 0.5) + 'MediumInterface "box" ""\nMaterial ""\n' +
            box(*FOG_BOX) + "AttributeEnd\n")
     wall_m = f'Material "matte" "spectrum Kd" {flat(KD)}\n'
@@ -639,19 +653,22 @@ def lanes_fog_scene(kind: str) -> str:
     return scene(world, res=16, fov=2.0, maxdepth=5, rng=12.0, binsize=0.25, spp=64)
 
 
-@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid", "plastic", "plastic_area", "metal_area", "glass_area"])
+@pytest.mark.parametrize("kind", ["box", "camera_in_fog", "grid", "plastic", "plastic_area", "metal_area", "glass_area",
+                                  "spot_two_media"])
 def test_lanes_agree_with_the_fused_kernel_in_fog(tmp_path, monkeypatch, kind):
-    # trace_lanes (16 paths a work-item) runs the fused kernel's media functions lane by lane
-    # (media_segment, medium_scatter, shadow_transmittance_gs) with the same random numbers:
-    # the same estimate to float rounding, not only in expectation. The scenes of test 7
+    # trace_lanes (16 paths a work-item) runs the fused kernel's media functions (media_segment,
+    # medium_scatter, segment_transmittance) with the same random numbers, in vectors where it
+    # can (homogeneous flights, interfaces at flat triangles, medium vertices under a lone
+    # point or spot light, shadow rays in packets) and lane by lane elsewhere: the same
+    # estimate to float rounding, not only in expectation. The scenes of test 7
     # (a homogeneous fog box, the camera inside fog, a grid by delta and ratio tracking),
     # multiple scattering up to 4 vertices. Rounding (the lanes' vector dot and normalize)
     # moves a pixel's total by ~1e-6; a path whose free flight or bin lands within rounding
     # of a decision may diverge, which the looser bounds allow (schedule_test's lanes check:
     # 1e-5 on the totals, 1e-3 RMS on the bins). A wrong transmittance, a missed interface or
     # medium vertex, or different numbers move them by percents (measured: bins RMS 1e-8,
-    # every pixel within 1e-5). The other surfaces' scenes (lanes_fog_scene) measured bins
-    # RMS 4e-8 to 1.4e-7; in their variants with the point light alone or a matte wall, a glass
+    # every pixel within 1e-5). The other scenes (lanes_fog_scene) measured bins RMS 4e-8 to
+    # 1.4e-7; in their variants with the point light alone or a matte wall, a glass
     # ball's lanes keeping the fog inside it gave RMS 0.58, medium vertices' rays without their
     # MIS density RMS 0.01.
     text = bdpt_fog_scene(kind, "pathtof", 64) if kind in ("box", "camera_in_fog", "grid") else lanes_fog_scene(kind)

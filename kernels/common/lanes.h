@@ -61,6 +61,7 @@
 #undef l3_normalize
 #undef l_next_up
 #undef l_to_float
+#undef l_to_int
 #undef l_mul_hilo
 
 #define L_DOT3_COMPONENTS(a, b) ((a).x * (b).x + (a).y * (b).y + (a).z * (b).z)
@@ -84,6 +85,7 @@
 #define l3_normalize(v) normalize(v)
 #define l_next_up(v) next_float_up(v)
 #define l_to_float(x) ((float)(x))
+#define l_to_int(x) ((int)(x))
 #define l_mul_hilo(a, b, hi, lo) lane_mul_hilo_1((a), (b), (hi), (lo))
 #ifndef TOF_LANES_H_1
 #define TOF_LANES_H_1
@@ -114,6 +116,7 @@ inline void lane_mul_hilo_1(uint a, uint b, uint* hi, uint* lo) {
 #define l3_normalize(v) pkf3_normalize(v)
 #define l_next_up(v) pk_next_up(v)
 #define l_to_float(x) BVH_PK_CAT(convert_float, BVH_PACKET)(x)
+#define l_to_int(x) BVH_PK_CAT(convert_int, BVH_PACKET)(x)
 #if BVH_PACKET == 16
 #define l_mul_hilo(a, b, hi, lo) tof_mul_hilo16((a), (pku)(b), (hi), (lo))
 #else

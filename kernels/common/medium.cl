@@ -66,29 +66,15 @@ inline int medium_after_prim(const Scene* sc, uint prim, float3 ng, float3 w, in
   return medium_after(sc->surfaces[surface].flags, ng, w, medium);
 }
 
-// Henyey-Greenstein with cos_fwd = cos(propagation direction, new direction):
-// pbrt-v3's PhaseHG(dot(wo, wi), g) with wo = -d.
-inline float hg_phase(float cos_fwd, float g) {
-  float denom = 1.0f + g * g - 2.0f * g * cos_fwd;
-  return (1.0f / (4.0f * M_PI_F)) * (1.0f - g * g) / (denom * sqrt(fmax(denom, 1e-30f)));
-}
-
-// A direction about d distributed as hg_phase (the sample's weight is 1).
-inline float3 hg_sample(float3 d, float g, float2 u) {
-  float c;
-  if (fabs(g) < 1e-3f) {
-    c = 1.0f - 2.0f * u.x;
-  } else {
-    float s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u.x);
-    c = (1.0f + g * g - s * s) / (2.0f * g);
-  }
-  c = clamp(c, -1.0f, 1.0f);
-  float st = sqrt(fmax(0.0f, 1.0f - c * c));
-  float2 cs = cos_sin_2pi(u.y);
-  float3 t, b;
-  make_frame(d, &t, &b);
-  return normalize(st * cs.x * t + st * cs.y * b + c * d);
-}
+// Henyey-Greenstein (common/phase_lanes.cl): the phase function with
+// cos_fwd = cos(propagation direction, new direction), and a direction about
+// d distributed as it (the sample's weight is 1).
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/phase_lanes.cl"
+inline float hg_phase(float cos_fwd, float g) { return hg_phase_1(cos_fwd, g); }
+inline float3 hg_sample(float3 d, float g, float2 u) { return hg_sample_1(d, g, u.x, u.y); }
 
 inline float3 medium_xf_point(__global const Medium* m, float3 p) {
   __global const float* x = m->world_to_medium;

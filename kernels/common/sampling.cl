@@ -204,13 +204,11 @@ inline float2 cos_sin_quarter(float x) {
   cos_sin_quarter_1(x, &c, &s);
   return (float2)(c, s);
 }
-// (cos, sin) of 2 pi u for u in [0, 1): the quadrant from 4u exactly, the
-// rest by cos_sin_quarter.
+// (cos, sin) of 2 pi u for u in [0, 1) (cos_sin_2pi_1, common/sampling_lanes.cl).
 inline float2 cos_sin_2pi(float u) {
-  float q = rint(4.0f * u);
-  float2 cs = cos_sin_quarter((4.0f * u - q) * (TOF_PI / 2.0f));
-  int k = ((int)q) & 3;
-  return k == 0 ? cs : k == 1 ? (float2)(-cs.y, cs.x) : k == 2 ? -cs : (float2)(cs.y, -cs.x);
+  float c, s;
+  cos_sin_2pi_1(u, &c, &s);
+  return (float2)(c, s);
 }
 
 inline float2 concentric_disk(float2 u) {

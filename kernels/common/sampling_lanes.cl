@@ -20,6 +20,17 @@ inline void LN(cos_sin_quarter)(lane_f x, lane_f* c, lane_f* s) {
   *c = 1.0f - 0.5f * z + z * z * (4.166664568298827e-2f + z * (-1.388731625493765e-3f + z * 2.443315711809948e-5f));
 }
 
+// (cos, sin) of 2 pi u for u in [0, 1): the quadrant from 4u exactly, the
+// rest by cos_sin_quarter.
+inline void LN(cos_sin_2pi)(lane_f u, lane_f* c, lane_f* s) {
+  const lane_f q = rint(4.0f * u);
+  lane_f cq, sq;
+  LN(cos_sin_quarter)((4.0f * u - q) * (TOF_PI / 2.0f), &cq, &sq);
+  const lane_i k = l_to_int(q) & 3;
+  *c = l_sel(l_sel(l_sel(sq, -cq, k == 2), -sq, k == 1), cq, k == 0);
+  *s = l_sel(l_sel(l_sel(-cq, -sq, k == 2), cq, k == 1), sq, k == 0);
+}
+
 // Shirley-Chiu's concentric map of [0,1)^2 onto the unit disk: theta = pi/4
 // (o.y / o.x), or pi/2 - pi/4 (o.x / o.y), where cos and sin swap.
 inline void LN(concentric_disk)(lane_f u0, lane_f u1, lane_f* x, lane_f* y) {

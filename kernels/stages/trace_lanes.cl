@@ -71,6 +71,9 @@
 #include "common/records_lanes.cl"
 #include "common/ld_lanes.cl"
 #include "common/camera_lanes.cl"
+#ifdef TOF_HAS_MEDIA
+#include "common/phase_lanes.cl"
+#endif
 
 // Vector gathers where the target has them (AVX-512 vpgatherdd/vgatherdps):
 // element idx[l] (in 32-bit words) of base for the lanes set in bits, 0 in
@@ -406,31 +409,6 @@ inline void lanes_flat_hit(const pkf* tv, pkf hu, pkf hv, pkf flip, pkf3* p, pkf
   *ng = pkf3_make(cx * inv, cy * inv, cz * inv);
 }
 
-#ifdef TOF_HAS_MEDIA
-// hg_phase and hg_sample (common/medium.cl) in vectors, their operations
-// (cos_sin_2pi's quadrant reduction, make_frame, the normalisation in the
-// lanes' form).
-inline pkf lanes_hg_phase(pkf cos_fwd, pkf g) {
-  const pkf denom = 1.0f + g * g - 2.0f * g * cos_fwd;
-  return (1.0f / (4.0f * M_PI_F)) * (1.0f - g * g) / (denom * sqrt(fmax(denom, 1e-30f)));
-}
-inline pkf3 lanes_hg_sample(pkf3 d, pkf g, pkf u0, pkf u1) {
-  const pkf s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u0);
-  pkf c = select((1.0f + g * g - s * s) / (2.0f * g), 1.0f - 2.0f * u0, fabs(g) < 1e-3f);
-  c = clamp(c, -1.0f, 1.0f);
-  const pkf st = sqrt(fmax(0.0f, 1.0f - c * c));
-  const pkf q = rint(4.0f * u1);
-  pkf cq, sq;
-  cos_sin_quarter_pk((4.0f * u1 - q) * (TOF_PI / 2.0f), &cq, &sq);
-  const pki k = BVH_PK_CAT(convert_int, BVH_PACKET)(q) & 3;
-  const pkf cx = select(select(select(sq, -cq, k == 2), -sq, k == 1), cq, k == 0);
-  const pkf cy = select(select(select(-cq, -sq, k == 2), cq, k == 1), sq, k == 0);
-  pkf3 t, b;
-  make_frame_pk(d, &t, &b);
-  return pkf3_normalize(pkf3_make(st * cx * t.x + st * cy * b.x + c * d.x, st * cx * t.y + st * cy * b.y + c * d.y,
-                                  st * cx * t.z + st * cy * b.z + c * d.z));
-}
-#endif
 
 #ifdef TOF_HAS_MEDIA
 // medium_sample (common/medium.cl) in vectors for the lanes in `lanes`, each
@@ -818,6 +796,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
         // the lane's numbers), the lanes in vacuum have none; of both only
         // those that scatter or pass an interface surface take the loop below.
         uint scat = 0u, lane_loop = todo;
+        uint flown = 0u;  // the lanes whose flight is done here (homogeneous medium or vacuum)
         pkf ts_v = 0.0f;
         {
           uint hom = 0u, vac = 0u;
@@ -841,8 +820,9 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           alive &= ~ended;
           // Reaching a surface to shade (or escaping) needs nothing more here;
           // an interface surface is passed in the loop (media_cross).
-          const uint to_surface = (hom | vac) & ~scat & ~ended;
-          lane_loop = (todo & ~hom & ~vac) | scat;
+          flown = hom | vac;
+          const uint to_surface = flown & ~scat & ~ended;
+          lane_loop = (todo & ~flown) | scat;
           // Those at an interface pass it: at flat triangles in vectors
           // (media_cross's operations), at other surfaces in the loop.
           uint flat_x = 0u;
@@ -891,11 +871,11 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
             pkf dist, factor;
             pki lit = sm & delta_light_connect_pk(L, p, p_select, &wi, &dist, &factor);
             if (P->integrator != INTEGRATOR_PATH) lit &= depth == (pku)(0u);  // tofdirect: the first vertex's
-            const pkf w = lanes_hg_phase(d.x * wi.x + d.y * wi.y + d.z * wi.z, g) * factor;
+            const pkf w = hg_phase_pk(d.x * wi.x + d.y * wi.y + d.z * wi.z, g) * factor;
             pkf cv[TOF_NBANDS];
             pkf sum = 0.0f;
             for (int b = 0; b < TOF_NBANDS; ++b) {
-              cv[b] = tp[b] * sc.spectra[L->spectrum + b] * 1.0f * w;  // light_sample_band: 1 without maps
+              cv[b] = tp[b] * sc.spectra[L->spectrum + b] * w;  // light_sample_band is 1 without maps
               sum += cv[b];
             }
             const uint shadow = pk_bits(lit & (sum > 0.0f));
@@ -920,7 +900,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
               lanes_sampler_next4(P, ld, pixel, sample, gs_lo, gs_hi, depth, LD_DIM_BSDF(depth), 1u, &u0, &u1, &u2,
                                   &u3);
               (void)u2;
-              const pkf3 nwi = lanes_hg_sample(d, g, u0, u1);
+              const pkf3 nwi = hg_sample_pk(d, g, u0, u1);
               pkf tmax = 0.0f;
               for (int b = 0; b < TOF_NBANDS; ++b) tmax = fmax(tmax, tp[b]);
               cont &= tmax > 0.0f;
@@ -977,7 +957,7 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           if ((scat >> l) & 1u) {  // its flight sampled in vectors scattered
             mr = MEDIA_SCATTER;
             ts = ts_v[l];
-          } else if (mm < 0 || sc.media[mm].type == MEDIUM_HOMOGENEOUS) {  // ... or passed on to an interface
+          } else if ((flown >> l) & 1u) {  // ... or passed on to an interface
             mr = media_cross(&sc, &o4, d, h, &mm, eta);
           } else {
             mr = media_segment(&sc, &mrng[l], &o4, d, h, &mm, eta, tpl, &ts);

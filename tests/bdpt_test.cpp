@@ -179,17 +179,28 @@ TEST_CASE("tofbipath renders every film, and a seed reproduces it bit for bit") 
                                   base + f + " \"integer xresolution\" [12] \"integer yresolution\" [12]\n" + integ +
                                       "Sampler \"random\" \"integer pixelsamples\" [16]\n" + world);
     std::string a = dir.file(fmt::format("a{}.{}", n, ext)), b = dir.file(fmt::format("b{}.{}", n, ext));
-    auto ra = run_tof("--quiet --seed 5 --outfile " + a + " " + scene);
+    auto ra = run_tof("--quiet --profile --seed 5 --outfile " + a + " " + scene);
     auto rb = run_tof("--quiet --seed 5 --batch-paths 200 --outfile " + b + " " + scene);
     INFO(f);
     INFO(ra.out);
     REQUIRE(ra.code == 0);
     REQUIRE(rb.code == 0);
+    CHECK(has(ra.out, "\nbdpt_paths "));
     std::ifstream fa(a, std::ios::binary), fb(b, std::ios::binary);
     std::string sa((std::istreambuf_iterator<char>(fa)), std::istreambuf_iterator<char>());
     std::string sb((std::istreambuf_iterator<char>(fb)), std::istreambuf_iterator<char>());
     CHECK(!sa.empty());
     CHECK(sa == sb);
+    // On a CPU the three kernels run as one (bdpt_paths); TOF_BDPT_SPLIT=1
+    // launches them apart, as on GPUs: the same bytes.
+    std::string c = dir.file(fmt::format("c{}.{}", n, ext));
+    auto rc = run_tof_env("TOF_BDPT_SPLIT=1", "--quiet --profile --seed 5 --outfile " + c + " " + scene);
+    INFO(rc.out);
+    REQUIRE(rc.code == 0);
+    CHECK(has(rc.out, "\nbdpt_connect "));
+    CHECK_FALSE(has(rc.out, "bdpt_paths"));
+    std::ifstream fc(c, std::ios::binary);
+    CHECK(std::string((std::istreambuf_iterator<char>(fc)), std::istreambuf_iterator<char>()) == sa);
     ++n;
   }
   // The groundtruth film (meant for tofdirect) renders too, with its warning.

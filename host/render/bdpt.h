@@ -19,6 +19,11 @@ inline std::uint32_t bdpt_records_per_path(int max_depth) {
 // Bytes of device state per path: TOF_BDPT_STATE (kernels/shared/bdpt_types.h).
 std::size_t bdpt_bytes_per_path(int max_depth, int nbands);
 
+// Whether a batch runs camera subpaths, light subpaths and connections as one
+// kernel, bdpt_paths (CPUs: the program then holds it alone,
+// -DTOF_BDPT_ONE_KERNEL), or as three (GPUs; CPUs with TOF_BDPT_SPLIT=1).
+bool bdpt_one_kernel(bool gpu);
+
 class IntegratorBackend;
 std::unique_ptr<IntegratorBackend> make_bdpt_backend(const FlatScene& scene);
 

@@ -1,4 +1,5 @@
 #include "render/kernel_program.h"
+#include "render/bdpt.h"
 
 #include "shared/geometry.h"
 
@@ -107,6 +108,7 @@ KernelProgram kernel_program(const FlatScene& scene, bool gpu, int layout, Sched
   // Packets of BVH_PACKET rays per work-item in the intersect stages
   // (kernels/common/packets.cl checks the kernels agree; the packet traversal
   // tests alpha cut-outs as bvh_traverse does).
+  if (scene.integrator.bidirectional && bdpt_one_kernel(gpu)) k.defines.push_back("-DTOF_BDPT_ONE_KERNEL");
   if (!scene.integrator.bidirectional) {
     // The lanes kernel runs on CPUs only (PathBackend::bind), so GPUs do not
     // compile it, and only in lanes: a lanes scene rendered fused or in the

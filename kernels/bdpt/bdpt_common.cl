@@ -6,7 +6,8 @@
 //   bdpt_connect (s = 1: a light sampled from each camera vertex; s >= 2: a
 //                 camera vertex joined to a light-subpath vertex)
 //   -> <film>_accumulate (kernels/reduce/film_accumulate.cl, unchanged)
-// one work-item per path in each, no queues.
+// one work-item per path in each, no queues; on CPUs the first three run as
+// one kernel, bdpt_paths (the same functions in the same order per path).
 //
 // Notation (pbrt-v3's BDPT with one difference): t counts the camera
 // subpath's surface vertices x_1..x_t (the camera itself is x_0), s the light

@@ -31,10 +31,12 @@ inline uint bdpt_camera_path(BDPT_PARAMS, uint i) {
   return rays;
 }
 
+#ifndef TOF_BDPT_ONE_KERNEL
 __kernel void bdpt_camera(BDPT_PARAMS) {
   uint i = get_global_id(0);
   add_count(&counters[0], i < P->path_capacity ? bdpt_camera_path(BDPT_ARGS, i) : 0u);
 }
+#endif
 
 // Light subpaths: a light picked as light_sample picks it, a point and a
 // direction on it (area lights: uniform area, cosine-weighted direction;
@@ -138,10 +140,12 @@ inline uint bdpt_light_path(BDPT_PARAMS, uint i) {
   return rays;
 }
 
+#ifndef TOF_BDPT_ONE_KERNEL
 __kernel void bdpt_light(BDPT_PARAMS) {
   uint i = get_global_id(0);
   add_count(&counters[0], i < P->path_capacity ? bdpt_light_path(BDPT_ARGS, i) : 0u);
 }
+#endif
 
 // Next-event sample for s = 1: light_sample's choice of light and point,
 // with the light index, its selection probability, the light's normal and
@@ -327,7 +331,23 @@ inline uint bdpt_connect_path(BDPT_PARAMS, uint i) {
   return rays;
 }
 
+#ifndef TOF_BDPT_ONE_KERNEL
 __kernel void bdpt_connect(BDPT_PARAMS) {
   uint i = get_global_id(0);
   add_count(&counters[0], i < P->path_capacity ? bdpt_connect_path(BDPT_ARGS, i) : 0u);
 }
+#else
+// The three in one work-item (CPUs, host/render/bdpt.cpp bdpt_one_kernel):
+// path i's subpaths are still in the core's cache when its connections read
+// them back.
+__kernel void bdpt_paths(BDPT_PARAMS) {
+  uint i = get_global_id(0);
+  uint rays = 0u;
+  if (i < P->path_capacity) {
+    rays = bdpt_camera_path(BDPT_ARGS, i);
+    rays += bdpt_light_path(BDPT_ARGS, i);
+    rays += bdpt_connect_path(BDPT_ARGS, i);
+  }
+  add_count(&counters[0], rays);
+}
+#endif

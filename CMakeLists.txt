@@ -68,6 +68,7 @@ set(TOF_KERNEL_FILES
     kernels/common/mis.cl
     kernels/common/nlos.cl
     kernels/common/packets.cl
+    kernels/common/microfacet_lanes.cl
     kernels/common/phase_lanes.cl
     kernels/common/queue.cl
     kernels/common/ray_offset.cl

@@ -59,6 +59,8 @@
 #undef l3
 #undef l3_neg
 #undef l3_normalize
+#undef l3_cross
+#undef l3_lin3
 #undef l_next_up
 #undef l_to_float
 #undef l_to_int
@@ -83,6 +85,8 @@
 #define l3(x, y, z) ((float3)((x), (y), (z)))
 #define l3_neg(v) (-(v))
 #define l3_normalize(v) normalize(v)
+#define l3_cross(a, b) cross(a, b)
+#define l3_lin3(a, u, b, v, c, w) ((a) * (u) + (b) * (v) + (c) * (w))
 #define l_next_up(v) next_float_up(v)
 #define l_to_float(x) ((float)(x))
 #define l_to_int(x) ((int)(x))
@@ -114,6 +118,8 @@ inline void lane_mul_hilo_1(uint a, uint b, uint* hi, uint* lo) {
 #define l3(x, y, z) pkf3_make((x), (y), (z))
 #define l3_neg(v) pkf3_neg(v)
 #define l3_normalize(v) pkf3_normalize(v)
+#define l3_cross(a, b) pkf3_cross(a, b)
+#define l3_lin3(a, u, b, v, c, w) pkf3_lin3(a, u, b, v, c, w)
 #define l_next_up(v) pk_next_up(v)
 #define l_to_float(x) BVH_PK_CAT(convert_float, BVH_PACKET)(x)
 #define l_to_int(x) BVH_PK_CAT(convert_int, BVH_PACKET)(x)
@@ -139,6 +145,13 @@ inline pkf3 pkf3_neg(pkf3 v) { return pkf3_make(-v.x, -v.y, -v.z); }
 inline pkf3 pkf3_normalize(pkf3 v) {
   const pkf inv = 1.0f / sqrt(L_DOT3_COMPONENTS(v, v));
   return pkf3_make(v.x * inv, v.y * inv, v.z * inv);
+}
+inline pkf3 pkf3_cross(pkf3 a, pkf3 b) {
+  return pkf3_make(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+// a u + b v + c w (scalars a, b, c).
+inline pkf3 pkf3_lin3(pkf a, pkf3 u, pkf b, pkf3 v, pkf c, pkf3 w) {
+  return pkf3_make(a * u.x + b * v.x + c * w.x, a * u.y + b * v.y + c * w.y, a * u.z + b * v.z + c * w.z);
 }
 #if BVH_PACKET != 16
 // The products taken whole in 64-bit lanes (PoCL's mul_hi of uintN splits

@@ -88,31 +88,17 @@ inline float roughness_to_alpha(float r) {
   return 1.62142f + x * (0.819955f + x * (0.1734f + x * (0.0171201f + x * 0.000640711f)));
 }
 
-// D(wh) = 1 / (pi ax ay cos^4 (1 + tan^2 (cos^2 phi / ax^2 + sin^2 phi / ay^2))^2),
-// written as 1 / (pi ax ay (x^2 / ax^2 + y^2 / ay^2 + z^2)^2).
-inline float tr_D(float3 wh, float ax, float ay) {
-  if (wh.z == 0.0f) return 0.0f;
-  float x = wh.x / ax, y = wh.y / ay;
-  float d = x * x + y * y + wh.z * wh.z;
-  return 1.0f / (TOF_PI * ax * ay * d * d);
-}
-
-// Smith's Lambda: (-1 + sqrt(1 + alpha^2 tan^2)) / 2 with alpha^2 tan^2 =
-// (ax^2 x^2 + ay^2 y^2) / z^2.
-inline float tr_lambda(float3 w, float ax, float ay) {
-  if (w.z == 0.0f) return 0.0f;  // pbrt-v3: tan infinite -> 0
-  float a2t2 = (ax * ax * w.x * w.x + ay * ay * w.y * w.y) / (w.z * w.z);
-  return 0.5f * (-1.0f + sqrt(1.0f + a2t2));
-}
-inline float tr_G1(float3 w, float ax, float ay) { return 1.0f / (1.0f + tr_lambda(w, ax, ay)); }
-inline float tr_G(float3 wo, float3 wi, float ax, float ay) {
-  return 1.0f / (1.0f + tr_lambda(wo, ax, ay) + tr_lambda(wi, ax, ay));
-}
-
-// The density of visible normals: D(wh) G1(wo) |wo.wh| / |cos wo|.
-inline float tr_pdf(float3 wo, float3 wh, float ax, float ay) {
-  return tr_D(wh, ax, ay) * tr_G1(wo, ax, ay) * fabs(dot(wo, wh)) / fabs(wo.z);
-}
+// The distribution's functions, one body with the lanes kernel's
+// (common/microfacet_lanes.cl at LW = 1).
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/microfacet_lanes.cl"
+inline float tr_D(float3 wh, float ax, float ay) { return tr_D_1(wh, ax, ay); }
+inline float tr_lambda(float3 w, float ax, float ay) { return tr_lambda_1(w, ax, ay); }
+inline float tr_G1(float3 w, float ax, float ay) { return tr_G1_1(w, ax, ay); }
+inline float tr_G(float3 wo, float3 wi, float ax, float ay) { return tr_G_1(wo, wi, ax, ay); }
+inline float tr_pdf(float3 wo, float3 wh, float ax, float ay) { return tr_pdf_1(wo, wh, ax, ay); }
 
 // pbrt-v3 TrowbridgeReitzSample11 / TrowbridgeReitzSample (Heitz and
 // d'Eon 2014): a visible normal for wi in the upper hemisphere. Its slope
@@ -163,21 +149,10 @@ inline float3 tr_sample_visible(float3 wi, float ax, float ay, float u1, float u
 }
 #endif
 
-// The same distribution of visible normals, sampled exactly (Heitz 2018,
-// "Sampling the GGX Distribution of Visible Normals"; pbrt-v4's
-// Sample_wm): for wi in the upper hemisphere.
+// The same distribution of visible normals, sampled exactly
+// (tr_sample_visible_exact_1, common/microfacet_lanes.cl).
 inline float3 tr_sample_visible_exact(float3 wi, float ax, float ay, float u1, float u2) {
-  float3 vh = normalize((float3)(ax * wi.x, ay * wi.y, wi.z));
-  float lensq = vh.x * vh.x + vh.y * vh.y;
-  float3 t1 = lensq > 0.0f ? (float3)(-vh.y, vh.x, 0.0f) * rsqrt(lensq) : (float3)(1.0f, 0.0f, 0.0f);
-  float3 t2 = cross(vh, t1);
-  float r = sqrt(u1);
-  float2 cs = cos_sin_2pi(u2);
-  float p1 = r * cs.x, p2 = r * cs.y;
-  float s = 0.5f * (1.0f + vh.z);
-  p2 = (1.0f - s) * sqrt(fmax(0.0f, 1.0f - p1 * p1)) + s * p2;
-  float3 nh = p1 * t1 + p2 * t2 + sqrt(fmax(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
-  return normalize((float3)(ax * nh.x, ay * nh.y, fmax(1e-6f, nh.z)));
+  return tr_sample_visible_exact_1(wi, ax, ay, u1, u2);
 }
 
 // TrowbridgeReitzDistribution::Sample_wh: wo in either hemisphere.
@@ -191,22 +166,8 @@ inline float3 tr_sample_wh(float3 wo, float ax, float ay, float2 u) {
   return flip ? -wh : wh;
 }
 
-// pbrt-v3 FrConductor (exact, unpolarised), outside index 1.
-inline float fr_conductor(float cos_i, float eta, float k) {
-  cos_i = clamp(cos_i, -1.0f, 1.0f);
-  float c2 = cos_i * cos_i, s2 = 1.0f - c2;
-  float eta2 = eta * eta, k2 = k * k;
-  float t0 = eta2 - k2 - s2;
-  float a2b2 = sqrt(t0 * t0 + 4.0f * eta2 * k2);
-  float t1 = a2b2 + c2;
-  float a = sqrt(fmax(0.0f, 0.5f * (a2b2 + t0)));
-  float t2 = 2.0f * cos_i * a;
-  float rs = (t1 - t2) / (t1 + t2);
-  float t3 = c2 * a2b2 + s2 * s2;
-  float t4 = t2 * s2;
-  float rp = rs * (t3 - t4) / (t3 + t4);
-  return 0.5f * (rp + rs);
-}
+// pbrt-v3 FrConductor (fr_conductor_1, common/microfacet_lanes.cl).
+inline float fr_conductor(float cos_i, float eta, float k) { return fr_conductor_1(cos_i, eta, k); }
 
 inline float pow5(float x) {
   float x2 = x * x;

@@ -1,8 +1,10 @@
 // The fused kernel in lanes, for every material (the host's test:
 // lanes_scene in host/render/kernel_program.cpp, -DTOF_LANES_OK) lit by
 // every light kind. Lambertian materials (their Kd maybe a texture:
-// material_at lane by lane) in vector types, isotropic metal and plastic
-// without MIS with their glossy lobes lane by lane (TOF_LANES_SCALAR_LOBES),
+// material_at lane by lane) and pbrt-v3's isotropic metal (MATM_LANES_METAL:
+// common/microfacet_lanes.cl at the packet width) in vector types, plastic
+// and pbrt-v2's Blinn lobes without MIS with their glossy lobes lane by lane
+// (TOF_LANES_SCALAR_LOBES),
 // and the lanes of every other material (MATM_LANES_SCALAR: specular,
 // transmitting, mixed, bumped, textured parameters, glossy under MIS) by
 // shade_vertex, the scalar kernels' own surface vertex (common/vertex.cl),
@@ -74,6 +76,9 @@
 #ifdef TOF_HAS_MEDIA
 #include "common/phase_lanes.cl"
 #endif
+#if defined(TOF_HAS_MICROFACET) && defined(TOF_LANES_SCALAR_LOBES)
+#include "common/microfacet_lanes.cl"
+#endif
 
 // Vector gathers where the target has them (AVX-512 vpgatherdd/vgatherdps):
 // element idx[l] (in 32-bit words) of base for the lanes set in bits, 0 in
@@ -122,6 +127,43 @@ inline bool lanes_textured(const Scene* sc, uint mi) {
   return false;
 #endif
 }
+
+#if defined(TOF_LANES_SCALAR_LOBES) && defined(TOF_HAS_MICROFACET)
+// The lanes of *todo that have the first one's material (in *m), taken
+// out of *todo: a packet's lanes one material at a time, each lane's way
+// its material's alone (not the packet's make-up), so any batching gives
+// the same bytes.
+inline uint lanes_next_material(const int* mat_a, uint* todo, int* m) {
+  const int m0 = mat_a[31 - clz(*todo & (0u - *todo))];
+  const uint same = *todo & pk_bits(BVH_PK_CAT(vload, BVH_PACKET)(0, mat_a) == (pki)(m0));
+  *todo &= ~same;
+  *m = m0;
+  return same;
+}
+
+// Direction w in the shading frame (t, b, n).
+inline pkf3 lanes_local(pkf3 w, pkf3 t, pkf3 b, pkf3 n) {
+  return pkf3_make(L_DOT3(w, t), L_DOT3(w, b), L_DOT3(w, n));
+}
+
+// The metal lobe of material M between wo and wi (world, unit; shading
+// normal n) in vectors, as bsdf_eval_tr's MicrofacetReflection with
+// FrConductor: f[b] for the lanes in vm (the others unchanged); returns
+// its density.
+inline pkf lanes_metal_eval(const Scene* sc, __global const Material* M, pkf3 n, pkf3 wo, pkf3 wi, pki vm,
+                            pkf* f) {
+  pkf3 t, b;
+  make_frame_pk(n, &t, &b);
+  const pkf a = (pkf)(M->alpha_u);
+  pkf cf, pdf;
+  const pkf common = tr_reflection_pk(lanes_local(wo, t, b, n), lanes_local(wi, t, b, n), a, a, &cf, &pdf);
+  for (int k = 0; k < TOF_NBANDS; ++k) {
+    const pkf F = fr_conductor_pk(fabs(cf), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
+    f[k] = select(f[k], (pkf)(sc->spectra[M->ks + k]) * F * common, vm);
+  }
+  return (pkf)(M->lobe_weight[1]) * pdf;
+}
+#endif
 
 #ifdef TOF_LANES_SCALAR_LOBES
 // Lane l's material for the scalar bsdf_eval / bsdf_sample: material mi,
@@ -1450,7 +1492,19 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     const pki gm = pk_mask(glossy);
     pkf fg[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) fg[b] = (pkf)(0.0f);
-    for (uint lm = glossy & pk_bits(lit); lm != 0u; lm &= lm - 1u) {
+    uint glossy_1 = glossy & pk_bits(lit);  // the lanes bsdf_eval takes
+#ifdef TOF_HAS_MICROFACET
+    // Metal lanes (MATM_LANES_METAL, untextured) in vectors, a material at a time.
+    for (uint todo = glossy_1 & ~tex_lanes; todo != 0u;) {
+      int m0;
+      const uint vm = lanes_next_material(mat_a, &todo, &m0);
+      if (!(sc.materials[m0].mflags & MATM_LANES_METAL)) continue;
+      lanes_metal_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
+                       pkf3_make(wix, wiy, wiz), pk_mask(vm), fg);
+      glossy_1 &= ~vm;
+    }
+#endif
+    for (uint lm = glossy_1; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
       ShadeMaterial sm;
       lanes_shade_material(&sc, &sm, mat_a[l], l, ((tex_lanes >> l) & 1u) ? tex_a[l] : 0u, kd, ks, wd, wg);
@@ -1571,8 +1625,43 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     // same numbers (its lobe choice by u2, Russian roulette below by u3).
     {
       const uint gl = alive & pk_bits(wg > 0.0f);
-      uint gok = 0u;
-      for (uint lm = gl; lm != 0u; lm &= lm - 1u) {
+      uint gok = 0u, gl_1 = gl;  // gl_1: the lanes bsdf_sample takes
+#ifdef TOF_HAS_MICROFACET
+      // Metal lanes: bsdf_sample_tr's reflection, then bsdf_eval at it, in
+      // vectors, a material at a time.
+      for (uint todo = gl & ~tex_lanes; todo != 0u;) {
+        int m0;
+        const uint vm = lanes_next_material(mat_a, &todo, &m0);
+        if (sc.materials[m0].mflags & MATM_LANES_METAL) {
+          __global const Material* M = &sc.materials[m0];
+          const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
+          pkf3 t, b;
+          make_frame_pk(n, &t, &b);
+          const pkf3 o = lanes_local(wo, t, b, n);
+          const pki flipo = o.z < 0.0f;
+          const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), flipo);
+          const pkf a = (pkf)(M->alpha_u);
+          pkf3 wh = tr_sample_visible_exact_pk(pkf3_make(sg * o.x, sg * o.y, sg * o.z), a, a, u0, u1);
+          wh = pkf3_make(sg * wh.x, sg * wh.y, sg * wh.z);
+          const pkf oh = L_DOT3(o, wh);
+          const pkf lx = 2.0f * oh * wh.x - o.x, ly = 2.0f * oh * wh.y - o.y, lz = 2.0f * oh * wh.z - o.z;
+          const pkf3 wi = pkf3_make(lx * t.x + ly * b.x + lz * n.x, lx * t.y + ly * b.y + lz * n.y,
+                                    lx * t.z + ly * b.z + lz * n.z);
+          pkf f[TOF_NBANDS];
+          const pkf pdf_m = lanes_metal_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
+          const pki okm = (o.z != 0.0f) & (oh > 0.0f) & (lz * o.z > 0.0f) & (pdf_m > 0.0f);
+          const pkf ci = fabs(L_DOT3(n, wi));
+          const pki sel = pk_mask(vm);
+          for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);
+          nwx = select(nwx, wi.x, sel);
+          nwy = select(nwy, wi.y, sel);
+          nwz = select(nwz, wi.z, sel);
+          gok |= vm & pk_bits(okm);
+          gl_1 &= ~vm;
+        }
+      }
+#endif
+      for (uint lm = gl_1; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
         ShadeMaterial sm;
         lanes_shade_material(&sc, &sm, mat_a[l], l, ((tex_lanes >> l) & 1u) ? tex_a[l] : 0u, kd, ks, wd, wg);

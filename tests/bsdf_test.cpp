@@ -537,14 +537,18 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   CHECK(scalar_lobes("Material \"metal\""));
   CHECK(vertex("Material \"plastic\"", area));
   CHECK_FALSE(scalar_lobes("Material \"plastic\"", area));
-  // pbrt-v3's metal (isotropic, untextured, without MIS): its lobe in
-  // vectors (MATM_LANES_METAL, common/microfacet_lanes.cl at the packet width).
+  // pbrt-v3's metal and plastic (isotropic, untextured, without MIS): their
+  // lobes in vectors (MATM_LANES_TR, common/microfacet_lanes.cl at the packet width).
   auto metal_lanes = [&](const std::string& material, const std::string& light = "") {
-    return (scene(material, light).materials.back().mflags & MATM_LANES_METAL) != 0u;
+    return (scene(material, light).materials.back().mflags & MATM_LANES_TR) != 0u;
   };
   CHECK(metal_lanes("Material \"metal\""));
   CHECK(metal_lanes("Material \"metal\" \"float roughness\" 0.3 \"bool remaproughness\" \"false\""));
-  CHECK_FALSE(metal_lanes("Material \"plastic\""));
+  CHECK(metal_lanes("Material \"plastic\""));
+  CHECK_FALSE(metal_lanes("Material \"plastic\"", area));
+  CHECK_FALSE(metal_lanes("Material \"matte\""));
+  CHECK_FALSE(metal_lanes("Material \"substrate\""));
+  CHECK_FALSE(metal_lanes("Texture \"c\" \"spectrum\" \"checkerboard\"\nMaterial \"plastic\" \"texture Kd\" \"c\""));
   CHECK_FALSE(metal_lanes("Material \"metal\"", area));
   CHECK_FALSE(metal_lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
   CHECK_FALSE(metal_lanes("Texture \"f\" \"float\" \"checkerboard\"\nMaterial \"metal\" \"texture roughness\" \"f\""));

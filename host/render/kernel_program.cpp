@@ -76,13 +76,15 @@ void mark_lanes_materials(FlatScene& scene) {
     const bool in_vectors = vector_vertices &&
         (lanes_vector_material(m) || (lanes_scalar_material(m) && !scene.features.mis)) && lanes_textures(m, mt);
     m.mflags = in_vectors ? m.mflags & ~MATM_LANES_SCALAR : m.mflags | MATM_LANES_SCALAR;
-    // pbrt-v3's metal (a Trowbridge-Reitz conductor reflection alone,
+    // pbrt-v3's metal and plastic (a Trowbridge-Reitz reflection with a
+    // conductor's, a dielectric's or no Fresnel term, maybe over Lambert;
     // isotropic, untextured) in vectors: microfacet_lanes.cl's functions at
     // the packet width; other glossy lobes take bsdf_eval lane by lane.
-    const bool metal = in_vectors && lanes_scalar_material(m) && m.distribution == MAT_DIST_TR &&
-                       m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR && m.lobe_weight[0] == 0.0f &&
-                       m.lobe_weight[1] == 1.0f && m.p_transmit == 0.0f && (mt == nullptr || mt->flags == 0u);
-    m.mflags = metal ? m.mflags | MATM_LANES_METAL : m.mflags & ~MATM_LANES_METAL;
+    const bool tr = in_vectors && lanes_scalar_material(m) && m.distribution == MAT_DIST_TR &&
+                    (m.glossy_fresnel == MAT_FRESNEL_NONE || m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ||
+                     m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR) &&
+                    m.p_transmit == 0.0f && (mt == nullptr || mt->flags == 0u);
+    m.mflags = tr ? m.mflags | MATM_LANES_TR : m.mflags & ~MATM_LANES_TR;
   }
 }
 

@@ -12,20 +12,15 @@
 #define TOF_MATERIAL_CL
 #include "common/sampling.cl"
 
+// Fresnel terms and the Trowbridge-Reitz distribution's functions, one body
+// with the lanes kernel's (common/microfacet_lanes.cl at LW = 1).
+#undef LW
+#define LW 1
+#include "common/lanes.h"
+#include "common/microfacet_lanes.cl"
+
 inline float fresnel_dielectric(float cos_i, float eta_i, float eta_t) {
-  cos_i = clamp(cos_i, -1.0f, 1.0f);
-  if (cos_i < 0.0f) {  // leaving the medium
-    float tmp = eta_i;
-    eta_i = eta_t;
-    eta_t = tmp;
-    cos_i = -cos_i;
-  }
-  float sin_t = eta_i / eta_t * sqrt(fmax(0.0f, 1.0f - cos_i * cos_i));
-  if (sin_t >= 1.0f) return 1.0f;
-  float cos_t = sqrt(fmax(0.0f, 1.0f - sin_t * sin_t));
-  float rpar = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
-  float rperp = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
-  return 0.5f * (rpar * rpar + rperp * rperp);
+  return fresnel_dielectric_1(cos_i, eta_i, eta_t);
 }
 
 inline float fresnel_conductor(float cos_i, float eta, float k) {
@@ -88,12 +83,7 @@ inline float roughness_to_alpha(float r) {
   return 1.62142f + x * (0.819955f + x * (0.1734f + x * (0.0171201f + x * 0.000640711f)));
 }
 
-// The distribution's functions, one body with the lanes kernel's
-// (common/microfacet_lanes.cl at LW = 1).
-#undef LW
-#define LW 1
-#include "common/lanes.h"
-#include "common/microfacet_lanes.cl"
+// The distribution's functions (common/microfacet_lanes.cl).
 inline float tr_D(float3 wh, float ax, float ay) { return tr_D_1(wh, ax, ay); }
 inline float tr_lambda(float3 w, float ax, float ay) { return tr_lambda_1(w, ax, ay); }
 inline float tr_G1(float3 w, float ax, float ay) { return tr_G1_1(w, ax, ay); }

@@ -1,8 +1,8 @@
-// pbrt-v3's Trowbridge-Reitz microfacet model at the lane width LW
-// (common/lanes.h): one body for the scalar kernels (common/material.cl's
-// tr_D, tr_lambda, tr_G1, tr_G, tr_pdf, tr_sample_visible_exact and
-// fr_conductor call these) and the lanes kernel's metal lobes
-// (MATM_LANES_METAL, kernels/stages/trace_lanes.cl). Directions are in the
+// Fresnel terms and pbrt-v3's Trowbridge-Reitz microfacet model at the lane
+// width LW (common/lanes.h): one body for the scalar kernels
+// (common/material.cl's fresnel_dielectric, tr_D, tr_lambda, tr_G1, tr_G,
+// tr_pdf, tr_sample_visible_exact and fr_conductor call these) and the lanes
+// kernel's metal and plastic lobes (MATM_LANES_TR, kernels/stages/trace_lanes.cl). Directions are in the
 // shading frame (z = n). Included once per width (the includer sets LW and
 // includes common/lanes.h and common/sampling_lanes.cl first).
 #if (LW == 1 && !defined(TOF_MICROFACET_LANES_1)) || (LW != 1 && !defined(TOF_MICROFACET_LANES_PK))
@@ -11,6 +11,20 @@
 #else
 #define TOF_MICROFACET_LANES_PK
 #endif
+
+// The dielectric Fresnel reflectance for unpolarised light (cos_i < 0:
+// leaving the medium of index eta_t).
+inline lane_f LN(fresnel_dielectric)(lane_f cos_i, lane_f eta_i, lane_f eta_t) {
+  cos_i = clamp(cos_i, -1.0f, 1.0f);
+  const lane_i leaving = cos_i < 0.0f;
+  const lane_f ei = l_sel(eta_i, eta_t, leaving), et = l_sel(eta_t, eta_i, leaving);
+  cos_i = l_sel(cos_i, -cos_i, leaving);
+  const lane_f sin_t = ei / et * sqrt(fmax((lane_f)(0.0f), 1.0f - cos_i * cos_i));
+  const lane_f cos_t = sqrt(fmax((lane_f)(0.0f), 1.0f - sin_t * sin_t));
+  const lane_f rpar = (et * cos_i - ei * cos_t) / (et * cos_i + ei * cos_t);
+  const lane_f rperp = (ei * cos_i - et * cos_t) / (ei * cos_i + et * cos_t);
+  return l_sel(0.5f * (rpar * rpar + rperp * rperp), (lane_f)(1.0f), sin_t >= 1.0f);
+}
 
 // D(wh) = 1 / (pi ax ay cos^4 (1 + tan^2 (cos^2 phi / ax^2 + sin^2 phi / ay^2))^2),
 // written as 1 / (pi ax ay (x^2 / ax^2 + y^2 / ay^2 + z^2)^2).

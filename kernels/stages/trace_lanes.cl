@@ -1,10 +1,10 @@
 // The fused kernel in lanes, for every material (the host's test:
 // lanes_scene in host/render/kernel_program.cpp, -DTOF_LANES_OK) lit by
 // every light kind. Lambertian materials (their Kd maybe a texture:
-// material_at lane by lane) and pbrt-v3's isotropic metal (MATM_LANES_METAL:
-// common/microfacet_lanes.cl at the packet width) in vector types, plastic
-// and pbrt-v2's Blinn lobes without MIS with their glossy lobes lane by lane
-// (TOF_LANES_SCALAR_LOBES),
+// material_at lane by lane) and pbrt-v3's isotropic metal and plastic
+// without MIS (MATM_LANES_TR: common/microfacet_lanes.cl at the packet width)
+// in vector types, pbrt-v2's Blinn lobes and textured plastic without MIS
+// with their glossy lobes lane by lane (TOF_LANES_SCALAR_LOBES),
 // and the lanes of every other material (MATM_LANES_SCALAR: specular,
 // transmitting, mixed, bumped, textured parameters, glossy under MIS) by
 // shade_vertex, the scalar kernels' own surface vertex (common/vertex.cl),
@@ -146,22 +146,38 @@ inline pkf3 lanes_local(pkf3 w, pkf3 t, pkf3 b, pkf3 n) {
   return pkf3_make(L_DOT3(w, t), L_DOT3(w, b), L_DOT3(w, n));
 }
 
-// The metal lobe of material M between wo and wi (world, unit; shading
-// normal n) in vectors, as bsdf_eval_tr's MicrofacetReflection with
-// FrConductor: f[b] for the lanes in vm (the others unchanged); returns
-// its density.
-inline pkf lanes_metal_eval(const Scene* sc, __global const Material* M, pkf3 n, pkf3 wo, pkf3 wi, pki vm,
-                            pkf* f) {
+// The lobes of a MATM_LANES_TR material M between wo and wi (world, unit;
+// shading normal n) in vectors, as bsdf_eval_tr's Lambert and
+// MicrofacetReflection with FrConductor, the dielectric Fresnel term or none:
+// f[b] for the lanes in vm (the others unchanged); returns the lobes'
+// mixture density. Forced inline: as a call (PoCL's choice for two callers)
+// its vector arguments went through memory, 15 % of the metal corner's time.
+TOF_HOT pkf lanes_tr_eval(const Scene* sc, __global const Material* M, pkf3 n, pkf3 wo, pkf3 wi, pki vm, pkf* f) {
   pkf3 t, b;
   make_frame_pk(n, &t, &b);
   const pkf a = (pkf)(M->alpha_u);
-  pkf cf, pdf;
-  const pkf common = tr_reflection_pk(lanes_local(wo, t, b, n), lanes_local(wi, t, b, n), a, a, &cf, &pdf);
+  const pkf3 o = lanes_local(wo, t, b, n), i = lanes_local(wi, t, b, n);
+  pkf cf, pdf_g;
+  const pkf common = tr_reflection_pk(o, i, a, a, &cf, &pdf_g);
+  const float wd = M->lobe_weight[0], wg = M->lobe_weight[1];
+  const bool diffuse = M->kd != TOF_NO_SPECTRUM && wd > 0.0f, glossy = M->ks != TOF_NO_SPECTRUM && wg > 0.0f;
+  const pki refl = (o.z != 0.0f) & (i.z != 0.0f) & (o.z * i.z > 0.0f);
+  const bool conductor = M->glossy_fresnel == MAT_FRESNEL_CONDUCTOR;
+  pkf F = (pkf)(1.0f);  // the dielectric's (or no) Fresnel term, the same in every band
+  if (M->glossy_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric_pk(cf, (pkf)(1.0f), (pkf)(M->eta));
   for (int k = 0; k < TOF_NBANDS; ++k) {
-    const pkf F = fr_conductor_pk(fabs(cf), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
-    f[k] = select(f[k], (pkf)(sc->spectra[M->ks + k]) * F * common, vm);
+    pkf v = (pkf)(0.0f);
+    if (diffuse) v = select(v, (pkf)(sc->spectra[M->kd + k]) * TOF_INV_PI, refl);
+    if (glossy) {
+      if (conductor) F = fr_conductor_pk(fabs(cf), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
+      v += (pkf)(sc->spectra[M->ks + k]) * F * common;
+    }
+    f[k] = select(f[k], v, vm);
   }
-  return (pkf)(M->lobe_weight[1]) * pdf;
+  pkf pdf = (pkf)(0.0f);
+  if (diffuse) pdf = select(pdf, wd * fabs(i.z) * TOF_INV_PI, refl);
+  if (glossy) pdf += wg * pdf_g;
+  return pdf;
 }
 #endif
 
@@ -1494,12 +1510,12 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     for (int b = 0; b < TOF_NBANDS; ++b) fg[b] = (pkf)(0.0f);
     uint glossy_1 = glossy & pk_bits(lit);  // the lanes bsdf_eval takes
 #ifdef TOF_HAS_MICROFACET
-    // Metal lanes (MATM_LANES_METAL, untextured) in vectors, a material at a time.
+    // Metal and plastic lanes (MATM_LANES_TR, untextured) in vectors, a material at a time.
     for (uint todo = glossy_1 & ~tex_lanes; todo != 0u;) {
       int m0;
       const uint vm = lanes_next_material(mat_a, &todo, &m0);
-      if (!(sc.materials[m0].mflags & MATM_LANES_METAL)) continue;
-      lanes_metal_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
+      if (!(sc.materials[m0].mflags & MATM_LANES_TR)) continue;
+      lanes_tr_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
                        pkf3_make(wix, wiy, wiz), pk_mask(vm), fg);
       glossy_1 &= ~vm;
     }
@@ -1627,12 +1643,13 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       const uint gl = alive & pk_bits(wg > 0.0f);
       uint gok = 0u, gl_1 = gl;  // gl_1: the lanes bsdf_sample takes
 #ifdef TOF_HAS_MICROFACET
-      // Metal lanes: bsdf_sample_tr's reflection, then bsdf_eval at it, in
-      // vectors, a material at a time.
+      // Metal and plastic lanes: bsdf_sample_tr's Lambert or reflection
+      // direction (the lobe chosen by u2), then bsdf_eval at it, in vectors,
+      // a material at a time.
       for (uint todo = gl & ~tex_lanes; todo != 0u;) {
         int m0;
         const uint vm = lanes_next_material(mat_a, &todo, &m0);
-        if (sc.materials[m0].mflags & MATM_LANES_METAL) {
+        if (sc.materials[m0].mflags & MATM_LANES_TR) {
           __global const Material* M = &sc.materials[m0];
           const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
           pkf3 t, b;
@@ -1644,12 +1661,19 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           pkf3 wh = tr_sample_visible_exact_pk(pkf3_make(sg * o.x, sg * o.y, sg * o.z), a, a, u0, u1);
           wh = pkf3_make(sg * wh.x, sg * wh.y, sg * wh.z);
           const pkf oh = L_DOT3(o, wh);
-          const pkf lx = 2.0f * oh * wh.x - o.x, ly = 2.0f * oh * wh.y - o.y, lz = 2.0f * oh * wh.z - o.z;
+          pki diffuse = (pki)(0);
+          pkf3 ld = pkf3_make((pkf)(0.0f), (pkf)(0.0f), (pkf)(1.0f));
+          if (M->lobe_weight[0] > 0.0f) {  // plastic: some lanes take the Lambertian lobe
+            diffuse = u2 < (pkf)(M->lobe_weight[0]);
+            ld = cosine_hemisphere_pk(u0, u1);
+          }
+          const pkf lx = select(2.0f * oh * wh.x - o.x, ld.x, diffuse), ly = select(2.0f * oh * wh.y - o.y, ld.y, diffuse),
+                    lz = select(2.0f * oh * wh.z - o.z, sg * ld.z, diffuse);
           const pkf3 wi = pkf3_make(lx * t.x + ly * b.x + lz * n.x, lx * t.y + ly * b.y + lz * n.y,
                                     lx * t.z + ly * b.z + lz * n.z);
           pkf f[TOF_NBANDS];
-          const pkf pdf_m = lanes_metal_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
-          const pki okm = (o.z != 0.0f) & (oh > 0.0f) & (lz * o.z > 0.0f) & (pdf_m > 0.0f);
+          const pkf pdf_m = lanes_tr_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
+          const pki okm = (o.z != 0.0f) & (diffuse | ((oh > 0.0f) & (lz * o.z > 0.0f))) & (pdf_m > 0.0f);
           const pkf ci = fabs(L_DOT3(n, wi));
           const pki sel = pk_mask(vm);
           for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);

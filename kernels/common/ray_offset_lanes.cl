@@ -5,8 +5,9 @@
 // point moved towards its shadow ray's origin). common/ray_offset.cl states
 // the method. Included once per width (the includer sets LW and includes
 // common/lanes.h first).
-// Forced inline: the scalar kernels kept offset_origin_1 as a call (8 % of
-// tofbipath's time on the corner, its arguments through memory).
+// Forced inline (with offset_ray_origin and offset_ray_target,
+// common/ray_offset.cl): the scalar kernels kept them as calls with their
+// arguments through memory (8 % of tofbipath's time on the corner each).
 #ifndef TOF_OFFSET_INLINE
 #define TOF_OFFSET_INLINE inline __attribute__((always_inline))
 #endif

@@ -549,6 +549,21 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   CHECK_FALSE(metal_lanes("Material \"matte\""));
   CHECK_FALSE(metal_lanes("Material \"substrate\""));
   CHECK_FALSE(metal_lanes("Texture \"c\" \"spectrum\" \"checkerboard\"\nMaterial \"plastic\" \"texture Kd\" \"c\""));
+  // pbrt-v2's Blinn lobes (metal, plastic, uber) likewise (MATM_LANES_BLINN).
+  auto blinn_lanes = [&](const std::string& material) {
+    std::string text = "SurfaceIntegrator \"path\"\nWorldBegin\n" + material + "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
+    FlattenOptions o;
+    o.nbands = 1;
+    const FlatScene fs = flatten_scene(parse_scene_string(text, "b.pbrt"), o);
+    REQUIRE(fs.materials.back().distribution == MAT_DIST_BLINN);
+    return (fs.materials.back().mflags & MATM_LANES_BLINN) != 0u && !(fs.materials.back().mflags & MATM_LANES_TR);
+  };
+  CHECK(blinn_lanes("Material \"metal\""));
+  CHECK(blinn_lanes("Material \"plastic\""));
+  CHECK(blinn_lanes("Material \"uber\" \"spectrum Kr\" " + sp(0.0)));
+  CHECK_FALSE(blinn_lanes("Material \"substrate\""));
+  CHECK_FALSE(blinn_lanes("Material \"shinymetal\""));
+  CHECK_FALSE(blinn_lanes("Material \"matte\""));
   CHECK_FALSE(metal_lanes("Material \"metal\"", area));
   CHECK_FALSE(metal_lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
   CHECK_FALSE(metal_lanes("Texture \"f\" \"float\" \"checkerboard\"\nMaterial \"metal\" \"texture roughness\" \"f\""));

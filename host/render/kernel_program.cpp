@@ -80,11 +80,14 @@ void mark_lanes_materials(FlatScene& scene) {
     // conductor's, a dielectric's or no Fresnel term, maybe over Lambert;
     // isotropic, untextured) in vectors: microfacet_lanes.cl's functions at
     // the packet width; other glossy lobes take bsdf_eval lane by lane.
-    const bool tr = in_vectors && lanes_scalar_material(m) && m.distribution == MAT_DIST_TR &&
-                    (m.glossy_fresnel == MAT_FRESNEL_NONE || m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ||
-                     m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR) &&
-                    m.p_transmit == 0.0f && (mt == nullptr || mt->flags == 0u);
+    // pbrt-v2's Blinn lobes (metal, plastic, uber) the same way.
+    const bool glossy = in_vectors && lanes_scalar_material(m) &&
+                        (m.glossy_fresnel == MAT_FRESNEL_NONE || m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ||
+                         m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR) &&
+                        m.p_transmit == 0.0f && (mt == nullptr || mt->flags == 0u);
+    const bool tr = glossy && m.distribution == MAT_DIST_TR, blinn = glossy && m.distribution == MAT_DIST_BLINN;
     m.mflags = tr ? m.mflags | MATM_LANES_TR : m.mflags & ~MATM_LANES_TR;
+    m.mflags = blinn ? m.mflags | MATM_LANES_BLINN : m.mflags & ~MATM_LANES_BLINN;
   }
 }
 

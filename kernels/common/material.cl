@@ -23,15 +23,7 @@ inline float fresnel_dielectric(float cos_i, float eta_i, float eta_t) {
   return fresnel_dielectric_1(cos_i, eta_i, eta_t);
 }
 
-inline float fresnel_conductor(float cos_i, float eta, float k) {
-  float c2 = cos_i * cos_i;
-  float t = (eta * eta + k * k);
-  float tmp = t * c2;
-  float rpar2 = (tmp - (2.0f * eta * cos_i) + 1.0f) / (tmp + (2.0f * eta * cos_i) + 1.0f);
-  float tmp_f = t;
-  float rperp2 = (tmp_f - (2.0f * eta * cos_i) + c2) / (tmp_f + (2.0f * eta * cos_i) + c2);
-  return 0.5f * (rpar2 + rperp2);
-}
+inline float fresnel_conductor(float cos_i, float eta, float k) { return fresnel_conductor_1(cos_i, eta, k); }
 
 typedef struct {
   float w_d, w_g, w_r, w_t;  // lobe selection probabilities
@@ -573,23 +565,18 @@ inline float bsdf_eval(const ShadeMaterial* m, __global const float* spectra, Lo
     for (int b = 0; b < TOF_NBANDS; ++b) f[b] += MAT_SPEC(m, 0, kd, b) * scale * SIDE(b);
     pdf += lambert_pdf_1(lw.w_d, cos_i);  // pdf is 0 here: the same bits as the product in place
   }
-  if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
-    float3 wh = normalize(wo + wi);
-    float cos_h = fmax(dot(n, wh), 0.0f);
-    float oh = dot(wo, wh);
-    float e = m->m.exponent;
-    float D = (e + 2.0f) * (0.5f * TOF_INV_PI) * pow(cos_h, e);
-    float G = fmin(1.0f, fmin(2.0f * cos_h * cos_o / oh, 2.0f * cos_h * cos_i / oh));
-    float common = D * G / (4.0f * cos_o * cos_i);
+  if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {  // blinn_reflection_1 (common/microfacet_lanes.cl)
+    float ih, pdf_g;
+    const float common = blinn_reflection_1(n, wo, wi, cos_o, cos_i, m->m.exponent, lw.w_g, &ih, &pdf_g);
     for (int b = 0; b < TOF_NBANDS; ++b) {
       float F = 1.0f;
       if (m->m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC)
-        F = fresnel_dielectric(dot(wi, wh), 1.0f, m->m.eta);
+        F = fresnel_dielectric(ih, 1.0f, m->m.eta);
       else if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
-        F = fresnel_conductor(fabs(dot(wi, wh)), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
+        F = fresnel_conductor(fabs(ih), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
       f[b] += MAT_SPEC(m, 1, ks, b) * F * common * SIDE(b);
     }
-    pdf += lw.w_g * ((e + 1.0f) * pow(cos_h, e)) / (2.0f * TOF_PI * 4.0f * oh);
+    pdf += pdf_g;
   }
 #undef SIDE
   return pdf * side_pdf;

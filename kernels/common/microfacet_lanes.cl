@@ -1,8 +1,10 @@
-// Fresnel terms and pbrt-v3's Trowbridge-Reitz microfacet model at the lane
-// width LW (common/lanes.h): one body for the scalar kernels
-// (common/material.cl's fresnel_dielectric, tr_D, tr_lambda, tr_G1, tr_G,
+// Fresnel terms, pbrt-v2's Blinn lobe and pbrt-v3's Trowbridge-Reitz
+// microfacet model at the lane width LW (common/lanes.h): one body for the
+// scalar kernels (common/material.cl's fresnel_dielectric,
+// fresnel_conductor, bsdf_eval's Blinn lobe, tr_D, tr_lambda, tr_G1, tr_G,
 // tr_pdf, tr_sample_visible_exact and fr_conductor call these) and the lanes
-// kernel's metal and plastic lobes (MATM_LANES_TR, kernels/stages/trace_lanes.cl). Directions are in the
+// kernel's metal and plastic lobes (MATM_LANES_TR, MATM_LANES_BLINN,
+// kernels/stages/trace_lanes.cl). Directions are in the
 // shading frame (z = n). Included once per width (the includer sets LW and
 // includes common/lanes.h and common/sampling_lanes.cl first).
 #if (LW == 1 && !defined(TOF_MICROFACET_LANES_1)) || (LW != 1 && !defined(TOF_MICROFACET_LANES_PK))
@@ -24,6 +26,34 @@ inline lane_f LN(fresnel_dielectric)(lane_f cos_i, lane_f eta_i, lane_f eta_t) {
   const lane_f rpar = (et * cos_i - ei * cos_t) / (et * cos_i + ei * cos_t);
   const lane_f rperp = (ei * cos_i - et * cos_t) / (ei * cos_i + et * cos_t);
   return l_sel(0.5f * (rpar * rpar + rperp * rperp), (lane_f)(1.0f), sin_t >= 1.0f);
+}
+
+// pbrt-v2's FresnelConductor (the approximation of its reflect.cpp).
+inline lane_f LN(fresnel_conductor)(lane_f cos_i, lane_f eta, lane_f k) {
+  const lane_f c2 = cos_i * cos_i;
+  const lane_f t = (eta * eta + k * k);
+  const lane_f tmp = t * c2;
+  const lane_f rpar2 = (tmp - (2.0f * eta * cos_i) + 1.0f) / (tmp + (2.0f * eta * cos_i) + 1.0f);
+  const lane_f rperp2 = (t - (2.0f * eta * cos_i) + c2) / (t + (2.0f * eta * cos_i) + c2);
+  return 0.5f * (rpar2 + rperp2);
+}
+
+// pbrt-v2's Torrance-Sparrow lobe with the Blinn distribution of exponent e,
+// without its colour and Fresnel term, for wo and wi on the side of the unit
+// normal n (cos_o = n.wo > 0, cos_i = n.wi > 0): returns D G / (4 cos_o
+// cos_i); *ih gets wi.wh (the Fresnel term's cosine), *pdf w_g times the
+// density of sampling wi (cos_h^e about n, reflected).
+inline lane_f LN(blinn_reflection)(lane_f3 n, lane_f3 wo, lane_f3 wi, lane_f cos_o, lane_f cos_i, lane_f e,
+                                   lane_f w_g, lane_f* ih, lane_f* pdf) {
+  const lane_f3 wh = l3_normalize(l3(wo.x + wi.x, wo.y + wi.y, wo.z + wi.z));
+  const lane_f cos_h = fmax(L_DOT3(n, wh), (lane_f)(0.0f));
+  const lane_f oh = L_DOT3(wo, wh);
+  const lane_f pc = pow(cos_h, e);
+  const lane_f D = (e + 2.0f) * (0.5f * TOF_INV_PI) * pc;
+  const lane_f G = fmin((lane_f)(1.0f), fmin(2.0f * cos_h * cos_o / oh, 2.0f * cos_h * cos_i / oh));
+  *ih = L_DOT3(wi, wh);
+  *pdf = w_g * ((e + 1.0f) * pc) / (2.0f * TOF_PI * 4.0f * oh);
+  return D * G / (4.0f * cos_o * cos_i);
 }
 
 // D(wh) = 1 / (pi ax ay cos^4 (1 + tan^2 (cos^2 phi / ax^2 + sin^2 phi / ay^2))^2),

@@ -141,6 +141,7 @@ inline tof_uint lanes_chunk(tof_uint pixels, tof_uint spp_batch, tof_uint accumu
 #define MATM_FR_SWAPPED 8u    // dielectric Fresnel as FresnelDielectric(eta, 1) (pbrt-v3 plastic)
 #define MATM_REFRACTS 16u     // a transmission without kt enters index eta (disney with spectrans, not thin): optical path length
 #define MATM_LANES_SCALAR 32u  // trace_lanes shades it lane by lane with shade_vertex (host/render/kernel_program.cpp)
+#define MATM_LANES_BLINN 128u  // the same for pbrt-v2's Torrance-Sparrow lobe with the Blinn distribution (metal, plastic, uber)
 #define MATM_LANES_TR 64u      // trace_lanes evaluates and samples it in vectors: a Trowbridge-Reitz reflection (metal, plastic), maybe over Lambert, untextured
 typedef struct TOF_ALIGN(16) {
   tof_uint kd;          // Lambertian (Oren-Nayar when sigma > 0)

@@ -1,10 +1,11 @@
 // The fused kernel in lanes, for every material (the host's test:
 // lanes_scene in host/render/kernel_program.cpp, -DTOF_LANES_OK) lit by
 // every light kind. Lambertian materials (their Kd maybe a texture:
-// material_at lane by lane) and pbrt-v3's isotropic metal and plastic
-// without MIS (MATM_LANES_TR: common/microfacet_lanes.cl at the packet width)
-// in vector types, pbrt-v2's Blinn lobes and textured plastic without MIS
-// with their glossy lobes lane by lane (TOF_LANES_SCALAR_LOBES),
+// material_at lane by lane) and isotropic metal, plastic and uber without
+// MIS (pbrt-v3's Trowbridge-Reitz, MATM_LANES_TR, and pbrt-v2's Blinn
+// lobes, MATM_LANES_BLINN: common/microfacet_lanes.cl at the packet width)
+// in vector types, textured plastic without MIS with its glossy lobe lane
+// by lane (TOF_LANES_SCALAR_LOBES),
 // and the lanes of every other material (MATM_LANES_SCALAR: specular,
 // transmitting, mixed, bumped, textured parameters, glossy under MIS) by
 // shade_vertex, the scalar kernels' own surface vertex (common/vertex.cl),
@@ -76,7 +77,7 @@
 #ifdef TOF_HAS_MEDIA
 #include "common/phase_lanes.cl"
 #endif
-#if defined(TOF_HAS_MICROFACET) && defined(TOF_LANES_SCALAR_LOBES)
+#ifdef TOF_LANES_SCALAR_LOBES
 #include "common/microfacet_lanes.cl"
 #endif
 
@@ -128,7 +129,7 @@ inline bool lanes_textured(const Scene* sc, uint mi) {
 #endif
 }
 
-#if defined(TOF_LANES_SCALAR_LOBES) && defined(TOF_HAS_MICROFACET)
+#ifdef TOF_LANES_SCALAR_LOBES
 // The lanes of *todo that have the first one's material (in *m), taken
 // out of *todo: a packet's lanes one material at a time, each lane's way
 // its material's alone (not the packet's make-up), so any batching gives
@@ -178,6 +179,41 @@ TOF_HOT pkf lanes_tr_eval(const Scene* sc, __global const Material* M, pkf3 n, p
   if (diffuse) pdf = select(pdf, wd * fabs(i.z) * TOF_INV_PI, refl);
   if (glossy) pdf += wg * pdf_g;
   return pdf;
+}
+
+// The lobes of a MATM_LANES_BLINN material M in vectors, as bsdf_eval's
+// Lambert and Torrance-Sparrow with the Blinn distribution: f[b] for the
+// lanes in vm (the others unchanged); returns the lobes' mixture density.
+TOF_HOT pkf lanes_blinn_eval(const Scene* sc, __global const Material* M, pkf3 n, pkf3 wo, pkf3 wi, pki vm,
+                             pkf* f) {
+  pkf co = L_DOT3(n, wo), ci = L_DOT3(n, wi);
+  const pki refl = co * ci > 0.0f;
+  const pki flip = co < 0.0f;  // n to wo's side
+  const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), flip);
+  n = pkf3_make(sg * n.x, sg * n.y, sg * n.z);
+  co = sg * co;
+  ci = sg * ci;
+  const float wd = M->lobe_weight[0], wg = M->lobe_weight[1];
+  const bool diffuse = M->kd != TOF_NO_SPECTRUM && wd > 0.0f, glossy = M->ks != TOF_NO_SPECTRUM && wg > 0.0f;
+  pkf ih = 0.0f, pdf_g = 0.0f, common = 0.0f;
+  if (glossy) common = blinn_reflection_pk(n, wo, wi, co, ci, (pkf)(M->exponent), (pkf)(wg), &ih, &pdf_g);
+  const bool conductor = M->glossy_fresnel == MAT_FRESNEL_CONDUCTOR;
+  pkf F = (pkf)(1.0f);
+  if (M->glossy_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric_pk(ih, (pkf)(1.0f), (pkf)(M->eta));
+  for (int k = 0; k < TOF_NBANDS; ++k) {
+    pkf v = (pkf)(0.0f);
+    if (diffuse) v = (pkf)(sc->spectra[M->kd + k]) * TOF_INV_PI;
+    if (glossy) {
+      if (conductor)
+        F = fresnel_conductor_pk(fabs(ih), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
+      v += (pkf)(sc->spectra[M->ks + k]) * F * common;
+    }
+    f[k] = select(f[k], select((pkf)(0.0f), v, refl), vm);
+  }
+  pkf pdf = (pkf)(0.0f);
+  if (diffuse) pdf = lambert_pdf_pk((pkf)(wd), ci);
+  if (glossy) pdf += pdf_g;
+  return select((pkf)(0.0f), pdf, refl);
 }
 #endif
 
@@ -1509,17 +1545,23 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     pkf fg[TOF_NBANDS];
     for (int b = 0; b < TOF_NBANDS; ++b) fg[b] = (pkf)(0.0f);
     uint glossy_1 = glossy & pk_bits(lit);  // the lanes bsdf_eval takes
-#ifdef TOF_HAS_MICROFACET
-    // Metal and plastic lanes (MATM_LANES_TR, untextured) in vectors, a material at a time.
+    // Metal and plastic lanes (MATM_LANES_TR, MATM_LANES_BLINN; untextured)
+    // in vectors, a material at a time.
     for (uint todo = glossy_1 & ~tex_lanes; todo != 0u;) {
       int m0;
       const uint vm = lanes_next_material(mat_a, &todo, &m0);
-      if (!(sc.materials[m0].mflags & MATM_LANES_TR)) continue;
-      lanes_tr_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
-                       pkf3_make(wix, wiy, wiz), pk_mask(vm), fg);
+      const uint mf = sc.materials[m0].mflags;
+      if (!(mf & (MATM_LANES_TR | MATM_LANES_BLINN))) continue;
+#ifdef TOF_HAS_MICROFACET
+      if (mf & MATM_LANES_TR)
+        lanes_tr_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
+                      pkf3_make(wix, wiy, wiz), pk_mask(vm), fg);
+      else
+#endif
+        lanes_blinn_eval(&sc, &sc.materials[m0], pkf3_make(nx, ny, nz), pkf3_make(wox, woy, woz),
+                         pkf3_make(wix, wiy, wiz), pk_mask(vm), fg);
       glossy_1 &= ~vm;
     }
-#endif
     for (uint lm = glossy_1; lm != 0u; lm &= lm - 1u) {
       const uint l = 31 - clz(lm & (0u - lm));
       ShadeMaterial sm;
@@ -1642,13 +1684,49 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
     {
       const uint gl = alive & pk_bits(wg > 0.0f);
       uint gok = 0u, gl_1 = gl;  // gl_1: the lanes bsdf_sample takes
-#ifdef TOF_HAS_MICROFACET
-      // Metal and plastic lanes: bsdf_sample_tr's Lambert or reflection
-      // direction (the lobe chosen by u2), then bsdf_eval at it, in vectors,
-      // a material at a time.
+      // Metal and plastic lanes: bsdf_sample's Lambert or glossy direction
+      // (the lobe chosen by u2), then bsdf_eval at it, in vectors, a
+      // material at a time.
       for (uint todo = gl & ~tex_lanes; todo != 0u;) {
         int m0;
         const uint vm = lanes_next_material(mat_a, &todo, &m0);
+        if (sc.materials[m0].mflags & MATM_LANES_BLINN) {  // bsdf_sample's pbrt-v2 lobes
+          __global const Material* M = &sc.materials[m0];
+          const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
+          const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), L_DOT3(n, wo) < 0.0f);
+          const pkf3 nf = pkf3_make(sg * n.x, sg * n.y, sg * n.z);
+          pkf3 t, b;
+          make_frame_pk(nf, &t, &b);
+          // The Blinn half vector: cos_h = u0^(1 / (e + 1)), phi = 2 pi u1.
+          const float e = M->exponent;
+          const pkf cos_h = pow(u0, (pkf)(1.0f / (e + 1.0f)));
+          const pkf sin_h = sqrt(fmax((pkf)(0.0f), 1.0f - cos_h * cos_h));
+          pkf cp, sp;
+          cos_sin_2pi_pk(u1, &cp, &sp);
+          pkf3 wh = pkf3_make(sin_h * cp * t.x + sin_h * sp * b.x + cos_h * nf.x,
+                              sin_h * cp * t.y + sin_h * sp * b.y + cos_h * nf.y,
+                              sin_h * cp * t.z + sin_h * sp * b.z + cos_h * nf.z);
+          const pkf hs = select((pkf)(1.0f), (pkf)(-1.0f), L_DOT3(wo, wh) < 0.0f);
+          wh = pkf3_make(hs * wh.x, hs * wh.y, hs * wh.z);
+          const pkf oh = L_DOT3(wo, wh);
+          pkf3 wi = pkf3_make(2.0f * oh * wh.x - wo.x, 2.0f * oh * wh.y - wo.y, 2.0f * oh * wh.z - wo.z);
+          if (M->lobe_weight[0] > 0.0f) {  // plastic, uber: some lanes take the Lambertian lobe
+            const pki diffuse = u2 < (pkf)(M->lobe_weight[0]);
+            const pkf3 ld = frame_to_world_pk(cosine_hemisphere_pk(u0, u1), t, b, nf);
+            wi = pkf3_make(select(wi.x, ld.x, diffuse), select(wi.y, ld.y, diffuse), select(wi.z, ld.z, diffuse));
+          }
+          pkf f[TOF_NBANDS];
+          const pkf pdf_m = lanes_blinn_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
+          const pkf ci = fabs(L_DOT3(n, wi));
+          const pki sel = pk_mask(vm);
+          for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);
+          nwx = select(nwx, wi.x, sel);
+          nwy = select(nwy, wi.y, sel);
+          nwz = select(nwz, wi.z, sel);
+          gok |= vm & pk_bits(pdf_m > 0.0f);
+          gl_1 &= ~vm;
+        }
+#ifdef TOF_HAS_MICROFACET
         if (sc.materials[m0].mflags & MATM_LANES_TR) {
           __global const Material* M = &sc.materials[m0];
           const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
@@ -1683,8 +1761,8 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           gok |= vm & pk_bits(okm);
           gl_1 &= ~vm;
         }
-      }
 #endif
+      }
       for (uint lm = gl_1; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));
         ShadeMaterial sm;

@@ -505,8 +505,10 @@ TEST_CASE("bsdf: fourier and hair are errors, never a stand-in") {
 }
 
 TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane, every other material by shade_vertex") {
-  auto scene = [](const std::string& material, const std::string& light = "") {
-    std::string text = "Integrator \"path\"\nWorldBegin\n" + light + material +
+  // pbrt-v3 syntax, or pbrt-v2's with head "SurfaceIntegrator \"path\"".
+  auto scene = [](const std::string& material, const std::string& light = "",
+                  const std::string& head = "Integrator \"path\"") {
+    std::string text = head + "\nWorldBegin\n" + light + material +
                        "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
     FlattenOptions o;
     o.nbands = 1;
@@ -549,12 +551,12 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   CHECK_FALSE(metal_lanes("Material \"matte\""));
   CHECK_FALSE(metal_lanes("Material \"substrate\""));
   CHECK_FALSE(metal_lanes("Texture \"c\" \"spectrum\" \"checkerboard\"\nMaterial \"plastic\" \"texture Kd\" \"c\""));
+  CHECK_FALSE(metal_lanes("Material \"metal\"", area));
+  CHECK_FALSE(metal_lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
+  CHECK_FALSE(metal_lanes("Texture \"f\" \"float\" \"checkerboard\"\nMaterial \"metal\" \"texture roughness\" \"f\""));
   // pbrt-v2's Blinn lobes (metal, plastic, uber) likewise (MATM_LANES_BLINN).
   auto blinn_lanes = [&](const std::string& material) {
-    std::string text = "SurfaceIntegrator \"path\"\nWorldBegin\n" + material + "\nShape \"sphere\" \"float radius\" 1\nWorldEnd\n";
-    FlattenOptions o;
-    o.nbands = 1;
-    const FlatScene fs = flatten_scene(parse_scene_string(text, "b.pbrt"), o);
+    const FlatScene fs = scene(material, "", "SurfaceIntegrator \"path\"");
     REQUIRE(fs.materials.back().distribution == MAT_DIST_BLINN);
     return (fs.materials.back().mflags & MATM_LANES_BLINN) != 0u && !(fs.materials.back().mflags & MATM_LANES_TR);
   };
@@ -564,9 +566,6 @@ TEST_CASE("bsdf: the lanes kernel: Lambert in vectors, glossy lobes lane by lane
   CHECK_FALSE(blinn_lanes("Material \"substrate\""));
   CHECK_FALSE(blinn_lanes("Material \"shinymetal\""));
   CHECK_FALSE(blinn_lanes("Material \"matte\""));
-  CHECK_FALSE(metal_lanes("Material \"metal\"", area));
-  CHECK_FALSE(metal_lanes("Material \"metal\" \"float uroughness\" 0.1 \"float vroughness\" 0.3"));
-  CHECK_FALSE(metal_lanes("Texture \"f\" \"float\" \"checkerboard\"\nMaterial \"metal\" \"texture roughness\" \"f\""));
   CHECK_FALSE(vertex("Material \"matte\"", area));
   // Anisotropic lobes (dpdu), specular and transmitting lobes, translucency,
   // disney, Oren-Nayar, FresnelBlend, opacity: shade_vertex's.

@@ -1690,9 +1690,14 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
       for (uint todo = gl & ~tex_lanes; todo != 0u;) {
         int m0;
         const uint vm = lanes_next_material(mat_a, &todo, &m0);
-        if (sc.materials[m0].mflags & MATM_LANES_BLINN) {  // bsdf_sample's pbrt-v2 lobes
-          __global const Material* M = &sc.materials[m0];
-          const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
+        const uint mf = sc.materials[m0].mflags;
+        if (!(mf & (MATM_LANES_TR | MATM_LANES_BLINN))) continue;
+        __global const Material* M = &sc.materials[m0];
+        const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
+        pkf3 wi;
+        pkf f[TOF_NBANDS], pdf_m;
+        pki okm;
+        if (mf & MATM_LANES_BLINN) {  // bsdf_sample's pbrt-v2 lobes
           const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), L_DOT3(n, wo) < 0.0f);
           const pkf3 nf = pkf3_make(sg * n.x, sg * n.y, sg * n.z);
           pkf3 t, b;
@@ -1709,32 +1714,19 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           const pkf hs = select((pkf)(1.0f), (pkf)(-1.0f), L_DOT3(wo, wh) < 0.0f);
           wh = pkf3_make(hs * wh.x, hs * wh.y, hs * wh.z);
           const pkf oh = L_DOT3(wo, wh);
-          pkf3 wi = pkf3_make(2.0f * oh * wh.x - wo.x, 2.0f * oh * wh.y - wo.y, 2.0f * oh * wh.z - wo.z);
+          wi = pkf3_make(2.0f * oh * wh.x - wo.x, 2.0f * oh * wh.y - wo.y, 2.0f * oh * wh.z - wo.z);
           if (M->lobe_weight[0] > 0.0f) {  // plastic, uber: some lanes take the Lambertian lobe
             const pki diffuse = u2 < (pkf)(M->lobe_weight[0]);
             const pkf3 ld = frame_to_world_pk(cosine_hemisphere_pk(u0, u1), t, b, nf);
             wi = pkf3_make(select(wi.x, ld.x, diffuse), select(wi.y, ld.y, diffuse), select(wi.z, ld.z, diffuse));
           }
-          pkf f[TOF_NBANDS];
-          const pkf pdf_m = lanes_blinn_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
-          const pkf ci = fabs(L_DOT3(n, wi));
-          const pki sel = pk_mask(vm);
-          for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);
-          nwx = select(nwx, wi.x, sel);
-          nwy = select(nwy, wi.y, sel);
-          nwz = select(nwz, wi.z, sel);
-          gok |= vm & pk_bits(pdf_m > 0.0f);
-          gl_1 &= ~vm;
-        }
-#ifdef TOF_HAS_MICROFACET
-        if (sc.materials[m0].mflags & MATM_LANES_TR) {
-          __global const Material* M = &sc.materials[m0];
-          const pkf3 n = pkf3_make(nx, ny, nz), wo = pkf3_make(wox, woy, woz);
+          pdf_m = lanes_blinn_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
+          okm = pdf_m > 0.0f;
+        } else {  // bsdf_sample_tr's
           pkf3 t, b;
           make_frame_pk(n, &t, &b);
           const pkf3 o = lanes_local(wo, t, b, n);
-          const pki flipo = o.z < 0.0f;
-          const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), flipo);
+          const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), o.z < 0.0f);
           const pkf a = (pkf)(M->alpha_u);
           pkf3 wh = tr_sample_visible_exact_pk(pkf3_make(sg * o.x, sg * o.y, sg * o.z), a, a, u0, u1);
           wh = pkf3_make(sg * wh.x, sg * wh.y, sg * wh.z);
@@ -1747,21 +1739,18 @@ __kernel void trace_lanes(STAGE_PARAMS, __global ulong* hist, __global ulong* hi
           }
           const pkf lx = select(2.0f * oh * wh.x - o.x, ld.x, diffuse), ly = select(2.0f * oh * wh.y - o.y, ld.y, diffuse),
                     lz = select(2.0f * oh * wh.z - o.z, sg * ld.z, diffuse);
-          const pkf3 wi = pkf3_make(lx * t.x + ly * b.x + lz * n.x, lx * t.y + ly * b.y + lz * n.y,
-                                    lx * t.z + ly * b.z + lz * n.z);
-          pkf f[TOF_NBANDS];
-          const pkf pdf_m = lanes_tr_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
-          const pki okm = (o.z != 0.0f) & (diffuse | ((oh > 0.0f) & (lz * o.z > 0.0f))) & (pdf_m > 0.0f);
-          const pkf ci = fabs(L_DOT3(n, wi));
-          const pki sel = pk_mask(vm);
-          for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);
-          nwx = select(nwx, wi.x, sel);
-          nwy = select(nwy, wi.y, sel);
-          nwz = select(nwz, wi.z, sel);
-          gok |= vm & pk_bits(okm);
-          gl_1 &= ~vm;
+          wi = pkf3_make(lx * t.x + ly * b.x + lz * n.x, lx * t.y + ly * b.y + lz * n.y, lx * t.z + ly * b.z + lz * n.z);
+          pdf_m = lanes_tr_eval(&sc, M, n, wo, wi, pk_mask(vm), f);
+          okm = (o.z != 0.0f) & (diffuse | ((oh > 0.0f) & (lz * o.z > 0.0f))) & (pdf_m > 0.0f);
         }
-#endif
+        const pkf ci = fabs(L_DOT3(n, wi));
+        const pki sel = pk_mask(vm);
+        for (int k = 0; k < TOF_NBANDS; ++k) weight[k] = select(weight[k], f[k] * ci / pdf_m, sel);
+        nwx = select(nwx, wi.x, sel);
+        nwy = select(nwy, wi.y, sel);
+        nwz = select(nwz, wi.z, sel);
+        gok |= vm & pk_bits(okm);
+        gl_1 &= ~vm;
       }
       for (uint lm = gl_1; lm != 0u; lm &= lm - 1u) {
         const uint l = 31 - clz(lm & (0u - lm));

@@ -2,10 +2,11 @@
 // kernels/bdpt/) as a backend of the tile driver (tile_driver.h): a batch runs
 //   bdpt_camera -> bdpt_light -> bdpt_connect -> <film>_accumulate
 // one work-item per path in each; on CPUs the first three as one kernel,
-// bdpt_paths (a path's subpaths are still in the core's cache when its
-// connections read them: 17-20 % less kernel time on the corner, the same
-// bytes; TOF_BDPT_SPLIT=1 launches them apart there too). Every path has bdpt_records_per_path slots
-// (one per strategy (s, t)), reduced by the same film kernels as tofpath.
+// bdpt_paths: a path's subpaths are still in the core's cache when its
+// connections read them (the same bytes; BENCHMARKS.md, "Transient
+// efficiency against mitransient and the original"; TOF_BDPT_SPLIT=1
+// launches them apart there too). Every path has bdpt_records_per_path
+// slots (one per strategy (s, t)), reduced by the same film kernels as tofpath.
 #include "render/bdpt.h"
 #include "render/tile_driver.h"
 #include "render/device_types.h"
@@ -100,14 +101,14 @@ class BdptBackend final : public IntegratorBackend {
     for (const BdptField& f : kBdptFields) b->state.push_back(ctx.alloc(capacity * elements(f, D_, nb_) * f.elem));
     // BDPT_PARAMS (kernels/bdpt/bdpt_common.cl): the scene, the parameters,
     // the batch's pixels and counters, the emitters' lights, the per-path state.
+    b->fused = bdpt_one_kernel(ctx.device().is_gpu);
     for (int s = 0; s < kKernels; ++s) {
-      if ((s == kOneKernel) != bdpt_one_kernel(ctx.device().is_gpu)) continue;  // not in the program
+      if ((s == kOneKernel) != b->fused) continue;  // not in the program
       b->ks[s] = prog.kernel(kNames[s]);
       cl::KernelArgs args(b->ks[s], kNames[s]);
       render_setup::bind_scene(args, bb.scene);
       args.add(bb.params, bb.pixels, bb.counters, b->prim_light, quad_base, b->state).done();
     }
-    b->fused = bdpt_one_kernel(ctx.device().is_gpu);
     return b;
   }
 

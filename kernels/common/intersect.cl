@@ -47,12 +47,6 @@
 
 #define TOF_TWO_PI 6.283185307179586f
 
-// Hot helpers are forced inline: PoCL's inliner otherwise keeps the triangle
-// test as a call with its outputs spilled through memory.
-#ifndef TOF_HOT
-#define TOF_HOT inline __attribute__((always_inline))
-#endif
-
 // --- triangles -------------------------------------------------------------
 
 // The ray's set-up for the watertight test. kz is the dominant axis of d;

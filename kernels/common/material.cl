@@ -262,23 +262,19 @@ inline float bsdf_eval_tr(const ShadeMaterial* m, __global const float* spectra,
     pdf += lw.w_d * side_p * ci * TOF_INV_PI;
   }
   if (m->m.ks != TOF_NO_SPECTRUM && lw.w_g > 0.0f) {
-    if (refl) {  // MicrofacetReflection
-      float3 wh = o + i;
-      if (wh.x != 0.0f || wh.y != 0.0f || wh.z != 0.0f) {
-        wh = normalize(wh);
-        float common = tr_D(wh, ax, ay) * tr_G(o, i, ax, ay) / (4.0f * ci * co);
-        // pbrt-v3: F at dot(wi, Faceforward(wh, n)), so the side of n decides
-        // which index is outside.
-        float cf = dot(i, wh.z < 0.0f ? -wh : wh);
-        float Fd = m->m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ? fresnel_dielectric(cf, 1.0f, m->m.eta) : 1.0f;
-        for (int b = 0; b < TOF_NBANDS; ++b) {
-          float F = Fd;
-          if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
-            F = fr_conductor(fabs(cf), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
-          f[b] += MAT_SPEC(m, 1, ks, b) * F * common * SIDE(b);
-        }
-        pdf += lw.w_g * side_p * tr_pdf(o, wh, ax, ay) / (4.0f * dot(o, wh));
+    if (refl) {  // MicrofacetReflection (tr_reflection_1, common/microfacet_lanes.cl)
+      // pbrt-v3: F at dot(wi, Faceforward(wh, n)), so the side of n decides
+      // which index is outside (cf).
+      float cf, pdf_g;
+      const float common = tr_reflection_1(o, i, ax, ay, lw.w_g * side_p, &cf, &pdf_g);
+      float Fd = m->m.glossy_fresnel == MAT_FRESNEL_DIELECTRIC ? fresnel_dielectric(cf, 1.0f, m->m.eta) : 1.0f;
+      for (int b = 0; b < TOF_NBANDS; ++b) {
+        float F = Fd;
+        if (m->m.glossy_fresnel == MAT_FRESNEL_CONDUCTOR)
+          F = fr_conductor(fabs(cf), spectra[m->m.eta_spec + b], spectra[m->m.k_spec + b]);
+        f[b] += MAT_SPEC(m, 1, ks, b) * F * common * SIDE(b);
       }
+      pdf += pdf_g;
     } else if (m->m.mflags & MATM_GLOSSY_T) {  // MicrofacetTransmission, outside index 1, inside eta
       float F, tpdf;
       float v = tr_transmission(o, i, ax, ay, m->m.eta, false, &F, &tpdf);

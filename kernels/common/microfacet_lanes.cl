@@ -122,9 +122,9 @@ inline lane_f LN(fr_conductor)(lane_f cos_i, lane_f eta, lane_f k) {
 // MicrofacetReflection between o and i (shading frame) without its colour
 // and Fresnel term: returns D G / (4 |cos i| |cos o|), 0 where o and i lie on
 // opposite sides, either is grazing or o + i = 0; *cf gets the cosine the
-// Fresnel term takes (i against wh turned to n's side), *pdf the density
-// of sampling i through a visible normal.
-inline lane_f LN(tr_reflection)(lane_f3 o, lane_f3 i, lane_f ax, lane_f ay, lane_f* cf, lane_f* pdf) {
+// Fresnel term takes (i against wh turned to n's side), *pdf w times the
+// density of sampling i through a visible normal (w: the lobe's share).
+inline lane_f LN(tr_reflection)(lane_f3 o, lane_f3 i, lane_f ax, lane_f ay, lane_f w, lane_f* cf, lane_f* pdf) {
   const lane_f hx = o.x + i.x, hy = o.y + i.y, hz = o.z + i.z;
   const lane_i ok = (o.z != 0.0f) & (i.z != 0.0f) & (o.z * i.z > 0.0f) & ((hx != 0.0f) | (hy != 0.0f) | (hz != 0.0f));
   const lane_f3 wh = l3_normalize(l3(l_sel((lane_f)(0.0f), hx, ok), l_sel((lane_f)(0.0f), hy, ok),
@@ -133,7 +133,7 @@ inline lane_f LN(tr_reflection)(lane_f3 o, lane_f3 i, lane_f ax, lane_f ay, lane
   const lane_f common = LN(tr_D)(wh, ax, ay) * LN(tr_G)(o, i, ax, ay) / (4.0f * ci * co);
   const lane_f side = l_sel((lane_f)(1.0f), (lane_f)(-1.0f), wh.z < 0.0f);
   *cf = l_sel((lane_f)(1.0f), side * L_DOT3(i, wh), ok);
-  *pdf = l_sel((lane_f)(0.0f), LN(tr_pdf)(o, wh, ax, ay) / (4.0f * L_DOT3(o, wh)), ok);
+  *pdf = l_sel((lane_f)(0.0f), w * LN(tr_pdf)(o, wh, ax, ay) / (4.0f * L_DOT3(o, wh)), ok);
   return l_sel((lane_f)(0.0f), common, ok);
 }
 #endif

@@ -22,6 +22,7 @@
 #ifndef TOF_RAY_OFFSET_CL
 #define TOF_RAY_OFFSET_CL
 
+#include "shared/compat.h"  // TOF_HOT
 #include "common/float_bits.cl"
 
 #define TOF_GAMMA(n) ((float)(n) * 0x1p-24f / (1.0f - (float)(n) * 0x1p-24f))
@@ -59,7 +60,7 @@ inline float3 point_error_estimate(float3 p) {
 // normal (any length, either side); w: direction of the ray to spawn.
 // Returns p moved off the surface to the side w points to. A zero bound (a
 // point light's position) returns p.
-TOF_OFFSET_INLINE float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geometric, float3 w) {
+TOF_HOT float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geometric, float3 w) {
   const RayOffset_1 f = offset_frame_1(p_err, n_geometric);
   return offset_origin_1(&f, p, w);
 }
@@ -68,7 +69,7 @@ TOF_OFFSET_INLINE float3 offset_ray_origin(float3 p, float3 p_err, float3 n_geom
 // with geometric normal n and error p_err) moved off that surface towards
 // `from`. Trace from offset_ray_origin(...) with tmax = 1 along
 // (offset_ray_target(...) - origin); with p_err = 0 the ray ends at the point.
-TOF_OFFSET_INLINE float3 offset_ray_target(float3 p_light, float3 p_err, float3 n_light, float3 from) {
+TOF_HOT float3 offset_ray_target(float3 p_light, float3 p_err, float3 n_light, float3 from) {
   return offset_ray_origin(p_light, p_err, n_light, from - p_light);
 }
 

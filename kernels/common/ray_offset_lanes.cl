@@ -5,12 +5,9 @@
 // point moved towards its shadow ray's origin). common/ray_offset.cl states
 // the method. Included once per width (the includer sets LW and includes
 // common/lanes.h first).
-// Forced inline (with offset_ray_origin and offset_ray_target,
+// Forced inline (TOF_HOT, with offset_ray_origin and offset_ray_target,
 // common/ray_offset.cl): the scalar kernels kept them as calls with their
 // arguments through memory (8 % of tofbipath's time on the corner each).
-#ifndef TOF_OFFSET_INLINE
-#define TOF_OFFSET_INLINE inline __attribute__((always_inline))
-#endif
 #if (LW == 1 && !defined(TOF_RAY_OFFSET_LANES_1)) || (LW != 1 && !defined(TOF_RAY_OFFSET_LANES_PK))
 #if LW == 1
 #define TOF_RAY_OFFSET_LANES_1
@@ -23,7 +20,7 @@ typedef struct {
   lane_f d;   // the offset distance; not > 0: none (a point known exactly)
 } LN(RayOffset);
 
-TOF_OFFSET_INLINE LN(RayOffset) LN(offset_frame)(lane_f3 p_err, lane_f3 n_geometric) {
+TOF_HOT LN(RayOffset) LN(offset_frame)(lane_f3 p_err, lane_f3 n_geometric) {
   LN(RayOffset) f;
   f.n = l3_normalize(n_geometric);
   f.d = RAY_OFFSET_ERROR_SCALE * fmax(fmax(p_err.x, p_err.y), p_err.z);
@@ -32,7 +29,7 @@ TOF_OFFSET_INLINE LN(RayOffset) LN(offset_frame)(lane_f3 p_err, lane_f3 n_geomet
 
 // p moved off the surface to the side w points to, rounded one more float
 // away from p (so the rounding of p + off cannot undo it).
-TOF_OFFSET_INLINE lane_f3 LN(offset_origin)(const LN(RayOffset)* f, lane_f3 p, lane_f3 w) {
+TOF_HOT lane_f3 LN(offset_origin)(const LN(RayOffset)* f, lane_f3 p, lane_f3 w) {
   const lane_i none = !(f->d > 0.0f);
   const lane_f flip = l_sel((lane_f)(1.0f), (lane_f)(-1.0f), L_DOT3(w, f->n) < 0.0f);
   const lane_f offx = f->d * f->n.x * flip, offy = f->d * f->n.y * flip, offz = f->d * f->n.z * flip;

@@ -21,6 +21,10 @@
 #define TOF_SA_CAT(a, b) TOF_SA_CAT2(a, b)
 #define TOF_STATIC_ASSERT(c, m) typedef char TOF_SA_CAT(tof_static_assert_, __COUNTER__)[(c) ? 1 : -1]
 #define TOF_OFFSETOF(type, field) __builtin_offsetof(type, field)
+// Hot helpers forced inline: PoCL's inliner otherwise keeps some (the
+// triangle test, the ray offsets, trace_lanes' lobe evaluators) as calls
+// whose arguments and outputs go through memory.
+#define TOF_HOT inline __attribute__((always_inline))
 typedef uint tof_uint;
 typedef int tof_int;
 #else

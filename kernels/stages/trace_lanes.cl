@@ -147,38 +147,53 @@ inline pkf3 lanes_local(pkf3 w, pkf3 t, pkf3 b, pkf3 n) {
   return pkf3_make(L_DOT3(w, t), L_DOT3(w, b), L_DOT3(w, n));
 }
 
+// What both lobe evaluators below share: a MATM_LANES_TR or MATM_LANES_BLINN
+// material's f[b] = Kd / pi + Ks F common where refl (0 elsewhere) for the
+// lanes in vm (the others unchanged), F the dielectric's (at cosine cf), the
+// conductor's (pbrt-v3's FrConductor or pbrt-v2's FresnelConductor at |cf|,
+// by the distribution) or none, as bsdf_eval_tr and bsdf_eval sum them;
+// returns the mixture density lambert_pdf(w_d, ci) + pdf_w pdf_g where refl
+// (pdf_w: w_g, or 1 where pdf_g has w_g's share in it).
+TOF_HOT pkf lanes_lobes_f(const Scene* sc, __global const Material* M, pkf cf, pkf common, pkf ci, pkf pdf_w,
+                          pkf pdf_g, pki refl, pki vm, pkf* f) {
+  const float wd = M->lobe_weight[0], wg = M->lobe_weight[1];
+  const bool diffuse = M->kd != TOF_NO_SPECTRUM && wd > 0.0f, glossy = M->ks != TOF_NO_SPECTRUM && wg > 0.0f;
+  const bool conductor = M->glossy_fresnel == MAT_FRESNEL_CONDUCTOR, v3 = M->distribution == MAT_DIST_TR;
+  pkf F = (pkf)(1.0f);  // the dielectric's (or no) Fresnel term, the same in every band
+  if (M->glossy_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric_pk(cf, (pkf)(1.0f), (pkf)(M->eta));
+  for (int k = 0; k < TOF_NBANDS; ++k) {
+    pkf v = (pkf)(0.0f);
+    if (diffuse) v = (pkf)(sc->spectra[M->kd + k]) * TOF_INV_PI;
+    if (glossy) {
+      if (conductor) {
+        const pkf eta = (pkf)(sc->spectra[M->eta_spec + k]), kk = (pkf)(sc->spectra[M->k_spec + k]);
+        F = v3 ? fr_conductor_pk(fabs(cf), eta, kk) : fresnel_conductor_pk(fabs(cf), eta, kk);
+      }
+      v += (pkf)(sc->spectra[M->ks + k]) * F * common;
+    }
+    f[k] = select(f[k], select((pkf)(0.0f), v, refl), vm);
+  }
+  pkf pdf = (pkf)(0.0f);
+  if (diffuse) pdf = lambert_pdf_pk((pkf)(wd), ci);
+  if (glossy) pdf += pdf_w * pdf_g;
+  return select((pkf)(0.0f), pdf, refl);
+}
+
 // The lobes of a MATM_LANES_TR material M between wo and wi (world, unit;
 // shading normal n) in vectors, as bsdf_eval_tr's Lambert and
-// MicrofacetReflection with FrConductor, the dielectric Fresnel term or none:
-// f[b] for the lanes in vm (the others unchanged); returns the lobes'
-// mixture density. Forced inline: as a call (PoCL's choice for two callers)
-// its vector arguments went through memory, 15 % of the metal corner's time.
+// MicrofacetReflection: f[b] for the lanes in vm (the others unchanged);
+// returns the lobes' mixture density. Forced inline: as a call (PoCL's
+// choice for two callers) its vector arguments went through memory, 15 % of
+// the metal corner's time.
 TOF_HOT pkf lanes_tr_eval(const Scene* sc, __global const Material* M, pkf3 n, pkf3 wo, pkf3 wi, pki vm, pkf* f) {
   pkf3 t, b;
   make_frame_pk(n, &t, &b);
   const pkf a = (pkf)(M->alpha_u);
   const pkf3 o = lanes_local(wo, t, b, n), i = lanes_local(wi, t, b, n);
   pkf cf, pdf_g;
-  const pkf common = tr_reflection_pk(o, i, a, a, &cf, &pdf_g);
-  const float wd = M->lobe_weight[0], wg = M->lobe_weight[1];
-  const bool diffuse = M->kd != TOF_NO_SPECTRUM && wd > 0.0f, glossy = M->ks != TOF_NO_SPECTRUM && wg > 0.0f;
+  const pkf common = tr_reflection_pk(o, i, a, a, (pkf)(1.0f), &cf, &pdf_g);
   const pki refl = (o.z != 0.0f) & (i.z != 0.0f) & (o.z * i.z > 0.0f);
-  const bool conductor = M->glossy_fresnel == MAT_FRESNEL_CONDUCTOR;
-  pkf F = (pkf)(1.0f);  // the dielectric's (or no) Fresnel term, the same in every band
-  if (M->glossy_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric_pk(cf, (pkf)(1.0f), (pkf)(M->eta));
-  for (int k = 0; k < TOF_NBANDS; ++k) {
-    pkf v = (pkf)(0.0f);
-    if (diffuse) v = select(v, (pkf)(sc->spectra[M->kd + k]) * TOF_INV_PI, refl);
-    if (glossy) {
-      if (conductor) F = fr_conductor_pk(fabs(cf), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
-      v += (pkf)(sc->spectra[M->ks + k]) * F * common;
-    }
-    f[k] = select(f[k], v, vm);
-  }
-  pkf pdf = (pkf)(0.0f);
-  if (diffuse) pdf = select(pdf, wd * fabs(i.z) * TOF_INV_PI, refl);
-  if (glossy) pdf += wg * pdf_g;
-  return pdf;
+  return lanes_lobes_f(sc, M, cf, common, fabs(i.z), (pkf)(M->lobe_weight[1]), pdf_g, refl, vm, f);
 }
 
 // The lobes of a MATM_LANES_BLINN material M in vectors, as bsdf_eval's
@@ -188,32 +203,14 @@ TOF_HOT pkf lanes_blinn_eval(const Scene* sc, __global const Material* M, pkf3 n
                              pkf* f) {
   pkf co = L_DOT3(n, wo), ci = L_DOT3(n, wi);
   const pki refl = co * ci > 0.0f;
-  const pki flip = co < 0.0f;  // n to wo's side
-  const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), flip);
+  const pkf sg = select((pkf)(1.0f), (pkf)(-1.0f), co < 0.0f);  // n to wo's side
   n = pkf3_make(sg * n.x, sg * n.y, sg * n.z);
   co = sg * co;
   ci = sg * ci;
-  const float wd = M->lobe_weight[0], wg = M->lobe_weight[1];
-  const bool diffuse = M->kd != TOF_NO_SPECTRUM && wd > 0.0f, glossy = M->ks != TOF_NO_SPECTRUM && wg > 0.0f;
   pkf ih = 0.0f, pdf_g = 0.0f, common = 0.0f;
-  if (glossy) common = blinn_reflection_pk(n, wo, wi, co, ci, (pkf)(M->exponent), (pkf)(wg), &ih, &pdf_g);
-  const bool conductor = M->glossy_fresnel == MAT_FRESNEL_CONDUCTOR;
-  pkf F = (pkf)(1.0f);
-  if (M->glossy_fresnel == MAT_FRESNEL_DIELECTRIC) F = fresnel_dielectric_pk(ih, (pkf)(1.0f), (pkf)(M->eta));
-  for (int k = 0; k < TOF_NBANDS; ++k) {
-    pkf v = (pkf)(0.0f);
-    if (diffuse) v = (pkf)(sc->spectra[M->kd + k]) * TOF_INV_PI;
-    if (glossy) {
-      if (conductor)
-        F = fresnel_conductor_pk(fabs(ih), (pkf)(sc->spectra[M->eta_spec + k]), (pkf)(sc->spectra[M->k_spec + k]));
-      v += (pkf)(sc->spectra[M->ks + k]) * F * common;
-    }
-    f[k] = select(f[k], select((pkf)(0.0f), v, refl), vm);
-  }
-  pkf pdf = (pkf)(0.0f);
-  if (diffuse) pdf = lambert_pdf_pk((pkf)(wd), ci);
-  if (glossy) pdf += pdf_g;
-  return select((pkf)(0.0f), pdf, refl);
+  if (M->ks != TOF_NO_SPECTRUM && M->lobe_weight[1] > 0.0f)
+    common = blinn_reflection_pk(n, wo, wi, co, ci, (pkf)(M->exponent), (pkf)(M->lobe_weight[1]), &ih, &pdf_g);
+  return lanes_lobes_f(sc, M, ih, common, ci, (pkf)(1.0f), pdf_g, refl, vm, f);
 }
 #endif
 

@@ -4,7 +4,7 @@
 Runs each configuration in turn, REPS rounds after one untimed warm-up round,
 and prints the median of each --profile row, of the process's CPU time (user +
 system) and of its whole wall time to exit ("process"), one column a
-configuration. Only figures from one run of
+configuration, then the same rows' minimum over the reps. Only figures from one run of
 this script compare: the host's speed moves between runs (BENCHMARKS.md).
 
   python3 bench/interleave.py SPP REPS SCENE "label|binary[|extra args[|ENV=v,ENV2=v]]" ...
@@ -60,6 +60,11 @@ def main():
     print("%-18s" % "", "".join("%14s" % c[0] for c in cfgs))
     for row in rows:
         print("%-18s" % row, "".join("%14.4f" % statistics.median(res[c[0]].get(row, [0])) for c in cfgs))
+    # The fastest rep of each: a busy host only adds time, so where its speed
+    # drifts within the run the minimum is the steadier figure.
+    print("minimum over the reps")
+    for row in rows:
+        print("%-18s" % row, "".join("%14.4f" % min(res[c[0]].get(row, [0])) for c in cfgs))
 
 
 if __name__ == "__main__":
